@@ -1,0 +1,240 @@
+"""DOB pressure controller with mid-range allocation: the paper's (12), (16), (17), (21), (22).
+
+The per-step computation is one numba kernel, :func:`controller_step`, which the node-facing
+:class:`PressureController` calls and which the reference governor's prediction replicates
+exactly by calling it too.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from hydro_press_control._jit import njit
+from hydro_press_control.model import capacitance
+from hydro_press_control.parameters import ControllerParameters
+from hydro_press_control.plant import Measurement
+from hydro_press_control.topics import CONTROLLER_STATE_NAMES
+
+# Controller state layout (topics.CONTROLLER_STATE_NAMES).
+CS_X_HAT, CS_D_HAT, CS_Z1, CS_Z2, CS_U_ALPHA_PREV, CS_U_V_PREV, CS_REF_PREV = range(7)
+CONTROLLER_STATE_SIZE = len(CONTROLLER_STATE_NAMES)
+
+# Controller parameter array layout (see controller_parameter_array).
+(
+    CP_TS,
+    CP_K1,
+    CP_K2,
+    CP_C1,
+    CP_A1,
+    CP_BETA,
+    CP_V01,
+    CP_KP,
+    CP_KQKX,
+    CP_PS,
+    CP_PT,
+    CP_MARGIN,
+    CP_B0,
+    CP_B1,
+    CP_B2,
+    CP_A1F,
+    CP_A2F,
+) = range(17)
+CONTROLLER_PARAMETER_SIZE = 17
+
+
+def allocator_coefficients(t_da: float, zeta_da: float, ts: float) -> tuple[float, ...]:
+    """Tustin discretisation of the allocator's low-pass H_p of (17) at period ``ts``.
+
+    ``H_p(s) = (2 zeta T s + 1) / (T^2 s^2 + 2 zeta T s + 1)`` with ``s = (2/Ts)(z-1)/(z+1)``
+    gives ``H_p(z) = (b0 + b1 z^-1 + b2 z^-2) / (1 + a1 z^-1 + a2 z^-2)``.  The valve's high-pass
+    is taken as ``H_v(z) = 1 - H_p(z)`` so that H_p + H_v = 1 holds exactly for the discrete pair
+    (the continuous H_v = T^2 s^2 / (...) = 1 - H_p, so this is also its Tustin image).
+
+    Returns
+    -------
+    tuple of float
+        ``(b0, b1, b2, a1, a2)``; ``H_p(1) = 1`` (unit DC gain).
+    """
+    k = 2.0 / ts
+    a = 2.0 * zeta_da * t_da * k
+    b = (t_da * k) ** 2
+    d0 = b + a + 1.0
+    return ((a + 1.0) / d0, 2.0 / d0, (1.0 - a) / d0, (2.0 - 2.0 * b) / d0, (b - a + 1.0) / d0)
+
+
+def controller_parameter_array(p: ControllerParameters) -> np.ndarray:
+    """The controller parameters in the kernel's ``CP_*`` layout."""
+    arr = np.empty(CONTROLLER_PARAMETER_SIZE)
+    arr[CP_TS] = p.Ts
+    arr[CP_K1] = p.k1
+    arr[CP_K2] = p.k2
+    arr[CP_C1] = p.c1
+    arr[CP_A1] = p.area_cap
+    arr[CP_BETA] = p.bulk_modulus
+    arr[CP_V01] = p.dead_volume
+    arr[CP_KP] = p.pump_flow_gain
+    arr[CP_KQKX] = p.valve_flow_gain
+    arr[CP_PS] = p.supply_pressure
+    arr[CP_PT] = p.tank_pressure
+    arr[CP_MARGIN] = p.pressure_margin
+    b0, b1, b2, a1, a2 = allocator_coefficients(p.T_da, p.zeta_da, p.Ts)
+    arr[CP_B0], arr[CP_B1], arr[CP_B2], arr[CP_A1F], arr[CP_A2F] = b0, b1, b2, a1, a2
+    return arr
+
+
+@njit
+def valve_inversion(q_valve: float, pressure: float, flow_gain: float, supply_pressure: float,
+                    tank_pressure: float, margin: float) -> float:
+    """Valve command u_v [V] for the desired valve flow ``q_valve`` [m^3/s], (22).
+
+    ``u_v = Q_v,d / (k_q k_x sqrt(Ps - x))`` for ``Q_v,d >= 0``, ``/ sqrt(x - Pt)`` otherwise.
+    The pressure drop is taken as at least ``margin`` [Pa], so near Ps or Pt the command stays
+    bounded instead of dividing by zero.
+    """
+    if q_valve >= 0.0:
+        drop = supply_pressure - pressure
+    else:
+        drop = pressure - tank_pressure
+    if drop < margin:
+        drop = margin
+    return q_valve / (flow_gain * math.sqrt(drop))
+
+
+@njit
+def controller_step(
+    cs: np.ndarray,
+    pressure: float,
+    piston_position: float,
+    piston_velocity: float,
+    reference: float,
+    cp: np.ndarray,
+) -> tuple[float, float, float, float, float]:
+    """One control period: flow law, allocation, commands; then the observer update.
+
+    Parameters
+    ----------
+    cs : ndarray
+        Controller state (``CS_*`` layout), updated in place to the state for the next step.
+    pressure : float
+        Measured load pressure x = P1 [Pa].
+    piston_position, piston_velocity : float
+        Measured x_p [m] and x_p' [m/s].
+    reference : float
+        Revised reference x_d^rev(k) [Pa].
+    cp : ndarray
+        Controller parameters (``CP_*`` layout).
+
+    Returns
+    -------
+    tuple of float
+        ``(u_alpha [rad], u_v [V], Q_in,d, Q_p,d, Q_v,d [m^3/s])``.
+
+    Notes
+    -----
+    - (16), with ``a`` read as h(x_p) and x_d' the backward difference of the revised reference:
+      ``Q_in,d = A1 x_p' - d_hat + (x_d' - c1 (x - x_d)) / h(x_p)``.
+    - (17): ``Q_p,d = H_p Q_in,d`` (transposed direct form II) and ``Q_v,d = Q_in,d - Q_p,d``.
+    - (21): ``u_alpha = Q_p,d / k_p``; (22) through :func:`valve_inversion`.
+    - (12), forward Euler over Ts with Q_in,d held:
+      ``x_hat += Ts [h (-A1 x_p' + Q_in,d + d_hat) + k1 (x - x_hat)]``,
+      ``d_hat += Ts k2 (x - x_hat)``.  At Table 2's gains the discrete error poles are a double
+      pole at 0.9 (continuous: e^{-100 Ts} = 0.905).
+    """
+    ts = cp[CP_TS]
+    h = capacitance(piston_position, cp[CP_BETA], cp[CP_A1], cp[CP_V01])
+    reference_rate = (reference - cs[CS_REF_PREV]) / ts
+    d_hat = cs[CS_D_HAT]
+    q_in = (cp[CP_A1] * piston_velocity - d_hat
+            + (reference_rate - cp[CP_C1] * (pressure - reference)) / h)
+    q_pump = cp[CP_B0] * q_in + cs[CS_Z1]
+    cs[CS_Z1] = cp[CP_B1] * q_in - cp[CP_A1F] * q_pump + cs[CS_Z2]
+    cs[CS_Z2] = cp[CP_B2] * q_in - cp[CP_A2F] * q_pump
+    q_valve = q_in - q_pump
+    u_alpha = q_pump / cp[CP_KP]
+    u_v = valve_inversion(q_valve, pressure, cp[CP_KQKX], cp[CP_PS], cp[CP_PT], cp[CP_MARGIN])
+    error = pressure - cs[CS_X_HAT]
+    cs[CS_X_HAT] += ts * (h * (q_in - cp[CP_A1] * piston_velocity + d_hat) + cp[CP_K1] * error)
+    cs[CS_D_HAT] = d_hat + ts * cp[CP_K2] * error
+    cs[CS_U_ALPHA_PREV] = u_alpha
+    cs[CS_U_V_PREV] = u_v
+    cs[CS_REF_PREV] = reference
+    return u_alpha, u_v, q_in, q_pump, q_valve
+
+
+class ControllerOutput(NamedTuple):
+    """One step's commands and flows: u_alpha [rad], u_v [V], Q_in,d, Q_p,d, Q_v,d [m^3/s]."""
+
+    u_alpha: float
+    u_v: float
+    q_in: float
+    q_pump: float
+    q_valve: float
+
+
+class PressureController:
+    """The DOB pressure controller with its mid-range allocator.
+
+    Parameters
+    ----------
+    params : ControllerParameters
+        Gains, nominal model and constraints.
+    """
+
+    def __init__(self, params: ControllerParameters) -> None:
+        self.params = params
+        self._cp = controller_parameter_array(params)
+        self.state = np.zeros(CONTROLLER_STATE_SIZE)
+        self._last = ControllerOutput(0.0, 0.0, 0.0, 0.0, 0.0)
+        self.initialized = False
+
+    def set_parameters(self, params: ControllerParameters) -> None:
+        """Use new parameters from the next step on, keeping the controller state."""
+        self.params = params
+        self._cp = controller_parameter_array(params)
+
+    @property
+    def parameter_array(self) -> np.ndarray:
+        """The kernel's parameter array (read-only use)."""
+        return self._cp
+
+    def reset(self, measurement: Measurement, reference: float | None = None) -> None:
+        """Start at rest: observer at the measured pressure, d_hat = 0, allocator empty.
+
+        ``reference`` (default: the measured pressure) becomes x_d^rev(k-1), so the first
+        backward difference x_d' is zero.
+        """
+        self.state[:] = 0.0
+        self.state[CS_X_HAT] = measurement.pressure
+        self.state[CS_REF_PREV] = measurement.pressure if reference is None else reference
+        self._last = ControllerOutput(0.0, 0.0, 0.0, 0.0, 0.0)
+        self.initialized = True
+
+    def step(self, measurement: Measurement, reference: float) -> ControllerOutput:
+        """Compute the commands of this step and advance the controller state.
+
+        A non-finite measurement or reference changes nothing: the last commands are returned
+        again (and the state is not advanced), so nothing non-finite reaches the actuators.
+        """
+        if not self.initialized:
+            self.reset(measurement)
+        if not (measurement.is_finite() and math.isfinite(reference)):
+            return self._last
+        out = controller_step(self.state, measurement.pressure, measurement.piston_position,
+                              measurement.piston_velocity, float(reference), self._cp)
+        result = ControllerOutput._make(out)
+        self._last = result
+        return result
+
+    def hold_output(self) -> ControllerOutput:
+        """The safe state: valve centred, pump at the flow that makes up the estimated leakage.
+
+        With d_hat the lumped disturbance flow, ``u_alpha = -d_hat / k_p`` keeps the net flow at
+        zero, so the press holds its pressure.
+        """
+        u_alpha = -float(self.state[CS_D_HAT]) / self.params.pump_flow_gain
+        u_alpha = min(max(u_alpha, self.params.u_alpha_min), self.params.u_alpha_max)
+        q = u_alpha * self.params.pump_flow_gain
+        return ControllerOutput(u_alpha, 0.0, q, q, 0.0)

@@ -1,0 +1,460 @@
+"""Reference governors: none, low-pass baseline, nominal RG (23)-(25) and smooth RG (26)-(27).
+
+The nominal and smooth governors choose alpha_k in (23) by bisection, each candidate checked by a
+prediction over the horizon T_p: the reduced model (11) with the quasi-static piston, the
+controller replicated exactly (:func:`controller.controller_step`, i.e. (12), (16), (17), (21),
+(22)) and the actuator models (5), (8) with their saturations, from the true current state of the
+plant and the controller, the reference held at the candidate over ``[k Ts, k Ts + T_p]``.
+
+Prediction model (Section 3.3):
+
+    x' = h(x_p) [Q_in(x, alpha, x_v) - A1 x_p' + d],   x_p' = (A1 / k_load) x'   (quasi-static)
+
+so ``x' = h (Q_in + d) / (1 + h A1^2 / k_load)``, x_p held at its measured value in h(x_p) and the
+spool predicted in volts (x_v / k_x).  The predicted observer starts from the current d_hat; the
+predicted plant's own disturbance ``d`` is chosen by ``prediction_disturbance``:
+
+- ``zero`` (default): the nominal model is taken as exact beyond what d_hat already compensates,
+  so d = 0 over the horizon;
+- ``observer``: d = d_hat(k) held (d_hat also contains the actuators' current flow error, which
+  the prediction then counts twice);
+- ``flow_balance``: d = d_hat(k) - (Q_in(k) - Q_in,d(k-1)), the observer's estimate less the flow
+  error of the actuators, computed from the measured swashplate and spool.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import NamedTuple
+
+import numpy as np
+
+from hydro_press_control._jit import njit
+from hydro_press_control.controller import (
+    CONTROLLER_STATE_SIZE,
+    CS_D_HAT,
+    CS_U_ALPHA_PREV,
+    CS_U_V_PREV,
+    controller_parameter_array,
+    controller_step,
+)
+from hydro_press_control.model import (
+    actuator_acceleration,
+    actuator_gains,
+    capacitance,
+    supply_flow,
+    valve_flow,
+)
+from hydro_press_control.parameters import (
+    GOVERNOR_MODES,
+    PREDICTION_DISTURBANCES,
+    ControllerParameters,
+    GovernorParameters,
+    ParameterError,
+)
+from hydro_press_control.plant import Measurement
+
+# Prediction parameter array layout.
+(
+    GP_TS,
+    GP_STEPS,
+    GP_BW_A,
+    GP_VG_A,
+    GP_BW_V,
+    GP_VG_V,
+    GP_UA_MIN,
+    GP_UA_MAX,
+    GP_DUA_MIN,
+    GP_DUA_MAX,
+    GP_UV_MIN,
+    GP_UV_MAX,
+    GP_DUV_MIN,
+    GP_DUV_MAX,
+    GP_KP,
+    GP_KQKX,
+    GP_PS,
+    GP_PT,
+    GP_A1,
+    GP_BETA,
+    GP_V01,
+    GP_STIFFNESS,
+    GP_DISTURBANCE,
+) = range(23)
+PREDICTION_PARAMETER_SIZE = 23
+DISTURBANCE_ZERO, DISTURBANCE_OBSERVER, DISTURBANCE_FLOW_BALANCE = 0.0, 1.0, 2.0
+
+# Relative slack on the constraint checks, so that a command exactly at a limit is admissible.
+_SLACK = 1e-9
+
+
+def prediction_parameter_array(g: GovernorParameters, c: ControllerParameters) -> np.ndarray:
+    """Prediction parameters (``GP_*`` layout) from the governor's and controller's sets."""
+    arr = np.empty(PREDICTION_PARAMETER_SIZE)
+    arr[GP_TS] = c.Ts
+    arr[GP_STEPS] = max(1, int(round(g.prediction_horizon / c.Ts)))
+    arr[GP_BW_A], arr[GP_VG_A] = actuator_gains(c.pump_natural_frequency, c.pump_damping)
+    arr[GP_BW_V], arr[GP_VG_V] = actuator_gains(c.valve_natural_frequency, c.valve_damping)
+    arr[GP_UA_MIN] = c.u_alpha_min
+    arr[GP_UA_MAX] = c.u_alpha_max
+    arr[GP_DUA_MIN] = c.du_alpha_min
+    arr[GP_DUA_MAX] = c.du_alpha_max
+    arr[GP_UV_MIN] = c.u_v_min
+    arr[GP_UV_MAX] = c.u_v_max
+    arr[GP_DUV_MIN] = c.du_v_min
+    arr[GP_DUV_MAX] = c.du_v_max
+    arr[GP_KP] = c.pump_flow_gain
+    arr[GP_KQKX] = c.valve_flow_gain
+    arr[GP_PS] = c.supply_pressure
+    arr[GP_PT] = c.tank_pressure
+    arr[GP_A1] = c.area_cap
+    arr[GP_BETA] = c.bulk_modulus
+    arr[GP_V01] = c.dead_volume
+    arr[GP_STIFFNESS] = g.load_stiffness
+    arr[GP_DISTURBANCE] = PREDICTION_DISTURBANCES.index(g.prediction_disturbance)
+    return arr
+
+
+@njit
+def _prediction_derivatives(p: float, alpha: float, alpha_rate: float, spool: float,
+                            spool_rate: float, u_alpha: float, u_v: float, h_eff: float,
+                            disturbance: float, gp: np.ndarray
+                            ) -> tuple[float, float, float, float, float]:
+    """Right-hand side of the prediction model: (11) with quasi-static piston, (5), (8)."""
+    q_in = supply_flow(p, alpha, spool, gp[GP_KP], gp[GP_KQKX], gp[GP_PS], gp[GP_PT])
+    a_alpha = actuator_acceleration(alpha, alpha_rate, u_alpha, gp[GP_BW_A], gp[GP_VG_A],
+                                    gp[GP_UA_MIN], gp[GP_UA_MAX], gp[GP_DUA_MIN], gp[GP_DUA_MAX])
+    a_spool = actuator_acceleration(spool, spool_rate, u_v, gp[GP_BW_V], gp[GP_VG_V],
+                                    gp[GP_UV_MIN], gp[GP_UV_MAX], gp[GP_DUV_MIN], gp[GP_DUV_MAX])
+    return h_eff * (q_in + disturbance), alpha_rate, a_alpha, spool_rate, a_spool
+
+
+@njit
+def prediction_is_feasible(
+    reference: float,
+    cs0: np.ndarray,
+    cs: np.ndarray,
+    pressure: float,
+    piston_position: float,
+    piston_velocity: float,
+    alpha: float,
+    alpha_rate: float,
+    spool_volts: float,
+    spool_rate_volts: float,
+    cp: np.ndarray,
+    gp: np.ndarray,
+) -> bool:
+    """Whether holding ``reference`` over the horizon meets the constraints (24)-(25).
+
+    Simulates ``GP_STEPS`` control periods from the current state: at each step the controller
+    kernel computes the commands from the predicted pressure (the first step is exactly this
+    step's real command), the commands are checked against (24)-(25), and the prediction model
+    is advanced by one RK4 step of Ts with the commands held.  Returns at the first violation.
+
+    ``cs`` is scratch space of the controller state's size; ``cs0`` is not modified.
+    """
+    for i in range(cs0.shape[0]):
+        cs[i] = cs0[i]
+    ts = gp[GP_TS]
+    n_steps = int(gp[GP_STEPS])
+    ua_lo, ua_hi = gp[GP_UA_MIN], gp[GP_UA_MAX]
+    dua_lo, dua_hi = gp[GP_DUA_MIN] * ts, gp[GP_DUA_MAX] * ts
+    uv_lo, uv_hi = gp[GP_UV_MIN], gp[GP_UV_MAX]
+    duv_lo, duv_hi = gp[GP_DUV_MIN] * ts, gp[GP_DUV_MAX] * ts
+    slack_a = _SLACK * (ua_hi - ua_lo)
+    slack_v = _SLACK * (uv_hi - uv_lo)
+    h = capacitance(piston_position, gp[GP_BETA], gp[GP_A1], gp[GP_V01])
+    compliance = gp[GP_A1] / gp[GP_STIFFNESS]
+    h_eff = h / (1.0 + h * gp[GP_A1] * compliance)
+    disturbance = 0.0
+    if gp[GP_DISTURBANCE] == DISTURBANCE_OBSERVER:
+        disturbance = cs0[CS_D_HAT]
+    elif gp[GP_DISTURBANCE] == DISTURBANCE_FLOW_BALANCE:
+        # d_hat lumps the actuators' flow error Q_in - Q_in,d(k-1) with d; remove it
+        q_actual = supply_flow(pressure, alpha, spool_volts, gp[GP_KP], gp[GP_KQKX], gp[GP_PS],
+                               gp[GP_PT])
+        q_commanded = gp[GP_KP] * cs0[CS_U_ALPHA_PREV] + valve_flow(
+            pressure, cs0[CS_U_V_PREV], gp[GP_KQKX], gp[GP_PS], gp[GP_PT])
+        disturbance = cs0[CS_D_HAT] - (q_actual - q_commanded)
+    u_alpha_prev = cs0[CS_U_ALPHA_PREV]
+    u_v_prev = cs0[CS_U_V_PREV]
+    p, al, dal, xv, dxv = pressure, alpha, alpha_rate, spool_volts, spool_rate_volts
+    vp = piston_velocity
+    for _ in range(n_steps):
+        out = controller_step(cs, p, piston_position, vp, reference, cp)
+        u_alpha = out[0]
+        u_v = out[1]
+        du_alpha = u_alpha - u_alpha_prev
+        du_v = u_v - u_v_prev
+        if (u_alpha > ua_hi + slack_a or u_alpha < ua_lo - slack_a
+                or du_alpha > dua_hi + slack_a or du_alpha < dua_lo - slack_a
+                or u_v > uv_hi + slack_v or u_v < uv_lo - slack_v
+                or du_v > duv_hi + slack_v or du_v < duv_lo - slack_v):
+            return False
+        u_alpha_prev = u_alpha
+        u_v_prev = u_v
+        k0 = _prediction_derivatives(p, al, dal, xv, dxv, u_alpha, u_v, h_eff, disturbance, gp)
+        hs = 0.5 * ts
+        k1 = _prediction_derivatives(p + hs * k0[0], al + hs * k0[1], dal + hs * k0[2],
+                                     xv + hs * k0[3], dxv + hs * k0[4], u_alpha, u_v, h_eff,
+                                     disturbance, gp)
+        k2 = _prediction_derivatives(p + hs * k1[0], al + hs * k1[1], dal + hs * k1[2],
+                                     xv + hs * k1[3], dxv + hs * k1[4], u_alpha, u_v, h_eff,
+                                     disturbance, gp)
+        k3 = _prediction_derivatives(p + ts * k2[0], al + ts * k2[1], dal + ts * k2[2],
+                                     xv + ts * k2[3], dxv + ts * k2[4], u_alpha, u_v, h_eff,
+                                     disturbance, gp)
+        w = ts / 6.0
+        p += w * (k0[0] + 2.0 * k1[0] + 2.0 * k2[0] + k3[0])
+        al += w * (k0[1] + 2.0 * k1[1] + 2.0 * k2[1] + k3[1])
+        dal += w * (k0[2] + 2.0 * k1[2] + 2.0 * k2[2] + k3[2])
+        xv += w * (k0[3] + 2.0 * k1[3] + 2.0 * k2[3] + k3[3])
+        dxv += w * (k0[4] + 2.0 * k1[4] + 2.0 * k2[4] + k3[4])
+        # quasi-static piston: x_p' = (A1 / k_load) x', from the pressure rate at the new state
+        q_in = supply_flow(p, al, xv, gp[GP_KP], gp[GP_KQKX], gp[GP_PS], gp[GP_PT])
+        vp = compliance * h_eff * (q_in + disturbance)
+    return True
+
+
+@njit
+def bisect_alpha(
+    target: float,
+    previous: float,
+    cs0: np.ndarray,
+    cs: np.ndarray,
+    pressure: float,
+    piston_position: float,
+    piston_velocity: float,
+    alpha: float,
+    alpha_rate: float,
+    spool_volts: float,
+    spool_rate_volts: float,
+    cp: np.ndarray,
+    gp: np.ndarray,
+    iterations: int,
+) -> tuple[float, int, bool, bool]:
+    """Largest admissible alpha_k of (23) found by bisection on [0, 1] (Figure 2).
+
+    Tries alpha_k = 1 first; if its prediction violates a constraint, halves the interval
+    ``iterations`` times keeping the largest feasible value found.  If no alpha_k > 0 is feasible
+    the reference is held (alpha_k = 0) and holding itself is checked.
+
+    A non-finite input (state or measurement) cannot be predicted from: the reference is held
+    and the step reported as infeasible.
+
+    Returns
+    -------
+    tuple
+        ``(alpha_k, predictions run, violation foreseen at alpha_k = 1, holding infeasible)``.
+    """
+    total = (pressure + piston_position + piston_velocity + alpha + alpha_rate + spool_volts
+             + spool_rate_volts + target + previous)
+    for i in range(cs0.shape[0]):
+        total += cs0[i]
+    if not math.isfinite(total):
+        return 0.0, 0, True, True
+    if prediction_is_feasible(target, cs0, cs, pressure, piston_position, piston_velocity,
+                              alpha, alpha_rate, spool_volts, spool_rate_volts, cp, gp):
+        return 1.0, 1, False, False
+    if target == previous:  # every alpha_k gives the same reference: holding is infeasible
+        return 0.0, 1, True, True
+    lo, hi = 0.0, 1.0
+    runs = 1
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        runs += 1
+        if prediction_is_feasible(previous + mid * (target - previous), cs0, cs, pressure,
+                                  piston_position, piston_velocity, alpha, alpha_rate,
+                                  spool_volts, spool_rate_volts, cp, gp):
+            lo = mid
+        else:
+            hi = mid
+    hold_infeasible = False
+    if lo == 0.0:
+        runs += 1
+        hold_infeasible = not prediction_is_feasible(
+            previous, cs0, cs, pressure, piston_position, piston_velocity, alpha, alpha_rate,
+            spool_volts, spool_rate_volts, cp, gp)
+    return lo, runs, True, hold_infeasible
+
+
+class GovernorOutput(NamedTuple):
+    """One governor step.
+
+    Attributes
+    ----------
+    reference : float
+        Revised reference x_d^rev(k) [Pa] for the controller.
+    alpha : float
+        alpha_k of (23) (1 for the modes without a prediction).
+    filtered_setpoint : float
+        x_df [Pa]: the RG's input (the filtered or rate-limited setpoint).
+    violation_foreseen : bool
+        The prediction at alpha_k = 1 violated a constraint.
+    hold_infeasible : bool
+        Not even holding the previous reference was feasible.
+    iterations : int
+        Predictions run.
+    compute_time_s : float
+        Wall time of the step [s].
+    setpoint_rejected : bool
+        The setpoint was not finite and the last valid one was used.
+    setpoint_clamped : bool
+        The setpoint was outside [setpoint_min, setpoint_max] and was clamped.
+    """
+
+    reference: float
+    alpha: float
+    filtered_setpoint: float
+    violation_foreseen: bool
+    hold_infeasible: bool
+    iterations: int
+    compute_time_s: float
+    setpoint_rejected: bool = False
+    setpoint_clamped: bool = False
+
+
+class ReferenceGovernor:
+    """All four governor modes behind one interface, switchable at run time.
+
+    Parameters
+    ----------
+    params : GovernorParameters
+        Mode, horizon, filter and rate-limiter settings.
+    controller_params : ControllerParameters
+        The controller's set: its gains and nominal model are the prediction model.
+    mode : str, optional
+        Overrides ``params.mode``.
+
+    Notes
+    -----
+    - ``none``: x_d^rev = x_d.
+    - ``lowpass``: first-order filter of time constant ``lowpass_time_constant``, discretised
+      exactly: ``x_f += (1 - exp(-Ts/tau)) (x_d - x_f)``.
+    - ``nominal``: the same filter, then the RG (23)-(25) on its output.
+    - ``smooth``: the dynamic rate limiter (26)-(27) replaces the filter:
+      ``x_df += Ts S_Mf[K_f' (x_d - x_df)]`` with ``K_f' = (1 - exp(-K_f Ts)) / Ts`` (exact for the
+      unsaturated filter, so with the limiter inactive it is the low-pass of time constant 1/K_f)
+      and the bound ``alpha_{k-1} M_f``: (27) with alpha_k inside the same step is an algebraic
+      loop, so the previous step's alpha is used.  Then the RG on x_df.
+    """
+
+    def __init__(self, params: GovernorParameters, controller_params: ControllerParameters,
+                 mode: str | None = None) -> None:
+        self._cs = np.zeros(CONTROLLER_STATE_SIZE)
+        self._mode = params.mode
+        self._configure(params, controller_params)
+        self.reset(0.0)
+        if mode is not None:
+            self.mode = mode
+
+    def _configure(self, params: GovernorParameters,
+                   controller_params: ControllerParameters) -> None:
+        self.params = params
+        self.controller_params = controller_params
+        self._cp = controller_parameter_array(controller_params)
+        self._gp = prediction_parameter_array(params, controller_params)
+        self._kx = controller_params.valve_position_gain
+        self._iterations = params.bisection_iterations
+        ts = controller_params.Ts
+        self._lowpass_gain = 1.0 - math.exp(-ts / params.lowpass_time_constant)
+        self._limiter_gain = (1.0 - math.exp(-params.feedback_gain * ts)) / ts
+
+    def set_parameters(self, params: GovernorParameters | None = None,
+                       controller_params: ControllerParameters | None = None) -> None:
+        """Use new governor and/or controller (prediction model) parameters from the next step.
+
+        The filter, reference and alpha_{k-1} are kept; a change of ``params.mode`` switches the
+        mode bumplessly.
+        """
+        mode = self._mode if params is None else params.mode
+        self._configure(params or self.params, controller_params or self.controller_params)
+        self.mode = mode
+
+    @property
+    def mode(self) -> str:
+        """The active mode: smooth, nominal, lowpass or none."""
+        return self._mode
+
+    @mode.setter
+    def mode(self, mode: str) -> None:
+        if mode not in GOVERNOR_MODES:
+            raise ParameterError(
+                f"reference_governor.mode = {mode!r} must be one of {', '.join(GOVERNOR_MODES)}"
+            )
+        if mode != self._mode:
+            # bumpless: the new mode starts from the reference in force
+            self._filtered = self._reference
+            self._alpha_prev = 1.0
+        self._mode = mode
+
+    def reset(self, pressure: float) -> None:
+        """Start holding ``pressure`` [Pa] until a setpoint arrives."""
+        self._setpoint = float(pressure)
+        self._filtered = float(pressure)
+        self._reference = float(pressure)
+        self._alpha_prev = 1.0
+
+    @property
+    def reference(self) -> float:
+        """The reference in force, x_d^rev(k-1) [Pa]."""
+        return self._reference
+
+    def _accept_setpoint(self, setpoint: float) -> tuple[float, bool, bool]:
+        if not math.isfinite(setpoint):
+            return self._setpoint, True, False
+        clamped = min(max(setpoint, self.params.setpoint_min), self.params.setpoint_max)
+        self._setpoint = clamped
+        return clamped, False, clamped != setpoint
+
+    def step(self, setpoint: float, measurement: Measurement,
+             controller_state: np.ndarray) -> GovernorOutput:
+        """Revise the operator's ``setpoint`` [Pa] for this step.
+
+        Parameters
+        ----------
+        setpoint : float
+            x_d(k) [Pa]; a non-finite value is ignored (the last valid one is used), one outside
+            ``[setpoint_min, setpoint_max]`` is clamped.
+        measurement : Measurement
+            The plant's state at step k.
+        controller_state : ndarray
+            The controller's state for step k (``topics.CONTROLLER_STATE_NAMES``).
+        """
+        start = time.perf_counter()
+        x_d, rejected, clamped = self._accept_setpoint(float(setpoint))
+        mode = self._mode
+        alpha, runs, foreseen, hold_infeasible = 1.0, 0, False, False
+        if mode == "none":
+            self._filtered = x_d
+            reference = x_d
+        elif mode == "lowpass":
+            self._filtered += self._lowpass_gain * (x_d - self._filtered)
+            reference = self._filtered
+        else:
+            if mode == "nominal":
+                self._filtered += self._lowpass_gain * (x_d - self._filtered)
+            else:
+                bound = self._alpha_prev * self.params.rate_bound
+                rate = min(max(self._limiter_gain * (x_d - self._filtered), -bound), bound)
+                self._filtered += self.controller_params.Ts * rate
+            previous = self._reference
+            kx = self._kx
+            # a non-finite measurement or state holds the last admissible reference (alpha = 0)
+            alpha, runs, foreseen, hold_infeasible = bisect_alpha(
+                self._filtered, previous, controller_state, self._cs,
+                measurement.pressure, measurement.piston_position, measurement.piston_velocity,
+                measurement.swashplate_angle, measurement.swashplate_rate,
+                measurement.valve_position / kx, measurement.valve_velocity / kx, self._cp,
+                self._gp, self._iterations)
+            reference = previous + alpha * (self._filtered - previous)
+        self._alpha_prev = alpha
+        self._reference = reference
+        return GovernorOutput(reference, alpha, self._filtered, foreseen, hold_infeasible, runs,
+                              time.perf_counter() - start, rejected, clamped)
+
+
+def make_governor(params: GovernorParameters, controller_params: ControllerParameters,
+                  mode: str | None = None) -> ReferenceGovernor:
+    """The governor for ``params`` (``mode`` overrides ``params.mode``)."""
+    return ReferenceGovernor(params, controller_params, mode=mode)

@@ -1,0 +1,526 @@
+"""Parameter sets of the plant, the controller, the governor and the profile publisher.
+
+Each set is a frozen dataclass whose fields carry a :class:`ParamSpec` (unit, description, allowed
+range).  The values themselves live in one place, the package's ROS-format YAML files in
+``config/`` (``node_name: ros__parameters: ...``), whose comments give the reason for each value;
+``XParameters.default()`` loads them.  The nodes declare their ROS parameters from the same specs,
+so a value is checked the same way at start-up, on ``ros2 param set`` and offline.
+
+The plant's and the controller's sets are separate on purpose: the controller and the governor's
+prediction use the controller's *nominal* model, the plant its *true* one, so model mismatch can be
+studied by editing one file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from functools import cache
+from pathlib import Path
+from typing import Any, ClassVar, TypeVar
+
+import yaml
+
+from hydro_press_control.series import ConstraintLimits
+
+PACKAGE_NAME = "hydro_press_control"
+
+GOVERNOR_MODES = ("smooth", "nominal", "lowpass", "none")
+TIMING_MODES = ("lockstep", "realtime")
+PREDICTION_DISTURBANCES = ("zero", "observer", "flow_balance")
+
+
+class ParameterError(ValueError):
+    """A parameter value, set or file is invalid; the message names the key and what is allowed."""
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """Declaration of one parameter.
+
+    Attributes
+    ----------
+    name : str
+        Parameter name, as in the YAML file and on ``ros2 param``.
+    kind : type
+        ``float``, ``int``, ``str`` or ``bool``.
+    unit : str
+        Unit of the value ("-" for dimensionless).
+    description : str
+        What the value is (with the paper's symbol where it has one).
+    minimum, maximum : float or None
+        Inclusive range for numbers.
+    choices : tuple of str or None
+        Allowed values for strings.
+    """
+
+    name: str
+    kind: type
+    unit: str
+    description: str
+    minimum: float | None = None
+    maximum: float | None = None
+    choices: tuple[str, ...] | None = None
+
+    def describe_range(self) -> str:
+        """Human-readable allowed range, e.g. ``[1, 1e+06] kg``."""
+        if self.choices is not None:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.kind is bool:
+            return "true or false"
+        if self.kind is str:
+            return "a string"
+        lo = "-inf" if self.minimum is None else f"{self.minimum:g}"
+        hi = "inf" if self.maximum is None else f"{self.maximum:g}"
+        return f"[{lo}, {hi}] {self.unit}".rstrip()
+
+    def check(self, value: Any, where: str = "") -> Any:
+        """Return ``value`` converted to the spec's kind, or raise :class:`ParameterError`."""
+        label = f"{where}.{self.name}" if where else self.name
+        if self.kind is bool:
+            if not isinstance(value, bool):
+                raise ParameterError(f"{label} = {value!r} must be true or false")
+            return value
+        if self.kind is str:
+            if not isinstance(value, str):
+                raise ParameterError(f"{label} = {value!r} must be a string")
+            if self.choices is not None and value not in self.choices:
+                raise ParameterError(f"{label} = {value!r} must be {self.describe_range()}")
+            return value
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(
+                f"{label} = {value!r} must be a number in {self.describe_range()}"
+            )
+        if self.kind is int:
+            if isinstance(value, float):
+                if not value.is_integer():
+                    raise ParameterError(f"{label} = {value!r} must be an integer")
+                value = int(value)
+        else:
+            value = float(value)
+        if not math.isfinite(value):
+            raise ParameterError(f"{label} = {value!r} must be finite, in {self.describe_range()}")
+        if (self.minimum is not None and value < self.minimum) or (
+            self.maximum is not None and value > self.maximum
+        ):
+            raise ParameterError(
+                f"{label} = {value!r} is out of range {self.describe_range()} ({self.description})"
+            )
+        return value
+
+
+def _p(
+    unit: str,
+    description: str,
+    minimum: float | None = None,
+    maximum: float | None = None,
+    kind: type = float,
+    choices: tuple[str, ...] | None = None,
+) -> Any:
+    """A dataclass field carrying its :class:`ParamSpec` pieces as metadata."""
+    return field(
+        metadata={
+            "kind": kind,
+            "unit": unit,
+            "description": description,
+            "minimum": minimum,
+            "maximum": maximum,
+            "choices": choices,
+        }
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# Finding and reading the YAML files
+# --------------------------------------------------------------------------------------------
+
+
+def _candidate_config_dirs() -> list[Path]:
+    here = Path(__file__).resolve().parent
+    candidates: list[Path] = []
+    env = os.environ.get("HYDRO_PRESS_CONFIG_DIR")
+    if env:
+        candidates.append(Path(env))
+    try:  # a colcon or apt install: the ament index knows the share directory
+        from ament_index_python.packages import (  # type: ignore[import-not-found]
+            PackageNotFoundError,
+            get_package_share_directory,
+        )
+
+        try:
+            candidates.append(Path(get_package_share_directory(PACKAGE_NAME)) / "config")
+        except (PackageNotFoundError, ValueError, LookupError, OSError):
+            pass
+    except ImportError:
+        pass
+    # <prefix>/lib/pythonX.Y/site-packages/hydro_press_control -> <prefix>/share/<pkg>/config
+    for prefix in (here.parents[3] if len(here.parents) > 3 else None, Path(sys.prefix)):
+        if prefix is not None:
+            candidates.append(prefix / "share" / PACKAGE_NAME / "config")
+    candidates.append(here.parent / "config")  # source tree / pip install -e
+    return candidates
+
+
+@cache
+def config_dir() -> Path:
+    """Directory of the package's YAML files.
+
+    Looks in ``$HYDRO_PRESS_CONFIG_DIR``, the ament index (colcon or apt install), the install
+    prefix's ``share/hydro_press_control/config`` (pip install) and the source tree (pip install
+    -e), in that order.
+    """
+    for candidate in _candidate_config_dirs():
+        if (candidate / "plant.yaml").is_file():
+            return candidate
+    searched = ", ".join(str(c) for c in _candidate_config_dirs())
+    raise ParameterError(f"cannot find the package's config directory; searched: {searched}")
+
+
+def _flatten(prefix: str, value: Mapping[str, Any], out: dict[str, Any]) -> None:
+    for key, item in value.items():
+        name = f"{prefix}.{key}" if prefix else str(key)
+        if isinstance(item, Mapping):
+            _flatten(name, item, out)
+        else:
+            out[name] = item
+
+
+def read_yaml(path: str | os.PathLike[str]) -> Any:
+    """Parse a YAML file, raising :class:`ParameterError` naming the file on any failure."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as err:
+        raise ParameterError(f"cannot read parameter file {path}: {err.strerror}") from err
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise ParameterError(f"malformed YAML in {path}: {err}") from err
+
+
+def load_parameter_file(path: str | os.PathLike[str], node_name: str) -> dict[str, Any]:
+    """Return the ``ros__parameters`` of ``node_name`` in a ROS 2 parameters file.
+
+    The node's section may be written ``node_name``, ``/node_name`` or the wildcard ``/**``
+    (merged in that order of increasing precedence of the specific name).  Nested mappings are
+    flattened with dots, as ROS does.
+
+    Raises
+    ------
+    ParameterError
+        If the file is unreadable, not YAML, not a parameters file or has no section for the node.
+    """
+    data = read_yaml(path)
+    if not isinstance(data, Mapping):
+        raise ParameterError(f"{path}: expected a mapping 'node_name: ros__parameters: ...'")
+    merged: dict[str, Any] = {}
+    found = False
+    for key in ("/**", f"/{node_name}", node_name):
+        section = data.get(key)
+        if section is None:
+            continue
+        if not isinstance(section, Mapping) or "ros__parameters" not in section:
+            raise ParameterError(f"{path}: section '{key}' has no 'ros__parameters' mapping")
+        params = section["ros__parameters"]
+        if not isinstance(params, Mapping):
+            raise ParameterError(f"{path}: '{key}.ros__parameters' must be a mapping")
+        _flatten("", params, merged)
+        found = True
+    if not found:
+        raise ParameterError(
+            f"{path}: no section for node '{node_name}' (found: {', '.join(map(str, data))})"
+        )
+    return merged
+
+
+# --------------------------------------------------------------------------------------------
+# Parameter sets
+# --------------------------------------------------------------------------------------------
+
+T = TypeVar("T", bound="ParameterSet")
+
+
+class ParameterSet:
+    """Base of the validated, frozen parameter sets."""
+
+    NODE_NAME: ClassVar[str] = ""
+    CONFIG_FILE: ClassVar[str] = ""
+
+    @classmethod
+    def specs(cls) -> dict[str, ParamSpec]:
+        """The set's parameter specs, in declaration order."""
+        return _specs_of(cls)
+
+    @classmethod
+    def from_dict(cls: type[T], values: Mapping[str, Any], base: T | None = None) -> T:
+        """Validate ``values`` and build the set.
+
+        Parameters
+        ----------
+        values : mapping
+            Parameter name -> value.  Unknown names are an error.
+        base : ParameterSet, optional
+            Values for names missing from ``values``; without it every name is required.
+        """
+        specs = cls.specs()
+        unknown = sorted(set(values) - set(specs))
+        if unknown:
+            raise ParameterError(
+                f"unknown parameter(s) for {cls.NODE_NAME}: {', '.join(unknown)} "
+                f"(known: {', '.join(specs)})"
+            )
+        checked: dict[str, Any] = {}
+        for name, spec in specs.items():
+            if name in values:
+                checked[name] = spec.check(values[name], cls.NODE_NAME)
+            elif base is not None:
+                checked[name] = getattr(base, name)
+            else:
+                raise ParameterError(
+                    f"missing parameter {cls.NODE_NAME}.{name} "
+                    f"({spec.description}, {spec.describe_range()})"
+                )
+        instance = cls(**checked)
+        instance.check_consistency()
+        return instance
+
+    @classmethod
+    def from_file(cls: type[T], path: str | os.PathLike[str], base: T | None = None) -> T:
+        """Load the set from a ROS parameters file (section ``NODE_NAME``).
+
+        With ``base`` the file may give only some values (an override file).
+        """
+        values = load_parameter_file(path, cls.NODE_NAME)
+        try:
+            return cls.from_dict(values, base=base)
+        except ParameterError as err:
+            raise ParameterError(f"{path}: {err}") from err
+
+    @classmethod
+    def default(cls: type[T]) -> T:
+        """The package's defaults, from ``config/<CONFIG_FILE>``."""
+        return _default_of(cls)  # type: ignore[return-value]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Name -> value, in declaration order."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}  # type: ignore[arg-type]
+
+    def replace(self: T, **changes: Any) -> T:
+        """A validated copy with some values changed."""
+        return type(self).from_dict(changes, base=self)
+
+    def to_ros_yaml(self) -> str:
+        """The set as a ROS 2 parameters file text (``node_name: ros__parameters: ...``)."""
+        return yaml.safe_dump(
+            {self.NODE_NAME: {"ros__parameters": self.to_dict()}}, sort_keys=False
+        )
+
+    def check_consistency(self) -> None:
+        """Cross-parameter checks; raise :class:`ParameterError`."""
+
+
+@cache
+def _specs_of(cls: type) -> dict[str, ParamSpec]:
+    specs = {}
+    for f in dataclasses.fields(cls):
+        meta = f.metadata
+        specs[f.name] = ParamSpec(
+            name=f.name,
+            kind=meta["kind"],
+            unit=meta["unit"],
+            description=meta["description"],
+            minimum=meta["minimum"],
+            maximum=meta["maximum"],
+            choices=meta["choices"],
+        )
+    return specs
+
+
+@cache
+def _default_of(cls: type[ParameterSet]) -> ParameterSet:
+    return cls.from_file(config_dir() / cls.CONFIG_FILE)
+
+
+def _require(condition: bool, message: str) -> None:
+    if not condition:
+        raise ParameterError(message)
+
+
+@dataclass(frozen=True)
+class PlantParameters(ParameterSet):
+    """The simulated press: model (1)-(10) with rod side, load, leakage, relief and sensor."""
+
+    NODE_NAME: ClassVar[str] = "press_plant"
+    CONFIG_FILE: ClassVar[str] = "plant.yaml"
+
+    mass: float = _p("kg", "moving mass of ram and load m", 1.0, 1e6)
+    area_cap: float = _p("m^2", "cap-side piston area A1", 1e-5, 10.0)
+    area_rod: float = _p("m^2", "rod-side piston area A2", 0.0, 10.0)
+    rod_pressure: float = _p("Pa", "rod-side pressure P2 (held constant)", 0.0, 1e8)
+    supply_pressure: float = _p("Pa", "pump discharge pressure Ps", 1e5, 1e8)
+    tank_pressure: float = _p("Pa", "tank pressure Pt (gauge)", 0.0, 1e7)
+    leakage_coefficient: float = _p("m^3/(s Pa)", "internal leakage coefficient Ct", 0.0, 1e-8)
+    bulk_modulus: float = _p("Pa", "oil bulk modulus beta_e", 1e7, 1e10)
+    dead_volume: float = _p("m^3", "cap-side volume V01 at contact (x_p = 0)", 1e-6, 10.0)
+    pump_flow_gain: float = _p("m^3/(s rad)", "pump flow coefficient k_p", 1e-6, 1.0)
+    valve_flow_gain: float = _p(
+        "m^3/(s m sqrt(Pa))", "valve flow gain k_q per metre of spool", 1e-9, 1.0
+    )
+    valve_position_gain: float = _p("m/V", "spool position per volt k_x", 1e-7, 1.0)
+    pump_natural_frequency: float = _p("rad/s", "swashplate natural frequency w_alpha", 0.1, 1e4)
+    pump_damping: float = _p("-", "swashplate damping ratio zeta_alpha", 0.05, 10.0)
+    valve_natural_frequency: float = _p("rad/s", "spool natural frequency w_v", 0.1, 1e5)
+    valve_damping: float = _p("-", "spool damping ratio zeta_v", 0.05, 10.0)
+    swashplate_angle_max: float = _p("rad", "swashplate magnitude limit M in (5)-(6)", 1e-4, 1.0)
+    swashplate_rate_max: float = _p("rad/s", "swashplate rate limit S_R in (5)", 1e-4, 100.0)
+    valve_position_max: float = _p("m", "spool magnitude limit in (8)", 1e-6, 0.1)
+    valve_velocity_max: float = _p("m/s", "spool velocity limit S_R in (8)", 1e-5, 100.0)
+    contact_stiffness: float = _p("N/m", "stiffness of workpiece and frame in contact", 1e3, 1e12)
+    contact_damping: float = _p("N s/m", "damping of the contact", 0.0, 1e9)
+    gravity: float = _p("m/s^2", "acceleration of gravity along x_p (0: horizontal press)", 0, 20)
+    relief_pressure: float = _p("Pa", "cracking pressure of the cap-side relief valve", 1e5, 1e8)
+    relief_flow_gain: float = _p("m^3/(s Pa)", "relief flow per Pa above cracking", 0.0, 1e-6)
+    initial_pressure: float = _p("Pa", "cap-side pressure at start (static equilibrium)", 0, 1e8)
+    pressure_noise_std: float = _p("Pa", "standard deviation of the pressure sensor noise", 0, 1e6)
+    noise_seed: int = _p("-", "seed of the sensor noise generator", 0, 2**31 - 1, kind=int)
+    step_period: float = _p("s", "plant step (control) period Ts", 1e-5, 1.0)
+    substeps: int = _p("-", "RK4 integration substeps per step period", 1, 1000, kind=int)
+
+    def check_consistency(self) -> None:  # noqa: D102
+        _require(
+            self.area_rod < self.area_cap,
+            f"press_plant.area_rod = {self.area_rod:g} must be below area_cap = {self.area_cap:g}",
+        )
+        _require(
+            self.tank_pressure < self.supply_pressure,
+            "press_plant.tank_pressure must be below supply_pressure",
+        )
+        _require(
+            self.tank_pressure <= self.initial_pressure <= self.supply_pressure,
+            f"press_plant.initial_pressure = {self.initial_pressure:g} must lie between "
+            f"tank_pressure and supply_pressure",
+        )
+
+
+@dataclass(frozen=True)
+class ControllerParameters(ParameterSet):
+    """DOB controller, mid-range allocator, nominal model and constraints (Table 2, (24))."""
+
+    NODE_NAME: ClassVar[str] = "pressure_controller"
+    CONFIG_FILE: ClassVar[str] = "controller.yaml"
+
+    Ts: float = _p("s", "control period T_s", 1e-5, 1.0)  # noqa: N815
+    k1: float = _p("1/s", "observer gain k_1 in (12)", 1e-3, 1e6)
+    k2: float = _p("m^3/(s Pa s)", "observer gain k_2 in (12)", 1e-15, 1e-2)
+    c1: float = _p("1/s", "tracking gain c_1 in (16)", 1e-3, 1e5)
+    T_da: float = _p("s", "allocator filter time constant T_da in (17)", 1e-4, 100.0)  # noqa: N815
+    zeta_da: float = _p("-", "allocator filter damping zeta_da in (17)", 0.05, 10.0)
+    area_cap: float = _p("m^2", "nominal cap-side piston area A1", 1e-5, 10.0)
+    bulk_modulus: float = _p("Pa", "nominal bulk modulus beta_e", 1e7, 1e10)
+    dead_volume: float = _p("m^3", "nominal volume V01 at contact", 1e-6, 10.0)
+    pump_flow_gain: float = _p("m^3/(s rad)", "nominal pump flow coefficient k_p", 1e-6, 1.0)
+    valve_flow_gain: float = _p(
+        "m^3/(s V sqrt(Pa))", "nominal valve flow gain k_q k_x (Table 1)", 1e-12, 1e-3
+    )
+    valve_position_gain: float = _p("m/V", "spool position per volt k_x (reads x_v in V)", 1e-7, 1)
+    supply_pressure: float = _p("Pa", "nominal supply pressure Ps", 1e5, 1e8)
+    tank_pressure: float = _p("Pa", "nominal tank pressure Pt", 0.0, 1e7)
+    pressure_margin: float = _p(
+        "Pa", "guard of (22): least pressure drop assumed across the valve", 1.0, 1e7
+    )
+    pump_natural_frequency: float = _p("rad/s", "nominal swashplate w_alpha", 0.1, 1e4)
+    pump_damping: float = _p("-", "nominal swashplate zeta_alpha", 0.05, 10.0)
+    valve_natural_frequency: float = _p("rad/s", "nominal spool w_v", 0.1, 1e5)
+    valve_damping: float = _p("-", "nominal spool zeta_v", 0.05, 10.0)
+    u_alpha_min: float = _p("rad", "swashplate command lower limit in (24)", -1.0, 0.0)
+    u_alpha_max: float = _p("rad", "swashplate command upper limit in (24)", 0.0, 1.0)
+    du_alpha_min: float = _p("rad/s", "swashplate command rate lower limit in (24)", -100.0, 0.0)
+    du_alpha_max: float = _p("rad/s", "swashplate command rate upper limit in (24)", 0.0, 100.0)
+    u_v_min: float = _p("V", "valve command lower limit in (24)", -100.0, 0.0)
+    u_v_max: float = _p("V", "valve command upper limit in (24)", 0.0, 100.0)
+    du_v_min: float = _p("V/s", "valve command rate lower limit in (24)", -1e6, 0.0)
+    du_v_max: float = _p("V/s", "valve command rate upper limit in (24)", 0.0, 1e6)
+
+    def check_consistency(self) -> None:  # noqa: D102
+        for name in ("u_alpha", "du_alpha", "u_v", "du_v"):
+            lo, hi = getattr(self, f"{name}_min"), getattr(self, f"{name}_max")
+            _require(lo < hi, f"pressure_controller.{name}_min must be below {name}_max")
+        _require(
+            self.tank_pressure < self.supply_pressure,
+            "pressure_controller.tank_pressure must be below supply_pressure",
+        )
+
+    @property
+    def limits(self) -> ConstraintLimits:
+        """The constraints (24) as a :class:`ConstraintLimits`."""
+        return ConstraintLimits(
+            u_alpha_min=self.u_alpha_min,
+            u_alpha_max=self.u_alpha_max,
+            du_alpha_min=self.du_alpha_min,
+            du_alpha_max=self.du_alpha_max,
+            u_v_min=self.u_v_min,
+            u_v_max=self.u_v_max,
+            du_v_min=self.du_v_min,
+            du_v_max=self.du_v_max,
+        )
+
+
+@dataclass(frozen=True)
+class GovernorParameters(ParameterSet):
+    """Reference governors (23)-(27) and their baseline filter."""
+
+    NODE_NAME: ClassVar[str] = "reference_governor"
+    CONFIG_FILE: ClassVar[str] = "governor.yaml"
+
+    mode: str = _p("-", "governor: smooth (26)-(27), nominal (23)-(25), lowpass or none",
+                   kind=str, choices=GOVERNOR_MODES)
+    prediction_horizon: float = _p("s", "prediction horizon T_p", 1e-4, 10.0)
+    lowpass_time_constant: float = _p("s", "setpoint filter time constant", 1e-4, 100.0)
+    feedback_gain: float = _p("1/s", "rate limiter feedback gain K_f in (26)", 1e-3, 1e4)
+    rate_bound: float = _p("Pa/s", "rate limiter bound M_f in (27)", 1.0, 1e10)
+    bisection_iterations: int = _p("-", "halvings of alpha_k after alpha_k = 1 fails", 0, 50,
+                                   kind=int)
+    load_stiffness: float = _p(
+        "N/m", "prediction: stiffness of the quasi-static piston (1e15: rigid)", 1e3, 1e15
+    )
+    prediction_disturbance: str = _p(
+        "-", "disturbance of the predicted plant: zero, observer (d_hat held) or flow_balance",
+        kind=str, choices=PREDICTION_DISTURBANCES)
+    setpoint_min: float = _p("Pa", "lowest accepted setpoint (lower ones are clamped)", 0, 1e8)
+    setpoint_max: float = _p("Pa", "highest accepted setpoint (higher ones are clamped)", 0, 1e8)
+
+    def check_consistency(self) -> None:  # noqa: D102
+        _require(
+            self.setpoint_min < self.setpoint_max,
+            "reference_governor.setpoint_min must be below setpoint_max",
+        )
+
+
+@dataclass(frozen=True)
+class ProfileParameters(ParameterSet):
+    """The setpoint profile publisher."""
+
+    NODE_NAME: ClassVar[str] = "pressure_profile"
+    CONFIG_FILE: ClassVar[str] = "profile.yaml"
+
+    case: str = _p("-", "built-in profile name (config/profiles/<case>.yaml) or 'file'", kind=str)
+    profile_file: str = _p("-", "profile YAML file used when case is 'file'", kind=str)
+
+
+PLANT_SPECS = PlantParameters.specs()
+CONTROLLER_SPECS = ControllerParameters.specs()
+GOVERNOR_SPECS = GovernorParameters.specs()
+PROFILE_SPECS = ProfileParameters.specs()
+
+
+def check_compatible(plant: PlantParameters, controller: ControllerParameters) -> None:
+    """Raise :class:`ParameterError` if plant and controller disagree on the control period."""
+    if not math.isclose(plant.step_period, controller.Ts, rel_tol=1e-9):
+        raise ParameterError(
+            f"press_plant.step_period = {plant.step_period:g} s differs from "
+            f"pressure_controller.Ts = {controller.Ts:g} s"
+        )

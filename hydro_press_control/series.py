@@ -1,0 +1,66 @@
+"""The time series of one closed-loop run, as the simulator makes it and the analysis reads it.
+
+A :class:`RunSeries` is the common currency between the offline simulator, the bag reader, the
+metrics and the plots: every array has one sample per control step ``k`` at time ``t[k]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ConstraintLimits:
+    """The actuator constraints (24)-(25).
+
+    Magnitudes of the commands: u_alpha [rad], u_v [V]; rates [rad/s], [V/s].  A rate
+    constraint on a step is ``du_min * Ts <= u(k) - u(k-1) <= du_max * Ts``.
+    """
+
+    u_alpha_min: float
+    u_alpha_max: float
+    du_alpha_min: float
+    du_alpha_max: float
+    u_v_min: float
+    u_v_max: float
+    du_v_min: float
+    du_v_max: float
+
+
+@dataclass
+class RunSeries:
+    """One run sampled at the control period ``ts``.
+
+    Pressures in Pa (gauge), positions in m / rad, commands in rad and V, flows in m^3/s.
+    Optional signals are ``None`` when the run did not produce them (a bag without them).
+    """
+
+    ts: float
+    t: np.ndarray
+    setpoint: np.ndarray
+    reference: np.ndarray
+    pressure: np.ndarray
+    u_alpha: np.ndarray
+    u_v: np.ndarray
+    limits: ConstraintLimits
+    label: str = ""
+    piston_position: np.ndarray | None = None
+    piston_velocity: np.ndarray | None = None
+    swashplate_angle: np.ndarray | None = None
+    swashplate_rate: np.ndarray | None = None
+    valve_position: np.ndarray | None = None
+    valve_velocity: np.ndarray | None = None
+    q_in: np.ndarray | None = None
+    q_pump: np.ndarray | None = None
+    q_valve: np.ndarray | None = None
+    alpha_k: np.ndarray | None = None
+    filtered_setpoint: np.ndarray | None = None
+    violation_foreseen: np.ndarray | None = None
+    hold_infeasible: np.ndarray | None = None
+    iterations: np.ndarray | None = None
+    governor_compute_s: np.ndarray | None = None
+    late_commands: int | None = None
+    #: Free-form provenance: parameter sets, profile, governor mode, source of the limits.
+    metadata: dict = field(default_factory=dict)
