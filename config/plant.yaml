@@ -27,7 +27,7 @@ press_plant:
     contact_damping: 7.5e+4        # N s/m, not in the paper: a lightly damped ~100 Hz ram/oil/die mode
     gravity: 9.81                 # m/s^2, vertical down-stroke press: the ram weight presses too
     relief_pressure: 2.1e+7        # Pa, not in the paper: relief cracks just above Ps
-    relief_flow_gain: 1.0e-10     # m^3/(s Pa): full pump flow passes at ~6.6 bar over cracking
+    relief_flow_gain: 1.0e-9      # m^3/(s Pa): the full pump flow passes at 6.6 bar over cracking
     initial_pressure: 1.0e+6       # Pa, both case studies start at 10 bar
     pressure_noise_std: 0.0       # Pa, noise-free as in the paper; e.g. 2e+4 for a 0.2 bar sensor
     noise_seed: 0                 # -, seed of the sensor noise

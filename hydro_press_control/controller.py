@@ -1,6 +1,6 @@
 """DOB pressure controller with mid-range allocation: the paper's (12), (16), (17), (21), (22).
 
-The per-step computation is one numba kernel, :func:`controller_step`, which the node-facing
+The per-step computation is one numba kernel, :func:`controller_law`, which the node-facing
 :class:`PressureController` calls and which the reference governor's prediction replicates
 exactly by calling it too.
 """
@@ -41,8 +41,10 @@ CONTROLLER_STATE_SIZE = len(CONTROLLER_STATE_NAMES)
     CP_B2,
     CP_A1F,
     CP_A2F,
-) = range(17)
-CONTROLLER_PARAMETER_SIZE = 17
+    CP_INV_TS,
+    CP_INV_KP,
+) = range(19)
+CONTROLLER_PARAMETER_SIZE = 19
 
 
 def allocator_coefficients(t_da: float, zeta_da: float, ts: float) -> tuple[float, ...]:
@@ -82,6 +84,8 @@ def controller_parameter_array(p: ControllerParameters) -> np.ndarray:
     arr[CP_MARGIN] = p.pressure_margin
     b0, b1, b2, a1, a2 = allocator_coefficients(p.T_da, p.zeta_da, p.Ts)
     arr[CP_B0], arr[CP_B1], arr[CP_B2], arr[CP_A1F], arr[CP_A2F] = b0, b1, b2, a1, a2
+    arr[CP_INV_TS] = 1.0 / p.Ts
+    arr[CP_INV_KP] = 1.0 / p.pump_flow_gain
     return arr
 
 
@@ -104,20 +108,28 @@ def valve_inversion(q_valve: float, pressure: float, flow_gain: float, supply_pr
 
 
 @njit
-def controller_step(
-    cs: np.ndarray,
+def controller_law(
+    x_hat: float,
+    d_hat: float,
+    z1: float,
+    z2: float,
+    reference_prev: float,
     pressure: float,
     piston_position: float,
     piston_velocity: float,
     reference: float,
     cp: np.ndarray,
-) -> tuple[float, float, float, float, float]:
-    """One control period: flow law, allocation, commands; then the observer update.
+) -> tuple[float, float, float, float, float, float, float, float, float]:
+    """One control period as a pure function: commands, flows and the next state.
 
     Parameters
     ----------
-    cs : ndarray
-        Controller state (``CS_*`` layout), updated in place to the state for the next step.
+    x_hat, d_hat : float
+        Observer state: pressure estimate [Pa] and disturbance estimate [m^3/s].
+    z1, z2 : float
+        Allocator filter state [m^3/s].
+    reference_prev : float
+        x_d^rev(k-1) [Pa].
     pressure : float
         Measured load pressure x = P1 [Pa].
     piston_position, piston_velocity : float
@@ -130,7 +142,8 @@ def controller_step(
     Returns
     -------
     tuple of float
-        ``(u_alpha [rad], u_v [V], Q_in,d, Q_p,d, Q_v,d [m^3/s])``.
+        ``(u_alpha [rad], u_v [V], Q_in,d, Q_p,d, Q_v,d [m^3/s], x_hat, d_hat, z1, z2)``, the
+        last four for step k+1.
 
     Notes
     -----
@@ -145,23 +158,45 @@ def controller_step(
     """
     ts = cp[CP_TS]
     h = capacitance(piston_position, cp[CP_BETA], cp[CP_A1], cp[CP_V01])
-    reference_rate = (reference - cs[CS_REF_PREV]) / ts
-    d_hat = cs[CS_D_HAT]
+    reference_rate = (reference - reference_prev) * cp[CP_INV_TS]
     q_in = (cp[CP_A1] * piston_velocity - d_hat
             + (reference_rate - cp[CP_C1] * (pressure - reference)) / h)
-    q_pump = cp[CP_B0] * q_in + cs[CS_Z1]
-    cs[CS_Z1] = cp[CP_B1] * q_in - cp[CP_A1F] * q_pump + cs[CS_Z2]
-    cs[CS_Z2] = cp[CP_B2] * q_in - cp[CP_A2F] * q_pump
+    q_pump = cp[CP_B0] * q_in + z1
+    z1_next = cp[CP_B1] * q_in - cp[CP_A1F] * q_pump + z2
+    z2_next = cp[CP_B2] * q_in - cp[CP_A2F] * q_pump
     q_valve = q_in - q_pump
-    u_alpha = q_pump / cp[CP_KP]
+    u_alpha = q_pump * cp[CP_INV_KP]
     u_v = valve_inversion(q_valve, pressure, cp[CP_KQKX], cp[CP_PS], cp[CP_PT], cp[CP_MARGIN])
-    error = pressure - cs[CS_X_HAT]
-    cs[CS_X_HAT] += ts * (h * (q_in - cp[CP_A1] * piston_velocity + d_hat) + cp[CP_K1] * error)
-    cs[CS_D_HAT] = d_hat + ts * cp[CP_K2] * error
-    cs[CS_U_ALPHA_PREV] = u_alpha
-    cs[CS_U_V_PREV] = u_v
+    error = pressure - x_hat
+    x_hat_next = x_hat + ts * (h * (q_in - cp[CP_A1] * piston_velocity + d_hat)
+                               + cp[CP_K1] * error)
+    d_hat_next = d_hat + ts * cp[CP_K2] * error
+    return u_alpha, u_v, q_in, q_pump, q_valve, x_hat_next, d_hat_next, z1_next, z2_next
+
+
+@njit
+def controller_step(
+    cs: np.ndarray,
+    pressure: float,
+    piston_position: float,
+    piston_velocity: float,
+    reference: float,
+    cp: np.ndarray,
+) -> tuple[float, float, float, float, float]:
+    """:func:`controller_law` on the state array ``cs`` (``CS_*`` layout), updated in place.
+
+    Returns ``(u_alpha [rad], u_v [V], Q_in,d, Q_p,d, Q_v,d [m^3/s])``.
+    """
+    out = controller_law(cs[CS_X_HAT], cs[CS_D_HAT], cs[CS_Z1], cs[CS_Z2], cs[CS_REF_PREV],
+                         pressure, piston_position, piston_velocity, reference, cp)
+    cs[CS_X_HAT] = out[5]
+    cs[CS_D_HAT] = out[6]
+    cs[CS_Z1] = out[7]
+    cs[CS_Z2] = out[8]
+    cs[CS_U_ALPHA_PREV] = out[0]
+    cs[CS_U_V_PREV] = out[1]
     cs[CS_REF_PREV] = reference
-    return u_alpha, u_v, q_in, q_pump, q_valve
+    return out[0], out[1], out[2], out[3], out[4]
 
 
 class ControllerOutput(NamedTuple):

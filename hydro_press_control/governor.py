@@ -2,7 +2,7 @@
 
 The nominal and smooth governors choose alpha_k in (23) by bisection, each candidate checked by a
 prediction over the horizon T_p: the reduced model (11) with the quasi-static piston, the
-controller replicated exactly (:func:`controller.controller_step`, i.e. (12), (16), (17), (21),
+controller replicated exactly (:func:`controller.controller_law`, i.e. (12), (16), (17), (21),
 (22)) and the actuator models (5), (8) with their saturations, from the true current state of the
 plant and the controller, the reference held at the candidate over ``[k Ts, k Ts + T_p]``.
 
@@ -37,7 +37,11 @@ from hydro_press_control.controller import (
     CS_U_ALPHA_PREV,
     CS_U_V_PREV,
     controller_parameter_array,
-    controller_step,
+    CS_REF_PREV,
+    CS_X_HAT,
+    CS_Z1,
+    CS_Z2,
+    controller_law,
 )
 from hydro_press_control.model import (
     actuator_acceleration,
@@ -133,7 +137,6 @@ def _prediction_derivatives(p: float, alpha: float, alpha_rate: float, spool: fl
 def prediction_is_feasible(
     reference: float,
     cs0: np.ndarray,
-    cs: np.ndarray,
     pressure: float,
     piston_position: float,
     piston_velocity: float,
@@ -151,10 +154,8 @@ def prediction_is_feasible(
     step's real command), the commands are checked against (24)-(25), and the prediction model
     is advanced by one RK4 step of Ts with the commands held.  Returns at the first violation.
 
-    ``cs`` is scratch space of the controller state's size; ``cs0`` is not modified.
+    ``cs0`` (the controller state, ``CS_*`` layout) is not modified.
     """
-    for i in range(cs0.shape[0]):
-        cs[i] = cs0[i]
     ts = gp[GP_TS]
     n_steps = int(gp[GP_STEPS])
     ua_lo, ua_hi = gp[GP_UA_MIN], gp[GP_UA_MAX]
@@ -180,10 +181,13 @@ def prediction_is_feasible(
     u_v_prev = cs0[CS_U_V_PREV]
     p, al, dal, xv, dxv = pressure, alpha, alpha_rate, spool_volts, spool_rate_volts
     vp = piston_velocity
+    x_hat, d_hat, z1, z2 = cs0[CS_X_HAT], cs0[CS_D_HAT], cs0[CS_Z1], cs0[CS_Z2]
+    reference_prev = cs0[CS_REF_PREV]
     for _ in range(n_steps):
-        out = controller_step(cs, p, piston_position, vp, reference, cp)
-        u_alpha = out[0]
-        u_v = out[1]
+        (u_alpha, u_v, _q_in, _q_pump, _q_valve, x_hat, d_hat, z1,
+         z2) = controller_law(x_hat, d_hat, z1, z2, reference_prev, p, piston_position, vp,
+                              reference, cp)
+        reference_prev = reference
         du_alpha = u_alpha - u_alpha_prev
         du_v = u_v - u_v_prev
         if (u_alpha > ua_hi + slack_a or u_alpha < ua_lo - slack_a
@@ -221,7 +225,6 @@ def bisect_alpha(
     target: float,
     previous: float,
     cs0: np.ndarray,
-    cs: np.ndarray,
     pressure: float,
     piston_position: float,
     piston_velocity: float,
@@ -253,7 +256,7 @@ def bisect_alpha(
         total += cs0[i]
     if not math.isfinite(total):
         return 0.0, 0, True, True
-    if prediction_is_feasible(target, cs0, cs, pressure, piston_position, piston_velocity,
+    if prediction_is_feasible(target, cs0, pressure, piston_position, piston_velocity,
                               alpha, alpha_rate, spool_volts, spool_rate_volts, cp, gp):
         return 1.0, 1, False, False
     if target == previous:  # every alpha_k gives the same reference: holding is infeasible
@@ -263,7 +266,7 @@ def bisect_alpha(
     for _ in range(iterations):
         mid = 0.5 * (lo + hi)
         runs += 1
-        if prediction_is_feasible(previous + mid * (target - previous), cs0, cs, pressure,
+        if prediction_is_feasible(previous + mid * (target - previous), cs0, pressure,
                                   piston_position, piston_velocity, alpha, alpha_rate,
                                   spool_volts, spool_rate_volts, cp, gp):
             lo = mid
@@ -273,7 +276,7 @@ def bisect_alpha(
     if lo == 0.0:
         runs += 1
         hold_infeasible = not prediction_is_feasible(
-            previous, cs0, cs, pressure, piston_position, piston_velocity, alpha, alpha_rate,
+            previous, cs0, pressure, piston_position, piston_velocity, alpha, alpha_rate,
             spool_volts, spool_rate_volts, cp, gp)
     return lo, runs, True, hold_infeasible
 
@@ -341,7 +344,6 @@ class ReferenceGovernor:
 
     def __init__(self, params: GovernorParameters, controller_params: ControllerParameters,
                  mode: str | None = None) -> None:
-        self._cs = np.zeros(CONTROLLER_STATE_SIZE)
         self._mode = params.mode
         self._configure(params, controller_params)
         self.reset(0.0)
@@ -442,7 +444,7 @@ class ReferenceGovernor:
             kx = self._kx
             # a non-finite measurement or state holds the last admissible reference (alpha = 0)
             alpha, runs, foreseen, hold_infeasible = bisect_alpha(
-                self._filtered, previous, controller_state, self._cs,
+                self._filtered, previous, controller_state,
                 measurement.pressure, measurement.piston_position, measurement.piston_velocity,
                 measurement.swashplate_angle, measurement.swashplate_rate,
                 measurement.valve_position / kx, measurement.valve_velocity / kx, self._cp,
@@ -452,6 +454,20 @@ class ReferenceGovernor:
         self._reference = reference
         return GovernorOutput(reference, alpha, self._filtered, foreseen, hold_infeasible, runs,
                               time.perf_counter() - start, rejected, clamped)
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the governor's and controller's kernels now.
+
+    The first call of a numba kernel compiles it; calling this at start-up keeps that time out
+    of the first control step.
+    """
+    controller = ControllerParameters.default()
+    governor = ReferenceGovernor(GovernorParameters.default(), controller, mode="nominal")
+    state = np.zeros(CONTROLLER_STATE_SIZE)
+    state[0] = state[6] = 1e6
+    governor.reset(1e6)
+    governor.step(1.1e6, Measurement(1e6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), state)
 
 
 def make_governor(params: GovernorParameters, controller_params: ControllerParameters,

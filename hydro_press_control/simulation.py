@@ -12,19 +12,23 @@ from collections.abc import Callable
 
 import numpy as np
 
-from hydro_press_control.controller import PressureController
-from hydro_press_control.governor import make_governor
+from hydro_press_control.controller import ControllerOutput, PressureController
+from hydro_press_control.governor import GovernorOutput, make_governor, warm_up
 from hydro_press_control.parameters import (
     ControllerParameters,
     GovernorParameters,
     PlantParameters,
     check_compatible,
 )
-from hydro_press_control.plant import PressPlant
+from hydro_press_control.plant import Measurement, PressPlant
 from hydro_press_control.profiles import SetpointProfile
 from hydro_press_control.series import RunSeries
 
 ProgressCallback = Callable[[int, int], None]
+
+_MEASUREMENT = Measurement._fields
+_GOVERNOR = GovernorOutput._fields
+_CONTROLLER = ControllerOutput._fields
 
 
 def simulate(
@@ -71,44 +75,26 @@ def simulate(
 
     t = np.arange(n) * ts
     setpoint = profile.values(t)
-    names = ("reference", "pressure", "u_alpha", "u_v", "piston_position", "piston_velocity",
-             "swashplate_angle", "swashplate_rate", "valve_position", "valve_velocity", "q_in",
-             "q_pump", "q_valve", "alpha_k", "filtered_setpoint", "governor_compute_s")
-    rec = {name: np.empty(n) for name in names}
-    foreseen = np.zeros(n, dtype=bool)
-    hold_infeasible = np.zeros(n, dtype=bool)
-    iterations = np.zeros(n, dtype=np.int64)
+    # one row per step: the Measurement, the GovernorOutput, the ControllerOutput, in field order
+    rows: list[tuple[float, ...]] = []
+    record = rows.append
+    setpoints = setpoint.tolist()
 
+    warm_up()  # compile outside the timed loop
     wall_start = time.perf_counter()
     for k in range(n):
         m = plant.measurement()
-        g = governor.step(setpoint[k], m, controller.state)
+        g = governor.step(setpoints[k], m, controller.state)
         out = controller.step(m, g.reference)
-        rec["reference"][k] = g.reference
-        rec["pressure"][k] = m.pressure
-        rec["u_alpha"][k] = out.u_alpha
-        rec["u_v"][k] = out.u_v
-        rec["piston_position"][k] = m.piston_position
-        rec["piston_velocity"][k] = m.piston_velocity
-        rec["swashplate_angle"][k] = m.swashplate_angle
-        rec["swashplate_rate"][k] = m.swashplate_rate
-        rec["valve_position"][k] = m.valve_position
-        rec["valve_velocity"][k] = m.valve_velocity
-        rec["q_in"][k] = out.q_in
-        rec["q_pump"][k] = out.q_pump
-        rec["q_valve"][k] = out.q_valve
-        rec["alpha_k"][k] = g.alpha
-        rec["filtered_setpoint"][k] = g.filtered_setpoint
-        rec["governor_compute_s"][k] = g.compute_time_s
-        foreseen[k] = g.violation_foreseen
-        hold_infeasible[k] = g.hold_infeasible
-        iterations[k] = g.iterations
+        record((*m, *g, *out))
         plant.step(out.u_alpha, out.u_v)
         if progress is not None and k % 100 == 0:
             progress(k, n)
     wall_s = time.perf_counter() - wall_start
     if progress is not None:
         progress(n, n)
+    table = np.array(rows, dtype=np.float64)
+    col = dict(zip(_MEASUREMENT + _GOVERNOR + _CONTROLLER, table.T, strict=True))
 
     return RunSeries(
         ts=ts,
@@ -116,9 +102,25 @@ def simulate(
         setpoint=setpoint,
         limits=controller_params.limits,
         label=governor.mode,
-        violation_foreseen=foreseen,
-        hold_infeasible=hold_infeasible,
-        iterations=iterations,
+        reference=col["reference"],
+        pressure=col["pressure"],
+        u_alpha=col["u_alpha"],
+        u_v=col["u_v"],
+        piston_position=col["piston_position"],
+        piston_velocity=col["piston_velocity"],
+        swashplate_angle=col["swashplate_angle"],
+        swashplate_rate=col["swashplate_rate"],
+        valve_position=col["valve_position"],
+        valve_velocity=col["valve_velocity"],
+        q_in=col["q_in"],
+        q_pump=col["q_pump"],
+        q_valve=col["q_valve"],
+        alpha_k=col["alpha"],
+        filtered_setpoint=col["filtered_setpoint"],
+        governor_compute_s=col["compute_time_s"],
+        violation_foreseen=col["violation_foreseen"].astype(bool),
+        hold_infeasible=col["hold_infeasible"].astype(bool),
+        iterations=col["iterations"].astype(np.int64),
         metadata={
             "source": "offline simulator",
             "governor_mode": governor.mode,
@@ -130,6 +132,7 @@ def simulate(
             },
             "limits_source": "controller parameters of the run",
             "wall_s": wall_s,
+            "setpoints_rejected": int(col["setpoint_rejected"].sum()),
+            "setpoints_clamped": int(col["setpoint_clamped"].sum()),
         },
-        **rec,
     )

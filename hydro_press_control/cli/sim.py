@@ -1,0 +1,204 @@
+"""``hydro-press-sim``: the offline closed loop (no ROS), its metrics, plots and bags.
+
+Examples
+--------
+::
+
+    hydro-press-sim --case violent --governor smooth --json
+    hydro-press-sim --case mild --governor all --plot mild.png
+    hydro-press-sim --profile my_profile.yaml --params my_plant.yaml --bag runs/smooth
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, TextIO
+
+from hydro_press_control.parameters import (
+    GOVERNOR_MODES,
+    ControllerParameters,
+    GovernorParameters,
+    ParameterError,
+    PlantParameters,
+    read_yaml,
+)
+from hydro_press_control.profiles import ProfileError, builtin_profiles, load_profile
+from hydro_press_control.series import RunSeries
+from hydro_press_control.simulation import simulate
+
+
+class ProgressBar:
+    """A one-line progress bar on a terminal, shown only once a run takes more than a moment."""
+
+    def __init__(self, label: str, stream: TextIO = sys.stderr, delay_s: float = 0.5) -> None:
+        self.label = label
+        self.stream = stream
+        self.start = time.perf_counter()
+        self.delay_s = delay_s
+        self.shown = False
+
+    def __call__(self, done: int, total: int) -> None:
+        """Report ``done`` of ``total`` steps."""
+        if not self.stream.isatty() or time.perf_counter() - self.start < self.delay_s:
+            return
+        width = 30
+        filled = int(width * done / max(total, 1))
+        self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] "
+                          f"{100 * done / max(total, 1):3.0f}%")
+        self.stream.flush()
+        self.shown = True
+        if done >= total:
+            self.stream.write("\n")
+
+
+def load_parameter_sets(path: str | None) -> tuple[PlantParameters, ControllerParameters,
+                                                   GovernorParameters]:
+    """Package defaults, overridden by the sections of ``path`` (any of the three node names)."""
+    plant, controller, governor = (PlantParameters.default(), ControllerParameters.default(),
+                                   GovernorParameters.default())
+    if path is None:
+        return plant, controller, governor
+    data = read_yaml(path)
+    if not isinstance(data, dict):
+        raise ParameterError(f"{path}: expected a ROS parameters file (node_name: "
+                             "ros__parameters: ...)")
+    found = False
+    sets: list[Any] = [plant, controller, governor]
+    for i, cls in enumerate((PlantParameters, ControllerParameters, GovernorParameters)):
+        if cls.NODE_NAME in data or f"/{cls.NODE_NAME}" in data:
+            sets[i] = cls.from_file(path, base=sets[i])
+            found = True
+    if not found:
+        raise ParameterError(f"{path}: no section for press_plant, pressure_controller or "
+                             "reference_governor")
+    return sets[0], sets[1], sets[2]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line interface."""
+    parser = argparse.ArgumentParser(
+        prog="hydro-press-sim",
+        description="Run a closed-loop case study offline (plant, DOB controller, reference "
+                    "governor; no ROS) and print its metrics.")
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument("--case", default="violent",
+                        help="built-in setpoint profile: mild (10->30 bar), violent (10->70 bar) "
+                             "or another file in config/profiles (default: violent)")
+    source.add_argument("--profile", metavar="FILE", help="a setpoint profile YAML file")
+    parser.add_argument("--governor", default="smooth",
+                        help=f"{', '.join(GOVERNOR_MODES)}, a comma-separated list, or 'all' "
+                             "(default: smooth)")
+    parser.add_argument("--params", metavar="FILE",
+                        help="ROS parameters file overriding the defaults (sections press_plant, "
+                             "pressure_controller, reference_governor)")
+    parser.add_argument("--json", action="store_true",
+                        help="print the metrics as JSON: one object for one governor, an object "
+                             "keyed by governor mode for several")
+    parser.add_argument("--plot", metavar="FILE.png", help="write an overview figure")
+    parser.add_argument("--bag", metavar="DIR",
+                        help="write each run as a rosbag2 bag (DIR, or DIR/<mode> for several)")
+    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap",
+                        help="bag storage format (default: mcap)")
+    return parser
+
+
+def _modes(text: str) -> list[str]:
+    modes = list(GOVERNOR_MODES) if text == "all" else [m.strip() for m in text.split(",")]
+    bad = [m for m in modes if m not in GOVERNOR_MODES]
+    if bad or not modes:
+        raise ParameterError(f"--governor {text!r}: unknown mode(s) {', '.join(bad)}; "
+                             f"use {', '.join(GOVERNOR_MODES)} or all")
+    return modes
+
+
+def format_table(results: dict[str, dict[str, Any]]) -> str:
+    """A plain-text comparison table of metrics keyed by run label."""
+    def num(value: Any, fmt: str) -> str:
+        return "-" if value is None else format(value, fmt)
+
+    header = (f"{'governor':<9} {'rise s':>7} {'settle s':>8} {'OS %':>6} {'IAE bar s':>9} "
+              f"{'IAEref':>7} {'SSE bar':>8} {'u_a':>9} {'du_a':>12} {'u_v':>9} {'du_v':>12} "
+              f"{'TV bar':>7} {'plat':>4} {'gov ms med/p99/max':>20}")
+    lines = [header, "-" * len(header)]
+    for label, m in results.items():
+        v = m["violations"]
+
+        def viol(key: str) -> str:
+            return f"{v[key]['count']}/{v[key]['max_ratio']:.2f}"
+
+        g = m.get("governor_step_ms") or {}
+        gov = ("-" if not g else
+               f"{num(g.get('median'), '.3f')}/{num(g.get('p99'), '.3f')}/"
+               f"{num(g.get('max'), '.2f')}")
+        lines.append(
+            f"{label:<9} {num(m['rise_time_s'], '7.3f')} {num(m['settling_time_s'], '8.3f')} "
+            f"{num(m['overshoot_pct'], '6.2f')} {num(m['iae_bar_s'], '9.3f')} "
+            f"{num(m['iae_reference_bar_s'], '7.3f')} {num(m['steady_state_error_bar'], '8.3f')} "
+            f"{viol('u_alpha'):>9} {viol('du_alpha'):>12} {viol('u_v'):>9} {viol('du_v'):>12} "
+            f"{num(m['reference_total_variation_bar'], '7.2f')} "
+            f"{m['reference_intermediate_steps']:>4} {gov:>20}")
+    lines.append("violations: steps over the limit / worst |value|/limit; plat: plateaus of "
+                 "the revised reference; times from the setpoint step")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
+    from hydro_press_control.metrics import compute_metrics
+
+    profile = load_profile(args.profile) if args.profile else load_profile(args.case)
+    plant, controller, governor = load_parameter_sets(args.params)
+    modes = _modes(args.governor)
+    runs: dict[str, RunSeries] = {}
+    results: dict[str, dict[str, Any]] = {}
+    for mode in modes:
+        bar = ProgressBar(f"{profile.name} / {mode}")
+        series = simulate(profile, plant, controller, governor, mode=mode, progress=bar)
+        runs[mode] = series
+        results[mode] = compute_metrics(series, wall_s=series.metadata["wall_s"])
+        if args.bag:
+            from hydro_press_control.bag.run_writer import write_run_bag
+
+            target = Path(args.bag) if len(modes) == 1 else Path(args.bag) / mode
+            write_run_bag(series, target, storage=args.storage)
+            print(f"wrote {target}", file=sys.stderr)
+    if args.plot:
+        from hydro_press_control.plots import plot_overview
+
+        plot_overview(list(runs.values()), args.plot, title=f"{profile.name}: "
+                      f"{profile.description}")
+        print(f"wrote {args.plot}", file=sys.stderr)
+    if args.json:
+        payload = results[modes[0]] if len(modes) == 1 else results
+        json.dump(payload, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        print(f"case {profile.name}: {profile.description}")
+        print(format_table(results))
+        for mode in modes:
+            m = results[mode]
+            print(f"{mode}: {m['sim_s']:.2f} s simulated in {m['wall_s']:.2f} s wall "
+                  f"({m['sim_s'] / m['wall_s']:.0f}x real time)")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``hydro-press-sim``."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return run(args)
+    except (ParameterError, ProfileError) as err:
+        print(f"hydro-press-sim: error: {err}", file=sys.stderr)
+        if "unknown profile" in str(err):
+            print(f"built-in profiles: {', '.join(builtin_profiles())}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

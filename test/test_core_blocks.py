@@ -1,0 +1,248 @@
+"""The model blocks one by one: actuators (5)-(8), flow (3), allocator (17), inversion (22), DOB (12)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hydro_press_control import model
+from hydro_press_control.controller import (
+    CS_D_HAT,
+    PressureController,
+    allocator_coefficients,
+    valve_inversion,
+)
+from hydro_press_control.parameters import ControllerParameters, PlantParameters
+from hydro_press_control.plant import Measurement, PressPlant
+
+
+def simulate_actuator(command: float, omega: float, zeta: float, lo: float, hi: float,
+                      rate: float, t_end: float, dt: float = 1e-4) -> tuple[np.ndarray, ...]:
+    """RK4 of the actuator block alone, from rest, for a step command."""
+    bw, vg = model.actuator_gains(omega, zeta)
+    n = int(round(t_end / dt))
+    pos, vel = 0.0, 0.0
+    t = np.arange(n + 1) * dt
+    positions, velocities = [pos], [vel]
+
+    def f(p: float, v: float) -> tuple[float, float]:
+        return v, model.actuator_acceleration(p, v, command, bw, vg, lo, hi, -rate, rate)
+
+    for _ in range(n):
+        k1 = f(pos, vel)
+        k2 = f(pos + 0.5 * dt * k1[0], vel + 0.5 * dt * k1[1])
+        k3 = f(pos + 0.5 * dt * k2[0], vel + 0.5 * dt * k2[1])
+        k4 = f(pos + dt * k3[0], vel + dt * k3[1])
+        pos += dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        vel += dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        positions.append(pos)
+        velocities.append(vel)
+    return t, np.array(positions), np.array(velocities)
+
+
+@pytest.mark.parametrize("omega,zeta", [(25.0, 1.0), (200.0, 1.0), (200.0, 0.5)])
+def test_actuator_linear_region_matches_transfer_function_7(omega: float, zeta: float) -> None:
+    # small step: the velocity demand omega/(2 zeta) u stays well inside the rate limit
+    u = 1e-3
+    t, pos, _ = simulate_actuator(u, omega, zeta, -1.0, 1.0, 10.0, 8.0 / omega, dt=0.02 / omega)
+    if zeta == 1.0:
+        expected = u * (1.0 - (1.0 + omega * t) * np.exp(-omega * t))
+    else:
+        wd = omega * math.sqrt(1 - zeta**2)
+        phi = math.acos(zeta)
+        expected = u * (1 - np.exp(-zeta * omega * t) / math.sqrt(1 - zeta**2)
+                        * np.sin(wd * t + phi))
+    assert np.max(np.abs(pos - expected)) < 1e-6 * u
+
+
+def test_actuator_respects_magnitude_and_rate_limits_outside_linear_region() -> None:
+    # the pump: a huge command saturates at 0.1 rad, moving no faster than 0.35 rad/s
+    t, pos, vel = simulate_actuator(5.0, 25.0, 1.0, -0.1, 0.1, 0.35, 1.5, dt=1e-4)
+    assert np.max(vel) <= 0.35 + 1e-9
+    assert np.max(vel) > 0.34  # the rate limit binds
+    assert pos[-1] == pytest.approx(0.1, abs=1e-4)
+    assert np.max(pos) <= 0.1 + 1e-6
+    # rate-limited: it takes at least 0.1 / 0.35 s to get there
+    assert t[np.argmax(pos >= 0.099)] >= 0.1 / 0.35
+
+
+def test_valve_flow_and_inversion_round_trip_3_22() -> None:
+    c = ControllerParameters.default()
+    for pressure in (1e5, 3e6, 7e6, 1.5e7, 1.95e7):
+        for q in (-6e-4, -1e-5, 0.0, 2e-6, 3e-4):
+            u_v = valve_inversion(q, pressure, c.valve_flow_gain, c.supply_pressure,
+                                  c.tank_pressure, c.pressure_margin)
+            back = model.valve_flow(pressure, u_v, c.valve_flow_gain, c.supply_pressure,
+                                    c.tank_pressure)
+            assert back == pytest.approx(q, rel=1e-12, abs=1e-18)
+
+
+def test_valve_inversion_is_guarded_near_supply_and_tank_pressure() -> None:
+    c = ControllerParameters.default()
+    bound = 1e-4 / (c.valve_flow_gain * math.sqrt(c.pressure_margin))
+    for pressure, q in ((c.supply_pressure, 1e-4), (c.supply_pressure + 1e6, 1e-4),
+                        (c.tank_pressure, -1e-4), (c.tank_pressure - 1e5, -1e-4)):
+        u_v = valve_inversion(q, pressure, c.valve_flow_gain, c.supply_pressure,
+                              c.tank_pressure, c.pressure_margin)
+        assert math.isfinite(u_v)
+        assert abs(u_v) == pytest.approx(bound)
+
+
+def test_reversed_pressure_drop_reverses_valve_flow() -> None:
+    # P1 above Ps with the valve open to supply: oil flows back, no NaN
+    q = model.valve_flow(2.1e7, 1e-3, 1.782e-4, 2.0e7, 0.0)
+    assert q < 0.0 and math.isfinite(q)
+
+
+def allocator_response(coeffs: tuple[float, ...], omega: float, ts: float) -> complex:
+    b0, b1, b2, a1, a2 = coeffs
+    z = np.exp(1j * omega * ts)
+    return (b0 + b1 / z + b2 / z**2) / (1 + a1 / z + a2 / z**2)
+
+
+def test_discrete_allocator_pair_sums_to_one_and_matches_17_at_low_frequency() -> None:
+    c = ControllerParameters.default()
+    coeffs = allocator_coefficients(c.T_da, c.zeta_da, c.Ts)
+    assert allocator_response(coeffs, 0.0, c.Ts) == pytest.approx(1.0, abs=1e-9)
+    for omega in (0.1, 1.0, 6.67, 30.0, 300.0):
+        hp = allocator_response(coeffs, omega, c.Ts)
+        s = 1j * omega
+        den = c.T_da**2 * s**2 + 2 * c.zeta_da * c.T_da * s + 1
+        hp_c = (2 * c.zeta_da * c.T_da * s + 1) / den
+        hv_c = c.T_da**2 * s**2 / den
+        assert abs(hp - hp_c) < 1e-3 * max(1.0, abs(hp_c))
+        assert abs((1 - hp) - hv_c) < 1e-3 * max(1.0, abs(hv_c))
+
+
+def test_controller_splits_flow_so_pump_and_valve_sum_to_the_virtual_flow() -> None:
+    c = ControllerParameters.default()
+    ctrl = PressureController(c)
+    rest = Measurement(1e6, 2.3e-4, 0.0, 0.0, 0.0, 0.0, 0.0)
+    ctrl.reset(rest)
+    rng = np.random.default_rng(1)
+    for reference in 1e6 + rng.normal(0, 2e5, 200):
+        out = ctrl.step(rest, float(reference))
+        assert out.q_pump + out.q_valve == pytest.approx(out.q_in, rel=1e-12, abs=1e-20)
+        assert out.u_alpha == pytest.approx(out.q_pump / c.pump_flow_gain)
+
+
+def test_controller_holds_its_last_command_on_non_finite_input() -> None:
+    c = ControllerParameters.default()
+    ctrl = PressureController(c)
+    good = Measurement(1e6, 2.3e-4, 0.0, 0.0, 0.0, 0.0, 0.0)
+    ctrl.reset(good)
+    last = ctrl.step(good, 1.2e6)
+    state = ctrl.state.copy()
+    for bad_measurement, ref in ((good._replace(pressure=math.nan), 1.2e6),
+                                 (good._replace(piston_velocity=math.inf), 1.2e6),
+                                 (good, math.nan), (good, -math.inf)):
+        out = ctrl.step(bad_measurement, ref)
+        assert out == last
+        np.testing.assert_array_equal(ctrl.state, state)
+
+
+def closed_loop(plant_params: PlantParameters, c: ControllerParameters, reference: float,
+                steps: int) -> tuple[PressPlant, PressureController, np.ndarray]:
+    plant = PressPlant(plant_params)
+    ctrl = PressureController(c)
+    ctrl.reset(plant.measurement())
+    d_hat = np.empty(steps)
+    for k in range(steps):
+        out = ctrl.step(plant.measurement(), reference)
+        plant.step(out.u_alpha, out.u_v)
+        d_hat[k] = ctrl.state[CS_D_HAT]
+    return plant, ctrl, d_hat
+
+
+def test_observer_converges_to_constant_leakage_disturbance_theorem_1() -> None:
+    # leakage Ct (P1 - P2) is a disturbance the nominal model does not have: d = -Ct (P1 - P2)
+    ct = 2e-12
+    plant_params = PlantParameters.default().replace(leakage_coefficient=ct)
+    c = ControllerParameters.default()
+    plant, _, d_hat = closed_loop(plant_params, c, 1e6, 8000)
+    d_true = -ct * (plant.state[model.P1] - plant_params.rod_pressure)
+    assert d_hat[-1] == pytest.approx(d_true, rel=1e-3)
+    assert plant.state[model.P1] == pytest.approx(1e6, abs=500.0)
+    # the pump makes up the leakage the observer found, the valve is back at the centre
+    assert plant.state[model.ALPHA] * plant_params.pump_flow_gain == pytest.approx(-d_true,
+                                                                                   rel=1e-3)
+    assert abs(plant.state[model.X_V]) < 1e-9
+
+
+def test_observer_error_poles_are_stable_and_well_damped() -> None:
+    c = ControllerParameters.default()
+    h = c.bulk_modulus / c.dead_volume
+    poles = np.roots([1.0, c.k1, c.k2 * h])
+    assert np.all(poles.real < 0)
+    zeta = -poles.real[0] / abs(poles[0])
+    assert zeta > 0.7
+
+
+def test_tracking_under_model_mismatch() -> None:
+    # plant with 20 % softer oil, 10 % weaker pump and leakage; controller keeps the nominal set
+    plant_params = PlantParameters.default().replace(
+        bulk_modulus=0.8e9, pump_flow_gain=0.9 * 6.56e-3, leakage_coefficient=1e-12)
+    c = ControllerParameters.default()
+    plant, _, _ = closed_loop(plant_params, c, 2.0e6, 4000)
+    assert plant.state[model.P1] == pytest.approx(2.0e6, abs=2e3)
+
+
+def test_plant_integration_converges_when_the_step_is_halved() -> None:
+    base = PlantParameters.default()
+    c = ControllerParameters.default()
+    finals = []
+    for substeps in (5, 10, 20):
+        plant = PressPlant(base.replace(substeps=substeps))
+        ctrl = PressureController(c)
+        ctrl.reset(plant.measurement())
+        traj = []
+        for k in range(600):
+            ref = 1e6 + min(k, 300) * 2e4  # a 60 bar ramp in 0.3 s, then hold
+            out = ctrl.step(plant.measurement(), ref)
+            plant.step(out.u_alpha, out.u_v)
+            traj.append(plant.state[model.P1])
+        finals.append(np.array(traj))
+    err_10 = np.max(np.abs(finals[1] - finals[2]))
+    err_5 = np.max(np.abs(finals[0] - finals[2]))
+    assert err_10 < 1.0  # Pa: 10 substeps are converged
+    assert err_10 < err_5  # and halving the step reduces the error
+
+
+def test_plant_starts_in_static_equilibrium_and_stays() -> None:
+    p = PlantParameters.default()
+    plant = PressPlant(p)
+    x0 = plant.state.copy()
+    for _ in range(500):
+        plant.step(0.0, 0.0)
+    assert plant.state[model.P1] == pytest.approx(x0[model.P1], abs=1e-3)
+    assert plant.state[model.X_P] == pytest.approx(x0[model.X_P], abs=1e-12)
+    # the contact carries A1 P1 - A2 P2 + m g
+    force = p.area_cap * p.initial_pressure - p.area_rod * p.rod_pressure + p.mass * p.gravity
+    assert p.contact_stiffness * x0[model.X_P] == pytest.approx(force)
+
+
+def test_plant_relief_valve_caps_the_pressure() -> None:
+    p = PlantParameters.default()
+    plant = PressPlant(p)
+    for _ in range(4000):  # pump fully open, valve to supply: pressure rises to the relief
+        plant.step(0.1, 10.0)
+    assert plant.state[model.P1] < p.relief_pressure + 1.5e6
+    assert plant.state[model.P1] > p.supply_pressure
+
+
+def test_plant_refuses_non_finite_commands_and_noise_is_seeded() -> None:
+    p = PlantParameters.default().replace(pressure_noise_std=2e4, noise_seed=7)
+    a, b = PressPlant(p), PressPlant(p)
+    with pytest.raises(ValueError, match="non-finite"):
+        a.step(math.nan, 0.0)
+    assert a.step_index == 0
+    seq_a, seq_b = [], []
+    for _ in range(50):
+        a.step(0.0, 0.0)
+        b.step(0.0, 0.0)
+        seq_a.append(a.measurement().pressure)
+        seq_b.append(b.measurement().pressure)
+    assert seq_a == seq_b
+    assert 1e4 < np.std(np.array(seq_a)) < 4e4

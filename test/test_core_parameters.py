@@ -1,0 +1,174 @@
+"""Parameter sets and profiles: loading, validation and error messages."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+import yaml
+
+from hydro_press_control import parameters
+from hydro_press_control.parameters import (
+    ControllerParameters,
+    GovernorParameters,
+    ParameterError,
+    PlantParameters,
+    ProfileParameters,
+    check_compatible,
+    config_dir,
+    load_parameter_file,
+)
+from hydro_press_control.profiles import ProfileError, SetpointProfile, builtin_profiles, load_profile
+
+SETS = (PlantParameters, ControllerParameters, GovernorParameters, ProfileParameters)
+
+
+@pytest.mark.parametrize("cls", SETS)
+def test_package_yaml_gives_every_parameter_exactly_once(cls) -> None:  # noqa: ANN001
+    values = load_parameter_file(config_dir() / cls.CONFIG_FILE, cls.NODE_NAME)
+    assert set(values) == set(cls.specs())
+    cls.default()  # and validates
+
+
+def test_paper_values_are_in_the_defaults() -> None:
+    p, c, g = PlantParameters.default(), ControllerParameters.default(), GovernorParameters.default()
+    assert (p.mass, p.area_cap, p.supply_pressure, p.bulk_modulus) == (1200.0, 0.038, 2e7, 1e9)
+    assert p.valve_flow_gain * p.valve_position_gain == pytest.approx(1.782e-8)
+    assert c.valve_flow_gain == 1.782e-8 and c.pump_flow_gain == 6.56e-3
+    assert (c.k1, c.k2, c.c1, c.T_da, c.zeta_da, c.Ts) == (200.0, 5.43e-8, 10.0, 0.15, 1.0, 1e-3)
+    assert g.prediction_horizon == 0.3
+    check_compatible(p, c)
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "params.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_unknown_key_is_an_error_naming_it() -> None:
+    with pytest.raises(ParameterError, match="unknown parameter.*masss"):
+        PlantParameters.default().replace(masss=3.0)
+
+
+def test_out_of_range_value_names_key_and_range() -> None:
+    with pytest.raises(ParameterError) as err:
+        PlantParameters.default().replace(mass=-3.0)
+    assert "press_plant.mass" in str(err.value) and "[1, 1e+06] kg" in str(err.value)
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf, "fast", True, None])
+def test_non_numbers_and_non_finite_values_are_refused(value) -> None:  # noqa: ANN001
+    with pytest.raises(ParameterError, match="pressure_controller.c1"):
+        ControllerParameters.default().replace(c1=value)
+
+
+def test_string_choice_is_checked() -> None:
+    with pytest.raises(ParameterError, match="mode = 'fast' must be one of"):
+        GovernorParameters.default().replace(mode="fast")
+
+
+def test_cross_checks() -> None:
+    with pytest.raises(ParameterError, match="area_rod"):
+        PlantParameters.default().replace(area_rod=0.05)
+    with pytest.raises(ParameterError, match="u_v_min must be below u_v_max"):
+        ControllerParameters.default().replace(u_v_min=0.0, u_v_max=0.0)
+    with pytest.raises(ParameterError, match="step_period"):
+        check_compatible(PlantParameters.default().replace(step_period=2e-3),
+                         ControllerParameters.default())
+
+
+def test_incomplete_file_names_the_missing_key(tmp_path: Path) -> None:
+    values = PlantParameters.default().to_dict()
+    del values["bulk_modulus"]
+    path = write(tmp_path, yaml.safe_dump({"press_plant": {"ros__parameters": values}}))
+    with pytest.raises(ParameterError, match="missing parameter press_plant.bulk_modulus"):
+        PlantParameters.from_file(path)
+    # with a base, a partial file is an override
+    assert PlantParameters.from_file(path, base=PlantParameters.default()).bulk_modulus == 1e9
+
+
+def test_malformed_yaml_names_the_file(tmp_path: Path) -> None:
+    path = write(tmp_path, "press_plant:\n  ros__parameters:\n    mass: [1200\n")
+    with pytest.raises(ParameterError, match=r"malformed YAML in .*params.yaml"):
+        PlantParameters.from_file(path)
+
+
+def test_yaml_exponent_without_sign_gives_a_clear_message(tmp_path: Path) -> None:
+    # YAML 1.1 reads 1.0e9 as a string: the message says what is wrong with which key
+    path = write(tmp_path, "press_plant:\n  ros__parameters:\n    bulk_modulus: 1.0e9\n")
+    with pytest.raises(ParameterError, match="bulk_modulus = '1.0e9' must be a number"):
+        PlantParameters.from_file(path, base=PlantParameters.default())
+
+
+def test_missing_node_section_and_bad_structure(tmp_path: Path) -> None:
+    with pytest.raises(ParameterError, match="no section for node 'press_plant'"):
+        load_parameter_file(write(tmp_path, "other_node:\n  ros__parameters: {}\n"),
+                            "press_plant")
+    with pytest.raises(ParameterError, match="ros__parameters"):
+        load_parameter_file(write(tmp_path, "press_plant:\n  mass: 3\n"), "press_plant")
+    with pytest.raises(ParameterError, match="cannot read"):
+        load_parameter_file(tmp_path / "nope.yaml", "press_plant")
+
+
+def test_wildcard_and_slash_sections_merge(tmp_path: Path) -> None:
+    path = write(tmp_path, "/**:\n  ros__parameters:\n    mass: 1000.0\n    gravity: 0.0\n"
+                           "/press_plant:\n  ros__parameters:\n    mass: 900.0\n")
+    assert load_parameter_file(path, "press_plant") == {"mass": 900.0, "gravity": 0.0}
+
+
+def test_config_dir_env_override(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    for name in ("plant.yaml",):
+        (tmp_path / name).write_text((config_dir() / name).read_text())
+    monkeypatch.setenv("HYDRO_PRESS_CONFIG_DIR", str(tmp_path))
+    parameters.config_dir.cache_clear()
+    try:
+        assert config_dir() == tmp_path
+    finally:
+        monkeypatch.delenv("HYDRO_PRESS_CONFIG_DIR")
+        parameters.config_dir.cache_clear()
+
+
+def test_to_ros_yaml_round_trips(tmp_path: Path) -> None:
+    c = ControllerParameters.default().replace(c1=12.5)
+    path = write(tmp_path, c.to_ros_yaml())
+    assert ControllerParameters.from_file(path) == c
+
+
+def test_profiles_values_steps_and_ramps() -> None:
+    p = SetpointProfile.from_dict({"initial": 1e6, "duration": 4.0, "segments": [
+        {"at": 0.5, "to": 3e6}, {"at": 1.0, "to": 5e6, "ramp": 1.0}, {"at": 3.0, "to": 2e6}]})
+    t = [0.0, 0.49, 0.5, 0.99, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0]
+    expected = [1e6, 1e6, 3e6, 3e6, 3e6, 4e6, 5e6, 5e6, 2e6, 2e6]
+    assert list(p.values(t)) == pytest.approx(expected)
+    assert SetpointProfile.from_dict(p.to_dict()) == p
+
+
+def test_builtin_profiles_are_the_papers_cases() -> None:
+    assert {"mild", "violent"} <= set(builtin_profiles())
+    mild, violent = load_profile("mild"), load_profile("violent")
+    assert (mild.initial, mild.segments[-1].to) == (1e6, 3e6)
+    assert (violent.initial, violent.segments[-1].to) == (1e6, 7e6)
+
+
+@pytest.mark.parametrize("data,message", [
+    ({"initial": 1e6}, "missing key 'duration'"),
+    ({"initial": 1e6, "duration": 1, "segments": [{"at": 0.5}]}, r"segments\[0\] needs"),
+    ({"initial": 1e6, "duration": 1, "segments": [{"at": 0.5, "to": "x"}]}, "must be a number"),
+    ({"initial": 1e6, "duration": 1, "segments": [{"at": 0.5, "to": math.nan}]}, "non-finite"),
+    ({"initial": 1e6, "duration": 1, "segments": [{"at": 0.5, "to": 2e6, "ramp": 1.0},
+                                                  {"at": 1.0, "to": 1e6}]}, "starts before"),
+    ({"initial": 1e6, "duration": 1, "segments": [{"at": 0.5, "to": 2e6, "ramp": -1}]},
+     "must not be negative"),
+    ({"initial": 1e6, "duration": 1, "speed": 3}, "unknown key"),
+    ({"initial": -1.0, "duration": 1}, "initial"),
+])
+def test_profile_errors_name_the_field(data, message) -> None:  # noqa: ANN001
+    with pytest.raises(ProfileError, match=message):
+        SetpointProfile.from_dict(data)
+
+
+def test_unknown_profile_lists_the_builtins() -> None:
+    with pytest.raises(ProfileError, match="built-in: .*violent"):
+        load_profile("tornado")
