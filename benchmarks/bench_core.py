@@ -28,7 +28,6 @@ import time
 
 import numpy as np
 
-
 SIGNALS = ("setpoint", "pressure", "piston_position", "piston_velocity", "swashplate_angle",
            "swashplate_rate", "valve_position", "valve_velocity")
 

@@ -1,9 +1,9 @@
 """Optional numba compilation of the numerical core.
 
-Every numerical kernel of the core is written once, in plain Python over floats and numpy arrays,
-and decorated with :func:`njit`.  With numba installed the kernels are compiled (and cached on disk);
-setting ``HYDRO_PRESS_NO_JIT=1`` runs exactly the same code uncompiled, which is how the benchmarks
-measure the speed-up and how a machine without numba still runs the package.
+Every numerical kernel of the core is written once, in plain Python over floats and numpy
+arrays, and decorated with :func:`njit`.  With numba installed the kernels are compiled (and
+cached on disk); setting ``HYDRO_PRESS_NO_JIT=1`` runs exactly the same code uncompiled, which is
+how the benchmarks measure the speed-up and how a machine without numba still runs the package.
 """
 
 from __future__ import annotations

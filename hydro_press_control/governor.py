@@ -34,14 +34,14 @@ from hydro_press_control._jit import njit
 from hydro_press_control.controller import (
     CONTROLLER_STATE_SIZE,
     CS_D_HAT,
+    CS_REF_PREV,
     CS_U_ALPHA_PREV,
     CS_U_V_PREV,
-    controller_parameter_array,
-    CS_REF_PREV,
     CS_X_HAT,
     CS_Z1,
     CS_Z2,
     controller_law,
+    controller_parameter_array,
 )
 from hydro_press_control.model import (
     actuator_acceleration,

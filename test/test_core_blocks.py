@@ -1,4 +1,4 @@
-"""The model blocks one by one: actuators (5)-(8), flow (3), allocator (17), inversion (22), DOB (12)."""
+"""The model blocks one at a time: actuators (5)-(8), flow (3), allocator (17), (22), DOB (12)."""
 
 from __future__ import annotations
 

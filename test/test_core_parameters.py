@@ -19,7 +19,12 @@ from hydro_press_control.parameters import (
     config_dir,
     load_parameter_file,
 )
-from hydro_press_control.profiles import ProfileError, SetpointProfile, builtin_profiles, load_profile
+from hydro_press_control.profiles import (
+    ProfileError,
+    SetpointProfile,
+    builtin_profiles,
+    load_profile,
+)
 
 SETS = (PlantParameters, ControllerParameters, GovernorParameters, ProfileParameters)
 
@@ -32,7 +37,8 @@ def test_package_yaml_gives_every_parameter_exactly_once(cls) -> None:  # noqa: 
 
 
 def test_paper_values_are_in_the_defaults() -> None:
-    p, c, g = PlantParameters.default(), ControllerParameters.default(), GovernorParameters.default()
+    p, c = PlantParameters.default(), ControllerParameters.default()
+    g = GovernorParameters.default()
     assert (p.mass, p.area_cap, p.supply_pressure, p.bulk_modulus) == (1200.0, 0.038, 2e7, 1e9)
     assert p.valve_flow_gain * p.valve_position_gain == pytest.approx(1.782e-8)
     assert c.valve_flow_gain == 1.782e-8 and c.pump_flow_gain == 6.56e-3

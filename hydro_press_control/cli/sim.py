@@ -128,7 +128,7 @@ def format_table(results: dict[str, dict[str, Any]]) -> str:
     for label, m in results.items():
         v = m["violations"]
 
-        def viol(key: str) -> str:
+        def viol(key: str, v: dict[str, Any] = v) -> str:
             return f"{v[key]['count']}/{v[key]['max_ratio']:.2f}"
 
         g = m.get("governor_step_ms") or {}
