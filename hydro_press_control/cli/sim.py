@@ -100,6 +100,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="print the metrics as JSON: one object for one governor, an object "
                              "keyed by governor mode for several")
     parser.add_argument("--plot", metavar="FILE.png", help="write an overview figure")
+    parser.add_argument("--figures", metavar="DIR",
+                        help="write the paper's figures (tracking, reference, actuators, "
+                             "overview) into DIR")
     parser.add_argument("--bag", metavar="DIR",
                         help="write each run as a rosbag2 bag (DIR, or DIR/<mode> for several)")
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap",
@@ -167,12 +170,17 @@ def run(args: argparse.Namespace) -> int:
             target = Path(args.bag) if len(modes) == 1 else Path(args.bag) / mode
             write_run_bag(series, target, storage=args.storage)
             print(f"wrote {target}", file=sys.stderr)
-    if args.plot:
-        from hydro_press_control.plots import plot_overview
+    if args.plot or args.figures:
+        from hydro_press_control.plots import save_overview, write_figures
 
-        plot_overview(list(runs.values()), args.plot, title=f"{profile.name}: "
-                      f"{profile.description}")
-        print(f"wrote {args.plot}", file=sys.stderr)
+        if args.plot:
+            save_overview(list(runs.values()), args.plot,
+                          title=f"{profile.name}: {profile.description}")
+            print(f"wrote {args.plot}", file=sys.stderr)
+        if args.figures:
+            for path in write_figures(list(runs.values()), args.figures,
+                                      prefix=f"{profile.name}_"):
+                print(f"wrote {path}", file=sys.stderr)
     if args.json:
         payload = results[modes[0]] if len(modes) == 1 else results
         json.dump(payload, sys.stdout, indent=2)
