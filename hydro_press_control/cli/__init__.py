@@ -1,0 +1,1 @@
+"""Command-line programs: ``hydro-press-sim``, ``hydro-press-demo``, ``hydro-press-analyze``."""

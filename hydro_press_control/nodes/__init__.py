@@ -1,0 +1,1 @@
+"""ROS 2 nodes (rclpy adapters over the ROS-free core)."""

@@ -1,0 +1,57 @@
+"""Build script of the ``hydro_press_control`` ROS 2 (ament_python) package.
+
+The same file serves ``colcon build`` (executables go to ``lib/hydro_press_control`` through
+``setup.cfg`` so that ``ros2 run`` finds them) and ``pip install`` (console scripts on ``bin/``).
+"""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE_NAME = "hydro_press_control"
+VERSION = "0.1.0"  # keep equal to <version> in package.xml (test/test_packaging.py checks it)
+
+#: ROS 2 Jazzy from the PyPI wheels, for machines without a ROS installation.
+ROS_WHEELS = [
+    "ros-jazzy-rclpy[fastrtps]",
+    "ros-jazzy-std-msgs",
+    "ros-jazzy-sensor-msgs",
+    "ros-jazzy-rosgraph-msgs",
+]
+
+setup(
+    name=PACKAGE_NAME,
+    version=VERSION,
+    description=(
+        "Load pressure control of a pump/valve driven hydraulic press: simulated plant, "
+        "disturbance observer controller with mid-range allocator and smooth reference governor"
+    ),
+    license="Apache-2.0",
+    python_requires=">=3.11",
+    packages=find_packages(include=[PACKAGE_NAME, f"{PACKAGE_NAME}.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE_NAME}"]),
+        (f"share/{PACKAGE_NAME}", ["package.xml"]),
+        (f"share/{PACKAGE_NAME}/config", sorted(glob("config/*.yaml"))),
+        (f"share/{PACKAGE_NAME}/config/profiles", sorted(glob("config/profiles/*.yaml"))),
+        (f"share/{PACKAGE_NAME}/launch", sorted(glob("launch/*.launch.py"))),
+    ],
+    # rclpy and the message packages are not listed here: a ROS installation provides them, and
+    # on a machine without ROS the `ros` extra brings the PyPI wheels.
+    install_requires=["numpy", "pyyaml", "numba", "rosbags", "matplotlib"],
+    # ruff is pinned to a minor release: a new release's rules must not fail an unchanged tree.
+    extras_require={"ros": ROS_WHEELS, "test": ["pytest", "ruff~=0.17.7"]},
+    zip_safe=False,
+    entry_points={
+        "console_scripts": [
+            "press_plant = hydro_press_control.nodes.press_plant:main",
+            "pressure_controller = hydro_press_control.nodes.pressure_controller:main",
+            "reference_governor = hydro_press_control.nodes.reference_governor:main",
+            "pressure_profile = hydro_press_control.nodes.pressure_profile:main",
+            "bag_recorder = hydro_press_control.nodes.bag_recorder:main",
+            "hydro-press-sim = hydro_press_control.cli.sim:main",
+            "hydro-press-demo = hydro_press_control.cli.demo:main",
+            "hydro-press-analyze = hydro_press_control.cli.analyze:main",
+        ],
+    },
+)

@@ -1,0 +1,146 @@
+"""Test-wide set-up: an isolated DDS domain per pytest process, and ROS fixtures.
+
+Everything here that shapes the environment runs when pytest imports this file, before any test
+module imports rclpy or numba:
+
+* ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``: DDS discovery never leaves the machine.
+* ``ROS_DOMAIN_ID``: each pytest process claims a domain of its own by holding an exclusive
+  ``fcntl`` lock on ``/tmp/hydro_press_control_domain_<id>.lock`` for its whole lifetime, so that
+  parallel runs on one machine (two checkouts, CI beside a developer, xdist workers) never see
+  each other's topics.  An explicit ``ROS_DOMAIN_ID`` in the environment is replaced unless
+  ``HYDRO_PRESS_KEEP_DOMAIN=1`` says to keep it.
+* ``NUMBA_CACHE_DIR``: compiled kernels are cached in a per-user directory across runs (unless
+  already set).
+"""
+
+from __future__ import annotations
+
+import errno
+import fcntl
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO, TYPE_CHECKING
+
+import pytest
+
+if TYPE_CHECKING:
+    from rclpy.context import Context
+
+#: Domain ids tried, highest first: people who pick a domain by hand tend to pick small numbers.
+#: With the default port mapping, ids above 101 collide with ephemeral ports on Linux; 0 is the
+#: default domain that every unconfigured ROS 2 process joins.
+DOMAIN_CANDIDATES = range(101, 0, -1)
+LOCK_DIR = Path(tempfile.gettempdir())
+LOCK_PATTERN = "hydro_press_control_domain_{}.lock"
+KEEP_DOMAIN_ENV = "HYDRO_PRESS_KEEP_DOMAIN"
+
+
+class DomainClaimError(RuntimeError):
+    """No ROS domain id could be claimed for this test process."""
+
+
+def _try_lock(domain_id: int) -> IO[str] | None:
+    """Take the exclusive lock of ``domain_id`` without blocking; None if another process has it."""
+    path = LOCK_DIR / LOCK_PATTERN.format(domain_id)
+    try:
+        handle = open(path, "a+", encoding="ascii")  # held open for the process lifetime
+    except PermissionError:
+        return None  # another user's lock file: that user may be on this domain
+    try:
+        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as err:
+        handle.close()
+        if err.errno in (errno.EWOULDBLOCK, errno.EACCES, errno.EAGAIN):
+            return None
+        raise DomainClaimError(f"cannot lock {path}: {err}") from err
+    handle.seek(0)
+    handle.truncate()
+    handle.write(f"{os.getpid()}\n")
+    handle.flush()
+    return handle
+
+
+def claim_domain_id() -> tuple[int, IO[str] | None]:
+    """Choose this process's ROS domain id and hold its lock.
+
+    Returns
+    -------
+    tuple of (int, file or None)
+        The domain id and the open lock file, which must stay open (and referenced) for as long
+        as the process uses the domain; None when an explicit id was kept.
+
+    Raises
+    ------
+    DomainClaimError
+        If ``HYDRO_PRESS_KEEP_DOMAIN=1`` is set with an invalid ``ROS_DOMAIN_ID``, or if every
+        candidate domain is locked by another process.
+    """
+    if os.environ.get(KEEP_DOMAIN_ENV) == "1" and os.environ.get("ROS_DOMAIN_ID"):
+        text = os.environ["ROS_DOMAIN_ID"]
+        try:
+            kept = int(text)
+        except ValueError as err:
+            raise DomainClaimError(
+                f"ROS_DOMAIN_ID={text!r} (kept because {KEEP_DOMAIN_ENV}=1) is not an integer"
+            ) from err
+        if not 0 <= kept <= 232:
+            raise DomainClaimError(f"ROS_DOMAIN_ID={kept} is outside 0..232")
+        return kept, None
+    for domain_id in DOMAIN_CANDIDATES:
+        handle = _try_lock(domain_id)
+        if handle is not None:
+            return domain_id, handle
+    raise DomainClaimError(
+        f"every ROS domain id {DOMAIN_CANDIDATES[-1]}..{DOMAIN_CANDIDATES[0]} is locked by another"
+        f" process (locks: {LOCK_DIR / LOCK_PATTERN.format('*')})"
+    )
+
+
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.pop("ROS_STATIC_PEERS", None)
+DOMAIN_ID, _DOMAIN_LOCK = claim_domain_id()
+os.environ["ROS_DOMAIN_ID"] = str(DOMAIN_ID)
+os.environ.setdefault(
+    "NUMBA_CACHE_DIR",
+    str(
+        Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+        / "hydro_press_control"
+        / "numba"
+    ),
+)
+
+
+def pytest_report_header(config: pytest.Config) -> list[str]:
+    """Show the isolation settings in pytest's header."""
+    return [
+        f"ROS_DOMAIN_ID={DOMAIN_ID} ROS_AUTOMATIC_DISCOVERY_RANGE="
+        f"{os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']} NUMBA_CACHE_DIR="
+        f"{os.environ['NUMBA_CACHE_DIR']}"
+    ]
+
+
+@pytest.fixture(scope="session")
+def ros_domain_id() -> int:
+    """The ROS domain id that this pytest process owns."""
+    return DOMAIN_ID
+
+
+@pytest.fixture
+def ros_context(ros_domain_id: int) -> Iterator[Context]:
+    """A fresh, initialised rclpy context for one test, shut down afterwards.
+
+    Create nodes with ``context=ros_context`` and executors with ``context=ros_context``; destroy
+    the nodes before the test ends.  No signal handlers are installed (rclpy's default for a
+    non-default context), so Ctrl-C still stops pytest.
+    """
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(context=context, domain_id=ros_domain_id)
+    try:
+        yield context
+    finally:
+        context.try_shutdown()
