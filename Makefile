@@ -17,12 +17,13 @@ DEMO_ARGS ?=
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 
-.PHONY: help venv demo test lint bench colcon-check clean
+.PHONY: help venv demo test lint bench figures colcon-check clean
 
 help:
 	@echo "make demo          run hydro-press-demo (creates .venv on first use)"
 	@echo "make test          ruff check, then pytest over test/"
 	@echo "make bench         run every script in benchmarks/"
+	@echo "make figures       regenerate the case-study figures of docs/case_studies.md"
 	@echo "make colcon-check  build with colcon into a scratch dir and run a node from there"
 	@echo "make clean         remove .venv and caches"
 
@@ -57,6 +58,11 @@ bench: $(STAMP)
 	if [ $${#scripts[@]} -eq 0 ]; then echo "error: no benchmark scripts in benchmarks/" >&2; exit 1; fi; \
 	for script in "$${scripts[@]}"; do \
 	  echo "=== $$script"; "$(BIN)/python" "$$script" || exit $$?; \
+	done
+
+figures: $(STAMP)
+	for case in mild violent; do \
+	  "$(BIN)/hydro-press-sim" --case $$case --governor smooth,nominal,lowpass --figures docs/figures || exit $$?; \
 	done
 
 $(COLCON_STAMP): $(STAMP)
