@@ -1,0 +1,505 @@
+"""Reading a recording of the nodes (or of the offline simulator) back into a RunSeries.
+
+:func:`read_run` finds the contract's topics in a bag, decodes them and aligns every topic to
+the control steps by header stamp:
+
+* The step grid is the ``pressure`` topic's: ``t0`` = its first stamp, ``Ts`` = the median
+  interval of its stamps, step ``k`` at ``t0 + k Ts``; ``RunSeries.t`` counts from 0.
+* A message stamped ``s`` belongs to step ``round((s - t0) / Ts)``.  Messages stamped before
+  ``t0`` give the value at step 0 (a setpoint published once before the plant's first step);
+  messages after the last step are dropped; of two messages for one step the later stamp wins.
+* A message whose header stamp is unset (0, e.g. from ``ros2 topic pub``) while the run's
+  stamps do not start at 0 is placed by bag (reception) time instead: at the last ``pressure``
+  message received before it.
+* Steps without a message of a topic hold the previous value (zero-order hold, as the nodes do);
+  steps before the first message take the first value.  Non-finite values are held likewise.
+  The number of held steps per topic is in ``metadata["held_samples"]``.
+
+Required topics: ``pressure``, ``pressure_setpoint``, ``pressure_reference``,
+``actuator_command``; the others are optional and give ``None`` fields when absent.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hydro_press_control import topics
+from hydro_press_control.bag.cdr import CdrError, decode_fluid_pressure, decode_joint_state
+from hydro_press_control.bag.errors import (
+    BagError,
+    MissingTopicError,
+    TopicTypeError,
+)
+from hydro_press_control.bag.provenance import (
+    EFFECTIVE_PARAMETERS_SUFFIX,
+    LimitsChoice,
+    controller_parameters_from,
+    default_limits,
+    governor_mode_from,
+    node_of_parameter_topic,
+    parse_parameters_yaml,
+)
+from hydro_press_control.bag.reader import BagReader, RawMessage, TopicInfo
+from hydro_press_control.bag.typestore import stamp_to_ns
+from hydro_press_control.parameters import ControllerParameters, GovernorParameters
+from hydro_press_control.series import ConstraintLimits, RunSeries
+
+#: Topics without which no metrics can be computed.
+REQUIRED_TOPICS = (
+    topics.PRESSURE,
+    topics.PRESSURE_SETPOINT,
+    topics.PRESSURE_REFERENCE,
+    topics.ACTUATOR_COMMAND,
+)
+#: Optional topics read when present.
+OPTIONAL_TOPICS = (
+    topics.ACTUATOR_STATE,
+    topics.FLOW_COMMAND,
+    topics.GOVERNOR_STATUS,
+    topics.PLANT_STATUS,
+)
+_TYPES = {spec.name: spec.msgtype for spec in topics.CONTRACT_TOPICS}
+_JOINT_NAMES = {
+    topics.ACTUATOR_STATE: topics.ACTUATOR_STATE_NAMES,
+    topics.ACTUATOR_COMMAND: topics.ACTUATOR_COMMAND_NAMES,
+    topics.FLOW_COMMAND: topics.FLOW_COMMAND_NAMES,
+    topics.GOVERNOR_STATUS: topics.GOVERNOR_STATUS_NAMES,
+    topics.PLANT_STATUS: topics.PLANT_STATUS_NAMES,
+}
+
+
+def _join(namespace: str, name: str) -> str:
+    return f"{namespace}/{name}" if namespace != "/" else f"/{name}"
+
+
+def _normalise_namespace(namespace: str) -> str:
+    stripped = namespace.strip("/")
+    return f"/{stripped}" if stripped else "/"
+
+
+def find_namespace(bag_topics: Mapping[str, TopicInfo], path: Path) -> str | None:
+    """The namespace of the recorded ``pressure`` topic (None if there is none).
+
+    Raises
+    ------
+    BagError
+        If the bag holds ``pressure`` topics of several namespaces.
+    """
+    suffix = f"/{topics.PRESSURE}"
+    found = sorted(
+        name[: -len(suffix)] or "/"
+        for name, info in bag_topics.items()
+        if (name == suffix or name.endswith(suffix)) and info.msgtype == topics.FLUID_PRESSURE
+    )
+    if len(found) > 1:
+        raise BagError(
+            f"bag {path} holds {topics.PRESSURE} topics of several namespaces "
+            f"({', '.join(found)}); choose one with the namespace option"
+        )
+    return found[0] if found else None
+
+
+@dataclass
+class _Samples:
+    """Decoded samples of one topic: header stamps, bag times, value rows."""
+
+    stamps: list[int] = field(default_factory=list)
+    bag_times: list[int] = field(default_factory=list)
+    rows: list[Any] = field(default_factory=list)
+    frame_ids: set[str] = field(default_factory=set)
+
+
+class _JointLayout:
+    """Maps the names of a JointState to the contract's order, caching per names tuple."""
+
+    def __init__(self, topic: str, expected: tuple[str, ...], path: Path) -> None:
+        self.topic = topic
+        self.expected = expected
+        self.path = path
+        self._cache: dict[tuple[str, ...], tuple[int, ...]] = {}
+
+    def indices(self, names: Iterable[str]) -> tuple[int, ...]:
+        key = tuple(names)
+        index = self._cache.get(key)
+        if index is None:
+            missing = [n for n in self.expected if n not in key]
+            if missing:
+                raise TopicTypeError(
+                    f"bag {self.path}: {self.topic} messages lack the joint name(s) "
+                    f"{', '.join(missing)} (they have: {', '.join(key) or 'none'})"
+                )
+            index = tuple(key.index(n) for n in self.expected)
+            self._cache[key] = index
+        return index
+
+
+def _fluid_pressure(reader: BagReader, message: RawMessage) -> tuple[int, str, float]:
+    """(stamp [ns], frame_id, pressure [Pa]); the generic decoder explains malformed data."""
+    try:
+        return decode_fluid_pressure(message.data)
+    except CdrError:
+        msg = reader.decode(message)  # raises CorruptBagError naming topic and time
+        return stamp_to_ns(msg.header.stamp), msg.header.frame_id, float(msg.fluid_pressure)
+
+
+def _joint_state(
+    reader: BagReader, message: RawMessage
+) -> tuple[int, str, tuple[str, ...], tuple[float, ...], tuple[float, ...]]:
+    """(stamp [ns], frame_id, names, position, velocity) of a JointState message."""
+    try:
+        return decode_joint_state(message.data)
+    except CdrError:
+        msg = reader.decode(message)
+        return (
+            stamp_to_ns(msg.header.stamp),
+            msg.header.frame_id,
+            tuple(msg.name),
+            tuple(float(v) for v in msg.position),
+            tuple(float(v) for v in msg.velocity),
+        )
+
+
+def _select(values: tuple[float, ...], index: tuple[int, ...]) -> list[float]:
+    """The contract's entries of a JointState array, NaN if the array is short or empty."""
+    if len(values) <= max(index):
+        return [math.nan] * len(index)
+    return [values[i] for i in index]
+
+
+def _on_grid(
+    samples: _Samples,
+    t0_ns: int,
+    ts_ns: float,
+    n: int,
+    grid_bag_times: np.ndarray,
+    width: int,
+) -> tuple[np.ndarray | None, int, int]:
+    """Place samples on the step grid; return (values (n, width) or None, held, by_bag_time)."""
+    if not samples.rows:
+        return None, n, 0
+    stamps = np.asarray(samples.stamps, dtype=np.int64)
+    rows = np.asarray(samples.rows, dtype=np.float64).reshape(len(samples.rows), width)
+    index = np.rint((stamps - t0_ns) / ts_ns).astype(np.int64)
+    # A zero stamp is "unset" unless the run's own clock starts at zero (lockstep step 0).
+    unset = (stamps == 0) & (t0_ns != 0)
+    by_bag_time = int(np.count_nonzero(unset))
+    if by_bag_time:
+        bag_times = np.asarray(samples.bag_times, dtype=np.int64)[unset]
+        index[unset] = np.searchsorted(grid_bag_times, bag_times, side="right") - 1
+    # Step order (arrival order within a step), then samples before the grid give step 0.
+    order = np.argsort(index, kind="stable")
+    index = np.clip(index[order], 0, None)
+    rows = rows[order]
+    keep = index < n
+    index, rows = index[keep], rows[keep]
+    grid = np.full((n, width), np.nan)
+    grid[index] = rows  # later samples of the same step overwrite earlier ones
+    held = 0
+    for col in range(width):
+        column = grid[:, col]
+        observed = np.isfinite(column)
+        if not observed.any():
+            continue
+        held = max(held, int(n - np.count_nonzero(observed)))
+        last = np.where(observed, np.arange(n), -1)
+        np.maximum.accumulate(last, out=last)
+        first = int(np.argmax(observed))
+        last[last < 0] = first
+        grid[:, col] = column[last]
+    if not np.isfinite(grid).any():
+        return None, n, by_bag_time
+    return grid, held, by_bag_time
+
+
+def _column_or_none(grid: np.ndarray | None, col: int) -> np.ndarray | None:
+    if grid is None:
+        return None
+    values = grid[:, col]
+    return values.copy() if np.isfinite(values).all() else None
+
+
+def read_run(
+    path: str | os.PathLike[str],
+    *,
+    limits: LimitsChoice | ConstraintLimits | None = None,
+    namespace: str | None = None,
+    label: str | None = None,
+) -> RunSeries:
+    """Read a recording of one run into a :class:`RunSeries` (see the module docstring).
+
+    Parameters
+    ----------
+    path : path-like
+        Bag directory or storage file.
+    limits : LimitsChoice or ConstraintLimits, optional
+        Constraint limits for the series.  Default: from the recorded ``pressure_controller``
+        parameters, else the package defaults; ``metadata["limits_source"]`` says which.
+    namespace : str, optional
+        Namespace of the nodes; default: the one of the only recorded ``pressure`` topic.
+    label : str, optional
+        Label of the run; default: the governor mode, else the bag's name.
+
+    Returns
+    -------
+    RunSeries
+        The run on its step grid; ``metadata`` holds the bag path and storage, ``t0_stamp_ns``,
+        the topics used, the recorded parameters (node -> YAML text), ``governor_mode``,
+        ``limits_source``, ``held_samples``, ``aligned_by_bag_time`` and ``warnings``.
+
+    Raises
+    ------
+    BagNotFoundError, CorruptBagError
+        If the bag is absent or unreadable.
+    MissingTopicError
+        If a required topic is absent or has no messages (the message names them all).
+    TopicTypeError
+        If a topic has the wrong type or JointState names.
+    """
+    path = Path(path)
+    with BagReader(path) as reader:
+        bag_topics = reader.topics
+        ns = (
+            _normalise_namespace(namespace)
+            if namespace is not None
+            else find_namespace(bag_topics, path) or "/"
+        )
+        names = {name: _join(ns, name) for name in REQUIRED_TOPICS + OPTIONAL_TOPICS}
+        _check_topics(path, bag_topics, names)
+        parameter_topics = {
+            topic: node
+            for topic, info in bag_topics.items()
+            if info.msgtype == topics.STRING
+            and (node := node_of_parameter_topic(topic)) is not None
+            and topic == _join(ns, f"{node}{EFFECTIVE_PARAMETERS_SUFFIX}")
+        }
+        wanted = {names[n]: n for n in names if names[n] in bag_topics}
+        samples = {name: _Samples() for name in wanted.values()}
+        parameters: dict[str, str] = {}
+        layouts = {
+            name: _JointLayout(topic, _JOINT_NAMES[name], path)
+            for topic, name in wanted.items()
+            if name in _JOINT_NAMES
+        }
+        for message in reader.messages(list(wanted) + list(parameter_topics)):
+            if message.topic in parameter_topics:
+                parameters[parameter_topics[message.topic]] = reader.decode(message).data
+                continue
+            name = wanted[message.topic]
+            entry = samples[name]
+            if name in layouts:
+                stamp, frame_id, joint_names, position, velocity = _joint_state(reader, message)
+                index = layouts[name].indices(joint_names)
+                row = _select(position, index)
+                if name == topics.ACTUATOR_STATE:
+                    row += _select(velocity, index)
+            else:
+                stamp, frame_id, row = _fluid_pressure(reader, message)
+            entry.stamps.append(stamp)
+            entry.bag_times.append(message.timestamp_ns)
+            entry.rows.append(row)
+            if frame_id:
+                entry.frame_ids.add(frame_id)
+        warnings = list(reader.warnings)
+        storage = reader.storage_identifier
+
+    missing = [n for n in REQUIRED_TOPICS if not samples.get(n) or not samples[n].rows]
+    if missing:
+        raise MissingTopicError(
+            f"bag {path}: no messages on {', '.join(names[n] for n in missing)}",
+            tuple(missing),
+            tuple(sorted(bag_topics)),
+        )
+    recorded = _recorded_parameters(parameters, path)
+    controller = recorded.get(ControllerParameters.NODE_NAME)
+    ts_param = controller.Ts if controller is not None else None
+    t0_ns, ts_ns, n = _grid(samples[topics.PRESSURE], ts_param, path, warnings)
+    grid_bag_times = _grid_bag_times(samples[topics.PRESSURE], t0_ns, ts_ns, n)
+
+    grids: dict[str, np.ndarray | None] = {}
+    held: dict[str, int] = {}
+    by_bag_time: dict[str, int] = {}
+    for name, entry in samples.items():
+        width = (
+            1
+            if name not in _JOINT_NAMES
+            else len(_JOINT_NAMES[name]) * (2 if name == topics.ACTUATOR_STATE else 1)
+        )
+        grid, held_count, bag_timed = _on_grid(entry, t0_ns, ts_ns, n, grid_bag_times, width)
+        grids[name] = grid
+        held[names[name]] = held_count
+        if bag_timed:
+            by_bag_time[names[name]] = bag_timed
+    for name in REQUIRED_TOPICS:
+        if grids[name] is None:
+            raise MissingTopicError(
+                f"bag {path}: {names[name]} has no finite value within the run's steps",
+                (name,),
+                tuple(sorted(bag_topics)),
+            )
+
+    mode = _governor_mode(samples.get(topics.GOVERNOR_STATUS), recorded)
+    choice = _limits_choice(limits, controller)
+    ts = ts_ns * 1e-9
+    state = grids.get(topics.ACTUATOR_STATE)
+    flow = grids.get(topics.FLOW_COMMAND)
+    gov = grids.get(topics.GOVERNOR_STATUS)
+    command = grids[topics.ACTUATOR_COMMAND]
+    assert command is not None
+    status = grids.get(topics.PLANT_STATUS)
+    late = None
+    if status is not None and np.isfinite(status[-1, 0]):
+        late = int(status[-1, 0])
+    iterations = _column_or_none(gov, 4)
+    foreseen = _column_or_none(gov, 2)
+    infeasible = _column_or_none(gov, 3)
+    return RunSeries(
+        ts=ts,
+        t=np.arange(n) * ts,
+        setpoint=grids[topics.PRESSURE_SETPOINT][:, 0].copy(),
+        reference=grids[topics.PRESSURE_REFERENCE][:, 0].copy(),
+        pressure=grids[topics.PRESSURE][:, 0].copy(),
+        u_alpha=command[:, 0].copy(),
+        u_v=command[:, 1].copy(),
+        limits=choice.limits,
+        label=label or mode or path.name,
+        piston_position=_column_or_none(state, 0),
+        swashplate_angle=_column_or_none(state, 1),
+        valve_position=_column_or_none(state, 2),
+        piston_velocity=_column_or_none(state, 3),
+        swashplate_rate=_column_or_none(state, 4),
+        valve_velocity=_column_or_none(state, 5),
+        q_in=_column_or_none(flow, 0),
+        q_pump=_column_or_none(flow, 1),
+        q_valve=_column_or_none(flow, 2),
+        alpha_k=_column_or_none(gov, 0),
+        filtered_setpoint=_column_or_none(gov, 1),
+        violation_foreseen=foreseen > 0.5 if foreseen is not None else None,
+        hold_infeasible=infeasible > 0.5 if infeasible is not None else None,
+        iterations=np.rint(iterations).astype(np.int64) if iterations is not None else None,
+        governor_compute_s=_column_or_none(gov, 5),
+        late_commands=late,
+        metadata={
+            "source": str(path),
+            "storage": storage,
+            "namespace": ns,
+            "topics": {name: names[name] for name in samples},
+            "t0_stamp_ns": t0_ns,
+            "governor_mode": mode,
+            "parameters": parameters,
+            "limits_source": choice.source,
+            "held_samples": held,
+            "aligned_by_bag_time": by_bag_time,
+            "warnings": warnings,
+        },
+    )
+
+
+def _check_topics(path: Path, bag_topics: Mapping[str, TopicInfo], names: dict[str, str]) -> None:
+    for name, topic in names.items():
+        info = bag_topics.get(topic)
+        if info is not None and info.msgtype != _TYPES[name]:
+            raise TopicTypeError(
+                f"bag {path}: {topic} has type {info.msgtype}, the contract's is {_TYPES[name]}"
+            )
+    missing = [n for n in REQUIRED_TOPICS if bag_topics.get(names[n]) is None]
+    empty = [
+        n for n in REQUIRED_TOPICS if n not in missing and bag_topics[names[n]].count == 0
+    ]
+    if not missing and not empty:
+        return
+    parts = []
+    if missing:
+        parts.append(f"lacks {', '.join(names[n] for n in missing)}")
+    if empty:
+        parts.append(f"has no messages on {', '.join(names[n] for n in empty)}")
+    present = sorted(bag_topics)
+    hint = " (is it a recording of hydro_press_control?)" if missing else ""
+    raise MissingTopicError(
+        f"bag {path} {' and '.join(parts)}: the analysis needs "
+        f"{', '.join(names[n] for n in REQUIRED_TOPICS)}; the bag has "
+        f"{', '.join(present) or 'no topics'}{hint}",
+        tuple(missing + empty),
+        tuple(present),
+    )
+
+
+def _recorded_parameters(parameters: dict[str, str], path: Path) -> dict[str, Any]:
+    """Validated parameter sets of the controller and governor found in the bag."""
+    result: dict[str, Any] = {}
+    for node, text in parameters.items():
+        where = f"bag {path}: /{node}/effective_parameters"
+        _, values = parse_parameters_yaml(text, where)
+        if node == ControllerParameters.NODE_NAME:
+            result[node] = controller_parameters_from(values, where)
+        elif node == GovernorParameters.NODE_NAME:
+            result[node] = values
+    return result
+
+
+def _grid(
+    pressure: _Samples, ts_param: float | None, path: Path, warnings: list[str]
+) -> tuple[int, float, int]:
+    stamps = np.unique(np.asarray(pressure.stamps, dtype=np.int64))
+    if len(stamps) >= 2:
+        ts_ns = float(np.median(np.diff(stamps)))
+    elif ts_param is not None:
+        ts_ns = ts_param * 1e9
+    else:
+        raise BagError(
+            f"bag {path}: one {topics.PRESSURE} stamp only and no recorded Ts: no control period"
+        )
+    if ts_param is not None and abs(ts_ns - ts_param * 1e9) > 1e-3 * ts_param * 1e9:
+        warnings.append(
+            f"pressure stamps are {ts_ns * 1e-6:.6g} ms apart but the recorded controller Ts is "
+            f"{ts_param * 1e3:.6g} ms; the stamps define the steps"
+        )
+    t0_ns = int(stamps[0])
+    n = int(round((int(stamps[-1]) - t0_ns) / ts_ns)) + 1
+    off_grid = np.abs((stamps - t0_ns) / ts_ns - np.rint((stamps - t0_ns) / ts_ns)) > 0.25
+    if off_grid.any():
+        warnings.append(
+            f"{int(off_grid.sum())} of {len(stamps)} pressure stamps are more than Ts/4 off the "
+            "step grid (a realtime run with jitter?); they are rounded to the nearest step"
+        )
+    return t0_ns, ts_ns, n
+
+
+def _grid_bag_times(pressure: _Samples, t0_ns: int, ts_ns: float, n: int) -> np.ndarray:
+    """Bag (reception) time of each step's pressure message, non-decreasing."""
+    stamps = np.asarray(pressure.stamps, dtype=np.int64)
+    bag_times = np.asarray(pressure.bag_times, dtype=np.int64)
+    index = np.clip(np.rint((stamps - t0_ns) / ts_ns).astype(np.int64), 0, n - 1)
+    grid = np.full(n, np.iinfo(np.int64).max, dtype=np.int64)
+    np.minimum.at(grid, index, bag_times)
+    # Steps without a pressure message take the next step's time (backwards minimum).
+    return np.minimum.accumulate(grid[::-1])[::-1]
+
+
+def _governor_mode(status: _Samples | None, recorded: Mapping[str, Any]) -> str | None:
+    if status is not None and status.frame_ids:
+        return sorted(status.frame_ids)[0]
+    values = recorded.get(GovernorParameters.NODE_NAME)
+    return governor_mode_from(values) if values is not None else None
+
+
+def _limits_choice(
+    limits: LimitsChoice | ConstraintLimits | None, controller: ControllerParameters | None
+) -> LimitsChoice:
+    if isinstance(limits, LimitsChoice):
+        return limits
+    if isinstance(limits, ConstraintLimits):
+        return LimitsChoice(limits, "given by the caller")
+    if controller is not None:
+        return LimitsChoice(
+            controller.limits,
+            f"bag parameters (/{ControllerParameters.NODE_NAME}/effective_parameters)",
+            controller.Ts,
+        )
+    return default_limits()

@@ -1,0 +1,262 @@
+"""``hydro-press-analyze``: metrics, figures and CSV of rosbag2 recordings of the press.
+
+Usage::
+
+    hydro-press-analyze BAG [BAG ...] [--json] [--params FILE] [--plot DIR] [--csv DIR]
+                        [--namespace NS]
+
+Each BAG is a bag directory (MCAP or sqlite3; ours, the offline simulator's or
+``ros2 bag record``'s) or a bare ``.mcap``/``.db3`` file.  Without ``--json`` a metrics table is
+printed per bag.  With ``--json`` the output is, for one bag, one JSON object with the keys of
+:func:`hydro_press_control.metrics.compute_metrics` (those of ``hydro-press-sim --json``) plus
+``bag``, ``label``, ``governor_mode``, ``limits_source``, ``storage``, ``ts_s`` (control
+period) and ``warnings``; for several bags a
+JSON list of such objects, in the order given.  A bag that cannot be analysed gives
+``{"bag": ..., "error": ...}`` (and a message on stderr without ``--json``).
+
+Constraint limits: from ``--params FILE`` (its ``pressure_controller`` section), else from the
+controller parameters recorded in the bag, else the package defaults; the output says which.
+
+Exit status: 0 if every bag was analysed, 1 if one could not be, 2 for bad arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hydro_press_control.bag.errors import BagError
+from hydro_press_control.bag.provenance import LimitsChoice, limits_from_file
+from hydro_press_control.bag.run_reader import read_run
+from hydro_press_control.metrics import MetricsError, compute_metrics
+from hydro_press_control.series import RunSeries
+
+PROGRAM = "hydro-press-analyze"
+
+#: CSV columns: (RunSeries field, column name with unit).
+CSV_COLUMNS = (
+    ("setpoint", "setpoint_pa"),
+    ("reference", "reference_pa"),
+    ("pressure", "pressure_pa"),
+    ("u_alpha", "u_alpha_rad"),
+    ("u_v", "u_v_v"),
+    ("piston_position", "piston_position_m"),
+    ("piston_velocity", "piston_velocity_m_s"),
+    ("swashplate_angle", "swashplate_angle_rad"),
+    ("swashplate_rate", "swashplate_rate_rad_s"),
+    ("valve_position", "valve_position_m"),
+    ("valve_velocity", "valve_velocity_m_s"),
+    ("q_in", "q_in_m3_s"),
+    ("q_pump", "q_pump_m3_s"),
+    ("q_valve", "q_valve_m3_s"),
+    ("alpha_k", "alpha_k"),
+    ("filtered_setpoint", "filtered_setpoint_pa"),
+    ("violation_foreseen", "violation_foreseen"),
+    ("hold_infeasible", "hold_infeasible"),
+    ("iterations", "iterations"),
+    ("governor_compute_s", "governor_compute_s"),
+)
+
+
+def write_series_csv(series: RunSeries, path: str | os.PathLike[str]) -> Path:
+    """Write the series' signals as CSV: ``t_s`` and every signal present (SI units).
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    names = ["t_s"]
+    columns = [np.asarray(series.t, dtype=np.float64)]
+    for field, column in CSV_COLUMNS:
+        values = getattr(series, field)
+        if values is not None:
+            names.append(column)
+            columns.append(np.asarray(values, dtype=np.float64))
+    np.savetxt(path, np.column_stack(columns), delimiter=",", header=",".join(names),
+               comments="", fmt="%.10g")
+    return path
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line parser."""
+    parser = argparse.ArgumentParser(
+        prog=PROGRAM,
+        description="Metrics and the paper's figures from rosbag2 recordings of the press.",
+    )
+    parser.add_argument("bags", nargs="+", metavar="BAG", help="bag directory or storage file")
+    parser.add_argument("--json", action="store_true", help="print JSON instead of tables")
+    parser.add_argument(
+        "--params",
+        metavar="FILE",
+        help="ROS parameters file whose pressure_controller section gives the limits",
+    )
+    parser.add_argument("--plot", metavar="DIR", help="write the figures into DIR")
+    parser.add_argument("--csv", metavar="DIR", help="write each bag's time series as CSV")
+    parser.add_argument(
+        "--namespace", metavar="NS", help="namespace of the nodes (default: found in the bag)"
+    )
+    return parser
+
+
+def _unique_labels(runs: list[RunSeries]) -> None:
+    """Make labels distinct for the figures' legends (``smooth (bag_a)``)."""
+    counts: dict[str, int] = {}
+    for run in runs:
+        counts[run.label] = counts.get(run.label, 0) + 1
+    for run in runs:
+        if counts[run.label] > 1:
+            run.label = f"{run.label} ({Path(run.metadata.get('source', '')).name})"
+
+
+def _num(value: float | None, fmt: str, unit: str = "") -> str:
+    if value is None:
+        return "-"
+    return f"{format(value, fmt)}{' ' + unit if unit else ''}"
+
+
+def format_table(result: dict[str, Any]) -> str:
+    """The human-readable metrics table of one analysed bag."""
+    ts = result.get("ts_s")
+    n_steps = int(round((result["sim_s"] or 0.0) / ts)) if ts else 0
+    lines = [
+        f"{result['bag']}  ({result.get('storage') or '?'}, {n_steps} steps of "
+        f"{_num(ts * 1e3 if ts else None, '.6g', 'ms')}, governor "
+        f"{result.get('governor_mode') or 'unknown'})",
+        f"  limits from        {result['limits_source']}",
+    ]
+    steps = result["steps"]
+    if steps:
+        largest = max(steps, key=lambda s: abs(s["size_bar"] or 0.0))
+        lines.append(
+            f"  largest step       {largest['from_bar']:.2f} -> {largest['to_bar']:.2f} bar "
+            f"({largest['kind']}) at {largest['t_s']:.3f} s"
+        )
+    else:
+        lines.append("  largest step       none (the setpoint does not change)")
+    gov = result["governor_step_ms"]
+    lines += [
+        f"  rise time 10-90 %  {_num(result['rise_time_s'], '.4f', 's')}",
+        f"  settling time 2 %  {_num(result['settling_time_s'], '.4f', 's')}",
+        f"  overshoot          {_num(result['overshoot_pct'], '.2f', '%')}",
+        f"  IAE vs setpoint    {_num(result['iae_bar_s'], '.4f', 'bar s')}",
+        f"  IAE vs reference   {_num(result['iae_reference_bar_s'], '.4f', 'bar s')}",
+        f"  steady-state error {_num(result['steady_state_error_bar'], '.4f', 'bar')}",
+        f"  reference          total variation "
+        f"{_num(result['reference_total_variation_bar'], '.3f', 'bar')}, "
+        f"{result['reference_intermediate_steps']} intermediate step(s)",
+        "  governor step      "
+        + (
+            f"median {_num(gov['median'], '.4f')} ms, p99 {_num(gov['p99'], '.4f')} ms, "
+            f"max {_num(gov['max'], '.4f')} ms"
+            if gov
+            else "-"
+        ),
+        f"  late commands      {_num(result['late_commands'], 'd')}",
+        f"  duration           {_num(result['sim_s'], '.4f', 's')}",
+        "  constraint   violating steps   worst |value|/limit",
+    ]
+    for name, entry in result["violations"].items():
+        lines.append(f"  {name:<10} {entry['count']:>17d}   {_num(entry['max_ratio'], '.4f')}")
+    if len(steps) > 1:
+        lines.append("  steps: t [s]   from -> to [bar]   rise [s]  settling [s]  overshoot [%]")
+        for s in steps:
+            lines.append(
+                f"         {s['t_s']:<7.3f}{s['from_bar']:>7.2f} -> {s['to_bar']:<8.2f}"
+                f"{_num(s['rise_time_s'], '10.4f'):>10} {_num(s['settling_time_s'], '12.4f'):>12}"
+                f"  {_num(s['overshoot_pct'], '.2f'):>12}"
+            )
+    for warning in result.get("warnings") or []:
+        lines.append(f"  note: {warning}")
+    return "\n".join(lines)
+
+
+def analyze_bag(
+    bag: str, limits: LimitsChoice | None, namespace: str | None
+) -> tuple[RunSeries, dict[str, Any]]:
+    """Read one bag and compute its metrics.
+
+    Returns
+    -------
+    tuple of (RunSeries, dict)
+        The run, and the metrics with ``bag``, ``label``, ``governor_mode``, ``limits_source``,
+        ``storage``, ``ts_s`` and ``warnings`` added.
+
+    Raises
+    ------
+    BagError, MetricsError
+        If the bag cannot be read or analysed.
+    """
+    series = read_run(bag, limits=limits, namespace=namespace)
+    metrics = compute_metrics(series)
+    meta = series.metadata
+    result = {
+        "bag": bag,
+        "label": series.label,
+        "governor_mode": meta.get("governor_mode"),
+        "limits_source": meta.get("limits_source"),
+        "storage": meta.get("storage"),
+        "ts_s": series.ts,
+        "warnings": list(meta.get("warnings") or []),
+        **metrics,
+    }
+    return series, result
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the exit status."""
+    args = build_parser().parse_args(argv)
+    limits = None
+    if args.params:
+        try:
+            limits = limits_from_file(args.params)
+        except BagError as err:
+            print(f"{PROGRAM}: error: {err}", file=sys.stderr)
+            return 2
+    runs: list[RunSeries] = []
+    results: list[dict[str, Any]] = []
+    status = 0
+    for bag in args.bags:
+        try:
+            series, result = analyze_bag(bag, limits, args.namespace)
+        except (BagError, MetricsError) as err:
+            status = 1
+            results.append({"bag": bag, "error": str(err)})
+            if not args.json:
+                print(f"{PROGRAM}: {bag}: {err}", file=sys.stderr)
+            continue
+        runs.append(series)
+        results.append(result)
+        if not args.json:
+            print(format_table(result))
+            print()
+    if args.csv:
+        for series in runs:
+            name = Path(series.metadata["source"]).name or "run"
+            path = write_series_csv(series, Path(args.csv) / f"{name}.csv")
+            if not args.json:
+                print(f"wrote {path}")
+    if args.plot and runs:
+        from hydro_press_control.plots import write_figures  # matplotlib only when plotting
+
+        _unique_labels(runs)
+        for path in write_figures(runs, args.plot):
+            if not args.json:
+                print(f"wrote {path}")
+    if args.json:
+        payload: Any = results[0] if len(results) == 1 else results
+        print(json.dumps(payload, indent=2))
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,495 @@
+"""Metrics of one closed-loop run: tracking, constraint violations, reference shape, timing.
+
+One implementation serves the offline simulator (``hydro-press-sim --json``) and the analysis of
+recordings (``hydro-press-analyze``): :func:`compute_metrics` takes a
+:class:`~hydro_press_control.series.RunSeries` and returns a JSON-ready dict (plain floats,
+ints, None; never NaN).  docs/metrics.md documents every definition; the docstrings below are
+the reference.
+
+Pressures in the output are in bar (1 bar = 1e5 Pa), times in s, integrals in bar*s.
+
+Setpoint changes ("steps")
+--------------------------
+The setpoint x_d *moves* at sample k when ``|x_d(k) - x_d(k-1)| > move_tolerance_pa``.  A
+setpoint change is a maximal run of consecutive moving samples: one sample for a step, several
+for a ramp.  It counts as a step of the run when its net size ``S = x_d(end) - x_d(start - 1)``
+exceeds ``step_tolerance_pa`` in magnitude.  Its time ``t0`` is the time of its first moving
+sample; its window reaches to the next step's first moving sample (or the end of the run).
+Per-step metrics use that window; the top-level step metrics are those of the largest |S|
+(the first of equals).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hydro_press_control.series import ConstraintLimits, RunSeries
+
+#: Pascal per bar.
+PA_PER_BAR = 1e5
+
+
+class MetricsError(ValueError):
+    """The series cannot be evaluated (lengths differ, non-finite samples, too short)."""
+
+
+@dataclass(frozen=True)
+class MetricsOptions:
+    """Tolerances and definitions of :func:`compute_metrics`.
+
+    Attributes
+    ----------
+    move_tolerance_pa : float
+        A per-sample setpoint change above this [Pa] is a movement (0.01 Pa: profiles are exact;
+        ramps slower than 10 Pa/s at 1 kHz are not seen).
+    step_tolerance_pa : float
+        Least net size [Pa] of a setpoint change that counts as a step (0.1 bar).
+    rise_low, rise_high : float
+        Fractions of the step for the rise time (0.1, 0.9).
+    settling_band : float
+        Half width of the settling band as a fraction of |S| (0.02).
+    steady_state_fraction : float
+        Final fraction of the run averaged for the steady-state error (0.1).
+    plateau_min_steps : int
+        Least number of samples of a plateau of the revised reference (5).
+    plateau_flat_fraction : float
+        A sample-to-sample change of the reference below this fraction of |S| is "constant"
+        (1e-7: 0.6 Pa on a 60 bar step).
+    plateau_band_fraction : float
+        A plateau must be farther than this fraction of |S| from the step's initial and final
+        values and from the setpoint (0.02).
+    violation_rtol : float
+        Relative tolerance of the limit checks: a value violates a limit only if it exceeds it
+        by more than ``violation_rtol * |limit|`` (1e-6), so that a command sitting on its
+        saturation is not counted because of rounding.
+    """
+
+    move_tolerance_pa: float = 0.01
+    step_tolerance_pa: float = 1e4
+    rise_low: float = 0.1
+    rise_high: float = 0.9
+    settling_band: float = 0.02
+    steady_state_fraction: float = 0.1
+    plateau_min_steps: int = 5
+    plateau_flat_fraction: float = 1e-7
+    plateau_band_fraction: float = 0.02
+    violation_rtol: float = 1e-6
+
+
+DEFAULT_OPTIONS = MetricsOptions()
+
+
+@dataclass(frozen=True)
+class SetpointChange:
+    """One step or ramp of the setpoint.
+
+    Attributes
+    ----------
+    start : int
+        Index of the first moving sample (the step's time is ``t[start]``).
+    end : int
+        Index of the last moving sample (``== start`` for a step).
+    window_end : int
+        Exclusive end of the step's evaluation window.
+    initial, final : float
+        Setpoint before and after the change [Pa].
+    """
+
+    start: int
+    end: int
+    window_end: int
+    initial: float
+    final: float
+
+    @property
+    def size(self) -> float:
+        """Net size S [Pa]."""
+        return self.final - self.initial
+
+    @property
+    def kind(self) -> str:
+        """``"step"`` for a one-sample jump, ``"ramp"`` otherwise."""
+        return "step" if self.end == self.start else "ramp"
+
+
+# -- helpers -----------------------------------------------------------------------------------
+
+
+def _f(value: float | None) -> float | None:
+    """A plain float, None for None/NaN/inf (JSON has no NaN)."""
+    if value is None:
+        return None
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def _check(series: RunSeries) -> int:
+    n = len(series.t)
+    if n < 2:
+        raise MetricsError(f"series has {n} sample(s); metrics need at least 2")
+    if not (math.isfinite(series.ts) and series.ts > 0):
+        raise MetricsError(f"series.ts = {series.ts!r} is not a positive control period")
+    for name in ("t", "setpoint", "reference", "pressure", "u_alpha", "u_v"):
+        values = np.asarray(getattr(series, name), dtype=np.float64)
+        if len(values) != n:
+            raise MetricsError(f"series.{name} has {len(values)} samples, series.t has {n}")
+        bad = ~np.isfinite(values)
+        if bad.any():
+            first = int(np.argmax(bad))
+            raise MetricsError(
+                f"series.{name} has {int(bad.sum())} non-finite sample(s), the first at "
+                f"step {first} (t = {float(series.t[first]):.6g} s)"
+            )
+    return n
+
+
+def find_setpoint_changes(
+    setpoint: np.ndarray, options: MetricsOptions = DEFAULT_OPTIONS
+) -> list[SetpointChange]:
+    """The setpoint's steps and ramps (see the module docstring for the definition)."""
+    x = np.asarray(setpoint, dtype=np.float64)
+    moving = np.abs(np.diff(x)) > options.move_tolerance_pa
+    if not moving.any():
+        return []
+    # Runs of consecutive moving differences; difference i moves sample i + 1.
+    edges = np.diff(np.concatenate([[0], moving.astype(np.int8), [0]]))
+    run_starts = np.flatnonzero(edges == 1)
+    run_ends = np.flatnonzero(edges == -1) - 1
+    runs = [
+        (int(a) + 1, int(b) + 1)
+        for a, b in zip(run_starts, run_ends, strict=True)
+        if abs(x[b + 1] - x[a]) > options.step_tolerance_pa
+    ]
+    changes = []
+    for i, (start, end) in enumerate(runs):
+        window_end = runs[i + 1][0] if i + 1 < len(runs) else len(x)
+        changes.append(
+            SetpointChange(start, end, window_end, float(x[start - 1]), float(x[end]))
+        )
+    return changes
+
+
+def _first_crossing(t_rel: np.ndarray, y: np.ndarray, level: float) -> float | None:
+    """Time at which ``y`` first reaches ``level`` (linear interpolation between samples)."""
+    above = np.flatnonzero(y >= level)
+    if len(above) == 0:
+        return None
+    i = int(above[0])
+    if i == 0:
+        return float(t_rel[0])
+    y0, y1 = y[i - 1], y[i]
+    return float(t_rel[i - 1] + (level - y0) / (y1 - y0) * (t_rel[i] - t_rel[i - 1]))
+
+
+def _settling(t_rel: np.ndarray, err: np.ndarray, band: float) -> float | None:
+    """Time after which ``err`` stays within ``band`` (None if the window ends outside)."""
+    outside = np.flatnonzero(err > band)
+    if len(outside) == 0:
+        return 0.0
+    j = int(outside[-1])
+    if j == len(err) - 1:
+        return None
+    e0, e1 = err[j], err[j + 1]
+    return float(t_rel[j] + (e0 - band) / (e0 - e1) * (t_rel[j + 1] - t_rel[j]))
+
+
+def step_metrics(
+    series: RunSeries, change: SetpointChange, options: MetricsOptions = DEFAULT_OPTIONS
+) -> dict[str, Any]:
+    """Metrics of one setpoint change, over its window.
+
+    Returns
+    -------
+    dict
+        ``t_s`` step time, ``kind`` ("step"/"ramp"), ``from_bar``, ``to_bar``, ``size_bar``,
+        ``duration_s`` (of the change itself: 0 for a step), ``window_s``; ``t10_s`` and
+        ``t90_s`` (first times, from the step's time, at which P1 has covered 10 % and 90 % of
+        S), ``rise_time_s = t90_s - t10_s``, ``settling_time_s`` (from the step's time until
+        |P1 - x_d,final| stays within 2 % of |S| to the end of the window; None if it does not),
+        ``overshoot_pct`` (largest excursion of P1 beyond the final value in the step's
+        direction, in % of |S|; 0 if none), ``iae_bar_s`` and ``iae_reference_bar_s`` over the
+        window.
+    """
+    k0, k1 = change.start, change.window_end
+    t = np.asarray(series.t, dtype=np.float64)
+    p = np.asarray(series.pressure, dtype=np.float64)[k0:k1]
+    size = change.size
+    direction = 1.0 if size > 0 else -1.0
+    t_rel = t[k0:k1] - t[k0]
+    progress = (p - change.initial) * direction / abs(size)
+    t10 = _first_crossing(t_rel, progress, options.rise_low)
+    t90 = _first_crossing(t_rel, progress, options.rise_high)
+    settle = _settling(t_rel, np.abs(p - change.final) / abs(size), options.settling_band)
+    overshoot = max(0.0, float(np.max(progress)) - 1.0) * 100.0
+    ts = series.ts
+    setpoint = np.asarray(series.setpoint, dtype=np.float64)[k0:k1]
+    reference = np.asarray(series.reference, dtype=np.float64)[k0:k1]
+    return {
+        "t_s": _f(t[k0]),
+        "kind": change.kind,
+        "from_bar": _f(change.initial / PA_PER_BAR),
+        "to_bar": _f(change.final / PA_PER_BAR),
+        "size_bar": _f(size / PA_PER_BAR),
+        "duration_s": _f(t[change.end] - t[k0]),
+        "window_s": _f((k1 - k0) * ts),
+        "t10_s": _f(t10),
+        "t90_s": _f(t90),
+        "rise_time_s": _f(t90 - t10) if t10 is not None and t90 is not None else None,
+        "settling_time_s": _f(settle),
+        "overshoot_pct": _f(overshoot),
+        "iae_bar_s": _f(np.sum(np.abs(p - setpoint)) * ts / PA_PER_BAR),
+        "iae_reference_bar_s": _f(np.sum(np.abs(p - reference)) * ts / PA_PER_BAR),
+    }
+
+
+def _side_ratio(values: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """|value| / limit on the value's side of zero (see :func:`violations`)."""
+    ratio = np.zeros_like(values)
+    span = hi - lo
+    pos, neg = values > 0, values < 0
+    if hi > 0:
+        ratio[pos] = values[pos] / hi
+    else:
+        ratio[pos] = 1.0 + (values[pos] - hi) / span
+    if lo < 0:
+        ratio[neg] = values[neg] / lo
+    else:
+        ratio[neg] = 1.0 + (lo - values[neg]) / span
+    return ratio
+
+
+def _check_limit(
+    values: np.ndarray, lo: float, hi: float, rtol: float
+) -> dict[str, int | float | None]:
+    if len(values) == 0:
+        return {"count": 0, "max_ratio": 0.0}
+    over = values > hi + rtol * abs(hi)
+    under = values < lo - rtol * abs(lo)
+    ratio = _side_ratio(values, lo, hi)
+    return {"count": int(np.count_nonzero(over | under)), "max_ratio": _f(np.max(ratio))}
+
+
+def violations(
+    u_alpha: np.ndarray,
+    u_v: np.ndarray,
+    limits: ConstraintLimits,
+    ts: float,
+    options: MetricsOptions = DEFAULT_OPTIONS,
+) -> dict[str, dict[str, int | float | None]]:
+    """Violations of the constraints (24) by the commands.
+
+    ``u_alpha`` and ``u_v`` are checked against their magnitude limits at every step; the rates
+    ``u(k) - u(k-1)`` (k >= 1) against ``[du_min Ts, du_max Ts]``.  ``count`` is the number of
+    violating steps; ``max_ratio`` the worst ``|value| / limit`` over all steps, with the
+    limit on the value's side of zero (``u_max`` for positive values, ``|u_min|`` for
+    negative ones; rates the same with ``du_max Ts``, ``|du_min| Ts``).  A ratio above 1 is a
+    violation (beyond the tolerance ``violation_rtol``).  Should a limit not lie on the value's
+    side of zero (``u_max <= 0 < u``), the ratio is ``1 + distance / (u_max - u_min)``.
+    """
+    u_alpha = np.asarray(u_alpha, dtype=np.float64)
+    u_v = np.asarray(u_v, dtype=np.float64)
+    rtol = options.violation_rtol
+    return {
+        "u_alpha": _check_limit(u_alpha, limits.u_alpha_min, limits.u_alpha_max, rtol),
+        "du_alpha": _check_limit(
+            np.diff(u_alpha), limits.du_alpha_min * ts, limits.du_alpha_max * ts, rtol
+        ),
+        "u_v": _check_limit(u_v, limits.u_v_min, limits.u_v_max, rtol),
+        "du_v": _check_limit(np.diff(u_v), limits.du_v_min * ts, limits.du_v_max * ts, rtol),
+    }
+
+
+def count_reference_plateaus(
+    series: RunSeries,
+    changes: list[SetpointChange],
+    options: MetricsOptions = DEFAULT_OPTIONS,
+) -> int:
+    """Intermediate plateaus (staircase steps) of the revised reference.
+
+    Within each setpoint change's window, a plateau is a maximal run of at least
+    ``plateau_min_steps`` samples over which the reference stays constant (sample-to-sample
+    change at most ``plateau_flat_fraction * |S|``) while it is farther than
+    ``plateau_band_fraction * |S|`` from the change's initial value, from its final value and
+    from the setpoint: the reference stopped part way.  A governor that holds its reference
+    because no admissible step exists (the nominal RG of Fig. 8) makes such plateaus; a smooth
+    or filtered reference, or none at all, makes none.
+    """
+    reference = np.asarray(series.reference, dtype=np.float64)
+    setpoint = np.asarray(series.setpoint, dtype=np.float64)
+    count = 0
+    for change in changes:
+        k0, k1 = change.start, change.window_end
+        r, x = reference[k0:k1], setpoint[k0:k1]
+        if len(r) < 2:
+            continue
+        scale = abs(change.size)
+        band = options.plateau_band_fraction * scale
+        flat_tol = max(options.plateau_flat_fraction * scale, 1e-9)
+        between = (
+            (np.abs(r - change.initial) > band)
+            & (np.abs(r - change.final) > band)
+            & (np.abs(x - r) > band)
+        )
+        pair = (np.abs(np.diff(r)) <= flat_tol) & between[:-1] & between[1:]
+        edges = np.diff(np.concatenate([[0], pair.astype(np.int8), [0]]))
+        lengths = np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)
+        count += int(np.count_nonzero(lengths + 1 >= options.plateau_min_steps))
+    return count
+
+
+def governor_step_ms(compute_s: np.ndarray | None) -> dict[str, float | None] | None:
+    """Median, 99th percentile and maximum of the governor's compute time per step [ms]."""
+    if compute_s is None:
+        return None
+    values = np.asarray(compute_s, dtype=np.float64)
+    values = values[np.isfinite(values)] * 1e3
+    if len(values) == 0:
+        return None
+    return {
+        "median": _f(np.median(values)),
+        "p99": _f(np.percentile(values, 99)),
+        "max": _f(np.max(values)),
+    }
+
+
+def compute_metrics(
+    series: RunSeries,
+    *,
+    wall_s: float | None = None,
+    options: MetricsOptions = DEFAULT_OPTIONS,
+) -> dict[str, Any]:
+    """All metrics of one run (docs/metrics.md).
+
+    Parameters
+    ----------
+    series : RunSeries
+        The run; ``t``, ``setpoint``, ``reference``, ``pressure``, ``u_alpha`` and ``u_v`` must
+        be finite and of equal length.
+    wall_s : float, optional
+        Wall-clock duration of the run [s]; the key ``wall_s`` is present only if given.
+    options : MetricsOptions
+        Tolerances.
+
+    Returns
+    -------
+    dict
+        ``rise_time_s``, ``settling_time_s``, ``overshoot_pct`` (of the largest step, None if
+        the run has no step), ``iae_bar_s`` (``Ts * sum |P1 - x_d|`` over the run, bar*s),
+        ``iae_reference_bar_s`` (same against the revised reference), ``steady_state_error_bar``
+        (mean of ``P1 - x_d`` over the last 10 % of the samples), ``violations`` (see
+        :func:`violations`), ``reference_total_variation_bar`` (``sum |x_rev(k) - x_rev(k-1)|``),
+        ``reference_intermediate_steps`` (see :func:`count_reference_plateaus`),
+        ``governor_step_ms`` (see :func:`governor_step_ms`, None without compute times),
+        ``late_commands`` (None if unknown), ``sim_s`` (``n * Ts``), ``steps`` (one dict per
+        setpoint change, see :func:`step_metrics`) and, if given, ``wall_s``.
+
+    Raises
+    ------
+    MetricsError
+        If the series is inconsistent or has non-finite samples.
+    """
+    n = _check(series)
+    ts = float(series.ts)
+    pressure = np.asarray(series.pressure, dtype=np.float64)
+    setpoint = np.asarray(series.setpoint, dtype=np.float64)
+    reference = np.asarray(series.reference, dtype=np.float64)
+    changes = find_setpoint_changes(setpoint, options)
+    steps = [step_metrics(series, change, options) for change in changes]
+    largest = (
+        steps[int(np.argmax([abs(c.size) for c in changes]))] if changes else None
+    )
+    tail = max(1, math.ceil(options.steady_state_fraction * n))
+    result: dict[str, Any] = {
+        "rise_time_s": largest["rise_time_s"] if largest else None,
+        "settling_time_s": largest["settling_time_s"] if largest else None,
+        "overshoot_pct": largest["overshoot_pct"] if largest else None,
+        "iae_bar_s": _f(np.sum(np.abs(pressure - setpoint)) * ts / PA_PER_BAR),
+        "iae_reference_bar_s": _f(np.sum(np.abs(pressure - reference)) * ts / PA_PER_BAR),
+        "steady_state_error_bar": _f(np.mean(pressure[-tail:] - setpoint[-tail:]) / PA_PER_BAR),
+        "violations": violations(series.u_alpha, series.u_v, series.limits, ts, options),
+        "reference_total_variation_bar": _f(np.sum(np.abs(np.diff(reference))) / PA_PER_BAR),
+        "reference_intermediate_steps": count_reference_plateaus(series, changes, options),
+        "governor_step_ms": governor_step_ms(series.governor_compute_s),
+        "late_commands": int(series.late_commands) if series.late_commands is not None else None,
+        "sim_s": _f(n * ts),
+        "steps": steps,
+    }
+    if wall_s is not None:
+        result["wall_s"] = _f(wall_s)
+    return result
+
+
+# -- comparing two runs ------------------------------------------------------------------------
+
+#: Signals that :func:`compare_series` compares when both runs have them.
+COMPARED_SIGNALS = (
+    "setpoint",
+    "reference",
+    "pressure",
+    "u_alpha",
+    "u_v",
+    "piston_position",
+    "piston_velocity",
+    "swashplate_angle",
+    "swashplate_rate",
+    "valve_position",
+    "valve_velocity",
+    "q_in",
+    "q_pump",
+    "q_valve",
+    "alpha_k",
+    "filtered_setpoint",
+)
+
+
+@dataclass(frozen=True)
+class SignalDifference:
+    """How one signal of two runs differs: largest |a - b|, where, and the RMS difference."""
+
+    max_abs: float
+    index_of_max: int
+    rms: float
+    scale: float
+
+    @property
+    def relative(self) -> float:
+        """``max_abs`` over the signal's largest magnitude in run ``a`` (0 if that is 0)."""
+        return self.max_abs / self.scale if self.scale > 0 else self.max_abs
+
+
+def compare_series(
+    a: RunSeries, b: RunSeries, signals: tuple[str, ...] = COMPARED_SIGNALS
+) -> dict[str, SignalDifference]:
+    """Compare two runs step by step (e.g. a lockstep recording with the offline simulator).
+
+    The runs are compared over their common length; signals missing from either run are
+    skipped.  ``a`` sets the scale for :attr:`SignalDifference.relative`.
+
+    Raises
+    ------
+    MetricsError
+        If the control periods differ by more than 1e-9 relative.
+    """
+    if not math.isclose(a.ts, b.ts, rel_tol=1e-9):
+        raise MetricsError(f"control periods differ: {a.ts!r} s and {b.ts!r} s")
+    n = min(len(a.t), len(b.t))
+    result: dict[str, SignalDifference] = {}
+    for name in signals:
+        va, vb = getattr(a, name, None), getattr(b, name, None)
+        if va is None or vb is None:
+            continue
+        xa = np.asarray(va, dtype=np.float64)[:n]
+        xb = np.asarray(vb, dtype=np.float64)[:n]
+        diff = np.abs(xa - xb)
+        i = int(np.argmax(diff)) if n else 0
+        result[name] = SignalDifference(
+            max_abs=float(diff[i]) if n else 0.0,
+            index_of_max=i,
+            rms=float(np.sqrt(np.mean(diff**2))) if n else 0.0,
+            scale=float(np.max(np.abs(xa))) if n else 0.0,
+        )
+    return result

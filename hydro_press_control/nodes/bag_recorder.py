@@ -1,0 +1,437 @@
+"""``bag_recorder``: records the contract's topics into a rosbag2 bag where ``ros2 bag`` is absent.
+
+Subscriptions are raw (``raw=True``): each message is written as the CDR bytes that arrived,
+never re-serialised.  The bag is MCAP by default (``storage:=sqlite3`` on request) and carries
+the publishers' offered QoS profiles and the message definitions, so that ``ros2 bag info`` and
+``ros2 bag play`` accept it and any reader decodes it.
+
+Parameters
+----------
+output : str
+    Bag directory to create (default ``hydro_press_<date>-<time>`` in the working directory);
+    an existing path is refused.
+storage : str
+    ``mcap`` (default) or ``sqlite3``.
+topics : str[]
+    Topics to record; empty (default): the contract's topics (``topics.CONTRACT_TOPICS``) and
+    the nodes' ``<node>/effective_parameters``.  Relative names resolve in the recorder's
+    namespace; types of topics outside the contract are taken from the ROS graph once a
+    publisher appears.
+qos_depth : int
+    History depth of the data subscriptions (reliable, keep last); 1000 holds a second of a
+    1 kHz topic should the recorder fall behind.
+stop_after_s : float
+    Stop recording after this many seconds of wall time (0: never).
+max_messages : int
+    Stop after this many messages (0: no limit).
+
+QoS: reliable and volatile for data topics, reliable and transient local (depth 1) for the
+``effective_parameters`` topics, so that parameters published before the recorder started are
+still received; a topic whose publishers all offer best effort is subscribed best effort.
+
+Shutdown: on Ctrl-C, SIGTERM or an rclpy shutdown the recorder takes every message still
+waiting in its subscriptions (the middleware has them: a reliable publisher counts them as
+acknowledged) and closes the bag, which is then complete and readable.
+"""
+
+from __future__ import annotations
+
+import importlib
+import shutil
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
+from rclpy.task import Future
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
+from rosbags.interfaces import QosTime as _QosTime
+
+from hydro_press_control import topics
+from hydro_press_control.bag.errors import BagError
+from hydro_press_control.bag.typestore import DATA_QOS, LATCHED_QOS, check_known
+from hydro_press_control.bag.writer import STORAGES, BagWriter
+from hydro_press_control.parameters import (
+    ControllerParameters,
+    GovernorParameters,
+    PlantParameters,
+    ProfileParameters,
+)
+
+NODE_NAME = "bag_recorder"
+#: Nodes whose ``~/effective_parameters`` are recorded by default.
+PARAMETER_NODES = (
+    PlantParameters.NODE_NAME,
+    ControllerParameters.NODE_NAME,
+    GovernorParameters.NODE_NAME,
+    ProfileParameters.NODE_NAME,
+)
+_EFFECTIVE = topics.EFFECTIVE_PARAMETERS.removeprefix("~/")
+_NS_PER_S = 1_000_000_000
+#: Messages taken per subscription callback at most (then the other topics get their turn).
+_BATCH = 256
+
+
+class RecorderError(RuntimeError):
+    """The recorder cannot start or record (bad parameter, existing output, unknown type)."""
+
+
+def default_topics() -> dict[str, str]:
+    """Relative topic name -> message type of everything recorded by default."""
+    result = {spec.name: spec.msgtype for spec in topics.CONTRACT_TOPICS}
+    for node in PARAMETER_NODES:
+        result[f"{node}/{_EFFECTIVE}"] = topics.STRING
+    return result
+
+
+def is_parameter_topic(name: str) -> bool:
+    """Whether ``name`` is an ``effective_parameters`` topic (transient local)."""
+    return name.rstrip("/").endswith(f"/{_EFFECTIVE}") or name == _EFFECTIVE
+
+
+def message_class(msgtype: str) -> type:
+    """The rclpy message class of ``pkg/msg/Type``.
+
+    Raises
+    ------
+    RecorderError
+        If the type's Python package is not installed.
+    """
+    package, _, name = msgtype.rpartition("/")
+    try:
+        module = importlib.import_module(package.replace("/", "."))
+        return getattr(module, name)
+    except (ImportError, AttributeError) as err:
+        raise RecorderError(f"message type {msgtype} is not installed: {err}") from err
+
+
+def _duration(value: object) -> _QosTime:
+    nanoseconds = int(getattr(value, "nanoseconds", 0))
+    sec, nsec = divmod(nanoseconds, _NS_PER_S)
+    return _QosTime(sec, nsec)
+
+
+def offered_qos(profile: QoSProfile) -> Qos:
+    """An rclpy QoS profile as the ``rosbags`` Qos recorded in ``metadata.yaml``."""
+
+    def member(enum: type, policy: object, fallback: str) -> object:
+        return enum.__members__.get(getattr(policy, "name", fallback), enum[fallback])
+
+    return Qos(
+        member(QosHistory, profile.history, "UNKNOWN"),
+        int(profile.depth),
+        member(QosReliability, profile.reliability, "UNKNOWN"),
+        member(QosDurability, profile.durability, "UNKNOWN"),
+        _duration(profile.deadline),
+        _duration(profile.lifespan),
+        member(QosLiveliness, profile.liveliness, "UNKNOWN"),
+        _duration(profile.liveliness_lease_duration),
+        bool(profile.avoid_ros_namespace_conventions),
+    )
+
+
+class BagRecorder(Node):
+    """Records topics into a rosbag2 bag; :meth:`write` is the per-message work."""
+
+    def __init__(self, **kwargs: object) -> None:
+        # No rosout: the recorder logs its summary after shutdown, when rosout is gone.
+        kwargs.setdefault("enable_rosout", False)
+        super().__init__(NODE_NAME, **kwargs)
+        default_output = time.strftime("hydro_press_%Y_%m_%d-%H_%M_%S")
+        output = self._declare("output", default_output, "bag directory to create")
+        storage = self._declare("storage", "mcap", f"storage plugin: {', '.join(STORAGES)}")
+        requested = self._declare(
+            "topics",
+            Parameter.Type.STRING_ARRAY,
+            "topics to record; empty: the contract's topics and the effective parameters",
+        ) or []
+        self._depth = self._declare(
+            "qos_depth", 10000, "history depth of the data subscriptions", int_range=(1, 1000000)
+        )
+        self._stop_after_s = self._declare(
+            "stop_after_s", 0.0, "stop after this wall time [s]; 0: never", float_range=(0, 1e7)
+        )
+        self._max_messages = self._declare(
+            "max_messages", 0, "stop after this many messages; 0: no limit", int_range=(0, 2**31)
+        )
+        if not output:
+            raise RecorderError("parameter output must name the bag directory to create")
+        if storage not in STORAGES:
+            raise RecorderError(
+                f"parameter storage={storage!r} is not one of: {', '.join(STORAGES)}"
+            )
+        try:
+            self._bag = BagWriter(Path(output), storage)
+        except BagError as err:
+            raise RecorderError(str(err)) from err
+        self._bag.set_custom_data("hydro_press_control.recorder", NODE_NAME)
+        self.finished = Future()
+        self._types: dict[str, str] = {}
+        self._subscriptions_by_topic: dict[str, Subscription] = {}
+        self._pending: dict[str, str | None] = {}
+        self._count = 0
+        self._closed = False
+
+        try:
+            self._subscribe_all([n for n in requested if n])
+        except BaseException:
+            # A recorder that cannot start leaves no half-made bag behind (it made the folder).
+            self._bag.close()
+            shutil.rmtree(self._bag.path, ignore_errors=True)
+            raise
+        self._discovery = (
+            self.create_timer(0.5, self._discover_types) if self._pending else None
+        )
+        self._deadline = (
+            self.create_timer(self._stop_after_s, self._on_deadline)
+            if self._stop_after_s > 0
+            else None
+        )
+        self.get_logger().info(
+            f"recording {len(self._subscriptions_by_topic)} topic(s)"
+            + (f" (+{len(self._pending)} awaiting a publisher)" if self._pending else "")
+            + f" into {self._bag.path} ({storage})"
+        )
+
+    # -- parameters ---------------------------------------------------------------------------
+
+    def _declare(
+        self,
+        name: str,
+        default: object,
+        description: str,
+        *,
+        int_range: tuple[int, int] | None = None,
+        float_range: tuple[float, float] | None = None,
+    ) -> object:
+        descriptor = ParameterDescriptor(description=description, read_only=True)
+        if int_range is not None:
+            descriptor.integer_range = [
+                IntegerRange(from_value=int_range[0], to_value=int_range[1], step=0)
+            ]
+        if float_range is not None:
+            descriptor.floating_point_range = [
+                FloatingPointRange(from_value=float(float_range[0]),
+                                   to_value=float(float_range[1]), step=0.0)
+            ]
+        return self.declare_parameter(name, default, descriptor).value
+
+    # -- subscriptions ------------------------------------------------------------------------
+
+    def _qos_for(self, topic: str) -> QoSProfile:
+        latched = is_parameter_topic(topic)
+        reliability = ReliabilityPolicy.RELIABLE
+        publishers = self.get_publishers_info_by_topic(topic)
+        if publishers and all(
+            p.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for p in publishers
+        ):
+            reliability = ReliabilityPolicy.BEST_EFFORT
+        return QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=1 if latched else self._depth,
+            reliability=reliability,
+            durability=(
+                DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE
+            ),
+        )
+
+    def _subscribe_all(self, requested: list[str]) -> None:
+        """Subscribe to ``requested`` (default: the contract); other types await a publisher."""
+        known = {self.resolve_topic_name(n): t for n, t in default_topics().items()}
+        names = []
+        for name in requested:
+            try:
+                names.append(self.resolve_topic_name(name))
+            except Exception as err:  # noqa: BLE001 - rclpy raises several kinds for bad names
+                raise RecorderError(
+                    f"parameter topics: invalid topic name {name!r}: {err}"
+                ) from err
+        wanted = known if not names else {n: known.get(n) for n in names}
+        for full, msgtype in wanted.items():
+            if msgtype is None and is_parameter_topic(full):
+                msgtype = topics.STRING
+            if msgtype is None:
+                self._pending[full] = None
+            else:
+                self._subscribe(full, msgtype)
+
+    def _subscribe(self, topic: str, msgtype: str) -> None:
+        try:
+            check_known(msgtype)
+        except BagError as err:
+            raise RecorderError(f"cannot record {topic}: {err}") from err
+        cls = message_class(msgtype)
+        self._types[topic] = msgtype
+        self._subscriptions_by_topic[topic] = self.create_subscription(
+            cls,
+            topic,
+            lambda data, name=topic: self._on_message(name, data),
+            self._qos_for(topic),
+            raw=True,
+        )
+
+    def _discover_types(self) -> None:
+        graph = dict(self.get_topic_names_and_types())
+        for topic in list(self._pending):
+            types = graph.get(topic)
+            if not types:
+                continue
+            del self._pending[topic]
+            try:
+                self._subscribe(topic, types[0])
+                self.get_logger().info(f"recording {topic} ({types[0]})")
+            except RecorderError as err:
+                self.get_logger().error(str(err))
+        if not self._pending and self._discovery is not None:
+            self._discovery.cancel()
+
+    def _on_message(self, topic: str, data: bytes) -> None:
+        self.write(topic, data, self.get_clock().now().nanoseconds)
+        # Take what else waits on this topic now: one executor round per burst, not per message.
+        self._take_waiting(topic, _BATCH)
+
+    def _on_deadline(self) -> None:
+        self.get_logger().info(f"stop_after_s = {self._stop_after_s} s reached")
+        self._finish()
+
+    def _finish(self) -> None:
+        if not self.finished.done():
+            self.finished.set_result(self._count)
+
+    # -- the per-message work -----------------------------------------------------------------
+
+    @property
+    def bag_path(self) -> Path:
+        """The bag directory being written."""
+        return self._bag.path
+
+    @property
+    def message_count(self) -> int:
+        """Messages written so far."""
+        return self._count
+
+    def _offered(self, topic: str) -> list[Qos]:
+        try:
+            publishers = self.get_publishers_info_by_topic(topic)
+        except Exception:  # noqa: BLE001 - the graph is gone after shutdown: use the contract's
+            publishers = []
+        if publishers:
+            return [offered_qos(p.qos_profile) for p in publishers]
+        return [LATCHED_QOS if is_parameter_topic(topic) else DATA_QOS]
+
+    def write(self, topic: str, data: bytes, stamp_ns: int, msgtype: str | None = None) -> None:
+        """Append one serialised message of ``topic`` at bag time ``stamp_ns``.
+
+        The topic is registered in the bag on its first message, with the QoS profiles its
+        publishers offer.  ``msgtype`` is needed only for a topic that is not subscribed.
+
+        Raises
+        ------
+        RecorderError
+            If the topic's type is unknown or the bag is closed.
+        """
+        if self._closed:
+            raise RecorderError(f"bag {self._bag.path} is closed; {topic} not recorded")
+        try:
+            if not self._bag.has_topic(topic):
+                msgtype = msgtype or self._types.get(topic)
+                if msgtype is None:
+                    raise RecorderError(f"topic {topic} has no known message type")
+                self._bag.add_topic(topic, msgtype, self._offered(topic))
+            self._bag.write(topic, data, stamp_ns)
+        except BagError as err:
+            raise RecorderError(str(err)) from err
+        self._count += 1
+        if self._max_messages and self._count >= self._max_messages:
+            self._finish()
+
+    def _take_waiting(self, topic: str, limit: int | None = None) -> int:
+        """Write up to ``limit`` messages waiting in ``topic``'s subscription; return how many."""
+        subscription = self._subscriptions_by_topic[topic]
+        taken_count = 0
+        while limit is None or taken_count < limit:
+            try:
+                taken = subscription.handle.take_message(subscription.msg_type, True)
+            except Exception as err:  # noqa: BLE001 - a destroyed handle ends the taking
+                self.get_logger().warning(f"cannot take from {topic}: {err}")
+                break
+            if taken is None:
+                break
+            self.write(topic, taken[0], self.get_clock().now().nanoseconds)
+            taken_count += 1
+        return taken_count
+
+    def drain(self) -> int:
+        """Write every message still waiting in the subscriptions; return how many.
+
+        Works after the context has been shut down (the middleware keeps the messages).
+        """
+        return sum(self._take_waiting(topic) for topic in list(self._subscriptions_by_topic))
+
+    def close(self) -> None:
+        """Drain the subscriptions and close the bag (idempotent)."""
+        if self._closed:
+            return
+        drained = self.drain()
+        self._closed = True
+        self._bag.close()
+        counts = self._bag.counts
+        self.get_logger().info(
+            f"bag {self._bag.path} closed: {sum(counts.values())} message(s) on "
+            f"{len(counts)} topic(s)" + (f", {drained} taken at shutdown" if drained else "")
+        )
+
+    def destroy_node(self) -> None:
+        """Close the bag, then destroy the node."""
+        try:
+            self.close()
+        except (BagError, RecorderError) as err:
+            self.get_logger().error(f"closing the bag failed: {err}")
+        super().destroy_node()
+
+
+def _ignore_sigint(signum: int, frame: object) -> None:
+    """Python-level SIGINT handler that does nothing.
+
+    rclpy's own handler (installed at init, chaining to this one) shuts the context down, so
+    spinning stops between callbacks.  Python's default handler would instead raise
+    KeyboardInterrupt at an arbitrary point, possibly half-way through writing a record.
+    """
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Run the recorder until Ctrl-C, SIGTERM, shutdown or a stop condition; close the bag."""
+    signal.signal(signal.SIGINT, _ignore_sigint)
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = BagRecorder()
+        rclpy.spin_until_future_complete(node, node.finished)
+    except RecorderError as err:
+        print(f"{NODE_NAME}: error: {err}", file=sys.stderr)
+        return 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:
+        # A signal that lands while the executor builds its wait set makes rclpy raise
+        # RCLError ("context is not valid") instead of ExternalShutdownException: the same
+        # shutdown.  Anything raised while the context is still valid is a real error.
+        if rclpy.ok():
+            raise
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
