@@ -180,13 +180,16 @@ def config_dir() -> Path:
     raise ParameterError(f"cannot find the package's config directory; searched: {searched}")
 
 
-def _flatten(prefix: str, value: Mapping[str, Any], out: dict[str, Any]) -> None:
+def flatten_parameters(value: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested ``ros__parameters`` mappings flattened with dots, as ROS names them."""
+    out: dict[str, Any] = {}
     for key, item in value.items():
         name = f"{prefix}.{key}" if prefix else str(key)
         if isinstance(item, Mapping):
-            _flatten(name, item, out)
+            out.update(flatten_parameters(item, name))
         else:
             out[name] = item
+    return out
 
 
 def read_yaml(path: str | os.PathLike[str]) -> Any:
@@ -228,7 +231,7 @@ def load_parameter_file(path: str | os.PathLike[str], node_name: str) -> dict[st
         params = section["ros__parameters"]
         if not isinstance(params, Mapping):
             raise ParameterError(f"{path}: '{key}.ros__parameters' must be a mapping")
-        _flatten("", params, merged)
+        merged.update(flatten_parameters(params))
         found = True
     if not found:
         raise ParameterError(

@@ -20,6 +20,7 @@ from hydro_press_control.parameters import (
     ControllerParameters,
     GovernorParameters,
     ParameterError,
+    flatten_parameters,
 )
 from hydro_press_control.series import ConstraintLimits
 
@@ -34,15 +35,6 @@ class LimitsChoice:
     limits: ConstraintLimits
     source: str
     ts: float | None = None
-
-
-def _flatten(prefix: str, value: Mapping[str, Any], out: dict[str, Any]) -> None:
-    for key, item in value.items():
-        name = f"{prefix}.{key}" if prefix else str(key)
-        if isinstance(item, Mapping):
-            _flatten(name, item, out)
-        else:
-            out[name] = item
 
 
 def parse_parameters_yaml(text: str, where: str = "parameters") -> tuple[str, dict[str, Any]]:
@@ -67,8 +59,7 @@ def parse_parameters_yaml(text: str, where: str = "parameters") -> tuple[str, di
         section.get("ros__parameters"), Mapping
     ):
         raise BagError(f"{where}: section {key!r} has no 'ros__parameters' mapping")
-    flat: dict[str, Any] = {}
-    _flatten("", section["ros__parameters"], flat)
+    flat = flatten_parameters(section["ros__parameters"])
     return str(key).rstrip("/").rsplit("/", 1)[-1], flat
 
 
