@@ -1,0 +1,449 @@
+"""``hydro-press-demo``: the paper's case study through the real ROS 2 nodes, one OS process each.
+
+For each governor mode in turn (default: smooth, nominal, lowpass, none) the demo starts
+``bag_recorder``, ``pressure_controller``, ``reference_governor``, ``pressure_profile`` and
+``press_plant`` as separate processes, with the same executables, parameter files and
+parameters as ``launch/press.launch.py`` (both follow :mod:`hydro_press_control.nodes.launch_plan`),
+runs the profile (default: case 2, 10 -> 70 bar), records the run, stops the nodes, and finally
+prints the analysis of the recordings as a comparison table and writes the paper's figures.
+
+The children are isolated: DDS discovery stays on this machine
+(``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``) and they share a ROS domain id the demo claims for
+itself (a lock file per id, the scheme of the test suite), so neither other ROS systems nor a
+parallel test run see them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import errno
+import fcntl
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import IO, Any
+
+from hydro_press_control.nodes.launch_plan import LOCKSTEP, TIMING_MODES, NodeLaunch, press_nodes
+from hydro_press_control.parameters import GOVERNOR_MODES, PACKAGE_NAME, ParameterError
+from hydro_press_control.profiles import load_profile
+
+PROGRAM = "hydro-press-demo"
+#: Python modules of the executables, for a source tree that is not installed.
+MODULES = {
+    name: f"hydro_press_control.nodes.{name}"
+    for name in ("press_plant", "pressure_controller", "reference_governor", "pressure_profile",
+                 "bag_recorder")
+}
+DOMAIN_CANDIDATES = range(101, 0, -1)
+LOCK_PATTERN = "hydro_press_control_domain_{}.lock"
+
+
+class DemoError(RuntimeError):
+    """The demo cannot go on: a node failed, the run stalled, no domain was free."""
+
+
+def say(text: str = "") -> None:
+    """Tell the user what happens (flushed, so it interleaves well with the children)."""
+    print(text, flush=True)
+
+
+# ------------------------------------------------------------------ isolation
+
+
+def claim_domain() -> tuple[int, IO[str]]:
+    """A ROS domain id no other run on this machine uses, and its lock (keep it open).
+
+    The locks are ``/tmp/hydro_press_control_domain_<id>.lock``, as the test suite's.
+    """
+    for domain_id in DOMAIN_CANDIDATES:
+        path = Path(tempfile.gettempdir()) / LOCK_PATTERN.format(domain_id)
+        handle = open(path, "a+", encoding="ascii")  # noqa: SIM115 - held for the demo's life
+        try:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as err:
+            handle.close()
+            if err.errno in (errno.EWOULDBLOCK, errno.EACCES, errno.EAGAIN):
+                continue
+            raise DemoError(f"cannot lock {path}: {err}") from err
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"{os.getpid()}\n")
+        handle.flush()
+        return domain_id, handle
+    raise DemoError("every ROS domain id 1..101 is in use by another run on this machine")
+
+
+def isolated_environment(domain_id: int) -> dict[str, str]:
+    """The children's environment: this one, with local discovery and the claimed domain."""
+    env = dict(os.environ)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env.pop("ROS_STATIC_PEERS", None)
+    env["PYTHONUNBUFFERED"] = "1"
+    source_root = str(Path(__file__).resolve().parents[2])
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (source_root, env.get("PYTHONPATH")) if p)
+    return env
+
+
+# ------------------------------------------------------------------ processes
+
+
+def executable_command(name: str) -> list[str]:
+    """How to run executable ``name``: the colcon install, the environment's script, or -m.
+
+    Tried in order: ``<prefix>/lib/hydro_press_control/<name>`` from the ament index (colcon),
+    ``<name>`` next to this Python (pip), ``<name>`` on ``PATH``, else ``python -m`` its module
+    (a source tree that is not installed).
+    """
+    try:
+        from ament_index_python.packages import get_package_prefix
+
+        candidate = Path(get_package_prefix(PACKAGE_NAME)) / "lib" / PACKAGE_NAME / name
+        if candidate.is_file():
+            return [str(candidate)]
+    except (ImportError, LookupError, ValueError, OSError):  # no ament index, not installed
+        pass
+    beside = Path(sys.executable).parent / name
+    if beside.is_file():
+        return [str(beside)]
+    found = shutil.which(name)
+    if found:
+        return [found]
+    return [sys.executable, "-m", MODULES[name]]
+
+
+class NodeProcesses:
+    """The nodes of one run as child processes, each logging to ``<log_dir>/<name>.log``.
+
+    Parameters
+    ----------
+    env : dict
+        The children's environment (see :func:`isolated_environment`).
+    log_dir : Path
+        Where each child's output goes.
+    """
+
+    def __init__(self, env: dict[str, str], log_dir: Path) -> None:
+        self.env = env
+        self.log_dir = log_dir
+        self.children: dict[str, subprocess.Popen[bytes]] = {}
+        self._logs: list[IO[bytes]] = []
+
+    def start(self, node: NodeLaunch) -> subprocess.Popen[bytes]:
+        """Start ``node`` (``executable --ros-args --params-file ... -p ...``)."""
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        log = open(self.log_dir / f"{node.executable}.log", "wb")  # noqa: SIM115
+        self._logs.append(log)
+        command = executable_command(node.executable) + node.ros_arguments()
+        child = subprocess.Popen(command, env=self.env, stdout=log, stderr=subprocess.STDOUT)
+        self.children[node.executable] = child
+        return child
+
+    def check_alive(self) -> None:
+        """Raise :class:`DemoError` naming a child that exited, with the end of its log."""
+        for name, child in self.children.items():
+            code = child.poll()
+            if code is not None:
+                raise DemoError(f"{name} exited with status {code}:\n{self.log_tail(name)}")
+
+    def log_tail(self, name: str, lines: int = 15) -> str:
+        """The last lines of a child's log."""
+        path = self.log_dir / f"{name}.log"
+        text = path.read_text(errors="replace") if path.exists() else ""
+        return "\n".join("    " + line for line in text.splitlines()[-lines:])
+
+    def stop(self, order: Sequence[str] | None = None, timeout_s: float = 10.0) -> dict[str, int]:
+        """Stop the children (SIGINT, like Ctrl-C; then SIGTERM, SIGKILL); their exit codes.
+
+        ``order``: names to stop first, one after the other (default: reverse start order).
+        """
+        names = list(order or ()) + [n for n in reversed(self.children) if n not in (order or ())]
+        codes: dict[str, int] = {}
+        for name in names:
+            child = self.children.get(name)
+            if child is None:
+                continue
+            if child.poll() is None:
+                child.send_signal(signal.SIGINT)
+                for sig in (signal.SIGTERM, signal.SIGKILL):
+                    try:
+                        child.wait(timeout=timeout_s)
+                        break
+                    except subprocess.TimeoutExpired:
+                        child.send_signal(sig)
+            codes[name] = child.wait()
+        for log in self._logs:
+            log.close()
+        self._logs.clear()
+        return codes
+
+
+# ------------------------------------------------------------------ watching a run
+
+
+class RunMonitor:
+    """A small rclpy node of the demo: sees the graph and the commands of the running loop."""
+
+    def __init__(self, domain_id: int) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.node import Node
+        from sensor_msgs.msg import JointState
+
+        from hydro_press_control import topics
+        from hydro_press_control.nodes import messages
+        from hydro_press_control.nodes.lockstep import STATE_QOS, make_executor
+
+        self._rclpy = rclpy
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = Node("hydro_press_demo", context=self.context, enable_rosout=False)
+        self.executor = make_executor(self.context)
+        self.executor.add_node(self.node)
+        self.last_command_ns: int | None = None
+        self.commands = 0
+
+        def on_command(data: bytes) -> None:
+            self.last_command_ns = messages.decode_command(data)[0]
+            self.commands += 1
+
+        self.node.create_subscription(JointState, topics.ACTUATOR_COMMAND, on_command, STATE_QOS,
+                                      raw=True)
+
+    def spin(self, seconds: float) -> None:
+        """Process messages for ``seconds``."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=min(0.05, max(deadline - time.monotonic(), 0)))
+
+    def subscribers(self, topic: str) -> int:
+        """Subscriptions to ``topic`` in the graph."""
+        return self.node.count_subscribers(topic)
+
+    def publishers(self, topic: str) -> int:
+        """Publishers of ``topic`` in the graph."""
+        return self.node.count_publishers(topic)
+
+    def reset(self) -> None:
+        """Forget the previous run."""
+        self.last_command_ns = None
+        self.commands = 0
+
+    def close(self) -> None:
+        """Destroy the node and shut the context down."""
+        self.node.destroy_node()
+        self.executor.shutdown()
+        self.context.try_shutdown()
+
+
+def wait_for(condition: Any, monitor: RunMonitor, processes: NodeProcesses, timeout_s: float,
+             what: str) -> None:
+    """Spin the monitor until ``condition()``; :class:`DemoError` on timeout or a dead child."""
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        processes.check_alive()
+        if time.monotonic() > deadline:
+            raise DemoError(f"timed out after {timeout_s:g} s waiting for {what}")
+        monitor.spin(0.1)
+
+
+def run_once(mode: str, args: argparse.Namespace, monitor: RunMonitor, env: dict[str, str],
+             out: Path, duration: float) -> Path:
+    """Run the nodes once with governor ``mode``; returns the bag."""
+    bag = out / "bags" / f"{args.case}_{mode}"
+    nodes = press_nodes(case=args.case, governor_mode=mode, timing=args.timing,
+                        stop_time=duration, recorder_output=bag)
+    processes = NodeProcesses(env, out / "logs" / f"{args.case}_{mode}")
+    monitor.reset()
+    lockstep = args.timing == LOCKSTEP
+    try:
+        *first, plant = nodes
+        say(f"  starting {', '.join(n.executable for n in first)} ...")
+        for node in first:
+            processes.start(node)
+        wait_for(lambda: monitor.subscribers("/pressure") >= 3
+                 and monitor.publishers("/pressure_setpoint") >= 1
+                 and monitor.subscribers("/actuator_command") >= 2,
+                 monitor, processes, args.timeout, "the nodes to come up")
+        say(f"  starting press_plant ({args.timing}): the loop runs "
+            + ("as fast as the machine allows" if lockstep else "on the wall clock"))
+        started = time.monotonic()
+        processes.start(plant)
+        stop_ns = int(round(duration * 1e9))
+        if lockstep:
+            next_report = time.monotonic() + 1.0
+            while monitor.last_command_ns is None or monitor.last_command_ns < stop_ns:
+                processes.check_alive()
+                if time.monotonic() - started > args.timeout:
+                    raise DemoError(f"the {mode} run did not finish within {args.timeout:g} s")
+                monitor.spin(0.1)
+                if time.monotonic() >= next_report and monitor.last_command_ns is not None:
+                    next_report += 1.0
+                    say(f"    t = {monitor.last_command_ns * 1e-9:5.2f} s of {duration:g} s")
+        else:
+            wait_for(lambda: monitor.commands > 0, monitor, processes, args.timeout,
+                     "the first command")
+            monitor.spin(duration + 0.2)
+            processes.check_alive()
+        wall = time.monotonic() - started
+        steps = monitor.commands
+        say(f"  done: {duration:g} s simulated in {wall:.2f} s of wall time "
+            f"({steps} commands seen, {steps / wall:.0f} steps/s)")
+    finally:
+        codes = processes.stop(order=["press_plant", "pressure_profile", "reference_governor",
+                                      "pressure_controller", "bag_recorder"])
+    failed = {name: code for name, code in codes.items() if code != 0}
+    if failed:
+        say(f"  note: exit status {failed} (see {processes.log_dir})")
+    if not bag.exists():
+        raise DemoError(f"the recorder wrote no bag at {bag}:\n"
+                        f"{processes.log_tail('bag_recorder')}")
+    return bag
+
+
+# ------------------------------------------------------------------ analysis
+
+
+def comparison_table(results: list[dict[str, Any]]) -> str:
+    """One line per run: tracking metrics and constraint violations."""
+    header = (f"{'governor':<9} {'rise [s]':>8} {'overshoot':>9} {'IAE':>8} "
+              f"{'u_alpha':>8} {'du_alpha':>15} {'u_v':>8} {'du_v':>15} {'plateaus':>8}")
+    lines = [header, "-" * len(header)]
+
+    def num(value: Any, fmt: str) -> str:
+        return "-" if value is None else format(value, fmt)
+
+    def cell(entry: dict[str, Any], ratio: bool = False) -> str:
+        if not ratio:
+            return f"{entry['count']}"
+        return f"{entry['count']} ({num(entry['max_ratio'], '.2f')}x)"
+
+    for r in results:
+        v = r["violations"]
+        lines.append(
+            f"{r.get('governor_mode') or r['label']:<9} {num(r['rise_time_s'], '.3f'):>8} "
+            f"{num(r['overshoot_pct'], '.1f') + ' %':>9} {num(r['iae_bar_s'], '.3f'):>8} "
+            f"{cell(v['u_alpha']):>8} {cell(v['du_alpha'], True):>15} {cell(v['u_v']):>8} "
+            f"{cell(v['du_v'], True):>15} {r['reference_intermediate_steps']:>8}")
+    lines.append("")
+    lines.append("rise: 10-90 % of the largest step; IAE: integral of |pressure - setpoint| "
+                 "[bar s]; constraint columns: violating steps (worst value / limit); "
+                 "plateaus: intermediate steps of the revised reference")
+    return "\n".join(lines)
+
+
+def analyse(bags: list[Path], figures: Path) -> None:
+    """Print the metrics of each bag, the comparison table, and write the figures."""
+    from hydro_press_control.cli.analyze import analyze_bag, format_table
+    from hydro_press_control.plots import write_figures
+
+    runs, results = [], []
+    for bag in bags:
+        series, result = analyze_bag(str(bag), None, None)
+        runs.append(series)
+        results.append(result)
+        say(format_table(result))
+        say()
+    say(comparison_table(results))
+    say()
+    for path in write_figures(runs, figures):
+        say(f"  wrote {path}")
+
+
+# ------------------------------------------------------------------ command line
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line."""
+    parser = argparse.ArgumentParser(
+        prog=PROGRAM,
+        description="Run the paper's case study through the ROS 2 nodes (one OS process each), "
+        "once per governor mode; record, analyse and plot the runs.")
+    parser.add_argument("--case", default="violent",
+                        help="setpoint profile: mild, violent, another built-in, or a YAML file "
+                        "(default: violent, the paper's case 2)")
+    parser.add_argument("--modes", default=",".join(GOVERNOR_MODES),
+                        help="comma-separated governor modes, run in this order "
+                        f"(default: {','.join(GOVERNOR_MODES)})")
+    parser.add_argument("--timing", choices=TIMING_MODES, default=LOCKSTEP,
+                        help="lockstep (deterministic, as fast as possible) or realtime "
+                        "(wall clock); default: lockstep")
+    parser.add_argument("--output", type=Path, default=None,
+                        help="folder for bags, logs and figures (default: "
+                        "out/demo_<date>-<time> in the working directory)")
+    parser.add_argument("--timeout", type=float, default=180.0,
+                        help="give up on a run after this many seconds (default: 180)")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the demo; return the exit status."""
+    args = build_parser().parse_args(argv)
+    modes = [m.strip() for m in args.modes.split(",") if m.strip()]
+    unknown = [m for m in modes if m not in GOVERNOR_MODES]
+    if not modes or unknown:
+        print(f"{PROGRAM}: error: --modes: unknown mode(s) {', '.join(unknown) or '(none)'}; "
+              f"choose from {', '.join(GOVERNOR_MODES)}", file=sys.stderr)
+        return 2
+    try:
+        profile = load_profile(args.case)
+    except ParameterError as err:
+        print(f"{PROGRAM}: error: --case: {err}", file=sys.stderr)
+        return 2
+    out = (args.output or Path("out") / time.strftime("demo_%Y%m%d-%H%M%S")).resolve()
+    if (out / "bags").exists() and any((out / "bags").iterdir()):
+        print(f"{PROGRAM}: error: {out / 'bags'} already holds recordings; choose another "
+              "--output", file=sys.stderr)
+        return 2
+    out.mkdir(parents=True, exist_ok=True)
+
+    try:
+        domain_id, lock = claim_domain()
+    except DemoError as err:
+        print(f"{PROGRAM}: error: {err}", file=sys.stderr)
+        return 1
+    env = isolated_environment(domain_id)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # for the demo's own monitor
+    say(f"{PROGRAM}: profile '{profile.name}' ({profile.description}), {profile.duration:g} s, "
+        f"governor modes {', '.join(modes)}, {args.timing} timing")
+    say(f"Each run starts the ROS 2 nodes as separate processes, as launch/press.launch.py "
+        f"does, on ROS domain {domain_id} with discovery limited to this machine:")
+    say("  bag_recorder (records every topic), pressure_controller (DOB controller), "
+        "reference_governor, pressure_profile (the setpoint), then press_plant (the simulated "
+        "press" + (", which sets the pace: one step per command" if args.timing == LOCKSTEP
+                   else ", stepping on the wall clock") + ").")
+    say(f"Outputs go to {out}")
+    monitor = RunMonitor(domain_id)
+    bags = []
+    try:
+        for i, mode in enumerate(modes, 1):
+            say()
+            say(f"[{i}/{len(modes)}] governor mode '{mode}'")
+            bags.append(run_once(mode, args, monitor, env, out, profile.duration))
+        say()
+        say("Analysis of the recordings (hydro-press-analyze reads the same bags):")
+        say()
+        analyse(bags, out / "figures")
+    except DemoError as err:
+        print(f"{PROGRAM}: error: {err}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"{PROGRAM}: interrupted", file=sys.stderr)
+        return 130
+    finally:
+        monitor.close()
+        lock.close()
+    say()
+    say(f"Bags in {out / 'bags'}, logs in {out / 'logs'}, figures in {out / 'figures'}.")
+    say(f"Again by hand: hydro-press-analyze {' '.join(str(b) for b in bags)} --plot DIR")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

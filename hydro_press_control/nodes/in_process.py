@@ -1,0 +1,127 @@
+"""The press's nodes in one process: plant, controller, governor (and profile), one executor.
+
+The same nodes as the separate executables, on one rclpy context and one EventsExecutor: the
+fastest way to run the loop through real ROS topics (the benchmarks and the node tests use it).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from rclpy.context import Context
+from rclpy.executors import Executor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from hydro_press_control.nodes.lockstep import make_executor
+from hydro_press_control.nodes.press_plant import PressPlantNode
+from hydro_press_control.nodes.pressure_controller import PressureControllerNode
+from hydro_press_control.nodes.pressure_profile import PressureProfileNode
+from hydro_press_control.nodes.reference_governor import ReferenceGovernorNode
+
+
+def overrides(values: Mapping[str, Any]) -> list[Parameter]:
+    """``parameter_overrides`` for a node from a name -> value mapping."""
+    return [Parameter(name, value=value) for name, value in values.items()]
+
+
+@dataclass
+class InProcessSystem:
+    """Nodes spun together by one executor (see :func:`start_system`)."""
+
+    context: Context
+    executor: Executor
+    plant: PressPlantNode
+    controller: PressureControllerNode
+    governor: ReferenceGovernorNode
+    profile: PressureProfileNode | None = None
+    extra: list[Node] = field(default_factory=list)
+
+    @property
+    def nodes(self) -> list[Node]:
+        """Every node of the system."""
+        core: list[Node] = [self.plant, self.controller, self.governor]
+        return core + ([self.profile] if self.profile else []) + self.extra
+
+    def add(self, node: Node) -> None:
+        """Spin ``node`` with the system (a test's probe, a user's publisher)."""
+        self.extra.append(node)
+        self.executor.add_node(node)
+
+    def spin_until(self, done: Callable[[], bool], timeout_s: float) -> bool:
+        """Spin until ``done()`` is true or ``timeout_s`` [s] passed; returns ``done()``."""
+        deadline = time.monotonic() + timeout_s
+        while not done() and time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.01)
+        return done()
+
+    def run_until_stopped(self, timeout_s: float) -> bool:
+        """Spin until the plant reached its ``stop_time`` (lockstep); True if it did."""
+        self.executor.spin_until_future_complete(self.plant.stop_reached, timeout_sec=timeout_s)
+        return self.plant.stopped
+
+    def destroy(self) -> None:
+        """Destroy the nodes and the executor (the context stays up)."""
+        spun = set(self.executor.get_nodes())
+        for node in self.nodes:
+            if node in spun:
+                self.executor.remove_node(node)
+            node.destroy_node()
+        self.executor.shutdown()
+
+
+def start_system(
+    context: Context,
+    *,
+    governor_mode: str = "smooth",
+    case: str | None = "violent",
+    stop_time: float = 0.0,
+    plant: Mapping[str, Any] | None = None,
+    controller: Mapping[str, Any] | None = None,
+    governor: Mapping[str, Any] | None = None,
+    profile: Mapping[str, Any] | None = None,
+    executor: Executor | None = None,
+    extra: Sequence[Node] = (),
+) -> InProcessSystem:
+    """Create plant, controller, governor and (with ``case``) the profile publisher.
+
+    Parameters
+    ----------
+    context : Context
+        An initialised rclpy context.
+    governor_mode : str
+        The governor's ``mode``.
+    case : str or None
+        The profile's ``case`` (``mild``, ``violent``, ...); None: no profile node (the
+        governor then holds the pressure until someone publishes a setpoint).
+    stop_time : float
+        The plant's ``stop_time`` [s] (0: run on).
+    plant, controller, governor, profile : mapping, optional
+        More parameter overrides per node.
+    executor : Executor, optional
+        Default: the nodes' EventsExecutor.
+    extra : sequence of Node
+        Further nodes to spin (created on ``context``).
+    """
+    executor = executor or make_executor(context)
+    nodes = InProcessSystem(
+        context=context,
+        executor=executor,
+        plant=PressPlantNode(context=context, parameter_overrides=overrides(
+            {"stop_time": stop_time, **(plant or {})})),
+        controller=PressureControllerNode(context=context, parameter_overrides=overrides(
+            dict(controller or {}))),
+        governor=ReferenceGovernorNode(context=context, parameter_overrides=overrides(
+            {"mode": governor_mode, "wait_for_setpoint": case is not None, **(governor or {})})),
+        profile=None if case is None else PressureProfileNode(
+            context=context, parameter_overrides=overrides(
+                {"case": case, "use_sim_time": True, **(profile or {})})),
+    )
+    for node in nodes.nodes:
+        executor.add_node(node)
+    for node in extra:
+        nodes.add(node)
+    return nodes

@@ -1,0 +1,335 @@
+"""``pressure_controller``: the DOB pressure controller with mid-range allocator as a ROS 2 node.
+
+The control law is the core's :class:`~hydro_press_control.controller.PressureController`:
+disturbance observer (12), virtual flow (16), allocator (17), pump command (21) and valve
+inversion (22).  The node only moves values between topics and the core.
+
+Topics
+
+- in: ``pressure`` (FluidPressure, gauge Pa), ``actuator_state`` (JointState), and
+  ``pressure_reference`` (FluidPressure, the governor's x_d^rev).
+- out: ``actuator_command`` (u_alpha [rad], u_v [V]) and ``flow_command`` (Q_in,d, Q_p,d, Q_v,d
+  [m^3/s]) stamped with the step they belong to; ``controller_state``
+  (``topics.CONTROLLER_STATE_NAMES``) stamped with the *next* step: the state from which the
+  governor predicts that step.  On the first measurement the controller starts at rest and
+  publishes its initial state.
+
+Timing (``timing_mode``): in ``lockstep`` step k is computed once pressure, actuator_state and
+pressure_reference stamped t_k are all there; in ``realtime`` on each measurement with the
+latest reference (before the first one: holding the first measured pressure).
+
+Stale inputs (realtime): when no measurement, or no reference after a first one, arrived
+within ``input_timeout`` [s] of wall time, the node warns and commands the safe state of the
+core's ``hold_output``: valve centred (u_v = 0), pump at the flow that makes up the estimated
+leakage, so the press holds its pressure.  Control resumes (from rest) when both are fresh
+again.  In lockstep the simulated press stands still while the loop waits, so a late input only
+makes the node say what it waits for: a slow machine never changes a lockstep run.  Nothing
+non-finite is ever published on ``actuator_command``.
+
+Parameters: the controller set ``CONTROLLER_SPECS`` (``config/controller.yaml``, section
+``pressure_controller``) and ``timing_mode``, ``input_timeout``.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import FluidPressure, JointState
+
+from hydro_press_control import topics
+from hydro_press_control.controller import ControllerOutput, PressureController
+from hydro_press_control.nodes import messages
+from hydro_press_control.nodes.lockstep import (
+    LOCKSTEP,
+    STATE_PUB_QOS,
+    STATE_QOS,
+    TIMING_MODE_SPEC,
+    MeasurementInputs,
+    Throttle,
+    period_ns,
+    spin,
+)
+from hydro_press_control.nodes.ros_parameters import (
+    DeclaredParameters,
+    NodeStartupError,
+    check_values,
+    check_yaml_syntax,
+    parameter_files_in,
+)
+from hydro_press_control.parameters import (
+    CONTROLLER_SPECS,
+    ControllerParameters,
+    ParameterError,
+    ParamSpec,
+)
+from hydro_press_control.plant import Measurement
+
+NODE_NAME = ControllerParameters.NODE_NAME
+
+NODE_SPECS = {
+    "timing_mode": TIMING_MODE_SPEC,
+    "input_timeout": ParamSpec(
+        "input_timeout", float, "s", "safe state when no measurement or reference arrived "
+        "within this wall time (0: never)", 0.0, 3600.0),
+}
+NODE_DEFAULTS: dict[str, Any] = {"timing_mode": LOCKSTEP, "input_timeout": 0.5}
+READ_ONLY = ("timing_mode", "Ts")
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The node's validated parameters: the controller set and the node's own ones."""
+
+    controller: ControllerParameters
+    timing_mode: str
+    input_timeout: float
+
+
+def build_config(values: Mapping[str, Any]) -> ControllerConfig:
+    """Validate the node's parameter values (raises :class:`ParameterError`)."""
+    controller = ControllerParameters.from_dict({name: values[name] for name in CONTROLLER_SPECS})
+    return ControllerConfig(controller=controller, **check_values(NODE_SPECS, values, NODE_NAME))
+
+
+class PressureControllerNode(Node):
+    """The pressure controller (see the module docstring for topics, timing and parameters).
+
+    Parameters
+    ----------
+    parameter_files : sequence of path
+        The ``--params-file`` files of the command line (checked for completeness); files in
+        ``cli_args`` are found by the node itself.
+    **kwargs
+        Passed to :class:`rclpy.node.Node`.
+
+    Raises
+    ------
+    NodeStartupError
+        If a parameter or parameter file is invalid.
+    """
+
+    def __init__(self, *, parameter_files: Sequence[Path] = (), **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        files = [*parameter_files,
+                 *parameter_files_in(kwargs.get("cli_args") or [])]
+        self.parameters = DeclaredParameters(
+            self,
+            {**CONTROLLER_SPECS, **NODE_SPECS},
+            {**ControllerParameters.default().to_dict(), **NODE_DEFAULTS},
+            build_config,
+            self._apply_parameters,
+            required=CONTROLLER_SPECS,
+            read_only=READ_ONLY,
+            parameter_files=files,
+        )
+        config = self.parameters.config
+        self.controller = PressureController(config.controller)
+        self.lockstep = config.timing_mode == LOCKSTEP
+        self._ts_ns = period_ns(config.controller.Ts)
+        # latest inputs (stamps [ns]) and their monotonic arrival times [s]
+        self._inputs = MeasurementInputs()
+        self._reference: tuple[int, float] | None = None
+        self._measured_at = -math.inf
+        self._referenced_at = -math.inf
+        self._hold_reference = 0.0  # realtime, before the first reference: the first pressure
+        self._done = -1  # stamp of the last step commanded
+        self._outputs: tuple[tuple[Any, bytes], ...] = ()  # (publisher, message) sent for it
+        self._state_msg = b""  # the last controller_state published
+        self._safe = False
+        self._warn = Throttle(2.0)
+        self._stall_warn = Throttle(10.0)
+
+        pub = STATE_PUB_QOS
+        self._command_pub = self.create_publisher(JointState, topics.ACTUATOR_COMMAND, pub)
+        self._flow_pub = self.create_publisher(JointState, topics.FLOW_COMMAND, pub)
+        self._state_pub = self.create_publisher(JointState, topics.CONTROLLER_STATE, pub)
+        self.create_subscription(FluidPressure, topics.PRESSURE, self._on_pressure, STATE_QOS,
+                                 raw=True)
+        self.create_subscription(JointState, topics.ACTUATOR_STATE, self._on_joints, STATE_QOS,
+                                 raw=True)
+        self.create_subscription(FluidPressure, topics.PRESSURE_REFERENCE, self._on_reference,
+                                 STATE_QOS, raw=True)
+        if config.input_timeout > 0.0:
+            self.create_timer(min(config.input_timeout / 4.0, 0.05), self._on_watchdog,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(
+            f"{config.timing_mode}, Ts = {config.controller.Ts * 1e3:g} ms, input_timeout = "
+            f"{config.input_timeout:g} s")
+
+    # ---------------------------------------------------------------- per-step work (no ROS)
+
+    def update(self, stamp_ns: int, measurement: Measurement, reference: float) -> ControllerOutput:
+        """One control step at ``stamp_ns``: the commands for ``measurement`` and ``reference``.
+
+        A non-finite measurement or reference is not used: the core holds the last commands.
+        """
+        if not (measurement.is_finite() and math.isfinite(reference)):
+            if self._warn.ready(time.monotonic()):
+                self.get_logger().warning(
+                    f"non-finite input at t = {stamp_ns * 1e-9:.3f} s (pressure "
+                    f"{measurement.pressure!r}, reference {reference!r}): holding the last "
+                    "commands")
+        return self.controller.step(measurement, reference)
+
+    # ---------------------------------------------------------------- ROS wiring
+
+    def _on_pressure(self, data: bytes) -> None:
+        repeated = self._inputs.put_pressure(data)
+        if repeated is not None:
+            self._measured_at = time.monotonic()
+            self._try_step(repeated)
+
+    def _on_joints(self, data: bytes) -> None:
+        try:
+            fresh = self._inputs.put_joints(data)
+        except messages.MessageError as err:
+            if self._warn.ready(time.monotonic()):
+                self.get_logger().warning(f"actuator_state ignored: {err}")
+            return
+        if fresh:
+            self._try_step(False)
+
+    def _on_reference(self, data: bytes) -> None:
+        reference = messages.decode_pressure(data)
+        if self._reference is not None and reference[0] < self._reference[0]:
+            return
+        self._reference = reference
+        self._referenced_at = time.monotonic()
+        self._try_step(False)
+
+    def _publish(self, *outputs: tuple[Any, bytes]) -> None:
+        for publisher, data in outputs:
+            publisher.publish(data)
+
+    def _try_step(self, repeated: bool) -> None:
+        """Compute the step of the latest measurement once its inputs are complete."""
+        stamp = self._inputs.stamp
+        if stamp is None:
+            return
+        if not self.controller.initialized:
+            self.controller.reset(self._inputs.measurement())
+            self._hold_reference = self._inputs.pressure
+            self._state_msg = messages.encode_controller_state(stamp, self.controller.state)
+            self._state_pub.publish(self._state_msg)
+        if stamp <= self._done:
+            if repeated and stamp == self._done:  # the plant repeats a step: repeat its outputs
+                self._publish(*self._outputs)
+            return
+        if self.lockstep:
+            if self._reference is None or self._reference[0] != stamp:
+                if repeated:  # the governor may have missed the state it waits for
+                    self._state_pub.publish(self._state_msg)
+                return
+            reference = self._reference[1]
+        else:
+            reference = self._hold_reference if self._reference is None else self._reference[1]
+        m = self._inputs.measurement()
+        if self._safe:
+            if not self._inputs_fresh():
+                return
+            self._safe = False
+            self.controller.reset(m, reference)
+            self.get_logger().info("inputs fresh again: control resumes from rest")
+        out = self.update(stamp, m, reference)
+        self._finish_step(stamp, out)
+
+    def _finish_step(self, stamp: int, out: ControllerOutput) -> None:
+        """Publish step ``stamp``'s outputs.
+
+        The state for the next step goes first (the governor waits for it), then the command
+        and the flows.
+        """
+        self._done = stamp
+        self._state_msg = messages.encode_controller_state(stamp + self._ts_ns,
+                                                           self.controller.state)
+        outputs = [
+            (self._state_pub, self._state_msg),
+            (self._command_pub, messages.encode_command(stamp, out.u_alpha, out.u_v)),
+        ]
+        if self._flow_pub.get_subscription_count():  # informational: only for listeners
+            outputs.append((self._flow_pub, messages.encode_flow_command(stamp, out)))
+        self._outputs = tuple(outputs)
+        self._publish(*self._outputs)
+
+    def _stale_inputs(self) -> list[str]:
+        """The inputs not received within ``input_timeout`` (the reference only after a first)."""
+        timeout = self.parameters.config.input_timeout
+        if timeout <= 0.0:
+            return []
+        now = time.monotonic()
+        stale = []
+        if now - self._measured_at > timeout:
+            stale.append("pressure")
+        if self._reference is not None and now - self._referenced_at > timeout:
+            stale.append("pressure_reference")
+        return stale
+
+    def _inputs_fresh(self) -> bool:
+        return not self._stale_inputs()
+
+    def _on_watchdog(self) -> None:
+        """Realtime: enter (and hold) the safe state when an input went stale.
+
+        Lockstep: simulated time stands still while the loop waits, so there is nothing to
+        protect; the node only says that it waits for the governor.
+        """
+        if not self.controller.initialized:
+            return
+        stale = self._stale_inputs()
+        if not stale:
+            return
+        timeout = self.parameters.config.input_timeout
+        stamp = self._inputs.stamp
+        if self.lockstep:
+            waiting = stamp is not None and stamp > self._done
+            if waiting and "pressure_reference" in stale and self._stall_warn.ready(
+                    time.monotonic()):
+                self.get_logger().warning(
+                    f"lockstep loop waiting: no pressure_reference for t = {stamp * 1e-9:.3f} s "
+                    f"within {timeout:g} s (is the governor running?)")
+            return
+        if not self._safe:
+            self._safe = True
+            self.get_logger().warning(
+                f"no fresh {' and '.join(stale)} within input_timeout = {timeout:g} s: safe "
+                "state (valve centred, pump holding the pressure)")
+        latest = self._done if stamp is None else max(stamp, self._done)
+        # the plant holds the latest command, so the safe one is sent on every check
+        self._finish_step(latest, self.controller.hold_output())
+
+    def _apply_parameters(self, config: ControllerConfig, changed: frozenset[str]) -> None:
+        self.controller.set_parameters(config.controller)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Run the ``pressure_controller`` node."""
+    files = parameter_files_in(args)
+    try:
+        check_yaml_syntax(files)
+        rclpy.init(args=args)
+        node = PressureControllerNode(parameter_files=files)
+    except (NodeStartupError, ParameterError) as err:
+        print(f"pressure_controller: {err}", file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+    try:
+        spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

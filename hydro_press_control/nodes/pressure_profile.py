@@ -1,0 +1,232 @@
+"""``pressure_profile``: publishes a setpoint profile on ``pressure_setpoint``.
+
+The profiles are the core's (:mod:`hydro_press_control.profiles`): the paper's two cases
+``mild`` (10 -> 30 bar) and ``violent`` (10 -> 70 bar), the other files of
+``config/profiles/``, or any YAML file of steps and ramps (``case: file``, ``profile_file``).
+
+The profile runs on the node's clock: simulated time with ``use_sim_time`` (lockstep: the
+plant's ``/clock``), system time otherwise; t = 0 of the profile is the clock's time when
+``wait_for_subscribers`` subscribers (the governor, a recorder) and, with
+``wait_for_pressure``, a publisher of ``pressure`` (the plant) appeared.  The profile is
+sampled every ``sample_period`` (the control period Ts), and each change is published
+``preview`` seconds ahead, stamped with the time from which it applies: the governor applies it
+exactly at that step, whatever the message latency, which keeps lockstep runs deterministic.
+Setpoints are FluidPressure, gauge [Pa].
+
+Parameters: ``case``, ``profile_file`` (``config/profile.yaml``, section ``pressure_profile``),
+``sample_period``, ``wait_for_subscribers``, ``wait_for_pressure``, ``preview``.  Changing
+``case`` or ``profile_file`` at run time starts the new profile at the current time.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import FluidPressure
+
+from hydro_press_control import topics
+from hydro_press_control.nodes import messages
+from hydro_press_control.nodes.lockstep import SETPOINT_QOS, period_ns, spin
+from hydro_press_control.nodes.ros_parameters import (
+    DeclaredParameters,
+    NodeStartupError,
+    check_values,
+    check_yaml_syntax,
+    parameter_files_in,
+)
+from hydro_press_control.parameters import (
+    PROFILE_SPECS,
+    ControllerParameters,
+    ParameterError,
+    ParamSpec,
+    ProfileParameters,
+)
+from hydro_press_control.profiles import SetpointProfile, load_profile
+
+NODE_NAME = ProfileParameters.NODE_NAME
+
+NODE_SPECS = {
+    "sample_period": ParamSpec(
+        "sample_period", float, "s", "sampling period of the profile (the control period Ts)",
+        1e-5, 1.0),
+    "wait_for_subscribers": ParamSpec(
+        "wait_for_subscribers", int, "-", "start the profile once pressure_setpoint has this "
+        "many subscribers (the governor, plus a recorder)", 1, 1000),
+    "wait_for_pressure": ParamSpec(
+        "wait_for_pressure", bool, "-", "start the profile only once pressure has a publisher "
+        "(the plant or a hardware driver is up)"),
+    "preview": ParamSpec(
+        "preview", float, "s", "changes are published this long before they apply, stamped "
+        "with the time they apply", 0.0, 10.0),
+}
+READ_ONLY = ("sample_period", "wait_for_subscribers", "wait_for_pressure", "preview")
+
+
+@dataclass(frozen=True)
+class ProfileConfig:
+    """The node's validated parameters and the profile they name."""
+
+    params: ProfileParameters
+    profile: SetpointProfile
+    sample_period: float
+    wait_for_subscribers: int
+    wait_for_pressure: bool
+    preview: float
+
+
+def build_config(values: Mapping[str, Any]) -> ProfileConfig:
+    """Validate the parameters and load the profile (raises :class:`ParameterError`)."""
+    params = ProfileParameters.from_dict({name: values[name] for name in PROFILE_SPECS})
+    if params.case == "file":
+        if not params.profile_file:
+            raise ParameterError(f"{NODE_NAME}.profile_file must name a profile YAML file when "
+                                 "case is 'file'")
+        profile = load_profile(params.profile_file)
+    else:
+        profile = load_profile(params.case)
+    return ProfileConfig(params=params, profile=profile,
+                         **check_values(NODE_SPECS, values, NODE_NAME))
+
+
+class PressureProfileNode(Node):
+    """The setpoint profile publisher (see the module docstring).
+
+    Parameters
+    ----------
+    parameter_files : sequence of path
+        The ``--params-file`` files of the command line; files in ``cli_args`` are found by
+        the node itself.
+    **kwargs
+        Passed to :class:`rclpy.node.Node`.
+
+    Raises
+    ------
+    NodeStartupError
+        If a parameter or the profile is invalid.
+    """
+
+    def __init__(self, *, parameter_files: Sequence[Path] = (), **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        files = [*parameter_files,
+                 *parameter_files_in(kwargs.get("cli_args") or [])]
+        self.parameters = DeclaredParameters(
+            self,
+            {**PROFILE_SPECS, **NODE_SPECS},
+            {**ProfileParameters.default().to_dict(),
+             "sample_period": ControllerParameters.default().Ts, "wait_for_subscribers": 1,
+             "wait_for_pressure": True, "preview": 0.1},
+            build_config,
+            self._apply_parameters,
+            required=PROFILE_SPECS,
+            read_only=READ_ONLY,
+            parameter_files=files,
+        )
+        config = self.parameters.config
+        self._ts_ns = period_ns(config.sample_period)
+        self._origin_ns: int | None = None  # clock time of the profile's t = 0
+        self._next = 0  # index of the next sample to consider
+        self._last: float | None = None  # last value published
+        self._finished = False
+        self._publisher = self.create_publisher(FluidPressure, topics.PRESSURE_SETPOINT,
+                                                SETPOINT_QOS)
+        self._start_timer = self.create_timer(0.05, self._on_start_check,
+                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(max(config.preview / 2.0, config.sample_period), self._on_timer)
+        self.get_logger().info(
+            f"profile '{config.profile.name}': {config.profile.description or '-'} "
+            f"({config.profile.duration:g} s), waiting for a subscriber")
+
+    # ---------------------------------------------------------------- per-step work (no ROS)
+
+    def due_samples(self, now_ns: int) -> list[tuple[int, float]]:
+        """The changes to publish at clock time ``now_ns``: ``(stamp [ns], setpoint [Pa])``.
+
+        Covers the samples up to ``now_ns + preview`` not covered before; a sample is a
+        change when its value differs from the previous sample's.
+        """
+        config = self.parameters.config
+        if self._origin_ns is None or self._finished:
+            return []
+        horizon = now_ns + period_ns(config.preview) - self._origin_ns
+        last = horizon // self._ts_ns
+        if last < self._next:
+            return []
+        ks = np.arange(self._next, last + 1)
+        values = config.profile.values(ks * config.sample_period)
+        previous = np.concatenate(([np.nan if self._last is None else self._last], values[:-1]))
+        changed = np.flatnonzero(values != previous)
+        self._next = int(last) + 1
+        if self._next * config.sample_period > config.profile.duration:
+            self._finished = True
+        out = [(self._origin_ns + topics.step_stamp_ns(int(ks[i]), config.sample_period),
+                float(values[i])) for i in changed]
+        if out:
+            self._last = out[-1][1]
+        return out
+
+    # ---------------------------------------------------------------- ROS wiring
+
+    def _start(self) -> None:
+        self._origin_ns = self.get_clock().now().nanoseconds
+        self._next, self._last, self._finished = 0, None, False
+        self._publish_due()
+
+    def _on_start_check(self) -> None:
+        config = self.parameters.config
+        if self._publisher.get_subscription_count() >= config.wait_for_subscribers and (
+                not config.wait_for_pressure or self.count_publishers(topics.PRESSURE) > 0):
+            self._start_timer.cancel()
+            self.get_logger().info(
+                f"starting '{config.profile.name}' at clock time "
+                f"{self.get_clock().now().nanoseconds * 1e-9:.3f} s")
+            self._start()
+
+    def _on_timer(self) -> None:
+        self._publish_due()
+
+    def _publish_due(self) -> None:
+        was_finished = self._finished
+        for stamp, value in self.due_samples(self.get_clock().now().nanoseconds):
+            self._publisher.publish(messages.encode_pressure(stamp, value))
+        if self._finished and not was_finished:
+            self.get_logger().info(
+                f"profile '{self.parameters.config.profile.name}' complete: holding "
+                f"{(self._last or 0.0) / 1e5:g} bar")
+
+    def _apply_parameters(self, config: ProfileConfig, changed: frozenset[str]) -> None:
+        if self._origin_ns is not None and changed & {"case", "profile_file"}:
+            self.get_logger().info(f"switching to profile '{config.profile.name}' now")
+            self._start()
+
+
+def main(args: list[str] | None = None) -> None:
+    """Run the ``pressure_profile`` node."""
+    files = parameter_files_in(args)
+    try:
+        check_yaml_syntax(files)
+        rclpy.init(args=args)
+        node = PressureProfileNode(parameter_files=files)
+    except (NodeStartupError, ParameterError) as err:
+        print(f"pressure_profile: {err}", file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+    try:
+        spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,370 @@
+"""``reference_governor``: the paper's reference governors (23)-(27) as a ROS 2 node.
+
+It revises the operator's setpoint x_d so that the actuator constraints (24)-(25) are not
+violated, with the core's :class:`~hydro_press_control.governor.ReferenceGovernor` in one of the
+modes ``smooth`` (the smooth RG (26)-(27)), ``nominal`` (RG (23) behind the 0.17 s filter),
+``lowpass`` (the filter alone, the paper's baseline) or ``none``.  ``mode`` can be switched at
+run time (``ros2 param set /reference_governor mode nominal``); the switch is bumpless.
+
+Topics
+
+- in: ``pressure_setpoint`` (FluidPressure, gauge Pa, the operator's x_d), ``pressure`` and
+  ``actuator_state`` (the plant's state at step k), ``controller_state`` (the controller's state
+  for step k: observer, d_hat, allocator filters, previous commands).  The prediction starts
+  from these true current states, never from a guess.
+- out: ``pressure_reference`` (x_d^rev(k)) and ``governor_status`` (``GOVERNOR_STATUS_NAMES``,
+  frame_id = the mode), both stamped t_k.
+
+Setpoints take effect from their stamp on (a profile sends its samples ahead of time, so a
+step's timing does not depend on message latency); stamp 0, a past stamp, or one more than
+``max_setpoint_lead`` ahead takes effect at the next step.  A non-finite setpoint is refused, one
+outside ``[setpoint_min, setpoint_max]`` is clamped; both are logged (throttled) and never reach
+the actuators.  Before the first setpoint the governor holds the first measured pressure; with
+``wait_for_setpoint`` (lockstep) it does not answer the first step until a setpoint arrived, so
+a run through a profile starts deterministically.
+
+The prediction model is the controller's parameter set: ``controller_parameters_file`` (empty:
+the package's ``config/controller.yaml``), section ``pressure_controller``, kept in sync with
+the node ``controller_node`` through ``/parameter_events`` (its start-up declarations and every
+``ros2 param set``).
+
+Parameters: the governor set ``GOVERNOR_SPECS`` (``config/governor.yaml``, section
+``reference_governor``) and ``timing_mode``, ``controller_parameters_file``,
+``controller_node``, ``wait_for_setpoint``, ``max_setpoint_lead``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import ParameterEvent
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
+from rclpy.qos import qos_profile_parameter_events
+from sensor_msgs.msg import FluidPressure, JointState
+
+from hydro_press_control import topics
+from hydro_press_control.governor import GovernorOutput, make_governor, warm_up
+from hydro_press_control.nodes import messages
+from hydro_press_control.nodes.lockstep import (
+    LOCKSTEP,
+    SETPOINT_QOS,
+    STATE_PUB_QOS,
+    STATE_QOS,
+    TIMING_MODE_SPEC,
+    MeasurementInputs,
+    SetpointSchedule,
+    Throttle,
+    period_ns,
+    spin,
+)
+from hydro_press_control.nodes.ros_parameters import (
+    DeclaredParameters,
+    NodeStartupError,
+    check_values,
+    check_yaml_syntax,
+    parameter_files_in,
+)
+from hydro_press_control.parameters import (
+    CONTROLLER_SPECS,
+    GOVERNOR_SPECS,
+    ControllerParameters,
+    GovernorParameters,
+    ParameterError,
+    ParamSpec,
+    config_dir,
+)
+from hydro_press_control.plant import Measurement
+
+NODE_NAME = GovernorParameters.NODE_NAME
+
+NODE_SPECS = {
+    "timing_mode": TIMING_MODE_SPEC,
+    "controller_parameters_file": ParamSpec(
+        "controller_parameters_file", str, "-", "controller parameters of the prediction "
+        "model (section pressure_controller; empty: the package's config/controller.yaml)"),
+    "controller_node": ParamSpec(
+        "controller_node", str, "-", "controller node whose parameter changes the prediction "
+        "model follows (relative names resolve in this node's namespace)"),
+    "wait_for_setpoint": ParamSpec(
+        "wait_for_setpoint", bool, "-", "lockstep: do not answer the first step before a "
+        "setpoint arrived"),
+    "max_setpoint_lead": ParamSpec(
+        "max_setpoint_lead", float, "s", "a setpoint stamped further ahead of the current "
+        "step takes effect at once (a stamp from another clock)", 0.0, 3600.0),
+}
+NODE_DEFAULTS: dict[str, Any] = {
+    "timing_mode": LOCKSTEP,
+    "controller_parameters_file": "",
+    "controller_node": ControllerParameters.NODE_NAME,
+    "wait_for_setpoint": False,
+    "max_setpoint_lead": 1.0,
+}
+READ_ONLY = ("timing_mode", "controller_parameters_file", "controller_node")
+
+
+@dataclass(frozen=True)
+class GovernorConfig:
+    """The node's validated parameters: the governor set and the node's own ones."""
+
+    governor: GovernorParameters
+    timing_mode: str
+    controller_parameters_file: str
+    controller_node: str
+    wait_for_setpoint: bool
+    max_setpoint_lead: float
+
+
+def build_config(values: Mapping[str, Any]) -> GovernorConfig:
+    """Validate the node's parameter values (raises :class:`ParameterError`)."""
+    governor = GovernorParameters.from_dict({name: values[name] for name in GOVERNOR_SPECS})
+    return GovernorConfig(governor=governor, **check_values(NODE_SPECS, values, NODE_NAME))
+
+
+def load_controller_parameters(path: str) -> ControllerParameters:
+    """The prediction model: ``path`` (empty: the package default), section pressure_controller."""
+    if not path:
+        return ControllerParameters.default()
+    return ControllerParameters.from_file(path)
+
+
+class ReferenceGovernorNode(Node):
+    """The reference governor (see the module docstring for topics, timing and parameters).
+
+    Parameters
+    ----------
+    parameter_files : sequence of path
+        The ``--params-file`` files of the command line (checked for completeness); files in
+        ``cli_args`` are found by the node itself.
+    **kwargs
+        Passed to :class:`rclpy.node.Node`.
+
+    Raises
+    ------
+    NodeStartupError
+        If a parameter, parameter file or the controller parameters file is invalid.
+    """
+
+    def __init__(self, *, parameter_files: Sequence[Path] = (), **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        files = [*parameter_files,
+                 *parameter_files_in(kwargs.get("cli_args") or [])]
+        self.parameters = DeclaredParameters(
+            self,
+            {**GOVERNOR_SPECS, **NODE_SPECS},
+            {**GovernorParameters.default().to_dict(), **NODE_DEFAULTS},
+            build_config,
+            self._apply_parameters,
+            required=GOVERNOR_SPECS,
+            read_only=READ_ONLY,
+            parameter_files=files,
+        )
+        config = self.parameters.config
+        try:
+            self.controller_parameters = load_controller_parameters(
+                config.controller_parameters_file)
+        except ParameterError as err:
+            raise NodeStartupError(f"{self.get_fully_qualified_name()}: "
+                                   f"controller_parameters_file: {err}") from err
+        self._controller_values = self.controller_parameters.to_dict()
+        warm_up()  # compile the prediction kernels now, not in the first step
+        self.governor = make_governor(config.governor, self.controller_parameters)
+        self.lockstep = config.timing_mode == LOCKSTEP
+        self.setpoints = SetpointSchedule(period_ns(config.max_setpoint_lead))
+        self._controller_node = self._resolve(config.controller_node)
+        self._inputs = MeasurementInputs()
+        self._controller_state: tuple[int, np.ndarray] | None = None
+        self._initial_pressure: float | None = None
+        self._done = -1  # stamp of the last step answered
+        self._outputs: tuple[tuple[Any, bytes], ...] = ()
+        self._waiting_logged = False
+        self._warn = Throttle(2.0)
+
+        self._reference_pub = self.create_publisher(FluidPressure, topics.PRESSURE_REFERENCE,
+                                                    STATE_PUB_QOS)
+        self._status_pub = self.create_publisher(JointState, topics.GOVERNOR_STATUS, STATE_PUB_QOS)
+        self.create_subscription(FluidPressure, topics.PRESSURE_SETPOINT, self._on_setpoint,
+                                 SETPOINT_QOS, raw=True)
+        self.create_subscription(FluidPressure, topics.PRESSURE, self._on_pressure, STATE_QOS,
+                                 raw=True)
+        self.create_subscription(JointState, topics.ACTUATOR_STATE, self._on_joints, STATE_QOS,
+                                 raw=True)
+        self.create_subscription(JointState, topics.CONTROLLER_STATE, self._on_controller_state,
+                                 STATE_QOS, raw=True)
+        self.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event,
+                                 qos_profile_parameter_events)
+        self.get_logger().info(
+            f"mode {self.governor.mode}, {config.timing_mode}, prediction model from "
+            f"{config.controller_parameters_file or config_dir() / 'controller.yaml'}, "
+            f"following {self._controller_node}")
+
+    def _resolve(self, name: str) -> str:
+        if name.startswith("/"):
+            return name
+        namespace = self.get_namespace().rstrip("/")
+        return f"{namespace}/{name}"
+
+    # ---------------------------------------------------------------- per-step work (no ROS)
+
+    def update(self, stamp_ns: int, setpoint: float, measurement: Measurement,
+               controller_state: np.ndarray) -> GovernorOutput:
+        """One governor step at ``stamp_ns``: the revised reference for ``setpoint`` [Pa]."""
+        out = self.governor.step(setpoint, measurement, controller_state)
+        if (out.setpoint_rejected or out.setpoint_clamped) and self._warn.ready(time.monotonic()):
+            p = self.governor.params
+            self.get_logger().warning(
+                f"setpoint {setpoint!r} Pa at t = {stamp_ns * 1e-9:.3f} s "
+                + ("is not finite: the last valid one is used" if out.setpoint_rejected else
+                   f"is outside [{p.setpoint_min:g}, {p.setpoint_max:g}] Pa: clamped"))
+        return out
+
+    # ---------------------------------------------------------------- ROS wiring
+
+    def _on_setpoint(self, data: bytes) -> None:
+        stamp, value = messages.decode_pressure(data)
+        if not messages.is_finite(value):
+            if self._warn.ready(time.monotonic()):
+                self.get_logger().warning(
+                    f"setpoint {value!r} refused: not finite; the last valid setpoint stays")
+            return
+        self.setpoints.add(stamp, value, self._now_ns())
+
+    def _now_ns(self) -> int:
+        """The current step's stamp, the latest measurement's.
+
+        Before any measurement: t = 0 in lockstep, the system clock in realtime (the clocks the
+        plant stamps with).
+        """
+        latest = self._inputs.latest_stamp
+        if latest is not None:
+            return latest
+        return 0 if self.lockstep else self.get_clock().now().nanoseconds
+
+    def _on_pressure(self, data: bytes) -> None:
+        repeated = self._inputs.put_pressure(data)
+        if repeated is not None:
+            self._try_step(repeated)
+
+    def _on_joints(self, data: bytes) -> None:
+        try:
+            fresh = self._inputs.put_joints(data)
+        except messages.MessageError as err:
+            if self._warn.ready(time.monotonic()):
+                self.get_logger().warning(f"actuator_state ignored: {err}")
+            return
+        if fresh:
+            self._try_step(False)
+
+    def _on_controller_state(self, data: bytes) -> None:
+        try:
+            state = messages.decode_controller_state(data)
+        except messages.MessageError as err:
+            if self._warn.ready(time.monotonic()):
+                self.get_logger().warning(f"controller_state ignored: {err}")
+            return
+        if self._controller_state is not None and state[0] < self._controller_state[0]:
+            return
+        self._controller_state = state
+        self._try_step(False)
+
+    def _try_step(self, repeated: bool) -> None:
+        """Answer the latest measurement's step once its inputs are complete."""
+        stamp = self._inputs.stamp
+        if stamp is None or self._controller_state is None:
+            return
+        if stamp <= self._done:
+            if repeated and stamp == self._done:  # the plant repeats a step: repeat the answer
+                for publisher, data in self._outputs:
+                    publisher.publish(data)
+            return
+        state_stamp, state = self._controller_state
+        if self.lockstep and state_stamp <= self._done:
+            return  # the controller's state for this step has not come yet
+        if self._initial_pressure is None:
+            self._initial_pressure = self._inputs.pressure
+            self.governor.reset(self._initial_pressure)
+        setpoint = self.setpoints.at(stamp)
+        if setpoint is None:
+            if self.lockstep and self.parameters.config.wait_for_setpoint:
+                if not self._waiting_logged:
+                    self._waiting_logged = True
+                    self.get_logger().info("waiting for the first setpoint")
+                return
+            setpoint = self._initial_pressure
+        out = self.update(stamp, setpoint, self._inputs.measurement(), state)
+        self._done = stamp
+        outputs = [(self._reference_pub, messages.encode_pressure(stamp, out.reference))]
+        if self._status_pub.get_subscription_count():  # informational: only for listeners
+            outputs.append(
+                (self._status_pub, messages.encode_governor_status(stamp, self.governor.mode, out)))
+        self._outputs = tuple(outputs)
+        for publisher, data in self._outputs:
+            publisher.publish(data)
+
+    def _on_parameter_event(self, event: ParameterEvent) -> None:
+        """Follow the controller's parameters: the prediction model is its set."""
+        if event.node != self._controller_node:
+            return
+        changes = {
+            p.name: parameter_value_to_python(p.value)
+            for p in (*event.new_parameters, *event.changed_parameters)
+            if p.name in CONTROLLER_SPECS
+        }
+        if not changes:
+            return
+        # kept whole, so that a set declared one parameter at a time (a controller starting)
+        # is followed once it is consistent again
+        self._controller_values.update(changes)
+        try:
+            updated = ControllerParameters.from_dict(self._controller_values)
+        except ParameterError as err:
+            self.get_logger().warning(f"{self._controller_node} parameters not followed: {err}")
+            return
+        if updated == self.controller_parameters:
+            return
+        differing = [n for n in CONTROLLER_SPECS
+                     if getattr(updated, n) != getattr(self.controller_parameters, n)]
+        self.controller_parameters = updated
+        self.governor.set_parameters(controller_params=updated)
+        self.get_logger().info(
+            f"prediction model follows {self._controller_node}: "
+            + ", ".join(f"{n} = {getattr(updated, n)!r}" for n in differing))
+
+    def _apply_parameters(self, config: GovernorConfig, changed: frozenset[str]) -> None:
+        previous = self.governor.mode
+        self.governor.set_parameters(params=config.governor)
+        self.setpoints.max_lead_ns = period_ns(config.max_setpoint_lead)
+        if self.governor.mode != previous:
+            self.get_logger().info(f"mode {previous} -> {self.governor.mode} (bumpless)")
+
+
+def main(args: list[str] | None = None) -> None:
+    """Run the ``reference_governor`` node."""
+    files = parameter_files_in(args)
+    try:
+        check_yaml_syntax(files)
+        rclpy.init(args=args)
+        node = ReferenceGovernorNode(parameter_files=files)
+    except (NodeStartupError, ParameterError) as err:
+        print(f"reference_governor: {err}", file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+    try:
+        spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

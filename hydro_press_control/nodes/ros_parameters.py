@@ -1,0 +1,358 @@
+"""ROS parameters from the core's :class:`~hydro_press_control.parameters.ParamSpec` tables.
+
+Each node declares its parameter set through :class:`DeclaredParameters`, which
+
+- declares every spec with a :class:`ParameterDescriptor` (description with the unit, the
+  allowed range as ``additional_constraints`` and as a FloatingPointRange / IntegerRange, so
+  ``ros2 param describe`` shows it and rclpy itself refuses out-of-range numbers);
+- checks the parameter files given with ``--params-file`` at start-up: a file with a section for
+  the node must name every parameter of the core set and no unknown one (a typo would otherwise
+  silently run on the default), and malformed YAML stops the node with the file's name;
+- validates the whole set (the core's ``from_dict``: ranges, choices and cross checks) at
+  start-up and on every ``ros2 param set``: a refused value returns
+  ``SetParametersResult(successful=False, reason=...)`` naming the key and the node keeps its
+  previous value;
+- publishes the effective parameters as a ROS parameters file (YAML text) on
+  ``~/effective_parameters`` (std_msgs/String, reliable, transient local, depth 1), again after
+  every change, so that a recording keeps the values each run used.
+
+Start-up failures raise :class:`NodeStartupError`; the nodes' ``main`` prints it and exits 2.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any, Generic, TypeVar
+
+import yaml
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+from hydro_press_control import topics
+from hydro_press_control.parameters import ParameterError, ParamSpec, load_parameter_file, read_yaml
+
+T = TypeVar("T")
+
+#: QoS of ``~/effective_parameters``: the last value is kept for late joiners (a recorder).
+LATCHED_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+#: Parameters that rclpy declares itself, or that ROS tools put into parameter files.
+_ROS_PARAMETERS = ("use_sim_time", "start_type_description_service")
+_ROS_PARAMETER_PREFIXES = ("qos_overrides.",)
+_FLOAT_MAX = sys.float_info.max
+_INT_MIN, _INT_MAX = -(2**63), 2**63 - 1
+_TYPES = {
+    float: ParameterType.PARAMETER_DOUBLE,
+    int: ParameterType.PARAMETER_INTEGER,
+    bool: ParameterType.PARAMETER_BOOL,
+    str: ParameterType.PARAMETER_STRING,
+}
+
+
+class NodeStartupError(RuntimeError):
+    """A node cannot start with its parameters; the message names the node, file and key."""
+
+
+def descriptor_for(spec: ParamSpec, read_only: bool = False) -> ParameterDescriptor:
+    """The ROS parameter descriptor of ``spec``: description with unit, range, type."""
+    unit = "" if spec.unit in ("", "-") else f" [{spec.unit}]"
+    desc = ParameterDescriptor(
+        name=spec.name,
+        type=_TYPES[spec.kind],
+        description=f"{spec.description}{unit}",
+        additional_constraints=spec.describe_range(),
+        read_only=read_only,
+    )
+    has_range = spec.minimum is not None or spec.maximum is not None
+    if spec.kind is float and has_range:
+        desc.floating_point_range = [
+            FloatingPointRange(
+                from_value=-_FLOAT_MAX if spec.minimum is None else float(spec.minimum),
+                to_value=_FLOAT_MAX if spec.maximum is None else float(spec.maximum),
+                step=0.0,
+            )
+        ]
+    elif spec.kind is int and has_range:
+        desc.integer_range = [
+            IntegerRange(
+                from_value=_INT_MIN if spec.minimum is None else int(spec.minimum),
+                to_value=_INT_MAX if spec.maximum is None else int(spec.maximum),
+                step=1,
+            )
+        ]
+    return desc
+
+
+def parameter_files_in(args: Sequence[str] | None) -> list[Path]:
+    """The ``--params-file`` paths in a command line, inside its ``--ros-args`` scopes.
+
+    Parameters
+    ----------
+    args : sequence of str or None
+        The command line (``sys.argv`` when None), or a node's ``cli_args`` (which need
+        ``--ros-args`` too, whatever rclpy's docstring says).
+    """
+    args = list(sys.argv if args is None else args)
+    files: list[Path] = []
+    in_ros = False
+    i = 0
+    while i < len(args):
+        arg = args[i]
+        if arg == "--ros-args":
+            in_ros = True
+        elif arg == "--":
+            in_ros = False
+        elif in_ros and arg == "--params-file" and i + 1 < len(args):
+            files.append(Path(args[i + 1]))
+            i += 1
+        i += 1
+    return files
+
+
+def check_yaml_syntax(files: Iterable[Path]) -> None:
+    """Raise :class:`NodeStartupError` if a parameter file is unreadable or not YAML.
+
+    Run before ``rclpy.init``: rcl's own parser reports such files without naming the problem.
+    """
+    for path in files:
+        try:
+            read_yaml(path)
+        except ParameterError as err:
+            raise NodeStartupError(str(err)) from err
+
+
+def _flat_keys(params: Mapping[str, Any], prefix: str = "") -> list[str]:
+    keys: list[str] = []
+    for key, value in params.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            keys.extend(_flat_keys(value, f"{name}."))
+        else:
+            keys.append(name)
+    return keys
+
+
+def _is_ros_parameter(name: str) -> bool:
+    return name in _ROS_PARAMETERS or name.startswith(_ROS_PARAMETER_PREFIXES)
+
+
+def check_parameter_files(
+    files: Iterable[Path],
+    node_name: str,
+    known: Collection[str],
+    required: Collection[str],
+) -> None:
+    """Check the node's sections of its parameter files: complete and without unknown keys.
+
+    Together, the files must give every ``required`` parameter as soon as one of them has a
+    section for this node: a parameter set comes whole (a missing key would silently run on
+    the package default), while further files (launch's ``parameters=[file, {...}]``, ``/**``
+    sections) may override parts of it.
+
+    Parameters
+    ----------
+    files : iterable of Path
+        The node's ``--params-file`` files.
+    node_name : str
+        The node's fully qualified name (``/press_plant`` or ``/ns/press_plant``).
+    known : collection of str
+        Every parameter the node declares.
+    required : collection of str
+        The parameters the files must give (the core's set).
+
+    Raises
+    ------
+    NodeStartupError
+        Naming the file and the unknown keys, or the files and the missing keys.
+    """
+    bare = node_name.lstrip("/")
+    given: set[str] = set()
+    with_section: list[str] = []
+    for path in files:
+        try:
+            data = read_yaml(path)
+            if not isinstance(data, Mapping):
+                raise ParameterError(f"{path}: expected a mapping 'node_name: ros__parameters:'")
+            own = [key for key in (f"/{bare}", bare) if key in data]
+            if not own and "/**" not in data:
+                continue
+            given.update(load_parameter_file(path, bare))
+        except ParameterError as err:
+            raise NodeStartupError(f"{node_name}: {err}") from err
+        if not own:
+            continue
+        with_section.append(str(path))
+        unknown = sorted(
+            key
+            for section in own
+            for key in _flat_keys(data[section].get("ros__parameters") or {})
+            if key not in known and not _is_ros_parameter(key)
+        )
+        if unknown:
+            raise NodeStartupError(
+                f"{node_name}: {path}: unknown parameter(s) {', '.join(unknown)} "
+                f"(known: {', '.join(known)})"
+            )
+    missing = [name for name in required if name not in given]
+    if with_section and missing:
+        raise NodeStartupError(
+            f"{node_name}: {', '.join(with_section)}: incomplete parameter set: missing "
+            f"parameter(s) {', '.join(missing)} (the files for this node must give the whole "
+            "set; without a file the node runs on the package defaults)"
+        )
+
+
+def check_values(
+    specs: Mapping[str, ParamSpec], values: Mapping[str, Any], where: str
+) -> dict[str, Any]:
+    """``values`` of ``specs``, checked and converted; raises :class:`ParameterError`."""
+    return {name: spec.check(values[name], where) for name, spec in specs.items()}
+
+
+def effective_parameters_yaml(node: Node) -> str:
+    """The node's current parameters as a ROS 2 parameters file (``/node: ros__parameters:``)."""
+    names = node.list_parameters([], 0).names
+    values = {p.name: p.value for p in node.get_parameters(sorted(names))}
+    return yaml.safe_dump(
+        {node.get_fully_qualified_name(): {"ros__parameters": values}}, sort_keys=False
+    )
+
+
+class DeclaredParameters(Generic[T]):
+    """A node's declared, validated parameter set, kept current on ``ros2 param set``.
+
+    Parameters
+    ----------
+    node : Node
+        The node to declare on.
+    specs : mapping of str to ParamSpec
+        Every parameter of the node (core set and node-specific ones), in declaration order.
+    defaults : mapping of str to value
+        Default of each spec.
+    build : callable
+        ``build(values) -> T``: validate a complete value dict and build the node's typed
+        configuration; raises :class:`ParameterError` (message naming the key) to refuse it.
+    apply : callable, optional
+        ``apply(config, changed_names)``: called after a change was accepted and stored.
+    required : collection of str
+        Parameters a parameter file for this node must give (default: all of ``specs``).
+    read_only : collection of str
+        Parameters that cannot change after start-up.
+    parameter_files : sequence of Path
+        The node's ``--params-file`` files, checked by :func:`check_parameter_files`.
+
+    Raises
+    ------
+    NodeStartupError
+        If a file, a declared value or the whole set is invalid.
+    """
+
+    def __init__(
+        self,
+        node: Node,
+        specs: Mapping[str, ParamSpec],
+        defaults: Mapping[str, Any],
+        build: Callable[[Mapping[str, Any]], T],
+        apply: Callable[[T, frozenset[str]], None] | None = None,
+        *,
+        required: Collection[str] | None = None,
+        read_only: Collection[str] = (),
+        parameter_files: Sequence[Path] = (),
+    ) -> None:
+        self._node = node
+        self._specs = dict(specs)
+        self._build = build
+        self._apply = apply
+        self._pending: tuple[T, dict[str, Any]] | None = None
+        fq_name = node.get_fully_qualified_name()
+        check_parameter_files(
+            parameter_files,
+            fq_name,
+            known=self._specs,
+            required=self._specs if required is None else required,
+        )
+        for name, spec in self._specs.items():
+            try:
+                node.declare_parameter(
+                    name, defaults[name], descriptor_for(spec, name in read_only))
+            except InvalidParameterTypeException as err:
+                raise NodeStartupError(
+                    f"{fq_name}: parameter '{name}' must be of type {spec.kind.__name__} "
+                    f"({spec.description}, {spec.describe_range()}); {err}"
+                ) from err
+            except InvalidParameterValueException as err:
+                raise NodeStartupError(
+                    f"{fq_name}: parameter '{name}' is invalid: {err} ({spec.description}, "
+                    f"allowed {spec.describe_range()})"
+                ) from err
+        self.values: dict[str, Any] = {
+            name: node.get_parameter(name).value for name in self._specs
+        }
+        try:
+            self.config: T = build(self.values)
+        except ParameterError as err:
+            raise NodeStartupError(f"{fq_name}: {err}") from err
+        self._publisher = node.create_publisher(String, topics.EFFECTIVE_PARAMETERS, LATCHED_QOS)
+        node.add_pre_set_parameters_callback(self._coerce)
+        node.add_on_set_parameters_callback(self._validate)
+        node.add_post_set_parameters_callback(self._store)
+        self.publish()
+
+    def publish(self) -> None:
+        """Publish the effective parameters on ``~/effective_parameters``."""
+        self._publisher.publish(String(data=effective_parameters_yaml(self._node)))
+
+    def _coerce(self, parameters: list[Parameter]) -> list[Parameter]:
+        """``ros2 param set node k1 200`` sends an integer: make it the declared float."""
+        out = []
+        for p in parameters:
+            spec = self._specs.get(p.name)
+            if spec is not None and spec.kind is float and p.type_ == Parameter.Type.INTEGER:
+                p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+            out.append(p)
+        return out
+
+    def _validate(self, parameters: list[Parameter]) -> SetParametersResult:
+        changes = {p.name: p.value for p in parameters if p.name in self._specs}
+        if not changes:
+            return SetParametersResult(successful=True)
+        candidate = {**self.values, **changes}
+        try:
+            for name, value in changes.items():
+                candidate[name] = self._specs[name].check(value, self._node.get_name())
+            config = self._build(candidate)
+        except ParameterError as err:
+            self._node.get_logger().warning(f"refused: {err}")
+            return SetParametersResult(successful=False, reason=str(err))
+        self._pending = (config, candidate)
+        return SetParametersResult(successful=True)
+
+    def _store(self, parameters: list[Parameter]) -> None:
+        changed = frozenset(p.name for p in parameters if p.name in self._specs)
+        if changed and self._pending is not None:
+            self.config, self.values = self._pending
+            self._pending = None
+            if self._apply is not None:
+                self._apply(self.config, changed)
+            self._node.get_logger().info(
+                "parameters changed: "
+                + ", ".join(f"{name} = {self.values[name]!r}" for name in sorted(changed))
+            )
+        self.publish()

@@ -1,0 +1,140 @@
+"""The nodes in lockstep in one process: the paper's two cases through real ROS topics.
+
+Plant, controller, governor and profile publisher run as four rclpy nodes on one executor; a
+probe node records what they publish.  The run must reproduce the offline simulator step for
+step (the same core code, the same step sequence) and show the paper's qualitative results.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from rclpy.node import Node
+from sensor_msgs.msg import FluidPressure, JointState
+
+from hydro_press_control import topics
+from hydro_press_control.nodes import messages
+from hydro_press_control.nodes.in_process import start_system
+from hydro_press_control.parameters import ControllerParameters
+from hydro_press_control.profiles import load_profile
+from hydro_press_control.simulation import simulate
+
+
+class Probe(Node):
+    """Records the loop's topics by stamp, and how often each step's pressure arrived."""
+
+    def __init__(self, context) -> None:
+        super().__init__("probe", context=context)
+        self.pressure: dict[int, float] = {}
+        self.reference: dict[int, float] = {}
+        self.command: dict[int, tuple[float, float]] = {}
+        self.alpha: dict[int, float] = {}
+        self.pressure_count: dict[int, int] = {}
+        self.create_subscription(FluidPressure, topics.PRESSURE, self._on_pressure, 100, raw=True)
+        self.create_subscription(FluidPressure, topics.PRESSURE_REFERENCE, self._on_reference,
+                                 100, raw=True)
+        self.create_subscription(JointState, topics.ACTUATOR_COMMAND, self._on_command, 100,
+                                 raw=True)
+        self.create_subscription(JointState, topics.GOVERNOR_STATUS, self._on_status, 100,
+                                 raw=True)
+
+    def _on_pressure(self, data: bytes) -> None:
+        stamp, value = messages.decode_pressure(data)
+        self.pressure[stamp] = value
+        self.pressure_count[stamp] = self.pressure_count.get(stamp, 0) + 1
+
+    def _on_reference(self, data: bytes) -> None:
+        stamp, value = messages.decode_pressure(data)
+        self.reference[stamp] = value
+
+    def _on_command(self, data: bytes) -> None:
+        stamp, u_alpha, u_v = messages.decode_command(data)
+        self.command[stamp] = (u_alpha, u_v)
+
+    def _on_status(self, data: bytes) -> None:
+        stamp, values, _vel = messages.decode_joints(data, topics.GOVERNOR_STATUS_NAMES)
+        self.alpha[stamp] = values[0]
+
+    def series(self, ts: float, duration: float) -> dict[str, np.ndarray]:
+        """The recorded steps 0..n as arrays (every step must have been seen)."""
+        n = int(round(duration / ts)) + 1
+        stamps = [topics.step_stamp_ns(k, ts) for k in range(n)]
+        return {
+            "pressure": np.array([self.pressure[s] for s in stamps]),
+            "reference": np.array([self.reference[s] for s in stamps]),
+            "u_alpha": np.array([self.command[s][0] for s in stamps]),
+            "u_v": np.array([self.command[s][1] for s in stamps]),
+            "alpha": np.array([self.alpha[s] for s in stamps]),
+        }
+
+
+def run_case(ros_context, case: str, mode: str, **plant):
+    probe = Probe(ros_context)
+    duration = load_profile(case).duration
+    system = start_system(ros_context, governor_mode=mode, case=case, stop_time=duration,
+                          plant=plant, extra=[probe])
+    try:
+        assert system.run_until_stopped(timeout_s=90.0), "the lockstep run did not finish"
+        last = topics.step_stamp_ns(int(round(duration / 1e-3)), 1e-3)
+        system.spin_until(lambda: last in probe.command, 5.0)
+        return probe, probe.series(system.plant.plant.period, duration)
+    finally:
+        system.destroy()
+
+
+def violations(u_alpha: np.ndarray, u_v: np.ndarray) -> dict[str, int]:
+    """Steps violating each of the four constraints (24)-(25)."""
+    lim = ControllerParameters.default().limits
+    ts = ControllerParameters.default().Ts
+    slack = 1e-9
+    du_a, du_v = np.diff(u_alpha), np.diff(u_v)
+    return {
+        "u_alpha": int(np.sum((u_alpha > lim.u_alpha_max + slack)
+                              | (u_alpha < lim.u_alpha_min - slack))),
+        "u_v": int(np.sum((u_v > lim.u_v_max + slack) | (u_v < lim.u_v_min - slack))),
+        "du_alpha": int(np.sum((du_a > lim.du_alpha_max * ts + slack)
+                               | (du_a < lim.du_alpha_min * ts - slack))),
+        "du_v": int(np.sum((du_v > lim.du_v_max * ts + slack)
+                           | (du_v < lim.du_v_min * ts - slack))),
+    }
+
+
+@pytest.mark.parametrize(
+    ("case", "mode"),
+    [("mild", "smooth"), ("mild", "lowpass"), ("violent", "smooth"), ("violent", "lowpass"),
+     ("violent", "nominal"), ("press_cycle", "smooth")],
+)
+def test_lockstep_run_reproduces_the_offline_simulator(ros_context, case, mode) -> None:
+    _probe, got = run_case(ros_context, case, mode)
+    offline = simulate(load_profile(case), mode=mode)
+    assert offline.t.size == got["pressure"].size
+    for name in ("pressure", "reference", "u_alpha", "u_v"):
+        np.testing.assert_allclose(got[name], getattr(offline, name), rtol=1e-12, atol=1e-12,
+                                   err_msg=f"{case}/{mode}: {name} differs from simulate()")
+    np.testing.assert_allclose(got["alpha"], offline.alpha_k, rtol=0, atol=0)
+
+    final_setpoint = offline.setpoint[-1]
+    count = violations(got["u_alpha"], got["u_v"])
+    if case == "mild" or (case == "violent" and mode == "smooth"):
+        # case 1: every controller meets every constraint; case 2: the smooth RG does
+        assert count == {"u_alpha": 0, "u_v": 0, "du_alpha": 0, "du_v": 0}, count
+        assert abs(got["pressure"][-1] - final_setpoint) < 0.5e5  # tracks to within 0.5 bar
+    if case == "violent" and mode == "lowpass":
+        # the 0.17 s low-pass baseline strongly violates the pump's rate limit (the paper)
+        assert count["du_alpha"] > 100, count
+        ts = ControllerParameters.default().Ts
+        rate = np.max(np.abs(np.diff(got["u_alpha"]))) / ts
+        assert rate > 2.0 * ControllerParameters.default().du_alpha_max
+    if case == "violent" and mode == "smooth":
+        assert np.all(np.diff(got["reference"]) >= -1.0)  # smooth: no intermediate steps back
+        assert got["reference"].max() <= final_setpoint * 1.001
+
+
+def test_repeated_steps_change_nothing(ros_context) -> None:
+    """The plant re-publishing steps (every 1 ms of wall time without a command) is harmless."""
+    probe, got = run_case(ros_context, "violent", "smooth", republish_period=1e-3)
+    offline = simulate(load_profile("violent"), mode="smooth")
+    np.testing.assert_allclose(got["pressure"], offline.pressure, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(got["u_alpha"], offline.u_alpha, rtol=1e-12, atol=1e-12)
+    # the loop waited at least at the start (discovery), so some steps went out more than once
+    assert max(probe.pressure_count.values()) >= 2

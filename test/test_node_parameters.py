@@ -1,0 +1,232 @@
+"""Parameter handling of the nodes: descriptors, ``ros2 param set`` checks, start-up checks."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from rcl_interfaces.msg import ParameterType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from std_msgs.msg import String
+
+from hydro_press_control.nodes.lockstep import make_executor
+from hydro_press_control.nodes.pressure_controller import PressureControllerNode
+from hydro_press_control.nodes.reference_governor import ReferenceGovernorNode
+from hydro_press_control.nodes.ros_parameters import LATCHED_QOS, NodeStartupError
+from hydro_press_control.parameters import ControllerParameters, config_dir
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def spin_until(executor, done, timeout_s: float = 10.0) -> None:
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while not done() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.02)
+    assert done(), "timed out"
+
+
+class Services:
+    """A client node talking to a node's real parameter services, as ``ros2 param`` does."""
+
+    def __init__(self, context, executor, target: str) -> None:
+        self.node = Node("param_client", context=context)
+        executor.add_node(self.node)
+        self.executor = executor
+        self.client = AsyncParameterClient(self.node, target)
+        assert self.client.wait_for_services(timeout_sec=10.0)
+
+    def set(self, **values):
+        future = self.client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
+        self.executor.spin_until_future_complete(future, timeout_sec=10.0)
+        return future.result().results
+
+    def get(self, name: str):
+        future = self.client.get_parameters([name])
+        self.executor.spin_until_future_complete(future, timeout_sec=10.0)
+        return future.result().values[0]
+
+
+@pytest.fixture
+def controller(ros_context):
+    node = PressureControllerNode(context=ros_context)
+    executor = make_executor(ros_context)
+    executor.add_node(node)
+    services = Services(ros_context, executor, node.get_fully_qualified_name())
+    yield node, services
+    services.node.destroy_node()
+    node.destroy_node()
+
+
+def test_a_node_without_parameter_file_runs_on_the_package_defaults(controller) -> None:
+    node, _ = controller
+    assert node.parameters.config.controller == ControllerParameters.default()
+    assert node.get_parameter("k1").value == 200.0
+
+
+def test_descriptors_carry_unit_range_and_type(controller) -> None:
+    node, _ = controller
+    desc = node.describe_parameter("k1")
+    assert "(12)" in desc.description and "[1/s]" in desc.description
+    assert desc.type == ParameterType.PARAMETER_DOUBLE
+    assert desc.floating_point_range[0].from_value == pytest.approx(1e-3)
+    assert desc.floating_point_range[0].to_value == pytest.approx(1e6)
+    assert "1/s" in desc.additional_constraints
+    assert node.describe_parameter("Ts").read_only
+    assert "lockstep" in node.describe_parameter("timing_mode").additional_constraints
+
+
+def test_out_of_range_set_is_refused_through_the_parameter_service(controller) -> None:
+    node, services = controller
+    (result,) = services.set(k1=-5.0)
+    assert not result.successful
+    assert "k1" in result.reason
+    assert node.get_parameter("k1").value == 200.0
+    assert node.controller.params.k1 == 200.0
+
+
+def test_cross_check_refused_and_value_kept(controller) -> None:
+    node, _ = controller
+    result = node.set_parameters_atomically(
+        [Parameter("u_v_min", value=0.0), Parameter("u_v_max", value=0.0)])
+    assert not result.successful
+    assert "u_v_min must be below u_v_max" in result.reason
+    assert node.get_parameter("u_v_max").value == 10.0
+
+
+def test_valid_set_reaches_the_core_and_an_integer_is_taken_as_float(controller) -> None:
+    node, services = controller
+    (result,) = services.set(k1=300)  # `ros2 param set ... k1 300` sends an integer
+    assert result.successful, result.reason
+    assert services.get("k1").double_value == 300.0
+    assert node.controller.params.k1 == 300.0
+
+
+def test_read_only_parameter_refused(controller) -> None:
+    node, services = controller
+    (result,) = services.set(Ts=2e-3)
+    assert not result.successful
+    assert "read-only" in result.reason
+    assert node.controller.params.Ts == 1e-3
+
+
+def test_effective_parameters_are_latched_and_republished(ros_context, controller) -> None:
+    node, services = controller
+    texts: list[str] = []
+    listener = Node("listener", context=ros_context)
+    services.executor.add_node(listener)
+    listener.create_subscription(String, "/pressure_controller/effective_parameters",
+                                 lambda m: texts.append(m.data), LATCHED_QOS)
+    spin_until(services.executor, lambda: len(texts) >= 1)  # published before we subscribed
+    first = yaml.safe_load(texts[-1])["/pressure_controller"]["ros__parameters"]
+    assert first["k1"] == 200.0 and first["timing_mode"] == "lockstep"
+    services.set(c1=12.0)
+    spin_until(services.executor, lambda: len(texts) >= 2)
+    assert yaml.safe_load(texts[-1])["/pressure_controller"]["ros__parameters"]["c1"] == 12.0
+    listener.destroy_node()
+
+
+def test_governor_mode_switch_and_refused_mode(ros_context) -> None:
+    node = ReferenceGovernorNode(context=ros_context)
+    try:
+        result = node.set_parameters([Parameter("mode", value="fast")])[0]
+        assert not result.successful
+        assert "mode" in result.reason and "smooth" in result.reason
+        assert node.governor.mode == "smooth"
+        assert node.set_parameters([Parameter("mode", value="nominal")])[0].successful
+        assert node.governor.mode == "nominal"
+    finally:
+        node.destroy_node()
+
+
+def test_governor_follows_the_controllers_parameter_changes(ros_context) -> None:
+    executor = make_executor(ros_context)
+    controller = PressureControllerNode(context=ros_context)
+    governor = ReferenceGovernorNode(context=ros_context)
+    for node in (controller, governor):
+        executor.add_node(node)
+    try:
+        assert controller.set_parameters([Parameter("k1", value=150.0)])[0].successful
+        spin_until(executor, lambda: governor.controller_parameters.k1 == 150.0)
+        assert governor.governor.controller_params.k1 == 150.0
+    finally:
+        governor.destroy_node()
+        controller.destroy_node()
+
+
+# ------------------------------------------------------------------ start-up checks
+
+
+def controller_yaml(tmp_path: Path, **changes) -> Path:
+    """config/controller.yaml with some values changed (None: the key removed)."""
+    data = yaml.safe_load((config_dir() / "controller.yaml").read_text())
+    params = data["pressure_controller"]["ros__parameters"]
+    for key, value in changes.items():
+        if value is None:
+            del params[key]
+        else:
+            params[key] = value
+    path = tmp_path / "controller.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def start_controller(ros_context, path: Path) -> None:
+    node = PressureControllerNode(context=ros_context,
+                                  cli_args=["--ros-args", "--params-file", str(path)])
+    node.destroy_node()
+
+
+def test_package_file_starts_the_node(ros_context) -> None:
+    start_controller(ros_context, config_dir() / "controller.yaml")
+
+
+def test_incomplete_file_names_the_missing_key(ros_context, tmp_path) -> None:
+    path = controller_yaml(tmp_path, c1=None)
+    with pytest.raises(NodeStartupError, match=r"missing parameter\(s\) c1"):
+        start_controller(ros_context, path)
+
+
+def test_unknown_key_is_named(ros_context, tmp_path) -> None:
+    path = controller_yaml(tmp_path, k_one=3.0)
+    with pytest.raises(NodeStartupError, match="unknown parameter.*k_one"):
+        start_controller(ros_context, path)
+
+
+def test_out_of_range_value_in_file_is_named(ros_context, tmp_path) -> None:
+    path = controller_yaml(tmp_path, k1=-1.0)
+    with pytest.raises(NodeStartupError, match="'k1'"):
+        start_controller(ros_context, path)
+
+
+def test_integer_for_a_float_in_file_is_named(ros_context, tmp_path) -> None:
+    path = controller_yaml(tmp_path, c1=10)
+    with pytest.raises(NodeStartupError, match="'c1' must be of type float"):
+        start_controller(ros_context, path)
+
+
+def test_inconsistent_set_in_file_is_refused(ros_context, tmp_path) -> None:
+    path = controller_yaml(tmp_path, u_alpha_min=0.0, u_alpha_max=0.0)
+    with pytest.raises(NodeStartupError, match="u_alpha_min must be below u_alpha_max"):
+        start_controller(ros_context, path)
+
+
+def test_executable_exits_with_a_message_naming_file_and_key(tmp_path) -> None:
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("pressure_controller:\n  ros__parameters:\n    k1: [200.0\n")
+    incomplete = controller_yaml(tmp_path, k2=None)
+    env = {**os.environ, "PYTHONPATH": f"{REPO}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    for path, expected in ((broken, "malformed YAML in"), (incomplete, "k2")):
+        run = subprocess.run(
+            [sys.executable, "-m", "hydro_press_control.nodes.pressure_controller",
+             "--ros-args", "--params-file", str(path)],
+            capture_output=True, text=True, timeout=60, env=env, check=False)
+        assert run.returncode == 2, run.stderr
+        assert expected in run.stderr and str(path) in run.stderr
