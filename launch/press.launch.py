@@ -12,13 +12,13 @@ the demo starts exactly these processes.  ``config:=DIR`` takes the four YAML fi
 
 from pathlib import Path
 
+from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from hydro_press_control.nodes.launch_plan import press_nodes
 from hydro_press_control.parameters import GOVERNOR_MODES, TIMING_MODES
-from launch import LaunchDescription
 
 ARGUMENTS = (
     ("mode", "lockstep", f"timing: {' | '.join(TIMING_MODES)}"),

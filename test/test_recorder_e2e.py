@@ -46,8 +46,10 @@ def record_lockstep_run(ros_context, output: Path, case: str, mode: str):
                 probe, [f"/{spec.name}" for spec in topics.CONTRACT_TOPICS
                         if not spec.name.startswith("/")] + [topics.CLOCK_TOPIC]
             )
+            # the plant starts once controller, governor and recorder subscribe to pressure
             system = start_system(ros_context, governor_mode=mode, case=case,
-                                  stop_time=DURATION, extra=[probe])
+                                  stop_time=DURATION, plant={"wait_for_subscribers": 3},
+                                  extra=[probe])
             assert system.run_until_stopped(timeout_s=120.0), "the run did not finish"
             # The last step's command follows the plant's last measurement.
             assert system.spin_until(lambda: last_step in commanded, 10.0)
