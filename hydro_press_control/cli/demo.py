@@ -30,7 +30,12 @@ from pathlib import Path
 from typing import IO, Any
 
 from hydro_press_control.nodes.launch_plan import LOCKSTEP, TIMING_MODES, NodeLaunch, press_nodes
-from hydro_press_control.parameters import GOVERNOR_MODES, PACKAGE_NAME, ParameterError
+from hydro_press_control.parameters import (
+    GOVERNOR_MODES,
+    PACKAGE_NAME,
+    ControllerParameters,
+    ParameterError,
+)
 from hydro_press_control.profiles import load_profile
 
 PROGRAM = "hydro-press-demo"
@@ -207,10 +212,13 @@ class RunMonitor:
         self.executor = make_executor(self.context)
         self.executor.add_node(self.node)
         self.last_command_ns: int | None = None
+        self.first_command_s: float | None = None
         self.commands = 0
 
         def on_command(data: bytes) -> None:
             self.last_command_ns = messages.decode_command(data)[0]
+            if self.first_command_s is None:
+                self.first_command_s = time.monotonic()
             self.commands += 1
 
         self.node.create_subscription(JointState, topics.ACTUATOR_COMMAND, on_command, STATE_QOS,
@@ -233,6 +241,7 @@ class RunMonitor:
     def reset(self) -> None:
         """Forget the previous run."""
         self.last_command_ns = None
+        self.first_command_s = None
         self.commands = 0
 
     def close(self) -> None:
@@ -278,23 +287,35 @@ def run_once(mode: str, args: argparse.Namespace, monitor: RunMonitor, env: dict
         stop_ns = int(round(duration * 1e9))
         if lockstep:
             next_report = time.monotonic() + 1.0
+            reported = -1
             while monitor.last_command_ns is None or monitor.last_command_ns < stop_ns:
                 processes.check_alive()
                 if time.monotonic() - started > args.timeout:
                     raise DemoError(f"the {mode} run did not finish within {args.timeout:g} s")
                 monitor.spin(0.1)
-                if time.monotonic() >= next_report and monitor.last_command_ns is not None:
+                if time.monotonic() >= next_report:
                     next_report += 1.0
-                    say(f"    t = {monitor.last_command_ns * 1e-9:5.2f} s of {duration:g} s")
+                    if monitor.last_command_ns is None:
+                        say("    waiting for the first command (the nodes load their "
+                            "compiled kernels) ...")
+                    elif monitor.last_command_ns != reported:
+                        reported = monitor.last_command_ns
+                        say(f"    t = {reported * 1e-9:5.2f} s of {duration:g} s")
         else:
             wait_for(lambda: monitor.commands > 0, monitor, processes, args.timeout,
                      "the first command")
             monitor.spin(duration + 0.2)
             processes.check_alive()
-        wall = time.monotonic() - started
-        steps = monitor.commands
-        say(f"  done: {duration:g} s simulated in {wall:.2f} s of wall time "
-            f"({steps} commands seen, {steps / wall:.0f} steps/s)")
+        finished = time.monotonic()
+        wall = finished - started
+        if lockstep and monitor.last_command_ns is not None:
+            ts = ControllerParameters.default().Ts
+            steps = int(round(monitor.last_command_ns * 1e-9 / ts)) + 1  # stamps are k Ts
+        else:
+            steps = monitor.commands
+        loop_s = finished - (monitor.first_command_s or started)
+        say(f"  done: {duration:g} s simulated in {wall:.2f} s of wall time, start-up included; "
+            f"{steps} steps, {steps / max(loop_s, 1e-9):.0f} steps/s once running")
     finally:
         codes = processes.stop(order=["press_plant", "pressure_profile", "reference_governor",
                                       "pressure_controller", "bag_recorder"])
