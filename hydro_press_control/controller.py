@@ -264,12 +264,9 @@ class PressureController:
         return result
 
     def hold_output(self) -> ControllerOutput:
-        """The safe state: valve centred, pump at the flow that makes up the estimated leakage.
+        """The safe state: valve centred, swashplate at zero flow; the press holds its pressure.
 
-        With d_hat the lumped disturbance flow, ``u_alpha = -d_hat / k_p`` keeps the net flow at
-        zero, so the press holds its pressure.
+        No supply flow at all, whatever the (possibly stale) estimates say: a leaking press then
+        loses pressure slowly, which is the safe direction, and nothing can drive it up.
         """
-        u_alpha = -float(self.state[CS_D_HAT]) / self.params.pump_flow_gain
-        u_alpha = min(max(u_alpha, self.params.u_alpha_min), self.params.u_alpha_max)
-        q = u_alpha * self.params.pump_flow_gain
-        return ControllerOutput(u_alpha, 0.0, q, q, 0.0)
+        return ControllerOutput(0.0, 0.0, 0.0, 0.0, 0.0)

@@ -124,16 +124,13 @@ def test_stale_reference_sends_the_actuators_to_the_safe_state(ros_context, capf
         assert system.spin_until(lambda: log.has("safe state"), 10.0)
         n = len(user.commands)
         assert system.spin_until(lambda: len(user.commands) > n + 5, 10.0)
-        hold = system.controller.controller.hold_output()
         for _stamp, u_alpha, u_v in user.commands[-5:]:
             assert u_v == 0.0  # valve centred
-            assert u_alpha == hold.u_alpha  # pump at the flow that makes up the leakage
-        assert abs(hold.u_alpha) < 1e-3  # settled: hardly any disturbance flow to make up
+            assert u_alpha == 0.0  # pump at zero flow
         k = system.plant.plant.step_index
         assert system.spin_until(lambda: system.plant.plant.step_index > k + 500, 10.0)
-        # the press holds its pressure: pump and valve at zero net flow; what drifts is the
-        # observer's residual estimate of a leakage this plant does not have
-        assert abs(user.latest_pressure - held) < 0.5e5
+        # the press (no leakage, Table 1) holds its pressure with no supply flow
+        assert abs(user.latest_pressure - held) < 0.2e5
         # the governor answers again: control resumes
         system.executor.add_node(system.governor)
         assert system.spin_until(lambda: log.has("control resumes"), 10.0)

@@ -20,11 +20,11 @@ latest reference (before the first one: holding the first measured pressure).
 
 Stale inputs (realtime): when no measurement, or no reference after a first one, arrived
 within ``input_timeout`` [s] of wall time, the node warns and commands the safe state of the
-core's ``hold_output``: valve centred (u_v = 0), pump at the flow that makes up the estimated
-leakage, so the press holds its pressure.  Control resumes (from rest) when both are fresh
-again.  In lockstep the simulated press stands still while the loop waits, so a late input only
-makes the node say what it waits for: a slow machine never changes a lockstep run.  Nothing
-non-finite is ever published on ``actuator_command``.
+core's ``hold_output``: valve centred (u_v = 0), swashplate at zero flow (u_alpha = 0), so the
+press holds its pressure (a leaking one loses it slowly: the safe direction).  Control resumes
+(from rest) when both are fresh again.  In lockstep the simulated press stands still while the
+loop waits, so a late input only makes the node say what it waits for: a slow machine never
+changes a lockstep run.  Nothing non-finite is ever published on ``actuator_command``.
 
 Parameters: the controller set ``CONTROLLER_SPECS`` (``config/controller.yaml``, section
 ``pressure_controller``) and ``timing_mode``, ``input_timeout``.
