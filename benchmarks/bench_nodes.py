@@ -29,11 +29,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from hydro_press_control.cli.demo import (  # noqa: E402
-    NodeProcesses,
-    claim_domain,
-    isolated_environment,
-)
+from hydro_press_control.cli.demo import NodeProcesses, isolated_environment  # noqa: E402
+from hydro_press_control.ros_domain import claim_domain  # noqa: E402
 
 DOMAIN_ID, _LOCK = claim_domain()
 os.environ.update(isolated_environment(DOMAIN_ID))

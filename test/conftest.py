@@ -15,51 +15,22 @@ module imports rclpy or numba:
 
 from __future__ import annotations
 
-import errno
-import fcntl
 import os
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, TYPE_CHECKING
 
 import pytest
 
+from hydro_press_control import ros_domain
+from hydro_press_control.ros_domain import DomainClaimError
+
 if TYPE_CHECKING:
     from rclpy.context import Context
 
-#: Domain ids tried, highest first: people who pick a domain by hand tend to pick small numbers.
-#: With the default port mapping, ids above 101 collide with ephemeral ports on Linux; 0 is the
-#: default domain that every unconfigured ROS 2 process joins.
-DOMAIN_CANDIDATES = range(101, 0, -1)
-LOCK_DIR = Path(tempfile.gettempdir())
-LOCK_PATTERN = "hydro_press_control_domain_{}.lock"
 KEEP_DOMAIN_ENV = "HYDRO_PRESS_KEEP_DOMAIN"
-
-
-class DomainClaimError(RuntimeError):
-    """No ROS domain id could be claimed for this test process."""
-
-
-def _try_lock(domain_id: int) -> IO[str] | None:
-    """Take the exclusive lock of ``domain_id`` without blocking; None if another process has it."""
-    path = LOCK_DIR / LOCK_PATTERN.format(domain_id)
-    try:
-        handle = open(path, "a+", encoding="ascii")  # held open for the process lifetime
-    except PermissionError:
-        return None  # another user's lock file: that user may be on this domain
-    try:
-        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError as err:
-        handle.close()
-        if err.errno in (errno.EWOULDBLOCK, errno.EACCES, errno.EAGAIN):
-            return None
-        raise DomainClaimError(f"cannot lock {path}: {err}") from err
-    handle.seek(0)
-    handle.truncate()
-    handle.write(f"{os.getpid()}\n")
-    handle.flush()
-    return handle
+LOCK_DIR = ros_domain.LOCK_DIR
+LOCK_PATTERN = ros_domain.LOCK_PATTERN
 
 
 def claim_domain_id() -> tuple[int, IO[str] | None]:
@@ -88,14 +59,7 @@ def claim_domain_id() -> tuple[int, IO[str] | None]:
         if not 0 <= kept <= 232:
             raise DomainClaimError(f"ROS_DOMAIN_ID={kept} is outside 0..232")
         return kept, None
-    for domain_id in DOMAIN_CANDIDATES:
-        handle = _try_lock(domain_id)
-        if handle is not None:
-            return domain_id, handle
-    raise DomainClaimError(
-        f"every ROS domain id {DOMAIN_CANDIDATES[-1]}..{DOMAIN_CANDIDATES[0]} is locked by another"
-        f" process (locks: {LOCK_DIR / LOCK_PATTERN.format('*')})"
-    )
+    return ros_domain.claim_domain()
 
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"

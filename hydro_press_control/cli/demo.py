@@ -16,19 +16,17 @@ parallel test run see them.
 from __future__ import annotations
 
 import argparse
-import errno
-import fcntl
 import os
 import shutil
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import IO, Any
 
+from hydro_press_control import ros_domain
 from hydro_press_control.nodes.launch_plan import LOCKSTEP, TIMING_MODES, NodeLaunch, press_nodes
 from hydro_press_control.parameters import (
     GOVERNOR_MODES,
@@ -37,6 +35,7 @@ from hydro_press_control.parameters import (
     ParameterError,
 )
 from hydro_press_control.profiles import load_profile
+from hydro_press_control.ros_domain import DomainClaimError, claim_domain
 
 PROGRAM = "hydro-press-demo"
 #: Python modules of the executables, for a source tree that is not installed.
@@ -45,8 +44,6 @@ MODULES = {
     for name in ("press_plant", "pressure_controller", "reference_governor", "pressure_profile",
                  "bag_recorder")
 }
-DOMAIN_CANDIDATES = range(101, 0, -1)
-LOCK_PATTERN = "hydro_press_control_domain_{}.lock"
 
 
 class DemoError(RuntimeError):
@@ -61,35 +58,9 @@ def say(text: str = "") -> None:
 # ------------------------------------------------------------------ isolation
 
 
-def claim_domain() -> tuple[int, IO[str]]:
-    """A ROS domain id no other run on this machine uses, and its lock (keep it open).
-
-    The locks are ``/tmp/hydro_press_control_domain_<id>.lock``, as the test suite's.
-    """
-    for domain_id in DOMAIN_CANDIDATES:
-        path = Path(tempfile.gettempdir()) / LOCK_PATTERN.format(domain_id)
-        handle = open(path, "a+", encoding="ascii")  # noqa: SIM115 - held for the demo's life
-        try:
-            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as err:
-            handle.close()
-            if err.errno in (errno.EWOULDBLOCK, errno.EACCES, errno.EAGAIN):
-                continue
-            raise DemoError(f"cannot lock {path}: {err}") from err
-        handle.seek(0)
-        handle.truncate()
-        handle.write(f"{os.getpid()}\n")
-        handle.flush()
-        return domain_id, handle
-    raise DemoError("every ROS domain id 1..101 is in use by another run on this machine")
-
-
 def isolated_environment(domain_id: int) -> dict[str, str]:
     """The children's environment: this one, with local discovery and the claimed domain."""
-    env = dict(os.environ)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["ROS_DOMAIN_ID"] = str(domain_id)
-    env.pop("ROS_STATIC_PEERS", None)
+    env = ros_domain.isolated_environment(domain_id)
     env["PYTHONUNBUFFERED"] = "1"
     source_root = str(Path(__file__).resolve().parents[2])
     env["PYTHONPATH"] = os.pathsep.join(p for p in (source_root, env.get("PYTHONPATH")) if p)
@@ -426,7 +397,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     try:
         domain_id, lock = claim_domain()
-    except DemoError as err:
+    except DomainClaimError as err:
         print(f"{PROGRAM}: error: {err}", file=sys.stderr)
         return 1
     env = isolated_environment(domain_id)
