@@ -1,5 +1,5 @@
 # Setpoint profile publisher (node pressure_profile).
 pressure_profile:
   ros__parameters:
-    case: violent                 # a profile in config/profiles/: mild, violent, staircase, ... or 'file'
+    case: violent                 # a profile in config/profiles/ (mild, violent, press_cycle) or 'file'
     profile_file: ""              # used when case is 'file'

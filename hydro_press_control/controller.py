@@ -222,7 +222,6 @@ class PressureController:
         self.params = params
         self._cp = controller_parameter_array(params)
         self.state = np.zeros(CONTROLLER_STATE_SIZE)
-        self._last = ControllerOutput(0.0, 0.0, 0.0, 0.0, 0.0)
         self.initialized = False
 
     def set_parameters(self, params: ControllerParameters) -> None:
@@ -239,29 +238,36 @@ class PressureController:
         """Start at rest: observer at the measured pressure, d_hat = 0, allocator empty.
 
         ``reference`` (default: the measured pressure) becomes x_d^rev(k-1), so the first
-        backward difference x_d' is zero.
+        backward difference x_d' is zero.  A non-finite measurement or reference initialises
+        nothing (the controller stays uninitialised until a finite one comes).
         """
+        start = measurement.pressure if reference is None else reference
+        if not (measurement.is_finite() and math.isfinite(start)):
+            return
         self.state[:] = 0.0
         self.state[CS_X_HAT] = measurement.pressure
-        self.state[CS_REF_PREV] = measurement.pressure if reference is None else reference
-        self._last = ControllerOutput(0.0, 0.0, 0.0, 0.0, 0.0)
+        self.state[CS_REF_PREV] = start
         self.initialized = True
 
     def step(self, measurement: Measurement, reference: float) -> ControllerOutput:
         """Compute the commands of this step and advance the controller state.
 
-        A non-finite measurement or reference changes nothing: the last commands are returned
-        again (and the state is not advanced), so nothing non-finite reaches the actuators.
+        Bad input never reaches the actuators:
+
+        - a non-finite measurement (no feedback) gives the safe state :meth:`hold_output`
+          (zero supply flow) and leaves the state as it was;
+        - a non-finite reference is replaced by the last valid one, x_d^rev(k-1), and control
+          goes on.
         """
         if not self.initialized:
             self.reset(measurement)
-        if not (measurement.is_finite() and math.isfinite(reference)):
-            return self._last
+        if not (self.initialized and measurement.is_finite()):
+            return self.hold_output()
+        if not math.isfinite(reference):
+            reference = float(self.state[CS_REF_PREV])
         out = controller_step(self.state, measurement.pressure, measurement.piston_position,
                               measurement.piston_velocity, float(reference), self._cp)
-        result = ControllerOutput._make(out)
-        self._last = result
-        return result
+        return ControllerOutput._make(out)
 
     def hold_output(self) -> ControllerOutput:
         """The safe state: valve centred, swashplate at zero flow; the press holds its pressure.

@@ -391,7 +391,9 @@ class ReferenceGovernor:
         self._mode = mode
 
     def reset(self, pressure: float) -> None:
-        """Start holding ``pressure`` [Pa] until a setpoint arrives."""
+        """Hold ``pressure`` [Pa] until a setpoint arrives (a non-finite one is ignored)."""
+        if not math.isfinite(pressure):
+            return
         self._setpoint = float(pressure)
         self._filtered = float(pressure)
         self._reference = float(pressure)

@@ -21,6 +21,9 @@ import numpy as np
 
 from hydro_press_control._jit import njit
 
+#: Gauge pressure at which the oil cavitates (absolute zero, about -1 atm gauge) [Pa].
+CAVITATION_PRESSURE = -1.0e5
+
 # Plant state layout, the paper's x = [x_p, x_p', P1, alpha, alpha', x_v, x_v'] of (9).
 X_P, V_P, P1, ALPHA, ALPHA_RATE, X_V, V_V = range(7)
 PLANT_STATE_SIZE = 7
@@ -175,7 +178,8 @@ def plant_derivatives(
     Load force of (1): ``F_l = F_contact - m g`` with a one-sided contact
     ``F_contact = max(0, k x_p + c x_p')`` for ``x_p > 0``: the press pushes a workpiece and
     the ram's weight presses too.  Pressure (2) with leakage ``Ct (P1 - P2)`` and a relief valve
-    ``K_r max(0, P1 - P_relief)``.
+    ``K_r max(0, P1 - P_relief)``.  The pressure does not fall below ``CAVITATION_PRESSURE``
+    (vacuum: the oil cavitates).
     """
     contact = 0.0
     if x_p > 0.0:
@@ -190,6 +194,8 @@ def plant_derivatives(
         q_relief = pp[PP_K_RELIEF] * (p1 - pp[PP_P_RELIEF])
     h = capacitance(x_p, pp[PP_BETA], pp[PP_A1], pp[PP_V01])
     dp1 = h * (q_in - pp[PP_A1] * v_p - pp[PP_CT] * (p1 - pp[PP_P2]) - q_relief)
+    if p1 <= CAVITATION_PRESSURE and dp1 < 0.0:
+        dp1 = 0.0  # the oil cavitates: the pressure does not fall below vacuum
     a_alpha = actuator_acceleration(alpha, alpha_rate, u_alpha, pp[PP_BW_A], pp[PP_VG_A],
                                     -pp[PP_ALPHA_MAX], pp[PP_ALPHA_MAX],
                                     -pp[PP_ALPHA_RATE_MAX], pp[PP_ALPHA_RATE_MAX])

@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import re
 import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -23,6 +24,7 @@ from functools import cache
 from pathlib import Path
 from typing import Any, ClassVar, TypeVar
 
+import numpy as np
 import yaml
 
 from hydro_press_control.series import ConstraintLimits
@@ -192,6 +194,30 @@ def flatten_parameters(value: Mapping[str, Any], prefix: str = "") -> dict[str, 
     return out
 
 
+class _NumbersLoader(yaml.SafeLoader):
+    """YAML 1.1 safe loading, but numbers as ROS reads them: ``1e6``, ``5e-8``, ``1.0e6``.
+
+    PyYAML (YAML 1.1) reads an exponent without a dot or without a sign as a string, where
+    rcl's parameter parser (and YAML 1.2) read a float: both readings must agree on one file.
+    """
+
+
+_NumbersLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                  |[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+
+                  |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                  |[-+]?\.(?:inf|Inf|INF)
+                  |\.(?:nan|NaN|NAN))$""", re.VERBOSE),
+    list("-+0123456789."),
+)
+
+
+def parse_yaml(text: str) -> Any:
+    """Parse YAML text with ROS's reading of numbers (see :class:`_NumbersLoader`)."""
+    return yaml.load(text, Loader=_NumbersLoader)  # noqa: S506 - a SafeLoader subclass
+
+
 def read_yaml(path: str | os.PathLike[str]) -> Any:
     """Parse a YAML file, raising :class:`ParameterError` naming the file on any failure."""
     path = Path(path)
@@ -200,7 +226,7 @@ def read_yaml(path: str | os.PathLike[str]) -> Any:
     except OSError as err:
         raise ParameterError(f"cannot read parameter file {path}: {err.strerror}") from err
     try:
-        return yaml.safe_load(text)
+        return parse_yaml(text)
     except yaml.YAMLError as err:
         raise ParameterError(f"malformed YAML in {path}: {err}") from err
 
@@ -348,6 +374,22 @@ def _default_of(cls: type[ParameterSet]) -> ParameterSet:
     return cls.from_file(config_dir() / cls.CONFIG_FILE)
 
 
+#: Largest step h |lambda| for which classical RK4 is stable on the negative real axis (2.785),
+#: with a margin.
+RK4_STABLE_STEP = 2.5
+
+
+def _second_order_speed(omega: float, zeta: float) -> float:
+    """Largest |pole| of s^2 + 2 zeta omega s + omega^2 [rad/s]."""
+    return omega * (zeta + math.sqrt(max(zeta * zeta - 1.0, 0.0)))
+
+
+def _mass_spring_speed(mass: float, damping: float, stiffness: float) -> float:
+    """Largest |pole| of m s^2 + c s + k [rad/s]."""
+    return _second_order_speed(math.sqrt(stiffness / mass),
+                               damping / (2.0 * math.sqrt(stiffness * mass)))
+
+
 def _require(condition: bool, message: str) -> None:
     if not condition:
         raise ParameterError(message)
@@ -371,7 +413,7 @@ class PlantParameters(ParameterSet):
     dead_volume: float = _p("m^3", "cap-side volume V01 at contact (x_p = 0)", 1e-6, 10.0)
     pump_flow_gain: float = _p("m^3/(s rad)", "pump flow coefficient k_p", 1e-6, 1.0)
     valve_flow_gain: float = _p(
-        "m^3/(s m sqrt(Pa))", "valve flow gain k_q per metre of spool", 1e-9, 1.0
+        "m^3/(s m sqrt(Pa))", "valve flow gain k_q per metre of spool", 1e-9, 1e-2
     )
     valve_position_gain: float = _p("m/V", "spool position per volt k_x", 1e-7, 1.0)
     pump_natural_frequency: float = _p("rad/s", "swashplate natural frequency w_alpha", 0.1, 1e4)
@@ -406,6 +448,22 @@ class PlantParameters(ParameterSet):
             self.tank_pressure <= self.initial_pressure <= self.supply_pressure,
             f"press_plant.initial_pressure = {self.initial_pressure:g} must lie between "
             f"tank_pressure and supply_pressure",
+        )
+        dt = self.step_period / self.substeps
+        fastest, what = max(
+            (_second_order_speed(self.valve_natural_frequency, self.valve_damping), "spool"),
+            (_second_order_speed(self.pump_natural_frequency, self.pump_damping), "swashplate"),
+            (_mass_spring_speed(self.mass, self.contact_damping, self.contact_stiffness
+                                + self.bulk_modulus * self.area_cap**2 / self.dead_volume),
+             "ram on oil and workpiece"),
+            (self.bulk_modulus / self.dead_volume
+             * (self.relief_flow_gain + self.leakage_coefficient), "relief and leakage"),
+        )
+        needed = math.ceil(fastest * self.step_period / RK4_STABLE_STEP)
+        _require(
+            fastest * dt <= RK4_STABLE_STEP,
+            f"press_plant: the RK4 substep step_period/substeps = {dt:g} s is too long for the "
+            f"fastest mode ({what}, {fastest:.4g} rad/s): use substeps >= {needed}",
         )
 
 
@@ -456,6 +514,29 @@ class ControllerParameters(ParameterSet):
             self.tank_pressure < self.supply_pressure,
             "pressure_controller.tank_pressure must be below supply_pressure",
         )
+        h = self.bulk_modulus / self.dead_volume
+        ts = self.Ts
+        # the observer error of (12) by forward Euler:
+        #   x~(k+1) = (1 - k1 Ts) x~ + h Ts d~,  d~(k+1) = -k2 Ts x~ + d~
+        poles = np.roots([1.0, self.k1 * ts - 2.0, 1.0 - self.k1 * ts + self.k2 * h * ts**2])
+        _require(
+            float(np.max(np.abs(poles))) < 1.0,
+            f"pressure_controller: the discrete observer is unstable at Ts = {ts:g} s "
+            f"(k1 = {self.k1:g}, k2 h = {self.k2 * h:.4g}: poles {np.round(poles, 4)}); "
+            "lower Ts, k1 or k2",
+        )
+        _require(
+            self.c1 * ts < 1.0,
+            f"pressure_controller: c1 Ts = {self.c1 * ts:g} must be below 1 (the discrete "
+            "tracking error would not decay monotonically)",
+        )
+        fastest = max(_second_order_speed(self.valve_natural_frequency, self.valve_damping),
+                      _second_order_speed(self.pump_natural_frequency, self.pump_damping))
+        _require(
+            fastest * ts <= RK4_STABLE_STEP,
+            f"pressure_controller: Ts = {ts:g} s is too long for the governor's prediction "
+            f"(one RK4 step per Ts) of the actuator dynamics ({fastest:.4g} rad/s)",
+        )
 
     @property
     def limits(self) -> ConstraintLimits:
@@ -485,8 +566,9 @@ class GovernorParameters(ParameterSet):
     lowpass_time_constant: float = _p("s", "setpoint filter time constant", 1e-4, 100.0)
     feedback_gain: float = _p("1/s", "rate limiter feedback gain K_f in (26)", 1e-3, 1e4)
     rate_bound: float = _p("Pa/s", "rate limiter bound M_f in (27)", 1.0, 1e10)
-    bisection_iterations: int = _p("-", "halvings of alpha_k after alpha_k = 1 fails", 0, 50,
-                                   kind=int)
+    bisection_iterations: int = _p(
+        "-", "halvings of alpha_k after alpha_k = 1 fails (at least 3: with a coarser search the "
+        "smooth RG can freeze at alpha_k = 0)", 3, 50, kind=int)
     load_stiffness: float = _p(
         "N/m", "prediction: stiffness of the quasi-static piston (1e15: rigid)", 1e3, 1e15
     )

@@ -80,7 +80,8 @@ def simulate(
     record = rows.append
     setpoints = setpoint.tolist()
 
-    warm_up()  # compile outside the timed loop
+    warm_up()  # compile (or load) the kernels outside the timed loop
+    PressPlant(plant_params).step(0.0, 0.0)
     wall_start = time.perf_counter()
     for k in range(n):
         m = plant.measurement()

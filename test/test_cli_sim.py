@@ -71,3 +71,20 @@ def test_table_output(capsys: pytest.CaptureFixture[str]) -> None:
     assert sim.main(["--case", "mild", "--governor", "smooth"]) == 0
     out = capsys.readouterr().out
     assert "case mild" in out and "smooth" in out and "x real time" in out
+
+
+def test_bag_is_written_and_an_existing_one_is_refused_before_running(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from hydro_press_control.bag.run_reader import read_run
+
+    bag = tmp_path / "run"
+    assert sim.main(["--case", "mild", "--governor", "lowpass", "--bag", str(bag)]) == 0
+    assert len(read_run(bag).t) == 3001
+    capsys.readouterr()
+    assert sim.main(["--case", "mild", "--governor", "lowpass", "--bag", str(bag)]) == 2
+    assert "exists already" in capsys.readouterr().err
+
+
+def test_a_mode_named_twice_is_refused(capsys: pytest.CaptureFixture[str]) -> None:
+    assert sim.main(["--governor", "smooth,smooth"]) == 2
+    assert "names a mode twice" in capsys.readouterr().err

@@ -128,19 +128,41 @@ def test_controller_splits_flow_so_pump_and_valve_sum_to_the_virtual_flow() -> N
         assert out.u_alpha == pytest.approx(out.q_pump / c.pump_flow_gain)
 
 
-def test_controller_holds_its_last_command_on_non_finite_input() -> None:
+def test_non_finite_measurement_gives_the_safe_state_and_keeps_the_state() -> None:
     c = ControllerParameters.default()
     ctrl = PressureController(c)
     good = Measurement(1e6, 2.3e-4, 0.0, 0.0, 0.0, 0.0, 0.0)
     ctrl.reset(good)
-    last = ctrl.step(good, 1.2e6)
+    assert ctrl.step(good, 1.2e6).u_alpha != 0.0
     state = ctrl.state.copy()
-    for bad_measurement, ref in ((good._replace(pressure=math.nan), 1.2e6),
-                                 (good._replace(piston_velocity=math.inf), 1.2e6),
-                                 (good, math.nan), (good, -math.inf)):
-        out = ctrl.step(bad_measurement, ref)
-        assert out == last
+    for bad in (good._replace(pressure=math.nan), good._replace(piston_velocity=math.inf)):
+        out = ctrl.step(bad, 1.2e6)
+        assert out == ctrl.hold_output() == (0.0, 0.0, 0.0, 0.0, 0.0)
         np.testing.assert_array_equal(ctrl.state, state)
+
+
+def test_non_finite_reference_is_replaced_by_the_last_valid_one() -> None:
+    c = ControllerParameters.default()
+    a, b = PressureController(c), PressureController(c)
+    good = Measurement(1e6, 2.3e-4, 0.0, 0.0, 0.0, 0.0, 0.0)
+    a.reset(good)
+    b.reset(good)
+    a.step(good, 1.2e6)
+    b.step(good, 1.2e6)
+    for bad in (math.nan, -math.inf):
+        out = a.step(good, bad)
+        assert out == b.step(good, 1.2e6)  # as if the reference had stayed at 1.2e6
+        assert all(math.isfinite(v) for v in out)
+
+
+def test_controller_never_initialises_from_a_non_finite_measurement() -> None:
+    ctrl = PressureController(ControllerParameters.default())
+    nan_first = Measurement(math.nan, 2.3e-4, 0.0, 0.0, 0.0, 0.0, 0.0)
+    assert ctrl.step(nan_first, 1e6) == ctrl.hold_output()
+    assert not ctrl.initialized
+    out = ctrl.step(nan_first._replace(pressure=1e6), 1.1e6)
+    assert ctrl.initialized and all(math.isfinite(v) for v in out)
+    assert np.all(np.isfinite(ctrl.state))
 
 
 def closed_loop(plant_params: PlantParameters, c: ControllerParameters, reference: float,
@@ -246,3 +268,12 @@ def test_plant_refuses_non_finite_commands_and_noise_is_seeded() -> None:
         seq_b.append(b.measurement().pressure)
     assert seq_a == seq_b
     assert 1e4 < np.std(np.array(seq_a)) < 4e4
+
+
+def test_pressure_never_falls_below_vacuum() -> None:
+    from hydro_press_control.profiles import Segment, SetpointProfile
+    from hydro_press_control.simulation import simulate
+
+    run = simulate(SetpointProfile("zero", 1e6, 1.5, (Segment(0.2, 0.0),)), mode="none")
+    assert run.pressure.min() >= model.CAVITATION_PRESSURE - 1e3
+    assert run.pressure.min() < 0.0  # the valve to tank does pull it down to vacuum

@@ -139,6 +139,16 @@ def test_rg_holds_the_reference_on_a_broken_state(mode: str, at_rest) -> None:  
     assert math.isfinite(out.reference)
 
 
+def test_reset_ignores_a_non_finite_pressure(at_rest) -> None:  # noqa: ANN001
+    plant, ctrl = at_rest
+    for mode in ("smooth", "nominal", "lowpass"):
+        g = governor(mode)
+        g.reset(math.nan)
+        assert g.reference == 1e6
+        out = g.step(3e6, plant.measurement(), ctrl.state)
+        assert math.isfinite(out.reference) and math.isfinite(out.filtered_setpoint)
+
+
 def test_set_parameters_keeps_the_reference_and_mode(at_rest) -> None:  # noqa: ANN001
     plant, ctrl = at_rest
     g = governor("smooth")

@@ -85,6 +85,27 @@ def test_cross_checks() -> None:
                          ControllerParameters.default())
 
 
+@pytest.mark.parametrize("changes,message", [
+    ({"valve_natural_frequency": 1e5}, r"fastest mode \(spool.*use substeps >= 40"),
+    ({"contact_damping": 1e9}, r"ram on oil and workpiece"),
+    ({"step_period": 1.0}, "use substeps >= 80"),
+])
+def test_plant_refuses_an_unstable_integration_step(changes, message) -> None:  # noqa: ANN001
+    with pytest.raises(ParameterError, match=message):
+        PlantParameters.default().replace(**changes)
+    # with enough substeps the same plant is accepted
+    PlantParameters.default().replace(**changes, substeps=1000)
+
+
+def test_controller_refuses_a_period_its_discretisation_cannot_take() -> None:
+    with pytest.raises(ParameterError, match="discrete observer is unstable at Ts = 0.02 s"):
+        ControllerParameters.default().replace(Ts=0.02)
+    with pytest.raises(ParameterError, match="c1 Ts"):
+        ControllerParameters.default().replace(c1=2000.0)
+    for ts in (5e-4, 2e-3, 5e-3):  # sensible periods pass
+        ControllerParameters.default().replace(Ts=ts)
+
+
 def test_incomplete_file_names_the_missing_key(tmp_path: Path) -> None:
     values = PlantParameters.default().to_dict()
     del values["bulk_modulus"]
@@ -101,10 +122,17 @@ def test_malformed_yaml_names_the_file(tmp_path: Path) -> None:
         PlantParameters.from_file(path)
 
 
-def test_yaml_exponent_without_sign_gives_a_clear_message(tmp_path: Path) -> None:
-    # YAML 1.1 reads 1.0e9 as a string: the message says what is wrong with which key
-    path = write(tmp_path, "press_plant:\n  ros__parameters:\n    bulk_modulus: 1.0e9\n")
-    with pytest.raises(ParameterError, match="bulk_modulus = '1.0e9' must be a number"):
+@pytest.mark.parametrize("text,value", [("1.0e9", 1e9), ("1e9", 1e9), ("1.0e+9", 1e9),
+                                        ("2.5E8", 2.5e8), ("1000000000", 1e9)])
+def test_yaml_numbers_read_as_ros_reads_them(tmp_path: Path, text: str, value: float) -> None:
+    # YAML 1.1 would read 1.0e9 and 1e9 as strings; rcl's parser reads floats: so do we
+    path = write(tmp_path, f"press_plant:\n  ros__parameters:\n    bulk_modulus: {text}\n")
+    assert PlantParameters.from_file(path, base=PlantParameters.default()).bulk_modulus == value
+
+
+def test_a_string_for_a_number_names_the_key(tmp_path: Path) -> None:
+    path = write(tmp_path, "press_plant:\n  ros__parameters:\n    bulk_modulus: stiff\n")
+    with pytest.raises(ParameterError, match="bulk_modulus = 'stiff' must be a number"):
         PlantParameters.from_file(path, base=PlantParameters.default())
 
 

@@ -21,6 +21,7 @@ from hydro_press_control.parameters import (
     GovernorParameters,
     ParameterError,
     flatten_parameters,
+    parse_yaml,
 )
 from hydro_press_control.series import ConstraintLimits
 
@@ -49,7 +50,7 @@ def parse_parameters_yaml(text: str, where: str = "parameters") -> tuple[str, di
         If the text is not YAML of the form ``node: ros__parameters: {...}`` with one node.
     """
     try:
-        data = yaml.safe_load(text)
+        data = parse_yaml(text)
     except yaml.YAMLError as err:
         raise BagError(f"{where}: malformed parameter YAML: {err}") from err
     if not isinstance(data, Mapping) or len(data) != 1:

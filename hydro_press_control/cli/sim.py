@@ -19,6 +19,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
+from hydro_press_control.bag.errors import BagError
+from hydro_press_control.metrics import MetricsError
 from hydro_press_control.parameters import (
     GOVERNOR_MODES,
     ControllerParameters,
@@ -116,7 +118,22 @@ def _modes(text: str) -> list[str]:
     if bad or not modes:
         raise ParameterError(f"--governor {text!r}: unknown mode(s) {', '.join(bad)}; "
                              f"use {', '.join(GOVERNOR_MODES)} or all")
+    if len(set(modes)) != len(modes):
+        raise ParameterError(f"--governor {text!r} names a mode twice")
     return modes
+
+
+def _bag_targets(bag: str | None, modes: list[str]) -> dict[str, Path]:
+    """Where each run's bag goes; refuses existing ones before anything runs."""
+    if bag is None:
+        return {}
+    targets = ({modes[0]: Path(bag)} if len(modes) == 1
+               else {mode: Path(bag) / mode for mode in modes})
+    existing = [str(p) for p in targets.values() if p.exists()]
+    if existing:
+        raise ParameterError(f"--bag: {', '.join(existing)} exists already; choose another "
+                             "directory (bags are never overwritten)")
+    return targets
 
 
 def format_table(results: dict[str, dict[str, Any]]) -> str:
@@ -157,6 +174,7 @@ def run(args: argparse.Namespace) -> int:
     profile = load_profile(args.profile) if args.profile else load_profile(args.case)
     plant, controller, governor = load_parameter_sets(args.params)
     modes = _modes(args.governor)
+    bags = _bag_targets(args.bag, modes)
     runs: dict[str, RunSeries] = {}
     results: dict[str, dict[str, Any]] = {}
     for mode in modes:
@@ -164,12 +182,11 @@ def run(args: argparse.Namespace) -> int:
         series = simulate(profile, plant, controller, governor, mode=mode, progress=bar)
         runs[mode] = series
         results[mode] = compute_metrics(series, wall_s=series.metadata["wall_s"])
-        if args.bag:
+        if mode in bags:
             from hydro_press_control.bag.run_writer import write_run_bag
 
-            target = Path(args.bag) if len(modes) == 1 else Path(args.bag) / mode
-            write_run_bag(series, target, storage=args.storage)
-            print(f"wrote {target}", file=sys.stderr)
+            write_run_bag(series, bags[mode], storage=args.storage)
+            print(f"wrote {bags[mode]}", file=sys.stderr)
     if args.plot or args.figures:
         from hydro_press_control.plots import save_overview, write_figures
 
@@ -190,8 +207,8 @@ def run(args: argparse.Namespace) -> int:
         print(format_table(results))
         for mode in modes:
             m = results[mode]
-            print(f"{mode}: {m['sim_s']:.2f} s simulated in {m['wall_s']:.2f} s wall "
-                  f"({m['sim_s'] / m['wall_s']:.0f}x real time)")
+            print(f"{mode}: {m['sim_s']:.2f} s simulated in {m['wall_s']:.3f} s wall "
+                  f"({m['sim_s'] / m['wall_s']:.3g}x real time)")
     return 0
 
 
@@ -201,7 +218,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return run(args)
-    except (ParameterError, ProfileError) as err:
+    except (ParameterError, ProfileError, MetricsError, BagError) as err:
         print(f"hydro-press-sim: error: {err}", file=sys.stderr)
         if "unknown profile" in str(err):
             print(f"built-in profiles: {', '.join(builtin_profiles())}", file=sys.stderr)
