@@ -10,5 +10,6 @@ reference_governor:
     bisection_iterations: 10      # -, alpha_k = 1 first, then 10 halvings (resolution 1/1024)
     load_stiffness: 2.0e+8         # N/m, the press's nominal stiffness for the quasi-static piston
     prediction_disturbance: zero  # -, the predicted plant has d = 0; its observer starts from d_hat(k)
+    constraint_margin: 1.0        # -, the prediction checks the limits themselves (the paper); e.g. 0.9 for a mismatched plant
     setpoint_min: 0.0             # Pa
     setpoint_max: 1.9e+7           # Pa, 10 bar below the supply pressure

@@ -84,8 +84,9 @@ from hydro_press_control.plant import Measurement
     GP_V01,
     GP_STIFFNESS,
     GP_DISTURBANCE,
-) = range(23)
-PREDICTION_PARAMETER_SIZE = 23
+    GP_MARGIN,
+) = range(24)
+PREDICTION_PARAMETER_SIZE = 24
 DISTURBANCE_ZERO, DISTURBANCE_OBSERVER, DISTURBANCE_FLOW_BALANCE = 0.0, 1.0, 2.0
 
 # Relative slack on the constraint checks, so that a command exactly at a limit is admissible.
@@ -116,6 +117,7 @@ def prediction_parameter_array(g: GovernorParameters, c: ControllerParameters) -
     arr[GP_V01] = c.dead_volume
     arr[GP_STIFFNESS] = g.load_stiffness
     arr[GP_DISTURBANCE] = PREDICTION_DISTURBANCES.index(g.prediction_disturbance)
+    arr[GP_MARGIN] = g.constraint_margin
     return arr
 
 
@@ -158,10 +160,12 @@ def prediction_is_feasible(
     """
     ts = gp[GP_TS]
     n_steps = int(gp[GP_STEPS])
-    ua_lo, ua_hi = gp[GP_UA_MIN], gp[GP_UA_MAX]
-    dua_lo, dua_hi = gp[GP_DUA_MIN] * ts, gp[GP_DUA_MAX] * ts
-    uv_lo, uv_hi = gp[GP_UV_MIN], gp[GP_UV_MAX]
-    duv_lo, duv_hi = gp[GP_DUV_MIN] * ts, gp[GP_DUV_MAX] * ts
+    # the constraints (24)-(25), tightened by the margin (the actuator models keep the full ones)
+    margin = gp[GP_MARGIN]
+    ua_lo, ua_hi = gp[GP_UA_MIN] * margin, gp[GP_UA_MAX] * margin
+    dua_lo, dua_hi = gp[GP_DUA_MIN] * ts * margin, gp[GP_DUA_MAX] * ts * margin
+    uv_lo, uv_hi = gp[GP_UV_MIN] * margin, gp[GP_UV_MAX] * margin
+    duv_lo, duv_hi = gp[GP_DUV_MIN] * ts * margin, gp[GP_DUV_MAX] * ts * margin
     slack_a = _SLACK * (ua_hi - ua_lo)
     slack_v = _SLACK * (uv_hi - uv_lo)
     h = capacitance(piston_position, gp[GP_BETA], gp[GP_A1], gp[GP_V01])

@@ -575,6 +575,9 @@ class GovernorParameters(ParameterSet):
     prediction_disturbance: str = _p(
         "-", "disturbance of the predicted plant: zero, observer (d_hat held) or flow_balance",
         kind=str, choices=PREDICTION_DISTURBANCES)
+    constraint_margin: float = _p(
+        "-", "fraction of each limit of (24)-(25) the prediction may use (1: the limits "
+        "themselves; below 1 leaves room for model mismatch)", 0.5, 1.0)
     setpoint_min: float = _p("Pa", "lowest accepted setpoint (lower ones are clamped)", 0, 1e8)
     setpoint_max: float = _p("Pa", "highest accepted setpoint (higher ones are clamped)", 0, 1e8)
 

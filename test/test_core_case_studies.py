@@ -7,7 +7,7 @@ from typing import Any
 import pytest
 
 from hydro_press_control.metrics import compute_metrics
-from hydro_press_control.parameters import PlantParameters
+from hydro_press_control.parameters import GovernorParameters, PlantParameters
 from hydro_press_control.profiles import load_profile
 from hydro_press_control.simulation import simulate
 
@@ -100,3 +100,16 @@ def test_lockstep_simulation_is_deterministic() -> None:
     a = simulate(load_profile("violent"), mode="nominal")
     b = simulate(load_profile("violent"), mode="nominal")
     assert (a.pressure == b.pressure).all() and (a.reference == b.reference).all()
+
+
+def test_constraint_margin_buys_robustness_to_a_stronger_pump() -> None:
+    # the plant's pump is 15 % stronger than the controller's model: with the limits themselves
+    # the prediction is too optimistic; with 80 % of them the smooth RG keeps every constraint
+    plant = PlantParameters.default().replace(pump_flow_gain=6.56e-3 * 1.15)
+    exact = compute_metrics(simulate(load_profile("violent"), plant_params=plant, mode="smooth"))
+    assert exact["violations"]["du_alpha"]["count"] > 0
+    governor = GovernorParameters.default().replace(constraint_margin=0.8)
+    robust = compute_metrics(simulate(load_profile("violent"), plant_params=plant,
+                                      governor_params=governor, mode="smooth"))
+    assert violation_count(robust) == 0
+    assert robust["rise_time_s"] < 1.5 * exact["rise_time_s"]
