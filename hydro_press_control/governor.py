@@ -11,8 +11,12 @@ Prediction model (Section 3.3):
     x' = h(x_p) [Q_in(x, alpha, x_v) - A1 x_p' + d],   x_p' = (A1 / k_load) x'   (quasi-static)
 
 so ``x' = h (Q_in + d) / (1 + h A1^2 / k_load)``, x_p held at its measured value in h(x_p) and the
-spool predicted in volts (x_v / k_x).  The predicted observer starts from the current d_hat; the
-predicted plant's own disturbance ``d`` is chosen by ``prediction_disturbance``:
+spool predicted in volts (x_v / k_x).  The predicted actuators saturate at the command limits of
+(24)-(25) (magnitude in S_M, rate in S_R): the controller's set has no separate physical limits,
+so these must describe the actuators (as config/controller.yaml and config/plant.yaml do).
+
+The predicted observer starts from the current d_hat; the predicted plant's own disturbance ``d``
+is chosen by ``prediction_disturbance``:
 
 - ``zero`` (default): the nominal model is taken as exact beyond what d_hat already compensates,
   so d = 0 over the horizon;
