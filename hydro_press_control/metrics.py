@@ -11,10 +11,12 @@ Pressures in the output are in bar (1 bar = 1e5 Pa), times in s, integrals in ba
 Setpoint changes ("steps")
 --------------------------
 The setpoint x_d *moves* at sample k when ``|x_d(k) - x_d(k-1)| > move_tolerance_pa``.  A
-setpoint change is a maximal run of consecutive moving samples: one sample for a step, several
-for a ramp.  It counts as a step of the run when its net size ``S = x_d(end) - x_d(start - 1)``
-exceeds ``step_tolerance_pa`` in magnitude.  Its time ``t0`` is the time of its first moving
-sample; its window reaches to the next step's first moving sample (or the end of the run).
+setpoint change is a maximal run of consecutive moving samples that move in one direction: one
+sample for a step, several for a ramp; where the direction reverses (a ramp up followed at once
+by a ramp or a step down) a new change begins.  It counts as a step of the run when its net
+size ``S = x_d(end) - x_d(start - 1)`` exceeds ``step_tolerance_pa`` in magnitude.  Its time
+``t0`` is the time of its first moving sample; its window reaches to the next step's first
+moving sample (or the end of the run).
 Per-step metrics use that window; the top-level step metrics are those of the largest |S|
 (the first of equals).
 """
@@ -137,6 +139,8 @@ def _check(series: RunSeries) -> int:
         values = np.asarray(getattr(series, name), dtype=np.float64)
         if len(values) != n:
             raise MetricsError(f"series.{name} has {len(values)} samples, series.t has {n}")
+        if name in ("u_alpha", "u_v"):
+            continue  # non-finite commands are violations (see violations()), not an error
         bad = ~np.isfinite(values)
         if bad.any():
             first = int(np.argmax(bad))
@@ -152,13 +156,16 @@ def find_setpoint_changes(
 ) -> list[SetpointChange]:
     """The setpoint's steps and ramps (see the module docstring for the definition)."""
     x = np.asarray(setpoint, dtype=np.float64)
-    moving = np.abs(np.diff(x)) > options.move_tolerance_pa
+    diff = np.diff(x)
+    moving = np.abs(diff) > options.move_tolerance_pa
     if not moving.any():
         return []
-    # Runs of consecutive moving differences; difference i moves sample i + 1.
-    edges = np.diff(np.concatenate([[0], moving.astype(np.int8), [0]]))
-    run_starts = np.flatnonzero(edges == 1)
-    run_ends = np.flatnonzero(edges == -1) - 1
+    # Runs of consecutive moving differences of one sign; difference i moves sample i + 1.
+    sign = np.where(moving, np.sign(diff), 0.0).astype(np.int8)
+    padded = np.concatenate([[0], sign, [0]])
+    change = padded[1:] != padded[:-1]  # change[i]: the sign differs between i - 1 and i
+    run_starts = np.flatnonzero(change[:-1] & moving)
+    run_ends = np.flatnonzero(change[1:] & moving)
     runs = [
         (int(a) + 1, int(b) + 1)
         for a, b in zip(run_starts, run_ends, strict=True)
@@ -197,6 +204,21 @@ def _settling(t_rel: np.ndarray, err: np.ndarray, band: float) -> float | None:
     return float(t_rel[j] + (e0 - band) / (e0 - e1) * (t_rel[j + 1] - t_rel[j]))
 
 
+def _overshoot(progress: np.ndarray) -> float:
+    """Overshoot [%] of ``progress`` (1 = final value) after it first reaches 1.
+
+    P1 reaches the final value at the first sample at which ``progress - 1`` is zero or has the
+    opposite sign of its value at the step's time: a pressure still on its way to the target
+    (from either side) does not overshoot it.
+    """
+    error = progress - 1.0
+    side = np.sign(error[0])
+    reached = np.flatnonzero(error * side <= 0.0) if side != 0 else np.array([0])
+    if len(reached) == 0:
+        return 0.0
+    return max(0.0, float(np.max(error[int(reached[0]) :]))) * 100.0
+
+
 def step_metrics(
     series: RunSeries, change: SetpointChange, options: MetricsOptions = DEFAULT_OPTIONS
 ) -> dict[str, Any]:
@@ -208,11 +230,14 @@ def step_metrics(
         ``t_s`` step time, ``kind`` ("step"/"ramp"), ``from_bar``, ``to_bar``, ``size_bar``,
         ``duration_s`` (of the change itself: 0 for a step), ``window_s``; ``t10_s`` and
         ``t90_s`` (first times, from the step's time, at which P1 has covered 10 % and 90 % of
-        S), ``rise_time_s = t90_s - t10_s``, ``settling_time_s`` (from the step's time until
+        S; None if P1 is beyond the final value at the step's time: it has nothing to rise
+        through), ``rise_time_s = t90_s - t10_s``, ``settling_time_s`` (from the step's time until
         |P1 - x_d,final| stays within 2 % of |S| to the end of the window; None if it does not),
         ``overshoot_pct`` (largest excursion of P1 beyond the final value in the step's
-        direction, in % of |S|; 0 if none), ``iae_bar_s`` and ``iae_reference_bar_s`` over the
-        window.
+        direction, in % of |S|, from the first sample at which P1 reaches the final value, i.e.
+        is at it or has crossed it from the side where it was at the step's time; 0 if P1 does
+        not reach it within the window or never goes beyond it), ``iae_bar_s`` and
+        ``iae_reference_bar_s`` over the window.
     """
     k0, k1 = change.start, change.window_end
     t = np.asarray(series.t, dtype=np.float64)
@@ -221,10 +246,11 @@ def step_metrics(
     direction = 1.0 if size > 0 else -1.0
     t_rel = t[k0:k1] - t[k0]
     progress = (p - change.initial) * direction / abs(size)
-    t10 = _first_crossing(t_rel, progress, options.rise_low)
-    t90 = _first_crossing(t_rel, progress, options.rise_high)
+    beyond_at_start = progress[0] > 1.0
+    t10 = None if beyond_at_start else _first_crossing(t_rel, progress, options.rise_low)
+    t90 = None if beyond_at_start else _first_crossing(t_rel, progress, options.rise_high)
     settle = _settling(t_rel, np.abs(p - change.final) / abs(size), options.settling_band)
-    overshoot = max(0.0, float(np.max(progress)) - 1.0) * 100.0
+    overshoot = _overshoot(progress)
     ts = series.ts
     setpoint = np.asarray(series.setpoint, dtype=np.float64)[k0:k1]
     reference = np.asarray(series.reference, dtype=np.float64)[k0:k1]
@@ -263,14 +289,21 @@ def _side_ratio(values: np.ndarray, lo: float, hi: float) -> np.ndarray:
 
 
 def _check_limit(
-    values: np.ndarray, lo: float, hi: float, rtol: float
+    values: np.ndarray, lo: float, hi: float, rtol: float, *, rate: bool = False
 ) -> dict[str, int | float | None]:
-    if len(values) == 0:
-        return {"count": 0, "max_ratio": 0.0}
-    over = values > hi + rtol * abs(hi)
-    under = values < lo - rtol * abs(lo)
-    ratio = _side_ratio(values, lo, hi)
-    return {"count": int(np.count_nonzero(over | under)), "max_ratio": _f(np.max(ratio))}
+    """``{count, max_ratio}`` of one constraint (see :func:`violations`)."""
+    finite = np.isfinite(values)
+    non_finite = int(len(values) - np.count_nonzero(finite))
+    values = values[finite]
+    count = 0 if rate else non_finite
+    if len(values):
+        over = values > hi + rtol * abs(hi)
+        under = values < lo - rtol * abs(lo)
+        count += int(np.count_nonzero(over | under))
+    if non_finite and not rate:
+        return {"count": count, "max_ratio": None}
+    ratio = float(np.max(_side_ratio(values, lo, hi))) if len(values) else 0.0
+    return {"count": count, "max_ratio": _f(ratio)}
 
 
 def violations(
@@ -289,17 +322,27 @@ def violations(
     negative ones; rates the same with ``du_max Ts``, ``|du_min| Ts``).  A ratio above 1 is a
     violation (beyond the tolerance ``violation_rtol``).  Should a limit not lie on the value's
     side of zero (``u_max <= 0 < u``), the ratio is ``1 + distance / (u_max - u_min)``.
+
+    A non-finite command sample (NaN, inf: a faulty controller, seen in a recording) violates
+    its magnitude constraint: it is counted, and ``max_ratio`` of that constraint is None (the
+    worst ratio is unbounded; the count says how many).  Rates to and from a non-finite sample
+    are undefined and left out of the rate constraint (count and ratio over the other steps).
     """
     u_alpha = np.asarray(u_alpha, dtype=np.float64)
     u_v = np.asarray(u_v, dtype=np.float64)
     rtol = options.violation_rtol
+    with np.errstate(invalid="ignore"):  # inf - inf: a rate left out as non-finite
+        du_alpha, du_v = np.diff(u_alpha), np.diff(u_v)
     return {
         "u_alpha": _check_limit(u_alpha, limits.u_alpha_min, limits.u_alpha_max, rtol),
         "du_alpha": _check_limit(
-            np.diff(u_alpha), limits.du_alpha_min * ts, limits.du_alpha_max * ts, rtol
+            du_alpha, limits.du_alpha_min * ts, limits.du_alpha_max * ts, rtol,
+            rate=True,
         ),
         "u_v": _check_limit(u_v, limits.u_v_min, limits.u_v_max, rtol),
-        "du_v": _check_limit(np.diff(u_v), limits.du_v_min * ts, limits.du_v_max * ts, rtol),
+        "du_v": _check_limit(
+            du_v, limits.du_v_min * ts, limits.du_v_max * ts, rtol, rate=True
+        ),
     }
 
 
@@ -368,7 +411,8 @@ def compute_metrics(
     ----------
     series : RunSeries
         The run; ``t``, ``setpoint``, ``reference``, ``pressure``, ``u_alpha`` and ``u_v`` must
-        be finite and of equal length.
+        be of equal length, and all but the commands finite (non-finite ``u_alpha``, ``u_v``
+        samples count as violations, see :func:`violations`).
     wall_s : float, optional
         Wall-clock duration of the run [s]; the key ``wall_s`` is present only if given.
     options : MetricsOptions
@@ -390,7 +434,7 @@ def compute_metrics(
     Raises
     ------
     MetricsError
-        If the series is inconsistent or has non-finite samples.
+        If the series is inconsistent or has non-finite samples other than commands.
     """
     n = _check(series)
     ts = float(series.ts)

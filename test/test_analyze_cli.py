@@ -23,7 +23,10 @@ METRIC_KEYS = {
     "steady_state_error_bar", "violations", "reference_total_variation_bar",
     "reference_intermediate_steps", "governor_step_ms", "late_commands", "sim_s", "steps",
 }
-EXTRA_KEYS = {"bag", "label", "governor_mode", "limits_source", "storage", "ts_s", "warnings"}
+EXTRA_KEYS = {
+    "bag", "label", "governor_mode", "limits_source", "storage", "ts_s", "non_finite_samples",
+    "warnings",
+}
 
 
 def run_of(mode: str, tau: float = TAU, n: int = 1501, u_alpha_peak: float = 0.05) -> RunSeries:
@@ -136,3 +139,21 @@ def test_figures_overlay_every_run_with_limits() -> None:
     assert len(overview.axes) == 8
     summary = overview.axes[6].texts[0].get_text()
     assert "lowpass" in summary and "smooth" in summary and "rise" in summary
+
+
+def test_non_finite_commands_are_reported_in_json_and_table(tmp_path, capsys) -> None:
+    run = run_of("smooth")
+    run.u_v = np.zeros(len(run.t))
+    run.u_v[100:300:2] = np.nan  # 100 NaN
+    run.u_v[301:500:2] = np.inf  # 100 inf
+    bag = write_run_bag(run, tmp_path / "faulty")
+    assert main([str(bag), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["non_finite_samples"] == {"/actuator_command/u_v": 200}
+    assert result["violations"]["u_v"] == {"count": 200, "max_ratio": None}
+    assert any("/actuator_command/u_v: 200 non-finite" in w for w in result["warnings"])
+    assert main([str(bag)]) == 0
+    out = capsys.readouterr().out
+    assert "non-finite samples /actuator_command/u_v 200" in out
+    assert "note: /actuator_command/u_v: 200 non-finite command sample(s)" in out
+    assert "  u_v                      200   -" in out

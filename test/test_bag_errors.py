@@ -207,3 +207,60 @@ def test_writer_refuses_to_overwrite_and_unknown_storage(tmp_path: Path) -> None
             bag.add_topic("/custom", "my_msgs/msg/Thing")
     with pytest.raises(BagError, match="closed"):
         bag.write("/pressure", encode_fluid_pressure(0, 1.0), 0)
+
+
+def test_non_finite_commands_stay_visible_and_are_warned(tmp_path: Path) -> None:
+    n = 500
+    t = np.arange(n) * 1e-3
+    u_v = np.zeros(n)
+    u_v[100:200] = np.nan
+    u_v[300:350] = np.inf
+    u_alpha = np.zeros(n)
+    u_alpha[400] = -np.inf
+    pressure = np.full(n, 1e6)
+    pressure[50:53] = np.nan
+    run = RunSeries(
+        ts=1e-3, t=t, setpoint=np.full(n, 1e6), reference=np.full(n, 1e6), pressure=pressure,
+        u_alpha=u_alpha, u_v=u_v, limits=ControllerParameters.default().limits, label="faulty",
+    )
+    back = read_run(write_run_bag(run, tmp_path / "faulty"))
+    # The commands keep their non-finite values; the pressure holds the previous value.
+    assert np.isnan(back.u_v).sum() == 100 and np.isposinf(back.u_v).sum() == 50
+    assert np.isneginf(back.u_alpha).sum() == 1 and np.isneginf(back.u_alpha[400])
+    assert np.isfinite(back.pressure).all() and back.pressure[51] == 1e6
+    assert back.metadata["non_finite_samples"] == {
+        "/pressure/pressure": 3,
+        "/actuator_command/u_alpha": 1,
+        "/actuator_command/u_v": 150,
+    }
+    warnings = "\n".join(back.metadata["warnings"])
+    assert "/actuator_command/u_v: 150 non-finite command sample(s)" in warnings
+    assert "/pressure/pressure: 3 non-finite sample(s); they hold" in warnings
+    assert back.metadata["held_samples"]["/pressure"] == 3
+    assert back.metadata["held_samples"]["/actuator_command"] == 0
+
+
+def test_steps_without_messages_are_warned(tmp_path: Path) -> None:
+    t0 = 1_000_000_000
+    with BagWriter(tmp_path / "gaps") as bag:
+        for name, msgtype in (
+            (topics.PRESSURE, topics.FLUID_PRESSURE),
+            (topics.PRESSURE_SETPOINT, topics.FLUID_PRESSURE),
+            (topics.PRESSURE_REFERENCE, topics.FLUID_PRESSURE),
+            (topics.ACTUATOR_COMMAND, topics.JOINT_STATE),
+        ):
+            bag.add_topic(f"/{name}", msgtype)
+        bag.write("/pressure_setpoint", encode_fluid_pressure(t0, 3e6), t0)  # once: no warning
+        for k in range(10):
+            stamp = t0 + k * 1_000_000
+            bag.write("/pressure", encode_fluid_pressure(stamp, 1e6), stamp)
+            if k not in (4, 5, 6):
+                bag.write("/pressure_reference", encode_fluid_pressure(stamp, 2e6), stamp)
+            bag.write("/actuator_command",
+                      encode_joint_state(stamp, ("swashplate", "valve"), [0.0, 0.0]), stamp)
+    back = read_run(tmp_path / "gaps")
+    assert back.metadata["warnings"] == [
+        "/pressure_reference: 3 of 10 steps have no message; they hold the previous value"
+    ]
+    assert back.metadata["held_samples"]["/pressure_setpoint"] == 9
+    assert back.metadata["non_finite_samples"] == {}

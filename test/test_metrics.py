@@ -298,3 +298,71 @@ def test_compare_series_locates_the_largest_difference() -> None:
     assert diff["u_v"].max_abs == 0.5 and diff["u_v"].index_of_max == 1234
     assert diff["pressure"].max_abs == 0.0
     assert "q_in" not in diff  # absent from both
+
+
+def test_overshoot_counts_only_after_the_pressure_reaches_the_target() -> None:
+    n = 1000
+    k = np.arange(n)
+    # 10 -> 100 bar at step 100, 100 -> 90 bar at step 300 while P1 is still near 35 bar.
+    setpoint = np.where(k >= 300, 90 * BAR, np.where(k >= 100, 100 * BAR, 10 * BAR))
+    pressure = np.full(n, 10 * BAR)
+    pressure[100:300] = np.linspace(10 * BAR, 35 * BAR, 200)
+    # Up to 90.3 bar (crossing 90 at step 398), down to 89.5 bar (0.5 bar beyond 90), hold.
+    pressure[300:401] = np.linspace(35 * BAR, 90.3 * BAR, 101)
+    pressure[401:451] = np.linspace(90.3 * BAR, 89.5 * BAR, 51)[1:]
+    pressure[451:] = 89.5 * BAR
+    m = compute_metrics(make_series(setpoint, pressure))
+    up, down = m["steps"]
+    assert up["overshoot_pct"] == 0.0  # never reached 100 bar in its window
+    assert up["settling_time_s"] is None
+    # Before 90 bar is reached, P1 is 55 bar "beyond" it in the step's direction: no overshoot.
+    assert down["overshoot_pct"] == pytest.approx(5.0)  # 0.5 bar of 10 after the crossing
+    assert down["t10_s"] is None and down["rise_time_s"] is None  # started below the target
+    assert m["overshoot_pct"] == 0.0  # the largest step is the 90 bar one
+    still_rising = pressure.copy()
+    still_rising[401:] = 90.3 * BAR  # stays above 90 bar: never beyond it downwards
+    assert compute_metrics(make_series(setpoint, still_rising))["steps"][1]["overshoot_pct"] == 0.0
+
+
+def test_a_reversal_of_the_setpoint_starts_a_new_change() -> None:
+    n = 3000
+    k = np.arange(n)
+    up = np.clip(10 * BAR + 0.1 * BAR * (k - 99), 10 * BAR, 100 * BAR)  # 100..999 up to 100
+    setpoint = up.copy()
+    setpoint[1000:1800] = 100 * BAR - 0.1 * BAR * (k[1000:1800] - 999)  # 1000..1799 to 20
+    setpoint[1800:] = 20 * BAR
+    changes = find_setpoint_changes(setpoint)
+    assert [(c.start, c.end, c.kind) for c in changes] == [
+        (100, 999, "ramp"),
+        (1000, 1799, "ramp"),
+    ]
+    assert [c.size / BAR for c in changes] == pytest.approx([90.0, -80.0])
+    m = compute_metrics(make_series(setpoint, setpoint))
+    assert [s["overshoot_pct"] for s in m["steps"]] == [0.0, 0.0]
+    # A ramp up to 100 bar followed at once by a step back to 10 bar: a ramp and a step.
+    back = up.copy()
+    back[1000:] = 10 * BAR
+    changes = find_setpoint_changes(back)
+    assert [(c.start, c.end, c.kind, c.initial / BAR, c.final / BAR) for c in changes] == [
+        (100, 999, "ramp", 10.0, 100.0),
+        (1000, 1000, "step", 100.0, 10.0),
+    ]
+
+
+def test_non_finite_commands_are_magnitude_violations() -> None:
+    n = 1000
+    u_v = np.zeros(n)
+    u_v[100:200] = np.nan
+    u_v[300:400] = np.inf
+    u_v[500] = 10.5  # one finite violation
+    u_alpha = np.zeros(n)
+    u_alpha[700] = -np.inf
+    m = compute_metrics(make_series(np.full(n, BAR), np.full(n, BAR), u_alpha=u_alpha, u_v=u_v))
+    v = m["violations"]
+    assert v["u_v"] == {"count": 201, "max_ratio": None}
+    assert v["u_alpha"] == {"count": 1, "max_ratio": None}
+    # Rates to/from non-finite samples are left out; 0 -> 10.5 -> 0 V are 3.5x the rate limit.
+    assert v["du_v"]["count"] == 2
+    assert v["du_v"]["max_ratio"] == pytest.approx(10.5 / 3.0)
+    assert v["du_alpha"] == {"count": 0, "max_ratio": 0.0}
+    json.dumps(m, allow_nan=False)  # JSON-safe

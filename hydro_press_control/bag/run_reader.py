@@ -11,9 +11,17 @@ the control steps by header stamp:
 * A message whose header stamp is unset (0, e.g. from ``ros2 topic pub``) while the run's
   stamps do not start at 0 is placed by bag (reception) time instead: at the last ``pressure``
   message received before it.
-* Steps without a message of a topic hold the previous value (zero-order hold, as the nodes do);
-  steps before the first message take the first value.  Non-finite values are held likewise.
-  The number of held steps per topic is in ``metadata["held_samples"]``.
+* Steps without a message of a topic hold the previous finite value (zero-order hold, as the
+  nodes do); steps before the first message take the first finite value.  Non-finite values
+  (NaN, inf) are held likewise, except those of ``actuator_command``: a non-finite command is a
+  fault of the controller and stays in ``u_alpha`` / ``u_v``, where the metrics count it as a
+  violation of the magnitude limit.
+* ``metadata["held_samples"]``: held steps per topic (the most of any of its signals);
+  ``metadata["non_finite_samples"]``: ``{"<topic>/<field>": count}`` of the steps whose message
+  had a non-finite value, for every signal that has finite values too (an all-NaN signal is one
+  its publisher does not provide).  Both go into ``metadata["warnings"]`` as sentences: the
+  non-finite samples of every signal, and the steps without a message of the topics published
+  at every step (not the setpoint, published on change, nor the plant status).
 
 Required topics: ``pressure``, ``pressure_setpoint``, ``pressure_reference``,
 ``actuator_command``; the others are optional and give ``None`` fields when absent.
@@ -66,6 +74,41 @@ OPTIONAL_TOPICS = (
     topics.PLANT_STATUS,
 )
 _TYPES = {spec.name: spec.msgtype for spec in topics.CONTRACT_TOPICS}
+#: RunSeries field of each value column of a topic (``topic/field`` names a signal).
+SIGNALS = {
+    topics.PRESSURE: ("pressure",),
+    topics.PRESSURE_SETPOINT: ("setpoint",),
+    topics.PRESSURE_REFERENCE: ("reference",),
+    topics.ACTUATOR_COMMAND: ("u_alpha", "u_v"),
+    topics.ACTUATOR_STATE: (
+        "piston_position",
+        "swashplate_angle",
+        "valve_position",
+        "piston_velocity",
+        "swashplate_rate",
+        "valve_velocity",
+    ),
+    topics.FLOW_COMMAND: ("q_in", "q_pump", "q_valve"),
+    topics.GOVERNOR_STATUS: (
+        "alpha_k",
+        "filtered_setpoint",
+        "violation_foreseen",
+        "hold_infeasible",
+        "iterations",
+        "governor_compute_s",
+    ),
+    topics.PLANT_STATUS: ("late_commands", "steps", "missed_commands"),
+}
+#: Topics published at every control step: steps without a message are worth a warning (the
+#: setpoint is published on change, the plant status rarely).
+PER_STEP_TOPICS = (
+    topics.PRESSURE,
+    topics.PRESSURE_REFERENCE,
+    topics.ACTUATOR_COMMAND,
+    topics.ACTUATOR_STATE,
+    topics.FLOW_COMMAND,
+    topics.GOVERNOR_STATUS,
+)
 _JOINT_NAMES = {
     topics.ACTUATOR_STATE: topics.ACTUATOR_STATE_NAMES,
     topics.ACTUATOR_COMMAND: topics.ACTUATOR_COMMAND_NAMES,
@@ -173,6 +216,18 @@ def _select(values: tuple[float, ...], index: tuple[int, ...]) -> list[float]:
     return [values[i] for i in index]
 
 
+@dataclass(frozen=True)
+class _Grid:
+    """One topic on the step grid."""
+
+    values: np.ndarray | None  # (n, width), None if no finite value at all
+    held: int  # most steps held in one column (no message, or a held non-finite value)
+    missing: int  # most steps without a message in one column (before the first included)
+    by_bag_time: int  # messages placed by bag time
+    non_finite: np.ndarray  # per column: steps whose (last) message had a non-finite value
+    finite_any: np.ndarray  # per column: whether any step has a finite value
+
+
 def _on_grid(
     samples: _Samples,
     t0_ns: int,
@@ -180,10 +235,17 @@ def _on_grid(
     n: int,
     grid_bag_times: np.ndarray,
     width: int,
-) -> tuple[np.ndarray | None, int, int]:
-    """Place samples on the step grid; return (values (n, width) or None, held, by_bag_time)."""
+    keep_non_finite: bool = False,
+) -> _Grid:
+    """Place samples on the step grid.
+
+    Steps without a message hold the previous finite value.  A step whose message carries a
+    non-finite value holds likewise, unless ``keep_non_finite`` (the commands): then the
+    non-finite value stays, so that the analysis sees it.
+    """
     if not samples.rows:
-        return None, n, 0
+        empty = np.zeros(width, dtype=np.int64)
+        return _Grid(None, n, n, 0, empty, np.zeros(width, dtype=bool))
     stamps = np.asarray(samples.stamps, dtype=np.int64)
     rows = np.asarray(samples.rows, dtype=np.float64).reshape(len(samples.rows), width)
     index = np.rint((stamps - t0_ns) / ts_ns).astype(np.int64)
@@ -201,21 +263,33 @@ def _on_grid(
     index, rows = index[keep], rows[keep]
     grid = np.full((n, width), np.nan)
     grid[index] = rows  # later samples of the same step overwrite earlier ones
+    received = np.zeros(n, dtype=bool)
+    received[index] = True
+    bad = received[:, None] & ~np.isfinite(grid)
+    non_finite = np.count_nonzero(bad, axis=0).astype(np.int64)
+    missing = int(n - np.count_nonzero(received))
+    finite_any = np.isfinite(grid).any(axis=0)
     held = 0
     for col in range(width):
         column = grid[:, col]
         observed = np.isfinite(column)
         if not observed.any():
             continue
+        if keep_non_finite:
+            observed = observed | bad[:, col]
         held = max(held, int(n - np.count_nonzero(observed)))
-        last = np.where(observed, np.arange(n), -1)
+        source = np.isfinite(column)
+        last = np.where(source, np.arange(n), -1)
         np.maximum.accumulate(last, out=last)
-        first = int(np.argmax(observed))
+        first = int(np.argmax(source))
         last[last < 0] = first
-        grid[:, col] = column[last]
-    if not np.isfinite(grid).any():
-        return None, n, by_bag_time
-    return grid, held, by_bag_time
+        filled = column[last]
+        if keep_non_finite:
+            filled[bad[:, col]] = column[bad[:, col]]
+        grid[:, col] = filled
+    values = grid if finite_any.any() else None
+    return _Grid(values, held if values is not None else n, missing, by_bag_time, non_finite,
+                 finite_any)
 
 
 def _column_or_none(grid: np.ndarray | None, col: int) -> np.ndarray | None:
@@ -251,7 +325,8 @@ def read_run(
     RunSeries
         The run on its step grid; ``metadata`` holds the bag path and storage, ``t0_stamp_ns``,
         the topics used, the recorded parameters (node -> YAML text), ``governor_mode``,
-        ``limits_source``, ``held_samples``, ``aligned_by_bag_time`` and ``warnings``.
+        ``limits_source``, ``held_samples``, ``aligned_by_bag_time``, ``non_finite_samples``
+        and ``warnings``.
 
     Raises
     ------
@@ -325,17 +400,37 @@ def read_run(
     grids: dict[str, np.ndarray | None] = {}
     held: dict[str, int] = {}
     by_bag_time: dict[str, int] = {}
+    non_finite: dict[str, int] = {}
     for name, entry in samples.items():
-        width = (
-            1
-            if name not in _JOINT_NAMES
-            else len(_JOINT_NAMES[name]) * (2 if name == topics.ACTUATOR_STATE else 1)
+        width = len(SIGNALS[name])
+        placed = _on_grid(
+            entry, t0_ns, ts_ns, n, grid_bag_times, width,
+            keep_non_finite=name == topics.ACTUATOR_COMMAND,
         )
-        grid, held_count, bag_timed = _on_grid(entry, t0_ns, ts_ns, n, grid_bag_times, width)
-        grids[name] = grid
-        held[names[name]] = held_count
-        if bag_timed:
-            by_bag_time[names[name]] = bag_timed
+        grids[name] = placed.values
+        held[names[name]] = placed.held
+        if placed.by_bag_time:
+            by_bag_time[names[name]] = placed.by_bag_time
+        for col, signal in enumerate(SIGNALS[name]):
+            # An all-NaN column is a signal the publisher does not provide (not a fault).
+            if placed.non_finite[col] and placed.finite_any[col]:
+                non_finite[f"{names[name]}/{signal}"] = int(placed.non_finite[col])
+        if name in PER_STEP_TOPICS and placed.values is not None and placed.missing:
+            warnings.append(
+                f"{names[name]}: {placed.missing} of {n} steps have no message; they hold the "
+                "previous value"
+            )
+    for key, count in non_finite.items():
+        topic = key.rsplit("/", 1)[0]
+        if topic == names[topics.ACTUATOR_COMMAND]:
+            warnings.append(
+                f"{key}: {count} non-finite command sample(s), kept as such and counted as "
+                "violations of the magnitude limit"
+            )
+        else:
+            warnings.append(
+                f"{key}: {count} non-finite sample(s); they hold the previous finite value"
+            )
     for name in REQUIRED_TOPICS:
         if grids[name] is None:
             raise MissingTopicError(
@@ -396,6 +491,7 @@ def read_run(
             "limits_source": choice.source,
             "held_samples": held,
             "aligned_by_bag_time": by_bag_time,
+            "non_finite_samples": non_finite,
             "warnings": warnings,
         },
     )

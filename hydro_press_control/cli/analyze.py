@@ -10,7 +10,8 @@ Each BAG is a bag directory (MCAP or sqlite3; ours, the offline simulator's or
 printed per bag.  With ``--json`` the output is, for one bag, one JSON object with the keys of
 :func:`hydro_press_control.metrics.compute_metrics` (those of ``hydro-press-sim --json``) plus
 ``bag``, ``label``, ``governor_mode``, ``limits_source``, ``storage``, ``ts_s`` (control
-period) and ``warnings``; for several bags a
+period), ``non_finite_samples`` (``{"<topic>/<signal>": count}`` of NaN/inf samples in the bag)
+and ``warnings`` (held and non-finite samples among them); for several bags a
 JSON list of such objects, in the order given.  A bag that cannot be analysed gives
 ``{"bag": ..., "error": ...}`` (and a message on stderr without ``--json``).
 
@@ -167,6 +168,9 @@ def format_table(result: dict[str, Any]) -> str:
     ]
     for name, entry in result["violations"].items():
         lines.append(f"  {name:<10} {entry['count']:>17d}   {_num(entry['max_ratio'], '.4f')}")
+    non_finite = result.get("non_finite_samples") or {}
+    if non_finite:
+        lines.append("  non-finite samples " + ", ".join(f"{k} {v}" for k, v in non_finite.items()))
     if len(steps) > 1:
         lines.append("  steps: t [s]   from -> to [bar]   rise [s]  settling [s]  overshoot [%]")
         for s in steps:
@@ -189,7 +193,7 @@ def analyze_bag(
     -------
     tuple of (RunSeries, dict)
         The run, and the metrics with ``bag``, ``label``, ``governor_mode``, ``limits_source``,
-        ``storage``, ``ts_s`` and ``warnings`` added.
+        ``storage``, ``ts_s``, ``non_finite_samples`` and ``warnings`` added.
 
     Raises
     ------
@@ -206,6 +210,7 @@ def analyze_bag(
         "limits_source": meta.get("limits_source"),
         "storage": meta.get("storage"),
         "ts_s": series.ts,
+        "non_finite_samples": dict(meta.get("non_finite_samples") or {}),
         "warnings": list(meta.get("warnings") or []),
         **metrics,
     }
