@@ -149,7 +149,7 @@ def format_table(results: dict[str, dict[str, Any]]) -> str:
         v = m["violations"]
 
         def viol(key: str, v: dict[str, Any] = v) -> str:
-            return f"{v[key]['count']}/{v[key]['max_ratio']:.2f}"
+            return f"{v[key]['count']}/{num(v[key]['max_ratio'], '.2f')}"
 
         g = m.get("governor_step_ms") or {}
         gov = ("-" if not g else
