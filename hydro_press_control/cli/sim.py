@@ -139,7 +139,10 @@ def _bag_targets(bag: str | None, modes: list[str]) -> dict[str, Path]:
 def format_table(results: dict[str, dict[str, Any]]) -> str:
     """A plain-text comparison table of metrics keyed by run label."""
     def num(value: Any, fmt: str) -> str:
-        return "-" if value is None else format(value, fmt)
+        if value is None:  # as wide as a number would be
+            width = fmt.split(".")[0]
+            return "-".rjust(int(width) if width.isdigit() else 1)
+        return format(value, fmt)
 
     header = (f"{'governor':<9} {'rise s':>7} {'settle s':>8} {'OS %':>6} {'IAE bar s':>9} "
               f"{'IAEref':>7} {'SSE bar':>8} {'u_a':>9} {'du_a':>12} {'u_v':>9} {'du_v':>12} "
