@@ -18,15 +18,21 @@ Timing (parameter ``mode``):
   no finer time, every message being stamped exactly.  With ``stop_time`` > 0 it stops
   advancing after the step at that time, so a recording of a case study has a fixed number of
   steps.
-- ``realtime``: it steps on the wall clock every Ts with the latest command (zero-order hold),
-  stamps with the system clock and counts, from the first command on, on ``plant_status``
-  every ``status_period``: the steps, the *missed* steps (no command of that step when it was
-  integrated) and the *late* commands (arrived after their step).  No ``/clock``: the other
-  nodes run on system time.
+- ``realtime``: it steps every Ts on the steady clock with the latest command (zero-order
+  hold).  Step k is stamped epoch + k Ts, epoch being the system time at start-up and k the
+  number of steps taken: a tick the executor could not take in time is skipped, not made up,
+  so after an overrun the stamps fall behind the system clock (they are the plant's simulated
+  time, which matches the integration).  It counts, from the first command on, on
+  ``plant_status`` every ``status_period``: the steps, the *missed* steps (no command of that
+  step when it was integrated) and the *late* commands (arrived after their step).  No
+  ``/clock``: the other nodes run on system time.  When no finite command arrived for
+  ``command_timeout`` [s] of wall time (a controller that died or hangs), the plant applies the
+  safe command u_alpha = 0, u_v = 0 (valve centred, zero pump flow; as ros2_control's
+  ``cmd_timeout``), warns once and says when commands resume.
 
 Parameters: the plant set ``PLANT_SPECS`` (``config/plant.yaml``, section ``press_plant``) and
 ``mode``, ``republish_period``, ``wait_for_subscribers``, ``clock_period``, ``stop_time``,
-``status_period``.
+``status_period``, ``command_timeout``.
 """
 
 from __future__ import annotations
@@ -97,6 +103,10 @@ NODE_SPECS = {
         "time (0: never)", 0.0, 1e9),
     "status_period": ParamSpec(
         "status_period", float, "s", "realtime: period of plant_status", 1e-2, 3600.0),
+    "command_timeout": ParamSpec(
+        "command_timeout", float, "s", "realtime: apply the safe command (u_alpha = 0, u_v = 0) "
+        "when no finite actuator_command arrived within this wall time (0: never)", 0.0,
+        3600.0),
 }
 NODE_DEFAULTS: dict[str, Any] = {
     "mode": LOCKSTEP,
@@ -105,6 +115,7 @@ NODE_DEFAULTS: dict[str, Any] = {
     "clock_period": 0.01,
     "stop_time": 0.0,
     "status_period": 0.5,
+    "command_timeout": 0.5,
 }
 READ_ONLY = ("mode", "republish_period", "wait_for_subscribers", "clock_period",
              "status_period", "step_period", "initial_pressure", "noise_seed")
@@ -121,6 +132,7 @@ class PlantConfig:
     clock_period: float
     stop_time: float
     status_period: float
+    command_timeout: float
 
 
 def build_config(values: Mapping[str, Any]) -> PlantConfig:
@@ -227,6 +239,8 @@ class PressPlantNode(Node):
         self._command = (0.0, 0.0)  # last applied command
         self._next_command = (0.0, 0.0)  # realtime: latest received, applied at the next tick
         self._command_stamp = -1
+        self._commanded_at: float | None = None  # realtime: arrival of the latest finite command
+        self._timed_out = False
         #: Done when the plant reaches ``stop_time`` (lockstep): spin until it, see in_process.
         self.stop_reached = Future()
         self._first = True  # lockstep: step 0 not published yet
@@ -338,6 +352,39 @@ class PressPlantNode(Node):
                 self.stats.late += 1
             self._command_stamp = stamp
             self._next_command = (u_alpha, u_v)
+            if messages.is_finite(u_alpha, u_v):  # a NaN command does not keep the plant going
+                self._command_resumed()
+
+    def _command_resumed(self) -> None:
+        """Realtime: a finite command arrived; end a command timeout."""
+        now = time.monotonic()
+        if self._timed_out:
+            self._timed_out = False
+            self.get_logger().info(
+                f"actuator_command resumed after {now - self._commanded_at:.3f} s: applying "
+                "the commands again")
+        self._commanded_at = now
+
+    def check_command_timeout(self, now_s: float) -> bool:
+        """Realtime: True (and the safe command next) if no finite command came in time.
+
+        Parameters
+        ----------
+        now_s : float
+            Monotonic time [s].
+        """
+        timeout = self.parameters.config.command_timeout
+        if timeout <= 0.0 or self._commanded_at is None:
+            return False
+        if now_s - self._commanded_at <= timeout:
+            return False
+        self._next_command = (0.0, 0.0)
+        if not self._timed_out:
+            self._timed_out = True
+            self.get_logger().warning(
+                f"no finite actuator_command within command_timeout = {timeout:g} s: safe "
+                "command (u_alpha = 0, u_v = 0: valve centred, zero pump flow)")
+        return True
 
     def _on_stall_check(self) -> None:
         """Lockstep: publish the current step again if its command has not come."""
@@ -360,6 +407,7 @@ class PressPlantNode(Node):
             self.stats.steps += 1
             if self._command_stamp != self.stamp_ns:
                 self.stats.missed += 1
+        self.check_command_timeout(now)
         self.advance(*self._next_command)
         self.publish_step()
 

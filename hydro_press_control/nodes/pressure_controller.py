@@ -11,20 +11,26 @@ Topics
 - out: ``actuator_command`` (u_alpha [rad], u_v [V]) and ``flow_command`` (Q_in,d, Q_p,d, Q_v,d
   [m^3/s]) stamped with the step they belong to; ``controller_state``
   (``topics.CONTROLLER_STATE_NAMES``) stamped with the *next* step: the state from which the
-  governor predicts that step.  On the first measurement the controller starts at rest and
-  publishes its initial state.
+  governor predicts that step.  On the first finite measurement the controller starts at rest
+  and publishes its initial state; it waits (sends nothing) while the measurements are not
+  finite.
 
 Timing (``timing_mode``): in ``lockstep`` step k is computed once pressure, actuator_state and
 pressure_reference stamped t_k are all there; in ``realtime`` on each measurement with the
 latest reference (before the first one: holding the first measured pressure).
 
-Stale inputs (realtime): when no measurement, or no reference after a first one, arrived
+A non-finite measurement (a sensor fault) makes the core command its safe state
+``hold_output`` for that step, a non-finite reference makes it use the last valid one.
+
+Stale inputs (realtime): when no finite measurement, or no reference after a first one, arrived
 within ``input_timeout`` [s] of wall time, the node warns and commands the safe state of the
 core's ``hold_output``: valve centred (u_v = 0), swashplate at zero flow (u_alpha = 0), so the
 press holds its pressure (a leaking one loses it slowly: the safe direction).  Control resumes
 (from rest) when both are fresh again.  In lockstep the simulated press stands still while the
 loop waits, so a late input only makes the node say what it waits for: a slow machine never
-changes a lockstep run.  Nothing non-finite is ever published on ``actuator_command``.
+changes a lockstep run; the node warns once if the measurement stamps advance by anything
+but its ``Ts`` (a plant with another ``step_period``).  Nothing non-finite is ever published
+on ``actuator_command``: a non-finite command is replaced by ``hold_output`` (and logged).
 
 Parameters: the controller set ``CONTROLLER_SPECS`` (``config/controller.yaml``, section
 ``pressure_controller``) and ``timing_mode``, ``input_timeout``.
@@ -139,14 +145,18 @@ class PressureControllerNode(Node):
         # latest inputs (stamps [ns]) and their monotonic arrival times [s]
         self._inputs = MeasurementInputs()
         self._reference: tuple[int, float] | None = None
-        self._measured_at = -math.inf
+        self._measured_at = -math.inf  # arrival of the latest finite measurement
+        self._measured_stamp = -1  # stamp of the latest complete measurement
         self._referenced_at = -math.inf
         self._hold_reference = 0.0  # realtime, before the first reference: the first pressure
         self._done = -1  # stamp of the last step commanded
         self._outputs: tuple[tuple[Any, bytes], ...] = ()  # (publisher, message) sent for it
         self._state_msg = b""  # the last controller_state published
         self._safe = False
+        self._period_warned = False
+        self._waiting_warned = False
         self._warn = Throttle(2.0)
+        self._command_warn = Throttle(2.0)
         self._stall_warn = Throttle(10.0)
 
         pub = STATE_PUB_QOS
@@ -171,22 +181,36 @@ class PressureControllerNode(Node):
     def update(self, stamp_ns: int, measurement: Measurement, reference: float) -> ControllerOutput:
         """One control step at ``stamp_ns``: the commands for ``measurement`` and ``reference``.
 
-        A non-finite measurement or reference is not used: the core holds the last commands.
+        A non-finite measurement is not used: the core commands its safe state
+        (``hold_output``); a non-finite reference is replaced by the last valid one.
         """
-        if not (measurement.is_finite() and math.isfinite(reference)):
-            if self._warn.ready(time.monotonic()):
-                self.get_logger().warning(
-                    f"non-finite input at t = {stamp_ns * 1e-9:.3f} s (pressure "
-                    f"{measurement.pressure!r}, reference {reference!r}): holding the last "
-                    "commands")
+        finite_measurement = measurement.is_finite()
+        if not (finite_measurement and math.isfinite(reference)) and self._warn.ready(
+                time.monotonic()):
+            what = ("measurement" if not finite_measurement else "reference")
+            action = ("safe command (valve centred, zero pump flow)" if not finite_measurement
+                      else "the last valid reference is used")
+            self.get_logger().warning(
+                f"non-finite {what} at t = {stamp_ns * 1e-9:.3f} s (pressure "
+                f"{measurement.pressure!r}, reference {reference!r}): {action}")
         return self.controller.step(measurement, reference)
+
+    def checked_command(self, stamp_ns: int, out: ControllerOutput) -> ControllerOutput:
+        """``out``, or the safe ``hold_output`` if its actuator command is not finite."""
+        if messages.is_finite(out.u_alpha, out.u_v):
+            return out
+        if self._command_warn.ready(time.monotonic()):
+            self.get_logger().warning(
+                f"non-finite command u_alpha = {out.u_alpha!r} rad, u_v = {out.u_v!r} V at "
+                f"t = {stamp_ns * 1e-9:.3f} s replaced by the safe command (valve centred, "
+                "zero pump flow)")
+        return self.controller.hold_output()
 
     # ---------------------------------------------------------------- ROS wiring
 
     def _on_pressure(self, data: bytes) -> None:
         repeated = self._inputs.put_pressure(data)
         if repeated is not None:
-            self._measured_at = time.monotonic()
             self._try_step(repeated)
 
     def _on_joints(self, data: bytes) -> None:
@@ -198,6 +222,24 @@ class PressureControllerNode(Node):
             return
         if fresh:
             self._try_step(False)
+
+    def _take_measurement(self, stamp: int, m: Measurement) -> None:
+        """Note a complete measurement: only a finite one refreshes the stale-input watchdog.
+
+        Lockstep: warn once if the stamps advance by anything but the controller's Ts.
+        """
+        if stamp <= self._measured_stamp:
+            return
+        previous, self._measured_stamp = self._measured_stamp, stamp
+        if m.is_finite():
+            self._measured_at = time.monotonic()
+        if (self.lockstep and previous >= 0 and not self._period_warned
+                and abs(stamp - previous - self._ts_ns) > 1):
+            self._period_warned = True
+            self.get_logger().warning(
+                f"measurement stamps advance by {(stamp - previous) * 1e-6:g} ms but the "
+                f"controller's Ts is {self._ts_ns * 1e-6:g} ms: the plant's step_period "
+                "differs from Ts (the control law is tuned for Ts)")
 
     def _on_reference(self, data: bytes) -> None:
         reference = messages.decode_pressure(data)
@@ -216,9 +258,18 @@ class PressureControllerNode(Node):
         stamp = self._inputs.stamp
         if stamp is None:
             return
+        m = self._inputs.measurement()
+        self._take_measurement(stamp, m)
         if not self.controller.initialized:
-            self.controller.reset(self._inputs.measurement())
-            self._hold_reference = self._inputs.pressure
+            if not m.is_finite():  # never start from a faulty sensor value: wait
+                if not self._waiting_warned:
+                    self._waiting_warned = True
+                    self.get_logger().warning(
+                        f"non-finite measurement at t = {stamp * 1e-9:.3f} s (pressure "
+                        f"{m.pressure!r}): waiting for a finite one to start")
+                return
+            self.controller.reset(m)
+            self._hold_reference = m.pressure
             self._state_msg = messages.encode_controller_state(stamp, self.controller.state)
             self._state_pub.publish(self._state_msg)
         if stamp <= self._done:
@@ -233,12 +284,11 @@ class PressureControllerNode(Node):
             reference = self._reference[1]
         else:
             reference = self._hold_reference if self._reference is None else self._reference[1]
-        m = self._inputs.measurement()
         if self._safe:
-            if not self._inputs_fresh():
+            if not (self._inputs_fresh() and m.is_finite()):
                 return
             self._safe = False
-            self.controller.reset(m, reference)
+            self.controller.reset(m, reference if math.isfinite(reference) else None)
             self.get_logger().info("inputs fresh again: control resumes from rest")
         out = self.update(stamp, m, reference)
         self._finish_step(stamp, out)
@@ -250,6 +300,7 @@ class PressureControllerNode(Node):
         and the flows.
         """
         self._done = stamp
+        out = self.checked_command(stamp, out)
         self._state_msg = messages.encode_controller_state(stamp + self._ts_ns,
                                                            self.controller.state)
         outputs = [
@@ -262,7 +313,11 @@ class PressureControllerNode(Node):
         self._publish(*self._outputs)
 
     def _stale_inputs(self) -> list[str]:
-        """The inputs not received within ``input_timeout`` (the reference only after a first)."""
+        """The inputs not received within ``input_timeout``.
+
+        The measurement counts only when finite (a sensor stuck at NaN is stale), the reference
+        only after a first one.
+        """
         timeout = self.parameters.config.input_timeout
         if timeout <= 0.0:
             return []

@@ -25,8 +25,12 @@ a run through a profile starts deterministically.
 
 The prediction model is the controller's parameter set: ``controller_parameters_file`` (empty:
 the package's ``config/controller.yaml``), section ``pressure_controller``, kept in sync with
-the node ``controller_node`` through ``/parameter_events`` (its start-up declarations and every
-``ros2 param set``).
+the node ``controller_node`` through its latched ``effective_parameters`` (so a controller
+started before the governor, with its own parameter file, is followed too) and through
+``/parameter_events`` (its start-up declarations and every ``ros2 param set``).
+
+The initial pressure (held before the first setpoint) is the first *finite* measured pressure:
+no step is answered before one arrived.
 
 Parameters: the governor set ``GOVERNOR_SPECS`` (``config/governor.yaml``, section
 ``reference_governor``) and ``timing_mode``, ``controller_parameters_file``,
@@ -35,6 +39,7 @@ Parameters: the governor set ``GOVERNOR_SPECS`` (``config/governor.yaml``, secti
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections.abc import Mapping, Sequence
@@ -50,8 +55,11 @@ from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import qos_profile_parameter_events
 from sensor_msgs.msg import FluidPressure, JointState
+from std_msgs.msg import String
 
 from hydro_press_control import topics
+from hydro_press_control.bag.errors import BagError
+from hydro_press_control.bag.provenance import EFFECTIVE_PARAMETERS_SUFFIX, parse_parameters_yaml
 from hydro_press_control.governor import GovernorOutput, make_governor, warm_up
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.lockstep import (
@@ -67,6 +75,7 @@ from hydro_press_control.nodes.lockstep import (
     spin,
 )
 from hydro_press_control.nodes.ros_parameters import (
+    LATCHED_QOS,
     DeclaredParameters,
     NodeStartupError,
     check_values,
@@ -92,8 +101,9 @@ NODE_SPECS = {
         "controller_parameters_file", str, "-", "controller parameters of the prediction "
         "model (section pressure_controller; empty: the package's config/controller.yaml)"),
     "controller_node": ParamSpec(
-        "controller_node", str, "-", "controller node whose parameter changes the prediction "
-        "model follows (relative names resolve in this node's namespace)"),
+        "controller_node", str, "-", "controller node whose parameters (effective_parameters "
+        "and parameter events) the prediction model follows (relative names resolve in this "
+        "node's namespace)"),
     "wait_for_setpoint": ParamSpec(
         "wait_for_setpoint", bool, "-", "lockstep: do not answer the first step before a "
         "setpoint arrived"),
@@ -201,6 +211,8 @@ class ReferenceGovernorNode(Node):
                                  STATE_QOS, raw=True)
         self.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event,
                                  qos_profile_parameter_events)
+        self.create_subscription(String, self._controller_node + EFFECTIVE_PARAMETERS_SUFFIX,
+                                 self._on_effective_parameters, LATCHED_QOS)
         self.get_logger().info(
             f"mode {self.governor.mode}, {config.timing_mode}, prediction model from "
             f"{config.controller_parameters_file or config_dir() / 'controller.yaml'}, "
@@ -218,30 +230,35 @@ class ReferenceGovernorNode(Node):
                controller_state: np.ndarray) -> GovernorOutput:
         """One governor step at ``stamp_ns``: the revised reference for ``setpoint`` [Pa]."""
         out = self.governor.step(setpoint, measurement, controller_state)
-        if (out.setpoint_rejected or out.setpoint_clamped) and self._warn.ready(time.monotonic()):
+        if out.setpoint_rejected:
+            self._refuse_setpoint(setpoint)
+        elif out.setpoint_clamped and self._warn.ready(time.monotonic()):
             p = self.governor.params
             self.get_logger().warning(
-                f"setpoint {setpoint!r} Pa at t = {stamp_ns * 1e-9:.3f} s "
-                + ("is not finite: the last valid one is used" if out.setpoint_rejected else
-                   f"is outside [{p.setpoint_min:g}, {p.setpoint_max:g}] Pa: clamped"))
+                f"setpoint {setpoint!r} Pa at t = {stamp_ns * 1e-9:.3f} s is outside "
+                f"[{p.setpoint_min:g}, {p.setpoint_max:g}] Pa: clamped")
         return out
+
+    def _refuse_setpoint(self, value: float) -> None:
+        """Log (throttled) that a non-finite setpoint is not used."""
+        if self._warn.ready(time.monotonic()):
+            self.get_logger().warning(
+                f"setpoint {value!r} refused: not finite; the last valid setpoint stays")
 
     # ---------------------------------------------------------------- ROS wiring
 
     def _on_setpoint(self, data: bytes) -> None:
         stamp, value = messages.decode_pressure(data)
         if not messages.is_finite(value):
-            if self._warn.ready(time.monotonic()):
-                self.get_logger().warning(
-                    f"setpoint {value!r} refused: not finite; the last valid setpoint stays")
+            self._refuse_setpoint(value)
             return
         self.setpoints.add(stamp, value, self._now_ns())
 
     def _now_ns(self) -> int:
         """The current step's stamp, the latest measurement's.
 
-        Before any measurement: t = 0 in lockstep, the system clock in realtime (the clocks the
-        plant stamps with).
+        Before any measurement: t = 0 in lockstep, the system clock in realtime (close to the
+        realtime plant's stamps, epoch + k Ts).
         """
         latest = self._inputs.latest_stamp
         if latest is not None:
@@ -289,6 +306,8 @@ class ReferenceGovernorNode(Node):
         if self.lockstep and state_stamp <= self._done:
             return  # the controller's state for this step has not come yet
         if self._initial_pressure is None:
+            if not math.isfinite(self._inputs.pressure):
+                return  # never start holding a faulty sensor value: wait for a finite one
             self._initial_pressure = self._inputs.pressure
             self.governor.reset(self._initial_pressure)
         setpoint = self.setpoints.at(stamp)
@@ -310,14 +329,35 @@ class ReferenceGovernorNode(Node):
             publisher.publish(data)
 
     def _on_parameter_event(self, event: ParameterEvent) -> None:
-        """Follow the controller's parameters: the prediction model is its set."""
+        """Follow the controller's parameter changes: the prediction model is its set."""
         if event.node != self._controller_node:
             return
-        changes = {
+        self._follow({
             p.name: parameter_value_to_python(p.value)
             for p in (*event.new_parameters, *event.changed_parameters)
-            if p.name in CONTROLLER_SPECS
-        }
+        }, "/parameter_events")
+
+    def _on_effective_parameters(self, msg: String) -> None:
+        """Follow the controller's latched parameter set (also one published before we started)."""
+        topic = self._controller_node + EFFECTIVE_PARAMETERS_SUFFIX
+        try:
+            _node, values = parse_parameters_yaml(msg.data, topic)
+        except BagError as err:
+            self.get_logger().warning(f"{topic} not followed: {err}")
+            return
+        self._follow(values, topic)
+
+    def _follow(self, values: Mapping[str, Any], source: str) -> None:
+        """Take the controller parameters among ``values`` into the prediction model.
+
+        Parameters
+        ----------
+        values : mapping of str to value
+            Parameter values of the controller node (other names are ignored).
+        source : str
+            Where they came from (for the log).
+        """
+        changes = {name: value for name, value in values.items() if name in CONTROLLER_SPECS}
         if not changes:
             return
         # kept whole, so that a set declared one parameter at a time (a controller starting)
@@ -326,7 +366,8 @@ class ReferenceGovernorNode(Node):
         try:
             updated = ControllerParameters.from_dict(self._controller_values)
         except ParameterError as err:
-            self.get_logger().warning(f"{self._controller_node} parameters not followed: {err}")
+            self.get_logger().warning(
+                f"{self._controller_node} parameters from {source} not followed: {err}")
             return
         if updated == self.controller_parameters:
             return
@@ -335,7 +376,7 @@ class ReferenceGovernorNode(Node):
         self.controller_parameters = updated
         self.governor.set_parameters(controller_params=updated)
         self.get_logger().info(
-            f"prediction model follows {self._controller_node}: "
+            f"prediction model follows {self._controller_node} (from {source}): "
             + ", ".join(f"{n} = {getattr(updated, n)!r}" for n in differing))
 
     def _apply_parameters(self, config: GovernorConfig, changed: frozenset[str]) -> None:

@@ -41,7 +41,13 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import String
 
 from hydro_press_control import topics
-from hydro_press_control.parameters import ParameterError, ParamSpec, load_parameter_file, read_yaml
+from hydro_press_control.parameters import (
+    ParameterError,
+    ParamSpec,
+    flatten_parameters,
+    load_parameter_file,
+    read_yaml,
+)
 
 T = TypeVar("T")
 
@@ -138,17 +144,6 @@ def check_yaml_syntax(files: Iterable[Path]) -> None:
             raise NodeStartupError(str(err)) from err
 
 
-def _flat_keys(params: Mapping[str, Any], prefix: str = "") -> list[str]:
-    keys: list[str] = []
-    for key, value in params.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, Mapping):
-            keys.extend(_flat_keys(value, f"{name}."))
-        else:
-            keys.append(name)
-    return keys
-
-
 def _is_ros_parameter(name: str) -> bool:
     return name in _ROS_PARAMETERS or name.startswith(_ROS_PARAMETER_PREFIXES)
 
@@ -202,7 +197,7 @@ def check_parameter_files(
         unknown = sorted(
             key
             for section in own
-            for key in _flat_keys(data[section].get("ros__parameters") or {})
+            for key in flatten_parameters(data[section].get("ros__parameters") or {})
             if key not in known and not _is_ros_parameter(key)
         )
         if unknown:
