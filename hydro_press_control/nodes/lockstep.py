@@ -20,17 +20,23 @@ import itertools
 import math
 import os
 import sys
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
+import rclpy
 from rclpy.context import Context
-from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 
 from hydro_press_control.nodes import messages
-from hydro_press_control.parameters import TIMING_MODES, ParamSpec
+from hydro_press_control.nodes.ros_parameters import (
+    NodeStartupError,
+    check_yaml_syntax,
+    parameter_files_in,
+)
+from hydro_press_control.parameters import TIMING_MODES, ParameterError, ParamSpec
 from hydro_press_control.plant import Measurement
 
 LOCKSTEP, REALTIME = TIMING_MODES
@@ -242,3 +248,28 @@ def spin(nodes: Node | Iterable[Node], executor: Executor | None = None) -> None
     finally:
         for node in nodes:
             executor.remove_node(node)
+
+
+def run_node(node_class: Callable[..., Node], name: str, args: list[str] | None = None) -> None:
+    """The ``main`` of a node executable, in the demo_nodes_py pattern.
+
+    Checks the ``--params-file`` files, initialises rclpy, builds the node and spins it until
+    Ctrl-C or SIGTERM, then destroys it and shuts down.  A bad parameter or parameter file
+    prints the message, naming the key, and exits with status 2.
+    """
+    files = parameter_files_in(args)
+    try:
+        check_yaml_syntax(files)
+        rclpy.init(args=args)
+        node = node_class(parameter_files=files)
+    except (NodeStartupError, ParameterError) as err:
+        print(f"{name}: {err}", file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+    try:
+        spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()

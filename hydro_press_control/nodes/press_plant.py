@@ -38,7 +38,6 @@ Parameters: the plant set ``PLANT_SPECS`` (``config/plant.yaml``, section ``pres
 from __future__ import annotations
 
 import math
-import sys
 import time
 from collections import OrderedDict
 from collections.abc import Mapping, Sequence
@@ -47,9 +46,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -65,19 +62,16 @@ from hydro_press_control.nodes.lockstep import (
     STATE_QOS,
     Throttle,
     period_ns,
-    spin,
+    run_node,
 )
 from hydro_press_control.nodes.ros_parameters import (
     DeclaredParameters,
-    NodeStartupError,
     check_values,
-    check_yaml_syntax,
     parameter_files_in,
 )
 from hydro_press_control.parameters import (
     PLANT_SPECS,
     TIMING_MODES,
-    ParameterError,
     ParamSpec,
     PlantParameters,
 )
@@ -430,22 +424,7 @@ class PressPlantNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Run the ``press_plant`` node (``ros2 run hydro_press_control press_plant``)."""
-    files = parameter_files_in(args)
-    try:
-        check_yaml_syntax(files)
-        rclpy.init(args=args)
-        node = PressPlantNode(parameter_files=files)
-    except (NodeStartupError, ParameterError) as err:
-        print(f"press_plant: {err}", file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(2)
-    try:
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(PressPlantNode, NODE_NAME, args)
 
 
 if __name__ == "__main__":

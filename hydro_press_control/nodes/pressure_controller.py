@@ -39,16 +39,13 @@ Parameters: the controller set ``CONTROLLER_SPECS`` (``config/controller.yaml``,
 from __future__ import annotations
 
 import math
-import sys
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
 
@@ -63,19 +60,16 @@ from hydro_press_control.nodes.lockstep import (
     MeasurementInputs,
     Throttle,
     period_ns,
-    spin,
+    run_node,
 )
 from hydro_press_control.nodes.ros_parameters import (
     DeclaredParameters,
-    NodeStartupError,
     check_values,
-    check_yaml_syntax,
     parameter_files_in,
 )
 from hydro_press_control.parameters import (
     CONTROLLER_SPECS,
     ControllerParameters,
-    ParameterError,
     ParamSpec,
 )
 from hydro_press_control.plant import Measurement
@@ -368,22 +362,7 @@ class PressureControllerNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Run the ``pressure_controller`` node."""
-    files = parameter_files_in(args)
-    try:
-        check_yaml_syntax(files)
-        rclpy.init(args=args)
-        node = PressureControllerNode(parameter_files=files)
-    except (NodeStartupError, ParameterError) as err:
-        print(f"pressure_controller: {err}", file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(2)
-    try:
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(PressureControllerNode, NODE_NAME, args)
 
 
 if __name__ == "__main__":

@@ -20,27 +20,22 @@ Parameters: ``case``, ``profile_file`` (``config/profile.yaml``, section ``press
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure
 
 from hydro_press_control import topics
 from hydro_press_control.nodes import messages
-from hydro_press_control.nodes.lockstep import SETPOINT_QOS, period_ns, spin
+from hydro_press_control.nodes.lockstep import SETPOINT_QOS, period_ns, run_node
 from hydro_press_control.nodes.ros_parameters import (
     DeclaredParameters,
-    NodeStartupError,
     check_values,
-    check_yaml_syntax,
     parameter_files_in,
 )
 from hydro_press_control.parameters import (
@@ -210,22 +205,7 @@ class PressureProfileNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Run the ``pressure_profile`` node."""
-    files = parameter_files_in(args)
-    try:
-        check_yaml_syntax(files)
-        rclpy.init(args=args)
-        node = PressureProfileNode(parameter_files=files)
-    except (NodeStartupError, ParameterError) as err:
-        print(f"pressure_profile: {err}", file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(2)
-    try:
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(PressureProfileNode, NODE_NAME, args)
 
 
 if __name__ == "__main__":

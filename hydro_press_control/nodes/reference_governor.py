@@ -40,7 +40,6 @@ Parameters: the governor set ``GOVERNOR_SPECS`` (``config/governor.yaml``, secti
 from __future__ import annotations
 
 import math
-import sys
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -48,9 +47,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import ParameterEvent
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import qos_profile_parameter_events
@@ -72,14 +69,13 @@ from hydro_press_control.nodes.lockstep import (
     SetpointSchedule,
     Throttle,
     period_ns,
-    spin,
+    run_node,
 )
 from hydro_press_control.nodes.ros_parameters import (
     LATCHED_QOS,
     DeclaredParameters,
     NodeStartupError,
     check_values,
-    check_yaml_syntax,
     parameter_files_in,
 )
 from hydro_press_control.parameters import (
@@ -389,22 +385,7 @@ class ReferenceGovernorNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Run the ``reference_governor`` node."""
-    files = parameter_files_in(args)
-    try:
-        check_yaml_syntax(files)
-        rclpy.init(args=args)
-        node = ReferenceGovernorNode(parameter_files=files)
-    except (NodeStartupError, ParameterError) as err:
-        print(f"reference_governor: {err}", file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(2)
-    try:
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(ReferenceGovernorNode, NODE_NAME, args)
 
 
 if __name__ == "__main__":
