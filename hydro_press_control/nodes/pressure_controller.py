@@ -351,7 +351,7 @@ class PressureControllerNode(Node):
             self._safe = True
             self.get_logger().warning(
                 f"no fresh {' and '.join(stale)} within input_timeout = {timeout:g} s: safe "
-                "state (valve centred, pump holding the pressure)")
+                "state (valve centred, zero pump flow)")
         latest = self._done if stamp is None else max(stamp, self._done)
         # the plant holds the latest command, so the safe one is sent on every check
         self._finish_step(latest, self.controller.hold_output())
