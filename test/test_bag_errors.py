@@ -264,3 +264,30 @@ def test_steps_without_messages_are_warned(tmp_path: Path) -> None:
     ]
     assert back.metadata["held_samples"]["/pressure_setpoint"] == 9
     assert back.metadata["non_finite_samples"] == {}
+
+
+def test_a_setpoint_stamped_zero_in_a_lockstep_run_goes_by_reception_time(
+        tmp_path: Path) -> None:
+    # lockstep stamps start at 0; a user's `ros2 topic pub` setpoint is stamped 0 too, at any step
+    wall0 = 1_700_000_000_000_000_000  # bag (reception) times
+    with BagWriter(tmp_path / "user") as bag:
+        for name, msgtype in (
+            (topics.PRESSURE, topics.FLUID_PRESSURE),
+            (topics.PRESSURE_SETPOINT, topics.FLUID_PRESSURE),
+            (topics.PRESSURE_REFERENCE, topics.FLUID_PRESSURE),
+            (topics.ACTUATOR_COMMAND, topics.JOINT_STATE),
+        ):
+            bag.add_topic(f"/{name}", msgtype)
+        bag.write("/pressure_setpoint", encode_fluid_pressure(0, 1e6), wall0 - 1000)
+        for k in range(1000):
+            stamp, received = k * 1_000_000, wall0 + k * 300_000  # 3300 steps/s
+            bag.write("/pressure", encode_fluid_pressure(stamp, 1e6), received)
+            if k == 400:  # the user's setpoint arrives while step 400 runs
+                bag.write("/pressure_setpoint", encode_fluid_pressure(0, 3e6), received + 1)
+            bag.write("/pressure_reference", encode_fluid_pressure(stamp, 1e6), received + 2)
+            bag.write("/actuator_command",
+                      encode_joint_state(stamp, ("swashplate", "valve"), [0.0, 0.0]),
+                      received + 3)
+    back = read_run(tmp_path / "user")
+    assert back.setpoint[399] == 1e6 and back.setpoint[400] == 3e6 and back.setpoint[-1] == 3e6
+    assert back.setpoint[0] == 1e6

@@ -10,7 +10,9 @@ the control steps by header stamp:
   messages after the last step are dropped; of two messages for one step the later stamp wins.
 * A message whose header stamp is unset (0, e.g. from ``ros2 topic pub``) while the run's
   stamps do not start at 0 is placed by bag (reception) time instead: at the last ``pressure``
-  message received before it.
+  message received before it.  A setpoint stamped 0 is placed so in any run (in lockstep a
+  user's setpoint stamped 0 arrives at some later step; the profile's first one, received before
+  the first steps, still lands on step 0).
 * Steps without a message of a topic hold the previous finite value (zero-order hold, as the
   nodes do); steps before the first message take the first finite value.  Non-finite values
   (NaN, inf) are held likewise, except those of ``actuator_command``: a non-finite command is a
@@ -236,8 +238,12 @@ def _on_grid(
     grid_bag_times: np.ndarray,
     width: int,
     keep_non_finite: bool = False,
+    unset_zero_stamps: bool = False,
 ) -> _Grid:
     """Place samples on the step grid.
+
+    With ``unset_zero_stamps`` a zero stamp counts as unset even in a run whose clock starts at
+    zero (the setpoint: ``ros2 topic pub`` into a lockstep run stamps 0 at any step).
 
     Steps without a message hold the previous finite value.  A step whose message carries a
     non-finite value holds likewise, unless ``keep_non_finite`` (the commands): then the
@@ -250,7 +256,7 @@ def _on_grid(
     rows = np.asarray(samples.rows, dtype=np.float64).reshape(len(samples.rows), width)
     index = np.rint((stamps - t0_ns) / ts_ns).astype(np.int64)
     # A zero stamp is "unset" unless the run's own clock starts at zero (lockstep step 0).
-    unset = (stamps == 0) & (t0_ns != 0)
+    unset = (stamps == 0) & ((t0_ns != 0) | unset_zero_stamps)
     by_bag_time = int(np.count_nonzero(unset))
     if by_bag_time:
         bag_times = np.asarray(samples.bag_times, dtype=np.int64)[unset]
@@ -406,6 +412,7 @@ def read_run(
         placed = _on_grid(
             entry, t0_ns, ts_ns, n, grid_bag_times, width,
             keep_non_finite=name == topics.ACTUATOR_COMMAND,
+            unset_zero_stamps=name == topics.PRESSURE_SETPOINT,
         )
         grids[name] = placed.values
         held[names[name]] = placed.held
