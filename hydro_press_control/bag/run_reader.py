@@ -260,7 +260,12 @@ def _on_grid(
     by_bag_time = int(np.count_nonzero(unset))
     if by_bag_time:
         bag_times = np.asarray(samples.bag_times, dtype=np.int64)[unset]
-        index[unset] = np.searchsorted(grid_bag_times, bag_times, side="right") - 1
+        placed = np.searchsorted(grid_bag_times, bag_times, side="right") - 1
+        if t0_ns == 0:
+            # a run whose clock starts at 0: a message of step 0 may be received a step late
+            # (topics are not ordered among each other), so only a later one is a user's
+            placed = np.where(placed < 2, 0, placed)
+        index[unset] = placed
     # Step order (arrival order within a step), then samples before the grid give step 0.
     order = np.argsort(index, kind="stable")
     index = np.clip(index[order], 0, None)
