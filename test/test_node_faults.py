@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 
 import pytest
+from node_logs import Log
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
 
@@ -46,18 +47,6 @@ class User(Node):
     @property
     def latest_pressure(self) -> float:
         return self.pressure[-1][1] if self.pressure else math.nan
-
-
-class Log:
-    """What the nodes logged on stderr so far (captured by pytest's ``capfd``)."""
-
-    def __init__(self, capfd) -> None:
-        self._capfd = capfd
-        self.text = ""
-
-    def has(self, fragment: str) -> bool:
-        self.text += self._capfd.readouterr().err
-        return fragment in self.text
 
 
 def commands_within_limits(commands) -> bool:

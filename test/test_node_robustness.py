@@ -10,6 +10,7 @@ import math
 import time
 
 import pytest
+from node_logs import Log
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
 
@@ -55,18 +56,6 @@ class Sensor(Node):
     def measure(self, stamp_ns: int, m: Measurement) -> None:
         self.pressure.publish(messages.encode_pressure(stamp_ns, m.pressure))
         self.joints.publish(messages.encode_actuator_state(stamp_ns, m))
-
-
-class Log:
-    """What the nodes logged on stderr so far (captured by pytest's ``capfd``)."""
-
-    def __init__(self, capfd) -> None:
-        self._capfd = capfd
-        self.text = ""
-
-    def has(self, fragment: str) -> bool:
-        self.text += self._capfd.readouterr().err
-        return fragment in self.text
 
 
 class Spinner:
