@@ -17,6 +17,7 @@ ROS_WHEELS = [
     "ros-jazzy-std-msgs",
     "ros-jazzy-sensor-msgs",
     "ros-jazzy-rosgraph-msgs",
+    "ros-jazzy-diagnostic-msgs",
 ]
 
 setup(

@@ -46,6 +46,7 @@ from pathlib import Path
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -59,6 +60,8 @@ from hydro_press_control import topics
 from hydro_press_control.bag.errors import BagError
 from hydro_press_control.bag.typestore import DATA_QOS, LATCHED_QOS, check_known
 from hydro_press_control.bag.writer import STORAGES, BagWriter
+from hydro_press_control.diagnostics import Level, Status
+from hydro_press_control.nodes.diagnostics import NodeDiagnostics
 from hydro_press_control.parameters import (
     ControllerParameters,
     GovernorParameters,
@@ -162,6 +165,9 @@ class BagRecorder(Node):
         self._max_messages = self._declare(
             "max_messages", 0, "stop after this many messages; 0: no limit", int_range=(0, 2**31)
         )
+        diagnostic_period = self._declare(
+            "diagnostic_period", 1.0, "period of the node's /diagnostics [s]; 0: none",
+            float_range=(0, 3600))
         if not output:
             raise RecorderError("parameter output must name the bag directory to create")
         if storage not in STORAGES:
@@ -179,6 +185,7 @@ class BagRecorder(Node):
         self._pending: dict[str, str | None] = {}
         self._count = 0
         self._closed = False
+        self._lost: dict[str, int] = {}  # messages the middleware reports lost, per topic
 
         try:
             self._subscribe_all([n for n in requested if n])
@@ -195,6 +202,8 @@ class BagRecorder(Node):
             if self._stop_after_s > 0
             else None
         )
+        self.diagnostics = NodeDiagnostics(self, diagnostic_period)
+        self.diagnostics.add("recorder", self._diagnose)
         self.get_logger().info(
             f"recording {len(self._subscriptions_by_topic)} topic(s)"
             + (f" (+{len(self._pending)} awaiting a publisher)" if self._pending else "")
@@ -276,7 +285,29 @@ class BagRecorder(Node):
             lambda data, name=topic: self._on_message(name, data),
             self._qos_for(topic),
             raw=True,
+            event_callbacks=SubscriptionEventCallbacks(
+                message_lost=lambda status, name=topic: self._on_lost(name, status)),
         )
+
+    def _on_lost(self, topic: str, status: object) -> None:
+        self._lost[topic] = self._lost.get(topic, 0) + int(
+            getattr(status, "total_count_change", 0))
+
+    def _diagnose(self, status: Status) -> None:
+        status.add("bag", self._bag.path)
+        status.add("messages", self._count)
+        status.add("topics", len(self._subscriptions_by_topic))
+        status.add("awaiting_type", len(self._pending))
+        dropped = sum(self._lost.values())
+        status.add("dropped", dropped)
+        for topic, count in sorted(self._lost.items()):
+            status.add(f"dropped {topic}", count)
+        if self._closed:
+            status.summary(Level.OK, "bag closed")
+        elif dropped:
+            status.summary(Level.ERROR, f"{dropped} message(s) lost before recording")
+        else:
+            status.summary(Level.OK, f"{self._count} message(s) recorded")
 
     def _discover_types(self) -> None:
         graph = dict(self.get_topic_names_and_types())

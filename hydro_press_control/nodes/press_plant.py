@@ -53,7 +53,13 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import FluidPressure, JointState
 
 from hydro_press_control import topics
+from hydro_press_control.diagnostics import FractionMonitor, Level, PeriodMonitor, Status, age_s
 from hydro_press_control.nodes import messages
+from hydro_press_control.nodes.diagnostics import (
+    DIAGNOSTIC_DEFAULTS,
+    DIAGNOSTIC_SPECS,
+    NodeDiagnostics,
+)
 from hydro_press_control.nodes.lockstep import (
     CLOCK_QOS,
     LOCKSTEP,
@@ -72,6 +78,7 @@ from hydro_press_control.nodes.ros_parameters import (
 from hydro_press_control.parameters import (
     PLANT_SPECS,
     TIMING_MODES,
+    ParameterError,
     ParamSpec,
     PlantParameters,
 )
@@ -101,6 +108,19 @@ NODE_SPECS = {
         "command_timeout", float, "s", "realtime: apply the safe command (u_alpha = 0, u_v = 0) "
         "when no finite actuator_command arrived within this wall time (0: never)", 0.0,
         3600.0),
+    **DIAGNOSTIC_SPECS,
+    "late_warn_fraction": ParamSpec(
+        "late_warn_fraction", float, "-", "realtime: /diagnostics WARN from this fraction of "
+        "late commands per step over one diagnostic period", 0.0, 1.0),
+    "late_error_fraction": ParamSpec(
+        "late_error_fraction", float, "-", "realtime: /diagnostics ERROR from this fraction of "
+        "late commands per step", 0.0, 1.0),
+    "missed_warn_fraction": ParamSpec(
+        "missed_warn_fraction", float, "-", "realtime: /diagnostics WARN from this fraction of "
+        "steps integrated without their own command", 0.0, 1.0),
+    "missed_error_fraction": ParamSpec(
+        "missed_error_fraction", float, "-", "realtime: /diagnostics ERROR from this fraction "
+        "of missed steps", 0.0, 1.0),
 }
 NODE_DEFAULTS: dict[str, Any] = {
     "mode": LOCKSTEP,
@@ -110,6 +130,11 @@ NODE_DEFAULTS: dict[str, Any] = {
     "stop_time": 0.0,
     "status_period": 0.5,
     "command_timeout": 0.5,
+    **DIAGNOSTIC_DEFAULTS,
+    "late_warn_fraction": 0.05,
+    "late_error_fraction": 0.25,
+    "missed_warn_fraction": 0.05,
+    "missed_error_fraction": 0.25,
 }
 READ_ONLY = ("mode", "republish_period", "wait_for_subscribers", "clock_period",
              "status_period", "step_period", "initial_pressure", "noise_seed")
@@ -127,12 +152,24 @@ class PlantConfig:
     stop_time: float
     status_period: float
     command_timeout: float
+    diagnostic_period: float
+    late_warn_fraction: float
+    late_error_fraction: float
+    missed_warn_fraction: float
+    missed_error_fraction: float
 
 
 def build_config(values: Mapping[str, Any]) -> PlantConfig:
     """Validate the node's parameter values (raises :class:`ParameterError`)."""
     plant = PlantParameters.from_dict({name: values[name] for name in PLANT_SPECS})
-    return PlantConfig(plant=plant, **check_values(NODE_SPECS, values, NODE_NAME))
+    config = PlantConfig(plant=plant, **check_values(NODE_SPECS, values, NODE_NAME))
+    for what in ("late", "missed"):
+        warn, error = getattr(config, f"{what}_warn_fraction"), getattr(
+            config, f"{what}_error_fraction")
+        if warn > error:
+            raise ParameterError(f"{NODE_NAME}: {what}_warn_fraction = {warn:g} must not exceed "
+                                 f"{what}_error_fraction = {error:g}")
+    return config
 
 
 class RealtimeStatistics:
@@ -256,6 +293,7 @@ class PressPlantNode(Node):
             self._last_tick = None
             self.create_timer(config.plant.step_period, self._on_tick, clock=steady)
             self.create_timer(config.status_period, self._publish_status, clock=steady)
+        self._setup_diagnostics(config)
         self.get_logger().info(
             f"{self.mode} at Ts = {config.plant.step_period * 1e3:g} ms, starting at "
             f"{config.plant.initial_pressure / 1e5:g} bar (gauge)"
@@ -306,6 +344,8 @@ class PressPlantNode(Node):
         self._state_pub.publish(messages.encode_actuator_state(stamp, m))
         now = time.monotonic()
         self._published_at = now
+        if not repeat:
+            self._loop.tick(now)
         if self.mode == REALTIME:
             self._sent[stamp] = now
             if len(self._sent) > 64:
@@ -412,6 +452,83 @@ class PressPlantNode(Node):
 
     def _apply_parameters(self, config: PlantConfig, changed: frozenset[str]) -> None:
         self.plant.set_parameters(config.plant)
+        for what, monitor in (("late", self._late), ("missed", self._missed)):
+            monitor.warn = getattr(config, f"{what}_warn_fraction")
+            monitor.error = getattr(config, f"{what}_error_fraction")
+
+    # ---------------------------------------------------------------- /diagnostics
+
+    def _setup_diagnostics(self, config: PlantConfig) -> None:
+        self._loop = PeriodMonitor(config.plant.step_period if self.mode == REALTIME else None)
+        self._late = FractionMonitor(config.late_warn_fraction, config.late_error_fraction)
+        self._missed = FractionMonitor(config.missed_warn_fraction, config.missed_error_fraction)
+        self._steps_seen = 0
+        self.diagnostics = NodeDiagnostics(self, config.diagnostic_period)
+        self.diagnostics.add("loop", self._diagnose_loop)
+        self.diagnostics.add("commands", self._diagnose_commands)
+        self.diagnostics.add("watchdog", self._diagnose_watchdog)
+
+    def _diagnose_loop(self, status: Status) -> None:
+        window = self._loop.window(self.diagnostics.window_s)
+        status.add("mode", self.mode)
+        status.add("time", self.plant.time)
+        status.add("steps", self.plant.step_index)
+        status.add("rate", window["rate"])
+        status.add("step_period", self.plant.period)
+        for key in ("period_mean", "period_jitter_std", "period_max"):
+            if key in window:
+                status.add(key, window[key])
+        advanced = self.plant.step_index != self._steps_seen
+        self._steps_seen = self.plant.step_index
+        if self.stopped:
+            status.summary(Level.OK, f"stop_time reached at t = {self.plant.time:.3f} s")
+        elif self.mode == LOCKSTEP and not advanced:
+            what = ("waiting for subscribers on pressure" if self._first else
+                    f"waiting for actuator_command of t = {self.plant.time:.3f} s")
+            status.summary(Level.WARN, f"lockstep: {what}")
+        else:
+            status.summary(Level.OK, f"{window['rate']:.0f} steps/s")
+
+    def _diagnose_commands(self, status: Status) -> None:
+        s = self.stats
+        self._late.set(s.late, s.steps)
+        self._missed.set(s.missed, s.steps)
+        if self.mode == LOCKSTEP:
+            status.add("late_commands", 0)
+            status.add("missed_commands", 0)
+            status.summary(Level.OK, "lockstep: every step waits for its command")
+            return
+        for what, monitor in (("late", self._late), ("missed", self._missed)):
+            level, fraction, events, steps = monitor.window()
+            status.add(f"{what}_fraction", fraction)
+            status.add(f"{what}_commands_window", events)
+            status.add(f"{what}_commands" if what == "late" else "missed_commands",
+                       monitor.total_events)
+            status.add(f"{what}_warn_fraction", monitor.warn)
+            status.add(f"{what}_error_fraction", monitor.error)
+            noun = "late commands" if what == "late" else "missed steps"
+            if level > Level.OK:
+                status.merge_summary(level, f"{fraction:.1%} {noun} ({events} of {steps} steps)")
+        status.add("steps_window", steps)
+        status.add("steps_counted", s.steps)
+        if status.level == Level.OK:
+            status.summary(Level.OK, "commands in time" if s.steps else "no command yet")
+
+    def _diagnose_watchdog(self, status: Status) -> None:
+        timeout = self.parameters.config.command_timeout
+        status.add("command_timeout", timeout)
+        status.add("safe_command", self._timed_out)
+        status.add("last_command_age",
+                   age_s(time.monotonic(), self._commanded_at if self._commanded_at is not None
+                         else -math.inf))
+        if self._timed_out:
+            status.summary(Level.ERROR, "no finite actuator_command within command_timeout: "
+                           "safe command (u_alpha = 0, u_v = 0)")
+        elif self.mode == LOCKSTEP:
+            status.summary(Level.OK, "lockstep: no timeout (the plant waits for each command)")
+        else:
+            status.summary(Level.OK, "commands arriving" if self._commanded_at is not None
+                           else "no command yet")
 
     def destroy_node(self) -> None:
         """Log the realtime statistics, then destroy the node."""

@@ -51,7 +51,13 @@ from sensor_msgs.msg import FluidPressure, JointState
 
 from hydro_press_control import topics
 from hydro_press_control.controller import ControllerOutput, PressureController
+from hydro_press_control.diagnostics import Level, PeriodMonitor, Status, age_s
 from hydro_press_control.nodes import messages
+from hydro_press_control.nodes.diagnostics import (
+    DIAGNOSTIC_DEFAULTS,
+    DIAGNOSTIC_SPECS,
+    NodeDiagnostics,
+)
 from hydro_press_control.nodes.lockstep import (
     LOCKSTEP,
     STATE_PUB_QOS,
@@ -81,8 +87,10 @@ NODE_SPECS = {
     "input_timeout": ParamSpec(
         "input_timeout", float, "s", "safe state when no measurement or reference arrived "
         "within this wall time (0: never)", 0.0, 3600.0),
+    **DIAGNOSTIC_SPECS,
 }
-NODE_DEFAULTS: dict[str, Any] = {"timing_mode": LOCKSTEP, "input_timeout": 0.5}
+NODE_DEFAULTS: dict[str, Any] = {"timing_mode": LOCKSTEP, "input_timeout": 0.5,
+                                 **DIAGNOSTIC_DEFAULTS}
 READ_ONLY = ("timing_mode", "Ts")
 
 
@@ -93,6 +101,7 @@ class ControllerConfig:
     controller: ControllerParameters
     timing_mode: str
     input_timeout: float
+    diagnostic_period: float
 
 
 def build_config(values: Mapping[str, Any]) -> ControllerConfig:
@@ -166,6 +175,7 @@ class PressureControllerNode(Node):
         if config.input_timeout > 0.0:
             self.create_timer(min(config.input_timeout / 4.0, 0.05), self._on_watchdog,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._setup_diagnostics(config)
         self.get_logger().info(
             f"{config.timing_mode}, Ts = {config.controller.Ts * 1e3:g} ms, input_timeout = "
             f"{config.input_timeout:g} s")
@@ -285,6 +295,7 @@ class PressureControllerNode(Node):
             self.controller.reset(m, reference if math.isfinite(reference) else None)
             self.get_logger().info("inputs fresh again: control resumes from rest")
         out = self.update(stamp, m, reference)
+        self._loop.tick(time.monotonic())
         self._finish_step(stamp, out)
 
     def _finish_step(self, stamp: int, out: ControllerOutput) -> None:
@@ -349,6 +360,7 @@ class PressureControllerNode(Node):
             return
         if not self._safe:
             self._safe = True
+            self._safe_entries += 1
             self.get_logger().warning(
                 f"no fresh {' and '.join(stale)} within input_timeout = {timeout:g} s: safe "
                 "state (valve centred, zero pump flow)")
@@ -358,6 +370,52 @@ class PressureControllerNode(Node):
 
     def _apply_parameters(self, config: ControllerConfig, changed: frozenset[str]) -> None:
         self.controller.set_parameters(config.controller)
+
+    # ---------------------------------------------------------------- /diagnostics
+
+    def _setup_diagnostics(self, config: ControllerConfig) -> None:
+        self._loop = PeriodMonitor(None if self.lockstep else config.controller.Ts)
+        self._safe_entries = 0
+        self.diagnostics = NodeDiagnostics(self, config.diagnostic_period)
+        self.diagnostics.add("loop", self._diagnose_loop)
+        self.diagnostics.add("inputs", self._diagnose_inputs)
+        self.diagnostics.add("safe_state", self._diagnose_safe_state)
+
+    def _diagnose_loop(self, status: Status) -> None:
+        window = self._loop.window(self.diagnostics.window_s)
+        status.add("timing_mode", self.parameters.config.timing_mode)
+        status.add("steps", self._loop.total)
+        status.add("time", max(self._done, 0) * 1e-9)
+        status.add("rate", window["rate"])
+        for key in ("period_mean", "period_jitter_std", "period_max"):
+            if key in window:
+                status.add(key, window[key])
+        if not self.controller.initialized:
+            status.summary(Level.WARN, "waiting for a finite measurement to start")
+        else:
+            status.summary(Level.OK, f"{window['rate']:.0f} steps/s")
+
+    def _diagnose_inputs(self, status: Status) -> None:
+        now = time.monotonic()
+        status.add("pressure_age", age_s(now, self._measured_at))
+        status.add("pressure_reference_age", age_s(now, self._referenced_at))
+        status.add("input_timeout", self.parameters.config.input_timeout)
+        stale = self._stale_inputs() if self.controller.initialized else []
+        status.add("stale", ", ".join(stale))
+        if stale and self.lockstep:
+            status.summary(Level.WARN, f"lockstep: waiting for {' and '.join(stale)}")
+        elif stale:
+            status.summary(Level.WARN, f"stale: {', '.join(stale)}")
+        else:
+            status.summary(Level.OK, "inputs fresh")
+
+    def _diagnose_safe_state(self, status: Status) -> None:
+        status.add("active", self._safe)
+        status.add("entries", self._safe_entries)
+        if self._safe:
+            status.summary(Level.ERROR, "safe state: valve centred, zero pump flow (stale inputs)")
+        else:
+            status.summary(Level.OK, "controlling")
 
 
 def main(args: list[str] | None = None) -> None:

@@ -31,7 +31,13 @@ from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure
 
 from hydro_press_control import topics
+from hydro_press_control.diagnostics import Level, Status
 from hydro_press_control.nodes import messages
+from hydro_press_control.nodes.diagnostics import (
+    DIAGNOSTIC_DEFAULTS,
+    DIAGNOSTIC_SPECS,
+    NodeDiagnostics,
+)
 from hydro_press_control.nodes.lockstep import SETPOINT_QOS, period_ns, run_node
 from hydro_press_control.nodes.ros_parameters import (
     DeclaredParameters,
@@ -62,6 +68,7 @@ NODE_SPECS = {
     "preview": ParamSpec(
         "preview", float, "s", "changes are published this long before they apply, stamped "
         "with the time they apply", 0.0, 10.0),
+    **DIAGNOSTIC_SPECS,
 }
 READ_ONLY = ("sample_period", "wait_for_subscribers", "wait_for_pressure", "preview")
 
@@ -76,6 +83,7 @@ class ProfileConfig:
     wait_for_subscribers: int
     wait_for_pressure: bool
     preview: float
+    diagnostic_period: float
 
 
 def build_config(values: Mapping[str, Any]) -> ProfileConfig:
@@ -118,7 +126,7 @@ class PressureProfileNode(Node):
             {**PROFILE_SPECS, **NODE_SPECS},
             {**ProfileParameters.default().to_dict(),
              "sample_period": ControllerParameters.default().Ts, "wait_for_subscribers": 1,
-             "wait_for_pressure": True, "preview": 0.1},
+             "wait_for_pressure": True, "preview": 0.1, **DIAGNOSTIC_DEFAULTS},
             build_config,
             self._apply_parameters,
             required=PROFILE_SPECS,
@@ -136,6 +144,11 @@ class PressureProfileNode(Node):
         self._start_timer = self.create_timer(0.05, self._on_start_check,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_timer(max(config.preview / 2.0, config.sample_period), self._on_timer)
+        self._published = 0
+        self._clock_ns = -1  # latest clock time seen
+        self._backward_jumps = 0
+        self.diagnostics = NodeDiagnostics(self, config.diagnostic_period)
+        self.diagnostics.add("profile", self._diagnose_profile)
         self.get_logger().info(
             f"profile '{config.profile.name}': {config.profile.description or '-'} "
             f"({config.profile.duration:g} s), waiting for a subscriber")
@@ -190,12 +203,35 @@ class PressureProfileNode(Node):
 
     def _publish_due(self) -> None:
         was_finished = self._finished
-        for stamp, value in self.due_samples(self.get_clock().now().nanoseconds):
+        now_ns = self.get_clock().now().nanoseconds
+        if now_ns < self._clock_ns:
+            self._backward_jumps += 1
+        self._clock_ns = now_ns
+        for stamp, value in self.due_samples(now_ns):
             self._publisher.publish(messages.encode_pressure(stamp, value))
+            self._published += 1
         if self._finished and not was_finished:
             self.get_logger().info(
                 f"profile '{self.parameters.config.profile.name}' complete: holding "
                 f"{(self._last or 0.0) / 1e5:g} bar")
+
+    def _diagnose_profile(self, status: Status) -> None:
+        config = self.parameters.config
+        status.add("profile", config.profile.name)
+        status.add("use_sim_time", self.get_parameter("use_sim_time").value)
+        status.add("clock_time", self.get_clock().now().nanoseconds * 1e-9)
+        status.add("started", self._origin_ns is not None)
+        status.add("finished", self._finished)
+        status.add("samples_published", self._published)
+        status.add("setpoint", "" if self._last is None else self._last)
+        status.add("clock_backward_jumps", self._backward_jumps)
+        if self._backward_jumps:
+            status.summary(Level.WARN, f"the clock ran backwards {self._backward_jumps} time(s) "
+                           "(a restarted plant, or another press's /clock?)")
+        elif self._origin_ns is None:
+            status.summary(Level.OK, "waiting for subscribers and the plant")
+        else:
+            status.summary(Level.OK, "complete" if self._finished else "running")
 
     def _apply_parameters(self, config: ProfileConfig, changed: frozenset[str]) -> None:
         if self._origin_ns is not None and changed & {"case", "profile_file"}:

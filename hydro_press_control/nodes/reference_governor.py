@@ -57,8 +57,14 @@ from std_msgs.msg import String
 from hydro_press_control import topics
 from hydro_press_control.bag.errors import BagError
 from hydro_press_control.bag.provenance import EFFECTIVE_PARAMETERS_SUFFIX, parse_parameters_yaml
+from hydro_press_control.diagnostics import Level, PeriodMonitor, Status, age_s
 from hydro_press_control.governor import GovernorOutput, make_governor, warm_up
 from hydro_press_control.nodes import messages
+from hydro_press_control.nodes.diagnostics import (
+    DIAGNOSTIC_DEFAULTS,
+    DIAGNOSTIC_SPECS,
+    NodeDiagnostics,
+)
 from hydro_press_control.nodes.lockstep import (
     LOCKSTEP,
     SETPOINT_QOS,
@@ -106,6 +112,7 @@ NODE_SPECS = {
     "max_setpoint_lead": ParamSpec(
         "max_setpoint_lead", float, "s", "a setpoint stamped further ahead of the current "
         "step takes effect at once (a stamp from another clock)", 0.0, 3600.0),
+    **DIAGNOSTIC_SPECS,
 }
 NODE_DEFAULTS: dict[str, Any] = {
     "timing_mode": LOCKSTEP,
@@ -113,6 +120,7 @@ NODE_DEFAULTS: dict[str, Any] = {
     "controller_node": ControllerParameters.NODE_NAME,
     "wait_for_setpoint": False,
     "max_setpoint_lead": 1.0,
+    **DIAGNOSTIC_DEFAULTS,
 }
 READ_ONLY = ("timing_mode", "controller_parameters_file", "controller_node")
 
@@ -127,6 +135,7 @@ class GovernorConfig:
     controller_node: str
     wait_for_setpoint: bool
     max_setpoint_lead: float
+    diagnostic_period: float
 
 
 def build_config(values: Mapping[str, Any]) -> GovernorConfig:
@@ -209,6 +218,7 @@ class ReferenceGovernorNode(Node):
                                  qos_profile_parameter_events)
         self.create_subscription(String, self._controller_node + EFFECTIVE_PARAMETERS_SUFFIX,
                                  self._on_effective_parameters, LATCHED_QOS)
+        self._setup_diagnostics(config)
         self.get_logger().info(
             f"mode {self.governor.mode}, {config.timing_mode}, prediction model from "
             f"{config.controller_parameters_file or config_dir() / 'controller.yaml'}, "
@@ -244,6 +254,7 @@ class ReferenceGovernorNode(Node):
     # ---------------------------------------------------------------- ROS wiring
 
     def _on_setpoint(self, data: bytes) -> None:
+        self._setpoint_at = time.monotonic()
         stamp, value = messages.decode_pressure(data)
         if not messages.is_finite(value):
             self._refuse_setpoint(value)
@@ -262,6 +273,7 @@ class ReferenceGovernorNode(Node):
         return 0 if self.lockstep else self.get_clock().now().nanoseconds
 
     def _on_pressure(self, data: bytes) -> None:
+        self._pressure_at = time.monotonic()
         repeated = self._inputs.put_pressure(data)
         if repeated is not None:
             self._try_step(repeated)
@@ -286,6 +298,7 @@ class ReferenceGovernorNode(Node):
         if self._controller_state is not None and state[0] < self._controller_state[0]:
             return
         self._controller_state = state
+        self._controller_state_at = time.monotonic()
         self._try_step(False)
 
     def _try_step(self, repeated: bool) -> None:
@@ -315,6 +328,7 @@ class ReferenceGovernorNode(Node):
                 return
             setpoint = self._initial_pressure
         out = self.update(stamp, setpoint, self._inputs.measurement(), state)
+        self._note_output(setpoint, out)
         self._done = stamp
         outputs = [(self._reference_pub, messages.encode_pressure(stamp, out.reference))]
         if self._status_pub.get_subscription_count():  # informational: only for listeners
@@ -374,6 +388,92 @@ class ReferenceGovernorNode(Node):
         self.get_logger().info(
             f"prediction model follows {self._controller_node} (from {source}): "
             + ", ".join(f"{n} = {getattr(updated, n)!r}" for n in differing))
+
+    # ---------------------------------------------------------------- /diagnostics
+
+    def _setup_diagnostics(self, config: GovernorConfig) -> None:
+        self._loop = PeriodMonitor()
+        self._last_output: tuple[float, GovernorOutput] | None = None
+        self._infeasible = [0, 0]  # holds: total, in this window
+        self._foreseen = [0, 0]
+        self._iterations_max = 0
+        self._compute_max = 0.0
+        self._setpoint_at = -math.inf
+        self._pressure_at = -math.inf
+        self._controller_state_at = -math.inf
+        self.diagnostics = NodeDiagnostics(self, config.diagnostic_period)
+        self.diagnostics.add("loop", self._diagnose_loop)
+        self.diagnostics.add("inputs", self._diagnose_inputs)
+        self.diagnostics.add("governor", self._diagnose_governor)
+
+    def _note_output(self, setpoint: float, out: GovernorOutput) -> None:
+        self._loop.tick(time.monotonic())
+        self._last_output = (setpoint, out)
+        if out.hold_infeasible:
+            self._infeasible[0] += 1
+            self._infeasible[1] += 1
+        if out.violation_foreseen:
+            self._foreseen[0] += 1
+            self._foreseen[1] += 1
+        self._iterations_max = max(self._iterations_max, out.iterations)
+        self._compute_max = max(self._compute_max, out.compute_time_s)
+
+    def _diagnose_loop(self, status: Status) -> None:
+        window = self._loop.window(self.diagnostics.window_s)
+        status.add("timing_mode", self.parameters.config.timing_mode)
+        status.add("steps", self._loop.total)
+        status.add("time", max(self._done, 0) * 1e-9)
+        status.add("rate", window["rate"])
+        for key in ("period_mean", "period_jitter_std", "period_max"):
+            if key in window:
+                status.add(key, window[key])
+        if self._waiting_logged and self._last_output is None:
+            status.summary(Level.WARN, "waiting for the first setpoint")
+        elif self._last_output is None:
+            status.summary(Level.WARN, "waiting for pressure, actuator_state and "
+                           "controller_state")
+        else:
+            status.summary(Level.OK, f"{window['rate']:.0f} steps/s")
+
+    def _diagnose_inputs(self, status: Status) -> None:
+        now = time.monotonic()
+        status.add("pressure_age", age_s(now, self._pressure_at))
+        status.add("controller_state_age", age_s(now, self._controller_state_at))
+        status.add("setpoint_age", age_s(now, self._setpoint_at))
+        status.summary(Level.OK, "")
+
+    def _diagnose_governor(self, status: Status) -> None:
+        status.add("mode", self.governor.mode)
+        p = self.governor.params
+        status.add("setpoint_min", p.setpoint_min)
+        status.add("setpoint_max", p.setpoint_max)
+        status.add("infeasible_holds", self._infeasible[0])
+        status.add("infeasible_holds_window", self._infeasible[1])
+        status.add("violations_foreseen_window", self._foreseen[1])
+        status.add("iterations_max", self._iterations_max)
+        status.add("compute_time_max", self._compute_max)
+        window_holds = self._infeasible[1]
+        self._infeasible[1] = self._foreseen[1] = 0
+        self._iterations_max, self._compute_max = 0, 0.0
+        if self._last_output is None:
+            status.add("stalled", False)
+            status.summary(Level.OK, "no step yet")
+            return
+        setpoint, out = self._last_output
+        stalled = bool(getattr(out, "stalled", False))
+        status.add("setpoint", setpoint)
+        status.add("filtered_setpoint", out.filtered_setpoint)
+        status.add("reference", out.reference)
+        status.add("alpha", out.alpha)
+        status.add("stalled", stalled)
+        if stalled:
+            status.summary(Level.WARN, f"reference stalled at {out.reference / 1e5:.3g} bar, "
+                           f"setpoint {setpoint / 1e5:.3g} bar")
+        elif window_holds:
+            status.summary(Level.WARN, f"{window_holds} step(s) holding with no feasible "
+                           "reference")
+        else:
+            status.summary(Level.OK, f"alpha = {out.alpha:.3g}")
 
     def _apply_parameters(self, config: GovernorConfig, changed: frozenset[str]) -> None:
         previous = self.governor.mode

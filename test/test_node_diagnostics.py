@@ -1,0 +1,198 @@
+"""``/diagnostics``: the ROS-free updater and monitors, every node's statuses, overload WARN."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from node_logs import Log
+from rclpy.node import Node
+from sensor_msgs.msg import FluidPressure, JointState
+
+from hydro_press_control import topics
+from hydro_press_control.diagnostics import (
+    FractionMonitor,
+    Level,
+    LevelLog,
+    PeriodMonitor,
+    Status,
+    Updater,
+)
+from hydro_press_control.nodes import messages
+from hydro_press_control.nodes.in_process import overrides, start_system
+from hydro_press_control.nodes.lockstep import make_executor
+from hydro_press_control.nodes.press_plant import PressPlantNode
+
+FAST = {"diagnostic_period": 0.2}
+
+# ------------------------------------------------------------------------------ ROS-free core
+
+
+def test_fraction_monitor_levels_per_window() -> None:
+    m = FractionMonitor(warn=0.05, error=0.25)
+    m.set(events=1, steps=100)
+    assert m.window() == (Level.OK, 0.01, 1, 100)
+    m.set(events=11, steps=200)  # 10 of the window's 100 steps
+    assert m.window() == (Level.WARN, 0.1, 10, 100)
+    m.set(events=61, steps=300)
+    assert m.window()[0] == Level.ERROR
+    m.set(events=61, steps=300)  # nothing happened: OK, not a division by zero
+    assert m.window() == (Level.OK, 0.0, 0, 0)
+
+
+def test_period_monitor_rate_and_jitter() -> None:
+    m = PeriodMonitor(expected_period_s=1e-3)
+    for t in (0.0, 1e-3, 3e-3, 4e-3, 5e-3):  # periods 1, 2, 1, 1 ms
+        m.tick(t)
+    w = m.window(0.5)
+    assert w["rate"] == pytest.approx(10.0)
+    assert w["period_mean"] == pytest.approx(1.25e-3)
+    assert w["period_max"] == pytest.approx(2e-3)
+    assert w["period_jitter_std"] == pytest.approx(math.sqrt(0.25e-6))  # one 1 ms deviation of 4
+    assert m.window(1.0) == {"rate": 0.0}  # a new window
+
+
+def test_updater_and_level_log() -> None:
+    updater = Updater(prefix="press_plant: ", hardware_id="/")
+
+    def broken(_status: Status) -> None:
+        raise RuntimeError("boom")
+
+    level = [Level.OK]
+    updater.add("commands", lambda s: s.summary(level[0], "late"))
+    updater.add("broken", broken)
+    log = LevelLog()
+    statuses = updater.update()
+    assert [s.name for s in statuses] == ["press_plant: commands", "press_plant: broken"]
+    assert statuses[1].level == Level.ERROR and "boom" in statuses[1].message
+    assert list(log.changes(statuses)) == [
+        (Level.ERROR, "press_plant: broken: ERROR: diagnostic task failed: RuntimeError: boom")]
+    level[0] = Level.WARN
+    lines = list(log.changes(updater.update()))
+    assert lines == [(Level.WARN, "press_plant: commands: WARN: late")]
+    assert list(log.changes(updater.update())) == []  # logged once, not at every update
+    level[0] = Level.OK
+    assert list(log.changes(updater.update()))[0][1].startswith(
+        "press_plant: commands: back to OK (was WARN)")
+
+
+def test_merge_summary_keeps_the_worst() -> None:
+    s = Status("x")
+    s.merge_summary(Level.WARN, "late")
+    s.merge_summary(Level.OK, "fine")
+    s.merge_summary(Level.WARN, "missed")
+    assert (s.level, s.message) == (Level.WARN, "late; missed")
+    s.merge_summary(Level.ERROR, "timeout")
+    assert (s.level, s.message) == (Level.ERROR, "timeout")
+
+
+# ------------------------------------------------------------------------------ through ROS
+
+
+class DiagnosticsListener(Node):
+    """Keeps the latest status of every name seen on /diagnostics."""
+
+    def __init__(self, context) -> None:
+        super().__init__("diagnostics_listener", context=context)
+        self.latest: dict[str, DiagnosticStatus] = {}
+        self.history: dict[str, list[int]] = {}
+        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_array, 100)
+
+    def _on_array(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            self.latest[status.name] = status
+            self.history.setdefault(status.name, []).append(status.level[0])
+
+    def keys(self, name: str) -> dict[str, str]:
+        return {kv.key: kv.value for kv in self.latest[name].values}
+
+
+EXPECTED = {
+    "press_plant: loop": {"mode", "time", "steps", "rate", "step_period"},
+    "press_plant: commands": {"late_commands", "missed_commands"},
+    "press_plant: watchdog": {"command_timeout", "safe_command", "last_command_age"},
+    "pressure_controller: loop": {"timing_mode", "steps", "time", "rate", "period_jitter_std"},
+    "pressure_controller: inputs": {"pressure_age", "pressure_reference_age", "input_timeout",
+                                    "stale"},
+    "pressure_controller: safe_state": {"active", "entries"},
+    "reference_governor: loop": {"timing_mode", "steps", "rate", "period_jitter_std"},
+    "reference_governor: inputs": {"pressure_age", "controller_state_age", "setpoint_age"},
+    "reference_governor: governor": {"mode", "alpha", "infeasible_holds", "stalled", "setpoint",
+                                     "reference", "filtered_setpoint", "iterations_max"},
+    "pressure_profile: profile": {"profile", "started", "samples_published",
+                                  "clock_backward_jumps"},
+}
+
+
+def test_every_node_reports_its_statuses_with_their_keys(ros_context) -> None:
+    listener = DiagnosticsListener(ros_context)
+    system = start_system(ros_context, case="mild", plant=FAST, controller=FAST, governor=FAST,
+                          profile=FAST, extra=[listener])
+    try:
+        def complete() -> bool:
+            return all(name in listener.latest and keys <= set(listener.keys(name))
+                       for name, keys in EXPECTED.items())
+        assert system.spin_until(complete, 60.0), {
+            name: sorted(set(keys) - set(listener.keys(name)) if name in listener.latest
+                         else keys) for name, keys in EXPECTED.items()}
+        # the loop runs: the governor reports a step with an alpha in [0, 1]
+        assert system.spin_until(
+            lambda: listener.keys("reference_governor: governor").get("alpha") not in (None,),
+            30.0)
+        alpha = float(listener.keys("reference_governor: governor")["alpha"])
+        assert 0.0 <= alpha <= 1.0
+        assert listener.latest["press_plant: commands"].level == DiagnosticStatus.OK
+        assert listener.latest["press_plant: loop"].hardware_id == "/"
+    finally:
+        system.destroy()
+
+
+class LateController(Node):
+    """Answers every measurement with the command of the step before: always late."""
+
+    def __init__(self, context) -> None:
+        super().__init__("late_controller", context=context)
+        self._pub = self.create_publisher(JointState, topics.ACTUATOR_COMMAND, 10)
+        self._previous: int | None = None
+        self.create_subscription(FluidPressure, topics.PRESSURE, self._on_pressure, 10, raw=True)
+
+    def _on_pressure(self, data: bytes) -> None:
+        stamp, _value = messages.decode_pressure(data)
+        if self._previous is not None:
+            self._pub.publish(messages.encode_command(self._previous, 0.0, 0.0))
+        self._previous = stamp
+
+
+def test_realtime_late_commands_raise_warn_and_log_it(ros_context, capfd) -> None:
+    log = Log(capfd)
+    plant = PressPlantNode(context=ros_context, parameter_overrides=overrides({
+        "mode": "realtime", "diagnostic_period": 0.2, "late_warn_fraction": 0.05,
+        "late_error_fraction": 1.0, "missed_warn_fraction": 0.05,
+        "missed_error_fraction": 1.0, "command_timeout": 0.0}))
+    late = LateController(ros_context)
+    listener = DiagnosticsListener(ros_context)
+    executor = make_executor(ros_context)
+    for node in (plant, late, listener):
+        executor.add_node(node)
+    name = "press_plant: commands"
+    try:
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and not (
+                name in listener.latest and listener.latest[name].level[0] >= Level.WARN):
+            executor.spin_once(timeout_sec=0.01)
+        status = listener.latest[name]
+        assert status.level[0] >= Level.WARN, status
+        keys = listener.keys(name)
+        assert float(keys["late_fraction"]) >= 0.05
+        assert int(keys["late_commands"]) > 0
+        assert "late commands" in status.message
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline and not log.has("press_plant: commands: "):
+            executor.spin_once(timeout_sec=0.05)
+        assert "late commands" in log.text  # the crossing is logged when it happens
+    finally:
+        for node in (plant, late, listener):
+            executor.remove_node(node)
+            node.destroy_node()
