@@ -23,8 +23,8 @@ from hydro_press_control.simulation import simulate
 class Probe(Node):
     """Records the loop's topics by stamp, and how often each step's pressure arrived."""
 
-    def __init__(self, context) -> None:
-        super().__init__("probe", context=context)
+    def __init__(self, context, **kwargs) -> None:
+        super().__init__("probe", context=context, **kwargs)
         self.pressure: dict[int, float] = {}
         self.reference: dict[int, float] = {}
         self.command: dict[int, tuple[float, float]] = {}

@@ -24,6 +24,9 @@ the control steps by header stamp:
   its publisher does not provide).  Both go into ``metadata["warnings"]`` as sentences: the
   non-finite samples of every signal, and the steps without a message of the topics published
   at every step (not the setpoint, published on change, nor the plant status).
+* Header stamps that run backwards in bag-time order (a plant restarted while recording, or
+  two presses mixed) or per-step messages stamped outside the run's steps are warned about
+  (``bag/time_checks.py``); ``metadata["backward_stamps"]``: ``{topic: count}``.
 
 Required topics: ``pressure``, ``pressure_setpoint``, ``pressure_reference``,
 ``actuator_command``; the others are optional and give ``None`` fields when absent.
@@ -57,6 +60,7 @@ from hydro_press_control.bag.provenance import (
     parse_parameters_yaml,
 )
 from hydro_press_control.bag.reader import BagReader, RawMessage, TopicInfo
+from hydro_press_control.bag.time_checks import time_warnings
 from hydro_press_control.bag.typestore import stamp_to_ns
 from hydro_press_control.parameters import ControllerParameters, GovernorParameters
 from hydro_press_control.series import ConstraintLimits, RunSeries
@@ -406,6 +410,10 @@ def read_run(
     controller = recorded.get(ControllerParameters.NODE_NAME)
     ts_param = controller.Ts if controller is not None else None
     t0_ns, ts_ns, n = _grid(samples[topics.PRESSURE], ts_param, path, warnings)
+    time_notes, backward = time_warnings(
+        {names[name]: entry.stamps for name, entry in samples.items()}, t0_ns, ts_ns, n,
+        unbounded=(names[topics.PRESSURE_SETPOINT], names[topics.PLANT_STATUS]))
+    warnings += time_notes
     grid_bag_times = _grid_bag_times(samples[topics.PRESSURE], t0_ns, ts_ns, n)
 
     grids: dict[str, np.ndarray | None] = {}
@@ -504,6 +512,7 @@ def read_run(
             "held_samples": held,
             "aligned_by_bag_time": by_bag_time,
             "non_finite_samples": non_finite,
+            "backward_stamps": backward,
             "warnings": warnings,
         },
     )

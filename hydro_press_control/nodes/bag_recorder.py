@@ -62,6 +62,7 @@ from hydro_press_control.bag.typestore import DATA_QOS, LATCHED_QOS, check_known
 from hydro_press_control.bag.writer import STORAGES, BagWriter
 from hydro_press_control.diagnostics import Level, Status
 from hydro_press_control.nodes.diagnostics import NodeDiagnostics
+from hydro_press_control.nodes.lockstep import stack_clock
 from hydro_press_control.parameters import (
     ControllerParameters,
     GovernorParameters,
@@ -147,7 +148,7 @@ class BagRecorder(Node):
     def __init__(self, **kwargs: object) -> None:
         # No rosout: the recorder logs its summary after shutdown, when rosout is gone.
         kwargs.setdefault("enable_rosout", False)
-        super().__init__(NODE_NAME, **kwargs)
+        super().__init__(NODE_NAME, **stack_clock(kwargs))
         default_output = time.strftime("hydro_press_%Y_%m_%d-%H_%M_%S")
         output = self._declare("output", default_output, "bag directory to create")
         storage = self._declare("storage", "mcap", f"storage plugin: {', '.join(STORAGES)}")

@@ -85,6 +85,7 @@ def start_system(
     profile: Mapping[str, Any] | None = None,
     executor: Executor | None = None,
     extra: Sequence[Node] = (),
+    namespace: str | None = None,
 ) -> InProcessSystem:
     """Create plant, controller, governor and (with ``case``) the profile publisher.
 
@@ -105,19 +106,25 @@ def start_system(
         Default: the nodes' EventsExecutor.
     extra : sequence of Node
         Further nodes to spin (created on ``context``).
+    namespace : str, optional
+        Namespace of the nodes (several presses in one domain: each namespace has its own
+        topics and its own ``clock``).
     """
     executor = executor or make_executor(context)
+    common: dict[str, Any] = {"context": context}
+    if namespace is not None:
+        common["namespace"] = namespace
     nodes = InProcessSystem(
         context=context,
         executor=executor,
-        plant=PressPlantNode(context=context, parameter_overrides=overrides(
+        plant=PressPlantNode(**common, parameter_overrides=overrides(
             {"stop_time": stop_time, **(plant or {})})),
-        controller=PressureControllerNode(context=context, parameter_overrides=overrides(
+        controller=PressureControllerNode(**common, parameter_overrides=overrides(
             dict(controller or {}))),
-        governor=ReferenceGovernorNode(context=context, parameter_overrides=overrides(
+        governor=ReferenceGovernorNode(**common, parameter_overrides=overrides(
             {"mode": governor_mode, "wait_for_setpoint": case is not None, **(governor or {})})),
         profile=None if case is None else PressureProfileNode(
-            context=context, parameter_overrides=overrides(
+            **common, parameter_overrides=overrides(
                 {"case": case, "use_sim_time": True, **(profile or {})})),
     )
     for node in nodes.nodes:

@@ -19,8 +19,10 @@ import io
 import itertools
 import math
 import os
+import re
 import sys
 from collections.abc import Callable, Iterable
+from typing import Any
 
 import rclpy
 from rclpy.context import Context
@@ -88,6 +90,29 @@ TIMING_MODE_SPEC = ParamSpec(
 )
 
 NS_PER_S = 1_000_000_000
+
+#: Every node of the package reads and writes its own stack's clock: ``/clock`` is remapped to
+#: the relative ``clock`` (``/clock`` in the root namespace, ``/press1/clock`` under
+#: ``__ns:=/press1``), so that presses in different namespaces of one domain never follow each
+#: other's simulated time.  A remap of ``/clock`` given on the command line wins.
+CLOCK_REMAP = "/clock:=clock"
+_CLOCK_RULE = re.compile(r"^(?:[^:=]+:)?(?:rostopic://)?/?clock:=")
+
+
+def _remaps_clock(args: Iterable[str]) -> bool:
+    return any(_CLOCK_RULE.match(arg) for arg in args)
+
+
+def stack_clock(kwargs: dict[str, Any]) -> dict[str, Any]:
+    """``Node`` keyword arguments with the node-local remap :data:`CLOCK_REMAP` added.
+
+    Not added when the node's ``cli_args`` or the process's command line remap ``/clock``
+    already (the user's rule then applies).
+    """
+    cli = list(kwargs.get("cli_args") or [])
+    if _remaps_clock(cli) or _remaps_clock(sys.argv):
+        return kwargs
+    return {**kwargs, "cli_args": [*cli, "--ros-args", "-r", CLOCK_REMAP]}
 
 
 def period_ns(period_s: float) -> int:

@@ -69,6 +69,7 @@ from hydro_press_control.nodes.lockstep import (
     Throttle,
     period_ns,
     run_node,
+    stack_clock,
 )
 from hydro_press_control.nodes.ros_parameters import (
     DeclaredParameters,
@@ -249,7 +250,7 @@ class PressPlantNode(Node):
     """
 
     def __init__(self, *, parameter_files: Sequence[Path] = (), **kwargs: Any) -> None:
-        super().__init__(NODE_NAME, **kwargs)
+        super().__init__(NODE_NAME, **stack_clock(kwargs))
         files = [*parameter_files,
                  *parameter_files_in(kwargs.get("cli_args") or [])]
         self.parameters = DeclaredParameters(

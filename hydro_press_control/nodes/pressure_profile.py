@@ -38,7 +38,7 @@ from hydro_press_control.nodes.diagnostics import (
     DIAGNOSTIC_SPECS,
     NodeDiagnostics,
 )
-from hydro_press_control.nodes.lockstep import SETPOINT_QOS, period_ns, run_node
+from hydro_press_control.nodes.lockstep import SETPOINT_QOS, period_ns, run_node, stack_clock
 from hydro_press_control.nodes.ros_parameters import (
     DeclaredParameters,
     check_values,
@@ -118,7 +118,7 @@ class PressureProfileNode(Node):
     """
 
     def __init__(self, *, parameter_files: Sequence[Path] = (), **kwargs: Any) -> None:
-        super().__init__(NODE_NAME, **kwargs)
+        super().__init__(NODE_NAME, **stack_clock(kwargs))
         files = [*parameter_files,
                  *parameter_files_in(kwargs.get("cli_args") or [])]
         self.parameters = DeclaredParameters(

@@ -76,6 +76,7 @@ from hydro_press_control.nodes.lockstep import (
     Throttle,
     period_ns,
     run_node,
+    stack_clock,
 )
 from hydro_press_control.nodes.ros_parameters import (
     LATCHED_QOS,
@@ -169,7 +170,7 @@ class ReferenceGovernorNode(Node):
     """
 
     def __init__(self, *, parameter_files: Sequence[Path] = (), **kwargs: Any) -> None:
-        super().__init__(NODE_NAME, **kwargs)
+        super().__init__(NODE_NAME, **stack_clock(kwargs))
         files = [*parameter_files,
                  *parameter_files_in(kwargs.get("cli_args") or [])]
         self.parameters = DeclaredParameters(
