@@ -1,6 +1,7 @@
 # DOB pressure controller (node pressure_controller) and its nominal model. The governor's
 # prediction uses this same set. Values from the paper's Table 2 / Table 1 unless a reason is given.
-pressure_controller:
+# '/**/' gives the section to this node in any namespace (launch's namespace:=, -r __ns:=)
+/**/pressure_controller:
   ros__parameters:
     Ts: 1.0e-3                    # s, Table 2 (T_s)
     k1: 200.0                     # 1/s, Table 2

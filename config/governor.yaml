@@ -1,6 +1,7 @@
 # Reference governor (node reference_governor). Its prediction model is the controller's
 # parameter set (controller.yaml).
-reference_governor:
+# '/**/' gives the section to this node in any namespace (launch's namespace:=, -r __ns:=)
+/**/reference_governor:
   ros__parameters:
     mode: smooth                  # smooth (the paper's SRG), nominal (RG), lowpass (LPF), none
     prediction_horizon: 0.3       # s, Table 2 (T_p)

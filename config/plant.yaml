@@ -1,6 +1,7 @@
 # Simulated press (node press_plant): the "true" plant of the paper's (1)-(10).
 # Units SI; pressures gauge. Values from the paper's Table 1 unless a reason is given.
-press_plant:
+# '/**/' gives the section to this node in any namespace (launch's namespace:=, -r __ns:=)
+/**/press_plant:
   ros__parameters:
     mass: 1200.0                  # kg, Table 1 (load mass m)
     area_cap: 3.8e-2              # m^2, Table 1 (A1)

@@ -232,37 +232,28 @@ def read_yaml(path: str | os.PathLike[str]) -> Any:
 
 
 def load_parameter_file(path: str | os.PathLike[str], node_name: str) -> dict[str, Any]:
-    """Return the ``ros__parameters`` of ``node_name`` in a ROS 2 parameters file.
+    """Return the ``ros__parameters`` a ROS 2 parameters file gives the node ``node_name``.
 
-    The node's section may be written ``node_name``, ``/node_name`` or the wildcard ``/**``
-    (merged in that order of increasing precedence of the specific name).  Nested mappings are
-    flattened with dots, as ROS does.
+    Sections match as rcl matches them (``hydro_press_control.parameter_files``): the node's
+    full name (``node_name`` is ``/node_name`` unless it names a namespace), ``/**``,
+    ``/**/node_name``, nested namespaces; applied in file order, later values overriding
+    earlier ones.  Nested parameter mappings are flattened with dots, as ROS does.
 
     Raises
     ------
     ParameterError
         If the file is unreadable, not YAML, not a parameters file or has no section for the node.
     """
-    data = read_yaml(path)
-    if not isinstance(data, Mapping):
-        raise ParameterError(f"{path}: expected a mapping 'node_name: ros__parameters: ...'")
+    from hydro_press_control import parameter_files  # noqa: PLC0415 - it imports this module
+
+    fq_name = node_name if node_name.startswith("/") else f"/{node_name}"
+    sections = parameter_files.check_structure(path)
+    own = parameter_files.sections_for(sections, fq_name)
+    if not own:
+        raise ParameterError(parameter_files.describe_mismatch(Path(path), sections, fq_name))
     merged: dict[str, Any] = {}
-    found = False
-    for key in ("/**", f"/{node_name}", node_name):
-        section = data.get(key)
-        if section is None:
-            continue
-        if not isinstance(section, Mapping) or "ros__parameters" not in section:
-            raise ParameterError(f"{path}: section '{key}' has no 'ros__parameters' mapping")
-        params = section["ros__parameters"]
-        if not isinstance(params, Mapping):
-            raise ParameterError(f"{path}: '{key}.ros__parameters' must be a mapping")
-        merged.update(flatten_parameters(params))
-        found = True
-    if not found:
-        raise ParameterError(
-            f"{path}: no section for node '{node_name}' (found: {', '.join(map(str, data))})"
-        )
+    for section in own:
+        merged.update(section.parameters)
     return merged
 
 

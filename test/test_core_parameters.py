@@ -137,7 +137,7 @@ def test_a_string_for_a_number_names_the_key(tmp_path: Path) -> None:
 
 
 def test_missing_node_section_and_bad_structure(tmp_path: Path) -> None:
-    with pytest.raises(ParameterError, match="no section for node 'press_plant'"):
+    with pytest.raises(ParameterError, match="has no section for /press_plant"):
         load_parameter_file(write(tmp_path, "other_node:\n  ros__parameters: {}\n"),
                             "press_plant")
     with pytest.raises(ParameterError, match="ros__parameters"):

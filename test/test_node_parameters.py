@@ -167,7 +167,7 @@ def test_governor_follows_the_controllers_parameter_changes(ros_context) -> None
 def controller_yaml(tmp_path: Path, **changes) -> Path:
     """config/controller.yaml with some values changed (None: the key removed)."""
     data = yaml.safe_load((config_dir() / "controller.yaml").read_text())
-    params = data["pressure_controller"]["ros__parameters"]
+    params = data["/**/pressure_controller"]["ros__parameters"]
     for key, value in changes.items():
         if value is None:
             del params[key]
@@ -206,10 +206,16 @@ def test_out_of_range_value_in_file_is_named(ros_context, tmp_path) -> None:
         start_controller(ros_context, path)
 
 
-def test_integer_for_a_float_in_file_is_named(ros_context, tmp_path) -> None:
+def test_integer_for_a_float_in_file_is_taken_as_float_as_at_run_time(ros_context,
+                                                                       tmp_path) -> None:
     path = controller_yaml(tmp_path, c1=10)
-    with pytest.raises(NodeStartupError, match="'c1' must be of type float"):
-        start_controller(ros_context, path)
+    node = PressureControllerNode(context=ros_context,
+                                  cli_args=["--ros-args", "--params-file", str(path)])
+    try:
+        assert node.get_parameter("c1").type_ == Parameter.Type.DOUBLE
+        assert node.parameters.config.controller.c1 == 10.0
+    finally:
+        node.destroy_node()
 
 
 def test_inconsistent_set_in_file_is_refused(ros_context, tmp_path) -> None:
@@ -230,3 +236,101 @@ def test_executable_exits_with_a_message_naming_file_and_key(tmp_path) -> None:
             capture_output=True, text=True, timeout=60, env=env, check=False)
         assert run.returncode == 2, run.stderr
         assert expected in run.stderr and str(path) in run.stderr
+
+
+# ------------------------------------------------------------------ files matched as rcl does
+
+def _controller_values(**changes) -> dict:
+    data = yaml.safe_load((config_dir() / "controller.yaml").read_text())
+    values = data["/**/pressure_controller"]["ros__parameters"]
+    values.update(changes)
+    return values
+
+
+def _namespaced_controller(ros_context, path: Path, namespace: str = "/press1"):
+    return PressureControllerNode(context=ros_context, namespace=namespace,
+                                  cli_args=["--ros-args", "--params-file", str(path)])
+
+
+@pytest.mark.parametrize("key", [
+    "/**/pressure_controller", "/press1/pressure_controller", "press1/pressure_controller",
+    "/*/pressure_controller", "/**"])
+def test_namespaced_node_takes_the_sections_rcl_gives_it(ros_context, tmp_path, key) -> None:
+    path = tmp_path / "p.yaml"
+    path.write_text(yaml.safe_dump({key: {"ros__parameters": _controller_values(k1=150.0)}}))
+    node = _namespaced_controller(ros_context, path)
+    try:
+        assert node.parameters.config.controller.k1 == 150.0
+    finally:
+        node.destroy_node()
+
+
+def test_nested_namespace_keys_match(ros_context, tmp_path) -> None:
+    path = tmp_path / "p.yaml"
+    path.write_text(yaml.safe_dump(
+        {"press1": {"pressure_controller": {"ros__parameters": _controller_values(k1=150.0)}}}))
+    node = _namespaced_controller(ros_context, path)
+    try:
+        assert node.parameters.config.controller.k1 == 150.0
+    finally:
+        node.destroy_node()
+
+
+def test_namespaced_node_with_a_node_name_keyed_file_warns_and_names_the_fix(
+        ros_context, tmp_path, capfd) -> None:
+    """rcl reads ``pressure_controller:`` as ``/pressure_controller``: not this node."""
+    path = tmp_path / "p.yaml"
+    path.write_text(yaml.safe_dump(
+        {"pressure_controller": {"ros__parameters": _controller_values(k1=150.0)}}))
+    node = _namespaced_controller(ros_context, path)
+    try:
+        assert node.parameters.config.controller.k1 == 200.0  # what rcl gives it: nothing
+    finally:
+        node.destroy_node()
+    err = capfd.readouterr().err
+    assert "has no section for /press1/pressure_controller" in err
+    assert "found: pressure_controller (= /pressure_controller)" in err
+    assert "'/**/pressure_controller'" in err and "'/press1/pressure_controller'" in err
+
+
+def test_a_file_for_another_node_is_not_accepted_silently(ros_context, tmp_path, capfd) -> None:
+    path = tmp_path / "p.yaml"
+    path.write_text("press_plant:\n  ros__parameters:\n    mass: 900.0\n")
+    node = PressureControllerNode(context=ros_context,
+                                  cli_args=["--ros-args", "--params-file", str(path)])
+    node.destroy_node()
+    assert "has no section for /pressure_controller (found: press_plant" in capfd.readouterr().err
+
+
+def test_an_unknown_key_under_the_wildcard_is_warned_about(ros_context, tmp_path, capfd) -> None:
+    path = tmp_path / "p.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    k_one: 3.0\n    k1: 150.0\n")
+    node = PressureControllerNode(context=ros_context,
+                                  cli_args=["--ros-args", "--params-file", str(path)])
+    try:
+        assert node.parameters.config.controller.k1 == 150.0
+    finally:
+        node.destroy_node()
+    assert "section '/**': k_one not parameter(s) of /pressure_controller: ignored" in \
+        capfd.readouterr().err
+
+
+@pytest.mark.parametrize(("content", "expected"), [
+    (b"- k1\n- k2\n", "a parameter file is a mapping"),
+    (b"pressure_controller:\n  ros__parameters:\n    k1: \xff\xfe\n", "is not UTF-8"),
+    ("".join("  " * i + f"n{i}:\n" for i in range(40)).encode() + b"  " * 40
+     + b"ros__parameters: {}\n", "nested deeper than 32"),
+    (b"[" * 5000 + b"]" * 5000, "nested"),
+    (b"pressure_controller:\n  ros__parameters:\n    k1: {a: [1, x]}\n", "list of scalars"),
+])
+def test_files_rcl_cannot_read_end_in_a_clean_error(tmp_path, content, expected) -> None:
+    path = tmp_path / "bad.yaml"
+    path.write_bytes(content)
+    env = {**os.environ, "PYTHONPATH": f"{REPO}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    run = subprocess.run(
+        [sys.executable, "-m", "hydro_press_control.nodes.pressure_controller",
+         "--ros-args", "--params-file", str(path)],
+        capture_output=True, text=True, timeout=60, env=env, check=False)
+    assert run.returncode == 2, run.stderr
+    assert expected in run.stderr and str(path) in run.stderr
+    assert "Traceback" not in run.stderr

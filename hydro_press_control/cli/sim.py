@@ -21,13 +21,13 @@ from typing import Any, TextIO
 
 from hydro_press_control.bag.errors import BagError
 from hydro_press_control.metrics import MetricsError
+from hydro_press_control.parameter_files import check_structure, sections_for
 from hydro_press_control.parameters import (
     GOVERNOR_MODES,
     ControllerParameters,
     GovernorParameters,
     ParameterError,
     PlantParameters,
-    read_yaml,
 )
 from hydro_press_control.profiles import ProfileError, builtin_profiles, load_profile
 from hydro_press_control.series import RunSeries
@@ -65,14 +65,11 @@ def load_parameter_sets(path: str | None) -> tuple[PlantParameters, ControllerPa
                                    GovernorParameters.default())
     if path is None:
         return plant, controller, governor
-    data = read_yaml(path)
-    if not isinstance(data, dict):
-        raise ParameterError(f"{path}: expected a ROS parameters file (node_name: "
-                             "ros__parameters: ...)")
+    sections = check_structure(path)  # as rcl matches them: /press_plant, /**/press_plant, ...
     found = False
     sets: list[Any] = [plant, controller, governor]
     for i, cls in enumerate((PlantParameters, ControllerParameters, GovernorParameters)):
-        if cls.NODE_NAME in data or f"/{cls.NODE_NAME}" in data:
+        if any(s.base_name == cls.NODE_NAME for s in sections_for(sections, f"/{cls.NODE_NAME}")):
             sets[i] = cls.from_file(path, base=sets[i])
             found = True
     if not found:

@@ -5,9 +5,14 @@ Each node declares its parameter set through :class:`DeclaredParameters`, which
 - declares every spec with a :class:`ParameterDescriptor` (description with the unit, the
   allowed range as ``additional_constraints`` and as a FloatingPointRange / IntegerRange, so
   ``ros2 param describe`` shows it and rclpy itself refuses out-of-range numbers);
-- checks the parameter files given with ``--params-file`` at start-up: a file with a section for
-  the node must name every parameter of the core set and no unknown one (a typo would otherwise
-  silently run on the default), and malformed YAML stops the node with the file's name;
+- checks the parameter files given with ``--params-file`` at start-up, matched to the node as
+  rcl matches them (``parameter_files``: full names, ``/**``, ``/**/name``): a section naming
+  the node must have no unknown key and the files together every parameter of the core set (a
+  typo would otherwise silently run on the default); a file with no section for the node, and
+  keys of a wildcard section the node lacks, are logged as warnings naming what the file has;
+  a file rcl cannot read (malformed YAML, a list, not UTF-8, too deep) stops the node with the
+  file's name;
+- takes an integer for a float parameter as that float, at start-up as on ``ros2 param set``;
 - validates the whole set (the core's ``from_dict``: ranges, choices and cross checks) at
   start-up and on every ``ros2 param set``: a refused value returns
   ``SetParametersResult(successful=False, reason=...)`` naming the key and the node keeps its
@@ -41,13 +46,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import String
 
 from hydro_press_control import topics
-from hydro_press_control.parameters import (
-    ParameterError,
-    ParamSpec,
-    flatten_parameters,
-    load_parameter_file,
-    read_yaml,
-)
+from hydro_press_control.parameter_files import check_structure, describe_mismatch, sections_for
+from hydro_press_control.parameters import ParameterError, ParamSpec
 
 T = TypeVar("T")
 
@@ -133,13 +133,16 @@ def parameter_files_in(args: Sequence[str] | None) -> list[Path]:
 
 
 def check_yaml_syntax(files: Iterable[Path]) -> None:
-    """Raise :class:`NodeStartupError` if a parameter file is unreadable or not YAML.
+    """Raise :class:`NodeStartupError` if a parameter file is one rcl cannot (or would mis-) read.
 
-    Run before ``rclpy.init``: rcl's own parser reports such files without naming the problem.
+    Run before ``rclpy.init``: rcl's own parser reports such files with a traceback, or not at
+    all.  Unreadable files, text that is not UTF-8, malformed YAML, a YAML list, nesting deeper
+    than ``parameter_files.MAX_DEPTH``, a section without ``ros__parameters`` and values
+    without a ROS parameter type are named with the file.
     """
     for path in files:
         try:
-            read_yaml(path)
+            check_structure(path)
         except ParameterError as err:
             raise NodeStartupError(str(err)) from err
 
@@ -153,13 +156,15 @@ def check_parameter_files(
     node_name: str,
     known: Collection[str],
     required: Collection[str],
-) -> None:
-    """Check the node's sections of its parameter files: complete and without unknown keys.
+) -> list[str]:
+    """Check the node's sections of its parameter files, matched as rcl matches them.
 
-    Together, the files must give every ``required`` parameter as soon as one of them has a
-    section for this node: a parameter set comes whole (a missing key would silently run on
-    the package default), while further files (launch's ``parameters=[file, {...}]``, ``/**``
-    sections) may override parts of it.
+    A section *names* the node when it matches the node's full name and ends in the node's
+    name (``/press1/pressure_controller``, ``/**/pressure_controller``, or
+    ``pressure_controller`` for a node in the root namespace); such a section must not have an
+    unknown key, and as soon as one exists the files together must give every ``required``
+    parameter (a missing key would silently run on the package default), while further files
+    or wildcard sections (``/**``, launch's ``parameters=[file, {...}]``) may override parts.
 
     Parameters
     ----------
@@ -172,39 +177,49 @@ def check_parameter_files(
     required : collection of str
         The parameters the files must give (the core's set).
 
+    Returns
+    -------
+    list of str
+        Warnings for the node's log: a file with no section for the node (naming what it has,
+        and how to key it when a section has the node's name in another namespace), and keys
+        of wildcard sections that the node does not have (ignored by rcl).
+
     Raises
     ------
     NodeStartupError
         Naming the file and the unknown keys, or the files and the missing keys.
     """
-    bare = node_name.lstrip("/")
+    base = node_name.rsplit("/", 1)[-1]
     given: set[str] = set()
     with_section: list[str] = []
+    warnings: list[str] = []
     for path in files:
         try:
-            data = read_yaml(path)
-            if not isinstance(data, Mapping):
-                raise ParameterError(f"{path}: expected a mapping 'node_name: ros__parameters:'")
-            own = [key for key in (f"/{bare}", bare) if key in data]
-            if not own and "/**" not in data:
-                continue
-            given.update(load_parameter_file(path, bare))
+            sections = check_structure(path)
         except ParameterError as err:
             raise NodeStartupError(f"{node_name}: {err}") from err
-        if not own:
+        matched = sections_for(sections, node_name)
+        if not matched:
+            warnings.append(f"parameter file {describe_mismatch(path, sections, node_name)}: "
+                            "it gives this node nothing")
             continue
-        with_section.append(str(path))
-        unknown = sorted(
-            key
-            for section in own
-            for key in flatten_parameters(data[section].get("ros__parameters") or {})
-            if key not in known and not _is_ros_parameter(key)
-        )
-        if unknown:
-            raise NodeStartupError(
-                f"{node_name}: {path}: unknown parameter(s) {', '.join(unknown)} "
-                f"(known: {', '.join(known)})"
-            )
+        for section in matched:
+            given.update(section.parameters)
+            unknown = sorted(k for k in section.parameters
+                             if k not in known and not _is_ros_parameter(k))
+            if section.base_name != base:  # /**, /*, /press1/*: shared by many nodes
+                if unknown:
+                    warnings.append(
+                        f"{path}: section '{section.key}': {', '.join(unknown)} not parameter(s) "
+                        f"of {node_name}: ignored")
+                continue
+            if str(path) not in with_section:
+                with_section.append(str(path))
+            if unknown:
+                raise NodeStartupError(
+                    f"{node_name}: {path}: section '{section.key}': unknown parameter(s) "
+                    f"{', '.join(unknown)} (known: {', '.join(known)})"
+                )
     missing = [name for name in required if name not in given]
     if with_section and missing:
         raise NodeStartupError(
@@ -212,6 +227,7 @@ def check_parameter_files(
             f"parameter(s) {', '.join(missing)} (the files for this node must give the whole "
             "set; without a file the node runs on the package defaults)"
         )
+    return warnings
 
 
 def check_values(
@@ -277,12 +293,14 @@ class DeclaredParameters(Generic[T]):
         self._apply = apply
         self._pending: tuple[T, dict[str, Any]] | None = None
         fq_name = node.get_fully_qualified_name()
-        check_parameter_files(
+        for warning in check_parameter_files(
             parameter_files,
             fq_name,
             known=self._specs,
             required=self._specs if required is None else required,
-        )
+        ):
+            node.get_logger().warning(warning)
+        self._integers_as_floats(node)
         for name, spec in self._specs.items():
             try:
                 node.declare_parameter(
@@ -309,6 +327,21 @@ class DeclaredParameters(Generic[T]):
         node.add_on_set_parameters_callback(self._validate)
         node.add_post_set_parameters_callback(self._store)
         self.publish()
+
+    def _integers_as_floats(self, node: Node) -> None:
+        """An integer given for a float parameter (file, ``-p``) is taken as that float.
+
+        The same as at run time (:meth:`_coerce`): rcl reads ``k1: 150`` as an integer, which
+        ``declare_parameter`` would refuse for a float default.
+        """
+        overrides = getattr(node, "_parameter_overrides", None)
+        if not isinstance(overrides, dict):
+            return
+        for name, spec in self._specs.items():
+            given = overrides.get(name)
+            if (spec.kind is float and given is not None
+                    and given.type_ == Parameter.Type.INTEGER):
+                overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(given.value))
 
     def publish(self) -> None:
         """Publish the effective parameters on ``~/effective_parameters``."""
