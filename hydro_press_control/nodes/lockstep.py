@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import bisect
 import contextlib
+import copy
 import io
 import itertools
 import math
@@ -30,6 +31,7 @@ from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedE
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos_overriding_options import QoSOverridingOptions, QoSPolicyKind
 from rclpy.task import Future
 
 from hydro_press_control.nodes import messages
@@ -78,6 +80,30 @@ CLOCK_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
+
+#: QoS a hardware driver or a tool may need to change, on the topics a driver replaces or
+#: feeds (``pressure``, ``actuator_state``, ``actuator_command``): history, depth and reliability
+#: become read-only parameters ``qos_overrides.<topic>.<publisher|subscription>.<policy>``
+#: (rclcpp's convention), e.g. a controller meeting a best-effort transducer driver
+#: (``qos_profile_sensor_data``):
+#: ``-p qos_overrides./pressure.subscription.reliability:=best_effort``.
+DRIVER_QOS_OVERRIDES = QoSOverridingOptions.with_default_policies()
+#: The setpoint subscription: durability too (transient local to take a latched setpoint, e.g.
+#: after a restart; the default volatile stays compatible with ``ros2 topic pub``).
+SETPOINT_QOS_OVERRIDES = QoSOverridingOptions([
+    QoSPolicyKind.HISTORY, QoSPolicyKind.DEPTH, QoSPolicyKind.RELIABILITY,
+    QoSPolicyKind.DURABILITY])
+
+
+
+def own(qos: QoSProfile) -> QoSProfile:
+    """A copy of ``qos`` for one entity with ``qos_overriding_options``.
+
+    rclpy writes the overridden policies into the profile it is given: a shared module-level
+    profile would carry one node's override to every entity created after it.
+    """
+    return copy.copy(qos)
+
 
 #: The ``timing_mode`` parameter of the controller and the governor (the plant's is ``mode``).
 TIMING_MODE_SPEC = ParamSpec(

@@ -62,11 +62,13 @@ from hydro_press_control.nodes.diagnostics import (
 )
 from hydro_press_control.nodes.lockstep import (
     CLOCK_QOS,
+    DRIVER_QOS_OVERRIDES,
     LOCKSTEP,
     REALTIME,
     STATE_PUB_QOS,
     STATE_QOS,
     Throttle,
+    own,
     period_ns,
     run_node,
     stack_clock,
@@ -281,10 +283,13 @@ class PressPlantNode(Node):
         self.stats = RealtimeStatistics()
         self._sent: OrderedDict[int, float] = OrderedDict()  # stamp -> monotonic publish time
 
-        self._pressure_pub = self.create_publisher(FluidPressure, topics.PRESSURE, STATE_PUB_QOS)
-        self._state_pub = self.create_publisher(JointState, topics.ACTUATOR_STATE, STATE_PUB_QOS)
+        qos = {"qos_overriding_options": DRIVER_QOS_OVERRIDES}
+        self._pressure_pub = self.create_publisher(FluidPressure, topics.PRESSURE,
+                                                   own(STATE_PUB_QOS), **qos)
+        self._state_pub = self.create_publisher(JointState, topics.ACTUATOR_STATE,
+                                                own(STATE_PUB_QOS), **qos)
         self.create_subscription(JointState, topics.ACTUATOR_COMMAND, self._on_command,
-                                 STATE_QOS, raw=True)
+                                 own(STATE_QOS), raw=True, **qos)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.mode == LOCKSTEP:
             self._clock_pub = self.create_publisher(ClockMsg, topics.CLOCK_TOPIC, CLOCK_QOS)

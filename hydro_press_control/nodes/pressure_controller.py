@@ -59,12 +59,14 @@ from hydro_press_control.nodes.diagnostics import (
     NodeDiagnostics,
 )
 from hydro_press_control.nodes.lockstep import (
+    DRIVER_QOS_OVERRIDES,
     LOCKSTEP,
     STATE_PUB_QOS,
     STATE_QOS,
     TIMING_MODE_SPEC,
     MeasurementInputs,
     Throttle,
+    own,
     period_ns,
     run_node,
     stack_clock,
@@ -164,13 +166,15 @@ class PressureControllerNode(Node):
         self._stall_warn = Throttle(10.0)
 
         pub = STATE_PUB_QOS
-        self._command_pub = self.create_publisher(JointState, topics.ACTUATOR_COMMAND, pub)
+        qos = {"qos_overriding_options": DRIVER_QOS_OVERRIDES}
+        self._command_pub = self.create_publisher(JointState, topics.ACTUATOR_COMMAND, own(pub),
+                                                   **qos)
         self._flow_pub = self.create_publisher(JointState, topics.FLOW_COMMAND, pub)
         self._state_pub = self.create_publisher(JointState, topics.CONTROLLER_STATE, pub)
-        self.create_subscription(FluidPressure, topics.PRESSURE, self._on_pressure, STATE_QOS,
-                                 raw=True)
-        self.create_subscription(JointState, topics.ACTUATOR_STATE, self._on_joints, STATE_QOS,
-                                 raw=True)
+        self.create_subscription(FluidPressure, topics.PRESSURE, self._on_pressure,
+                                 own(STATE_QOS), raw=True, **qos)
+        self.create_subscription(JointState, topics.ACTUATOR_STATE, self._on_joints,
+                                 own(STATE_QOS), raw=True, **qos)
         self.create_subscription(FluidPressure, topics.PRESSURE_REFERENCE, self._on_reference,
                                  STATE_QOS, raw=True)
         if config.input_timeout > 0.0:

@@ -66,14 +66,17 @@ from hydro_press_control.nodes.diagnostics import (
     NodeDiagnostics,
 )
 from hydro_press_control.nodes.lockstep import (
+    DRIVER_QOS_OVERRIDES,
     LOCKSTEP,
     SETPOINT_QOS,
+    SETPOINT_QOS_OVERRIDES,
     STATE_PUB_QOS,
     STATE_QOS,
     TIMING_MODE_SPEC,
     MeasurementInputs,
     SetpointSchedule,
     Throttle,
+    own,
     period_ns,
     run_node,
     stack_clock,
@@ -207,12 +210,14 @@ class ReferenceGovernorNode(Node):
         self._reference_pub = self.create_publisher(FluidPressure, topics.PRESSURE_REFERENCE,
                                                     STATE_PUB_QOS)
         self._status_pub = self.create_publisher(JointState, topics.GOVERNOR_STATUS, STATE_PUB_QOS)
+        qos = {"qos_overriding_options": DRIVER_QOS_OVERRIDES}
         self.create_subscription(FluidPressure, topics.PRESSURE_SETPOINT, self._on_setpoint,
-                                 SETPOINT_QOS, raw=True)
-        self.create_subscription(FluidPressure, topics.PRESSURE, self._on_pressure, STATE_QOS,
-                                 raw=True)
-        self.create_subscription(JointState, topics.ACTUATOR_STATE, self._on_joints, STATE_QOS,
-                                 raw=True)
+                                 own(SETPOINT_QOS), raw=True,
+                                 qos_overriding_options=SETPOINT_QOS_OVERRIDES)
+        self.create_subscription(FluidPressure, topics.PRESSURE, self._on_pressure,
+                                 own(STATE_QOS), raw=True, **qos)
+        self.create_subscription(JointState, topics.ACTUATOR_STATE, self._on_joints,
+                                 own(STATE_QOS), raw=True, **qos)
         self.create_subscription(JointState, topics.CONTROLLER_STATE, self._on_controller_state,
                                  STATE_QOS, raw=True)
         self.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event,
