@@ -4,10 +4,16 @@
     ros2 launch hydro_press_control press.launch.py governor_mode:=nominal case:=mild
     ros2 launch hydro_press_control press.launch.py mode:=realtime
     ros2 launch hydro_press_control press.launch.py stop_time:=3.0 record:=/tmp/run1
+    ros2 launch hydro_press_control press.launch.py namespace:=press1   # several presses
+    ros2 launch hydro_press_control press.launch.py params_file:=config/paper.yaml
 
 The nodes, their parameter files (the package's ``config/*.yaml``) and parameters come from
 :func:`hydro_press_control.nodes.launch_plan.press_nodes`, which ``hydro-press-demo`` uses too:
-the demo starts exactly these processes.  ``config:=DIR`` takes the four YAML files from DIR.
+the demo starts exactly these processes.  ``config:=DIR`` takes the four YAML files from DIR;
+``params_file:=FILE`` adds a ROS parameters file (given after the package's, to each node it has
+a section for); ``namespace:=NS`` puts every node (and its clock) under NS, so that several
+presses share a domain; ``use_sim_time:=auto|true|false`` (auto: the profile and the recorder
+follow the plant's clock in lockstep).
 """
 
 from pathlib import Path
@@ -17,7 +23,7 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from hydro_press_control.nodes.launch_plan import press_nodes
+from hydro_press_control.nodes.launch_plan import USE_SIM_TIME_CHOICES, press_nodes
 from hydro_press_control.parameters import GOVERNOR_MODES, TIMING_MODES
 
 ARGUMENTS = (
@@ -29,6 +35,12 @@ ARGUMENTS = (
     ("record", "", "bag directory to record into with bag_recorder (empty: no recording)"),
     ("config", "", "directory of plant.yaml, controller.yaml, governor.yaml, profile.yaml "
                    "(empty: the package's config/)"),
+    ("params_file", "", "a further ROS parameters file (e.g. config/paper.yaml), given after "
+                        "the package's file to each node it has a section for"),
+    ("namespace", "", "namespace of every node and of its clock (several presses in one "
+                      "domain); empty: the root"),
+    ("use_sim_time", "auto", f"{' | '.join(USE_SIM_TIME_CHOICES)}: auto = the profile and the "
+                             "recorder follow the plant's clock in lockstep"),
 )
 
 
@@ -41,15 +53,19 @@ def _nodes(context, *_args, **_kwargs):
         stop_time=float(value["stop_time"]),
         config=Path(value["config"]) if value["config"] else None,
         recorder_output=Path(value["record"]) if value["record"] else None,
+        namespace=value["namespace"],
+        use_sim_time=value["use_sim_time"],
+        params_file=Path(value["params_file"]) if value["params_file"] else None,
     )
     return [
         Node(
             package="hydro_press_control",
             executable=node.executable,
             name=node.executable,
+            namespace=node.namespace,
             output="screen",
             emulate_tty=True,
-            parameters=([str(node.params_file)] if node.params_file else []) + [node.parameters],
+            parameters=[str(path) for path in node.params_files] + [node.parameters],
         )
         for node in plan
     ]

@@ -188,3 +188,42 @@ def test_setup_cfg_installs_executables_where_ros2_run_looks() -> None:
     config.read(REPO / "setup.cfg", encoding="utf-8")
     assert config["develop"]["script_dir"] == f"$base/lib/{PACKAGE}"
     assert config["install"]["install_scripts"] == f"$base/lib/{PACKAGE}"
+
+
+# ------------------------------------------------------------------ the launch plan's arguments
+
+def test_launch_plan_namespace_use_sim_time_and_params_file(tmp_path) -> None:
+    from hydro_press_control.nodes.launch_plan import press_nodes
+
+    extra = tmp_path / "paper.yaml"
+    extra.write_text("/**/pressure_controller:\n  ros__parameters:\n    k1: 150.0\n"
+                     "reference_governor:\n  ros__parameters:\n    setpoint_max: 1.5e+7\n")
+    plan = {n.executable: n for n in press_nodes(namespace="press1/", use_sim_time="true",
+                                                 params_file=extra)}
+    controller = plan["pressure_controller"]
+    assert controller.fully_qualified_name == "/press1/pressure_controller"
+    assert controller.params_files[-1] == extra
+    args = controller.ros_arguments()
+    assert args[:3] == ["--ros-args", "-r", "__ns:=/press1"]
+    assert args.count("--params-file") == 2
+    # reference_governor: is /reference_governor for rcl, not /press1/reference_governor
+    assert extra not in plan["reference_governor"].params_files
+    assert plan["pressure_profile"].parameters["use_sim_time"] is True
+    assert "use_sim_time" not in plan["press_plant"].parameters
+    governor = plan["reference_governor"].parameters
+    assert governor["qos_overrides./press1/pressure_setpoint.subscription.durability"] == \
+        "transient_local"
+
+
+def test_launch_plan_refuses_a_params_file_for_no_node(tmp_path) -> None:
+    from hydro_press_control.nodes.launch_plan import press_nodes
+    from hydro_press_control.parameters import ParameterError
+
+    other = tmp_path / "other.yaml"
+    other.write_text("camera_driver:\n  ros__parameters:\n    fps: 30\n")
+    with pytest.raises(ParameterError, match="has no section for any node of the run"):
+        press_nodes(params_file=other)
+    with pytest.raises(ParameterError, match="not a valid name token"):
+        press_nodes(namespace="press-1")
+    with pytest.raises(ParameterError, match="use_sim_time"):
+        press_nodes(use_sim_time="yes")

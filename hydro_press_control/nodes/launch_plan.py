@@ -6,10 +6,13 @@ processes), so the demo starts the nodes exactly as the launch file does.  No rc
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import re
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from hydro_press_control import topics
+from hydro_press_control.parameter_files import check_structure, sections_for
 from hydro_press_control.parameters import (
     GOVERNOR_MODES,
     TIMING_MODES,
@@ -24,22 +27,64 @@ from hydro_press_control.parameters import (
 LOCKSTEP, REALTIME = TIMING_MODES
 
 
+#: The values of ``use_sim_time``: ``auto`` gives it to the nodes that follow the plant's clock
+#: in lockstep (profile, recorder), the others set it on every node but the plant (the clock).
+USE_SIM_TIME_CHOICES = ("auto", "true", "false")
+
+
 @dataclass(frozen=True)
 class NodeLaunch:
-    """One node of a run: its executable, parameter file and extra parameters."""
+    """One node of a run: its executable, parameter files, extra parameters and namespace."""
 
     executable: str
     params_file: Path | None = None
     parameters: dict[str, Any] = field(default_factory=dict)
+    namespace: str = ""
+    extra_params_files: tuple[Path, ...] = ()
+
+    @property
+    def params_files(self) -> list[Path]:
+        """Every parameter file of the node, in order (later ones override earlier ones)."""
+        first = [self.params_file] if self.params_file is not None else []
+        return first + list(self.extra_params_files)
+
+    @property
+    def fully_qualified_name(self) -> str:
+        """The node's full name (``/press1/press_plant``)."""
+        return f"{self.namespace.rstrip('/')}/{self.executable}" if self.namespace else (
+            f"/{self.executable}")
 
     def ros_arguments(self) -> list[str]:
-        """The node's ``--ros-args`` command line (``--params-file`` and ``-p name:=value``)."""
+        """The node's ``--ros-args`` command line (``-r __ns:=``, ``--params-file``, ``-p``)."""
         args = ["--ros-args"]
-        if self.params_file is not None:
-            args += ["--params-file", str(self.params_file)]
+        if self.namespace:
+            args += ["-r", f"__ns:={self.namespace}"]
+        for path in self.params_files:
+            args += ["--params-file", str(path)]
         for name, value in self.parameters.items():
             args += ["-p", f"{name}:={_yaml_scalar(value)}"]
         return args
+
+
+def normalise_namespace(namespace: str) -> str:
+    """``press1``, ``/press1/`` -> ``/press1``; empty or ``/`` -> ``""`` (the root).
+
+    Raises
+    ------
+    ParameterError
+        If a token is not a valid ROS name token (letters, digits, underscores, not starting
+        with a digit).
+    """
+    tokens = [t for t in namespace.strip().split("/") if t]
+    for token in tokens:
+        if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", token):
+            raise ParameterError(f"namespace {namespace!r}: {token!r} is not a valid name "
+                                 "token (letters, digits, underscores; no leading digit)")
+    return "/" + "/".join(tokens) if tokens else ""
+
+
+def _topic(namespace: str, name: str) -> str:
+    return f"{namespace}/{name}"
 
 
 def _yaml_scalar(value: Any) -> str:
@@ -59,6 +104,10 @@ def press_nodes(
     config: Path | None = None,
     recorder_output: Path | None = None,
     wait_for_subscribers: int = 2,
+    namespace: str = "",
+    use_sim_time: str = "auto",
+    params_file: Path | None = None,
+    latched_setpoints: bool = True,
 ) -> list[NodeLaunch]:
     """The nodes of one run, in start order (the plant, the time source, last).
 
@@ -80,12 +129,35 @@ def press_nodes(
     wait_for_subscribers : int
         The plant starts once ``pressure`` has this many subscribers (controller and governor;
         the recorder is added).  The profile waits for the governor and the recorder.
+    namespace : str
+        Namespace of every node (several presses in one domain; each then has its own topics
+        and clock).  Empty: the root.
+    use_sim_time : str
+        ``auto`` (lockstep: profile and recorder follow the plant's clock), ``true`` or
+        ``false`` (every node but the plant).
+    params_file : Path, optional
+        A further ROS parameters file (e.g. ``config/paper.yaml``) given, after the package's
+        file, to each node it has a section for (matched as rcl matches them).
+    latched_setpoints : bool
+        The governor's setpoint subscription is transient local, so that a restarted governor
+        gets the profile's setpoints (``ros2 topic pub`` then needs
+        ``--qos-durability transient_local``).
+
+    Raises
+    ------
+    ParameterError
+        If a choice is unknown, the namespace invalid, or ``params_file`` unreadable or without
+        a section for any node of the run.
     """
     if governor_mode not in GOVERNOR_MODES:
         raise ParameterError(f"governor mode {governor_mode!r} is not one of "
                              f"{', '.join(GOVERNOR_MODES)}")
     if timing not in TIMING_MODES:
         raise ParameterError(f"timing {timing!r} is not one of {', '.join(TIMING_MODES)}")
+    if use_sim_time not in USE_SIM_TIME_CHOICES:
+        raise ParameterError(f"use_sim_time {use_sim_time!r} is not one of "
+                             f"{', '.join(USE_SIM_TIME_CHOICES)}")
+    namespace = normalise_namespace(namespace)
     config = config or config_dir()
     lockstep = timing == LOCKSTEP
     controller_file = config / ControllerParameters.CONFIG_FILE
@@ -115,4 +187,32 @@ def press_nodes(
             "wait_for_subscribers": wait_for_subscribers + recording,
         }),
     ]
+    if latched_setpoints:
+        key = f"qos_overrides.{_topic(namespace, topics.PRESSURE_SETPOINT)}.subscription.durability"
+        nodes[1 + recording].parameters[key] = "transient_local"
+    if use_sim_time != "auto":
+        for node in nodes:
+            if node.executable != "press_plant":
+                node.parameters["use_sim_time"] = use_sim_time == "true"
+    nodes = [replace(node, namespace=namespace) for node in nodes]
+    if params_file is not None:
+        nodes = _with_params_file(nodes, Path(params_file))
     return nodes
+
+
+def _with_params_file(nodes: list[NodeLaunch], path: Path) -> list[NodeLaunch]:
+    """Give ``path`` to the nodes it has a section for (as rcl matches them)."""
+    sections = check_structure(path)
+    out = []
+    for node in nodes:
+        matched = [s for s in sections_for(sections, node.fully_qualified_name)
+                   if s.base_name == node.executable or s.wildcard]
+        if matched:
+            node = replace(node, extra_params_files=(*node.extra_params_files, path))
+        out.append(node)
+    if all(n.extra_params_files == o.extra_params_files for n, o in zip(out, nodes, strict=True)):
+        found = ", ".join(s.key for s in sections)
+        raise ParameterError(f"params_file {path} has no section for any node of the run "
+                             f"({', '.join(n.fully_qualified_name for n in nodes)}; found: "
+                             f"{found})")
+    return out

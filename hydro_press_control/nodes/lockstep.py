@@ -72,6 +72,17 @@ SETPOINT_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
+#: The profile's setpoint publisher: the same, transient local, so that a governor restarted
+#: with a transient-local subscription (``qos_overrides./pressure_setpoint.subscription.
+#: durability: transient_local``, as the launch plan sets when a profile runs) gets the
+#: setpoints already published instead of forgetting them.  Volatile subscribers (the
+#: default, ``ros2 topic echo``, the recorder) match it too.
+SETPOINT_PUB_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 #: ``/clock``: rclpy's and rclcpp's TimeSource subscribe best effort, depth 1; a reliable
 #: publisher serves both best-effort and reliable subscribers.
 CLOCK_QOS = QoSProfile(
@@ -150,21 +161,42 @@ class MeasurementInputs:
     """The plant's latest ``pressure`` and ``actuator_state``, one measurement once stamps match.
 
     A message older than the newest of its kind is dropped (an out-of-date step overtaken by a
-    newer one).
+    newer one), but kept aside: in lockstep a pressure stamped before the newest one means that
+    the plant restarted (its time starts again), see :attr:`rewound` and :meth:`rewind`.
     """
 
     def __init__(self) -> None:
         self._pressure: tuple[int, float] | None = None
         self._joints: tuple[int, tuple[float, ...], tuple[float, ...]] | None = None
+        self._older_pressure: tuple[int, float] | None = None
+        self._older_joints: tuple[int, tuple[float, ...], tuple[float, ...]] | None = None
 
     def put_pressure(self, data: bytes) -> bool | None:
         """Take a ``pressure`` message: None if dropped, else whether it repeats the stamp."""
         stamp, value = messages.decode_pressure(data)
         latest = -1 if self._pressure is None else self._pressure[0]
         if stamp < latest:
+            self._older_pressure = (stamp, value)
             return None
         self._pressure = (stamp, value)
         return stamp == latest
+
+    @property
+    def rewound(self) -> int | None:
+        """Stamp of the latest dropped pressure older than the newest (a restarted plant's)."""
+        return None if self._older_pressure is None else self._older_pressure[0]
+
+    def rewind(self) -> None:
+        """Start again from the older pressure (and actuator state) dropped last.
+
+        The plant's time went back.  The actuator state stays only if it is as old as that
+        pressure or older (it is the restarted plant's).
+        """
+        assert self._older_pressure is not None
+        self._pressure, self._older_pressure = self._older_pressure, None
+        older = self._older_joints
+        self._joints = older if older is not None and older[0] <= self._pressure[0] else None
+        self._older_joints = None
 
     def put_joints(self, data: bytes) -> bool:
         """Take an ``actuator_state`` message; False if dropped.
@@ -176,6 +208,7 @@ class MeasurementInputs:
         """
         stamp, position, velocity = messages.decode_actuator_state(data)
         if self._joints is not None and stamp < self._joints[0]:
+            self._older_joints = (stamp, position, velocity)
             return False
         self._joints = (stamp, position, velocity)
         return True
@@ -223,13 +256,38 @@ class SetpointSchedule:
         self.max_lead_ns = max_lead_ns
         self._pending: list[tuple[int, int, float]] = []
         self._order = itertools.count()
+        self._early: list[tuple[int, float]] = []  # received before the current step was known
         self.current: float | None = None
 
-    def add(self, stamp_ns: int, value: float, now_ns: int) -> None:
-        """Queue ``value`` [Pa] stamped ``stamp_ns``; ``now_ns`` is the current step's stamp."""
+    def add(self, stamp_ns: int, value: float, now_ns: int | None) -> None:
+        """Queue ``value`` [Pa] stamped ``stamp_ns``; ``now_ns`` is the current step's stamp.
+
+        ``now_ns`` None (no step seen yet, e.g. latched setpoints delivered to a governor that
+        has just started): kept until :meth:`start` gives the current step.
+        """
+        if now_ns is None:
+            self._early.append((stamp_ns, value))
+            return
         if stamp_ns <= now_ns or stamp_ns - now_ns > self.max_lead_ns:
             stamp_ns = -1  # at the next step
         bisect.insort(self._pending, (stamp_ns, next(self._order), value))
+
+    def start(self, now_ns: int) -> None:
+        """Queue the setpoints received before the first step, against step ``now_ns``."""
+        early, self._early = self._early, []
+        for stamp_ns, value in early:
+            self.add(stamp_ns, value, now_ns)
+
+    def restart(self) -> float | None:
+        """The plant's time went back: forget the old timeline; return the setpoint in force.
+
+        Setpoints stamped ahead in the old time are dropped; those waiting for the next step
+        stay; :attr:`current` is cleared (a restarted run starts like a fresh one) and returned
+        so that the caller can keep holding it.
+        """
+        previous, self.current = self.current, None
+        self._pending = [entry for entry in self._pending if entry[0] == -1]
+        return previous
 
     def at(self, stamp_ns: int) -> float | None:
         """The setpoint in force at step ``stamp_ns`` (None before the first one)."""

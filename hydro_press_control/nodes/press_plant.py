@@ -491,7 +491,8 @@ class PressPlantNode(Node):
         elif self.mode == LOCKSTEP and not advanced:
             what = ("waiting for subscribers on pressure" if self._first else
                     f"waiting for actuator_command of t = {self.plant.time:.3f} s")
-            status.summary(Level.WARN, f"lockstep: {what}")
+            # waiting at start-up is normal; a loop that ran and stands still is not
+            status.summary(Level.WARN if self.plant.step_index else Level.OK, f"lockstep: {what}")
         else:
             status.summary(Level.OK, f"{window['rate']:.0f} steps/s")
 

@@ -219,8 +219,30 @@ class PressureControllerNode(Node):
 
     def _on_pressure(self, data: bytes) -> None:
         repeated = self._inputs.put_pressure(data)
+        if repeated is None and self.lockstep and self._inputs.rewound is not None:
+            self._resynchronise()
+            repeated = False
         if repeated is not None:
             self._try_step(repeated)
+
+    def _resynchronise(self) -> None:
+        """Lockstep: the plant's time went back (it restarted): start again as a fresh node.
+
+        The controller is reset from the next complete measurement (observer at the measured
+        pressure, d_hat = 0), as at start-up; the parameters stay.
+        """
+        old = self._inputs.latest_stamp or 0
+        self._inputs.rewind()
+        new = self._inputs.latest_stamp or 0
+        self._restarts += 1
+        self.controller.initialized = False
+        self._reference = None
+        self._measured_stamp = -1
+        self._done = -1
+        self._outputs = ()
+        self.get_logger().warning(
+            f"pressure stamps went back from t = {old * 1e-9:.3f} s to t = {new * 1e-9:.3f} s "
+            "(the plant restarted): resynchronised, the controller starts again from rest")
 
     def _on_joints(self, data: bytes) -> None:
         try:
@@ -381,6 +403,7 @@ class PressureControllerNode(Node):
     def _setup_diagnostics(self, config: ControllerConfig) -> None:
         self._loop = PeriodMonitor(None if self.lockstep else config.controller.Ts)
         self._safe_entries = 0
+        self._restarts = 0
         self.diagnostics = NodeDiagnostics(self, config.diagnostic_period)
         self.diagnostics.add("loop", self._diagnose_loop)
         self.diagnostics.add("inputs", self._diagnose_inputs)
@@ -396,7 +419,7 @@ class PressureControllerNode(Node):
             if key in window:
                 status.add(key, window[key])
         if not self.controller.initialized:
-            status.summary(Level.WARN, "waiting for a finite measurement to start")
+            status.summary(Level.OK, "waiting for a finite measurement to start")
         else:
             status.summary(Level.OK, f"{window['rate']:.0f} steps/s")
 
@@ -407,8 +430,9 @@ class PressureControllerNode(Node):
         status.add("input_timeout", self.parameters.config.input_timeout)
         stale = self._stale_inputs() if self.controller.initialized else []
         status.add("stale", ", ".join(stale))
-        if stale and self.lockstep:
-            status.summary(Level.WARN, f"lockstep: waiting for {' and '.join(stale)}")
+        status.add("plant_restarts", self._restarts)
+        if stale and self.lockstep:  # simulated time stands still: nothing to protect
+            status.summary(Level.OK, f"lockstep: waiting for {' and '.join(stale)}")
         elif stale:
             status.summary(Level.WARN, f"stale: {', '.join(stale)}")
         else:

@@ -26,7 +26,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rclpy.clock import Clock, ClockType
+from rclpy.clock import Clock, ClockType, JumpThreshold, TimeJump
+from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure
 
@@ -38,7 +39,12 @@ from hydro_press_control.nodes.diagnostics import (
     DIAGNOSTIC_SPECS,
     NodeDiagnostics,
 )
-from hydro_press_control.nodes.lockstep import SETPOINT_QOS, period_ns, run_node, stack_clock
+from hydro_press_control.nodes.lockstep import (
+    SETPOINT_PUB_QOS,
+    period_ns,
+    run_node,
+    stack_clock,
+)
 from hydro_press_control.nodes.ros_parameters import (
     DeclaredParameters,
     check_values,
@@ -140,13 +146,17 @@ class PressureProfileNode(Node):
         self._last: float | None = None  # last value published
         self._finished = False
         self._publisher = self.create_publisher(FluidPressure, topics.PRESSURE_SETPOINT,
-                                                SETPOINT_QOS)
+                                                SETPOINT_PUB_QOS)
         self._start_timer = self.create_timer(0.05, self._on_start_check,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_timer(max(config.preview / 2.0, config.sample_period), self._on_timer)
         self._published = 0
-        self._clock_ns = -1  # latest clock time seen
         self._backward_jumps = 0
+        # the plant restarted (its /clock went back): start the profile again
+        self._jump_handle = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=None, min_backward=Duration(nanoseconds=-1),
+                          on_clock_change=False),
+            post_callback=self._on_time_jump)
         self.diagnostics = NodeDiagnostics(self, config.diagnostic_period)
         self.diagnostics.add("profile", self._diagnose_profile)
         self.get_logger().info(
@@ -204,9 +214,6 @@ class PressureProfileNode(Node):
     def _publish_due(self) -> None:
         was_finished = self._finished
         now_ns = self.get_clock().now().nanoseconds
-        if now_ns < self._clock_ns:
-            self._backward_jumps += 1
-        self._clock_ns = now_ns
         for stamp, value in self.due_samples(now_ns):
             self._publisher.publish(messages.encode_pressure(stamp, value))
             self._published += 1
@@ -214,6 +221,17 @@ class PressureProfileNode(Node):
             self.get_logger().info(
                 f"profile '{self.parameters.config.profile.name}' complete: holding "
                 f"{(self._last or 0.0) / 1e5:g} bar")
+
+    def _on_time_jump(self, jump: TimeJump) -> None:
+        """The clock went back (a restarted plant): the profile starts again from its t = 0."""
+        self._backward_jumps += 1
+        if self._origin_ns is None:
+            return
+        self.get_logger().warning(
+            f"the clock went back by {-jump.delta.nanoseconds * 1e-9:.3f} s to "
+            f"{self.get_clock().now().nanoseconds * 1e-9:.3f} s (the plant restarted?): the "
+            f"profile '{self.parameters.config.profile.name}' starts again")
+        self._start()
 
     def _diagnose_profile(self, status: Status) -> None:
         config = self.parameters.config
@@ -226,8 +244,8 @@ class PressureProfileNode(Node):
         status.add("setpoint", "" if self._last is None else self._last)
         status.add("clock_backward_jumps", self._backward_jumps)
         if self._backward_jumps:
-            status.summary(Level.WARN, f"the clock ran backwards {self._backward_jumps} time(s) "
-                           "(a restarted plant, or another press's /clock?)")
+            status.summary(Level.WARN, f"the clock went back {self._backward_jumps} time(s) (a "
+                           "restarted plant, or another press's clock?): profile restarted")
         elif self._origin_ns is None:
             status.summary(Level.OK, "waiting for subscribers and the plant")
         else:

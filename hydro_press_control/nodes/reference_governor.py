@@ -267,22 +267,52 @@ class ReferenceGovernorNode(Node):
             return
         self.setpoints.add(stamp, value, self._now_ns())
 
-    def _now_ns(self) -> int:
+    def _now_ns(self) -> int | None:
         """The current step's stamp, the latest measurement's.
 
-        Before any measurement: t = 0 in lockstep, the system clock in realtime (close to the
-        realtime plant's stamps, epoch + k Ts).
+        Before any measurement: None in lockstep (the setpoint waits for the first step: a
+        governor started in the middle of a run may get latched setpoints first), the system
+        clock in realtime (close to the realtime plant's stamps, epoch + k Ts).
         """
         latest = self._inputs.latest_stamp
         if latest is not None:
             return latest
-        return 0 if self.lockstep else self.get_clock().now().nanoseconds
+        return None if self.lockstep else self.get_clock().now().nanoseconds
 
     def _on_pressure(self, data: bytes) -> None:
         self._pressure_at = time.monotonic()
         repeated = self._inputs.put_pressure(data)
+        if repeated is None and self.lockstep and self._inputs.rewound is not None:
+            self._resynchronise()
+            repeated = False
         if repeated is not None:
             self._try_step(repeated)
+
+    def _resynchronise(self) -> None:
+        """Lockstep: the plant's time went back (it restarted): start again as a fresh node.
+
+        The prediction model, the mode and the setpoint waiting for the next step stay; the
+        governor holds the setpoint in force (or, before any, the measured pressure) until a
+        new one arrives.  With ``wait_for_setpoint`` it waits for a setpoint again, as at
+        start-up (the profile restarts with the plant's clock).
+        """
+        old = self._inputs.latest_stamp or 0
+        self._inputs.rewind()
+        new = self._inputs.latest_stamp or 0
+        self._restarts += 1
+        kept = self.setpoints.restart()
+        if kept is not None and not self.parameters.config.wait_for_setpoint:
+            self.setpoints.current = kept
+        self._controller_state = None
+        self._initial_pressure = None
+        self._done = -1
+        self._outputs = ()
+        self._waiting_logged = False
+        self.get_logger().warning(
+            f"pressure stamps went back from t = {old * 1e-9:.3f} s to t = {new * 1e-9:.3f} s "
+            "(the plant restarted): resynchronised, starting again from this step"
+            + (f", holding the setpoint {kept / 1e5:g} bar" if self.setpoints.current is not None
+               else ""))
 
     def _on_joints(self, data: bytes) -> None:
         try:
@@ -323,8 +353,12 @@ class ReferenceGovernorNode(Node):
         if self._initial_pressure is None:
             if not math.isfinite(self._inputs.pressure):
                 return  # never start holding a faulty sensor value: wait for a finite one
-            self._initial_pressure = self._inputs.pressure
+            # held until a setpoint comes: the measured pressure, within the setpoint range
+            p = self.governor.params
+            self._initial_pressure = min(max(self._inputs.pressure, p.setpoint_min),
+                                         p.setpoint_max)
             self.governor.reset(self._initial_pressure)
+        self.setpoints.start(stamp)
         setpoint = self.setpoints.at(stamp)
         if setpoint is None:
             if self.lockstep and self.parameters.config.wait_for_setpoint:
@@ -405,6 +439,7 @@ class ReferenceGovernorNode(Node):
         self._iterations_max = 0
         self._compute_max = 0.0
         self._setpoint_at = -math.inf
+        self._restarts = 0
         self._pressure_at = -math.inf
         self._controller_state_at = -math.inf
         self.diagnostics = NodeDiagnostics(self, config.diagnostic_period)
@@ -433,10 +468,10 @@ class ReferenceGovernorNode(Node):
         for key in ("period_mean", "period_jitter_std", "period_max"):
             if key in window:
                 status.add(key, window[key])
-        if self._waiting_logged and self._last_output is None:
-            status.summary(Level.WARN, "waiting for the first setpoint")
-        elif self._last_output is None:
-            status.summary(Level.WARN, "waiting for pressure, actuator_state and "
+        if self._waiting_logged and self._done < 0:
+            status.summary(Level.OK, "waiting for the first setpoint")
+        elif self._done < 0:
+            status.summary(Level.OK, "waiting for pressure, actuator_state and "
                            "controller_state")
         else:
             status.summary(Level.OK, f"{window['rate']:.0f} steps/s")
@@ -446,7 +481,12 @@ class ReferenceGovernorNode(Node):
         status.add("pressure_age", age_s(now, self._pressure_at))
         status.add("controller_state_age", age_s(now, self._controller_state_at))
         status.add("setpoint_age", age_s(now, self._setpoint_at))
-        status.summary(Level.OK, "")
+        status.add("plant_restarts", self._restarts)
+        if self._restarts:
+            status.summary(Level.WARN, f"the plant restarted {self._restarts} time(s): "
+                           "resynchronised")
+        else:
+            status.summary(Level.OK, "")
 
     def _diagnose_governor(self, status: Status) -> None:
         status.add("mode", self.governor.mode)

@@ -1,0 +1,150 @@
+"""Restarts end in a known state: a restarted plant, a restarted governor (lockstep)."""
+
+from __future__ import annotations
+
+import numpy as np
+from node_logs import Log
+from rclpy.node import Node
+from sensor_msgs.msg import FluidPressure, JointState
+from test_node_lockstep import Probe
+
+from hydro_press_control import topics
+from hydro_press_control.controller import PressureController
+from hydro_press_control.nodes import messages
+from hydro_press_control.nodes.in_process import overrides, start_system
+from hydro_press_control.nodes.lockstep import SetpointSchedule, make_executor
+from hydro_press_control.nodes.press_plant import PressPlantNode
+from hydro_press_control.nodes.reference_governor import ReferenceGovernorNode
+from hydro_press_control.parameters import ControllerParameters, GovernorParameters
+from hydro_press_control.plant import Measurement
+from hydro_press_control.profiles import load_profile
+from hydro_press_control.simulation import simulate
+
+TS = 1e-3
+LATCHED_SETPOINTS = {"qos_overrides./pressure_setpoint.subscription.durability": "transient_local"}
+
+
+def test_setpoint_schedule_restart_keeps_what_waits_for_the_next_step() -> None:
+    s = SetpointSchedule(max_lead_ns=10**9)
+    s.add(5, 1.0, None)  # before any step: kept until the first one
+    assert s.at(0) is None
+    s.start(0)
+    assert s.at(5) == 1.0
+    s.add(900, 2.0, 800)  # ahead in the old timeline
+    s.add(0, 3.0, 800)  # unset stamp: at the next step
+    assert s.restart() == 1.0 and s.current is None
+    assert s.at(0) == 3.0  # the next-step one stays, the old timeline's is gone
+    assert s.at(10**6) == 3.0
+
+
+def test_a_restarted_plant_resynchronises_the_loop_to_the_offline_simulator(ros_context,
+                                                                             capfd) -> None:
+    """The plant stops at 0.3 s and is replaced by a new one, which starts again at t = 0.
+
+    Controller, governor and profile detect the jump back and start again as fresh nodes: the
+    run of the new plant equals ``simulate()`` step for step.
+    """
+    log = Log(capfd)
+    case = "mild"
+    duration = load_profile(case).duration
+    probe = Probe(ros_context)
+    system = start_system(ros_context, case=case, stop_time=0.3, extra=[probe])
+    try:
+        assert system.run_until_stopped(60.0)
+        system.executor.remove_node(system.plant)
+        system.plant.destroy_node()
+        for record in (probe.pressure, probe.reference, probe.command, probe.alpha):
+            record.clear()
+        system.plant = PressPlantNode(context=ros_context, parameter_overrides=overrides(
+            {"stop_time": duration}))
+        system.executor.add_node(system.plant)
+        assert system.run_until_stopped(120.0), "the loop did not resume after the restart"
+        last = topics.step_stamp_ns(int(round(duration / TS)), TS)
+        assert system.spin_until(lambda: last in probe.command, 10.0)
+        got = probe.series(TS, duration)
+    finally:
+        system.destroy()
+    offline = simulate(load_profile(case), mode="smooth")
+    for name in ("pressure", "reference", "u_alpha", "u_v"):
+        np.testing.assert_allclose(got[name], getattr(offline, name), rtol=1e-12, atol=1e-12,
+                                   err_msg=f"{name} after the plant restart")
+    assert log.has("(the plant restarted): resynchronised, the controller starts again")
+    assert log.has("[reference_governor]: pressure stamps went back from t = 0.300 s")
+    assert log.has("profile 'mild' starts again")
+
+
+def test_a_restarted_governor_takes_the_latched_setpoint(ros_context, capfd) -> None:
+    """The governor dies at 0.52 s (30 bar since 0.5 s, the pressure still near 10 bar).
+
+    The new one takes the profile's latched setpoints (its setpoint subscription is transient
+    local, as the launch plan makes it) instead of holding the pressure it finds.
+    """
+    case = "mild"
+    duration = load_profile(case).duration
+    probe = Probe(ros_context)
+    system = start_system(ros_context, case=case, stop_time=duration, extra=[probe])
+    try:
+        assert system.spin_until(lambda: topics.step_stamp_ns(520, TS) in probe.command, 60.0)
+        system.executor.remove_node(system.governor)
+        system.governor.destroy_node()
+        restart = max(probe.command)
+        system.governor = ReferenceGovernorNode(context=ros_context, parameter_overrides=overrides(
+            {"wait_for_setpoint": True, **LATCHED_SETPOINTS}))
+        system.executor.add_node(system.governor)
+        assert system.run_until_stopped(120.0), "the loop did not resume with the new governor"
+        last = topics.step_stamp_ns(int(round(duration / TS)), TS)
+        assert system.spin_until(lambda: last in probe.reference, 10.0)
+    finally:
+        system.destroy()
+    after = np.array([v for s, v in sorted(probe.reference.items()) if s > restart])
+    assert after.size > 1000
+    final = load_profile(case).values(np.array([duration]))[0]
+    assert probe.pressure[restart] < 0.5 * final  # what a forgetful governor would hold
+    assert abs(after[-1] - final) < 1e3  # the operator's setpoint
+    assert after.min() >= GovernorParameters.default().setpoint_min
+    assert abs(probe.pressure[last] - final) < 0.5e5
+
+
+class FakeLoop(Node):
+    """Publishes one step of a depressurised press (-1 bar gauge) and its controller state."""
+
+    def __init__(self, context) -> None:
+        super().__init__("fake_loop", context=context)
+        self.pressure = self.create_publisher(FluidPressure, topics.PRESSURE, 10)
+        self.state = self.create_publisher(JointState, topics.ACTUATOR_STATE, 10)
+        self.cstate = self.create_publisher(JointState, topics.CONTROLLER_STATE, 10)
+        self.references: list[float] = []
+        self.create_subscription(FluidPressure, topics.PRESSURE_REFERENCE,
+                                 lambda d: self.references.append(messages.decode_pressure(d)[1]),
+                                 10, raw=True)
+        self.create_timer(0.05, self._publish)
+        m = Measurement(-1e5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        controller = PressureController(ControllerParameters.default())
+        controller.reset(m)
+        self._m, self._cstate = m, controller.state.copy()
+
+    def _publish(self) -> None:
+        stamp = topics.step_stamp_ns(5000, TS)
+        self.cstate.publish(messages.encode_controller_state(stamp, self._cstate))
+        self.pressure.publish(messages.encode_pressure(stamp, self._m.pressure, 0.0))
+        self.state.publish(messages.encode_actuator_state(stamp, self._m))
+
+
+def test_a_governor_started_below_the_setpoint_range_holds_setpoint_min(ros_context) -> None:
+    loop = FakeLoop(ros_context)
+    governor = ReferenceGovernorNode(context=ros_context)
+    executor = make_executor(ros_context)
+    for node in (loop, governor):
+        executor.add_node(node)
+    try:
+        import time
+
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and not loop.references:
+            executor.spin_once(timeout_sec=0.02)
+    finally:
+        for node in (loop, governor):
+            executor.remove_node(node)
+            node.destroy_node()
+    assert loop.references, "the governor did not answer"
+    assert loop.references[0] >= GovernorParameters.default().setpoint_min  # not -1 bar
