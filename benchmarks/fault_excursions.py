@@ -9,8 +9,8 @@ Scenarios (the nodes in one process, real DDS topics, the ``mild`` profile 10 ->
 - ``plant-restart``: lockstep, the plant replaced by a new one at t = 0.3 s; the run of the new
   plant against ``simulate()``.
 - ``governor-restart``: lockstep, the governor replaced at t = 0.52 s (setpoint 30 bar since
-  0.5 s); with the transient-local setpoint subscription of the launch plan, and with the
-  default volatile one (``wait_for_setpoint`` false: it holds what it finds).
+  0.5 s), the setpoints from the profile (transient local: the new governor gets them) and
+  from an operator's one-shot volatile setpoint (``ros2 topic pub``: nothing to get back).
 - ``two-presses``: ``/press1`` (mild) and ``/press2`` (violent) at once in one domain, each
   against ``simulate()``.
 - ``realtime-overload``: realtime at 1 kHz, idle and with ``--burners`` CPU-burning processes:
@@ -50,7 +50,6 @@ from hydro_press_control.profiles import load_profile  # noqa: E402
 from hydro_press_control.simulation import simulate  # noqa: E402
 
 TS = 1e-3
-LATCHED = {"qos_overrides./pressure_setpoint.subscription.durability": "transient_local"}
 
 
 class Recorder(Node):
@@ -111,20 +110,37 @@ def plant_restart() -> None:
           f"{(got.max() - 3e6) / 1e5:.4f} bar (fresh run {fresh:.4f})")
 
 
-def governor_restart(latched: bool) -> None:
+class Operator(Node):
+    """Publishes one setpoint, as ``ros2 topic pub --once`` does (volatile, stamp 0)."""
+
+    def __init__(self, context: Context) -> None:
+        super().__init__("operator", context=context)
+        self.publisher = self.create_publisher(FluidPressure, topics.PRESSURE_SETPOINT, 10)
+
+    def send(self, value: float) -> None:
+        self.publisher.publish(messages.encode_pressure(0, value))
+
+
+def governor_restart(source: str) -> None:
+    """The governor replaced at 0.52 s; setpoints from the profile or from an operator."""
     context = new_context()
     duration = load_profile("mild").duration
     rec = Recorder(context)
-    system = start_system(context, case="mild", stop_time=duration, extra=[rec])
+    operator = Operator(context)
+    profile = source == "profile"
+    system = start_system(context, case="mild" if profile else None, stop_time=duration,
+                          extra=[rec, operator])
     try:
+        if not profile:  # 30 bar from t = 0.5 s, like the profile
+            assert system.spin_until(lambda: topics.step_stamp_ns(499, TS) in rec.reference,
+                                     60.0)
+            operator.send(3e6)
         assert system.spin_until(lambda: topics.step_stamp_ns(520, TS) in rec.reference, 60.0)
         system.executor.remove_node(system.governor)
         system.governor.destroy_node()
         restart = max(rec.pressure)
-        params = {"wait_for_setpoint": True, **LATCHED} if latched else {
-            "wait_for_setpoint": False}
-        system.governor = ReferenceGovernorNode(context=context,
-                                                parameter_overrides=overrides(params))
+        system.governor = ReferenceGovernorNode(context=context, parameter_overrides=overrides(
+            {"wait_for_setpoint": profile}))
         system.executor.add_node(system.governor)
         assert system.run_until_stopped(120.0), "no resume"
         n = int(round(duration / TS)) + 1
@@ -136,7 +152,8 @@ def governor_restart(latched: bool) -> None:
     offline = simulate(load_profile("mild"), mode="smooth")
     k0 = int(round(restart * 1e-9 / TS))
     after = got[k0:]
-    how = "transient-local setpoints" if latched else "volatile, default"
+    how = ("profile, latched setpoints" if profile else
+           "operator's volatile one-shot setpoint, as ros2 topic pub")
     deviation = np.max(np.abs(after - offline.pressure[k0:])) / 1e5
     print(f"governor-restart ({how}): pressure at the restart {got[k0] / 1e5:.2f} bar, final "
           f"{after[-1] / 1e5:.3f} bar (setpoint 30), overshoot above 30 bar "
@@ -210,8 +227,8 @@ def main() -> None:
     if "plant-restart" in wanted:
         plant_restart()
     if "governor-restart" in wanted:
-        governor_restart(latched=True)
-        governor_restart(latched=False)
+        governor_restart("profile")
+        governor_restart("operator")
     if "two-presses" in wanted:
         two_presses()
     if "realtime-overload" in wanted:

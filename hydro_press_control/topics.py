@@ -26,6 +26,8 @@ FLOW_COMMAND = "flow_command"
 CONTROLLER_STATE = "controller_state"
 GOVERNOR_STATUS = "governor_status"
 PLANT_STATUS = "plant_status"
+#: Every node of the package remaps it to the relative ``clock`` (``nodes.lockstep.CLOCK_REMAP``):
+#: ``/clock`` in the root namespace, ``/press1/clock`` under ``/press1``.
 CLOCK_TOPIC = "/clock"
 #: Every node publishes its effective parameters as ROS-format YAML on ``~/effective_parameters``
 #: (std_msgs/String, transient local, depth 1) so that a recording keeps them.

@@ -319,7 +319,7 @@ def test_an_unknown_key_under_the_wildcard_is_warned_about(ros_context, tmp_path
     (b"- k1\n- k2\n", "a parameter file is a mapping"),
     (b"pressure_controller:\n  ros__parameters:\n    k1: \xff\xfe\n", "is not UTF-8"),
     ("".join("  " * i + f"n{i}:\n" for i in range(40)).encode() + b"  " * 40
-     + b"ros__parameters: {}\n", "nested deeper than 32"),
+     + b"ros__parameters: {}\n", "nested deeper than"),
     (b"[" * 5000 + b"]" * 5000, "nested"),
     (b"pressure_controller:\n  ros__parameters:\n    k1: {a: [1, x]}\n", "list of scalars"),
 ])

@@ -12,7 +12,7 @@ from hydro_press_control import topics
 from hydro_press_control.controller import PressureController
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.in_process import overrides, start_system
-from hydro_press_control.nodes.lockstep import SetpointSchedule, make_executor
+from hydro_press_control.nodes.lockstep import DuplicateFilter, SetpointSchedule, make_executor
 from hydro_press_control.nodes.press_plant import PressPlantNode
 from hydro_press_control.nodes.reference_governor import ReferenceGovernorNode
 from hydro_press_control.parameters import ControllerParameters, GovernorParameters
@@ -21,7 +21,16 @@ from hydro_press_control.profiles import load_profile
 from hydro_press_control.simulation import simulate
 
 TS = 1e-3
-LATCHED_SETPOINTS = {"qos_overrides./pressure_setpoint.subscription.durability": "transient_local"}
+
+
+def test_duplicate_filter_drops_the_second_copy_in_either_order() -> None:
+    f = DuplicateFilter(capacity=8)
+    assert f.accept((5, 1.0), "volatile") and not f.accept((5, 1.0), "latched")
+    assert f.accept((6, 2.0), "latched") and not f.accept((6, 2.0), "volatile")
+    assert f.accept((7, 3.0), "latched")  # latched history: the volatile one never comes
+    # published again (a restarted profile): taken once more, its copy dropped
+    assert f.accept((5, 1.0), "latched") and not f.accept((5, 1.0), "volatile")
+    assert all(f.accept((0, 9.0), "volatile") for _ in range(3))  # one source only: all new
 
 
 def test_setpoint_schedule_restart_keeps_what_waits_for_the_next_step() -> None:
@@ -76,8 +85,9 @@ def test_a_restarted_plant_resynchronises_the_loop_to_the_offline_simulator(ros_
 def test_a_restarted_governor_takes_the_latched_setpoint(ros_context, capfd) -> None:
     """The governor dies at 0.52 s (30 bar since 0.5 s, the pressure still near 10 bar).
 
-    The new one takes the profile's latched setpoints (its setpoint subscription is transient
-    local, as the launch plan makes it) instead of holding the pressure it finds.
+    The new one takes the profile's latched setpoints (its second, transient-local setpoint
+    subscription) instead of holding the pressure it finds, and waits for them: with
+    ``wait_for_setpoint`` a governor that got nothing would stall the loop.
     """
     case = "mild"
     duration = load_profile(case).duration
@@ -89,7 +99,7 @@ def test_a_restarted_governor_takes_the_latched_setpoint(ros_context, capfd) -> 
         system.governor.destroy_node()
         restart = max(probe.command)
         system.governor = ReferenceGovernorNode(context=ros_context, parameter_overrides=overrides(
-            {"wait_for_setpoint": True, **LATCHED_SETPOINTS}))
+            {"wait_for_setpoint": True}))
         system.executor.add_node(system.governor)
         assert system.run_until_stopped(120.0), "the loop did not resume with the new governor"
         last = topics.step_stamp_ns(int(round(duration / TS)), TS)

@@ -210,9 +210,6 @@ def test_launch_plan_namespace_use_sim_time_and_params_file(tmp_path) -> None:
     assert extra not in plan["reference_governor"].params_files
     assert plan["pressure_profile"].parameters["use_sim_time"] is True
     assert "use_sim_time" not in plan["press_plant"].parameters
-    governor = plan["reference_governor"].parameters
-    assert governor["qos_overrides./press1/pressure_setpoint.subscription.durability"] == \
-        "transient_local"
 
 
 def test_launch_plan_refuses_a_params_file_for_no_node(tmp_path) -> None:

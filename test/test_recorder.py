@@ -71,7 +71,7 @@ def test_default_topics_resolve_in_the_namespace(ros_context: Context, tmp_path:
     finally:
         node.destroy_node()
     assert "/press1/pressure" in subscribed and "/press1/actuator_command" in subscribed
-    assert "/clock" in subscribed
+    assert "/press1/clock" in subscribed  # the press's own clock (nodes remap /clock)
     assert "/press1/pressure_controller/effective_parameters" in subscribed
     assert "/press1/press_plant/effective_parameters" in subscribed
     assert len(subscribed) == len(topics.CONTRACT_TOPICS) + 4

@@ -11,7 +11,6 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from hydro_press_control import topics
 from hydro_press_control.parameter_files import check_structure, sections_for
 from hydro_press_control.parameters import (
     GOVERNOR_MODES,
@@ -83,10 +82,6 @@ def normalise_namespace(namespace: str) -> str:
     return "/" + "/".join(tokens) if tokens else ""
 
 
-def _topic(namespace: str, name: str) -> str:
-    return f"{namespace}/{name}"
-
-
 def _yaml_scalar(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
@@ -107,7 +102,6 @@ def press_nodes(
     namespace: str = "",
     use_sim_time: str = "auto",
     params_file: Path | None = None,
-    latched_setpoints: bool = True,
 ) -> list[NodeLaunch]:
     """The nodes of one run, in start order (the plant, the time source, last).
 
@@ -138,10 +132,6 @@ def press_nodes(
     params_file : Path, optional
         A further ROS parameters file (e.g. ``config/paper.yaml``) given, after the package's
         file, to each node it has a section for (matched as rcl matches them).
-    latched_setpoints : bool
-        The governor's setpoint subscription is transient local, so that a restarted governor
-        gets the profile's setpoints (``ros2 topic pub`` then needs
-        ``--qos-durability transient_local``).
 
     Raises
     ------
@@ -187,9 +177,6 @@ def press_nodes(
             "wait_for_subscribers": wait_for_subscribers + recording,
         }),
     ]
-    if latched_setpoints:
-        key = f"qos_overrides.{_topic(namespace, topics.PRESSURE_SETPOINT)}.subscription.durability"
-        nodes[1 + recording].parameters[key] = "transient_local"
     if use_sim_time != "auto":
         for node in nodes:
             if node.executable != "press_plant":
@@ -212,7 +199,10 @@ def _with_params_file(nodes: list[NodeLaunch], path: Path) -> list[NodeLaunch]:
         out.append(node)
     if all(n.extra_params_files == o.extra_params_files for n, o in zip(out, nodes, strict=True)):
         found = ", ".join(s.key for s in sections)
+        hint = ("; rcl reads 'name:' as '/name', in the root namespace only: key the sections "
+                "'/**/name' to reach the nodes in any namespace") if any(
+                    n.namespace for n in nodes) else ""
         raise ParameterError(f"params_file {path} has no section for any node of the run "
                              f"({', '.join(n.fully_qualified_name for n in nodes)}; found: "
-                             f"{found})")
+                             f"{found}){hint}")
     return out

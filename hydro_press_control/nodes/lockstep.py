@@ -72,11 +72,12 @@ SETPOINT_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
-#: The profile's setpoint publisher: the same, transient local, so that a governor restarted
-#: with a transient-local subscription (``qos_overrides./pressure_setpoint.subscription.
-#: durability: transient_local``, as the launch plan sets when a profile runs) gets the
-#: setpoints already published instead of forgetting them.  Volatile subscribers (the
-#: default, ``ros2 topic echo``, the recorder) match it too.
+#: The profile's setpoint publisher and the governor's second, *latched* setpoint subscription:
+#: the same, transient local, so that a governor started (or restarted) in the middle of a run
+#: gets the setpoints already published instead of forgetting them.  Volatile subscribers
+#: (``ros2 topic echo``, the recorder, the governor's main subscription) match the publisher too;
+#: the governor's main subscription stays volatile so that ``ros2 topic pub`` (volatile) still
+#: reaches it, and :class:`DuplicateFilter` drops the second copy of what both deliver.
 SETPOINT_PUB_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1000,
@@ -294,6 +295,32 @@ class SetpointSchedule:
         while self._pending and self._pending[0][0] <= stamp_ns:
             self.current = self._pending.pop(0)[2]
         return self.current
+
+
+class DuplicateFilter:
+    """Drops the second copy of a message that two subscriptions of one topic both deliver.
+
+    A message is identified by ``key`` (its stamp and value) and counted per ``source`` (the
+    subscription it came through): it is new when its source has now seen it more often than
+    any other source, so that a copy arriving through the second subscription (in either
+    order) is dropped, while a value that really is published again (a restarted profile
+    sends its first samples again) is taken, and a message only one subscription can deliver
+    (a latched history, a volatile publisher) is always new.  The last ``capacity`` keys are
+    kept.
+    """
+
+    def __init__(self, capacity: int = 4096) -> None:
+        self.capacity = capacity
+        self._counts: dict[object, dict[str, int]] = {}
+
+    def accept(self, key: object, source: str) -> bool:
+        """Count ``key`` from ``source``; True if it is not a copy of one already taken."""
+        counts = self._counts.pop(key, None) or {}
+        counts[source] = counts.get(source, 0) + 1
+        self._counts[key] = counts  # most recent last
+        if len(self._counts) > self.capacity:
+            del self._counts[next(iter(self._counts))]
+        return counts[source] > max((n for k, n in counts.items() if k != source), default=0)
 
 
 class Throttle:

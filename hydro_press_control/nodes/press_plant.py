@@ -30,6 +30,10 @@ Timing (parameter ``mode``):
   safe command u_alpha = 0, u_v = 0 (valve centred, zero pump flow; as ros2_control's
   ``cmd_timeout``), warns once and says when commands resume.
 
+``/clock`` is the namespace's ``clock`` (every node remaps it, so presses in different
+namespaces keep their own time).  ``/diagnostics``: loop rate and period jitter, late and
+missed commands against ``late_*_fraction`` / ``missed_*_fraction``, the command watchdog.
+
 Parameters: the plant set ``PLANT_SPECS`` (``config/plant.yaml``, section ``press_plant``) and
 ``mode``, ``republish_period``, ``wait_for_subscribers``, ``clock_period``, ``stop_time``,
 ``status_period``, ``command_timeout``.

@@ -48,6 +48,7 @@ from typing import Any
 
 import numpy as np
 from rcl_interfaces.msg import ParameterEvent
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import qos_profile_parameter_events
@@ -68,11 +69,13 @@ from hydro_press_control.nodes.diagnostics import (
 from hydro_press_control.nodes.lockstep import (
     DRIVER_QOS_OVERRIDES,
     LOCKSTEP,
+    SETPOINT_PUB_QOS,
     SETPOINT_QOS,
     SETPOINT_QOS_OVERRIDES,
     STATE_PUB_QOS,
     STATE_QOS,
     TIMING_MODE_SPEC,
+    DuplicateFilter,
     MeasurementInputs,
     SetpointSchedule,
     Throttle,
@@ -214,6 +217,13 @@ class ReferenceGovernorNode(Node):
         self.create_subscription(FluidPressure, topics.PRESSURE_SETPOINT, self._on_setpoint,
                                  own(SETPOINT_QOS), raw=True,
                                  qos_overriding_options=SETPOINT_QOS_OVERRIDES)
+        # the same topic latched: the setpoints a transient-local publisher (the profile) sent
+        # before this node started; volatile publishers do not match it (and are not warned of)
+        self._duplicates = DuplicateFilter()
+        self.create_subscription(
+            FluidPressure, topics.PRESSURE_SETPOINT,
+            lambda data: self._on_setpoint(data, "latched"), SETPOINT_PUB_QOS, raw=True,
+            event_callbacks=SubscriptionEventCallbacks(incompatible_qos=lambda _event: None))
         self.create_subscription(FluidPressure, topics.PRESSURE, self._on_pressure,
                                  own(STATE_QOS), raw=True, **qos)
         self.create_subscription(JointState, topics.ACTUATOR_STATE, self._on_joints,
@@ -259,9 +269,11 @@ class ReferenceGovernorNode(Node):
 
     # ---------------------------------------------------------------- ROS wiring
 
-    def _on_setpoint(self, data: bytes) -> None:
-        self._setpoint_at = time.monotonic()
+    def _on_setpoint(self, data: bytes, source: str = "volatile") -> None:
         stamp, value = messages.decode_pressure(data)
+        if not self._duplicates.accept((stamp, value), source):
+            return  # the copy the other setpoint subscription delivered too
+        self._setpoint_at = time.monotonic()
         if not messages.is_finite(value):
             self._refuse_setpoint(value)
             return
