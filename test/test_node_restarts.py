@@ -158,3 +158,28 @@ def test_a_governor_started_below_the_setpoint_range_holds_setpoint_min(ros_cont
             node.destroy_node()
     assert loop.references, "the governor did not answer"
     assert loop.references[0] >= GovernorParameters.default().setpoint_min  # not -1 bar
+
+
+def test_a_restarted_controller_resumes_from_rest(ros_context) -> None:
+    """The controller dies at 0.8 s; a new one starts from rest at the step the plant waits in."""
+    from hydro_press_control.nodes.pressure_controller import PressureControllerNode
+
+    case = "mild"
+    duration = load_profile(case).duration
+    probe = Probe(ros_context)
+    system = start_system(ros_context, case=case, stop_time=duration, extra=[probe])
+    try:
+        assert system.spin_until(lambda: topics.step_stamp_ns(800, TS) in probe.command, 60.0)
+        system.executor.remove_node(system.controller)
+        system.controller.destroy_node()
+        system.controller = PressureControllerNode(context=ros_context)
+        system.executor.add_node(system.controller)
+        assert system.run_until_stopped(120.0), "the loop did not resume with the new controller"
+        last = topics.step_stamp_ns(int(round(duration / TS)), TS)
+        assert system.spin_until(lambda: last in probe.command, 10.0)
+        got = probe.series(TS, duration)  # every step has its pressure, reference, command
+    finally:
+        system.destroy()
+    final = load_profile(case).values(np.array([duration]))[0]
+    assert abs(got["pressure"][-1] - final) < 0.5e5
+    assert np.all(np.isfinite(got["u_alpha"])) and np.all(np.isfinite(got["u_v"]))
