@@ -196,3 +196,20 @@ def test_realtime_late_commands_raise_warn_and_log_it(ros_context, capfd) -> Non
         for node in (plant, late, listener):
             executor.remove_node(node)
             node.destroy_node()
+
+
+def test_recorder_reports_messages_and_drops(ros_context, tmp_path) -> None:
+    from rclpy.parameter import Parameter
+
+    from hydro_press_control.nodes.bag_recorder import BagRecorder
+
+    node = BagRecorder(context=ros_context, parameter_overrides=[
+        Parameter("output", value=str(tmp_path / "bag")), Parameter("diagnostic_period",
+                                                                      value=0.0)])
+    try:
+        (status,) = node.diagnostics.update()
+    finally:
+        node.destroy_node()
+    assert status.name == "bag_recorder: recorder" and status.level == Level.OK
+    assert {"bag", "messages", "topics", "awaiting_type", "dropped"} <= set(status.values)
+    assert status.values["dropped"] == "0"
