@@ -213,3 +213,44 @@ def test_recorder_reports_messages_and_drops(ros_context, tmp_path) -> None:
     assert status.name == "bag_recorder: recorder" and status.level == Level.OK
     assert {"bag", "messages", "topics", "awaiting_type", "dropped"} <= set(status.values)
     assert status.values["dropped"] == "0"
+
+
+class StoppingController(Node):
+    """Answers the first ``steps`` lockstep steps in time, then nothing (a hung controller)."""
+
+    def __init__(self, context, steps: int) -> None:
+        super().__init__("stopping_controller", context=context)
+        self._pub = self.create_publisher(JointState, topics.ACTUATOR_COMMAND, 10)
+        self._left = steps
+        self.create_subscription(FluidPressure, topics.PRESSURE, self._on_pressure, 10, raw=True)
+
+    def _on_pressure(self, data: bytes) -> None:
+        stamp, _value = messages.decode_pressure(data)
+        if self._left > 0:
+            self._left -= 1
+            self._pub.publish(messages.encode_command(stamp, 0.0, 0.0))
+
+
+def test_a_lockstep_loop_that_stands_still_is_a_warn(ros_context) -> None:
+    plant = PressPlantNode(context=ros_context, parameter_overrides=overrides(
+        {"diagnostic_period": 0.2}))
+    controller = StoppingController(ros_context, steps=5)
+    listener = DiagnosticsListener(ros_context)
+    executor = make_executor(ros_context)
+    for node in (plant, controller, listener):
+        executor.add_node(node)
+    name = "press_plant: loop"
+    try:
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and not (
+                name in listener.latest and listener.latest[name].level[0] == Level.WARN):
+            executor.spin_once(timeout_sec=0.01)
+        status = listener.latest[name]
+        assert status.level[0] == Level.WARN, status
+        assert "waiting for actuator_command of t = 0.005 s" in status.message
+        assert float(listener.keys(name)["waiting_for"]) >= 3.0
+        assert Level.OK in listener.history[name]  # before: running, then waiting briefly
+    finally:
+        for node in (plant, controller, listener):
+            executor.remove_node(node)
+            node.destroy_node()

@@ -143,6 +143,9 @@ NODE_DEFAULTS: dict[str, Any] = {
     "missed_warn_fraction": 0.05,
     "missed_error_fraction": 0.25,
 }
+#: Lockstep: ``/diagnostics`` WARN once the loop has stood still this long [s] after its start
+#: (a dead or hanging controller or governor; a busy machine stalls it for a second at times).
+STALL_WARN_S = 3.0
 READ_ONLY = ("mode", "republish_period", "wait_for_subscribers", "clock_period",
              "status_period", "step_period", "initial_pressure", "noise_seed")
 
@@ -473,6 +476,7 @@ class PressPlantNode(Node):
         self._late = FractionMonitor(config.late_warn_fraction, config.late_error_fraction)
         self._missed = FractionMonitor(config.missed_warn_fraction, config.missed_error_fraction)
         self._steps_seen = 0
+        self._advanced_at = time.monotonic()
         self.diagnostics = NodeDiagnostics(self, config.diagnostic_period)
         self.diagnostics.add("loop", self._diagnose_loop)
         self.diagnostics.add("commands", self._diagnose_commands)
@@ -488,15 +492,20 @@ class PressPlantNode(Node):
         for key in ("period_mean", "period_jitter_std", "period_max"):
             if key in window:
                 status.add(key, window[key])
-        advanced = self.plant.step_index != self._steps_seen
-        self._steps_seen = self.plant.step_index
+        now = time.monotonic()
+        if self.plant.step_index != self._steps_seen:
+            self._steps_seen, self._advanced_at = self.plant.step_index, now
+        waiting = now - self._advanced_at
+        status.add("waiting_for", waiting)
         if self.stopped:
             status.summary(Level.OK, f"stop_time reached at t = {self.plant.time:.3f} s")
-        elif self.mode == LOCKSTEP and not advanced:
+        elif self.mode == LOCKSTEP and waiting >= min(self.diagnostics.window_s, 1.0):
             what = ("waiting for subscribers on pressure" if self._first else
-                    f"waiting for actuator_command of t = {self.plant.time:.3f} s")
-            # waiting at start-up is normal; a loop that ran and stands still is not
-            status.summary(Level.WARN if self.plant.step_index else Level.OK, f"lockstep: {what}")
+                    f"waiting for actuator_command of t = {self.plant.time:.3f} s for "
+                    f"{waiting:.1f} s")
+            # waiting at start-up or for a moment is normal; a loop that stands still is not
+            level = Level.WARN if self.plant.step_index and waiting >= STALL_WARN_S else Level.OK
+            status.summary(level, f"lockstep: {what}")
         else:
             status.summary(Level.OK, f"{window['rate']:.0f} steps/s")
 
