@@ -90,3 +90,33 @@ def test_time_checks_name_backward_stamps_and_stamps_outside_the_run() -> None:
     assert any(w.startswith("/press1/actuator_command: 1 message(s) stamped outside")
                for w in warnings)
     assert not any("pressure_setpoint" in w for w in warnings)
+
+
+def test_analysis_warns_about_a_plant_restarted_while_recording(tmp_path) -> None:
+    """A bag holding two runs (the plant restarted at 0.3 s): the analysis says so."""
+    from hydro_press_control.bag.run_reader import read_run
+    from hydro_press_control.bag.writer import BagWriter
+    from hydro_press_control.nodes import messages
+
+    bag = BagWriter(tmp_path / "bag", "mcap")
+    for topic, msgtype in (("/pressure", topics.FLUID_PRESSURE),
+                           ("/pressure_setpoint", topics.FLUID_PRESSURE),
+                           ("/pressure_reference", topics.FLUID_PRESSURE),
+                           ("/actuator_command", topics.JOINT_STATE)):
+        bag.add_topic(topic, msgtype)
+    bag_time = 1
+    for run_steps in (300, 200):  # the second run starts again at t = 0
+        for k in range(run_steps):
+            stamp = topics.step_stamp_ns(k, TS)
+            bag.write("/pressure", messages.encode_pressure(stamp, 1e6 + k, 0.0), bag_time)
+            bag.write("/pressure_setpoint", messages.encode_pressure(stamp, 3e6), bag_time)
+            bag.write("/pressure_reference", messages.encode_pressure(stamp, 2e6), bag_time)
+            bag.write("/actuator_command", messages.encode_command(stamp, 0.0, 0.0), bag_time)
+            bag_time += 1000
+    bag.close()
+    run = read_run(tmp_path / "bag")
+    assert run.metadata["backward_stamps"] == {
+        "/pressure": 1, "/pressure_setpoint": 1, "/pressure_reference": 1,
+        "/actuator_command": 1}
+    assert any(w.startswith("/pressure: header stamps run backwards 1 time(s)")
+               for w in run.metadata["warnings"])
