@@ -22,6 +22,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
   <!-- rosbags is on PyPI only; rosdistro has no key for it: rosdep.yaml in this repository
        defines python3-rosbags-pip (see README, "Installing as a ROS package"). -->
   <exec_depend>python3-rosbags-pip</exec_depend>

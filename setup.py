@@ -38,7 +38,7 @@ setup(
     ],
     # rclpy and the message packages are not listed here: a ROS installation provides them, and
     # on a machine without ROS the `ros` extra brings the PyPI wheels.
-    install_requires=["numpy", "pyyaml", "numba", "rosbags", "matplotlib"],
+    install_requires=["numpy", "pyyaml", "numba", "rosbags", "matplotlib", "scipy"],
     # ruff is pinned to a minor release: a new release's rules must not fail an unchanged tree.
     extras_require={"ros": ROS_WHEELS, "test": ["pytest", "ruff~=0.17.7"]},
     zip_safe=False,
