@@ -52,6 +52,7 @@ setup(
             "hydro-press-sim = hydro_press_control.cli.sim:main",
             "hydro-press-demo = hydro_press_control.cli.demo:main",
             "hydro-press-analyze = hydro_press_control.cli.analyze:main",
+            "hydro-press-bound = hydro_press_control.cli.bound:main",
         ],
     },
 )

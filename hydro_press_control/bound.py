@@ -71,8 +71,9 @@ _STATE_SCALE = np.array([1.0 / PA_PER_BAR, 1e3, 1e3, 1.0, 1e-2])
 _INPUT_SCALE = np.array([1e3, 1.0])
 
 
-#: HiGHS solvers tried in turn until one decides (the automatic choice, then interior point).
-_METHODS = ("highs", "highs-ipm", "highs-ds")
+#: HiGHS solvers tried in turn until one decides: interior point (with crossover; on these LPs
+#: it needs 10-20 iterations where the simplex needs thousands), then the dual simplex.
+_METHODS = ("highs-ipm", "highs-ds")
 
 
 class BoundError(ValueError):
@@ -169,8 +170,11 @@ class BoundOptions:
     slp_iterations : int
         Most LP solutions along which the orifice gain is evaluated (6).
     slp_tolerance_pa : float
-        The refinement stops when the nonlinear nominal trajectory is within this [Pa] of the
-        LP's linear one (and the settling step did not change) (0.05 bar).
+        See ``slp_tolerance_fraction``.
+    slp_tolerance_fraction : float
+        The refinement stops when the nonlinear nominal trajectory is within the larger of
+        ``slp_tolerance_pa`` (0.05 bar) and this fraction of the step (0.1 %) of the LP's
+        linear one, or when an iteration no longer shrinks that gap by 30 %.
     metrics : MetricsOptions
         Band (``settling_band``) and the rest of the metric definitions.
     """
@@ -179,6 +183,7 @@ class BoundOptions:
     max_settle_s: float = 2.0
     slp_iterations: int = 6
     slp_tolerance_pa: float = 5e3
+    slp_tolerance_fraction: float = 1e-3
     metrics: MetricsOptions = DEFAULT_OPTIONS
 
 
@@ -194,12 +199,15 @@ def orifice_gain(model: NominalModel, pressure: np.ndarray, spool: np.ndarray,
 
     ``Q_v = k_q k_x x_v sqrt(Ps - x)`` for ``x_v > 0`` (to supply) and
     ``k_q k_x x_v sqrt(x - Pt)`` for ``x_v < 0`` (to tank), so ``Q_v = g(x, sign x_v) x_v``
-    exactly.  At ``x_v = 0`` the side is the one the transition needs (supply when ``rising``).
+    exactly.  With the spool (nearly) closed, within 0.1 % of its range, the side is the one the
+    transition needs (supply when ``rising``).
     The drop is taken at least ``pressure_margin`` (the guard of (22)).
     """
     x = np.asarray(pressure, dtype=np.float64)
     v = np.asarray(spool, dtype=np.float64)
-    supply_side = (v > 0) | ((v == 0) & rising)
+    # a spool within 0.1 % of its range counts as closed: the transition's side
+    closed = np.abs(v) <= 1e-3 * max(model.limits.u_v_max, -model.limits.u_v_min)
+    supply_side = np.where(closed, rising, v > 0)
     drop = np.where(supply_side, model.supply_pressure - x, x - model.tank_pressure)
     return model.valve_gain * np.sqrt(np.maximum(drop, model.pressure_margin))
 
@@ -306,7 +314,7 @@ class LpSolution:
 def solve_lp(model: NominalModel, dynamics: tuple[np.ndarray, np.ndarray], gain: np.ndarray,
              z0: np.ndarray, u_prev: np.ndarray, target: float, band: float | None,
              settle_step: int, horizon: int, *, rest_at_end: bool = True,
-             l1: bool = True) -> LpSolution | None:
+             l1: bool = True, time_limit_s: float = 5.0) -> LpSolution | None:
     """Minimise the L1 tracking error over ``horizon`` steps; None if infeasible.
 
     Constraints: the dynamics ``z(k+1) = A_k z(k) + B_k u(k)`` (``dynamics = (A, B)`` of
@@ -438,16 +446,16 @@ def solve_lp(model: NominalModel, dynamics: tuple[np.ndarray, np.ndarray], gain:
     result = None
     for method in _METHODS:
         result = linprog(objective, A_ub=a_ub, b_ub=b_ub_all, A_eq=a_eq, b_eq=b_eq_all,
-                         bounds=bounds, method=method)
+                         bounds=bounds, method=method, options={"time_limit": time_limit_s})
         if result.status in (0, 2):
             break
     assert result is not None
     if result.status == 2:  # infeasible
         return None
     if result.status != 0:
-        # HiGHS ends undecided (status 4) at times on a nearly infeasible LP: count it as
-        # infeasible, which can only make the bound slower, by at most one step of the search
-        if result.status == 4:
+        # HiGHS ends undecided at times on a nearly infeasible LP (status 4, or out of time,
+        # status 1): count it as infeasible, which can only make the bound slower
+        if result.status in (1, 4):
             return None
         raise BoundError(f"HiGHS could not solve the bound's LP: {result.message}")
     x = result.x
@@ -556,23 +564,32 @@ def plan_transition(model: NominalModel, z0: np.ndarray, u_prev: np.ndarray,
     length = min(window, int(round(options.max_settle_s / model.ts)) + tail)
     max_settle = length - tail
     solves = 0
-    lin_x = np.full(length + 1, float(z0[ZX]))
-    lin_v = np.full(length + 1, float(z0[ZV]))
 
 
     settle: int | None = None
     solution: LpSolution | None = None
-    # first guess of the settling step: the valve's full flow alone, plus its lag
+    # first guess: the valve's full flow alone (its gain halfway), plus its lag; the first
+    # orifice gains along a straight line to the target at that flow
     lim = model.limits
-    full_flow = float(orifice_gain(model, np.array([z0[ZX]]), np.array([1.0 if rising else -1.0]),
-                                   rising)[0]) * max(lim.u_v_max, -lim.u_v_min)
-    guess = int((abs(target - z0[ZX]) / (h_eff * full_flow) + 2.0 / model.omega_v) / model.ts)
+    v_full = lim.u_v_max if rising else lim.u_v_min
+    halfway = np.array([0.5 * (z0[ZX] + target)])
+    full_flow = abs(float(orifice_gain(model, halfway, np.array([v_full]), rising)[0]) * v_full)
+    ramp_steps = max(1, int(abs(target - z0[ZX]) / (h_eff * full_flow) / model.ts))
+    guess = ramp_steps + int(2.0 / model.omega_v / model.ts)
+    fraction = np.minimum(np.arange(length + 1) / ramp_steps, 1.0)
+    lin_x = z0[ZX] + fraction * (target - z0[ZX])
+    lin_v = np.where(fraction < 1.0, v_full, 0.0)
+    tolerance = max(options.slp_tolerance_pa, options.slp_tolerance_fraction * abs(target - initial))
+    last_gap = np.inf
     iterations = 0
     nominal = None
     while iterations < options.slp_iterations:
         iterations += 1
         gain = orifice_gain(model, lin_x, lin_v, rising)
-        dynamics = discretise(model, h_eff, gain[:-1])
+        # each step's gain at its midpoint, the end's (for Q_in = 0 at rest) at the node
+        step_gain = orifice_gain(model, 0.5 * (lin_x[:-1] + lin_x[1:]),
+                                 0.5 * (lin_v[:-1] + lin_v[1:]), rising)
+        dynamics = discretise(model, h_eff, step_gain)
         found: dict[int, LpSolution | None] = {}
 
         def feasible(n: int, dynamics: tuple[np.ndarray, np.ndarray] = dynamics,
@@ -587,7 +604,7 @@ def plan_transition(model: NominalModel, z0: np.ndarray, u_prev: np.ndarray,
             found[n] = sol
             return sol is not None
 
-        previous = settle
+
         settle = (_smallest_feasible(feasible, settle or guess, 1, max_settle)
                   if max_settle >= 1 else None)
         if settle is None:
@@ -605,8 +622,9 @@ def plan_transition(model: NominalModel, z0: np.ndarray, u_prev: np.ndarray,
         horizon = len(solution.u)
         nominal = simulate_nominal(model, h_eff, z0, solution.u[:, 0], solution.u[:, 1])
         gap = float(np.max(np.abs(nominal[:, ZX] - solution.z[:, ZX])))
-        if previous == settle and gap <= options.slp_tolerance_pa:
-            break
+        if gap <= tolerance or gap > 0.7 * last_gap:
+            break  # the nominal model does what the LP planned, or as near as it gets
+        last_gap = gap
         lin_x = np.concatenate([nominal[:, ZX], np.full(length - horizon, nominal[-1, ZX])])
         lin_v = np.concatenate([nominal[:, ZV], np.full(length - horizon, nominal[-1, ZV])])
     assert solution is not None and nominal is not None

@@ -244,3 +244,31 @@ def write_figures(
         save_figure(makers[key](runs), directory / f"{prefix}{name}")
         for key, name in FIGURE_FILES.items()
     ]
+
+
+def bound_figure(replay: RunSeries, nominal_pressure: np.ndarray | None = None,
+                 title: str | None = None) -> Figure:
+    """The physical bound: pressure (replay, setpoint, nominal model) and both commands.
+
+    ``nominal_pressure`` [Pa] is the nonlinear nominal model's pressure under the bound's
+    commands (NaN where no plan ran); the commands are drawn with their magnitude limits (24).
+    """
+    figure, axes = _new_figure(3, 1, 2.2)
+    _setpoints(axes[0], [replay])
+    axes[0].plot(replay.t, replay.pressure / PA_PER_BAR, label="plant (replay)", linewidth=1.1)
+    if nominal_pressure is not None:
+        axes[0].plot(replay.t, np.asarray(nominal_pressure) / PA_PER_BAR, label="nominal model",
+                     linewidth=0.9, linestyle="--")
+    axes[0].set_ylabel("pressure $P_1$ [bar]")
+    axes[0].legend(loc="best", fontsize="small")
+    for axis, which, unit, name in ((axes[1], "alpha", "rad", "swashplate $u_\\alpha$"),
+                                    (axes[2], "v", "V", "valve $u_v$")):
+        axis.plot(replay.t, replay.u_alpha if which == "alpha" else replay.u_v,
+                  linewidth=1.0, label=name)
+        _limit_lines(axis, [replay], f"u_{which}_min", f"u_{which}_max")
+        axis.set_ylabel(f"{name} [{unit}]")
+        axis.legend(loc="best", fontsize="small")
+    axes[-1].set_xlabel("time [s]")
+    if title:
+        figure.suptitle(title)
+    return figure
