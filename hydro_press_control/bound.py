@@ -13,8 +13,9 @@ soonest and hold it there, within the magnitude and rate limits (24)-(25), on th
 with the quasi-static piston of the governor's prediction (``load_stiffness``), ``h`` of (10)
 at the piston position where the change starts, and the valve's orifice law (3) with its
 pressure-dependent gain evaluated along a trajectory ``x~`` (``sqrt(x - Pt)`` for a spool open
-to tank).  The actuators' velocity demand ``w / (2 zeta) (u - a)`` is kept inside the rate
-saturation S_R of (5), (8), so the linear actuator model is exact where the LP uses it.
+to tank).  The actuators' velocity demand ``w / (2 zeta) (u - a)``, averaged over each step, is
+kept inside the rate saturation S_R of (5), (8), so the linear actuator model holds where the LP
+uses it.
 
 The orifice gain is refined by sequential linear programming: the first LP takes ``g`` at the
 starting pressure; the optimal commands are then simulated on the nonlinear nominal model
@@ -321,8 +322,9 @@ def solve_lp(model: NominalModel, dynamics: tuple[np.ndarray, np.ndarray], gain:
     :func:`discretise`, at least ``horizon`` steps, made with the orifice gains ``gain``, at
     least ``horizon + 1`` long); the magnitudes
     ``u_min <= u(k) <= u_max`` and rates ``du_min Ts <= u(k) - u(k-1) <= du_max Ts`` of
-    (24)-(25) with ``u(-1) = u_prev``; the actuators' velocity demand
-    ``|w / (2 zeta) (u(k) - a(j))| <= du_max`` for ``j = k, k + 1`` (the linear region of S_R);
+    (24)-(25) with ``u(-1) = u_prev``; the actuators' velocity demand over each step,
+    ``w / (2 zeta) (u(k) - (a(k) + a(k+1)) / 2)``, within ``[du_min, du_max]`` (the linear
+    region of S_R: a command ramp at the rate limit demands exactly the limit on average);
     ``|x(j) - target| <= band`` for ``settle_step <= j <= horizon`` (if ``band`` is given); and,
     with ``rest_at_end``, rest at the end: ``alpha(H) = u_alpha(H-1)``, ``alpha'(H) = 0``,
     ``x_v(H) = u_v(H-1)``, ``x_v'(H) = 0`` and ``Q_in(H) = k_p alpha(H) + g_H x_v(H) = 0``.
@@ -416,16 +418,14 @@ def solve_lp(model: NominalModel, dynamics: tuple[np.ndarray, np.ndarray], gain:
     demand_hi = np.array([lim.du_alpha_max, lim.du_v_max])
     demand_lo = np.array([lim.du_alpha_min, lim.du_v_min])
     for j, pos in ((0, ZA), (1, ZV)):
-        # vg (u(k) - a(i)) within [du_min, du_max] for i = k + 1 and i = k (a(0) known)
+        # vg (u(k) - (a(k) + a(k+1)) / 2) within [du_min, du_max]; a(0) is known
         cu = iu[:, j]
-        su, sz = vg[j] / du[j], vg[j] / dz[pos]
+        su, sz = vg[j] / du[j], 0.5 * vg[j] / dz[pos]
         for sign, rhs in ((1.0, demand_hi[j]), (-1.0, -demand_lo[j])):
-            add([(steps, cu, sign * su * ones), (steps, iz[:, pos], -sign * sz * ones)],
-                np.full(horizon, rhs))
             b = np.full(horizon, rhs)
-            b[0] += sign * vg[j] * z0[pos]
-            add([(steps, cu, sign * su * ones), (steps[1:], iz[:-1, pos], -sign * sz * ones[1:])],
-                b)
+            b[0] += sign * 0.5 * vg[j] * z0[pos]
+            add([(steps, cu, sign * su * ones), (steps, iz[:, pos], -sign * sz * ones),
+                 (steps[1:], iz[:-1, pos], -sign * sz * ones[1:])], b)
     target_s = target * dz[ZX]
     add([(steps, iz[:, ZX], ones), (steps, ie, -ones)], np.full(horizon, target_s))
     add([(steps, iz[:, ZX], -ones), (steps, ie, -ones)], np.full(horizon, -target_s))
@@ -568,13 +568,16 @@ def plan_transition(model: NominalModel, z0: np.ndarray, u_prev: np.ndarray,
 
     settle: int | None = None
     solution: LpSolution | None = None
-    # first guess: the valve's full flow alone (its gain halfway), plus its lag; the first
-    # orifice gains along a straight line to the target at that flow
+    # first guess: the valve's full flow (its gain halfway) and the pump's, plus the valve's
+    # lag; the first orifice gains along a straight line to the target at that flow
     lim = model.limits
     v_full = lim.u_v_max if rising else lim.u_v_min
     halfway = np.array([0.5 * (z0[ZX] + target)])
-    full_flow = abs(float(orifice_gain(model, halfway, np.array([v_full]), rising)[0]) * v_full)
-    ramp_steps = max(1, int(abs(target - z0[ZX]) / (h_eff * full_flow) / model.ts))
+    full_flow = (abs(float(orifice_gain(model, halfway, np.array([v_full]), rising)[0]) * v_full)
+                 + model.pump_gain * (lim.u_alpha_max if rising else -lim.u_alpha_min))
+    ramp_steps = int(min(abs(target - z0[ZX]) / max(h_eff * full_flow, 1e-300) / model.ts,
+                         length))
+    ramp_steps = max(1, ramp_steps)
     guess = ramp_steps + int(2.0 / model.omega_v / model.ts)
     fraction = np.minimum(np.arange(length + 1) / ramp_steps, 1.0)
     lin_x = z0[ZX] + fraction * (target - z0[ZX])
