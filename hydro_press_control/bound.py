@@ -582,7 +582,8 @@ def plan_transition(model: NominalModel, z0: np.ndarray, u_prev: np.ndarray,
     fraction = np.minimum(np.arange(length + 1) / ramp_steps, 1.0)
     lin_x = z0[ZX] + fraction * (target - z0[ZX])
     lin_v = np.where(fraction < 1.0, v_full, 0.0)
-    tolerance = max(options.slp_tolerance_pa, options.slp_tolerance_fraction * abs(target - initial))
+    tolerance = max(options.slp_tolerance_pa,
+                    options.slp_tolerance_fraction * abs(target - initial))
     last_gap = np.inf
     iterations = 0
     nominal = None
