@@ -719,7 +719,8 @@ def compute_bound(profile: SetpointProfile, plant_params: PlantParameters | None
                   options: BoundOptions = DEFAULT_BOUND_OPTIONS) -> BoundResult:
     """The bound for every setpoint change of ``profile``, replayed on the full plant.
 
-    The setpoint is clamped as the governor clamps it; before the first change the commands
+    The setpoint is clamped as the governor clamps it (the replay's ``setpoint`` is the clamped
+    one, ``metadata["setpoint_requested"]`` the profile's); before the first change the commands
     hold the plant's start (zero); each change is planned from the replayed plant's measured
     state at its first sample, with the commands of the sample before for the rate limits;
     after a plan ends its last commands are held until the next change.
@@ -776,13 +777,14 @@ def compute_bound(profile: SetpointProfile, plant_params: PlantParameters | None
         plant.step(float(commands[k, 0]), float(commands[k, 1]))
     table = np.array(measurements)
     replay = RunSeries(
-        ts=ts, t=t, setpoint=raw, reference=accepted, pressure=table[:, 0],
+        ts=ts, t=t, setpoint=accepted, reference=accepted, pressure=table[:, 0],
         u_alpha=commands[:, 0], u_v=commands[:, 1], limits=controller_params.limits,
         label="bound", piston_position=table[:, 1], piston_velocity=table[:, 2],
         swashplate_angle=table[:, 3], swashplate_rate=table[:, 4],
         valve_position=table[:, 5], valve_velocity=table[:, 6],
         metadata={"source": "physical bound (LP on the nominal model, replayed on the plant)",
                   "profile": profile.to_dict(),
+                  "setpoint_requested": raw,
                   "parameters": {"press_plant": plant_params.to_dict(),
                                  "pressure_controller": controller_params.to_dict(),
                                  "reference_governor": governor_params.to_dict()}},

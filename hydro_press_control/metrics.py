@@ -24,7 +24,8 @@ Per-step metrics use that window; the top-level step metrics are those of the la
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -68,6 +69,8 @@ class MetricsOptions:
         Relative tolerance of the limit checks: a value violates a limit only if it exceeds it
         by more than ``violation_rtol * |limit|`` (1e-6), so that a command sitting on its
         saturation is not counted because of rounding.
+    plateau_end_window_s : float
+        The error at a plateau's end is averaged over this last stretch of it [s] (0.01 s).
     """
 
     move_tolerance_pa: float = 0.01
@@ -80,6 +83,7 @@ class MetricsOptions:
     plateau_flat_fraction: float = 1e-7
     plateau_band_fraction: float = 0.02
     violation_rtol: float = 1e-6
+    plateau_end_window_s: float = 0.01
 
 
 DEFAULT_OPTIONS = MetricsOptions()
@@ -399,11 +403,218 @@ def governor_step_ms(compute_s: np.ndarray | None) -> dict[str, float | None] | 
     }
 
 
+# -- what the governor accepted, plateau ends, valve losses, the bound ---------------------------
+
+
+def parameter_values(series: RunSeries, node: str) -> Mapping[str, Any] | None:
+    """The parameters of ``node`` the run used, as a mapping; None if the run does not say.
+
+    The simulator puts ``node -> dict`` into ``metadata["parameters"]``; a recording read back
+    puts the parsed values into ``metadata["parameter_values"]`` (``metadata["parameters"]``
+    holds the recorded YAML text there).
+    """
+    for key in ("parameter_values", "parameters"):
+        values = (series.metadata.get(key) or {}).get(node)
+        if isinstance(values, Mapping):
+            return values
+    return None
+
+
+def setpoint_range(series: RunSeries) -> tuple[float, float] | None:
+    """``(setpoint_min, setpoint_max)`` [Pa] of the run's governor; None if unknown."""
+    values = parameter_values(series, "reference_governor")
+    if values is None or "setpoint_min" not in values or "setpoint_max" not in values:
+        return None
+    return float(values["setpoint_min"]), float(values["setpoint_max"])
+
+
+def accepted_setpoint(series: RunSeries) -> np.ndarray:
+    """The setpoint as the governor accepted it: clamped to its ``[setpoint_min, setpoint_max]``.
+
+    ``x_a(k) = min(max(x_d(k), setpoint_min), setpoint_max)`` [Pa]; ``x_d`` itself when the
+    run does not say what the governor's range was.
+    """
+    setpoint = np.asarray(series.setpoint, dtype=np.float64)
+    bounds = setpoint_range(series)
+    return setpoint if bounds is None else np.clip(setpoint, bounds[0], bounds[1])
+
+
+def plateau_end_errors(
+    t: np.ndarray,
+    setpoint: np.ndarray,
+    pressure: np.ndarray,
+    options: MetricsOptions = DEFAULT_OPTIONS,
+) -> list[dict[str, float | None]]:
+    """The tracking error at the end of every plateau of the setpoint [bar].
+
+    A plateau is a maximal run of at least two samples over which the setpoint does not move
+    (no sample-to-sample change above ``move_tolerance_pa``): the hold before the first change,
+    between changes, and after the last.  Its end error is the mean of ``P1 - x`` over its last
+    ``plateau_end_window_s`` (at least one sample, at most the plateau): what the press has
+    reached when the setpoint moves on, or when the run ends.
+
+    Returns
+    -------
+    list of dict
+        ``{"t_s": time of the plateau's last sample, "duration_s", "setpoint_bar",
+        "error_bar"}`` in time order.
+    """
+    x = np.asarray(setpoint, dtype=np.float64)
+    p = np.asarray(pressure, dtype=np.float64)
+    t = np.asarray(t, dtype=np.float64)
+    if len(x) < 2:
+        return []
+    still = np.abs(np.diff(x)) <= options.move_tolerance_pa  # still[i]: samples i, i + 1 equal
+    edges = np.diff(np.concatenate([[0], still.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)  # samples [a, b]
+    ts = float(t[1] - t[0])
+    tail = max(1, int(round(options.plateau_end_window_s / ts)))
+    result = []
+    for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
+        first = max(a, b - tail + 1)
+        result.append({
+            "t_s": _f(t[b]),
+            "duration_s": _f(t[b] - t[a]),
+            "setpoint_bar": _f(x[b] / PA_PER_BAR),
+            "error_bar": _f(np.mean(p[first:b + 1] - x[first:b + 1]) / PA_PER_BAR),
+        })
+    return result
+
+
+@dataclass(frozen=True)
+class ValveOrifice:
+    """The valve's orifice law (3) as the throttling loss needs it.
+
+    Attributes
+    ----------
+    flow_gain : float
+        k_q [m^3/(s m sqrt(Pa))], flow per metre of spool and root pascal.
+    supply_pressure, tank_pressure : float
+        Ps, Pt [Pa].
+    source : str
+        Where the values came from (``press_plant`` or ``pressure_controller`` parameters).
+    """
+
+    flow_gain: float
+    supply_pressure: float
+    tank_pressure: float
+    source: str = ""
+
+    @classmethod
+    def of(cls, series: RunSeries) -> ValveOrifice | None:
+        """The run's valve: the plant's parameters, else the controller's nominal model."""
+        plant = parameter_values(series, "press_plant")
+        keys = ("valve_flow_gain", "supply_pressure", "tank_pressure")
+        if plant is not None and all(k in plant for k in keys):
+            return cls(float(plant["valve_flow_gain"]), float(plant["supply_pressure"]),
+                       float(plant["tank_pressure"]), "press_plant parameters")
+        ctrl = parameter_values(series, "pressure_controller")
+        if ctrl is not None and all(k in ctrl for k in (*keys, "valve_position_gain")):
+            # the controller's k_q k_x is per volt; per metre of spool divide by k_x
+            return cls(float(ctrl["valve_flow_gain"]) / float(ctrl["valve_position_gain"]),
+                       float(ctrl["supply_pressure"]), float(ctrl["tank_pressure"]),
+                       "pressure_controller parameters (nominal model)")
+        return None
+
+
+def valve_throttling_power(
+    pressure: np.ndarray, spool: np.ndarray, valve: ValveOrifice
+) -> np.ndarray:
+    """Hydraulic power dissipated across the valve's metering edge [W], per sample.
+
+    With the spool open to supply (``x_v > 0``) the oil drops from Ps to P1, open to tank
+    (``x_v < 0``) from P1 to Pt; the orifice law (3) gives the flow
+    ``|Q_v| = k_q |x_v| sqrt(|dP|)``, and the power turned into heat is
+
+        P_loss = |Q_v| |dP| = k_q |x_v| |dP|^(3/2),   dP = Ps - P1 (x_v > 0), P1 - Pt (x_v < 0)
+
+    in W = Pa m^3/s.  A pump's flow costs no such loss: this is the price of using the valve.
+    """
+    p = np.asarray(pressure, dtype=np.float64)
+    x_v = np.asarray(spool, dtype=np.float64)
+    drop = np.abs(np.where(x_v > 0, valve.supply_pressure - p, p - valve.tank_pressure))
+    return valve.flow_gain * np.abs(x_v) * drop**1.5
+
+
+def valve_power_loss(series: RunSeries, valve: ValveOrifice | None = None
+                     ) -> dict[str, float | str | None] | None:
+    """Energy, mean and peak of :func:`valve_throttling_power` over the run.
+
+    ``energy_kj = Ts sum_k P_loss(k) / 1e3``, ``mean_kw`` over the run's ``n Ts``, ``peak_kw``
+    the largest sample; ``source`` names the valve's parameters.  None without the spool
+    position or without a valve (``valve`` not given and not in the run's parameters).
+    """
+    valve = valve or ValveOrifice.of(series)
+    if valve is None or series.valve_position is None:
+        return None
+    power = valve_throttling_power(series.pressure, series.valve_position, valve)
+    if not np.all(np.isfinite(power)):
+        return None
+    energy = float(np.sum(power)) * series.ts
+    return {
+        "energy_kj": _f(energy / 1e3),
+        "mean_kw": _f(energy / (len(power) * series.ts) / 1e3),
+        "peak_kw": _f(np.max(power) / 1e3),
+        "source": valve.source,
+    }
+
+
+def bound_ratios(steps: list[dict[str, Any]], bound: Mapping[str, Any],
+                 ts: float) -> list[dict[str, float | None]]:
+    """Rise time of each step over the bound's rise time for the same setpoint change.
+
+    ``bound`` is the output of ``hydro-press-bound --json`` (or
+    :meth:`hydro_press_control.bound.BoundResult.to_dict`): its ``steps`` are matched to
+    ``steps`` by their time ``t_s`` (within Ts / 2).  ``ratio = rise_time_s /
+    bound_rise_time_s`` (1 = as fast as the actuator limits allow); None where either is unknown.
+    """
+    theirs = [s for s in bound.get("steps") or [] if s.get("t_s") is not None]
+    result = []
+    for step in steps:
+        match = next((b for b in theirs if abs(b["t_s"] - step["t_s"]) <= 0.5 * ts), None)
+        ours = step.get("rise_time_s")
+        best = match.get("rise_time_s") if match else None
+        ratio = ours / best if ours is not None and best else None
+        result.append({"t_s": step["t_s"], "rise_time_s": ours, "bound_rise_time_s": best,
+                       "ratio": _f(ratio)})
+    return result
+
+
+def _accepted_metrics(series: RunSeries, options: MetricsOptions) -> dict[str, Any]:
+    """Tracking metrics against the accepted setpoint (see :func:`compute_metrics`)."""
+    n = len(series.t)
+    accepted = accepted_setpoint(series)
+    raw = np.asarray(series.setpoint, dtype=np.float64)
+    bounds = setpoint_range(series)
+    run = replace(series, setpoint=accepted)
+    changes = find_setpoint_changes(accepted, options)
+    steps = [step_metrics(run, change, options) for change in changes]
+    largest = steps[int(np.argmax([abs(c.size) for c in changes]))] if changes else None
+    pressure = np.asarray(series.pressure, dtype=np.float64)
+    tail = max(1, math.ceil(options.steady_state_fraction * n))
+    ends = plateau_end_errors(series.t, accepted, pressure, options)
+    worst = max((abs(e["error_bar"]) for e in ends if e["error_bar"] is not None), default=None)
+    return {
+        "range_bar": ([bounds[0] / PA_PER_BAR, bounds[1] / PA_PER_BAR] if bounds else None),
+        "clamped_samples": int(np.count_nonzero(accepted != raw)),
+        "rise_time_s": largest["rise_time_s"] if largest else None,
+        "settling_time_s": largest["settling_time_s"] if largest else None,
+        "overshoot_pct": largest["overshoot_pct"] if largest else None,
+        "iae_bar_s": _f(np.sum(np.abs(pressure - accepted)) * series.ts / PA_PER_BAR),
+        "steady_state_error_bar": _f(np.mean(pressure[-tail:] - accepted[-tail:]) / PA_PER_BAR),
+        "plateau_end_errors": ends,
+        "plateau_end_error_max_bar": _f(worst),
+        "steps": steps,
+    }
+
+
 def compute_metrics(
     series: RunSeries,
     *,
     wall_s: float | None = None,
     options: MetricsOptions = DEFAULT_OPTIONS,
+    bound: Mapping[str, Any] | None = None,
+    valve: ValveOrifice | None = None,
 ) -> dict[str, Any]:
     """All metrics of one run (docs/metrics.md).
 
@@ -417,6 +628,11 @@ def compute_metrics(
         Wall-clock duration of the run [s]; the key ``wall_s`` is present only if given.
     options : MetricsOptions
         Tolerances.
+    bound : mapping, optional
+        The physical bound for the run's profile (``hydro-press-bound --json``), for
+        ``bound_ratio``.
+    valve : ValveOrifice, optional
+        The valve for ``valve_power_loss``; default: from the run's parameters.
 
     Returns
     -------
@@ -429,7 +645,14 @@ def compute_metrics(
         ``reference_intermediate_steps`` (see :func:`count_reference_plateaus`),
         ``governor_step_ms`` (see :func:`governor_step_ms`, None without compute times),
         ``late_commands`` (None if unknown), ``sim_s`` (``n * Ts``), ``steps`` (one dict per
-        setpoint change, see :func:`step_metrics`) and, if given, ``wall_s``.
+        setpoint change, see :func:`step_metrics`) and, if given, ``wall_s``.  Beyond the
+        paper: ``accepted_setpoint`` (the tracking metrics again, against the setpoint the
+        governor accepted, with the error at every plateau's end, see
+        :func:`accepted_setpoint`, :func:`plateau_end_errors`), ``plateau_end_error_max_bar``
+        (the worst of those), ``valve_power_loss`` (see :func:`valve_power_loss`),
+        ``bound_ratio`` (rise time against the accepted setpoint over the bound's, largest
+        step; None without ``bound``) and ``bound_ratios`` (per step, see
+        :func:`bound_ratios`; None without ``bound``).
 
     Raises
     ------
@@ -462,6 +685,16 @@ def compute_metrics(
         "sim_s": _f(n * ts),
         "steps": steps,
     }
+    accepted = _accepted_metrics(series, options)
+    result["accepted_setpoint"] = accepted
+    result["plateau_end_error_max_bar"] = accepted["plateau_end_error_max_bar"]
+    result["valve_power_loss"] = valve_power_loss(series, valve)
+    ratios = bound_ratios(accepted["steps"], bound, ts) if bound is not None else None
+    result["bound_ratios"] = ratios
+    result["bound_ratio"] = None
+    if ratios:
+        sizes = [abs(s["size_bar"] or 0.0) for s in accepted["steps"]]
+        result["bound_ratio"] = ratios[int(np.argmax(sizes))]["ratio"]
     if wall_s is not None:
         result["wall_s"] = _f(wall_s)
     return result

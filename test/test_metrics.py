@@ -43,6 +43,11 @@ METRIC_KEYS = {
     "late_commands",
     "sim_s",
     "steps",
+    "accepted_setpoint",
+    "plateau_end_error_max_bar",
+    "valve_power_loss",
+    "bound_ratio",
+    "bound_ratios",
 }
 
 

@@ -335,7 +335,8 @@ def read_run(
     -------
     RunSeries
         The run on its step grid; ``metadata`` holds the bag path and storage, ``t0_stamp_ns``,
-        the topics used, the recorded parameters (node -> YAML text), ``governor_mode``,
+        the topics used, the recorded parameters (node -> YAML text; ``parameter_values``:
+        node -> parsed values, for the metrics), ``governor_mode``,
         ``limits_source``, ``held_samples``, ``aligned_by_bag_time``, ``non_finite_samples``
         and ``warnings``.
 
@@ -500,6 +501,7 @@ def read_run(
             "t0_stamp_ns": t0_ns,
             "governor_mode": mode,
             "parameters": parameters,
+            "parameter_values": _parameter_values(parameters, path),
             "limits_source": choice.source,
             "held_samples": held,
             "aligned_by_bag_time": by_bag_time,
@@ -548,6 +550,18 @@ def _recorded_parameters(parameters: dict[str, str], path: Path) -> dict[str, An
             result[node] = controller_parameters_from(values, where)
         elif node == GovernorParameters.NODE_NAME:
             result[node] = values
+    return result
+
+
+def _parameter_values(parameters: dict[str, str], path: Path) -> dict[str, dict[str, Any]]:
+    """Node -> recorded parameter values (flat); a node whose YAML does not parse is left out."""
+    result: dict[str, dict[str, Any]] = {}
+    for node, text in parameters.items():
+        try:
+            _, values = parse_parameters_yaml(text, f"bag {path}: /{node}/effective_parameters")
+        except BagError:
+            continue
+        result[node] = values
     return result
 
 
