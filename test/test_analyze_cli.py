@@ -22,6 +22,8 @@ METRIC_KEYS = {
     "rise_time_s", "settling_time_s", "overshoot_pct", "iae_bar_s", "iae_reference_bar_s",
     "steady_state_error_bar", "violations", "reference_total_variation_bar",
     "reference_intermediate_steps", "governor_step_ms", "late_commands", "sim_s", "steps",
+    "accepted_setpoint", "plateau_end_error_max_bar", "valve_power_loss", "bound_ratio",
+    "bound_ratios",
 }
 EXTRA_KEYS = {
     "bag", "label", "governor_mode", "limits_source", "storage", "ts_s", "non_finite_samples",
@@ -157,3 +159,16 @@ def test_non_finite_commands_are_reported_in_json_and_table(tmp_path, capsys) ->
     assert "non-finite samples /actuator_command/u_v 200" in out
     assert "note: /actuator_command/u_v: 200 non-finite command sample(s)" in out
     assert "  u_v                      200   -" in out
+
+
+def test_bound_file_gives_the_bound_ratio(bags, tmp_path, capsys) -> None:
+    bound = tmp_path / "bound.json"
+    bound.write_text(json.dumps({"steps": [{"t_s": 0.2, "rise_time_s": 0.1}]}))
+    assert main([str(bags[0]), "--json", "--bound", str(bound)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["bound_ratio"] == pytest.approx(TAU * np.log(9) / 0.1, abs=1e-4)
+    assert main([str(bags[0]), "--bound", str(bound)]) == 0
+    assert "bound ratio        2.197" in capsys.readouterr().out
+    bound.write_text('{"rise_time_s": 0.1}')
+    assert main([str(bags[0]), "--bound", str(bound)]) == 2
+    assert "no 'steps' list" in capsys.readouterr().err

@@ -181,3 +181,14 @@ def test_cli_usage_error_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
         bound_cli.main(["--case", "mild", "--profile", "x.yaml"])
     assert exc.value.code == 2
     assert "not allowed with" in capsys.readouterr().err
+
+
+def test_sim_bound_flag_gives_the_bound_ratio(capsys: pytest.CaptureFixture[str]) -> None:
+    from hydro_press_control.cli import sim
+
+    assert sim.main(["--case", "mild", "--governor", "smooth", "--bound", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    (ratio,) = out["bound_ratios"]
+    assert ratio["bound_rise_time_s"] == pytest.approx(0.0295, abs=0.002)
+    assert out["bound_ratio"] == pytest.approx(out["rise_time_s"] / ratio["bound_rise_time_s"])
+    assert out["bound_ratio"] > 1.0  # no governed run beats the bound

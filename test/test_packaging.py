@@ -25,7 +25,9 @@ NODE_EXECUTABLES = (
     "pressure_profile",
     "bag_recorder",
 )
-CLI_PROGRAMS = ("hydro-press-sim", "hydro-press-demo", "hydro-press-analyze")
+CLI_PROGRAMS = (
+    "hydro-press-sim", "hydro-press-demo", "hydro-press-analyze", "hydro-press-bound",
+)
 NODE_CONFIG_FILES = ("plant.yaml", "controller.yaml", "governor.yaml")
 EXEC_DEPENDS = (
     "rclpy",
@@ -37,6 +39,7 @@ EXEC_DEPENDS = (
     "python3-yaml",
     "python3-numba",
     "python3-matplotlib",
+    "python3-scipy",
     "python3-rosbags-pip",
 )
 ROS_WHEEL_PREFIX = "ros-"
@@ -172,7 +175,7 @@ def test_listed_data_files_exist() -> None:
 
 def test_requirements_keep_ros_wheels_optional() -> None:
     requires = setup_kwargs()["install_requires"]
-    assert {"numpy", "pyyaml", "numba", "rosbags", "matplotlib"} <= set(requires)
+    assert {"numpy", "pyyaml", "numba", "rosbags", "matplotlib", "scipy"} <= set(requires)
     assert not [r for r in requires if r.startswith(ROS_WHEEL_PREFIX)], requires
     extras = setup_kwargs()["extras_require"]
     assert "ros-jazzy-rclpy[fastrtps]" in extras["ros"]

@@ -106,6 +106,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--namespace", metavar="NS", help="namespace of the nodes (default: found in the bag)"
     )
+    parser.add_argument(
+        "--bound",
+        metavar="FILE.json",
+        help="the physical bound for the recorded profile (hydro-press-bound --json > FILE), "
+        "for bound_ratio",
+    )
     return parser
 
 
@@ -123,6 +129,35 @@ def _num(value: float | None, fmt: str, unit: str = "") -> str:
     if value is None:
         return "-"
     return f"{format(value, fmt)}{' ' + unit if unit else ''}"
+
+
+def _truth_lines(result: dict[str, Any]) -> list[str]:
+    """Lines of the metrics beyond the paper (accepted setpoint, plateau ends, valve, bound)."""
+    acc = result.get("accepted_setpoint") or {}
+    lines = []
+    if acc.get("clamped_samples"):
+        lines.append(
+            f"  accepted setpoint  {acc['clamped_samples']} sample(s) clamped to "
+            f"{acc['range_bar'][0]:g}..{acc['range_bar'][1]:g} bar: rise "
+            f"{_num(acc['rise_time_s'], '.4f', 's')}, settling "
+            f"{_num(acc['settling_time_s'], '.4f', 's')}, steady-state error "
+            f"{_num(acc['steady_state_error_bar'], '.4f', 'bar')}"
+        )
+    ends = acc.get("plateau_end_errors") or []
+    worst = _num(result.get("plateau_end_error_max_bar"), ".4f", "bar")
+    lines.append(
+        f"  plateau ends       worst |error| {worst}"
+        + (f" over {len(ends)}: " + ", ".join(f"{e['error_bar']:+.3f}" for e in ends[:8])
+           + (" ..." if len(ends) > 8 else "") if ends else "")
+    )
+    loss = result.get("valve_power_loss")
+    lines.append(
+        "  valve throttling   "
+        + (f"mean {_num(loss['mean_kw'], '.3f', 'kW')}, peak {_num(loss['peak_kw'], '.3f', 'kW')}"
+           f", {_num(loss['energy_kj'], '.3f', 'kJ')} ({loss['source']})" if loss else "-")
+    )
+    lines.append(f"  bound ratio        {_num(result.get('bound_ratio'), '.3f')}")
+    return lines
 
 
 def format_table(result: dict[str, Any]) -> str:
@@ -163,6 +198,7 @@ def format_table(result: dict[str, Any]) -> str:
             else "-"
         ),
         f"  late commands      {_num(result['late_commands'], 'd')}",
+        *_truth_lines(result),
         f"  duration           {_num(result['sim_s'], '.4f', 's')}",
         "  constraint   violating steps   worst |value|/limit",
     ]
@@ -184,8 +220,27 @@ def format_table(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def read_bound(path: str) -> dict[str, Any]:
+    """The JSON that ``hydro-press-bound --json`` wrote, checked for its ``steps``.
+
+    Raises
+    ------
+    MetricsError
+        If the file is unreadable, not JSON, or has no list of ``steps``.
+    """
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise MetricsError(f"--bound {path}: cannot read the bound's JSON: {err}") from err
+    if not isinstance(data, dict) or not isinstance(data.get("steps"), list):
+        raise MetricsError(f"--bound {path}: not the output of hydro-press-bound --json "
+                           "(no 'steps' list)")
+    return data
+
+
 def analyze_bag(
-    bag: str, limits: LimitsChoice | None, namespace: str | None
+    bag: str, limits: LimitsChoice | None, namespace: str | None,
+    bound: dict[str, Any] | None = None,
 ) -> tuple[RunSeries, dict[str, Any]]:
     """Read one bag and compute its metrics.
 
@@ -201,7 +256,7 @@ def analyze_bag(
         If the bag cannot be read or analysed.
     """
     series = read_run(bag, limits=limits, namespace=namespace)
-    metrics = compute_metrics(series)
+    metrics = compute_metrics(series, bound=bound)
     meta = series.metadata
     result = {
         "bag": bag,
@@ -227,12 +282,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         except BagError as err:
             print(f"{PROGRAM}: error: {err}", file=sys.stderr)
             return 2
+    bound = None
+    if args.bound:
+        try:
+            bound = read_bound(args.bound)
+        except MetricsError as err:
+            print(f"{PROGRAM}: error: {err}", file=sys.stderr)
+            return 2
     runs: list[RunSeries] = []
     results: list[dict[str, Any]] = []
     status = 0
     for bag in args.bags:
         try:
-            series, result = analyze_bag(bag, limits, args.namespace)
+            series, result = analyze_bag(bag, limits, args.namespace, bound)
         except (BagError, MetricsError) as err:
             status = 1
             results.append({"bag": bag, "error": str(err)})

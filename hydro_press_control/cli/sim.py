@@ -109,6 +109,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="write each run as a rosbag2 bag (DIR, or DIR/<mode> for several)")
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap",
                         help="bag storage format (default: mcap)")
+    parser.add_argument("--bound", action="store_true",
+                        help="also compute the physical bound for the profile (as "
+                             "hydro-press-bound; seconds per step) for bound_ratio")
     return parser
 
 
@@ -146,7 +149,8 @@ def format_table(results: dict[str, dict[str, Any]]) -> str:
 
     header = (f"{'governor':<9} {'rise s':>7} {'settle s':>8} {'OS %':>6} {'IAE bar s':>9} "
               f"{'IAEref':>7} {'SSE bar':>8} {'u_a':>9} {'du_a':>12} {'u_v':>9} {'du_v':>12} "
-              f"{'TV bar':>7} {'plat':>4} {'gov ms med/p99/max':>20}")
+              f"{'TV bar':>7} {'plat':>4} {'gov ms med/p99/max':>20} {'end err':>7} "
+              f"{'valve kW':>8} {'bound x':>7}")
     lines = [header, "-" * len(header)]
     for label, m in results.items():
         v = m["violations"]
@@ -164,9 +168,14 @@ def format_table(results: dict[str, dict[str, Any]]) -> str:
             f"{num(m['iae_reference_bar_s'], '7.3f')} {num(m['steady_state_error_bar'], '8.3f')} "
             f"{viol('u_alpha'):>9} {viol('du_alpha'):>12} {viol('u_v'):>9} {viol('du_v'):>12} "
             f"{num(m['reference_total_variation_bar'], '7.2f')} "
-            f"{m['reference_intermediate_steps']:>4} {gov:>20}")
+            f"{m['reference_intermediate_steps']:>4} {gov:>20} "
+            f"{num(m.get('plateau_end_error_max_bar'), '7.3f')} "
+            f"{num((m.get('valve_power_loss') or {}).get('mean_kw'), '8.3f')} "
+            f"{num(m.get('bound_ratio'), '7.2f')}")
     lines.append("violations: steps over the limit / worst |value|/limit; plat: plateaus of "
-                 "the revised reference; times from the setpoint step")
+                 "the revised reference; times from the setpoint step; end err: worst |P1 - x_a| "
+                 "at a plateau's end [bar]; valve kW: mean throttling loss; bound x: rise over "
+                 "the bound's (--bound)")
     return "\n".join(lines)
 
 
@@ -178,13 +187,21 @@ def run(args: argparse.Namespace) -> int:
     plant, controller, governor = load_parameter_sets(args.params)
     modes = _modes(args.governor)
     bags = _bag_targets(args.bag, modes)
+    bound = None
+    if args.bound:
+        from hydro_press_control.bound import BoundError, compute_bound
+
+        try:
+            bound = compute_bound(profile, plant, controller, governor).to_dict()
+        except BoundError as err:
+            raise ParameterError(f"--bound: {err}") from err
     runs: dict[str, RunSeries] = {}
     results: dict[str, dict[str, Any]] = {}
     for mode in modes:
         bar = ProgressBar(f"{profile.name} / {mode}")
         series = simulate(profile, plant, controller, governor, mode=mode, progress=bar)
         runs[mode] = series
-        results[mode] = compute_metrics(series, wall_s=series.metadata["wall_s"])
+        results[mode] = compute_metrics(series, wall_s=series.metadata["wall_s"], bound=bound)
         if mode in bags:
             from hydro_press_control.bag.run_writer import write_run_bag
 
@@ -212,6 +229,9 @@ def run(args: argparse.Namespace) -> int:
             m = results[mode]
             print(f"{mode}: {m['sim_s']:.2f} s simulated in {m['wall_s']:.3f} s wall "
                   f"({m['sim_s'] / m['wall_s']:.3g}x real time)")
+        if bound is not None:
+            print(f"bound: rise {bound['rise_time_s']:.4f} s (largest step, replay on the "
+                  f"plant; {bound['wall_s']:.2f} s to compute)")
     return 0
 
 
