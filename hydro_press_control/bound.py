@@ -162,9 +162,10 @@ class BoundOptions:
     Attributes
     ----------
     tail_s : float
-        Time [s] after the settling step over which the LP must also come to rest (actuators
-        still, ``Q_in = 0``) inside the band, so that holding its last commands holds the
-        pressure (0.1 s).
+        Time [s] after the settling step within which the LP must also come to rest inside the
+        band (actuators still and centred, commands zero) so that the zero commands after it
+        hold the pressure (0.25 s: the rate-limited, lagging swashplate needs about 0.2 s to
+        return from the angles the fast transitions use).
     max_settle_s : float
         Longest settling time [s] searched for (2 s); beyond it (or beyond the change's window)
         the LP only minimises the tracking error over the window.
@@ -180,7 +181,7 @@ class BoundOptions:
         Band (``settling_band``) and the rest of the metric definitions.
     """
 
-    tail_s: float = 0.1
+    tail_s: float = 0.25
     max_settle_s: float = 2.0
     slp_iterations: int = 6
     slp_tolerance_pa: float = 5e3
@@ -326,11 +327,13 @@ def solve_lp(model: NominalModel, dynamics: tuple[np.ndarray, np.ndarray], gain:
     ``w / (2 zeta) (u(k) - (a(k) + a(k+1)) / 2)``, within ``[du_min, du_max]`` (the linear
     region of S_R: a command ramp at the rate limit demands exactly the limit on average);
     ``|x(j) - target| <= band`` for ``settle_step <= j <= horizon`` (if ``band`` is given); and,
-    with ``rest_at_end``, rest at the end: ``alpha(H) = u_alpha(H-1)``, ``alpha'(H) = 0``,
-    ``x_v(H) = u_v(H-1)``, ``x_v'(H) = 0`` and ``Q_in(H) = k_p alpha(H) + g_H x_v(H) = 0``.
+    with ``rest_at_end``, rest at the end with both actuators centred:
+    ``alpha(H) = alpha'(H) = x_v(H) = x_v'(H) = 0`` and ``u(H-1) = 0``, so that the zero commands
+    that follow hold the pressure (the nominal model has no leakage).  A rest with the pump's
+    flow cancelled by the valve's would hold too, but only as long as the two gains are exactly
+    known, and it throttles the pump's whole flow.
     """
     a_d, b_d = dynamics[0][:horizon], dynamics[1][:horizon]
-    g = np.asarray(gain)
     dz, du = _STATE_SCALE, _INPUT_SCALE
     a_s = a_d * dz[None, :, None] / dz[None, None, :]
     b_s = b_d * dz[None, :, None] / du[None, None, :]
@@ -340,8 +343,8 @@ def solve_lp(model: NominalModel, dynamics: tuple[np.ndarray, np.ndarray], gain:
     n_u, n_z = 2 * horizon, STATE_SIZE * horizon
     iu = np.arange(horizon)[:, None] * 2 + np.arange(2)[None, :]  # u(k) columns
     iz = n_u + np.arange(horizon)[:, None] * STATE_SIZE + np.arange(STATE_SIZE)[None, :]
-    ie = n_u + n_z + np.arange(horizon)  # |x(k+1) - target| slacks
-    n_var = n_u + n_z + horizon
+    ie = n_u + n_z + np.arange(horizon if l1 else 0)  # |x(k+1) - target| slacks
+    n_var = n_u + n_z + len(ie)
 
     # dynamics: zs(k+1) - A_k zs(k) - B_k us(k) = w_k (+ A_0 zs0 for k = 0)
     rows, cols, vals = [], [], []
@@ -362,29 +365,6 @@ def solve_lp(model: NominalModel, dynamics: tuple[np.ndarray, np.ndarray], gain:
     b_eq[0] += a_s[0] @ zs0
     b_eq = list(b_eq.ravel())
     n_eq = n_z
-    if rest_at_end:
-        last_u, last_z = iu[-1], iz[-1]
-        pairs = [((last_z[ZA], 1.0), (last_u[0], -dz[ZA] / du[0])),
-                 ((last_z[ZV], 1.0), (last_u[1], -dz[ZV] / du[1]))]
-        for (ca, va), (cb, vb) in pairs:
-            rows += [np.array([n_eq, n_eq])]
-            cols += [np.array([ca, cb])]
-            vals += [np.array([va, vb])]
-            b_eq.append(0.0)
-            n_eq += 1
-        for col in (last_z[ZDA], last_z[ZDV]):
-            rows.append(np.array([n_eq]))
-            cols.append(np.array([col]))
-            vals.append(np.array([1.0]))
-            b_eq.append(0.0)
-            n_eq += 1
-        # Q_in(H) = k_p alpha(H) + g_H x_v(H) = 0, in 1e-4 m^3/s
-        qs = 1e4
-        rows.append(np.full(2, n_eq))
-        cols.append(np.array([last_z[ZA], last_z[ZV]]))
-        vals.append(qs * np.array([model.pump_gain / dz[ZA], g[horizon] / dz[ZV]]))
-        b_eq.append(0.0)
-        n_eq += 1
     a_eq = sp.csr_array((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                         shape=(n_eq, n_var))
 
@@ -426,9 +406,10 @@ def solve_lp(model: NominalModel, dynamics: tuple[np.ndarray, np.ndarray], gain:
             b[0] += sign * 0.5 * vg[j] * z0[pos]
             add([(steps, cu, sign * su * ones), (steps, iz[:, pos], -sign * sz * ones),
                  (steps[1:], iz[:-1, pos], -sign * sz * ones[1:])], b)
-    target_s = target * dz[ZX]
-    add([(steps, iz[:, ZX], ones), (steps, ie, -ones)], np.full(horizon, target_s))
-    add([(steps, iz[:, ZX], -ones), (steps, ie, -ones)], np.full(horizon, -target_s))
+    if l1:
+        target_s = target * dz[ZX]
+        add([(steps, iz[:, ZX], ones), (steps, ie, -ones)], np.full(horizon, target_s))
+        add([(steps, iz[:, ZX], -ones), (steps, ie, -ones)], np.full(horizon, -target_s))
     a_ub = sp.csr_array((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                         shape=(n_ub, n_var))
 
@@ -437,11 +418,14 @@ def solve_lp(model: NominalModel, dynamics: tuple[np.ndarray, np.ndarray], gain:
     bounds[iu[:, 0]] = (lim.u_alpha_min * du[0], lim.u_alpha_max * du[0])
     bounds[iu[:, 1]] = (lim.u_v_min * du[1], lim.u_v_max * du[1])
     bounds[ie] = (0.0, np.inf)
+    if rest_at_end:  # both actuators still and centred, their commands zero
+        bounds[iu[-1]] = 0.0
+        bounds[iz[-1, ZA:]] = 0.0
     if band is not None:
         held = iz[max(settle_step, 1) - 1:, ZX]  # x(j) for j >= settle_step
         bounds[held] = ((target - band) * dz[ZX], (target + band) * dz[ZX])
     objective = np.zeros(n_var)
-    objective[ie] = ts if l1 else 0.0
+    objective[ie] = ts
     b_ub_all, b_eq_all = np.concatenate(b_ub), np.asarray(b_eq)
     result = None
     for method in _METHODS:
@@ -568,13 +552,15 @@ def plan_transition(model: NominalModel, z0: np.ndarray, u_prev: np.ndarray,
 
     settle: int | None = None
     solution: LpSolution | None = None
-    # first guess: the valve's full flow (its gain halfway) and the pump's, plus the valve's
-    # lag; the first orifice gains along a straight line to the target at that flow
+    # first guess: the valve's full flow (its gain halfway; the pump's, rate-limited and
+    # lagging, only without a valve), plus the valve's lag; the first orifice gains along a
+    # straight line to the target at that flow
     lim = model.limits
     v_full = lim.u_v_max if rising else lim.u_v_min
     halfway = np.array([0.5 * (z0[ZX] + target)])
-    full_flow = (abs(float(orifice_gain(model, halfway, np.array([v_full]), rising)[0]) * v_full)
-                 + model.pump_gain * (lim.u_alpha_max if rising else -lim.u_alpha_min))
+    full_flow = abs(float(orifice_gain(model, halfway, np.array([v_full]), rising)[0]) * v_full)
+    if full_flow <= 0.0:
+        full_flow = model.pump_gain * (lim.u_alpha_max if rising else -lim.u_alpha_min)
     ramp_steps = int(min(abs(target - z0[ZX]) / max(h_eff * full_flow, 1e-300) / model.ts,
                          length))
     ramp_steps = max(1, ramp_steps)
