@@ -47,7 +47,10 @@ def build_parser() -> argparse.ArgumentParser:
 def format_report(name: str, result: dict[str, Any]) -> str:
     """Plain-text table: one row per transition, then the violations and the summary."""
     def num(value: Any, fmt: str) -> str:
-        return "-" if value is None else format(value, fmt)
+        if value is None:  # as wide as a number would be
+            width = fmt.split(".")[0]
+            return "-".rjust(int(width) if width.isdigit() else 1)
+        return format(value, fmt)
 
     header = (f"{'t s':>7} {'from':>6} {'to':>6} {'rise s':>7} {'settle s':>8} {'OS %':>5} "
               f"{'nom rise':>8} {'LPs':>4} {'solve s':>7}")
