@@ -313,15 +313,14 @@ class LpSolution:
     l1_pa_s: float
 
 
-def solve_lp(model: NominalModel, dynamics: tuple[np.ndarray, np.ndarray], gain: np.ndarray,
-             z0: np.ndarray, u_prev: np.ndarray, target: float, band: float | None,
+def solve_lp(model: NominalModel, dynamics: tuple[np.ndarray, np.ndarray], z0: np.ndarray,
+             u_prev: np.ndarray, target: float, band: float | None,
              settle_step: int, horizon: int, *, rest_at_end: bool = True,
-             l1: bool = True, time_limit_s: float = 5.0) -> LpSolution | None:
+             l1: bool = True, time_limit_s: float = 60.0) -> LpSolution | None:
     """Minimise the L1 tracking error over ``horizon`` steps; None if infeasible.
 
     Constraints: the dynamics ``z(k+1) = A_k z(k) + B_k u(k)`` (``dynamics = (A, B)`` of
-    :func:`discretise`, at least ``horizon`` steps, made with the orifice gains ``gain``, at
-    least ``horizon + 1`` long); the magnitudes
+    :func:`discretise`, at least ``horizon`` steps); the magnitudes
     ``u_min <= u(k) <= u_max`` and rates ``du_min Ts <= u(k) - u(k-1) <= du_max Ts`` of
     (24)-(25) with ``u(-1) = u_prev``; the actuators' velocity demand over each step,
     ``w / (2 zeta) (u(k) - (a(k) + a(k+1)) / 2)``, within ``[du_min, du_max]`` (the linear
@@ -332,6 +331,9 @@ def solve_lp(model: NominalModel, dynamics: tuple[np.ndarray, np.ndarray], gain:
     that follow hold the pressure (the nominal model has no leakage).  A rest with the pump's
     flow cancelled by the valve's would hold too, but only as long as the two gains are exactly
     known, and it throttles the pump's whole flow.
+
+    ``l1=False`` solves for feasibility only (no objective, no slack variables);
+    ``time_limit_s`` bounds each HiGHS run (a guard against a solver that does not end).
     """
     a_d, b_d = dynamics[0][:horizon], dynamics[1][:horizon]
     dz, du = _STATE_SCALE, _INPUT_SCALE
@@ -551,7 +553,6 @@ def plan_transition(model: NominalModel, z0: np.ndarray, u_prev: np.ndarray,
 
 
     settle: int | None = None
-    solution: LpSolution | None = None
     # first guess: the valve's full flow (its gain halfway; the pump's, rate-limited and
     # lagging, only without a valve), plus the valve's lag; the first orifice gains along a
     # straight line to the target at that flow
@@ -571,54 +572,52 @@ def plan_transition(model: NominalModel, z0: np.ndarray, u_prev: np.ndarray,
     tolerance = max(options.slp_tolerance_pa,
                     options.slp_tolerance_fraction * abs(target - initial))
     last_gap = np.inf
+    best: tuple[float, LpSolution, np.ndarray, int | None] | None = None
     iterations = 0
-    nominal = None
     while iterations < options.slp_iterations:
         iterations += 1
-        gain = orifice_gain(model, lin_x, lin_v, rising)
-        # each step's gain at its midpoint, the end's (for Q_in = 0 at rest) at the node
+        # each step's orifice gain at its midpoint
         step_gain = orifice_gain(model, 0.5 * (lin_x[:-1] + lin_x[1:]),
                                  0.5 * (lin_v[:-1] + lin_v[1:]), rising)
         dynamics = discretise(model, h_eff, step_gain)
         found: dict[int, LpSolution | None] = {}
 
         def feasible(n: int, dynamics: tuple[np.ndarray, np.ndarray] = dynamics,
-                     gain: np.ndarray = gain,
                      found: dict[int, LpSolution | None] = found) -> bool:
             nonlocal solves
             if n in found:
                 return found[n] is not None
             solves += 1
-            sol = solve_lp(model, dynamics, gain, z0, u_prev, target, band, n, n + tail,
-                           l1=False)
+            sol = solve_lp(model, dynamics, z0, u_prev, target, band, n, n + tail, l1=False)
             found[n] = sol
             return sol is not None
-
 
         settle = (_smallest_feasible(feasible, settle or guess, 1, max_settle)
                   if max_settle >= 1 else None)
         if settle is None:
             solves += 1
-            solution = solve_lp(model, dynamics, gain, z0, u_prev, target, None, length,
-                                length, rest_at_end=False)
+            solution = solve_lp(model, dynamics, z0, u_prev, target, None, length, length,
+                                rest_at_end=False)
             if solution is None:
                 raise BoundError("the bound's LP without band is infeasible (check the limits)")
         else:
             solves += 1
-            solution = solve_lp(model, dynamics, gain, z0, u_prev, target, band, settle,
+            solution = solve_lp(model, dynamics, z0, u_prev, target, band, settle,
                                 settle + tail)
             if solution is None:  # feasible without the objective, so only numerically
                 solution = found[settle]
         horizon = len(solution.u)
         nominal = simulate_nominal(model, h_eff, z0, solution.u[:, 0], solution.u[:, 1])
         gap = float(np.max(np.abs(nominal[:, ZX] - solution.z[:, ZX])))
+        if best is None or gap < best[0]:
+            best = (gap, solution, nominal, settle)
         if gap <= tolerance or gap > 0.7 * last_gap:
             break  # the nominal model does what the LP planned, or as near as it gets
         last_gap = gap
         lin_x = np.concatenate([nominal[:, ZX], np.full(length - horizon, nominal[-1, ZX])])
         lin_v = np.concatenate([nominal[:, ZV], np.full(length - horizon, nominal[-1, ZV])])
-    assert solution is not None and nominal is not None
-    gap = float(np.max(np.abs(nominal[:, ZX] - solution.z[:, ZX])))
+    assert best is not None
+    gap, solution, nominal, settle = best  # the plan the nominal model follows most closely
     return TransitionPlan(u=solution.u, z_linear=solution.z, z_nominal=nominal,
                           settle_step=settle, lp_solves=solves, slp_iterations=iterations,
                           solve_s=time.perf_counter() - start_wall,
@@ -639,6 +638,7 @@ class BoundResult:
     changes: list[SetpointChange]
     nominal_pressure: np.ndarray
     wall_s: float
+    options: BoundOptions = DEFAULT_BOUND_OPTIONS
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready metrics of the bound.
@@ -646,10 +646,10 @@ class BoundResult:
         The replay's metrics as ``hydro-press-sim --json`` prints them, the bound's details per
         setpoint change under ``transitions`` and a ``summary``.
         """
-        metrics = compute_metrics(self.replay, options=DEFAULT_OPTIONS)
+        metrics = compute_metrics(self.replay, options=self.options.metrics)
         transitions = []
         for change, plan, step in zip(self.changes, self.plans, metrics["steps"], strict=True):
-            nominal = _nominal_step_metrics(self.replay, change, plan)
+            nominal = _nominal_step_metrics(self.replay, change, plan, self.options.metrics)
             transitions.append({
                 **step,
                 "nominal_rise_time_s": nominal["rise_time_s"],
@@ -675,8 +675,8 @@ class BoundResult:
         return metrics
 
 
-def _nominal_step_metrics(replay: RunSeries, change: SetpointChange,
-                          plan: TransitionPlan) -> dict[str, Any]:
+def _nominal_step_metrics(replay: RunSeries, change: SetpointChange, plan: TransitionPlan,
+                          options: MetricsOptions) -> dict[str, Any]:
     """Rise and settling of the nonlinear nominal model under the plan (from the change on)."""
     p = plan.z_nominal[:, ZX]
     n = len(p)
@@ -690,7 +690,7 @@ def _nominal_step_metrics(replay: RunSeries, change: SetpointChange,
                        pressure=pressure, u_alpha=np.zeros(n + 1), u_v=np.zeros(n + 1),
                        limits=replay.limits)
     one = SetpointChange(1, 1, n + 1, change.initial, change.final)
-    return step_metrics(series, one)
+    return step_metrics(series, one, options)
 
 
 def accepted_setpoint(setpoint: np.ndarray, governor: GovernorParameters) -> np.ndarray:
@@ -777,7 +777,7 @@ def compute_bound(profile: SetpointProfile, plant_params: PlantParameters | None
     )
     return BoundResult(replay=replay, plans=plans, changes=changes,
                        nominal_pressure=nominal_pressure,
-                       wall_s=time.perf_counter() - start_wall)
+                       wall_s=time.perf_counter() - start_wall, options=options)
 
 
 __all__ = [
