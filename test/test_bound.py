@@ -192,3 +192,17 @@ def test_sim_bound_flag_gives_the_bound_ratio(capsys: pytest.CaptureFixture[str]
     assert ratio["bound_rise_time_s"] == pytest.approx(0.0295, abs=0.002)
     assert out["bound_ratio"] == pytest.approx(out["rise_time_s"] / ratio["bound_rise_time_s"])
     assert out["bound_ratio"] > 1.0  # no governed run beats the bound
+
+
+def test_a_plateau_too_short_to_settle_is_tracked_and_the_next_change_starts_from_it() -> None:
+    profile = SetpointProfile(name="short", initial=1e6, duration=0.45,
+                              segments=(_seg(0.05, 3e6), _seg(0.07, 5e6)))
+    bound = compute_bound(profile)
+    first, second = bound.plans
+    assert first.settle_step is None and len(first.u) == 20  # the whole 20 ms window
+    assert second.settle_step is not None
+    result = bound.to_dict()
+    assert result["summary"]["unsettled"] == 1
+    # the second plan continues from the first's last commands: rates stay admissible
+    assert all(v["count"] == 0 for v in result["violations"].values())
+    assert result["transitions"][1]["settling_time_s"] < 0.1
