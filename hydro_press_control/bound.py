@@ -17,13 +17,15 @@ to tank).  The actuators' velocity demand ``w / (2 zeta) (u - a)``, averaged ove
 kept inside the rate saturation S_R of (5), (8), so the linear actuator model holds where the LP
 uses it.
 
-The orifice gain is refined by sequential linear programming: the first LP takes ``g`` at the
-starting pressure; the optimal commands are then simulated on the nonlinear nominal model
-(:func:`simulate_nominal`), ``g`` is evaluated again along that trajectory, and the LP is
-solved again, until the settling step no longer changes and the nonlinear trajectory agrees with
-the linear one.  The minimum settling step is found by an exponential search and bisection over
-feasibility LPs; each LP minimises the L1 tracking error ``Ts sum |x(k) - x_d|`` (so the rise
-is also as fast as the limits allow).  Solver: HiGHS through :func:`scipy.optimize.linprog`.
+The orifice gain is refined by sequential linear programming: the first LP takes ``g`` along a
+straight line to the target at the valve's full flow; the optimal commands are then simulated
+on the nonlinear nominal model (:func:`simulate_nominal`), ``g`` is evaluated again at each
+step's midpoint along that trajectory, and the LP is solved again, until the nonlinear
+trajectory agrees with the linear one (or stops getting closer).  The minimum settling step is
+found by an exponential search and bisection over feasibility LPs; at that step an LP minimises
+the L1 tracking error ``Ts sum |x(k) - x_d|`` (so the rise is also as fast as the limits allow).
+The plan ends at rest, both actuators centred.  Solver: HiGHS through
+:func:`scipy.optimize.linprog`.
 
 The commands are then replayed, open loop, on the full nonlinear plant (:mod:`plant`, the plant's
 parameter set) and the run is evaluated like a closed-loop run (:func:`metrics.compute_metrics`).
