@@ -40,7 +40,7 @@ setup(
     # on a machine without ROS the `ros` extra brings the PyPI wheels.
     install_requires=["numpy", "pyyaml", "numba", "rosbags", "matplotlib"],
     # ruff is pinned to a minor release: a new release's rules must not fail an unchanged tree.
-    extras_require={"ros": ROS_WHEELS, "test": ["pytest", "ruff~=0.17.7"]},
+    extras_require={"ros": ROS_WHEELS, "test": ["pytest", "ruff~=0.17.7", "hypothesis"]},
     zip_safe=False,
     entry_points={
         "console_scripts": [

@@ -29,3 +29,9 @@ pressure_controller:
     u_v_max: 10.0                 # V
     du_v_min: -3000.0             # V/s, 3 V per 1 ms step
     du_v_max: 3000.0              # V/s
+    limit_command_rate: true      # -, the command guard keeps the rate limits too (config/paper.yaml: false)
+    plausible_pressure_margin: 3.0e+6  # Pa, refuse a pressure 30 bar beyond [tank, supply]
+    plausible_pressure_rate: 2.0e+9    # Pa/s, 20 bar per 1 ms step: 7x the fastest the pump and valve
+                                  #   can change it at contact, h(0) (k_p u_alpha_max + k_q k_x u_v_max sqrt(Ps))
+    plausible_piston_speed: 0.2   # m/s, 5x the speed the full pump and valve flow gives (0.038 m/s)
+    plausible_piston_stroke: 2.0  # m, refuse a piston position beyond +- 2 m

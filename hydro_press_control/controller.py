@@ -13,9 +13,11 @@ from typing import NamedTuple
 import numpy as np
 
 from hydro_press_control._jit import njit
+from hydro_press_control.command_guard import GuardCounts, guard_command
 from hydro_press_control.model import capacitance
 from hydro_press_control.parameters import ControllerParameters
 from hydro_press_control.plant import Measurement
+from hydro_press_control.plausibility import MeasurementCheck, implausibility
 from hydro_press_control.topics import CONTROLLER_STATE_NAMES
 
 # Controller state layout (topics.CONTROLLER_STATE_NAMES).
@@ -216,18 +218,36 @@ class PressureController:
     ----------
     params : ControllerParameters
         Gains, nominal model and constraints.
+
+    Notes
+    -----
+    Every command it returns went through :func:`~hydro_press_control.command_guard.
+    guard_command` (finite, inside (24), and with ``limit_command_rate`` inside (25) relative
+    to the command sent last); ``state``'s ``u_alpha_prev``, ``u_v_prev`` are the commands
+    sent.  Every measurement is checked by :class:`~hydro_press_control.plausibility.
+    MeasurementCheck` before it reaches the observer.
     """
 
     def __init__(self, params: ControllerParameters) -> None:
         self.params = params
         self._cp = controller_parameter_array(params)
+        self._limits = params.limits
         self.state = np.zeros(CONTROLLER_STATE_SIZE)
         self.initialized = False
+        self.measurement_check = MeasurementCheck(params)
+        #: Commands the guard changed, by reason.
+        self.guard_counts = GuardCounts()
+        #: The guard's flags of the latest command (0: sent as computed).
+        self.guard_flags = 0
+        #: Why the latest step's measurement was refused (None: it was used).
+        self.refusal: str | None = None
 
     def set_parameters(self, params: ControllerParameters) -> None:
         """Use new parameters from the next step on, keeping the controller state."""
         self.params = params
         self._cp = controller_parameter_array(params)
+        self._limits = params.limits
+        self.measurement_check.set_parameters(params)
 
     @property
     def parameter_array(self) -> np.ndarray:
@@ -238,15 +258,20 @@ class PressureController:
         """Start at rest: observer at the measured pressure, d_hat = 0, allocator empty.
 
         ``reference`` (default: the measured pressure) becomes x_d^rev(k-1), so the first
-        backward difference x_d' is zero.  A non-finite measurement or reference initialises
-        nothing (the controller stays uninitialised until a finite one comes).
+        backward difference x_d' is zero.  A non-finite or implausible measurement, or a
+        non-finite reference, initialises nothing (the controller stays uninitialised until a
+        good one comes).  The commands sent last are kept (the actuators are where they are),
+        so the command guard's rate limits hold across a restart.
         """
         start = measurement.pressure if reference is None else reference
-        if not (measurement.is_finite() and math.isfinite(start)):
+        if implausibility(measurement, self.params) is not None or not math.isfinite(start):
             return
+        sent = self.state[[CS_U_ALPHA_PREV, CS_U_V_PREV]].copy()
         self.state[:] = 0.0
         self.state[CS_X_HAT] = measurement.pressure
         self.state[CS_REF_PREV] = start
+        self.state[[CS_U_ALPHA_PREV, CS_U_V_PREV]] = sent
+        self.measurement_check.reset(measurement)
         self.initialized = True
 
     def step(self, measurement: Measurement, reference: float) -> ControllerOutput:
@@ -254,20 +279,53 @@ class PressureController:
 
         Bad input never reaches the actuators:
 
-        - a non-finite measurement (no feedback) gives the safe state :meth:`hold_output`
-          (zero supply flow) and leaves the state as it was;
+        - a non-finite or implausible measurement (:mod:`~hydro_press_control.plausibility`;
+          the reason is in :attr:`refusal`) gives the safe state :meth:`safe_output` (towards
+          zero supply flow) and leaves the observer and allocator state as it was;
         - a non-finite reference is replaced by the last valid one, x_d^rev(k-1), and control
-          goes on.
+          goes on;
+        - the command passes the command guard (see the class notes).
         """
         if not self.initialized:
             self.reset(measurement)
-        if not (self.initialized and measurement.is_finite()):
-            return self.hold_output()
+        self.refusal = (self.measurement_check.check(measurement) if self.initialized
+                        else "no plausible measurement yet")
+        if self.refusal is not None:
+            return self.safe_output()
         if not math.isfinite(reference):
             reference = float(self.state[CS_REF_PREV])
+        sent = (float(self.state[CS_U_ALPHA_PREV]), float(self.state[CS_U_V_PREV]))
         out = controller_step(self.state, measurement.pressure, measurement.piston_position,
                               measurement.piston_velocity, float(reference), self._cp)
-        return ControllerOutput._make(out)
+        return self._send(ControllerOutput._make(out), previous=sent)
+
+    def safe_output(self, dt: float | None = None) -> ControllerOutput:
+        """The safe state :meth:`hold_output` through the command guard.
+
+        With the rate limits enforced it is approached as fast as they allow over ``dt`` [s]
+        since the command sent last (default: one period Ts).
+        """
+        return self._send(self.hold_output(), dt)
+
+    def _send(self, out: ControllerOutput, dt: float | None = None,
+              previous: tuple[float, float] | None = None) -> ControllerOutput:
+        """``out`` with its command guarded; the guarded command is recorded as sent.
+
+        ``previous``: the commands sent last (default: the state's ``u_*_prev``).
+        """
+        state = self.state
+        if previous is None:
+            previous = (float(state[CS_U_ALPHA_PREV]), float(state[CS_U_V_PREV]))
+        guarded = guard_command(out.u_alpha, out.u_v, previous[0], previous[1],
+                                self.params.Ts if dt is None else dt, self._limits,
+                                self.params.limit_command_rate)
+        self.guard_flags = guarded.flags
+        state[CS_U_ALPHA_PREV] = guarded.u_alpha
+        state[CS_U_V_PREV] = guarded.u_v
+        if not guarded.flags:
+            return out
+        self.guard_counts.add(guarded.flags)
+        return out._replace(u_alpha=guarded.u_alpha, u_v=guarded.u_v)
 
     def hold_output(self) -> ControllerOutput:
         """The safe state: valve centred, swashplate at zero flow; the press holds its pressure.

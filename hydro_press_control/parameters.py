@@ -505,6 +505,20 @@ class ControllerParameters(ParameterSet):
     u_v_max: float = _p("V", "valve command upper limit in (24)", 0.0, 100.0)
     du_v_min: float = _p("V/s", "valve command rate lower limit in (24)", -1e6, 0.0)
     du_v_max: float = _p("V/s", "valve command rate upper limit in (24)", 0.0, 1e6)
+    limit_command_rate: bool = _p(
+        "-", "the command guard enforces the rate limits too (false: only the magnitude "
+        "limits and finiteness, so a baseline's rate-violating demands reach the plant)",
+        kind=bool)
+    plausible_pressure_margin: float = _p(
+        "Pa", "a measured pressure more than this below tank_pressure or above "
+        "supply_pressure is refused", 0.0, 1e8)
+    plausible_pressure_rate: float = _p(
+        "Pa/s", "a measured pressure that changed faster since the last plausible one is "
+        "refused", 1e3, 1e13)
+    plausible_piston_speed: float = _p(
+        "m/s", "a measured piston speed above this is refused", 1e-6, 1e3)
+    plausible_piston_stroke: float = _p(
+        "m", "a measured piston position beyond +- this is refused", 1e-4, 100.0)
 
     def check_consistency(self) -> None:  # noqa: D102
         for name in ("u_alpha", "du_alpha", "u_v", "du_v"):

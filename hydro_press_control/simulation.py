@@ -7,6 +7,7 @@ state, the controller's commands, then the plant advances one period.  No ROS, n
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 
@@ -135,5 +136,7 @@ def simulate(
             "wall_s": wall_s,
             "setpoints_rejected": int(col["setpoint_rejected"].sum()),
             "setpoints_clamped": int(col["setpoint_clamped"].sum()),
+            "commands_guarded": dataclasses.asdict(controller.guard_counts),
+            "measurements_refused": controller.measurement_check.refused,
         },
     )

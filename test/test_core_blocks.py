@@ -10,6 +10,12 @@ import pytest
 from hydro_press_control import model
 from hydro_press_control.controller import (
     CS_D_HAT,
+    CS_REF_PREV,
+    CS_U_ALPHA_PREV,
+    CS_U_V_PREV,
+    CS_X_HAT,
+    CS_Z1,
+    CS_Z2,
     PressureController,
     allocator_coefficients,
     valve_inversion,
@@ -117,7 +123,7 @@ def test_discrete_allocator_pair_sums_to_one_and_matches_17_at_low_frequency() -
 
 
 def test_controller_splits_flow_so_pump_and_valve_sum_to_the_virtual_flow() -> None:
-    c = ControllerParameters.default()
+    c = ControllerParameters.default().replace(limit_command_rate=False)  # (21) unguarded
     ctrl = PressureController(c)
     rest = Measurement(1e6, 2.3e-4, 0.0, 0.0, 0.0, 0.0, 0.0)
     ctrl.reset(rest)
@@ -137,8 +143,13 @@ def test_non_finite_measurement_gives_the_safe_state_and_keeps_the_state() -> No
     state = ctrl.state.copy()
     for bad in (good._replace(pressure=math.nan), good._replace(piston_velocity=math.inf)):
         out = ctrl.step(bad, 1.2e6)
+        # one rate-limited step of the guard reaches the safe state from the first command
         assert out == ctrl.hold_output() == (0.0, 0.0, 0.0, 0.0, 0.0)
-        np.testing.assert_array_equal(ctrl.state, state)
+        assert ctrl.refusal == "not finite"
+        # the observer and allocator keep their state; the state records the command sent
+        keep = [CS_X_HAT, CS_D_HAT, CS_Z1, CS_Z2, CS_REF_PREV]
+        np.testing.assert_array_equal(ctrl.state[keep], state[keep])
+        assert ctrl.state[CS_U_ALPHA_PREV] == ctrl.state[CS_U_V_PREV] == 0.0
 
 
 def test_non_finite_reference_is_replaced_by_the_last_valid_one() -> None:

@@ -1,4 +1,9 @@
-"""The paper's Section 4, offline: qualitative results as assertions on the metrics."""
+"""The paper's Section 4, offline: qualitative results as assertions on the metrics.
+
+The paper's baselines demand rate-violating commands and the paper counts them: these runs use
+the paper's configuration, where the command guard enforces only the magnitude limits and
+finiteness (``limit_command_rate: false``, as in ``config/paper.yaml``).
+"""
 
 from __future__ import annotations
 
@@ -7,18 +12,24 @@ from typing import Any
 import pytest
 
 from hydro_press_control.metrics import compute_metrics
-from hydro_press_control.parameters import GovernorParameters, PlantParameters
+from hydro_press_control.parameters import (
+    ControllerParameters,
+    GovernorParameters,
+    PlantParameters,
+)
 from hydro_press_control.profiles import load_profile
 from hydro_press_control.simulation import simulate
 
 CONSTRAINTS = ("u_alpha", "du_alpha", "u_v", "du_v")
 _cache: dict[tuple[str, str], dict[str, Any]] = {}
+PAPER = ControllerParameters.default().replace(limit_command_rate=False)
 
 
 def metrics(case: str, mode: str) -> dict[str, Any]:
     key = (case, mode)
     if key not in _cache:
-        _cache[key] = compute_metrics(simulate(load_profile(case), mode=mode))
+        _cache[key] = compute_metrics(
+            simulate(load_profile(case), controller_params=PAPER, mode=mode))
     return _cache[key]
 
 
@@ -85,7 +96,8 @@ def test_smooth_governor_keeps_the_constraints_on_a_mismatched_noisy_plant() -> 
     plant = PlantParameters.default().replace(
         bulk_modulus=0.8e9, pump_flow_gain=6.0e-3, leakage_coefficient=1e-12,
         pressure_noise_std=2e4)
-    m = compute_metrics(simulate(load_profile("violent"), plant_params=plant, mode="smooth"))
+    m = compute_metrics(simulate(load_profile("violent"), plant_params=plant,
+                                 controller_params=PAPER, mode="smooth"))
     assert violation_count(m) == 0
     assert abs(m["steady_state_error_bar"]) < 0.3
 
@@ -106,10 +118,12 @@ def test_constraint_margin_buys_robustness_to_a_stronger_pump() -> None:
     # the plant's pump is 15 % stronger than the controller's model: with the limits themselves
     # the prediction is too optimistic; with 80 % of them the smooth RG keeps every constraint
     plant = PlantParameters.default().replace(pump_flow_gain=6.56e-3 * 1.15)
-    exact = compute_metrics(simulate(load_profile("violent"), plant_params=plant, mode="smooth"))
+    exact = compute_metrics(simulate(load_profile("violent"), plant_params=plant,
+                                     controller_params=PAPER, mode="smooth"))
     assert exact["violations"]["du_alpha"]["count"] > 0
     governor = GovernorParameters.default().replace(constraint_margin=0.8)
     robust = compute_metrics(simulate(load_profile("violent"), plant_params=plant,
+                                      controller_params=PAPER,
                                       governor_params=governor, mode="smooth"))
     assert violation_count(robust) == 0
     assert robust["rise_time_s"] < 1.5 * exact["rise_time_s"]
