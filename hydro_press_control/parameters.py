@@ -213,8 +213,46 @@ _NumbersLoader.add_implicit_resolver(
 )
 
 
+#: Bounds of any parameter YAML read (files, recorded or received parameter sets): a parameter
+#: set is a few kB, two levels deep; deeper or larger text is refused before it is built.
+MAX_YAML_CHARS = 1 << 20
+MAX_YAML_DEPTH = 16
+
+
+class YamlBoundsError(yaml.YAMLError):
+    """YAML text larger or more deeply nested than :data:`MAX_YAML_CHARS`, MAX_YAML_DEPTH."""
+
+
+def check_yaml_bounds(text: str) -> None:
+    """Raise :class:`YamlBoundsError` if ``text`` is too large or too deeply nested.
+
+    The depth is counted over PyYAML's event stream (iteratively: a nesting that would exhaust
+    the recursion of the composer is found without recursing); aliases are refused too (a
+    parameter set needs none, and they can expand a small text into a huge value).
+    """
+    if len(text) > MAX_YAML_CHARS:
+        raise YamlBoundsError(f"YAML text of {len(text)} characters exceeds {MAX_YAML_CHARS}")
+    depth = 0
+    for event in yaml.parse(text, Loader=_NumbersLoader):
+        if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+            depth += 1
+            if depth > MAX_YAML_DEPTH:
+                raise YamlBoundsError(f"YAML nested deeper than {MAX_YAML_DEPTH} levels")
+        elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+            depth -= 1
+        elif isinstance(event, yaml.AliasEvent):
+            raise YamlBoundsError("YAML aliases are not accepted in parameter files")
+
+
 def parse_yaml(text: str) -> Any:
-    """Parse YAML text with ROS's reading of numbers (see :class:`_NumbersLoader`)."""
+    """Parse YAML text with ROS's reading of numbers (see :class:`_NumbersLoader`).
+
+    Raises
+    ------
+    yaml.YAMLError
+        If the text is not YAML, or (:class:`YamlBoundsError`) too large or too deep.
+    """
+    check_yaml_bounds(text)
     return yaml.load(text, Loader=_NumbersLoader)  # noqa: S506 - a SafeLoader subclass
 
 

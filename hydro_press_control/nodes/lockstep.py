@@ -20,7 +20,9 @@ import itertools
 import math
 import os
 import sys
+import time
 from collections.abc import Callable, Iterable
+from typing import Any
 
 import rclpy
 from rclpy.context import Context
@@ -30,6 +32,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 
+from hydro_press_control import topics
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.ros_parameters import (
     NodeStartupError,
@@ -38,6 +41,7 @@ from hydro_press_control.nodes.ros_parameters import (
 )
 from hydro_press_control.parameters import TIMING_MODES, ParameterError, ParamSpec
 from hydro_press_control.plant import Measurement
+from hydro_press_control.stamp_gate import FUTURE, PAST, REPEAT, StampGate
 
 LOCKSTEP, REALTIME = TIMING_MODES
 
@@ -98,33 +102,58 @@ def period_ns(period_s: float) -> int:
 class MeasurementInputs:
     """The plant's latest ``pressure`` and ``actuator_state``, one measurement once stamps match.
 
-    A message older than the newest of its kind is dropped (an out-of-date step overtaken by a
-    newer one).
+    Each input passes a :class:`~hydro_press_control.stamp_gate.StampGate`: a message older
+    than the newest of its kind is dropped (an out-of-date step overtaken by a newer one), one
+    stamped more than a second ahead of ``clock`` (realtime: the node's clock; lockstep: the
+    newest accepted stamp) too; :attr:`refusal` says why.
+
+    Parameters
+    ----------
+    clock : callable, optional
+        Returns the node's clock [ns] the stamps follow (realtime); None in lockstep.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, clock: Callable[[], int] | None = None) -> None:
         self._pressure: tuple[int, float] | None = None
         self._joints: tuple[int, tuple[float, ...], tuple[float, ...]] | None = None
+        self._clock = clock
+        self.pressure_gate = StampGate(topics.PRESSURE)
+        self.joints_gate = StampGate(topics.ACTUATOR_STATE)
+        #: Why the latest refused message was refused.
+        self.refusal = ""
+
+    def _admit(self, gate: StampGate, stamp: int) -> str:
+        clock = None if self._clock is None else self._clock()
+        verdict = gate.admit(stamp, clock)
+        if verdict in (FUTURE, PAST):
+            self.refusal = gate.describe(stamp, verdict, clock)
+        return verdict
 
     def put_pressure(self, data: bytes) -> bool | None:
-        """Take a ``pressure`` message: None if dropped, else whether it repeats the stamp."""
-        stamp, value = messages.decode_pressure(data)
-        latest = -1 if self._pressure is None else self._pressure[0]
-        if stamp < latest:
-            return None
-        self._pressure = (stamp, value)
-        return stamp == latest
-
-    def put_joints(self, data: bytes) -> bool:
-        """Take an ``actuator_state`` message; False if dropped.
+        """Take a ``pressure`` message: None if refused, else whether it repeats the stamp.
 
         Raises
         ------
         messages.MessageError
-            If the message lacks a joint (nothing is stored).
+            If the message is not a FluidPressure (nothing is stored).
+        """
+        stamp, value = messages.decode_pressure(data)
+        verdict = self._admit(self.pressure_gate, stamp)
+        if verdict in (FUTURE, PAST):
+            return None
+        self._pressure = (stamp, value)
+        return verdict == REPEAT
+
+    def put_joints(self, data: bytes) -> bool:
+        """Take an ``actuator_state`` message; False if refused.
+
+        Raises
+        ------
+        messages.MessageError
+            If the message lacks a joint or is not a JointState (nothing is stored).
         """
         stamp, position, velocity = messages.decode_actuator_state(data)
-        if self._joints is not None and stamp < self._joints[0]:
+        if self._admit(self.joints_gate, stamp) in (FUTURE, PAST):
             return False
         self._joints = (stamp, position, velocity)
         return True
@@ -185,6 +214,44 @@ class SetpointSchedule:
         while self._pending and self._pending[0][0] <= stamp_ns:
             self.current = self._pending.pop(0)[2]
         return self.current
+
+
+class InputProblems:
+    """Counts the messages a node drops, by input and kind, and logs them throttled per input.
+
+    Kinds: ``malformed`` (not the contract's message), ``future``, ``past`` (stamp refused),
+    and whatever else a node reports.
+
+    Parameters
+    ----------
+    logger : rclpy logger
+        Where the warnings go.
+    period_s : float
+        Least time between two warnings about one input [s].
+    """
+
+    def __init__(self, logger: Any, period_s: float = 2.0) -> None:
+        self._logger = logger
+        self._period_s = period_s
+        self._throttles: dict[str, Throttle] = {}
+        #: ``(input, kind) -> count``.
+        self.counts: dict[tuple[str, str], int] = {}
+
+    def report(self, topic: str, kind: str, text: str) -> None:
+        """Count one dropped message on ``topic`` and log ``text`` unless throttled."""
+        key = (topic, kind)
+        self.counts[key] = self.counts.get(key, 0) + 1
+        throttle = self._throttles.setdefault(topic, Throttle(self._period_s))
+        if throttle.ready(time.monotonic()):
+            self._logger.warning(f"{text} ({self.counts[key]} {kind} on {topic} so far)")
+
+    def malformed(self, topic: str, err: Exception) -> None:
+        """Report a message of ``topic`` that could not be decoded."""
+        self.report(topic, "malformed", f"{topic}: message dropped: {err}")
+
+    def total(self, kind: str | None = None) -> int:
+        """Messages dropped (of ``kind``, or all)."""
+        return sum(n for (_topic, k), n in self.counts.items() if kind is None or k == kind)
 
 
 class Throttle:

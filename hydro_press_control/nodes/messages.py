@@ -38,6 +38,7 @@ import numpy as np
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, JointState
+from std_msgs.msg import String
 
 from hydro_press_control import topics
 from hydro_press_control.bag import cdr
@@ -57,6 +58,15 @@ class MessageError(ValueError):
 # --------------------------------------------------------------------------------------------
 # Generic layer: bytes <-> (stamp, values), with the rclpy fallback for foreign encodings
 # --------------------------------------------------------------------------------------------
+
+
+def _deserialize(data: bytes, message_type: type) -> object:
+    """Deserialise with rclpy, raising :class:`MessageError` for bytes that are not a message."""
+    try:
+        return deserialize_message(data, message_type)
+    except (RuntimeError, ValueError, TypeError) as err:  # rclpy's RMWError is a RuntimeError
+        raise MessageError(f"not a valid {message_type.__name__} ({len(data)} bytes): "
+                           f"{err}") from err
 
 
 def _stamp_ns(stamp: object) -> int:
@@ -138,7 +148,13 @@ _PRESSURE_FRAME = b"\x01\x00\x00\x00\x00\x00\x00\x00"
 
 
 def decode_pressure(data: bytes) -> tuple[int, float]:
-    """``(stamp [ns], pressure [Pa])`` of a serialised FluidPressure."""
+    """``(stamp [ns], pressure [Pa])`` of a serialised FluidPressure.
+
+    Raises
+    ------
+    MessageError
+        If ``data`` is not a FluidPressure.
+    """
     if len(data) >= _PRESSURE.size:
         enc, sec, nanosec, frame, pressure, _variance = _PRESSURE.unpack_from(data)
         if enc == _CDR_LE and frame == _PRESSURE_FRAME:
@@ -146,7 +162,7 @@ def decode_pressure(data: bytes) -> tuple[int, float]:
     try:
         stamp, _frame, pressure = cdr.decode_fluid_pressure(data)
     except (cdr.CdrError, struct.error):
-        msg = deserialize_message(data, FluidPressure)
+        msg = _deserialize(data, FluidPressure)
         return _stamp_ns(msg.header.stamp), float(msg.fluid_pressure)
     return stamp, pressure
 
@@ -165,7 +181,8 @@ def decode_joints(
     Raises
     ------
     MessageError
-        If a name is missing or its position (or velocity, with ``with_velocity``) is absent.
+        If a name is missing or its position (or velocity, with ``with_velocity``) is absent,
+        or ``data`` is not a JointState.
     """
     fast = joint_layout(names, len(names) if with_velocity else 0).decode(data)
     if fast is not None:
@@ -173,7 +190,7 @@ def decode_joints(
     try:
         stamp, _frame, got, position, velocity = cdr.decode_joint_state(data)
     except (cdr.CdrError, struct.error):
-        msg = deserialize_message(data, JointState)
+        msg = _deserialize(data, JointState)
         stamp = _stamp_ns(msg.header.stamp)
         got, position, velocity = tuple(msg.name), tuple(msg.position), tuple(msg.velocity)
     index = {name: i for i, name in enumerate(got)}
@@ -192,6 +209,11 @@ def decode_joints(
     return stamp, pos, vel
 
 
+def decode_string(data: bytes) -> str:
+    """The text of a serialised ``std_msgs/String``; raises :class:`MessageError`."""
+    return _deserialize(data, String).data  # type: ignore[attr-defined]
+
+
 def encode_clock(stamp_ns: int) -> bytes:
     """A serialised ``rosgraph_msgs/Clock`` at ``stamp_ns``."""
     sec, nanosec = divmod(int(stamp_ns), _NS_PER_S)
@@ -203,7 +225,7 @@ def decode_clock(data: bytes) -> int:
     if len(data) >= _CLOCK.size and data[:2] == _CDR_LE[:2]:
         _enc, sec, nanosec = _CLOCK.unpack_from(data)
         return sec * _NS_PER_S + nanosec
-    return _stamp_ns(deserialize_message(data, Clock).clock)
+    return _stamp_ns(_deserialize(data, Clock).clock)
 
 
 # --------------------------------------------------------------------------------------------

@@ -33,6 +33,13 @@ Timing (parameter ``mode``):
 Parameters: the plant set ``PLANT_SPECS`` (``config/plant.yaml``, section ``press_plant``) and
 ``mode``, ``republish_period``, ``wait_for_subscribers``, ``clock_period``, ``stop_time``,
 ``status_period``, ``command_timeout``.
+
+Hostile input: a message on ``actuator_command`` that is not a JointState of the contract is
+dropped, counted and logged (throttled); in realtime a command stamped more than 1 s ahead of
+the plant's current step, or older than the newest applied one, is refused (counted; after ten
+refusals in a row the stream is followed again), so one bad stamp cannot latch the plant; in
+lockstep only the command stamped with the current step advances it, and a second command for a
+step already taken is counted and logged (another publisher on ``actuator_command``).
 """
 
 from __future__ import annotations
@@ -60,6 +67,7 @@ from hydro_press_control.nodes.lockstep import (
     REALTIME,
     STATE_PUB_QOS,
     STATE_QOS,
+    InputProblems,
     Throttle,
     period_ns,
     run_node,
@@ -76,6 +84,7 @@ from hydro_press_control.parameters import (
     PlantParameters,
 )
 from hydro_press_control.plant import Measurement, PressPlant
+from hydro_press_control.stamp_gate import FUTURE, PAST, REPEAT, StampGate
 
 NODE_NAME = PlantParameters.NODE_NAME
 
@@ -99,8 +108,7 @@ NODE_SPECS = {
         "status_period", float, "s", "realtime: period of plant_status", 1e-2, 3600.0),
     "command_timeout": ParamSpec(
         "command_timeout", float, "s", "realtime: apply the safe command (u_alpha = 0, u_v = 0) "
-        "when no finite actuator_command arrived within this wall time (0: never)", 0.0,
-        3600.0),
+        "when no finite actuator_command arrived within this wall time", 1e-3, 10.0),
 }
 NODE_DEFAULTS: dict[str, Any] = {
     "mode": LOCKSTEP,
@@ -109,7 +117,7 @@ NODE_DEFAULTS: dict[str, Any] = {
     "clock_period": 0.01,
     "stop_time": 0.0,
     "status_period": 0.5,
-    "command_timeout": 0.5,
+    "command_timeout": 0.1,
 }
 READ_ONLY = ("mode", "republish_period", "wait_for_subscribers", "clock_period",
              "status_period", "step_period", "initial_pressure", "noise_seed")
@@ -233,6 +241,8 @@ class PressPlantNode(Node):
         self._command = (0.0, 0.0)  # last applied command
         self._next_command = (0.0, 0.0)  # realtime: latest received, applied at the next tick
         self._command_stamp = -1
+        self._command_gate = StampGate(topics.ACTUATOR_COMMAND)  # realtime
+        self._problems = InputProblems(self.get_logger())
         self._commanded_at: float | None = None  # realtime: arrival of the latest finite command
         self._timed_out = False
         #: Done when the plant reaches ``stop_time`` (lockstep): spin until it, see in_process.
@@ -322,32 +332,43 @@ class PressPlantNode(Node):
         try:
             stamp, u_alpha, u_v = messages.decode_command(data)
         except messages.MessageError as err:
-            if self._warn.ready(time.monotonic()):
-                self.get_logger().warning(f"actuator_command ignored: {err}")
+            self._problems.malformed(topics.ACTUATOR_COMMAND, err)
             return
         if self.mode == LOCKSTEP:
             current = self.stamp_ns
             if stamp != current or self.stopped:
-                if stamp > current and self._warn.ready(time.monotonic()):
-                    self.get_logger().warning(
+                if stamp > current:
+                    self._problems.report(
+                        topics.ACTUATOR_COMMAND, "future",
                         f"actuator_command stamped {stamp * 1e-9:.6f} s is ahead of the "
                         f"current step {current * 1e-9:.6f} s: ignored (another plant?)")
+                elif (stamp == current - period_ns(self.plant.period) and not self.stopped):
+                    self._problems.report(
+                        topics.ACTUATOR_COMMAND, "duplicate",
+                        f"a second actuator_command for t = {stamp * 1e-9:.6f} s, a step "
+                        "already taken: ignored (another publisher on actuator_command?)")
                 return
             self.advance(u_alpha, u_v)
             self.publish_step()
             return
         # realtime: the newest command is applied at the next tick (advance() refuses a
         # non-finite one)
+        verdict = self._command_gate.admit(stamp, self.stamp_ns)
+        if verdict in (FUTURE, PAST):  # one far-future stamp must not latch the plant
+            self._problems.report(topics.ACTUATOR_COMMAND, verdict,
+                                  self._command_gate.describe(stamp, verdict, self.stamp_ns))
+            return
+        if verdict == REPEAT:  # a second command for a step: the first one stands
+            return
         sent = self._sent.get(stamp)
         if sent is not None:
             self.stats.add_round_trip(time.monotonic() - sent)
-        if stamp > self._command_stamp:
-            if stamp < self.stamp_ns:
-                self.stats.late += 1
-            self._command_stamp = stamp
-            self._next_command = (u_alpha, u_v)
-            if messages.is_finite(u_alpha, u_v):  # a NaN command does not keep the plant going
-                self._command_resumed()
+        if stamp < self.stamp_ns:
+            self.stats.late += 1
+        self._command_stamp = stamp
+        self._next_command = (u_alpha, u_v)
+        if messages.is_finite(u_alpha, u_v):  # a NaN command does not keep the plant going
+            self._command_resumed()
 
     def _command_resumed(self) -> None:
         """Realtime: a finite command arrived; end a command timeout."""
@@ -368,7 +389,7 @@ class PressPlantNode(Node):
             Monotonic time [s].
         """
         timeout = self.parameters.config.command_timeout
-        if timeout <= 0.0 or self._commanded_at is None:
+        if self._commanded_at is None:
             return False
         if now_s - self._commanded_at <= timeout:
             return False

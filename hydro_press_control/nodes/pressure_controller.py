@@ -57,6 +57,7 @@ from hydro_press_control.nodes.lockstep import (
     STATE_PUB_QOS,
     STATE_QOS,
     TIMING_MODE_SPEC,
+    InputProblems,
     MeasurementInputs,
     Throttle,
     period_ns,
@@ -73,6 +74,8 @@ from hydro_press_control.parameters import (
     ParamSpec,
 )
 from hydro_press_control.plant import Measurement
+from hydro_press_control.plausibility import implausibility
+from hydro_press_control.stamp_gate import FUTURE, PAST, StampGate
 
 NODE_NAME = ControllerParameters.NODE_NAME
 
@@ -137,8 +140,11 @@ class PressureControllerNode(Node):
         self.lockstep = config.timing_mode == LOCKSTEP
         self._ts_ns = period_ns(config.controller.Ts)
         # latest inputs (stamps [ns]) and their monotonic arrival times [s]
-        self._inputs = MeasurementInputs()
+        self._problems = InputProblems(self.get_logger())
+        self._inputs = MeasurementInputs(None if self.lockstep else self._clock_ns)
+        self._reference_gate = StampGate(topics.PRESSURE_REFERENCE)
         self._reference: tuple[int, float] | None = None
+        self._sent_at = time.monotonic()  # when the latest command was sent
         self._measured_at = -math.inf  # arrival of the latest finite measurement
         self._measured_stamp = -1  # stamp of the latest complete measurement
         self._referenced_at = -math.inf
@@ -152,6 +158,7 @@ class PressureControllerNode(Node):
         self._warn = Throttle(2.0)
         self._command_warn = Throttle(2.0)
         self._stall_warn = Throttle(10.0)
+        self._skip_warn = Throttle(2.0)
 
         pub = STATE_PUB_QOS
         self._command_pub = self.create_publisher(JointState, topics.ACTUATOR_COMMAND, pub)
@@ -187,7 +194,20 @@ class PressureControllerNode(Node):
             self.get_logger().warning(
                 f"non-finite {what} at t = {stamp_ns * 1e-9:.3f} s (pressure "
                 f"{measurement.pressure!r}, reference {reference!r}): {action}")
-        return self.controller.step(measurement, reference)
+        out = self.controller.step(measurement, reference)
+        if (finite_measurement and self.controller.refusal is not None
+                and self._warn.ready(time.monotonic())):
+            self.get_logger().warning(
+                f"implausible measurement at t = {stamp_ns * 1e-9:.3f} s refused "
+                f"({self.controller.refusal}): safe command (valve centred, zero pump flow); "
+                f"{self.controller.measurement_check.refused} refused so far")
+        if self.controller.guard_flags and self._command_warn.ready(time.monotonic()):
+            n = self.controller.guard_counts
+            self.get_logger().warning(
+                f"command at t = {stamp_ns * 1e-9:.3f} s limited by the command guard to "
+                f"u_alpha = {out.u_alpha:.6g} rad, u_v = {out.u_v:.6g} V (so far: "
+                f"{n.magnitude} magnitude, {n.rate} rate, {n.non_finite} non-finite)")
+        return out
 
     def checked_command(self, stamp_ns: int, out: ControllerOutput) -> ControllerOutput:
         """``out``, or the safe ``hold_output`` if its actuator command is not finite."""
@@ -202,20 +222,31 @@ class PressureControllerNode(Node):
 
     # ---------------------------------------------------------------- ROS wiring
 
+    def _clock_ns(self) -> int:
+        """The node's clock [ns] (realtime: system time, which the plant's stamps follow)."""
+        return self.get_clock().now().nanoseconds
+
     def _on_pressure(self, data: bytes) -> None:
-        repeated = self._inputs.put_pressure(data)
-        if repeated is not None:
-            self._try_step(repeated)
+        try:
+            repeated = self._inputs.put_pressure(data)
+        except messages.MessageError as err:
+            self._problems.malformed(topics.PRESSURE, err)
+            return
+        if repeated is None:
+            self._problems.report(topics.PRESSURE, "stamp", self._inputs.refusal)
+            return
+        self._try_step(repeated)
 
     def _on_joints(self, data: bytes) -> None:
         try:
             fresh = self._inputs.put_joints(data)
         except messages.MessageError as err:
-            if self._warn.ready(time.monotonic()):
-                self.get_logger().warning(f"actuator_state ignored: {err}")
+            self._problems.malformed(topics.ACTUATOR_STATE, err)
             return
-        if fresh:
-            self._try_step(False)
+        if not fresh:
+            self._problems.report(topics.ACTUATOR_STATE, "stamp", self._inputs.refusal)
+            return
+        self._try_step(False)
 
     def _take_measurement(self, stamp: int, m: Measurement) -> None:
         """Note a complete measurement: only a finite one refreshes the stale-input watchdog.
@@ -236,8 +267,16 @@ class PressureControllerNode(Node):
                 "differs from Ts (the control law is tuned for Ts)")
 
     def _on_reference(self, data: bytes) -> None:
-        reference = messages.decode_pressure(data)
-        if self._reference is not None and reference[0] < self._reference[0]:
+        try:
+            reference = messages.decode_pressure(data)
+        except messages.MessageError as err:
+            self._problems.malformed(topics.PRESSURE_REFERENCE, err)
+            return
+        clock = None if self.lockstep else self._clock_ns()
+        verdict = self._reference_gate.admit(reference[0], clock)
+        if verdict in (FUTURE, PAST):
+            self._problems.report(topics.PRESSURE_REFERENCE, "stamp",
+                                  self._reference_gate.describe(reference[0], verdict, clock))
             return
         self._reference = reference
         self._referenced_at = time.monotonic()
@@ -255,12 +294,15 @@ class PressureControllerNode(Node):
         m = self._inputs.measurement()
         self._take_measurement(stamp, m)
         if not self.controller.initialized:
-            if not m.is_finite():  # never start from a faulty sensor value: wait
+            refusal = implausibility(m, self.controller.params)
+            if refusal is not None:  # never start from a faulty sensor value: wait
                 if not self._waiting_warned:
                     self._waiting_warned = True
+                    what = "non-finite" if not m.is_finite() else "implausible"
                     self.get_logger().warning(
-                        f"non-finite measurement at t = {stamp * 1e-9:.3f} s (pressure "
-                        f"{m.pressure!r}): waiting for a finite one to start")
+                        f"{what} measurement at t = {stamp * 1e-9:.3f} s ({refusal}): "
+                        f"waiting for a {'finite' if what == 'non-finite' else 'plausible'} "
+                        "one to start")
                 return
             self.controller.reset(m)
             self._hold_reference = m.pressure
@@ -272,9 +314,12 @@ class PressureControllerNode(Node):
             return
         if self.lockstep:
             if self._reference is None or self._reference[0] != stamp:
-                if repeated:  # the governor may have missed the state it waits for
-                    self._state_pub.publish(self._state_msg)
-                return
+                if self._reference is not None and self._done < self._reference[0] < stamp:
+                    self._skipped_step(stamp)
+                else:
+                    if repeated:  # the governor may have missed the state it waits for
+                        self._state_pub.publish(self._state_msg)
+                    return
             reference = self._reference[1]
         else:
             reference = self._hold_reference if self._reference is None else self._reference[1]
@@ -287,6 +332,22 @@ class PressureControllerNode(Node):
         out = self.update(stamp, m, reference)
         self._finish_step(stamp, out)
 
+    def _skipped_step(self, stamp: int) -> None:
+        """Lockstep: the plant took a step this controller had not commanded (a foreign command).
+
+        The step of the reference in hand is gone; computing this one with it keeps the loop
+        going (the governor waits for this step's controller_state, which only comes from here).
+        """
+        assert self._reference is not None
+        if self._skip_warn.ready(time.monotonic()):
+            self.get_logger().warning(
+                f"the plant advanced to t = {stamp * 1e-9:.6f} s without this controller's "
+                f"command for t = {self._reference[0] * 1e-9:.6f} s (another publisher on "
+                f"{topics.ACTUATOR_COMMAND}?): computing t = {stamp * 1e-9:.6f} s with that "
+                "step's reference")
+        self._problems.counts[(topics.ACTUATOR_COMMAND, "skipped")] = (
+            self._problems.counts.get((topics.ACTUATOR_COMMAND, "skipped"), 0) + 1)
+
     def _finish_step(self, stamp: int, out: ControllerOutput) -> None:
         """Publish step ``stamp``'s outputs.
 
@@ -294,6 +355,7 @@ class PressureControllerNode(Node):
         and the flows.
         """
         self._done = stamp
+        self._sent_at = time.monotonic()
         out = self.checked_command(stamp, out)
         self._state_msg = messages.encode_controller_state(stamp + self._ts_ns,
                                                            self.controller.state)
@@ -352,9 +414,11 @@ class PressureControllerNode(Node):
             self.get_logger().warning(
                 f"no fresh {' and '.join(stale)} within input_timeout = {timeout:g} s: safe "
                 "state (valve centred, zero pump flow)")
-        latest = self._done if stamp is None else max(stamp, self._done)
-        # the plant holds the latest command, so the safe one is sent on every check
-        self._finish_step(latest, self.controller.hold_output())
+        # the plant holds the latest command, so the safe one is sent on every check, each
+        # stamped newer than the last command (the plant applies only newer ones) and
+        # approached at the rate limits over the time since the last one
+        latest = max(self._inputs.latest_stamp or -1, self._done + 1)
+        self._finish_step(latest, self.controller.safe_output(time.monotonic() - self._sent_at))
 
     def _apply_parameters(self, config: ControllerConfig, changed: frozenset[str]) -> None:
         self.controller.set_parameters(config.controller)

@@ -25,9 +25,18 @@ a run through a profile starts deterministically.
 
 The prediction model is the controller's parameter set: ``controller_parameters_file`` (empty:
 the package's ``config/controller.yaml``), section ``pressure_controller``, kept in sync with
-the node ``controller_node`` through its latched ``effective_parameters`` (so a controller
-started before the governor, with its own parameter file, is followed too) and through
-``/parameter_events`` (its start-up declarations and every ``ros2 param set``).
+the node ``controller_node`` through its latched ``effective_parameters``, which the controller
+publishes at start-up and again after every ``ros2 param set`` (so a controller started before
+the governor, with its own parameter file, is followed too).  A set is followed only if it
+passes the checks of a parameter file (bounded size and depth, one section named for the
+controller node, the whole set present and valid) and the topic has no publisher but the
+controller node itself.  ``/parameter_events`` is not followed: any participant can publish an
+event naming any node.
+
+Hostile input: a message that is not the contract's on any input is dropped, counted and
+logged (throttled); stamps more than 1 s ahead (realtime: of the system clock; lockstep: of the
+newest accepted stamp) or older than the newest accepted of their input are refused per input
+(counted; after ten refusals in a row the stream is followed again).
 
 The initial pressure (held before the first setpoint) is the first *finite* measured pressure:
 no step is answered before one arrived.
@@ -47,10 +56,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rcl_interfaces.msg import ParameterEvent
 from rclpy.node import Node
-from rclpy.parameter import parameter_value_to_python
-from rclpy.qos import qos_profile_parameter_events
 from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import String
 
@@ -65,6 +71,7 @@ from hydro_press_control.nodes.lockstep import (
     STATE_PUB_QOS,
     STATE_QOS,
     TIMING_MODE_SPEC,
+    InputProblems,
     MeasurementInputs,
     SetpointSchedule,
     Throttle,
@@ -88,6 +95,8 @@ from hydro_press_control.parameters import (
     config_dir,
 )
 from hydro_press_control.plant import Measurement
+from hydro_press_control.plausibility import implausibility
+from hydro_press_control.stamp_gate import FUTURE, PAST, StampGate
 
 NODE_NAME = GovernorParameters.NODE_NAME
 
@@ -186,7 +195,9 @@ class ReferenceGovernorNode(Node):
         self.lockstep = config.timing_mode == LOCKSTEP
         self.setpoints = SetpointSchedule(period_ns(config.max_setpoint_lead))
         self._controller_node = self._resolve(config.controller_node)
-        self._inputs = MeasurementInputs()
+        self._problems = InputProblems(self.get_logger())
+        self._inputs = MeasurementInputs(None if self.lockstep else self._clock_ns)
+        self._state_gate = StampGate(topics.CONTROLLER_STATE)
         self._controller_state: tuple[int, np.ndarray] | None = None
         self._initial_pressure: float | None = None
         self._done = -1  # stamp of the last step answered
@@ -205,10 +216,8 @@ class ReferenceGovernorNode(Node):
                                  raw=True)
         self.create_subscription(JointState, topics.CONTROLLER_STATE, self._on_controller_state,
                                  STATE_QOS, raw=True)
-        self.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event,
-                                 qos_profile_parameter_events)
         self.create_subscription(String, self._controller_node + EFFECTIVE_PARAMETERS_SUFFIX,
-                                 self._on_effective_parameters, LATCHED_QOS)
+                                 self._on_effective_parameters, LATCHED_QOS, raw=True)
         self.get_logger().info(
             f"mode {self.governor.mode}, {config.timing_mode}, prediction model from "
             f"{config.controller_parameters_file or config_dir() / 'controller.yaml'}, "
@@ -243,8 +252,16 @@ class ReferenceGovernorNode(Node):
 
     # ---------------------------------------------------------------- ROS wiring
 
+    def _clock_ns(self) -> int:
+        """The node's clock [ns] (realtime: system time, which the plant's stamps follow)."""
+        return self.get_clock().now().nanoseconds
+
     def _on_setpoint(self, data: bytes) -> None:
-        stamp, value = messages.decode_pressure(data)
+        try:
+            stamp, value = messages.decode_pressure(data)
+        except messages.MessageError as err:
+            self._problems.malformed(topics.PRESSURE_SETPOINT, err)
+            return
         if not messages.is_finite(value):
             self._refuse_setpoint(value)
             return
@@ -262,28 +279,38 @@ class ReferenceGovernorNode(Node):
         return 0 if self.lockstep else self.get_clock().now().nanoseconds
 
     def _on_pressure(self, data: bytes) -> None:
-        repeated = self._inputs.put_pressure(data)
-        if repeated is not None:
-            self._try_step(repeated)
+        try:
+            repeated = self._inputs.put_pressure(data)
+        except messages.MessageError as err:
+            self._problems.malformed(topics.PRESSURE, err)
+            return
+        if repeated is None:
+            self._problems.report(topics.PRESSURE, "stamp", self._inputs.refusal)
+            return
+        self._try_step(repeated)
 
     def _on_joints(self, data: bytes) -> None:
         try:
             fresh = self._inputs.put_joints(data)
         except messages.MessageError as err:
-            if self._warn.ready(time.monotonic()):
-                self.get_logger().warning(f"actuator_state ignored: {err}")
+            self._problems.malformed(topics.ACTUATOR_STATE, err)
             return
-        if fresh:
-            self._try_step(False)
+        if not fresh:
+            self._problems.report(topics.ACTUATOR_STATE, "stamp", self._inputs.refusal)
+            return
+        self._try_step(False)
 
     def _on_controller_state(self, data: bytes) -> None:
         try:
             state = messages.decode_controller_state(data)
         except messages.MessageError as err:
-            if self._warn.ready(time.monotonic()):
-                self.get_logger().warning(f"controller_state ignored: {err}")
+            self._problems.malformed(topics.CONTROLLER_STATE, err)
             return
-        if self._controller_state is not None and state[0] < self._controller_state[0]:
+        clock = None if self.lockstep else self._clock_ns()
+        verdict = self._state_gate.admit(state[0], clock)
+        if verdict in (FUTURE, PAST):
+            self._problems.report(topics.CONTROLLER_STATE, "stamp",
+                                  self._state_gate.describe(state[0], verdict, clock))
             return
         self._controller_state = state
         self._try_step(False)
@@ -302,8 +329,8 @@ class ReferenceGovernorNode(Node):
         if self.lockstep and state_stamp <= self._done:
             return  # the controller's state for this step has not come yet
         if self._initial_pressure is None:
-            if not math.isfinite(self._inputs.pressure):
-                return  # never start holding a faulty sensor value: wait for a finite one
+            if implausibility(self._inputs.measurement(), self.controller_parameters):
+                return  # never start holding a faulty sensor value: wait for a plausible one
             self._initial_pressure = self._inputs.pressure
             self.governor.reset(self._initial_pressure)
         setpoint = self.setpoints.at(stamp)
@@ -324,22 +351,29 @@ class ReferenceGovernorNode(Node):
         for publisher, data in self._outputs:
             publisher.publish(data)
 
-    def _on_parameter_event(self, event: ParameterEvent) -> None:
-        """Follow the controller's parameter changes: the prediction model is its set."""
-        if event.node != self._controller_node:
-            return
-        self._follow({
-            p.name: parameter_value_to_python(p.value)
-            for p in (*event.new_parameters, *event.changed_parameters)
-        }, "/parameter_events")
+    def _on_effective_parameters(self, data: bytes) -> None:
+        """Follow the controller's latched parameter set (also one published before we started).
 
-    def _on_effective_parameters(self, msg: String) -> None:
-        """Follow the controller's latched parameter set (also one published before we started)."""
+        Only a whole, valid set for the controller node, on a topic that no other node
+        publishes on, is followed.
+        """
         topic = self._controller_node + EFFECTIVE_PARAMETERS_SUFFIX
         try:
-            _node, values = parse_parameters_yaml(msg.data, topic)
-        except BagError as err:
-            self.get_logger().warning(f"{topic} not followed: {err}")
+            node, values = parse_parameters_yaml(messages.decode_string(data), topic)
+            foreign = [f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+                       for info in self.get_publishers_info_by_topic(topic)]
+            foreign = [name for name in foreign if name != self._controller_node]
+            if foreign:
+                raise BagError(f"{topic}: published by {', '.join(sorted(set(foreign)))} too, "
+                               f"not only by {self._controller_node}")
+            if node != self._controller_node.rsplit("/", 1)[-1]:
+                raise BagError(f"{topic}: parameters of node {node!r}, not of the controller")
+            missing = [name for name in CONTROLLER_SPECS if name not in values]
+            if missing:
+                raise BagError(f"{topic}: incomplete parameter set: missing "
+                               f"{', '.join(missing)}")
+        except (BagError, messages.MessageError) as err:
+            self._problems.report(topic, "refused", f"{topic} not followed: {err}")
             return
         self._follow(values, topic)
 
