@@ -48,7 +48,6 @@ Parameters: the governor set ``GOVERNOR_SPECS`` (``config/governor.yaml``, secti
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
