@@ -12,14 +12,15 @@ plausible for the controller's parameter set:
   while its sensor was refused is accepted again: the check never blinds the controller);
 - piston speed ``|x_p'| <= plausible_piston_speed``; piston position ``|x_p| <=
   plausible_piston_stroke`` and leaving a cap-side volume ``V01 + A1 x_p`` of at least a tenth
-  of V01 (so the capacitance h(x_p) of (12) stays positive and bounded).
+  of V01 (so the capacitance h(x_p) of (12) stays positive and bounded);
+- swashplate angle and rate, spool position (in V, ``x_v / k_x``) within ``ACTUATOR_FACTOR``
+  times the largest magnitude of their command limits (24) (angle, rate; spool): the actuators
+  follow their commands, which never leave (24), with at most a second-order overshoot.
 
 The controller's reaction (:meth:`hydro_press_control.controller.PressureController.step`) to a
 refused measurement is that of a non-finite one: the safe state for that step (through the
 command guard, so the rate limits hold), the controller state unchanged; control goes on at the
-next plausible measurement.  The swashplate and spool readings are not used by the control law,
-so only their finiteness is checked here.
-
+next plausible measurement.
 Pure Python, no ROS.
 """
 
@@ -32,6 +33,8 @@ from hydro_press_control.plant import Measurement
 
 #: Least cap-side volume, as a fraction of V01, that a plausible piston position leaves.
 MIN_VOLUME_FRACTION = 0.1
+#: How far beyond their command limits (24) plausible actuator readings may lie.
+ACTUATOR_FACTOR = 2.0
 
 
 def implausibility(m: Measurement, p: ControllerParameters) -> str | None:
@@ -57,6 +60,16 @@ def implausibility(m: Measurement, p: ControllerParameters) -> str | None:
             or p.dead_volume + p.area_cap * m.piston_position
             < MIN_VOLUME_FRACTION * p.dead_volume):
         return f"piston position {m.piston_position:.6g} m implausible"
+    angle = ACTUATOR_FACTOR * max(-p.u_alpha_min, p.u_alpha_max)
+    if abs(m.swashplate_angle) > angle:
+        return f"swashplate angle {m.swashplate_angle:.6g} rad beyond {angle:g} rad"
+    rate = ACTUATOR_FACTOR * max(-p.du_alpha_min, p.du_alpha_max)
+    if abs(m.swashplate_rate) > rate:
+        return f"swashplate rate {m.swashplate_rate:.6g} rad/s beyond {rate:g} rad/s"
+    volts = ACTUATOR_FACTOR * max(-p.u_v_min, p.u_v_max)
+    if abs(m.valve_position) > volts * p.valve_position_gain:
+        return (f"spool position {m.valve_position:.6g} m beyond "
+                f"{volts * p.valve_position_gain:g} m")
     return None
 
 

@@ -59,6 +59,7 @@ from hydro_press_control import topics
 from hydro_press_control.bag.errors import BagError
 from hydro_press_control.bag.typestore import DATA_QOS, LATCHED_QOS, check_known
 from hydro_press_control.bag.writer import STORAGES, BagWriter
+from hydro_press_control.nodes.lockstep import default_discovery_range
 from hydro_press_control.parameters import (
     ControllerParameters,
     GovernorParameters,
@@ -410,6 +411,7 @@ def _ignore_sigint(signum: int, frame: object) -> None:
 def main(args: Sequence[str] | None = None) -> int:
     """Run the recorder until Ctrl-C, SIGTERM, shutdown or a stop condition; close the bag."""
     signal.signal(signal.SIGINT, _ignore_sigint)
+    default_discovery_range()
     rclpy.init(args=args)
     node = None
     try:

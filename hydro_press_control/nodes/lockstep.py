@@ -317,13 +317,30 @@ def spin(nodes: Node | Iterable[Node], executor: Executor | None = None) -> None
             executor.remove_node(node)
 
 
+#: The DDS discovery range the nodes use unless the environment sets one (README, "Networks").
+DISCOVERY_RANGE_ENV = "ROS_AUTOMATIC_DISCOVERY_RANGE"
+DEFAULT_DISCOVERY_RANGE = "LOCALHOST"
+
+
+def default_discovery_range() -> str:
+    """Set ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless the user set it; return the range.
+
+    ROS 2's own default (SUBNET) makes a press reachable from every machine of the subnet on
+    its domain; the nodes stay on this machine unless told otherwise (``SUBNET`` or
+    ``SYSTEM_DEFAULT``, with ``ROS_STATIC_PEERS`` for chosen peers).
+    """
+    return os.environ.setdefault(DISCOVERY_RANGE_ENV, DEFAULT_DISCOVERY_RANGE)
+
+
 def run_node(node_class: Callable[..., Node], name: str, args: list[str] | None = None) -> None:
     """The ``main`` of a node executable, in the demo_nodes_py pattern.
 
-    Checks the ``--params-file`` files, initialises rclpy, builds the node and spins it until
-    Ctrl-C or SIGTERM, then destroys it and shuts down.  A bad parameter or parameter file
-    prints the message, naming the key, and exits with status 2.
+    Checks the ``--params-file`` files, sets the discovery range (:func:`default_discovery_range`),
+    initialises rclpy, builds the node and spins it until Ctrl-C or SIGTERM, then destroys it
+    and shuts down.  A bad parameter or parameter file prints the message, naming the key, and
+    exits with status 2.
     """
+    default_discovery_range()
     files = parameter_files_in(args)
     try:
         check_yaml_syntax(files)
