@@ -17,7 +17,11 @@ from hydro_press_control.command_guard import GuardCounts, guard_command
 from hydro_press_control.model import capacitance
 from hydro_press_control.parameters import ControllerParameters
 from hydro_press_control.plant import Measurement
-from hydro_press_control.plausibility import MeasurementCheck, implausibility
+from hydro_press_control.plausibility import (
+    MeasurementCheck,
+    implausibility,
+    reference_implausibility,
+)
 from hydro_press_control.topics import CONTROLLER_STATE_NAMES
 
 # Controller state layout (topics.CONTROLLER_STATE_NAMES).
@@ -282,8 +286,8 @@ class PressureController:
         - a non-finite or implausible measurement (:mod:`~hydro_press_control.plausibility`;
           the reason is in :attr:`refusal`) gives the safe state :meth:`safe_output` (towards
           zero supply flow) and leaves the observer and allocator state as it was;
-        - a non-finite reference is replaced by the last valid one, x_d^rev(k-1), and control
-          goes on;
+        - a non-finite reference, or one outside the plausible pressure range, is replaced by
+          the last valid one, x_d^rev(k-1), and control goes on;
         - the command passes the command guard (see the class notes).
         """
         if not self.initialized:
@@ -292,7 +296,7 @@ class PressureController:
                         else "no plausible measurement yet")
         if self.refusal is not None:
             return self.safe_output()
-        if not math.isfinite(reference):
+        if reference_implausibility(reference, self.params) is not None:
             reference = float(self.state[CS_REF_PREV])
         sent = (float(self.state[CS_U_ALPHA_PREV]), float(self.state[CS_U_V_PREV]))
         out = controller_step(self.state, measurement.pressure, measurement.piston_position,

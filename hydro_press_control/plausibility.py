@@ -73,6 +73,14 @@ def implausibility(m: Measurement, p: ControllerParameters) -> str | None:
     return None
 
 
+def reference_implausibility(reference: float, p: ControllerParameters) -> str | None:
+    """Why a revised reference [Pa] is not plausible (not finite, outside the pressure range)."""
+    margin = p.plausible_pressure_margin
+    if not p.tank_pressure - margin <= reference <= p.supply_pressure + margin:
+        return f"reference {reference!r} Pa not finite or outside the plausible pressure range"
+    return None
+
+
 class MeasurementCheck:
     """The range and rate-of-change checks, stepped once per control period.
 
