@@ -52,6 +52,7 @@ class Attacker(Node):
         self.setpoint = self.create_publisher(FluidPressure, topics.PRESSURE_SETPOINT,
                                               SETPOINT_QOS)
         self.publishers_by_topic = {}
+        self.sent: set[tuple[int, float]] = set()  # the hostile pressure messages sent
         self.pressure: list[tuple[int, float]] = []
         self.commands: list[tuple[int, float, float]] = []
         self.create_subscription(FluidPressure, topics.PRESSURE, self._on_pressure, 100,
@@ -64,7 +65,7 @@ class Attacker(Node):
             stamp, value = messages.decode_pressure(data)
         except messages.MessageError:
             return  # our own garbage
-        if stamp < 10**17:  # not our own far-future or stale messages
+        if (stamp, value) not in self.sent:  # not our own hostile messages
             self.pressure.append((stamp, value))
 
     def _on_command(self, data: bytes) -> None:
@@ -132,8 +133,22 @@ def realtime(ros_context):
 
 def hostile_publisher(system, attacker, topic: str):
     """The attacker's publisher on ``topic``, once the nodes' subscriptions matched it."""
-    publisher = hostile_publisher(system, attacker, topic)
+    publisher = attacker.publisher(topic)
+    assert system.spin_until(lambda: publisher.get_subscription_count() > 0, 10.0)
     return publisher
+
+
+def send_until_counted(system, topic: str, publish) -> None:
+    """Publish until a node counted a dropped message of ``topic``.
+
+    The loop's subscriptions keep one message (depth 1): a hostile one can be overwritten by
+    the next real one before the node takes it, so it is sent once per 10 ms until one arrives.
+    """
+    for _ in range(500):
+        publish()
+        if system.spin_until(lambda: problems(system, topic) > 0, 0.01):
+            return
+    raise AssertionError(f"no dropped message counted on {topic}")
 
 
 def problems(system, topic: str) -> int:
@@ -160,10 +175,10 @@ def test_far_future_command_does_not_latch_the_realtime_plant(realtime, capfd) -
     system, attacker = realtime
     settle(system, attacker)
     log = Log(capfd)
-    far = system.plant.stamp_ns + 10**18  # 31 years ahead
+    far = system.plant.stamp_ns + 10**17  # 3 years ahead
     publisher = hostile_publisher(system, attacker, topics.ACTUATOR_COMMAND)
-    publisher.publish(messages.encode_command(far, 0.1, 10.0))
-    assert system.spin_until(lambda: problems(system, topics.ACTUATOR_COMMAND) > 0, 10.0)
+    send_until_counted(system, topics.ACTUATOR_COMMAND,
+                       lambda: publisher.publish(messages.encode_command(far, 0.1, 10.0)))
     keeps_setpoint(system, attacker)
     assert system.plant._command_stamp < far
     assert log.has("future")
@@ -175,8 +190,9 @@ def test_future_pressure_does_not_blind_the_realtime_controller(realtime, capfd)
     log = Log(capfd)
     far = system.plant.stamp_ns + 10**15  # 11 days ahead
     publisher = hostile_publisher(system, attacker, topics.PRESSURE)
-    publisher.publish(messages.encode_pressure(far, 1.5e7))
-    assert system.spin_until(lambda: problems(system, topics.PRESSURE) > 0, 10.0)
+    attacker.sent.add((far, 1.5e7))
+    send_until_counted(system, topics.PRESSURE,
+                       lambda: publisher.publish(messages.encode_pressure(far, 1.5e7)))
     keeps_setpoint(system, attacker)
     assert not log.has("no fresh pressure")
     assert not system.controller._safe
@@ -191,12 +207,11 @@ def test_future_stamp_in_lockstep_is_refused_or_outlived(lockstep, topic) -> Non
     settle(system, attacker)
     far = system.plant.stamp_ns + 10**15
     publisher = hostile_publisher(system, attacker, topic)
-    if topic == topics.CONTROLLER_STATE:
-        state = system.controller.controller.state
-        publisher.publish(messages.encode_controller_state(far, state))
-    else:
-        publisher.publish(messages.encode_pressure(far, 1.5e7))
-    assert system.spin_until(lambda: problems(system, topic) > 0, 10.0)
+    state = system.controller.controller.state
+    attacker.sent.add((far, 1.5e7))
+    send_until_counted(system, topic, lambda: publisher.publish(
+        messages.encode_controller_state(far, state) if topic == topics.CONTROLLER_STATE
+        else messages.encode_pressure(far, 1.5e7)))
     keeps_setpoint(system, attacker)
 
 
@@ -204,6 +219,7 @@ def test_past_stamp_is_refused(lockstep) -> None:
     system, attacker = lockstep
     settle(system, attacker)
     publisher = hostile_publisher(system, attacker, topics.PRESSURE)
+    attacker.sent.add((0, 1.5e7))
     for _ in range(5):  # a stale 150 bar reading, stamped at the start of the run
         publisher.publish(messages.encode_pressure(0, 1.5e7))
         system.spin_until(lambda: False, 0.01)
@@ -306,8 +322,11 @@ def test_stale_reference_safe_state_reaches_the_realtime_plant(realtime, capfd) 
     log = Log(capfd)
     system.executor.remove_node(system.governor)
     assert system.spin_until(lambda: log.has("safe state"), 10.0)
-    assert system.spin_until(lambda: system.plant._next_command == (0.0, 0.0), 10.0)
-    assert not log.has("command_timeout")  # the controller's safe state, not the plant's
+    since = system.plant._command_stamp
+    # the plant takes the controller's safe commands (stamped newer than the last one)
+    assert system.spin_until(lambda: system.plant._command_stamp > since + 100 * 10**6
+                             and system.plant._next_command == (0.0, 0.0), 10.0)
+    assert attacker.commands[-1][1:] == (0.0, 0.0)
     system.executor.add_node(system.governor)
 
 

@@ -325,6 +325,10 @@ class PressureControllerNode(Node):
             reference = self._hold_reference if self._reference is None else self._reference[1]
         if self._safe:
             if not (self._inputs_fresh() and m.is_finite()):
+                # keep the safe state coming with every measurement (the watchdog sends it
+                # when none come): the plant applies only commands newer than the last one
+                self._finish_step(stamp, self.controller.safe_output(
+                    time.monotonic() - self._sent_at))
                 return
             self._safe = False
             self.controller.reset(m, reference if math.isfinite(reference) else None)
