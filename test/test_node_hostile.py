@@ -9,6 +9,7 @@ counted, and the press keeps its setpoint; every command seen stays inside (24).
 from __future__ import annotations
 
 import math
+import os
 
 import pytest
 from node_logs import Log
@@ -53,6 +54,7 @@ class Attacker(Node):
                                               SETPOINT_QOS)
         self.publishers_by_topic = {}
         self.sent: set[tuple[int, float]] = set()  # the hostile pressure messages sent
+        self.settled_at = 0  # index of the first pressure sample after settling
         self.pressure: list[tuple[int, float]] = []
         self.commands: list[tuple[int, float, float]] = []
         self.create_subscription(FluidPressure, topics.PRESSURE, self._on_pressure, 100,
@@ -101,6 +103,7 @@ def settle(system, attacker, steps: int = 1500) -> None:
     assert system.spin_until(lambda: abs(attacker.latest - SETPOINT) < 0.2 * TOLERANCE, 60.0)
     k = system.plant.plant.step_index
     assert system.spin_until(lambda: system.plant.plant.step_index > k + steps, 60.0)
+    attacker.settled_at = len(attacker.pressure)
 
 
 def keeps_setpoint(system, attacker, steps: int = 1000) -> None:
@@ -109,6 +112,9 @@ def keeps_setpoint(system, attacker, steps: int = 1000) -> None:
         "the loop stopped"
     assert abs(attacker.latest - SETPOINT) < TOLERANCE, attacker.latest
     assert within_limits(attacker.commands)
+    excursion = max(abs(p - SETPOINT) for _s, p in attacker.pressure[attacker.settled_at:])
+    test = os.environ.get("PYTEST_CURRENT_TEST", "").split(" ")[0]
+    print(f"\n{test}: largest excursion {excursion / 1e5:.4f} bar after the hostile input")
 
 
 @pytest.fixture
