@@ -80,8 +80,10 @@ class StampGate:
             self.counts[verdict] += 1
             return verdict
         self.counts[verdict] += 1
+        if verdict == FUTURE and clock_ns is not None:
+            return verdict  # the clock says so: never followed
         self._refused_run += 1
-        if self._refused_run >= self.resync_after and (verdict == PAST or clock_ns is None):
+        if self._refused_run >= self.resync_after:
             self.latest = stamp_ns
             self._refused_run = 0
             self.counts["resync"] += 1
