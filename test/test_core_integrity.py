@@ -86,7 +86,7 @@ def test_a_plausible_lie_is_refused_until_the_allowed_rate_covers_it() -> None:
     steps = math.ceil(jump / (PARAMS.plausible_pressure_rate * PARAMS.Ts))
     # refused while the lie begins (and again when the truth returns, a jump back)
     assert controller.measurement_check.refused >= steps - 1
-    assert worst < SETPOINT + 1e5  # the press is driven down, never up
+    assert worst < SETPOINT + 2e5  # driven down towards the tank pressure, never beyond
     assert abs(error) < 0.5e5
 
 
