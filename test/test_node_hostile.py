@@ -113,8 +113,17 @@ def keeps_setpoint(system, attacker, steps: int = 1000) -> None:
     assert abs(attacker.latest - SETPOINT) < TOLERANCE, attacker.latest
     assert within_limits(attacker.commands)
     excursion = max(abs(p - SETPOINT) for _s, p in attacker.pressure[attacker.settled_at:])
-    test = os.environ.get("PYTEST_CURRENT_TEST", "").split(" ")[0]
-    print(f"\n{test}: largest excursion {excursion / 1e5:.4f} bar after the hostile input")
+    report(f"largest excursion {excursion / 1e5:.4f} bar after the hostile input")
+
+
+def report(text: str) -> None:
+    """Print a measured number; also append it to $HYDRO_PRESS_EXCURSIONS (capfd hides prints)."""
+    line = f"{os.environ.get('PYTEST_CURRENT_TEST', '').split(' ')[0]}: {text}"
+    print("\n" + line)
+    path = os.environ.get("HYDRO_PRESS_EXCURSIONS")
+    if path:
+        with open(path, "a", encoding="utf-8") as out:
+            out.write(line + "\n")
 
 
 @pytest.fixture
@@ -313,8 +322,8 @@ def test_dead_controller_sends_the_realtime_plant_to_the_safe_state(realtime, ca
     k = system.plant.plant.step_index
     assert system.spin_until(lambda: system.plant.plant.step_index > k + 500, 10.0)
     peak = max(p for _s, p in attacker.pressure[died:])
-    print(f"dead controller at {attacker.pressure[died][1] / 1e5:.2f} bar rising to 80 bar: "
-          f"peak {peak / 1e5:.2f} bar")
+    report(f"dead controller at {attacker.pressure[died][1] / 1e5:.2f} bar rising to 80 bar: "
+           f"peak {peak / 1e5:.2f} bar")
     assert system.plant._next_command == (0.0, 0.0)
     assert peak < 8.0e6  # stopped short of the setpoint: no runaway to the relief
     system.executor.add_node(system.controller)  # the fixture destroys it
