@@ -32,6 +32,16 @@ changes a lockstep run; the node warns once if the measurement stamps advance by
 but its ``Ts`` (a plant with another ``step_period``).  Nothing non-finite is ever published
 on ``actuator_command``: a non-finite command is replaced by ``hold_output`` (and logged).
 
+Command integrity and hostile input (docs/faults.md): every command passes the core's command
+guard (finite, inside (24) and (25)); an implausible measurement (range, rate of change) or
+reference is refused like a non-finite one, with a throttled warning; a message that is not the
+contract's is dropped, counted and logged; stamps more than 1 s ahead (realtime: of the system
+clock; lockstep: of the newest accepted stamp) or older than the newest accepted of their input
+are refused per input; in lockstep, a plant that stepped past a step this controller had not
+commanded (a foreign ``actuator_command``) is followed, so the loop does not stall.  In the safe
+state every measurement, and every watchdog check, gets the safe command, each stamped newer
+than the last command (the realtime plant applies only newer ones).
+
 Parameters: the controller set ``CONTROLLER_SPECS`` (``config/controller.yaml``, section
 ``pressure_controller``) and ``timing_mode``, ``input_timeout``.
 """
