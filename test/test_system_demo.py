@@ -15,7 +15,8 @@ def test_demo_runs_case_2_records_analyses_and_plots(tmp_path, capsys) -> None:
     # words: governor rise overshoot % IAE u_alpha du_alpha (ratio) u_v du_v (ratio) plateaus
     smooth, lowpass = rows["smooth"], rows["lowpass"]
     assert [smooth[i] for i in (5, 6, 8, 9)] == ["0"] * 4  # smooth RG: no violation at all
-    assert int(lowpass[6]) > 100  # the low-pass baseline violates the pump rate limit
+    # the low-pass baseline demands more than the pump's rate limit; the command guard sends none
+    assert int(lowpass[6]) == 0
     for mode in ("smooth", "lowpass"):
         assert (out / "bags" / f"violent_{mode}" / "metadata.yaml").is_file()
         assert (out / "logs" / f"violent_{mode}" / "press_plant.log").is_file()
