@@ -237,10 +237,16 @@ class InputProblems:
         #: ``(input, kind) -> count``.
         self.counts: dict[tuple[str, str], int] = {}
 
+    def count(self, topic: str, kind: str) -> int:
+        """Count one event of ``kind`` on ``topic``; returns the count so far."""
+        key = (topic, kind)
+        self.counts[key] = self.counts.get(key, 0) + 1
+        return self.counts[key]
+
     def report(self, topic: str, kind: str, text: str) -> None:
         """Count one dropped message on ``topic`` and log ``text`` unless throttled."""
         key = (topic, kind)
-        self.counts[key] = self.counts.get(key, 0) + 1
+        self.count(topic, kind)
         throttle = self._throttles.setdefault(topic, Throttle(self._period_s))
         if throttle.ready(time.monotonic()):
             self._logger.warning(f"{text} ({self.counts[key]} {kind} on {topic} so far)")

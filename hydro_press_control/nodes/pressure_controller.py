@@ -359,8 +359,7 @@ class PressureControllerNode(Node):
                 f"command for t = {self._reference[0] * 1e-9:.6f} s (another publisher on "
                 f"{topics.ACTUATOR_COMMAND}?): computing t = {stamp * 1e-9:.6f} s with that "
                 "step's reference")
-        self._problems.counts[(topics.ACTUATOR_COMMAND, "skipped")] = (
-            self._problems.counts.get((topics.ACTUATOR_COMMAND, "skipped"), 0) + 1)
+        self._problems.count(topics.ACTUATOR_COMMAND, "skipped")
 
     def _finish_step(self, stamp: int, out: ControllerOutput) -> None:
         """Publish step ``stamp``'s outputs.
