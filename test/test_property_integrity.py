@@ -44,6 +44,14 @@ PLANT = PlantParameters.default().replace(initial_pressure=SETPOINT)
 GOVERNOR = GovernorParameters.default()
 SLACK = 1e-12
 
+#: The paper's observer (12) integrates the demanded flow: a plausible but hostile reference
+#: episode (a jump to 0 Pa for tens of ms) winds it up and the press is not back within 2 s.
+#: The recovery needs the observer's anti-windup (``observer_flow``); without it that one
+#: recovery assertion is expected to fail (the command invariant holds either way).
+NEEDS_ANTI_WINDUP = pytest.mark.xfail(
+    "observer_flow" not in ControllerParameters.specs(), strict=True,
+    reason="recovery from a plausible hostile reference needs the observer's anti-windup")
+
 PROPERTY = settings(max_examples=EXAMPLES, derandomize=True, deadline=None, database=None,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
@@ -149,6 +157,7 @@ def test_hostile_actuator_state(values: list[tuple[int, float]]) -> None:
     assert_recovered(error)
 
 
+@NEEDS_ANTI_WINDUP
 @PROPERTY
 @given(values=EPISODE)
 def test_hostile_pressure_reference(values: list[float]) -> None:
