@@ -209,7 +209,8 @@ def test_future_pressure_does_not_blind_the_realtime_controller(realtime, capfd)
     send_until_counted(system, topics.PRESSURE,
                        lambda: publisher.publish(messages.encode_pressure(far, 1.5e7)))
     keeps_setpoint(system, attacker)
-    assert not log.has("no fresh pressure")
+    assert log.has("ignored: future")
+    assert system.controller._inputs.pressure_gate.latest < far  # never latched
     assert not system.controller._safe
 
 
