@@ -170,7 +170,7 @@ def test_realtime_late_commands_raise_warn_and_log_it(ros_context, capfd) -> Non
     plant = PressPlantNode(context=ros_context, parameter_overrides=overrides({
         "mode": "realtime", "diagnostic_period": 0.2, "late_warn_fraction": 0.05,
         "late_error_fraction": 1.0, "missed_warn_fraction": 0.05,
-        "missed_error_fraction": 1.0, "command_timeout": 0.0}))
+        "missed_error_fraction": 1.0}))
     late = LateController(ros_context)
     listener = DiagnosticsListener(ros_context)
     executor = make_executor(ros_context)

@@ -33,11 +33,10 @@ class SensorDriver(Node):
         self.commands: list[tuple[float, float]] = []
         self.create_subscription(JointState, topics.ACTUATOR_COMMAND, self._on_command, 10,
                                  raw=True)
-        self._epoch = time.time_ns()
         self.create_timer(2e-3, self._publish)
 
     def _publish(self) -> None:
-        stamp = self._epoch + time.monotonic_ns()
+        stamp = time.time_ns()  # a driver stamps with the system time
         m = self.plant.measurement()
         self.pressure.publish(messages.encode_pressure(stamp, m.pressure, 0.0))
         self.state.publish(messages.encode_actuator_state(stamp, m))

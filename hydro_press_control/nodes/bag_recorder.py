@@ -62,7 +62,7 @@ from hydro_press_control.bag.typestore import DATA_QOS, LATCHED_QOS, check_known
 from hydro_press_control.bag.writer import STORAGES, BagWriter
 from hydro_press_control.diagnostics import Level, Status
 from hydro_press_control.nodes.diagnostics import NodeDiagnostics
-from hydro_press_control.nodes.lockstep import stack_clock
+from hydro_press_control.nodes.lockstep import default_discovery_range, stack_clock
 from hydro_press_control.parameters import (
     ControllerParameters,
     GovernorParameters,
@@ -442,6 +442,7 @@ def _ignore_sigint(signum: int, frame: object) -> None:
 def main(args: Sequence[str] | None = None) -> int:
     """Run the recorder until Ctrl-C, SIGTERM, shutdown or a stop condition; close the bag."""
     signal.signal(signal.SIGINT, _ignore_sigint)
+    default_discovery_range()
     rclpy.init(args=args)
     node = None
     try:
