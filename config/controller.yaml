@@ -8,6 +8,8 @@ pressure_controller:
     c1: 10.0                      # 1/s, Table 2
     T_da: 0.15                    # s, Table 2
     zeta_da: 1.0                  # -, Table 2
+    allocator: midrange           # -, the paper's mid-range split (17)
+    observer_flow: demand         # -, the paper's (12): the observer integrates Q_in,d
     area_cap: 3.8e-2              # m^2, Table 1
     bulk_modulus: 1.0e+9           # Pa, Table 1
     dead_volume: 5.43e-3          # m^3, see plant.yaml

@@ -13,8 +13,8 @@ from typing import NamedTuple
 import numpy as np
 
 from hydro_press_control._jit import njit
-from hydro_press_control.model import capacitance
-from hydro_press_control.parameters import ControllerParameters
+from hydro_press_control.model import capacitance, saturate, valve_flow
+from hydro_press_control.parameters import ALLOCATORS, OBSERVER_FLOWS, ControllerParameters
 from hydro_press_control.plant import Measurement
 from hydro_press_control.topics import CONTROLLER_STATE_NAMES
 
@@ -43,8 +43,22 @@ CONTROLLER_STATE_SIZE = len(CONTROLLER_STATE_NAMES)
     CP_A2F,
     CP_INV_TS,
     CP_INV_KP,
-) = range(19)
-CONTROLLER_PARAMETER_SIZE = 19
+    CP_ALLOCATOR,
+    CP_OBSERVER_FLOW,
+    CP_UA_MIN,
+    CP_UA_MAX,
+    CP_DUA_MIN,
+    CP_DUA_MAX,
+    CP_UV_MIN,
+    CP_UV_MAX,
+    CP_DUV_MIN,
+    CP_DUV_MAX,
+) = range(29)
+CONTROLLER_PARAMETER_SIZE = 29
+#: ``allocator`` codes: the paper's mid-range split (17), the constraint-aware split.
+ALLOCATOR_MIDRANGE, ALLOCATOR_CONSTRAINT_AWARE = 0.0, 1.0
+#: ``observer_flow`` codes: (12) driven by Q_in,d (the paper) or by the measured actuators' flow.
+OBSERVER_DEMAND, OBSERVER_MEASURED = 0.0, 1.0
 
 
 def allocator_coefficients(t_da: float, zeta_da: float, ts: float) -> tuple[float, ...]:
@@ -86,6 +100,13 @@ def controller_parameter_array(p: ControllerParameters) -> np.ndarray:
     arr[CP_B0], arr[CP_B1], arr[CP_B2], arr[CP_A1F], arr[CP_A2F] = b0, b1, b2, a1, a2
     arr[CP_INV_TS] = 1.0 / p.Ts
     arr[CP_INV_KP] = 1.0 / p.pump_flow_gain
+    arr[CP_ALLOCATOR] = ALLOCATORS.index(p.allocator)
+    arr[CP_OBSERVER_FLOW] = OBSERVER_FLOWS.index(p.observer_flow)
+    # per-step rate limits (the constraint-aware allocator keeps its commands inside (24))
+    arr[CP_UA_MIN], arr[CP_UA_MAX] = p.u_alpha_min, p.u_alpha_max
+    arr[CP_DUA_MIN], arr[CP_DUA_MAX] = p.du_alpha_min * p.Ts, p.du_alpha_max * p.Ts
+    arr[CP_UV_MIN], arr[CP_UV_MAX] = p.u_v_min, p.u_v_max
+    arr[CP_DUV_MIN], arr[CP_DUV_MAX] = p.du_v_min * p.Ts, p.du_v_max * p.Ts
     return arr
 
 
@@ -114,12 +135,16 @@ def controller_law(
     z1: float,
     z2: float,
     reference_prev: float,
+    u_alpha_prev: float,
+    u_v_prev: float,
     pressure: float,
     piston_position: float,
     piston_velocity: float,
+    swashplate: float,
+    spool_volts: float,
     reference: float,
     cp: np.ndarray,
-) -> tuple[float, float, float, float, float, float, float, float, float]:
+) -> tuple[float, float, float, float, float, float, float, float, float, float]:
     """One control period as a pure function: commands, flows and the next state.
 
     Parameters
@@ -130,10 +155,15 @@ def controller_law(
         Allocator filter state [m^3/s].
     reference_prev : float
         x_d^rev(k-1) [Pa].
+    u_alpha_prev, u_v_prev : float
+        The previous step's commands [rad], [V] (the constraint-aware allocator's rate limits).
     pressure : float
         Measured load pressure x = P1 [Pa].
     piston_position, piston_velocity : float
         Measured x_p [m] and x_p' [m/s].
+    swashplate, spool_volts : float
+        Measured swashplate angle alpha [rad] and spool position x_v / k_x [V] (used by the
+        constraint-aware allocator and the measured-flow observer; ignored by the paper's blocks).
     reference : float
         Revised reference x_d^rev(k) [Pa].
     cp : ndarray
@@ -142,19 +172,34 @@ def controller_law(
     Returns
     -------
     tuple of float
-        ``(u_alpha [rad], u_v [V], Q_in,d, Q_p,d, Q_v,d [m^3/s], x_hat, d_hat, z1, z2)``, the
-        last four for step k+1.
+        ``(u_alpha [rad], u_v [V], Q_in,d, Q_p,d, Q_v,d [m^3/s], x_hat, d_hat, z1, z2,
+        u_v demand [V])``: x_hat ... z2 for step k+1; the valve demand is u_v before the
+        constraint-aware allocator's limits (= u_v for the mid-range allocator).
 
     Notes
     -----
     - (16), with ``a`` read as h(x_p) and x_d' the backward difference of the revised reference:
       ``Q_in,d = A1 x_p' - d_hat + (x_d' - c1 (x - x_d)) / h(x_p)``.
-    - (17): ``Q_p,d = H_p Q_in,d`` (transposed direct form II) and ``Q_v,d = Q_in,d - Q_p,d``.
-    - (21): ``u_alpha = Q_p,d / k_p``; (22) through :func:`valve_inversion`.
-    - (12), forward Euler over Ts with Q_in,d held:
-      ``x_hat += Ts [h (-A1 x_p' + Q_in,d + d_hat) + k1 (x - x_hat)]``,
-      ``d_hat += Ts k2 (x - x_hat)``.  At Table 2's gains the discrete error poles are a double
-      pole at 0.9 (continuous: e^{-100 Ts} = 0.905).
+    - ``allocator = midrange``, (17): ``Q_p,d = H_p Q_in,d`` (transposed direct form II) and
+      ``Q_v,d = Q_in,d - Q_p,d``; (21): ``u_alpha = Q_p,d / k_p``; (22) through
+      :func:`valve_inversion`.  Nothing is limited.
+    - ``allocator = constraint_aware`` (a daisy-chain allocation, Johansen and Fossen,
+      "Control allocation - a survey", Automatica 49, 2013, Section 2.2.3): the pump's share
+      ``H_p Q_in,d / k_p`` is limited to the magnitude and rate limits of (24) before it is
+      commanded, and the valve gets the flow the *measured* swashplate does not deliver,
+      ``Q_v,d = Q_in,d - k_p alpha``: the pump's lag and its limits no longer reach the
+      pressure (the ringing of the mid-range split against the pump lag goes).  The valve
+      command (22) is then limited to (24) as well; the demand before that limit is returned so
+      that the governor can keep it inside the limits.
+    - (12), forward Euler over Ts: ``x_hat += Ts [h (-A1 x_p' + Q + d_hat) + k1 (x - x_hat)]``,
+      ``d_hat += Ts k2 (x - x_hat)`` with ``Q = Q_in,d`` (``observer_flow = demand``, the
+      paper) or ``Q = k_p alpha + Q_v(x, x_v)`` the flow of the measured actuators through the
+      nominal model (``observer_flow = measured``): an observer fed with the flow that actually
+      enters cannot wind up when a command saturates (anti-windup by the "realizable input" of
+      Hanus, Kinnaert and Henrotte, Automatica 23, 1987), and d_hat then holds only the true
+      disturbance, which the governor's prediction may use (``prediction_disturbance:
+      observer``).  At Table 2's gains the discrete error poles are a double pole at 0.9
+      (continuous: e^{-100 Ts} = 0.905).
     """
     ts = cp[CP_TS]
     h = capacitance(piston_position, cp[CP_BETA], cp[CP_A1], cp[CP_V01])
@@ -164,14 +209,33 @@ def controller_law(
     q_pump = cp[CP_B0] * q_in + z1
     z1_next = cp[CP_B1] * q_in - cp[CP_A1F] * q_pump + z2
     z2_next = cp[CP_B2] * q_in - cp[CP_A2F] * q_pump
-    q_valve = q_in - q_pump
-    u_alpha = q_pump * cp[CP_INV_KP]
-    u_v = valve_inversion(q_valve, pressure, cp[CP_KQKX], cp[CP_PS], cp[CP_PT], cp[CP_MARGIN])
+    if cp[CP_ALLOCATOR] == ALLOCATOR_MIDRANGE:
+        q_valve = q_in - q_pump
+        u_alpha = q_pump * cp[CP_INV_KP]
+        u_v = valve_inversion(q_valve, pressure, cp[CP_KQKX], cp[CP_PS], cp[CP_PT],
+                              cp[CP_MARGIN])
+        u_v_demand = u_v
+    else:
+        u_alpha = saturate(q_pump * cp[CP_INV_KP],
+                           max(cp[CP_UA_MIN], u_alpha_prev + cp[CP_DUA_MIN]),
+                           min(cp[CP_UA_MAX], u_alpha_prev + cp[CP_DUA_MAX]))
+        q_pump = cp[CP_KP] * u_alpha
+        q_valve = q_in - cp[CP_KP] * swashplate
+        u_v_demand = valve_inversion(q_valve, pressure, cp[CP_KQKX], cp[CP_PS], cp[CP_PT],
+                                     cp[CP_MARGIN])
+        u_v = saturate(u_v_demand, max(cp[CP_UV_MIN], u_v_prev + cp[CP_DUV_MIN]),
+                       min(cp[CP_UV_MAX], u_v_prev + cp[CP_DUV_MAX]))
+    if cp[CP_OBSERVER_FLOW] == OBSERVER_DEMAND:
+        q_observer = q_in
+    else:
+        q_observer = cp[CP_KP] * swashplate + valve_flow(pressure, spool_volts, cp[CP_KQKX],
+                                                         cp[CP_PS], cp[CP_PT])
     error = pressure - x_hat
-    x_hat_next = x_hat + ts * (h * (q_in - cp[CP_A1] * piston_velocity + d_hat)
+    x_hat_next = x_hat + ts * (h * (q_observer - cp[CP_A1] * piston_velocity + d_hat)
                                + cp[CP_K1] * error)
     d_hat_next = d_hat + ts * cp[CP_K2] * error
-    return u_alpha, u_v, q_in, q_pump, q_valve, x_hat_next, d_hat_next, z1_next, z2_next
+    return (u_alpha, u_v, q_in, q_pump, q_valve, x_hat_next, d_hat_next, z1_next, z2_next,
+            u_v_demand)
 
 
 @njit
@@ -180,6 +244,8 @@ def controller_step(
     pressure: float,
     piston_position: float,
     piston_velocity: float,
+    swashplate: float,
+    spool_volts: float,
     reference: float,
     cp: np.ndarray,
 ) -> tuple[float, float, float, float, float]:
@@ -188,7 +254,8 @@ def controller_step(
     Returns ``(u_alpha [rad], u_v [V], Q_in,d, Q_p,d, Q_v,d [m^3/s])``.
     """
     out = controller_law(cs[CS_X_HAT], cs[CS_D_HAT], cs[CS_Z1], cs[CS_Z2], cs[CS_REF_PREV],
-                         pressure, piston_position, piston_velocity, reference, cp)
+                         cs[CS_U_ALPHA_PREV], cs[CS_U_V_PREV], pressure, piston_position,
+                         piston_velocity, swashplate, spool_volts, reference, cp)
     cs[CS_X_HAT] = out[5]
     cs[CS_D_HAT] = out[6]
     cs[CS_Z1] = out[7]
@@ -221,6 +288,7 @@ class PressureController:
     def __init__(self, params: ControllerParameters) -> None:
         self.params = params
         self._cp = controller_parameter_array(params)
+        self._kx = params.valve_position_gain
         self.state = np.zeros(CONTROLLER_STATE_SIZE)
         self.initialized = False
 
@@ -228,6 +296,7 @@ class PressureController:
         """Use new parameters from the next step on, keeping the controller state."""
         self.params = params
         self._cp = controller_parameter_array(params)
+        self._kx = params.valve_position_gain
 
     @property
     def parameter_array(self) -> np.ndarray:
@@ -266,7 +335,8 @@ class PressureController:
         if not math.isfinite(reference):
             reference = float(self.state[CS_REF_PREV])
         out = controller_step(self.state, measurement.pressure, measurement.piston_position,
-                              measurement.piston_velocity, float(reference), self._cp)
+                              measurement.piston_velocity, measurement.swashplate_angle,
+                              measurement.valve_position / self._kx, float(reference), self._cp)
         return ControllerOutput._make(out)
 
     def hold_output(self) -> ControllerOutput:

@@ -192,15 +192,17 @@ def prediction_is_feasible(
     x_hat, d_hat, z1, z2 = cs0[CS_X_HAT], cs0[CS_D_HAT], cs0[CS_Z1], cs0[CS_Z2]
     reference_prev = cs0[CS_REF_PREV]
     for _ in range(n_steps):
-        (u_alpha, u_v, _q_in, _q_pump, _q_valve, x_hat, d_hat, z1,
-         z2) = controller_law(x_hat, d_hat, z1, z2, reference_prev, p, piston_position, vp,
-                              reference, cp)
+        (u_alpha, u_v, _q_in, _q_pump, _q_valve, x_hat, d_hat, z1, z2,
+         u_v_demand) = controller_law(x_hat, d_hat, z1, z2, reference_prev, u_alpha_prev,
+                                      u_v_prev, p, piston_position, vp, al, xv, reference, cp)
         reference_prev = reference
         du_alpha = u_alpha - u_alpha_prev
-        du_v = u_v - u_v_prev
+        # the valve's demand (= u_v for the mid-range allocator; before the constraint-aware
+        # allocator's limits otherwise): the reference must not ask the valve for more
+        du_v = u_v_demand - u_v_prev
         if (u_alpha > ua_hi + slack_a or u_alpha < ua_lo - slack_a
                 or du_alpha > dua_hi + slack_a or du_alpha < dua_lo - slack_a
-                or u_v > uv_hi + slack_v or u_v < uv_lo - slack_v
+                or u_v_demand > uv_hi + slack_v or u_v_demand < uv_lo - slack_v
                 or du_v > duv_hi + slack_v or du_v < duv_lo - slack_v):
             return False
         u_alpha_prev = u_alpha
@@ -312,6 +314,9 @@ class GovernorOutput(NamedTuple):
         The setpoint was not finite and the last valid one was used.
     setpoint_clamped : bool
         The setpoint was outside [setpoint_min, setpoint_max] and was clamped.
+    stalled : bool
+        The reference has not moved towards the accepted setpoint for more than ``stall_time``
+        (it differs from it and the governor keeps it where it is).
     """
 
     reference: float
@@ -323,6 +328,7 @@ class GovernorOutput(NamedTuple):
     compute_time_s: float
     setpoint_rejected: bool = False
     setpoint_clamped: bool = False
+    stalled: bool = False
 
 
 class ReferenceGovernor:
@@ -369,6 +375,7 @@ class ReferenceGovernor:
         ts = controller_params.Ts
         self._lowpass_gain = 1.0 - math.exp(-ts / params.lowpass_time_constant)
         self._limiter_gain = (1.0 - math.exp(-params.feedback_gain * ts)) / ts
+        self._stall_steps = max(1, int(math.ceil(params.stall_time / ts - 1e-9)))
 
     def set_parameters(self, params: GovernorParameters | None = None,
                        controller_params: ControllerParameters | None = None) -> None:
@@ -406,6 +413,7 @@ class ReferenceGovernor:
         self._filtered = float(pressure)
         self._reference = float(pressure)
         self._alpha_prev = 1.0
+        self._idle_steps = 0
 
     @property
     def reference(self) -> float:
@@ -447,7 +455,7 @@ class ReferenceGovernor:
             if mode == "nominal":
                 self._filtered += self._lowpass_gain * (x_d - self._filtered)
             else:
-                bound = self._alpha_prev * self.params.rate_bound
+                bound = max(self._alpha_prev, self.params.rate_bound_floor) * self.params.rate_bound
                 rate = min(max(self._limiter_gain * (x_d - self._filtered), -bound), bound)
                 self._filtered += self.controller_params.Ts * rate
             previous = self._reference
@@ -460,10 +468,17 @@ class ReferenceGovernor:
                 measurement.valve_position / kx, measurement.valve_velocity / kx, self._cp,
                 self._gp, self._iterations)
             reference = previous + alpha * (self._filtered - previous)
+        # stall: the reference differs from the setpoint and did not move towards it
+        previous_gap = abs(x_d - self._reference)
+        if abs(x_d - reference) < previous_gap or reference == x_d:
+            self._idle_steps = 0
+        else:
+            self._idle_steps += 1
         self._alpha_prev = alpha
         self._reference = reference
         return GovernorOutput(reference, alpha, self._filtered, foreseen, hold_infeasible, runs,
-                              time.perf_counter() - start, rejected, clamped)
+                              time.perf_counter() - start, rejected, clamped,
+                              self._idle_steps >= self._stall_steps)
 
 
 def warm_up() -> None:

@@ -34,6 +34,8 @@ PACKAGE_NAME = "hydro_press_control"
 GOVERNOR_MODES = ("smooth", "nominal", "lowpass", "none")
 TIMING_MODES = ("lockstep", "realtime")
 PREDICTION_DISTURBANCES = ("zero", "observer", "flow_balance")
+ALLOCATORS = ("midrange", "constraint_aware")
+OBSERVER_FLOWS = ("demand", "measured")
 
 
 class ParameterError(ValueError):
@@ -480,6 +482,13 @@ class ControllerParameters(ParameterSet):
     c1: float = _p("1/s", "tracking gain c_1 in (16)", 1e-3, 1e5)
     T_da: float = _p("s", "allocator filter time constant T_da in (17)", 1e-4, 100.0)  # noqa: N815
     zeta_da: float = _p("-", "allocator filter damping zeta_da in (17)", 0.05, 10.0)
+    allocator: str = _p(
+        "-", "flow split: midrange (the paper's (17)) or constraint_aware (pump share limited to "
+        "(24), the valve makes up what the measured swashplate does not deliver, valve limited "
+        "to (24))", kind=str, choices=ALLOCATORS)
+    observer_flow: str = _p(
+        "-", "flow driving the observer (12): demand (Q_in,d, the paper) or measured (the flow "
+        "of the measured swashplate and spool: no windup)", kind=str, choices=OBSERVER_FLOWS)
     area_cap: float = _p("m^2", "nominal cap-side piston area A1", 1e-5, 10.0)
     bulk_modulus: float = _p("Pa", "nominal bulk modulus beta_e", 1e7, 1e10)
     dead_volume: float = _p("m^3", "nominal volume V01 at contact", 1e-6, 10.0)
@@ -566,6 +575,9 @@ class GovernorParameters(ParameterSet):
     lowpass_time_constant: float = _p("s", "setpoint filter time constant", 1e-4, 100.0)
     feedback_gain: float = _p("1/s", "rate limiter feedback gain K_f in (26)", 1e-3, 1e4)
     rate_bound: float = _p("Pa/s", "rate limiter bound M_f in (27)", 1.0, 1e10)
+    rate_bound_floor: float = _p(
+        "-", "least factor on M_f in (27): the limiter's bound is M_f max(alpha_{k-1}, floor) "
+        "(0: the paper, whose filter freezes while alpha_k = 0)", 0.0, 1.0)
     bisection_iterations: int = _p(
         "-", "halvings of alpha_k after alpha_k = 1 fails (at least 3: with a coarser search the "
         "smooth RG can freeze at alpha_k = 0)", 3, 50, kind=int)
@@ -578,6 +590,9 @@ class GovernorParameters(ParameterSet):
     constraint_margin: float = _p(
         "-", "fraction of each limit of (24)-(25) the prediction may use (1: the limits "
         "themselves; below 1 leaves room for model mismatch)", 0.5, 1.0)
+    stall_time: float = _p(
+        "s", "the governor reports 'stalled' once it has not moved the reference towards the "
+        "setpoint for this long", 1e-3, 1e4)
     setpoint_min: float = _p("Pa", "lowest accepted setpoint (lower ones are clamped)", 0, 1e8)
     setpoint_max: float = _p("Pa", "highest accepted setpoint (higher ones are clamped)", 0, 1e8)
 

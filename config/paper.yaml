@@ -1,0 +1,53 @@
+# The paper's design (Section 4), one flag away from the package's default:
+#   hydro-press-sim --params config/paper.yaml
+#   ros2 launch hydro_press_control press.launch.py params_file:=.../config/paper.yaml
+#   ros2 run hydro_press_control pressure_controller --ros-args --params-file config/paper.yaml
+# The DOB pressure controller with the paper's mid-range allocator (17) and observer (12), and the
+# smooth reference governor (26)-(27) with Table 2's values. The plant is the package's
+# (plant.yaml). Values from the paper's Table 2 / Table 1 unless a reason is given.
+pressure_controller:
+  ros__parameters:
+    Ts: 1.0e-3                    # s, Table 2 (T_s)
+    k1: 200.0                     # 1/s, Table 2
+    k2: 5.43e-8                   # m^3/(s Pa s), Table 2: with V01 = 5.43e-3 m^3, k2 h = 1e+4
+    c1: 10.0                      # 1/s, Table 2
+    T_da: 0.15                    # s, Table 2
+    zeta_da: 1.0                  # -, Table 2
+    allocator: midrange           # -, the paper's mid-range split (17)
+    observer_flow: demand         # -, the paper's (12): the observer integrates Q_in,d
+    area_cap: 3.8e-2              # m^2, Table 1
+    bulk_modulus: 1.0e+9           # Pa, Table 1
+    dead_volume: 5.43e-3          # m^3, see plant.yaml
+    pump_flow_gain: 6.56e-3       # m^3/(s rad), Table 1
+    valve_flow_gain: 1.782e-8     # m^3/(s V sqrt(Pa)), Table 1 (k_q k_x)
+    valve_position_gain: 1.0e-4   # m/V, see plant.yaml: converts the measured spool position to V
+    supply_pressure: 2.0e+7        # Pa, Table 1
+    tank_pressure: 0.0            # Pa, open tank
+    pressure_margin: 1.0e+5        # Pa, (22) never divides by less than sqrt(1 bar)
+    pump_natural_frequency: 25.0  # rad/s, Table 1
+    pump_damping: 1.0             # -, Table 1
+    valve_natural_frequency: 200.0  # rad/s, Table 1
+    valve_damping: 1.0            # -, Table 1
+    u_alpha_min: -0.10            # rad, the pump's swashplate range (plant.yaml)
+    u_alpha_max: 0.10             # rad
+    du_alpha_min: -0.35           # rad/s, the pump's rate limit (0.35 mrad per 1 ms step)
+    du_alpha_max: 0.35            # rad/s
+    u_v_min: -10.0                # V, standard proportional valve input range
+    u_v_max: 10.0                 # V
+    du_v_min: -3000.0             # V/s, 3 V per 1 ms step
+    du_v_max: 3000.0              # V/s
+reference_governor:
+  ros__parameters:
+    mode: smooth                  # smooth (the paper's SRG), nominal (RG), lowpass (LPF), none
+    prediction_horizon: 0.3       # s, Table 2 (T_p)
+    lowpass_time_constant: 0.17   # s, the paper's LPF baseline; also the filter ahead of the nominal RG
+    feedback_gain: 5.882352941    # 1/s, K_f = 1/0.17: unsaturated, (26) is the 0.17 s filter
+    rate_bound: 8.0e+6             # Pa/s, M_f = 80 bar/s
+    rate_bound_floor: 0.0         # -, the paper's (27): bound alpha_{k-1} M_f (freezes at alpha = 0)
+    bisection_iterations: 10      # -, alpha_k = 1 first, then 10 halvings (resolution 1/1024)
+    load_stiffness: 2.0e+8         # N/m, the press's nominal stiffness for the quasi-static piston
+    prediction_disturbance: zero  # -, the predicted plant has d = 0; its observer starts from d_hat(k)
+    constraint_margin: 1.0        # -, the prediction checks the limits themselves (the paper); e.g. 0.9 for a mismatched plant
+    stall_time: 1.0               # s, report 'stalled' after 1 s without progress towards the setpoint
+    setpoint_min: 0.0             # Pa
+    setpoint_max: 1.9e+7           # Pa, 10 bar below the supply pressure
