@@ -1,15 +1,19 @@
 # DOB pressure controller (node pressure_controller) and its nominal model. The governor's
 # prediction uses this same set. Values from the paper's Table 2 / Table 1 unless a reason is given.
+# The package's default design (docs/beyond_the_paper.md); the paper's is config/paper.yaml.
 pressure_controller:
   ros__parameters:
     Ts: 1.0e-3                    # s, Table 2 (T_s)
     k1: 200.0                     # 1/s, Table 2
     k2: 5.43e-8                   # m^3/(s Pa s), Table 2: with V01 = 5.43e-3 m^3, k2 h = 1e+4
     c1: 10.0                      # 1/s, Table 2
-    T_da: 0.15                    # s, Table 2
+    T_da: 0.5                     # s, slower than Table 2's 0.15: the valve makes the transients, the pump
+                                  #   takes over the steady flow (less valve use, robust on every corner)
     zeta_da: 1.0                  # -, Table 2
-    allocator: midrange           # -, the paper's mid-range split (17)
-    observer_flow: demand         # -, the paper's (12): the observer integrates Q_in,d
+    allocator: constraint_aware   # -, pump share limited to (24); the valve makes up what the measured
+                                  #   swashplate does not deliver (no pump-lag ringing); midrange: the paper
+    observer_flow: measured       # -, the observer integrates the flow of the measured swashplate and
+                                  #   spool: no windup, d_hat is the true disturbance; demand: the paper
     area_cap: 3.8e-2              # m^2, Table 1
     bulk_modulus: 1.0e+9           # Pa, Table 1
     dead_volume: 5.43e-3          # m^3, see plant.yaml

@@ -58,7 +58,7 @@ CONTROLLER_PARAMETER_SIZE = 29
 #: ``allocator`` codes: the paper's mid-range split (17), the constraint-aware split.
 ALLOCATOR_MIDRANGE, ALLOCATOR_CONSTRAINT_AWARE = 0.0, 1.0
 #: ``observer_flow`` codes: (12) driven by Q_in,d (the paper) or by the measured actuators' flow.
-OBSERVER_DEMAND, OBSERVER_MEASURED = 0.0, 1.0
+OBSERVER_DEMAND, OBSERVER_MEASURED, OBSERVER_LIMITED = 0.0, 1.0, 2.0
 
 
 def allocator_coefficients(t_da: float, zeta_da: float, ts: float) -> tuple[float, ...]:
@@ -227,8 +227,11 @@ def controller_law(
                        min(cp[CP_UV_MAX], u_v_prev + cp[CP_DUV_MAX]))
     if cp[CP_OBSERVER_FLOW] == OBSERVER_DEMAND:
         q_observer = q_in
-    else:
+    elif cp[CP_OBSERVER_FLOW] == OBSERVER_MEASURED:
         q_observer = cp[CP_KP] * swashplate + valve_flow(pressure, spool_volts, cp[CP_KQKX],
+                                                         cp[CP_PS], cp[CP_PT])
+    else:
+        q_observer = cp[CP_KP] * swashplate + valve_flow(pressure, u_v, cp[CP_KQKX],
                                                          cp[CP_PS], cp[CP_PT])
     error = pressure - x_hat
     x_hat_next = x_hat + ts * (h * (q_observer - cp[CP_A1] * piston_velocity + d_hat)

@@ -35,7 +35,7 @@ GOVERNOR_MODES = ("smooth", "nominal", "lowpass", "none")
 TIMING_MODES = ("lockstep", "realtime")
 PREDICTION_DISTURBANCES = ("zero", "observer", "flow_balance")
 ALLOCATORS = ("midrange", "constraint_aware")
-OBSERVER_FLOWS = ("demand", "measured")
+OBSERVER_FLOWS = ("demand", "measured", "limited")
 
 
 class ParameterError(ValueError):
@@ -487,8 +487,9 @@ class ControllerParameters(ParameterSet):
         "(24), the valve makes up what the measured swashplate does not deliver, valve limited "
         "to (24))", kind=str, choices=ALLOCATORS)
     observer_flow: str = _p(
-        "-", "flow driving the observer (12): demand (Q_in,d, the paper) or measured (the flow "
-        "of the measured swashplate and spool: no windup)", kind=str, choices=OBSERVER_FLOWS)
+        "-", "flow driving the observer (12): demand (Q_in,d, the paper), measured (measured "
+        "swashplate and spool) or limited (measured swashplate, valve command as limited): "
+        "the last two cannot wind up", kind=str, choices=OBSERVER_FLOWS)
     area_cap: float = _p("m^2", "nominal cap-side piston area A1", 1e-5, 10.0)
     bulk_modulus: float = _p("Pa", "nominal bulk modulus beta_e", 1e7, 1e10)
     dead_volume: float = _p("m^3", "nominal volume V01 at contact", 1e-6, 10.0)
