@@ -428,7 +428,8 @@ def compute_metrics(
         :func:`violations`), ``reference_total_variation_bar`` (``sum |x_rev(k) - x_rev(k-1)|``),
         ``reference_intermediate_steps`` (see :func:`count_reference_plateaus`),
         ``governor_step_ms`` (see :func:`governor_step_ms`, None without compute times),
-        ``late_commands`` (None if unknown), ``sim_s`` (``n * Ts``), ``steps`` (one dict per
+        ``late_commands`` (None if unknown), ``stall_count`` and ``stalled_time_s`` (see
+        :func:`stall_metrics`), ``sim_s`` (``n * Ts``), ``steps`` (one dict per
         setpoint change, see :func:`step_metrics`) and, if given, ``wall_s``.
 
     Raises
@@ -459,12 +460,27 @@ def compute_metrics(
         "reference_intermediate_steps": count_reference_plateaus(series, changes, options),
         "governor_step_ms": governor_step_ms(series.governor_compute_s),
         "late_commands": int(series.late_commands) if series.late_commands is not None else None,
+        **stall_metrics(series.stalled, ts),
         "sim_s": _f(n * ts),
         "steps": steps,
     }
     if wall_s is not None:
         result["wall_s"] = _f(wall_s)
     return result
+
+
+def stall_metrics(stalled: np.ndarray | None, ts: float) -> dict[str, Any]:
+    """``stall_count`` (episodes: rising edges of the governor's stall flag) and
+    ``stalled_time_s`` (steps flagged x Ts); both None without the flag.
+
+    The flag rises once the governor has not moved the reference towards the setpoint for
+    ``stall_time`` (``GovernorParameters``), so every episode is at least that long.
+    """
+    if stalled is None:
+        return {"stall_count": None, "stalled_time_s": None}
+    flag = np.asarray(stalled, dtype=bool)
+    rises = int(flag[0]) + int(np.count_nonzero(flag[1:] & ~flag[:-1])) if flag.size else 0
+    return {"stall_count": rises, "stalled_time_s": _f(np.count_nonzero(flag) * ts)}
 
 
 # -- comparing two runs ------------------------------------------------------------------------

@@ -61,6 +61,8 @@ class RunSeries:
     hold_infeasible: np.ndarray | None = None
     iterations: np.ndarray | None = None
     governor_compute_s: np.ndarray | None = None
+    #: The governor's stall flag per step (see ``GovernorParameters.stall_time``).
+    stalled: np.ndarray | None = None
     late_commands: int | None = None
     #: Free-form provenance: parameter sets, profile, governor mode, source of the limits.
     metadata: dict = field(default_factory=dict)

@@ -122,6 +122,7 @@ def simulate(
         violation_foreseen=col["violation_foreseen"].astype(bool),
         hold_infeasible=col["hold_infeasible"].astype(bool),
         iterations=col["iterations"].astype(np.int64),
+        stalled=col["stalled"].astype(bool),
         metadata={
             "source": "offline simulator",
             "governor_mode": governor.mode,

@@ -39,7 +39,8 @@ ACTUATOR_COMMAND_NAMES = ("swashplate", "valve")
 FLOW_COMMAND_NAMES = ("q_in", "q_pump", "q_valve")
 #: ``governor_status`` (JointState, header.frame_id = governor mode): position =
 #: alpha_k [-], x_df [Pa], violation foreseen (0/1), holding infeasible (0/1),
-#: prediction runs used [-], compute time [s].
+#: prediction runs used [-], compute time [s], stalled (0/1: the reference has not moved towards
+#: the setpoint for longer than the governor's ``stall_time``).
 GOVERNOR_STATUS_NAMES = (
     "alpha",
     "filtered_setpoint",
@@ -47,7 +48,10 @@ GOVERNOR_STATUS_NAMES = (
     "hold_infeasible",
     "iterations",
     "compute_time",
+    "stalled",
 )
+#: Joint names a reader accepts to be missing (recordings made before they existed).
+GOVERNOR_STATUS_OPTIONAL_NAMES = ("stalled",)
 #: ``plant_status`` (JointState, realtime mode): position = (late commands, steps, missed commands).
 PLANT_STATUS_NAMES = ("late_commands", "steps", "missed_commands")
 
@@ -69,7 +73,7 @@ CONTRACT_TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(ACTUATOR_COMMAND, JOINT_STATE, "u_alpha [rad], u_v [V]"),
     TopicSpec(FLOW_COMMAND, JOINT_STATE, "Q_in,d and its split Q_p,d, Q_v,d [m^3/s]"),
     TopicSpec(CONTROLLER_STATE, JOINT_STATE, "controller state for the stamped step"),
-    TopicSpec(GOVERNOR_STATUS, JOINT_STATE, "alpha_k, x_df, violation flags, iterations, time"),
+    TopicSpec(GOVERNOR_STATUS, JOINT_STATE, "alpha_k, x_df, violation flags, iterations, time, stalled"),
     TopicSpec(PLANT_STATUS, JOINT_STATE, "late and missed commands (realtime mode)"),
     TopicSpec(CLOCK_TOPIC, CLOCK, "simulation time (lockstep mode)"),
 )

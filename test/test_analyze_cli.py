@@ -21,7 +21,8 @@ FOREIGN = Path("/work/shared/testdata/foreign-bags/talker_mcap")
 METRIC_KEYS = {
     "rise_time_s", "settling_time_s", "overshoot_pct", "iae_bar_s", "iae_reference_bar_s",
     "steady_state_error_bar", "violations", "reference_total_variation_bar",
-    "reference_intermediate_steps", "governor_step_ms", "late_commands", "sim_s", "steps",
+    "reference_intermediate_steps", "governor_step_ms", "late_commands", "stall_count",
+    "stalled_time_s", "sim_s", "steps",
 }
 EXTRA_KEYS = {
     "bag", "label", "governor_mode", "limits_source", "storage", "ts_s", "non_finite_samples",

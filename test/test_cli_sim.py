@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from hydro_press_control.cli import sim
+from hydro_press_control.parameters import config_dir
 
 JSON_KEYS = {
     "rise_time_s", "settling_time_s", "overshoot_pct", "iae_bar_s", "iae_reference_bar_s",
@@ -32,7 +33,8 @@ def test_json_has_the_documented_keys(capsys: pytest.CaptureFixture[str]) -> Non
 
 
 def test_several_governors_give_an_object_keyed_by_mode(capsys: pytest.CaptureFixture[str]) -> None:
-    out = run_json(capsys, "--case", "mild", "--governor", "lowpass,none")
+    paper = str(config_dir() / "paper.yaml")
+    out = run_json(capsys, "--case", "mild", "--governor", "lowpass,none", "--params", paper)
     assert set(out) == {"lowpass", "none"}
     assert out["none"]["violations"]["du_alpha"]["count"] > 0
 

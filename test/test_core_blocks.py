@@ -117,7 +117,7 @@ def test_discrete_allocator_pair_sums_to_one_and_matches_17_at_low_frequency() -
 
 
 def test_controller_splits_flow_so_pump_and_valve_sum_to_the_virtual_flow() -> None:
-    c = ControllerParameters.default()
+    c = ControllerParameters.default().replace(allocator="midrange")
     ctrl = PressureController(c)
     rest = Measurement(1e6, 2.3e-4, 0.0, 0.0, 0.0, 0.0, 0.0)
     ctrl.reset(rest)
@@ -126,6 +126,28 @@ def test_controller_splits_flow_so_pump_and_valve_sum_to_the_virtual_flow() -> N
         out = ctrl.step(rest, float(reference))
         assert out.q_pump + out.q_valve == pytest.approx(out.q_in, rel=1e-12, abs=1e-20)
         assert out.u_alpha == pytest.approx(out.q_pump / c.pump_flow_gain)
+
+
+def test_constraint_aware_allocator_gives_the_valve_what_the_swashplate_does_not_deliver() -> None:
+    c = ControllerParameters.default().replace(allocator="constraint_aware")
+    ctrl = PressureController(c)
+    ctrl.reset(Measurement(1e6, 2.3e-4, 0.0, 0.0, 0.0, 0.0, 0.0))
+    rng = np.random.default_rng(1)
+    u_alpha_prev = u_v_prev = 0.0
+    for reference in 1e6 + rng.normal(0, 3e6, 300):
+        swashplate = float(rng.uniform(-0.1, 0.1))
+        m = Measurement(float(rng.uniform(0.5e6, 1.5e7)), 2.3e-4, float(rng.normal(0, 1e-3)),
+                        swashplate, 0.0, float(rng.uniform(-1e-3, 1e-3)), 0.0)
+        out = ctrl.step(m, float(reference))
+        assert out.q_valve + c.pump_flow_gain * swashplate == pytest.approx(out.q_in, rel=1e-12)
+        assert out.q_pump == pytest.approx(c.pump_flow_gain * out.u_alpha)
+        # both commands inside the magnitude and the per-step rate limits of (24)
+        assert c.u_alpha_min <= out.u_alpha <= c.u_alpha_max
+        assert c.u_v_min <= out.u_v <= c.u_v_max
+        assert c.du_alpha_min * c.Ts - 1e-15 <= out.u_alpha - u_alpha_prev
+        assert out.u_alpha - u_alpha_prev <= c.du_alpha_max * c.Ts + 1e-15
+        assert c.du_v_min * c.Ts - 1e-12 <= out.u_v - u_v_prev <= c.du_v_max * c.Ts + 1e-12
+        u_alpha_prev, u_v_prev = out.u_alpha, out.u_v
 
 
 def test_non_finite_measurement_gives_the_safe_state_and_keeps_the_state() -> None:
@@ -274,6 +296,12 @@ def test_pressure_never_falls_below_vacuum() -> None:
     from hydro_press_control.profiles import Segment, SetpointProfile
     from hydro_press_control.simulation import simulate
 
-    run = simulate(SetpointProfile("zero", 1e6, 1.5, (Segment(0.2, 0.0),)), mode="none")
+    from hydro_press_control.cli.sim import load_parameter_sets
+    from hydro_press_control.parameters import config_dir
+
+    # the paper's controller without a governor drives the valve to tank hard
+    _, paper, _ = load_parameter_sets(str(config_dir() / "paper.yaml"))
+    run = simulate(SetpointProfile("zero", 1e6, 1.5, (Segment(0.2, 0.0),)),
+                   controller_params=paper, mode="none")
     assert run.pressure.min() >= model.CAVITATION_PRESSURE - 1e3
     assert run.pressure.min() < 0.0  # the valve to tank does pull it down to vacuum

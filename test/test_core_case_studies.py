@@ -1,4 +1,5 @@
-"""The paper's Section 4, offline: qualitative results as assertions on the metrics."""
+"""The paper's Section 4, offline, on the paper's design (config/paper.yaml): qualitative results
+as assertions on the metrics."""
 
 from __future__ import annotations
 
@@ -6,10 +7,20 @@ from typing import Any
 
 import pytest
 
+from hydro_press_control.cli.sim import load_parameter_sets
 from hydro_press_control.metrics import compute_metrics
-from hydro_press_control.parameters import GovernorParameters, PlantParameters
+from hydro_press_control.parameters import PlantParameters, config_dir
 from hydro_press_control.profiles import load_profile
-from hydro_press_control.simulation import simulate
+from hydro_press_control.simulation import simulate as simulate_any
+
+_, PAPER_CONTROLLER, PAPER_GOVERNOR = load_parameter_sets(str(config_dir() / "paper.yaml"))
+
+
+def simulate(profile: Any, plant_params: Any = None, governor_params: Any = None,
+             mode: str | None = None) -> Any:
+    """The closed loop with the paper's controller and governor."""
+    return simulate_any(profile, plant_params, PAPER_CONTROLLER,
+                        governor_params or PAPER_GOVERNOR, mode=mode)
 
 CONSTRAINTS = ("u_alpha", "du_alpha", "u_v", "du_v")
 _cache: dict[tuple[str, str], dict[str, Any]] = {}
@@ -108,7 +119,7 @@ def test_constraint_margin_buys_robustness_to_a_stronger_pump() -> None:
     plant = PlantParameters.default().replace(pump_flow_gain=6.56e-3 * 1.15)
     exact = compute_metrics(simulate(load_profile("violent"), plant_params=plant, mode="smooth"))
     assert exact["violations"]["du_alpha"]["count"] > 0
-    governor = GovernorParameters.default().replace(constraint_margin=0.8)
+    governor = PAPER_GOVERNOR.replace(constraint_margin=0.8)
     robust = compute_metrics(simulate(load_profile("violent"), plant_params=plant,
                                       governor_params=governor, mode="smooth"))
     assert violation_count(robust) == 0

@@ -72,11 +72,13 @@ def test_rg_bisection_finds_the_boundary(at_rest) -> None:  # noqa: ANN001
     assert out.iterations == 11
 
 
-def test_smooth_rate_never_exceeds_alpha_times_m_f() -> None:
-    result = simulate(load_profile("violent"), mode="smooth")
-    m_f = GovernorParameters.default().rate_bound
+@pytest.mark.parametrize("floor", [0.0, 0.1])
+def test_smooth_rate_never_exceeds_alpha_times_m_f(floor: float) -> None:
+    params = GovernorParameters.default().replace(rate_bound_floor=floor)
+    result = simulate(load_profile("violent"), governor_params=params, mode="smooth")
+    m_f = params.rate_bound
     rate = np.diff(result.filtered_setpoint) / result.ts
-    bound = result.alpha_k[:-1] * m_f  # (27) uses alpha_{k-1}
+    bound = np.maximum(result.alpha_k[:-1], floor) * m_f  # (27) uses alpha_{k-1}
     assert np.all(np.abs(rate) <= bound * (1 + 1e-9) + 1e-6)
     assert np.max(np.abs(rate)) > 0.99 * m_f  # the limiter does bind in case 2
 

@@ -37,8 +37,11 @@ def test_package_yaml_gives_every_parameter_exactly_once(cls) -> None:  # noqa: 
 
 
 def test_paper_values_are_in_the_defaults() -> None:
-    p, c = PlantParameters.default(), ControllerParameters.default()
-    g = GovernorParameters.default()
+    p = PlantParameters.default()
+    c = ControllerParameters.from_file(config_dir() / "paper.yaml")
+    g = GovernorParameters.from_file(config_dir() / "paper.yaml")
+    assert (c.allocator, c.observer_flow, g.prediction_disturbance) == ("midrange", "demand", "zero")
+    assert (g.feedback_gain, g.rate_bound, g.rate_bound_floor) == (5.882352941, 8e6, 0.0)
     assert (p.mass, p.area_cap, p.supply_pressure, p.bulk_modulus) == (1200.0, 0.038, 2e7, 1e9)
     assert p.valve_flow_gain * p.valve_position_gain == pytest.approx(1.782e-8)
     assert c.valve_flow_gain == 1.782e-8 and c.pump_flow_gain == 6.56e-3

@@ -41,6 +41,8 @@ METRIC_KEYS = {
     "reference_intermediate_steps",
     "governor_step_ms",
     "late_commands",
+    "stall_count",
+    "stalled_time_s",
     "sim_s",
     "steps",
 }

@@ -98,6 +98,7 @@ SIGNALS = {
         "hold_infeasible",
         "iterations",
         "governor_compute_s",
+        "stalled",
     ),
     topics.PLANT_STATUS: ("late_commands", "steps", "missed_commands"),
 }
@@ -118,6 +119,7 @@ _JOINT_NAMES = {
     topics.GOVERNOR_STATUS: topics.GOVERNOR_STATUS_NAMES,
     topics.PLANT_STATUS: topics.PLANT_STATUS_NAMES,
 }
+_OPTIONAL_JOINT_NAMES = {topics.GOVERNOR_STATUS: topics.GOVERNOR_STATUS_OPTIONAL_NAMES}
 
 
 def _join(namespace: str, name: str) -> str:
@@ -164,9 +166,11 @@ class _Samples:
 class _JointLayout:
     """Maps the names of a JointState to the contract's order, caching per names tuple."""
 
-    def __init__(self, topic: str, expected: tuple[str, ...], path: Path) -> None:
+    def __init__(self, topic: str, expected: tuple[str, ...], path: Path,
+                 optional: tuple[str, ...] = ()) -> None:
         self.topic = topic
         self.expected = expected
+        self.optional = optional
         self.path = path
         self._cache: dict[tuple[str, ...], tuple[int, ...]] = {}
 
@@ -174,13 +178,14 @@ class _JointLayout:
         key = tuple(names)
         index = self._cache.get(key)
         if index is None:
-            missing = [n for n in self.expected if n not in key]
+            missing = [n for n in self.expected if n not in key and n not in self.optional]
             if missing:
                 raise TopicTypeError(
                     f"bag {self.path}: {self.topic} messages lack the joint name(s) "
                     f"{', '.join(missing)} (they have: {', '.join(key) or 'none'})"
                 )
-            index = tuple(key.index(n) for n in self.expected)
+            # an optional name that is missing reads as NaN (a signal not provided)
+            index = tuple(key.index(n) if n in key else -1 for n in self.expected)
             self._cache[key] = index
         return index
 
@@ -215,7 +220,7 @@ def _select(values: tuple[float, ...], index: tuple[int, ...]) -> list[float]:
     """The contract's entries of a JointState array, NaN if the array is short or empty."""
     if len(values) <= max(index):
         return [math.nan] * len(index)
-    return [values[i] for i in index]
+    return [values[i] if i >= 0 else math.nan for i in index]
 
 
 @dataclass(frozen=True)
@@ -369,7 +374,8 @@ def read_run(
         samples = {name: _Samples() for name in wanted.values()}
         parameters: dict[str, str] = {}
         layouts = {
-            name: _JointLayout(topic, _JOINT_NAMES[name], path)
+            name: _JointLayout(topic, _JOINT_NAMES[name], path,
+                               _OPTIONAL_JOINT_NAMES.get(name, ()))
             for topic, name in wanted.items()
             if name in _JOINT_NAMES
         }
@@ -466,6 +472,7 @@ def read_run(
     iterations = _column_or_none(gov, 4)
     foreseen = _column_or_none(gov, 2)
     infeasible = _column_or_none(gov, 3)
+    stalled = _column_or_none(gov, 6)
     return RunSeries(
         ts=ts,
         t=np.arange(n) * ts,
@@ -491,6 +498,7 @@ def read_run(
         hold_infeasible=infeasible > 0.5 if infeasible is not None else None,
         iterations=np.rint(iterations).astype(np.int64) if iterations is not None else None,
         governor_compute_s=_column_or_none(gov, 5),
+        stalled=stalled > 0.5 if stalled is not None else None,
         late_commands=late,
         metadata={
             "source": str(path),

@@ -146,6 +146,7 @@ def write_run_bag(
                 _column(series.hold_infeasible, n),
                 _column(series.iterations, n),
                 _column(series.governor_compute_s, n),
+                _column(series.stalled, n),
             ]
         )
         if series.alpha_k is not None

@@ -63,6 +63,7 @@ CSV_COLUMNS = (
     ("hold_infeasible", "hold_infeasible"),
     ("iterations", "iterations"),
     ("governor_compute_s", "governor_compute_s"),
+    ("stalled", "stalled"),
 )
 
 

@@ -278,6 +278,7 @@ def encode_governor_status(stamp_ns: int, mode: str, out: GovernorOutput) -> byt
             1.0 if out.hold_infeasible else 0.0,
             float(out.iterations),
             out.compute_time_s,
+            1.0 if out.stalled else 0.0,
         ),
     )
 

@@ -192,6 +192,7 @@ class ReferenceGovernorNode(Node):
         self._done = -1  # stamp of the last step answered
         self._outputs: tuple[tuple[Any, bytes], ...] = ()
         self._waiting_logged = False
+        self._stall_warn = Throttle(5.0)
         self._warn = Throttle(2.0)
 
         self._reference_pub = self.create_publisher(FluidPressure, topics.PRESSURE_REFERENCE,
@@ -233,6 +234,12 @@ class ReferenceGovernorNode(Node):
             self.get_logger().warning(
                 f"setpoint {setpoint!r} Pa at t = {stamp_ns * 1e-9:.3f} s is outside "
                 f"[{p.setpoint_min:g}, {p.setpoint_max:g}] Pa: clamped")
+        if out.stalled and self._stall_warn.ready(time.monotonic()):
+            self.get_logger().warning(
+                f"stalled at t = {stamp_ns * 1e-9:.3f} s: the reference "
+                f"({out.reference:.6g} Pa) has not moved towards the setpoint for more than "
+                f"{self.governor.params.stall_time:g} s (alpha_k = {out.alpha:g}, holding "
+                f"{'infeasible' if out.hold_infeasible else 'feasible'})")
         return out
 
     def _refuse_setpoint(self, value: float) -> None:
