@@ -53,8 +53,9 @@ CONTROLLER_STATE_SIZE = len(CONTROLLER_STATE_NAMES)
     CP_UV_MAX,
     CP_DUV_MIN,
     CP_DUV_MAX,
-) = range(29)
-CONTROLLER_PARAMETER_SIZE = 29
+    CP_VALVE_LAG,
+) = range(30)
+CONTROLLER_PARAMETER_SIZE = 30
 #: ``allocator`` codes: the paper's mid-range split (17), the constraint-aware split.
 ALLOCATOR_MIDRANGE, ALLOCATOR_CONSTRAINT_AWARE = 0.0, 1.0
 #: ``observer_flow`` codes: (12) driven by Q_in,d (the paper) or by the measured actuators' flow.
@@ -107,6 +108,7 @@ def controller_parameter_array(p: ControllerParameters) -> np.ndarray:
     arr[CP_DUA_MIN], arr[CP_DUA_MAX] = p.du_alpha_min * p.Ts, p.du_alpha_max * p.Ts
     arr[CP_UV_MIN], arr[CP_UV_MAX] = p.u_v_min, p.u_v_max
     arr[CP_DUV_MIN], arr[CP_DUV_MAX] = p.du_v_min * p.Ts, p.du_v_max * p.Ts
+    arr[CP_VALVE_LAG] = 2.0 * p.valve_damping / p.valve_natural_frequency
     return arr
 
 
@@ -141,6 +143,7 @@ def controller_law(
     piston_position: float,
     piston_velocity: float,
     swashplate: float,
+    swashplate_rate: float,
     spool_volts: float,
     reference: float,
     cp: np.ndarray,
@@ -161,9 +164,10 @@ def controller_law(
         Measured load pressure x = P1 [Pa].
     piston_position, piston_velocity : float
         Measured x_p [m] and x_p' [m/s].
-    swashplate, spool_volts : float
-        Measured swashplate angle alpha [rad] and spool position x_v / k_x [V] (used by the
-        constraint-aware allocator and the measured-flow observer; ignored by the paper's blocks).
+    swashplate, swashplate_rate, spool_volts : float
+        Measured swashplate angle alpha [rad], its rate [rad/s] and the spool position
+        x_v / k_x [V] (used by the constraint-aware allocator and the measured-flow observer;
+        ignored by the paper's blocks).
     reference : float
         Revised reference x_d^rev(k) [Pa].
     cp : ndarray
@@ -187,8 +191,10 @@ def controller_law(
       "Control allocation - a survey", Automatica 49, 2013, Section 2.2.3): the pump's share
       ``H_p Q_in,d / k_p`` is limited to the magnitude and rate limits of (24) before it is
       commanded, and the valve gets the flow the *measured* swashplate does not deliver,
-      ``Q_v,d = Q_in,d - k_p alpha``: the pump's lag and its limits no longer reach the
-      pressure (the ringing of the mid-range split against the pump lag goes).  The valve
+      ``Q_v,d = Q_in,d - k_p (alpha + tau_v alpha')``: the pump's lag and its limits no longer
+      reach the pressure (the ringing of the mid-range split against the pump lag goes).  The
+      swashplate is taken ``tau_v = 2 zeta_v / w_v`` ahead (the valve's own lag, 10 ms at
+      Table 1's values), so the valve's lag does not leave the pump's ramps uncompensated.  The valve
       command (22) is then limited to (24) as well; the demand before that limit is returned so
       that the governor can keep it inside the limits.
     - (12), forward Euler over Ts: ``x_hat += Ts [h (-A1 x_p' + Q + d_hat) + k1 (x - x_hat)]``,
@@ -220,7 +226,7 @@ def controller_law(
                            max(cp[CP_UA_MIN], u_alpha_prev + cp[CP_DUA_MIN]),
                            min(cp[CP_UA_MAX], u_alpha_prev + cp[CP_DUA_MAX]))
         q_pump = cp[CP_KP] * u_alpha
-        q_valve = q_in - cp[CP_KP] * swashplate
+        q_valve = q_in - cp[CP_KP] * (swashplate + cp[CP_VALVE_LAG] * swashplate_rate)
         u_v_demand = valve_inversion(q_valve, pressure, cp[CP_KQKX], cp[CP_PS], cp[CP_PT],
                                      cp[CP_MARGIN])
         u_v = saturate(u_v_demand, max(cp[CP_UV_MIN], u_v_prev + cp[CP_DUV_MIN]),
@@ -248,6 +254,7 @@ def controller_step(
     piston_position: float,
     piston_velocity: float,
     swashplate: float,
+    swashplate_rate: float,
     spool_volts: float,
     reference: float,
     cp: np.ndarray,
@@ -258,7 +265,8 @@ def controller_step(
     """
     out = controller_law(cs[CS_X_HAT], cs[CS_D_HAT], cs[CS_Z1], cs[CS_Z2], cs[CS_REF_PREV],
                          cs[CS_U_ALPHA_PREV], cs[CS_U_V_PREV], pressure, piston_position,
-                         piston_velocity, swashplate, spool_volts, reference, cp)
+                         piston_velocity, swashplate, swashplate_rate, spool_volts, reference,
+                         cp)
     cs[CS_X_HAT] = out[5]
     cs[CS_D_HAT] = out[6]
     cs[CS_Z1] = out[7]
@@ -339,7 +347,8 @@ class PressureController:
             reference = float(self.state[CS_REF_PREV])
         out = controller_step(self.state, measurement.pressure, measurement.piston_position,
                               measurement.piston_velocity, measurement.swashplate_angle,
-                              measurement.valve_position / self._kx, float(reference), self._cp)
+                              measurement.swashplate_rate, measurement.valve_position / self._kx,
+                              float(reference), self._cp)
         return ControllerOutput._make(out)
 
     def hold_output(self) -> ControllerOutput:

@@ -194,7 +194,8 @@ def prediction_is_feasible(
     for _ in range(n_steps):
         (u_alpha, u_v, _q_in, _q_pump, _q_valve, x_hat, d_hat, z1, z2,
          u_v_demand) = controller_law(x_hat, d_hat, z1, z2, reference_prev, u_alpha_prev,
-                                      u_v_prev, p, piston_position, vp, al, xv, reference, cp)
+                                      u_v_prev, p, piston_position, vp, al, dal, xv, reference,
+                                      cp)
         reference_prev = reference
         du_alpha = u_alpha - u_alpha_prev
         # the valve's demand (= u_v for the mid-range allocator; before the constraint-aware
