@@ -14,6 +14,6 @@ reference_governor:
     prediction_disturbance: observer  # -, d = d_hat(k) held: with observer_flow measured, d_hat is the
                                   #   plant's own disturbance (leakage, model error), as in the observer
     constraint_margin: 1.0        # -, the prediction checks the limits themselves (the paper); e.g. 0.9 for a mismatched plant
-    stall_time: 1.0               # s, report 'stalled' after 1 s without progress towards the setpoint
+    stall_time: 1.0               # s, report 'stalled' once 1 s passes without closing 10 % of the gap
     setpoint_min: 0.0             # Pa
     setpoint_max: 1.9e+7           # Pa, 10 bar below the supply pressure

@@ -48,6 +48,6 @@ reference_governor:
     load_stiffness: 2.0e+8         # N/m, the press's nominal stiffness for the quasi-static piston
     prediction_disturbance: zero  # -, the predicted plant has d = 0; its observer starts from d_hat(k)
     constraint_margin: 1.0        # -, the prediction checks the limits themselves (the paper); e.g. 0.9 for a mismatched plant
-    stall_time: 1.0               # s, report 'stalled' after 1 s without progress towards the setpoint
+    stall_time: 1.0               # s, report 'stalled' once 1 s passes without closing 10 % of the gap
     setpoint_min: 0.0             # Pa
     setpoint_max: 1.9e+7           # Pa, 10 bar below the supply pressure

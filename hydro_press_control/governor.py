@@ -95,6 +95,11 @@ DISTURBANCE_ZERO, DISTURBANCE_OBSERVER, DISTURBANCE_FLOW_BALANCE = 0.0, 1.0, 2.0
 
 # Relative slack on the constraint checks, so that a command exactly at a limit is admissible.
 _SLACK = 1e-9
+#: Stall detection: the reference counts as stalled when, for ``stall_time``, it has not closed
+#: this fraction of its distance to the accepted setpoint ...
+STALL_PROGRESS = 0.1
+#: ... while that distance exceeds this [Pa] (0.01 bar).
+STALL_TOLERANCE = 1.0e3
 
 
 def prediction_parameter_array(g: GovernorParameters, c: ControllerParameters) -> np.ndarray:
@@ -316,8 +321,8 @@ class GovernorOutput(NamedTuple):
     setpoint_clamped : bool
         The setpoint was outside [setpoint_min, setpoint_max] and was clamped.
     stalled : bool
-        The reference has not moved towards the accepted setpoint for more than ``stall_time``
-        (it differs from it and the governor keeps it where it is).
+        For more than ``stall_time`` the reference has not closed ``STALL_PROGRESS`` (10 %) of
+        its distance to the accepted setpoint, which is more than ``STALL_TOLERANCE`` away.
     """
 
     reference: float
@@ -415,6 +420,8 @@ class ReferenceGovernor:
         self._reference = float(pressure)
         self._alpha_prev = 1.0
         self._idle_steps = 0
+        self._stall_setpoint = float(pressure)
+        self._stall_gap = 0.0
 
     @property
     def reference(self) -> float:
@@ -469,9 +476,13 @@ class ReferenceGovernor:
                 measurement.valve_position / kx, measurement.valve_velocity / kx, self._cp,
                 self._gp, self._iterations)
             reference = previous + alpha * (self._filtered - previous)
-        # stall: the reference differs from the setpoint and did not move towards it
-        previous_gap = abs(x_d - self._reference)
-        if abs(x_d - reference) < previous_gap or reference == x_d:
+        # stall: within stall_time the reference has not closed STALL_PROGRESS of its gap to the
+        # accepted setpoint (a new setpoint starts a new window)
+        gap = abs(x_d - reference)
+        if (gap <= STALL_TOLERANCE or x_d != self._stall_setpoint
+                or gap <= (1.0 - STALL_PROGRESS) * self._stall_gap):
+            self._stall_setpoint = x_d
+            self._stall_gap = gap
             self._idle_steps = 0
         else:
             self._idle_steps += 1

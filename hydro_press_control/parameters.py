@@ -592,8 +592,8 @@ class GovernorParameters(ParameterSet):
         "-", "fraction of each limit of (24)-(25) the prediction may use (1: the limits "
         "themselves; below 1 leaves room for model mismatch)", 0.5, 1.0)
     stall_time: float = _p(
-        "s", "the governor reports 'stalled' once it has not moved the reference towards the "
-        "setpoint for this long", 1e-3, 1e4)
+        "s", "the governor reports 'stalled' once the reference has not closed 10 % of its "
+        "distance to the setpoint for this long", 1e-3, 1e4)
     setpoint_min: float = _p("Pa", "lowest accepted setpoint (lower ones are clamped)", 0, 1e8)
     setpoint_max: float = _p("Pa", "highest accepted setpoint (higher ones are clamped)", 0, 1e8)
 

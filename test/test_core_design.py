@@ -1,0 +1,197 @@
+"""The package's default design (docs/beyond_the_paper.md): targets on the paper's cases, on
+invented profiles, on presses that differ from the nominal model, after saturation, and stalls."""
+
+from __future__ import annotations
+
+import itertools
+from typing import Any
+
+import numpy as np
+import pytest
+
+from hydro_press_control.cli.sim import load_parameter_sets
+from hydro_press_control.controller import PressureController
+from hydro_press_control.governor import make_governor
+from hydro_press_control.metrics import compute_metrics
+from hydro_press_control.parameters import (
+    ControllerParameters,
+    GovernorParameters,
+    PlantParameters,
+    config_dir,
+)
+from hydro_press_control.plant import PressPlant
+from hydro_press_control.profiles import Segment, SetpointProfile, load_profile
+from hydro_press_control.simulation import simulate
+
+CONSTRAINTS = ("u_alpha", "du_alpha", "u_v", "du_v")
+BAR = 1e5
+NOMINAL = PlantParameters.default()
+#: Pump's largest flow at 70 bar [m^3/s] and the leakage that takes 30 % of it [m^3/(s Pa)].
+LEAKAGE_30PCT = 0.3 * NOMINAL.pump_flow_gain * NOMINAL.swashplate_angle_max / 7e6
+
+
+def violation_count(m: dict[str, Any]) -> int:
+    return sum(m["violations"][c]["count"] for c in CONSTRAINTS)
+
+
+def worst_ratio(m: dict[str, Any]) -> float:
+    return max(m["violations"][c]["max_ratio"] for c in CONSTRAINTS)
+
+
+def profile(name: str, initial_bar: float, segments: list[tuple[float, float, float]],
+            duration: float) -> SetpointProfile:
+    return SetpointProfile(name, initial_bar * BAR, duration,
+                           tuple(Segment(at, to * BAR, ramp) for at, to, ramp in segments))
+
+
+INVENTED = {
+    "staircase": profile(
+        "staircase", 10, [(0.3 + 0.3 * i, 30 + 20 * i, 0.0) for i in range(6)]
+        + [(2.1 + 0.3 * i, 90 - 20 * i, 0.0) for i in range(5)], 4.0),
+    "ramp_then_step": profile(
+        "ramp_then_step", 10, [(0.2, 60, 0.5), (0.8, 120, 0.0), (1.5, 20, 0.0), (2.0, 90, 0.3)],
+        3.5),
+    "fast_reversals": profile(
+        "fast_reversals", 10, [(0.2, 80, 0.0), (0.35, 15, 0.0), (0.5, 90, 0.0), (0.62, 10, 0.0),
+                               (0.75, 150, 0.0), (0.85, 5, 0.0), (1.0, 60, 0.0)], 2.5),
+    "at_setpoint_max": profile("at_setpoint_max", 10, [(0.2, 190, 0.0), (1.5, 50, 0.0)], 3.0),
+    "above_setpoint_max": profile("above_setpoint_max", 10, [(0.2, 250, 0.0)], 2.5),
+    "many_small_steps": profile(
+        "many_small_steps", 30, [(0.2 + 0.04 * i, 30.5 + 0.5 * i, 0.0) for i in range(40)], 3.0),
+}
+
+
+@pytest.mark.parametrize("case", ["mild", "violent"])
+def test_default_meets_the_targets_on_the_papers_cases(case: str) -> None:
+    m = compute_metrics(simulate(load_profile(case)))
+    assert violation_count(m) == 0
+    assert m["rise_time_s"] <= 0.25
+    assert m["overshoot_pct"] <= 3.0
+    assert abs(m["steady_state_error_bar"]) <= 0.05
+
+
+def test_default_is_at_least_three_times_faster_than_the_papers_smooth_rg() -> None:
+    _, controller, governor = load_parameter_sets(str(config_dir() / "paper.yaml"))
+    paper = compute_metrics(simulate(load_profile("violent"), None, controller, governor))
+    default = compute_metrics(simulate(load_profile("violent")))
+    assert default["rise_time_s"] * 3.0 < paper["rise_time_s"]
+
+
+@pytest.mark.parametrize("name", sorted(INVENTED))
+def test_default_on_invented_profiles(name: str) -> None:
+    run = simulate(INVENTED[name])
+    m = compute_metrics(run)
+    assert violation_count(m) == 0
+    g = GovernorParameters.default()
+    accepted = min(max(run.setpoint[-1], g.setpoint_min), g.setpoint_max)
+    assert abs(run.pressure[-1] - accepted) <= 0.05 * BAR
+    assert m["stall_count"] == 0
+    assert run.pressure.max() <= g.setpoint_max + 0.5 * BAR
+
+
+# a 10 -> 70 bar step, short enough to run every corner in a few seconds
+SHORT_STEP = profile("short_step", 10, [(0.05, 70, 0.0)], 1.8)
+
+
+def mismatched(pump: float, valve: float, bulk: float, volume: float, stiffness: float,
+               leakage: float) -> PlantParameters:
+    """The nominal press with relative deviations (and a leakage coefficient)."""
+    return NOMINAL.replace(
+        pump_flow_gain=NOMINAL.pump_flow_gain * (1 + pump),
+        valve_flow_gain=NOMINAL.valve_flow_gain * (1 + valve),
+        bulk_modulus=NOMINAL.bulk_modulus * (1 + bulk),
+        dead_volume=NOMINAL.dead_volume * (1 + volume),
+        contact_stiffness=NOMINAL.contact_stiffness * (1 + stiffness),
+        leakage_coefficient=leakage,
+    )
+
+
+def check_robust(plant: PlantParameters) -> None:
+    run = simulate(SHORT_STEP, plant_params=plant)
+    m = compute_metrics(run)
+    assert worst_ratio(m) <= 1.02
+    assert m["stall_count"] == 0
+    assert abs(run.pressure[-100:].mean() - 70 * BAR) <= 0.5 * BAR
+
+
+@pytest.mark.parametrize("leakage", [0.0, LEAKAGE_30PCT])
+@pytest.mark.parametrize("pump,valve", list(itertools.product((-0.2, 0.2), repeat=2)))
+def test_default_on_the_corners_of_the_declared_uncertainty(pump: float, valve: float,
+                                                            leakage: float) -> None:
+    for bulk, volume, stiffness in itertools.product((-0.3, 0.3), repeat=3):
+        check_robust(mismatched(pump, valve, bulk, volume, stiffness, leakage))
+
+
+def test_default_on_random_presses_inside_the_bounds() -> None:
+    rng = np.random.default_rng(2024)
+    for _ in range(8):
+        pump, valve = rng.uniform(-0.2, 0.2, 2)
+        bulk, volume, stiffness = rng.uniform(-0.3, 0.3, 3)
+        check_robust(mismatched(pump, valve, bulk, volume, stiffness,
+                                float(rng.uniform(0.0, LEAKAGE_30PCT))))
+
+
+def mode_switch_run(controller: ControllerParameters, governor: GovernorParameters,
+                    mode: str) -> tuple[np.ndarray, int]:
+    """30 bar; at 0.5 s the governor switches to ``mode`` with a 120 bar step; at 3 s back to
+    smooth with 30 bar.  Returns the pressure [bar] and the out-of-limit command count."""
+    plant, ctrl = PressPlant(NOMINAL), PressureController(controller)
+    gov = make_governor(governor, controller, mode="smooth")
+    m = plant.measurement()
+    ctrl.reset(m)
+    gov.reset(m.pressure)
+    pressure, u_alpha, u_v = [], [], []
+    for k in range(6000):
+        if k == 500:
+            gov.mode = mode
+        if k == 3000:
+            gov.mode = "smooth"
+        setpoint = 120 * BAR if 500 <= k < 3000 else 30 * BAR
+        m = plant.measurement()
+        out = ctrl.step(m, gov.step(setpoint, m, ctrl.state).reference)
+        pressure.append(m.pressure / BAR)
+        u_alpha.append(out.u_alpha)
+        u_v.append(out.u_v)
+        plant.step(out.u_alpha, out.u_v)
+    c = controller
+    ua, uv = np.array(u_alpha), np.array(u_v)
+    tol = 1e-9
+    bad = ((ua > c.u_alpha_max + tol) | (ua < c.u_alpha_min - tol) | (uv > c.u_v_max + tol)
+           | (uv < c.u_v_min - tol))
+    bad[1:] |= ((np.diff(ua) > c.du_alpha_max * c.Ts + tol) | (np.diff(ua) < c.du_alpha_min * c.Ts - tol)
+                | (np.diff(uv) > c.du_v_max * c.Ts + tol) | (np.diff(uv) < c.du_v_min * c.Ts - tol))
+    return np.array(pressure), int(bad.sum())
+
+
+@pytest.mark.parametrize("mode", ["none", "lowpass"])
+def test_default_recovers_from_saturation_after_a_mode_switch(mode: str) -> None:
+    pressure, out_of_limit = mode_switch_run(ControllerParameters.default(),
+                                             GovernorParameters.default(), mode)
+    assert out_of_limit == 0
+    # no limit cycle on the 120 bar plateau, within 0.5 bar 2 s after the step
+    assert np.all(np.abs(pressure[2500:3000] - 120) <= 0.5)
+    # back on smooth: at the 30 bar setpoint, not held at an infeasible reference
+    assert np.all(np.abs(pressure[5000:] - 30) <= 0.5)
+
+
+def test_papers_design_does_not_recover_from_that_switch() -> None:
+    # what the default fixes: the paper's observer integrates the demand and winds up
+    _, controller, governor = load_parameter_sets(str(config_dir() / "paper.yaml"))
+    pressure, out_of_limit = mode_switch_run(controller, governor, "none")
+    assert out_of_limit > 1000
+    assert np.ptp(pressure[1500:3000]) > 50
+
+
+def test_a_stall_is_flagged_and_counted() -> None:
+    # the paper's prediction (d = 0) against a leaking press: alpha_k stays at 0
+    leaking = NOMINAL.replace(leakage_coefficient=LEAKAGE_30PCT)
+    _, controller, governor = load_parameter_sets(str(config_dir() / "paper.yaml"))
+    run = simulate(load_profile("violent"), leaking, controller, governor)
+    m = compute_metrics(run)
+    assert m["stall_count"] >= 1 and m["stalled_time_s"] > 0.1
+    first = int(np.argmax(run.stalled))
+    assert np.all(run.alpha_k[first - int(governor.stall_time / run.ts) + 1:first + 1] < 1.0)
+    # the default's prediction takes d = d_hat: no stall on the same press
+    m = compute_metrics(simulate(load_profile("violent"), leaking))
+    assert m["stall_count"] == 0 and m["stalled_time_s"] == 0.0
+    assert abs(m["steady_state_error_bar"]) <= 0.05
