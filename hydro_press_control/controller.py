@@ -194,9 +194,9 @@ def controller_law(
       ``Q_v,d = Q_in,d - k_p (alpha + tau_v alpha')``: the pump's lag and its limits no longer
       reach the pressure (the ringing of the mid-range split against the pump lag goes).  The
       swashplate is taken ``tau_v = 2 zeta_v / w_v`` ahead (the valve's own lag, 10 ms at
-      Table 1's values), so the valve's lag does not leave the pump's ramps uncompensated.  The valve
-      command (22) is then limited to (24) as well; the demand before that limit is returned so
-      that the governor can keep it inside the limits.
+      Table 1's values), so the valve's lag does not leave the pump's ramps uncompensated.
+      The valve command (22) is then limited to (24) as well; the demand before that limit is
+      returned so that the governor can keep it inside the limits.
     - (12), forward Euler over Ts: ``x_hat += Ts [h (-A1 x_p' + Q + d_hat) + k1 (x - x_hat)]``,
       ``d_hat += Ts k2 (x - x_hat)`` with ``Q = Q_in,d`` (``observer_flow = demand``, the
       paper) or ``Q = k_p alpha + Q_v(x, x_v)`` the flow of the measured actuators through the

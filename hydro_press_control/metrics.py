@@ -470,8 +470,9 @@ def compute_metrics(
 
 
 def stall_metrics(stalled: np.ndarray | None, ts: float) -> dict[str, Any]:
-    """``stall_count`` (episodes: rising edges of the governor's stall flag) and
-    ``stalled_time_s`` (steps flagged x Ts); both None without the flag.
+    """``stall_count`` (rising edges of the stall flag) and ``stalled_time_s`` (flagged time).
+
+    ``stalled_time_s`` is the number of flagged steps times Ts; both are None without the flag.
 
     The flag rises once the governor has not moved the reference towards the setpoint for
     ``stall_time`` (``GovernorParameters``), so every episode is at least that long.

@@ -293,11 +293,10 @@ def test_plant_refuses_non_finite_commands_and_noise_is_seeded() -> None:
 
 
 def test_pressure_never_falls_below_vacuum() -> None:
-    from hydro_press_control.profiles import Segment, SetpointProfile
-    from hydro_press_control.simulation import simulate
-
     from hydro_press_control.cli.sim import load_parameter_sets
     from hydro_press_control.parameters import config_dir
+    from hydro_press_control.profiles import Segment, SetpointProfile
+    from hydro_press_control.simulation import simulate
 
     # the paper's controller without a governor drives the valve to tank hard
     _, paper, _ = load_parameter_sets(str(config_dir() / "paper.yaml"))

@@ -158,8 +158,9 @@ def mode_switch_run(controller: ControllerParameters, governor: GovernorParamete
     tol = 1e-9
     bad = ((ua > c.u_alpha_max + tol) | (ua < c.u_alpha_min - tol) | (uv > c.u_v_max + tol)
            | (uv < c.u_v_min - tol))
-    bad[1:] |= ((np.diff(ua) > c.du_alpha_max * c.Ts + tol) | (np.diff(ua) < c.du_alpha_min * c.Ts - tol)
-                | (np.diff(uv) > c.du_v_max * c.Ts + tol) | (np.diff(uv) < c.du_v_min * c.Ts - tol))
+    dua, duv = np.diff(ua), np.diff(uv)
+    bad[1:] |= ((dua > c.du_alpha_max * c.Ts + tol) | (dua < c.du_alpha_min * c.Ts - tol)
+                | (duv > c.du_v_max * c.Ts + tol) | (duv < c.du_v_min * c.Ts - tol))
     return np.array(pressure), int(bad.sum())
 
 

@@ -40,7 +40,8 @@ def test_paper_values_are_in_the_defaults() -> None:
     p = PlantParameters.default()
     c = ControllerParameters.from_file(config_dir() / "paper.yaml")
     g = GovernorParameters.from_file(config_dir() / "paper.yaml")
-    assert (c.allocator, c.observer_flow, g.prediction_disturbance) == ("midrange", "demand", "zero")
+    assert (c.allocator, c.observer_flow) == ("midrange", "demand")
+    assert g.prediction_disturbance == "zero"
     assert (g.feedback_gain, g.rate_bound, g.rate_bound_floor) == (5.882352941, 8e6, 0.0)
     assert (p.mass, p.area_cap, p.supply_pressure, p.bulk_modulus) == (1200.0, 0.038, 2e7, 1e9)
     assert p.valve_flow_gain * p.valve_position_gain == pytest.approx(1.782e-8)
