@@ -14,6 +14,12 @@ reference_governor:
     prediction_disturbance: observer  # -, d = d_hat(k) held: with observer_flow measured, d_hat is the
                                   #   plant's own disturbance (leakage, model error), as in the observer
     constraint_margin: 1.0        # -, the prediction checks the limits themselves (the paper); e.g. 0.9 for a mismatched plant
+    uncertainty_pump_gain: 0.0    # -, declared deviations of the true press from the nominal model: the
+    uncertainty_valve_gain: 0.0   #   prediction checks the limits divided by the worst command growth
+    uncertainty_bulk_modulus: 0.0  #   they allow (GovernorParameters, docs/beyond_the_paper.md); 0: the
+    uncertainty_dead_volume: 0.0  #   nominal model is taken as exact
+    uncertainty_load_stiffness: 0.0  # -
+    uncertainty_leakage: 0.0      # m^3/(s Pa), largest leakage coefficient beyond what d_hat holds
     stall_time: 1.0               # s, report 'stalled' once 1 s passes without closing 10 % of the gap
     setpoint_min: 0.0             # Pa
     setpoint_max: 1.9e+7           # Pa, 10 bar below the supply pressure

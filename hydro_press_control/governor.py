@@ -89,8 +89,11 @@ from hydro_press_control.plant import Measurement
     GP_STIFFNESS,
     GP_DISTURBANCE,
     GP_MARGIN,
-) = range(24)
-PREDICTION_PARAMETER_SIZE = 24
+    GP_MARGIN_PUMP,
+    GP_MARGIN_VALVE,
+    GP_LEAKAGE,
+) = range(27)
+PREDICTION_PARAMETER_SIZE = 27
 DISTURBANCE_ZERO, DISTURBANCE_OBSERVER, DISTURBANCE_FLOW_BALANCE = 0.0, 1.0, 2.0
 
 # Relative slack on the constraint checks, so that a command exactly at a limit is admissible.
@@ -127,15 +130,55 @@ def prediction_parameter_array(g: GovernorParameters, c: ControllerParameters) -
     arr[GP_STIFFNESS] = g.load_stiffness
     arr[GP_DISTURBANCE] = PREDICTION_DISTURBANCES.index(g.prediction_disturbance)
     arr[GP_MARGIN] = g.constraint_margin
+    pump, valve = uncertainty_factors(g, c)
+    arr[GP_MARGIN_PUMP] = g.constraint_margin / pump
+    arr[GP_MARGIN_VALVE] = g.constraint_margin / valve
+    arr[GP_LEAKAGE] = g.uncertainty_leakage
     return arr
+
+
+def uncertainty_factors(g: GovernorParameters, c: ControllerParameters) -> tuple[float, float]:
+    """How much larger than predicted a pump and a valve command can be on a declared press.
+
+    The controller asks for the flow the *true* press needs, and its observer learns whatever
+    the nominal model misses, so for the same reference the commands scale with the true
+    press's effective compliance (oil column in series with the load) relative to the nominal
+    one, and inversely with the true actuator gain:
+
+        f = max over the box of (1/h + A1^2/k) / (1/h_nom + A1^2/k_nom) / (1 - delta_gain)
+
+    with ``h = beta / V01`` at contact.  The largest compliance is at the low bulk modulus,
+    the large dead volume and the soft load (a corner of the box: the ratio is monotone in
+    each).  The prediction checks the limits divided by these factors (first order in the
+    deviations: exact for a constant-ratio mismatch).
+
+    Returns
+    -------
+    tuple of float
+        ``(pump factor, valve factor)``, both >= 1 (1 when nothing is declared).
+    """
+    a1 = c.area_cap
+    nominal = c.dead_volume / c.bulk_modulus + a1 * a1 / g.load_stiffness
+    worst = (c.dead_volume * (1.0 + g.uncertainty_dead_volume)
+             / (c.bulk_modulus * (1.0 - g.uncertainty_bulk_modulus))
+             + a1 * a1 / (g.load_stiffness * (1.0 - g.uncertainty_load_stiffness)))
+    compliance = worst / nominal
+    return (compliance / (1.0 - g.uncertainty_pump_gain),
+            compliance / (1.0 - g.uncertainty_valve_gain))
 
 
 @njit
 def _prediction_derivatives(p: float, alpha: float, alpha_rate: float, spool: float,
                             spool_rate: float, u_alpha: float, u_v: float, h_eff: float,
-                            disturbance: float, gp: np.ndarray
+                            disturbance: float, p0: float, gp: np.ndarray
                             ) -> tuple[float, float, float, float, float]:
-    """Right-hand side of the prediction model: (11) with quasi-static piston, (5), (8)."""
+    """Right-hand side of the prediction model: (11) with quasi-static piston, (5), (8).
+
+    The disturbance is ``d`` less the declared leakage's growth above the current pressure
+    ``p0``, ``uncertainty_leakage * max(p - p0, 0)`` (d_hat holds the leakage at p0 already).
+    """
+    if p > p0:
+        disturbance -= gp[GP_LEAKAGE] * (p - p0)
     q_in = supply_flow(p, alpha, spool, gp[GP_KP], gp[GP_KQKX], gp[GP_PS], gp[GP_PT])
     a_alpha = actuator_acceleration(alpha, alpha_rate, u_alpha, gp[GP_BW_A], gp[GP_VG_A],
                                     gp[GP_UA_MIN], gp[GP_UA_MAX], gp[GP_DUA_MIN], gp[GP_DUA_MAX])
@@ -169,10 +212,12 @@ def prediction_is_feasible(
     """
     ts = gp[GP_TS]
     n_steps = int(gp[GP_STEPS])
-    # the constraints (24)-(25), tightened by the margin (the actuator models keep the full ones)
-    margin = gp[GP_MARGIN]
+    # the constraints (24)-(25), tightened by the margin and the declared uncertainty (the
+    # actuator models keep the full ones)
+    margin = gp[GP_MARGIN_PUMP]
     ua_lo, ua_hi = gp[GP_UA_MIN] * margin, gp[GP_UA_MAX] * margin
     dua_lo, dua_hi = gp[GP_DUA_MIN] * ts * margin, gp[GP_DUA_MAX] * ts * margin
+    margin = gp[GP_MARGIN_VALVE]
     uv_lo, uv_hi = gp[GP_UV_MIN] * margin, gp[GP_UV_MAX] * margin
     duv_lo, duv_hi = gp[GP_DUV_MIN] * ts * margin, gp[GP_DUV_MAX] * ts * margin
     slack_a = _SLACK * (ua_hi - ua_lo)
@@ -213,17 +258,18 @@ def prediction_is_feasible(
             return False
         u_alpha_prev = u_alpha
         u_v_prev = u_v
-        k0 = _prediction_derivatives(p, al, dal, xv, dxv, u_alpha, u_v, h_eff, disturbance, gp)
+        k0 = _prediction_derivatives(p, al, dal, xv, dxv, u_alpha, u_v, h_eff, disturbance,
+                                     pressure, gp)
         hs = 0.5 * ts
         k1 = _prediction_derivatives(p + hs * k0[0], al + hs * k0[1], dal + hs * k0[2],
                                      xv + hs * k0[3], dxv + hs * k0[4], u_alpha, u_v, h_eff,
-                                     disturbance, gp)
+                                     disturbance, pressure, gp)
         k2 = _prediction_derivatives(p + hs * k1[0], al + hs * k1[1], dal + hs * k1[2],
                                      xv + hs * k1[3], dxv + hs * k1[4], u_alpha, u_v, h_eff,
-                                     disturbance, gp)
+                                     disturbance, pressure, gp)
         k3 = _prediction_derivatives(p + ts * k2[0], al + ts * k2[1], dal + ts * k2[2],
                                      xv + ts * k2[3], dxv + ts * k2[4], u_alpha, u_v, h_eff,
-                                     disturbance, gp)
+                                     disturbance, pressure, gp)
         w = ts / 6.0
         p += w * (k0[0] + 2.0 * k1[0] + 2.0 * k2[0] + k3[0])
         al += w * (k0[1] + 2.0 * k1[1] + 2.0 * k2[1] + k3[1])

@@ -591,6 +591,24 @@ class GovernorParameters(ParameterSet):
     constraint_margin: float = _p(
         "-", "fraction of each limit of (24)-(25) the prediction may use (1: the limits "
         "themselves; below 1 leaves room for model mismatch)", 0.5, 1.0)
+    uncertainty_pump_gain: float = _p(
+        "-", "declared uncertainty: largest relative deviation of the true pump gain k_p from "
+        "the nominal one", 0.0, 0.9)
+    uncertainty_valve_gain: float = _p(
+        "-", "declared uncertainty: largest relative deviation of the true valve gain k_q k_x",
+        0.0, 0.9)
+    uncertainty_bulk_modulus: float = _p(
+        "-", "declared uncertainty: largest relative deviation of the true bulk modulus", 0.0,
+        0.9)
+    uncertainty_dead_volume: float = _p(
+        "-", "declared uncertainty: largest relative deviation of the true dead volume V01",
+        0.0, 10.0)
+    uncertainty_load_stiffness: float = _p(
+        "-", "declared uncertainty: largest relative deviation of the true load stiffness", 0.0,
+        0.9)
+    uncertainty_leakage: float = _p(
+        "m^3/(s Pa)", "declared uncertainty: largest leakage coefficient the press may have "
+        "(beyond the one d_hat already holds)", 0.0, 1e-8)
     stall_time: float = _p(
         "s", "the governor reports 'stalled' once the reference has not closed 10 % of its "
         "distance to the setpoint for this long", 1e-3, 1e4)

@@ -13,11 +13,14 @@ from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
 
 from hydro_press_control import topics
+from hydro_press_control.cli.sim import load_parameter_sets
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.in_process import start_system
-from hydro_press_control.parameters import ControllerParameters
+from hydro_press_control.parameters import ControllerParameters, config_dir
 from hydro_press_control.profiles import load_profile
 from hydro_press_control.simulation import simulate
+
+_, PAPER_CONTROLLER, PAPER_GOVERNOR = load_parameter_sets(str(config_dir() / "paper.yaml"))
 
 
 class Probe(Node):
@@ -68,11 +71,16 @@ class Probe(Node):
         }
 
 
-def run_case(ros_context, case: str, mode: str, **plant):
+def run_case(ros_context, case: str, mode: str, design: str = "default", **plant):
     probe = Probe(ros_context)
     duration = load_profile(case).duration
+    overrides = {}
+    if design == "paper":  # the nodes on config/paper.yaml's values
+        governor = PAPER_GOVERNOR.to_dict()
+        del governor["mode"]
+        overrides = {"controller": PAPER_CONTROLLER.to_dict(), "governor": governor}
     system = start_system(ros_context, governor_mode=mode, case=case, stop_time=duration,
-                          plant=plant, extra=[probe])
+                          plant=plant, extra=[probe], **overrides)
     try:
         assert system.run_until_stopped(timeout_s=90.0), "the lockstep run did not finish"
         last = topics.step_stamp_ns(int(round(duration / 1e-3)), 1e-3)
@@ -100,13 +108,17 @@ def violations(u_alpha: np.ndarray, u_v: np.ndarray) -> dict[str, int]:
 
 
 @pytest.mark.parametrize(
-    ("case", "mode"),
-    [("mild", "smooth"), ("mild", "lowpass"), ("violent", "smooth"), ("violent", "lowpass"),
-     ("violent", "nominal"), ("press_cycle", "smooth")],
+    ("case", "mode", "design"),
+    [("mild", "smooth", "paper"), ("mild", "lowpass", "default"), ("violent", "smooth", "paper"),
+     ("violent", "lowpass", "paper"), ("violent", "smooth", "default"),
+     ("violent", "nominal", "default"), ("press_cycle", "smooth", "default")],
 )
-def test_lockstep_run_reproduces_the_offline_simulator(ros_context, case, mode) -> None:
-    _probe, got = run_case(ros_context, case, mode)
-    offline = simulate(load_profile(case), mode=mode)
+def test_lockstep_run_reproduces_the_offline_simulator(ros_context, case, mode, design) -> None:
+    _probe, got = run_case(ros_context, case, mode, design)
+    if design == "paper":
+        offline = simulate(load_profile(case), None, PAPER_CONTROLLER, PAPER_GOVERNOR, mode=mode)
+    else:
+        offline = simulate(load_profile(case), mode=mode)
     assert offline.t.size == got["pressure"].size
     for name in ("pressure", "reference", "u_alpha", "u_v"):
         np.testing.assert_allclose(got[name], getattr(offline, name), rtol=1e-12, atol=1e-12,
@@ -115,6 +127,10 @@ def test_lockstep_run_reproduces_the_offline_simulator(ros_context, case, mode) 
 
     final_setpoint = offline.setpoint[-1]
     count = violations(got["u_alpha"], got["u_v"])
+    if design == "default":
+        # the default design keeps every constraint with every governor, and tracks
+        assert count == {"u_alpha": 0, "u_v": 0, "du_alpha": 0, "du_v": 0}, count
+        assert abs(got["pressure"][-1] - final_setpoint) < 0.05e5
     if case == "mild" or (case == "violent" and mode == "smooth"):
         # case 1: every controller meets every constraint; case 2: the smooth RG does
         assert count == {"u_alpha": 0, "u_v": 0, "du_alpha": 0, "du_v": 0}, count
