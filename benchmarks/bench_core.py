@@ -7,11 +7,14 @@ Prints numbers; asserts nothing.  Run:
 
 What it measures:
 
-1. The smooth governor's step with the full nonlinear prediction (Tp = 0.3 s, Ts = 1 ms, 300
-   predicted steps per candidate), over every step of case 2 (10 -> 70 bar): median, p99, max,
-   mean, and the number of predictions per step.
-2. The whole case 2 through the offline closed loop with each governor: wall time and the factor
-   faster than real time (best of ``--repeat`` runs).
+1. The smooth governor's step with the full nonlinear prediction (Ts = 1 ms), over every step
+   of case 2 (10 -> 70 bar) from the setpoint step on: median, p99, max, mean, and the number of
+   predictions per step, for the default design (Tp = 0.05 s) against the budget (median
+   <= 0.05 ms, p99 <= 0.25 ms), the default with Table 2's Tp = 0.3 s, and the paper's design
+   (config/paper.yaml, Tp = 0.3 s).
+2. The whole case 2 through the offline closed loop with each governor, default and paper's
+   design: wall time and the factor faster than real time (best of ``--repeat`` runs; budget
+   >= 20x for the default smooth governor).
 3. The same governor steps run uncompiled (``HYDRO_PRESS_NO_JIT=1`` in a child process: the very
    same source, numba switched off), and the speed-up.
 """
@@ -32,16 +35,30 @@ SIGNALS = ("setpoint", "pressure", "piston_position", "piston_velocity", "swashp
            "swashplate_rate", "valve_position", "valve_velocity")
 
 
-def record_case(path: str) -> None:
+def design_parameters(design: str, horizon: float | None = None) -> tuple:
+    """``(controller, governor)`` parameters of ``design`` (default or paper), optional Tp."""
+    from hydro_press_control.cli.sim import load_parameter_sets
+    from hydro_press_control.parameters import config_dir
+
+    path = None if design == "default" else str(config_dir() / "paper.yaml")
+    _, controller, governor = load_parameter_sets(path)
+    if horizon is not None:
+        governor = governor.replace(prediction_horizon=horizon)
+    return controller, governor
+
+
+def record_case(path: str, design: str = "default") -> None:
     """Simulate case 2 with the smooth governor and save the plant signals to ``path`` (npz)."""
     from hydro_press_control.profiles import load_profile
     from hydro_press_control.simulation import simulate
 
-    run = simulate(load_profile("violent"), mode="smooth")
+    controller, governor = design_parameters(design)
+    run = simulate(load_profile("violent"), None, controller, governor, mode="smooth")
     np.savez(path, **{name: getattr(run, name) for name in SIGNALS})
 
 
-def governor_steps(path: str, n_steps: int, start: int = 500) -> dict[str, float]:
+def governor_steps(path: str, n_steps: int, start: int = 500, design: str = "default",
+                   horizon: float | None = None) -> dict[str, float]:
     """Time the smooth governor over a recorded run, from step ``start`` (the setpoint step) on.
 
     The governor and the controller are replayed on the recorded plant signals, so they pass
@@ -49,15 +66,14 @@ def governor_steps(path: str, n_steps: int, start: int = 500) -> dict[str, float
     """
     from hydro_press_control.controller import PressureController
     from hydro_press_control.governor import make_governor, warm_up
-    from hydro_press_control.parameters import ControllerParameters, GovernorParameters
     from hydro_press_control.plant import Measurement
 
     data = np.load(path)
     rows = np.column_stack([data[name] for name in SIGNALS[1:]]).tolist()
     setpoint = data["setpoint"].tolist()
-    controller = ControllerParameters.default()
+    controller, governor_params = design_parameters(design, horizon)
     ctrl = PressureController(controller)
-    governor = make_governor(GovernorParameters.default(), controller, mode="smooth")
+    governor = make_governor(governor_params, controller, mode="smooth")
     warm_up()
     ctrl.reset(Measurement(*rows[0]))
     governor.reset(rows[0][0])
@@ -77,18 +93,19 @@ def governor_steps(path: str, n_steps: int, start: int = 500) -> dict[str, float
             "mean_ms": float(arr.mean()), "predictions_per_step": float(np.mean(runs))}
 
 
-def whole_case(repeat: int) -> dict[str, dict[str, float]]:
+def whole_case(repeat: int, design: str = "default") -> dict[str, dict[str, float]]:
     """Case 2 through the offline closed loop with each governor, best of ``repeat``."""
     from hydro_press_control.metrics import compute_metrics
     from hydro_press_control.profiles import load_profile
     from hydro_press_control.simulation import simulate
 
     profile = load_profile("violent")
+    controller, governor = design_parameters(design)
     out = {}
     for mode in ("smooth", "nominal", "lowpass", "none"):
         walls = []
         for _ in range(repeat):
-            run = simulate(profile, mode=mode)
+            run = simulate(profile, None, controller, governor, mode=mode)
             walls.append(run.metadata["wall_s"])
         gov = compute_metrics(run)["governor_step_ms"]
         best = min(walls)
@@ -116,22 +133,34 @@ def main() -> None:
     from hydro_press_control._jit import JIT_ENABLED
 
     print(f"numba compilation: {'on' if JIT_ENABLED else 'OFF'}; cores: {os.cpu_count()}")
-    print("\n1. smooth governor step, full nonlinear prediction (Tp = 0.3 s, Ts = 1 ms), "
-          "case 2 from the step on")
+    print("\n1. smooth governor step, full nonlinear prediction (Ts = 1 ms), case 2 from the "
+          "step on (budget: median <= 0.05 ms, p99 <= 0.25 ms)")
     workdir = tempfile.mkdtemp(prefix="bench_core_")
     recording = os.path.join(workdir, "case2.npz")
     record_case(recording)
-    compiled = governor_steps(recording, args.steps)
-    print(f"   {compiled['steps']} steps: median {compiled['median_ms']:.4f} ms, p99 "
-          f"{compiled['p99_ms']:.4f} ms, max {compiled['max_ms']:.3f} ms, mean "
-          f"{compiled['mean_ms']:.4f} ms, {compiled['predictions_per_step']:.2f} "
-          "predictions per step")
+    paper_recording = os.path.join(workdir, "case2_paper.npz")
+    record_case(paper_recording, "paper")
+    compiled = None
+    for label, path, design, horizon in (
+            ("default, Tp = 0.05 s", recording, "default", None),
+            ("default, Tp = 0.3 s ", recording, "default", 0.3),
+            ("paper,   Tp = 0.3 s ", paper_recording, "paper", None)):
+        r = governor_steps(path, args.steps, design=design, horizon=horizon)
+        compiled = compiled or r
+        budget = ("  [within budget]" if r["median_ms"] <= 0.05 and r["p99_ms"] <= 0.25
+                  else "  [OVER budget]")
+        print(f"   {label}: {r['steps']} steps: median {r['median_ms']:.4f} ms, p99 "
+              f"{r['p99_ms']:.4f} ms, max {r['max_ms']:.3f} ms, mean {r['mean_ms']:.4f} ms, "
+              f"{r['predictions_per_step']:.2f} predictions per step"
+              + (budget if design == "default" and horizon is None else ""))
     print("\n2. whole case 2 (3 s simulated) through the offline closed loop, best of "
-          f"{args.repeat}")
-    for mode, r in whole_case(args.repeat).items():
-        print(f"   {mode:<8} wall {r['wall_s']:.3f} s = {r['realtime_factor']:5.1f}x real time; "
-              f"governor median {r['governor_median_ms']:.4f} ms, p99 "
-              f"{r['governor_p99_ms']:.4f} ms, max {r['governor_max_ms']:.3f} ms")
+          f"{args.repeat} (budget: >= 20x real time)")
+    for design in ("default", "paper"):
+        for mode, r in whole_case(args.repeat, design).items():
+            print(f"   {design:<7} {mode:<8} wall {r['wall_s']:.3f} s = "
+                  f"{r['realtime_factor']:5.1f}x real time; governor median "
+                  f"{r['governor_median_ms']:.4f} ms, p99 {r['governor_p99_ms']:.4f} ms, max "
+                  f"{r['governor_max_ms']:.3f} ms")
     if args.no_compare:
         return
     print(f"\n3. the same governor code uncompiled (HYDRO_PRESS_NO_JIT=1), "

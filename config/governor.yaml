@@ -4,7 +4,8 @@
 reference_governor:
   ros__parameters:
     mode: smooth                  # smooth (the paper's SRG), nominal (RG), lowpass (LPF), none
-    prediction_horizon: 0.3       # s, Table 2 (T_p)
+    prediction_horizon: 0.05      # s, T_p: gives the same decisions as Table 2's 0.3 s on the default design
+                                  #   (the valve demand peaks within a few steps), at a sixth of the cost
     lowpass_time_constant: 0.17   # s, the paper's LPF baseline; also the filter ahead of the nominal RG
     feedback_gain: 12.0           # 1/s, K_f: unsaturated, (26) is a 83 ms filter (the paper: 1/0.17)
     rate_bound: 6.0e+7             # Pa/s, M_f = 600 bar/s: the valve alone builds 60 bar in 0.1 s
