@@ -7,18 +7,20 @@ from hydro_press_control.cli import demo
 
 def test_demo_runs_case_2_records_analyses_and_plots(tmp_path, capsys) -> None:
     out = tmp_path / "demo"
-    assert demo.main(["--modes", "smooth,lowpass", "--output", str(out), "--timeout", "120"]) == 0
+    assert demo.main(["--modes", "smooth", "--paper-modes", "lowpass", "--output", str(out),
+                      "--timeout", "120"]) == 0
     printed = capsys.readouterr().out
-    table = printed[printed.index("governor  rise"):]
+    table = printed[printed.index("run             rise"):]
     rows = {line.split()[0]: line.split() for line in table.splitlines()[2:4]}
-    assert set(rows) == {"smooth", "lowpass"}
-    # words: governor rise overshoot % IAE u_alpha du_alpha (ratio) u_v du_v (ratio) plateaus
-    smooth, lowpass = rows["smooth"], rows["lowpass"]
-    assert [smooth[i] for i in (5, 6, 8, 9)] == ["0"] * 4  # smooth RG: no violation at all
-    assert int(lowpass[6]) > 100  # the low-pass baseline violates the pump rate limit
-    for mode in ("smooth", "lowpass"):
-        assert (out / "bags" / f"violent_{mode}" / "metadata.yaml").is_file()
-        assert (out / "logs" / f"violent_{mode}" / "press_plant.log").is_file()
+    assert set(rows) == {"default/smooth", "paper/lowpass"}
+    # words: run rise overshoot % IAE u_alpha du_alpha (ratio) u_v du_v (ratio) plateaus
+    smooth, lowpass = rows["default/smooth"], rows["paper/lowpass"]
+    assert [smooth[i] for i in (5, 6, 8, 9)] == ["0"] * 4  # the default: no violation at all
+    assert float(smooth[1]) < 0.25  # and a fast rise
+    assert int(lowpass[6]) > 100  # the paper's low-pass baseline violates the pump rate limit
+    for run in ("default_smooth", "paper_lowpass"):
+        assert (out / "bags" / f"violent_{run}" / "metadata.yaml").is_file()
+        assert (out / "logs" / f"violent_{run}" / "press_plant.log").is_file()
     figures = sorted(p.name for p in (out / "figures").glob("*.png"))
     assert figures, "no figures written"
     assert "3001 steps of 1 ms" in printed

@@ -1,6 +1,8 @@
 """``hydro-press-demo``: the paper's case study through the real ROS 2 nodes, one OS process each.
 
-For each governor mode in turn (default: smooth, nominal, lowpass, none) the demo starts
+For each run in turn (default: the package's default design with its smooth governor, then the
+paper's design, ``config/paper.yaml``, with its smooth, nominal and low-pass governors) the demo
+starts
 ``bag_recorder``, ``pressure_controller``, ``reference_governor``, ``pressure_profile`` and
 ``press_plant`` as separate processes, with the same executables, parameter files and
 parameters as ``launch/press.launch.py`` (both follow :mod:`hydro_press_control.nodes.launch_plan`),
@@ -23,6 +25,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import IO, Any
 
@@ -33,6 +36,7 @@ from hydro_press_control.parameters import (
     PACKAGE_NAME,
     ControllerParameters,
     ParameterError,
+    config_dir,
 )
 from hydro_press_control.profiles import load_profile
 from hydro_press_control.ros_domain import DomainClaimError, claim_domain
@@ -233,13 +237,33 @@ def wait_for(condition: Any, monitor: RunMonitor, processes: NodeProcesses, time
         monitor.spin(0.1)
 
 
-def run_once(mode: str, args: argparse.Namespace, monitor: RunMonitor, env: dict[str, str],
-             out: Path, duration: float) -> Path:
-    """Run the nodes once with governor ``mode``; returns the bag."""
-    bag = out / "bags" / f"{args.case}_{mode}"
-    nodes = press_nodes(case=args.case, governor_mode=mode, timing=args.timing,
-                        stop_time=duration, recorder_output=bag)
-    processes = NodeProcesses(env, out / "logs" / f"{args.case}_{mode}")
+#: The designs a run can use: the package's default (config/*.yaml) or the paper's.
+DESIGNS = ("default", "paper")
+
+
+def design_nodes(nodes: list[NodeLaunch], design: str) -> list[NodeLaunch]:
+    """``nodes`` with the controller and the governor on ``design``'s parameter file."""
+    if design == "default":
+        return nodes
+    paper = config_dir() / "paper.yaml"
+    out = []
+    for node in nodes:
+        if node.executable == "pressure_controller":
+            node = replace(node, params_file=paper)
+        elif node.executable == "reference_governor":
+            node = replace(node, params_file=paper, parameters={
+                **node.parameters, "controller_parameters_file": str(paper)})
+        out.append(node)
+    return out
+
+
+def run_once(design: str, mode: str, args: argparse.Namespace, monitor: RunMonitor,
+             env: dict[str, str], out: Path, duration: float) -> Path:
+    """Run the nodes once with ``design`` and governor ``mode``; returns the bag."""
+    bag = out / "bags" / f"{args.case}_{design}_{mode}"
+    nodes = design_nodes(press_nodes(case=args.case, governor_mode=mode, timing=args.timing,
+                                     stop_time=duration, recorder_output=bag), design)
+    processes = NodeProcesses(env, out / "logs" / f"{args.case}_{design}_{mode}")
     monitor.reset()
     lockstep = args.timing == LOCKSTEP
     try:
@@ -304,7 +328,7 @@ def run_once(mode: str, args: argparse.Namespace, monitor: RunMonitor, env: dict
 
 def comparison_table(results: list[dict[str, Any]]) -> str:
     """One line per run: tracking metrics and constraint violations."""
-    header = (f"{'governor':<9} {'rise [s]':>8} {'overshoot':>9} {'IAE':>8} "
+    header = (f"{'run':<15} {'rise [s]':>8} {'overshoot':>9} {'IAE':>8} "
               f"{'u_alpha':>8} {'du_alpha':>15} {'u_v':>8} {'du_v':>15} {'plateaus':>8}")
     lines = [header, "-" * len(header)]
 
@@ -319,25 +343,28 @@ def comparison_table(results: list[dict[str, Any]]) -> str:
     for r in results:
         v = r["violations"]
         lines.append(
-            f"{r.get('governor_mode') or r['label']:<9} {num(r['rise_time_s'], '.3f'):>8} "
+            f"{r['label']:<15} {num(r['rise_time_s'], '.3f'):>8} "
             f"{num(r['overshoot_pct'], '.1f') + ' %':>9} {num(r['iae_bar_s'], '.3f'):>8} "
             f"{cell(v['u_alpha']):>8} {cell(v['du_alpha'], True):>15} {cell(v['u_v']):>8} "
             f"{cell(v['du_v'], True):>15} {r['reference_intermediate_steps']:>8}")
     lines.append("")
-    lines.append("rise: 10-90 % of the largest step; IAE: integral of |pressure - setpoint| "
+    lines.append("run: design/governor (default: config/*.yaml, paper: config/paper.yaml); "
+                 "rise: 10-90 % of the largest step; IAE: integral of |pressure - setpoint| "
                  "[bar s]; constraint columns: violating steps (worst value / limit); "
                  "plateaus: intermediate steps of the revised reference")
     return "\n".join(lines)
 
 
-def analyse(bags: list[Path], figures: Path) -> None:
+def analyse(bags: list[Path], figures: Path, labels: Sequence[str] | None = None) -> None:
     """Print the metrics of each bag, the comparison table, and write the figures."""
     from hydro_press_control.cli.analyze import analyze_bag, format_table
     from hydro_press_control.plots import write_figures
 
     runs, results = [], []
-    for bag in bags:
+    for i, bag in enumerate(bags):
         series, result = analyze_bag(str(bag), None, None)
+        if labels is not None:
+            series.label = result["label"] = labels[i]
         runs.append(series)
         results.append(result)
         say(format_table(result))
@@ -360,9 +387,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--case", default="violent",
                         help="setpoint profile: mild, violent, another built-in, or a YAML file "
                         "(default: violent, the paper's case 2)")
-    parser.add_argument("--modes", default=",".join(GOVERNOR_MODES),
-                        help="comma-separated governor modes, run in this order "
-                        f"(default: {','.join(GOVERNOR_MODES)})")
+    parser.add_argument("--modes", default="smooth",
+                        help="comma-separated governor modes of the package's default design, "
+                        "run in this order (default: smooth; '' for none)")
+    parser.add_argument("--paper-modes", default="smooth,nominal,lowpass",
+                        help="then these governor modes of the paper's design "
+                        "(config/paper.yaml; default: smooth,nominal,lowpass; '' for none)")
     parser.add_argument("--timing", choices=TIMING_MODES, default=LOCKSTEP,
                         help="lockstep (deterministic, as fast as possible) or realtime "
                         "(wall clock); default: lockstep")
@@ -377,7 +407,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the demo; return the exit status."""
     args = build_parser().parse_args(argv)
-    modes = [m.strip() for m in args.modes.split(",") if m.strip()]
+    runs = [(design, m.strip()) for design, text in (("default", args.modes),
+                                                     ("paper", args.paper_modes))
+            for m in text.split(",") if m.strip()]
+    modes = [mode for _, mode in runs]
     unknown = [m for m in modes if m not in GOVERNOR_MODES]
     if not modes or unknown:
         print(f"{PROGRAM}: error: --modes: unknown mode(s) {', '.join(unknown) or '(none)'}; "
@@ -403,7 +436,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     env = isolated_environment(domain_id)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # for the demo's own monitor
     say(f"{PROGRAM}: profile '{profile.name}' ({profile.description}), {profile.duration:g} s, "
-        f"governor modes {', '.join(modes)}, {args.timing} timing")
+        f"runs {', '.join(f'{d}/{m}' for d, m in runs)}, {args.timing} timing")
     say(f"Each run starts the ROS 2 nodes as separate processes, as launch/press.launch.py "
         f"does, on ROS domain {domain_id} with discovery limited to this machine:")
     say("  bag_recorder (records every topic), pressure_controller (DOB controller), "
@@ -414,14 +447,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     monitor = RunMonitor(domain_id)
     bags = []
     try:
-        for i, mode in enumerate(modes, 1):
+        for i, (design, mode) in enumerate(runs, 1):
             say()
-            say(f"[{i}/{len(modes)}] governor mode '{mode}'")
-            bags.append(run_once(mode, args, monitor, env, out, profile.duration))
+            say(f"[{i}/{len(runs)}] {design} design, governor mode '{mode}'")
+            bags.append(run_once(design, mode, args, monitor, env, out, profile.duration))
         say()
         say("Analysis of the recordings (hydro-press-analyze reads the same bags):")
         say()
-        analyse(bags, out / "figures")
+        analyse(bags, out / "figures", [f"{d}/{m}" for d, m in runs])
     except DemoError as err:
         print(f"{PROGRAM}: error: {err}", file=sys.stderr)
         return 1
