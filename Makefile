@@ -62,7 +62,7 @@ bench: $(STAMP)
 
 figures: $(STAMP)
 	for case in mild violent; do \
-	  "$(BIN)/hydro-press-sim" --case $$case --governor smooth,nominal,lowpass --figures docs/figures || exit $$?; \
+	  "$(BIN)/hydro-press-sim" --case $$case --governor smooth,nominal,lowpass --params config/paper.yaml --figures docs/figures || exit $$?; \
 	done
 
 $(COLCON_STAMP): $(STAMP)

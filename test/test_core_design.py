@@ -44,21 +44,10 @@ def profile(name: str, initial_bar: float, segments: list[tuple[float, float, fl
                            tuple(Segment(at, to * BAR, ramp) for at, to, ramp in segments))
 
 
-INVENTED = {
-    "staircase": profile(
-        "staircase", 10, [(0.3 + 0.3 * i, 30 + 20 * i, 0.0) for i in range(6)]
-        + [(2.1 + 0.3 * i, 90 - 20 * i, 0.0) for i in range(5)], 4.0),
-    "ramp_then_step": profile(
-        "ramp_then_step", 10, [(0.2, 60, 0.5), (0.8, 120, 0.0), (1.5, 20, 0.0), (2.0, 90, 0.3)],
-        3.5),
-    "fast_reversals": profile(
-        "fast_reversals", 10, [(0.2, 80, 0.0), (0.35, 15, 0.0), (0.5, 90, 0.0), (0.62, 10, 0.0),
-                               (0.75, 150, 0.0), (0.85, 5, 0.0), (1.0, 60, 0.0)], 2.5),
-    "at_setpoint_max": profile("at_setpoint_max", 10, [(0.2, 190, 0.0), (1.5, 50, 0.0)], 3.0),
-    "above_setpoint_max": profile("above_setpoint_max", 10, [(0.2, 250, 0.0)], 2.5),
-    "many_small_steps": profile(
-        "many_small_steps", 30, [(0.2 + 0.04 * i, 30.5 + 0.5 * i, 0.0) for i in range(40)], 3.0),
-}
+#: Profiles made up for the default design (config/profiles/): staircases, ramps then steps,
+#: fast reversals, the setpoint at setpoint_max and above it, many small steps.
+INVENTED = ("staircase", "ramp_then_step", "fast_reversals", "setpoint_max", "above_setpoint_max",
+            "small_steps")
 
 
 @pytest.mark.parametrize("case", ["mild", "violent"])
@@ -77,9 +66,9 @@ def test_default_is_at_least_three_times_faster_than_the_papers_smooth_rg() -> N
     assert default["rise_time_s"] * 3.0 < paper["rise_time_s"]
 
 
-@pytest.mark.parametrize("name", sorted(INVENTED))
+@pytest.mark.parametrize("name", INVENTED)
 def test_default_on_invented_profiles(name: str) -> None:
-    run = simulate(INVENTED[name])
+    run = simulate(load_profile(name))
     m = compute_metrics(run)
     assert violation_count(m) == 0
     g = GovernorParameters.default()
