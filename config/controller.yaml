@@ -7,8 +7,8 @@ pressure_controller:
     k1: 200.0                     # 1/s, Table 2
     k2: 5.43e-8                   # m^3/(s Pa s), Table 2: with V01 = 5.43e-3 m^3, k2 h = 1e+4
     c1: 10.0                      # 1/s, Table 2
-    T_da: 0.5                     # s, slower than Table 2's 0.15: the valve makes the transients, the pump
-                                  #   takes over the steady flow (less valve use, robust on every corner)
+    T_da: 0.05                    # s, faster than Table 2's 0.15: the pump takes its share sooner (the
+                                  #   constraint-aware allocator limits it), less valve throttling loss
     zeta_da: 1.0                  # -, Table 2
     allocator: constraint_aware   # -, pump share limited to (24); the valve makes up what the measured
                                   #   swashplate does not deliver (no pump-lag ringing); midrange: the paper
