@@ -32,6 +32,10 @@ started before the governor, with its own parameter file, is followed too) and t
 The initial pressure (held before the first setpoint) is the first *finite* measured pressure:
 no step is answered before one arrived.
 
+A stall is never silent: when for ``stall_time`` the reference has not closed 10 % of its
+distance to the accepted setpoint, ``governor_status.stalled`` is 1 and the node warns
+(throttled to once every 5 s).
+
 Parameters: the governor set ``GOVERNOR_SPECS`` (``config/governor.yaml``, section
 ``reference_governor``) and ``timing_mode``, ``controller_parameters_file``,
 ``controller_node``, ``wait_for_setpoint``, ``max_setpoint_lead``.
