@@ -133,6 +133,10 @@ def prediction_parameter_array(g: GovernorParameters, c: ControllerParameters) -
     pump, valve = uncertainty_factors(g, c)
     arr[GP_MARGIN_PUMP] = g.constraint_margin / pump
     arr[GP_MARGIN_VALVE] = g.constraint_margin / valve
+    if c.allocator == "constraint_aware":
+        # the allocator limits the pump's command to (24) itself, on every press, and the valve
+        # makes up the shortfall: only the valve's demand needs the margin
+        arr[GP_MARGIN_PUMP] = 1.0
     arr[GP_LEAKAGE] = g.uncertainty_leakage
     return arr
 
