@@ -48,7 +48,10 @@ def test_rg_returns_alpha_one_when_nothing_binds(mode: str, at_rest) -> None:  #
 @pytest.mark.parametrize("mode", ["nominal", "smooth"])
 def test_rg_returns_alpha_zero_when_nothing_is_feasible(mode: str, at_rest) -> None:  # noqa: ANN001
     plant, ctrl = at_rest
-    g = governor(mode)
+    # the paper's allocator (the constraint-aware one limits the pump's rate itself)
+    midrange = ControllerParameters.default().replace(allocator="midrange")
+    g = make_governor(GovernorParameters.default(), midrange, mode=mode)
+    g.reset(1e6)
     state = ctrl.state.copy()
     # the pump was commanded to 0.09 rad last step: whatever the reference, the next command
     # (near 0) breaks the 0.35 mrad-per-step rate limit
