@@ -185,3 +185,34 @@ def test_a_stall_is_flagged_and_counted() -> None:
     m = compute_metrics(simulate(load_profile("violent"), leaking))
     assert m["stall_count"] == 0 and m["stalled_time_s"] == 0.0
     assert abs(m["steady_state_error_bar"]) <= 0.05
+
+
+DECLARED = {"uncertainty_pump_gain": 0.2, "uncertainty_valve_gain": 0.2,
+            "uncertainty_bulk_modulus": 0.3, "uncertainty_dead_volume": 0.3,
+            "uncertainty_load_stiffness": 0.3, "uncertainty_leakage": LEAKAGE_30PCT}
+
+
+def test_uncertainty_factors_are_the_worst_compliance_over_the_weakest_actuator() -> None:
+    from hydro_press_control.governor import uncertainty_factors
+
+    c, g = ControllerParameters.default(), GovernorParameters.default()
+    assert uncertainty_factors(g, c) == (1.0, 1.0)
+    pump, valve = uncertainty_factors(g.replace(**DECLARED), c)
+    a2 = c.area_cap**2
+    nominal = c.dead_volume / c.bulk_modulus + a2 / g.load_stiffness
+    worst = 1.3 * c.dead_volume / (0.7 * c.bulk_modulus) + a2 / (0.7 * g.load_stiffness)
+    assert pump == pytest.approx(worst / nominal / 0.8)
+    assert valve == pytest.approx(worst / nominal / 0.8)
+
+
+def test_declared_uncertainty_keeps_the_valve_off_its_limits_on_the_worst_corner() -> None:
+    # soft oil, large dead volume, soft load, weak valve: the valve works hardest
+    plant = mismatched(0.0, -0.2, -0.3, 0.3, -0.3, LEAKAGE_30PCT)
+    plain = compute_metrics(simulate(SHORT_STEP, plant_params=plant))
+    declared = compute_metrics(simulate(SHORT_STEP, plant_params=plant,
+                                        governor_params=GovernorParameters.default().replace(
+                                            **DECLARED)))
+    assert plain["violations"]["u_v"]["max_ratio"] > 0.95
+    assert declared["violations"]["u_v"]["max_ratio"] < 0.9
+    assert declared["violations"]["du_v"]["max_ratio"] < 0.8
+    assert violation_count(declared) == 0 and declared["stall_count"] == 0
