@@ -88,12 +88,11 @@ from hydro_press_control.plant import Measurement
     GP_V01,
     GP_STIFFNESS,
     GP_DISTURBANCE,
-    GP_MARGIN,
     GP_MARGIN_PUMP,
     GP_MARGIN_VALVE,
     GP_LEAKAGE,
-) = range(27)
-PREDICTION_PARAMETER_SIZE = 27
+) = range(26)
+PREDICTION_PARAMETER_SIZE = 26
 DISTURBANCE_ZERO, DISTURBANCE_OBSERVER, DISTURBANCE_FLOW_BALANCE = 0.0, 1.0, 2.0
 
 # Relative slack on the constraint checks, so that a command exactly at a limit is admissible.
@@ -129,10 +128,9 @@ def prediction_parameter_array(g: GovernorParameters, c: ControllerParameters) -
     arr[GP_V01] = c.dead_volume
     arr[GP_STIFFNESS] = g.load_stiffness
     arr[GP_DISTURBANCE] = PREDICTION_DISTURBANCES.index(g.prediction_disturbance)
-    arr[GP_MARGIN] = g.constraint_margin
     pump, valve = uncertainty_factors(g, c)
-    arr[GP_MARGIN_PUMP] = g.constraint_margin / pump
-    arr[GP_MARGIN_VALVE] = g.constraint_margin / valve
+    arr[GP_MARGIN_PUMP] = 1.0 / pump
+    arr[GP_MARGIN_VALVE] = 1.0 / valve
     if c.allocator == "constraint_aware":
         # the allocator limits the pump's command to (24) itself, on every press, and the valve
         # makes up the shortfall: only the valve's demand needs the margin
@@ -216,8 +214,8 @@ def prediction_is_feasible(
     """
     ts = gp[GP_TS]
     n_steps = int(gp[GP_STEPS])
-    # the constraints (24)-(25), tightened by the margin and the declared uncertainty (the
-    # actuator models keep the full ones)
+    # the constraints (24)-(25), tightened by the declared uncertainty (the actuator models keep
+    # the full ones)
     margin = gp[GP_MARGIN_PUMP]
     ua_lo, ua_hi = gp[GP_UA_MIN] * margin, gp[GP_UA_MAX] * margin
     dua_lo, dua_hi = gp[GP_DUA_MIN] * ts * margin, gp[GP_DUA_MAX] * ts * margin

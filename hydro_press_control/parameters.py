@@ -588,9 +588,6 @@ class GovernorParameters(ParameterSet):
     prediction_disturbance: str = _p(
         "-", "disturbance of the predicted plant: zero, observer (d_hat held) or flow_balance",
         kind=str, choices=PREDICTION_DISTURBANCES)
-    constraint_margin: float = _p(
-        "-", "fraction of each limit of (24)-(25) the prediction may use (1: the limits "
-        "themselves; below 1 leaves room for model mismatch)", 0.5, 1.0)
     uncertainty_pump_gain: float = _p(
         "-", "declared uncertainty: largest relative deviation of the true pump gain k_p from "
         "the nominal one", 0.0, 0.9)

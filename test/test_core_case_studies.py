@@ -113,13 +113,14 @@ def test_lockstep_simulation_is_deterministic() -> None:
     assert (a.pressure == b.pressure).all() and (a.reference == b.reference).all()
 
 
-def test_constraint_margin_buys_robustness_to_a_stronger_pump() -> None:
-    # the plant's pump is 15 % stronger than the controller's model: with the limits themselves
-    # the prediction is too optimistic; with 80 % of them the smooth RG keeps every constraint
+def test_declared_uncertainty_buys_robustness_to_a_stronger_pump() -> None:
+    # the plant's pump is 15 % stronger than the controller's model: with the nominal model the
+    # prediction is too optimistic; with that deviation declared the smooth RG keeps every
+    # constraint (the pump's limits are checked divided by 1 / (1 - 0.15))
     plant = PlantParameters.default().replace(pump_flow_gain=6.56e-3 * 1.15)
     exact = compute_metrics(simulate(load_profile("violent"), plant_params=plant, mode="smooth"))
     assert exact["violations"]["du_alpha"]["count"] > 0
-    governor = PAPER_GOVERNOR.replace(constraint_margin=0.8)
+    governor = PAPER_GOVERNOR.replace(uncertainty_pump_gain=0.15)
     robust = compute_metrics(simulate(load_profile("violent"), plant_params=plant,
                                       governor_params=governor, mode="smooth"))
     assert violation_count(robust) == 0
