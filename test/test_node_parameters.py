@@ -188,6 +188,23 @@ def test_package_file_starts_the_node(ros_context) -> None:
     start_controller(ros_context, config_dir() / "controller.yaml")
 
 
+def test_paper_file_starts_controller_and_governor_on_the_papers_design(ros_context) -> None:
+    paper = str(config_dir() / "paper.yaml")
+    args = ["--ros-args", "--params-file", paper]
+    controller = PressureControllerNode(context=ros_context, cli_args=args)
+    governor = ReferenceGovernorNode(
+        context=ros_context, cli_args=[*args, "-p", f"controller_parameters_file:={paper}"])
+    try:
+        assert controller.controller.params.allocator == "midrange"
+        assert controller.controller.params.observer_flow == "demand"
+        assert governor.governor.params.rate_bound == 8e6
+        assert governor.governor.params.prediction_horizon == 0.3
+        assert governor.governor.controller_params.allocator == "midrange"
+    finally:
+        controller.destroy_node()
+        governor.destroy_node()
+
+
 def test_incomplete_file_names_the_missing_key(ros_context, tmp_path) -> None:
     path = controller_yaml(tmp_path, c1=None)
     with pytest.raises(NodeStartupError, match=r"missing parameter\(s\) c1"):
