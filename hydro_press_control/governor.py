@@ -18,12 +18,20 @@ so these must describe the actuators (as config/controller.yaml and config/plant
 The predicted observer starts from the current d_hat; the predicted plant's own disturbance ``d``
 is chosen by ``prediction_disturbance``:
 
-- ``zero`` (default): the nominal model is taken as exact beyond what d_hat already compensates,
-  so d = 0 over the horizon;
-- ``observer``: d = d_hat(k) held (d_hat also contains the actuators' current flow error, which
-  the prediction then counts twice);
+- ``zero`` (the paper's design): the nominal model is taken as exact beyond what d_hat already
+  compensates, so d = 0 over the horizon (with leakage the prediction then disagrees with the
+  observer and can hold alpha_k = 0 for good: a stall, reported by ``stalled``);
+- ``observer`` (the default): d = d_hat(k) held.  With ``observer_flow: measured`` d_hat is the
+  press's own disturbance and this is consistent with the observer; with the paper's observer
+  (``demand``) d_hat also contains the actuators' current flow error, which the prediction then
+  counts twice;
 - ``flow_balance``: d = d_hat(k) - (Q_in(k) - Q_in,d(k-1)), the observer's estimate less the flow
   error of the actuators, computed from the measured swashplate and spool.
+
+Checked are the commands of (24)-(25), and with the constraint-aware allocator (which limits its
+commands itself) the valve's *demand* before that limit, each limit divided by the command growth
+the declared uncertainty allows (:func:`uncertainty_factors`); the declared leakage's growth
+above the current pressure is added to the predicted disturbance.  See docs/beyond_the_paper.md.
 """
 
 from __future__ import annotations
