@@ -4,11 +4,12 @@
 pressure_controller:
   ros__parameters:
     Ts: 1.0e-3                    # s, Table 2 (T_s)
-    k1: 200.0                     # 1/s, Table 2
-    k2: 5.43e-8                   # m^3/(s Pa s), Table 2: with V01 = 5.43e-3 m^3, k2 h = 1e+4
-    c1: 10.0                      # 1/s, Table 2
-    T_da: 0.05                    # s, faster than Table 2's 0.15: the pump takes its share sooner (the
-                                  #   constraint-aware allocator limits it), less valve throttling loss
+    k1: 400.0                     # 1/s, twice Table 2's: observer error poles at (s + 200)^2 ...
+    k2: 2.172e-7                  # m^3/(s Pa s), ... with k2 h = 4e+4 (Table 2: 5.43e-8, (s + 100)^2): d_hat
+                                  #   follows a press 20-30 % off the model fast enough not to overshoot
+    c1: 30.0                      # 1/s, 3x Table 2's: the tracking error after a saturated valve decays in 33 ms
+    T_da: 0.5                     # s, slower than Table 2's 0.15: the valve makes the transients, the pump
+                                  #   the steady flow; a faster pump share overshoots on a mismatched press
     zeta_da: 1.0                  # -, Table 2
     allocator: constraint_aware   # -, pump share limited to (24); the valve makes up what the measured
                                   #   swashplate does not deliver (no pump-lag ringing); midrange: the paper

@@ -14,7 +14,7 @@ from hydro_press_control.controller import (
     allocator_coefficients,
     valve_inversion,
 )
-from hydro_press_control.parameters import ControllerParameters, PlantParameters
+from hydro_press_control.parameters import ControllerParameters, PlantParameters, config_dir
 from hydro_press_control.plant import Measurement, PressPlant
 
 
@@ -235,7 +235,8 @@ def test_tracking_under_model_mismatch() -> None:
 
 def test_plant_integration_converges_when_the_step_is_halved() -> None:
     base = PlantParameters.default()
-    c = ControllerParameters.default()
+    # the paper's controller: the default's converges to round-off already at 5 substeps
+    c = ControllerParameters.from_file(config_dir() / "paper.yaml")
     finals = []
     for substeps in (5, 10, 20):
         plant = PressPlant(base.replace(substeps=substeps))
