@@ -68,7 +68,7 @@ def controller(ros_context):
 def test_a_node_without_parameter_file_runs_on_the_package_defaults(controller) -> None:
     node, _ = controller
     assert node.parameters.config.controller == ControllerParameters.default()
-    assert node.get_parameter("k1").value == 200.0
+    assert node.get_parameter("k1").value == ControllerParameters.default().k1
 
 
 def test_descriptors_carry_unit_range_and_type(controller) -> None:
@@ -88,8 +88,9 @@ def test_out_of_range_set_is_refused_through_the_parameter_service(controller) -
     (result,) = services.set(k1=-5.0)
     assert not result.successful
     assert "k1" in result.reason
-    assert node.get_parameter("k1").value == 200.0
-    assert node.controller.params.k1 == 200.0
+    k1 = ControllerParameters.default().k1
+    assert node.get_parameter("k1").value == k1
+    assert node.controller.params.k1 == k1
 
 
 def test_cross_check_refused_and_value_kept(controller) -> None:
@@ -126,7 +127,8 @@ def test_effective_parameters_are_latched_and_republished(ros_context, controlle
                                  lambda m: texts.append(m.data), LATCHED_QOS)
     spin_until(services.executor, lambda: len(texts) >= 1)  # published before we subscribed
     first = yaml.safe_load(texts[-1])["/pressure_controller"]["ros__parameters"]
-    assert first["k1"] == 200.0 and first["timing_mode"] == "lockstep"
+    assert first["k1"] == ControllerParameters.default().k1
+    assert first["timing_mode"] == "lockstep"
     services.set(c1=12.0)
     spin_until(services.executor, lambda: len(texts) >= 2)
     assert yaml.safe_load(texts[-1])["/pressure_controller"]["ros__parameters"]["c1"] == 12.0
