@@ -45,6 +45,11 @@ METRIC_KEYS = {
     "stalled_time_s",
     "sim_s",
     "steps",
+    "accepted_setpoint",
+    "plateau_end_error_max_bar",
+    "valve_power_loss",
+    "bound_ratio",
+    "bound_ratios",
 }
 
 
