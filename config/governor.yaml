@@ -7,7 +7,7 @@ reference_governor:
     prediction_horizon: 0.05      # s, T_p: gives the same decisions as Table 2's 0.3 s on the default design
                                   #   (the valve demand peaks within a few steps), at a sixth of the cost
     lowpass_time_constant: 0.17   # s, the paper's LPF baseline; also the filter ahead of the nominal RG
-    feedback_gain: 12.0           # 1/s, K_f: unsaturated, (26) is a 83 ms filter (the paper: 1/0.17)
+    feedback_gain: 20.0           # 1/s, K_f: unsaturated, (26) is a 50 ms filter (the paper: 1/0.17)
     rate_bound: 6.0e+7             # Pa/s, M_f = 600 bar/s: the valve alone builds 60 bar in 0.1 s
     rate_bound_floor: 0.1         # -, the limiter keeps 10 % of M_f while alpha_k = 0: no frozen filter
     bisection_iterations: 10      # -, alpha_k = 1 first, then 10 halvings (resolution 1/1024)
