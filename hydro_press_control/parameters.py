@@ -215,8 +215,46 @@ _NumbersLoader.add_implicit_resolver(
 )
 
 
+#: Bounds of any parameter YAML read (files, recorded or received parameter sets): a parameter
+#: set is a few kB, two levels deep; deeper or larger text is refused before it is built.
+MAX_YAML_CHARS = 1 << 20
+MAX_YAML_DEPTH = 16
+
+
+class YamlBoundsError(yaml.YAMLError):
+    """YAML text larger or more deeply nested than :data:`MAX_YAML_CHARS`, MAX_YAML_DEPTH."""
+
+
+def check_yaml_bounds(text: str) -> None:
+    """Raise :class:`YamlBoundsError` if ``text`` is too large or too deeply nested.
+
+    The depth is counted over PyYAML's event stream (iteratively: a nesting that would exhaust
+    the recursion of the composer is found without recursing); aliases are refused too (a
+    parameter set needs none, and they can expand a small text into a huge value).
+    """
+    if len(text) > MAX_YAML_CHARS:
+        raise YamlBoundsError(f"YAML text of {len(text)} characters exceeds {MAX_YAML_CHARS}")
+    depth = 0
+    for event in yaml.parse(text, Loader=_NumbersLoader):
+        if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+            depth += 1
+            if depth > MAX_YAML_DEPTH:
+                raise YamlBoundsError(f"YAML nested deeper than {MAX_YAML_DEPTH} levels")
+        elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+            depth -= 1
+        elif isinstance(event, yaml.AliasEvent):
+            raise YamlBoundsError("YAML aliases are not accepted in parameter files")
+
+
 def parse_yaml(text: str) -> Any:
-    """Parse YAML text with ROS's reading of numbers (see :class:`_NumbersLoader`)."""
+    """Parse YAML text with ROS's reading of numbers (see :class:`_NumbersLoader`).
+
+    Raises
+    ------
+    yaml.YAMLError
+        If the text is not YAML, or (:class:`YamlBoundsError`) too large or too deep.
+    """
+    check_yaml_bounds(text)
     return yaml.load(text, Loader=_NumbersLoader)  # noqa: S506 - a SafeLoader subclass
 
 
@@ -515,6 +553,20 @@ class ControllerParameters(ParameterSet):
     u_v_max: float = _p("V", "valve command upper limit in (24)", 0.0, 100.0)
     du_v_min: float = _p("V/s", "valve command rate lower limit in (24)", -1e6, 0.0)
     du_v_max: float = _p("V/s", "valve command rate upper limit in (24)", 0.0, 1e6)
+    limit_command_rate: bool = _p(
+        "-", "the command guard enforces the rate limits too (false: only the magnitude "
+        "limits and finiteness, so a baseline's rate-violating demands reach the plant)",
+        kind=bool)
+    plausible_pressure_margin: float = _p(
+        "Pa", "a measured pressure more than this below tank_pressure or above "
+        "supply_pressure is refused", 0.0, 1e8)
+    plausible_pressure_rate: float = _p(
+        "Pa/s", "a measured pressure that changed faster since the last plausible one is "
+        "refused", 1e3, 1e13)
+    plausible_piston_speed: float = _p(
+        "m/s", "a measured piston speed above this is refused", 1e-6, 1e3)
+    plausible_piston_stroke: float = _p(
+        "m", "a measured piston position beyond +- this is refused", 1e-4, 100.0)
 
     def check_consistency(self) -> None:  # noqa: D102
         for name in ("u_alpha", "du_alpha", "u_v", "du_v"):

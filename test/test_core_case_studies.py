@@ -1,5 +1,10 @@
 """The paper's Section 4, offline, on the paper's design (config/paper.yaml): qualitative results
-as assertions on the metrics."""
+as assertions on the metrics.
+
+The paper's baselines demand rate-violating commands and the paper counts them: in the paper's
+configuration the command guard enforces only the magnitude limits and finiteness
+(``limit_command_rate: false`` in ``config/paper.yaml``).
+"""
 
 from __future__ import annotations
 
@@ -29,7 +34,8 @@ _cache: dict[tuple[str, str], dict[str, Any]] = {}
 def metrics(case: str, mode: str) -> dict[str, Any]:
     key = (case, mode)
     if key not in _cache:
-        _cache[key] = compute_metrics(simulate(load_profile(case), mode=mode))
+        _cache[key] = compute_metrics(
+            simulate(load_profile(case), mode=mode))
     return _cache[key]
 
 
