@@ -34,14 +34,12 @@ def test_json_has_the_documented_keys(capsys: pytest.CaptureFixture[str]) -> Non
 
 def test_several_governors_give_an_object_keyed_by_mode(tmp_path: Path,
                                                       capsys: pytest.CaptureFixture[str]) -> None:
-    paper = str(config_dir() / "paper.yaml")
-    out = run_json(capsys, "--case", "mild", "--governor", "lowpass,none", "--params", paper)
+    out = run_json(capsys, "--case", "mild", "--governor", "lowpass,none")
     assert set(out) == {"lowpass", "none"}
-    # the command guard keeps the rate limits by default, whatever the governor asks
+    # the default keeps the rate limits (allocator and command guard), whatever the governor asks
     assert out["none"]["violations"]["du_alpha"]["count"] == 0
-    paper = tmp_path / "paper.yaml"  # the paper's baselines: rates not guarded
-    paper.write_text("pressure_controller:\n  ros__parameters:\n    limit_command_rate: false\n")
-    out = run_json(capsys, "--case", "mild", "--governor", "none", "--params", str(paper))
+    paper = str(config_dir() / "paper.yaml")  # the paper's baselines: rates not guarded
+    out = run_json(capsys, "--case", "mild", "--governor", "none", "--params", paper)
     assert out["violations"]["du_alpha"]["count"] > 0
 
 

@@ -136,25 +136,32 @@ def test_controller_splits_flow_so_pump_and_valve_sum_to_the_virtual_flow() -> N
 
 
 def test_constraint_aware_allocator_gives_the_valve_what_the_swashplate_does_not_deliver() -> None:
+    from hydro_press_control.controller import controller_law, controller_parameter_array
+
     c = ControllerParameters.default().replace(allocator="constraint_aware")
-    ctrl = PressureController(c)
-    ctrl.reset(Measurement(1e6, 2.3e-4, 0.0, 0.0, 0.0, 0.0, 0.0))
+    cp = controller_parameter_array(c)
     rng = np.random.default_rng(1)
+    x_hat, d_hat, z1, z2, ref_prev = 1e6, 0.0, 0.0, 0.0, 1e6
     u_alpha_prev = u_v_prev = 0.0
     for reference in 1e6 + rng.normal(0, 3e6, 300):
-        swashplate = float(rng.uniform(-0.1, 0.1))
-        m = Measurement(float(rng.uniform(0.5e6, 1.5e7)), 2.3e-4, float(rng.normal(0, 1e-3)),
-                        swashplate, 0.0, float(rng.uniform(-1e-3, 1e-3)), 0.0)
-        out = ctrl.step(m, float(reference))
-        assert out.q_valve + c.pump_flow_gain * swashplate == pytest.approx(out.q_in, rel=1e-12)
-        assert out.q_pump == pytest.approx(c.pump_flow_gain * out.u_alpha)
+        swashplate, rate = float(rng.uniform(-0.1, 0.1)), float(rng.normal(0, 0.2))
+        pressure = float(rng.uniform(0.5e6, 1.5e7))
+        (u_alpha, u_v, q_in, q_pump, q_valve, x_hat, d_hat, z1, z2,
+         _demand) = controller_law(x_hat, d_hat, z1, z2, ref_prev, u_alpha_prev, u_v_prev,
+                                   pressure, 2.3e-4, float(rng.normal(0, 1e-3)), swashplate,
+                                   rate, float(rng.uniform(-10, 10)), float(reference), cp)
+        ref_prev = float(reference)
+        tau_v = 2 * c.valve_damping / c.valve_natural_frequency
+        assert q_valve + c.pump_flow_gain * (swashplate + tau_v * rate) == pytest.approx(
+            q_in, rel=1e-9, abs=1e-15)
+        assert q_pump == pytest.approx(c.pump_flow_gain * u_alpha)
         # both commands inside the magnitude and the per-step rate limits of (24)
-        assert c.u_alpha_min <= out.u_alpha <= c.u_alpha_max
-        assert c.u_v_min <= out.u_v <= c.u_v_max
-        assert c.du_alpha_min * c.Ts - 1e-15 <= out.u_alpha - u_alpha_prev
-        assert out.u_alpha - u_alpha_prev <= c.du_alpha_max * c.Ts + 1e-15
-        assert c.du_v_min * c.Ts - 1e-12 <= out.u_v - u_v_prev <= c.du_v_max * c.Ts + 1e-12
-        u_alpha_prev, u_v_prev = out.u_alpha, out.u_v
+        assert c.u_alpha_min <= u_alpha <= c.u_alpha_max
+        assert c.u_v_min <= u_v <= c.u_v_max
+        assert c.du_alpha_min * c.Ts - 1e-15 <= u_alpha - u_alpha_prev
+        assert u_alpha - u_alpha_prev <= c.du_alpha_max * c.Ts + 1e-15
+        assert c.du_v_min * c.Ts - 1e-12 <= u_v - u_v_prev <= c.du_v_max * c.Ts + 1e-12
+        u_alpha_prev, u_v_prev = u_alpha, u_v
 
 
 def test_non_finite_measurement_gives_the_safe_state_and_keeps_the_state() -> None:

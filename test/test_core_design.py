@@ -172,7 +172,7 @@ def test_papers_design_does_not_recover_from_that_switch() -> None:
     # what the default fixes: the paper's observer integrates the demand and winds up
     _, controller, governor = load_parameter_sets(str(config_dir() / "paper.yaml"))
     pressure, out_of_limit = mode_switch_run(controller, governor, "none")
-    assert out_of_limit > 1000
+    assert out_of_limit > 100  # rate limits (its guard keeps the magnitudes only)
     assert np.ptp(pressure[1500:3000]) > 50
 
 
