@@ -135,11 +135,12 @@ def test_lockstep_run_reproduces_the_offline_simulator(ros_context, case, mode, 
         # case 1: every controller meets every constraint; case 2: the smooth RG does
         assert count == {"u_alpha": 0, "u_v": 0, "du_alpha": 0, "du_v": 0}, count
         assert abs(got["pressure"][-1] - final_setpoint) < 0.5e5  # tracks to within 0.5 bar
-    if case == "violent" and mode == "lowpass":
-        # the 0.17 s low-pass baseline demands commands beyond the pump's rate limit (the
-        # paper); the command guard sends none of them, in the nodes as offline
-        assert count == {"u_alpha": 0, "u_v": 0, "du_alpha": 0, "du_v": 0}, count
-        assert offline.metadata["commands_guarded"]["rate"] > 100
+    if case == "violent" and mode == "lowpass" and design == "paper":
+        # the paper's 0.17 s low-pass baseline demands commands beyond the pump's rate limit;
+        # config/paper.yaml's command guard keeps the magnitudes only, so they are sent (the
+        # paper), in the nodes as offline
+        assert count["du_alpha"] > 100, count
+        assert offline.metadata["commands_guarded"]["rate"] == 0
     if case == "violent" and mode == "smooth":
         assert np.all(np.diff(got["reference"]) >= -1.0)  # smooth: no intermediate steps back
         assert got["reference"].max() <= final_setpoint * 1.001
