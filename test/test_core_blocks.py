@@ -20,7 +20,7 @@ from hydro_press_control.controller import (
     allocator_coefficients,
     valve_inversion,
 )
-from hydro_press_control.parameters import ControllerParameters, PlantParameters
+from hydro_press_control.parameters import ControllerParameters, PlantParameters, config_dir
 from hydro_press_control.plant import Measurement, PressPlant
 
 
@@ -123,7 +123,8 @@ def test_discrete_allocator_pair_sums_to_one_and_matches_17_at_low_frequency() -
 
 
 def test_controller_splits_flow_so_pump_and_valve_sum_to_the_virtual_flow() -> None:
-    c = ControllerParameters.default().replace(limit_command_rate=False)  # (21) unguarded
+    c = ControllerParameters.default().replace(allocator="midrange",
+                                               limit_command_rate=False)  # (21) unguarded
     ctrl = PressureController(c)
     rest = Measurement(1e6, 2.3e-4, 0.0, 0.0, 0.0, 0.0, 0.0)
     ctrl.reset(rest)
@@ -132,6 +133,35 @@ def test_controller_splits_flow_so_pump_and_valve_sum_to_the_virtual_flow() -> N
         out = ctrl.step(rest, float(reference))
         assert out.q_pump + out.q_valve == pytest.approx(out.q_in, rel=1e-12, abs=1e-20)
         assert out.u_alpha == pytest.approx(out.q_pump / c.pump_flow_gain)
+
+
+def test_constraint_aware_allocator_gives_the_valve_what_the_swashplate_does_not_deliver() -> None:
+    from hydro_press_control.controller import controller_law, controller_parameter_array
+
+    c = ControllerParameters.default().replace(allocator="constraint_aware")
+    cp = controller_parameter_array(c)
+    rng = np.random.default_rng(1)
+    x_hat, d_hat, z1, z2, ref_prev = 1e6, 0.0, 0.0, 0.0, 1e6
+    u_alpha_prev = u_v_prev = 0.0
+    for reference in 1e6 + rng.normal(0, 3e6, 300):
+        swashplate, rate = float(rng.uniform(-0.1, 0.1)), float(rng.normal(0, 0.2))
+        pressure = float(rng.uniform(0.5e6, 1.5e7))
+        (u_alpha, u_v, q_in, q_pump, q_valve, x_hat, d_hat, z1, z2,
+         _demand) = controller_law(x_hat, d_hat, z1, z2, ref_prev, u_alpha_prev, u_v_prev,
+                                   pressure, 2.3e-4, float(rng.normal(0, 1e-3)), swashplate,
+                                   rate, float(rng.uniform(-10, 10)), float(reference), cp)
+        ref_prev = float(reference)
+        tau_v = 2 * c.valve_damping / c.valve_natural_frequency
+        assert q_valve + c.pump_flow_gain * (swashplate + tau_v * rate) == pytest.approx(
+            q_in, rel=1e-9, abs=1e-15)
+        assert q_pump == pytest.approx(c.pump_flow_gain * u_alpha)
+        # both commands inside the magnitude and the per-step rate limits of (24)
+        assert c.u_alpha_min <= u_alpha <= c.u_alpha_max
+        assert c.u_v_min <= u_v <= c.u_v_max
+        assert c.du_alpha_min * c.Ts - 1e-15 <= u_alpha - u_alpha_prev
+        assert u_alpha - u_alpha_prev <= c.du_alpha_max * c.Ts + 1e-15
+        assert c.du_v_min * c.Ts - 1e-12 <= u_v - u_v_prev <= c.du_v_max * c.Ts + 1e-12
+        u_alpha_prev, u_v_prev = u_alpha, u_v
 
 
 def test_non_finite_measurement_gives_the_safe_state_and_keeps_the_state() -> None:
@@ -224,7 +254,8 @@ def test_tracking_under_model_mismatch() -> None:
 
 def test_plant_integration_converges_when_the_step_is_halved() -> None:
     base = PlantParameters.default()
-    c = ControllerParameters.default()
+    # the paper's controller: the default's converges to round-off already at 5 substeps
+    c = ControllerParameters.from_file(config_dir() / "paper.yaml")
     finals = []
     for substeps in (5, 10, 20):
         plant = PressPlant(base.replace(substeps=substeps))
@@ -282,9 +313,14 @@ def test_plant_refuses_non_finite_commands_and_noise_is_seeded() -> None:
 
 
 def test_pressure_never_falls_below_vacuum() -> None:
+    from hydro_press_control.cli.sim import load_parameter_sets
+    from hydro_press_control.parameters import config_dir
     from hydro_press_control.profiles import Segment, SetpointProfile
     from hydro_press_control.simulation import simulate
 
-    run = simulate(SetpointProfile("zero", 1e6, 1.5, (Segment(0.2, 0.0),)), mode="none")
+    # the paper's controller without a governor drives the valve to tank hard
+    _, paper, _ = load_parameter_sets(str(config_dir() / "paper.yaml"))
+    run = simulate(SetpointProfile("zero", 1e6, 1.5, (Segment(0.2, 0.0),)),
+                   controller_params=paper, mode="none")
     assert run.pressure.min() >= model.CAVITATION_PRESSURE - 1e3
     assert run.pressure.min() < 0.0  # the valve to tank does pull it down to vacuum
