@@ -27,6 +27,12 @@ CONTROLLER_STATE = "controller_state"
 GOVERNOR_STATUS = "governor_status"
 PLANT_STATUS = "plant_status"
 CLOCK_TOPIC = "/clock"
+#: ``recorder_progress`` (JointState, published by ``bag_recorder``, not recorded): header
+#: stamp = the newest lockstep step written whole (if stamp_valid = 1), frame_id = the
+#: recorder's node name, position = ``RECORDER_PROGRESS_NAMES``.  The plant does not run more
+#: than ``recorder_lead`` steps ahead of it.
+RECORDER_PROGRESS = "recorder_progress"
+RECORDER_PROGRESS_NAMES = ("messages_written", "messages_lost", "stamp_valid")
 #: Every node publishes its effective parameters as ROS-format YAML on ``~/effective_parameters``
 #: (std_msgs/String, transient local, depth 1) so that a recording keeps them.
 EFFECTIVE_PARAMETERS = "~/effective_parameters"

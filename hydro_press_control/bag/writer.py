@@ -77,6 +77,7 @@ class BagWriter:
             raise BagError(f"cannot create bag {self.path}: {err.strerror}") from err
         self._connections: dict[str, Connection] = {}
         self._counts: dict[str, int] = {}
+        self._newest = -1
         self._closed = False
 
     @property
@@ -88,6 +89,11 @@ class BagWriter:
     def counts(self) -> dict[str, int]:
         """Messages written per topic."""
         return dict(self._counts)
+
+    @property
+    def newest_time(self) -> int | None:
+        """The largest bag time written so far [ns] (None before the first message)."""
+        return self._newest if self._newest >= 0 else None
 
     @property
     def closed(self) -> bool:
@@ -140,6 +146,7 @@ class BagWriter:
             raise BagError(f"topic {topic} is not registered in bag {self.path}")
         self._writer.write(connection, int(stamp_ns), data)
         self._counts[topic] += 1
+        self._newest = max(self._newest, int(stamp_ns))
 
     def set_custom_data(self, key: str, value: str) -> None:
         """Store a ``custom_data`` entry in ``metadata.yaml`` (written on close)."""

@@ -24,6 +24,23 @@ stop_after_s : float
     Stop recording after this many seconds of wall time (0: never).
 max_messages : int
     Stop after this many messages (0: no limit).
+log_time : str
+    Bag time of each message: ``header`` (the header stamp of stamped messages: exact step
+    times in lockstep; reception time for unstamped ones or a stamp of 0), ``receive`` (the
+    middleware's reception time, or the node's clock under ``use_sim_time``), ``auto``
+    (default: ``header`` under ``use_sim_time``, else ``receive``).
+progress_period : float
+    Period [s] of wall time of ``recorder_progress`` (sent when it changed; 0: never, and no
+    lockstep plant waits for this recorder).  A plant ``recorder_lead`` steps ahead waits up to
+    this long for the next one.
+
+Lossless recording: in lockstep the recorder publishes ``recorder_progress`` (see
+``bag.progress``): the newest step of which every per-step topic has been written; the plant
+does not run more than ``recorder_lead`` steps ahead of it, so no publisher history ever
+overflows however slow the recorder is.  Every message's publication sequence number is
+checked: numbers skipped are messages lost (a realtime run on an overloaded machine); they are
+counted per topic, published in ``recorder_progress``, logged at close and stored in the bag
+(custom data ``hydro_press_control.lost_messages`` in ``metadata.yaml``).
 
 QoS: reliable and volatile for data topics, reliable and transient local (depth 1) for the
 ``effective_parameters`` topics, so that parameters published before the recorder started are
@@ -45,7 +62,9 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import rclpy
+import yaml
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -54,8 +73,10 @@ from rclpy.subscription import Subscription
 from rclpy.task import Future
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
 from rosbags.interfaces import QosTime as _QosTime
+from sensor_msgs.msg import JointState
 
 from hydro_press_control import topics
+from hydro_press_control.bag import progress as bag_progress
 from hydro_press_control.bag.errors import BagError
 from hydro_press_control.bag.typestore import DATA_QOS, LATCHED_QOS, check_known
 from hydro_press_control.bag.writer import STORAGES, BagWriter
@@ -78,6 +99,19 @@ _EFFECTIVE = topics.EFFECTIVE_PARAMETERS.removeprefix("~/")
 _NS_PER_S = 1_000_000_000
 #: Messages taken per subscription callback at most (then the other topics get their turn).
 _BATCH = 256
+#: Choices of the ``log_time`` parameter.
+LOG_TIMES = ("auto", "header", "receive")
+#: Custom data key of the per-topic loss counts (YAML mapping topic -> lost messages).
+LOST_KEY = "hydro_press_control.lost_messages"
+
+
+#: ``recorder_progress``: reliable, keep last 1 (only the newest progress matters).
+_PROGRESS_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 
 
 class RecorderError(RuntimeError):
@@ -162,6 +196,18 @@ class BagRecorder(Node):
         self._max_messages = self._declare(
             "max_messages", 0, "stop after this many messages; 0: no limit", int_range=(0, 2**31)
         )
+        log_time = self._declare("log_time", "auto", f"bag time: {', '.join(LOG_TIMES)}")
+        self._progress_period = self._declare(
+            "progress_period", 0.005, "wall time between recorder_progress messages [s]; 0: none",
+            float_range=(0, 10.0),
+        )
+        if log_time not in LOG_TIMES:
+            raise RecorderError(
+                f"parameter log_time={log_time!r} is not one of: {', '.join(LOG_TIMES)}"
+            )
+        sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._header_time = log_time == "header" or (log_time == "auto" and sim_time)
+        self._sim_time = sim_time
         if not output:
             raise RecorderError("parameter output must name the bag directory to create")
         if storage not in STORAGES:
@@ -179,6 +225,13 @@ class BagRecorder(Node):
         self._pending: dict[str, str | None] = {}
         self._count = 0
         self._closed = False
+        self._gaps: dict[str, bag_progress.SequenceGaps] = {}
+        self._written_steps = bag_progress.WrittenSteps()
+        self._step_topics = {self.resolve_topic_name(t) for t in bag_progress.STEP_TOPICS}
+        self._active: list[str] = []
+        self._sent: tuple[int, int, int] | None = None
+        self._progress_pub = None
+        self._ticks = 0
 
         try:
             self._subscribe_all([n for n in requested if n])
@@ -190,6 +243,17 @@ class BagRecorder(Node):
         self._discovery = (
             self.create_timer(0.5, self._discover_types) if self._pending else None
         )
+        if self._progress_period > 0 and self.resolve_topic_name(topics.PRESSURE) in (
+            self._subscriptions_by_topic
+        ):
+            # only a recorder of the plant's pressure can tell it how far it has written
+            self._progress_pub = self.create_publisher(
+                JointState, topics.RECORDER_PROGRESS, _PROGRESS_QOS
+            )
+            self.create_timer(
+                self._progress_period, self._on_progress_timer,
+                clock=Clock(clock_type=ClockType.STEADY_TIME),
+            )
         self._deadline = (
             self.create_timer(self._stop_after_s, self._on_deadline)
             if self._stop_after_s > 0
@@ -273,7 +337,7 @@ class BagRecorder(Node):
         self._subscriptions_by_topic[topic] = self.create_subscription(
             cls,
             topic,
-            lambda data, name=topic: self._on_message(name, data),
+            lambda data, info, name=topic: self._on_message(name, data, info),
             self._qos_for(topic),
             raw=True,
         )
@@ -293,10 +357,76 @@ class BagRecorder(Node):
         if not self._pending and self._discovery is not None:
             self._discovery.cancel()
 
-    def _on_message(self, topic: str, data: bytes) -> None:
-        self.write(topic, data, self.get_clock().now().nanoseconds)
+    def _on_message(self, topic: str, data: bytes, info: dict | None = None) -> None:
+        self._record(topic, data, info)
         # Take what else waits on this topic now: one executor round per burst, not per message.
         self._take_waiting(topic, _BATCH)
+
+    def _log_time(self, topic: str, data: bytes, info: dict | None) -> int:
+        """Bag time [ns] of a message (see the ``log_time`` parameter)."""
+        if self._header_time and self._types.get(topic) in bag_progress.STAMPED_TYPES:
+            stamp = bag_progress.header_stamp_ns(data)
+            if stamp:
+                return stamp
+        if not self._sim_time and info:
+            received = int(info.get("received_timestamp") or 0)
+            if received > 0:
+                return received
+        return self.get_clock().now().nanoseconds
+
+    def _record(self, topic: str, data: bytes, info: dict | None) -> None:
+        """Write a message taken from a subscription: bag time, loss count, step progress."""
+        if info is not None:
+            gaps = self._gaps.get(topic)
+            if gaps is None:
+                gaps = self._gaps[topic] = bag_progress.SequenceGaps()
+            lost = gaps.take(int(info.get("publication_sequence_number") or 0))
+            if lost:
+                self.get_logger().warning(
+                    f"{topic}: {lost} message(s) lost before this one ({gaps.lost} in all)"
+                )
+        self.write(topic, data, self._log_time(topic, data, info))
+        if topic in self._step_topics:
+            stamp = bag_progress.header_stamp_ns(data)
+            if stamp is not None:
+                self._written_steps.wrote(topic, stamp)
+
+    # -- progress -----------------------------------------------------------------------------
+
+    @property
+    def lost(self) -> dict[str, int]:
+        """Topic -> messages lost so far (topics that lost any)."""
+        return bag_progress.loss_report(self._gaps)
+
+    def progress(self) -> bag_progress.Progress:
+        """The recorder's progress now (what ``recorder_progress`` says)."""
+        return bag_progress.Progress(
+            self._written_steps.progress(self._active), self.get_fully_qualified_name(),
+            self._count, sum(g.lost for g in self._gaps.values()),
+        )
+
+    def _publish_progress(self) -> None:
+        """Publish ``recorder_progress`` if it changed since the last one."""
+        current = self.progress()
+        key = (current.stamp_ns, current.written, current.lost)
+        if key == self._sent:
+            return
+        self._sent = key
+        try:
+            self._progress_pub.publish(bag_progress.encode_progress(current))
+        except Exception:  # noqa: BLE001 - the context is gone at shutdown: nothing to tell
+            pass
+
+    def _on_progress_timer(self) -> None:
+        if self._ticks % 50 == 0:
+            # the per-step topics that have a publisher hold the progress back
+            self._active = sorted(
+                t for t in self._step_topics
+                if t in self._subscriptions_by_topic
+                and self._subscriptions_by_topic[t].get_publisher_count() > 0
+            )
+        self._ticks += 1
+        self._publish_progress()
 
     def _on_deadline(self) -> None:
         self.get_logger().info(f"stop_after_s = {self._stop_after_s} s reached")
@@ -365,7 +495,7 @@ class BagRecorder(Node):
                 break
             if taken is None:
                 break
-            self.write(topic, taken[0], self.get_clock().now().nanoseconds)
+            self._record(topic, taken[0], taken[1] if len(taken) > 1 else None)
             taken_count += 1
         return taken_count
 
@@ -381,12 +511,16 @@ class BagRecorder(Node):
         if self._closed:
             return
         drained = self.drain()
+        lost = self.lost
+        self._bag.set_custom_data(LOST_KEY, yaml.safe_dump(lost, default_flow_style=True).strip())
         self._closed = True
         self._bag.close()
         counts = self._bag.counts
         self.get_logger().info(
             f"bag {self._bag.path} closed: {sum(counts.values())} message(s) on "
             f"{len(counts)} topic(s)" + (f", {drained} taken at shutdown" if drained else "")
+            + (", lost: " + ", ".join(f"{t} {n}" for t, n in lost.items()) if lost
+               else ", no message lost")
         )
 
     def destroy_node(self) -> None:

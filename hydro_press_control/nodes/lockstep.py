@@ -51,12 +51,13 @@ STATE_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
-#: Publishers of measurements, commands and states: the same, with a history of 10 samples so
-#: that a slower reader (a recorder) can still take every sample after a short stall; the
-#: subscriptions of the loop itself keep depth 1.
+#: Publishers of measurements, commands and states: the same, with a history of 100 samples so
+#: that a slower reader (a recorder) can still take every sample after a stall (in lockstep the
+#: plant runs at most ``recorder_lead`` < 100 steps ahead of a recorder); the subscriptions of
+#: the loop itself keep depth 1.
 STATE_PUB_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=10,
+    depth=100,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
@@ -69,10 +70,11 @@ SETPOINT_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 #: ``/clock``: rclpy's and rclcpp's TimeSource subscribe best effort, depth 1; a reliable
-#: publisher serves both best-effort and reliable subscribers.
+#: publisher serves both best-effort and reliable subscribers (a history of 100 lets a slow
+#: recorder take every one).
 CLOCK_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=1,
+    depth=100,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )

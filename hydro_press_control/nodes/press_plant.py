@@ -53,6 +53,8 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import FluidPressure, JointState
 
 from hydro_press_control import topics
+from hydro_press_control.bag import cdr
+from hydro_press_control.bag import progress as bag_progress
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.lockstep import (
     CLOCK_QOS,
@@ -97,6 +99,13 @@ NODE_SPECS = {
         "time (0: never)", 0.0, 1e9),
     "status_period": ParamSpec(
         "status_period", float, "s", "realtime: period of plant_status", 1e-2, 3600.0),
+    "wait_for_recorder": ParamSpec(
+        "wait_for_recorder", bool, "-", "lockstep: while a bag_recorder publishes "
+        "recorder_progress, run at most recorder_lead steps ahead of what it has written (no "
+        "sample is lost however slow it is)"),
+    "recorder_lead": ParamSpec(
+        "recorder_lead", int, "-", "lockstep: steps the plant may run ahead of a recorder "
+        "(below the publishers' history depth of 100)", 1, 90),
     "command_timeout": ParamSpec(
         "command_timeout", float, "s", "realtime: apply the safe command (u_alpha = 0, u_v = 0) "
         "when no finite actuator_command arrived within this wall time (0: never)", 0.0,
@@ -110,8 +119,10 @@ NODE_DEFAULTS: dict[str, Any] = {
     "stop_time": 0.0,
     "status_period": 0.5,
     "command_timeout": 0.5,
+    "wait_for_recorder": True,
+    "recorder_lead": 40,
 }
-READ_ONLY = ("mode", "republish_period", "wait_for_subscribers", "clock_period",
+READ_ONLY = ("mode", "republish_period", "wait_for_subscribers", "clock_period", "recorder_lead",
              "status_period", "step_period", "initial_pressure", "noise_seed")
 
 
@@ -127,6 +138,8 @@ class PlantConfig:
     stop_time: float
     status_period: float
     command_timeout: float
+    wait_for_recorder: bool
+    recorder_lead: int
 
 
 def build_config(values: Mapping[str, Any]) -> PlantConfig:
@@ -242,6 +255,10 @@ class PressPlantNode(Node):
         self._warn = Throttle(2.0)
         self.stats = RealtimeStatistics()
         self._sent: OrderedDict[int, float] = OrderedDict()  # stamp -> monotonic publish time
+        #: lockstep: recorder name -> its latest progress; a step held back for a recorder
+        self._recorders: dict[str, bag_progress.Progress] = {}
+        self._held_since: float | None = None
+        self._written_at_repeat = -2  # written count at the last repetition (-2: none yet)
 
         self._pressure_pub = self.create_publisher(FluidPressure, topics.PRESSURE, STATE_PUB_QOS)
         self._state_pub = self.create_publisher(JointState, topics.ACTUATOR_STATE, STATE_PUB_QOS)
@@ -250,6 +267,9 @@ class PressPlantNode(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.mode == LOCKSTEP:
             self._clock_pub = self.create_publisher(ClockMsg, topics.CLOCK_TOPIC, CLOCK_QOS)
+            self._progress_sub = self.create_subscription(
+                JointState, topics.RECORDER_PROGRESS, self._on_recorder_progress, STATE_QOS,
+                raw=True)
             self.create_timer(config.republish_period, self._on_stall_check, clock=steady)
         else:
             self._status_pub = self.create_publisher(JointState, topics.PLANT_STATUS, STATE_PUB_QOS)
@@ -334,7 +354,7 @@ class PressPlantNode(Node):
                         f"current step {current * 1e-9:.6f} s: ignored (another plant?)")
                 return
             self.advance(u_alpha, u_v)
-            self.publish_step()
+            self._publish_when_recorded()
             return
         # realtime: the newest command is applied at the next tick (advance() refuses a
         # non-finite one)
@@ -380,15 +400,75 @@ class PressPlantNode(Node):
                 "command (u_alpha = 0, u_v = 0: valve centred, zero pump flow)")
         return True
 
+    # ---------------------------------------------------------------- lockstep and a recorder
+
+    def _recorder_progress_ns(self) -> int | None:
+        """The slowest recorder's progress [ns] (-1: none yet), None if none is waited for."""
+        if not self.parameters.config.wait_for_recorder:
+            return None
+        publishers = self._progress_sub.get_publisher_count()
+        if publishers == 0:
+            self._recorders.clear()
+            return None
+        if len(self._recorders) > publishers:  # a recorder has gone: the others report again
+            self._recorders.clear()
+        if len(self._recorders) < publishers:
+            return -1
+        return min(p.stamp_ns for p in self._recorders.values())
+
+    def recorder_allows(self, step: int) -> bool:
+        """Lockstep: whether step ``step`` may be published (the recorders are close enough)."""
+        recorded = self._recorder_progress_ns()
+        return recorded is None or bag_progress.may_publish(
+            step, recorded, self.parameters.config.recorder_lead, self.plant.period)
+
+    def _publish_when_recorded(self) -> None:
+        """Lockstep: publish the new step now, or once the recorders have caught up."""
+        if self.recorder_allows(self.plant.step_index):
+            self._held_since = None
+            self.publish_step()
+        elif self._held_since is None:
+            self._held_since = time.monotonic()
+
+    def _on_recorder_progress(self, data: bytes) -> None:
+        try:
+            progress = bag_progress.decode_progress(data)
+        except (cdr.CdrError, ValueError) as err:
+            if self._warn.ready(time.monotonic()):
+                self.get_logger().warning(f"recorder_progress ignored: {err}")
+            return
+        self._recorders[progress.recorder] = progress
+        if self._held_since is not None and self.recorder_allows(self.plant.step_index):
+            self._held_since = None
+            self.publish_step()
+
     def _on_stall_check(self) -> None:
         """Lockstep: publish the current step again if its command has not come."""
         if self.stopped:
+            return
+        if self._held_since is not None:  # waiting for a recorder (or one that has gone)
+            if self.recorder_allows(self.plant.step_index):
+                self._held_since = None
+                self.publish_step()
+            elif time.monotonic() - self._held_since > 5.0 and self._warn.ready(time.monotonic()):
+                slowest = min(self._recorders.values(), key=lambda p: p.stamp_ns, default=None)
+                self.get_logger().warning(
+                    f"step t = {self.plant.time:.3f} s waits for "
+                    + (f"{slowest.recorder}, which has written up to "
+                       f"{slowest.stamp_ns * 1e-9:.3f} s" if slowest else "a bag_recorder")
+                    + " (wait_for_recorder:=false to run without it)")
             return
         needed = self.parameters.config.wait_for_subscribers if self._first else 1
         if self._pressure_pub.get_subscription_count() < needed:
             return
         self._first = False
         if time.monotonic() - self._published_at >= self.parameters.config.republish_period:
+            if self._recorder_progress_ns() is not None:
+                # a repetition adds to the publishers' histories: one at a time for a recorder
+                written = min((p.written for p in self._recorders.values()), default=-1)
+                if written == self._written_at_repeat:
+                    return
+                self._written_at_repeat = written
             self.publish_step(repeat=True)
 
     def _on_tick(self) -> None:

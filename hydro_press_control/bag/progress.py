@@ -1,0 +1,172 @@
+"""What a recorder has written and lost: the bookkeeping behind lossless recording (no ROS).
+
+Lockstep handshake
+------------------
+The recorder publishes ``recorder_progress`` (``sensor_msgs/JointState``, see
+:data:`PROGRESS_NAMES`): header stamp = the newest step ``a`` such that every message of the
+per-step topics (:data:`STEP_TOPICS`) stamped up to ``a`` has been written to the bag.  The
+plant publishes step ``k`` only when ``a >= t_(k - lead)`` (:func:`may_publish`), so that no
+publisher ever holds more than ``lead`` unwritten steps in its history: with a publisher history
+deeper than ``lead`` the reliable middleware delivers every sample however slowly the recorder
+runs.  The recorder publishes its progress when it has advanced by ``lead / 2`` steps (so the
+plant never waits on a recorder that keeps up) and, with its message count, on a timer (so a
+plant that re-publishes a stalled step knows the recorder took the repetitions).
+
+Loss accounting
+---------------
+Every message a subscription takes carries the middleware's publication sequence number: one
+publisher numbers its samples 1, 2, 3, ...  :class:`SequenceGaps` counts the numbers skipped,
+per topic, i.e. the samples that were published but never reached the recorder (overwritten in
+a full history).  A topic with several publishers is handled as several interleaved streams.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+
+from hydro_press_control import topics
+from hydro_press_control.bag import cdr
+
+#: Topics that carry exactly one message per step in lockstep (repetitions aside).
+STEP_TOPICS = (
+    topics.PRESSURE,
+    topics.ACTUATOR_STATE,
+    topics.ACTUATOR_COMMAND,
+    topics.FLOW_COMMAND,
+    topics.CONTROLLER_STATE,
+    topics.PRESSURE_REFERENCE,
+    topics.GOVERNOR_STATUS,
+)
+#: Message types whose serialised form starts with a ``builtin_interfaces/Time`` stamp.
+STAMPED_TYPES = frozenset({topics.FLUID_PRESSURE, topics.JOINT_STATE, topics.CLOCK})
+PROGRESS_NAMES = topics.RECORDER_PROGRESS_NAMES
+#: Value of a sequence number the middleware does not provide (``RMW_MESSAGE_INFO_...``).
+SEQUENCE_UNSUPPORTED = 0
+_UNSUPPORTED_MAX = (1 << 64) - 1
+_STAMP = struct.Struct("<iI")
+_NS_PER_S = 1_000_000_000
+
+
+def header_stamp_ns(data: bytes | memoryview) -> int | None:
+    """The leading stamp [ns] of a serialised stamped message (None if too short)."""
+    if len(data) < 4 + _STAMP.size:
+        return None
+    sec, nanosec = _STAMP.unpack_from(data, 4)
+    return sec * _NS_PER_S + nanosec
+
+
+@dataclass(frozen=True)
+class Progress:
+    """One ``recorder_progress`` message."""
+
+    stamp_ns: int  # newest step written whole [ns], -1: none
+    recorder: str  # the recorder's fully qualified node name
+    written: int  # messages written so far
+    lost: int  # messages lost so far
+
+
+def encode_progress(progress: Progress) -> bytes:
+    """``recorder_progress`` as CDR bytes (a stamp of -1 is sent as 0 with stamp_valid = 0)."""
+    valid = progress.stamp_ns >= 0
+    return cdr.encode_joint_state(
+        progress.stamp_ns if valid else 0, PROGRESS_NAMES,
+        (float(progress.written), float(progress.lost), 1.0 if valid else 0.0),
+        frame_id=progress.recorder)
+
+
+def decode_progress(data: bytes | memoryview) -> Progress:
+    """A ``recorder_progress`` message; raises :class:`~hydro_press_control.bag.cdr.CdrError`."""
+    stamp, frame_id, names, position, _velocity = cdr.decode_joint_state(data)
+    if tuple(names) != PROGRESS_NAMES or len(position) != len(PROGRESS_NAMES):
+        raise cdr.CdrError(f"recorder_progress names {names} are not {PROGRESS_NAMES}")
+    written, lost, valid = position
+    return Progress(stamp if valid > 0.5 else -1, frame_id, int(written), int(lost))
+
+
+def may_publish(step: int, acknowledged_ns: int, lead: int, period_s: float) -> bool:
+    """Whether the plant may publish step ``step`` given the recorder's progress.
+
+    Parameters
+    ----------
+    step : int
+        Index of the step to publish.
+    acknowledged_ns : int
+        The recorder's progress stamp [ns] (-1: nothing written yet).
+    lead : int
+        Steps the plant may run ahead of the recorder.
+    period_s : float
+        Step period Ts [s].
+    """
+    needed = step - lead
+    return needed < 0 or acknowledged_ns >= topics.step_stamp_ns(needed, period_s)
+
+
+@dataclass
+class WrittenSteps:
+    """The newest stamp written per step topic, and from it the recorder's progress."""
+
+    newest: dict[str, int] = field(default_factory=dict)
+
+    def wrote(self, topic: str, stamp_ns: int) -> None:
+        """Note a message of ``topic`` stamped ``stamp_ns`` as written."""
+        if stamp_ns > self.newest.get(topic, -1):
+            self.newest[topic] = stamp_ns
+
+    def progress(self, active: Iterable[str]) -> int:
+        """The newest stamp up to which every ``active`` topic has been written (-1: none).
+
+        A topic of ``active`` that has not been written at all yet holds the progress at -1.
+        """
+        stamps = [self.newest.get(topic, -1) for topic in active]
+        return min(stamps) if stamps else -1
+
+
+class SequenceGaps:
+    """Counts publication sequence numbers skipped on one topic (messages lost).
+
+    Parameters
+    ----------
+    max_streams : int
+        Most publishers tracked at once; the stream that advanced least recently is forgotten.
+    """
+
+    def __init__(self, max_streams: int = 16) -> None:
+        self.max_streams = max_streams
+        self.lost = 0
+        self.received = 0
+        self.unsupported = False
+        self._expected: dict[int, int] = {}  # expected next number -> last use (a counter)
+
+    def take(self, sequence: int) -> int:
+        """Note a message with publication sequence number ``sequence``; return the newly lost.
+
+        The number continues the stream that expects it; a number beyond what a stream expects
+        continues that stream with a gap (the skipped numbers are lost); a number below every
+        stream's (a new or restarted publisher) starts a stream.
+        """
+        self.received += 1
+        if sequence in (SEQUENCE_UNSUPPORTED, _UNSUPPORTED_MAX) or sequence < 0:
+            self.unsupported = True
+            return 0
+        gap = 0
+        if sequence in self._expected:
+            del self._expected[sequence]
+        else:
+            below = [e for e in self._expected if e < sequence]
+            if below:
+                nearest = max(below)
+                gap = sequence - nearest
+                del self._expected[nearest]
+        self._expected[sequence + 1] = self.received
+        while len(self._expected) > self.max_streams:
+            oldest = min(self._expected, key=self._expected.__getitem__)
+            del self._expected[oldest]
+        self.lost += gap
+        return gap
+
+
+def loss_report(gaps: Mapping[str, SequenceGaps]) -> dict[str, int]:
+    """Topic -> messages lost, for every topic that lost any."""
+    return {topic: g.lost for topic, g in sorted(gaps.items()) if g.lost}
