@@ -30,8 +30,13 @@ EXACT = ("setpoint", "reference", "pressure", "u_alpha", "u_v", "piston_position
          "valve_velocity", "q_in", "q_pump", "q_valve", "alpha_k", "filtered_setpoint")
 
 
-def record_lockstep_run(ros_context, output: Path, case: str, mode: str):
-    """Run ``case`` with governor ``mode`` through the nodes while bag_recorder records it."""
+def record_lockstep_run(ros_context, output: Path, case: str, mode: str,
+                        pause_at_step: int | None = None):
+    """Run ``case`` with governor ``mode`` through the nodes while bag_recorder records it.
+
+    With ``pause_at_step`` the recorder is frozen (SIGSTOP, as a descheduled process) once that
+    many steps are commanded, until the plant is seen holding for it, and for a second more.
+    """
     probe = Node("probe", context=ros_context)
     commanded: list[int] = []
     probe.create_subscription(
@@ -50,6 +55,8 @@ def record_lockstep_run(ros_context, output: Path, case: str, mode: str):
             system = start_system(ros_context, governor_mode=mode, case=case,
                                   stop_time=DURATION, plant={"wait_for_subscribers": 3},
                                   extra=[probe])
+            if pause_at_step is not None:
+                _hold_recorder(system, recorder, commanded, pause_at_step)
             assert system.run_until_stopped(timeout_s=120.0), "the run did not finish"
             # The last step's command follows the plant's last measurement.
             assert system.spin_until(lambda: last_step in commanded, 10.0)
@@ -69,6 +76,7 @@ def test_recorded_lockstep_run_equals_the_simulator(ros_context, tmp_path, case,
     offline = simulate(load_profile(case), mode=mode)
     assert recorded.label == mode
     assert recorded.metadata["limits_source"].startswith("bag parameters")
+    assert recorded.metadata["lost_messages"] == {}
     assert set(recorded.metadata["held_samples"][f"/{name}"] for name in (
         topics.PRESSURE, topics.PRESSURE_REFERENCE, topics.ACTUATOR_COMMAND,
         topics.ACTUATOR_STATE, topics.GOVERNOR_STATUS, topics.FLOW_COMMAND)) == {0}
@@ -83,6 +91,36 @@ def test_recorded_lockstep_run_equals_the_simulator(ros_context, tmp_path, case,
     for key in ("governor_step_ms", "steps"):
         expected.pop(key), got.pop(key)
     assert got == expected
+
+
+def _hold_recorder(system, recorder, commanded: list[int], pause_at_step: int) -> None:
+    """Freeze the recorder; the plant must stay within ``recorder_lead`` steps of it."""
+    assert system.spin_until(lambda: len(commanded) >= pause_at_step, 120.0)
+    recorder.pause()
+    try:
+        # The frozen recorder has written at most what had been published by now.
+        published = system.plant.plant.step_index
+        bound = published + system.plant.parameters.config.recorder_lead + 1
+        assert system.spin_until(lambda: system.plant.waiting_for_recorder, 120.0)
+        assert system.plant.plant.step_index <= bound
+        system.spin_until(lambda: False, 1.0)  # the loop keeps running, the plant keeps waiting
+        assert system.plant.plant.step_index <= bound
+        assert system.plant.waiting_for_recorder
+    finally:
+        recorder.resume()
+
+
+def test_a_frozen_recorder_holds_the_lockstep_plant_and_loses_nothing(ros_context,
+                                                                      tmp_path) -> None:
+    recorded = record_lockstep_run(ros_context, tmp_path / "bag", "violent", "smooth",
+                                   pause_at_step=500)
+    offline = simulate(load_profile("violent"), mode="smooth")
+    assert recorded.metadata["lost_messages"] == {}
+    missing = recorded.metadata["missing_samples"]
+    assert missing and set(missing.values()) == {0}, missing
+    differences = compare_series(offline, recorded, EXACT)
+    for name, difference in differences.items():
+        assert difference.max_abs <= 1e-12 * max(difference.scale, 1.0), (name, difference)
 
 
 def _first(series, n: int):

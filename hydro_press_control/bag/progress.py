@@ -45,6 +45,8 @@ PROGRESS_NAMES = topics.RECORDER_PROGRESS_NAMES
 #: Value of a sequence number the middleware does not provide (``RMW_MESSAGE_INFO_...``).
 SEQUENCE_UNSUPPORTED = 0
 _UNSUPPORTED_MAX = (1 << 64) - 1
+#: ``custom_data`` key of ``metadata.yaml``: the recorder's losses, a YAML mapping topic -> count.
+LOST_KEY = "hydro_press_control.lost_messages"
 _STAMP = struct.Struct("<iI")
 _NS_PER_S = 1_000_000_000
 
@@ -165,6 +167,26 @@ class SequenceGaps:
             del self._expected[oldest]
         self.lost += gap
         return gap
+
+
+def parse_loss_report(text: str | None) -> dict[str, int] | None:
+    """The losses stored under :data:`LOST_KEY` (None if absent or unreadable)."""
+    if text is None:
+        return None
+    import yaml
+
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError:
+        return None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        return None
+    try:
+        return {str(k): int(v) for k, v in data.items()}
+    except (TypeError, ValueError):
+        return None
 
 
 def loss_report(gaps: Mapping[str, SequenceGaps]) -> dict[str, int]:

@@ -115,6 +115,8 @@ class BagReader:
         #: Problems found that did not prevent reading (count mismatches, missing metadata).
         self.warnings: list[str] = []
         self.storage_identifier = ""
+        #: ``custom_data`` of ``metadata.yaml`` (empty for a bare storage file).
+        self.custom_data: dict[str, str] = {}
         self._stack = ExitStack()
         self._files: list[tuple[Path, Reader]] = []
         self._directory_reader: Reader | None = None
@@ -180,6 +182,9 @@ class BagReader:
             ) from err
         self._stack.callback(directory.close)
         self.storage_identifier = self._metadata_storage(path)
+        custom = self._metadata_info(path).get("custom_data")
+        if isinstance(custom, dict):
+            self.custom_data = {str(k): str(v) for k, v in custom.items()}
         claimed = {
             c.topic: (c.msgtype, c.msgcount, c.digest, tuple(self._qos(c)))
             for c in directory.connections

@@ -47,6 +47,7 @@ from hydro_press_control.bag.errors import (
     MissingTopicError,
     TopicTypeError,
 )
+from hydro_press_control.bag.progress import LOST_KEY, parse_loss_report
 from hydro_press_control.bag.provenance import (
     EFFECTIVE_PARAMETERS_SUFFIX,
     LimitsChoice,
@@ -336,8 +337,10 @@ def read_run(
     RunSeries
         The run on its step grid; ``metadata`` holds the bag path and storage, ``t0_stamp_ns``,
         the topics used, the recorded parameters (node -> YAML text), ``governor_mode``,
-        ``limits_source``, ``held_samples``, ``aligned_by_bag_time``, ``non_finite_samples``
-        and ``warnings``.
+        ``limits_source``, ``held_samples``, ``aligned_by_bag_time``, ``non_finite_samples``,
+        ``missing_samples`` (steps without a message, per per-step topic), ``lost_messages``
+        (the recorder's count of messages lost, per topic; None for a bag of another
+        recorder) and ``warnings``.
 
     Raises
     ------
@@ -394,6 +397,7 @@ def read_run(
                 entry.frame_ids.add(frame_id)
         warnings = list(reader.warnings)
         storage = reader.storage_identifier
+        lost = parse_loss_report(reader.custom_data.get(LOST_KEY))
 
     missing = [n for n in REQUIRED_TOPICS if not samples.get(n) or not samples[n].rows]
     if missing:
@@ -410,6 +414,7 @@ def read_run(
 
     grids: dict[str, np.ndarray | None] = {}
     held: dict[str, int] = {}
+    missing_samples: dict[str, int] = {}
     by_bag_time: dict[str, int] = {}
     non_finite: dict[str, int] = {}
     for name, entry in samples.items():
@@ -421,6 +426,8 @@ def read_run(
         )
         grids[name] = placed.values
         held[names[name]] = placed.held
+        if name in PER_STEP_TOPICS:
+            missing_samples[names[name]] = placed.missing
         if placed.by_bag_time:
             by_bag_time[names[name]] = placed.by_bag_time
         for col, signal in enumerate(SIGNALS[name]):
@@ -429,9 +436,12 @@ def read_run(
                 non_finite[f"{names[name]}/{signal}"] = int(placed.non_finite[col])
         if name in PER_STEP_TOPICS and placed.values is not None and placed.missing:
             warnings.append(
-                f"{names[name]}: {placed.missing} of {n} steps have no message; they hold the "
-                "previous value"
+                f"{names[name]}: {placed.missing} of {n} steps have no message (missing "
+                "samples); they hold the previous value"
             )
+    for topic, count in (lost or {}).items():
+        warnings.append(f"{topic}: the recorder lost {count} message(s) (publication sequence "
+                        "numbers skipped)")
     for key, count in non_finite.items():
         topic = key.rsplit("/", 1)[0]
         if topic == names[topics.ACTUATOR_COMMAND]:
@@ -502,6 +512,8 @@ def read_run(
             "parameters": parameters,
             "limits_source": choice.source,
             "held_samples": held,
+            "missing_samples": missing_samples,
+            "lost_messages": lost,
             "aligned_by_bag_time": by_bag_time,
             "non_finite_samples": non_finite,
             "warnings": warnings,

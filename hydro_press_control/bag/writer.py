@@ -11,6 +11,7 @@ lacks the types.  Messages are written as the CDR bytes given, never re-serialis
 from __future__ import annotations
 
 import os
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from types import TracebackType
@@ -28,6 +29,15 @@ STORAGES: dict[str, StoragePlugin] = {
 }
 #: rosbag2 metadata version written (ROS 2 Jazzy's).
 METADATA_VERSION = 9
+#: ``ros_distro`` written into the metadata (``rosbags`` writes its own name there).
+ROS_DISTRO = "jazzy"
+#: An sqlite3 bag commits at least this often [s], so that a killed recorder keeps its messages
+#: up to the last commit.
+SQLITE_COMMIT_PERIOD_S = 0.25
+
+
+def _with_distro(metadata: str) -> str:
+    return metadata.replace("ros_distro: rosbags", f"ros_distro: {ROS_DISTRO}")
 
 
 def storage_plugin(storage: str) -> StoragePlugin:
@@ -76,6 +86,11 @@ class BagWriter:
         except OSError as err:
             raise BagError(f"cannot create bag {self.path}: {err.strerror}") from err
         self._connections: dict[str, Connection] = {}
+        self._committed_at = time.monotonic()
+        self._sqlite = getattr(self._writer.storage, "conn", None) if storage == "sqlite3" else None
+        if self._sqlite is not None:
+            self._sqlite.execute("UPDATE schema SET ros_distro = ?", (ROS_DISTRO,))
+            self._sqlite.commit()
         self._counts: dict[str, int] = {}
         self._newest = -1
         self._closed = False
@@ -146,6 +161,11 @@ class BagWriter:
             raise BagError(f"topic {topic} is not registered in bag {self.path}")
         self._writer.write(connection, int(stamp_ns), data)
         self._counts[topic] += 1
+        if self._sqlite is not None:
+            now = time.monotonic()
+            if now - self._committed_at >= SQLITE_COMMIT_PERIOD_S:
+                self._committed_at = now
+                self._sqlite.commit()
         self._newest = max(self._newest, int(stamp_ns))
 
     def set_custom_data(self, key: str, value: str) -> None:
@@ -163,8 +183,18 @@ class BagWriter:
         if self._closed:
             return
         self._closed = True
+        storage = self._writer.storage
+        if storage is not None:
+            close_storage = storage.close
+
+            def close_with_distro(version: int, metadata: str) -> None:
+                close_storage(version, _with_distro(metadata))
+
+            storage.close = close_with_distro  # type: ignore[method-assign]
         try:
             self._writer.close()
+            meta = self.path / "metadata.yaml"
+            meta.write_text(_with_distro(meta.read_text(encoding="utf-8")), encoding="utf-8")
         except (OSError, WriterError) as err:
             raise BagError(f"cannot finish bag {self.path}: {err}") from err
 

@@ -10,8 +10,10 @@ Each BAG is a bag directory (MCAP or sqlite3; ours, the offline simulator's or
 printed per bag.  With ``--json`` the output is, for one bag, one JSON object with the keys of
 :func:`hydro_press_control.metrics.compute_metrics` (those of ``hydro-press-sim --json``) plus
 ``bag``, ``label``, ``governor_mode``, ``limits_source``, ``storage``, ``ts_s`` (control
-period), ``non_finite_samples`` (``{"<topic>/<signal>": count}`` of NaN/inf samples in the bag)
-and ``warnings`` (held and non-finite samples among them); for several bags a
+period), ``non_finite_samples`` (``{"<topic>/<signal>": count}`` of NaN/inf samples in the bag),
+``missing_samples`` (``{"<topic>": steps without a message}`` of the per-step topics),
+``lost_messages`` (``{"<topic>": count}`` the recorder counted as lost, null for a bag of another
+recorder) and ``warnings`` (held and non-finite samples among them); for several bags a
 JSON list of such objects, in the order given.  A bag that cannot be analysed gives
 ``{"bag": ..., "error": ...}`` (and a message on stderr without ``--json``).
 
@@ -171,6 +173,13 @@ def format_table(result: dict[str, Any]) -> str:
     non_finite = result.get("non_finite_samples") or {}
     if non_finite:
         lines.append("  non-finite samples " + ", ".join(f"{k} {v}" for k, v in non_finite.items()))
+    missing = result.get("missing_samples") or {}
+    if missing:
+        lines.append("  missing samples    " + ", ".join(f"{k} {v}" for k, v in missing.items()))
+    lost = result.get("lost_messages")
+    lines.append("  recorder lost      " + (
+        "(not recorded by bag_recorder)" if lost is None
+        else ", ".join(f"{k} {v}" for k, v in lost.items()) or "0"))
     if len(steps) > 1:
         lines.append("  steps: t [s]   from -> to [bar]   rise [s]  settling [s]  overshoot [%]")
         for s in steps:
@@ -193,7 +202,8 @@ def analyze_bag(
     -------
     tuple of (RunSeries, dict)
         The run, and the metrics with ``bag``, ``label``, ``governor_mode``, ``limits_source``,
-        ``storage``, ``ts_s``, ``non_finite_samples`` and ``warnings`` added.
+        ``storage``, ``ts_s``, ``non_finite_samples``, ``missing_samples``,
+        ``lost_messages`` and ``warnings`` added.
 
     Raises
     ------
@@ -211,6 +221,8 @@ def analyze_bag(
         "storage": meta.get("storage"),
         "ts_s": series.ts,
         "non_finite_samples": dict(meta.get("non_finite_samples") or {}),
+        "missing_samples": dict(meta.get("missing_samples") or {}),
+        "lost_messages": meta.get("lost_messages"),
         "warnings": list(meta.get("warnings") or []),
         **metrics,
     }

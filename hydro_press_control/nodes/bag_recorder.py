@@ -101,8 +101,7 @@ _NS_PER_S = 1_000_000_000
 _BATCH = 256
 #: Choices of the ``log_time`` parameter.
 LOG_TIMES = ("auto", "header", "receive")
-#: Custom data key of the per-topic loss counts (YAML mapping topic -> lost messages).
-LOST_KEY = "hydro_press_control.lost_messages"
+LOST_KEY = bag_progress.LOST_KEY
 
 
 #: ``recorder_progress``: reliable, keep last 1 (only the newest progress matters).

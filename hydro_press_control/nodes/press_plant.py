@@ -416,6 +416,11 @@ class PressPlantNode(Node):
             return -1
         return min(p.stamp_ns for p in self._recorders.values())
 
+    @property
+    def waiting_for_recorder(self) -> bool:
+        """Lockstep: a computed step is held back until a recorder has caught up."""
+        return self._held_since is not None
+
     def recorder_allows(self, step: int) -> bool:
         """Lockstep: whether step ``step`` may be published (the recorders are close enough)."""
         recorded = self._recorder_progress_ns()
