@@ -249,7 +249,7 @@ def test_a_recorder_that_cannot_start_leaves_no_bag(ros_context: Context, tmp_pa
 def test_recorder_process_refuses_an_existing_output(tmp_path: Path) -> None:
     (tmp_path / "bag").mkdir()
     process = RecorderProcess(tmp_path / "bag", log_path=tmp_path / "recorder.log").start()
-    assert process.wait(timeout=60) == 1
+    assert process.wait(timeout=60) == 2
     assert "bag_recorder: error: bag output" in process.log()
     assert "exists already; not overwriting it" in process.log()
 

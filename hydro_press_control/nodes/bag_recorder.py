@@ -55,7 +55,6 @@ from __future__ import annotations
 
 import importlib
 import shutil
-import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -65,7 +64,8 @@ import rclpy
 import yaml
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
+from rclpy.exceptions import NameValidationException, ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -80,6 +80,8 @@ from hydro_press_control.bag import progress as bag_progress
 from hydro_press_control.bag.errors import BagError
 from hydro_press_control.bag.typestore import DATA_QOS, LATCHED_QOS, check_known
 from hydro_press_control.bag.writer import STORAGES, BagWriter
+from hydro_press_control.nodes import shutdown
+from hydro_press_control.nodes.lockstep import StopRequest, init_rclpy
 from hydro_press_control.parameters import (
     ControllerParameters,
     GovernorParameters,
@@ -285,7 +287,10 @@ class BagRecorder(Node):
                 FloatingPointRange(from_value=float(float_range[0]),
                                    to_value=float(float_range[1]), step=0.0)
             ]
-        return self.declare_parameter(name, default, descriptor).value
+        try:
+            return self.declare_parameter(name, default, descriptor).value
+        except (ParameterException, TypeError, ValueError) as err:
+            raise RecorderError(f"parameter {name}: {err}") from err
 
     # -- subscriptions ------------------------------------------------------------------------
 
@@ -531,26 +536,26 @@ class BagRecorder(Node):
         super().destroy_node()
 
 
-def _ignore_sigint(signum: int, frame: object) -> None:
-    """Python-level SIGINT handler that does nothing.
-
-    rclpy's own handler (installed at init, chaining to this one) shuts the context down, so
-    spinning stops between callbacks.  Python's default handler would instead raise
-    KeyboardInterrupt at an arbitrary point, possibly half-way through writing a record.
-    """
-
-
 def main(args: Sequence[str] | None = None) -> int:
     """Run the recorder until Ctrl-C, SIGTERM, shutdown or a stop condition; close the bag."""
-    signal.signal(signal.SIGINT, _ignore_sigint)
-    rclpy.init(args=args)
+    shutdown.stop_quietly_while_starting()
+    init_rclpy(NODE_NAME, args)
     node = None
+    status = 0
     try:
         node = BagRecorder()
-        rclpy.spin_until_future_complete(node, node.finished)
-    except RecorderError as err:
+        stop = StopRequest(node.finished)
+        shutdown.on_signal(stop.request)
+        executor = SingleThreadedExecutor(context=node.context)
+        executor.add_node(node)
+        try:
+            executor.spin_until_future_complete(node.finished)
+        finally:
+            executor.remove_node(node)
+            executor.shutdown()
+    except (RecorderError, NameValidationException) as err:
         print(f"{NODE_NAME}: error: {err}", file=sys.stderr)
-        return 1
+        status = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
@@ -563,7 +568,8 @@ def main(args: Sequence[str] | None = None) -> int:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    shutdown.exit_now(status)
+    return status
 
 
 if __name__ == "__main__":

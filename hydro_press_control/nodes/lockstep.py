@@ -24,13 +24,15 @@ from collections.abc import Callable, Iterable
 
 import rclpy
 from rclpy.context import Context
+from rclpy.exceptions import NameValidationException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from hydro_press_control.nodes import messages
+from hydro_press_control.nodes import messages, shutdown
 from hydro_press_control.nodes.ros_parameters import (
     NodeStartupError,
     check_yaml_syntax,
@@ -231,8 +233,38 @@ def make_executor(context: Context | None = None) -> Executor:
     return EventsExecutor(context=context)
 
 
-def spin(nodes: Node | Iterable[Node], executor: Executor | None = None) -> None:
-    """Spin ``nodes`` until their context shuts down (Ctrl-C, SIGTERM, ``rclpy.shutdown``).
+class StopRequest:
+    """A stop asked for from a signal handler, carried out by the executor between callbacks.
+
+    :meth:`request` completes :attr:`future`, on which :func:`spin` waits.  A Python signal
+    handler runs in the main thread between two bytecodes: inside a callback that the executor
+    runs, or when a slice of :func:`spin` returns (0.25 s at most); either way the executor
+    stops between callbacks, and the context stays valid until the node has been destroyed
+    (see ``nodes.shutdown``).  (Jazzy's EventsExecutor supports no guard conditions.)
+
+    Parameters
+    ----------
+    future : Future, optional
+        The future to complete (default: a new one).
+    """
+
+    def __init__(self, future: Future | None = None) -> None:
+        self.future = future if future is not None else Future()
+        self.signal: int | None = None
+
+    def request(self, signum: int = 0) -> None:
+        """Ask for the stop (callable from a signal handler)."""
+        self.signal = signum
+        if not self.future.done():
+            self.future.set_result(signum)
+
+
+def spin(
+    nodes: Node | Iterable[Node],
+    executor: Executor | None = None,
+    until: Future | None = None,
+) -> None:
+    """Spin ``nodes`` until ``until`` is done or their context shuts down.
 
     Raises ``KeyboardInterrupt`` or ``ExternalShutdownException`` as ``rclpy.spin`` does.
     ``EventsExecutor.spin()`` of Jazzy never returns once a signal shut the context down (it
@@ -243,35 +275,74 @@ def spin(nodes: Node | Iterable[Node], executor: Executor | None = None) -> None
     executor = executor or make_executor(context)
     for node in nodes:
         executor.add_node(node)
-    never = Future()
+    done = until if until is not None else Future()
     try:
-        while context.ok():
-            executor.spin_until_future_complete(never, timeout_sec=0.25)
+        while context.ok() and not done.done():
+            executor.spin_until_future_complete(done, timeout_sec=0.25)
     finally:
         for node in nodes:
             executor.remove_node(node)
+
+
+def init_rclpy(name: str, args: list[str] | None) -> None:
+    """``rclpy.init(args=args)``; a command line rcl refuses exits with status 2 and says why.
+
+    rcl refuses unknown ``--ros-args`` flags (``UnknownROSArgsError``) and malformed rules
+    (``-r`` without ``:=``, ``-p`` without a value, an unreadable ``--params-file``) with
+    ``RCLError``.
+    """
+    try:
+        # Signals are handled by the process (nodes.shutdown), not by rclpy: see there.
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RuntimeError as err:  # UnknownROSArgsError and RCLError are RuntimeErrors
+        text = str(err).strip() or type(err).__name__
+        if type(err).__name__ == "UnknownROSArgsError":
+            text = f"unknown ROS argument(s) {text} (see `ros2 run --help`, '--ros-args')"
+        print(f"{name}: error: invalid command line: {text}", file=sys.stderr)
+        sys.exit(2)
 
 
 def run_node(node_class: Callable[..., Node], name: str, args: list[str] | None = None) -> None:
     """The ``main`` of a node executable, in the demo_nodes_py pattern.
 
     Checks the ``--params-file`` files, initialises rclpy, builds the node and spins it until
-    Ctrl-C or SIGTERM, then destroys it and shuts down.  A bad parameter or parameter file
-    prints the message, naming the key, and exits with status 2.
+    Ctrl-C or SIGTERM, then destroys it, shuts down and exits with status 0 (at once: see
+    :mod:`hydro_press_control.nodes.shutdown`).  A bad parameter or parameter file prints the
+    message, naming the key, and exits with status 2.
     """
     files = parameter_files_in(args)
+    shutdown.stop_quietly_while_starting()
     try:
         check_yaml_syntax(files)
-        rclpy.init(args=args)
-        node = node_class(parameter_files=files)
     except (NodeStartupError, ParameterError) as err:
+        print(f"{name}: {err}", file=sys.stderr)
+        sys.exit(2)
+    init_rclpy(name, args)
+    try:
+        node = node_class(parameter_files=files)
+    except (NodeStartupError, ParameterError, NameValidationException) as err:
         print(f"{name}: {err}", file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(2)
+    except Exception:
+        # A signal during start-up shuts the context down under the constructor's feet
+        # (rclpy then raises "context is invalid" from whatever it was creating): a stop.
+        if rclpy.ok():
+            raise
+        shutdown.exit_now(0)
+        return
+    stop = StopRequest()
+    shutdown.on_signal(stop.request)
     try:
-        spin(node)
+        spin(node, until=stop.future)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        # A signal that lands while the executor builds its wait set makes rclpy raise
+        # RCLError ("context is not valid") instead of ExternalShutdownException.
+        if rclpy.ok():
+            raise
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+    shutdown.exit_now(0)

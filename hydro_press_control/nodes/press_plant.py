@@ -499,12 +499,17 @@ class PressPlantNode(Node):
         self.plant.set_parameters(config.plant)
 
     def destroy_node(self) -> None:
-        """Log the realtime statistics, then destroy the node."""
-        if self.mode == REALTIME and self.stats.steps:
-            summary = self.stats.summary(self.plant.period)
-            self.get_logger().info(
-                "realtime: " + ", ".join(f"{k} = {v:.6g}" for k, v in summary.items()))
+        """Destroy the node, then log the realtime statistics.
+
+        Logged after destroying: at Ctrl-C the context is down already and the node's rosout
+        publisher with it; once the node is gone its logger writes to the console only.
+        """
+        logger = self.get_logger()
+        summary = (self.stats.summary(self.plant.period)
+                   if self.mode == REALTIME and self.stats.steps else None)
         super().destroy_node()
+        if summary is not None:
+            logger.info("realtime: " + ", ".join(f"{k} = {v:.6g}" for k, v in summary.items()))
 
 
 def main(args: list[str] | None = None) -> None:

@@ -1,0 +1,151 @@
+"""Node processes stop cleanly: on SIGINT / SIGTERM within 2 s of the signal, status 0, no
+traceback, no rosout error; a command-line mistake ends with status 2 and a message.
+
+The whole stack runs (the demo's processes and parameters) so that callbacks are busy when the
+signal lands.  Deadlines other than the 2 s from the signal are generous (start-up on a loaded
+machine takes tens of seconds).
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+
+import pytest
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from hydro_press_control import topics
+from hydro_press_control.cli.demo import NodeProcesses, executable_command, isolated_environment
+from hydro_press_control.nodes.launch_plan import press_nodes
+from hydro_press_control.nodes.lockstep import make_executor
+
+EXIT_WITHIN_S = 2.0
+STOP_ORDER = ("bag_recorder", "pressure_profile", "reference_governor", "pressure_controller",
+              "press_plant")
+BAD_OUTPUT = ("Traceback", "[FATAL]", "Failed to publish log message to rosout",
+              "KeyboardInterrupt", "Exception in")
+
+
+def _wait_exit(child: subprocess.Popen, deadline_s: float) -> float | None:
+    """Seconds until ``child`` exits, None if it still runs after ``deadline_s``."""
+    start = time.monotonic()
+    try:
+        child.wait(timeout=deadline_s)
+    except subprocess.TimeoutExpired:
+        return None
+    return time.monotonic() - start
+
+
+@pytest.mark.parametrize(("sig", "timing"), [(signal.SIGINT, "lockstep"),
+                                             (signal.SIGTERM, "realtime")],
+                         ids=["SIGINT-lockstep", "SIGTERM-realtime"])
+def test_every_node_stops_within_2_s_of_a_signal(ros_context, ros_domain_id, tmp_path, sig,
+                                                 timing) -> None:
+    nodes = press_nodes(timing=timing, recorder_output=tmp_path / "bag")
+    processes = NodeProcesses(isolated_environment(ros_domain_id), tmp_path / "logs")
+    probe = Node("probe", context=ros_context)
+    commands: list[int] = []
+    probe.create_subscription(JointState, topics.ACTUATOR_COMMAND,
+                              lambda msg: commands.append(msg.header.stamp.nanosec), 100)
+    executor = make_executor(ros_context)
+    executor.add_node(probe)
+    exits: dict[str, tuple[int | None, float | None]] = {}
+    try:
+        for node in nodes:
+            processes.start(node)
+        deadline = time.monotonic() + 180.0
+        while len(commands) < 200:  # the loop runs: every node is busy in its callbacks
+            processes.check_alive()
+            assert time.monotonic() < deadline, "the loop did not start"
+            executor.spin_once(timeout_sec=0.05)
+        for name in STOP_ORDER:  # one at a time, the others still running
+            child = processes.children[name]
+            child.send_signal(sig)
+            took = _wait_exit(child, EXIT_WITHIN_S)
+            if took is None:
+                took = _wait_exit(child, 30.0)
+                took = None if took is None else EXIT_WITHIN_S + took
+            exits[name] = (child.poll(), took)
+    finally:
+        executor.remove_node(probe)
+        probe.destroy_node()
+        executor.shutdown()
+        processes.stop(timeout_s=5.0)
+    for name, (status, took) in exits.items():
+        log = (tmp_path / "logs" / f"{name}.log").read_text(errors="replace")
+        assert took is not None and took <= EXIT_WITHIN_S, (name, took, log[-3000:])
+        assert status == 0, (name, status, log[-3000:])
+        for bad in BAD_OUTPUT:
+            assert bad not in log, (name, bad, log[-3000:])
+    assert "no message lost" in (tmp_path / "logs" / "bag_recorder.log").read_text()
+
+
+def _catches(pid: int, sig: int) -> bool:
+    """Whether process ``pid`` has a handler for ``sig`` (``SigCgt`` of /proc/<pid>/status)."""
+    try:
+        with open(f"/proc/{pid}/status") as status:
+            for line in status:
+                if line.startswith("SigCgt:"):
+                    return bool(int(line.split()[1], 16) >> (sig - 1) & 1)
+    except OSError:
+        pass
+    return False
+
+
+@pytest.mark.parametrize("name", ["press_plant", "bag_recorder"])
+def test_a_signal_while_starting_ends_the_node_quietly(ros_domain_id, tmp_path, name) -> None:
+    """Ctrl-C while the node still imports numba and rclpy: status 0, no traceback."""
+    child = subprocess.Popen(
+        executable_command(name) + ["--ros-args", "-p", f"output:={tmp_path / 'bag'}"]
+        if name == "bag_recorder" else executable_command(name),
+        env=isolated_environment(ros_domain_id), stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )
+    try:
+        deadline = time.monotonic() + 60.0
+        while not _catches(child.pid, signal.SIGTERM):  # the package's handlers are in place
+            assert child.poll() is None and time.monotonic() < deadline
+            time.sleep(0.005)
+        child.send_signal(signal.SIGINT)
+        output, _ = child.communicate(timeout=60)
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+    text = output.decode(errors="replace")
+    assert child.returncode == 0, text
+    assert "Traceback" not in text and "KeyboardInterrupt" not in text, text
+
+
+@pytest.mark.parametrize("name", ["press_plant", "pressure_controller", "reference_governor",
+                                  "pressure_profile", "bag_recorder"])
+def test_an_unknown_ros_argument_is_a_clean_error(ros_domain_id, name) -> None:
+    done = subprocess.run(
+        executable_command(name) + ["--ros-args", "--bogus-flag"],
+        env=isolated_environment(ros_domain_id), capture_output=True, text=True, timeout=120,
+    )
+    assert done.returncode == 2, done.stderr
+    assert "--bogus-flag" in done.stderr and "invalid command line" in done.stderr
+    assert "Traceback" not in done.stderr + done.stdout
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["-p", "qos_depth:=0"], "parameter qos_depth"),
+    (["-p", "qos_depth:=many"], "parameter qos_depth"),
+    (["-p", "storage:=zip"], "parameter storage='zip'"),
+    (["-p", "log_time:=later"], "parameter log_time='later'"),
+    (["-p", "output:=/proc/no/such/bag"], "cannot create bag /proc/no/such/bag"),
+    (["-p", "topics:=['bad name!']"], "invalid topic name"),
+])
+def test_bad_recorder_parameters_are_clean_errors(ros_domain_id, tmp_path, args,
+                                                  message) -> None:
+    done = subprocess.run(
+        executable_command("bag_recorder")
+        + ["--ros-args", "-p", f"output:={tmp_path / 'bag'}", *args],
+        env=isolated_environment(ros_domain_id), capture_output=True, text=True, timeout=120,
+    )
+    assert done.returncode == 2, done.stderr
+    assert message in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr + done.stdout
