@@ -17,11 +17,12 @@ DEMO_ARGS ?=
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 
-.PHONY: help venv demo test lint bench figures colcon-check clean
+.PHONY: help venv demo test test-loaded lint bench figures colcon-check clean
 
 help:
 	@echo "make demo          run hydro-press-demo (creates .venv on first use)"
 	@echo "make test          ruff check, then pytest over test/"
+	@echo "make test-loaded   make test 3 times while 2 CPU-burning processes run (LOADED_ARGS)"
 	@echo "make bench         run every script in benchmarks/"
 	@echo "make figures       regenerate the case-study figures of docs/case_studies.md"
 	@echo "make colcon-check  build with colcon into a scratch dir and run a node from there"
@@ -52,6 +53,11 @@ test: lint
 	  echo "error: pytest collected no tests under test/: the test suite is broken" >&2; \
 	fi; \
 	exit $$rc
+
+LOADED_ARGS ?= --burners 2 --runs 3
+
+test-loaded: $(STAMP)
+	"$(BIN)/python" test/under_load.py $(LOADED_ARGS) -- $(MAKE) --no-print-directory test
 
 bench: $(STAMP)
 	@shopt -s nullglob; scripts=(benchmarks/*.py); \

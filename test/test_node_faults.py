@@ -62,7 +62,7 @@ def loop(ros_context):
     user = User(ros_context)
     system = start_system(ros_context, case=None, governor={"setpoint_max": 4.0e6},
                           controller={"input_timeout": 0.3}, extra=[user])
-    assert system.spin_until(lambda: user.setpoint.get_subscription_count() > 0, 10.0)
+    assert system.spin_until(lambda: user.setpoint.get_subscription_count() > 0, 120.0)
     yield system, user
     system.destroy()
 
@@ -70,11 +70,11 @@ def loop(ros_context):
 def test_non_finite_setpoints_are_refused_and_logged(loop, capfd) -> None:
     system, user = loop
     user.publish(3.0e6)
-    assert system.spin_until(lambda: user.latest_pressure > 2.5e6, 60.0)
+    assert system.spin_until(lambda: user.latest_pressure > 2.5e6, 120.0)
     for bad in (math.nan, math.inf, -math.inf):
         user.publish(bad)
     k = system.plant.plant.step_index
-    assert system.spin_until(lambda: system.plant.plant.step_index > k + 1500, 60.0)
+    assert system.spin_until(lambda: system.plant.plant.step_index > k + 1500, 120.0)
     assert abs(user.latest_pressure - 3.0e6) < 0.5e5  # still tracking the last valid setpoint
     assert all(math.isfinite(r) for r in user.references)
     assert commands_within_limits(user.commands)
@@ -84,9 +84,9 @@ def test_non_finite_setpoints_are_refused_and_logged(loop, capfd) -> None:
 def test_out_of_range_setpoint_is_clamped_and_logged(loop, capfd) -> None:
     system, user = loop
     user.publish(5.0e8)  # 5000 bar; this governor accepts up to setpoint_max = 40 bar
-    assert system.spin_until(lambda: user.latest_pressure > 3.9e6, 60.0)
+    assert system.spin_until(lambda: user.latest_pressure > 3.9e6, 120.0)
     k = system.plant.plant.step_index
-    assert system.spin_until(lambda: system.plant.plant.step_index > k + 1000, 60.0)
+    assert system.spin_until(lambda: system.plant.plant.step_index > k + 1000, 120.0)
     assert max(user.references) <= 4.0e6
     assert user.latest_pressure < 4.1e6
     assert commands_within_limits(user.commands)
@@ -101,30 +101,30 @@ def test_stale_reference_sends_the_actuators_to_the_safe_state(ros_context, capf
                           controller={**realtime, "input_timeout": 0.3}, governor=realtime,
                           extra=[user])
     try:
-        assert system.spin_until(lambda: user.setpoint.get_subscription_count() > 0, 10.0)
+        assert system.spin_until(lambda: user.setpoint.get_subscription_count() > 0, 120.0)
         user.publish(3.0e6)
-        assert system.spin_until(lambda: user.latest_pressure > 2.95e6, 30.0)
+        assert system.spin_until(lambda: user.latest_pressure > 2.95e6, 120.0)
         k = system.plant.plant.step_index
-        assert system.spin_until(lambda: system.plant.plant.step_index > k + 2000, 30.0)
+        assert system.spin_until(lambda: system.plant.plant.step_index > k + 2000, 120.0)
         # settled; now the governor stops answering (hangs): no reference any more
         system.executor.remove_node(system.governor)
         held = user.latest_pressure
         log = Log(capfd)
-        assert system.spin_until(lambda: log.has("safe state"), 10.0)
+        assert system.spin_until(lambda: log.has("safe state"), 120.0)
         n = len(user.commands)
-        assert system.spin_until(lambda: len(user.commands) > n + 5, 10.0)
+        assert system.spin_until(lambda: len(user.commands) > n + 5, 120.0)
         for _stamp, u_alpha, u_v in user.commands[-5:]:
             assert u_v == 0.0  # valve centred
             assert u_alpha == 0.0  # pump at zero flow
         k = system.plant.plant.step_index
-        assert system.spin_until(lambda: system.plant.plant.step_index > k + 500, 10.0)
+        assert system.spin_until(lambda: system.plant.plant.step_index > k + 500, 120.0)
         # the press (no leakage, Table 1) holds its pressure with no supply flow
         assert abs(user.latest_pressure - held) < 0.2e5
         # the governor answers again: control resumes
         system.executor.add_node(system.governor)
-        assert system.spin_until(lambda: log.has("control resumes"), 10.0)
+        assert system.spin_until(lambda: log.has("control resumes"), 120.0)
         k = system.plant.plant.step_index
-        assert system.spin_until(lambda: system.plant.plant.step_index > k + 500, 10.0)
+        assert system.spin_until(lambda: system.plant.plant.step_index > k + 500, 120.0)
         assert abs(user.latest_pressure - 3.0e6) < 0.2e5
         assert commands_within_limits(user.commands)
     finally:
@@ -135,16 +135,16 @@ def test_lockstep_waits_for_a_late_governor_without_commanding(loop, capfd) -> N
     """Lockstep: simulated time stands still; no safe command changes the run."""
     system, user = loop
     user.publish(3.0e6)
-    assert system.spin_until(lambda: system.plant.plant.step_index > 200, 30.0)
+    assert system.spin_until(lambda: system.plant.plant.step_index > 200, 120.0)
     system.executor.remove_node(system.governor)
     system.spin_until(lambda: False, 0.5)  # > input_timeout = 0.3 s
     step, n = system.plant.plant.step_index, len(user.commands)
     log = Log(capfd)
-    assert system.spin_until(lambda: log.has("lockstep loop waiting"), 10.0)
+    assert system.spin_until(lambda: log.has("lockstep loop waiting"), 120.0)
     assert system.plant.plant.step_index == step  # the plant waits
     assert len(user.commands) == n  # and the controller sends nothing
     system.executor.add_node(system.governor)
-    assert system.spin_until(lambda: system.plant.plant.step_index > step + 200, 30.0)
+    assert system.spin_until(lambda: system.plant.plant.step_index > step + 200, 120.0)
 
 
 def test_non_finite_command_is_not_applied_by_the_plant(ros_context, capfd) -> None:

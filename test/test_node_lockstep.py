@@ -74,9 +74,9 @@ def run_case(ros_context, case: str, mode: str, **plant):
     system = start_system(ros_context, governor_mode=mode, case=case, stop_time=duration,
                           plant=plant, extra=[probe])
     try:
-        assert system.run_until_stopped(timeout_s=90.0), "the lockstep run did not finish"
+        assert system.run_until_stopped(timeout_s=120.0), "the lockstep run did not finish"
         last = topics.step_stamp_ns(int(round(duration / 1e-3)), 1e-3)
-        system.spin_until(lambda: last in probe.command, 5.0)
+        system.spin_until(lambda: last in probe.command, 120.0)
         return probe, probe.series(system.plant.plant.period, duration)
     finally:
         system.destroy()

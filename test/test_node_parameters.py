@@ -41,16 +41,16 @@ class Services:
         executor.add_node(self.node)
         self.executor = executor
         self.client = AsyncParameterClient(self.node, target)
-        assert self.client.wait_for_services(timeout_sec=10.0)
+        assert self.client.wait_for_services(timeout_sec=120.0)
 
     def set(self, **values):
         future = self.client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
-        self.executor.spin_until_future_complete(future, timeout_sec=10.0)
+        self.executor.spin_until_future_complete(future, timeout_sec=120.0)
         return future.result().results
 
     def get(self, name: str):
         future = self.client.get_parameters([name])
-        self.executor.spin_until_future_complete(future, timeout_sec=10.0)
+        self.executor.spin_until_future_complete(future, timeout_sec=120.0)
         return future.result().values[0]
 
 

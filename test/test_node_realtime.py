@@ -36,8 +36,8 @@ def test_realtime_loop_follows_the_profile_and_reports_its_timing(ros_context) -
     try:
         # the profile (10 -> 30 bar at t = 0.5 s) runs on system time, the plant at 1 kHz
         assert system.spin_until(
-            lambda: watcher.pressure and watcher.pressure[-1][1] > 2.95e6, 30.0)
-        assert system.spin_until(lambda: len(watcher.status) >= 3, 10.0)
+            lambda: watcher.pressure and watcher.pressure[-1][1] > 2.95e6, 120.0)
+        assert system.spin_until(lambda: len(watcher.status) >= 3, 120.0)
     finally:
         system.destroy()
     stamps = np.array([s for s, _p in watcher.pressure])

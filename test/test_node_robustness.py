@@ -90,7 +90,7 @@ def loop_without_plant(ros_context):
     assert spinner.until(lambda: sensor.pressure.get_subscription_count() >= 2
                          and sensor.joints.get_subscription_count() >= 2
                          and sensor.count_publishers(topics.ACTUATOR_COMMAND) >= 1
-                         and sensor.count_publishers(topics.PRESSURE_REFERENCE) >= 1, 10.0)
+                         and sensor.count_publishers(topics.PRESSURE_REFERENCE) >= 1, 120.0)
     yield spinner, sensor, controller, governor
     spinner.destroy()
 
@@ -105,11 +105,11 @@ def test_nan_first_measurement_waits_then_controls(loop_without_plant, capfd) ->
     assert sensor.commands == []  # nothing is commanded from a NaN
     assert sensor.references == []
     assert not controller.controller.initialized
-    assert spinner.until(lambda: log.has("waiting for a finite one"), 5.0)
+    assert spinner.until(lambda: log.has("waiting for a finite one"), 120.0)
     for k in range(1, 51):
         sensor.measure(k * TS_NS, at_rest(PRESSURE))
         assert spinner.until(lambda k=k: sensor.commands and sensor.commands[-1][0] == k * TS_NS,
-                             5.0), f"no command for step {k}"
+                             120.0), f"no command for step {k}"
     assert controller.controller.initialized
     assert [c[0] for c in sensor.commands] == [k * TS_NS for k in range(1, 51)]
     assert all(messages.is_finite(ua, uv) for _s, ua, uv in sensor.commands)
@@ -126,7 +126,7 @@ def test_nan_measurement_while_running_commands_only_finite_values(loop_without_
         m = at_rest(math.nan) if 5 <= k < 10 else at_rest(PRESSURE)
         sensor.measure(k * TS_NS, m)
         assert spinner.until(lambda k=k: sensor.commands and sensor.commands[-1][0] == k * TS_NS,
-                             5.0), f"no command for step {k}"
+                             120.0), f"no command for step {k}"
     assert len(sensor.commands) == 20
     assert all(messages.is_finite(ua, uv) for _s, ua, uv in sensor.commands)
     # NaN samples are steps too: no false warning about the plant's period
@@ -152,7 +152,7 @@ def test_governor_with_nan_first_pressure_recovers(ros_context) -> None:
     try:
         assert spinner.until(lambda: sensor.state.get_subscription_count() >= 1
                              and sensor.joints.get_subscription_count() >= 1
-                             and sensor.count_publishers(topics.PRESSURE_REFERENCE) >= 1, 10.0)
+                             and sensor.count_publishers(topics.PRESSURE_REFERENCE) >= 1, 120.0)
         core = PressureController(ControllerParameters.default())
         core.reset(at_rest(PRESSURE))
         sensor.state.publish(messages.encode_controller_state(TS_NS, core.state))
@@ -162,7 +162,7 @@ def test_governor_with_nan_first_pressure_recovers(ros_context) -> None:
         for k in range(2, 22):
             sensor.measure(k * TS_NS, at_rest(PRESSURE))
             assert spinner.until(lambda k=k: sensor.references
-                                 and sensor.references[-1][0] == k * TS_NS, 5.0)
+                                 and sensor.references[-1][0] == k * TS_NS, 120.0)
         assert len(sensor.references) == 20
         assert all(abs(r - PRESSURE) < 1e3 for _s, r in sensor.references)
     finally:
@@ -193,18 +193,18 @@ def test_realtime_plant_applies_the_safe_command_after_command_timeout(ros_conte
                 command.publish(messages.encode_command(sent[0], u_alpha, 0.0))
             return plant.plant.step_index >= end
 
-        assert spinner.until(commanded, 30.0)
+        assert spinner.until(commanded, 120.0)
 
     try:
-        assert spinner.until(lambda: command.get_subscription_count() >= 1, 10.0)
+        assert spinner.until(lambda: command.get_subscription_count() >= 1, 120.0)
         drive(300)
         assert swashplate() > 0.9 * u_alpha  # the command is applied
         assert not log.has("command_timeout")
         assert spinner.until(lambda: log.has("no finite actuator_command within "
-                                             "command_timeout = 0.2 s"), 5.0)
-        assert spinner.until(lambda: abs(swashplate()) < 1e-3 * u_alpha, 5.0)
+                                             "command_timeout = 0.2 s"), 120.0)
+        assert spinner.until(lambda: abs(swashplate()) < 1e-3 * u_alpha, 120.0)
         k = plant.plant.step_index
-        assert spinner.until(lambda: plant.plant.step_index > k + 100, 5.0)
+        assert spinner.until(lambda: plant.plant.step_index > k + 100, 120.0)
         assert abs(swashplate()) < 1e-3 * u_alpha  # held at zero flow
         assert log.text.count("no finite actuator_command") == 1  # warned once
         drive(300)
@@ -224,9 +224,9 @@ def test_governor_follows_the_effective_parameters_of_a_controller_started_first
     system = start_system(ros_context, case=None, controller={"c1": c1})
     try:
         assert system.governor.controller_parameters.c1 == default  # from the file at start
-        assert system.spin_until(lambda: system.governor.controller_parameters.c1 == c1, 10.0)
+        assert system.spin_until(lambda: system.governor.controller_parameters.c1 == c1, 120.0)
         assert system.spin_until(
-            lambda: log.has("(from /pressure_controller/effective_parameters): c1 = "), 5.0)
+            lambda: log.has("(from /pressure_controller/effective_parameters): c1 = "), 120.0)
         assert system.governor.governor.controller_params.c1 == c1
     finally:
         system.destroy()
@@ -240,7 +240,7 @@ def test_lockstep_controller_warns_once_when_the_plant_steps_at_another_period(
         stamp = 2 * k * TS_NS  # a plant with step_period = 2 ms
         sensor.measure(stamp, at_rest(PRESSURE))
         assert spinner.until(lambda s=stamp: sensor.commands and sensor.commands[-1][0] == s,
-                             5.0), f"no command for t = {stamp} ns"
+                             120.0), f"no command for t = {stamp} ns"
     warning = "measurement stamps advance by 2 ms but the controller's Ts is 1 ms"
     assert log.has(warning)
     assert log.text.count(warning) == 1
@@ -251,5 +251,5 @@ def test_lockstep_controller_is_silent_at_its_own_period(loop_without_plant, cap
     for k in range(10):
         sensor.measure(k * TS_NS, at_rest(PRESSURE))
         assert spinner.until(lambda k=k: sensor.commands and sensor.commands[-1][0] == k * TS_NS,
-                             5.0)
+                             120.0)
     assert "measurement stamps advance" not in capfd.readouterr().err

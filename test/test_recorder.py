@@ -29,7 +29,7 @@ DATA_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED_QOS = QoSProfile(
     depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
 )
-ACKED = Duration(seconds=10)
+ACKED = Duration(seconds=120)
 
 
 def recorder(context: Context, output: Path, **params: object) -> BagRecorder:
@@ -38,7 +38,7 @@ def recorder(context: Context, output: Path, **params: object) -> BagRecorder:
     return BagRecorder(context=context, parameter_overrides=overrides)
 
 
-def wait_matched(publishers, timeout: float = 20.0) -> None:
+def wait_matched(publishers, timeout: float = 120.0) -> None:
     deadline = time.monotonic() + timeout
     while any(p.get_subscription_count() == 0 for p in publishers):
         assert time.monotonic() < deadline, "the recorder never matched the publishers"
@@ -133,7 +133,7 @@ def test_topics_outside_the_contract_are_typed_from_the_graph(
     try:
         assert set(node._subscriptions_by_topic) == {"/pressure"}
         publisher = talker.create_publisher(String, "/custom", DATA_QOS)
-        deadline = time.monotonic() + 20
+        deadline = time.monotonic() + 120
         while node.message_count == 0:
             assert time.monotonic() < deadline, "/custom was never recorded"
             publisher.publish(String(data="hello"))

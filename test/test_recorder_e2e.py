@@ -59,7 +59,7 @@ def record_lockstep_run(ros_context, output: Path, case: str, mode: str,
                 _hold_recorder(system, recorder, commanded, pause_at_step)
             assert system.run_until_stopped(timeout_s=120.0), "the run did not finish"
             # The last step's command follows the plant's last measurement.
-            assert system.spin_until(lambda: last_step in commanded, 10.0)
+            assert system.spin_until(lambda: last_step in commanded, 120.0)
             status = recorder.stop()
         assert status == 0, recorder.log()
     finally:

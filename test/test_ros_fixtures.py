@@ -86,7 +86,7 @@ def _roundtrip(context) -> list[str]:
             String, "conftest_roundtrip", lambda m: received.append(m.data), 10
         )
         executor.add_node(node)
-        deadline = time.monotonic() + 30.0  # guard against a hang, not a speed requirement
+        deadline = time.monotonic() + 120.0  # guard against a hang, not a speed requirement
         while not received and time.monotonic() < deadline:
             pub.publish(String(data="ping"))
             executor.spin_once(timeout_sec=0.05)

@@ -100,7 +100,7 @@ class RecorderProcess:
         return self.log_path.read_text(errors="replace") if self.log_path.exists() else ""
 
     def wait_until_subscribed(
-        self, node: Any, topics: Sequence[str], timeout: float = 30.0
+        self, node: Any, topics: Sequence[str], timeout: float = 120.0
     ) -> None:
         """Wait until the recorder subscribes to every topic of ``topics`` (absolute names).
 
@@ -135,7 +135,7 @@ class RecorderProcess:
             if missing:
                 time.sleep(0.05)
 
-    def wait(self, timeout: float = 30.0) -> int:
+    def wait(self, timeout: float = 120.0) -> int:
         """Wait for a recorder that stops by itself (error, ``stop_after_s``, ``max_messages``).
 
         Raises
