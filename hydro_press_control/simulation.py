@@ -7,6 +7,7 @@ state, the controller's commands, then the plant advances one period.  No ROS, n
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 
@@ -17,6 +18,7 @@ from hydro_press_control.governor import GovernorOutput, make_governor, warm_up
 from hydro_press_control.parameters import (
     ControllerParameters,
     GovernorParameters,
+    ParameterError,
     PlantParameters,
     check_compatible,
 )
@@ -29,6 +31,31 @@ ProgressCallback = Callable[[int, int], None]
 _MEASUREMENT = Measurement._fields
 _GOVERNOR = GovernorOutput._fields
 _CONTROLLER = ControllerOutput._fields
+
+
+#: Memory one simulated step takes while a run is recorded [bytes] (a row of Python floats and
+#: then the series' arrays; measured: about 1 kB).
+BYTES_PER_STEP = 1200
+
+
+def available_memory() -> int | None:
+    """Physical memory available now [bytes] (None where the system does not say)."""
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_memory(n_steps: int, duration: float) -> None:
+    """Refuse a run whose record would not fit into the memory available (ParameterError)."""
+    available = available_memory()
+    needed = n_steps * BYTES_PER_STEP
+    if available is not None and needed > available // 2:
+        raise ParameterError(
+            f"profile duration {duration:g} s is {n_steps} steps, whose record needs about "
+            f"{needed / 1e9:.3g} GB; {available / 1e9:.3g} GB of memory is available: shorten "
+            "the profile (or run the nodes, which keep no record)"
+        )
 
 
 def simulate(
@@ -65,6 +92,7 @@ def simulate(
     check_compatible(plant_params, controller_params)
     ts = controller_params.Ts
     n = int(round(profile.duration / ts)) + 1
+    check_memory(n, profile.duration)
 
     plant = PressPlant(plant_params)
     controller = PressureController(controller_params)

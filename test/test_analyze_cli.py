@@ -25,7 +25,7 @@ METRIC_KEYS = {
 }
 EXTRA_KEYS = {
     "bag", "label", "governor_mode", "limits_source", "storage", "ts_s", "non_finite_samples",
-    "warnings",
+    "missing_samples", "lost_messages", "warnings",
 }
 
 

@@ -38,6 +38,7 @@ import numpy as np
 from hydro_press_control.bag.errors import BagError
 from hydro_press_control.bag.provenance import LimitsChoice, limits_from_file
 from hydro_press_control.bag.run_reader import read_run
+from hydro_press_control.cli.common import output_dir_problem, quiet_broken_pipe
 from hydro_press_control.metrics import MetricsError, compute_metrics
 from hydro_press_control.series import RunSeries
 
@@ -229,9 +230,32 @@ def analyze_bag(
     return series, result
 
 
+def _write_outputs(args: argparse.Namespace, runs: list[RunSeries]) -> None:
+    """The ``--csv`` files and ``--plot`` figures (raises OSError)."""
+    if args.csv:
+        for series in runs:
+            name = Path(series.metadata["source"]).name or "run"
+            path = write_series_csv(series, Path(args.csv) / f"{name}.csv")
+            if not args.json:
+                print(f"wrote {path}")
+    if args.plot and runs:
+        from hydro_press_control.plots import write_figures  # matplotlib only when plotting
+
+        _unique_labels(runs)
+        for path in write_figures(runs, args.plot):
+            if not args.json:
+                print(f"wrote {path}")
+
+
+@quiet_broken_pipe
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit status."""
     args = build_parser().parse_args(argv)
+    for option, directory in (("--plot", args.plot), ("--csv", args.csv)):
+        problem = directory and output_dir_problem(directory, option)
+        if problem:
+            print(f"{PROGRAM}: error: {problem}", file=sys.stderr)
+            return 2
     limits = None
     if args.params:
         try:
@@ -256,19 +280,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not args.json:
             print(format_table(result))
             print()
-    if args.csv:
-        for series in runs:
-            name = Path(series.metadata["source"]).name or "run"
-            path = write_series_csv(series, Path(args.csv) / f"{name}.csv")
-            if not args.json:
-                print(f"wrote {path}")
-    if args.plot and runs:
-        from hydro_press_control.plots import write_figures  # matplotlib only when plotting
-
-        _unique_labels(runs)
-        for path in write_figures(runs, args.plot):
-            if not args.json:
-                print(f"wrote {path}")
+    try:
+        _write_outputs(args, runs)
+    except OSError as err:
+        print(f"{PROGRAM}: error: cannot write {err.filename or 'an output file'}: "
+              f"{err.strerror or err}", file=sys.stderr)
+        return 2
     if args.json:
         payload: Any = results[0] if len(results) == 1 else results
         print(json.dumps(payload, indent=2))

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from hydro_press_control import ros_domain
+from hydro_press_control.cli.common import quiet_broken_pipe
 from hydro_press_control.nodes.launch_plan import LOCKSTEP, TIMING_MODES, NodeLaunch, press_nodes
 from hydro_press_control.parameters import (
     GOVERNOR_MODES,
@@ -374,6 +375,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+@quiet_broken_pipe
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the demo; return the exit status."""
     args = build_parser().parse_args(argv)

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from hydro_press_control.bag.errors import BagError
+from hydro_press_control.cli.common import quiet_broken_pipe
 from hydro_press_control.metrics import MetricsError
 from hydro_press_control.parameters import (
     GOVERNOR_MODES,
@@ -215,6 +216,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+@quiet_broken_pipe
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``hydro-press-sim``."""
     parser = build_parser()
@@ -225,6 +227,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"hydro-press-sim: error: {err}", file=sys.stderr)
         if "unknown profile" in str(err):
             print(f"built-in profiles: {', '.join(builtin_profiles())}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("hydro-press-sim: error: out of memory: the profile is too long to simulate "
+              "offline with a full record; shorten it", file=sys.stderr)
         return 2
 
 
