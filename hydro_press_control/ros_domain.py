@@ -12,6 +12,7 @@ from __future__ import annotations
 import errno
 import fcntl
 import os
+import stat
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path
@@ -35,12 +36,29 @@ def lock_path(domain_id: int) -> Path:
 
 
 def try_lock(domain_id: int) -> IO[str] | None:
-    """Take the lock of ``domain_id`` without blocking; None if another process holds it."""
+    """Take the lock of ``domain_id`` without blocking; None if another process holds it.
+
+    The lock file lives in the shared temporary directory (a domain is shared by every user of
+    the machine), so it is opened as a file an attacker may have prepared: never through a
+    symbolic link (``O_NOFOLLOW``), only if it is a regular file, and written (the holder's
+    pid) only when it belongs to this user, after the lock is held.  A symbolic link, a file of
+    another type or another user's file in its place counts as a domain taken.
+    """
     path = lock_path(domain_id)
+    flags = os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0)
     try:
-        handle = open(path, "a+", encoding="ascii")  # noqa: SIM115 - held by the caller
+        fd = os.open(path, flags, 0o644)
     except PermissionError:
         return None  # another user's lock file: that user may be on this domain
+    except OSError as err:
+        if err.errno in (errno.ELOOP, errno.EISDIR, errno.ENXIO, errno.EOPNOTSUPP):
+            return None  # a symbolic link, directory, FIFO or socket: not a lock to trust
+        raise DomainClaimError(f"cannot open {path}: {err}") from err
+    info = os.fstat(fd)
+    if not stat.S_ISREG(info.st_mode):
+        os.close(fd)
+        return None
+    handle = os.fdopen(fd, "r+", encoding="ascii")
     try:
         fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError as err:
@@ -48,10 +66,11 @@ def try_lock(domain_id: int) -> IO[str] | None:
         if err.errno in (errno.EWOULDBLOCK, errno.EACCES, errno.EAGAIN):
             return None
         raise DomainClaimError(f"cannot lock {path}: {err}") from err
-    handle.seek(0)
-    handle.truncate()
-    handle.write(f"{os.getpid()}\n")
-    handle.flush()
+    if info.st_uid == os.getuid() and info.st_nlink == 1:
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"{os.getpid()}\n")
+        handle.flush()
     return handle
 
 
