@@ -13,12 +13,13 @@ studied by editing one file.
 
 from __future__ import annotations
 
+import cmath
 import dataclasses
 import math
 import os
 import re
 import sys
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
@@ -374,20 +375,44 @@ def _default_of(cls: type[ParameterSet]) -> ParameterSet:
     return cls.from_file(config_dir() / cls.CONFIG_FILE)
 
 
-#: Largest step h |lambda| for which classical RK4 is stable on the negative real axis (2.785),
-#: with a margin.
-RK4_STABLE_STEP = 2.5
+#: Safety factor of the RK4 stability checks: a step this much longer must still be stable.
+RK4_MARGIN = 1.1
+def _second_order_poles(omega: float, zeta: float) -> tuple[complex, complex]:
+    """Poles of s^2 + 2 zeta omega s + omega^2 [rad/s].
+
+    Lightly damped (zeta < 1): -zeta omega +- j omega sqrt(1 - zeta^2), of magnitude omega (the
+    natural frequency, not zeta omega: the imaginary part limits an explicit integrator too).
+    """
+    root = cmath.sqrt(zeta * zeta - 1.0)
+    return (omega * (-zeta + root), omega * (-zeta - root))
 
 
-def _second_order_speed(omega: float, zeta: float) -> float:
-    """Largest |pole| of s^2 + 2 zeta omega s + omega^2 [rad/s]."""
-    return omega * (zeta + math.sqrt(max(zeta * zeta - 1.0, 0.0)))
-
-
-def _mass_spring_speed(mass: float, damping: float, stiffness: float) -> float:
-    """Largest |pole| of m s^2 + c s + k [rad/s]."""
-    return _second_order_speed(math.sqrt(stiffness / mass),
+def _mass_spring_poles(mass: float, damping: float, stiffness: float) -> tuple[complex, complex]:
+    """Poles of m s^2 + c s + k [rad/s]."""
+    return _second_order_poles(math.sqrt(stiffness / mass),
                                damping / (2.0 * math.sqrt(stiffness * mass)))
+
+
+def rk4_amplification(z: complex) -> complex:
+    """Amplification factor R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24 of classical RK4 on y' = l y.
+
+    One step of length h multiplies the mode by R(h l); the step is stable when |R| <= 1.
+    """
+    return 1.0 + z * (1.0 + z * (0.5 + z * (1.0 / 6.0 + z / 24.0)))
+
+
+def rk4_stable(poles: Iterable[complex], step: float) -> bool:
+    """Whether RK4 with ``step`` [s] (times :data:`RK4_MARGIN`) is stable for every pole."""
+    return all(abs(rk4_amplification(RK4_MARGIN * step * complex(p))) <= 1.0 for p in poles)
+
+
+def rk4_substeps_needed(poles: Sequence[complex], period: float) -> int:
+    """The fewest RK4 substeps of ``period`` [s] that are stable for every pole."""
+    fastest = max((abs(complex(p)) for p in poles), default=0.0)
+    n = max(1, math.ceil(fastest * period * RK4_MARGIN / 2.83))  # 2.83: the imaginary axis
+    while not rk4_stable(poles, period / n):
+        n += 1
+    return n
 
 
 def _require(condition: bool, message: str) -> None:
@@ -450,21 +475,24 @@ class PlantParameters(ParameterSet):
             f"tank_pressure and supply_pressure",
         )
         dt = self.step_period / self.substeps
-        fastest, what = max(
-            (_second_order_speed(self.valve_natural_frequency, self.valve_damping), "spool"),
-            (_second_order_speed(self.pump_natural_frequency, self.pump_damping), "swashplate"),
-            (_mass_spring_speed(self.mass, self.contact_damping, self.contact_stiffness
-                                + self.bulk_modulus * self.area_cap**2 / self.dead_volume),
-             "ram on oil and workpiece"),
-            (self.bulk_modulus / self.dead_volume
-             * (self.relief_flow_gain + self.leakage_coefficient), "relief and leakage"),
-        )
-        needed = math.ceil(fastest * self.step_period / RK4_STABLE_STEP)
-        _require(
-            fastest * dt <= RK4_STABLE_STEP,
-            f"press_plant: the RK4 substep step_period/substeps = {dt:g} s is too long for the "
-            f"fastest mode ({what}, {fastest:.4g} rad/s): use substeps >= {needed}",
-        )
+        modes = {
+            "spool": _second_order_poles(self.valve_natural_frequency, self.valve_damping),
+            "swashplate": _second_order_poles(self.pump_natural_frequency, self.pump_damping),
+            "ram on oil and workpiece": _mass_spring_poles(
+                self.mass, self.contact_damping,
+                self.contact_stiffness + self.bulk_modulus * self.area_cap**2 / self.dead_volume),
+            "relief and leakage": (complex(-self.bulk_modulus / self.dead_volume
+                                           * (self.relief_flow_gain + self.leakage_coefficient)),),
+        }
+        for what, poles in modes.items():
+            if not rk4_stable(poles, dt):
+                fastest = max(abs(p) for p in poles)
+                needed = rk4_substeps_needed(poles, self.step_period)
+                raise ParameterError(
+                    f"press_plant: the RK4 substep step_period/substeps = {dt:g} s is too long "
+                    f"for the {what} mode (natural frequency {fastest:.4g} rad/s): use substeps "
+                    f">= {needed}"
+                )
 
 
 @dataclass(frozen=True)
@@ -530,10 +558,11 @@ class ControllerParameters(ParameterSet):
             f"pressure_controller: c1 Ts = {self.c1 * ts:g} must be below 1 (the discrete "
             "tracking error would not decay monotonically)",
         )
-        fastest = max(_second_order_speed(self.valve_natural_frequency, self.valve_damping),
-                      _second_order_speed(self.pump_natural_frequency, self.pump_damping))
+        poles = (*_second_order_poles(self.valve_natural_frequency, self.valve_damping),
+                 *_second_order_poles(self.pump_natural_frequency, self.pump_damping))
+        fastest = max(abs(p) for p in poles)
         _require(
-            fastest * ts <= RK4_STABLE_STEP,
+            rk4_stable(poles, ts),
             f"pressure_controller: Ts = {ts:g} s is too long for the governor's prediction "
             f"(one RK4 step per Ts) of the actuator dynamics ({fastest:.4g} rad/s)",
         )

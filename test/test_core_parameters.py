@@ -18,6 +18,9 @@ from hydro_press_control.parameters import (
     check_compatible,
     config_dir,
     load_parameter_file,
+    rk4_amplification,
+    rk4_stable,
+    rk4_substeps_needed,
 )
 from hydro_press_control.profiles import (
     ProfileError,
@@ -86,15 +89,29 @@ def test_cross_checks() -> None:
 
 
 @pytest.mark.parametrize("changes,message", [
-    ({"valve_natural_frequency": 1e5}, r"fastest mode \(spool.*use substeps >= 40"),
+    ({"valve_natural_frequency": 1e5}, r"the spool mode .*use substeps >= 40"),
     ({"contact_damping": 1e9}, r"ram on oil and workpiece"),
-    ({"step_period": 1.0}, "use substeps >= 80"),
+    ({"step_period": 1.0}, "use substeps >= 79"),
+    # a lightly damped stiff contact: its natural frequency, not zeta omega, limits the step
+    ({"contact_stiffness": 1e12, "substeps": 1},
+     r"ram on oil and workpiece mode \(natural frequency 2\.887e\+04 rad/s\): use substeps "
+     ">= 12"),
 ])
 def test_plant_refuses_an_unstable_integration_step(changes, message) -> None:  # noqa: ANN001
     with pytest.raises(ParameterError, match=message):
         PlantParameters.default().replace(**changes)
     # with enough substeps the same plant is accepted
-    PlantParameters.default().replace(**changes, substeps=1000)
+    PlantParameters.default().replace(**{**changes, "substeps": 1000})
+
+
+def test_rk4_stability_region_is_exact() -> None:
+    # the negative real axis up to 2.785, the imaginary axis up to 2 sqrt(2)
+    assert abs(rk4_amplification(-2.78)) < 1.0 < abs(rk4_amplification(-2.79))
+    assert abs(rk4_amplification(2.8j)) < 1.0 < abs(rk4_amplification(2.9j))
+    # an undamped mode of 28868 rad/s at 1 ms needs 12 substeps (margin 1.1 included)
+    poles = (28868j, -28868j)
+    assert rk4_substeps_needed(poles, 1e-3) == 12
+    assert rk4_stable(poles, 1e-3 / 12) and not rk4_stable(poles, 1e-3 / 11)
 
 
 def test_controller_refuses_a_period_its_discretisation_cannot_take() -> None:
