@@ -5,10 +5,13 @@ from __future__ import annotations
 from hydro_press_control.cli import demo
 
 
-def test_demo_runs_case_2_records_analyses_and_plots(tmp_path, capsys) -> None:
+def test_demo_runs_case_2_records_analyses_and_plots(tmp_path, capsys, ros_domain_id) -> None:
     out = tmp_path / "demo"
-    assert demo.main(["--modes", "smooth,lowpass", "--output", str(out), "--timeout", "120"]) == 0
+    # ROS_DOMAIN_ID (the test's own domain) is honoured; --ros-args go to every node
+    assert demo.main(["--modes", "smooth,lowpass", "--output", str(out), "--timeout", "120",
+                      "--ros-args", "--log-level", "warn"]) == 0
     printed = capsys.readouterr().out
+    assert f"on ROS domain {ros_domain_id} " in printed
     table = printed[printed.index("governor  rise"):]
     rows = {line.split()[0]: line.split() for line in table.splitlines()[2:4]}
     assert set(rows) == {"smooth", "lowpass"}
@@ -18,10 +21,20 @@ def test_demo_runs_case_2_records_analyses_and_plots(tmp_path, capsys) -> None:
     assert int(lowpass[6]) > 100  # the low-pass baseline violates the pump rate limit
     for mode in ("smooth", "lowpass"):
         assert (out / "bags" / f"violent_{mode}" / "metadata.yaml").is_file()
+        for log in (out / "logs" / f"violent_{mode}").glob("*.log"):
+            text = log.read_text()
+            assert "[INFO]" not in text, (log, text)  # --log-level warn reached the node
+            assert "[FATAL]" not in text and "Traceback" not in text, (log, text)
         assert (out / "logs" / f"violent_{mode}" / "press_plant.log").is_file()
     figures = sorted(p.name for p in (out / "figures").glob("*.png"))
     assert figures, "no figures written"
     assert "3001 steps of 1 ms" in printed
+
+
+def test_demo_refuses_an_invalid_ros_domain_id(tmp_path, capsys, monkeypatch) -> None:
+    monkeypatch.setenv("ROS_DOMAIN_ID", "press1")
+    assert demo.main(["--modes", "smooth", "--output", str(tmp_path / "demo")]) == 2
+    assert "ROS_DOMAIN_ID='press1' is not a domain id" in capsys.readouterr().err
 
 
 def test_demo_refuses_an_unknown_mode(capsys) -> None:

@@ -68,6 +68,28 @@ def isolated_environment(domain_id: int) -> dict[str, str]:
     return env
 
 
+def demo_domain(requested: str | None) -> tuple[int, IO[str] | None]:
+    """The demo's ROS domain: ``ROS_DOMAIN_ID`` when set, else a free one it claims.
+
+    A set ``ROS_DOMAIN_ID`` is used as it is (its lock is taken when free, so that test runs
+    keep off it); the nodes then meet anything else on that domain, as the user asked.
+
+    Raises
+    ------
+    DomainClaimError
+        If ``ROS_DOMAIN_ID`` is not an integer in 0..232, or no domain is free.
+    """
+    if requested is None or not requested.strip():
+        return claim_domain()
+    try:
+        domain_id = int(requested)
+    except ValueError:
+        domain_id = -1
+    if not 0 <= domain_id <= 232:
+        raise DomainClaimError(f"ROS_DOMAIN_ID={requested!r} is not a domain id (0..232)")
+    return domain_id, ros_domain.try_lock(domain_id)
+
+
 # ------------------------------------------------------------------ processes
 
 
@@ -112,12 +134,15 @@ class NodeProcesses:
         self.children: dict[str, subprocess.Popen[bytes]] = {}
         self._logs: list[IO[bytes]] = []
 
-    def start(self, node: NodeLaunch) -> subprocess.Popen[bytes]:
-        """Start ``node`` (``executable --ros-args --params-file ... -p ...``)."""
+    def start(self, node: NodeLaunch, extra: Sequence[str] = ()) -> subprocess.Popen[bytes]:
+        """Start ``node`` (``executable --ros-args --params-file ... -p ...``).
+
+        ``extra``: further arguments (the user's ``--ros-args ...``), after the node's own.
+        """
         self.log_dir.mkdir(parents=True, exist_ok=True)
         log = open(self.log_dir / f"{node.executable}.log", "wb")  # noqa: SIM115
         self._logs.append(log)
-        command = executable_command(node.executable) + node.ros_arguments()
+        command = executable_command(node.executable) + node.ros_arguments() + list(extra)
         child = subprocess.Popen(command, env=self.env, stdout=log, stderr=subprocess.STDOUT)
         self.children[node.executable] = child
         return child
@@ -247,7 +272,7 @@ def run_once(mode: str, args: argparse.Namespace, monitor: RunMonitor, env: dict
         *first, plant = nodes
         say(f"  starting {', '.join(n.executable for n in first)} ...")
         for node in first:
-            processes.start(node)
+            processes.start(node, args.ros_args)
         wait_for(lambda: monitor.subscribers("/pressure") >= 3
                  and monitor.publishers("/pressure_setpoint") >= 1
                  and monitor.subscribers("/actuator_command") >= 2,
@@ -255,7 +280,7 @@ def run_once(mode: str, args: argparse.Namespace, monitor: RunMonitor, env: dict
         say(f"  starting press_plant ({args.timing}): the loop runs "
             + ("as fast as the machine allows" if lockstep else "on the wall clock"))
         started = time.monotonic()
-        processes.start(plant)
+        processes.start(plant, args.ros_args)
         stop_ns = int(round(duration * 1e9))
         if lockstep:
             next_report = time.monotonic() + 1.0
@@ -377,8 +402,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 @quiet_broken_pipe
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the demo; return the exit status."""
-    args = build_parser().parse_args(argv)
+    """Run the demo; return the exit status.
+
+    Arguments from ``--ros-args`` on go to every node, after the demo's own.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
+    args = build_parser().parse_args(argv[: len(argv) - len(ros_args)])
+    args.ros_args = ros_args
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
     unknown = [m for m in modes if m not in GOVERNOR_MODES]
     if not modes or unknown:
@@ -398,10 +429,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
 
     try:
-        domain_id, lock = claim_domain()
+        domain_id, lock = demo_domain(os.environ.get("ROS_DOMAIN_ID"))
     except DomainClaimError as err:
         print(f"{PROGRAM}: error: {err}", file=sys.stderr)
-        return 1
+        return 2 if "ROS_DOMAIN_ID" in str(err) else 1
     env = isolated_environment(domain_id)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # for the demo's own monitor
     say(f"{PROGRAM}: profile '{profile.name}' ({profile.description}), {profile.duration:g} s, "
@@ -432,7 +463,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     finally:
         monitor.close()
-        lock.close()
+        if lock is not None:
+            lock.close()
     say()
     say(f"Bags in {out / 'bags'}, logs in {out / 'logs'}, figures in {out / 'figures'}.")
     say(f"Again by hand: hydro-press-analyze {' '.join(str(b) for b in bags)} --plot DIR")
