@@ -260,8 +260,12 @@ def test_steps_without_messages_are_warned(tmp_path: Path) -> None:
                       encode_joint_state(stamp, ("swashplate", "valve"), [0.0, 0.0]), stamp)
     back = read_run(tmp_path / "gaps")
     assert back.metadata["warnings"] == [
-        "/pressure_reference: 3 of 10 steps have no message; they hold the previous value"
+        "/pressure_reference: 3 of 10 steps have no message (missing samples); they hold the "
+        "previous value"
     ]
+    assert back.metadata["missing_samples"] == {"/pressure": 0, "/pressure_reference": 3,
+                                                "/actuator_command": 0}
+    assert back.metadata["lost_messages"] is None  # not a bag_recorder bag: no count
     assert back.metadata["held_samples"]["/pressure_setpoint"] == 9
     assert back.metadata["non_finite_samples"] == {}
 

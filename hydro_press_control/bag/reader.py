@@ -45,6 +45,7 @@ from hydro_press_control.bag.errors import (
     CorruptBagError,
     UnknownMessageTypeError,
 )
+from hydro_press_control.bag.mcap_recovery import RecoveredMcap, recover
 from hydro_press_control.bag.typestore import jazzy_typestore
 
 #: Suffixes of the storage files that ``rosbags`` reads.
@@ -115,6 +116,8 @@ class BagReader:
         #: Problems found that did not prevent reading (count mismatches, missing metadata).
         self.warnings: list[str] = []
         self.storage_identifier = ""
+        #: MCAP files read up to their last intact record (see ``bag.mcap_recovery``).
+        self.recovered_files = 0
         #: ``custom_data`` of ``metadata.yaml`` (empty for a bare storage file).
         self.custom_data: dict[str, str] = {}
         self._stack = ExitStack()
@@ -173,18 +176,23 @@ class BagReader:
         try:
             directory.open()
         except ReaderError as err:
-            # Name the storage file at fault, if one is: open each on its own.
+            # Name the storage file at fault, if one is: open each on its own (an MCAP file
+            # cut short is then read up to its last intact record).
             self._open_files([f for f in self._metadata_files(path) if f.exists()])
-            raise CorruptBagError(f"bag {path} is unreadable: {err}") from err
-        except (OSError, ValueError, KeyError, TypeError, AttributeError) as err:
+            if not self.recovered_files:
+                raise CorruptBagError(f"bag {path} is unreadable: {err}") from err
+            self.storage_identifier = self._metadata_storage(path)
+            self._read_custom_data(path)
+            self._topics = self._topics_from_files({})
+            return
+        except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError,
+                EOFError) as err:
             raise CorruptBagError(
                 f"bag {path} is unreadable: {type(err).__name__}: {err}"
             ) from err
         self._stack.callback(directory.close)
         self.storage_identifier = self._metadata_storage(path)
-        custom = self._metadata_info(path).get("custom_data")
-        if isinstance(custom, dict):
-            self.custom_data = {str(k): str(v) for k, v in custom.items()}
+        self._read_custom_data(path)
         claimed = {
             c.topic: (c.msgtype, c.msgcount, c.digest, tuple(self._qos(c)))
             for c in directory.connections
@@ -205,6 +213,11 @@ class BagReader:
         self._open_files(files)
         self._topics = self._topics_from_files(claimed)
         self._check_pairing(directory)
+
+    def _read_custom_data(self, path: Path) -> None:
+        custom = self._metadata_info(path).get("custom_data")
+        if isinstance(custom, dict):
+            self.custom_data = {str(k): str(v) for k, v in custom.items()}
 
     @staticmethod
     def _qos(connection: Connection) -> list[Qos]:
@@ -230,21 +243,45 @@ class BagReader:
 
     def _open_files(self, files: Iterable[Path]) -> None:
         for file in files:
+            if not file.is_file():
+                raise CorruptBagError(
+                    f"bag {self.path}: storage file {file.name} is not a regular file"
+                )
             try:
                 reader = Reader(file)
                 reader.open()
-            except ReaderError as err:
-                raise CorruptBagError(
-                    f"bag {self.path}: storage file {file.name} is unreadable (truncated or "
-                    f"corrupt): {err}"
-                ) from err
-            except (OSError, ValueError, KeyError, IndexError, TypeError) as err:
-                raise CorruptBagError(
-                    f"bag {self.path}: storage file {file.name} is unreadable (truncated or "
-                    f"corrupt): {type(err).__name__}: {err}"
-                ) from err
+            except (ReaderError, OSError, ValueError, KeyError, IndexError, TypeError,
+                    RecursionError, EOFError) as err:
+                text = str(err) if isinstance(err, ReaderError) else (
+                    f"{type(err).__name__}: {err}")
+                recovered = self._recover(file, text)
+                if recovered is None:
+                    raise CorruptBagError(
+                        f"bag {self.path}: storage file {file.name} is unreadable (truncated "
+                        f"or corrupt): {text}"
+                    ) from err
+                self._files.append((file, recovered))  # type: ignore[arg-type]
+                continue
             self._stack.callback(reader.close)
             self._files.append((file, reader))
+
+    def _recover(self, file: Path, problem: str) -> RecoveredMcap | None:
+        """The intact part of an MCAP file ``rosbags`` refused (None if nothing is usable)."""
+        if file.suffix != ".mcap":
+            return None
+        try:
+            recovered = recover(file)
+        except (OSError, ValueError, MemoryError):
+            return None
+        if recovered.complete or not recovered.channels:
+            return None  # complete but refused: a real corruption; or nothing at all
+        self.recovered_files += 1
+        self.warnings.append(
+            f"bag {self.path}: storage file {file.name} is cut short ({problem}): read "
+            f"{len(recovered.records)} message(s) from its first {recovered.intact} of "
+            f"{recovered.size} bytes, up to the last intact record; the rest is lost"
+        )
+        return recovered
 
     def _topics_from_files(
         self, claimed: dict[str, tuple[str, int, str, tuple[Qos, ...]]]

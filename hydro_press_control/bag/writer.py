@@ -31,9 +31,9 @@ STORAGES: dict[str, StoragePlugin] = {
 METADATA_VERSION = 9
 #: ``ros_distro`` written into the metadata (``rosbags`` writes its own name there).
 ROS_DISTRO = "jazzy"
-#: An sqlite3 bag commits at least this often [s], so that a killed recorder keeps its messages
-#: up to the last commit.
-SQLITE_COMMIT_PERIOD_S = 0.25
+#: A bag's storage is flushed at least this often [s] (sqlite3: a commit; MCAP: the pending
+#: chunk is closed and written), so that a killed recorder keeps what it wrote up to then.
+FLUSH_PERIOD_S = 0.25
 
 
 def _with_distro(metadata: str) -> str:
@@ -161,12 +161,28 @@ class BagWriter:
             raise BagError(f"topic {topic} is not registered in bag {self.path}")
         self._writer.write(connection, int(stamp_ns), data)
         self._counts[topic] += 1
-        if self._sqlite is not None:
-            now = time.monotonic()
-            if now - self._committed_at >= SQLITE_COMMIT_PERIOD_S:
-                self._committed_at = now
-                self._sqlite.commit()
+        now = time.monotonic()
+        if now - self._committed_at >= FLUSH_PERIOD_S:
+            self._committed_at = now
+            self.flush()
         self._newest = max(self._newest, int(stamp_ns))
+
+    def flush(self) -> None:
+        """Make what was written so far survive a crash of this process.
+
+        sqlite3: commit.  MCAP: close the pending chunk (``rosbags`` buffers up to 1 MiB) and
+        flush the file; a file cut short is read up to its last chunk (``bag.mcap_recovery``).
+        """
+        if self._closed:
+            return
+        if self._sqlite is not None:
+            self._sqlite.commit()
+            return
+        storage = self._writer.storage
+        chunk = getattr(storage, "chunk", None)
+        if chunk is not None and chunk.bio.tell() and hasattr(storage, "close_chunk"):
+            storage.close_chunk()
+            storage.bio.flush()
 
     def set_custom_data(self, key: str, value: str) -> None:
         """Store a ``custom_data`` entry in ``metadata.yaml`` (written on close)."""

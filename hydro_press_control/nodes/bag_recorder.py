@@ -542,10 +542,12 @@ def main(args: Sequence[str] | None = None) -> int:
     init_rclpy(NODE_NAME, args)
     node = None
     status = 0
+    # From here on a signal is a stop: once the bag exists it must be closed, not abandoned.
+    stop = StopRequest()
+    shutdown.on_signal(stop.request)
     try:
         node = BagRecorder()
-        stop = StopRequest(node.finished)
-        shutdown.on_signal(stop.request)
+        stop.forward(node.finished)
         executor = SingleThreadedExecutor(context=node.context)
         executor.add_node(node)
         try:

@@ -251,12 +251,20 @@ class StopRequest:
     def __init__(self, future: Future | None = None) -> None:
         self.future = future if future is not None else Future()
         self.signal: int | None = None
+        self._forwarded: list[Future] = []
 
     def request(self, signum: int = 0) -> None:
         """Ask for the stop (callable from a signal handler)."""
         self.signal = signum
-        if not self.future.done():
-            self.future.set_result(signum)
+        for future in (self.future, *self._forwarded):
+            if not future.done():
+                future.set_result(signum)
+
+    def forward(self, future: Future) -> None:
+        """Complete ``future`` too on a stop (at once if one was asked for already)."""
+        self._forwarded.append(future)
+        if self.future.done() and not future.done():
+            future.set_result(self.signal)
 
 
 def spin(
