@@ -97,14 +97,32 @@ def test_split_bag_reads_every_file_in_time_order() -> None:
     assert first.startswith("Hello, world!")
 
 
-@pytest.mark.parametrize("keep", [0.1, 0.5, 0.98])
-def test_truncated_mcap_is_a_clear_error(tmp_path: Path, keep: float) -> None:
+@pytest.mark.parametrize("keep", [0.01, 0.1])
+def test_mcap_cut_short_before_its_first_chunk_is_a_clear_error(tmp_path: Path,
+                                                                keep: float) -> None:
     write_run_bag(small_run(), tmp_path / "bag")
     storage = tmp_path / "bag" / "bag.mcap"
     data = storage.read_bytes()
     storage.write_bytes(data[: int(len(data) * keep)])
     with pytest.raises(CorruptBagError, match=r"bag\.mcap is unreadable \(truncated or corrupt\)"):
         read_run(tmp_path / "bag")
+
+
+@pytest.mark.parametrize("keep", [0.5, 0.8, 0.98])
+def test_mcap_cut_short_is_read_up_to_its_last_intact_chunk(tmp_path: Path, keep: float) -> None:
+    n = 12000  # about 5 chunks of 1 MiB
+    run = small_run(n)
+    run.pressure = 1e6 + np.arange(n, dtype=float)
+    write_run_bag(run, tmp_path / "bag")
+    storage = tmp_path / "bag" / "bag.mcap"
+    data = storage.read_bytes()
+    storage.write_bytes(data[: int(len(data) * keep)])
+    back = read_run(tmp_path / "bag")
+    cut = [w for w in back.metadata["warnings"] if "is cut short" in w]
+    assert len(cut) == 1 and "up to the last intact record; the rest is lost" in cut[0]
+    m = len(back.t)
+    assert (keep - 0.3) * n < m <= n  # whole chunks only (the summary at the end may go)
+    assert np.array_equal(back.pressure, run.pressure[:m])
 
 
 @pytest.mark.parametrize("keep", [0.01, 0.3, 0.9])

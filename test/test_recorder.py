@@ -19,7 +19,7 @@ from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import String
 
 from hydro_press_control import topics
-from hydro_press_control.bag import BagReader, read_run
+from hydro_press_control.bag import BagError, BagReader, read_run
 from hydro_press_control.bag.cdr import decode_fluid_pressure, encode_fluid_pressure
 from hydro_press_control.bag.recorder_process import RecorderProcess
 from hydro_press_control.nodes.bag_recorder import BagRecorder, RecorderError
@@ -238,6 +238,45 @@ def test_a_stalled_recorder_catches_up_without_loss(ros_context: Context, tmp_pa
         assert bag.topics["/pressure"].count == n and bag.topics["/actuator_command"].count == n
         values = [decode_fluid_pressure(m.data)[2] for m in bag.messages(["/pressure"])]
     assert values == [float(k) for k in range(n)]
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_a_recorder_killed_with_sigkill_keeps_what_it_flushed(
+    ros_context: Context, tmp_path: Path, storage: str
+) -> None:
+    """SIGKILL: no close, no metadata.yaml; the bag holds everything up to the last flush."""
+    n = 500
+    talker = Node("talker", context=ros_context)
+    try:
+        pressure = talker.create_publisher(FluidPressure, "pressure", DATA_QOS)
+        with RecorderProcess(tmp_path / "bag", storage=storage) as process:
+            process.wait_until_subscribed(talker, ["/pressure"])
+            wait_matched([pressure])
+            for k in range(n):
+                pressure.publish(pressure_msg(k, float(k)))
+            assert pressure.wait_for_all_acked(ACKED)
+            deadline = time.monotonic() + 120.0
+            while _stored(tmp_path / "bag", "/pressure") < n:  # flushed every 0.25 s
+                assert time.monotonic() < deadline, process.log()
+                time.sleep(0.1)
+            assert process.stop(signal.SIGKILL) == -signal.SIGKILL
+    finally:
+        talker.destroy_node()
+    assert not (tmp_path / "bag" / "metadata.yaml").exists()
+    with BagReader(tmp_path / "bag") as bag:
+        assert any("no metadata.yaml" in w for w in bag.warnings)
+        values = [decode_fluid_pressure(m.data)[2] for m in bag.messages(["/pressure"])]
+    assert values == [float(k) for k in range(n)]
+
+
+def _stored(path: Path, topic: str) -> int:
+    """Messages of ``topic`` readable in the (open) bag at ``path`` now."""
+    try:
+        with BagReader(path) as bag:
+            info = bag.topics.get(topic)
+            return info.count if info else 0
+    except BagError:
+        return 0
 
 
 def test_a_recorder_that_cannot_start_leaves_no_bag(ros_context: Context, tmp_path: Path) -> None:

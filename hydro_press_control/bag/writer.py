@@ -93,6 +93,7 @@ class BagWriter:
             self._sqlite.commit()
         self._counts: dict[str, int] = {}
         self._newest = -1
+        self._dirty = False
         self._closed = False
 
     @property
@@ -161,6 +162,7 @@ class BagWriter:
             raise BagError(f"topic {topic} is not registered in bag {self.path}")
         self._writer.write(connection, int(stamp_ns), data)
         self._counts[topic] += 1
+        self._dirty = True
         now = time.monotonic()
         if now - self._committed_at >= FLUSH_PERIOD_S:
             self._committed_at = now
@@ -173,8 +175,9 @@ class BagWriter:
         sqlite3: commit.  MCAP: close the pending chunk (``rosbags`` buffers up to 1 MiB) and
         flush the file; a file cut short is read up to its last chunk (``bag.mcap_recovery``).
         """
-        if self._closed:
+        if self._closed or not self._dirty:
             return
+        self._dirty = False
         if self._sqlite is not None:
             self._sqlite.commit()
             return

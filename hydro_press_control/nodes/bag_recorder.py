@@ -46,6 +46,10 @@ QoS: reliable and volatile for data topics, reliable and transient local (depth 
 ``effective_parameters`` topics, so that parameters published before the recorder started are
 still received; a topic whose publishers all offer best effort is subscribed best effort.
 
+Crash safety: the bag is flushed every 0.25 s (sqlite3: a commit; MCAP: a chunk), so a
+recorder killed with SIGKILL leaves what it wrote up to then; ``hydro-press-analyze`` reads
+such a bag (without ``metadata.yaml``, an MCAP file cut short) with a warning.
+
 Shutdown: on Ctrl-C, SIGTERM or an rclpy shutdown the recorder takes every message still
 waiting in its subscriptions (the middleware has them: a reliable publisher counts them as
 acknowledged) and closes the bag, which is then complete and readable.
@@ -79,7 +83,7 @@ from hydro_press_control import topics
 from hydro_press_control.bag import progress as bag_progress
 from hydro_press_control.bag.errors import BagError
 from hydro_press_control.bag.typestore import DATA_QOS, LATCHED_QOS, check_known
-from hydro_press_control.bag.writer import STORAGES, BagWriter
+from hydro_press_control.bag.writer import FLUSH_PERIOD_S, STORAGES, BagWriter
 from hydro_press_control.nodes import shutdown
 from hydro_press_control.nodes.lockstep import StopRequest, init_rclpy
 from hydro_press_control.parameters import (
@@ -244,6 +248,9 @@ class BagRecorder(Node):
         self._discovery = (
             self.create_timer(0.5, self._discover_types) if self._pending else None
         )
+        # what is written survives a SIGKILL up to the last flush (sqlite3 commit, MCAP chunk)
+        self.create_timer(FLUSH_PERIOD_S, self._bag.flush,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         if self._progress_period > 0 and self.resolve_topic_name(topics.PRESSURE) in (
             self._subscriptions_by_topic
         ):
