@@ -128,6 +128,17 @@ class BagReader:
         self._private_store: Typestore | None = None
         try:
             self._open()
+        except BagError:
+            self._stack.close()
+            raise
+        except Exception as err:
+            # Whatever a damaged bag makes rosbags, ruamel.yaml or a codec raise (a length
+            # field gone wild, a fake zstd stream, metadata nested too deeply): corruption.
+            self._stack.close()
+            raise CorruptBagError(
+                f"bag {self.path} is unreadable (corrupt or truncated): {type(err).__name__}: "
+                f"{str(err)[:300]}"
+            ) from err
         except BaseException:
             self._stack.close()
             raise
@@ -138,6 +149,11 @@ class BagReader:
         path = self.path
         if not path.exists():
             raise BagNotFoundError(f"no bag at {path}: the path does not exist")
+        if not (path.is_dir() or path.is_file()):
+            raise BagNotFoundError(
+                f"{path} is not a bag: neither a directory nor a regular file (a FIFO, device "
+                "or socket)"
+            )
         if path.is_file():
             if path.suffix not in STORAGE_SUFFIXES:
                 raise BagNotFoundError(
@@ -172,6 +188,11 @@ class BagReader:
         self._topics = self._topics_from_files({})
 
     def _open_directory(self, path: Path) -> None:
+        for file in self._metadata_files(path):
+            if file.exists() and not file.is_file():
+                raise CorruptBagError(
+                    f"bag {path}: storage file {file.name} is not a regular file"
+                )
         directory = Reader(path)
         try:
             directory.open()
@@ -191,6 +212,12 @@ class BagReader:
                 f"bag {path} is unreadable: {type(err).__name__}: {err}"
             ) from err
         self._stack.callback(directory.close)
+        for c in directory.connections:
+            if not isinstance(c.topic, str) or not isinstance(c.msgtype, str):
+                raise CorruptBagError(
+                    f"bag {path}: metadata.yaml: topic {c.topic!r} of type {c.msgtype!r}: "
+                    "names must be strings"
+                )
         self.storage_identifier = self._metadata_storage(path)
         self._read_custom_data(path)
         claimed = {
@@ -323,7 +350,7 @@ class BagReader:
         """Note topics that ``rosbags``' directory reader could not pair (see module doc)."""
         stored = [c for _, reader in self._files for c in reader.connections]
         unpaired = sorted(
-            c.topic
+            str(c.topic)
             for c in directory.connections
             if c.msgcount
             and not any(
