@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -157,3 +160,32 @@ def test_non_finite_commands_are_reported_in_json_and_table(tmp_path, capsys) ->
     assert "non-finite samples /actuator_command/u_v 200" in out
     assert "note: /actuator_command/u_v: 200 non-finite command sample(s)" in out
     assert "  u_v                      200   -" in out
+
+
+@pytest.mark.parametrize("option", ["--plot", "--csv"])
+def test_an_output_dir_that_cannot_be_written_is_a_clean_error(bags, tmp_path, capsys,
+                                                              option) -> None:
+    existing = tmp_path / "a_file"
+    existing.write_text("not a directory")
+    assert main([str(bags[0]), option, str(existing)]) == 2
+    assert f"{option} {existing}: exists and is not a directory" in capsys.readouterr().err
+    assert existing.read_text() == "not a directory"
+    assert main([str(bags[0]), option, str(existing / "below")]) == 2
+    assert "cannot create the directory" in capsys.readouterr().err
+    locked = tmp_path / "locked"
+    locked.mkdir(mode=0o500)
+    if not os.access(locked, os.W_OK):  # (root may write anyway)
+        assert main([str(bags[0]), option, str(locked)]) == 2
+        assert "not writable" in capsys.readouterr().err
+
+
+def test_a_closed_pipe_ends_the_output_quietly(bags) -> None:
+    reader = subprocess.Popen(["head", "-n", "1"], stdin=subprocess.PIPE,
+                              stdout=subprocess.DEVNULL)
+    analyze = subprocess.run(
+        [sys.executable, "-m", "hydro_press_control.cli.analyze", *map(str, bags * 20)],
+        stdout=reader.stdin, stderr=subprocess.PIPE, text=True, timeout=300, check=False)
+    reader.stdin.close()
+    reader.wait(timeout=60)
+    assert "Traceback" not in analyze.stderr and "BrokenPipeError" not in analyze.stderr
+    assert analyze.returncode == 141, analyze.stderr
