@@ -119,9 +119,11 @@ class WrittenSteps:
     def progress(self, active: Iterable[str]) -> int:
         """The newest stamp up to which every ``active`` topic has been written (-1: none).
 
-        A topic of ``active`` that has not been written at all yet holds the progress at -1.
+        Only topics written at least once count: a publisher that has not published yet (the
+        controller's ``flow_command`` goes out only once it sees a subscriber) must not hold
+        the plant back, or the step it waits for would never come.
         """
-        stamps = [self.newest.get(topic, -1) for topic in active]
+        stamps = [self.newest[topic] for topic in active if topic in self.newest]
         return min(stamps) if stamps else -1
 
 

@@ -524,6 +524,11 @@ class BagRecorder(Node):
         drained = self.drain()
         lost = self.lost
         self._bag.set_custom_data(LOST_KEY, yaml.safe_dump(lost, default_flow_style=True).strip())
+        uncounted = sorted(t for t, g in self._gaps.items() if g.unsupported)
+        if uncounted:
+            self.get_logger().warning(
+                "losses not counted on " + ", ".join(uncounted) + ": the middleware gives no "
+                "publication sequence numbers")
         self._closed = True
         self._bag.close()
         counts = self._bag.counts
