@@ -25,6 +25,8 @@ METRIC_KEYS = {
     "rise_time_s", "settling_time_s", "overshoot_pct", "iae_bar_s", "iae_reference_bar_s",
     "steady_state_error_bar", "violations", "reference_total_variation_bar",
     "reference_intermediate_steps", "governor_step_ms", "late_commands", "sim_s", "steps",
+    "accepted_setpoint", "plateau_end_error_max_bar", "valve_power_loss", "bound_ratio",
+    "bound_ratios",
 }
 EXTRA_KEYS = {
     "bag", "label", "governor_mode", "limits_source", "storage", "ts_s", "non_finite_samples",
@@ -189,3 +191,16 @@ def test_a_closed_pipe_ends_the_output_quietly(bags) -> None:
     reader.wait(timeout=60)
     assert "Traceback" not in analyze.stderr and "BrokenPipeError" not in analyze.stderr
     assert analyze.returncode == 141, analyze.stderr
+
+
+def test_bound_file_gives_the_bound_ratio(bags, tmp_path, capsys) -> None:
+    bound = tmp_path / "bound.json"
+    bound.write_text(json.dumps({"steps": [{"t_s": 0.2, "rise_time_s": 0.1}]}))
+    assert main([str(bags[0]), "--json", "--bound", str(bound)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["bound_ratio"] == pytest.approx(TAU * np.log(9) / 0.1, abs=1e-4)
+    assert main([str(bags[0]), "--bound", str(bound)]) == 0
+    assert "bound ratio        2.197" in capsys.readouterr().out
+    bound.write_text('{"rise_time_s": 0.1}')
+    assert main([str(bags[0]), "--bound", str(bound)]) == 2
+    assert "no 'steps' list" in capsys.readouterr().err

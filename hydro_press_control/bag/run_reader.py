@@ -336,7 +336,8 @@ def read_run(
     -------
     RunSeries
         The run on its step grid; ``metadata`` holds the bag path and storage, ``t0_stamp_ns``,
-        the topics used, the recorded parameters (node -> YAML text), ``governor_mode``,
+        the topics used, the recorded parameters (node -> YAML text; ``parameter_values``:
+        node -> parsed values, for the metrics), ``governor_mode``,
         ``limits_source``, ``held_samples``, ``aligned_by_bag_time``, ``non_finite_samples``,
         ``missing_samples`` (steps without a message, per per-step topic), ``lost_messages``
         (the recorder's count of messages lost, per topic; None for a bag of another
@@ -510,6 +511,7 @@ def read_run(
             "t0_stamp_ns": t0_ns,
             "governor_mode": mode,
             "parameters": parameters,
+            "parameter_values": _parameter_values(parameters, path),
             "limits_source": choice.source,
             "held_samples": held,
             "missing_samples": missing_samples,
@@ -560,6 +562,18 @@ def _recorded_parameters(parameters: dict[str, str], path: Path) -> dict[str, An
             result[node] = controller_parameters_from(values, where)
         elif node == GovernorParameters.NODE_NAME:
             result[node] = values
+    return result
+
+
+def _parameter_values(parameters: dict[str, str], path: Path) -> dict[str, dict[str, Any]]:
+    """Node -> recorded parameter values (flat); a node whose YAML does not parse is left out."""
+    result: dict[str, dict[str, Any]] = {}
+    for node, text in parameters.items():
+        try:
+            _, values = parse_parameters_yaml(text, f"bag {path}: /{node}/effective_parameters")
+        except BagError:
+            continue
+        result[node] = values
     return result
 
 
