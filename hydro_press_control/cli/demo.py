@@ -358,20 +358,31 @@ def comparison_table(results: list[dict[str, Any]]) -> str:
 
 def analyse(bags: list[Path], figures: Path) -> None:
     """Print the metrics of each bag, the comparison table, and write the figures."""
+    from hydro_press_control.bag.errors import BagError
     from hydro_press_control.cli.analyze import analyze_bag, format_table
+    from hydro_press_control.metrics import MetricsError
     from hydro_press_control.plots import write_figures
 
-    runs, results = [], []
+    runs, results, failed = [], [], []
     for bag in bags:
-        series, result = analyze_bag(str(bag), None, None)
+        try:
+            series, result = analyze_bag(str(bag), None, None)
+        except (BagError, MetricsError) as err:
+            print(f"{PROGRAM}: {bag}: cannot be analysed: {err}", file=sys.stderr)
+            failed.append(bag)
+            continue
         runs.append(series)
         results.append(result)
         say(format_table(result))
         say()
+    if not runs:
+        raise DemoError("no recording could be analysed (see above)")
     say(comparison_table(results))
     say()
     for path in write_figures(runs, figures):
         say(f"  wrote {path}")
+    if failed:
+        raise DemoError(f"{len(failed)} of {len(bags)} recording(s) could not be analysed")
 
 
 # ------------------------------------------------------------------ command line

@@ -333,8 +333,8 @@ def run_node(node_class: Callable[..., Node], name: str, args: list[str] | None 
         rclpy.try_shutdown()
         sys.exit(2)
     except Exception:
-        # A signal during start-up shuts the context down under the constructor's feet
-        # (rclpy then raises "context is invalid" from whatever it was creating): a stop.
+        # The context shut down under the constructor's feet (rclpy.shutdown from elsewhere;
+        # a signal ends a starting node at once): a stop, not an error.
         if rclpy.ok():
             raise
         shutdown.exit_now(0)
