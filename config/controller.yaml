@@ -1,13 +1,20 @@
 # DOB pressure controller (node pressure_controller) and its nominal model. The governor's
 # prediction uses this same set. Values from the paper's Table 2 / Table 1 unless a reason is given.
+# The package's default design (docs/beyond_the_paper.md); the paper's is config/paper.yaml.
 pressure_controller:
   ros__parameters:
     Ts: 1.0e-3                    # s, Table 2 (T_s)
-    k1: 200.0                     # 1/s, Table 2
-    k2: 5.43e-8                   # m^3/(s Pa s), Table 2: with V01 = 5.43e-3 m^3, k2 h = 1e+4
-    c1: 10.0                      # 1/s, Table 2
-    T_da: 0.15                    # s, Table 2
+    k1: 400.0                     # 1/s, twice Table 2's: observer error poles at (s + 200)^2 ...
+    k2: 2.172e-7                  # m^3/(s Pa s), ... with k2 h = 4e+4 (Table 2: 5.43e-8, (s + 100)^2): d_hat
+                                  #   follows a press 20-30 % off the model fast enough not to overshoot
+    c1: 30.0                      # 1/s, 3x Table 2's: the tracking error after a saturated valve decays in 33 ms
+    T_da: 0.5                     # s, slower than Table 2's 0.15: the valve makes the transients, the pump
+                                  #   the steady flow; a faster pump share overshoots on a mismatched press
     zeta_da: 1.0                  # -, Table 2
+    allocator: constraint_aware   # -, pump share limited to (24); the valve makes up what the measured
+                                  #   swashplate does not deliver (no pump-lag ringing); midrange: the paper
+    observer_flow: measured       # -, the observer integrates the flow of the measured swashplate and
+                                  #   spool: no windup, d_hat is the true disturbance; demand: the paper
     area_cap: 3.8e-2              # m^2, Table 1
     bulk_modulus: 1.0e+9           # Pa, Table 1
     dead_volume: 5.43e-3          # m^3, see plant.yaml
@@ -29,3 +36,9 @@ pressure_controller:
     u_v_max: 10.0                 # V
     du_v_min: -3000.0             # V/s, 3 V per 1 ms step
     du_v_max: 3000.0              # V/s
+    limit_command_rate: true      # -, the command guard keeps the rate limits too (config/paper.yaml: false)
+    plausible_pressure_margin: 3.0e+6  # Pa, refuse a pressure 30 bar beyond [tank, supply]
+    plausible_pressure_rate: 2.0e+9    # Pa/s, 20 bar per 1 ms step: 7x the fastest the pump and valve
+                                  #   can change it at contact, h(0) (k_p u_alpha_max + k_q k_x u_v_max sqrt(Ps))
+    plausible_piston_speed: 0.2   # m/s, 5x the speed the full pump and valve flow gives (0.038 m/s)
+    plausible_piston_stroke: 2.0  # m, refuse a piston position beyond +- 2 m

@@ -35,6 +35,8 @@ PACKAGE_NAME = "hydro_press_control"
 GOVERNOR_MODES = ("smooth", "nominal", "lowpass", "none")
 TIMING_MODES = ("lockstep", "realtime")
 PREDICTION_DISTURBANCES = ("zero", "observer", "flow_balance")
+ALLOCATORS = ("midrange", "constraint_aware")
+OBSERVER_FLOWS = ("demand", "measured", "limited")
 
 
 class ParameterError(ValueError):
@@ -214,8 +216,46 @@ _NumbersLoader.add_implicit_resolver(
 )
 
 
+#: Bounds of any parameter YAML read (files, recorded or received parameter sets): a parameter
+#: set is a few kB, two levels deep; deeper or larger text is refused before it is built.
+MAX_YAML_CHARS = 1 << 20
+MAX_YAML_DEPTH = 16
+
+
+class YamlBoundsError(yaml.YAMLError):
+    """YAML text larger or more deeply nested than :data:`MAX_YAML_CHARS`, MAX_YAML_DEPTH."""
+
+
+def check_yaml_bounds(text: str) -> None:
+    """Raise :class:`YamlBoundsError` if ``text`` is too large or too deeply nested.
+
+    The depth is counted over PyYAML's event stream (iteratively: a nesting that would exhaust
+    the recursion of the composer is found without recursing); aliases are refused too (a
+    parameter set needs none, and they can expand a small text into a huge value).
+    """
+    if len(text) > MAX_YAML_CHARS:
+        raise YamlBoundsError(f"YAML text of {len(text)} characters exceeds {MAX_YAML_CHARS}")
+    depth = 0
+    for event in yaml.parse(text, Loader=_NumbersLoader):
+        if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+            depth += 1
+            if depth > MAX_YAML_DEPTH:
+                raise YamlBoundsError(f"YAML nested deeper than {MAX_YAML_DEPTH} levels")
+        elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+            depth -= 1
+        elif isinstance(event, yaml.AliasEvent):
+            raise YamlBoundsError("YAML aliases are not accepted in parameter files")
+
+
 def parse_yaml(text: str) -> Any:
-    """Parse YAML text with ROS's reading of numbers (see :class:`_NumbersLoader`)."""
+    """Parse YAML text with ROS's reading of numbers (see :class:`_NumbersLoader`).
+
+    Raises
+    ------
+    yaml.YAMLError
+        If the text is not YAML, or (:class:`YamlBoundsError`) too large or too deep.
+    """
+    check_yaml_bounds(text)
     return yaml.load(text, Loader=_NumbersLoader)  # noqa: S506 - a SafeLoader subclass
 
 
@@ -508,6 +548,14 @@ class ControllerParameters(ParameterSet):
     c1: float = _p("1/s", "tracking gain c_1 in (16)", 1e-3, 1e5)
     T_da: float = _p("s", "allocator filter time constant T_da in (17)", 1e-4, 100.0)  # noqa: N815
     zeta_da: float = _p("-", "allocator filter damping zeta_da in (17)", 0.05, 10.0)
+    allocator: str = _p(
+        "-", "flow split: midrange (the paper's (17)) or constraint_aware (pump share limited to "
+        "(24), the valve makes up what the measured swashplate does not deliver, valve limited "
+        "to (24))", kind=str, choices=ALLOCATORS)
+    observer_flow: str = _p(
+        "-", "flow driving the observer (12): demand (Q_in,d, the paper), measured (measured "
+        "swashplate and spool) or limited (measured swashplate, valve command as limited): "
+        "the last two cannot wind up", kind=str, choices=OBSERVER_FLOWS)
     area_cap: float = _p("m^2", "nominal cap-side piston area A1", 1e-5, 10.0)
     bulk_modulus: float = _p("Pa", "nominal bulk modulus beta_e", 1e7, 1e10)
     dead_volume: float = _p("m^3", "nominal volume V01 at contact", 1e-6, 10.0)
@@ -533,6 +581,20 @@ class ControllerParameters(ParameterSet):
     u_v_max: float = _p("V", "valve command upper limit in (24)", 0.0, 100.0)
     du_v_min: float = _p("V/s", "valve command rate lower limit in (24)", -1e6, 0.0)
     du_v_max: float = _p("V/s", "valve command rate upper limit in (24)", 0.0, 1e6)
+    limit_command_rate: bool = _p(
+        "-", "the command guard enforces the rate limits too (false: only the magnitude "
+        "limits and finiteness, so a baseline's rate-violating demands reach the plant)",
+        kind=bool)
+    plausible_pressure_margin: float = _p(
+        "Pa", "a measured pressure more than this below tank_pressure or above "
+        "supply_pressure is refused", 0.0, 1e8)
+    plausible_pressure_rate: float = _p(
+        "Pa/s", "a measured pressure that changed faster since the last plausible one is "
+        "refused", 1e3, 1e13)
+    plausible_piston_speed: float = _p(
+        "m/s", "a measured piston speed above this is refused", 1e-6, 1e3)
+    plausible_piston_stroke: float = _p(
+        "m", "a measured piston position beyond +- this is refused", 1e-4, 100.0)
 
     def check_consistency(self) -> None:  # noqa: D102
         for name in ("u_alpha", "du_alpha", "u_v", "du_v"):
@@ -595,6 +657,9 @@ class GovernorParameters(ParameterSet):
     lowpass_time_constant: float = _p("s", "setpoint filter time constant", 1e-4, 100.0)
     feedback_gain: float = _p("1/s", "rate limiter feedback gain K_f in (26)", 1e-3, 1e4)
     rate_bound: float = _p("Pa/s", "rate limiter bound M_f in (27)", 1.0, 1e10)
+    rate_bound_floor: float = _p(
+        "-", "least factor on M_f in (27): the limiter's bound is M_f max(alpha_{k-1}, floor) "
+        "(0: the paper, whose filter freezes while alpha_k = 0)", 0.0, 1.0)
     bisection_iterations: int = _p(
         "-", "halvings of alpha_k after alpha_k = 1 fails (at least 3: with a coarser search the "
         "smooth RG can freeze at alpha_k = 0)", 3, 50, kind=int)
@@ -604,9 +669,27 @@ class GovernorParameters(ParameterSet):
     prediction_disturbance: str = _p(
         "-", "disturbance of the predicted plant: zero, observer (d_hat held) or flow_balance",
         kind=str, choices=PREDICTION_DISTURBANCES)
-    constraint_margin: float = _p(
-        "-", "fraction of each limit of (24)-(25) the prediction may use (1: the limits "
-        "themselves; below 1 leaves room for model mismatch)", 0.5, 1.0)
+    uncertainty_pump_gain: float = _p(
+        "-", "declared uncertainty: largest relative deviation of the true pump gain k_p from "
+        "the nominal one", 0.0, 0.9)
+    uncertainty_valve_gain: float = _p(
+        "-", "declared uncertainty: largest relative deviation of the true valve gain k_q k_x",
+        0.0, 0.9)
+    uncertainty_bulk_modulus: float = _p(
+        "-", "declared uncertainty: largest relative deviation of the true bulk modulus", 0.0,
+        0.9)
+    uncertainty_dead_volume: float = _p(
+        "-", "declared uncertainty: largest relative deviation of the true dead volume V01",
+        0.0, 10.0)
+    uncertainty_load_stiffness: float = _p(
+        "-", "declared uncertainty: largest relative deviation of the true load stiffness", 0.0,
+        0.9)
+    uncertainty_leakage: float = _p(
+        "m^3/(s Pa)", "declared uncertainty: largest leakage coefficient the press may have "
+        "(beyond the one d_hat already holds)", 0.0, 1e-8)
+    stall_time: float = _p(
+        "s", "the governor reports 'stalled' once the reference has not closed 10 % of its "
+        "distance to the setpoint for this long", 1e-3, 1e4)
     setpoint_min: float = _p("Pa", "lowest accepted setpoint (lower ones are clamped)", 0, 1e8)
     setpoint_max: float = _p("Pa", "highest accepted setpoint (higher ones are clamped)", 0, 1e8)
 

@@ -7,6 +7,7 @@ state, the controller's commands, then the plant advances one period.  No ROS, n
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from collections.abc import Callable
@@ -150,6 +151,7 @@ def simulate(
         violation_foreseen=col["violation_foreseen"].astype(bool),
         hold_infeasible=col["hold_infeasible"].astype(bool),
         iterations=col["iterations"].astype(np.int64),
+        stalled=col["stalled"].astype(bool),
         metadata={
             "source": "offline simulator",
             "governor_mode": governor.mode,
@@ -163,5 +165,7 @@ def simulate(
             "wall_s": wall_s,
             "setpoints_rejected": int(col["setpoint_rejected"].sum()),
             "setpoints_clamped": int(col["setpoint_clamped"].sum()),
+            "commands_guarded": dataclasses.asdict(controller.guard_counts),
+            "measurements_refused": controller.measurement_check.refused,
         },
     )

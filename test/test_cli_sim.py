@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from hydro_press_control.cli import sim
+from hydro_press_control.parameters import config_dir
 
 JSON_KEYS = {
     "rise_time_s", "settling_time_s", "overshoot_pct", "iae_bar_s", "iae_reference_bar_s",
@@ -31,10 +32,15 @@ def test_json_has_the_documented_keys(capsys: pytest.CaptureFixture[str]) -> Non
     assert out["violations"]["du_alpha"]["count"] == 0
 
 
-def test_several_governors_give_an_object_keyed_by_mode(capsys: pytest.CaptureFixture[str]) -> None:
+def test_several_governors_give_an_object_keyed_by_mode(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
     out = run_json(capsys, "--case", "mild", "--governor", "lowpass,none")
     assert set(out) == {"lowpass", "none"}
-    assert out["none"]["violations"]["du_alpha"]["count"] > 0
+    # the default keeps the rate limits (allocator and command guard), whatever the governor asks
+    assert out["none"]["violations"]["du_alpha"]["count"] == 0
+    paper = str(config_dir() / "paper.yaml")  # the paper's baselines: rates not guarded
+    out = run_json(capsys, "--case", "mild", "--governor", "none", "--params", paper)
+    assert out["violations"]["du_alpha"]["count"] > 0
 
 
 def test_profile_and_params_files(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

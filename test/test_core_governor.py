@@ -48,7 +48,10 @@ def test_rg_returns_alpha_one_when_nothing_binds(mode: str, at_rest) -> None:  #
 @pytest.mark.parametrize("mode", ["nominal", "smooth"])
 def test_rg_returns_alpha_zero_when_nothing_is_feasible(mode: str, at_rest) -> None:  # noqa: ANN001
     plant, ctrl = at_rest
-    g = governor(mode)
+    # the paper's allocator (the constraint-aware one limits the pump's rate itself)
+    midrange = ControllerParameters.default().replace(allocator="midrange")
+    g = make_governor(GovernorParameters.default(), midrange, mode=mode)
+    g.reset(1e6)
     state = ctrl.state.copy()
     # the pump was commanded to 0.09 rad last step: whatever the reference, the next command
     # (near 0) breaks the 0.35 mrad-per-step rate limit
@@ -72,11 +75,13 @@ def test_rg_bisection_finds_the_boundary(at_rest) -> None:  # noqa: ANN001
     assert out.iterations == 11
 
 
-def test_smooth_rate_never_exceeds_alpha_times_m_f() -> None:
-    result = simulate(load_profile("violent"), mode="smooth")
-    m_f = GovernorParameters.default().rate_bound
+@pytest.mark.parametrize("floor", [0.0, 0.1])
+def test_smooth_rate_never_exceeds_alpha_times_m_f(floor: float) -> None:
+    params = GovernorParameters.default().replace(rate_bound_floor=floor)
+    result = simulate(load_profile("violent"), governor_params=params, mode="smooth")
+    m_f = params.rate_bound
     rate = np.diff(result.filtered_setpoint) / result.ts
-    bound = result.alpha_k[:-1] * m_f  # (27) uses alpha_{k-1}
+    bound = np.maximum(result.alpha_k[:-1], floor) * m_f  # (27) uses alpha_{k-1}
     assert np.all(np.abs(rate) <= bound * (1 + 1e-9) + 1e-6)
     assert np.max(np.abs(rate)) > 0.99 * m_f  # the limiter does bind in case 2
 

@@ -85,7 +85,7 @@ from hydro_press_control.bag.errors import BagError
 from hydro_press_control.bag.typestore import DATA_QOS, LATCHED_QOS, check_known
 from hydro_press_control.bag.writer import FLUSH_PERIOD_S, STORAGES, BagWriter
 from hydro_press_control.nodes import shutdown
-from hydro_press_control.nodes.lockstep import StopRequest, init_rclpy
+from hydro_press_control.nodes.lockstep import StopRequest, default_discovery_range, init_rclpy
 from hydro_press_control.parameters import (
     ControllerParameters,
     GovernorParameters,
@@ -551,6 +551,7 @@ class BagRecorder(Node):
 def main(args: Sequence[str] | None = None) -> int:
     """Run the recorder until Ctrl-C, SIGTERM, shutdown or a stop condition; close the bag."""
     shutdown.stop_quietly_while_starting()
+    default_discovery_range()
     init_rclpy(NODE_NAME, args)
     node = None
     status = 0
