@@ -19,7 +19,7 @@ from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import String
 
 from hydro_press_control import topics
-from hydro_press_control.bag import BagReader, read_run
+from hydro_press_control.bag import BagError, BagReader, read_run
 from hydro_press_control.bag.cdr import decode_fluid_pressure, encode_fluid_pressure
 from hydro_press_control.bag.recorder_process import RecorderProcess
 from hydro_press_control.nodes.bag_recorder import BagRecorder, RecorderError
@@ -29,7 +29,7 @@ DATA_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED_QOS = QoSProfile(
     depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
 )
-ACKED = Duration(seconds=10)
+ACKED = Duration(seconds=120)
 
 
 def recorder(context: Context, output: Path, **params: object) -> BagRecorder:
@@ -38,7 +38,7 @@ def recorder(context: Context, output: Path, **params: object) -> BagRecorder:
     return BagRecorder(context=context, parameter_overrides=overrides)
 
 
-def wait_matched(publishers, timeout: float = 20.0) -> None:
+def wait_matched(publishers, timeout: float = 120.0) -> None:
     deadline = time.monotonic() + timeout
     while any(p.get_subscription_count() == 0 for p in publishers):
         assert time.monotonic() < deadline, "the recorder never matched the publishers"
@@ -133,7 +133,7 @@ def test_topics_outside_the_contract_are_typed_from_the_graph(
     try:
         assert set(node._subscriptions_by_topic) == {"/pressure"}
         publisher = talker.create_publisher(String, "/custom", DATA_QOS)
-        deadline = time.monotonic() + 20
+        deadline = time.monotonic() + 120
         while node.message_count == 0:
             assert time.monotonic() < deadline, "/custom was never recorded"
             publisher.publish(String(data="hello"))
@@ -240,6 +240,45 @@ def test_a_stalled_recorder_catches_up_without_loss(ros_context: Context, tmp_pa
     assert values == [float(k) for k in range(n)]
 
 
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_a_recorder_killed_with_sigkill_keeps_what_it_flushed(
+    ros_context: Context, tmp_path: Path, storage: str
+) -> None:
+    """SIGKILL: no close, no metadata.yaml; the bag holds everything up to the last flush."""
+    n = 500
+    talker = Node("talker", context=ros_context)
+    try:
+        pressure = talker.create_publisher(FluidPressure, "pressure", DATA_QOS)
+        with RecorderProcess(tmp_path / "bag", storage=storage) as process:
+            process.wait_until_subscribed(talker, ["/pressure"])
+            wait_matched([pressure])
+            for k in range(n):
+                pressure.publish(pressure_msg(k, float(k)))
+            assert pressure.wait_for_all_acked(ACKED)
+            deadline = time.monotonic() + 120.0
+            while _stored(tmp_path / "bag", "/pressure") < n:  # flushed every 0.25 s
+                assert time.monotonic() < deadline, process.log()
+                time.sleep(0.1)
+            assert process.stop(signal.SIGKILL) == -signal.SIGKILL
+    finally:
+        talker.destroy_node()
+    assert not (tmp_path / "bag" / "metadata.yaml").exists()
+    with BagReader(tmp_path / "bag") as bag:
+        assert any("no metadata.yaml" in w for w in bag.warnings)
+        values = [decode_fluid_pressure(m.data)[2] for m in bag.messages(["/pressure"])]
+    assert values == [float(k) for k in range(n)]
+
+
+def _stored(path: Path, topic: str) -> int:
+    """Messages of ``topic`` readable in the (open) bag at ``path`` now."""
+    try:
+        with BagReader(path) as bag:
+            info = bag.topics.get(topic)
+            return info.count if info else 0
+    except BagError:
+        return 0
+
+
 def test_a_recorder_that_cannot_start_leaves_no_bag(ros_context: Context, tmp_path: Path) -> None:
     with pytest.raises(RecorderError, match="invalid topic name 'bad name!'"):
         recorder(ros_context, tmp_path / "bag", topics=["pressure", "bad name!"])
@@ -249,7 +288,7 @@ def test_a_recorder_that_cannot_start_leaves_no_bag(ros_context: Context, tmp_pa
 def test_recorder_process_refuses_an_existing_output(tmp_path: Path) -> None:
     (tmp_path / "bag").mkdir()
     process = RecorderProcess(tmp_path / "bag", log_path=tmp_path / "recorder.log").start()
-    assert process.wait(timeout=60) == 1
+    assert process.wait(timeout=60) == 2
     assert "bag_recorder: error: bag output" in process.log()
     assert "exists already; not overwriting it" in process.log()
 

@@ -11,6 +11,7 @@ lacks the types.  Messages are written as the CDR bytes given, never re-serialis
 from __future__ import annotations
 
 import os
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from types import TracebackType
@@ -28,6 +29,15 @@ STORAGES: dict[str, StoragePlugin] = {
 }
 #: rosbag2 metadata version written (ROS 2 Jazzy's).
 METADATA_VERSION = 9
+#: ``ros_distro`` written into the metadata (``rosbags`` writes its own name there).
+ROS_DISTRO = "jazzy"
+#: A bag's storage is flushed at least this often [s] (sqlite3: a commit; MCAP: the pending
+#: chunk is closed and written), so that a killed recorder keeps what it wrote up to then.
+FLUSH_PERIOD_S = 0.25
+
+
+def _with_distro(metadata: str) -> str:
+    return metadata.replace("ros_distro: rosbags", f"ros_distro: {ROS_DISTRO}")
 
 
 def storage_plugin(storage: str) -> StoragePlugin:
@@ -76,7 +86,14 @@ class BagWriter:
         except OSError as err:
             raise BagError(f"cannot create bag {self.path}: {err.strerror}") from err
         self._connections: dict[str, Connection] = {}
+        self._committed_at = time.monotonic()
+        self._sqlite = getattr(self._writer.storage, "conn", None) if storage == "sqlite3" else None
+        if self._sqlite is not None:
+            self._sqlite.execute("UPDATE schema SET ros_distro = ?", (ROS_DISTRO,))
+            self._sqlite.commit()
         self._counts: dict[str, int] = {}
+        self._newest = -1
+        self._dirty = False
         self._closed = False
 
     @property
@@ -88,6 +105,11 @@ class BagWriter:
     def counts(self) -> dict[str, int]:
         """Messages written per topic."""
         return dict(self._counts)
+
+    @property
+    def newest_time(self) -> int | None:
+        """The largest bag time written so far [ns] (None before the first message)."""
+        return self._newest if self._newest >= 0 else None
 
     @property
     def closed(self) -> bool:
@@ -140,6 +162,30 @@ class BagWriter:
             raise BagError(f"topic {topic} is not registered in bag {self.path}")
         self._writer.write(connection, int(stamp_ns), data)
         self._counts[topic] += 1
+        self._dirty = True
+        now = time.monotonic()
+        if now - self._committed_at >= FLUSH_PERIOD_S:
+            self._committed_at = now
+            self.flush()
+        self._newest = max(self._newest, int(stamp_ns))
+
+    def flush(self) -> None:
+        """Make what was written so far survive a crash of this process.
+
+        sqlite3: commit.  MCAP: close the pending chunk (``rosbags`` buffers up to 1 MiB) and
+        flush the file; a file cut short is read up to its last chunk (``bag.mcap_recovery``).
+        """
+        if self._closed or not self._dirty:
+            return
+        self._dirty = False
+        if self._sqlite is not None:
+            self._sqlite.commit()
+            return
+        storage = self._writer.storage
+        chunk = getattr(storage, "chunk", None)
+        if chunk is not None and chunk.bio.tell() and hasattr(storage, "close_chunk"):
+            storage.close_chunk()
+            storage.bio.flush()
 
     def set_custom_data(self, key: str, value: str) -> None:
         """Store a ``custom_data`` entry in ``metadata.yaml`` (written on close)."""
@@ -156,8 +202,18 @@ class BagWriter:
         if self._closed:
             return
         self._closed = True
+        storage = self._writer.storage
+        if storage is not None:
+            close_storage = storage.close
+
+            def close_with_distro(version: int, metadata: str) -> None:
+                close_storage(version, _with_distro(metadata))
+
+            storage.close = close_with_distro  # type: ignore[method-assign]
         try:
             self._writer.close()
+            meta = self.path / "metadata.yaml"
+            meta.write_text(_with_distro(meta.read_text(encoding="utf-8")), encoding="utf-8")
         except (OSError, WriterError) as err:
             raise BagError(f"cannot finish bag {self.path}: {err}") from err
 

@@ -10,8 +10,10 @@ Each BAG is a bag directory (MCAP or sqlite3; ours, the offline simulator's or
 printed per bag.  With ``--json`` the output is, for one bag, one JSON object with the keys of
 :func:`hydro_press_control.metrics.compute_metrics` (those of ``hydro-press-sim --json``) plus
 ``bag``, ``label``, ``governor_mode``, ``limits_source``, ``storage``, ``ts_s`` (control
-period), ``non_finite_samples`` (``{"<topic>/<signal>": count}`` of NaN/inf samples in the bag)
-and ``warnings`` (held and non-finite samples among them); for several bags a
+period), ``non_finite_samples`` (``{"<topic>/<signal>": count}`` of NaN/inf samples in the bag),
+``missing_samples`` (``{"<topic>": steps without a message}`` of the per-step topics),
+``lost_messages`` (``{"<topic>": count}`` the recorder counted as lost, null for a bag of another
+recorder) and ``warnings`` (held and non-finite samples among them); for several bags a
 JSON list of such objects, in the order given.  A bag that cannot be analysed gives
 ``{"bag": ..., "error": ...}`` (and a message on stderr without ``--json``).
 
@@ -36,6 +38,7 @@ import numpy as np
 from hydro_press_control.bag.errors import BagError
 from hydro_press_control.bag.provenance import LimitsChoice, limits_from_file
 from hydro_press_control.bag.run_reader import read_run
+from hydro_press_control.cli.common import output_dir_problem, quiet_broken_pipe
 from hydro_press_control.metrics import MetricsError, compute_metrics
 from hydro_press_control.series import RunSeries
 
@@ -208,6 +211,13 @@ def format_table(result: dict[str, Any]) -> str:
     non_finite = result.get("non_finite_samples") or {}
     if non_finite:
         lines.append("  non-finite samples " + ", ".join(f"{k} {v}" for k, v in non_finite.items()))
+    missing = result.get("missing_samples") or {}
+    if missing:
+        lines.append("  missing samples    " + ", ".join(f"{k} {v}" for k, v in missing.items()))
+    lost = result.get("lost_messages")
+    lines.append("  recorder lost      " + (
+        "(not recorded by bag_recorder)" if lost is None
+        else ", ".join(f"{k} {v}" for k, v in lost.items()) or "0"))
     if len(steps) > 1:
         lines.append("  steps: t [s]   from -> to [bar]   rise [s]  settling [s]  overshoot [%]")
         for s in steps:
@@ -249,7 +259,8 @@ def analyze_bag(
     -------
     tuple of (RunSeries, dict)
         The run, and the metrics with ``bag``, ``label``, ``governor_mode``, ``limits_source``,
-        ``storage``, ``ts_s``, ``non_finite_samples`` and ``warnings`` added.
+        ``storage``, ``ts_s``, ``non_finite_samples``, ``missing_samples``,
+        ``lost_messages`` and ``warnings`` added.
 
     Raises
     ------
@@ -267,15 +278,40 @@ def analyze_bag(
         "storage": meta.get("storage"),
         "ts_s": series.ts,
         "non_finite_samples": dict(meta.get("non_finite_samples") or {}),
+        "missing_samples": dict(meta.get("missing_samples") or {}),
+        "lost_messages": meta.get("lost_messages"),
         "warnings": list(meta.get("warnings") or []),
         **metrics,
     }
     return series, result
 
 
+def _write_outputs(args: argparse.Namespace, runs: list[RunSeries]) -> None:
+    """The ``--csv`` files and ``--plot`` figures (raises OSError)."""
+    if args.csv:
+        for series in runs:
+            name = Path(series.metadata["source"]).name or "run"
+            path = write_series_csv(series, Path(args.csv) / f"{name}.csv")
+            if not args.json:
+                print(f"wrote {path}")
+    if args.plot and runs:
+        from hydro_press_control.plots import write_figures  # matplotlib only when plotting
+
+        _unique_labels(runs)
+        for path in write_figures(runs, args.plot):
+            if not args.json:
+                print(f"wrote {path}")
+
+
+@quiet_broken_pipe
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit status."""
     args = build_parser().parse_args(argv)
+    for option, directory in (("--plot", args.plot), ("--csv", args.csv)):
+        problem = directory and output_dir_problem(directory, option)
+        if problem:
+            print(f"{PROGRAM}: error: {problem}", file=sys.stderr)
+            return 2
     limits = None
     if args.params:
         try:
@@ -307,19 +343,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not args.json:
             print(format_table(result))
             print()
-    if args.csv:
-        for series in runs:
-            name = Path(series.metadata["source"]).name or "run"
-            path = write_series_csv(series, Path(args.csv) / f"{name}.csv")
-            if not args.json:
-                print(f"wrote {path}")
-    if args.plot and runs:
-        from hydro_press_control.plots import write_figures  # matplotlib only when plotting
-
-        _unique_labels(runs)
-        for path in write_figures(runs, args.plot):
-            if not args.json:
-                print(f"wrote {path}")
+    try:
+        _write_outputs(args, runs)
+    except OSError as err:
+        print(f"{PROGRAM}: error: cannot write {err.filename or 'an output file'}: "
+              f"{err.strerror or err}", file=sys.stderr)
+        return 2
     if args.json:
         payload: Any = results[0] if len(results) == 1 else results
         print(json.dumps(payload, indent=2))

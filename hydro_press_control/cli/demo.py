@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from hydro_press_control import ros_domain
+from hydro_press_control.cli.common import quiet_broken_pipe
 from hydro_press_control.nodes.launch_plan import LOCKSTEP, TIMING_MODES, NodeLaunch, press_nodes
 from hydro_press_control.parameters import (
     GOVERNOR_MODES,
@@ -69,6 +70,28 @@ def isolated_environment(domain_id: int) -> dict[str, str]:
     source_root = str(Path(__file__).resolve().parents[2])
     env["PYTHONPATH"] = os.pathsep.join(p for p in (source_root, env.get("PYTHONPATH")) if p)
     return env
+
+
+def demo_domain(requested: str | None) -> tuple[int, IO[str] | None]:
+    """The demo's ROS domain: ``ROS_DOMAIN_ID`` when set, else a free one it claims.
+
+    A set ``ROS_DOMAIN_ID`` is used as it is (its lock is taken when free, so that test runs
+    keep off it); the nodes then meet anything else on that domain, as the user asked.
+
+    Raises
+    ------
+    DomainClaimError
+        If ``ROS_DOMAIN_ID`` is not an integer in 0..232, or no domain is free.
+    """
+    if requested is None or not requested.strip():
+        return claim_domain()
+    try:
+        domain_id = int(requested)
+    except ValueError:
+        domain_id = -1
+    if not 0 <= domain_id <= 232:
+        raise DomainClaimError(f"ROS_DOMAIN_ID={requested!r} is not a domain id (0..232)")
+    return domain_id, ros_domain.try_lock(domain_id)
 
 
 # ------------------------------------------------------------------ processes
@@ -115,12 +138,15 @@ class NodeProcesses:
         self.children: dict[str, subprocess.Popen[bytes]] = {}
         self._logs: list[IO[bytes]] = []
 
-    def start(self, node: NodeLaunch) -> subprocess.Popen[bytes]:
-        """Start ``node`` (``executable --ros-args --params-file ... -p ...``)."""
+    def start(self, node: NodeLaunch, extra: Sequence[str] = ()) -> subprocess.Popen[bytes]:
+        """Start ``node`` (``executable --ros-args --params-file ... -p ...``).
+
+        ``extra``: further arguments (the user's ``--ros-args ...``), after the node's own.
+        """
         self.log_dir.mkdir(parents=True, exist_ok=True)
         log = open(self.log_dir / f"{node.executable}.log", "wb")  # noqa: SIM115
         self._logs.append(log)
-        command = executable_command(node.executable) + node.ros_arguments()
+        command = executable_command(node.executable) + node.ros_arguments() + list(extra)
         child = subprocess.Popen(command, env=self.env, stdout=log, stderr=subprocess.STDOUT)
         self.children[node.executable] = child
         return child
@@ -270,7 +296,7 @@ def run_once(design: str, mode: str, args: argparse.Namespace, monitor: RunMonit
         *first, plant = nodes
         say(f"  starting {', '.join(n.executable for n in first)} ...")
         for node in first:
-            processes.start(node)
+            processes.start(node, args.ros_args)
         wait_for(lambda: monitor.subscribers("/pressure") >= 3
                  and monitor.publishers("/pressure_setpoint") >= 1
                  and monitor.subscribers("/actuator_command") >= 2,
@@ -278,7 +304,7 @@ def run_once(design: str, mode: str, args: argparse.Namespace, monitor: RunMonit
         say(f"  starting press_plant ({args.timing}): the loop runs "
             + ("as fast as the machine allows" if lockstep else "on the wall clock"))
         started = time.monotonic()
-        processes.start(plant)
+        processes.start(plant, args.ros_args)
         stop_ns = int(round(duration * 1e9))
         if lockstep:
             next_report = time.monotonic() + 1.0
@@ -357,22 +383,33 @@ def comparison_table(results: list[dict[str, Any]]) -> str:
 
 def analyse(bags: list[Path], figures: Path, labels: Sequence[str] | None = None) -> None:
     """Print the metrics of each bag, the comparison table, and write the figures."""
+    from hydro_press_control.bag.errors import BagError
     from hydro_press_control.cli.analyze import analyze_bag, format_table
+    from hydro_press_control.metrics import MetricsError
     from hydro_press_control.plots import write_figures
 
-    runs, results = [], []
+    runs, results, failed = [], [], []
     for i, bag in enumerate(bags):
-        series, result = analyze_bag(str(bag), None, None)
+        try:
+            series, result = analyze_bag(str(bag), None, None)
+        except (BagError, MetricsError) as err:
+            print(f"{PROGRAM}: {bag}: cannot be analysed: {err}", file=sys.stderr)
+            failed.append(bag)
+            continue
         if labels is not None:
             series.label = result["label"] = labels[i]
         runs.append(series)
         results.append(result)
         say(format_table(result))
         say()
+    if not runs:
+        raise DemoError("no recording could be analysed (see above)")
     say(comparison_table(results))
     say()
     for path in write_figures(runs, figures):
         say(f"  wrote {path}")
+    if failed:
+        raise DemoError(f"{len(failed)} of {len(bags)} recording(s) could not be analysed")
 
 
 # ------------------------------------------------------------------ command line
@@ -404,9 +441,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+@quiet_broken_pipe
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the demo; return the exit status."""
-    args = build_parser().parse_args(argv)
+    """Run the demo; return the exit status.
+
+    Arguments from ``--ros-args`` on go to every node, after the demo's own.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
+    args = build_parser().parse_args(argv[: len(argv) - len(ros_args)])
+    args.ros_args = ros_args
     runs = [(design, m.strip()) for design, text in (("default", args.modes),
                                                      ("paper", args.paper_modes))
             for m in text.split(",") if m.strip()]
@@ -429,10 +473,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
 
     try:
-        domain_id, lock = claim_domain()
+        domain_id, lock = demo_domain(os.environ.get("ROS_DOMAIN_ID"))
     except DomainClaimError as err:
         print(f"{PROGRAM}: error: {err}", file=sys.stderr)
-        return 1
+        return 2 if "ROS_DOMAIN_ID" in str(err) else 1
     env = isolated_environment(domain_id)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # for the demo's own monitor
     say(f"{PROGRAM}: profile '{profile.name}' ({profile.description}), {profile.duration:g} s, "
@@ -463,7 +507,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     finally:
         monitor.close()
-        lock.close()
+        if lock is not None:
+            lock.close()
     say()
     say(f"Bags in {out / 'bags'}, logs in {out / 'logs'}, figures in {out / 'figures'}.")
     say(f"Again by hand: hydro-press-analyze {' '.join(str(b) for b in bags)} --plot DIR")

@@ -24,10 +24,31 @@ stop_after_s : float
     Stop recording after this many seconds of wall time (0: never).
 max_messages : int
     Stop after this many messages (0: no limit).
+log_time : str
+    Bag time of each message: ``header`` (the header stamp of stamped messages: exact step
+    times in lockstep; reception time for unstamped ones or a stamp of 0), ``receive`` (the
+    middleware's reception time, or the node's clock under ``use_sim_time``), ``auto``
+    (default: ``header`` under ``use_sim_time``, else ``receive``).
+progress_period : float
+    Period [s] of wall time of ``recorder_progress`` (sent when it changed; 0: never, and no
+    lockstep plant waits for this recorder).  A plant ``recorder_lead`` steps ahead waits up to
+    this long for the next one.
+
+Lossless recording: in lockstep the recorder publishes ``recorder_progress`` (see
+``bag.progress``): the newest step of which every per-step topic has been written; the plant
+does not run more than ``recorder_lead`` steps ahead of it, so no publisher history ever
+overflows however slow the recorder is.  Every message's publication sequence number is
+checked: numbers skipped are messages lost (a realtime run on an overloaded machine); they are
+counted per topic, published in ``recorder_progress``, logged at close and stored in the bag
+(custom data ``hydro_press_control.lost_messages`` in ``metadata.yaml``).
 
 QoS: reliable and volatile for data topics, reliable and transient local (depth 1) for the
 ``effective_parameters`` topics, so that parameters published before the recorder started are
 still received; a topic whose publishers all offer best effort is subscribed best effort.
+
+Crash safety: the bag is flushed every 0.25 s (sqlite3: a commit; MCAP: a chunk), so a
+recorder killed with SIGKILL leaves what it wrote up to then; ``hydro-press-analyze`` reads
+such a bag (without ``metadata.yaml``, an MCAP file cut short) with a warning.
 
 Shutdown: on Ctrl-C, SIGTERM or an rclpy shutdown the recorder takes every message still
 waiting in its subscriptions (the middleware has them: a reliable publisher counts them as
@@ -38,16 +59,18 @@ from __future__ import annotations
 
 import importlib
 import shutil
-import signal
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
 import rclpy
+import yaml
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.executors import ExternalShutdownException
+from rclpy.exceptions import NameValidationException, ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -55,14 +78,22 @@ from rclpy.subscription import Subscription
 from rclpy.task import Future
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
 from rosbags.interfaces import QosTime as _QosTime
+from sensor_msgs.msg import JointState
 
 from hydro_press_control import topics
+from hydro_press_control.bag import progress as bag_progress
 from hydro_press_control.bag.errors import BagError
 from hydro_press_control.bag.typestore import DATA_QOS, LATCHED_QOS, check_known
-from hydro_press_control.bag.writer import STORAGES, BagWriter
+from hydro_press_control.bag.writer import FLUSH_PERIOD_S, STORAGES, BagWriter
 from hydro_press_control.diagnostics import Level, Status
+from hydro_press_control.nodes import shutdown
 from hydro_press_control.nodes.diagnostics import NodeDiagnostics
-from hydro_press_control.nodes.lockstep import default_discovery_range, stack_clock
+from hydro_press_control.nodes.lockstep import (
+    StopRequest,
+    default_discovery_range,
+    init_rclpy,
+    stack_clock,
+)
 from hydro_press_control.parameters import (
     ControllerParameters,
     GovernorParameters,
@@ -82,6 +113,18 @@ _EFFECTIVE = topics.EFFECTIVE_PARAMETERS.removeprefix("~/")
 _NS_PER_S = 1_000_000_000
 #: Messages taken per subscription callback at most (then the other topics get their turn).
 _BATCH = 256
+#: Choices of the ``log_time`` parameter.
+LOG_TIMES = ("auto", "header", "receive")
+LOST_KEY = bag_progress.LOST_KEY
+
+
+#: ``recorder_progress``: reliable, keep last 1 (only the newest progress matters).
+_PROGRESS_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 
 
 class RecorderError(RuntimeError):
@@ -169,6 +212,18 @@ class BagRecorder(Node):
         diagnostic_period = self._declare(
             "diagnostic_period", 1.0, "period of the node's /diagnostics [s]; 0: none",
             float_range=(0, 3600))
+        log_time = self._declare("log_time", "auto", f"bag time: {', '.join(LOG_TIMES)}")
+        self._progress_period = self._declare(
+            "progress_period", 0.005, "wall time between recorder_progress messages [s]; 0: none",
+            float_range=(0, 10.0),
+        )
+        if log_time not in LOG_TIMES:
+            raise RecorderError(
+                f"parameter log_time={log_time!r} is not one of: {', '.join(LOG_TIMES)}"
+            )
+        sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._header_time = log_time == "header" or (log_time == "auto" and sim_time)
+        self._sim_time = sim_time
         if not output:
             raise RecorderError("parameter output must name the bag directory to create")
         if storage not in STORAGES:
@@ -187,6 +242,13 @@ class BagRecorder(Node):
         self._count = 0
         self._closed = False
         self._lost: dict[str, int] = {}  # messages the middleware reports lost, per topic
+        self._gaps: dict[str, bag_progress.SequenceGaps] = {}
+        self._written_steps = bag_progress.WrittenSteps()
+        self._step_topics = {self.resolve_topic_name(t) for t in bag_progress.STEP_TOPICS}
+        self._active: list[str] = []
+        self._sent: tuple[int, int, int] | None = None
+        self._progress_pub = None
+        self._ticks = 0
 
         try:
             self._subscribe_all([n for n in requested if n])
@@ -198,6 +260,20 @@ class BagRecorder(Node):
         self._discovery = (
             self.create_timer(0.5, self._discover_types) if self._pending else None
         )
+        # what is written survives a SIGKILL up to the last flush (sqlite3 commit, MCAP chunk)
+        self.create_timer(FLUSH_PERIOD_S, self._bag.flush,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        if self._progress_period > 0 and self.resolve_topic_name(topics.PRESSURE) in (
+            self._subscriptions_by_topic
+        ):
+            # only a recorder of the plant's pressure can tell it how far it has written
+            self._progress_pub = self.create_publisher(
+                JointState, topics.RECORDER_PROGRESS, _PROGRESS_QOS
+            )
+            self.create_timer(
+                self._progress_period, self._on_progress_timer,
+                clock=Clock(clock_type=ClockType.STEADY_TIME),
+            )
         self._deadline = (
             self.create_timer(self._stop_after_s, self._on_deadline)
             if self._stop_after_s > 0
@@ -232,7 +308,10 @@ class BagRecorder(Node):
                 FloatingPointRange(from_value=float(float_range[0]),
                                    to_value=float(float_range[1]), step=0.0)
             ]
-        return self.declare_parameter(name, default, descriptor).value
+        try:
+            return self.declare_parameter(name, default, descriptor).value
+        except (ParameterException, TypeError, ValueError) as err:
+            raise RecorderError(f"parameter {name}: {err}") from err
 
     # -- subscriptions ------------------------------------------------------------------------
 
@@ -283,7 +362,7 @@ class BagRecorder(Node):
         self._subscriptions_by_topic[topic] = self.create_subscription(
             cls,
             topic,
-            lambda data, name=topic: self._on_message(name, data),
+            lambda data, info, name=topic: self._on_message(name, data, info),
             self._qos_for(topic),
             raw=True,
             event_callbacks=SubscriptionEventCallbacks(
@@ -299,10 +378,15 @@ class BagRecorder(Node):
         status.add("messages", self._count)
         status.add("topics", len(self._subscriptions_by_topic))
         status.add("awaiting_type", len(self._pending))
-        dropped = sum(self._lost.values())
+        # lost before recording: reported by the middleware, or skipped sequence numbers
+        lost = dict(self._lost)
+        for topic, gaps in self._gaps.items():
+            lost[topic] = max(lost.get(topic, 0), gaps.lost)
+        dropped = sum(lost.values())
         status.add("dropped", dropped)
-        for topic, count in sorted(self._lost.items()):
-            status.add(f"dropped {topic}", count)
+        for topic, count in sorted(lost.items()):
+            if count:
+                status.add(f"dropped {topic}", count)
         if self._closed:
             status.summary(Level.OK, "bag closed")
         elif dropped:
@@ -325,10 +409,76 @@ class BagRecorder(Node):
         if not self._pending and self._discovery is not None:
             self._discovery.cancel()
 
-    def _on_message(self, topic: str, data: bytes) -> None:
-        self.write(topic, data, self.get_clock().now().nanoseconds)
+    def _on_message(self, topic: str, data: bytes, info: dict | None = None) -> None:
+        self._record(topic, data, info)
         # Take what else waits on this topic now: one executor round per burst, not per message.
         self._take_waiting(topic, _BATCH)
+
+    def _log_time(self, topic: str, data: bytes, info: dict | None) -> int:
+        """Bag time [ns] of a message (see the ``log_time`` parameter)."""
+        if self._header_time and self._types.get(topic) in bag_progress.STAMPED_TYPES:
+            stamp = bag_progress.header_stamp_ns(data)
+            if stamp:
+                return stamp
+        if not self._sim_time and info:
+            received = int(info.get("received_timestamp") or 0)
+            if received > 0:
+                return received
+        return self.get_clock().now().nanoseconds
+
+    def _record(self, topic: str, data: bytes, info: dict | None) -> None:
+        """Write a message taken from a subscription: bag time, loss count, step progress."""
+        if info is not None:
+            gaps = self._gaps.get(topic)
+            if gaps is None:
+                gaps = self._gaps[topic] = bag_progress.SequenceGaps()
+            lost = gaps.take(int(info.get("publication_sequence_number") or 0))
+            if lost:
+                self.get_logger().warning(
+                    f"{topic}: {lost} message(s) lost before this one ({gaps.lost} in all)"
+                )
+        self.write(topic, data, self._log_time(topic, data, info))
+        if topic in self._step_topics:
+            stamp = bag_progress.header_stamp_ns(data)
+            if stamp is not None:
+                self._written_steps.wrote(topic, stamp)
+
+    # -- progress -----------------------------------------------------------------------------
+
+    @property
+    def lost(self) -> dict[str, int]:
+        """Topic -> messages lost so far (topics that lost any)."""
+        return bag_progress.loss_report(self._gaps)
+
+    def progress(self) -> bag_progress.Progress:
+        """The recorder's progress now (what ``recorder_progress`` says)."""
+        return bag_progress.Progress(
+            self._written_steps.progress(self._active), self.get_fully_qualified_name(),
+            self._count, sum(g.lost for g in self._gaps.values()),
+        )
+
+    def _publish_progress(self) -> None:
+        """Publish ``recorder_progress`` if it changed since the last one."""
+        current = self.progress()
+        key = (current.stamp_ns, current.written, current.lost)
+        if key == self._sent:
+            return
+        self._sent = key
+        try:
+            self._progress_pub.publish(bag_progress.encode_progress(current))
+        except Exception:  # noqa: BLE001 - the context is gone at shutdown: nothing to tell
+            pass
+
+    def _on_progress_timer(self) -> None:
+        if self._ticks % 50 == 0:
+            # the per-step topics that have a publisher hold the progress back
+            self._active = sorted(
+                t for t in self._step_topics
+                if t in self._subscriptions_by_topic
+                and self._subscriptions_by_topic[t].get_publisher_count() > 0
+            )
+        self._ticks += 1
+        self._publish_progress()
 
     def _on_deadline(self) -> None:
         self.get_logger().info(f"stop_after_s = {self._stop_after_s} s reached")
@@ -397,7 +547,7 @@ class BagRecorder(Node):
                 break
             if taken is None:
                 break
-            self.write(topic, taken[0], self.get_clock().now().nanoseconds)
+            self._record(topic, taken[0], taken[1] if len(taken) > 1 else None)
             taken_count += 1
         return taken_count
 
@@ -413,12 +563,21 @@ class BagRecorder(Node):
         if self._closed:
             return
         drained = self.drain()
+        lost = self.lost
+        self._bag.set_custom_data(LOST_KEY, yaml.safe_dump(lost, default_flow_style=True).strip())
+        uncounted = sorted(t for t, g in self._gaps.items() if g.unsupported)
+        if uncounted:
+            self.get_logger().warning(
+                "losses not counted on " + ", ".join(uncounted) + ": the middleware gives no "
+                "publication sequence numbers")
         self._closed = True
         self._bag.close()
         counts = self._bag.counts
         self.get_logger().info(
             f"bag {self._bag.path} closed: {sum(counts.values())} message(s) on "
             f"{len(counts)} topic(s)" + (f", {drained} taken at shutdown" if drained else "")
+            + (", lost: " + ", ".join(f"{t} {n}" for t, n in lost.items()) if lost
+               else ", no message lost")
         )
 
     def destroy_node(self) -> None:
@@ -430,27 +589,29 @@ class BagRecorder(Node):
         super().destroy_node()
 
 
-def _ignore_sigint(signum: int, frame: object) -> None:
-    """Python-level SIGINT handler that does nothing.
-
-    rclpy's own handler (installed at init, chaining to this one) shuts the context down, so
-    spinning stops between callbacks.  Python's default handler would instead raise
-    KeyboardInterrupt at an arbitrary point, possibly half-way through writing a record.
-    """
-
-
 def main(args: Sequence[str] | None = None) -> int:
     """Run the recorder until Ctrl-C, SIGTERM, shutdown or a stop condition; close the bag."""
-    signal.signal(signal.SIGINT, _ignore_sigint)
+    shutdown.stop_quietly_while_starting()
     default_discovery_range()
-    rclpy.init(args=args)
+    init_rclpy(NODE_NAME, args)
     node = None
+    status = 0
+    # From here on a signal is a stop: once the bag exists it must be closed, not abandoned.
+    stop = StopRequest()
+    shutdown.on_signal(stop.request)
     try:
         node = BagRecorder()
-        rclpy.spin_until_future_complete(node, node.finished)
-    except RecorderError as err:
+        stop.forward(node.finished)
+        executor = SingleThreadedExecutor(context=node.context)
+        executor.add_node(node)
+        try:
+            executor.spin_until_future_complete(node.finished)
+        finally:
+            executor.remove_node(node)
+            executor.shutdown()
+    except (RecorderError, NameValidationException) as err:
         print(f"{NODE_NAME}: error: {err}", file=sys.stderr)
-        return 1
+        status = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
@@ -463,7 +624,8 @@ def main(args: Sequence[str] | None = None) -> int:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    shutdown.exit_now(status)
+    return status
 
 
 if __name__ == "__main__":
