@@ -35,7 +35,7 @@ $(STAMP): setup.py setup.cfg package.xml
 	  $(PYTHON) -m venv "$(VENV)"; \
 	fi
 	@echo "installing hydro_press_control with its ROS 2 wheels into $(VENV) (about a minute)"
-	"$(BIN)/python" -m pip install --quiet --progress-bar off -e ".[ros,test]"
+	"$(BIN)/python" -m pip install --quiet --progress-bar off -e ".[ros,test,study]"
 	@touch "$@"
 
 venv: $(STAMP)

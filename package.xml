@@ -25,6 +25,13 @@
   <!-- rosbags is on PyPI only; rosdistro has no key for it: rosdep.yaml in this repository
        defines python3-rosbags-pip (see README, "Installing as a ROS package"). -->
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- hydro-press-study only (the core runs without them): scipy and tqdm have rosdistro keys;
+       Dask's distributed scheduler and pyarrow have none for every platform, so rosdep.yaml in
+       this repository defines python3-dask-distributed-pip and python3-pyarrow-pip. -->
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-dask-distributed-pip</exec_depend>
+  <exec_depend>python3-pyarrow-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

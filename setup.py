@@ -19,6 +19,10 @@ ROS_WHEELS = [
     "ros-jazzy-rosgraph-msgs",
 ]
 
+#: hydro-press-study: Dask for the runs, pyarrow for the run table, scipy for the statistics,
+#: tqdm for the progress bar.  The core works without them.
+STUDY = ["dask[distributed]", "pyarrow", "scipy", "tqdm"]
+
 setup(
     name=PACKAGE_NAME,
     version=VERSION,
@@ -34,13 +38,16 @@ setup(
         (f"share/{PACKAGE_NAME}", ["package.xml"]),
         (f"share/{PACKAGE_NAME}/config", sorted(glob("config/*.yaml"))),
         (f"share/{PACKAGE_NAME}/config/profiles", sorted(glob("config/profiles/*.yaml"))),
+        (f"share/{PACKAGE_NAME}/config/studies", sorted(glob("config/studies/*.yaml"))),
+        (f"share/{PACKAGE_NAME}/config/studies/profiles",
+         sorted(glob("config/studies/profiles/*.yaml"))),
         (f"share/{PACKAGE_NAME}/launch", sorted(glob("launch/*.launch.py"))),
     ],
     # rclpy and the message packages are not listed here: a ROS installation provides them, and
     # on a machine without ROS the `ros` extra brings the PyPI wheels.
     install_requires=["numpy", "pyyaml", "numba", "rosbags", "matplotlib"],
     # ruff is pinned to a minor release: a new release's rules must not fail an unchanged tree.
-    extras_require={"ros": ROS_WHEELS, "test": ["pytest", "ruff~=0.17.7"]},
+    extras_require={"ros": ROS_WHEELS, "test": ["pytest", "ruff~=0.17.7"], "study": STUDY},
     zip_safe=False,
     entry_points={
         "console_scripts": [
@@ -52,6 +59,7 @@ setup(
             "hydro-press-sim = hydro_press_control.cli.sim:main",
             "hydro-press-demo = hydro_press_control.cli.demo:main",
             "hydro-press-analyze = hydro_press_control.cli.analyze:main",
+            "hydro-press-study = hydro_press_control.cli.study:main",
         ],
     },
 )

@@ -1,0 +1,283 @@
+"""Running a study on Dask: a local cluster or an existing one, batches, parts, resume, Ctrl-C.
+
+This is the one module of the package that imports ``dask.distributed`` (the ``study`` extra:
+``pip install hydro_press_control[study]``).
+
+* The cluster: a ``LocalCluster`` with one single-threaded worker process per core (or
+  ``workers``), or the scheduler at ``scheduler`` (``tcp://HOST:PORT``), whose workers must have
+  this package installed.
+* Each worker compiles (or loads from numba's on-disk cache) the numerical kernels once, when it
+  starts (:class:`WarmUpPlugin`), not per run.
+* The runs go out in batches (one Dask task per batch, a few per worker, so that a batch's
+  scheduling cost is small against its runs); each finished batch is written at once as a
+  Parquet part, so an interrupted study keeps every finished batch and ``resume`` runs only the
+  missing samples.  A batch that fails as a whole (a worker lost) is recorded as failed runs.
+* Ctrl-C cancels the pending batches, closes the cluster and raises :class:`StudyInterrupted`.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from hydro_press_control.study import table
+from hydro_press_control.study.run import ID_COLUMNS, run_batch, warm_up
+from hydro_press_control.study.sampling import RunTask, plan_runs
+from hydro_press_control.study.spec import StudySpec
+
+try:
+    import distributed
+    from distributed import Client, LocalCluster, as_completed
+    from distributed.diagnostics.plugin import WorkerPlugin
+except ImportError as err:  # pragma: no cover - depends on the environment
+    raise ImportError("hydro-press-study needs Dask and pyarrow: "
+                      "pip install hydro_press_control[study]") from err
+
+#: The file that ties an output directory to its study (for ``resume``).
+STUDY_FILE = "study.json"
+
+#: Most runs per batch.
+MAX_BATCH = 25
+
+#: Batches per worker aimed at (load balance at the end of the study against scheduling cost).
+BATCHES_PER_WORKER = 4
+
+#: How long to wait for the workers of an existing cluster [s].
+WORKER_TIMEOUT_S = 60.0
+
+
+class StudyError(RuntimeError):
+    """The study cannot run as asked (output directory, cluster); the message says why."""
+
+
+class StudyInterrupted(KeyboardInterrupt):  # noqa: N818 - it is a KeyboardInterrupt
+    """Ctrl-C: the finished batches are kept; ``done`` of ``total`` runs are on disk."""
+
+    def __init__(self, done: int, total: int, out_dir: Path) -> None:
+        super().__init__(f"interrupted: {done} of {total} runs kept in {out_dir}")
+        self.done, self.total, self.out_dir = done, total, out_dir
+
+
+class WarmUpPlugin(WorkerPlugin):
+    """Compile the kernels when a worker starts (once per worker process)."""
+
+    name = "hydro-press-warm-up"
+
+    def setup(self, worker: Any) -> None:  # noqa: D102
+        warm_up()
+
+
+@dataclass
+class EngineStats:
+    """How the study ran.
+
+    Attributes
+    ----------
+    workers : int
+        Workers of the cluster.
+    batch_size : int
+        Runs per batch.
+    runs_done : int
+        Runs computed by this invocation (resumed ones excluded).
+    runs_resumed : int
+        Runs found finished in the output directory.
+    startup_s : float
+        Wall time to start (or reach) the cluster and warm its workers up.
+    compute_s : float
+        Wall time from the first batch sent to the last result written.
+    """
+
+    workers: int = 0
+    batch_size: int = 0
+    runs_done: int = 0
+    runs_resumed: int = 0
+    startup_s: float = 0.0
+    compute_s: float = 0.0
+
+    @property
+    def runs_per_s(self) -> float | None:
+        """Throughput of the compute phase."""
+        return self.runs_done / self.compute_s if self.compute_s > 0 else None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {"workers": self.workers, "batch_size": self.batch_size,
+                "runs_done": self.runs_done, "runs_resumed": self.runs_resumed,
+                "startup_s": self.startup_s, "compute_s": self.compute_s,
+                "runs_per_s": self.runs_per_s, "dask_version": distributed.__version__}
+
+
+def _prepare_out_dir(spec: StudySpec, out_dir: Path, resume: bool) -> None:
+    marker = out_dir / STUDY_FILE
+    fingerprint = spec.fingerprint()
+    if marker.exists() or table.part_files(out_dir):
+        if not resume:
+            raise StudyError(f"{out_dir} holds results of a study already; use --resume to "
+                             "continue it, or choose another --out")
+        if marker.exists():
+            try:
+                previous = json.loads(marker.read_text(encoding="utf-8"))
+            except (OSError, ValueError) as err:
+                raise StudyError(f"{marker}: unreadable ({err})") from err
+            if previous.get("fingerprint") != fingerprint:
+                raise StudyError(f"{out_dir} holds a different study (from "
+                                 f"{previous.get('source')}): --resume needs the same study "
+                                 "file (samples, seed, profiles, governors, params, "
+                                 "uncertainty)")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    marker.write_text(json.dumps({"fingerprint": fingerprint, "source": spec.source,
+                                  "total_runs": spec.total_runs,
+                                  "parameter_keys": list(spec.parameter_keys)}, indent=2) + "\n",
+                      encoding="utf-8")
+
+
+def batches(tasks: Sequence[RunTask], size: int) -> list[list[RunTask]]:
+    """``tasks`` cut into consecutive batches of at most ``size``."""
+    return [list(tasks[i:i + size]) for i in range(0, len(tasks), size)]
+
+
+def choose_batch_size(runs: int, workers: int) -> int:
+    """About :data:`BATCHES_PER_WORKER` batches per worker, at most :data:`MAX_BATCH` runs each."""
+    return max(1, min(MAX_BATCH, math.ceil(runs / max(1, workers * BATCHES_PER_WORKER))))
+
+
+def _failed_rows(spec: StudySpec, batch: Sequence[RunTask], err: BaseException) -> list[dict]:
+    rows = []
+    for task in batch:
+        row = dict.fromkeys(ID_COLUMNS)
+        row.update(run=task.run, governor=task.governor,
+                   profile=spec.profiles[task.profile_index].name, sample=task.sample,
+                   grid_point=task.grid_point, draw=task.draw, status="failed",
+                   error=f"batch lost: {type(err).__name__}: {err}"[:2000])
+        row.update(task.parameters)
+        rows.append(row)
+    return rows
+
+
+class _Progress:
+    """tqdm on the terminal (runs done, runs per second, time left), or nothing."""
+
+    def __init__(self, total: int, initial: int, enabled: bool) -> None:
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=initial, unit="run", file=sys.stderr,
+                            desc="hydro-press-study", dynamic_ncols=True, mininterval=0.5)
+
+    def update(self, n: int) -> None:
+        if self.bar is not None:
+            self.bar.update(n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _connect(workers: int | None, scheduler: str | None) -> tuple[Client, LocalCluster | None]:
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as err:
+            raise StudyError(f"--scheduler {scheduler}: cannot connect ({err})") from err
+        try:
+            client.wait_for_workers(1, timeout=WORKER_TIMEOUT_S)
+        except TimeoutError as err:
+            client.close()
+            raise StudyError(f"--scheduler {scheduler}: no worker joined within "
+                             f"{WORKER_TIMEOUT_S:g} s") from err
+        return client, None
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                           dashboard_address=None, silence_logs=logging.ERROR,
+                           env={"OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"})
+    return Client(cluster), cluster
+
+
+def compute(spec: StudySpec, out_dir: str | os.PathLike[str], *, workers: int | None = None,
+            scheduler: str | None = None, resume: bool = False, progress: bool = False,
+            batch_size: int | None = None,
+            on_part: Callable[[Path, int], None] | None = None) -> EngineStats:
+    """Run every unfinished sample of ``spec`` and write the parts into ``out_dir/parts``.
+
+    Parameters
+    ----------
+    spec : StudySpec
+        The study.
+    out_dir : path
+        Output directory (created).
+    workers : int, optional
+        Worker processes of the local cluster (default: one per core).  Ignored with
+        ``scheduler``.
+    scheduler : str, optional
+        Address of an existing Dask scheduler, ``tcp://HOST:PORT``.
+    resume : bool
+        Continue the study already in ``out_dir`` (same study file), skipping finished runs.
+    progress : bool
+        Show a progress bar on stderr.
+    batch_size : int, optional
+        Runs per Dask task (default: :func:`choose_batch_size`).
+    on_part : callable, optional
+        Called as ``on_part(path, runs_written_so_far)`` after each part is written.
+
+    Raises
+    ------
+    StudyError
+        Output directory or cluster problems.
+    StudyInterrupted
+        On Ctrl-C, after the pending work is cancelled and the cluster closed.
+    """
+    out = Path(out_dir)
+    _prepare_out_dir(spec, out, resume)
+    tasks = plan_runs(spec)
+    finished = table.finished_runs(out)
+    todo = [t for t in tasks if t.run not in finished]
+    stats = EngineStats(runs_resumed=len(tasks) - len(todo))
+    if not todo:
+        return stats
+    started = time.perf_counter()
+    client, cluster = _connect(workers, scheduler)
+    bar: _Progress | None = None
+    futures: list[Any] = []
+    try:
+        client.register_plugin(WarmUpPlugin())
+        stats.workers = len(client.scheduler_info(n_workers=-1)["workers"])
+        stats.batch_size = batch_size or choose_batch_size(len(todo), stats.workers)
+        spec_future = client.scatter(spec, broadcast=True, hash=False)
+        work = batches(todo, stats.batch_size)
+        stats.startup_s = time.perf_counter() - started
+        bar = _Progress(len(tasks), stats.runs_resumed, progress)
+        t0 = time.perf_counter()
+        futures = [client.submit(run_batch, spec_future, batch, pure=False) for batch in work]
+        batch_of = {f.key: b for f, b in zip(futures, work, strict=True)}
+        for future in as_completed(futures):
+            try:
+                rows = future.result()
+            except Exception as err:  # noqa: BLE001 - a lost batch is recorded, not fatal
+                rows = _failed_rows(spec, batch_of[future.key], err)
+            path = table.write_part(out, rows)
+            stats.runs_done += len(rows)
+            bar.update(len(rows))
+            if on_part is not None:
+                on_part(path, stats.runs_done)
+            future.release()
+        stats.compute_s = time.perf_counter() - t0
+    except KeyboardInterrupt as err:
+        if futures:
+            client.cancel(futures)
+        raise StudyInterrupted(stats.runs_resumed + stats.runs_done, len(tasks), out) from err
+    finally:
+        if bar is not None:
+            bar.close()
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return stats

@@ -1,0 +1,320 @@
+"""What a study leaves in ``--out``: worst-case parameter files, figures and ``report.md``.
+
+* ``worst/<governor>_<profile>_<rank>_run<run>.yaml``: the worst completed runs of each group
+  (largest violation severity, then largest IAE), each a ROS parameters file with the three node
+  sections (the drawn true press, the controller and the governor), starting with comments that
+  name the profile and the governor and give the ``hydro-press-sim`` command that replays it to
+  the same metrics.
+* ``figures/histograms.png`` (severity, IAE, overshoot, rise time per group),
+  ``figures/violation_vs_<parameter>.png`` (violation probability against the two most
+  influential parameters), ``figures/worst_run.png`` (the traces of the worst run).
+* ``report.md`` linking them, with the tables of ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from hydro_press_control.study.run import parameter_sets, simulate_task
+from hydro_press_control.study.sampling import RunTask
+from hydro_press_control.study.spec import StudySpec
+from hydro_press_control.study.summary import Columns, _float_array, severity
+
+#: Worst runs written per group.
+WORST_PER_GROUP = 3
+
+#: Metrics in the histograms and the report's quantile table.
+KEY_METRICS = ("rise_time_s", "overshoot_pct", "iae_bar_s", "steady_state_error_bar")
+
+
+def _group_rows(columns: Columns, governor: str, profile: str) -> np.ndarray:
+    return np.array([i for i, (g, p, s) in enumerate(zip(columns["governor"], columns["profile"],
+                                                         columns["status"], strict=True))
+                     if g == governor and p == profile and s == "ok"], dtype=np.int64)
+
+
+def worst_rows(columns: Columns, rows: np.ndarray, count: int = WORST_PER_GROUP) -> list[int]:
+    """Indices of the worst ``count`` rows: largest severity, then largest IAE, then run."""
+    if not len(rows):
+        return []
+    sev = np.nan_to_num(severity(columns, rows), nan=-np.inf)
+    iae = np.nan_to_num(_float_array(columns["iae_bar_s"])[rows], nan=-np.inf)
+    order = sorted(range(len(rows)), key=lambda j: (-sev[j], -iae[j], columns["run"][rows[j]]))
+    return [int(rows[j]) for j in order[:count]]
+
+
+def task_of(spec: StudySpec, columns: Columns, i: int) -> RunTask:
+    """The :class:`RunTask` of table row ``i`` (to replay it)."""
+    names = [p.name for p in spec.profiles]
+    return RunTask(run=int(columns["run"][i]), governor=columns["governor"][i],
+                   profile_index=names.index(columns["profile"][i]),
+                   sample=int(columns["sample"][i]), grid_point=int(columns["grid_point"][i]),
+                   draw=int(columns["draw"][i]),
+                   parameters={k: columns[k][i] for k in spec.parameter_keys})
+
+
+def replay_command(spec: StudySpec, task: RunTask, path: str) -> str:
+    """The ``hydro-press-sim`` command that replays ``task`` from its parameter file."""
+    source = spec.profile_sources[task.profile_index]
+    where = f"--profile {source}" if source.endswith((".yaml", ".yml")) else f"--case {source}"
+    return f"hydro-press-sim {where} --governor {task.governor} --params {path} --json"
+
+
+def parameter_file_text(spec: StudySpec, task: RunTask, header: Sequence[str]) -> str:
+    """The ROS parameters file of a run: the drawn true press, the controller, the governor."""
+    plant, controller, governor = parameter_sets(spec, task.parameters)
+    governor_values = {**governor.to_dict(), "mode": task.governor}
+    document = {
+        plant.NODE_NAME: {"ros__parameters": plant.to_dict()},
+        controller.NODE_NAME: {"ros__parameters": controller.to_dict()},
+        governor.NODE_NAME: {"ros__parameters": governor_values},
+    }
+    lines = [f"# {line}" if line else "#" for line in header]
+    return "\n".join(lines) + "\n" + yaml.safe_dump(document, sort_keys=False)
+
+
+def write_worst(spec: StudySpec, columns: Columns, out_dir: Path) -> list[dict[str, Any]]:
+    """Write ``worst/*.yaml`` for every group; returns their descriptions."""
+    directory = out_dir / "worst"
+    directory.mkdir(parents=True, exist_ok=True)
+    written = []
+    for governor in spec.governors:
+        for profile in spec.profiles:
+            rows = _group_rows(columns, governor, profile.name)
+            for rank, i in enumerate(worst_rows(columns, rows), start=1):
+                task = task_of(spec, columns, i)
+                name = f"{governor}_{profile.name}_{rank}_run{task.run:06d}.yaml"
+                sev = severity(columns, np.array([i]))[0]
+                drawn = ", ".join(f"{k} = {_fmt(v)}" for k, v in task.parameters.items())
+                header = [
+                    f"hydro-press-study {spec.name}: worst run {rank} of profile "
+                    f"{profile.name}, governor {governor}",
+                    f"run {task.run}, sample {task.sample} (grid point {task.grid_point}, "
+                    f"draw {task.draw}); study seed {spec.seed}",
+                    f"worst constraint ratio {_fmt(sev)}, IAE {_fmt(columns['iae_bar_s'][i])} "
+                    "bar s",
+                    f"drawn: {drawn or 'nothing'}",
+                    f"replay: {replay_command(spec, task, f'worst/{name}')}",
+                    "",
+                ]
+                (directory / name).write_text(parameter_file_text(spec, task, header),
+                                              encoding="utf-8")
+                written.append({"file": f"worst/{name}", "run": task.run, "governor": governor,
+                                "profile": profile.name, "severity": _num(sev),
+                                "iae_bar_s": columns["iae_bar_s"][i]})
+    return written
+
+
+def _num(value: Any) -> float | None:
+    return None if value is None or not math.isfinite(float(value)) else float(value)
+
+
+def _fmt(value: Any, fmt: str = ".4g") -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float) and not math.isfinite(value):
+        return "-"
+    return format(value, fmt) if isinstance(value, (int, float)) else str(value)
+
+
+# -- figures -----------------------------------------------------------------------------------
+
+
+def _figure(rows: int, cols: int, width: float = 4.0, height: float = 2.6) -> tuple[Any, Any]:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(width * cols, height * rows), layout="constrained")
+    FigureCanvasAgg(figure)
+    return figure, np.atleast_1d(figure.subplots(rows, cols, squeeze=False))
+
+
+def histograms_figure(spec: StudySpec, columns: Columns, path: Path) -> Path:
+    """Histograms of the severity and the key metrics, one curve per group."""
+    metrics = ("severity", *KEY_METRICS)
+    figure, axes = _figure(1, len(metrics), 3.2, 2.6)
+    for governor in spec.governors:
+        for profile in spec.profiles:
+            rows = _group_rows(columns, governor, profile.name)
+            if not len(rows):
+                continue
+            for axis, metric in zip(axes[0], metrics, strict=True):
+                values = (severity(columns, rows) if metric == "severity"
+                          else _float_array(columns.get(metric, [None] * len(columns["run"])))
+                          [rows])
+                values = values[np.isfinite(values)]
+                if len(values):
+                    axis.hist(values, bins=20, histtype="step",
+                              label=f"{governor}/{profile.name}")
+    for axis, metric in zip(axes[0], metrics, strict=True):
+        axis.set_xlabel("worst |u|/limit" if metric == "severity" else metric)
+        axis.set_ylabel("runs")
+    axes[0][0].axvline(1.0, color="0.4", linestyle="--", linewidth=0.8)
+    axes[0][-1].legend(fontsize="small")
+    figure.savefig(path, dpi=90)
+    return path
+
+
+def violation_figure(spec: StudySpec, columns: Columns, parameter: str, path: Path) -> Path:
+    """Violation probability (any constraint) against ``parameter``, in bins, per group."""
+    from hydro_press_control.study.summary import CONSTRAINTS, violated
+
+    figure, axes = _figure(1, 1, 5.0, 3.0)
+    axis = axes[0][0]
+    for governor in spec.governors:
+        for profile in spec.profiles:
+            rows = _group_rows(columns, governor, profile.name)
+            if len(rows) < 2:
+                continue
+            x = _float_array(columns[parameter])[rows]
+            hit = np.zeros(len(rows), dtype=bool)
+            for c in CONSTRAINTS:
+                hit |= violated(columns, c, rows)
+            edges = np.unique(np.quantile(x, np.linspace(0.0, 1.0, 9)))
+            if len(edges) < 2:
+                continue
+            which = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, len(edges) - 2)
+            centres = [float(np.mean(x[which == b])) for b in range(len(edges) - 1)
+                       if np.any(which == b)]
+            p = [float(np.mean(hit[which == b])) for b in range(len(edges) - 1)
+                 if np.any(which == b)]
+            axis.plot(centres, p, marker="o", label=f"{governor}/{profile.name}")
+    axis.set_xlabel(parameter)
+    axis.set_ylabel("P(violation)")
+    axis.set_ylim(-0.03, 1.03)
+    axis.legend(fontsize="small")
+    figure.savefig(path, dpi=90)
+    return path
+
+
+def worst_run_figure(spec: StudySpec, columns: Columns, i: int, path: Path) -> Path | None:
+    """The traces of run ``i``, simulated again."""
+    from hydro_press_control.plots import save_overview
+
+    task = task_of(spec, columns, i)
+    try:
+        series, _ = simulate_task(spec, task)
+    except Exception:  # noqa: BLE001 - a figure is not worth failing the report
+        return None
+    series.label = f"run {task.run}"
+    return save_overview([series], path, title=f"worst run {task.run}: {task.governor} / "
+                         f"{columns['profile'][i]}")
+
+
+# -- report.md ---------------------------------------------------------------------------------
+
+
+def _p(entry: dict[str, Any]) -> str:
+    if entry.get("estimate") is None:
+        return "n/a" if entry.get("available") is False else "-"
+    low, high = entry["ci95"]
+    return f"{entry['estimate']:.3f} [{low:.3f}, {high:.3f}]"
+
+
+def report_markdown(spec: StudySpec, summary: dict[str, Any], figures: dict[str, str],
+                    worst: list[dict[str, Any]]) -> str:
+    """The text of ``report.md``."""
+    lines = [f"# Study {spec.name}", ""]
+    if spec.description:
+        lines += [spec.description, ""]
+    lines += [f"{summary['runs']} runs ({summary['failed']} failed): {spec.samples} draws x "
+              f"{len(spec.grid_points)} grid point(s) per governor and profile; seed {spec.seed}; "
+              f"parameters {spec.params_file or 'package defaults'}.", ""]
+    if spec.uncertainty or spec.noise_seeds:
+        lines += ["| parameter | nominal | distribution |", "|---|---|---|"]
+        for u in spec.uncertainty:
+            lines.append(f"| `{u.key}` | {_fmt(u.nominal)} | {u.describe()} |")
+        if spec.noise_seeds:
+            lines.append(f"| `press_plant.noise_seed` | {spec.plant.noise_seed} | drawn per "
+                         "sample |")
+        lines.append("")
+    lines += ["## Violation and stall probabilities", "",
+              "Estimates over the completed runs with Wilson 95 % intervals.", "",
+              "| governor | profile | runs | failed | any | u_alpha | du_alpha | u_v | du_v | "
+              "stall |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for g in summary["groups"]:
+        pv = g["p_violation"]
+        lines.append(f"| {g['governor']} | {g['profile']} | {g['runs']} | {g['failed']} | "
+                     f"{_p(pv['any'])} | {_p(pv['u_alpha'])} | {_p(pv['du_alpha'])} | "
+                     f"{_p(pv['u_v'])} | {_p(pv['du_v'])} | {_p(g['p_stall'])} |")
+    if any(g["p_stall"].get("available") is False for g in summary["groups"]):
+        lines += ["", "stall n/a: the simulator reports no `stall_count` metric."]
+    lines += ["", "## Tracking (p5 / p50 / p95 / p99)", "",
+              "| governor | profile | " + " | ".join(KEY_METRICS) + " |",
+              "|---|---|" + "---|" * len(KEY_METRICS)]
+    for g in summary["groups"]:
+        cells = []
+        for m in KEY_METRICS:
+            q = g["quantiles"].get(m) or {}
+            cells.append(" / ".join(_fmt(q.get(k), ".3g") for k in ("p5", "p50", "p95", "p99")))
+        lines.append(f"| {g['governor']} | {g['profile']} | " + " | ".join(cells) + " |")
+    lines += ["", "## What drives them", "",
+              "Spearman rank correlation of each drawn parameter with the run's worst "
+              "constraint ratio (violations) and with its IAE (tracking).", ""]
+    for g in summary["groups"]:
+        if not g["ranking"]:
+            continue
+        lines += [f"**{g['governor']} / {g['profile']}**", "",
+                  "| parameter | rho violation | rho IAE |", "|---|---|---|"]
+        for r in g["ranking"]:
+            lines.append(f"| `{r['parameter']}` | {_fmt(r['rho_violation'], '+.2f')} | "
+                         f"{_fmt(r['rho_iae'], '+.2f')} |")
+        lines.append("")
+        for key, entries in g["grid"].items():
+            lines.append(f"grid `{key}`: " + ", ".join(
+                f"{_fmt(e['value'])}: {_p(e['p_violation_any'])}" for e in entries))
+            lines.append("")
+    if figures:
+        lines += ["## Figures", ""]
+        lines += [f"![{name}]({path})" for name, path in figures.items()]
+        lines.append("")
+    if worst:
+        lines += ["## Worst runs", "", "Each file replays with the command in its header.", ""]
+        lines += [f"- [{w['file']}]({w['file']}): {w['governor']} / {w['profile']}, run "
+                  f"{w['run']}, worst ratio {_fmt(w['severity'])}" for w in worst]
+        lines.append("")
+    if summary["failures"]:
+        lines += ["## Failed runs", ""]
+        lines += [f"- run {f['run']} ({f['governor']} / {f['profile']}): {f['error']}"
+                  for f in summary["failures"][:20]]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def write_report(spec: StudySpec, columns: Columns, summary: dict[str, Any], out_dir: Path,
+                 figures: bool = True) -> dict[str, Any]:
+    """Write worst/*.yaml, figures/*.png and report.md; returns what was written."""
+    worst = write_worst(spec, columns, out_dir)
+    made: dict[str, str] = {}
+    if figures and any(s == "ok" for s in columns["status"]):
+        directory = out_dir / "figures"
+        directory.mkdir(parents=True, exist_ok=True)
+        histograms_figure(spec, columns, directory / "histograms.png")
+        made["histograms"] = "figures/histograms.png"
+        ranked: list[str] = []
+        for g in summary["groups"]:
+            for r in g["ranking"]:
+                if r["rho_violation"] is not None and r["parameter"] not in ranked:
+                    ranked.append(r["parameter"])
+        # the two parameters with the largest |rho| over all groups
+        best = sorted(ranked, key=lambda k: -max(abs(r["rho_violation"] or 0.0)
+                                                 for g in summary["groups"]
+                                                 for r in g["ranking"] if r["parameter"] == k))
+        for key in best[:2]:
+            name = f"violation_vs_{key.replace('.', '_')}.png"
+            violation_figure(spec, columns, key, directory / name)
+            made[f"violation vs {key}"] = f"figures/{name}"
+        if worst:
+            overall = max(worst, key=lambda w: (w["severity"] or -1.0, w["iae_bar_s"] or 0.0))
+            i = list(columns["run"]).index(overall["run"])
+            if worst_run_figure(spec, columns, i, directory / "worst_run.png") is not None:
+                made["worst run"] = "figures/worst_run.png"
+    (out_dir / "report.md").write_text(report_markdown(spec, summary, made, worst),
+                                       encoding="utf-8")
+    return {"worst": worst, "figures": made}
