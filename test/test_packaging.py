@@ -25,7 +25,7 @@ NODE_EXECUTABLES = (
     "pressure_profile",
     "bag_recorder",
 )
-CLI_PROGRAMS = ("hydro-press-sim", "hydro-press-demo", "hydro-press-analyze")
+CLI_PROGRAMS = ("hydro-press-sim", "hydro-press-demo", "hydro-press-analyze", "hydro-press-study")
 NODE_CONFIG_FILES = ("plant.yaml", "controller.yaml", "governor.yaml")
 EXEC_DEPENDS = (
     "rclpy",

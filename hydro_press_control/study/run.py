@@ -88,7 +88,7 @@ def _check_finite(series: RunSeries) -> None:
         bad = np.flatnonzero(~np.isfinite(values))
         if len(bad):
             k = int(bad[0])
-            raise FloatingPointError(f"non-finite {name} = {values[k]!r} at step {k} "
+            raise FloatingPointError(f"non-finite {name} = {float(values[k])!r} at step {k} "
                                      f"(t = {series.t[k]:.4f} s)")
 
 

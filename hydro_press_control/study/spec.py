@@ -1,4 +1,4 @@
-"""The study file of ``hydro-press-study``: its shape, its validation, the parsed :class:`StudySpec`.
+"""The study file of ``hydro-press-study``: its shape, its validation, its parsed form.
 
 A study file (YAML)::
 
@@ -312,8 +312,8 @@ def _parse_distribution(key: str, value: Any, nominal: Any, spec_kind: type,
             raise _fail(where, f"{dist} lists a value twice")
         return Uncertain(key, kind, values, nominal)
     if spec_kind is not float:
-        raise _fail(where, f"{label}: {key} is a {spec_kind.__name__} parameter; give a grid "
-                           "{values: [...]}")
+        what = {int: "an integer", str: "a string", bool: "a boolean"}.get(spec_kind, "a")
+        raise _fail(where, f"{label}: {key} is {what} parameter; give a grid {{values: [...]}}")
     if kind == "relative":
         r = _number(args, where, dist)
         if not 0.0 < r < 1.0:
