@@ -21,7 +21,9 @@ import json
 import logging
 import math
 import os
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -196,9 +198,18 @@ def _connect(workers: int | None, scheduler: str | None) -> tuple[Client, LocalC
                              f"{WORKER_TIMEOUT_S:g} s") from err
         return client, None
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR,
-                           env={"OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"})
+    # The worker processes start with SIGINT ignored (a disposition that survives exec), so
+    # that Ctrl-C, which a terminal sends to the whole process group, reaches only this
+    # process: it cancels the work and closes the cluster in order.
+    previous = (signal.signal(signal.SIGINT, signal.SIG_IGN)
+                if threading.current_thread() is threading.main_thread() else None)
+    try:
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR,
+                               env={"OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"})
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
     return Client(cluster), cluster
 
 

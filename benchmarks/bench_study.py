@@ -1,0 +1,126 @@
+"""Throughput of hydro-press-study: 1 and 2 workers, engine overhead, 1000 runs of case 2.
+
+Prints numbers (and the load average around each measurement: the machine may be shared);
+asserts nothing.  Run:
+
+    python benchmarks/bench_study.py                 # 200 runs per variant, then 1000 runs
+    python benchmarks/bench_study.py --runs 100 --no-thousand
+
+What it measures, on the paper's case 2 (10 -> 70 bar, 3 s) with the smooth governor and the
+pump gain drawn +-20 %:
+
+1. A plain loop over the samples in this process: ``simulate`` and ``compute_metrics`` per run
+   (the work of one run, no engine), runs per second.
+2. The engine (``hydro_press_control.study.engine.compute``) on a local cluster of 1 and of 2
+   worker processes: runs per second of the compute phase (first batch sent to last part
+   written; the cluster's start-up and the workers' warm-up are printed apart), and the speed-up
+   from 1 to 2 workers (near 2 on an idle 2-core machine).
+3. The per-run overhead of the engine: its 1-worker time per run against the plain loop's.
+4. 1000 runs of case 2 through ``hydro-press-study`` as a user runs it (default workers, every
+   output written): wall time from start to summary.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+SPEC = {
+    "name": "bench",
+    "seed": 7,
+    "profiles": ["violent"],
+    "governors": ["smooth"],
+    "uncertainty": {"press_plant.pump_flow_gain": {"relative": 0.2}},
+}
+
+
+def load() -> str:
+    one, five, fifteen = os.getloadavg()
+    return f"load {one:.2f} {five:.2f} {fifteen:.2f}"
+
+
+def write_spec(directory: Path, samples: int) -> Path:
+    path = directory / f"bench_{samples}.yaml"
+    path.write_text(yaml.safe_dump({**SPEC, "samples": samples}), encoding="utf-8")
+    return path
+
+
+def plain_loop(spec_path: Path) -> float:
+    """Seconds per run of a plain loop over simulate + compute_metrics."""
+    from hydro_press_control.metrics import compute_metrics
+    from hydro_press_control.simulation import simulate
+    from hydro_press_control.study.run import parameter_sets, warm_up
+    from hydro_press_control.study.sampling import plan_runs
+    from hydro_press_control.study.spec import load_spec
+
+    spec = load_spec(spec_path)
+    tasks = plan_runs(spec)
+    sets = [parameter_sets(spec, t.parameters) for t in tasks]
+    warm_up()
+    t0 = time.perf_counter()
+    for task, (plant, controller, governor) in zip(tasks, sets, strict=True):
+        series = simulate(spec.profiles[0], plant, controller, governor, mode=task.governor)
+        compute_metrics(series, wall_s=series.metadata["wall_s"])
+    return (time.perf_counter() - t0) / len(tasks)
+
+
+def engine_run(spec_path: Path, workers: int, out: Path) -> tuple[float, float]:
+    """(seconds per run of the compute phase, start-up seconds) on ``workers`` processes."""
+    from hydro_press_control.study import engine
+    from hydro_press_control.study.spec import load_spec
+
+    shutil.rmtree(out, ignore_errors=True)
+    stats = engine.compute(load_spec(spec_path), out, workers=workers)
+    return stats.compute_s / stats.runs_done, stats.startup_s
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=200, help="runs per variant (default 200)")
+    parser.add_argument("--no-thousand", action="store_true", help="skip the 1000-run study")
+    args = parser.parse_args()
+    print(f"cores {os.cpu_count()}, {load()}")
+    with tempfile.TemporaryDirectory(prefix="bench_study_") as tmp:
+        d = Path(tmp)
+        spec = write_spec(d, args.runs)
+        print(f"{args.runs} runs of case 2 (violent, smooth, pump gain +-20 %) per variant")
+        print(f"  [{load()}]")
+        plain = plain_loop(spec)
+        print(f"plain loop       {1 / plain:7.2f} runs/s   ({plain * 1e3:.1f} ms/run)  [{load()}]")
+        one, start1 = engine_run(spec, 1, d / "w1")
+        print(f"engine 1 worker  {1 / one:7.2f} runs/s   ({one * 1e3:.1f} ms/run; start-up "
+              f"{start1:.1f} s)  [{load()}]")
+        two, start2 = engine_run(spec, 2, d / "w2")
+        print(f"engine 2 workers {1 / two:7.2f} runs/s   ({two * 1e3:.1f} ms/run; start-up "
+              f"{start2:.1f} s)  [{load()}]")
+        plain2 = plain_loop(spec)
+        print(f"plain loop again {1 / plain2:7.2f} runs/s   ({plain2 * 1e3:.1f} ms/run)  "
+              f"[{load()}]")
+        base = min(plain, plain2)
+        print(f"speed-up 1 -> 2 workers: {one / two:.2f}x (target >= 1.7x)")
+        print(f"engine overhead per run (1 worker against the faster plain loop): "
+              f"{100 * (one / base - 1):+.1f} % (target <= 10 %)")
+        if not args.no_thousand:
+            spec1000 = write_spec(d, 1000)
+            cli = Path(sys.executable).with_name("hydro-press-study")
+            command = [str(cli), str(spec1000), "--out", str(d / "k"), "--no-progress"]
+            print(f"1000 runs of case 2: {' '.join(command[:2])} ...  [{load()}]")
+            t0 = time.perf_counter()
+            done = subprocess.run(command, capture_output=True, text=True, check=False)
+            wall = time.perf_counter() - t0
+            print(done.stdout.strip())
+            if done.returncode:
+                print(done.stderr[-2000:])
+            print(f"1000 runs, every output: {wall:.1f} s wall (target < 180 s)  [{load()}]")
+
+
+if __name__ == "__main__":
+    main()
