@@ -15,7 +15,9 @@ pump gain drawn +-20 %:
    worker processes: runs per second of the compute phase (first batch sent to last part
    written; the cluster's start-up and the workers' warm-up are printed apart), and the speed-up
    from 1 to 2 workers (near 2 on an idle 2-core machine).
-3. The per-run overhead of the engine: its 1-worker time per run against the plain loop's.
+3. The per-run overhead of the engine: its 1-worker time per run against the plain loop's, in
+   wall time and in CPU time (the workers' processes plus this one, which hosts the scheduler:
+   on a loaded machine the wall time mostly measures the other programs).
 4. 1000 runs of case 2 through ``hydro-press-study`` as a user runs it (default workers, every
    output written): wall time from start to summary.json.
 """
@@ -53,8 +55,8 @@ def write_spec(directory: Path, samples: int) -> Path:
     return path
 
 
-def plain_loop(spec_path: Path) -> float:
-    """Seconds per run of a plain loop over simulate + compute_metrics."""
+def plain_loop(spec_path: Path) -> tuple[float, float]:
+    """(wall, CPU) seconds per run of a plain loop over simulate + compute_metrics."""
     from hydro_press_control.metrics import compute_metrics
     from hydro_press_control.simulation import simulate
     from hydro_press_control.study.run import parameter_sets, warm_up
@@ -65,21 +67,22 @@ def plain_loop(spec_path: Path) -> float:
     tasks = plan_runs(spec)
     sets = [parameter_sets(spec, t.parameters) for t in tasks]
     warm_up()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for task, (plant, controller, governor) in zip(tasks, sets, strict=True):
         series = simulate(spec.profiles[0], plant, controller, governor, mode=task.governor)
         compute_metrics(series, wall_s=series.metadata["wall_s"])
-    return (time.perf_counter() - t0) / len(tasks)
+    return (time.perf_counter() - t0) / len(tasks), (time.process_time() - c0) / len(tasks)
 
 
-def engine_run(spec_path: Path, workers: int, out: Path) -> tuple[float, float]:
-    """(seconds per run of the compute phase, start-up seconds) on ``workers`` processes."""
+def engine_run(spec_path: Path, workers: int, out: Path) -> tuple[float, float, float]:
+    """(wall s/run of the compute phase, CPU s/run of workers + client, start-up s)."""
     from hydro_press_control.study import engine
     from hydro_press_control.study.spec import load_spec
 
     shutil.rmtree(out, ignore_errors=True)
     stats = engine.compute(load_spec(spec_path), out, workers=workers)
-    return stats.compute_s / stats.runs_done, stats.startup_s
+    cpu = (stats.worker_cpu_s + stats.client_cpu_s) / stats.runs_done
+    return stats.compute_s / stats.runs_done, cpu, stats.startup_s
 
 
 def main() -> None:
@@ -93,21 +96,23 @@ def main() -> None:
         spec = write_spec(d, args.runs)
         print(f"{args.runs} runs of case 2 (violent, smooth, pump gain +-20 %) per variant")
         print(f"  [{load()}]")
-        plain = plain_loop(spec)
-        print(f"plain loop       {1 / plain:7.2f} runs/s   ({plain * 1e3:.1f} ms/run)  [{load()}]")
-        one, start1 = engine_run(spec, 1, d / "w1")
-        print(f"engine 1 worker  {1 / one:7.2f} runs/s   ({one * 1e3:.1f} ms/run; start-up "
-              f"{start1:.1f} s)  [{load()}]")
-        two, start2 = engine_run(spec, 2, d / "w2")
-        print(f"engine 2 workers {1 / two:7.2f} runs/s   ({two * 1e3:.1f} ms/run; start-up "
-              f"{start2:.1f} s)  [{load()}]")
-        plain2 = plain_loop(spec)
-        print(f"plain loop again {1 / plain2:7.2f} runs/s   ({plain2 * 1e3:.1f} ms/run)  "
-              f"[{load()}]")
-        base = min(plain, plain2)
-        print(f"speed-up 1 -> 2 workers: {one / two:.2f}x (target >= 1.7x)")
-        print(f"engine overhead per run (1 worker against the faster plain loop): "
-              f"{100 * (one / base - 1):+.1f} % (target <= 10 %)")
+        plain, plain_cpu = plain_loop(spec)
+        print(f"plain loop       {1 / plain:7.2f} runs/s   ({plain * 1e3:.1f} ms/run wall, "
+              f"{plain_cpu * 1e3:.1f} ms CPU)  [{load()}]")
+        one, one_cpu, start1 = engine_run(spec, 1, d / "w1")
+        print(f"engine 1 worker  {1 / one:7.2f} runs/s   ({one * 1e3:.1f} ms/run wall, "
+              f"{one_cpu * 1e3:.1f} ms CPU; start-up {start1:.1f} s)  [{load()}]")
+        two, two_cpu, start2 = engine_run(spec, 2, d / "w2")
+        print(f"engine 2 workers {1 / two:7.2f} runs/s   ({two * 1e3:.1f} ms/run wall, "
+              f"{two_cpu * 1e3:.1f} ms CPU; start-up {start2:.1f} s)  [{load()}]")
+        plain2, plain2_cpu = plain_loop(spec)
+        print(f"plain loop again {1 / plain2:7.2f} runs/s   ({plain2 * 1e3:.1f} ms/run wall, "
+              f"{plain2_cpu * 1e3:.1f} ms CPU)  [{load()}]")
+        print(f"speed-up 1 -> 2 workers (wall): {one / two:.2f}x (target >= 1.7x)")
+        base, base_cpu = min(plain, plain2), min(plain_cpu, plain2_cpu)
+        print(f"engine overhead per run, 1 worker against the faster plain loop: wall "
+              f"{100 * (one / base - 1):+.1f} %, CPU (workers + client) "
+              f"{100 * (one_cpu / base_cpu - 1):+.1f} % (target <= 10 %)")
         if not args.no_thousand:
             spec1000 = write_spec(d, 1000)
             cli = Path(sys.executable).with_name("hydro-press-study")

@@ -95,6 +95,9 @@ class EngineStats:
         Wall time to start (or reach) the cluster and warm its workers up.
     compute_s : float
         Wall time from the first batch sent to the last result written.
+    worker_cpu_s, client_cpu_s : float
+        CPU time of the workers' processes and of this process over the compute phase (the
+        cost of the runs and of the engine, whatever else the machine runs meanwhile).
     """
 
     workers: int = 0
@@ -103,6 +106,8 @@ class EngineStats:
     runs_resumed: int = 0
     startup_s: float = 0.0
     compute_s: float = 0.0
+    worker_cpu_s: float = 0.0
+    client_cpu_s: float = 0.0
 
     @property
     def runs_per_s(self) -> float | None:
@@ -114,7 +119,8 @@ class EngineStats:
         return {"workers": self.workers, "batch_size": self.batch_size,
                 "runs_done": self.runs_done, "runs_resumed": self.runs_resumed,
                 "startup_s": self.startup_s, "compute_s": self.compute_s,
-                "runs_per_s": self.runs_per_s, "dask_version": distributed.__version__}
+                "runs_per_s": self.runs_per_s, "worker_cpu_s": self.worker_cpu_s,
+                "client_cpu_s": self.client_cpu_s, "dask_version": distributed.__version__}
 
 
 def _prepare_out_dir(spec: StudySpec, out_dir: Path, resume: bool) -> None:
@@ -162,6 +168,11 @@ def _failed_rows(spec: StudySpec, batch: Sequence[RunTask], err: BaseException) 
         row.update(task.parameters)
         rows.append(row)
     return rows
+
+
+def _process_cpu_s() -> float:
+    """CPU time of the calling process [s] (run on every worker by ``Client.run``)."""
+    return time.process_time()
 
 
 class _Progress:
@@ -266,6 +277,8 @@ def compute(spec: StudySpec, out_dir: str | os.PathLike[str], *, workers: int | 
         work = batches(todo, stats.batch_size)
         stats.startup_s = time.perf_counter() - started
         bar = _Progress(len(tasks), stats.runs_resumed, progress)
+        cpu0 = client.run(_process_cpu_s)
+        client_cpu0 = time.process_time()
         t0 = time.perf_counter()
         futures = [client.submit(run_batch, spec_future, batch, pure=False) for batch in work]
         batch_of = {f.key: b for f, b in zip(futures, work, strict=True)}
@@ -281,6 +294,9 @@ def compute(spec: StudySpec, out_dir: str | os.PathLike[str], *, workers: int | 
                 on_part(path, stats.runs_done)
             future.release()
         stats.compute_s = time.perf_counter() - t0
+        stats.client_cpu_s = time.process_time() - client_cpu0
+        cpu1 = client.run(_process_cpu_s)
+        stats.worker_cpu_s = sum(cpu1[w] - cpu0[w] for w in cpu1 if w in cpu0)
     except KeyboardInterrupt as err:
         if futures:
             client.cancel(futures)
