@@ -116,6 +116,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ParameterError as err:
         print(f"hydro-press-study: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # while writing the outputs: the runs are in the parts
+        print("\nhydro-press-study: interrupted; the finished runs are kept: rerun with "
+              "--resume to write the outputs", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

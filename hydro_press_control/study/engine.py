@@ -52,6 +52,9 @@ MAX_BATCH = 25
 #: Batches per worker aimed at (load balance at the end of the study against scheduling cost).
 BATCHES_PER_WORKER = 4
 
+#: Batches in flight per worker (the rest wait on this side until one finishes).
+IN_FLIGHT_PER_WORKER = 2 * BATCHES_PER_WORKER
+
 #: How long to wait for the workers of an existing cluster [s].
 WORKER_TIMEOUT_S = 60.0
 
@@ -215,8 +218,11 @@ def _connect(workers: int | None, scheduler: str | None) -> tuple[Client, LocalC
     previous = (signal.signal(signal.SIGINT, signal.SIG_IGN)
                 if threading.current_thread() is threading.main_thread() else None)
     try:
+        # on this machine only; the scheduler's HTTP endpoint (and the dashboard, where bokeh
+        # is installed) on a free port
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR,
+                               host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                               silence_logs=logging.ERROR,
                                env={"OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"})
     finally:
         if previous is not None:
@@ -266,23 +272,39 @@ def compute(spec: StudySpec, out_dir: str | os.PathLike[str], *, workers: int | 
     if not todo:
         return stats
     started = time.perf_counter()
-    client, cluster = _connect(workers, scheduler)
+    try:
+        client, cluster = _connect(workers, scheduler)
+    except KeyboardInterrupt as err:
+        raise StudyInterrupted(stats.runs_resumed, len(tasks), out) from err
     bar: _Progress | None = None
-    futures: list[Any] = []
+    pending: list[Any] = []
     try:
         client.register_plugin(WarmUpPlugin())
         stats.workers = len(client.scheduler_info(n_workers=-1)["workers"])
         stats.batch_size = batch_size or choose_batch_size(len(todo), stats.workers)
         spec_future = client.scatter(spec, broadcast=True, hash=False)
-        work = batches(todo, stats.batch_size)
+        work = iter(batches(todo, stats.batch_size))
         stats.startup_s = time.perf_counter() - started
         bar = _Progress(len(tasks), stats.runs_resumed, progress)
         cpu0 = client.run(_process_cpu_s)
         client_cpu0 = time.process_time()
         t0 = time.perf_counter()
-        futures = [client.submit(run_batch, spec_future, batch, pure=False) for batch in work]
-        batch_of = {f.key: b for f, b in zip(futures, work, strict=True)}
-        for future in as_completed(futures):
+        batch_of: dict[str, list[RunTask]] = {}
+
+        def submit() -> Any:
+            batch = next(work, None)
+            if batch is None:
+                return None
+            future = client.submit(run_batch, spec_future, batch, pure=False)
+            batch_of[future.key] = batch
+            pending.append(future)
+            return future
+
+        # a bounded window of batches in flight: the scheduler holds little, Ctrl-C stops soon
+        window = [f for f in (submit() for _ in range(IN_FLIGHT_PER_WORKER * stats.workers))
+                  if f is not None]
+        running = as_completed(window)
+        for future in running:
             try:
                 rows = future.result()
             except Exception as err:  # noqa: BLE001 - a lost batch is recorded, not fatal
@@ -292,14 +314,19 @@ def compute(spec: StudySpec, out_dir: str | os.PathLike[str], *, workers: int | 
             bar.update(len(rows))
             if on_part is not None:
                 on_part(path, stats.runs_done)
+            pending.remove(future)
+            del batch_of[future.key]
             future.release()
+            following = submit()
+            if following is not None:
+                running.add(following)
         stats.compute_s = time.perf_counter() - t0
         stats.client_cpu_s = time.process_time() - client_cpu0
         cpu1 = client.run(_process_cpu_s)
         stats.worker_cpu_s = sum(cpu1[w] - cpu0[w] for w in cpu1 if w in cpu0)
     except KeyboardInterrupt as err:
-        if futures:
-            client.cancel(futures)
+        if pending:
+            client.cancel(pending)
         raise StudyInterrupted(stats.runs_resumed + stats.runs_done, len(tasks), out) from err
     finally:
         if bar is not None:
