@@ -175,3 +175,40 @@ def test_cli_refuses_workers_with_scheduler(
     assert study_cli.main([str(study_file), "--workers", "2", "--scheduler",
                            "tcp://127.0.0.1:1"]) == 2
     assert "give one of them" in capsys.readouterr().err
+
+
+def test_ctrl_c_keeps_the_finished_runs_and_exits_130(tmp_path: Path) -> None:
+    """SIGINT to the command's process group, as a terminal's Ctrl-C sends it."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    study = tmp_path / "long.yaml"
+    study.write_text(yaml.safe_dump({"samples": 400, "seed": 1, "profiles": ["mild"],
+                                     "governors": ["smooth"]}), encoding="utf-8")
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "hydro_press_control.cli.study", str(study), "--out",
+               str(out), "--workers", "1", "--no-progress"]
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        deadline = time.monotonic() + 240.0
+        while not table.part_files(out) and proc.poll() is None:
+            assert time.monotonic() < deadline, "no batch finished in time"
+            time.sleep(0.1)
+        assert proc.poll() is None, proc.communicate()
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err, err
+    kept = len(table.finished_runs(out))
+    assert 0 < kept < 400
+    assert f"interrupted: {kept} of 400 runs kept in {out}" in err
+    assert "--resume" in err

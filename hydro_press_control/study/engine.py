@@ -202,7 +202,7 @@ def _connect(workers: int | None, scheduler: str | None) -> tuple[Client, LocalC
     if scheduler is not None:
         try:
             client = Client(scheduler, timeout="20s")
-        except (OSError, TimeoutError) as err:
+        except (OSError, TimeoutError, ValueError) as err:
             raise StudyError(f"--scheduler {scheduler}: cannot connect ({err})") from err
         try:
             client.wait_for_workers(1, timeout=WORKER_TIMEOUT_S)
