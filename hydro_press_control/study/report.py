@@ -136,26 +136,37 @@ def _figure(rows: int, cols: int, width: float = 4.0, height: float = 2.6) -> tu
 
 
 def histograms_figure(spec: StudySpec, columns: Columns, path: Path) -> Path:
-    """Histograms of the severity and the key metrics, one curve per group."""
+    """Histograms of the severity and the key metrics, one curve per group.
+
+    The axis of each metric spans the 1st to 99th percentile of all groups' values; the values
+    beyond are counted in the outer bins (heavy tails would squeeze the rest into one bin).
+    """
     metrics = ("severity", *KEY_METRICS)
     figure, axes = _figure(1, len(metrics), 3.2, 2.6)
-    for governor in spec.governors:
-        for profile in spec.profiles:
-            rows = _group_rows(columns, governor, profile.name)
-            if not len(rows):
-                continue
-            for axis, metric in zip(axes[0], metrics, strict=True):
-                values = (severity(columns, rows) if metric == "severity"
-                          else _float_array(columns.get(metric, [None] * len(columns["run"])))
-                          [rows])
-                values = values[np.isfinite(values)]
-                if len(values):
-                    axis.hist(values, bins=20, histtype="step",
-                              label=f"{governor}/{profile.name}")
+    groups = [(g, p.name, _group_rows(columns, g, p.name))
+              for g in spec.governors for p in spec.profiles]
+    n = len(columns["run"])
     for axis, metric in zip(axes[0], metrics, strict=True):
-        axis.set_xlabel("worst |u|/limit" if metric == "severity" else metric)
+        per_group = []
+        for governor, profile, rows in groups:
+            values = (severity(columns, rows) if metric == "severity"
+                      else _float_array(columns.get(metric, [None] * n))[rows])
+            per_group.append((governor, profile, values[np.isfinite(values)]))
+        pooled = np.concatenate([v for _, _, v in per_group]) if per_group else np.zeros(0)
+        if not len(pooled):
+            continue
+        low, high = np.percentile(pooled, [1.0, 99.0])
+        if not high > low:
+            low, high = low - 0.5, high + 0.5
+        for governor, profile, values in per_group:
+            if len(values):
+                axis.hist(np.clip(values, low, high), bins=25, range=(low, high),
+                          histtype="step", label=f"{governor}/{profile}")
+        axis.set_xlabel(("worst |u|/limit" if metric == "severity" else metric)
+                        + " (p1-p99)")
         axis.set_ylabel("runs")
-    axes[0][0].axvline(1.0, color="0.4", linestyle="--", linewidth=0.8)
+        if metric == "severity" and low < 1.0 < high:
+            axis.axvline(1.0, color="0.4", linestyle="--", linewidth=0.8)
     axes[0][-1].legend(fontsize="small")
     figure.savefig(path, dpi=90)
     return path
