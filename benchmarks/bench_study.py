@@ -14,7 +14,8 @@ pump gain drawn +-20 %:
 2. The engine (``hydro_press_control.study.engine.compute``) on a local cluster of 1 and of 2
    worker processes: runs per second of the compute phase (first batch sent to last part
    written; the cluster's start-up and the workers' warm-up are printed apart), and the speed-up
-   from 1 to 2 workers (near 2 on an idle 2-core machine).
+   from 1 to 2 workers (near 2 on an idle 2-core machine), and the same from CPU time per run
+   (what the speed-up would be with a free core per worker, when the machine is shared).
 3. The per-run overhead of the engine: its 1-worker time per run against the plain loop's, in
    wall time and in CPU time (the workers' processes plus this one, which hosts the scheduler:
    on a loaded machine the wall time mostly measures the other programs).
@@ -109,6 +110,11 @@ def main() -> None:
         print(f"plain loop again {1 / plain2:7.2f} runs/s   ({plain2 * 1e3:.1f} ms/run wall, "
               f"{plain2_cpu * 1e3:.1f} ms CPU)  [{load()}]")
         print(f"speed-up 1 -> 2 workers (wall): {one / two:.2f}x (target >= 1.7x)")
+        # On a shared machine the wall-clock speed-up measures the other programs as much as the
+        # engine; the CPU time per run says what 2 workers cost against 1 when both have cores.
+        print(f"  CPU per run 1 -> 2 workers: {one_cpu * 1e3:.1f} -> {two_cpu * 1e3:.1f} ms: "
+              f"with a free core per worker the speed-up would be {2 * one_cpu / two_cpu:.2f}x "
+              "(an estimate from CPU time, not a wall-clock measurement)")
         base, base_cpu = min(plain, plain2), min(plain_cpu, plain2_cpu)
         print(f"engine overhead per run, 1 worker against the faster plain loop: wall "
               f"{100 * (one / base - 1):+.1f} %, CPU (workers + client) "

@@ -158,8 +158,9 @@ def test_scheduler_address_of_an_existing_cluster(study_file: Path, tmp_path: Pa
                                                   capsys: pytest.CaptureFixture[str]) -> None:
     from distributed import LocalCluster
 
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, host="127.0.0.1",
-                      dashboard_address="127.0.0.1:0") as cluster:
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp",
+                      host="127.0.0.1", dashboard_address="127.0.0.1:0") as cluster:
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
         code = study_cli.main([str(study_file), "--out", str(tmp_path / "o"), "--scheduler",
                                cluster.scheduler_address, "--json", "--no-figures"])
     captured = capsys.readouterr()

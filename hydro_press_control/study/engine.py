@@ -36,6 +36,7 @@ from hydro_press_control.study.sampling import RunTask, plan_runs
 from hydro_press_control.study.spec import StudySpec
 
 try:
+    import dask
     import distributed
     from distributed import Client, LocalCluster, as_completed
     from distributed.diagnostics.plugin import WorkerPlugin
@@ -54,6 +55,16 @@ BATCHES_PER_WORKER = 4
 
 #: Batches in flight per worker (the rest wait on this side until one finishes).
 IN_FLIGHT_PER_WORKER = 2 * BATCHES_PER_WORKER
+
+#: Dask settings of a local cluster: its event loops tick and its monitors sample less often
+#: than Dask's defaults (made for interactive dashboards), and the workers run no statistical
+#: profiler, which halves the scheduler process's CPU time per run (benchmarks/bench_study.py).
+LOCAL_DASK_CONFIG = {
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.profile.enabled": False,
+    "distributed.worker.memory.monitor-interval": "1s",
+}
 
 #: How long to wait for the workers of an existing cluster [s].
 WORKER_TIMEOUT_S = 60.0
@@ -271,6 +282,15 @@ def compute(spec: StudySpec, out_dir: str | os.PathLike[str], *, workers: int | 
     stats = EngineStats(runs_resumed=len(tasks) - len(todo))
     if not todo:
         return stats
+    with dask.config.set(LOCAL_DASK_CONFIG if scheduler is None else {}):
+        return _compute(spec, out, tasks, todo, stats, workers, scheduler, progress, batch_size,
+                        on_part)
+
+
+def _compute(spec: StudySpec, out: Path, tasks: Sequence[RunTask], todo: Sequence[RunTask],
+             stats: EngineStats, workers: int | None, scheduler: str | None, progress: bool,
+             batch_size: int | None,
+             on_part: Callable[[Path, int], None] | None) -> EngineStats:
     started = time.perf_counter()
     try:
         client, cluster = _connect(workers, scheduler)
