@@ -198,7 +198,7 @@ class _Progress:
             from tqdm import tqdm
 
             self.bar = tqdm(total=total, initial=initial, unit="run", file=sys.stderr,
-                            desc="hydro-press-study", dynamic_ncols=True, mininterval=0.5)
+                            desc="hydro-press-study", mininterval=0.5)
 
     def update(self, n: int) -> None:
         if self.bar is not None:
