@@ -226,16 +226,17 @@ def test_the_core_imports_no_dask() -> None:
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
 
 
-def test_cli_without_dask_names_the_extra(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                          capsys: pytest.CaptureFixture[str]) -> None:
-    from hydro_press_control.cli import study as study_cli
-
+def test_cli_without_dask_names_the_extra(tmp_path: Path) -> None:
     path = tmp_path / "s.yaml"
     path.write_text(yaml.safe_dump(BASE))
-    monkeypatch.setitem(sys.modules, "distributed", None)
-    monkeypatch.delitem(sys.modules, "hydro_press_control.study.engine", raising=False)
-    assert study_cli.main([str(path), "--out", str(tmp_path / "o")]) == 2
-    assert "pip install hydro_press_control[study]" in capsys.readouterr().err
+    code = ("import sys; sys.modules['distributed'] = None; "  # as if Dask were not installed
+            "from hydro_press_control.cli import study; "
+            f"sys.exit(study.main([{str(path)!r}, '--out', {str(tmp_path / 'o')!r}]))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120, check=False)
+    assert done.returncode == 2, done.stderr
+    assert "pip install hydro_press_control[study]" in done.stderr
+    assert "Traceback" not in done.stderr
 
 
 def test_cli_spec_errors_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -248,3 +249,15 @@ def test_cli_spec_errors_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[st
     assert "samples = -1 is out of range" in err and "Traceback" not in err
     assert study_cli.main([str(path), "--workers", "0"]) == 2
     assert "--workers 0" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in (Path(__file__).resolve().parents[1]
+                                                        / "config" / "studies").glob("*.yaml")))
+def test_shipped_study_files_are_valid(name: str) -> None:
+    path = Path(__file__).resolve().parents[1] / "config" / "studies" / name
+    params = yaml.safe_load(path.read_text(encoding="utf-8")).get("params")
+    if params and not (path.parent / params).is_file():
+        pytest.skip(f"{name} studies {params}, which this tree does not have")
+    spec = load_spec(path)
+    assert spec.total_runs > 0
+    assert all(u.section == "press_plant" for u in spec.uncertainty)  # the true press only

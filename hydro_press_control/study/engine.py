@@ -230,10 +230,12 @@ def _connect(workers: int | None, scheduler: str | None) -> tuple[Client, LocalC
                 if threading.current_thread() is threading.main_thread() else None)
     try:
         # on this machine only; the scheduler's HTTP endpoint (and the dashboard, where bokeh
-        # is installed) on a free port
+        # is installed) on a free port; the workers' own logs silenced (a worker still running
+        # a batch when Ctrl-C closes the cluster logs lost heartbeats; a lost batch is recorded
+        # in the table all the same)
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                               silence_logs=logging.ERROR,
+                               silence_logs=logging.CRITICAL,
                                env={"OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"})
     finally:
         if previous is not None:
