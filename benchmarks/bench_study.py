@@ -19,7 +19,9 @@ pump gain drawn +-20 %:
 3. The per-run overhead of the engine: its 1-worker time per run against the plain loop's, in
    wall time and in CPU time (the workers' processes plus this one, which hosts the scheduler:
    on a loaded machine the wall time mostly measures the other programs).
-4. 1000 runs of case 2 through ``hydro-press-study`` as a user runs it (default workers, every
+4. A control without Dask: the same runs as plain loops in two processes, which says what
+   speed-up the machine offers two processes at the moment.
+5. 1000 runs of case 2 through ``hydro-press-study`` as a user runs it (default workers, every
    output written): wall time from start to summary.json.
 """
 
@@ -75,6 +77,40 @@ def plain_loop(spec_path: Path) -> tuple[float, float]:
     return (time.perf_counter() - t0) / len(tasks), (time.process_time() - c0) / len(tasks)
 
 
+def _plain_share(spec_path: str, start: int, step: int) -> int:
+    """Run every ``step``-th sample from ``start`` in a plain loop (in a pool process)."""
+    from hydro_press_control.study.run import run_task
+    from hydro_press_control.study.sampling import plan_runs
+    from hydro_press_control.study.spec import load_spec
+
+    spec = load_spec(spec_path)
+    tasks = plan_runs(spec)[start::step]
+    for task in tasks:
+        run_task(spec, task)
+    return len(tasks)
+
+
+def _warm(_: int) -> None:
+    from hydro_press_control.study.run import warm_up
+
+    warm_up()
+
+
+def plain_processes(spec_path: Path, processes: int) -> float:
+    """Wall seconds per run of plain loops in ``processes`` processes without Dask (a control:
+    what the machine gives two processes at the moment)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(processes, mp_context=context) as pool:
+        list(pool.map(_warm, range(processes)))
+        t0 = time.perf_counter()
+        done = sum(pool.map(_plain_share, [str(spec_path)] * processes, range(processes),
+                            [processes] * processes))
+        return (time.perf_counter() - t0) / done
+
+
 def engine_run(spec_path: Path, workers: int, out: Path) -> tuple[float, float, float]:
     """(wall s/run of the compute phase, CPU s/run of workers + client, start-up s)."""
     from hydro_press_control.study import engine
@@ -84,6 +120,10 @@ def engine_run(spec_path: Path, workers: int, out: Path) -> tuple[float, float, 
     stats = engine.compute(load_spec(spec_path), out, workers=workers)
     cpu = (stats.worker_cpu_s + stats.client_cpu_s) / stats.runs_done
     return stats.compute_s / stats.runs_done, cpu, stats.startup_s
+
+
+def base_wall(*values: float) -> float:
+    return min(values)
 
 
 def main() -> None:
@@ -109,6 +149,9 @@ def main() -> None:
         plain2, plain2_cpu = plain_loop(spec)
         print(f"plain loop again {1 / plain2:7.2f} runs/s   ({plain2 * 1e3:.1f} ms/run wall, "
               f"{plain2_cpu * 1e3:.1f} ms CPU)  [{load()}]")
+        pair = plain_processes(spec, 2)
+        print(f"plain loops in 2 processes, no Dask: {1 / pair:7.2f} runs/s: the machine's "
+              f"own speed-up now {base_wall(plain, plain2) / pair:.2f}x  [{load()}]")
         print(f"speed-up 1 -> 2 workers (wall): {one / two:.2f}x (target >= 1.7x)")
         # On a shared machine the wall-clock speed-up measures the other programs as much as the
         # engine; the CPU time per run says what 2 workers cost against 1 when both have cores.
