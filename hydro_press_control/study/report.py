@@ -120,7 +120,9 @@ def _fmt(value: Any, fmt: str = ".4g") -> str:
         return "-"
     if isinstance(value, float) and not math.isfinite(value):
         return "-"
-    return format(value, fmt) if isinstance(value, (int, float)) else str(value)
+    if isinstance(value, bool) or isinstance(value, int):
+        return str(value)  # a seed or a count, in full
+    return format(value, fmt) if isinstance(value, float) else str(value)
 
 
 # -- figures -----------------------------------------------------------------------------------
