@@ -260,4 +260,5 @@ def test_shipped_study_files_are_valid(name: str) -> None:
         pytest.skip(f"{name} studies {params}, which this tree does not have")
     spec = load_spec(path)
     assert spec.total_runs > 0
-    assert all(u.section == "press_plant" for u in spec.uncertainty)  # the true press only
+    if name.startswith("robustness_"):  # the true press only: the controller stays nominal
+        assert all(u.section == "press_plant" for u in spec.uncertainty)
