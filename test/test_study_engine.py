@@ -93,7 +93,13 @@ def test_outputs_and_failures_recorded(reference: tuple[Path, dict]) -> None:
         assert set(group["p_stall"]) >= {"estimate", "ci95"}
         assert set(group["quantiles"]["rise_time_s"]) == {"p5", "p50", "p95", "p99"}
     smooth, none = on_disk["groups"]
-    assert none["p_violation"]["du_v"]["estimate"] == 1.0  # no governor: the valve rate jumps
+    # no governor: the valve's demand jumps at the step; the sent command violates the rate
+    # limit, or, where the controller's command guard keeps the rate limits, the guard cuts it
+    if "commands_guarded.rate" in rows:
+        assert none["p_guarded"]["rate"]["estimate"] == 1.0
+        assert smooth["p_guarded"]["rate"]["estimate"] == 0.0
+    else:
+        assert none["p_violation"]["du_v"]["estimate"] == 1.0
     assert len(on_disk["failures"]) == 6
 
 

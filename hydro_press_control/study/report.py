@@ -258,6 +258,15 @@ def report_markdown(spec: StudySpec, summary: dict[str, Any], figures: dict[str,
                      f"{_p(pv['u_v'])} | {_p(pv['du_v'])} | {_p(g['p_stall'])} |")
     if any(g["p_stall"].get("available") is False for g in summary["groups"]):
         lines += ["", "stall n/a: the simulator reports no `stall_count` metric."]
+    if any(g.get("p_guarded") for g in summary["groups"]):
+        lines += ["", "Runs in which the controller's command guard cut a demand (the sent "
+                  "commands then meet the limits; these are the violations the governor asked "
+                  "for):", "", "| governor | profile | rate | magnitude | non-finite |",
+                  "|---|---|---|---|---|"]
+        for g in summary["groups"]:
+            pg = g.get("p_guarded") or {}
+            cells = [_p(pg[k]) if k in pg else "-" for k in ("rate", "magnitude", "non_finite")]
+            lines.append(f"| {g['governor']} | {g['profile']} | " + " | ".join(cells) + " |")
     lines += ["", "## Tracking (p5 / p50 / p95 / p99)", "",
               "| governor | profile | " + " | ".join(KEY_METRICS) + " |",
               "|---|---|" + "---|" * len(KEY_METRICS)]

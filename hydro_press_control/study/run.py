@@ -92,13 +92,27 @@ def _check_finite(series: RunSeries) -> None:
                                      f"(t = {series.t[k]:.4f} s)")
 
 
+#: Counters of the simulator's run metadata kept as columns (when the simulator reports them):
+#: ``commands_guarded.<reason>`` counts the demands the controller's command guard had to cut
+#: (non_finite, magnitude, rate), i.e. the violations the governor asked for that the guard kept
+#: from the plant.
+METADATA_COUNTERS = ("commands_guarded", "setpoints_clamped", "setpoints_rejected")
+
+
 def simulate_task(spec: StudySpec, task: RunTask) -> tuple[RunSeries, dict[str, Any]]:
-    """Run one sample and return its series and metrics (exceptions propagate)."""
+    """Run one sample and return its series and metrics (exceptions propagate).
+
+    The metrics are those of ``hydro-press-sim --json`` plus the counters of
+    :data:`METADATA_COUNTERS` found in the run's metadata.
+    """
     plant, controller, governor = parameter_sets(spec, task.parameters)
     series = simulate(spec.profiles[task.profile_index], plant, controller, governor,
                       mode=task.governor)
     _check_finite(series)
     metrics = compute_metrics(series, wall_s=series.metadata["wall_s"])
+    for key in METADATA_COUNTERS:
+        if key in series.metadata and key not in metrics:
+            metrics[key] = series.metadata[key]
     return series, metrics
 
 

@@ -9,6 +9,10 @@ Definitions (docs/robustness_study.md):
   at least one of ``u_alpha``, ``du_alpha``, ``u_v``, ``du_v``.  A run *stalls* when
   ``stall_count > 0``.  Probabilities are over the group's completed runs (failed runs are
   counted apart, in ``failed``), with the Wilson score interval at 95 %.
+* ``p_guarded`` (per reason ``non_finite``, ``magnitude``, ``rate``): the fraction of runs in
+  which the controller's command guard cut at least one demand (``commands_guarded.<reason> >
+  0``).  With the guard on (the default) the sent commands never violate (24)-(25), so this is
+  where a governor's violations show; empty when the simulator reports no guard counts.
 * Without a ``stall_count`` column (a simulator that does not report stalls) ``p_stall`` is
   ``{"estimate": null, "ci95": null, "available": false}``.
 * Quantiles are numpy's linear-interpolation percentiles over the completed runs' non-null values
@@ -37,6 +41,9 @@ Z95 = 1.959963984540054
 
 #: The quantiles of ``summary.json``.
 QUANTILES = {"p5": 5.0, "p50": 50.0, "p95": 95.0, "p99": 99.0}
+
+#: Reasons of the controller's command guard (``commands_guarded.<reason>`` columns).
+GUARD_REASONS = ("non_finite", "magnitude", "rate")
 
 #: The tracking metric of the ranking.
 TRACKING_KEY = "iae_bar_s"
@@ -193,6 +200,12 @@ def group_summary(columns: Columns, rows: np.ndarray, parameter_keys: Sequence[s
         p_stall: dict[str, Any] = {**proportion(int(stalls.sum()), n_ok), "available": True}
     else:
         p_stall = {"estimate": None, "ci95": None, "available": False}
+    p_guarded: dict[str, Any] = {}
+    for reason in GUARD_REASONS:
+        key = f"commands_guarded.{reason}"
+        if key in columns and _is_numeric(columns[key]):
+            hit = np.nan_to_num(_float_array(columns[key])[ok], nan=0.0) > 0
+            p_guarded[reason] = proportion(int(hit.sum()), n_ok)
     names = metric_columns(columns, parameter_keys)
     q = {name: quantiles(_float_array(columns[name])[ok]) for name in names
          if name not in ("run",)}
@@ -202,6 +215,7 @@ def group_summary(columns: Columns, rows: np.ndarray, parameter_keys: Sequence[s
         "failed": len(rows) - n_ok,
         "p_violation": p_violation,
         "p_stall": p_stall,
+        "p_guarded": p_guarded,
         "quantiles": q,
         "ranking": ranking(columns, ok, parameter_keys) if n_ok else [],
         "grid": grid_effects(columns, ok, grid_keys),
