@@ -18,12 +18,20 @@ so these must describe the actuators (as config/controller.yaml and config/plant
 The predicted observer starts from the current d_hat; the predicted plant's own disturbance ``d``
 is chosen by ``prediction_disturbance``:
 
-- ``zero`` (default): the nominal model is taken as exact beyond what d_hat already compensates,
-  so d = 0 over the horizon;
-- ``observer``: d = d_hat(k) held (d_hat also contains the actuators' current flow error, which
-  the prediction then counts twice);
+- ``zero`` (the paper's design): the nominal model is taken as exact beyond what d_hat already
+  compensates, so d = 0 over the horizon (with leakage the prediction then disagrees with the
+  observer and can hold alpha_k = 0 for good: a stall, reported by ``stalled``);
+- ``observer`` (the default): d = d_hat(k) held.  With ``observer_flow: measured`` d_hat is the
+  press's own disturbance and this is consistent with the observer; with the paper's observer
+  (``demand``) d_hat also contains the actuators' current flow error, which the prediction then
+  counts twice;
 - ``flow_balance``: d = d_hat(k) - (Q_in(k) - Q_in,d(k-1)), the observer's estimate less the flow
   error of the actuators, computed from the measured swashplate and spool.
+
+Checked are the commands of (24)-(25), and with the constraint-aware allocator (which limits its
+commands itself) the valve's *demand* before that limit, each limit divided by the command growth
+the declared uncertainty allows (:func:`uncertainty_factors`); the declared leakage's growth
+above the current pressure is added to the predicted disturbance.  See docs/beyond_the_paper.md.
 """
 
 from __future__ import annotations
@@ -88,13 +96,20 @@ from hydro_press_control.plant import Measurement
     GP_V01,
     GP_STIFFNESS,
     GP_DISTURBANCE,
-    GP_MARGIN,
-) = range(24)
-PREDICTION_PARAMETER_SIZE = 24
+    GP_MARGIN_PUMP,
+    GP_MARGIN_VALVE,
+    GP_LEAKAGE,
+) = range(26)
+PREDICTION_PARAMETER_SIZE = 26
 DISTURBANCE_ZERO, DISTURBANCE_OBSERVER, DISTURBANCE_FLOW_BALANCE = 0.0, 1.0, 2.0
 
 # Relative slack on the constraint checks, so that a command exactly at a limit is admissible.
 _SLACK = 1e-9
+#: Stall detection: the reference counts as stalled when, for ``stall_time``, it has not closed
+#: this fraction of its distance to the accepted setpoint ...
+STALL_PROGRESS = 0.1
+#: ... while that distance exceeds this [Pa] (0.01 bar).
+STALL_TOLERANCE = 1.0e3
 
 
 def prediction_parameter_array(g: GovernorParameters, c: ControllerParameters) -> np.ndarray:
@@ -121,16 +136,59 @@ def prediction_parameter_array(g: GovernorParameters, c: ControllerParameters) -
     arr[GP_V01] = c.dead_volume
     arr[GP_STIFFNESS] = g.load_stiffness
     arr[GP_DISTURBANCE] = PREDICTION_DISTURBANCES.index(g.prediction_disturbance)
-    arr[GP_MARGIN] = g.constraint_margin
+    pump, valve = uncertainty_factors(g, c)
+    arr[GP_MARGIN_PUMP] = 1.0 / pump
+    arr[GP_MARGIN_VALVE] = 1.0 / valve
+    if c.allocator == "constraint_aware":
+        # the allocator limits the pump's command to (24) itself, on every press, and the valve
+        # makes up the shortfall: only the valve's demand needs the margin
+        arr[GP_MARGIN_PUMP] = 1.0
+    arr[GP_LEAKAGE] = g.uncertainty_leakage
     return arr
+
+
+def uncertainty_factors(g: GovernorParameters, c: ControllerParameters) -> tuple[float, float]:
+    """How much larger than predicted a pump and a valve command can be on a declared press.
+
+    The controller asks for the flow the *true* press needs, and its observer learns whatever
+    the nominal model misses, so for the same reference the commands scale with the true
+    press's effective compliance (oil column in series with the load) relative to the nominal
+    one, and inversely with the true actuator gain:
+
+        f = max over the box of (1/h + A1^2/k) / (1/h_nom + A1^2/k_nom) / (1 - delta_gain)
+
+    with ``h = beta / V01`` at contact.  The largest compliance is at the low bulk modulus,
+    the large dead volume and the soft load (a corner of the box: the ratio is monotone in
+    each).  The prediction checks the limits divided by these factors (first order in the
+    deviations: exact for a constant-ratio mismatch).
+
+    Returns
+    -------
+    tuple of float
+        ``(pump factor, valve factor)``, both >= 1 (1 when nothing is declared).
+    """
+    a1 = c.area_cap
+    nominal = c.dead_volume / c.bulk_modulus + a1 * a1 / g.load_stiffness
+    worst = (c.dead_volume * (1.0 + g.uncertainty_dead_volume)
+             / (c.bulk_modulus * (1.0 - g.uncertainty_bulk_modulus))
+             + a1 * a1 / (g.load_stiffness * (1.0 - g.uncertainty_load_stiffness)))
+    compliance = worst / nominal
+    return (compliance / (1.0 - g.uncertainty_pump_gain),
+            compliance / (1.0 - g.uncertainty_valve_gain))
 
 
 @njit
 def _prediction_derivatives(p: float, alpha: float, alpha_rate: float, spool: float,
                             spool_rate: float, u_alpha: float, u_v: float, h_eff: float,
-                            disturbance: float, gp: np.ndarray
+                            disturbance: float, p0: float, gp: np.ndarray
                             ) -> tuple[float, float, float, float, float]:
-    """Right-hand side of the prediction model: (11) with quasi-static piston, (5), (8)."""
+    """Right-hand side of the prediction model: (11) with quasi-static piston, (5), (8).
+
+    The disturbance is ``d`` less the declared leakage's growth above the current pressure
+    ``p0``, ``uncertainty_leakage * max(p - p0, 0)`` (d_hat holds the leakage at p0 already).
+    """
+    if p > p0:
+        disturbance -= gp[GP_LEAKAGE] * (p - p0)
     q_in = supply_flow(p, alpha, spool, gp[GP_KP], gp[GP_KQKX], gp[GP_PS], gp[GP_PT])
     a_alpha = actuator_acceleration(alpha, alpha_rate, u_alpha, gp[GP_BW_A], gp[GP_VG_A],
                                     gp[GP_UA_MIN], gp[GP_UA_MAX], gp[GP_DUA_MIN], gp[GP_DUA_MAX])
@@ -164,10 +222,12 @@ def prediction_is_feasible(
     """
     ts = gp[GP_TS]
     n_steps = int(gp[GP_STEPS])
-    # the constraints (24)-(25), tightened by the margin (the actuator models keep the full ones)
-    margin = gp[GP_MARGIN]
+    # the constraints (24)-(25), tightened by the declared uncertainty (the actuator models keep
+    # the full ones)
+    margin = gp[GP_MARGIN_PUMP]
     ua_lo, ua_hi = gp[GP_UA_MIN] * margin, gp[GP_UA_MAX] * margin
     dua_lo, dua_hi = gp[GP_DUA_MIN] * ts * margin, gp[GP_DUA_MAX] * ts * margin
+    margin = gp[GP_MARGIN_VALVE]
     uv_lo, uv_hi = gp[GP_UV_MIN] * margin, gp[GP_UV_MAX] * margin
     duv_lo, duv_hi = gp[GP_DUV_MIN] * ts * margin, gp[GP_DUV_MAX] * ts * margin
     slack_a = _SLACK * (ua_hi - ua_lo)
@@ -192,30 +252,34 @@ def prediction_is_feasible(
     x_hat, d_hat, z1, z2 = cs0[CS_X_HAT], cs0[CS_D_HAT], cs0[CS_Z1], cs0[CS_Z2]
     reference_prev = cs0[CS_REF_PREV]
     for _ in range(n_steps):
-        (u_alpha, u_v, _q_in, _q_pump, _q_valve, x_hat, d_hat, z1,
-         z2) = controller_law(x_hat, d_hat, z1, z2, reference_prev, p, piston_position, vp,
-                              reference, cp)
+        (u_alpha, u_v, _q_in, _q_pump, _q_valve, x_hat, d_hat, z1, z2,
+         u_v_demand) = controller_law(x_hat, d_hat, z1, z2, reference_prev, u_alpha_prev,
+                                      u_v_prev, p, piston_position, vp, al, dal, xv, reference,
+                                      cp)
         reference_prev = reference
         du_alpha = u_alpha - u_alpha_prev
-        du_v = u_v - u_v_prev
+        # the valve's demand (= u_v for the mid-range allocator; before the constraint-aware
+        # allocator's limits otherwise): the reference must not ask the valve for more
+        du_v = u_v_demand - u_v_prev
         if (u_alpha > ua_hi + slack_a or u_alpha < ua_lo - slack_a
                 or du_alpha > dua_hi + slack_a or du_alpha < dua_lo - slack_a
-                or u_v > uv_hi + slack_v or u_v < uv_lo - slack_v
+                or u_v_demand > uv_hi + slack_v or u_v_demand < uv_lo - slack_v
                 or du_v > duv_hi + slack_v or du_v < duv_lo - slack_v):
             return False
         u_alpha_prev = u_alpha
         u_v_prev = u_v
-        k0 = _prediction_derivatives(p, al, dal, xv, dxv, u_alpha, u_v, h_eff, disturbance, gp)
+        k0 = _prediction_derivatives(p, al, dal, xv, dxv, u_alpha, u_v, h_eff, disturbance,
+                                     pressure, gp)
         hs = 0.5 * ts
         k1 = _prediction_derivatives(p + hs * k0[0], al + hs * k0[1], dal + hs * k0[2],
                                      xv + hs * k0[3], dxv + hs * k0[4], u_alpha, u_v, h_eff,
-                                     disturbance, gp)
+                                     disturbance, pressure, gp)
         k2 = _prediction_derivatives(p + hs * k1[0], al + hs * k1[1], dal + hs * k1[2],
                                      xv + hs * k1[3], dxv + hs * k1[4], u_alpha, u_v, h_eff,
-                                     disturbance, gp)
+                                     disturbance, pressure, gp)
         k3 = _prediction_derivatives(p + ts * k2[0], al + ts * k2[1], dal + ts * k2[2],
                                      xv + ts * k2[3], dxv + ts * k2[4], u_alpha, u_v, h_eff,
-                                     disturbance, gp)
+                                     disturbance, pressure, gp)
         w = ts / 6.0
         p += w * (k0[0] + 2.0 * k1[0] + 2.0 * k2[0] + k3[0])
         al += w * (k0[1] + 2.0 * k1[1] + 2.0 * k2[1] + k3[1])
@@ -312,6 +376,9 @@ class GovernorOutput(NamedTuple):
         The setpoint was not finite and the last valid one was used.
     setpoint_clamped : bool
         The setpoint was outside [setpoint_min, setpoint_max] and was clamped.
+    stalled : bool
+        For more than ``stall_time`` the reference has not closed ``STALL_PROGRESS`` (10 %) of
+        its distance to the accepted setpoint, which is more than ``STALL_TOLERANCE`` away.
     """
 
     reference: float
@@ -323,6 +390,7 @@ class GovernorOutput(NamedTuple):
     compute_time_s: float
     setpoint_rejected: bool = False
     setpoint_clamped: bool = False
+    stalled: bool = False
 
 
 class ReferenceGovernor:
@@ -369,6 +437,7 @@ class ReferenceGovernor:
         ts = controller_params.Ts
         self._lowpass_gain = 1.0 - math.exp(-ts / params.lowpass_time_constant)
         self._limiter_gain = (1.0 - math.exp(-params.feedback_gain * ts)) / ts
+        self._stall_steps = max(1, int(math.ceil(params.stall_time / ts - 1e-9)))
 
     def set_parameters(self, params: GovernorParameters | None = None,
                        controller_params: ControllerParameters | None = None) -> None:
@@ -406,6 +475,9 @@ class ReferenceGovernor:
         self._filtered = float(pressure)
         self._reference = float(pressure)
         self._alpha_prev = 1.0
+        self._idle_steps = 0
+        self._stall_setpoint = float(pressure)
+        self._stall_gap = 0.0
 
     @property
     def reference(self) -> float:
@@ -447,7 +519,7 @@ class ReferenceGovernor:
             if mode == "nominal":
                 self._filtered += self._lowpass_gain * (x_d - self._filtered)
             else:
-                bound = self._alpha_prev * self.params.rate_bound
+                bound = max(self._alpha_prev, self.params.rate_bound_floor) * self.params.rate_bound
                 rate = min(max(self._limiter_gain * (x_d - self._filtered), -bound), bound)
                 self._filtered += self.controller_params.Ts * rate
             previous = self._reference
@@ -460,10 +532,21 @@ class ReferenceGovernor:
                 measurement.valve_position / kx, measurement.valve_velocity / kx, self._cp,
                 self._gp, self._iterations)
             reference = previous + alpha * (self._filtered - previous)
+        # stall: within stall_time the reference has not closed STALL_PROGRESS of its gap to the
+        # accepted setpoint (a new setpoint starts a new window)
+        gap = abs(x_d - reference)
+        if (gap <= STALL_TOLERANCE or x_d != self._stall_setpoint
+                or gap <= (1.0 - STALL_PROGRESS) * self._stall_gap):
+            self._stall_setpoint = x_d
+            self._stall_gap = gap
+            self._idle_steps = 0
+        else:
+            self._idle_steps += 1
         self._alpha_prev = alpha
         self._reference = reference
         return GovernorOutput(reference, alpha, self._filtered, foreseen, hold_infeasible, runs,
-                              time.perf_counter() - start, rejected, clamped)
+                              time.perf_counter() - start, rejected, clamped,
+                              self._idle_steps >= self._stall_steps)
 
 
 def warm_up() -> None:

@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from hydro_press_control.cli import sim
+from hydro_press_control.parameters import config_dir
 
 JSON_KEYS = {
     "rise_time_s", "settling_time_s", "overshoot_pct", "iae_bar_s", "iae_reference_bar_s",
@@ -35,11 +36,10 @@ def test_several_governors_give_an_object_keyed_by_mode(tmp_path: Path,
                                                       capsys: pytest.CaptureFixture[str]) -> None:
     out = run_json(capsys, "--case", "mild", "--governor", "lowpass,none")
     assert set(out) == {"lowpass", "none"}
-    # the command guard keeps the rate limits by default, whatever the governor asks
+    # the default keeps the rate limits (allocator and command guard), whatever the governor asks
     assert out["none"]["violations"]["du_alpha"]["count"] == 0
-    paper = tmp_path / "paper.yaml"  # the paper's baselines: rates not guarded
-    paper.write_text("pressure_controller:\n  ros__parameters:\n    limit_command_rate: false\n")
-    out = run_json(capsys, "--case", "mild", "--governor", "none", "--params", str(paper))
+    paper = str(config_dir() / "paper.yaml")  # the paper's baselines: rates not guarded
+    out = run_json(capsys, "--case", "mild", "--governor", "none", "--params", paper)
     assert out["violations"]["du_alpha"]["count"] > 0
 
 
