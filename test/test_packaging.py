@@ -27,6 +27,7 @@ NODE_EXECUTABLES = (
 )
 CLI_PROGRAMS = (
     "hydro-press-sim", "hydro-press-demo", "hydro-press-analyze", "hydro-press-bound",
+    "hydro-press-study",
 )
 NODE_CONFIG_FILES = ("plant.yaml", "controller.yaml", "governor.yaml")
 EXEC_DEPENDS = (
