@@ -26,7 +26,7 @@ from hydro_press_control.nodes.in_process import overrides, start_system
 from hydro_press_control.nodes.lockstep import SETPOINT_QOS, STATE_PUB_QOS
 from hydro_press_control.nodes.press_plant import PressPlantNode
 from hydro_press_control.nodes.ros_parameters import LATCHED_QOS, NodeStartupError
-from hydro_press_control.parameters import ControllerParameters
+from hydro_press_control.parameters import ControllerParameters, PlantParameters
 
 SETPOINT = 3.0e6  # Pa
 TOLERANCE = 0.5e5  # Pa: the press keeps its setpoint to within 0.5 bar
@@ -326,7 +326,11 @@ def test_dead_controller_sends_the_realtime_plant_to_the_safe_state(realtime, ca
     report(f"dead controller at {attacker.pressure[died][1] / 1e5:.2f} bar rising to 80 bar: "
            f"peak {peak / 1e5:.2f} bar")
     assert system.plant._next_command == (0.0, 0.0)
-    assert peak < 8.0e6  # stopped short of the setpoint: no runaway to the relief
+    # no runaway to the relief: the default design rises at up to ~600 bar/s, so the 0.1 s of the
+    # last command may carry it past the setpoint, but not far; then the press holds
+    assert peak < 0.75 * PlantParameters.default().relief_pressure
+    held = [p for _s, p in attacker.pressure[-200:]]
+    assert max(held) - min(held) < 2.0e5
     system.executor.add_node(system.controller)  # the fixture destroys it
 
 
