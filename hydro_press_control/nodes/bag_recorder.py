@@ -325,7 +325,7 @@ class BagRecorder(Node):
             reliability = ReliabilityPolicy.BEST_EFFORT
         return QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
-            depth=1 if latched else self._depth,
+            depth=self._depth,  # latched too: changes in quick succession are all kept
             reliability=reliability,
             durability=(
                 DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE

@@ -344,8 +344,17 @@ class DeclaredParameters(Generic[T]):
                 overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(given.value))
 
     def publish(self) -> None:
-        """Publish the effective parameters on ``~/effective_parameters``."""
-        self._publisher.publish(String(data=effective_parameters_yaml(self._node)))
+        """Publish the effective parameters on ``~/effective_parameters`` if they changed.
+
+        A set of parameters that leaves the text as it was (``use_sim_time``, a value set to
+        what it already is) publishes nothing: a recording then holds one message per set
+        that was in force, and a reader never sees a skipped publication for a repeat.
+        """
+        text = effective_parameters_yaml(self._node)
+        if text == getattr(self, "_published", None):
+            return
+        self._published = text
+        self._publisher.publish(String(data=text))
 
     def _coerce(self, parameters: list[Parameter]) -> list[Parameter]:
         """``ros2 param set node k1 200`` sends an integer: make it the declared float."""
@@ -383,4 +392,4 @@ class DeclaredParameters(Generic[T]):
                 "parameters changed: "
                 + ", ".join(f"{name} = {self.values[name]!r}" for name in sorted(changed))
             )
-        self.publish()
+            self.publish()
