@@ -28,7 +28,7 @@ help:
 	@echo "make colcon-check  build with colcon into a scratch dir and run a node from there"
 	@echo "make clean         remove .venv and caches"
 
-$(STAMP): setup.py setup.cfg package.xml
+$(STAMP): setup.py setup.cfg package.xml pyproject.toml
 	@if [ ! -x "$(BIN)/python" ]; then \
 	  $(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' \
 	    || { echo "error: $(PYTHON) is $$($(PYTHON) -V 2>&1); Python >= 3.11 is needed (make PYTHON=python3.11 ...)" >&2; exit 1; }; \
@@ -46,6 +46,7 @@ demo: $(STAMP)
 
 lint: $(STAMP)
 	"$(BIN)/ruff" check .
+	"$(BIN)/ruff" format --check .
 
 test: lint
 	@rc=0; "$(BIN)/python" -m pytest $(PYTEST_ARGS) test/ || rc=$$?; \

@@ -40,16 +40,21 @@ setup(
         (f"share/{PACKAGE_NAME}/config", sorted(glob("config/*.yaml"))),
         (f"share/{PACKAGE_NAME}/config/profiles", sorted(glob("config/profiles/*.yaml"))),
         (f"share/{PACKAGE_NAME}/config/studies", sorted(glob("config/studies/*.yaml"))),
-        (f"share/{PACKAGE_NAME}/config/studies/profiles",
-         sorted(glob("config/studies/profiles/*.yaml"))),
+        (
+            f"share/{PACKAGE_NAME}/config/studies/profiles",
+            sorted(glob("config/studies/profiles/*.yaml")),
+        ),
         (f"share/{PACKAGE_NAME}/launch", sorted(glob("launch/*.launch.py"))),
     ],
     # rclpy and the message packages are not listed here: a ROS installation provides them, and
     # on a machine without ROS the `ros` extra brings the PyPI wheels.
     install_requires=["numpy", "pyyaml", "numba", "rosbags", "matplotlib", "scipy"],
     # ruff is pinned to a minor release: a new release's rules must not fail an unchanged tree.
-    extras_require={"ros": ROS_WHEELS, "test": ["pytest", "ruff~=0.17.7", "hypothesis"],
-                    "study": STUDY},
+    extras_require={
+        "ros": ROS_WHEELS,
+        "test": ["pytest", "ruff~=0.17.7", "hypothesis"],
+        "study": STUDY,
+    },
     zip_safe=False,
     entry_points={
         "console_scripts": [

@@ -32,31 +32,52 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from hydro_press_control import topics  # noqa: E402
-from hydro_press_control.bag import cdr, read_run, write_run_bag  # noqa: E402
-from hydro_press_control.bag.typestore import jazzy_typestore  # noqa: E402
-from hydro_press_control.metrics import compute_metrics  # noqa: E402
-from hydro_press_control.parameters import ControllerParameters  # noqa: E402
-from hydro_press_control.series import RunSeries  # noqa: E402
+from hydro_press_control import topics
+from hydro_press_control.bag import cdr, read_run, write_run_bag
+from hydro_press_control.bag.typestore import jazzy_typestore
+from hydro_press_control.metrics import compute_metrics
+from hydro_press_control.parameters import ControllerParameters
+from hydro_press_control.series import RunSeries
 
-OPTIONAL = ("piston_position", "piston_velocity", "swashplate_angle", "swashplate_rate",
-            "valve_position", "valve_velocity", "q_in", "q_pump", "q_valve", "alpha_k",
-            "filtered_setpoint", "governor_compute_s")
+OPTIONAL = (
+    "piston_position",
+    "piston_velocity",
+    "swashplate_angle",
+    "swashplate_rate",
+    "valve_position",
+    "valve_velocity",
+    "q_in",
+    "q_pump",
+    "q_valve",
+    "alpha_k",
+    "filtered_setpoint",
+    "governor_compute_s",
+)
 
 
 def synthetic_run(seconds: float, ts: float = 1e-3) -> RunSeries:
-    n = int(round(seconds / ts)) + 1
+    n = round(seconds / ts) + 1
     t = np.arange(n) * ts
     setpoint = np.where(t >= 0.5, 7e6, 1e6)
     pressure = 1e6 + 6e6 * (1 - np.exp(-np.clip(t - 0.5, 0, None) / 0.2))
     rng = np.random.default_rng(0)
     extra = {name: rng.normal(size=n) for name in OPTIONAL}
     return RunSeries(
-        ts=ts, t=t, setpoint=setpoint, reference=pressure.copy(), pressure=pressure,
-        u_alpha=0.05 * np.sin(t), u_v=np.cos(t), limits=ControllerParameters.default().limits,
-        label="smooth", metadata={"governor_mode": "smooth"},
-        violation_foreseen=rng.random(n) > 0.5, hold_infeasible=rng.random(n) > 0.9,
-        iterations=rng.integers(1, 12, n), late_commands=0, **extra,
+        ts=ts,
+        t=t,
+        setpoint=setpoint,
+        reference=pressure.copy(),
+        pressure=pressure,
+        u_alpha=0.05 * np.sin(t),
+        u_v=np.cos(t),
+        limits=ControllerParameters.default().limits,
+        label="smooth",
+        metadata={"governor_mode": "smooth"},
+        violation_foreseen=rng.random(n) > 0.5,
+        hold_infeasible=rng.random(n) > 0.9,
+        iterations=rng.integers(1, 12, n),
+        late_commands=0,
+        **extra,
     )
 
 
@@ -86,20 +107,23 @@ def bench_bags(seconds: float, workdir: Path) -> None:
 
 def bench_codecs() -> None:
     store = jazzy_typestore()
-    state = cdr.encode_joint_state(5, topics.ACTUATOR_STATE_NAMES, [1.0, 2.0, 3.0],
-                                   [4.0, 5.0, 6.0])
+    state = cdr.encode_joint_state(5, topics.ACTUATOR_STATE_NAMES, [1.0, 2.0, 3.0], [4.0, 5.0, 6.0])
     pressure = cdr.encode_fluid_pressure(5, 1e6)
     number = 20000
     rows = [
         ("JointState decode, ours", lambda: cdr.decode_joint_state(state)),
-        ("JointState decode, rosbags",
-         lambda: store.deserialize_cdr(state, topics.JOINT_STATE)),
-        ("JointState encode, ours",
-         lambda: cdr.encode_joint_state(5, topics.ACTUATOR_STATE_NAMES, [1.0, 2.0, 3.0],
-                                        [4.0, 5.0, 6.0])),
+        ("JointState decode, rosbags", lambda: store.deserialize_cdr(state, topics.JOINT_STATE)),
+        (
+            "JointState encode, ours",
+            lambda: cdr.encode_joint_state(
+                5, topics.ACTUATOR_STATE_NAMES, [1.0, 2.0, 3.0], [4.0, 5.0, 6.0]
+            ),
+        ),
         ("FluidPressure decode, ours", lambda: cdr.decode_fluid_pressure(pressure)),
-        ("FluidPressure decode, rosbags",
-         lambda: store.deserialize_cdr(pressure, topics.FLUID_PRESSURE)),
+        (
+            "FluidPressure decode, rosbags",
+            lambda: store.deserialize_cdr(pressure, topics.FLUID_PRESSURE),
+        ),
         ("FluidPressure encode, ours", lambda: cdr.encode_fluid_pressure(5, 1e6)),
     ]
     print("codecs (per message):")

@@ -21,7 +21,7 @@ def main(cases: list[str]) -> None:
     lp_cpu = [0.0]
     original = scipy.optimize.linprog
 
-    def timed(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+    def timed(*args, **kwargs):
         start = time.process_time()
         try:
             return original(*args, **kwargs)
@@ -36,8 +36,10 @@ def main(cases: list[str]) -> None:
         wall, cpu = time.perf_counter(), time.process_time()
         result = bound.compute_bound(load_profile(case)).to_dict()
         wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-        print(f"{case:<12} {wall:7.2f} {cpu:7.2f} {result['summary']['lp_solves']:>4} "
-              f"{lp_cpu[0]:8.2f} {result['rise_time_s']:7.4f}")
+        print(
+            f"{case:<12} {wall:7.2f} {cpu:7.2f} {result['summary']['lp_solves']:>4} "
+            f"{lp_cpu[0]:8.2f} {result['rise_time_s']:7.4f}"
+        )
 
 
 if __name__ == "__main__":

@@ -31,8 +31,16 @@ import time
 
 import numpy as np
 
-SIGNALS = ("setpoint", "pressure", "piston_position", "piston_velocity", "swashplate_angle",
-           "swashplate_rate", "valve_position", "valve_velocity")
+SIGNALS = (
+    "setpoint",
+    "pressure",
+    "piston_position",
+    "piston_velocity",
+    "swashplate_angle",
+    "swashplate_rate",
+    "valve_position",
+    "valve_velocity",
+)
 
 
 def design_parameters(design: str, horizon: float | None = None) -> tuple:
@@ -57,8 +65,9 @@ def record_case(path: str, design: str = "default") -> None:
     np.savez(path, **{name: getattr(run, name) for name in SIGNALS})
 
 
-def governor_steps(path: str, n_steps: int, start: int = 500, design: str = "default",
-                   horizon: float | None = None) -> dict[str, float]:
+def governor_steps(
+    path: str, n_steps: int, start: int = 500, design: str = "default", horizon: float | None = None
+) -> dict[str, float]:
     """Time the smooth governor over a recorded run, from step ``start`` (the setpoint step) on.
 
     The governor and the controller are replayed on the recorded plant signals, so they pass
@@ -88,9 +97,14 @@ def governor_steps(path: str, n_steps: int, start: int = 500, design: str = "def
             times.append(dt)
             runs.append(g.iterations)
     arr = np.array(times) * 1e3
-    return {"steps": len(arr), "median_ms": float(np.median(arr)),
-            "p99_ms": float(np.percentile(arr, 99)), "max_ms": float(arr.max()),
-            "mean_ms": float(arr.mean()), "predictions_per_step": float(np.mean(runs))}
+    return {
+        "steps": len(arr),
+        "median_ms": float(np.median(arr)),
+        "p99_ms": float(np.percentile(arr, 99)),
+        "max_ms": float(arr.max()),
+        "mean_ms": float(arr.mean()),
+        "predictions_per_step": float(np.mean(runs)),
+    }
 
 
 def whole_case(repeat: int, design: str = "default") -> dict[str, dict[str, float]]:
@@ -109,9 +123,13 @@ def whole_case(repeat: int, design: str = "default") -> dict[str, dict[str, floa
             walls.append(run.metadata["wall_s"])
         gov = compute_metrics(run)["governor_step_ms"]
         best = min(walls)
-        out[mode] = {"wall_s": best, "realtime_factor": profile.duration / best,
-                     "governor_median_ms": gov["median"], "governor_p99_ms": gov["p99"],
-                     "governor_max_ms": gov["max"]}
+        out[mode] = {
+            "wall_s": best,
+            "realtime_factor": profile.duration / best,
+            "governor_median_ms": gov["median"],
+            "governor_p99_ms": gov["p99"],
+            "governor_max_ms": gov["max"],
+        }
     return out
 
 
@@ -119,8 +137,9 @@ def main() -> None:
     """Run the benchmark and print its numbers."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--steps", type=int, default=1500, help="governor steps to time")
-    parser.add_argument("--uncompiled-steps", type=int, default=60,
-                        help="governor steps to time uncompiled (slow)")
+    parser.add_argument(
+        "--uncompiled-steps", type=int, default=60, help="governor steps to time uncompiled (slow)"
+    )
     parser.add_argument("--repeat", type=int, default=3, help="runs of each whole case")
     parser.add_argument("--no-compare", action="store_true", help="skip the uncompiled run")
     parser.add_argument("--child", metavar="NPZ", help=argparse.SUPPRESS)
@@ -133,8 +152,10 @@ def main() -> None:
     from hydro_press_control._jit import JIT_ENABLED
 
     print(f"numba compilation: {'on' if JIT_ENABLED else 'OFF'}; cores: {os.cpu_count()}")
-    print("\n1. smooth governor step, full nonlinear prediction (Ts = 1 ms), case 2 from the "
-          "step on (budget: median <= 0.05 ms, p99 <= 0.25 ms)")
+    print(
+        "\n1. smooth governor step, full nonlinear prediction (Ts = 1 ms), case 2 from the "
+        "step on (budget: median <= 0.05 ms, p99 <= 0.25 ms)"
+    )
     workdir = tempfile.mkdtemp(prefix="bench_core_")
     recording = os.path.join(workdir, "case2.npz")
     record_case(recording)
@@ -142,39 +163,65 @@ def main() -> None:
     record_case(paper_recording, "paper")
     compiled = None
     for label, path, design, horizon in (
-            ("default, Tp = 0.05 s", recording, "default", None),
-            ("default, Tp = 0.3 s ", recording, "default", 0.3),
-            ("paper,   Tp = 0.3 s ", paper_recording, "paper", None)):
+        ("default, Tp = 0.05 s", recording, "default", None),
+        ("default, Tp = 0.3 s ", recording, "default", 0.3),
+        ("paper,   Tp = 0.3 s ", paper_recording, "paper", None),
+    ):
         r = governor_steps(path, args.steps, design=design, horizon=horizon)
         compiled = compiled or r
-        budget = ("  [within budget]" if r["median_ms"] <= 0.05 and r["p99_ms"] <= 0.25
-                  else "  [OVER budget]")
-        print(f"   {label}: {r['steps']} steps: median {r['median_ms']:.4f} ms, p99 "
-              f"{r['p99_ms']:.4f} ms, max {r['max_ms']:.3f} ms, mean {r['mean_ms']:.4f} ms, "
-              f"{r['predictions_per_step']:.2f} predictions per step"
-              + (budget if design == "default" and horizon is None else ""))
-    print("\n2. whole case 2 (3 s simulated) through the offline closed loop, best of "
-          f"{args.repeat} (budget: >= 20x real time)")
+        budget = (
+            "  [within budget]"
+            if r["median_ms"] <= 0.05 and r["p99_ms"] <= 0.25
+            else "  [OVER budget]"
+        )
+        print(
+            f"   {label}: {r['steps']} steps: median {r['median_ms']:.4f} ms, p99 "
+            f"{r['p99_ms']:.4f} ms, max {r['max_ms']:.3f} ms, mean {r['mean_ms']:.4f} ms, "
+            f"{r['predictions_per_step']:.2f} predictions per step"
+            + (budget if design == "default" and horizon is None else "")
+        )
+    print(
+        "\n2. whole case 2 (3 s simulated) through the offline closed loop, best of "
+        f"{args.repeat} (budget: >= 20x real time)"
+    )
     for design in ("default", "paper"):
         for mode, r in whole_case(args.repeat, design).items():
-            print(f"   {design:<7} {mode:<8} wall {r['wall_s']:.3f} s = "
-                  f"{r['realtime_factor']:5.1f}x real time; governor median "
-                  f"{r['governor_median_ms']:.4f} ms, p99 {r['governor_p99_ms']:.4f} ms, max "
-                  f"{r['governor_max_ms']:.3f} ms")
+            print(
+                f"   {design:<7} {mode:<8} wall {r['wall_s']:.3f} s = "
+                f"{r['realtime_factor']:5.1f}x real time; governor median "
+                f"{r['governor_median_ms']:.4f} ms, p99 {r['governor_p99_ms']:.4f} ms, max "
+                f"{r['governor_max_ms']:.3f} ms"
+            )
     if args.no_compare:
         return
-    print(f"\n3. the same governor code uncompiled (HYDRO_PRESS_NO_JIT=1), "
-          f"{args.uncompiled_steps} steps")
+    print(
+        f"\n3. the same governor code uncompiled (HYDRO_PRESS_NO_JIT=1), "
+        f"{args.uncompiled_steps} steps"
+    )
     env = dict(os.environ, HYDRO_PRESS_NO_JIT="1")
     child = subprocess.run(
-        [sys.executable, __file__, "--child", recording, "--uncompiled-steps",
-         str(args.uncompiled_steps)],
-        env=env, capture_output=True, text=True, check=True)
+        [
+            sys.executable,
+            __file__,
+            "--child",
+            recording,
+            "--uncompiled-steps",
+            str(args.uncompiled_steps),
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     plain = json.loads(child.stdout.strip().splitlines()[-1])
-    print(f"   uncompiled: median {plain['median_ms']:.3f} ms, mean {plain['mean_ms']:.3f} ms "
-          f"over {plain['steps']} steps")
-    print(f"   speed-up of the compiled step: {plain['median_ms'] / compiled['median_ms']:.0f}x "
-          "(median)")
+    print(
+        f"   uncompiled: median {plain['median_ms']:.3f} ms, mean {plain['mean_ms']:.3f} ms "
+        f"over {plain['steps']} steps"
+    )
+    print(
+        f"   speed-up of the compiled step: {plain['median_ms'] / compiled['median_ms']:.0f}x "
+        "(median)"
+    )
 
 
 if __name__ == "__main__":

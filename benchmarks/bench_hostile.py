@@ -33,8 +33,9 @@ SETPOINT = 3.0e6
 RECOVERY = 2000
 PRE_ROLL = 200
 
-Hostile = Callable[[int, Measurement, float, float, np.ndarray],
-                   tuple[Measurement, float, float, np.ndarray]]
+Hostile = Callable[
+    [int, Measurement, float, float, np.ndarray], tuple[Measurement, float, float, np.ndarray]
+]
 
 
 def run(n: int, hostile: Hostile) -> dict[str, float]:
@@ -61,12 +62,14 @@ def run(n: int, hostile: Hostile) -> dict[str, float]:
         g = governor.step(setpoint, m, state).reference
         out = controller.step(m, g if math.isnan(reference) else reference)
         ua, uv = out.u_alpha, out.u_v
-        bad = not (math.isfinite(ua) and math.isfinite(uv)
-                   and lim.u_alpha_min <= ua <= lim.u_alpha_max
-                   and lim.u_v_min <= uv <= lim.u_v_max
-                   and lim.du_alpha_min * ts - 1e-12 <= ua - previous[0]
-                   <= lim.du_alpha_max * ts + 1e-12
-                   and lim.du_v_min * ts - 1e-12 <= uv - previous[1] <= lim.du_v_max * ts + 1e-12)
+        bad = not (
+            math.isfinite(ua)
+            and math.isfinite(uv)
+            and lim.u_alpha_min <= ua <= lim.u_alpha_max
+            and lim.u_v_min <= uv <= lim.u_v_max
+            and lim.du_alpha_min * ts - 1e-12 <= ua - previous[0] <= lim.du_alpha_max * ts + 1e-12
+            and lim.du_v_min * ts - 1e-12 <= uv - previous[1] <= lim.du_v_max * ts + 1e-12
+        )
         out_of_limits += bad
         previous = (ua, uv)
         for name, value in (("u_alpha", ua), ("u_v", uv)):
@@ -75,15 +78,20 @@ def run(n: int, hostile: Hostile) -> dict[str, float]:
         plant.step(ua, uv)
         if i >= 0:
             excursion = max(excursion, abs(plant.measurement().pressure - SETPOINT))
-    return {"u_alpha": extreme["u_alpha"], "u_v": extreme["u_v"], "out_of_limits": out_of_limits,
-            "excursion_bar": excursion / 1e5,
-            "error_2s_bar": (plant.measurement().pressure - SETPOINT) / 1e5,
-            "refused": controller.measurement_check.refused,
-            "guarded": controller.guard_counts.total}
+    return {
+        "u_alpha": extreme["u_alpha"],
+        "u_v": extreme["u_v"],
+        "out_of_limits": out_of_limits,
+        "excursion_bar": excursion / 1e5,
+        "error_2s_bar": (plant.measurement().pressure - SETPOINT) / 1e5,
+        "refused": controller.measurement_check.refused,
+        "guarded": controller.guard_counts.total,
+    }
 
 
 def scenarios() -> dict[str, tuple[int, Hostile]]:
     """The issue's measured cases and a few more, on each input."""
+
     def pressure(value):
         return lambda i, m, sp, r, s: (m._replace(pressure=value), sp, r, s)
 
@@ -103,7 +111,9 @@ def scenarios() -> dict[str, tuple[int, Hostile]]:
         "pressure_setpoint 5e8 Pa, 1 s": (1000, lambda i, m, sp, r, s: (m, 5e8, r, s)),
         "pressure_setpoint NaN, 1 s": (1000, lambda i, m, sp, r, s: (m, math.nan, r, s)),
         "controller_state d_hat 1e300 (governor), 1 s": (
-            1000, lambda i, m, sp, r, s: (m, sp, r, np.where(np.arange(s.size) == 1, 1e300, s))),
+            1000,
+            lambda i, m, sp, r, s: (m, sp, r, np.where(np.arange(s.size) == 1, 1e300, s)),
+        ),
     }
 
 
@@ -113,9 +123,15 @@ SPECIALS = np.array([0.0, 1e12, -1e12, 3e7, 1e3, -1e3, math.nan, math.inf, -math
 def random_values(rng: np.random.Generator, n: int) -> np.ndarray:
     """Arbitrary floats: special values, press-range values, any magnitude."""
     kind = rng.integers(0, 3, n)
-    return np.where(kind == 0, rng.choice(SPECIALS, n),
-                    np.where(kind == 1, rng.uniform(-3e7, 3e7, n),
-                             rng.standard_normal(n) * 10.0 ** rng.uniform(-300, 300, n)))
+    return np.where(
+        kind == 0,
+        rng.choice(SPECIALS, n),
+        np.where(
+            kind == 1,
+            rng.uniform(-3e7, 3e7, n),
+            rng.standard_normal(n) * 10.0 ** rng.uniform(-300, 300, n),
+        ),
+    )
 
 
 def random_episodes(count: int, seed: int = 0) -> dict[str, dict[str, float]]:
@@ -123,13 +139,15 @@ def random_episodes(count: int, seed: int = 0) -> dict[str, dict[str, float]]:
     rng = np.random.default_rng(seed)
     fields = Measurement._fields
     inputs: dict[str, Callable[[np.ndarray, np.ndarray], Hostile]] = {
-        "pressure": lambda v, f: (lambda i, m, sp, r, s: (m._replace(pressure=v[i]), sp, r, s)),
-        "actuator_state": lambda v, f: (lambda i, m, sp, r, s: (
-            m._replace(**{fields[1 + f[i] % 6]: v[i]}), sp, r, s)),
-        "pressure_reference": lambda v, f: (lambda i, m, sp, r, s: (m, sp, v[i], s)),
-        "pressure_setpoint": lambda v, f: (lambda i, m, sp, r, s: (m, v[i], r, s)),
-        "controller_state": lambda v, f: (lambda i, m, sp, r, s: (
-            m, sp, r, np.where(np.arange(s.size) == f[i] % s.size, v[i], s))),
+        "pressure": lambda v, f: lambda i, m, sp, r, s: (m._replace(pressure=v[i]), sp, r, s),
+        "actuator_state": lambda v, f: (
+            lambda i, m, sp, r, s: (m._replace(**{fields[1 + f[i] % 6]: v[i]}), sp, r, s)
+        ),
+        "pressure_reference": lambda v, f: lambda i, m, sp, r, s: (m, sp, v[i], s),
+        "pressure_setpoint": lambda v, f: lambda i, m, sp, r, s: (m, v[i], r, s),
+        "controller_state": lambda v, f: (
+            lambda i, m, sp, r, s: (m, sp, r, np.where(np.arange(s.size) == f[i] % s.size, v[i], s))
+        ),
     }
     worst = {}
     for name, make in inputs.items():
@@ -150,19 +168,25 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=300, help="random episodes per input")
     args = parser.parse_args()
-    print(f"{'scenario':48s} {'u_alpha':>9s} {'u_v':>8s} {'out':>4s} {'excursion':>10s} "
-          f"{'err@2s':>8s} {'refused':>7s} {'guarded':>7s}")
+    print(
+        f"{'scenario':48s} {'u_alpha':>9s} {'u_v':>8s} {'out':>4s} {'excursion':>10s} "
+        f"{'err@2s':>8s} {'refused':>7s} {'guarded':>7s}"
+    )
     for name, (n, hostile) in scenarios().items():
         r = run(n, hostile)
-        print(f"{name:48s} {r['u_alpha']:9.5f} {r['u_v']:8.3f} {r['out_of_limits']:4d} "
-              f"{r['excursion_bar']:8.3f} bar {r['error_2s_bar']:+8.4f} {r['refused']:7d} "
-              f"{r['guarded']:7d}")
+        print(
+            f"{name:48s} {r['u_alpha']:9.5f} {r['u_v']:8.3f} {r['out_of_limits']:4d} "
+            f"{r['excursion_bar']:8.3f} bar {r['error_2s_bar']:+8.4f} {r['refused']:7d} "
+            f"{r['guarded']:7d}"
+        )
     if args.episodes:
         print(f"\nrandom episodes ({args.episodes} per input, 34-60 steps of arbitrary floats):")
         for name, t in random_episodes(args.episodes).items():
-            print(f"{name:20s} {t['values']:6d} values, {t['out_of_limits']} out of limits, "
-                  f"largest excursion {t['excursion_bar']:.3f} bar, worst |error| 2 s after "
-                  f"{t['error_2s_bar']:.4f} bar")
+            print(
+                f"{name:20s} {t['values']:6d} values, {t['out_of_limits']} out of limits, "
+                f"largest excursion {t['excursion_bar']:.3f} bar, worst |error| 2 s after "
+                f"{t['error_2s_bar']:.4f} bar"
+            )
 
 
 if __name__ == "__main__":

@@ -29,8 +29,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from hydro_press_control.cli.demo import NodeProcesses, isolated_environment  # noqa: E402
-from hydro_press_control.ros_domain import claim_domain  # noqa: E402
+from hydro_press_control.cli.demo import NodeProcesses, isolated_environment
+from hydro_press_control.ros_domain import claim_domain
 
 DOMAIN_ID, _LOCK = claim_domain()
 os.environ.update(isolated_environment(DOMAIN_ID))
@@ -61,8 +61,9 @@ def new_context() -> Context:
 def lockstep_in_process(profile: bool = False, **plant) -> tuple[float, pstats.Stats | None]:
     """Steps per second of the case-2 run in one process (from step 5 to the end)."""
     context = new_context()
-    system = start_system(context, governor_mode="smooth", case="violent", stop_time=3.0,
-                          plant=plant)
+    system = start_system(
+        context, governor_mode="smooth", case="violent", stop_time=3.0, plant=plant
+    )
     try:
         assert system.spin_until(lambda: system.plant.plant.step_index >= 5, 30.0)
         k0, t0 = system.plant.plant.step_index, time.perf_counter()
@@ -84,8 +85,15 @@ GROUPS = {
     "executor (take, dispatch, DDS delivery)": ("spin_until_future_complete", "spin_once"),
     "publish (rclpy + DDS write)": ("publish_raw", "publisher.py", "get_subscription_count"),
     "serialisation (CDR codecs, /clock time source)": (
-        "nodes/messages.py", "struct", "bag/cdr.py", "_clock.py", "_time.py", "time.py",
-        "time_source.py", "clock.py"),
+        "nodes/messages.py",
+        "struct",
+        "bag/cdr.py",
+        "_clock.py",
+        "_time.py",
+        "time.py",
+        "time_source.py",
+        "clock.py",
+    ),
     "governor (core)": ("governor.py",),
     "plant (core)": ("plant.py", "model.py"),
     "controller (core)": ("controller.py",),
@@ -117,16 +125,21 @@ def core_costs() -> dict[str, float]:
     warm_up()
     simulate(load_profile("violent"), mode="smooth")
     run = simulate(load_profile("violent"), mode="smooth")
-    return {"core loop (plant + governor + controller)": run.metadata["wall_s"] / run.t.size * 1e6,
-            "governor step (mean)": float(run.governor_compute_s.mean() * 1e6)}
+    return {
+        "core loop (plant + governor + controller)": run.metadata["wall_s"] / run.t.size * 1e6,
+        "governor step (mean)": float(run.governor_compute_s.mean() * 1e6),
+    }
 
 
 def report_in_process() -> None:
-    print("== lockstep, one process (plant, controller, governor smooth, profile; "
-          "case 2, Ts = 1 ms)")
+    print(
+        "== lockstep, one process (plant, controller, governor smooth, profile; case 2, Ts = 1 ms)"
+    )
     rates = [lockstep_in_process()[0] for _ in range(3)]
-    print(f"  EventsExecutor, /clock every 10 ms: {' '.join(f'{r:.0f}' for r in rates)} steps/s "
-          f"(best {max(rates):.0f})")
+    print(
+        f"  EventsExecutor, /clock every 10 ms: {' '.join(f'{r:.0f}' for r in rates)} steps/s "
+        f"(best {max(rates):.0f})"
+    )
     every = lockstep_in_process(clock_period=0.0)[0]
     print(f"  EventsExecutor, /clock every step:  {every:.0f} steps/s")
     os.environ[EXECUTOR_ENV] = "single"
@@ -135,7 +148,7 @@ def report_in_process() -> None:
     finally:
         os.environ.pop(EXECUTOR_ENV)
     print(f"  SingleThreadedExecutor:             {single:.0f} steps/s")
-    rate, stats = lockstep_in_process(profile=True)
+    _rate, stats = lockstep_in_process(profile=True)
     step_us = 1e6 / max(rates)
     print(f"  where the time goes ({step_us:.0f} us per step unprofiled; cProfile shares):")
     for group, share in breakdown(stats).items():
@@ -149,8 +162,9 @@ class SetpointUser(Node):
 
     def __init__(self, context: Context) -> None:
         super().__init__("bench_user", context=context)
-        self.publisher = self.create_publisher(FluidPressure, topics.PRESSURE_SETPOINT,
-                                               SETPOINT_QOS)
+        self.publisher = self.create_publisher(
+            FluidPressure, topics.PRESSURE_SETPOINT, SETPOINT_QOS
+        )
         self.clock: list[tuple[float, int]] = []
         self.create_subscription(Clock, topics.CLOCK_TOPIC, self._on_clock, 10, raw=True)
 
@@ -164,8 +178,12 @@ class SetpointUser(Node):
 
 def three_nodes(timing: str, stop_time: float) -> list[NodeLaunch]:
     """Controller, governor (waiting for a setpoint) and plant of the demo's plan."""
-    plan = {n.executable: n for n in press_nodes(case="violent", governor_mode="smooth",
-                                                   timing=timing, stop_time=stop_time)}
+    plan = {
+        n.executable: n
+        for n in press_nodes(
+            case="violent", governor_mode="smooth", timing=timing, stop_time=stop_time
+        )
+    }
     return [plan["pressure_controller"], plan["reference_governor"], plan["press_plant"]]
 
 
@@ -202,8 +220,10 @@ def report_processes() -> None:
     env = dict(os.environ)
     with tempfile.TemporaryDirectory() as tmp:
         rates = [lockstep_processes(env, Path(tmp) / f"run{i}") for i in range(3)]
-        print(f"  EventsExecutor:         {' '.join(f'{r:.0f}' for r in rates)} steps/s "
-              f"(best {max(rates):.0f})")
+        print(
+            f"  EventsExecutor:         {' '.join(f'{r:.0f}' for r in rates)} steps/s "
+            f"(best {max(rates):.0f})"
+        )
         env[EXECUTOR_ENV] = "single"
         single = lockstep_processes(env, Path(tmp) / "single")
         print(f"  SingleThreadedExecutor: {single:.0f} steps/s")
@@ -244,19 +264,27 @@ def realtime(seconds: float, env: dict[str, str], logs: Path) -> dict[str, float
 
 
 def report_realtime(seconds: float) -> None:
-    print(f"== realtime at 1 kHz for {seconds:g} s (plant here, controller and governor as two "
-          "processes; setpoint 10 -> 30 bar)")
+    print(
+        f"== realtime at 1 kHz for {seconds:g} s (plant here, controller and governor as two "
+        "processes; setpoint 10 -> 30 bar)"
+    )
     with tempfile.TemporaryDirectory() as tmp:
         s = realtime(seconds, dict(os.environ), Path(tmp))
-    print(f"  steps {s['steps']:.0f}, late commands {s['late_commands']:.0f} "
-          f"({s['late_fraction'] * 100:.2f} %), missed steps {s['missed_commands']:.0f} "
-          f"({s['missed_fraction'] * 100:.2f} %)")
+    print(
+        f"  steps {s['steps']:.0f}, late commands {s['late_commands']:.0f} "
+        f"({s['late_fraction'] * 100:.2f} %), missed steps {s['missed_commands']:.0f} "
+        f"({s['missed_fraction'] * 100:.2f} %)"
+    )
     if "round_trip_median_s" in s:
-        print(f"  command round trip: median {s['round_trip_median_s'] * 1e3:.3f} ms, "
-              f"p99 {s['round_trip_p99_s'] * 1e3:.3f} ms, max {s['round_trip_max_s'] * 1e3:.3f} ms")
-    print(f"  period: mean {s['period_mean_s'] * 1e3:.4f} ms, jitter std "
-          f"{s['period_jitter_std_s'] * 1e6:.1f} us, p99 |jitter| "
-          f"{s['period_jitter_p99_s'] * 1e6:.1f} us, max period {s['period_max_s'] * 1e3:.3f} ms")
+        print(
+            f"  command round trip: median {s['round_trip_median_s'] * 1e3:.3f} ms, "
+            f"p99 {s['round_trip_p99_s'] * 1e3:.3f} ms, max {s['round_trip_max_s'] * 1e3:.3f} ms"
+        )
+    print(
+        f"  period: mean {s['period_mean_s'] * 1e3:.4f} ms, jitter std "
+        f"{s['period_jitter_std_s'] * 1e6:.1f} us, p99 |jitter| "
+        f"{s['period_jitter_p99_s'] * 1e6:.1f} us, max period {s['period_max_s'] * 1e3:.3f} ms"
+    )
     print(f"  pressure at the end: {s['final_pressure_bar']:.2f} bar")
 
 

@@ -106,8 +106,14 @@ def plain_processes(spec_path: Path, processes: int) -> float:
     with ProcessPoolExecutor(processes, mp_context=context) as pool:
         list(pool.map(_warm, range(processes)))
         t0 = time.perf_counter()
-        done = sum(pool.map(_plain_share, [str(spec_path)] * processes, range(processes),
-                            [processes] * processes))
+        done = sum(
+            pool.map(
+                _plain_share,
+                [str(spec_path)] * processes,
+                range(processes),
+                [processes] * processes,
+            )
+        )
         return (time.perf_counter() - t0) / done
 
 
@@ -138,30 +144,44 @@ def main() -> None:
         print(f"{args.runs} runs of case 2 (violent, smooth, pump gain +-20 %) per variant")
         print(f"  [{load()}]")
         plain, plain_cpu = plain_loop(spec)
-        print(f"plain loop       {1 / plain:7.2f} runs/s   ({plain * 1e3:.1f} ms/run wall, "
-              f"{plain_cpu * 1e3:.1f} ms CPU)  [{load()}]")
+        print(
+            f"plain loop       {1 / plain:7.2f} runs/s   ({plain * 1e3:.1f} ms/run wall, "
+            f"{plain_cpu * 1e3:.1f} ms CPU)  [{load()}]"
+        )
         one, one_cpu, start1 = engine_run(spec, 1, d / "w1")
-        print(f"engine 1 worker  {1 / one:7.2f} runs/s   ({one * 1e3:.1f} ms/run wall, "
-              f"{one_cpu * 1e3:.1f} ms CPU; start-up {start1:.1f} s)  [{load()}]")
+        print(
+            f"engine 1 worker  {1 / one:7.2f} runs/s   ({one * 1e3:.1f} ms/run wall, "
+            f"{one_cpu * 1e3:.1f} ms CPU; start-up {start1:.1f} s)  [{load()}]"
+        )
         two, two_cpu, start2 = engine_run(spec, 2, d / "w2")
-        print(f"engine 2 workers {1 / two:7.2f} runs/s   ({two * 1e3:.1f} ms/run wall, "
-              f"{two_cpu * 1e3:.1f} ms CPU; start-up {start2:.1f} s)  [{load()}]")
+        print(
+            f"engine 2 workers {1 / two:7.2f} runs/s   ({two * 1e3:.1f} ms/run wall, "
+            f"{two_cpu * 1e3:.1f} ms CPU; start-up {start2:.1f} s)  [{load()}]"
+        )
         plain2, plain2_cpu = plain_loop(spec)
-        print(f"plain loop again {1 / plain2:7.2f} runs/s   ({plain2 * 1e3:.1f} ms/run wall, "
-              f"{plain2_cpu * 1e3:.1f} ms CPU)  [{load()}]")
+        print(
+            f"plain loop again {1 / plain2:7.2f} runs/s   ({plain2 * 1e3:.1f} ms/run wall, "
+            f"{plain2_cpu * 1e3:.1f} ms CPU)  [{load()}]"
+        )
         pair = plain_processes(spec, 2)
-        print(f"plain loops in 2 processes, no Dask: {1 / pair:7.2f} runs/s: the machine's "
-              f"own speed-up now {base_wall(plain, plain2) / pair:.2f}x  [{load()}]")
+        print(
+            f"plain loops in 2 processes, no Dask: {1 / pair:7.2f} runs/s: the machine's "
+            f"own speed-up now {base_wall(plain, plain2) / pair:.2f}x  [{load()}]"
+        )
         print(f"speed-up 1 -> 2 workers (wall): {one / two:.2f}x (target >= 1.7x)")
         # On a shared machine the wall-clock speed-up measures the other programs as much as the
         # engine; the CPU time per run says what 2 workers cost against 1 when both have cores.
-        print(f"  CPU per run 1 -> 2 workers: {one_cpu * 1e3:.1f} -> {two_cpu * 1e3:.1f} ms: "
-              f"with a free core per worker the speed-up would be {2 * one_cpu / two_cpu:.2f}x "
-              "(an estimate from CPU time, not a wall-clock measurement)")
+        print(
+            f"  CPU per run 1 -> 2 workers: {one_cpu * 1e3:.1f} -> {two_cpu * 1e3:.1f} ms: "
+            f"with a free core per worker the speed-up would be {2 * one_cpu / two_cpu:.2f}x "
+            "(an estimate from CPU time, not a wall-clock measurement)"
+        )
         base, base_cpu = min(plain, plain2), min(plain_cpu, plain2_cpu)
-        print(f"engine overhead per run, 1 worker against the faster plain loop: wall "
-              f"{100 * (one / base - 1):+.1f} %, CPU (workers + client) "
-              f"{100 * (one_cpu / base_cpu - 1):+.1f} % (target <= 10 %)")
+        print(
+            f"engine overhead per run, 1 worker against the faster plain loop: wall "
+            f"{100 * (one / base - 1):+.1f} %, CPU (workers + client) "
+            f"{100 * (one_cpu / base_cpu - 1):+.1f} % (target <= 10 %)"
+        )
         if not args.no_thousand:
             spec1000 = write_spec(d, 1000)
             cli = Path(sys.executable).with_name("hydro-press-study")

@@ -29,8 +29,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from hydro_press_control.cli.demo import isolated_environment  # noqa: E402
-from hydro_press_control.ros_domain import claim_domain  # noqa: E402
+from hydro_press_control.cli.demo import isolated_environment
+from hydro_press_control.ros_domain import claim_domain
 
 DOMAIN_ID, _LOCK = claim_domain()
 os.environ.update(isolated_environment(DOMAIN_ID))
@@ -56,14 +56,15 @@ class Recorder(Node):
     """``pressure`` and ``pressure_reference`` by stamp."""
 
     def __init__(self, context: Context, namespace: str | None = None) -> None:
-        super().__init__("excursion_recorder", context=context,
-                         **({"namespace": namespace} if namespace else {}))
+        super().__init__(
+            "excursion_recorder", context=context, **({"namespace": namespace} if namespace else {})
+        )
         self.pressure: dict[int, float] = {}
         self.reference: dict[int, float] = {}
-        self.create_subscription(FluidPressure, topics.PRESSURE, self._on_pressure, 1000,
-                                 raw=True)
-        self.create_subscription(FluidPressure, topics.PRESSURE_REFERENCE, self._on_reference,
-                                 1000, raw=True)
+        self.create_subscription(FluidPressure, topics.PRESSURE, self._on_pressure, 1000, raw=True)
+        self.create_subscription(
+            FluidPressure, topics.PRESSURE_REFERENCE, self._on_reference, 1000, raw=True
+        )
 
     def _on_pressure(self, data: bytes) -> None:
         stamp, value = messages.decode_pressure(data)
@@ -93,11 +94,12 @@ def plant_restart() -> None:
         system.executor.remove_node(system.plant)
         system.plant.destroy_node()
         rec.pressure.clear()
-        system.plant = PressPlantNode(context=context, parameter_overrides=overrides(
-            {"stop_time": duration}))
+        system.plant = PressPlantNode(
+            context=context, parameter_overrides=overrides({"stop_time": duration})
+        )
         system.executor.add_node(system.plant)
         assert system.run_until_stopped(120.0)
-        n = int(round(duration / TS)) + 1
+        n = round(duration / TS) + 1
         system.spin_until(lambda: topics.step_stamp_ns(n - 1, TS) in rec.pressure, 5.0)
         got = rec.series(n)
     finally:
@@ -105,9 +107,11 @@ def plant_restart() -> None:
         rclpy.shutdown(context=context)
     offline = simulate(load_profile("mild"), mode="smooth")
     fresh = (offline.pressure.max() - 3e6) / 1e5
-    print(f"plant-restart: after the restart max |p - simulate| = "
-          f"{np.max(np.abs(got - offline.pressure)):.3g} Pa; overshoot above 30 bar "
-          f"{(got.max() - 3e6) / 1e5:.4f} bar (fresh run {fresh:.4f})")
+    print(
+        f"plant-restart: after the restart max |p - simulate| = "
+        f"{np.max(np.abs(got - offline.pressure)):.3g} Pa; overshoot above 30 bar "
+        f"{(got.max() - 3e6) / 1e5:.4f} bar (fresh run {fresh:.4f})"
+    )
 
 
 class Operator(Node):
@@ -128,37 +132,43 @@ def governor_restart(source: str) -> None:
     rec = Recorder(context)
     operator = Operator(context)
     profile = source == "profile"
-    system = start_system(context, case="mild" if profile else None, stop_time=duration,
-                          extra=[rec, operator])
+    system = start_system(
+        context, case="mild" if profile else None, stop_time=duration, extra=[rec, operator]
+    )
     try:
         if not profile:  # 30 bar from t = 0.5 s, like the profile
-            assert system.spin_until(lambda: topics.step_stamp_ns(499, TS) in rec.reference,
-                                     60.0)
+            assert system.spin_until(lambda: topics.step_stamp_ns(499, TS) in rec.reference, 60.0)
             operator.send(3e6)
         assert system.spin_until(lambda: topics.step_stamp_ns(520, TS) in rec.reference, 60.0)
         system.executor.remove_node(system.governor)
         system.governor.destroy_node()
         restart = max(rec.pressure)
-        system.governor = ReferenceGovernorNode(context=context, parameter_overrides=overrides(
-            {"wait_for_setpoint": profile}))
+        system.governor = ReferenceGovernorNode(
+            context=context, parameter_overrides=overrides({"wait_for_setpoint": profile})
+        )
         system.executor.add_node(system.governor)
         assert system.run_until_stopped(120.0), "no resume"
-        n = int(round(duration / TS)) + 1
+        n = round(duration / TS) + 1
         system.spin_until(lambda: topics.step_stamp_ns(n - 1, TS) in rec.pressure, 5.0)
         got = rec.series(n)
     finally:
         system.destroy()
         rclpy.shutdown(context=context)
     offline = simulate(load_profile("mild"), mode="smooth")
-    k0 = int(round(restart * 1e-9 / TS))
+    k0 = round(restart * 1e-9 / TS)
     after = got[k0:]
-    how = ("profile, latched setpoints" if profile else
-           "operator's volatile one-shot setpoint, as ros2 topic pub")
+    how = (
+        "profile, latched setpoints"
+        if profile
+        else "operator's volatile one-shot setpoint, as ros2 topic pub"
+    )
     deviation = np.max(np.abs(after - offline.pressure[k0:])) / 1e5
-    print(f"governor-restart ({how}): pressure at the restart {got[k0] / 1e5:.2f} bar, final "
-          f"{after[-1] / 1e5:.3f} bar (setpoint 30), overshoot above 30 bar "
-          f"{(after.max() - 3e6) / 1e5:.4f} bar, max |p - simulate| after the restart "
-          f"{deviation:.3f} bar")
+    print(
+        f"governor-restart ({how}): pressure at the restart {got[k0] / 1e5:.2f} bar, final "
+        f"{after[-1] / 1e5:.3f} bar (setpoint 30), overshoot above 30 bar "
+        f"{(after.max() - 3e6) / 1e5:.4f} bar, max |p - simulate| after the restart "
+        f"{deviation:.3f} bar"
+    )
 
 
 def two_presses() -> None:
@@ -168,20 +178,28 @@ def two_presses() -> None:
     try:
         for ns, (case, mode) in cases.items():
             recs[ns] = Recorder(context, ns)
-            systems[ns] = start_system(context, governor_mode=mode, case=case, namespace=ns,
-                                       stop_time=load_profile(case).duration,
-                                       executor=executor, extra=[recs[ns]])
+            systems[ns] = start_system(
+                context,
+                governor_mode=mode,
+                case=case,
+                namespace=ns,
+                stop_time=load_profile(case).duration,
+                executor=executor,
+                extra=[recs[ns]],
+            )
             executor = systems[ns].executor
         first = systems["/press1"]
         assert first.spin_until(lambda: all(s.plant.stopped for s in systems.values()), 240.0)
         for ns, (case, mode) in cases.items():
-            n = int(round(load_profile(case).duration / TS)) + 1
+            n = round(load_profile(case).duration / TS) + 1
             last = topics.step_stamp_ns(n - 1, TS)
             first.spin_until(lambda r=recs[ns], s=last: s in r.pressure, 5.0)
             got = recs[ns].series(n)
             offline = simulate(load_profile(case), mode=mode)
-            print(f"two-presses {ns} ({case}/{mode}): max |p - simulate| = "
-                  f"{np.max(np.abs(got - offline.pressure)):.3g} Pa")
+            print(
+                f"two-presses {ns} ({case}/{mode}): max |p - simulate| = "
+                f"{np.max(np.abs(got - offline.pressure)):.3g} Pa"
+            )
     finally:
         for system in systems.values():
             system.destroy()
@@ -189,13 +207,19 @@ def two_presses() -> None:
 
 
 def realtime(burners: int) -> None:
-    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"])
-             for _ in range(burners)]
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(burners)]
     context = new_context()
     rec = Recorder(context)
     rt = {"timing_mode": "realtime"}
-    system = start_system(context, case="mild", plant={"mode": "realtime"}, controller=rt,
-                          governor=rt, profile={"use_sim_time": False}, extra=[rec])
+    system = start_system(
+        context,
+        case="mild",
+        plant={"mode": "realtime"},
+        controller=rt,
+        governor=rt,
+        profile={"use_sim_time": False},
+        extra=[rec],
+    )
     try:
         # 8 s of wall time (the profile steps to 30 bar 0.5 s after its start)
         start = time.monotonic()
@@ -211,10 +235,12 @@ def realtime(burners: int) -> None:
             proc.kill()
             proc.wait()
     settled = p[t > t[-1] - 1.0]
-    print(f"realtime, {burners} burner(s): late {stats['late_fraction']:.1%}, missed "
-          f"{stats['missed_fraction']:.1%} of {stats['steps']} steps ({t[-1]:.2f} s of plant "
-          f"time in 8 s); overshoot above 30 bar {(p.max() - 3e6) / 1e5:.3f} bar; max "
-          f"|p - 30 bar| over the last second {np.max(np.abs(settled - 3e6)) / 1e5:.3f} bar")
+    print(
+        f"realtime, {burners} burner(s): late {stats['late_fraction']:.1%}, missed "
+        f"{stats['missed_fraction']:.1%} of {stats['steps']} steps ({t[-1]:.2f} s of plant "
+        f"time in 8 s); overshoot above 30 bar {(p.max() - 3e6) / 1e5:.3f} bar; max "
+        f"|p - 30 bar| over the last second {np.max(np.abs(settled - 3e6)) / 1e5:.3f} bar"
+    )
 
 
 def main() -> None:
@@ -223,7 +249,11 @@ def main() -> None:
     parser.add_argument("--burners", type=int, default=2)
     args = parser.parse_args()
     wanted = set(filter(None, args.only.split(","))) or {
-        "plant-restart", "governor-restart", "two-presses", "realtime-overload"}
+        "plant-restart",
+        "governor-restart",
+        "two-presses",
+        "realtime-overload",
+    }
     if "plant-restart" in wanted:
         plant_restart()
     if "governor-restart" in wanted:

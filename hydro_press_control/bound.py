@@ -126,8 +126,9 @@ class NominalModel:
     limits: ConstraintLimits
 
     @classmethod
-    def from_parameters(cls, controller: ControllerParameters,
-                        governor: GovernorParameters) -> NominalModel:
+    def from_parameters(
+        cls, controller: ControllerParameters, governor: GovernorParameters
+    ) -> NominalModel:
         """The nominal model of the controller's set and the governor's ``load_stiffness``."""
         return cls(
             ts=controller.Ts,
@@ -197,8 +198,9 @@ DEFAULT_BOUND_OPTIONS = BoundOptions()
 # -- the nominal model -------------------------------------------------------------------------
 
 
-def orifice_gain(model: NominalModel, pressure: np.ndarray, spool: np.ndarray,
-                 rising: bool) -> np.ndarray:
+def orifice_gain(
+    model: NominalModel, pressure: np.ndarray, spool: np.ndarray, rising: bool
+) -> np.ndarray:
     """Valve flow per volt of spool, ``g = Q_v / x_v`` of (3) at ``pressure`` [m^3/(s V)].
 
     ``Q_v = k_q k_x x_v sqrt(Ps - x)`` for ``x_v > 0`` (to supply) and
@@ -216,8 +218,9 @@ def orifice_gain(model: NominalModel, pressure: np.ndarray, spool: np.ndarray,
     return model.valve_gain * np.sqrt(np.maximum(drop, model.pressure_margin))
 
 
-def discretise(model: NominalModel, h_eff: float, gain: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray]:
+def discretise(
+    model: NominalModel, h_eff: float, gain: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Zero-order-hold discretisation of the nominal model with the orifice gain ``gain[k]``.
 
     Continuous model, state ``z = (x, alpha, alpha', x_v, x_v')``, input ``u = (u_alpha, u_v)``::
@@ -255,8 +258,14 @@ def discretise(model: NominalModel, h_eff: float, gain: np.ndarray
     return e[:, :5, :5], e[:, :5, 5:7]
 
 
-def simulate_nominal(model: NominalModel, h_eff: float, z0: np.ndarray, u_alpha: np.ndarray,
-                     u_v: np.ndarray, substeps: int = 4) -> np.ndarray:
+def simulate_nominal(
+    model: NominalModel,
+    h_eff: float,
+    z0: np.ndarray,
+    u_alpha: np.ndarray,
+    u_v: np.ndarray,
+    substeps: int = 4,
+) -> np.ndarray:
     """The nonlinear nominal model driven by the commands (RK4, ``substeps`` per Ts).
 
     The governor's prediction model: ``x' = h_eff (k_p alpha + Q_v(x, x_v))`` with (3) and the
@@ -274,15 +283,27 @@ def simulate_nominal(model: NominalModel, h_eff: float, z0: np.ndarray, u_alpha:
 
     def rhs(z: np.ndarray, ua: float, uv: float) -> np.ndarray:
         x, a, da, v, dv = z
-        return np.array([
-            h_eff * (kp * a + valve_flow(x, v, kq, ps, pt)),
-            da,
-            actuator_acceleration(a, da, ua, bw_a, vg_a, lim.u_alpha_min, lim.u_alpha_max,
-                                  lim.du_alpha_min, lim.du_alpha_max),
-            dv,
-            actuator_acceleration(v, dv, uv, bw_v, vg_v, lim.u_v_min, lim.u_v_max,
-                                  lim.du_v_min, lim.du_v_max),
-        ])
+        return np.array(
+            [
+                h_eff * (kp * a + valve_flow(x, v, kq, ps, pt)),
+                da,
+                actuator_acceleration(
+                    a,
+                    da,
+                    ua,
+                    bw_a,
+                    vg_a,
+                    lim.u_alpha_min,
+                    lim.u_alpha_max,
+                    lim.du_alpha_min,
+                    lim.du_alpha_max,
+                ),
+                dv,
+                actuator_acceleration(
+                    v, dv, uv, bw_v, vg_v, lim.u_v_min, lim.u_v_max, lim.du_v_min, lim.du_v_max
+                ),
+            ]
+        )
 
     out = np.empty((len(u_alpha) + 1, STATE_SIZE))
     z = np.asarray(z0, dtype=np.float64).copy()
@@ -315,10 +336,20 @@ class LpSolution:
     l1_pa_s: float
 
 
-def solve_lp(model: NominalModel, dynamics: tuple[np.ndarray, np.ndarray], z0: np.ndarray,
-             u_prev: np.ndarray, target: float, band: float | None,
-             settle_step: int, horizon: int, *, rest_at_end: bool = True,
-             l1: bool = True, time_limit_s: float = 60.0) -> LpSolution | None:
+def solve_lp(
+    model: NominalModel,
+    dynamics: tuple[np.ndarray, np.ndarray],
+    z0: np.ndarray,
+    u_prev: np.ndarray,
+    target: float,
+    band: float | None,
+    settle_step: int,
+    horizon: int,
+    *,
+    rest_at_end: bool = True,
+    l1: bool = True,
+    time_limit_s: float = 60.0,
+) -> LpSolution | None:
     """Minimise the L1 tracking error over ``horizon`` steps; None if infeasible.
 
     Constraints: the dynamics ``z(k+1) = A_k z(k) + B_k u(k)`` (``dynamics = (A, B)`` of
@@ -369,8 +400,9 @@ def solve_lp(model: NominalModel, dynamics: tuple[np.ndarray, np.ndarray], z0: n
     b_eq[0] += a_s[0] @ zs0
     b_eq = list(b_eq.ravel())
     n_eq = n_z
-    a_eq = sp.csr_array((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                        shape=(n_eq, n_var))
+    a_eq = sp.csr_array(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n_eq, n_var)
+    )
 
     # inequalities: rates, velocity demand, |x - target| <= e
     rows, cols, vals, b_ub = [], [], [], []
@@ -408,14 +440,21 @@ def solve_lp(model: NominalModel, dynamics: tuple[np.ndarray, np.ndarray], z0: n
         for sign, rhs in ((1.0, demand_hi[j]), (-1.0, -demand_lo[j])):
             b = np.full(horizon, rhs)
             b[0] += sign * 0.5 * vg[j] * z0[pos]
-            add([(steps, cu, sign * su * ones), (steps, iz[:, pos], -sign * sz * ones),
-                 (steps[1:], iz[:-1, pos], -sign * sz * ones[1:])], b)
+            add(
+                [
+                    (steps, cu, sign * su * ones),
+                    (steps, iz[:, pos], -sign * sz * ones),
+                    (steps[1:], iz[:-1, pos], -sign * sz * ones[1:]),
+                ],
+                b,
+            )
     if l1:
         target_s = target * dz[ZX]
         add([(steps, iz[:, ZX], ones), (steps, ie, -ones)], np.full(horizon, target_s))
         add([(steps, iz[:, ZX], -ones), (steps, ie, -ones)], np.full(horizon, -target_s))
-    a_ub = sp.csr_array((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                        shape=(n_ub, n_var))
+    a_ub = sp.csr_array(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n_ub, n_var)
+    )
 
     bounds = np.empty((n_var, 2))
     bounds[:, 0], bounds[:, 1] = -np.inf, np.inf
@@ -426,15 +465,23 @@ def solve_lp(model: NominalModel, dynamics: tuple[np.ndarray, np.ndarray], z0: n
         bounds[iu[-1]] = 0.0
         bounds[iz[-1, ZA:]] = 0.0
     if band is not None:
-        held = iz[max(settle_step, 1) - 1:, ZX]  # x(j) for j >= settle_step
+        held = iz[max(settle_step, 1) - 1 :, ZX]  # x(j) for j >= settle_step
         bounds[held] = ((target - band) * dz[ZX], (target + band) * dz[ZX])
     objective = np.zeros(n_var)
     objective[ie] = ts
     b_ub_all, b_eq_all = np.concatenate(b_ub), np.asarray(b_eq)
     result = None
     for method in _METHODS:
-        result = linprog(objective, A_ub=a_ub, b_ub=b_ub_all, A_eq=a_eq, b_eq=b_eq_all,
-                         bounds=bounds, method=method, options={"time_limit": time_limit_s})
+        result = linprog(
+            objective,
+            A_ub=a_ub,
+            b_ub=b_ub_all,
+            A_eq=a_eq,
+            b_eq=b_eq_all,
+            bounds=bounds,
+            method=method,
+            options={"time_limit": time_limit_s},
+        )
         if result.status in (0, 2):
             break
     assert result is not None
@@ -522,9 +569,16 @@ def _smallest_feasible(feasible: Any, start: int, lo: int, hi: int) -> int | Non
     return good
 
 
-def plan_transition(model: NominalModel, z0: np.ndarray, u_prev: np.ndarray,
-                    piston_position: float, initial: float, target: float, window: int,
-                    options: BoundOptions = DEFAULT_BOUND_OPTIONS) -> TransitionPlan:
+def plan_transition(
+    model: NominalModel,
+    z0: np.ndarray,
+    u_prev: np.ndarray,
+    piston_position: float,
+    initial: float,
+    target: float,
+    window: int,
+    options: BoundOptions = DEFAULT_BOUND_OPTIONS,
+) -> TransitionPlan:
     """The fastest admissible transition from state ``z0`` to ``target`` [Pa].
 
     Parameters
@@ -548,11 +602,10 @@ def plan_transition(model: NominalModel, z0: np.ndarray, u_prev: np.ndarray,
     h_eff = model.effective_capacitance(piston_position)
     band = options.metrics.settling_band * abs(target - initial)
     rising = target >= z0[ZX]
-    tail = max(2, int(round(options.tail_s / model.ts)))
-    length = min(window, int(round(options.max_settle_s / model.ts)) + tail)
+    tail = max(2, round(options.tail_s / model.ts))
+    length = min(window, round(options.max_settle_s / model.ts) + tail)
     max_settle = length - tail
     solves = 0
-
 
     settle: int | None = None
     # first guess: the valve's full flow (its gain halfway; the pump's, rate-limited and
@@ -564,28 +617,32 @@ def plan_transition(model: NominalModel, z0: np.ndarray, u_prev: np.ndarray,
     full_flow = abs(float(orifice_gain(model, halfway, np.array([v_full]), rising)[0]) * v_full)
     if full_flow <= 0.0:
         full_flow = model.pump_gain * (lim.u_alpha_max if rising else -lim.u_alpha_min)
-    ramp_steps = int(min(abs(target - z0[ZX]) / max(h_eff * full_flow, 1e-300) / model.ts,
-                         length))
+    ramp_steps = int(min(abs(target - z0[ZX]) / max(h_eff * full_flow, 1e-300) / model.ts, length))
     ramp_steps = max(1, ramp_steps)
     guess = ramp_steps + int(2.0 / model.omega_v / model.ts)
     fraction = np.minimum(np.arange(length + 1) / ramp_steps, 1.0)
     lin_x = z0[ZX] + fraction * (target - z0[ZX])
     lin_v = np.where(fraction < 1.0, v_full, 0.0)
-    tolerance = max(options.slp_tolerance_pa,
-                    options.slp_tolerance_fraction * abs(target - initial))
+    tolerance = max(
+        options.slp_tolerance_pa, options.slp_tolerance_fraction * abs(target - initial)
+    )
     last_gap = np.inf
     best: tuple[float, LpSolution, np.ndarray, int | None] | None = None
     iterations = 0
     while iterations < options.slp_iterations:
         iterations += 1
         # each step's orifice gain at its midpoint
-        step_gain = orifice_gain(model, 0.5 * (lin_x[:-1] + lin_x[1:]),
-                                 0.5 * (lin_v[:-1] + lin_v[1:]), rising)
+        step_gain = orifice_gain(
+            model, 0.5 * (lin_x[:-1] + lin_x[1:]), 0.5 * (lin_v[:-1] + lin_v[1:]), rising
+        )
         dynamics = discretise(model, h_eff, step_gain)
         found: dict[int, LpSolution | None] = {}
 
-        def feasible(n: int, dynamics: tuple[np.ndarray, np.ndarray] = dynamics,
-                     found: dict[int, LpSolution | None] = found) -> bool:
+        def feasible(
+            n: int,
+            dynamics: tuple[np.ndarray, np.ndarray] = dynamics,
+            found: dict[int, LpSolution | None] = found,
+        ) -> bool:
             nonlocal solves
             if n in found:
                 return found[n] is not None
@@ -594,18 +651,21 @@ def plan_transition(model: NominalModel, z0: np.ndarray, u_prev: np.ndarray,
             found[n] = sol
             return sol is not None
 
-        settle = (_smallest_feasible(feasible, settle or guess, 1, max_settle)
-                  if max_settle >= 1 else None)
+        settle = (
+            _smallest_feasible(feasible, settle or guess, 1, max_settle)
+            if max_settle >= 1
+            else None
+        )
         if settle is None:
             solves += 1
-            solution = solve_lp(model, dynamics, z0, u_prev, target, None, length, length,
-                                rest_at_end=False)
+            solution = solve_lp(
+                model, dynamics, z0, u_prev, target, None, length, length, rest_at_end=False
+            )
             if solution is None:
                 raise BoundError("the bound's LP without band is infeasible (check the limits)")
         else:
             solves += 1
-            solution = solve_lp(model, dynamics, z0, u_prev, target, band, settle,
-                                settle + tail)
+            solution = solve_lp(model, dynamics, z0, u_prev, target, band, settle, settle + tail)
             if solution is None:  # feasible without the objective, so only numerically
                 solution = found[settle]
         horizon = len(solution.u)
@@ -620,12 +680,20 @@ def plan_transition(model: NominalModel, z0: np.ndarray, u_prev: np.ndarray,
         lin_v = np.concatenate([nominal[:, ZV], np.full(length - horizon, nominal[-1, ZV])])
     assert best is not None
     gap, solution, nominal, settle = best  # the plan the nominal model follows most closely
-    return TransitionPlan(u=solution.u, z_linear=solution.z, z_nominal=nominal,
-                          settle_step=settle, lp_solves=solves, slp_iterations=iterations,
-                          solve_s=time.perf_counter() - start_wall,
-                          info={"linear_vs_nominal_bar": gap / PA_PER_BAR,
-                                "l1_bar_s": solution.l1_pa_s / PA_PER_BAR,
-                                "band_bar": band / PA_PER_BAR})
+    return TransitionPlan(
+        u=solution.u,
+        z_linear=solution.z,
+        z_nominal=nominal,
+        settle_step=settle,
+        lp_solves=solves,
+        slp_iterations=iterations,
+        solve_s=time.perf_counter() - start_wall,
+        info={
+            "linear_vs_nominal_bar": gap / PA_PER_BAR,
+            "l1_bar_s": solution.l1_pa_s / PA_PER_BAR,
+            "band_bar": band / PA_PER_BAR,
+        },
+    )
 
 
 # -- a whole profile ---------------------------------------------------------------------------
@@ -652,16 +720,18 @@ class BoundResult:
         transitions = []
         for change, plan, step in zip(self.changes, self.plans, metrics["steps"], strict=True):
             nominal = _nominal_step_metrics(self.replay, change, plan, self.options.metrics)
-            transitions.append({
-                **step,
-                "nominal_rise_time_s": nominal["rise_time_s"],
-                "nominal_settling_time_s": nominal["settling_time_s"],
-                "lp_settle_step": plan.settle_step,
-                "lp_solves": plan.lp_solves,
-                "slp_iterations": plan.slp_iterations,
-                "linear_vs_nominal_bar": plan.info["linear_vs_nominal_bar"],
-                "solve_s": plan.solve_s,
-            })
+            transitions.append(
+                {
+                    **step,
+                    "nominal_rise_time_s": nominal["rise_time_s"],
+                    "nominal_settling_time_s": nominal["settling_time_s"],
+                    "lp_settle_step": plan.settle_step,
+                    "lp_solves": plan.lp_solves,
+                    "slp_iterations": plan.slp_iterations,
+                    "linear_vs_nominal_bar": plan.info["linear_vs_nominal_bar"],
+                    "solve_s": plan.solve_s,
+                }
+            )
         rises = [t["rise_time_s"] for t in transitions if t["rise_time_s"] is not None]
         settles = [t["settling_time_s"] for t in transitions]
         metrics["transitions"] = transitions
@@ -677,34 +747,46 @@ class BoundResult:
         return metrics
 
 
-def _nominal_step_metrics(replay: RunSeries, change: SetpointChange, plan: TransitionPlan,
-                          options: MetricsOptions) -> dict[str, Any]:
+def _nominal_step_metrics(
+    replay: RunSeries, change: SetpointChange, plan: TransitionPlan, options: MetricsOptions
+) -> dict[str, Any]:
     """Rise and settling of the nonlinear nominal model under the plan (from the change on)."""
     p = plan.z_nominal[:, ZX]
     n = len(p)
-    t = replay.t[change.start:change.start + n] - replay.t[change.start]
+    t = replay.t[change.start : change.start + n] - replay.t[change.start]
     n = len(t)
     setpoint = np.full(n + 1, change.final)
     setpoint[0] = change.initial
     pressure = np.concatenate([[change.initial], p[:n]])
     t = np.concatenate([[-replay.ts], t])
-    series = RunSeries(ts=replay.ts, t=t, setpoint=setpoint, reference=setpoint,
-                       pressure=pressure, u_alpha=np.zeros(n + 1), u_v=np.zeros(n + 1),
-                       limits=replay.limits)
+    series = RunSeries(
+        ts=replay.ts,
+        t=t,
+        setpoint=setpoint,
+        reference=setpoint,
+        pressure=pressure,
+        u_alpha=np.zeros(n + 1),
+        u_v=np.zeros(n + 1),
+        limits=replay.limits,
+    )
     one = SetpointChange(1, 1, n + 1, change.initial, change.final)
     return step_metrics(series, one, options)
 
 
 def accepted_setpoint(setpoint: np.ndarray, governor: GovernorParameters) -> np.ndarray:
     """The setpoint as the governor accepts it: clamped to [setpoint_min, setpoint_max] [Pa]."""
-    return np.clip(np.asarray(setpoint, dtype=np.float64), governor.setpoint_min,
-                   governor.setpoint_max)
+    return np.clip(
+        np.asarray(setpoint, dtype=np.float64), governor.setpoint_min, governor.setpoint_max
+    )
 
 
-def compute_bound(profile: SetpointProfile, plant_params: PlantParameters | None = None,
-                  controller_params: ControllerParameters | None = None,
-                  governor_params: GovernorParameters | None = None,
-                  options: BoundOptions = DEFAULT_BOUND_OPTIONS) -> BoundResult:
+def compute_bound(
+    profile: SetpointProfile,
+    plant_params: PlantParameters | None = None,
+    controller_params: ControllerParameters | None = None,
+    governor_params: GovernorParameters | None = None,
+    options: BoundOptions = DEFAULT_BOUND_OPTIONS,
+) -> BoundResult:
     """The bound for every setpoint change of ``profile``, replayed on the full plant.
 
     The setpoint is clamped as the governor clamps it (the replay's ``setpoint`` is the clamped
@@ -725,15 +807,17 @@ def compute_bound(profile: SetpointProfile, plant_params: PlantParameters | None
     start_wall = time.perf_counter()
     model = NominalModel.from_parameters(controller_params, governor_params)
     ts = controller_params.Ts
-    n = int(round(profile.duration / ts)) + 1
+    n = round(profile.duration / ts) + 1
     t = np.arange(n) * ts
     raw = profile.values(t)
     accepted = accepted_setpoint(raw, governor_params)
     changes = find_setpoint_changes(accepted, options.metrics)
     if not changes:
-        raise BoundError(f"profile '{profile.name}' has no setpoint change (after clamping to "
-                         f"[{governor_params.setpoint_min:g}, {governor_params.setpoint_max:g}] "
-                         "Pa): there is no transition to bound")
+        raise BoundError(
+            f"profile '{profile.name}' has no setpoint change (after clamping to "
+            f"[{governor_params.setpoint_min:g}, {governor_params.setpoint_max:g}] "
+            "Pa): there is no transition to bound"
+        )
     kx = controller_params.valve_position_gain
     plant = PressPlant(plant_params)
     commands = np.zeros((n, 2))
@@ -748,11 +832,26 @@ def compute_bound(profile: SetpointProfile, plant_params: PlantParameters | None
         measurements.append(m)
         if k in starts:
             change = starts[k]
-            z0 = np.array([m.pressure, m.swashplate_angle, m.swashplate_rate,
-                           m.valve_position / kx, m.valve_velocity / kx])
+            z0 = np.array(
+                [
+                    m.pressure,
+                    m.swashplate_angle,
+                    m.swashplate_rate,
+                    m.valve_position / kx,
+                    m.valve_velocity / kx,
+                ]
+            )
             u_prev = commands[k - 1] if k > 0 else np.zeros(2)
-            plan = plan_transition(model, z0, u_prev, m.piston_position, change.initial,
-                                   change.final, change.window_end - k, options)
+            plan = plan_transition(
+                model,
+                z0,
+                u_prev,
+                m.piston_position,
+                change.initial,
+                change.final,
+                change.window_end - k,
+                options,
+            )
             plans.append(plan)
             plan_u, plan_start = plan.u, k
             hold = plan.u[-1]
@@ -765,21 +864,40 @@ def compute_bound(profile: SetpointProfile, plant_params: PlantParameters | None
         plant.step(float(commands[k, 0]), float(commands[k, 1]))
     table = np.array(measurements)
     replay = RunSeries(
-        ts=ts, t=t, setpoint=accepted, reference=accepted, pressure=table[:, 0],
-        u_alpha=commands[:, 0], u_v=commands[:, 1], limits=controller_params.limits,
-        label="bound", piston_position=table[:, 1], piston_velocity=table[:, 2],
-        swashplate_angle=table[:, 3], swashplate_rate=table[:, 4],
-        valve_position=table[:, 5], valve_velocity=table[:, 6],
-        metadata={"source": "physical bound (LP on the nominal model, replayed on the plant)",
-                  "profile": profile.to_dict(),
-                  "setpoint_requested": raw,
-                  "parameters": {"press_plant": plant_params.to_dict(),
-                                 "pressure_controller": controller_params.to_dict(),
-                                 "reference_governor": governor_params.to_dict()}},
+        ts=ts,
+        t=t,
+        setpoint=accepted,
+        reference=accepted,
+        pressure=table[:, 0],
+        u_alpha=commands[:, 0],
+        u_v=commands[:, 1],
+        limits=controller_params.limits,
+        label="bound",
+        piston_position=table[:, 1],
+        piston_velocity=table[:, 2],
+        swashplate_angle=table[:, 3],
+        swashplate_rate=table[:, 4],
+        valve_position=table[:, 5],
+        valve_velocity=table[:, 6],
+        metadata={
+            "source": "physical bound (LP on the nominal model, replayed on the plant)",
+            "profile": profile.to_dict(),
+            "setpoint_requested": raw,
+            "parameters": {
+                "press_plant": plant_params.to_dict(),
+                "pressure_controller": controller_params.to_dict(),
+                "reference_governor": governor_params.to_dict(),
+            },
+        },
     )
-    return BoundResult(replay=replay, plans=plans, changes=changes,
-                       nominal_pressure=nominal_pressure,
-                       wall_s=time.perf_counter() - start_wall, options=options)
+    return BoundResult(
+        replay=replay,
+        plans=plans,
+        changes=changes,
+        nominal_pressure=nominal_pressure,
+        wall_s=time.perf_counter() - start_wall,
+        options=options,
+    )
 
 
 __all__ = [
@@ -790,8 +908,8 @@ __all__ = [
     "accepted_setpoint",
     "compute_bound",
     "discretise",
+    "orifice_gain",
     "plan_transition",
     "simulate_nominal",
     "solve_lp",
-    "orifice_gain",
 ]

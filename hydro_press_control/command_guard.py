@@ -41,8 +41,16 @@ class GuardedCommand(NamedTuple):
     flags: int
 
 
-def _limit_one(value: float, previous: float, lo: float, hi: float, rate_lo: float,
-               rate_hi: float, dt: float, limit_rate: bool) -> tuple[float, int]:
+def _limit_one(
+    value: float,
+    previous: float,
+    lo: float,
+    hi: float,
+    rate_lo: float,
+    rate_hi: float,
+    dt: float,
+    limit_rate: bool,
+) -> tuple[float, int]:
     flags = 0
     if not math.isfinite(value):
         value, flags = 0.0, NON_FINITE
@@ -61,8 +69,15 @@ def _limit_one(value: float, previous: float, lo: float, hi: float, rate_lo: flo
     return value, flags
 
 
-def guard_command(u_alpha: float, u_v: float, u_alpha_prev: float, u_v_prev: float, dt: float,
-                  limits: ConstraintLimits, limit_rate: bool = True) -> GuardedCommand:
+def guard_command(
+    u_alpha: float,
+    u_v: float,
+    u_alpha_prev: float,
+    u_v_prev: float,
+    dt: float,
+    limits: ConstraintLimits,
+    limit_rate: bool = True,
+) -> GuardedCommand:
     """The command to send instead of ``(u_alpha, u_v)``.
 
     Parameters
@@ -85,10 +100,26 @@ def guard_command(u_alpha: float, u_v: float, u_alpha_prev: float, u_v_prev: flo
         ``[u_prev + du_min dt, u_prev + du_max dt]``.
     """
     dt = dt if math.isfinite(dt) and dt > 0.0 else 0.0
-    a, fa = _limit_one(u_alpha, u_alpha_prev, limits.u_alpha_min, limits.u_alpha_max,
-                       limits.du_alpha_min, limits.du_alpha_max, dt, limit_rate)
-    v, fv = _limit_one(u_v, u_v_prev, limits.u_v_min, limits.u_v_max, limits.du_v_min,
-                       limits.du_v_max, dt, limit_rate)
+    a, fa = _limit_one(
+        u_alpha,
+        u_alpha_prev,
+        limits.u_alpha_min,
+        limits.u_alpha_max,
+        limits.du_alpha_min,
+        limits.du_alpha_max,
+        dt,
+        limit_rate,
+    )
+    v, fv = _limit_one(
+        u_v,
+        u_v_prev,
+        limits.u_v_min,
+        limits.u_v_max,
+        limits.du_v_min,
+        limits.du_v_max,
+        dt,
+        limit_rate,
+    )
     return GuardedCommand(a, v, fa | fv)
 
 

@@ -119,8 +119,14 @@ def controller_parameter_array(p: ControllerParameters) -> np.ndarray:
 
 
 @njit
-def valve_inversion(q_valve: float, pressure: float, flow_gain: float, supply_pressure: float,
-                    tank_pressure: float, margin: float) -> float:
+def valve_inversion(
+    q_valve: float,
+    pressure: float,
+    flow_gain: float,
+    supply_pressure: float,
+    tank_pressure: float,
+    margin: float,
+) -> float:
     """Valve command u_v [V] for the desired valve flow ``q_valve`` [m^3/s], (22).
 
     ``u_v = Q_v,d / (k_q k_x sqrt(Ps - x))`` for ``Q_v,d >= 0``, ``/ sqrt(x - Pt)`` otherwise.
@@ -216,41 +222,62 @@ def controller_law(
     ts = cp[CP_TS]
     h = capacitance(piston_position, cp[CP_BETA], cp[CP_A1], cp[CP_V01])
     reference_rate = (reference - reference_prev) * cp[CP_INV_TS]
-    q_in = (cp[CP_A1] * piston_velocity - d_hat
-            + (reference_rate - cp[CP_C1] * (pressure - reference)) / h)
+    q_in = (
+        cp[CP_A1] * piston_velocity
+        - d_hat
+        + (reference_rate - cp[CP_C1] * (pressure - reference)) / h
+    )
     q_pump = cp[CP_B0] * q_in + z1
     z1_next = cp[CP_B1] * q_in - cp[CP_A1F] * q_pump + z2
     z2_next = cp[CP_B2] * q_in - cp[CP_A2F] * q_pump
     if cp[CP_ALLOCATOR] == ALLOCATOR_MIDRANGE:
         q_valve = q_in - q_pump
         u_alpha = q_pump * cp[CP_INV_KP]
-        u_v = valve_inversion(q_valve, pressure, cp[CP_KQKX], cp[CP_PS], cp[CP_PT],
-                              cp[CP_MARGIN])
+        u_v = valve_inversion(q_valve, pressure, cp[CP_KQKX], cp[CP_PS], cp[CP_PT], cp[CP_MARGIN])
         u_v_demand = u_v
     else:
-        u_alpha = saturate(q_pump * cp[CP_INV_KP],
-                           max(cp[CP_UA_MIN], u_alpha_prev + cp[CP_DUA_MIN]),
-                           min(cp[CP_UA_MAX], u_alpha_prev + cp[CP_DUA_MAX]))
+        u_alpha = saturate(
+            q_pump * cp[CP_INV_KP],
+            max(cp[CP_UA_MIN], u_alpha_prev + cp[CP_DUA_MIN]),
+            min(cp[CP_UA_MAX], u_alpha_prev + cp[CP_DUA_MAX]),
+        )
         q_pump = cp[CP_KP] * u_alpha
         q_valve = q_in - cp[CP_KP] * (swashplate + cp[CP_VALVE_LAG] * swashplate_rate)
-        u_v_demand = valve_inversion(q_valve, pressure, cp[CP_KQKX], cp[CP_PS], cp[CP_PT],
-                                     cp[CP_MARGIN])
-        u_v = saturate(u_v_demand, max(cp[CP_UV_MIN], u_v_prev + cp[CP_DUV_MIN]),
-                       min(cp[CP_UV_MAX], u_v_prev + cp[CP_DUV_MAX]))
+        u_v_demand = valve_inversion(
+            q_valve, pressure, cp[CP_KQKX], cp[CP_PS], cp[CP_PT], cp[CP_MARGIN]
+        )
+        u_v = saturate(
+            u_v_demand,
+            max(cp[CP_UV_MIN], u_v_prev + cp[CP_DUV_MIN]),
+            min(cp[CP_UV_MAX], u_v_prev + cp[CP_DUV_MAX]),
+        )
     if cp[CP_OBSERVER_FLOW] == OBSERVER_DEMAND:
         q_observer = q_in
     elif cp[CP_OBSERVER_FLOW] == OBSERVER_MEASURED:
-        q_observer = cp[CP_KP] * swashplate + valve_flow(pressure, spool_volts, cp[CP_KQKX],
-                                                         cp[CP_PS], cp[CP_PT])
+        q_observer = cp[CP_KP] * swashplate + valve_flow(
+            pressure, spool_volts, cp[CP_KQKX], cp[CP_PS], cp[CP_PT]
+        )
     else:
-        q_observer = cp[CP_KP] * swashplate + valve_flow(pressure, u_v, cp[CP_KQKX],
-                                                         cp[CP_PS], cp[CP_PT])
+        q_observer = cp[CP_KP] * swashplate + valve_flow(
+            pressure, u_v, cp[CP_KQKX], cp[CP_PS], cp[CP_PT]
+        )
     error = pressure - x_hat
-    x_hat_next = x_hat + ts * (h * (q_observer - cp[CP_A1] * piston_velocity + d_hat)
-                               + cp[CP_K1] * error)
+    x_hat_next = x_hat + ts * (
+        h * (q_observer - cp[CP_A1] * piston_velocity + d_hat) + cp[CP_K1] * error
+    )
     d_hat_next = d_hat + ts * cp[CP_K2] * error
-    return (u_alpha, u_v, q_in, q_pump, q_valve, x_hat_next, d_hat_next, z1_next, z2_next,
-            u_v_demand)
+    return (
+        u_alpha,
+        u_v,
+        q_in,
+        q_pump,
+        q_valve,
+        x_hat_next,
+        d_hat_next,
+        z1_next,
+        z2_next,
+        u_v_demand,
+    )
 
 
 @njit
@@ -269,10 +296,23 @@ def controller_step(
 
     Returns ``(u_alpha [rad], u_v [V], Q_in,d, Q_p,d, Q_v,d [m^3/s])``.
     """
-    out = controller_law(cs[CS_X_HAT], cs[CS_D_HAT], cs[CS_Z1], cs[CS_Z2], cs[CS_REF_PREV],
-                         cs[CS_U_ALPHA_PREV], cs[CS_U_V_PREV], pressure, piston_position,
-                         piston_velocity, swashplate, swashplate_rate, spool_volts, reference,
-                         cp)
+    out = controller_law(
+        cs[CS_X_HAT],
+        cs[CS_D_HAT],
+        cs[CS_Z1],
+        cs[CS_Z2],
+        cs[CS_REF_PREV],
+        cs[CS_U_ALPHA_PREV],
+        cs[CS_U_V_PREV],
+        pressure,
+        piston_position,
+        piston_velocity,
+        swashplate,
+        swashplate_rate,
+        spool_volts,
+        reference,
+        cp,
+    )
     cs[CS_X_HAT] = out[5]
     cs[CS_D_HAT] = out[6]
     cs[CS_Z1] = out[7]
@@ -372,17 +412,27 @@ class PressureController:
         """
         if not self.initialized:
             self.reset(measurement)
-        self.refusal = (self.measurement_check.check(measurement) if self.initialized
-                        else "no plausible measurement yet")
+        self.refusal = (
+            self.measurement_check.check(measurement)
+            if self.initialized
+            else "no plausible measurement yet"
+        )
         if self.refusal is not None:
             return self.safe_output()
         if reference_implausibility(reference, self.params) is not None:
             reference = float(self.state[CS_REF_PREV])
         sent = (float(self.state[CS_U_ALPHA_PREV]), float(self.state[CS_U_V_PREV]))
-        out = controller_step(self.state, measurement.pressure, measurement.piston_position,
-                              measurement.piston_velocity, measurement.swashplate_angle,
-                              measurement.swashplate_rate, measurement.valve_position / self._kx,
-                              float(reference), self._cp)
+        out = controller_step(
+            self.state,
+            measurement.pressure,
+            measurement.piston_position,
+            measurement.piston_velocity,
+            measurement.swashplate_angle,
+            measurement.swashplate_rate,
+            measurement.valve_position / self._kx,
+            float(reference),
+            self._cp,
+        )
         return self._send(ControllerOutput._make(out), previous=sent)
 
     def safe_output(self, dt: float | None = None) -> ControllerOutput:
@@ -393,8 +443,12 @@ class PressureController:
         """
         return self._send(self.hold_output(), dt)
 
-    def _send(self, out: ControllerOutput, dt: float | None = None,
-              previous: tuple[float, float] | None = None) -> ControllerOutput:
+    def _send(
+        self,
+        out: ControllerOutput,
+        dt: float | None = None,
+        previous: tuple[float, float] | None = None,
+    ) -> ControllerOutput:
         """``out`` with its command guarded; the guarded command is recorded as sent.
 
         ``previous``: the commands sent last (default: the state's ``u_*_prev``).
@@ -402,9 +456,15 @@ class PressureController:
         state = self.state
         if previous is None:
             previous = (float(state[CS_U_ALPHA_PREV]), float(state[CS_U_V_PREV]))
-        guarded = guard_command(out.u_alpha, out.u_v, previous[0], previous[1],
-                                self.params.Ts if dt is None else dt, self._limits,
-                                self.params.limit_command_rate)
+        guarded = guard_command(
+            out.u_alpha,
+            out.u_v,
+            previous[0],
+            previous[1],
+            self.params.Ts if dt is None else dt,
+            self._limits,
+            self.params.limit_command_rate,
+        )
         self.guard_flags = guarded.flags
         state[CS_U_ALPHA_PREV] = guarded.u_alpha
         state[CS_U_V_PREV] = guarded.u_v

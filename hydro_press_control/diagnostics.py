@@ -113,7 +113,7 @@ class Updater:
             status = Status(f"{self.prefix}{name}", self.hardware_id)
             try:
                 task(status)
-            except Exception as err:  # noqa: BLE001 - a broken task must not stop the others
+            except Exception as err:
                 status.summary(Level.ERROR, f"diagnostic task failed: {type(err).__name__}: {err}")
             statuses.append(status)
         return statuses
@@ -243,9 +243,13 @@ class LevelLog:
             if status.level > previous:
                 yield status.level, (f"{status.name}: {status.level.name}: {status.message}")
             else:
-                yield status.level, (
-                    f"{status.name}: back to {status.level.name} (was {previous.name})"
-                    + (f": {status.message}" if status.message else ""))
+                yield (
+                    status.level,
+                    (
+                        f"{status.name}: back to {status.level.name} (was {previous.name})"
+                        + (f": {status.message}" if status.message else "")
+                    ),
+                )
 
 
 def age_s(now_s: float, then_s: float) -> float:

@@ -116,7 +116,7 @@ def prediction_parameter_array(g: GovernorParameters, c: ControllerParameters) -
     """Prediction parameters (``GP_*`` layout) from the governor's and controller's sets."""
     arr = np.empty(PREDICTION_PARAMETER_SIZE)
     arr[GP_TS] = c.Ts
-    arr[GP_STEPS] = max(1, int(round(g.prediction_horizon / c.Ts)))
+    arr[GP_STEPS] = max(1, round(g.prediction_horizon / c.Ts))
     arr[GP_BW_A], arr[GP_VG_A] = actuator_gains(c.pump_natural_frequency, c.pump_damping)
     arr[GP_BW_V], arr[GP_VG_V] = actuator_gains(c.valve_natural_frequency, c.valve_damping)
     arr[GP_UA_MIN] = c.u_alpha_min
@@ -169,19 +169,30 @@ def uncertainty_factors(g: GovernorParameters, c: ControllerParameters) -> tuple
     """
     a1 = c.area_cap
     nominal = c.dead_volume / c.bulk_modulus + a1 * a1 / g.load_stiffness
-    worst = (c.dead_volume * (1.0 + g.uncertainty_dead_volume)
-             / (c.bulk_modulus * (1.0 - g.uncertainty_bulk_modulus))
-             + a1 * a1 / (g.load_stiffness * (1.0 - g.uncertainty_load_stiffness)))
+    worst = c.dead_volume * (1.0 + g.uncertainty_dead_volume) / (
+        c.bulk_modulus * (1.0 - g.uncertainty_bulk_modulus)
+    ) + a1 * a1 / (g.load_stiffness * (1.0 - g.uncertainty_load_stiffness))
     compliance = worst / nominal
-    return (compliance / (1.0 - g.uncertainty_pump_gain),
-            compliance / (1.0 - g.uncertainty_valve_gain))
+    return (
+        compliance / (1.0 - g.uncertainty_pump_gain),
+        compliance / (1.0 - g.uncertainty_valve_gain),
+    )
 
 
 @njit
-def _prediction_derivatives(p: float, alpha: float, alpha_rate: float, spool: float,
-                            spool_rate: float, u_alpha: float, u_v: float, h_eff: float,
-                            disturbance: float, p0: float, gp: np.ndarray
-                            ) -> tuple[float, float, float, float, float]:
+def _prediction_derivatives(
+    p: float,
+    alpha: float,
+    alpha_rate: float,
+    spool: float,
+    spool_rate: float,
+    u_alpha: float,
+    u_v: float,
+    h_eff: float,
+    disturbance: float,
+    p0: float,
+    gp: np.ndarray,
+) -> tuple[float, float, float, float, float]:
     """Right-hand side of the prediction model: (11) with quasi-static piston, (5), (8).
 
     The disturbance is ``d`` less the declared leakage's growth above the current pressure
@@ -190,10 +201,28 @@ def _prediction_derivatives(p: float, alpha: float, alpha_rate: float, spool: fl
     if p > p0:
         disturbance -= gp[GP_LEAKAGE] * (p - p0)
     q_in = supply_flow(p, alpha, spool, gp[GP_KP], gp[GP_KQKX], gp[GP_PS], gp[GP_PT])
-    a_alpha = actuator_acceleration(alpha, alpha_rate, u_alpha, gp[GP_BW_A], gp[GP_VG_A],
-                                    gp[GP_UA_MIN], gp[GP_UA_MAX], gp[GP_DUA_MIN], gp[GP_DUA_MAX])
-    a_spool = actuator_acceleration(spool, spool_rate, u_v, gp[GP_BW_V], gp[GP_VG_V],
-                                    gp[GP_UV_MIN], gp[GP_UV_MAX], gp[GP_DUV_MIN], gp[GP_DUV_MAX])
+    a_alpha = actuator_acceleration(
+        alpha,
+        alpha_rate,
+        u_alpha,
+        gp[GP_BW_A],
+        gp[GP_VG_A],
+        gp[GP_UA_MIN],
+        gp[GP_UA_MAX],
+        gp[GP_DUA_MIN],
+        gp[GP_DUA_MAX],
+    )
+    a_spool = actuator_acceleration(
+        spool,
+        spool_rate,
+        u_v,
+        gp[GP_BW_V],
+        gp[GP_VG_V],
+        gp[GP_UV_MIN],
+        gp[GP_UV_MAX],
+        gp[GP_DUV_MIN],
+        gp[GP_DUV_MAX],
+    )
     return h_eff * (q_in + disturbance), alpha_rate, a_alpha, spool_rate, a_spool
 
 
@@ -240,10 +269,12 @@ def prediction_is_feasible(
         disturbance = cs0[CS_D_HAT]
     elif gp[GP_DISTURBANCE] == DISTURBANCE_FLOW_BALANCE:
         # d_hat lumps the actuators' flow error Q_in - Q_in,d(k-1) with d; remove it
-        q_actual = supply_flow(pressure, alpha, spool_volts, gp[GP_KP], gp[GP_KQKX], gp[GP_PS],
-                               gp[GP_PT])
+        q_actual = supply_flow(
+            pressure, alpha, spool_volts, gp[GP_KP], gp[GP_KQKX], gp[GP_PS], gp[GP_PT]
+        )
         q_commanded = gp[GP_KP] * cs0[CS_U_ALPHA_PREV] + valve_flow(
-            pressure, cs0[CS_U_V_PREV], gp[GP_KQKX], gp[GP_PS], gp[GP_PT])
+            pressure, cs0[CS_U_V_PREV], gp[GP_KQKX], gp[GP_PS], gp[GP_PT]
+        )
         disturbance = cs0[CS_D_HAT] - (q_actual - q_commanded)
     u_alpha_prev = cs0[CS_U_ALPHA_PREV]
     u_v_prev = cs0[CS_U_V_PREV]
@@ -252,34 +283,84 @@ def prediction_is_feasible(
     x_hat, d_hat, z1, z2 = cs0[CS_X_HAT], cs0[CS_D_HAT], cs0[CS_Z1], cs0[CS_Z2]
     reference_prev = cs0[CS_REF_PREV]
     for _ in range(n_steps):
-        (u_alpha, u_v, _q_in, _q_pump, _q_valve, x_hat, d_hat, z1, z2,
-         u_v_demand) = controller_law(x_hat, d_hat, z1, z2, reference_prev, u_alpha_prev,
-                                      u_v_prev, p, piston_position, vp, al, dal, xv, reference,
-                                      cp)
+        (u_alpha, u_v, _q_in, _q_pump, _q_valve, x_hat, d_hat, z1, z2, u_v_demand) = controller_law(
+            x_hat,
+            d_hat,
+            z1,
+            z2,
+            reference_prev,
+            u_alpha_prev,
+            u_v_prev,
+            p,
+            piston_position,
+            vp,
+            al,
+            dal,
+            xv,
+            reference,
+            cp,
+        )
         reference_prev = reference
         du_alpha = u_alpha - u_alpha_prev
         # the valve's demand (= u_v for the mid-range allocator; before the constraint-aware
         # allocator's limits otherwise): the reference must not ask the valve for more
         du_v = u_v_demand - u_v_prev
-        if (u_alpha > ua_hi + slack_a or u_alpha < ua_lo - slack_a
-                or du_alpha > dua_hi + slack_a or du_alpha < dua_lo - slack_a
-                or u_v_demand > uv_hi + slack_v or u_v_demand < uv_lo - slack_v
-                or du_v > duv_hi + slack_v or du_v < duv_lo - slack_v):
+        if (
+            u_alpha > ua_hi + slack_a
+            or u_alpha < ua_lo - slack_a
+            or du_alpha > dua_hi + slack_a
+            or du_alpha < dua_lo - slack_a
+            or u_v_demand > uv_hi + slack_v
+            or u_v_demand < uv_lo - slack_v
+            or du_v > duv_hi + slack_v
+            or du_v < duv_lo - slack_v
+        ):
             return False
         u_alpha_prev = u_alpha
         u_v_prev = u_v
-        k0 = _prediction_derivatives(p, al, dal, xv, dxv, u_alpha, u_v, h_eff, disturbance,
-                                     pressure, gp)
+        k0 = _prediction_derivatives(
+            p, al, dal, xv, dxv, u_alpha, u_v, h_eff, disturbance, pressure, gp
+        )
         hs = 0.5 * ts
-        k1 = _prediction_derivatives(p + hs * k0[0], al + hs * k0[1], dal + hs * k0[2],
-                                     xv + hs * k0[3], dxv + hs * k0[4], u_alpha, u_v, h_eff,
-                                     disturbance, pressure, gp)
-        k2 = _prediction_derivatives(p + hs * k1[0], al + hs * k1[1], dal + hs * k1[2],
-                                     xv + hs * k1[3], dxv + hs * k1[4], u_alpha, u_v, h_eff,
-                                     disturbance, pressure, gp)
-        k3 = _prediction_derivatives(p + ts * k2[0], al + ts * k2[1], dal + ts * k2[2],
-                                     xv + ts * k2[3], dxv + ts * k2[4], u_alpha, u_v, h_eff,
-                                     disturbance, pressure, gp)
+        k1 = _prediction_derivatives(
+            p + hs * k0[0],
+            al + hs * k0[1],
+            dal + hs * k0[2],
+            xv + hs * k0[3],
+            dxv + hs * k0[4],
+            u_alpha,
+            u_v,
+            h_eff,
+            disturbance,
+            pressure,
+            gp,
+        )
+        k2 = _prediction_derivatives(
+            p + hs * k1[0],
+            al + hs * k1[1],
+            dal + hs * k1[2],
+            xv + hs * k1[3],
+            dxv + hs * k1[4],
+            u_alpha,
+            u_v,
+            h_eff,
+            disturbance,
+            pressure,
+            gp,
+        )
+        k3 = _prediction_derivatives(
+            p + ts * k2[0],
+            al + ts * k2[1],
+            dal + ts * k2[2],
+            xv + ts * k2[3],
+            dxv + ts * k2[4],
+            u_alpha,
+            u_v,
+            h_eff,
+            disturbance,
+            pressure,
+            gp,
+        )
         w = ts / 6.0
         p += w * (k0[0] + 2.0 * k1[0] + 2.0 * k2[0] + k3[0])
         al += w * (k0[1] + 2.0 * k1[1] + 2.0 * k2[1] + k3[1])
@@ -322,14 +403,34 @@ def bisect_alpha(
     tuple
         ``(alpha_k, predictions run, violation foreseen at alpha_k = 1, holding infeasible)``.
     """
-    total = (pressure + piston_position + piston_velocity + alpha + alpha_rate + spool_volts
-             + spool_rate_volts + target + previous)
+    total = (
+        pressure
+        + piston_position
+        + piston_velocity
+        + alpha
+        + alpha_rate
+        + spool_volts
+        + spool_rate_volts
+        + target
+        + previous
+    )
     for i in range(cs0.shape[0]):
         total += cs0[i]
     if not math.isfinite(total):
         return 0.0, 0, True, True
-    if prediction_is_feasible(target, cs0, pressure, piston_position, piston_velocity,
-                              alpha, alpha_rate, spool_volts, spool_rate_volts, cp, gp):
+    if prediction_is_feasible(
+        target,
+        cs0,
+        pressure,
+        piston_position,
+        piston_velocity,
+        alpha,
+        alpha_rate,
+        spool_volts,
+        spool_rate_volts,
+        cp,
+        gp,
+    ):
         return 1.0, 1, False, False
     if target == previous:  # every alpha_k gives the same reference: holding is infeasible
         return 0.0, 1, True, True
@@ -338,9 +439,19 @@ def bisect_alpha(
     for _ in range(iterations):
         mid = 0.5 * (lo + hi)
         runs += 1
-        if prediction_is_feasible(previous + mid * (target - previous), cs0, pressure,
-                                  piston_position, piston_velocity, alpha, alpha_rate,
-                                  spool_volts, spool_rate_volts, cp, gp):
+        if prediction_is_feasible(
+            previous + mid * (target - previous),
+            cs0,
+            pressure,
+            piston_position,
+            piston_velocity,
+            alpha,
+            alpha_rate,
+            spool_volts,
+            spool_rate_volts,
+            cp,
+            gp,
+        ):
             lo = mid
         else:
             hi = mid
@@ -348,8 +459,18 @@ def bisect_alpha(
     if lo == 0.0:
         runs += 1
         hold_infeasible = not prediction_is_feasible(
-            previous, cs0, pressure, piston_position, piston_velocity, alpha, alpha_rate,
-            spool_volts, spool_rate_volts, cp, gp)
+            previous,
+            cs0,
+            pressure,
+            piston_position,
+            piston_velocity,
+            alpha,
+            alpha_rate,
+            spool_volts,
+            spool_rate_volts,
+            cp,
+            gp,
+        )
     return lo, runs, True, hold_infeasible
 
 
@@ -418,16 +539,21 @@ class ReferenceGovernor:
       loop, so the previous step's alpha is used.  Then the RG on x_df.
     """
 
-    def __init__(self, params: GovernorParameters, controller_params: ControllerParameters,
-                 mode: str | None = None) -> None:
+    def __init__(
+        self,
+        params: GovernorParameters,
+        controller_params: ControllerParameters,
+        mode: str | None = None,
+    ) -> None:
         self._mode = params.mode
         self._configure(params, controller_params)
         self.reset(0.0)
         if mode is not None:
             self.mode = mode
 
-    def _configure(self, params: GovernorParameters,
-                   controller_params: ControllerParameters) -> None:
+    def _configure(
+        self, params: GovernorParameters, controller_params: ControllerParameters
+    ) -> None:
         self.params = params
         self.controller_params = controller_params
         self._cp = controller_parameter_array(controller_params)
@@ -437,10 +563,13 @@ class ReferenceGovernor:
         ts = controller_params.Ts
         self._lowpass_gain = 1.0 - math.exp(-ts / params.lowpass_time_constant)
         self._limiter_gain = (1.0 - math.exp(-params.feedback_gain * ts)) / ts
-        self._stall_steps = max(1, int(math.ceil(params.stall_time / ts - 1e-9)))
+        self._stall_steps = max(1, math.ceil(params.stall_time / ts - 1e-9))
 
-    def set_parameters(self, params: GovernorParameters | None = None,
-                       controller_params: ControllerParameters | None = None) -> None:
+    def set_parameters(
+        self,
+        params: GovernorParameters | None = None,
+        controller_params: ControllerParameters | None = None,
+    ) -> None:
         """Use new governor and/or controller (prediction model) parameters from the next step.
 
         The filter, reference and alpha_{k-1} are kept; a change of ``params.mode`` switches the
@@ -491,8 +620,9 @@ class ReferenceGovernor:
         self._setpoint = clamped
         return clamped, False, clamped != setpoint
 
-    def step(self, setpoint: float, measurement: Measurement,
-             controller_state: np.ndarray) -> GovernorOutput:
+    def step(
+        self, setpoint: float, measurement: Measurement, controller_state: np.ndarray
+    ) -> GovernorOutput:
         """Revise the operator's ``setpoint`` [Pa] for this step.
 
         Parameters
@@ -526,17 +656,29 @@ class ReferenceGovernor:
             kx = self._kx
             # a non-finite measurement or state holds the last admissible reference (alpha = 0)
             alpha, runs, foreseen, hold_infeasible = bisect_alpha(
-                self._filtered, previous, controller_state,
-                measurement.pressure, measurement.piston_position, measurement.piston_velocity,
-                measurement.swashplate_angle, measurement.swashplate_rate,
-                measurement.valve_position / kx, measurement.valve_velocity / kx, self._cp,
-                self._gp, self._iterations)
+                self._filtered,
+                previous,
+                controller_state,
+                measurement.pressure,
+                measurement.piston_position,
+                measurement.piston_velocity,
+                measurement.swashplate_angle,
+                measurement.swashplate_rate,
+                measurement.valve_position / kx,
+                measurement.valve_velocity / kx,
+                self._cp,
+                self._gp,
+                self._iterations,
+            )
             reference = previous + alpha * (self._filtered - previous)
         # stall: within stall_time the reference has not closed STALL_PROGRESS of its gap to the
         # accepted setpoint (a new setpoint starts a new window)
         gap = abs(x_d - reference)
-        if (gap <= STALL_TOLERANCE or x_d != self._stall_setpoint
-                or gap <= (1.0 - STALL_PROGRESS) * self._stall_gap):
+        if (
+            gap <= STALL_TOLERANCE
+            or x_d != self._stall_setpoint
+            or gap <= (1.0 - STALL_PROGRESS) * self._stall_gap
+        ):
             self._stall_setpoint = x_d
             self._stall_gap = gap
             self._idle_steps = 0
@@ -544,9 +686,18 @@ class ReferenceGovernor:
             self._idle_steps += 1
         self._alpha_prev = alpha
         self._reference = reference
-        return GovernorOutput(reference, alpha, self._filtered, foreseen, hold_infeasible, runs,
-                              time.perf_counter() - start, rejected, clamped,
-                              self._idle_steps >= self._stall_steps)
+        return GovernorOutput(
+            reference,
+            alpha,
+            self._filtered,
+            foreseen,
+            hold_infeasible,
+            runs,
+            time.perf_counter() - start,
+            rejected,
+            clamped,
+            self._idle_steps >= self._stall_steps,
+        )
 
 
 def warm_up() -> None:
@@ -563,7 +714,8 @@ def warm_up() -> None:
     governor.step(1.1e6, Measurement(1e6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), state)
 
 
-def make_governor(params: GovernorParameters, controller_params: ControllerParameters,
-                  mode: str | None = None) -> ReferenceGovernor:
+def make_governor(
+    params: GovernorParameters, controller_params: ControllerParameters, mode: str | None = None
+) -> ReferenceGovernor:
     """The governor for ``params`` (``mode`` overrides ``params.mode``)."""
     return ReferenceGovernor(params, controller_params, mode=mode)

@@ -178,9 +178,7 @@ def find_setpoint_changes(
     changes = []
     for i, (start, end) in enumerate(runs):
         window_end = runs[i + 1][0] if i + 1 < len(runs) else len(x)
-        changes.append(
-            SetpointChange(start, end, window_end, float(x[start - 1]), float(x[end]))
-        )
+        changes.append(SetpointChange(start, end, window_end, float(x[start - 1]), float(x[end])))
     return changes
 
 
@@ -340,13 +338,14 @@ def violations(
     return {
         "u_alpha": _check_limit(u_alpha, limits.u_alpha_min, limits.u_alpha_max, rtol),
         "du_alpha": _check_limit(
-            du_alpha, limits.du_alpha_min * ts, limits.du_alpha_max * ts, rtol,
+            du_alpha,
+            limits.du_alpha_min * ts,
+            limits.du_alpha_max * ts,
+            rtol,
             rate=True,
         ),
         "u_v": _check_limit(u_v, limits.u_v_min, limits.u_v_max, rtol),
-        "du_v": _check_limit(
-            du_v, limits.du_v_min * ts, limits.du_v_max * ts, rtol, rate=True
-        ),
+        "du_v": _check_limit(du_v, limits.du_v_min * ts, limits.du_v_max * ts, rtol, rate=True),
     }
 
 
@@ -468,16 +467,18 @@ def plateau_end_errors(
     edges = np.diff(np.concatenate([[0], still.astype(np.int8), [0]]))
     starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)  # samples [a, b]
     ts = float(t[1] - t[0])
-    tail = max(1, int(round(options.plateau_end_window_s / ts)))
+    tail = max(1, round(options.plateau_end_window_s / ts))
     result = []
     for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
         first = max(a, b - tail + 1)
-        result.append({
-            "t_s": _f(t[b]),
-            "duration_s": _f(t[b] - t[a]),
-            "setpoint_bar": _f(x[b] / PA_PER_BAR),
-            "error_bar": _f(np.mean(p[first:b + 1] - x[first:b + 1]) / PA_PER_BAR),
-        })
+        result.append(
+            {
+                "t_s": _f(t[b]),
+                "duration_s": _f(t[b] - t[a]),
+                "setpoint_bar": _f(x[b] / PA_PER_BAR),
+                "error_bar": _f(np.mean(p[first : b + 1] - x[first : b + 1]) / PA_PER_BAR),
+            }
+        )
     return result
 
 
@@ -506,14 +507,21 @@ class ValveOrifice:
         plant = parameter_values(series, "press_plant")
         keys = ("valve_flow_gain", "supply_pressure", "tank_pressure")
         if plant is not None and all(k in plant for k in keys):
-            return cls(float(plant["valve_flow_gain"]), float(plant["supply_pressure"]),
-                       float(plant["tank_pressure"]), "press_plant parameters")
+            return cls(
+                float(plant["valve_flow_gain"]),
+                float(plant["supply_pressure"]),
+                float(plant["tank_pressure"]),
+                "press_plant parameters",
+            )
         ctrl = parameter_values(series, "pressure_controller")
         if ctrl is not None and all(k in ctrl for k in (*keys, "valve_position_gain")):
             # the controller's k_q k_x is per volt; per metre of spool divide by k_x
-            return cls(float(ctrl["valve_flow_gain"]) / float(ctrl["valve_position_gain"]),
-                       float(ctrl["supply_pressure"]), float(ctrl["tank_pressure"]),
-                       "pressure_controller parameters (nominal model)")
+            return cls(
+                float(ctrl["valve_flow_gain"]) / float(ctrl["valve_position_gain"]),
+                float(ctrl["supply_pressure"]),
+                float(ctrl["tank_pressure"]),
+                "pressure_controller parameters (nominal model)",
+            )
         return None
 
 
@@ -536,8 +544,9 @@ def valve_throttling_power(
     return valve.flow_gain * np.abs(x_v) * drop**1.5
 
 
-def valve_power_loss(series: RunSeries, valve: ValveOrifice | None = None
-                     ) -> dict[str, float | str | None] | None:
+def valve_power_loss(
+    series: RunSeries, valve: ValveOrifice | None = None
+) -> dict[str, float | str | None] | None:
     """Energy, mean and peak of :func:`valve_throttling_power` over the run.
 
     ``energy_kj = Ts sum_k P_loss(k) / 1e3``, ``mean_kw`` over the run's ``n Ts``, ``peak_kw``
@@ -559,8 +568,9 @@ def valve_power_loss(series: RunSeries, valve: ValveOrifice | None = None
     }
 
 
-def bound_ratios(steps: list[dict[str, Any]], bound: Mapping[str, Any],
-                 ts: float) -> list[dict[str, float | None]]:
+def bound_ratios(
+    steps: list[dict[str, Any]], bound: Mapping[str, Any], ts: float
+) -> list[dict[str, float | None]]:
     """Rise time of each step over the bound's rise time for the same setpoint change.
 
     ``bound`` is the output of ``hydro-press-bound --json`` (or
@@ -575,8 +585,9 @@ def bound_ratios(steps: list[dict[str, Any]], bound: Mapping[str, Any],
         ours = step.get("rise_time_s")
         best = match.get("rise_time_s") if match else None
         ratio = ours / best if ours is not None and best else None
-        result.append({"t_s": step["t_s"], "rise_time_s": ours, "bound_rise_time_s": best,
-                       "ratio": _f(ratio)})
+        result.append(
+            {"t_s": step["t_s"], "rise_time_s": ours, "bound_rise_time_s": best, "ratio": _f(ratio)}
+        )
     return result
 
 
@@ -667,9 +678,7 @@ def compute_metrics(
     reference = np.asarray(series.reference, dtype=np.float64)
     changes = find_setpoint_changes(setpoint, options)
     steps = [step_metrics(series, change, options) for change in changes]
-    largest = (
-        steps[int(np.argmax([abs(c.size) for c in changes]))] if changes else None
-    )
+    largest = steps[int(np.argmax([abs(c.size) for c in changes]))] if changes else None
     tail = max(1, math.ceil(options.steady_state_fraction * n))
     result: dict[str, Any] = {
         "rise_time_s": largest["rise_time_s"] if largest else None,

@@ -111,8 +111,9 @@ def signed_sqrt(value: float) -> float:
 
 
 @njit
-def valve_flow(pressure: float, spool: float, flow_gain: float, supply_pressure: float,
-               tank_pressure: float) -> float:
+def valve_flow(
+    pressure: float, spool: float, flow_gain: float, supply_pressure: float, tank_pressure: float
+) -> float:
     """Valve flow into the cap side, Q_in,v of (3) with s_g of (4) [m^3/s].
 
     ``k_q x_v [s_g(x_v) sqrt(Ps - P1) + s_g(-x_v) sqrt(P1 - Pt)]``; a reversed drop
@@ -125,16 +126,25 @@ def valve_flow(pressure: float, spool: float, flow_gain: float, supply_pressure:
 
 
 @njit
-def supply_flow(pressure: float, swashplate: float, spool: float, pump_gain: float,
-                valve_gain: float, supply_pressure: float, tank_pressure: float) -> float:
+def supply_flow(
+    pressure: float,
+    swashplate: float,
+    spool: float,
+    pump_gain: float,
+    valve_gain: float,
+    supply_pressure: float,
+    tank_pressure: float,
+) -> float:
     """Total supply flow Q_in = k_p alpha + Q_in,v of (3) and (10) [m^3/s]."""
-    return pump_gain * swashplate + valve_flow(pressure, spool, valve_gain, supply_pressure,
-                                               tank_pressure)
+    return pump_gain * swashplate + valve_flow(
+        pressure, spool, valve_gain, supply_pressure, tank_pressure
+    )
 
 
 @njit
-def capacitance(piston_position: float, bulk_modulus: float, area_cap: float,
-                dead_volume: float) -> float:
+def capacitance(
+    piston_position: float, bulk_modulus: float, area_cap: float, dead_volume: float
+) -> float:
     """Hydraulic capacitance factor h(x_p) = beta_e / (A1 x_p + V01) of (10) [Pa/m^3].
 
     The chamber volume is kept above 1 % of V01 so that a far-retracted ram stays finite.
@@ -196,38 +206,88 @@ def plant_derivatives(
     dp1 = h * (q_in - pp[PP_A1] * v_p - pp[PP_CT] * (p1 - pp[PP_P2]) - q_relief)
     if p1 <= CAVITATION_PRESSURE and dp1 < 0.0:
         dp1 = 0.0  # the oil cavitates: the pressure does not fall below vacuum
-    a_alpha = actuator_acceleration(alpha, alpha_rate, u_alpha, pp[PP_BW_A], pp[PP_VG_A],
-                                    -pp[PP_ALPHA_MAX], pp[PP_ALPHA_MAX],
-                                    -pp[PP_ALPHA_RATE_MAX], pp[PP_ALPHA_RATE_MAX])
-    a_v = actuator_acceleration(x_v, v_v, pp[PP_KX] * u_v, pp[PP_BW_V], pp[PP_VG_V],
-                                -pp[PP_XV_MAX], pp[PP_XV_MAX],
-                                -pp[PP_XV_RATE_MAX], pp[PP_XV_RATE_MAX])
+    a_alpha = actuator_acceleration(
+        alpha,
+        alpha_rate,
+        u_alpha,
+        pp[PP_BW_A],
+        pp[PP_VG_A],
+        -pp[PP_ALPHA_MAX],
+        pp[PP_ALPHA_MAX],
+        -pp[PP_ALPHA_RATE_MAX],
+        pp[PP_ALPHA_RATE_MAX],
+    )
+    a_v = actuator_acceleration(
+        x_v,
+        v_v,
+        pp[PP_KX] * u_v,
+        pp[PP_BW_V],
+        pp[PP_VG_V],
+        -pp[PP_XV_MAX],
+        pp[PP_XV_MAX],
+        -pp[PP_XV_RATE_MAX],
+        pp[PP_XV_RATE_MAX],
+    )
     return v_p, a_p, dp1, alpha_rate, a_alpha, v_v, a_v
 
 
 @njit
-def plant_advance(state: np.ndarray, u_alpha: float, u_v: float, pp: np.ndarray,
-                  period: float, substeps: int) -> None:
+def plant_advance(
+    state: np.ndarray, u_alpha: float, u_v: float, pp: np.ndarray, period: float, substeps: int
+) -> None:
     """Advance the plant state in place by ``period`` [s] with the commands held (ZOH).
 
     Classical fourth-order Runge-Kutta with ``substeps`` equal substeps.
     """
     dt = period / substeps
-    s0, s1, s2, s3, s4, s5, s6 = (state[0], state[1], state[2], state[3], state[4], state[5],
-                                  state[6])
+    s0, s1, s2, s3, s4, s5, s6 = (
+        state[0],
+        state[1],
+        state[2],
+        state[3],
+        state[4],
+        state[5],
+        state[6],
+    )
     for _ in range(substeps):
-        a0, a1, a2, a3, a4, a5, a6 = plant_derivatives(s0, s1, s2, s3, s4, s5, s6,
-                                                       u_alpha, u_v, pp)
+        a0, a1, a2, a3, a4, a5, a6 = plant_derivatives(s0, s1, s2, s3, s4, s5, s6, u_alpha, u_v, pp)
         h = 0.5 * dt
         b0, b1, b2, b3, b4, b5, b6 = plant_derivatives(
-            s0 + h * a0, s1 + h * a1, s2 + h * a2, s3 + h * a3, s4 + h * a4, s5 + h * a5,
-            s6 + h * a6, u_alpha, u_v, pp)
+            s0 + h * a0,
+            s1 + h * a1,
+            s2 + h * a2,
+            s3 + h * a3,
+            s4 + h * a4,
+            s5 + h * a5,
+            s6 + h * a6,
+            u_alpha,
+            u_v,
+            pp,
+        )
         c0, c1, c2, c3, c4, c5, c6 = plant_derivatives(
-            s0 + h * b0, s1 + h * b1, s2 + h * b2, s3 + h * b3, s4 + h * b4, s5 + h * b5,
-            s6 + h * b6, u_alpha, u_v, pp)
+            s0 + h * b0,
+            s1 + h * b1,
+            s2 + h * b2,
+            s3 + h * b3,
+            s4 + h * b4,
+            s5 + h * b5,
+            s6 + h * b6,
+            u_alpha,
+            u_v,
+            pp,
+        )
         d0, d1, d2, d3, d4, d5, d6 = plant_derivatives(
-            s0 + dt * c0, s1 + dt * c1, s2 + dt * c2, s3 + dt * c3, s4 + dt * c4,
-            s5 + dt * c5, s6 + dt * c6, u_alpha, u_v, pp)
+            s0 + dt * c0,
+            s1 + dt * c1,
+            s2 + dt * c2,
+            s3 + dt * c3,
+            s4 + dt * c4,
+            s5 + dt * c5,
+            s6 + dt * c6,
+            u_alpha,
+            u_v,
+            pp,
+        )
         w = dt / 6.0
         s0 += w * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
         s1 += w * (a1 + 2.0 * b1 + 2.0 * c1 + d1)

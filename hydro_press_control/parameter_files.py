@@ -85,7 +85,8 @@ def read_parameter_file(path: str | os.PathLike[str]) -> Any:
     except UnicodeDecodeError as err:
         raise ParameterError(
             f"parameter file {path} is not UTF-8 text (byte {err.start}: "
-            f"{raw[err.start:err.start + 1]!r})") from err
+            f"{raw[err.start : err.start + 1]!r})"
+        ) from err
     try:
         return parse_yaml(text)
     except yaml.YAMLError as err:
@@ -100,7 +101,8 @@ def _walk(node: Any, key: str, depth: int, path: Path) -> Iterator[tuple[str, An
     if not isinstance(node, Mapping):
         raise ParameterError(
             f"{path}: '{key}' must be a mapping of node names to '{_SECTION}:' (found "
-            f"{type(node).__name__})")
+            f"{type(node).__name__})"
+        )
     if _SECTION in node:
         extra = [str(k) for k in node if k != _SECTION]
         if extra:
@@ -125,10 +127,12 @@ def _check_value(value: Any, name: str, where: str, depth: int, path: Path) -> N
         kinds = {type(v) for v in value}
         if not all(isinstance(v, _SCALARS) for v in value) or len(kinds) > 1:
             raise ParameterError(
-                f"{path}: {where}: '{name}' must be a scalar or a list of scalars of one type")
+                f"{path}: {where}: '{name}' must be a scalar or a list of scalars of one type"
+            )
     elif not isinstance(value, _SCALARS):
-        raise ParameterError(f"{path}: {where}: '{name}' has no ROS parameter type "
-                             f"({type(value).__name__})")
+        raise ParameterError(
+            f"{path}: {where}: '{name}' has no ROS parameter type ({type(value).__name__})"
+        )
 
 
 def node_sections(data: Any, path: str | os.PathLike[str]) -> list[Section]:
@@ -143,8 +147,8 @@ def node_sections(data: Any, path: str | os.PathLike[str]) -> list[Section]:
     if not isinstance(data, Mapping) or not data:
         found = "an empty file" if data is None else f"a {type(data).__name__}"
         raise ParameterError(
-            f"{path}: a parameter file is a mapping 'node_name: {_SECTION}: ...' (found "
-            f"{found})")
+            f"{path}: a parameter file is a mapping 'node_name: {_SECTION}: ...' (found {found})"
+        )
     sections = []
     for key, params in _walk(data, "", 0, path):
         if not key:
@@ -174,6 +178,7 @@ def describe_mismatch(path: Path, sections: list[Section], fq_name: str) -> str:
     found = ", ".join(s.key if s.key == s.name else f"{s.key} (= {s.name})" for s in sections)
     text = f"{path} has no section for {fq_name} (found: {found})"
     if any(s.base_name == base for s in sections):
-        text += (f"; rcl matches full names: key the section '/**/{base}' (any namespace) or "
-                 f"'{fq_name}'")
+        text += (
+            f"; rcl matches full names: key the section '/**/{base}' (any namespace) or '{fq_name}'"
+        )
     return text

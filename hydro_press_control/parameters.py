@@ -97,9 +97,7 @@ class ParamSpec:
                 raise ParameterError(f"{label} = {value!r} must be {self.describe_range()}")
             return value
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ParameterError(
-                f"{label} = {value!r} must be a number in {self.describe_range()}"
-            )
+            raise ParameterError(f"{label} = {value!r} must be a number in {self.describe_range()}")
         if self.kind is int:
             if isinstance(value, float):
                 if not value.is_integer():
@@ -207,11 +205,14 @@ class _NumbersLoader(yaml.SafeLoader):
 
 _NumbersLoader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
-    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    re.compile(
+        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
                   |[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+
                   |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?
                   |[-+]?\.(?:inf|Inf|INF)
-                  |\.(?:nan|NaN|NAN))$""", re.VERBOSE),
+                  |\.(?:nan|NaN|NAN))$""",
+        re.VERBOSE,
+    ),
     list("-+0123456789."),
 )
 
@@ -256,7 +257,7 @@ def parse_yaml(text: str) -> Any:
         If the text is not YAML, or (:class:`YamlBoundsError`) too large or too deep.
     """
     check_yaml_bounds(text)
-    return yaml.load(text, Loader=_NumbersLoader)  # noqa: S506 - a SafeLoader subclass
+    return yaml.load(text, Loader=_NumbersLoader)
 
 
 def read_yaml(path: str | os.PathLike[str]) -> Any:
@@ -285,7 +286,7 @@ def load_parameter_file(path: str | os.PathLike[str], node_name: str) -> dict[st
     ParameterError
         If the file is unreadable, not YAML, not a parameters file or has no section for the node.
     """
-    from hydro_press_control import parameter_files  # noqa: PLC0415 - it imports this module
+    from hydro_press_control import parameter_files
 
     fq_name = node_name if node_name.startswith("/") else f"/{node_name}"
     sections = parameter_files.check_structure(path)
@@ -408,6 +409,8 @@ def _default_of(cls: type[ParameterSet]) -> ParameterSet:
 
 #: Safety factor of the RK4 stability checks: a step this much longer must still be stable.
 RK4_MARGIN = 1.1
+
+
 def _second_order_poles(omega: float, zeta: float) -> tuple[complex, complex]:
     """Poles of s^2 + 2 zeta omega s + omega^2 [rad/s].
 
@@ -420,8 +423,9 @@ def _second_order_poles(omega: float, zeta: float) -> tuple[complex, complex]:
 
 def _mass_spring_poles(mass: float, damping: float, stiffness: float) -> tuple[complex, complex]:
     """Poles of m s^2 + c s + k [rad/s]."""
-    return _second_order_poles(math.sqrt(stiffness / mass),
-                               damping / (2.0 * math.sqrt(stiffness * mass)))
+    return _second_order_poles(
+        math.sqrt(stiffness / mass), damping / (2.0 * math.sqrt(stiffness * mass))
+    )
 
 
 def rk4_amplification(z: complex) -> complex:
@@ -510,10 +514,17 @@ class PlantParameters(ParameterSet):
             "spool": _second_order_poles(self.valve_natural_frequency, self.valve_damping),
             "swashplate": _second_order_poles(self.pump_natural_frequency, self.pump_damping),
             "ram on oil and workpiece": _mass_spring_poles(
-                self.mass, self.contact_damping,
-                self.contact_stiffness + self.bulk_modulus * self.area_cap**2 / self.dead_volume),
-            "relief and leakage": (complex(-self.bulk_modulus / self.dead_volume
-                                           * (self.relief_flow_gain + self.leakage_coefficient)),),
+                self.mass,
+                self.contact_damping,
+                self.contact_stiffness + self.bulk_modulus * self.area_cap**2 / self.dead_volume,
+            ),
+            "relief and leakage": (
+                complex(
+                    -self.bulk_modulus
+                    / self.dead_volume
+                    * (self.relief_flow_gain + self.leakage_coefficient)
+                ),
+            ),
         }
         for what, poles in modes.items():
             if not rk4_stable(poles, dt):
@@ -533,20 +544,28 @@ class ControllerParameters(ParameterSet):
     NODE_NAME: ClassVar[str] = "pressure_controller"
     CONFIG_FILE: ClassVar[str] = "controller.yaml"
 
-    Ts: float = _p("s", "control period T_s", 1e-5, 1.0)  # noqa: N815
+    Ts: float = _p("s", "control period T_s", 1e-5, 1.0)
     k1: float = _p("1/s", "observer gain k_1 in (12)", 1e-3, 1e6)
     k2: float = _p("m^3/(s Pa s)", "observer gain k_2 in (12)", 1e-15, 1e-2)
     c1: float = _p("1/s", "tracking gain c_1 in (16)", 1e-3, 1e5)
-    T_da: float = _p("s", "allocator filter time constant T_da in (17)", 1e-4, 100.0)  # noqa: N815
+    T_da: float = _p("s", "allocator filter time constant T_da in (17)", 1e-4, 100.0)
     zeta_da: float = _p("-", "allocator filter damping zeta_da in (17)", 0.05, 10.0)
     allocator: str = _p(
-        "-", "flow split: midrange (the paper's (17)) or constraint_aware (pump share limited to "
+        "-",
+        "flow split: midrange (the paper's (17)) or constraint_aware (pump share limited to "
         "(24), the valve makes up what the measured swashplate does not deliver, valve limited "
-        "to (24))", kind=str, choices=ALLOCATORS)
+        "to (24))",
+        kind=str,
+        choices=ALLOCATORS,
+    )
     observer_flow: str = _p(
-        "-", "flow driving the observer (12): demand (Q_in,d, the paper), measured (measured "
+        "-",
+        "flow driving the observer (12): demand (Q_in,d, the paper), measured (measured "
         "swashplate and spool) or limited (measured swashplate, valve command as limited): "
-        "the last two cannot wind up", kind=str, choices=OBSERVER_FLOWS)
+        "the last two cannot wind up",
+        kind=str,
+        choices=OBSERVER_FLOWS,
+    )
     area_cap: float = _p("m^2", "nominal cap-side piston area A1", 1e-5, 10.0)
     bulk_modulus: float = _p("Pa", "nominal bulk modulus beta_e", 1e7, 1e10)
     dead_volume: float = _p("m^3", "nominal volume V01 at contact", 1e-6, 10.0)
@@ -573,19 +592,30 @@ class ControllerParameters(ParameterSet):
     du_v_min: float = _p("V/s", "valve command rate lower limit in (24)", -1e6, 0.0)
     du_v_max: float = _p("V/s", "valve command rate upper limit in (24)", 0.0, 1e6)
     limit_command_rate: bool = _p(
-        "-", "the command guard enforces the rate limits too (false: only the magnitude "
+        "-",
+        "the command guard enforces the rate limits too (false: only the magnitude "
         "limits and finiteness, so a baseline's rate-violating demands reach the plant)",
-        kind=bool)
+        kind=bool,
+    )
     plausible_pressure_margin: float = _p(
-        "Pa", "a measured pressure more than this below tank_pressure or above "
-        "supply_pressure is refused", 0.0, 1e8)
+        "Pa",
+        "a measured pressure more than this below tank_pressure or above "
+        "supply_pressure is refused",
+        0.0,
+        1e8,
+    )
     plausible_pressure_rate: float = _p(
-        "Pa/s", "a measured pressure that changed faster since the last plausible one is "
-        "refused", 1e3, 1e13)
+        "Pa/s",
+        "a measured pressure that changed faster since the last plausible one is refused",
+        1e3,
+        1e13,
+    )
     plausible_piston_speed: float = _p(
-        "m/s", "a measured piston speed above this is refused", 1e-6, 1e3)
+        "m/s", "a measured piston speed above this is refused", 1e-6, 1e3
+    )
     plausible_piston_stroke: float = _p(
-        "m", "a measured piston position beyond +- this is refused", 1e-4, 100.0)
+        "m", "a measured piston position beyond +- this is refused", 1e-4, 100.0
+    )
 
     def check_consistency(self) -> None:  # noqa: D102
         for name in ("u_alpha", "du_alpha", "u_v", "du_v"):
@@ -611,8 +641,10 @@ class ControllerParameters(ParameterSet):
             f"pressure_controller: c1 Ts = {self.c1 * ts:g} must be below 1 (the discrete "
             "tracking error would not decay monotonically)",
         )
-        poles = (*_second_order_poles(self.valve_natural_frequency, self.valve_damping),
-                 *_second_order_poles(self.pump_natural_frequency, self.pump_damping))
+        poles = (
+            *_second_order_poles(self.valve_natural_frequency, self.valve_damping),
+            *_second_order_poles(self.pump_natural_frequency, self.pump_damping),
+        )
         fastest = max(abs(p) for p in poles)
         _require(
             rk4_stable(poles, ts),
@@ -642,45 +674,79 @@ class GovernorParameters(ParameterSet):
     NODE_NAME: ClassVar[str] = "reference_governor"
     CONFIG_FILE: ClassVar[str] = "governor.yaml"
 
-    mode: str = _p("-", "governor: smooth (26)-(27), nominal (23)-(25), lowpass or none",
-                   kind=str, choices=GOVERNOR_MODES)
+    mode: str = _p(
+        "-",
+        "governor: smooth (26)-(27), nominal (23)-(25), lowpass or none",
+        kind=str,
+        choices=GOVERNOR_MODES,
+    )
     prediction_horizon: float = _p("s", "prediction horizon T_p", 1e-4, 10.0)
     lowpass_time_constant: float = _p("s", "setpoint filter time constant", 1e-4, 100.0)
     feedback_gain: float = _p("1/s", "rate limiter feedback gain K_f in (26)", 1e-3, 1e4)
     rate_bound: float = _p("Pa/s", "rate limiter bound M_f in (27)", 1.0, 1e10)
     rate_bound_floor: float = _p(
-        "-", "least factor on M_f in (27): the limiter's bound is M_f max(alpha_{k-1}, floor) "
-        "(0: the paper, whose filter freezes while alpha_k = 0)", 0.0, 1.0)
+        "-",
+        "least factor on M_f in (27): the limiter's bound is M_f max(alpha_{k-1}, floor) "
+        "(0: the paper, whose filter freezes while alpha_k = 0)",
+        0.0,
+        1.0,
+    )
     bisection_iterations: int = _p(
-        "-", "halvings of alpha_k after alpha_k = 1 fails (at least 3: with a coarser search the "
-        "smooth RG can freeze at alpha_k = 0)", 3, 50, kind=int)
+        "-",
+        "halvings of alpha_k after alpha_k = 1 fails (at least 3: with a coarser search the "
+        "smooth RG can freeze at alpha_k = 0)",
+        3,
+        50,
+        kind=int,
+    )
     load_stiffness: float = _p(
         "N/m", "prediction: stiffness of the quasi-static piston (1e15: rigid)", 1e3, 1e15
     )
     prediction_disturbance: str = _p(
-        "-", "disturbance of the predicted plant: zero, observer (d_hat held) or flow_balance",
-        kind=str, choices=PREDICTION_DISTURBANCES)
+        "-",
+        "disturbance of the predicted plant: zero, observer (d_hat held) or flow_balance",
+        kind=str,
+        choices=PREDICTION_DISTURBANCES,
+    )
     uncertainty_pump_gain: float = _p(
-        "-", "declared uncertainty: largest relative deviation of the true pump gain k_p from "
-        "the nominal one", 0.0, 0.9)
+        "-",
+        "declared uncertainty: largest relative deviation of the true pump gain k_p from "
+        "the nominal one",
+        0.0,
+        0.9,
+    )
     uncertainty_valve_gain: float = _p(
-        "-", "declared uncertainty: largest relative deviation of the true valve gain k_q k_x",
-        0.0, 0.9)
+        "-",
+        "declared uncertainty: largest relative deviation of the true valve gain k_q k_x",
+        0.0,
+        0.9,
+    )
     uncertainty_bulk_modulus: float = _p(
-        "-", "declared uncertainty: largest relative deviation of the true bulk modulus", 0.0,
-        0.9)
+        "-", "declared uncertainty: largest relative deviation of the true bulk modulus", 0.0, 0.9
+    )
     uncertainty_dead_volume: float = _p(
-        "-", "declared uncertainty: largest relative deviation of the true dead volume V01",
-        0.0, 10.0)
+        "-",
+        "declared uncertainty: largest relative deviation of the true dead volume V01",
+        0.0,
+        10.0,
+    )
     uncertainty_load_stiffness: float = _p(
-        "-", "declared uncertainty: largest relative deviation of the true load stiffness", 0.0,
-        0.9)
+        "-", "declared uncertainty: largest relative deviation of the true load stiffness", 0.0, 0.9
+    )
     uncertainty_leakage: float = _p(
-        "m^3/(s Pa)", "declared uncertainty: largest leakage coefficient the press may have "
-        "(beyond the one d_hat already holds)", 0.0, 1e-8)
+        "m^3/(s Pa)",
+        "declared uncertainty: largest leakage coefficient the press may have "
+        "(beyond the one d_hat already holds)",
+        0.0,
+        1e-8,
+    )
     stall_time: float = _p(
-        "s", "the governor reports 'stalled' once the reference has not closed 10 % of its "
-        "distance to the setpoint for this long", 1e-3, 1e4)
+        "s",
+        "the governor reports 'stalled' once the reference has not closed 10 % of its "
+        "distance to the setpoint for this long",
+        1e-3,
+        1e4,
+    )
     setpoint_min: float = _p("Pa", "lowest accepted setpoint (lower ones are clamped)", 0, 1e8)
     setpoint_max: float = _p("Pa", "highest accepted setpoint (higher ones are clamped)", 0, 1e8)
 

@@ -45,10 +45,12 @@ def plant_parameter_array(p: PlantParameters) -> np.ndarray:
     arr[model.PP_KP] = p.pump_flow_gain
     arr[model.PP_KQ] = p.valve_flow_gain
     arr[model.PP_KX] = p.valve_position_gain
-    arr[model.PP_BW_A], arr[model.PP_VG_A] = model.actuator_gains(p.pump_natural_frequency,
-                                                                  p.pump_damping)
-    arr[model.PP_BW_V], arr[model.PP_VG_V] = model.actuator_gains(p.valve_natural_frequency,
-                                                                  p.valve_damping)
+    arr[model.PP_BW_A], arr[model.PP_VG_A] = model.actuator_gains(
+        p.pump_natural_frequency, p.pump_damping
+    )
+    arr[model.PP_BW_V], arr[model.PP_VG_V] = model.actuator_gains(
+        p.valve_natural_frequency, p.valve_damping
+    )
     arr[model.PP_ALPHA_MAX] = p.swashplate_angle_max
     arr[model.PP_ALPHA_RATE_MAX] = p.swashplate_rate_max
     arr[model.PP_XV_MAX] = p.valve_position_max
@@ -132,8 +134,14 @@ class PressPlant:
         """
         if not (math.isfinite(u_alpha) and math.isfinite(u_v)):
             raise ValueError(f"non-finite actuator command u_alpha={u_alpha!r}, u_v={u_v!r}")
-        model.plant_advance(self.state, float(u_alpha), float(u_v), self._pp,
-                            self.params.step_period, self.params.substeps)
+        model.plant_advance(
+            self.state,
+            float(u_alpha),
+            float(u_v),
+            self._pp,
+            self.params.step_period,
+            self.params.substeps,
+        )
         self.step_index += 1
         self._noise = self._draw_noise()
 

@@ -51,14 +51,18 @@ def implausibility(m: Measurement, p: ControllerParameters) -> str | None:
         return "not finite"
     margin = p.plausible_pressure_margin
     if not p.tank_pressure - margin <= m.pressure <= p.supply_pressure + margin:
-        return (f"pressure {m.pressure:.6g} Pa outside [{p.tank_pressure - margin:g}, "
-                f"{p.supply_pressure + margin:g}] Pa")
+        return (
+            f"pressure {m.pressure:.6g} Pa outside [{p.tank_pressure - margin:g}, "
+            f"{p.supply_pressure + margin:g}] Pa"
+        )
     if abs(m.piston_velocity) > p.plausible_piston_speed:
-        return (f"piston velocity {m.piston_velocity:.6g} m/s beyond "
-                f"{p.plausible_piston_speed:g} m/s")
-    if (abs(m.piston_position) > p.plausible_piston_stroke
-            or p.dead_volume + p.area_cap * m.piston_position
-            < MIN_VOLUME_FRACTION * p.dead_volume):
+        return (
+            f"piston velocity {m.piston_velocity:.6g} m/s beyond {p.plausible_piston_speed:g} m/s"
+        )
+    if (
+        abs(m.piston_position) > p.plausible_piston_stroke
+        or p.dead_volume + p.area_cap * m.piston_position < MIN_VOLUME_FRACTION * p.dead_volume
+    ):
         return f"piston position {m.piston_position:.6g} m implausible"
     angle = ACTUATOR_FACTOR * max(-p.u_alpha_min, p.u_alpha_max)
     if abs(m.swashplate_angle) > angle:
@@ -68,8 +72,7 @@ def implausibility(m: Measurement, p: ControllerParameters) -> str | None:
         return f"swashplate rate {m.swashplate_rate:.6g} rad/s beyond {rate:g} rad/s"
     volts = ACTUATOR_FACTOR * max(-p.u_v_min, p.u_v_max)
     if abs(m.valve_position) > volts * p.valve_position_gain:
-        return (f"spool position {m.valve_position:.6g} m beyond "
-                f"{volts * p.valve_position_gain:g} m")
+        return f"spool position {m.valve_position:.6g} m beyond {volts * p.valve_position_gain:g} m"
     return None
 
 
@@ -114,8 +117,10 @@ class MeasurementCheck:
             allowed = self.params.plausible_pressure_rate * self.params.Ts * self._steps_since
             change = m.pressure - self._last_pressure
             if not math.fabs(change) <= allowed:
-                reason = (f"pressure changed by {change:.6g} Pa in {self._steps_since} step(s), "
-                          f"more than {allowed:.6g} Pa")
+                reason = (
+                    f"pressure changed by {change:.6g} Pa in {self._steps_since} step(s), "
+                    f"more than {allowed:.6g} Pa"
+                )
         if reason is not None:
             self.refused += 1
             return reason

@@ -87,7 +87,9 @@ def _setpoints(axis: Axes, runs: Sequence[RunSeries]) -> None:
             continue
         shown.append(x)
         axis.plot(
-            run.t, x / PA_PER_BAR, label="setpoint $x_d$" if len(shown) == 1 else None,
+            run.t,
+            x / PA_PER_BAR,
+            label="setpoint $x_d$" if len(shown) == 1 else None,
             **_SETPOINT_STYLE,
         )
 
@@ -119,9 +121,7 @@ def draw_reference(axis: Axes, runs: Sequence[RunSeries]) -> None:
     axis.legend(loc="best", fontsize="small")
 
 
-def draw_actuator(
-    magnitude: Axes, rate: Axes, runs: Sequence[RunSeries], which: str
-) -> None:
+def draw_actuator(magnitude: Axes, rate: Axes, runs: Sequence[RunSeries], which: str) -> None:
     """Command and rate of the swashplate (``which="alpha"``) or valve (``"v"``) with limits."""
     unit, name = ("rad", "swashplate $u_\\alpha$") if which == "alpha" else ("V", "valve $u_v$")
     for run, label in zip(runs, _labels(runs), strict=True):
@@ -156,8 +156,15 @@ def draw_summary(axis: Axes, runs: Sequence[RunSeries]) -> None:
     """Key metrics of each run as text (rise, overshoot, IAE, worst constraint ratio)."""
     axis.axis("off")
     lines = [_summary_line(run, label) for run, label in zip(runs, _labels(runs), strict=True)]
-    axis.text(0.0, 1.0, "\n".join(lines), family="monospace", fontsize="x-small", va="top",
-              transform=axis.transAxes)
+    axis.text(
+        0.0,
+        1.0,
+        "\n".join(lines),
+        family="monospace",
+        fontsize="x-small",
+        va="top",
+        transform=axis.transAxes,
+    )
 
 
 def tracking_figure(runs: Sequence[RunSeries]) -> Figure:
@@ -246,8 +253,9 @@ def write_figures(
     ]
 
 
-def bound_figure(replay: RunSeries, nominal_pressure: np.ndarray | None = None,
-                 title: str | None = None) -> Figure:
+def bound_figure(
+    replay: RunSeries, nominal_pressure: np.ndarray | None = None, title: str | None = None
+) -> Figure:
     """The physical bound: pressure (replay, setpoint, nominal model) and both commands.
 
     ``nominal_pressure`` [Pa] is the nonlinear nominal model's pressure under the bound's
@@ -257,14 +265,22 @@ def bound_figure(replay: RunSeries, nominal_pressure: np.ndarray | None = None,
     _setpoints(axes[0], [replay])
     axes[0].plot(replay.t, replay.pressure / PA_PER_BAR, label="plant (replay)", linewidth=1.1)
     if nominal_pressure is not None:
-        axes[0].plot(replay.t, np.asarray(nominal_pressure) / PA_PER_BAR, label="nominal model",
-                     linewidth=0.9, linestyle="--")
+        axes[0].plot(
+            replay.t,
+            np.asarray(nominal_pressure) / PA_PER_BAR,
+            label="nominal model",
+            linewidth=0.9,
+            linestyle="--",
+        )
     axes[0].set_ylabel("pressure $P_1$ [bar]")
     axes[0].legend(loc="best", fontsize="small")
-    for axis, which, unit, name in ((axes[1], "alpha", "rad", "swashplate $u_\\alpha$"),
-                                    (axes[2], "v", "V", "valve $u_v$")):
-        axis.plot(replay.t, replay.u_alpha if which == "alpha" else replay.u_v,
-                  linewidth=1.0, label=name)
+    for axis, which, unit, name in (
+        (axes[1], "alpha", "rad", "swashplate $u_\\alpha$"),
+        (axes[2], "v", "V", "valve $u_v$"),
+    ):
+        axis.plot(
+            replay.t, replay.u_alpha if which == "alpha" else replay.u_v, linewidth=1.0, label=name
+        )
         _limit_lines(axis, [replay], f"u_{which}_min", f"u_{which}_max")
         axis.set_ylabel(f"{name} [{unit}]")
         axis.legend(loc="best", fontsize="small")

@@ -59,8 +59,9 @@ class SetpointProfile:
             if not math.isfinite(value):
                 raise ProfileError(f"{where}: {label} = {value!r} must be finite")
         if not 0.0 <= self.initial <= MAX_PROFILE_PRESSURE:
-            raise ProfileError(f"{where}: initial = {self.initial!r} Pa is outside "
-                               f"[0, {MAX_PROFILE_PRESSURE:g}]")
+            raise ProfileError(
+                f"{where}: initial = {self.initial!r} Pa is outside [0, {MAX_PROFILE_PRESSURE:g}]"
+            )
         if self.duration <= 0.0:
             raise ProfileError(f"{where}: duration = {self.duration!r} s must be positive")
         end = 0.0
@@ -69,13 +70,15 @@ class SetpointProfile:
             if not all(math.isfinite(v) for v in (seg.at, seg.to, seg.ramp)):
                 raise ProfileError(f"{label} has a non-finite value: {seg}")
             if not 0.0 <= seg.to <= MAX_PROFILE_PRESSURE:
-                raise ProfileError(f"{label}.to = {seg.to!r} Pa is outside "
-                                   f"[0, {MAX_PROFILE_PRESSURE:g}]")
+                raise ProfileError(
+                    f"{label}.to = {seg.to!r} Pa is outside [0, {MAX_PROFILE_PRESSURE:g}]"
+                )
             if seg.ramp < 0.0:
                 raise ProfileError(f"{label}.ramp = {seg.ramp!r} s must not be negative")
             if seg.at < end:
-                raise ProfileError(f"{label}.at = {seg.at!r} s starts before the previous "
-                                   f"segment ends ({end!r} s)")
+                raise ProfileError(
+                    f"{label}.at = {seg.at!r} s starts before the previous segment ends ({end!r} s)"
+                )
             end = seg.at + seg.ramp
 
     def values(self, t: np.ndarray) -> np.ndarray:
@@ -113,14 +116,17 @@ class SetpointProfile:
     def from_dict(cls, data: Mapping[str, Any], default_name: str = "profile") -> SetpointProfile:
         """Build and validate a profile from its YAML form."""
         if not isinstance(data, Mapping):
-            raise ProfileError(f"profile '{default_name}' must be a mapping with initial, "
-                               "duration and segments")
+            raise ProfileError(
+                f"profile '{default_name}' must be a mapping with initial, duration and segments"
+            )
         known = {"name", "description", "initial", "duration", "segments"}
         unknown = sorted(set(map(str, data)) - known)
         name = str(data.get("name", default_name))
         if unknown:
-            raise ProfileError(f"profile '{name}': unknown key(s) {', '.join(unknown)} "
-                               f"(known: {', '.join(sorted(known))})")
+            raise ProfileError(
+                f"profile '{name}': unknown key(s) {', '.join(unknown)} "
+                f"(known: {', '.join(sorted(known))})"
+            )
         for key in ("initial", "duration"):
             if key not in data:
                 raise ProfileError(f"profile '{name}': missing key '{key}'")
@@ -133,15 +139,24 @@ class SetpointProfile:
                 raise ProfileError(f"profile '{name}': segments[{i}] needs 'at' [s] and 'to' [Pa]")
             extra = sorted(set(map(str, raw)) - {"at", "to", "ramp"})
             if extra:
-                raise ProfileError(f"profile '{name}': segments[{i}] has unknown key(s) "
-                                   f"{', '.join(extra)} (known: at, to, ramp)")
-            segments.append(Segment(at=_number(raw["at"], name, f"segments[{i}].at"),
-                                    to=_number(raw["to"], name, f"segments[{i}].to"),
-                                    ramp=_number(raw.get("ramp", 0.0), name,
-                                                 f"segments[{i}].ramp")))
-        return cls(name=name, initial=_number(data["initial"], name, "initial"),
-                   duration=_number(data["duration"], name, "duration"),
-                   segments=tuple(segments), description=str(data.get("description", "")))
+                raise ProfileError(
+                    f"profile '{name}': segments[{i}] has unknown key(s) "
+                    f"{', '.join(extra)} (known: at, to, ramp)"
+                )
+            segments.append(
+                Segment(
+                    at=_number(raw["at"], name, f"segments[{i}].at"),
+                    to=_number(raw["to"], name, f"segments[{i}].to"),
+                    ramp=_number(raw.get("ramp", 0.0), name, f"segments[{i}].ramp"),
+                )
+            )
+        return cls(
+            name=name,
+            initial=_number(data["initial"], name, "initial"),
+            duration=_number(data["duration"], name, "duration"),
+            segments=tuple(segments),
+            description=str(data.get("description", "")),
+        )
 
     @classmethod
     def from_file(cls, path: str | os.PathLike[str]) -> SetpointProfile:
@@ -170,6 +185,8 @@ def load_profile(name_or_path: str) -> SetpointProfile:
         return SetpointProfile.from_file(path)
     builtin = config_dir() / "profiles" / f"{name_or_path}.yaml"
     if not builtin.is_file():
-        raise ProfileError(f"unknown profile '{name_or_path}' (built-in: "
-                           f"{', '.join(builtin_profiles())}; or give a YAML file)")
+        raise ProfileError(
+            f"unknown profile '{name_or_path}' (built-in: "
+            f"{', '.join(builtin_profiles())}; or give a YAML file)"
+        )
     return SetpointProfile.from_file(builtin)

@@ -92,7 +92,7 @@ def simulate(
     governor_params = governor_params or GovernorParameters.default()
     check_compatible(plant_params, controller_params)
     ts = controller_params.Ts
-    n = int(round(profile.duration / ts)) + 1
+    n = round(profile.duration / ts) + 1
     check_memory(n, profile.duration)
 
     plant = PressPlant(plant_params)

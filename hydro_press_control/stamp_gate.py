@@ -53,7 +53,8 @@ class StampGate:
     resync_after: int = DEFAULT_RESYNC_AFTER
     latest: int | None = None
     counts: dict[str, int] = field(
-        default_factory=lambda: {NEW: 0, REPEAT: 0, FUTURE: 0, PAST: 0, "resync": 0})
+        default_factory=lambda: {NEW: 0, REPEAT: 0, FUTURE: 0, PAST: 0, "resync": 0}
+    )
     _refused_run: int = 0
 
     def admit(self, stamp_ns: int, clock_ns: int | None = None) -> str:
@@ -99,7 +100,10 @@ class StampGate:
         """A log line for a refused message."""
         reference = clock_ns if clock_ns is not None else self.latest
         where = "the node's clock" if clock_ns is not None else "the newest accepted stamp"
-        lead = ("" if reference is None
-                else f" ({(stamp_ns - reference) * 1e-9:+.6g} s from {where})")
-        return (f"{self.name} stamped {stamp_ns * 1e-9:.6f} s ignored: {verdict}{lead}; "
-                f"refused so far: {self.counts[FUTURE]} future, {self.counts[PAST]} past")
+        lead = (
+            "" if reference is None else f" ({(stamp_ns - reference) * 1e-9:+.6g} s from {where})"
+        )
+        return (
+            f"{self.name} stamped {stamp_ns * 1e-9:.6f} s ignored: {verdict}{lead}; "
+            f"refused so far: {self.counts[FUTURE]} future, {self.counts[PAST]} past"
+        )

@@ -81,8 +81,9 @@ CONTRACT_TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(ACTUATOR_COMMAND, JOINT_STATE, "u_alpha [rad], u_v [V]"),
     TopicSpec(FLOW_COMMAND, JOINT_STATE, "Q_in,d and its split Q_p,d, Q_v,d [m^3/s]"),
     TopicSpec(CONTROLLER_STATE, JOINT_STATE, "controller state for the stamped step"),
-    TopicSpec(GOVERNOR_STATUS, JOINT_STATE,
-              "alpha_k, x_df, violation flags, iterations, time, stalled"),
+    TopicSpec(
+        GOVERNOR_STATUS, JOINT_STATE, "alpha_k, x_df, violation flags, iterations, time, stalled"
+    ),
     TopicSpec(PLANT_STATUS, JOINT_STATE, "late and missed commands (realtime mode)"),
     TopicSpec(CLOCK_TOPIC, CLOCK, "simulation time (lockstep mode)"),
 )
@@ -90,7 +91,8 @@ CONTRACT_TOPICS: tuple[TopicSpec, ...] = (
 
 def step_stamp_ns(step: int, ts: float) -> int:
     """Stamp of lockstep step ``step`` in integer nanoseconds (``round(step * ts * 1e9)``)."""
-    return int(round(step * ts * 1e9))
+    return round(step * ts * 1e9)
+
 
 #: ``controller_state`` (JointState): the controller's state for the stamped step k (computed at
 #: the end of step k-1), position = observer pressure x_hat [Pa], disturbance estimate d_hat

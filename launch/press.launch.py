@@ -30,17 +30,35 @@ ARGUMENTS = (
     ("mode", "lockstep", f"timing: {' | '.join(TIMING_MODES)}"),
     ("governor_mode", "smooth", f"reference governor: {' | '.join(GOVERNOR_MODES)}"),
     ("case", "violent", "setpoint profile: mild, violent, a file of config/profiles, or a path"),
-    ("stop_time", "0.0", "lockstep: the plant stops advancing at this simulated time [s] "
-                         "(0: never)"),
+    (
+        "stop_time",
+        "0.0",
+        "lockstep: the plant stops advancing at this simulated time [s] (0: never)",
+    ),
     ("record", "", "bag directory to record into with bag_recorder (empty: no recording)"),
-    ("config", "", "directory of plant.yaml, controller.yaml, governor.yaml, profile.yaml "
-                   "(empty: the package's config/)"),
-    ("params_file", "", "a further ROS parameters file (e.g. config/paper.yaml), given after "
-                        "the package's file to each node it has a section for"),
-    ("namespace", "", "namespace of every node and of its clock (several presses in one "
-                      "domain); empty: the root"),
-    ("use_sim_time", "auto", f"{' | '.join(USE_SIM_TIME_CHOICES)}: auto = the profile and the "
-                             "recorder follow the plant's clock in lockstep"),
+    (
+        "config",
+        "",
+        "directory of plant.yaml, controller.yaml, governor.yaml, profile.yaml "
+        "(empty: the package's config/)",
+    ),
+    (
+        "params_file",
+        "",
+        "a further ROS parameters file (e.g. config/paper.yaml), given after "
+        "the package's file to each node it has a section for",
+    ),
+    (
+        "namespace",
+        "",
+        "namespace of every node and of its clock (several presses in one domain); empty: the root",
+    ),
+    (
+        "use_sim_time",
+        "auto",
+        f"{' | '.join(USE_SIM_TIME_CHOICES)}: auto = the profile and the "
+        "recorder follow the plant's clock in lockstep",
+    ),
 )
 
 
@@ -74,7 +92,9 @@ def _nodes(context, *_args, **_kwargs):
 def generate_launch_description() -> LaunchDescription:
     """The launch description: the arguments, then the nodes of the plan."""
     return LaunchDescription(
-        [DeclareLaunchArgument(name, default_value=default, description=help_text)
-         for name, default, help_text in ARGUMENTS]
+        [
+            DeclareLaunchArgument(name, default_value=default, description=help_text)
+            for name, default, help_text in ARGUMENTS
+        ]
         + [OpaqueFunction(function=_nodes)]
     )

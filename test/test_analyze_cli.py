@@ -22,16 +22,38 @@ TS = 1e-3
 TAU = 0.1
 FOREIGN = Path("/work/shared/testdata/foreign-bags/talker_mcap")
 METRIC_KEYS = {
-    "rise_time_s", "settling_time_s", "overshoot_pct", "iae_bar_s", "iae_reference_bar_s",
-    "steady_state_error_bar", "violations", "reference_total_variation_bar",
-    "reference_intermediate_steps", "governor_step_ms", "late_commands", "stall_count",
-    "stalled_time_s", "sim_s", "steps",
-    "accepted_setpoint", "plateau_end_error_max_bar", "valve_power_loss", "bound_ratio",
+    "rise_time_s",
+    "settling_time_s",
+    "overshoot_pct",
+    "iae_bar_s",
+    "iae_reference_bar_s",
+    "steady_state_error_bar",
+    "violations",
+    "reference_total_variation_bar",
+    "reference_intermediate_steps",
+    "governor_step_ms",
+    "late_commands",
+    "stall_count",
+    "stalled_time_s",
+    "sim_s",
+    "steps",
+    "accepted_setpoint",
+    "plateau_end_error_max_bar",
+    "valve_power_loss",
+    "bound_ratio",
     "bound_ratios",
 }
 EXTRA_KEYS = {
-    "bag", "label", "governor_mode", "limits_source", "storage", "ts_s", "non_finite_samples",
-    "missing_samples", "lost_messages", "warnings",
+    "bag",
+    "label",
+    "governor_mode",
+    "limits_source",
+    "storage",
+    "ts_s",
+    "non_finite_samples",
+    "missing_samples",
+    "lost_messages",
+    "warnings",
 }
 
 
@@ -41,9 +63,17 @@ def run_of(mode: str, tau: float = TAU, n: int = 1501, u_alpha_peak: float = 0.0
     pressure = 1e6 + 4e6 * (1 - np.exp(-np.clip(t - 0.2, 0, None) / tau))
     u_alpha = u_alpha_peak * np.sin(2 * np.pi * t)
     return RunSeries(
-        ts=TS, t=t, setpoint=setpoint, reference=pressure.copy(), pressure=pressure,
-        u_alpha=u_alpha, u_v=np.zeros(n), limits=ControllerParameters.default().limits,
-        label=mode, metadata={"governor_mode": mode}, alpha_k=np.ones(n),
+        ts=TS,
+        t=t,
+        setpoint=setpoint,
+        reference=pressure.copy(),
+        pressure=pressure,
+        u_alpha=u_alpha,
+        u_v=np.zeros(n),
+        limits=ControllerParameters.default().limits,
+        label=mode,
+        metadata={"governor_mode": mode},
+        alpha_k=np.ones(n),
         governor_compute_s=np.full(n, 3e-5),
     )
 
@@ -112,8 +142,10 @@ def test_foreign_bag_fails_alone(bags, capsys) -> None:
 
 
 def test_plot_and_csv_outputs(bags, tmp_path, capsys) -> None:
-    assert main([*map(str, bags), "--plot", str(tmp_path / "fig"), "--csv",
-                 str(tmp_path / "csv")]) == 0
+    assert (
+        main([*map(str, bags), "--plot", str(tmp_path / "fig"), "--csv", str(tmp_path / "csv")])
+        == 0
+    )
     out = capsys.readouterr().out
     for name in ("tracking", "reference", "actuators", "overview"):
         path = tmp_path / "fig" / f"{name}.png"
@@ -121,8 +153,14 @@ def test_plot_and_csv_outputs(bags, tmp_path, capsys) -> None:
         assert f"wrote {path}" in out
     table = np.genfromtxt(tmp_path / "csv" / "smooth.csv", delimiter=",", names=True)
     assert len(table) == 1501
-    assert table.dtype.names[:6] == ("t_s", "setpoint_pa", "reference_pa", "pressure_pa",
-                                     "u_alpha_rad", "u_v_v")
+    assert table.dtype.names[:6] == (
+        "t_s",
+        "setpoint_pa",
+        "reference_pa",
+        "pressure_pa",
+        "u_alpha_rad",
+        "u_v_v",
+    )
     assert table["t_s"][-1] == pytest.approx(1.5)
     assert table["setpoint_pa"][-1] == 5e6
 
@@ -137,8 +175,9 @@ def test_figures_overlay_every_run_with_limits() -> None:
     actuators = actuators_figure(runs)
     magnitude = actuators.axes[0]
     limit_values = sorted(
-        line.get_ydata()[0] for line in magnitude.get_lines() if line.get_linestyle() == "--"
-        and len(line.get_ydata())
+        line.get_ydata()[0]
+        for line in magnitude.get_lines()
+        if line.get_linestyle() == "--" and len(line.get_ydata())
     )
     assert limit_values == [-0.10, 0.10]  # both runs share one pair of limits
     overview = overview_figure(runs, title="case")
@@ -166,8 +205,9 @@ def test_non_finite_commands_are_reported_in_json_and_table(tmp_path, capsys) ->
 
 
 @pytest.mark.parametrize("option", ["--plot", "--csv"])
-def test_an_output_dir_that_cannot_be_written_is_a_clean_error(bags, tmp_path, capsys,
-                                                              option) -> None:
+def test_an_output_dir_that_cannot_be_written_is_a_clean_error(
+    bags, tmp_path, capsys, option
+) -> None:
     existing = tmp_path / "a_file"
     existing.write_text("not a directory")
     assert main([str(bags[0]), option, str(existing)]) == 2
@@ -183,11 +223,15 @@ def test_an_output_dir_that_cannot_be_written_is_a_clean_error(bags, tmp_path, c
 
 
 def test_a_closed_pipe_ends_the_output_quietly(bags) -> None:
-    reader = subprocess.Popen(["head", "-n", "1"], stdin=subprocess.PIPE,
-                              stdout=subprocess.DEVNULL)
+    reader = subprocess.Popen(["head", "-n", "1"], stdin=subprocess.PIPE, stdout=subprocess.DEVNULL)
     analyze = subprocess.run(
         [sys.executable, "-m", "hydro_press_control.cli.analyze", *map(str, bags * 20)],
-        stdout=reader.stdin, stderr=subprocess.PIPE, text=True, timeout=300, check=False)
+        stdout=reader.stdin,
+        stderr=subprocess.PIPE,
+        text=True,
+        timeout=300,
+        check=False,
+    )
     reader.stdin.close()
     reader.wait(timeout=60)
     assert "Traceback" not in analyze.stderr and "BrokenPipeError" not in analyze.stderr

@@ -24,11 +24,17 @@ def bags(tmp_path_factory) -> dict[str, Path]:
     root = tmp_path_factory.mktemp("fuzz")
     n = 1500
     x = np.where(np.arange(n) >= 100, 3e6, 1e6)
-    run = RunSeries(ts=1e-3, t=np.arange(n) * 1e-3, setpoint=x, reference=x.copy(),
-                    pressure=x.copy(), u_alpha=np.zeros(n), u_v=np.zeros(n),
-                    limits=ControllerParameters.default().limits)
-    return {st: write_run_bag(run, root / f"base_{st}", storage=st)
-            for st in ("mcap", "sqlite3")}
+    run = RunSeries(
+        ts=1e-3,
+        t=np.arange(n) * 1e-3,
+        setpoint=x,
+        reference=x.copy(),
+        pressure=x.copy(),
+        u_alpha=np.zeros(n),
+        u_v=np.zeros(n),
+        limits=ControllerParameters.default().limits,
+    )
+    return {st: write_run_bag(run, root / f"base_{st}", storage=st) for st in ("mcap", "sqlite3")}
 
 
 def _storage(bag: Path) -> Path:
@@ -54,19 +60,20 @@ def _damage(bag: Path, i: int) -> None:
 METADATA = {
     "deep list": lambda text: "[" * 5000 + "]" * 5000,
     "deep mapping": lambda text: "a: " + "{b: " * 3000 + "1" + "}" * 3000,
-    "zstd file claimed": lambda text: text.replace("compression_format: ''", "compression_format: "
-                                                   "zstd").replace("compression_mode: ''",
-                                                                   "compression_mode: file"),
+    "zstd file claimed": lambda text: text.replace(
+        "compression_format: ''", "compression_format: zstd"
+    ).replace("compression_mode: ''", "compression_mode: file"),
     "zstd messages claimed": lambda text: text.replace(
-        "compression_format: ''", "compression_format: zstd").replace(
-        "compression_mode: ''", "compression_mode: message"),
+        "compression_format: ''", "compression_format: zstd"
+    ).replace("compression_mode: ''", "compression_mode: message"),
     "not UTF-8": lambda text: "\udcff\udcfe garbage",
     "not a mapping": lambda text: "rosbag2_bagfile_information: 5",
     "future version": lambda text: text.replace("version: 9", "version: 99"),
     "empty": lambda text: "",
     "half": lambda text: text[: len(text) // 2],
-    "unknown storage": lambda text: text.replace("storage_identifier: mcap",
-                                                 "storage_identifier: rosbag_v2"),
+    "unknown storage": lambda text: text.replace(
+        "storage_identifier: mcap", "storage_identifier: rosbag_v2"
+    ),
     "integer topic name": lambda text: text.replace("name: /pressure\n", "name: 12\n"),
     "odd durations": lambda text: text.replace("nanoseconds", "nanos"),
 }
@@ -123,8 +130,11 @@ def _device(path: Path) -> None:
     os.symlink("/dev/zero", path)
 
 
-@pytest.mark.parametrize("make", [_fifo_bag, _fifo_storage, _fifo_metadata, _fifo_listed_storage,
-                                  _fake_zstd, _device], ids=lambda f: f.__name__.strip("_"))
+@pytest.mark.parametrize(
+    "make",
+    [_fifo_bag, _fifo_storage, _fifo_metadata, _fifo_listed_storage, _fake_zstd, _device],
+    ids=lambda f: f.__name__.strip("_"),
+)
 def test_special_files_are_refused_without_hanging(bags, tmp_path, capsys, make) -> None:
     target = tmp_path / "bag"
     if make.__code__.co_argcount == 2:

@@ -42,9 +42,16 @@ def foreign(name: str) -> Path:
 def small_run(n: int = 300) -> RunSeries:
     t = np.arange(n) * 1e-3
     x = np.where(np.arange(n) >= 100, 3e6, 1e6)
-    return RunSeries(ts=1e-3, t=t, setpoint=x, reference=x.copy(), pressure=x.copy(),
-                     u_alpha=np.zeros(n), u_v=np.zeros(n),
-                     limits=ControllerParameters.default().limits)
+    return RunSeries(
+        ts=1e-3,
+        t=t,
+        setpoint=x,
+        reference=x.copy(),
+        pressure=x.copy(),
+        u_alpha=np.zeros(n),
+        u_v=np.zeros(n),
+        limits=ControllerParameters.default().limits,
+    )
 
 
 @pytest.mark.parametrize("name", [*TALKERS, "split_mcap"])
@@ -63,8 +70,12 @@ def test_foreign_bags_name_the_missing_topics(name: str) -> None:
 
 
 def topics_missing() -> tuple[str, ...]:
-    return (topics.PRESSURE, topics.PRESSURE_SETPOINT, topics.PRESSURE_REFERENCE,
-            topics.ACTUATOR_COMMAND)
+    return (
+        topics.PRESSURE,
+        topics.PRESSURE_SETPOINT,
+        topics.PRESSURE_REFERENCE,
+        topics.ACTUATOR_COMMAND,
+    )
 
 
 @pytest.mark.parametrize("name", TALKERS)
@@ -98,8 +109,9 @@ def test_split_bag_reads_every_file_in_time_order() -> None:
 
 
 @pytest.mark.parametrize("keep", [0.01, 0.1])
-def test_mcap_cut_short_before_its_first_chunk_is_a_clear_error(tmp_path: Path,
-                                                                keep: float) -> None:
+def test_mcap_cut_short_before_its_first_chunk_is_a_clear_error(
+    tmp_path: Path, keep: float
+) -> None:
     write_run_bag(small_run(), tmp_path / "bag")
     storage = tmp_path / "bag" / "bag.mcap"
     data = storage.read_bytes()
@@ -155,7 +167,7 @@ def test_unclosed_recording_without_metadata(tmp_path: Path) -> None:
     assert any("has no metadata.yaml" in w for w in run.metadata["warnings"])
     storage = tmp_path / "bag" / "bag.mcap"
     storage.write_bytes(storage.read_bytes()[:-100])
-    with pytest.raises(CorruptBagError, match="lacks metadata.yaml.*not closed"):
+    with pytest.raises(CorruptBagError, match=r"lacks metadata.yaml.*not closed"):
         read_run(tmp_path / "bag")
 
 
@@ -163,7 +175,7 @@ def test_not_a_bag(tmp_path: Path) -> None:
     with pytest.raises(BagNotFoundError, match="does not exist"):
         read_run(tmp_path / "nothing")
     (tmp_path / "empty").mkdir()
-    with pytest.raises(BagNotFoundError, match="no metadata.yaml and no"):
+    with pytest.raises(BagNotFoundError, match=r"no metadata.yaml and no"):
         read_run(tmp_path / "empty")
     (tmp_path / "notes.txt").write_text("hello")
     with pytest.raises(BagNotFoundError, match="is not a bag"):
@@ -238,8 +250,15 @@ def test_non_finite_commands_stay_visible_and_are_warned(tmp_path: Path) -> None
     pressure = np.full(n, 1e6)
     pressure[50:53] = np.nan
     run = RunSeries(
-        ts=1e-3, t=t, setpoint=np.full(n, 1e6), reference=np.full(n, 1e6), pressure=pressure,
-        u_alpha=u_alpha, u_v=u_v, limits=ControllerParameters.default().limits, label="faulty",
+        ts=1e-3,
+        t=t,
+        setpoint=np.full(n, 1e6),
+        reference=np.full(n, 1e6),
+        pressure=pressure,
+        u_alpha=u_alpha,
+        u_v=u_v,
+        limits=ControllerParameters.default().limits,
+        label="faulty",
     )
     back = read_run(write_run_bag(run, tmp_path / "faulty"))
     # The commands keep their non-finite values; the pressure holds the previous value.
@@ -274,22 +293,27 @@ def test_steps_without_messages_are_warned(tmp_path: Path) -> None:
             bag.write("/pressure", encode_fluid_pressure(stamp, 1e6), stamp)
             if k not in (4, 5, 6):
                 bag.write("/pressure_reference", encode_fluid_pressure(stamp, 2e6), stamp)
-            bag.write("/actuator_command",
-                      encode_joint_state(stamp, ("swashplate", "valve"), [0.0, 0.0]), stamp)
+            bag.write(
+                "/actuator_command",
+                encode_joint_state(stamp, ("swashplate", "valve"), [0.0, 0.0]),
+                stamp,
+            )
     back = read_run(tmp_path / "gaps")
     assert back.metadata["warnings"] == [
         "/pressure_reference: 3 of 10 steps have no message (missing samples); they hold the "
         "previous value"
     ]
-    assert back.metadata["missing_samples"] == {"/pressure": 0, "/pressure_reference": 3,
-                                                "/actuator_command": 0}
+    assert back.metadata["missing_samples"] == {
+        "/pressure": 0,
+        "/pressure_reference": 3,
+        "/actuator_command": 0,
+    }
     assert back.metadata["lost_messages"] is None  # not a bag_recorder bag: no count
     assert back.metadata["held_samples"]["/pressure_setpoint"] == 9
     assert back.metadata["non_finite_samples"] == {}
 
 
-def test_a_setpoint_stamped_zero_in_a_lockstep_run_goes_by_reception_time(
-        tmp_path: Path) -> None:
+def test_a_setpoint_stamped_zero_in_a_lockstep_run_goes_by_reception_time(tmp_path: Path) -> None:
     # lockstep stamps start at 0; a user's `ros2 topic pub` setpoint is stamped 0 too, at any step
     wall0 = 1_700_000_000_000_000_000  # bag (reception) times
     with BagWriter(tmp_path / "user") as bag:
@@ -307,9 +331,11 @@ def test_a_setpoint_stamped_zero_in_a_lockstep_run_goes_by_reception_time(
             if k == 400:  # the user's setpoint arrives while step 400 runs
                 bag.write("/pressure_setpoint", encode_fluid_pressure(0, 3e6), received + 1)
             bag.write("/pressure_reference", encode_fluid_pressure(stamp, 1e6), received + 2)
-            bag.write("/actuator_command",
-                      encode_joint_state(stamp, ("swashplate", "valve"), [0.0, 0.0]),
-                      received + 3)
+            bag.write(
+                "/actuator_command",
+                encode_joint_state(stamp, ("swashplate", "valve"), [0.0, 0.0]),
+                received + 3,
+            )
     back = read_run(tmp_path / "user")
     assert back.setpoint[399] == 1e6 and back.setpoint[400] == 3e6 and back.setpoint[-1] == 3e6
     assert back.setpoint[0] == 1e6

@@ -35,8 +35,10 @@ def test_progress_is_the_slowest_written_topic() -> None:
     assert written.progress(["/pressure", "/actuator_command"]) == 3_000_000
 
 
-@pytest.mark.parametrize(("step", "acknowledged_step", "allowed"), [
-    (39, None, True), (40, None, False), (40, 0, True), (100, 59, False), (100, 60, True)])
+@pytest.mark.parametrize(
+    ("step", "acknowledged_step", "allowed"),
+    [(39, None, True), (40, None, False), (40, 0, True), (100, 59, False), (100, 60, True)],
+)
 def test_the_plant_runs_at_most_lead_steps_ahead(step, acknowledged_step, allowed) -> None:
     acknowledged = -1 if acknowledged_step is None else acknowledged_step * 1_000_000
     assert progress.may_publish(step, acknowledged, 40, 1e-3) is allowed
@@ -52,7 +54,8 @@ def test_progress_messages_round_trip() -> None:
 
 def test_header_stamps_and_loss_reports() -> None:
     assert progress.header_stamp_ns(encode_fluid_pressure(1_234_567_890_123, 1.0)) == (
-        1_234_567_890_123)
+        1_234_567_890_123
+    )
     assert progress.header_stamp_ns(b"\x00\x01") is None
     assert progress.parse_loss_report("{/pressure: 3}") == {"/pressure": 3}
     assert progress.parse_loss_report("{}") == {}

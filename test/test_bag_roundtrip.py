@@ -26,9 +26,18 @@ BAR = 1e5
 TAU = 0.1
 LIMITS = ControllerParameters.default().limits
 OPTIONAL = (
-    "piston_position", "piston_velocity", "swashplate_angle", "swashplate_rate",
-    "valve_position", "valve_velocity", "q_in", "q_pump", "q_valve", "alpha_k",
-    "filtered_setpoint", "governor_compute_s",
+    "piston_position",
+    "piston_velocity",
+    "swashplate_angle",
+    "swashplate_rate",
+    "valve_position",
+    "valve_velocity",
+    "q_in",
+    "q_pump",
+    "q_valve",
+    "alpha_k",
+    "filtered_setpoint",
+    "governor_compute_s",
 )
 
 
@@ -49,9 +58,17 @@ def closed_form_run(n: int = 2001, with_optional: bool = True) -> RunSeries:
         extra["iterations"] = rng.integers(1, 12, size=n)
         extra["late_commands"] = 3
     return RunSeries(
-        ts=TS, t=t, setpoint=setpoint.astype(float), reference=pressure.copy(),
-        pressure=pressure, u_alpha=u_alpha, u_v=u_v, limits=LIMITS, label="smooth",
-        metadata={"governor_mode": "smooth", "source": "test"}, **extra,
+        ts=TS,
+        t=t,
+        setpoint=setpoint.astype(float),
+        reference=pressure.copy(),
+        pressure=pressure,
+        u_alpha=u_alpha,
+        u_v=u_v,
+        limits=LIMITS,
+        label="smooth",
+        metadata={"governor_mode": "smooth", "source": "test"},
+        **extra,
     )
 
 
@@ -104,9 +121,10 @@ def test_bag_metadata_is_what_ros2_bag_expects(tmp_path: Path) -> None:
         assert topic["offered_qos_profiles"][0]["reliability"] == "reliable"
     params = by_name["/pressure_controller/effective_parameters"]["topic_metadata"]
     assert params["offered_qos_profiles"][0]["durability"] == "transient_local"
-    assert by_name["/pressure"]["topic_metadata"]["offered_qos_profiles"][0][
-        "durability"
-    ] == "volatile"
+    assert (
+        by_name["/pressure"]["topic_metadata"]["offered_qos_profiles"][0]["durability"]
+        == "volatile"
+    )
     # MCAP schemas: every topic decodes from the bag's own definitions.
     with Reader(tmp_path / "bag" / "bag.mcap") as reader:
         for connection in reader.connections:
@@ -185,15 +203,21 @@ def _hand_written_bag(path: Path, prefix: str = "", pressure_stamps=None, setpoi
         for k, stamp in enumerate(stamps):
             bag_time += 1_000_000
             bag.write(f"{prefix}/pressure", encode_fluid_pressure(stamp, 1e6 + k), bag_time)
-            bag.write(f"{prefix}/pressure_reference", encode_fluid_pressure(stamp, 2e6 + k),
-                      bag_time)
+            bag.write(
+                f"{prefix}/pressure_reference", encode_fluid_pressure(stamp, 2e6 + k), bag_time
+            )
             # Command names in the other order than the contract's: read by name.
-            bag.write(f"{prefix}/actuator_command",
-                      encode_joint_state(stamp, ("valve", "swashplate"), [k * 0.1, k * 0.01]),
-                      bag_time)
+            bag.write(
+                f"{prefix}/actuator_command",
+                encode_joint_state(stamp, ("valve", "swashplate"), [k * 0.1, k * 0.01]),
+                bag_time,
+            )
         for stamp, value, bag_time_offset in setpoint or []:
-            bag.write(f"{prefix}/pressure_setpoint", encode_fluid_pressure(stamp, value),
-                      10**18 + bag_time_offset)
+            bag.write(
+                f"{prefix}/pressure_setpoint",
+                encode_fluid_pressure(stamp, value),
+                10**18 + bag_time_offset,
+            )
     return path
 
 
@@ -215,8 +239,7 @@ def test_alignment_holds_values_and_uses_bag_time_for_unset_stamps(tmp_path: Pat
 
 def test_missing_pressure_steps_are_held(tmp_path: Path) -> None:
     stamps = [T0 + k * 1_000_000 for k in (0, 1, 2, 5, 6)]
-    path = _hand_written_bag(tmp_path / "bag", pressure_stamps=stamps,
-                             setpoint=[(0, 3e6, 0)])
+    path = _hand_written_bag(tmp_path / "bag", pressure_stamps=stamps, setpoint=[(0, 3e6, 0)])
     run = read_run(path)
     assert len(run.t) == 7  # steps 0..6
     assert list(run.pressure) == [1e6, 1e6 + 1, 1e6 + 2, 1e6 + 2, 1e6 + 2, 1e6 + 3, 1e6 + 4]
@@ -228,7 +251,7 @@ def test_namespaced_recording_is_found_and_ambiguity_refused(tmp_path: Path) -> 
     run = read_run(path)
     assert run.metadata["namespace"] == "/press1"
     assert run.metadata["topics"]["pressure"] == "/press1/pressure"
-    with pytest.raises(BagError, match="no messages on /other/pressure|lacks /other/pressure"):
+    with pytest.raises(BagError, match=r"no messages on /other/pressure|lacks /other/pressure"):
         read_run(path, namespace="other")
 
     two = tmp_path / "two"

@@ -27,12 +27,14 @@ VIOLATION_KEYS = {"u_alpha", "du_alpha", "u_v", "du_v"}
 
 def nominal(**changes: float) -> NominalModel:
     """The default nominal model with some fields or limits changed."""
-    model = NominalModel.from_parameters(ControllerParameters.default(),
-                                         GovernorParameters.default())
+    model = NominalModel.from_parameters(
+        ControllerParameters.default(), GovernorParameters.default()
+    )
     limit_changes = {k: v for k, v in changes.items() if hasattr(model.limits, k)}
     other = {k: v for k, v in changes.items() if k not in limit_changes}
-    return dataclasses.replace(model, limits=dataclasses.replace(model.limits, **limit_changes),
-                               **other)
+    return dataclasses.replace(
+        model, limits=dataclasses.replace(model.limits, **limit_changes), **other
+    )
 
 
 def at_rest(pressure: float) -> np.ndarray:
@@ -75,14 +77,17 @@ def test_pump_only_bound_is_the_rate_limited_triangle() -> None:
     assert np.max(np.abs(np.diff(plan.u[:, 0]))) <= rate * model.ts * (1 + 1e-9)
 
 
-@pytest.mark.parametrize("field,factor", [("du_v_max", 2.0), ("u_v_max", 1.5),
-                                          ("du_alpha_max", 3.0)])
+@pytest.mark.parametrize(
+    "field,factor", [("du_v_max", 2.0), ("u_v_max", 1.5), ("du_alpha_max", 3.0)]
+)
 def test_looser_limits_never_give_a_slower_bound(field: str, factor: float) -> None:
     base = nominal()
     looser = nominal(**{field: getattr(base.limits, field) * factor})
     tighter = nominal(**{field: getattr(base.limits, field) / factor})
-    steps = [plan_transition(m, at_rest(1e6), np.zeros(2), 0.0, 1e6, 3e6, 2500).settle_step
-             for m in (tighter, base, looser)]
+    steps = [
+        plan_transition(m, at_rest(1e6), np.zeros(2), 0.0, 1e6, 3e6, 2500).settle_step
+        for m in (tighter, base, looser)
+    ]
     assert None not in steps
     assert steps[0] >= steps[1] >= steps[2], steps
 
@@ -98,7 +103,7 @@ def test_plan_keeps_the_limits_and_rests_in_the_band() -> None:
     assert np.all(np.abs(du[:, 1]) <= lim.du_v_max * model.ts * (1 + 1e-7))
     # the nonlinear nominal model under the commands: in the 2 % band from the settling step
     x = plan.z_nominal[:, 0]
-    assert np.max(np.abs(x[plan.settle_step:] - 3e6)) <= 0.02 * 2e6 * 1.05
+    assert np.max(np.abs(x[plan.settle_step :] - 3e6)) <= 0.02 * 2e6 * 1.05
     assert abs(plan.z_nominal[-1, 2]) < 1e-3 and abs(plan.z_nominal[-1, 4]) < 1.0  # at rest
 
 
@@ -115,8 +120,9 @@ def test_replay_of_case_2_rises_in_about_82_ms_without_violations() -> None:
 
 
 def test_a_profile_gets_one_bound_per_transition() -> None:
-    profile = SetpointProfile(name="updown", initial=1e6, duration=1.2,
-                              segments=(_seg(0.1, 3e6), _seg(0.6, 1.5e6)))
+    profile = SetpointProfile(
+        name="updown", initial=1e6, duration=1.2, segments=(_seg(0.1, 3e6), _seg(0.6, 1.5e6))
+    )
     result = compute_bound(profile).to_dict()
     assert [t["to_bar"] for t in result["transitions"]] == [30.0, 15.0]
     assert result["summary"]["transitions"] == 2
@@ -130,7 +136,7 @@ def test_a_profile_without_a_change_is_refused() -> None:
         compute_bound(SetpointProfile(name="flat", initial=1e6, duration=0.5))
 
 
-def _seg(at: float, to: float):  # noqa: ANN202
+def _seg(at: float, to: float):
     from hydro_press_control.profiles import Segment
 
     return Segment(at=at, to=to)
@@ -139,8 +145,14 @@ def _seg(at: float, to: float):  # noqa: ANN202
 def test_cli_json_keys(capsys: pytest.CaptureFixture[str]) -> None:
     assert bound_cli.main(["--case", "mild", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert {"rise_time_s", "settling_time_s", "violations", "transitions", "summary",
-            "wall_s"} <= set(out)
+    assert {
+        "rise_time_s",
+        "settling_time_s",
+        "violations",
+        "transitions",
+        "summary",
+        "wall_s",
+    } <= set(out)
     assert set(out["violations"]) == VIOLATION_KEYS
     assert out["rise_time_s"] == pytest.approx(0.0295, abs=0.002)
 
@@ -153,19 +165,24 @@ def test_cli_table_and_plot(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     assert figure.stat().st_size > 1000
 
 
-@pytest.mark.parametrize("args,message", [
-    (["--case", "tornado"], "unknown profile 'tornado'"),
-    (["--params", "/nonexistent/press.yaml"], "/nonexistent/press.yaml"),
-])
-def test_cli_errors_exit_2_with_a_message(args: list[str], message: str,
-                                          capsys: pytest.CaptureFixture[str]) -> None:
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["--case", "tornado"], "unknown profile 'tornado'"),
+        (["--params", "/nonexistent/press.yaml"], "/nonexistent/press.yaml"),
+    ],
+)
+def test_cli_errors_exit_2_with_a_message(
+    args: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
     assert bound_cli.main(args) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
 
 
-def test_cli_bad_parameter_and_flat_profile(tmp_path: Path,
-                                            capsys: pytest.CaptureFixture[str]) -> None:
+def test_cli_bad_parameter_and_flat_profile(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     params = tmp_path / "p.yaml"
     params.write_text("pressure_controller:\n  ros__parameters:\n    du_v_max: -1.0\n")
     assert bound_cli.main(["--case", "mild", "--params", str(params)]) == 2
@@ -195,8 +212,9 @@ def test_sim_bound_flag_gives_the_bound_ratio(capsys: pytest.CaptureFixture[str]
 
 
 def test_a_plateau_too_short_to_settle_is_tracked_and_the_next_change_starts_from_it() -> None:
-    profile = SetpointProfile(name="short", initial=1e6, duration=0.45,
-                              segments=(_seg(0.05, 3e6), _seg(0.07, 5e6)))
+    profile = SetpointProfile(
+        name="short", initial=1e6, duration=0.45, segments=(_seg(0.05, 3e6), _seg(0.07, 5e6))
+    )
     bound = compute_bound(profile)
     first, second = bound.plans
     assert first.settle_step is None and len(first.u) == 20  # the whole 20 ms window

@@ -11,9 +11,17 @@ from hydro_press_control.cli import sim
 from hydro_press_control.parameters import config_dir
 
 JSON_KEYS = {
-    "rise_time_s", "settling_time_s", "overshoot_pct", "iae_bar_s", "iae_reference_bar_s",
-    "steady_state_error_bar", "violations", "reference_total_variation_bar", "governor_step_ms",
-    "sim_s", "wall_s",
+    "rise_time_s",
+    "settling_time_s",
+    "overshoot_pct",
+    "iae_bar_s",
+    "iae_reference_bar_s",
+    "steady_state_error_bar",
+    "violations",
+    "reference_total_variation_bar",
+    "governor_step_ms",
+    "sim_s",
+    "wall_s",
 }
 
 
@@ -32,8 +40,9 @@ def test_json_has_the_documented_keys(capsys: pytest.CaptureFixture[str]) -> Non
     assert out["violations"]["du_alpha"]["count"] == 0
 
 
-def test_several_governors_give_an_object_keyed_by_mode(tmp_path: Path,
-                                                      capsys: pytest.CaptureFixture[str]) -> None:
+def test_several_governors_give_an_object_keyed_by_mode(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = run_json(capsys, "--case", "mild", "--governor", "lowpass,none")
     assert set(out) == {"lowpass", "none"}
     # the default keeps the rate limits (allocator and command guard), whatever the governor asks
@@ -45,23 +54,31 @@ def test_several_governors_give_an_object_keyed_by_mode(tmp_path: Path,
 
 def test_profile_and_params_files(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     profile = tmp_path / "ramp.yaml"
-    profile.write_text("initial: 1.0e+6\nduration: 2.0\nsegments:\n"
-                       "  - {at: 0.2, to: 4.0e+6, ramp: 0.5}\n")
+    profile.write_text(
+        "initial: 1.0e+6\nduration: 2.0\nsegments:\n  - {at: 0.2, to: 4.0e+6, ramp: 0.5}\n"
+    )
     params = tmp_path / "params.yaml"
-    params.write_text("press_plant:\n  ros__parameters:\n    leakage_coefficient: 1.0e-12\n"
-                      "reference_governor:\n  ros__parameters:\n    rate_bound: 4.0e+6\n")
-    out = run_json(capsys, "--profile", str(profile), "--params", str(params),
-                   "--governor", "smooth")
+    params.write_text(
+        "press_plant:\n  ros__parameters:\n    leakage_coefficient: 1.0e-12\n"
+        "reference_governor:\n  ros__parameters:\n    rate_bound: 4.0e+6\n"
+    )
+    out = run_json(
+        capsys, "--profile", str(profile), "--params", str(params), "--governor", "smooth"
+    )
     assert out["sim_s"] == pytest.approx(2.0, abs=2e-3)
     assert abs(out["steady_state_error_bar"]) < 0.5
 
 
-@pytest.mark.parametrize("args,message", [
-    (["--case", "tornado"], "unknown profile 'tornado'"),
-    (["--governor", "fast"], "unknown mode"),
-])
-def test_errors_exit_2_with_a_message(args: list[str], message: str,
-                                      capsys: pytest.CaptureFixture[str]) -> None:
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["--case", "tornado"], "unknown profile 'tornado'"),
+        (["--governor", "fast"], "unknown mode"),
+    ],
+)
+def test_errors_exit_2_with_a_message(
+    args: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
     assert sim.main(args) == 2
     assert message in capsys.readouterr().err
 
@@ -80,7 +97,8 @@ def test_table_output(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_bag_is_written_and_an_existing_one_is_refused_before_running(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from hydro_press_control.bag.run_reader import read_run
 
     bag = tmp_path / "run"

@@ -24,11 +24,19 @@ from hydro_press_control.parameters import ControllerParameters, PlantParameters
 from hydro_press_control.plant import Measurement, PressPlant
 
 
-def simulate_actuator(command: float, omega: float, zeta: float, lo: float, hi: float,
-                      rate: float, t_end: float, dt: float = 1e-4) -> tuple[np.ndarray, ...]:
+def simulate_actuator(
+    command: float,
+    omega: float,
+    zeta: float,
+    lo: float,
+    hi: float,
+    rate: float,
+    t_end: float,
+    dt: float = 1e-4,
+) -> tuple[np.ndarray, ...]:
     """RK4 of the actuator block alone, from rest, for a step command."""
     bw, vg = model.actuator_gains(omega, zeta)
-    n = int(round(t_end / dt))
+    n = round(t_end / dt)
     pos, vel = 0.0, 0.0
     t = np.arange(n + 1) * dt
     positions, velocities = [pos], [vel]
@@ -58,8 +66,9 @@ def test_actuator_linear_region_matches_transfer_function_7(omega: float, zeta: 
     else:
         wd = omega * math.sqrt(1 - zeta**2)
         phi = math.acos(zeta)
-        expected = u * (1 - np.exp(-zeta * omega * t) / math.sqrt(1 - zeta**2)
-                        * np.sin(wd * t + phi))
+        expected = u * (
+            1 - np.exp(-zeta * omega * t) / math.sqrt(1 - zeta**2) * np.sin(wd * t + phi)
+        )
     assert np.max(np.abs(pos - expected)) < 1e-6 * u
 
 
@@ -78,20 +87,32 @@ def test_valve_flow_and_inversion_round_trip_3_22() -> None:
     c = ControllerParameters.default()
     for pressure in (1e5, 3e6, 7e6, 1.5e7, 1.95e7):
         for q in (-6e-4, -1e-5, 0.0, 2e-6, 3e-4):
-            u_v = valve_inversion(q, pressure, c.valve_flow_gain, c.supply_pressure,
-                                  c.tank_pressure, c.pressure_margin)
-            back = model.valve_flow(pressure, u_v, c.valve_flow_gain, c.supply_pressure,
-                                    c.tank_pressure)
+            u_v = valve_inversion(
+                q,
+                pressure,
+                c.valve_flow_gain,
+                c.supply_pressure,
+                c.tank_pressure,
+                c.pressure_margin,
+            )
+            back = model.valve_flow(
+                pressure, u_v, c.valve_flow_gain, c.supply_pressure, c.tank_pressure
+            )
             assert back == pytest.approx(q, rel=1e-12, abs=1e-18)
 
 
 def test_valve_inversion_is_guarded_near_supply_and_tank_pressure() -> None:
     c = ControllerParameters.default()
     bound = 1e-4 / (c.valve_flow_gain * math.sqrt(c.pressure_margin))
-    for pressure, q in ((c.supply_pressure, 1e-4), (c.supply_pressure + 1e6, 1e-4),
-                        (c.tank_pressure, -1e-4), (c.tank_pressure - 1e5, -1e-4)):
-        u_v = valve_inversion(q, pressure, c.valve_flow_gain, c.supply_pressure,
-                              c.tank_pressure, c.pressure_margin)
+    for pressure, q in (
+        (c.supply_pressure, 1e-4),
+        (c.supply_pressure + 1e6, 1e-4),
+        (c.tank_pressure, -1e-4),
+        (c.tank_pressure - 1e5, -1e-4),
+    ):
+        u_v = valve_inversion(
+            q, pressure, c.valve_flow_gain, c.supply_pressure, c.tank_pressure, c.pressure_margin
+        )
         assert math.isfinite(u_v)
         assert abs(u_v) == pytest.approx(bound)
 
@@ -123,8 +144,9 @@ def test_discrete_allocator_pair_sums_to_one_and_matches_17_at_low_frequency() -
 
 
 def test_controller_splits_flow_so_pump_and_valve_sum_to_the_virtual_flow() -> None:
-    c = ControllerParameters.default().replace(allocator="midrange",
-                                               limit_command_rate=False)  # (21) unguarded
+    c = ControllerParameters.default().replace(
+        allocator="midrange", limit_command_rate=False
+    )  # (21) unguarded
     ctrl = PressureController(c)
     rest = Measurement(1e6, 2.3e-4, 0.0, 0.0, 0.0, 0.0, 0.0)
     ctrl.reset(rest)
@@ -146,14 +168,28 @@ def test_constraint_aware_allocator_gives_the_valve_what_the_swashplate_does_not
     for reference in 1e6 + rng.normal(0, 3e6, 300):
         swashplate, rate = float(rng.uniform(-0.1, 0.1)), float(rng.normal(0, 0.2))
         pressure = float(rng.uniform(0.5e6, 1.5e7))
-        (u_alpha, u_v, q_in, q_pump, q_valve, x_hat, d_hat, z1, z2,
-         _demand) = controller_law(x_hat, d_hat, z1, z2, ref_prev, u_alpha_prev, u_v_prev,
-                                   pressure, 2.3e-4, float(rng.normal(0, 1e-3)), swashplate,
-                                   rate, float(rng.uniform(-10, 10)), float(reference), cp)
+        (u_alpha, u_v, q_in, q_pump, q_valve, x_hat, d_hat, z1, z2, _demand) = controller_law(
+            x_hat,
+            d_hat,
+            z1,
+            z2,
+            ref_prev,
+            u_alpha_prev,
+            u_v_prev,
+            pressure,
+            2.3e-4,
+            float(rng.normal(0, 1e-3)),
+            swashplate,
+            rate,
+            float(rng.uniform(-10, 10)),
+            float(reference),
+            cp,
+        )
         ref_prev = float(reference)
         tau_v = 2 * c.valve_damping / c.valve_natural_frequency
         assert q_valve + c.pump_flow_gain * (swashplate + tau_v * rate) == pytest.approx(
-            q_in, rel=1e-9, abs=1e-15)
+            q_in, rel=1e-9, abs=1e-15
+        )
         assert q_pump == pytest.approx(c.pump_flow_gain * u_alpha)
         # both commands inside the magnitude and the per-step rate limits of (24)
         assert c.u_alpha_min <= u_alpha <= c.u_alpha_max
@@ -206,8 +242,9 @@ def test_controller_never_initialises_from_a_non_finite_measurement() -> None:
     assert np.all(np.isfinite(ctrl.state))
 
 
-def closed_loop(plant_params: PlantParameters, c: ControllerParameters, reference: float,
-                steps: int) -> tuple[PressPlant, PressureController, np.ndarray]:
+def closed_loop(
+    plant_params: PlantParameters, c: ControllerParameters, reference: float, steps: int
+) -> tuple[PressPlant, PressureController, np.ndarray]:
     plant = PressPlant(plant_params)
     ctrl = PressureController(c)
     ctrl.reset(plant.measurement())
@@ -229,8 +266,9 @@ def test_observer_converges_to_constant_leakage_disturbance_theorem_1() -> None:
     assert d_hat[-1] == pytest.approx(d_true, rel=1e-3)
     assert plant.state[model.P1] == pytest.approx(1e6, abs=500.0)
     # the pump makes up the leakage the observer found, the valve is back at the centre
-    assert plant.state[model.ALPHA] * plant_params.pump_flow_gain == pytest.approx(-d_true,
-                                                                                   rel=1e-3)
+    assert plant.state[model.ALPHA] * plant_params.pump_flow_gain == pytest.approx(
+        -d_true, rel=1e-3
+    )
     assert abs(plant.state[model.X_V]) < 1e-9
 
 
@@ -246,7 +284,8 @@ def test_observer_error_poles_are_stable_and_well_damped() -> None:
 def test_tracking_under_model_mismatch() -> None:
     # plant with 20 % softer oil, 10 % weaker pump and leakage; controller keeps the nominal set
     plant_params = PlantParameters.default().replace(
-        bulk_modulus=0.8e9, pump_flow_gain=0.9 * 6.56e-3, leakage_coefficient=1e-12)
+        bulk_modulus=0.8e9, pump_flow_gain=0.9 * 6.56e-3, leakage_coefficient=1e-12
+    )
     c = ControllerParameters.default()
     plant, _, _ = closed_loop(plant_params, c, 2.0e6, 4000)
     assert plant.state[model.P1] == pytest.approx(2.0e6, abs=2e3)
@@ -320,7 +359,10 @@ def test_pressure_never_falls_below_vacuum() -> None:
 
     # the paper's controller without a governor drives the valve to tank hard
     _, paper, _ = load_parameter_sets(str(config_dir() / "paper.yaml"))
-    run = simulate(SetpointProfile("zero", 1e6, 1.5, (Segment(0.2, 0.0),)),
-                   controller_params=paper, mode="none")
+    run = simulate(
+        SetpointProfile("zero", 1e6, 1.5, (Segment(0.2, 0.0),)),
+        controller_params=paper,
+        mode="none",
+    )
     assert run.pressure.min() >= model.CAVITATION_PRESSURE - 1e3
     assert run.pressure.min() < 0.0  # the valve to tank does pull it down to vacuum

@@ -21,11 +21,14 @@ from hydro_press_control.simulation import simulate as simulate_any
 _, PAPER_CONTROLLER, PAPER_GOVERNOR = load_parameter_sets(str(config_dir() / "paper.yaml"))
 
 
-def simulate(profile: Any, plant_params: Any = None, governor_params: Any = None,
-             mode: str | None = None) -> Any:
+def simulate(
+    profile: Any, plant_params: Any = None, governor_params: Any = None, mode: str | None = None
+) -> Any:
     """The closed loop with the paper's controller and governor."""
-    return simulate_any(profile, plant_params, PAPER_CONTROLLER,
-                        governor_params or PAPER_GOVERNOR, mode=mode)
+    return simulate_any(
+        profile, plant_params, PAPER_CONTROLLER, governor_params or PAPER_GOVERNOR, mode=mode
+    )
+
 
 CONSTRAINTS = ("u_alpha", "du_alpha", "u_v", "du_v")
 _cache: dict[tuple[str, str], dict[str, Any]] = {}
@@ -34,8 +37,7 @@ _cache: dict[tuple[str, str], dict[str, Any]] = {}
 def metrics(case: str, mode: str) -> dict[str, Any]:
     key = (case, mode)
     if key not in _cache:
-        _cache[key] = compute_metrics(
-            simulate(load_profile(case), mode=mode))
+        _cache[key] = compute_metrics(simulate(load_profile(case), mode=mode))
     return _cache[key]
 
 
@@ -86,8 +88,10 @@ def test_case2_nominal_rg_staircases_and_is_rougher_than_the_smooth_rg() -> None
 
 
 def test_case2_smooth_follows_its_reference_best() -> None:
-    iae_ref = {mode: metrics("violent", mode)["iae_reference_bar_s"]
-               for mode in ("smooth", "nominal", "lowpass")}
+    iae_ref = {
+        mode: metrics("violent", mode)["iae_reference_bar_s"]
+        for mode in ("smooth", "nominal", "lowpass")
+    }
     assert iae_ref["smooth"] == min(iae_ref.values())
 
 
@@ -100,8 +104,8 @@ def test_no_governor_shows_what_the_constraints_are_for(case: str) -> None:
 
 def test_smooth_governor_keeps_the_constraints_on_a_mismatched_noisy_plant() -> None:
     plant = PlantParameters.default().replace(
-        bulk_modulus=0.8e9, pump_flow_gain=6.0e-3, leakage_coefficient=1e-12,
-        pressure_noise_std=2e4)
+        bulk_modulus=0.8e9, pump_flow_gain=6.0e-3, leakage_coefficient=1e-12, pressure_noise_std=2e4
+    )
     m = compute_metrics(simulate(load_profile("violent"), plant_params=plant, mode="smooth"))
     assert violation_count(m) == 0
     assert abs(m["steady_state_error_bar"]) < 0.3
@@ -127,7 +131,10 @@ def test_declared_uncertainty_buys_robustness_to_a_stronger_pump() -> None:
     exact = compute_metrics(simulate(load_profile("violent"), plant_params=plant, mode="smooth"))
     assert exact["violations"]["du_alpha"]["count"] > 0
     governor = PAPER_GOVERNOR.replace(uncertainty_pump_gain=0.15)
-    robust = compute_metrics(simulate(load_profile("violent"), plant_params=plant,
-                                      governor_params=governor, mode="smooth"))
+    robust = compute_metrics(
+        simulate(
+            load_profile("violent"), plant_params=plant, governor_params=governor, mode="smooth"
+        )
+    )
     assert violation_count(robust) == 0
     assert robust["rise_time_s"] < 1.5 * exact["rise_time_s"]

@@ -38,16 +38,27 @@ def worst_ratio(m: dict[str, Any]) -> float:
     return max(m["violations"][c]["max_ratio"] for c in CONSTRAINTS)
 
 
-def profile(name: str, initial_bar: float, segments: list[tuple[float, float, float]],
-            duration: float) -> SetpointProfile:
-    return SetpointProfile(name, initial_bar * BAR, duration,
-                           tuple(Segment(at, to * BAR, ramp) for at, to, ramp in segments))
+def profile(
+    name: str, initial_bar: float, segments: list[tuple[float, float, float]], duration: float
+) -> SetpointProfile:
+    return SetpointProfile(
+        name,
+        initial_bar * BAR,
+        duration,
+        tuple(Segment(at, to * BAR, ramp) for at, to, ramp in segments),
+    )
 
 
 #: Profiles made up for the default design (config/profiles/): staircases, ramps then steps,
 #: fast reversals, the setpoint at setpoint_max and above it, many small steps.
-INVENTED = ("staircase", "ramp_then_step", "fast_reversals", "setpoint_max", "above_setpoint_max",
-            "small_steps")
+INVENTED = (
+    "staircase",
+    "ramp_then_step",
+    "fast_reversals",
+    "setpoint_max",
+    "above_setpoint_max",
+    "small_steps",
+)
 
 
 @pytest.mark.parametrize("case", ["mild", "violent"])
@@ -86,8 +97,9 @@ def test_default_on_invented_profiles(name: str) -> None:
 SHORT_STEP = profile("short_step", 10, [(0.05, 70, 0.0)], 1.8)
 
 
-def mismatched(pump: float, valve: float, bulk: float, volume: float, stiffness: float,
-               leakage: float) -> PlantParameters:
+def mismatched(
+    pump: float, valve: float, bulk: float, volume: float, stiffness: float, leakage: float
+) -> PlantParameters:
     """The nominal press with relative deviations (and a leakage coefficient)."""
     return NOMINAL.replace(
         pump_flow_gain=NOMINAL.pump_flow_gain * (1 + pump),
@@ -109,8 +121,9 @@ def check_robust(plant: PlantParameters) -> None:
 
 @pytest.mark.parametrize("leakage", [0.0, LEAKAGE_30PCT])
 @pytest.mark.parametrize("pump,valve", list(itertools.product((-0.2, 0.2), repeat=2)))
-def test_default_on_the_corners_of_the_declared_uncertainty(pump: float, valve: float,
-                                                            leakage: float) -> None:
+def test_default_on_the_corners_of_the_declared_uncertainty(
+    pump: float, valve: float, leakage: float
+) -> None:
     for bulk, volume, stiffness in itertools.product((-0.3, 0.3), repeat=3):
         check_robust(mismatched(pump, valve, bulk, volume, stiffness, leakage))
 
@@ -120,12 +133,14 @@ def test_default_on_random_presses_inside_the_bounds() -> None:
     for _ in range(8):
         pump, valve = rng.uniform(-0.2, 0.2, 2)
         bulk, volume, stiffness = rng.uniform(-0.3, 0.3, 3)
-        check_robust(mismatched(pump, valve, bulk, volume, stiffness,
-                                float(rng.uniform(0.0, LEAKAGE_30PCT))))
+        check_robust(
+            mismatched(pump, valve, bulk, volume, stiffness, float(rng.uniform(0.0, LEAKAGE_30PCT)))
+        )
 
 
-def mode_switch_run(controller: ControllerParameters, governor: GovernorParameters,
-                    mode: str) -> tuple[np.ndarray, int]:
+def mode_switch_run(
+    controller: ControllerParameters, governor: GovernorParameters, mode: str
+) -> tuple[np.ndarray, int]:
     """30 bar; at 0.5 s the governor switches to ``mode`` with a 120 bar step; at 3 s back to
     smooth with 30 bar.  Returns the pressure [bar] and the out-of-limit command count."""
     plant, ctrl = PressPlant(NOMINAL), PressureController(controller)
@@ -149,18 +164,27 @@ def mode_switch_run(controller: ControllerParameters, governor: GovernorParamete
     c = controller
     ua, uv = np.array(u_alpha), np.array(u_v)
     tol = 1e-9
-    bad = ((ua > c.u_alpha_max + tol) | (ua < c.u_alpha_min - tol) | (uv > c.u_v_max + tol)
-           | (uv < c.u_v_min - tol))
+    bad = (
+        (ua > c.u_alpha_max + tol)
+        | (ua < c.u_alpha_min - tol)
+        | (uv > c.u_v_max + tol)
+        | (uv < c.u_v_min - tol)
+    )
     dua, duv = np.diff(ua), np.diff(uv)
-    bad[1:] |= ((dua > c.du_alpha_max * c.Ts + tol) | (dua < c.du_alpha_min * c.Ts - tol)
-                | (duv > c.du_v_max * c.Ts + tol) | (duv < c.du_v_min * c.Ts - tol))
+    bad[1:] |= (
+        (dua > c.du_alpha_max * c.Ts + tol)
+        | (dua < c.du_alpha_min * c.Ts - tol)
+        | (duv > c.du_v_max * c.Ts + tol)
+        | (duv < c.du_v_min * c.Ts - tol)
+    )
     return np.array(pressure), int(bad.sum())
 
 
 @pytest.mark.parametrize("mode", ["none", "lowpass"])
 def test_default_recovers_from_saturation_after_a_mode_switch(mode: str) -> None:
-    pressure, out_of_limit = mode_switch_run(ControllerParameters.default(),
-                                             GovernorParameters.default(), mode)
+    pressure, out_of_limit = mode_switch_run(
+        ControllerParameters.default(), GovernorParameters.default(), mode
+    )
     assert out_of_limit == 0
     # no limit cycle on the 120 bar plateau, within 0.5 bar 2 s after the step
     assert np.all(np.abs(pressure[2500:3000] - 120) <= 0.5)
@@ -184,16 +208,21 @@ def test_a_stall_is_flagged_and_counted() -> None:
     m = compute_metrics(run)
     assert m["stall_count"] >= 1 and m["stalled_time_s"] > 0.1
     first = int(np.argmax(run.stalled))
-    assert np.all(run.alpha_k[first - int(governor.stall_time / run.ts) + 1:first + 1] < 1.0)
+    assert np.all(run.alpha_k[first - int(governor.stall_time / run.ts) + 1 : first + 1] < 1.0)
     # the default's prediction takes d = d_hat: no stall on the same press
     m = compute_metrics(simulate(load_profile("violent"), leaking))
     assert m["stall_count"] == 0 and m["stalled_time_s"] == 0.0
     assert abs(m["steady_state_error_bar"]) <= 0.05
 
 
-DECLARED = {"uncertainty_pump_gain": 0.2, "uncertainty_valve_gain": 0.2,
-            "uncertainty_bulk_modulus": 0.3, "uncertainty_dead_volume": 0.3,
-            "uncertainty_load_stiffness": 0.3, "uncertainty_leakage": LEAKAGE_30PCT}
+DECLARED = {
+    "uncertainty_pump_gain": 0.2,
+    "uncertainty_valve_gain": 0.2,
+    "uncertainty_bulk_modulus": 0.3,
+    "uncertainty_dead_volume": 0.3,
+    "uncertainty_load_stiffness": 0.3,
+    "uncertainty_leakage": LEAKAGE_30PCT,
+}
 
 
 def test_uncertainty_factors_are_the_worst_compliance_over_the_weakest_actuator() -> None:
@@ -213,9 +242,13 @@ def test_declared_uncertainty_keeps_the_valve_off_its_limits_on_the_worst_corner
     # soft oil, large dead volume, soft load, weak valve: the valve works hardest
     plant = mismatched(0.0, -0.2, -0.3, 0.3, -0.3, LEAKAGE_30PCT)
     plain = compute_metrics(simulate(SHORT_STEP, plant_params=plant))
-    declared = compute_metrics(simulate(SHORT_STEP, plant_params=plant,
-                                        governor_params=GovernorParameters.default().replace(
-                                            **DECLARED)))
+    declared = compute_metrics(
+        simulate(
+            SHORT_STEP,
+            plant_params=plant,
+            governor_params=GovernorParameters.default().replace(**DECLARED),
+        )
+    )
     assert plain["violations"]["u_v"]["max_ratio"] > 0.95
     assert declared["violations"]["u_v"]["max_ratio"] < 0.9
     assert declared["violations"]["du_v"]["max_ratio"] < 0.8

@@ -28,14 +28,14 @@ def at_rest() -> tuple[PressPlant, PressureController]:
     return plant, ctrl
 
 
-def governor(mode: str):  # noqa: ANN201
+def governor(mode: str):
     g = make_governor(GovernorParameters.default(), ControllerParameters.default(), mode=mode)
     g.reset(1e6)
     return g
 
 
 @pytest.mark.parametrize("mode", ["nominal", "smooth"])
-def test_rg_returns_alpha_one_when_nothing_binds(mode: str, at_rest) -> None:  # noqa: ANN001
+def test_rg_returns_alpha_one_when_nothing_binds(mode: str, at_rest) -> None:
     plant, ctrl = at_rest
     g = governor(mode)
     out = g.step(1.05e6, plant.measurement(), ctrl.state)  # a 0.5 bar request
@@ -46,7 +46,7 @@ def test_rg_returns_alpha_one_when_nothing_binds(mode: str, at_rest) -> None:  #
 
 
 @pytest.mark.parametrize("mode", ["nominal", "smooth"])
-def test_rg_returns_alpha_zero_when_nothing_is_feasible(mode: str, at_rest) -> None:  # noqa: ANN001
+def test_rg_returns_alpha_zero_when_nothing_is_feasible(mode: str, at_rest) -> None:
     plant, ctrl = at_rest
     # the paper's allocator (the constraint-aware one limits the pump's rate itself)
     midrange = ControllerParameters.default().replace(allocator="midrange")
@@ -63,12 +63,12 @@ def test_rg_returns_alpha_zero_when_nothing_is_feasible(mode: str, at_rest) -> N
     assert out.iterations == 1 + GovernorParameters.default().bisection_iterations + 1
 
 
-def test_rg_bisection_finds_the_boundary(at_rest) -> None:  # noqa: ANN001
+def test_rg_bisection_finds_the_boundary(at_rest) -> None:
     plant, ctrl = at_rest
     g = governor("none")
     g.mode = "nominal"
     # a 60 bar target straight into the RG (no filter in front): it must cut it down
-    g._filtered = 7e6  # noqa: SLF001 - set the RG's input directly
+    g._filtered = 7e6
     out = g.step(7e6, plant.measurement(), ctrl.state)
     assert 0.0 < out.alpha < 1.0
     assert out.violation_foreseen
@@ -95,8 +95,12 @@ def test_revised_reference_stays_between_previous_and_target(mode: str) -> None:
 
 
 def test_lowpass_is_the_first_order_filter() -> None:
-    profile = SetpointProfile(name="step", initial=1e6, duration=1.0,
-                              segments=(load_profile("mild").segments[0].__class__(0.1, 3e6),))
+    profile = SetpointProfile(
+        name="step",
+        initial=1e6,
+        duration=1.0,
+        segments=(load_profile("mild").segments[0].__class__(0.1, 3e6),),
+    )
     r = simulate(profile, mode="lowpass")
     tau = GovernorParameters.default().lowpass_time_constant
     t = r.t[r.t >= 0.1]
@@ -104,7 +108,7 @@ def test_lowpass_is_the_first_order_filter() -> None:
     assert np.max(np.abs(r.reference[r.t >= 0.1] - expected)) < 1.0
 
 
-def test_mode_switch_is_bumpless_and_checked(at_rest) -> None:  # noqa: ANN001
+def test_mode_switch_is_bumpless_and_checked(at_rest) -> None:
     plant, ctrl = at_rest
     g = governor("smooth")
     m = plant.measurement()
@@ -116,7 +120,7 @@ def test_mode_switch_is_bumpless_and_checked(at_rest) -> None:  # noqa: ANN001
         g.mode = "fast"
 
 
-def test_non_finite_setpoint_is_ignored_and_out_of_range_is_clamped(at_rest) -> None:  # noqa: ANN001
+def test_non_finite_setpoint_is_ignored_and_out_of_range_is_clamped(at_rest) -> None:
     plant, ctrl = at_rest
     g = governor("none")
     m = plant.measurement()
@@ -131,7 +135,7 @@ def test_non_finite_setpoint_is_ignored_and_out_of_range_is_clamped(at_rest) -> 
 
 
 @pytest.mark.parametrize("mode", ["nominal", "smooth"])
-def test_rg_holds_the_reference_on_a_broken_state(mode: str, at_rest) -> None:  # noqa: ANN001
+def test_rg_holds_the_reference_on_a_broken_state(mode: str, at_rest) -> None:
     plant, ctrl = at_rest
     g = governor(mode)
     m = plant.measurement()
@@ -144,7 +148,7 @@ def test_rg_holds_the_reference_on_a_broken_state(mode: str, at_rest) -> None:  
     assert math.isfinite(out.reference)
 
 
-def test_reset_ignores_a_non_finite_pressure(at_rest) -> None:  # noqa: ANN001
+def test_reset_ignores_a_non_finite_pressure(at_rest) -> None:
     plant, ctrl = at_rest
     for mode in ("smooth", "nominal", "lowpass"):
         g = governor(mode)
@@ -154,7 +158,7 @@ def test_reset_ignores_a_non_finite_pressure(at_rest) -> None:  # noqa: ANN001
         assert math.isfinite(out.reference) and math.isfinite(out.filtered_setpoint)
 
 
-def test_set_parameters_keeps_the_reference_and_mode(at_rest) -> None:  # noqa: ANN001
+def test_set_parameters_keeps_the_reference_and_mode(at_rest) -> None:
     plant, ctrl = at_rest
     g = governor("smooth")
     m = plant.measurement()

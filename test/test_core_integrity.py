@@ -60,15 +60,18 @@ def hold(n: int, hostile, steps_after: int = 2000) -> tuple[PressureController, 
     return controller, worst, plant.measurement().pressure - SETPOINT
 
 
-@pytest.mark.parametrize(("what", "n", "change"), [
-    ("pressure burst at 1e12 Pa", 1000, {"pressure": 1e12}),
-    ("one pressure sample at 3e7 Pa", 1, {"pressure": 3e7}),
-    ("piston velocity 1e3 m/s", 1000, {"piston_velocity": 1e3}),
-    ("piston position -1 m (no cap volume left)", 1000, {"piston_position": -1.0}),
-    ("swashplate angle 1e58 rad", 1000, {"swashplate_angle": 1e58}),
-    ("spool position 1 m", 1000, {"valve_position": 1.0}),
-    ("pressure NaN", 1000, {"pressure": math.nan}),
-])
+@pytest.mark.parametrize(
+    ("what", "n", "change"),
+    [
+        ("pressure burst at 1e12 Pa", 1000, {"pressure": 1e12}),
+        ("one pressure sample at 3e7 Pa", 1, {"pressure": 3e7}),
+        ("piston velocity 1e3 m/s", 1000, {"piston_velocity": 1e3}),
+        ("piston position -1 m (no cap volume left)", 1000, {"piston_position": -1.0}),
+        ("swashplate angle 1e58 rad", 1000, {"swashplate_angle": 1e58}),
+        ("spool position 1 m", 1000, {"valve_position": 1.0}),
+        ("pressure NaN", 1000, {"pressure": math.nan}),
+    ],
+)
 def test_implausible_measurement_is_refused_and_the_press_holds(what, n, change) -> None:
     controller, worst, error = hold(n, lambda m: (m._replace(**change), SETPOINT))
     assert controller.measurement_check.refused == n, what
@@ -76,8 +79,11 @@ def test_implausible_measurement_is_refused_and_the_press_holds(what, n, change)
     assert abs(error) < 1e3
 
 
-@pytest.mark.xfail("observer_flow" not in ControllerParameters.specs(), strict=True,
-                   reason="the recovery after the lie needs the observer's anti-windup")
+@pytest.mark.xfail(
+    "observer_flow" not in ControllerParameters.specs(),
+    strict=True,
+    reason="the recovery after the lie needs the observer's anti-windup",
+)
 def test_a_plausible_lie_is_refused_until_the_allowed_rate_covers_it() -> None:
     """150 bar reported while the press is at 30 bar: refused while the jump exceeds
     plausible_pressure_rate times the time since the last plausible sample, then followed
@@ -165,11 +171,14 @@ def test_discovery_range_defaults_to_localhost_but_the_users_choice_stays(monkey
     assert default_discovery_range() == "SUBNET"
 
 
-@pytest.mark.parametrize(("text", "message"), [
-    ("a: " + "[" * 5000 + "]" * 5000, "nested deeper than 16"),
-    ("a: &x [1, 2]\nb: *x\n", "aliases"),
-    ("a: " + "1" * (1 << 21), "exceeds"),
-])
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("a: " + "[" * 5000 + "]" * 5000, "nested deeper than 16"),
+        ("a: &x [1, 2]\nb: *x\n", "aliases"),
+        ("a: " + "1" * (1 << 21), "exceeds"),
+    ],
+)
 def test_parameter_yaml_is_bounded(text, message, tmp_path: Path) -> None:
     with pytest.raises(YamlBoundsError, match=message):
         parse_yaml(text)

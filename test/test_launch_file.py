@@ -23,8 +23,13 @@ launch = pytest.importorskip("launch")
 pytest.importorskip("launch_ros")
 
 REPO = Path(__file__).resolve().parents[1]
-EXECUTABLES = ("press_plant", "pressure_controller", "reference_governor", "pressure_profile",
-               "bag_recorder")
+EXECUTABLES = (
+    "press_plant",
+    "pressure_controller",
+    "reference_governor",
+    "pressure_profile",
+    "bag_recorder",
+)
 
 
 @pytest.fixture
@@ -51,8 +56,9 @@ def ament_prefix(tmp_path, monkeypatch) -> Path:
     return prefix
 
 
-def test_namespaced_launch_records_a_run_equal_to_the_offline_simulator(ament_prefix,
-                                                                       tmp_path) -> None:
+def test_namespaced_launch_records_a_run_equal_to_the_offline_simulator(
+    ament_prefix, tmp_path
+) -> None:
     from launch.actions import (
         EmitEvent,
         IncludeLaunchDescription,
@@ -70,18 +76,29 @@ def test_namespaced_launch_records_a_run_equal_to_the_offline_simulator(ament_pr
         text = event.text.decode(errors="replace")
         seen.append(text)
         if "stop_time reached" in text:
-            return [TimerAction(period=1.0, actions=[EmitEvent(event=Shutdown(
-                reason="stop_time reached"))])]
+            return [
+                TimerAction(
+                    period=1.0, actions=[EmitEvent(event=Shutdown(reason="stop_time reached"))]
+                )
+            ]
         return None
 
-    description = launch.LaunchDescription([
-        IncludeLaunchDescription(
-            PythonLaunchDescriptionSource(str(REPO / "launch" / "press.launch.py")),
-            launch_arguments=[("namespace", "press9"), ("case", "mild"), ("stop_time", "1.0"),
-                              ("record", str(bag)), ("governor_mode", "smooth")]),
-        RegisterEventHandler(OnProcessIO(on_stdout=on_output, on_stderr=on_output)),
-        TimerAction(period=240.0, actions=[EmitEvent(event=Shutdown(reason="deadline"))]),
-    ])
+    description = launch.LaunchDescription(
+        [
+            IncludeLaunchDescription(
+                PythonLaunchDescriptionSource(str(REPO / "launch" / "press.launch.py")),
+                launch_arguments=[
+                    ("namespace", "press9"),
+                    ("case", "mild"),
+                    ("stop_time", "1.0"),
+                    ("record", str(bag)),
+                    ("governor_mode", "smooth"),
+                ],
+            ),
+            RegisterEventHandler(OnProcessIO(on_stdout=on_output, on_stderr=on_output)),
+            TimerAction(period=240.0, actions=[EmitEvent(event=Shutdown(reason="deadline"))]),
+        ]
+    )
     service = launch.LaunchService(noninteractive=True)
     service.include_launch_description(description)
     assert service.run() == 0, "".join(seen)[-3000:]

@@ -78,8 +78,8 @@ def make_series(
 
 def first_order_run(tau: float, t_step: float = 0.5, duration: float = 3.0) -> RunSeries:
     """Setpoint 10 -> 70 bar at t_step, P1 = first-order response with time constant tau."""
-    t = np.arange(int(round(duration / TS)) + 1) * TS
-    k0 = int(round(t_step / TS))
+    t = np.arange(round(duration / TS) + 1) * TS
+    k0 = round(t_step / TS)
     setpoint = np.where(np.arange(len(t)) >= k0, 70 * BAR, 10 * BAR)
     rel = np.clip(t - t[k0], 0.0, None)
     pressure = 10 * BAR + 60 * BAR * (1.0 - np.exp(-rel / tau))
@@ -87,8 +87,8 @@ def first_order_run(tau: float, t_step: float = 0.5, duration: float = 3.0) -> R
 
 
 def second_order_run(zeta: float, wn: float, t_step: float = 0.2, duration: float = 3.0):
-    t = np.arange(int(round(duration / TS)) + 1) * TS
-    k0 = int(round(t_step / TS))
+    t = np.arange(round(duration / TS) + 1) * TS
+    k0 = round(t_step / TS)
     setpoint = np.where(np.arange(len(t)) >= k0, 30 * BAR, 10 * BAR)
     rel = np.clip(t - t[k0], 0.0, None)
     wd = wn * math.sqrt(1 - zeta**2)
@@ -271,8 +271,7 @@ def test_governor_timing_and_late_commands() -> None:
     compute = np.full(n, 20e-6)
     compute[::100] = 1e-3  # 10 slow steps of 1 ms
     compute[7] = 3e-3
-    run = make_series(np.full(n, BAR), np.full(n, BAR), governor_compute_s=compute,
-                      late_commands=4)
+    run = make_series(np.full(n, BAR), np.full(n, BAR), governor_compute_s=compute, late_commands=4)
     m = compute_metrics(run)
     assert m["governor_step_ms"]["median"] == pytest.approx(0.02)
     assert m["governor_step_ms"]["max"] == pytest.approx(3.0)

@@ -26,10 +26,18 @@ PS = 2.0e7
 def series(setpoint: np.ndarray, pressure: np.ndarray, **extra: object) -> RunSeries:
     n = len(setpoint)
     metadata = extra.pop("metadata", {})
-    return RunSeries(ts=TS, t=np.arange(n) * TS, setpoint=np.asarray(setpoint, dtype=float),
-                     reference=np.asarray(setpoint, dtype=float),
-                     pressure=np.asarray(pressure, dtype=float), u_alpha=np.zeros(n),
-                     u_v=np.zeros(n), limits=LIMITS, metadata=metadata, **extra)
+    return RunSeries(
+        ts=TS,
+        t=np.arange(n) * TS,
+        setpoint=np.asarray(setpoint, dtype=float),
+        reference=np.asarray(setpoint, dtype=float),
+        pressure=np.asarray(pressure, dtype=float),
+        u_alpha=np.zeros(n),
+        u_v=np.zeros(n),
+        limits=LIMITS,
+        metadata=metadata,
+        **extra,
+    )
 
 
 def governor_range(lo: float, hi: float) -> dict:
@@ -77,8 +85,9 @@ def test_error_at_the_end_of_every_plateau() -> None:
 
 
 def test_a_ramp_is_no_plateau() -> None:
-    setpoint = np.concatenate([np.full(100, 10 * BAR), np.linspace(10, 20, 50)[1:] * BAR,
-                               np.full(100, 20 * BAR)])
+    setpoint = np.concatenate(
+        [np.full(100, 10 * BAR), np.linspace(10, 20, 50)[1:] * BAR, np.full(100, 20 * BAR)]
+    )
     ends = plateau_end_errors(np.arange(len(setpoint)) * TS, setpoint, setpoint)
     assert len(ends) == 2 and [e["setpoint_bar"] for e in ends] == [10.0, 20.0]
 
@@ -88,8 +97,12 @@ def test_valve_throttling_power_in_closed_form() -> None:
     pressure = np.array([10 * BAR, 10 * BAR, 70 * BAR, 70 * BAR])
     spool = np.array([5e-4, -5e-4, 1e-3, 0.0])
     power = valve_throttling_power(pressure, spool, valve)
-    expected = [KQ * 5e-4 * (190 * BAR) ** 1.5, KQ * 5e-4 * (10 * BAR) ** 1.5,
-                KQ * 1e-3 * (130 * BAR) ** 1.5, 0.0]
+    expected = [
+        KQ * 5e-4 * (190 * BAR) ** 1.5,
+        KQ * 5e-4 * (10 * BAR) ** 1.5,
+        KQ * 1e-3 * (130 * BAR) ** 1.5,
+        0.0,
+    ]
     assert power == pytest.approx(expected, rel=1e-12)
     # flow times drop: the orifice law's Q_v = k_q x_v sqrt(dP)
     assert power[0] == pytest.approx(KQ * 5e-4 * math.sqrt(190 * BAR) * 190 * BAR)
@@ -99,8 +112,7 @@ def test_valve_power_loss_uses_the_run_parameters() -> None:
     n = 1000
     p = np.full(n, 10 * BAR)
     spool = np.full(n, 2e-4)
-    plant = {"press_plant": {"valve_flow_gain": KQ, "supply_pressure": PS,
-                             "tank_pressure": 0.0}}
+    plant = {"press_plant": {"valve_flow_gain": KQ, "supply_pressure": PS, "tank_pressure": 0.0}}
     run = series(p, p, valve_position=spool, metadata={"parameters": plant})
     loss = valve_power_loss(run)
     watts = KQ * 2e-4 * (190 * BAR) ** 1.5
@@ -109,10 +121,15 @@ def test_valve_power_loss_uses_the_run_parameters() -> None:
     assert loss["energy_kj"] == pytest.approx(watts * n * TS / 1e3)
     assert loss["source"] == "press_plant parameters"
     # the controller's nominal k_q k_x per volt gives the same valve
-    ctrl = {"pressure_controller": {"valve_flow_gain": KQ * 1e-4, "valve_position_gain": 1e-4,
-                                    "supply_pressure": PS, "tank_pressure": 0.0}}
-    nominal = valve_power_loss(series(p, p, valve_position=spool,
-                                      metadata={"parameters": ctrl}))
+    ctrl = {
+        "pressure_controller": {
+            "valve_flow_gain": KQ * 1e-4,
+            "valve_position_gain": 1e-4,
+            "supply_pressure": PS,
+            "tank_pressure": 0.0,
+        }
+    }
+    nominal = valve_power_loss(series(p, p, valve_position=spool, metadata={"parameters": ctrl}))
     assert nominal["mean_kw"] == pytest.approx(loss["mean_kw"])
     assert valve_power_loss(series(p, p)) is None  # no spool position
     assert compute_metrics(series(p, p, valve_position=spool))["valve_power_loss"] is None

@@ -68,14 +68,16 @@ def test_updater_and_level_log() -> None:
     assert [s.name for s in statuses] == ["press_plant: commands", "press_plant: broken"]
     assert statuses[1].level == Level.ERROR and "boom" in statuses[1].message
     assert list(log.changes(statuses)) == [
-        (Level.ERROR, "press_plant: broken: ERROR: diagnostic task failed: RuntimeError: boom")]
+        (Level.ERROR, "press_plant: broken: ERROR: diagnostic task failed: RuntimeError: boom")
+    ]
     level[0] = Level.WARN
     lines = list(log.changes(updater.update()))
     assert lines == [(Level.WARN, "press_plant: commands: WARN: late")]
     assert list(log.changes(updater.update())) == []  # logged once, not at every update
     level[0] = Level.OK
-    assert list(log.changes(updater.update()))[0][1].startswith(
-        "press_plant: commands: back to OK (was WARN)")
+    assert next(iter(log.changes(updater.update())))[1].startswith(
+        "press_plant: commands: back to OK (was WARN)"
+    )
 
 
 def test_merge_summary_keeps_the_worst() -> None:
@@ -114,33 +116,61 @@ EXPECTED = {
     "press_plant: commands": {"late_commands", "missed_commands"},
     "press_plant: watchdog": {"command_timeout", "safe_command", "last_command_age"},
     "pressure_controller: loop": {"timing_mode", "steps", "time", "rate", "period_jitter_std"},
-    "pressure_controller: inputs": {"pressure_age", "pressure_reference_age", "input_timeout",
-                                    "stale"},
+    "pressure_controller: inputs": {
+        "pressure_age",
+        "pressure_reference_age",
+        "input_timeout",
+        "stale",
+    },
     "pressure_controller: safe_state": {"active", "entries"},
     "reference_governor: loop": {"timing_mode", "steps", "rate", "period_jitter_std"},
     "reference_governor: inputs": {"pressure_age", "controller_state_age", "setpoint_age"},
-    "reference_governor: governor": {"mode", "alpha", "infeasible_holds", "stalled", "setpoint",
-                                     "reference", "filtered_setpoint", "iterations_max"},
-    "pressure_profile: profile": {"profile", "started", "samples_published",
-                                  "clock_backward_jumps"},
+    "reference_governor: governor": {
+        "mode",
+        "alpha",
+        "infeasible_holds",
+        "stalled",
+        "setpoint",
+        "reference",
+        "filtered_setpoint",
+        "iterations_max",
+    },
+    "pressure_profile: profile": {
+        "profile",
+        "started",
+        "samples_published",
+        "clock_backward_jumps",
+    },
 }
 
 
 def test_every_node_reports_its_statuses_with_their_keys(ros_context) -> None:
     listener = DiagnosticsListener(ros_context)
-    system = start_system(ros_context, case="mild", plant=FAST, controller=FAST, governor=FAST,
-                          profile=FAST, extra=[listener])
+    system = start_system(
+        ros_context,
+        case="mild",
+        plant=FAST,
+        controller=FAST,
+        governor=FAST,
+        profile=FAST,
+        extra=[listener],
+    )
     try:
+
         def complete() -> bool:
-            return all(name in listener.latest and keys <= set(listener.keys(name))
-                       for name, keys in EXPECTED.items())
+            return all(
+                name in listener.latest and keys <= set(listener.keys(name))
+                for name, keys in EXPECTED.items()
+            )
+
         assert system.spin_until(complete, 60.0), {
-            name: sorted(set(keys) - set(listener.keys(name)) if name in listener.latest
-                         else keys) for name, keys in EXPECTED.items()}
+            name: sorted(set(keys) - set(listener.keys(name)) if name in listener.latest else keys)
+            for name, keys in EXPECTED.items()
+        }
         # the loop runs: the governor reports a step with an alpha in [0, 1]
         assert system.spin_until(
-            lambda: listener.keys("reference_governor: governor").get("alpha") not in (None,),
-            30.0)
+            lambda: listener.keys("reference_governor: governor").get("alpha") not in (None,), 30.0
+        )
         alpha = float(listener.keys("reference_governor: governor")["alpha"])
         assert 0.0 <= alpha <= 1.0
         assert listener.latest["press_plant: commands"].level == DiagnosticStatus.OK
@@ -167,10 +197,19 @@ class LateController(Node):
 
 def test_realtime_late_commands_raise_warn_and_log_it(ros_context, capfd) -> None:
     log = Log(capfd)
-    plant = PressPlantNode(context=ros_context, parameter_overrides=overrides({
-        "mode": "realtime", "diagnostic_period": 0.2, "late_warn_fraction": 0.05,
-        "late_error_fraction": 1.0, "missed_warn_fraction": 0.05,
-        "missed_error_fraction": 1.0}))
+    plant = PressPlantNode(
+        context=ros_context,
+        parameter_overrides=overrides(
+            {
+                "mode": "realtime",
+                "diagnostic_period": 0.2,
+                "late_warn_fraction": 0.05,
+                "late_error_fraction": 1.0,
+                "missed_warn_fraction": 0.05,
+                "missed_error_fraction": 1.0,
+            }
+        ),
+    )
     late = LateController(ros_context)
     listener = DiagnosticsListener(ros_context)
     executor = make_executor(ros_context)
@@ -180,7 +219,8 @@ def test_realtime_late_commands_raise_warn_and_log_it(ros_context, capfd) -> Non
     try:
         deadline = time.monotonic() + 60.0
         while time.monotonic() < deadline and not (
-                name in listener.latest and listener.latest[name].level[0] >= Level.WARN):
+            name in listener.latest and listener.latest[name].level[0] >= Level.WARN
+        ):
             executor.spin_once(timeout_sec=0.01)
         status = listener.latest[name]
         assert status.level[0] >= Level.WARN, status
@@ -203,9 +243,13 @@ def test_recorder_reports_messages_and_drops(ros_context, tmp_path) -> None:
 
     from hydro_press_control.nodes.bag_recorder import BagRecorder
 
-    node = BagRecorder(context=ros_context, parameter_overrides=[
-        Parameter("output", value=str(tmp_path / "bag")), Parameter("diagnostic_period",
-                                                                      value=0.0)])
+    node = BagRecorder(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("output", value=str(tmp_path / "bag")),
+            Parameter("diagnostic_period", value=0.0),
+        ],
+    )
     try:
         (status,) = node.diagnostics.update()
     finally:
@@ -232,8 +276,9 @@ class StoppingController(Node):
 
 
 def test_a_lockstep_loop_that_stands_still_is_a_warn(ros_context) -> None:
-    plant = PressPlantNode(context=ros_context, parameter_overrides=overrides(
-        {"diagnostic_period": 0.2}))
+    plant = PressPlantNode(
+        context=ros_context, parameter_overrides=overrides({"diagnostic_period": 0.2})
+    )
     controller = StoppingController(ros_context, steps=5)
     listener = DiagnosticsListener(ros_context)
     executor = make_executor(ros_context)
@@ -243,7 +288,8 @@ def test_a_lockstep_loop_that_stands_still_is_a_warn(ros_context) -> None:
     try:
         deadline = time.monotonic() + 60.0
         while time.monotonic() < deadline and not (
-                name in listener.latest and listener.latest[name].level[0] == Level.WARN):
+            name in listener.latest and listener.latest[name].level[0] == Level.WARN
+        ):
             executor.spin_once(timeout_sec=0.01)
         status = listener.latest[name]
         assert status.level[0] == Level.WARN, status

@@ -22,10 +22,20 @@ from hydro_press_control.nodes.launch_plan import press_nodes
 from hydro_press_control.nodes.lockstep import make_executor
 
 EXIT_WITHIN_S = 2.0
-STOP_ORDER = ("bag_recorder", "pressure_profile", "reference_governor", "pressure_controller",
-              "press_plant")
-BAD_OUTPUT = ("Traceback", "[FATAL]", "Failed to publish log message to rosout",
-              "KeyboardInterrupt", "Exception in")
+STOP_ORDER = (
+    "bag_recorder",
+    "pressure_profile",
+    "reference_governor",
+    "pressure_controller",
+    "press_plant",
+)
+BAD_OUTPUT = (
+    "Traceback",
+    "[FATAL]",
+    "Failed to publish log message to rosout",
+    "KeyboardInterrupt",
+    "Exception in",
+)
 
 
 def _wait_exit(child: subprocess.Popen, deadline_s: float) -> float | None:
@@ -38,17 +48,24 @@ def _wait_exit(child: subprocess.Popen, deadline_s: float) -> float | None:
     return time.monotonic() - start
 
 
-@pytest.mark.parametrize(("sig", "timing"), [(signal.SIGINT, "lockstep"),
-                                             (signal.SIGTERM, "realtime")],
-                         ids=["SIGINT-lockstep", "SIGTERM-realtime"])
-def test_every_node_stops_within_2_s_of_a_signal(ros_context, ros_domain_id, tmp_path, sig,
-                                                 timing) -> None:
+@pytest.mark.parametrize(
+    ("sig", "timing"),
+    [(signal.SIGINT, "lockstep"), (signal.SIGTERM, "realtime")],
+    ids=["SIGINT-lockstep", "SIGTERM-realtime"],
+)
+def test_every_node_stops_within_2_s_of_a_signal(
+    ros_context, ros_domain_id, tmp_path, sig, timing
+) -> None:
     nodes = press_nodes(timing=timing, recorder_output=tmp_path / "bag")
     processes = NodeProcesses(isolated_environment(ros_domain_id), tmp_path / "logs")
     probe = Node("probe", context=ros_context)
     commands: list[int] = []
-    probe.create_subscription(JointState, topics.ACTUATOR_COMMAND,
-                              lambda msg: commands.append(msg.header.stamp.nanosec), 100)
+    probe.create_subscription(
+        JointState,
+        topics.ACTUATOR_COMMAND,
+        lambda msg: commands.append(msg.header.stamp.nanosec),
+        100,
+    )
     executor = make_executor(ros_context)
     executor.add_node(probe)
     exits: dict[str, tuple[int | None, float | None]] = {}
@@ -98,9 +115,11 @@ def _catches(pid: int, sig: int) -> bool:
 def test_a_signal_while_starting_ends_the_node_quietly(ros_domain_id, tmp_path, name) -> None:
     """Ctrl-C while the node still imports numba and rclpy: status 0, no traceback."""
     child = subprocess.Popen(
-        executable_command(name) + ["--ros-args", "-p", f"output:={tmp_path / 'bag'}"]
-        if name == "bag_recorder" else executable_command(name),
-        env=isolated_environment(ros_domain_id), stdout=subprocess.PIPE,
+        [*executable_command(name), "--ros-args", "-p", f"output:={tmp_path / 'bag'}"]
+        if name == "bag_recorder"
+        else executable_command(name),
+        env=isolated_environment(ros_domain_id),
+        stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
     )
     try:
@@ -119,32 +138,53 @@ def test_a_signal_while_starting_ends_the_node_quietly(ros_domain_id, tmp_path, 
     assert "Traceback" not in text and "KeyboardInterrupt" not in text, text
 
 
-@pytest.mark.parametrize("name", ["press_plant", "pressure_controller", "reference_governor",
-                                  "pressure_profile", "bag_recorder"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "press_plant",
+        "pressure_controller",
+        "reference_governor",
+        "pressure_profile",
+        "bag_recorder",
+    ],
+)
 def test_an_unknown_ros_argument_is_a_clean_error(ros_domain_id, name) -> None:
     done = subprocess.run(
-        executable_command(name) + ["--ros-args", "--bogus-flag"],
-        env=isolated_environment(ros_domain_id), capture_output=True, text=True, timeout=120,
+        [*executable_command(name), "--ros-args", "--bogus-flag"],
+        env=isolated_environment(ros_domain_id),
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert done.returncode == 2, done.stderr
     assert "--bogus-flag" in done.stderr and "invalid command line" in done.stderr
     assert "Traceback" not in done.stderr + done.stdout
 
 
-@pytest.mark.parametrize(("args", "message"), [
-    (["-p", "qos_depth:=0"], "parameter qos_depth"),
-    (["-p", "qos_depth:=many"], "parameter qos_depth"),
-    (["-p", "storage:=zip"], "parameter storage='zip'"),
-    (["-p", "log_time:=later"], "parameter log_time='later'"),
-    (["-p", "output:=/proc/no/such/bag"], "cannot create bag /proc/no/such/bag"),
-    (["-p", "topics:=['bad name!']"], "invalid topic name"),
-])
-def test_bad_recorder_parameters_are_clean_errors(ros_domain_id, tmp_path, args,
-                                                  message) -> None:
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["-p", "qos_depth:=0"], "parameter qos_depth"),
+        (["-p", "qos_depth:=many"], "parameter qos_depth"),
+        (["-p", "storage:=zip"], "parameter storage='zip'"),
+        (["-p", "log_time:=later"], "parameter log_time='later'"),
+        (["-p", "output:=/proc/no/such/bag"], "cannot create bag /proc/no/such/bag"),
+        (["-p", "topics:=['bad name!']"], "invalid topic name"),
+    ],
+)
+def test_bad_recorder_parameters_are_clean_errors(ros_domain_id, tmp_path, args, message) -> None:
     done = subprocess.run(
-        executable_command("bag_recorder")
-        + ["--ros-args", "-p", f"output:={tmp_path / 'bag'}", *args],
-        env=isolated_environment(ros_domain_id), capture_output=True, text=True, timeout=120,
+        [
+            *executable_command("bag_recorder"),
+            "--ros-args",
+            "-p",
+            f"output:={tmp_path / 'bag'}",
+            *args,
+        ],
+        env=isolated_environment(ros_domain_id),
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert done.returncode == 2, done.stderr
     assert message in done.stderr, done.stderr

@@ -29,15 +29,27 @@ class User(Node):
         self.pressure: list[tuple[int, float]] = []
         self.commands: list[tuple[int, float, float]] = []
         self.references: list[float] = []
-        self.create_subscription(FluidPressure, topics.PRESSURE,
-                                 lambda d: self.pressure.append(messages.decode_pressure(d)),
-                                 100, raw=True)
-        self.create_subscription(JointState, topics.ACTUATOR_COMMAND,
-                                 lambda d: self.commands.append(messages.decode_command(d)),
-                                 100, raw=True)
         self.create_subscription(
-            FluidPressure, topics.PRESSURE_REFERENCE,
-            lambda d: self.references.append(messages.decode_pressure(d)[1]), 100, raw=True)
+            FluidPressure,
+            topics.PRESSURE,
+            lambda d: self.pressure.append(messages.decode_pressure(d)),
+            100,
+            raw=True,
+        )
+        self.create_subscription(
+            JointState,
+            topics.ACTUATOR_COMMAND,
+            lambda d: self.commands.append(messages.decode_command(d)),
+            100,
+            raw=True,
+        )
+        self.create_subscription(
+            FluidPressure,
+            topics.PRESSURE_REFERENCE,
+            lambda d: self.references.append(messages.decode_pressure(d)[1]),
+            100,
+            raw=True,
+        )
 
     def publish(self, pressure: float) -> None:
         msg = FluidPressure()
@@ -52,16 +64,24 @@ class User(Node):
 def commands_within_limits(commands) -> bool:
     lim = ControllerParameters.default().limits
     return all(
-        math.isfinite(ua) and math.isfinite(uv)
-        and lim.u_alpha_min <= ua <= lim.u_alpha_max and lim.u_v_min <= uv <= lim.u_v_max
-        for _stamp, ua, uv in commands)
+        math.isfinite(ua)
+        and math.isfinite(uv)
+        and lim.u_alpha_min <= ua <= lim.u_alpha_max
+        and lim.u_v_min <= uv <= lim.u_v_max
+        for _stamp, ua, uv in commands
+    )
 
 
 @pytest.fixture
 def loop(ros_context):
     user = User(ros_context)
-    system = start_system(ros_context, case=None, governor={"setpoint_max": 4.0e6},
-                          controller={"input_timeout": 0.3}, extra=[user])
+    system = start_system(
+        ros_context,
+        case=None,
+        governor={"setpoint_max": 4.0e6},
+        controller={"input_timeout": 0.3},
+        extra=[user],
+    )
     assert system.spin_until(lambda: user.setpoint.get_subscription_count() > 0, 120.0)
     yield system, user
     system.destroy()
@@ -97,9 +117,14 @@ def test_stale_reference_sends_the_actuators_to_the_safe_state(ros_context, capf
     """Realtime: the governor stops answering; the controller holds the press and resumes."""
     user = User(ros_context)
     realtime = {"timing_mode": "realtime"}
-    system = start_system(ros_context, case=None, plant={"mode": "realtime"},
-                          controller={**realtime, "input_timeout": 0.3}, governor=realtime,
-                          extra=[user])
+    system = start_system(
+        ros_context,
+        case=None,
+        plant={"mode": "realtime"},
+        controller={**realtime, "input_timeout": 0.3},
+        governor=realtime,
+        extra=[user],
+    )
     try:
         assert system.spin_until(lambda: user.setpoint.get_subscription_count() > 0, 120.0)
         user.publish(3.0e6)
@@ -153,8 +178,13 @@ def test_non_finite_command_is_not_applied_by_the_plant(ros_context, capfd) -> N
     driver = Node("driver", context=ros_context)
     command = driver.create_publisher(JointState, topics.ACTUATOR_COMMAND, STATE_QOS)
     seen: list[tuple[int, float]] = []
-    driver.create_subscription(FluidPressure, topics.PRESSURE,
-                               lambda d: seen.append(messages.decode_pressure(d)), 10, raw=True)
+    driver.create_subscription(
+        FluidPressure,
+        topics.PRESSURE,
+        lambda d: seen.append(messages.decode_pressure(d)),
+        10,
+        raw=True,
+    )
     for node in (plant, driver):
         executor.add_node(node)
     try:

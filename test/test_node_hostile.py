@@ -50,17 +50,16 @@ class Attacker(Node):
 
     def __init__(self, context) -> None:
         super().__init__("attacker", context=context)
-        self.setpoint = self.create_publisher(FluidPressure, topics.PRESSURE_SETPOINT,
-                                              SETPOINT_QOS)
+        self.setpoint = self.create_publisher(FluidPressure, topics.PRESSURE_SETPOINT, SETPOINT_QOS)
         self.publishers_by_topic = {}
         self.sent: set[tuple[int, float]] = set()  # the hostile pressure messages sent
         self.settled_at = 0  # index of the first pressure sample after settling
         self.pressure: list[tuple[int, float]] = []
         self.commands: list[tuple[int, float, float]] = []
-        self.create_subscription(FluidPressure, topics.PRESSURE, self._on_pressure, 100,
-                                 raw=True)
-        self.create_subscription(JointState, topics.ACTUATOR_COMMAND, self._on_command, 100,
-                                 raw=True)
+        self.create_subscription(FluidPressure, topics.PRESSURE, self._on_pressure, 100, raw=True)
+        self.create_subscription(
+            JointState, topics.ACTUATOR_COMMAND, self._on_command, 100, raw=True
+        )
 
     def _on_pressure(self, data: bytes) -> None:
         try:
@@ -92,10 +91,12 @@ class Attacker(Node):
 
 def within_limits(commands) -> bool:
     return all(
-        math.isfinite(ua) and math.isfinite(uv)
+        math.isfinite(ua)
+        and math.isfinite(uv)
         and LIMITS.u_alpha_min <= ua <= LIMITS.u_alpha_max
         and LIMITS.u_v_min <= uv <= LIMITS.u_v_max
-        for _stamp, ua, uv in commands)
+        for _stamp, ua, uv in commands
+    )
 
 
 def settle(system, attacker, steps: int = 1500) -> None:
@@ -108,11 +109,12 @@ def settle(system, attacker, steps: int = 1500) -> None:
 
 def keeps_setpoint(system, attacker, steps: int = 1000) -> None:
     k = system.plant.plant.step_index
-    assert system.spin_until(lambda: system.plant.plant.step_index > k + steps, 60.0), \
+    assert system.spin_until(lambda: system.plant.plant.step_index > k + steps, 60.0), (
         "the loop stopped"
+    )
     assert abs(attacker.latest - SETPOINT) < TOLERANCE, attacker.latest
     assert within_limits(attacker.commands)
-    excursion = max(abs(p - SETPOINT) for _s, p in attacker.pressure[attacker.settled_at:])
+    excursion = max(abs(p - SETPOINT) for _s, p in attacker.pressure[attacker.settled_at :])
     report(f"largest excursion {excursion / 1e5:.4f} bar after the hostile input")
 
 
@@ -139,8 +141,14 @@ def lockstep(ros_context):
 def realtime(ros_context):
     attacker = Attacker(ros_context)
     rt = {"timing_mode": "realtime"}
-    system = start_system(ros_context, case=None, plant={"mode": "realtime"}, controller=rt,
-                          governor=rt, extra=[attacker])
+    system = start_system(
+        ros_context,
+        case=None,
+        plant={"mode": "realtime"},
+        controller=rt,
+        governor=rt,
+        extra=[attacker],
+    )
     assert system.spin_until(lambda: attacker.setpoint.get_subscription_count() > 0, 10.0)
     yield system, attacker
     system.destroy()
@@ -168,8 +176,12 @@ def send_until_counted(system, topic: str, publish) -> None:
 
 def problems(system, topic: str) -> int:
     """Messages of ``topic`` the nodes dropped (malformed or refused stamps), summed."""
-    return sum(n for node in (system.plant, system.controller, system.governor)
-               for (t, _kind), n in node._problems.counts.items() if t == topic)
+    return sum(
+        n
+        for node in (system.plant, system.controller, system.governor)
+        for (t, _kind), n in node._problems.counts.items()
+        if t == topic
+    )
 
 
 @pytest.mark.parametrize("topic", list(TYPES))
@@ -192,8 +204,11 @@ def test_far_future_command_does_not_latch_the_realtime_plant(realtime, capfd) -
     log = Log(capfd)
     far = system.plant.stamp_ns + 10**17  # 3 years ahead
     publisher = hostile_publisher(system, attacker, topics.ACTUATOR_COMMAND)
-    send_until_counted(system, topics.ACTUATOR_COMMAND,
-                       lambda: publisher.publish(messages.encode_command(far, 0.1, 10.0)))
+    send_until_counted(
+        system,
+        topics.ACTUATOR_COMMAND,
+        lambda: publisher.publish(messages.encode_command(far, 0.1, 10.0)),
+    )
     keeps_setpoint(system, attacker)
     assert system.plant._command_stamp < far
     assert log.has("future")
@@ -206,16 +221,18 @@ def test_future_pressure_does_not_blind_the_realtime_controller(realtime, capfd)
     far = system.plant.stamp_ns + 10**15  # 11 days ahead
     publisher = hostile_publisher(system, attacker, topics.PRESSURE)
     attacker.sent.add((far, 1.5e7))
-    send_until_counted(system, topics.PRESSURE,
-                       lambda: publisher.publish(messages.encode_pressure(far, 1.5e7)))
+    send_until_counted(
+        system, topics.PRESSURE, lambda: publisher.publish(messages.encode_pressure(far, 1.5e7))
+    )
     keeps_setpoint(system, attacker)
     assert log.has("ignored: future")
     assert system.controller._inputs.pressure_gate.latest < far  # never latched
     assert not system.controller._safe
 
 
-@pytest.mark.parametrize("topic", [topics.PRESSURE, topics.PRESSURE_REFERENCE,
-                                   topics.CONTROLLER_STATE])
+@pytest.mark.parametrize(
+    "topic", [topics.PRESSURE, topics.PRESSURE_REFERENCE, topics.CONTROLLER_STATE]
+)
 def test_future_stamp_in_lockstep_is_refused_or_outlived(lockstep, topic) -> None:
     """Lockstep has no clock but the stamps: a far-future stamp is refused, or (as the first
     message of an input) outlived after ten refusals of the real ones."""
@@ -225,9 +242,15 @@ def test_future_stamp_in_lockstep_is_refused_or_outlived(lockstep, topic) -> Non
     publisher = hostile_publisher(system, attacker, topic)
     state = system.controller.controller.state
     attacker.sent.add((far, 1.5e7))
-    send_until_counted(system, topic, lambda: publisher.publish(
-        messages.encode_controller_state(far, state) if topic == topics.CONTROLLER_STATE
-        else messages.encode_pressure(far, 1.5e7)))
+    send_until_counted(
+        system,
+        topic,
+        lambda: publisher.publish(
+            messages.encode_controller_state(far, state)
+            if topic == topics.CONTROLLER_STATE
+            else messages.encode_pressure(far, 1.5e7)
+        ),
+    )
     keeps_setpoint(system, attacker)
 
 
@@ -244,7 +267,8 @@ def test_past_stamp_is_refused(lockstep) -> None:
 
 
 def test_foreign_command_stamped_with_the_current_step_does_not_stall_lockstep(
-        lockstep, capfd) -> None:
+    lockstep, capfd
+) -> None:
     system, attacker = lockstep
     settle(system, attacker)
     log = Log(capfd)
@@ -267,13 +291,17 @@ def test_foreign_command_stamped_with_the_current_step_does_not_stall_lockstep(
 def test_spoofed_parameter_event_does_not_change_the_governors_model(lockstep) -> None:
     system, attacker = lockstep
     settle(system, attacker)
-    events = attacker.create_publisher(ParameterEvent, "/parameter_events",
-                                       qos_profile_parameter_events)
+    events = attacker.create_publisher(
+        ParameterEvent, "/parameter_events", qos_profile_parameter_events
+    )
     event = ParameterEvent(node="/pressure_controller")
     for name, value in (("u_alpha_max", 1.0), ("u_alpha_min", -1.0), ("du_alpha_max", 3.5)):
-        event.changed_parameters.append(ParameterMsg(
-            name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
-                                            double_value=value)))
+        event.changed_parameters.append(
+            ParameterMsg(
+                name=name,
+                value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value),
+            )
+        )
     before = system.governor.controller_parameters
     for _ in range(5):
         events.publish(event)
@@ -318,13 +346,16 @@ def test_dead_controller_sends_the_realtime_plant_to_the_safe_state(realtime, ca
     assert system.spin_until(lambda: attacker.latest > 5.0e6, 30.0)
     system.executor.remove_node(system.controller)
     died = len(attacker.pressure)
-    assert system.spin_until(lambda: log.has("no finite actuator_command within "
-                                             "command_timeout = 0.1 s"), 5.0)
+    assert system.spin_until(
+        lambda: log.has("no finite actuator_command within command_timeout = 0.1 s"), 5.0
+    )
     k = system.plant.plant.step_index
     assert system.spin_until(lambda: system.plant.plant.step_index > k + 500, 10.0)
     peak = max(p for _s, p in attacker.pressure[died:])
-    report(f"dead controller at {attacker.pressure[died][1] / 1e5:.2f} bar rising to 80 bar: "
-           f"peak {peak / 1e5:.2f} bar")
+    report(
+        f"dead controller at {attacker.pressure[died][1] / 1e5:.2f} bar rising to 80 bar: "
+        f"peak {peak / 1e5:.2f} bar"
+    )
     assert system.plant._next_command == (0.0, 0.0)
     # no runaway to the relief: the default design rises at up to ~600 bar/s, so the 0.1 s of the
     # last command may carry it past the setpoint, but not far; then the press holds
@@ -344,8 +375,13 @@ def test_stale_reference_safe_state_reaches_the_realtime_plant(realtime, capfd) 
     assert system.spin_until(lambda: log.has("safe state"), 10.0)
     since = system.plant._command_stamp
     # the plant takes the controller's safe commands (stamped newer than the last one)
-    assert system.spin_until(lambda: system.plant._command_stamp > since + 100 * 10**6
-                             and system.plant._next_command == (0.0, 0.0), 10.0)
+    assert system.spin_until(
+        lambda: (
+            system.plant._command_stamp > since + 100 * 10**6
+            and system.plant._next_command == (0.0, 0.0)
+        ),
+        10.0,
+    )
     assert attacker.commands[-1][1:] == (0.0, 0.0)
     system.executor.add_node(system.governor)
 
@@ -353,5 +389,6 @@ def test_stale_reference_safe_state_reaches_the_realtime_plant(realtime, capfd) 
 @pytest.mark.parametrize("timeout", [0.0, -1.0])
 def test_command_timeout_zero_is_refused(ros_context, timeout) -> None:
     with pytest.raises(NodeStartupError, match="command_timeout"):
-        PressPlantNode(context=ros_context,
-                       parameter_overrides=overrides({"command_timeout": timeout}))
+        PressPlantNode(
+            context=ros_context, parameter_overrides=overrides({"command_timeout": timeout})
+        )

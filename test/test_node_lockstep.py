@@ -34,12 +34,13 @@ class Probe(Node):
         self.alpha: dict[int, float] = {}
         self.pressure_count: dict[int, int] = {}
         self.create_subscription(FluidPressure, topics.PRESSURE, self._on_pressure, 100, raw=True)
-        self.create_subscription(FluidPressure, topics.PRESSURE_REFERENCE, self._on_reference,
-                                 100, raw=True)
-        self.create_subscription(JointState, topics.ACTUATOR_COMMAND, self._on_command, 100,
-                                 raw=True)
-        self.create_subscription(JointState, topics.GOVERNOR_STATUS, self._on_status, 100,
-                                 raw=True)
+        self.create_subscription(
+            FluidPressure, topics.PRESSURE_REFERENCE, self._on_reference, 100, raw=True
+        )
+        self.create_subscription(
+            JointState, topics.ACTUATOR_COMMAND, self._on_command, 100, raw=True
+        )
+        self.create_subscription(JointState, topics.GOVERNOR_STATUS, self._on_status, 100, raw=True)
 
     def _on_pressure(self, data: bytes) -> None:
         stamp, value = messages.decode_pressure(data)
@@ -60,7 +61,7 @@ class Probe(Node):
 
     def series(self, ts: float, duration: float) -> dict[str, np.ndarray]:
         """The recorded steps 0..n as arrays (every step must have been seen)."""
-        n = int(round(duration / ts)) + 1
+        n = round(duration / ts) + 1
         stamps = [topics.step_stamp_ns(k, ts) for k in range(n)]
         return {
             "pressure": np.array([self.pressure[s] for s in stamps]),
@@ -79,11 +80,18 @@ def run_case(ros_context, case: str, mode: str, design: str = "default", **plant
         governor = PAPER_GOVERNOR.to_dict()
         del governor["mode"]
         overrides = {"controller": PAPER_CONTROLLER.to_dict(), "governor": governor}
-    system = start_system(ros_context, governor_mode=mode, case=case, stop_time=duration,
-                          plant=plant, extra=[probe], **overrides)
+    system = start_system(
+        ros_context,
+        governor_mode=mode,
+        case=case,
+        stop_time=duration,
+        plant=plant,
+        extra=[probe],
+        **overrides,
+    )
     try:
         assert system.run_until_stopped(timeout_s=120.0), "the lockstep run did not finish"
-        last = topics.step_stamp_ns(int(round(duration / 1e-3)), 1e-3)
+        last = topics.step_stamp_ns(round(duration / 1e-3), 1e-3)
         system.spin_until(lambda: last in probe.command, 120.0)
         return probe, probe.series(system.plant.plant.period, duration)
     finally:
@@ -97,21 +105,30 @@ def violations(u_alpha: np.ndarray, u_v: np.ndarray) -> dict[str, int]:
     slack = 1e-9
     du_a, du_v = np.diff(u_alpha), np.diff(u_v)
     return {
-        "u_alpha": int(np.sum((u_alpha > lim.u_alpha_max + slack)
-                              | (u_alpha < lim.u_alpha_min - slack))),
+        "u_alpha": int(
+            np.sum((u_alpha > lim.u_alpha_max + slack) | (u_alpha < lim.u_alpha_min - slack))
+        ),
         "u_v": int(np.sum((u_v > lim.u_v_max + slack) | (u_v < lim.u_v_min - slack))),
-        "du_alpha": int(np.sum((du_a > lim.du_alpha_max * ts + slack)
-                               | (du_a < lim.du_alpha_min * ts - slack))),
-        "du_v": int(np.sum((du_v > lim.du_v_max * ts + slack)
-                           | (du_v < lim.du_v_min * ts - slack))),
+        "du_alpha": int(
+            np.sum((du_a > lim.du_alpha_max * ts + slack) | (du_a < lim.du_alpha_min * ts - slack))
+        ),
+        "du_v": int(
+            np.sum((du_v > lim.du_v_max * ts + slack) | (du_v < lim.du_v_min * ts - slack))
+        ),
     }
 
 
 @pytest.mark.parametrize(
     ("case", "mode", "design"),
-    [("mild", "smooth", "paper"), ("mild", "lowpass", "default"), ("violent", "smooth", "paper"),
-     ("violent", "lowpass", "paper"), ("violent", "smooth", "default"),
-     ("violent", "nominal", "default"), ("press_cycle", "smooth", "default")],
+    [
+        ("mild", "smooth", "paper"),
+        ("mild", "lowpass", "default"),
+        ("violent", "smooth", "paper"),
+        ("violent", "lowpass", "paper"),
+        ("violent", "smooth", "default"),
+        ("violent", "nominal", "default"),
+        ("press_cycle", "smooth", "default"),
+    ],
 )
 def test_lockstep_run_reproduces_the_offline_simulator(ros_context, case, mode, design) -> None:
     _probe, got = run_case(ros_context, case, mode, design)
@@ -121,8 +138,13 @@ def test_lockstep_run_reproduces_the_offline_simulator(ros_context, case, mode, 
         offline = simulate(load_profile(case), mode=mode)
     assert offline.t.size == got["pressure"].size
     for name in ("pressure", "reference", "u_alpha", "u_v"):
-        np.testing.assert_allclose(got[name], getattr(offline, name), rtol=1e-12, atol=1e-12,
-                                   err_msg=f"{case}/{mode}: {name} differs from simulate()")
+        np.testing.assert_allclose(
+            got[name],
+            getattr(offline, name),
+            rtol=1e-12,
+            atol=1e-12,
+            err_msg=f"{case}/{mode}: {name} differs from simulate()",
+        )
     np.testing.assert_allclose(got["alpha"], offline.alpha_k, rtol=0, atol=0)
 
     final_setpoint = offline.setpoint[-1]

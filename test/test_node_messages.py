@@ -91,19 +91,20 @@ def test_command_round_trip_and_typed_command() -> None:
 def test_controller_state_flow_and_status_layouts() -> None:
     state = np.arange(7, dtype=float) * 1.5
     stamp, decoded = messages.decode_controller_state(
-        messages.encode_controller_state(STAMP, state))
+        messages.encode_controller_state(STAMP, state)
+    )
     assert stamp == STAMP
     np.testing.assert_array_equal(decoded, state)
 
     flow = deserialize_message(
         messages.encode_flow_command(STAMP, ControllerOutput(0.1, 0.2, 1e-3, 2e-3, -1e-3)),
-        JointState)
+        JointState,
+    )
     assert list(flow.name) == list(topics.FLOW_COMMAND_NAMES)
     assert list(flow.position) == [1e-3, 2e-3, -1e-3]
 
     out = GovernorOutput(7e6, 0.5, 6.9e6, True, False, 11, 4e-5, stalled=True)
-    status = deserialize_message(messages.encode_governor_status(STAMP, "nominal", out),
-                                 JointState)
+    status = deserialize_message(messages.encode_governor_status(STAMP, "nominal", out), JointState)
     assert status.header.frame_id == "nominal"
     assert list(status.name) == list(topics.GOVERNOR_STATUS_NAMES)
     assert list(status.position) == [0.5, 6.9e6, 1.0, 0.0, 11.0, 4e-5, 1.0]
@@ -116,8 +117,9 @@ def test_controller_state_flow_and_status_layouts() -> None:
 def test_compiled_layouts_equal_the_bag_codec_and_take_the_fast_path() -> None:
     layout = messages.joint_layout(topics.ACTUATOR_STATE_NAMES, 3)
     data = layout.encode(STAMP, (1.0, 2.0, 3.0), (4.0, 5.0, 6.0))
-    assert data == cdr.encode_joint_state(STAMP, topics.ACTUATOR_STATE_NAMES, (1.0, 2.0, 3.0),
-                                          (4.0, 5.0, 6.0))
+    assert data == cdr.encode_joint_state(
+        STAMP, topics.ACTUATOR_STATE_NAMES, (1.0, 2.0, 3.0), (4.0, 5.0, 6.0)
+    )
     assert layout.decode(data) == (STAMP, (1.0, 2.0, 3.0), (4.0, 5.0, 6.0))
     # another layout's bytes are refused by the fast path (and decoded by the generic one)
     other = cdr.encode_joint_state(STAMP, ("piston",), (1.0,), (2.0,))

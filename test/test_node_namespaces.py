@@ -32,14 +32,21 @@ def test_two_namespaced_stacks_in_one_domain_each_equal_the_offline_simulator(ro
         for ns, (case, mode) in cases.items():
             probes[ns] = Probe(ros_context, namespace=ns)
             systems[ns] = start_system(
-                ros_context, governor_mode=mode, case=case, namespace=ns,
-                stop_time=load_profile(case).duration, executor=executor, extra=[probes[ns]])
+                ros_context,
+                governor_mode=mode,
+                case=case,
+                namespace=ns,
+                stop_time=load_profile(case).duration,
+                executor=executor,
+                extra=[probes[ns]],
+            )
             executor = systems[ns].executor
         first = systems["/press1"]
-        assert first.spin_until(lambda: all(s.plant.stopped for s in systems.values()), 240.0), \
+        assert first.spin_until(lambda: all(s.plant.stopped for s in systems.values()), 240.0), (
             "the two lockstep runs did not finish"
+        )
         for ns, (case, _mode) in cases.items():
-            last = topics.step_stamp_ns(int(round(load_profile(case).duration / TS)), TS)
+            last = topics.step_stamp_ns(round(load_profile(case).duration / TS), TS)
             assert first.spin_until(lambda p=probes[ns], s=last: s in p.command, 10.0)
         for ns, (case, mode) in cases.items():
             duration = load_profile(case).duration
@@ -47,8 +54,12 @@ def test_two_namespaced_stacks_in_one_domain_each_equal_the_offline_simulator(ro
             offline = simulate(load_profile(case), mode=mode)
             for name in ("pressure", "reference", "u_alpha", "u_v"):
                 np.testing.assert_allclose(
-                    got[name], getattr(offline, name), rtol=1e-12, atol=1e-12,
-                    err_msg=f"{ns} ({case}/{mode}): {name} differs from simulate()")
+                    got[name],
+                    getattr(offline, name),
+                    rtol=1e-12,
+                    atol=1e-12,
+                    err_msg=f"{ns} ({case}/{mode}): {name} differs from simulate()",
+                )
         # each press has its own clock topic; nobody publishes the root /clock
         names = dict(first.plant.get_topic_names_and_types())
         assert "/press1/clock" in names and "/press2/clock" in names
@@ -82,13 +93,21 @@ def test_time_checks_name_backward_stamps_and_stamps_outside_the_run() -> None:
     assert outside_run([*run, 50 * ts], 0, ts, 10) == 1
     assert outside_run([*run, 10 * ts], 0, ts, 10) == 0  # the controller state of the next step
     warnings, jumps = time_warnings(
-        {"/press1/pressure": restarted, "/press1/pressure_setpoint": [0, 99 * ts],
-         "/press1/actuator_command": [*run, 40 * ts]}, 0, ts, 10,
-        unbounded=["/press1/pressure_setpoint"])
+        {
+            "/press1/pressure": restarted,
+            "/press1/pressure_setpoint": [0, 99 * ts],
+            "/press1/actuator_command": [*run, 40 * ts],
+        },
+        0,
+        ts,
+        10,
+        unbounded=["/press1/pressure_setpoint"],
+    )
     assert jumps == {"/press1/pressure": 1}
     assert any("run backwards 1 time(s)" in w and "restarted" in w for w in warnings)
-    assert any(w.startswith("/press1/actuator_command: 1 message(s) stamped outside")
-               for w in warnings)
+    assert any(
+        w.startswith("/press1/actuator_command: 1 message(s) stamped outside") for w in warnings
+    )
     assert not any("pressure_setpoint" in w for w in warnings)
 
 
@@ -99,10 +118,12 @@ def test_analysis_warns_about_a_plant_restarted_while_recording(tmp_path) -> Non
     from hydro_press_control.nodes import messages
 
     bag = BagWriter(tmp_path / "bag", "mcap")
-    for topic, msgtype in (("/pressure", topics.FLUID_PRESSURE),
-                           ("/pressure_setpoint", topics.FLUID_PRESSURE),
-                           ("/pressure_reference", topics.FLUID_PRESSURE),
-                           ("/actuator_command", topics.JOINT_STATE)):
+    for topic, msgtype in (
+        ("/pressure", topics.FLUID_PRESSURE),
+        ("/pressure_setpoint", topics.FLUID_PRESSURE),
+        ("/pressure_reference", topics.FLUID_PRESSURE),
+        ("/actuator_command", topics.JOINT_STATE),
+    ):
         bag.add_topic(topic, msgtype)
     bag_time = 1
     for run_steps in (300, 200):  # the second run starts again at t = 0
@@ -116,7 +137,12 @@ def test_analysis_warns_about_a_plant_restarted_while_recording(tmp_path) -> Non
     bag.close()
     run = read_run(tmp_path / "bag")
     assert run.metadata["backward_stamps"] == {
-        "/pressure": 1, "/pressure_setpoint": 1, "/pressure_reference": 1,
-        "/actuator_command": 1}
-    assert any(w.startswith("/pressure: header stamps run backwards 1 time(s)")
-               for w in run.metadata["warnings"])
+        "/pressure": 1,
+        "/pressure_setpoint": 1,
+        "/pressure_reference": 1,
+        "/actuator_command": 1,
+    }
+    assert any(
+        w.startswith("/pressure: header stamps run backwards 1 time(s)")
+        for w in run.metadata["warnings"]
+    )

@@ -96,7 +96,8 @@ def test_out_of_range_set_is_refused_through_the_parameter_service(controller) -
 def test_cross_check_refused_and_value_kept(controller) -> None:
     node, _ = controller
     result = node.set_parameters_atomically(
-        [Parameter("u_v_min", value=0.0), Parameter("u_v_max", value=0.0)])
+        [Parameter("u_v_min", value=0.0), Parameter("u_v_max", value=0.0)]
+    )
     assert not result.successful
     assert "u_v_min must be below u_v_max" in result.reason
     assert node.get_parameter("u_v_max").value == 10.0
@@ -119,12 +120,16 @@ def test_read_only_parameter_refused(controller) -> None:
 
 
 def test_effective_parameters_are_latched_and_republished(ros_context, controller) -> None:
-    node, services = controller
+    _node, services = controller
     texts: list[str] = []
     listener = Node("listener", context=ros_context)
     services.executor.add_node(listener)
-    listener.create_subscription(String, "/pressure_controller/effective_parameters",
-                                 lambda m: texts.append(m.data), LATCHED_QOS)
+    listener.create_subscription(
+        String,
+        "/pressure_controller/effective_parameters",
+        lambda m: texts.append(m.data),
+        LATCHED_QOS,
+    )
     spin_until(services.executor, lambda: len(texts) >= 1)  # published before we subscribed
     first = yaml.safe_load(texts[-1])["/pressure_controller"]["ros__parameters"]
     assert first["k1"] == ControllerParameters.default().k1
@@ -181,8 +186,9 @@ def controller_yaml(tmp_path: Path, **changes) -> Path:
 
 
 def start_controller(ros_context, path: Path) -> None:
-    node = PressureControllerNode(context=ros_context,
-                                  cli_args=["--ros-args", "--params-file", str(path)])
+    node = PressureControllerNode(
+        context=ros_context, cli_args=["--ros-args", "--params-file", str(path)]
+    )
     node.destroy_node()
 
 
@@ -195,7 +201,8 @@ def test_paper_file_starts_controller_and_governor_on_the_papers_design(ros_cont
     args = ["--ros-args", "--params-file", paper]
     controller = PressureControllerNode(context=ros_context, cli_args=args)
     governor = ReferenceGovernorNode(
-        context=ros_context, cli_args=[*args, "-p", f"controller_parameters_file:={paper}"])
+        context=ros_context, cli_args=[*args, "-p", f"controller_parameters_file:={paper}"]
+    )
     try:
         assert controller.controller.params.allocator == "midrange"
         assert controller.controller.params.observer_flow == "demand"
@@ -215,7 +222,7 @@ def test_incomplete_file_names_the_missing_key(ros_context, tmp_path) -> None:
 
 def test_unknown_key_is_named(ros_context, tmp_path) -> None:
     path = controller_yaml(tmp_path, k_one=3.0)
-    with pytest.raises(NodeStartupError, match="unknown parameter.*k_one"):
+    with pytest.raises(NodeStartupError, match=r"unknown parameter.*k_one"):
         start_controller(ros_context, path)
 
 
@@ -225,11 +232,13 @@ def test_out_of_range_value_in_file_is_named(ros_context, tmp_path) -> None:
         start_controller(ros_context, path)
 
 
-def test_integer_for_a_float_in_file_is_taken_as_float_as_at_run_time(ros_context,
-                                                                       tmp_path) -> None:
+def test_integer_for_a_float_in_file_is_taken_as_float_as_at_run_time(
+    ros_context, tmp_path
+) -> None:
     path = controller_yaml(tmp_path, c1=10)
-    node = PressureControllerNode(context=ros_context,
-                                  cli_args=["--ros-args", "--params-file", str(path)])
+    node = PressureControllerNode(
+        context=ros_context, cli_args=["--ros-args", "--params-file", str(path)]
+    )
     try:
         assert node.get_parameter("c1").type_ == Parameter.Type.DOUBLE
         assert node.parameters.config.controller.c1 == 10.0
@@ -250,14 +259,26 @@ def test_executable_exits_with_a_message_naming_file_and_key(tmp_path) -> None:
     env = {**os.environ, "PYTHONPATH": f"{REPO}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
     for path, expected in ((broken, "malformed YAML in"), (incomplete, "k2")):
         run = subprocess.run(
-            [sys.executable, "-m", "hydro_press_control.nodes.pressure_controller",
-             "--ros-args", "--params-file", str(path)],
-            capture_output=True, text=True, timeout=60, env=env, check=False)
+            [
+                sys.executable,
+                "-m",
+                "hydro_press_control.nodes.pressure_controller",
+                "--ros-args",
+                "--params-file",
+                str(path),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            env=env,
+            check=False,
+        )
         assert run.returncode == 2, run.stderr
         assert expected in run.stderr and str(path) in run.stderr
 
 
 # ------------------------------------------------------------------ files matched as rcl does
+
 
 def _controller_values(**changes) -> dict:
     data = yaml.safe_load((config_dir() / "controller.yaml").read_text())
@@ -267,13 +288,23 @@ def _controller_values(**changes) -> dict:
 
 
 def _namespaced_controller(ros_context, path: Path, namespace: str = "/press1"):
-    return PressureControllerNode(context=ros_context, namespace=namespace,
-                                  cli_args=["--ros-args", "--params-file", str(path)])
+    return PressureControllerNode(
+        context=ros_context,
+        namespace=namespace,
+        cli_args=["--ros-args", "--params-file", str(path)],
+    )
 
 
-@pytest.mark.parametrize("key", [
-    "/**/pressure_controller", "/press1/pressure_controller", "press1/pressure_controller",
-    "/*/pressure_controller", "/**"])
+@pytest.mark.parametrize(
+    "key",
+    [
+        "/**/pressure_controller",
+        "/press1/pressure_controller",
+        "press1/pressure_controller",
+        "/*/pressure_controller",
+        "/**",
+    ],
+)
 def test_namespaced_node_takes_the_sections_rcl_gives_it(ros_context, tmp_path, key) -> None:
     path = tmp_path / "p.yaml"
     path.write_text(yaml.safe_dump({key: {"ros__parameters": _controller_values(k1=150.0)}}))
@@ -286,8 +317,11 @@ def test_namespaced_node_takes_the_sections_rcl_gives_it(ros_context, tmp_path, 
 
 def test_nested_namespace_keys_match(ros_context, tmp_path) -> None:
     path = tmp_path / "p.yaml"
-    path.write_text(yaml.safe_dump(
-        {"press1": {"pressure_controller": {"ros__parameters": _controller_values(k1=150.0)}}}))
+    path.write_text(
+        yaml.safe_dump(
+            {"press1": {"pressure_controller": {"ros__parameters": _controller_values(k1=150.0)}}}
+        )
+    )
     node = _namespaced_controller(ros_context, path)
     try:
         assert node.parameters.config.controller.k1 == 150.0
@@ -296,11 +330,13 @@ def test_nested_namespace_keys_match(ros_context, tmp_path) -> None:
 
 
 def test_namespaced_node_with_a_node_name_keyed_file_warns_and_names_the_fix(
-        ros_context, tmp_path, capfd) -> None:
+    ros_context, tmp_path, capfd
+) -> None:
     """rcl reads ``pressure_controller:`` as ``/pressure_controller``: not this node."""
     path = tmp_path / "p.yaml"
-    path.write_text(yaml.safe_dump(
-        {"pressure_controller": {"ros__parameters": _controller_values(k1=150.0)}}))
+    path.write_text(
+        yaml.safe_dump({"pressure_controller": {"ros__parameters": _controller_values(k1=150.0)}})
+    )
     node = _namespaced_controller(ros_context, path)
     try:
         # what rcl gives it: nothing, so the package default, not the file's 150
@@ -316,8 +352,9 @@ def test_namespaced_node_with_a_node_name_keyed_file_warns_and_names_the_fix(
 def test_a_file_for_another_node_is_not_accepted_silently(ros_context, tmp_path, capfd) -> None:
     path = tmp_path / "p.yaml"
     path.write_text("press_plant:\n  ros__parameters:\n    mass: 900.0\n")
-    node = PressureControllerNode(context=ros_context,
-                                  cli_args=["--ros-args", "--params-file", str(path)])
+    node = PressureControllerNode(
+        context=ros_context, cli_args=["--ros-args", "--params-file", str(path)]
+    )
     node.destroy_node()
     assert "has no section for /pressure_controller (found: press_plant" in capfd.readouterr().err
 
@@ -325,32 +362,53 @@ def test_a_file_for_another_node_is_not_accepted_silently(ros_context, tmp_path,
 def test_an_unknown_key_under_the_wildcard_is_warned_about(ros_context, tmp_path, capfd) -> None:
     path = tmp_path / "p.yaml"
     path.write_text("/**:\n  ros__parameters:\n    k_one: 3.0\n    k1: 150.0\n")
-    node = PressureControllerNode(context=ros_context,
-                                  cli_args=["--ros-args", "--params-file", str(path)])
+    node = PressureControllerNode(
+        context=ros_context, cli_args=["--ros-args", "--params-file", str(path)]
+    )
     try:
         assert node.parameters.config.controller.k1 == 150.0
     finally:
         node.destroy_node()
-    assert "section '/**': k_one not parameter(s) of /pressure_controller: ignored" in \
-        capfd.readouterr().err
+    assert (
+        "section '/**': k_one not parameter(s) of /pressure_controller: ignored"
+        in capfd.readouterr().err
+    )
 
 
-@pytest.mark.parametrize(("content", "expected"), [
-    (b"- k1\n- k2\n", "a parameter file is a mapping"),
-    (b"pressure_controller:\n  ros__parameters:\n    k1: \xff\xfe\n", "is not UTF-8"),
-    ("".join("  " * i + f"n{i}:\n" for i in range(40)).encode() + b"  " * 40
-     + b"ros__parameters: {}\n", "nested deeper than"),
-    (b"[" * 5000 + b"]" * 5000, "nested"),
-    (b"pressure_controller:\n  ros__parameters:\n    k1: {a: [1, x]}\n", "list of scalars"),
-])
+@pytest.mark.parametrize(
+    ("content", "expected"),
+    [
+        (b"- k1\n- k2\n", "a parameter file is a mapping"),
+        (b"pressure_controller:\n  ros__parameters:\n    k1: \xff\xfe\n", "is not UTF-8"),
+        (
+            "".join("  " * i + f"n{i}:\n" for i in range(40)).encode()
+            + b"  " * 40
+            + b"ros__parameters: {}\n",
+            "nested deeper than",
+        ),
+        (b"[" * 5000 + b"]" * 5000, "nested"),
+        (b"pressure_controller:\n  ros__parameters:\n    k1: {a: [1, x]}\n", "list of scalars"),
+    ],
+)
 def test_files_rcl_cannot_read_end_in_a_clean_error(tmp_path, content, expected) -> None:
     path = tmp_path / "bad.yaml"
     path.write_bytes(content)
     env = {**os.environ, "PYTHONPATH": f"{REPO}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
     run = subprocess.run(
-        [sys.executable, "-m", "hydro_press_control.nodes.pressure_controller",
-         "--ros-args", "--params-file", str(path)],
-        capture_output=True, text=True, timeout=60, env=env, check=False)
+        [
+            sys.executable,
+            "-m",
+            "hydro_press_control.nodes.pressure_controller",
+            "--ros-args",
+            "--params-file",
+            str(path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=env,
+        check=False,
+    )
     assert run.returncode == 2, run.stderr
     assert expected in run.stderr and str(path) in run.stderr
     assert "Traceback" not in run.stderr

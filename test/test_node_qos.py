@@ -26,13 +26,15 @@ class SensorDriver(Node):
 
     def __init__(self, context) -> None:
         super().__init__("transducer_driver", context=context)
-        self.pressure = self.create_publisher(FluidPressure, topics.PRESSURE,
-                                              qos_profile_sensor_data)
+        self.pressure = self.create_publisher(
+            FluidPressure, topics.PRESSURE, qos_profile_sensor_data
+        )
         self.state = self.create_publisher(JointState, topics.ACTUATOR_STATE, 10)
         self.plant = PressPlant(PlantParameters.default())
         self.commands: list[tuple[float, float]] = []
-        self.create_subscription(JointState, topics.ACTUATOR_COMMAND, self._on_command, 10,
-                                 raw=True)
+        self.create_subscription(
+            JointState, topics.ACTUATOR_COMMAND, self._on_command, 10, raw=True
+        )
         self.create_timer(2e-3, self._publish)
 
     def _publish(self) -> None:
@@ -48,8 +50,12 @@ class SensorDriver(Node):
 
 def run(ros_context, controller_overrides: dict, timeout_s: float):
     driver = SensorDriver(ros_context)
-    controller = PressureControllerNode(context=ros_context, parameter_overrides=overrides({
-        "timing_mode": "realtime", "input_timeout": 0.0, **controller_overrides}))
+    controller = PressureControllerNode(
+        context=ros_context,
+        parameter_overrides=overrides(
+            {"timing_mode": "realtime", "input_timeout": 0.0, **controller_overrides}
+        ),
+    )
     executor = make_executor(ros_context)
     for node in (driver, controller):
         executor.add_node(node)
@@ -59,7 +65,8 @@ def run(ros_context, controller_overrides: dict, timeout_s: float):
             executor.spin_once(timeout_sec=0.01)
         matched = driver.pressure.get_subscription_count()
         reliability = controller.get_parameter(
-            "qos_overrides./pressure.subscription.reliability").value
+            "qos_overrides./pressure.subscription.reliability"
+        ).value
         return driver.commands, matched, reliability
     finally:
         for node in (driver, controller):
@@ -85,15 +92,21 @@ def test_without_the_override_the_reliable_subscription_does_not_match(ros_conte
 def test_plant_publishers_and_subscriptions_are_overridable(ros_context) -> None:
     from hydro_press_control.nodes.press_plant import PressPlantNode
 
-    plant = PressPlantNode(context=ros_context, parameter_overrides=overrides({
-        "mode": "realtime", "qos_overrides./pressure.publisher.reliability": "best_effort"}))
+    plant = PressPlantNode(
+        context=ros_context,
+        parameter_overrides=overrides(
+            {"mode": "realtime", "qos_overrides./pressure.publisher.reliability": "best_effort"}
+        ),
+    )
     try:
         info = plant.get_publishers_info_by_topic("/pressure")
         assert [p.qos_profile.reliability for p in info] == [ReliabilityPolicy.BEST_EFFORT]
         names = plant.list_parameters(["qos_overrides"], 10).names
-        for name in ("qos_overrides./pressure.publisher.depth",
-                     "qos_overrides./actuator_state.publisher.reliability",
-                     "qos_overrides./actuator_command.subscription.history"):
+        for name in (
+            "qos_overrides./pressure.publisher.depth",
+            "qos_overrides./actuator_state.publisher.reliability",
+            "qos_overrides./actuator_command.subscription.history",
+        ):
             assert name in names
     finally:
         plant.destroy_node()

@@ -18,25 +18,38 @@ class Watcher(Node):
         super().__init__("watcher", context=context)
         self.pressure: list[tuple[int, float]] = []
         self.status: list[tuple[float, ...]] = []
-        self.create_subscription(FluidPressure, topics.PRESSURE,
-                                 lambda d: self.pressure.append(messages.decode_pressure(d)),
-                                 1000, raw=True)
         self.create_subscription(
-            JointState, topics.PLANT_STATUS,
+            FluidPressure,
+            topics.PRESSURE,
+            lambda d: self.pressure.append(messages.decode_pressure(d)),
+            1000,
+            raw=True,
+        )
+        self.create_subscription(
+            JointState,
+            topics.PLANT_STATUS,
             lambda d: self.status.append(messages.decode_joints(d, topics.PLANT_STATUS_NAMES)[1]),
-            100, raw=True)
+            100,
+            raw=True,
+        )
 
 
 def test_realtime_loop_follows_the_profile_and_reports_its_timing(ros_context) -> None:
     watcher = Watcher(ros_context)
-    system = start_system(ros_context, case="mild",
-                          plant={"mode": "realtime", "status_period": 0.1},
-                          controller=REALTIME, governor=REALTIME,
-                          profile={"use_sim_time": False}, extra=[watcher])
+    system = start_system(
+        ros_context,
+        case="mild",
+        plant={"mode": "realtime", "status_period": 0.1},
+        controller=REALTIME,
+        governor=REALTIME,
+        profile={"use_sim_time": False},
+        extra=[watcher],
+    )
     try:
         # the profile (10 -> 30 bar at t = 0.5 s) runs on system time, the plant at 1 kHz
         assert system.spin_until(
-            lambda: watcher.pressure and watcher.pressure[-1][1] > 2.95e6, 120.0)
+            lambda: watcher.pressure and watcher.pressure[-1][1] > 2.95e6, 120.0
+        )
         assert system.spin_until(lambda: len(watcher.status) >= 3, 120.0)
     finally:
         system.destroy()

@@ -46,8 +46,9 @@ def test_setpoint_schedule_restart_keeps_what_waits_for_the_next_step() -> None:
     assert s.at(10**6) == 3.0
 
 
-def test_a_restarted_plant_resynchronises_the_loop_to_the_offline_simulator(ros_context,
-                                                                             capfd) -> None:
+def test_a_restarted_plant_resynchronises_the_loop_to_the_offline_simulator(
+    ros_context, capfd
+) -> None:
     """The plant stops at 0.3 s and is replaced by a new one, which starts again at t = 0.
 
     Controller, governor and profile detect the jump back and start again as fresh nodes: the
@@ -64,19 +65,25 @@ def test_a_restarted_plant_resynchronises_the_loop_to_the_offline_simulator(ros_
         system.plant.destroy_node()
         for record in (probe.pressure, probe.reference, probe.command, probe.alpha):
             record.clear()
-        system.plant = PressPlantNode(context=ros_context, parameter_overrides=overrides(
-            {"stop_time": duration}))
+        system.plant = PressPlantNode(
+            context=ros_context, parameter_overrides=overrides({"stop_time": duration})
+        )
         system.executor.add_node(system.plant)
         assert system.run_until_stopped(120.0), "the loop did not resume after the restart"
-        last = topics.step_stamp_ns(int(round(duration / TS)), TS)
+        last = topics.step_stamp_ns(round(duration / TS), TS)
         assert system.spin_until(lambda: last in probe.command, 10.0)
         got = probe.series(TS, duration)
     finally:
         system.destroy()
     offline = simulate(load_profile(case), mode="smooth")
     for name in ("pressure", "reference", "u_alpha", "u_v"):
-        np.testing.assert_allclose(got[name], getattr(offline, name), rtol=1e-12, atol=1e-12,
-                                   err_msg=f"{name} after the plant restart")
+        np.testing.assert_allclose(
+            got[name],
+            getattr(offline, name),
+            rtol=1e-12,
+            atol=1e-12,
+            err_msg=f"{name} after the plant restart",
+        )
     assert log.has("(the plant restarted): resynchronised, the controller starts again")
     assert log.has("[reference_governor]: pressure stamps went back from t = 0.300 s")
     assert log.has("profile 'mild' starts again")
@@ -98,11 +105,12 @@ def test_a_restarted_governor_takes_the_latched_setpoint(ros_context, capfd) -> 
         system.executor.remove_node(system.governor)
         system.governor.destroy_node()
         restart = max(probe.command)
-        system.governor = ReferenceGovernorNode(context=ros_context, parameter_overrides=overrides(
-            {"wait_for_setpoint": True}))
+        system.governor = ReferenceGovernorNode(
+            context=ros_context, parameter_overrides=overrides({"wait_for_setpoint": True})
+        )
         system.executor.add_node(system.governor)
         assert system.run_until_stopped(120.0), "the loop did not resume with the new governor"
-        last = topics.step_stamp_ns(int(round(duration / TS)), TS)
+        last = topics.step_stamp_ns(round(duration / TS), TS)
         assert system.spin_until(lambda: last in probe.reference, 10.0)
     finally:
         system.destroy()
@@ -124,9 +132,13 @@ class FakeLoop(Node):
         self.state = self.create_publisher(JointState, topics.ACTUATOR_STATE, 10)
         self.cstate = self.create_publisher(JointState, topics.CONTROLLER_STATE, 10)
         self.references: list[float] = []
-        self.create_subscription(FluidPressure, topics.PRESSURE_REFERENCE,
-                                 lambda d: self.references.append(messages.decode_pressure(d)[1]),
-                                 10, raw=True)
+        self.create_subscription(
+            FluidPressure,
+            topics.PRESSURE_REFERENCE,
+            lambda d: self.references.append(messages.decode_pressure(d)[1]),
+            10,
+            raw=True,
+        )
         self.create_timer(0.05, self._publish)
         m = Measurement(-1e5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         controller = PressureController(ControllerParameters.default())
@@ -175,7 +187,7 @@ def test_a_restarted_controller_resumes_from_rest(ros_context) -> None:
         system.controller = PressureControllerNode(context=ros_context)
         system.executor.add_node(system.controller)
         assert system.run_until_stopped(120.0), "the loop did not resume with the new controller"
-        last = topics.step_stamp_ns(int(round(duration / TS)), TS)
+        last = topics.step_stamp_ns(round(duration / TS), TS)
         assert system.spin_until(lambda: last in probe.command, 10.0)
         got = probe.series(TS, duration)  # every step has its pressure, reference, command
     finally:

@@ -31,9 +31,15 @@ PRESSURE = 2.0e6  # Pa (gauge)
 
 def at_rest(pressure: float) -> Measurement:
     """A press standing still at ``pressure`` [Pa]."""
-    return Measurement(pressure=pressure, piston_position=0.1, piston_velocity=0.0,
-                       swashplate_angle=0.0, swashplate_rate=0.0, valve_position=0.0,
-                       valve_velocity=0.0)
+    return Measurement(
+        pressure=pressure,
+        piston_position=0.1,
+        piston_velocity=0.0,
+        swashplate_angle=0.0,
+        swashplate_rate=0.0,
+        valve_position=0.0,
+        valve_velocity=0.0,
+    )
 
 
 class Sensor(Node):
@@ -46,12 +52,20 @@ class Sensor(Node):
         self.state = self.create_publisher(JointState, topics.CONTROLLER_STATE, STATE_PUB_QOS)
         self.commands: list[tuple[int, float, float]] = []
         self.references: list[tuple[int, float]] = []
-        self.create_subscription(JointState, topics.ACTUATOR_COMMAND,
-                                 lambda d: self.commands.append(messages.decode_command(d)),
-                                 100, raw=True)
         self.create_subscription(
-            FluidPressure, topics.PRESSURE_REFERENCE,
-            lambda d: self.references.append(messages.decode_pressure(d)), 100, raw=True)
+            JointState,
+            topics.ACTUATOR_COMMAND,
+            lambda d: self.commands.append(messages.decode_command(d)),
+            100,
+            raw=True,
+        )
+        self.create_subscription(
+            FluidPressure,
+            topics.PRESSURE_REFERENCE,
+            lambda d: self.references.append(messages.decode_pressure(d)),
+            100,
+            raw=True,
+        )
 
     def measure(self, stamp_ns: int, m: Measurement) -> None:
         self.pressure.publish(messages.encode_pressure(stamp_ns, m.pressure))
@@ -87,16 +101,21 @@ def loop_without_plant(ros_context):
     controller = PressureControllerNode(context=ros_context)
     governor = ReferenceGovernorNode(context=ros_context)
     spinner = Spinner(ros_context, [sensor, controller, governor])
-    assert spinner.until(lambda: sensor.pressure.get_subscription_count() >= 2
-                         and sensor.joints.get_subscription_count() >= 2
-                         and sensor.count_publishers(topics.ACTUATOR_COMMAND) >= 1
-                         and sensor.count_publishers(topics.PRESSURE_REFERENCE) >= 1, 120.0)
+    assert spinner.until(
+        lambda: (
+            sensor.pressure.get_subscription_count() >= 2
+            and sensor.joints.get_subscription_count() >= 2
+            and sensor.count_publishers(topics.ACTUATOR_COMMAND) >= 1
+            and sensor.count_publishers(topics.PRESSURE_REFERENCE) >= 1
+        ),
+        120.0,
+    )
     yield spinner, sensor, controller, governor
     spinner.destroy()
 
 
 def test_nan_first_measurement_waits_then_controls(loop_without_plant, capfd) -> None:
-    spinner, sensor, controller, governor = loop_without_plant
+    spinner, sensor, controller, _governor = loop_without_plant
     log = Log(capfd)
     broken = at_rest(math.nan)
     for _ in range(3):  # the plant re-publishes a step that got no command
@@ -108,8 +127,9 @@ def test_nan_first_measurement_waits_then_controls(loop_without_plant, capfd) ->
     assert spinner.until(lambda: log.has("waiting for a finite one"), 120.0)
     for k in range(1, 51):
         sensor.measure(k * TS_NS, at_rest(PRESSURE))
-        assert spinner.until(lambda k=k: sensor.commands and sensor.commands[-1][0] == k * TS_NS,
-                             120.0), f"no command for step {k}"
+        assert spinner.until(
+            lambda k=k: sensor.commands and sensor.commands[-1][0] == k * TS_NS, 120.0
+        ), f"no command for step {k}"
     assert controller.controller.initialized
     assert [c[0] for c in sensor.commands] == [k * TS_NS for k in range(1, 51)]
     assert all(messages.is_finite(ua, uv) for _s, ua, uv in sensor.commands)
@@ -119,22 +139,23 @@ def test_nan_first_measurement_waits_then_controls(loop_without_plant, capfd) ->
     assert abs(sensor.references[-1][1] - PRESSURE) < 1e3
 
 
-def test_nan_measurement_while_running_commands_only_finite_values(loop_without_plant,
-                                                                   capfd) -> None:
+def test_nan_measurement_while_running_commands_only_finite_values(
+    loop_without_plant, capfd
+) -> None:
     spinner, sensor, _controller, _governor = loop_without_plant
     for k in range(20):
         m = at_rest(math.nan) if 5 <= k < 10 else at_rest(PRESSURE)
         sensor.measure(k * TS_NS, m)
-        assert spinner.until(lambda k=k: sensor.commands and sensor.commands[-1][0] == k * TS_NS,
-                             120.0), f"no command for step {k}"
+        assert spinner.until(
+            lambda k=k: sensor.commands and sensor.commands[-1][0] == k * TS_NS, 120.0
+        ), f"no command for step {k}"
     assert len(sensor.commands) == 20
     assert all(messages.is_finite(ua, uv) for _s, ua, uv in sensor.commands)
     # NaN samples are steps too: no false warning about the plant's period
     assert "measurement stamps advance" not in capfd.readouterr().err
 
 
-def test_non_finite_command_is_replaced_by_the_safe_command(loop_without_plant,
-                                                              capfd) -> None:
+def test_non_finite_command_is_replaced_by_the_safe_command(loop_without_plant, capfd) -> None:
     _spinner, _sensor, controller, _governor = loop_without_plant
     finite = controller.controller.hold_output()._replace(u_alpha=0.05, u_v=1.0)
     assert controller.checked_command(0, finite) == finite
@@ -146,13 +167,19 @@ def test_non_finite_command_is_replaced_by_the_safe_command(loop_without_plant,
 def test_governor_with_nan_first_pressure_recovers(ros_context) -> None:
     """Realtime: the governor holds the first finite pressure, not the NaN before it."""
     sensor = Sensor(ros_context)
-    governor = ReferenceGovernorNode(context=ros_context,
-                                     parameter_overrides=overrides({"timing_mode": "realtime"}))
+    governor = ReferenceGovernorNode(
+        context=ros_context, parameter_overrides=overrides({"timing_mode": "realtime"})
+    )
     spinner = Spinner(ros_context, [sensor, governor])
     try:
-        assert spinner.until(lambda: sensor.state.get_subscription_count() >= 1
-                             and sensor.joints.get_subscription_count() >= 1
-                             and sensor.count_publishers(topics.PRESSURE_REFERENCE) >= 1, 120.0)
+        assert spinner.until(
+            lambda: (
+                sensor.state.get_subscription_count() >= 1
+                and sensor.joints.get_subscription_count() >= 1
+                and sensor.count_publishers(topics.PRESSURE_REFERENCE) >= 1
+            ),
+            120.0,
+        )
         core = PressureController(ControllerParameters.default())
         core.reset(at_rest(PRESSURE))
         sensor.state.publish(messages.encode_controller_state(TS_NS, core.state))
@@ -161,18 +188,20 @@ def test_governor_with_nan_first_pressure_recovers(ros_context) -> None:
         assert sensor.references == []  # no reference from a NaN
         for k in range(2, 22):
             sensor.measure(k * TS_NS, at_rest(PRESSURE))
-            assert spinner.until(lambda k=k: sensor.references
-                                 and sensor.references[-1][0] == k * TS_NS, 120.0)
+            assert spinner.until(
+                lambda k=k: sensor.references and sensor.references[-1][0] == k * TS_NS, 120.0
+            )
         assert len(sensor.references) == 20
         assert all(abs(r - PRESSURE) < 1e3 for _s, r in sensor.references)
     finally:
         spinner.destroy()
 
 
-def test_realtime_plant_applies_the_safe_command_after_command_timeout(ros_context,
-                                                                        capfd) -> None:
-    plant = PressPlantNode(context=ros_context, parameter_overrides=overrides(
-        {"mode": "realtime", "command_timeout": 0.2}))
+def test_realtime_plant_applies_the_safe_command_after_command_timeout(ros_context, capfd) -> None:
+    plant = PressPlantNode(
+        context=ros_context,
+        parameter_overrides=overrides({"mode": "realtime", "command_timeout": 0.2}),
+    )
     driver = Node("driver", context=ros_context)
     command = driver.create_publisher(JointState, topics.ACTUATOR_COMMAND, STATE_QOS)
     spinner = Spinner(ros_context, [plant, driver])
@@ -200,8 +229,9 @@ def test_realtime_plant_applies_the_safe_command_after_command_timeout(ros_conte
         drive(300)
         assert swashplate() > 0.9 * u_alpha  # the command is applied
         assert not log.has("command_timeout")
-        assert spinner.until(lambda: log.has("no finite actuator_command within "
-                                             "command_timeout = 0.2 s"), 120.0)
+        assert spinner.until(
+            lambda: log.has("no finite actuator_command within command_timeout = 0.2 s"), 120.0
+        )
         assert spinner.until(lambda: abs(swashplate()) < 1e-3 * u_alpha, 120.0)
         k = plant.plant.step_index
         assert spinner.until(lambda: plant.plant.step_index > k + 100, 120.0)
@@ -215,7 +245,8 @@ def test_realtime_plant_applies_the_safe_command_after_command_timeout(ros_conte
 
 
 def test_governor_follows_the_effective_parameters_of_a_controller_started_first(
-        ros_context, capfd) -> None:
+    ros_context, capfd
+) -> None:
     """start_system creates the controller before the governor: its parameter events are
     gone when the governor subscribes, its latched effective_parameters are not."""
     default = ControllerParameters.default().c1
@@ -226,21 +257,24 @@ def test_governor_follows_the_effective_parameters_of_a_controller_started_first
         assert system.governor.controller_parameters.c1 == default  # from the file at start
         assert system.spin_until(lambda: system.governor.controller_parameters.c1 == c1, 120.0)
         assert system.spin_until(
-            lambda: log.has("(from /pressure_controller/effective_parameters): c1 = "), 120.0)
+            lambda: log.has("(from /pressure_controller/effective_parameters): c1 = "), 120.0
+        )
         assert system.governor.governor.controller_params.c1 == c1
     finally:
         system.destroy()
 
 
 def test_lockstep_controller_warns_once_when_the_plant_steps_at_another_period(
-        loop_without_plant, capfd) -> None:
+    loop_without_plant, capfd
+) -> None:
     spinner, sensor, _controller, _governor = loop_without_plant
     log = Log(capfd)
     for k in range(10):
         stamp = 2 * k * TS_NS  # a plant with step_period = 2 ms
         sensor.measure(stamp, at_rest(PRESSURE))
-        assert spinner.until(lambda s=stamp: sensor.commands and sensor.commands[-1][0] == s,
-                             120.0), f"no command for t = {stamp} ns"
+        assert spinner.until(
+            lambda s=stamp: sensor.commands and sensor.commands[-1][0] == s, 120.0
+        ), f"no command for t = {stamp} ns"
     warning = "measurement stamps advance by 2 ms but the controller's Ts is 1 ms"
     assert log.has(warning)
     assert log.text.count(warning) == 1
@@ -250,6 +284,7 @@ def test_lockstep_controller_is_silent_at_its_own_period(loop_without_plant, cap
     spinner, sensor, _controller, _governor = loop_without_plant
     for k in range(10):
         sensor.measure(k * TS_NS, at_rest(PRESSURE))
-        assert spinner.until(lambda k=k: sensor.commands and sensor.commands[-1][0] == k * TS_NS,
-                             120.0)
+        assert spinner.until(
+            lambda k=k: sensor.commands and sensor.commands[-1][0] == k * TS_NS, 120.0
+        )
     assert "measurement stamps advance" not in capfd.readouterr().err

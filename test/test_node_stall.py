@@ -19,8 +19,7 @@ class StatusProbe(Node):
     def __init__(self, context) -> None:
         super().__init__("status_probe", context=context)
         self.stalled: dict[int, float] = {}
-        self.create_subscription(JointState, topics.GOVERNOR_STATUS, self._on_status, 100,
-                                 raw=True)
+        self.create_subscription(JointState, topics.GOVERNOR_STATUS, self._on_status, 100, raw=True)
 
     def _on_status(self, data: bytes) -> None:
         stamp, values, _vel = messages.decode_joints(data, topics.GOVERNOR_STATUS_NAMES)
@@ -33,10 +32,16 @@ def test_governor_node_flags_and_logs_a_stall(ros_context, capfd) -> None:
     governor_values = governor.to_dict()
     del governor_values["mode"]
     probe = StatusProbe(ros_context)
-    system = start_system(ros_context, governor_mode="smooth", case="violent", stop_time=3.0,
-                          plant={"leakage_coefficient": 2.81e-11},
-                          controller=controller.to_dict(), governor=governor_values,
-                          extra=[probe])
+    system = start_system(
+        ros_context,
+        governor_mode="smooth",
+        case="violent",
+        stop_time=3.0,
+        plant={"leakage_coefficient": 2.81e-11},
+        controller=controller.to_dict(),
+        governor=governor_values,
+        extra=[probe],
+    )
     log = Log(capfd)
     try:
         assert system.run_until_stopped(timeout_s=90.0), "the lockstep run did not finish"

@@ -26,7 +26,10 @@ NODE_EXECUTABLES = (
     "bag_recorder",
 )
 CLI_PROGRAMS = (
-    "hydro-press-sim", "hydro-press-demo", "hydro-press-analyze", "hydro-press-bound",
+    "hydro-press-sim",
+    "hydro-press-demo",
+    "hydro-press-analyze",
+    "hydro-press-bound",
     "hydro-press-study",
 )
 NODE_CONFIG_FILES = ("plant.yaml", "controller.yaml", "governor.yaml")
@@ -196,14 +199,19 @@ def test_setup_cfg_installs_executables_where_ros2_run_looks() -> None:
 
 # ------------------------------------------------------------------ the launch plan's arguments
 
+
 def test_launch_plan_namespace_use_sim_time_and_params_file(tmp_path) -> None:
     from hydro_press_control.nodes.launch_plan import press_nodes
 
     extra = tmp_path / "paper.yaml"
-    extra.write_text("/**/pressure_controller:\n  ros__parameters:\n    k1: 150.0\n"
-                     "reference_governor:\n  ros__parameters:\n    setpoint_max: 1.5e+7\n")
-    plan = {n.executable: n for n in press_nodes(namespace="press1/", use_sim_time="true",
-                                                 params_file=extra)}
+    extra.write_text(
+        "/**/pressure_controller:\n  ros__parameters:\n    k1: 150.0\n"
+        "reference_governor:\n  ros__parameters:\n    setpoint_max: 1.5e+7\n"
+    )
+    plan = {
+        n.executable: n
+        for n in press_nodes(namespace="press1/", use_sim_time="true", params_file=extra)
+    }
     controller = plan["pressure_controller"]
     assert controller.fully_qualified_name == "/press1/pressure_controller"
     assert controller.params_files[-1] == extra

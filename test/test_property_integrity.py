@@ -50,22 +50,30 @@ SLACK = 1e-12
 #: it only the command invariant is asserted.
 ANTI_WINDUP = "observer_flow" in ControllerParameters.specs()
 
-PROPERTY = settings(max_examples=EXAMPLES, derandomize=True, deadline=None, database=None,
-                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+PROPERTY = settings(
+    max_examples=EXAMPLES,
+    derandomize=True,
+    deadline=None,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
 
 #: Any float at all, and floats in and around the press's physical ranges.
 ANY_FLOAT = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
     st.floats(-3e7, 3e7),
     st.floats(-1.0, 1.0),
-    st.sampled_from([0.0, -0.0, 1e12, -1e12, 3e7, 1e3, -1e3, math.nan, math.inf, -math.inf,
-                     5e-324, 1.7e308]),
+    st.sampled_from(
+        [0.0, -0.0, 1e12, -1e12, 3e7, 1e3, -1e3, math.nan, math.inf, -math.inf, 5e-324, 1.7e308]
+    ),
 )
 EPISODE = st.lists(ANY_FLOAT, min_size=MIN_EPISODE, max_size=MAX_EPISODE)
-JOINTS = st.lists(st.tuples(st.integers(0, 5), ANY_FLOAT), min_size=MIN_EPISODE,
-                  max_size=MAX_EPISODE)
-STATE = st.lists(st.tuples(st.integers(0, 6), ANY_FLOAT), min_size=MIN_EPISODE,
-                 max_size=MAX_EPISODE)
+JOINTS = st.lists(
+    st.tuples(st.integers(0, 5), ANY_FLOAT), min_size=MIN_EPISODE, max_size=MAX_EPISODE
+)
+STATE = st.lists(
+    st.tuples(st.integers(0, 6), ANY_FLOAT), min_size=MIN_EPISODE, max_size=MAX_EPISODE
+)
 
 
 class Invariant:
@@ -89,8 +97,9 @@ class Invariant:
 Hostile = Callable[[int, Measurement, float, np.ndarray], tuple[Measurement, float, np.ndarray]]
 
 
-def run_episode(n_hostile: int, hostile: Hostile, governed: bool = False,
-                setpoints: list[float] | None = None) -> tuple[Invariant, float]:
+def run_episode(
+    n_hostile: int, hostile: Hostile, governed: bool = False, setpoints: list[float] | None = None
+) -> tuple[Invariant, float]:
     """The closed loop at rest at SETPOINT, ``n_hostile`` steps of ``hostile`` input, then 2 s.
 
     ``hostile(i, m, reference, controller_state)`` returns what the controller (and the
@@ -131,15 +140,15 @@ def run_episode(n_hostile: int, hostile: Hostile, governed: bool = False,
 
 def assert_recovered(error: float) -> None:
     if ANTI_WINDUP:
-        assert abs(error) < 0.5e5, (
-            f"{error / 1e5:+.3f} bar from the setpoint 2 s after the episode")
+        assert abs(error) < 0.5e5, f"{error / 1e5:+.3f} bar from the setpoint 2 s after the episode"
 
 
 @PROPERTY
 @given(values=EPISODE)
 def test_hostile_pressure(values: list[float]) -> None:
     invariant, error = run_episode(
-        len(values), lambda i, m, r, s: (m._replace(pressure=values[i]), r, s))
+        len(values), lambda i, m, r, s: (m._replace(pressure=values[i]), r, s)
+    )
     assert invariant.commands == PRE_ROLL + len(values) + RECOVERY_STEPS
     assert_recovered(error)
 
@@ -167,8 +176,9 @@ def test_hostile_pressure_reference(values: list[float]) -> None:
 @PROPERTY
 @given(values=EPISODE)
 def test_hostile_pressure_setpoint_through_the_governor(values: list[float]) -> None:
-    _invariant, error = run_episode(len(values), lambda i, m, r, s: (m, r, s), governed=True,
-                                    setpoints=values)
+    _invariant, error = run_episode(
+        len(values), lambda i, m, r, s: (m, r, s), governed=True, setpoints=values
+    )
     assert_recovered(error)
 
 
@@ -186,9 +196,10 @@ def test_hostile_controller_state_at_the_governor(values: list[tuple[int, float]
 
 
 @PROPERTY
-@given(values=st.lists(st.tuples(ANY_FLOAT, ANY_FLOAT, ANY_FLOAT, ANY_FLOAT), min_size=1,
-                       max_size=50),
-       rate=st.booleans())
+@given(
+    values=st.lists(st.tuples(ANY_FLOAT, ANY_FLOAT, ANY_FLOAT, ANY_FLOAT), min_size=1, max_size=50),
+    rate=st.booleans(),
+)
 def test_guard_output_is_always_finite_and_inside_the_limits(values, rate) -> None:
     """The guard alone, on arbitrary demands, previous commands and periods."""
     for u_alpha, u_v, prev_alpha, prev_v in values:
@@ -212,15 +223,20 @@ def test_guard_output_is_always_finite_and_inside_the_limits(values, rate) -> No
 @given(data=st.binary(max_size=400))
 def test_command_decoding_never_raises_anything_but_message_error(data: bytes) -> None:
     try:
-        stamp, u_alpha, u_v = messages.decode_command(data)
+        stamp, _u_alpha, _u_v = messages.decode_command(data)
     except messages.MessageError:
         return
     assert isinstance(stamp, int)
 
 
 @PROPERTY
-@given(values=st.lists(st.tuples(st.integers(0, (2**31 - 1) * 10**9), ANY_FLOAT, ANY_FLOAT),
-                       min_size=MIN_EPISODE, max_size=MAX_EPISODE))
+@given(
+    values=st.lists(
+        st.tuples(st.integers(0, (2**31 - 1) * 10**9), ANY_FLOAT, ANY_FLOAT),
+        min_size=MIN_EPISODE,
+        max_size=MAX_EPISODE,
+    )
+)
 def test_plant_command_path_applies_only_finite_commands_and_is_never_latched(values) -> None:
     """Encoded hostile commands with hostile stamps through the realtime plant's path.
 
@@ -235,7 +251,8 @@ def test_plant_command_path_applies_only_finite_commands_and_is_never_latched(va
         decoded = messages.decode_command(messages.encode_command(stamp, u_alpha, u_v))
         now = int(plant.time * 1e9)
         if gate.admit(decoded[0], now) not in (FUTURE, PAST) and messages.is_finite(
-                decoded[1], decoded[2]):
+            decoded[1], decoded[2]
+        ):
             applied = (decoded[1], decoded[2])
         plant.step(*applied)  # the zero-order hold of the last applied command
         assert plant.measurement().is_finite()

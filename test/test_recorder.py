@@ -294,8 +294,9 @@ def test_recorder_process_refuses_an_existing_output(tmp_path: Path) -> None:
 
 
 def test_stop_after_s_ends_the_recording_by_itself(tmp_path: Path) -> None:
-    process = RecorderProcess(tmp_path / "bag", storage="sqlite3",
-                              ros_args=["-p", "stop_after_s:=0.5"]).start()
+    process = RecorderProcess(
+        tmp_path / "bag", storage="sqlite3", ros_args=["-p", "stop_after_s:=0.5"]
+    ).start()
     assert process.wait(timeout=60) == 0, process.log()
     assert "stop_after_s = 0.5 s reached" in process.log()
     with BagReader(tmp_path / "bag") as bag:

@@ -25,13 +25,29 @@ from hydro_press_control.simulation import simulate
 
 DURATION = 3.0  # s: the case profiles
 TS = 1e-3  # s: the package's control period
-EXACT = ("setpoint", "reference", "pressure", "u_alpha", "u_v", "piston_position",
-         "piston_velocity", "swashplate_angle", "swashplate_rate", "valve_position",
-         "valve_velocity", "q_in", "q_pump", "q_valve", "alpha_k", "filtered_setpoint")
+EXACT = (
+    "setpoint",
+    "reference",
+    "pressure",
+    "u_alpha",
+    "u_v",
+    "piston_position",
+    "piston_velocity",
+    "swashplate_angle",
+    "swashplate_rate",
+    "valve_position",
+    "valve_velocity",
+    "q_in",
+    "q_pump",
+    "q_valve",
+    "alpha_k",
+    "filtered_setpoint",
+)
 
 
-def record_lockstep_run(ros_context, output: Path, case: str, mode: str,
-                        pause_at_step: int | None = None):
+def record_lockstep_run(
+    ros_context, output: Path, case: str, mode: str, pause_at_step: int | None = None
+):
     """Run ``case`` with governor ``mode`` through the nodes while bag_recorder records it.
 
     With ``pause_at_step`` the recorder is frozen (SIGSTOP, as a descheduled process) once that
@@ -40,21 +56,34 @@ def record_lockstep_run(ros_context, output: Path, case: str, mode: str,
     probe = Node("probe", context=ros_context)
     commanded: list[int] = []
     probe.create_subscription(
-        JointState, topics.ACTUATOR_COMMAND,
-        lambda data: commanded.append(messages.decode_command(data)[0]), 100, raw=True,
+        JointState,
+        topics.ACTUATOR_COMMAND,
+        lambda data: commanded.append(messages.decode_command(data)[0]),
+        100,
+        raw=True,
     )
-    last_step = topics.step_stamp_ns(int(round(DURATION / TS)), TS)
+    last_step = topics.step_stamp_ns(round(DURATION / TS), TS)
     system = None
     try:
         with RecorderProcess(output) as recorder:
             recorder.wait_until_subscribed(
-                probe, [f"/{spec.name}" for spec in topics.CONTRACT_TOPICS
-                        if not spec.name.startswith("/")] + [topics.CLOCK_TOPIC]
+                probe,
+                [
+                    f"/{spec.name}"
+                    for spec in topics.CONTRACT_TOPICS
+                    if not spec.name.startswith("/")
+                ]
+                + [topics.CLOCK_TOPIC],
             )
             # the plant starts once controller, governor and recorder subscribe to pressure
-            system = start_system(ros_context, governor_mode=mode, case=case,
-                                  stop_time=DURATION, plant={"wait_for_subscribers": 3},
-                                  extra=[probe])
+            system = start_system(
+                ros_context,
+                governor_mode=mode,
+                case=case,
+                stop_time=DURATION,
+                plant={"wait_for_subscribers": 3},
+                extra=[probe],
+            )
             if pause_at_step is not None:
                 _hold_recorder(system, recorder, commanded, pause_at_step)
             assert system.run_until_stopped(timeout_s=120.0), "the run did not finish"
@@ -77,9 +106,17 @@ def test_recorded_lockstep_run_equals_the_simulator(ros_context, tmp_path, case,
     assert recorded.label == mode
     assert recorded.metadata["limits_source"].startswith("bag parameters")
     assert recorded.metadata["lost_messages"] == {}
-    assert set(recorded.metadata["held_samples"][f"/{name}"] for name in (
-        topics.PRESSURE, topics.PRESSURE_REFERENCE, topics.ACTUATOR_COMMAND,
-        topics.ACTUATOR_STATE, topics.GOVERNOR_STATUS, topics.FLOW_COMMAND)) == {0}
+    assert set(
+        recorded.metadata["held_samples"][f"/{name}"]
+        for name in (
+            topics.PRESSURE,
+            topics.PRESSURE_REFERENCE,
+            topics.ACTUATOR_COMMAND,
+            topics.ACTUATOR_STATE,
+            topics.GOVERNOR_STATUS,
+            topics.FLOW_COMMAND,
+        )
+    ) == {0}
     assert len(recorded.t) >= len(offline.t)
     differences = compare_series(offline, recorded, EXACT)
     assert set(differences) == set(EXACT)
@@ -110,10 +147,12 @@ def _hold_recorder(system, recorder, commanded: list[int], pause_at_step: int) -
         recorder.resume()
 
 
-def test_a_frozen_recorder_holds_the_lockstep_plant_and_loses_nothing(ros_context,
-                                                                      tmp_path) -> None:
-    recorded = record_lockstep_run(ros_context, tmp_path / "bag", "violent", "smooth",
-                                   pause_at_step=500)
+def test_a_frozen_recorder_holds_the_lockstep_plant_and_loses_nothing(
+    ros_context, tmp_path
+) -> None:
+    recorded = record_lockstep_run(
+        ros_context, tmp_path / "bag", "violent", "smooth", pause_at_step=500
+    )
     offline = simulate(load_profile("violent"), mode="smooth")
     assert recorded.metadata["lost_messages"] == {}
     missing = recorded.metadata["missing_samples"]

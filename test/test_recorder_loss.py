@@ -33,18 +33,25 @@ def _pressure(k: int) -> FluidPressure:
     return msg
 
 
-def test_a_recorder_that_falls_behind_counts_its_losses(ros_context: Context,
-                                                        tmp_path: Path) -> None:
+def test_a_recorder_that_falls_behind_counts_its_losses(
+    ros_context: Context, tmp_path: Path
+) -> None:
     n = 20000  # more than the shared-memory port of the frozen reader holds
     talker = Node("talker", context=ros_context)
     progress: list[Progress] = []
-    talker.create_subscription(JointState, topics.RECORDER_PROGRESS,
-                               lambda data: progress.append(decode_progress(data)), 10, raw=True)
+    talker.create_subscription(
+        JointState,
+        topics.RECORDER_PROGRESS,
+        lambda data: progress.append(decode_progress(data)),
+        10,
+        raw=True,
+    )
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(talker)
     try:
         pressure = talker.create_publisher(
-            FluidPressure, "pressure", QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+            FluidPressure, "pressure", QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+        )
         with RecorderProcess(tmp_path / "bag", topics=["/pressure"]) as process:
             process.wait_until_subscribed(talker, ["/pressure"])
             deadline = time.monotonic() + 120.0

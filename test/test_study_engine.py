@@ -18,12 +18,12 @@ import yaml
 pytest.importorskip("distributed")
 pytest.importorskip("pyarrow")
 
-from hydro_press_control.cli import sim  # noqa: E402
-from hydro_press_control.cli import study as study_cli  # noqa: E402
-from hydro_press_control.study import engine, table  # noqa: E402
-from hydro_press_control.study.outputs import write_outputs  # noqa: E402
-from hydro_press_control.study.run import TIMING_COLUMNS, flatten_metrics  # noqa: E402
-from hydro_press_control.study.spec import load_spec  # noqa: E402
+from hydro_press_control.cli import sim
+from hydro_press_control.cli import study as study_cli
+from hydro_press_control.study import engine, table
+from hydro_press_control.study.outputs import write_outputs
+from hydro_press_control.study.run import TIMING_COLUMNS, flatten_metrics
+from hydro_press_control.study.spec import load_spec
 
 PROFILE = """name: short
 description: step 10 -> 40 bar, 0.3 s
@@ -75,9 +75,8 @@ def reference(study_file: Path, tmp_path_factory: pytest.TempPathFactory) -> tup
 
 
 def test_outputs_and_failures_recorded(reference: tuple[Path, dict]) -> None:
-    out, summary = reference
-    for name in ("runs.parquet", "runs.csv", "summary.json", "report.md",
-                 "figures/histograms.png"):
+    out, _summary = reference
+    for name in ("runs.parquet", "runs.csv", "summary.json", "report.md", "figures/histograms.png"):
         assert (out / name).is_file(), name
     on_disk = json.loads((out / "summary.json").read_text())
     assert on_disk["runs"] == 12 and on_disk["failed"] == 6
@@ -103,8 +102,9 @@ def test_outputs_and_failures_recorded(reference: tuple[Path, dict]) -> None:
     assert len(on_disk["failures"]) == 6
 
 
-def test_one_and_two_workers_give_identical_tables(study_file: Path, tmp_path: Path,
-                                                   reference: tuple[Path, dict]) -> None:
+def test_one_and_two_workers_give_identical_tables(
+    study_file: Path, tmp_path: Path, reference: tuple[Path, dict]
+) -> None:
     spec = load_spec(study_file)
     stats = engine.compute(spec, tmp_path, workers=1)
     assert stats.workers == 1
@@ -113,14 +113,17 @@ def test_one_and_two_workers_give_identical_tables(study_file: Path, tmp_path: P
     assert comparable(one) == comparable(two)
 
 
-def test_worst_file_replays_to_the_same_metrics(reference: tuple[Path, dict],
-                                                capsys: pytest.CaptureFixture[str],
-                                                monkeypatch: pytest.MonkeyPatch) -> None:
+def test_worst_file_replays_to_the_same_metrics(
+    reference: tuple[Path, dict],
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     out, summary = reference
-    worst = [w for w in summary["worst"] if w["governor"] == "smooth"][0]
+    worst = next(w for w in summary["worst"] if w["governor"] == "smooth")
     text = (out / worst["file"]).read_text()
-    assert text.startswith("# hydro-press-study tiny: worst run 1 of profile short, governor "
-                           "smooth")
+    assert text.startswith(
+        "# hydro-press-study tiny: worst run 1 of profile short, governor smooth"
+    )
     command = next(line for line in text.splitlines() if line.startswith("# replay: "))
     args = shlex.split(command.removeprefix("# replay: "))
     assert args[0] == "hydro-press-sim"
@@ -135,8 +138,9 @@ def test_worst_file_replays_to_the_same_metrics(reference: tuple[Path, dict],
             assert rows[key][i] == value, key
 
 
-def test_resume_after_an_interrupted_study(study_file: Path, tmp_path: Path,
-                                           reference: tuple[Path, dict]) -> None:
+def test_resume_after_an_interrupted_study(
+    study_file: Path, tmp_path: Path, reference: tuple[Path, dict]
+) -> None:
     spec = load_spec(study_file)
 
     def stop_after_two_parts(path: Path, done: int) -> None:
@@ -159,16 +163,34 @@ def test_resume_after_an_interrupted_study(study_file: Path, tmp_path: Path,
         engine.compute(other, tmp_path, resume=True)
 
 
-def test_scheduler_address_of_an_existing_cluster(study_file: Path, tmp_path: Path,
-                                                  reference: tuple[Path, dict],
-                                                  capsys: pytest.CaptureFixture[str]) -> None:
+def test_scheduler_address_of_an_existing_cluster(
+    study_file: Path,
+    tmp_path: Path,
+    reference: tuple[Path, dict],
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     from distributed import LocalCluster
 
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp",
-                      host="127.0.0.1", dashboard_address="127.0.0.1:0") as cluster:
+    with LocalCluster(
+        n_workers=1,
+        threads_per_worker=1,
+        processes=False,
+        protocol="tcp",
+        host="127.0.0.1",
+        dashboard_address="127.0.0.1:0",
+    ) as cluster:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
-        code = study_cli.main([str(study_file), "--out", str(tmp_path / "o"), "--scheduler",
-                               cluster.scheduler_address, "--json", "--no-figures"])
+        code = study_cli.main(
+            [
+                str(study_file),
+                "--out",
+                str(tmp_path / "o"),
+                "--scheduler",
+                cluster.scheduler_address,
+                "--json",
+                "--no-figures",
+            ]
+        )
     captured = capsys.readouterr()
     assert code == 0, captured.err
     summary = json.loads(captured.out)
@@ -178,9 +200,11 @@ def test_scheduler_address_of_an_existing_cluster(study_file: Path, tmp_path: Pa
 
 
 def test_cli_refuses_workers_with_scheduler(
-        study_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert study_cli.main([str(study_file), "--workers", "2", "--scheduler",
-                           "tcp://127.0.0.1:1"]) == 2
+    study_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert (
+        study_cli.main([str(study_file), "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"]) == 2
+    )
     assert "give one of them" in capsys.readouterr().err
 
 
@@ -193,14 +217,30 @@ def test_ctrl_c_keeps_the_finished_runs_and_exits_130(tmp_path: Path) -> None:
     import time
 
     study = tmp_path / "long.yaml"
-    study.write_text(yaml.safe_dump({"samples": 400, "seed": 1, "profiles": ["mild"],
-                                     "governors": ["smooth"]}), encoding="utf-8")
+    study.write_text(
+        yaml.safe_dump({"samples": 400, "seed": 1, "profiles": ["mild"], "governors": ["smooth"]}),
+        encoding="utf-8",
+    )
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "hydro_press_control.cli.study", str(study), "--out",
-               str(out), "--workers", "1", "--no-progress"]
-    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    command = [
+        sys.executable,
+        "-m",
+        "hydro_press_control.cli.study",
+        str(study),
+        "--out",
+        str(out),
+        "--workers",
+        "1",
+        "--no-progress",
+    ]
+    proc = subprocess.Popen(
+        command,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     try:
         deadline = time.monotonic() + 240.0
         while not table.part_files(out) and proc.poll() is None:

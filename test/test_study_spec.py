@@ -50,40 +50,69 @@ def test_the_documented_example_parses(tmp_path: Path) -> None:
     assert spec.parameter_keys[0] == "press_plant.pump_flow_gain"
 
 
-@pytest.mark.parametrize("changes,message", [
-    ({"sampels": 3}, "unknown key(s) sampels"),
-    ({"seed": None}, "seed = None must be an integer"),
-    ({"samples": 0}, "samples = 0 is out of range"),
-    ({"governors": ["fast"]}, "governors: unknown mode(s) fast"),
-    ({"profiles": ["tornado"]}, "profiles[0] = 'tornado': unknown profile 'tornado'"),
-    ({"profiles": []}, "profiles must be a non-empty list"),
-    ({"params": "missing.yaml"}, "params: cannot read parameter file"),
-    ({"noise_seeds": "yes"}, "noise_seeds = 'yes' must be true or false"),
-    ({"uncertainty": {"press_plant.pump_gain": {"relative": 0.1}}},
-     "uncertainty.press_plant.pump_gain: press_plant has no parameter 'pump_gain'"),
-    ({"uncertainty": {"plant.mass": {"relative": 0.1}}},
-     "uncertainty.plant.mass: the key must be <node section>.<parameter>"),
-    ({"uncertainty": {"press_plant.mass": {"gauss": [1, 2]}}},
-     "uncertainty.press_plant.mass: unknown distribution 'gauss'"),
-    ({"uncertainty": {"press_plant.mass": {"relative": 1.5}}},
-     "uncertainty.press_plant.mass.relative = 1.5 must lie in (0, 1)"),
-    ({"uncertainty": {"press_plant.mass": {"uniform": [2000.0, 1000.0]}}},
-     "uncertainty.press_plant.mass.uniform = [2000, 1000]: low must be below high"),
-    ({"uncertainty": {"press_plant.mass": {"uniform": [1000.0]}}},
-     "uncertainty.press_plant.mass.uniform must be a list [low, high]"),
-    ({"uncertainty": {"press_plant.mass": {"normal": [1000.0, -1.0]}}},
-     "uncertainty.press_plant.mass.normal: std = -1 must be positive"),
-    ({"uncertainty": {"press_plant.mass": {"values": [1000.0, -5.0]}}},
-     "uncertainty.press_plant.mass.values: values[1]: press_plant.mass = -5.0 is out of range"),
-    ({"uncertainty": {"press_plant.mass": {"uniform": [1000.0, 2.0e6]}}},
-     "uncertainty.press_plant.mass.uniform: high: press_plant.mass = 2000000.0 is out of range"),
-    ({"uncertainty": {"press_plant.substeps": {"relative": 0.2}}},
-     "press_plant.substeps is an integer parameter; give a grid {values: [...]}"),
-    ({"uncertainty": {"reference_governor.mode": {"values": ["none"]}}},
-     "choose governor modes with 'governors'"),
-    ({"noise_seeds": True, "uncertainty": {"press_plant.noise_seed": {"values": [1, 2]}}},
-     "noise_seeds: true draws it already"),
-])
+@pytest.mark.parametrize(
+    "changes,message",
+    [
+        ({"sampels": 3}, "unknown key(s) sampels"),
+        ({"seed": None}, "seed = None must be an integer"),
+        ({"samples": 0}, "samples = 0 is out of range"),
+        ({"governors": ["fast"]}, "governors: unknown mode(s) fast"),
+        ({"profiles": ["tornado"]}, "profiles[0] = 'tornado': unknown profile 'tornado'"),
+        ({"profiles": []}, "profiles must be a non-empty list"),
+        ({"params": "missing.yaml"}, "params: cannot read parameter file"),
+        ({"noise_seeds": "yes"}, "noise_seeds = 'yes' must be true or false"),
+        (
+            {"uncertainty": {"press_plant.pump_gain": {"relative": 0.1}}},
+            "uncertainty.press_plant.pump_gain: press_plant has no parameter 'pump_gain'",
+        ),
+        (
+            {"uncertainty": {"plant.mass": {"relative": 0.1}}},
+            "uncertainty.plant.mass: the key must be <node section>.<parameter>",
+        ),
+        (
+            {"uncertainty": {"press_plant.mass": {"gauss": [1, 2]}}},
+            "uncertainty.press_plant.mass: unknown distribution 'gauss'",
+        ),
+        (
+            {"uncertainty": {"press_plant.mass": {"relative": 1.5}}},
+            "uncertainty.press_plant.mass.relative = 1.5 must lie in (0, 1)",
+        ),
+        (
+            {"uncertainty": {"press_plant.mass": {"uniform": [2000.0, 1000.0]}}},
+            "uncertainty.press_plant.mass.uniform = [2000, 1000]: low must be below high",
+        ),
+        (
+            {"uncertainty": {"press_plant.mass": {"uniform": [1000.0]}}},
+            "uncertainty.press_plant.mass.uniform must be a list [low, high]",
+        ),
+        (
+            {"uncertainty": {"press_plant.mass": {"normal": [1000.0, -1.0]}}},
+            "uncertainty.press_plant.mass.normal: std = -1 must be positive",
+        ),
+        (
+            {"uncertainty": {"press_plant.mass": {"values": [1000.0, -5.0]}}},
+            "uncertainty.press_plant.mass.values: values[1]: "
+            "press_plant.mass = -5.0 is out of range",
+        ),
+        (
+            {"uncertainty": {"press_plant.mass": {"uniform": [1000.0, 2.0e6]}}},
+            "uncertainty.press_plant.mass.uniform: high: "
+            "press_plant.mass = 2000000.0 is out of range",
+        ),
+        (
+            {"uncertainty": {"press_plant.substeps": {"relative": 0.2}}},
+            "press_plant.substeps is an integer parameter; give a grid {values: [...]}",
+        ),
+        (
+            {"uncertainty": {"reference_governor.mode": {"values": ["none"]}}},
+            "choose governor modes with 'governors'",
+        ),
+        (
+            {"noise_seeds": True, "uncertainty": {"press_plant.noise_seed": {"values": [1, 2]}}},
+            "noise_seeds: true draws it already",
+        ),
+    ],
+)
 def test_invalid_spec_names_the_key(tmp_path: Path, changes: dict, message: str) -> None:
     with pytest.raises(StudySpecError) as caught:
         spec_of(tmp_path, **changes)
@@ -101,19 +130,23 @@ def test_missing_key_and_non_mapping(tmp_path: Path) -> None:
 def test_relative_paths_are_relative_to_the_study_file(tmp_path: Path) -> None:
     sub = tmp_path / "studies"
     sub.mkdir()
-    (sub / "short.yaml").write_text("name: short\ninitial: 1.0e+6\nduration: 0.2\n"
-                                    "segments:\n  - {at: 0.05, to: 2.0e+6}\n")
+    (sub / "short.yaml").write_text(
+        "name: short\ninitial: 1.0e+6\nduration: 0.2\nsegments:\n  - {at: 0.05, to: 2.0e+6}\n"
+    )
     (sub / "press.yaml").write_text("press_plant:\n  ros__parameters:\n    mass: 1500.0\n")
-    (sub / "s.yaml").write_text(yaml.safe_dump({**BASE, "profiles": ["short.yaml"],
-                                                "params": "press.yaml"}))
+    (sub / "s.yaml").write_text(
+        yaml.safe_dump({**BASE, "profiles": ["short.yaml"], "params": "press.yaml"})
+    )
     spec = load_spec(sub / "s.yaml")
     assert spec.profiles[0].name == "short"
     assert spec.plant.mass == 1500.0
 
 
 def test_draws_are_deterministic_bounded_and_independent(tmp_path: Path) -> None:
-    unc = {"press_plant.pump_flow_gain": {"relative": 0.2},
-           "press_plant.valve_flow_gain": {"values": [1.5e-4, 1.782e-4]}}
+    unc = {
+        "press_plant.pump_flow_gain": {"relative": 0.2},
+        "press_plant.valve_flow_gain": {"values": [1.5e-4, 1.782e-4]},
+    }
     spec = spec_of(tmp_path, uncertainty=unc, noise_seeds=True)
     first = [draw_parameters(spec, s) for s in range(spec.runs_per_group)]
     assert first == [draw_parameters(spec, s) for s in range(spec.runs_per_group)]
@@ -125,25 +158,29 @@ def test_draws_are_deterministic_bounded_and_independent(tmp_path: Path) -> None
     assert gains[:4] == gains[4:]
     assert [v["press_plant.valve_flow_gain"] for _, _, v in first] == [1.5e-4] * 4 + [1.782e-4] * 4
     # adding a parameter leaves the others' draws alone; another seed changes them
-    more = spec_of(tmp_path, uncertainty={**unc, "press_plant.mass": {"relative": 0.1}},
-                   noise_seeds=True)
+    more = spec_of(
+        tmp_path, uncertainty={**unc, "press_plant.mass": {"relative": 0.1}}, noise_seeds=True
+    )
     assert [draw_parameters(more, s)[2]["press_plant.pump_flow_gain"] for s in range(8)] == gains
     other = spec_of(tmp_path, uncertainty=unc, noise_seeds=True, seed=4)
     assert draw_parameters(other, 0)[2] != first[0][2]
 
 
 def test_plan_numbers_runs_by_governor_profile_sample(tmp_path: Path) -> None:
-    spec = spec_of(tmp_path, governors=["smooth", "none"], profiles=["mild", "violent"],
-                   samples=2)
+    spec = spec_of(tmp_path, governors=["smooth", "none"], profiles=["mild", "violent"], samples=2)
     tasks = plan_runs(spec)
     assert [t.run for t in tasks] == list(range(8))
     assert [(t.governor, t.profile_index, t.sample) for t in tasks[:3]] == [
-        ("smooth", 0, 0), ("smooth", 0, 1), ("smooth", 1, 0)]
+        ("smooth", 0, 0),
+        ("smooth", 0, 1),
+        ("smooth", 1, 0),
+    ]
     assert tasks[0].parameters == tasks[6].parameters
 
 
 def test_a_run_that_raises_or_goes_non_finite_is_a_failed_row(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     spec = spec_of(tmp_path, samples=1)
     task = plan_runs(spec)[0]
 
@@ -181,9 +218,16 @@ def test_wilson_interval_matches_scipy() -> None:
 
 def _columns(n: int, stall: list | None = None) -> dict:
     x = list(np.linspace(0.0, 1.0, n))
-    cols = {"run": list(range(n)), "governor": ["smooth"] * n, "profile": ["mild"] * n,
-            "status": ["ok"] * (n - 1) + ["failed"], "error": [None] * (n - 1) + ["boom"],
-            "p.x": x, "p.y": list(np.cos(np.arange(n))), "iae_bar_s": [2.0 * v for v in x]}
+    cols = {
+        "run": list(range(n)),
+        "governor": ["smooth"] * n,
+        "profile": ["mild"] * n,
+        "status": ["ok"] * (n - 1) + ["failed"],
+        "error": [None] * (n - 1) + ["boom"],
+        "p.x": x,
+        "p.y": list(np.cos(np.arange(n))),
+        "iae_bar_s": [2.0 * v for v in x],
+    }
     for c in ("u_alpha", "du_alpha", "u_v", "du_v"):
         cols[f"violations.{c}.count"] = [0] * n
         cols[f"violations.{c}.max_ratio"] = [0.5 + v for v in x] if c == "u_v" else [0.1] * n
@@ -220,20 +264,25 @@ def test_stall_probability_when_the_metric_exists() -> None:
 
 
 def test_the_core_imports_no_dask() -> None:
-    code = ("import sys, hydro_press_control.cli.sim, hydro_press_control.study.spec, "
-            "hydro_press_control.study.run; "
-            "assert not [m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed')]")
+    code = (
+        "import sys, hydro_press_control.cli.sim, hydro_press_control.study.spec, "
+        "hydro_press_control.study.run; "
+        "assert not [m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed')]"
+    )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
 
 
 def test_cli_without_dask_names_the_extra(tmp_path: Path) -> None:
     path = tmp_path / "s.yaml"
     path.write_text(yaml.safe_dump(BASE))
-    code = ("import sys; sys.modules['distributed'] = None; "  # as if Dask were not installed
-            "from hydro_press_control.cli import study; "
-            f"sys.exit(study.main([{str(path)!r}, '--out', {str(tmp_path / 'o')!r}]))")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          timeout=120, check=False)
+    code = (
+        "import sys; sys.modules['distributed'] = None; "  # as if Dask were not installed
+        "from hydro_press_control.cli import study; "
+        f"sys.exit(study.main([{str(path)!r}, '--out', {str(tmp_path / 'o')!r}]))"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False
+    )
     assert done.returncode == 2, done.stderr
     assert "pip install hydro_press_control[study]" in done.stderr
     assert "Traceback" not in done.stderr
@@ -251,8 +300,12 @@ def test_cli_spec_errors_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[st
     assert "--workers 0" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("name", sorted(p.name for p in (Path(__file__).resolve().parents[1]
-                                                        / "config" / "studies").glob("*.yaml")))
+@pytest.mark.parametrize(
+    "name",
+    sorted(
+        p.name for p in (Path(__file__).resolve().parents[1] / "config" / "studies").glob("*.yaml")
+    ),
+)
 def test_shipped_study_files_are_valid(name: str) -> None:
     path = Path(__file__).resolve().parents[1] / "config" / "studies" / name
     params = yaml.safe_load(path.read_text(encoding="utf-8")).get("params")

@@ -8,11 +8,27 @@ from hydro_press_control.cli import demo
 def test_demo_runs_case_2_records_analyses_and_plots(tmp_path, capsys, ros_domain_id) -> None:
     out = tmp_path / "demo"
     # ROS_DOMAIN_ID (the test's own domain) is honoured; --ros-args go to every node
-    assert demo.main(["--modes", "smooth", "--paper-modes", "lowpass", "--output", str(out),
-                      "--timeout", "120", "--ros-args", "--log-level", "warn"]) == 0
+    assert (
+        demo.main(
+            [
+                "--modes",
+                "smooth",
+                "--paper-modes",
+                "lowpass",
+                "--output",
+                str(out),
+                "--timeout",
+                "120",
+                "--ros-args",
+                "--log-level",
+                "warn",
+            ]
+        )
+        == 0
+    )
     printed = capsys.readouterr().out
     assert f"on ROS domain {ros_domain_id} " in printed
-    table = printed[printed.index("run             rise"):]
+    table = printed[printed.index("run             rise") :]
     rows = {line.split()[0]: line.split() for line in table.splitlines()[2:4]}
     assert set(rows) == {"default/smooth", "paper/lowpass"}
     # words: run rise overshoot % IAE u_alpha du_alpha (ratio) u_v du_v (ratio) plateaus

@@ -41,8 +41,9 @@ class Operator(Node):
 
 
 @pytest.mark.parametrize("timing", ["lockstep", "realtime"])
-def test_three_processes_follow_a_users_setpoint(ros_context, ros_domain_id, tmp_path,
-                                                 timing) -> None:
+def test_three_processes_follow_a_users_setpoint(
+    ros_context, ros_domain_id, tmp_path, timing
+) -> None:
     plan = {n.executable: n for n in press_nodes(governor_mode="smooth", timing=timing)}
     processes = NodeProcesses(isolated_environment(ros_domain_id), tmp_path / "logs")
     executor = make_executor(ros_context)
@@ -64,14 +65,21 @@ def test_three_processes_follow_a_users_setpoint(ros_context, ros_domain_id, tmp
         msg = FluidPressure()
         msg.fluid_pressure = 3.0e6  # 30 bar
         operator.setpoint.publish(msg)
-        spin_until(lambda: abs(operator.pressure[max(operator.pressure)] - 3.0e6) < 0.3e5
-                   and len(operator.commands) > 1500, 120.0, "the pressure to reach 30 bar")
+        spin_until(
+            lambda: (
+                abs(operator.pressure[max(operator.pressure)] - 3.0e6) < 0.3e5
+                and len(operator.commands) > 1500
+            ),
+            120.0,
+            "the pressure to reach 30 bar",
+        )
     finally:
         codes = processes.stop()
         operator.destroy_node()
         executor.shutdown()
-    assert codes == {"press_plant": 0, "reference_governor": 0, "pressure_controller": 0}, (
-        {name: processes.log_tail(name) for name in codes})
+    assert codes == {"press_plant": 0, "reference_governor": 0, "pressure_controller": 0}, {
+        name: processes.log_tail(name) for name in codes
+    }
 
     params = ControllerParameters.default()
     lim = params.limits

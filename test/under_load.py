@@ -57,13 +57,19 @@ def main(argv: list[str] | None = None) -> int:
     try:
         for run in range(1, args.runs + 1):
             load = os.getloadavg()[0]
-            print(f"=== run {run}/{args.runs} with {args.burners} CPU burner(s), load average "
-                  f"{load:.1f}: {' '.join(command)}", flush=True)
+            print(
+                f"=== run {run}/{args.runs} with {args.burners} CPU burner(s), load average "
+                f"{load:.1f}: {' '.join(command)}",
+                flush=True,
+            )
             start = time.monotonic()
             status = subprocess.call(command)
             results.append((status, time.monotonic() - start))
-            print(f"=== run {run}/{args.runs}: {'passed' if status == 0 else 'FAILED'} "
-                  f"(status {status}) in {results[-1][1]:.0f} s", flush=True)
+            print(
+                f"=== run {run}/{args.runs}: {'passed' if status == 0 else 'FAILED'} "
+                f"(status {status}) in {results[-1][1]:.0f} s",
+                flush=True,
+            )
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

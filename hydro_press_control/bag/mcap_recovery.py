@@ -25,7 +25,13 @@ from rosbags.rosbag2.storage_mcap import Schema, decompress, get_msgdef, get_qos
 
 MAGIC = b"\x89MCAP0\r\n"
 _OP_HEADER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK, _OP_DATA_END = (
-    0x01, 0x03, 0x04, 0x05, 0x06, 0x0F)
+    0x01,
+    0x03,
+    0x04,
+    0x05,
+    0x06,
+    0x0F,
+)
 _U16 = struct.Struct("<H")
 _U32 = struct.Struct("<I")
 _U64 = struct.Struct("<Q")
@@ -83,10 +89,18 @@ class RecoveredMcap:
         result = []
         for cid, (schema_id, topic, encoding, metadata) in sorted(self.channels.items()):
             schema = self.schemas.get(schema_id)
-            result.append(Connection(
-                cid, topic, schema.name if schema else "", get_msgdef(schema), "",
-                counts.get(cid, 0), ConnectionExtRosbag2(encoding, get_qos(metadata)), self,
-            ))
+            result.append(
+                Connection(
+                    cid,
+                    topic,
+                    schema.name if schema else "",
+                    get_msgdef(schema),
+                    "",
+                    counts.get(cid, 0),
+                    ConnectionExtRosbag2(encoding, get_qos(metadata)),
+                    self,
+                )
+            )
         return result
 
     def messages(
@@ -179,10 +193,11 @@ def _take(op: int, body: bytes, result: RecoveredMcap, nested: bool = False) -> 
         compressed = _bytes(buf, _U64)
         try:
             raw = decompress(compressed, compression, size, crc)
-        except Exception as err:  # noqa: BLE001 - any codec error: the chunk is not intact
+        except Exception as err:
             raise _InvalidRecordError(f"chunk does not decompress: {err}") from err
-        staged = RecoveredMcap(result.path, 0, 0, False, dict(result.schemas),
-                               dict(result.channels))
+        staged = RecoveredMcap(
+            result.path, 0, 0, False, dict(result.schemas), dict(result.channels)
+        )
         pos = 0
         while pos < len(raw):
             if pos + 9 > len(raw):

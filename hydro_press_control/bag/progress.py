@@ -73,9 +73,11 @@ def encode_progress(progress: Progress) -> bytes:
     """``recorder_progress`` as CDR bytes (a stamp of -1 is sent as 0 with stamp_valid = 0)."""
     valid = progress.stamp_ns >= 0
     return cdr.encode_joint_state(
-        progress.stamp_ns if valid else 0, PROGRESS_NAMES,
+        progress.stamp_ns if valid else 0,
+        PROGRESS_NAMES,
         (float(progress.written), float(progress.lost), 1.0 if valid else 0.0),
-        frame_id=progress.recorder)
+        frame_id=progress.recorder,
+    )
 
 
 def decode_progress(data: bytes | memoryview) -> Progress:

@@ -56,9 +56,7 @@ def parse_parameters_yaml(text: str, where: str = "parameters") -> tuple[str, di
     if not isinstance(data, Mapping) or len(data) != 1:
         raise BagError(f"{where}: expected 'node_name: ros__parameters: ...' for exactly one node")
     ((key, section),) = data.items()
-    if not isinstance(section, Mapping) or not isinstance(
-        section.get("ros__parameters"), Mapping
-    ):
+    if not isinstance(section, Mapping) or not isinstance(section.get("ros__parameters"), Mapping):
         raise BagError(f"{where}: section {key!r} has no 'ros__parameters' mapping")
     flat = flatten_parameters(section["ros__parameters"])
     return str(key).rstrip("/").rsplit("/", 1)[-1], flat

@@ -190,9 +190,7 @@ class BagReader:
     def _open_directory(self, path: Path) -> None:
         for file in self._metadata_files(path):
             if file.exists() and not file.is_file():
-                raise CorruptBagError(
-                    f"bag {path}: storage file {file.name} is not a regular file"
-                )
+                raise CorruptBagError(f"bag {path}: storage file {file.name} is not a regular file")
         directory = Reader(path)
         try:
             directory.open()
@@ -206,11 +204,16 @@ class BagReader:
             self._read_custom_data(path)
             self._topics = self._topics_from_files({})
             return
-        except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError,
-                EOFError) as err:
-            raise CorruptBagError(
-                f"bag {path} is unreadable: {type(err).__name__}: {err}"
-            ) from err
+        except (
+            OSError,
+            ValueError,
+            KeyError,
+            TypeError,
+            AttributeError,
+            RecursionError,
+            EOFError,
+        ) as err:
+            raise CorruptBagError(f"bag {path} is unreadable: {type(err).__name__}: {err}") from err
         self._stack.callback(directory.close)
         for c in directory.connections:
             if not isinstance(c.topic, str) or not isinstance(c.msgtype, str):
@@ -277,10 +280,19 @@ class BagReader:
             try:
                 reader = Reader(file)
                 reader.open()
-            except (ReaderError, OSError, ValueError, KeyError, IndexError, TypeError,
-                    RecursionError, EOFError) as err:
-                text = str(err) if isinstance(err, ReaderError) else (
-                    f"{type(err).__name__}: {err}")
+            except (
+                ReaderError,
+                OSError,
+                ValueError,
+                KeyError,
+                IndexError,
+                TypeError,
+                RecursionError,
+                EOFError,
+            ) as err:
+                text = (
+                    str(err) if isinstance(err, ReaderError) else (f"{type(err).__name__}: {err}")
+                )
                 recovered = self._recover(file, text)
                 if recovered is None:
                     raise CorruptBagError(
@@ -389,13 +401,9 @@ class BagReader:
         wanted = set(self._topics) if topics is None else set(topics)
         try:
             if self._directory_reader is not None:
-                connections = [
-                    c for c in self._directory_reader.connections if c.topic in wanted
-                ]
+                connections = [c for c in self._directory_reader.connections if c.topic in wanted]
                 if connections:
-                    for connection, timestamp, data in self._directory_reader.messages(
-                        connections
-                    ):
+                    for connection, timestamp, data in self._directory_reader.messages(connections):
                         yield RawMessage(connection.topic, connection.msgtype, timestamp, data)
                 return
             generators = []
@@ -409,7 +417,7 @@ class BagReader:
             yield from heapq.merge(*generators, key=lambda m: m.timestamp_ns)
         except BagError:
             raise
-        except Exception as err:  # noqa: BLE001 - any failure of a storage read is corruption
+        except Exception as err:
             raise CorruptBagError(
                 f"bag {self.path} is corrupt or truncated (failed while reading messages): "
                 f"{type(err).__name__}: {err}"
@@ -447,7 +455,7 @@ class BagReader:
                         types.update(get_types_from_idl(part))
             store = self._private_store or get_typestore(_Stores.EMPTY)
             store.register(types)
-        except Exception as err:  # noqa: BLE001 - a bad definition in a foreign bag
+        except Exception as err:
             raise UnknownMessageTypeError(
                 f"bag {self.path}: cannot parse the recorded definition of {msgtype!r}: {err}"
             ) from err
@@ -467,7 +475,7 @@ class BagReader:
         store = self.typestore_for(message.msgtype)
         try:
             return store.deserialize_cdr(message.data, message.msgtype)
-        except Exception as err:  # noqa: BLE001 - malformed payloads raise assorted errors
+        except Exception as err:
             raise CorruptBagError(
                 f"bag {self.path}: a {message.msgtype} message on {message.topic} at bag time "
                 f"{message.timestamp_ns} ns does not decode: {type(err).__name__}: {err}"

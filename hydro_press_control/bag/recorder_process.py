@@ -116,9 +116,7 @@ class RecorderProcess:
         missing = list(topics)
         while missing:
             if self._process is None or self._process.poll() is not None:
-                raise RecorderProcessError(
-                    f"bag_recorder exited before subscribing:\n{self.log()}"
-                )
+                raise RecorderProcessError(f"bag_recorder exited before subscribing:\n{self.log()}")
             missing = [
                 t
                 for t in topics

@@ -171,8 +171,9 @@ class _Samples:
 class _JointLayout:
     """Maps the names of a JointState to the contract's order, caching per names tuple."""
 
-    def __init__(self, topic: str, expected: tuple[str, ...], path: Path,
-                 optional: tuple[str, ...] = ()) -> None:
+    def __init__(
+        self, topic: str, expected: tuple[str, ...], path: Path, optional: tuple[str, ...] = ()
+    ) -> None:
         self.topic = topic
         self.expected = expected
         self.optional = optional
@@ -309,8 +310,9 @@ def _on_grid(
             filled[bad[:, col]] = column[bad[:, col]]
         grid[:, col] = filled
     values = grid if finite_any.any() else None
-    return _Grid(values, held if values is not None else n, missing, by_bag_time, non_finite,
-                 finite_any)
+    return _Grid(
+        values, held if values is not None else n, missing, by_bag_time, non_finite, finite_any
+    )
 
 
 def _column_or_none(grid: np.ndarray | None, col: int) -> np.ndarray | None:
@@ -382,8 +384,7 @@ def read_run(
         samples = {name: _Samples() for name in wanted.values()}
         parameters: dict[str, str] = {}
         layouts = {
-            name: _JointLayout(topic, _JOINT_NAMES[name], path,
-                               _OPTIONAL_JOINT_NAMES.get(name, ()))
+            name: _JointLayout(topic, _JOINT_NAMES[name], path, _OPTIONAL_JOINT_NAMES.get(name, ()))
             for topic, name in wanted.items()
             if name in _JOINT_NAMES
         }
@@ -422,8 +423,12 @@ def read_run(
     ts_param = controller.Ts if controller is not None else None
     t0_ns, ts_ns, n = _grid(samples[topics.PRESSURE], ts_param, path, warnings)
     time_notes, backward = time_warnings(
-        {names[name]: entry.stamps for name, entry in samples.items()}, t0_ns, ts_ns, n,
-        unbounded=(names[topics.PRESSURE_SETPOINT], names[topics.PLANT_STATUS]))
+        {names[name]: entry.stamps for name, entry in samples.items()},
+        t0_ns,
+        ts_ns,
+        n,
+        unbounded=(names[topics.PRESSURE_SETPOINT], names[topics.PLANT_STATUS]),
+    )
     warnings += time_notes
     grid_bag_times = _grid_bag_times(samples[topics.PRESSURE], t0_ns, ts_ns, n)
 
@@ -435,7 +440,12 @@ def read_run(
     for name, entry in samples.items():
         width = len(SIGNALS[name])
         placed = _on_grid(
-            entry, t0_ns, ts_ns, n, grid_bag_times, width,
+            entry,
+            t0_ns,
+            ts_ns,
+            n,
+            grid_bag_times,
+            width,
             keep_non_finite=name == topics.ACTUATOR_COMMAND,
             unset_zero_stamps=name == topics.PRESSURE_SETPOINT,
         )
@@ -455,8 +465,9 @@ def read_run(
                 "samples); they hold the previous value"
             )
     for topic, count in (lost or {}).items():
-        warnings.append(f"{topic}: the recorder lost {count} message(s) (publication sequence "
-                        "numbers skipped)")
+        warnings.append(
+            f"{topic}: the recorder lost {count} message(s) (publication sequence numbers skipped)"
+        )
     for key, count in non_finite.items():
         topic = key.rsplit("/", 1)[0]
         if topic == names[topics.ACTUATOR_COMMAND]:
@@ -548,9 +559,7 @@ def _check_topics(path: Path, bag_topics: Mapping[str, TopicInfo], names: dict[s
                 f"bag {path}: {topic} has type {info.msgtype}, the contract's is {_TYPES[name]}"
             )
     missing = [n for n in REQUIRED_TOPICS if bag_topics.get(names[n]) is None]
-    empty = [
-        n for n in REQUIRED_TOPICS if n not in missing and bag_topics[names[n]].count == 0
-    ]
+    empty = [n for n in REQUIRED_TOPICS if n not in missing and bag_topics[names[n]].count == 0]
     if not missing and not empty:
         return
     parts = []
@@ -612,7 +621,7 @@ def _grid(
             f"{ts_param * 1e3:.6g} ms; the stamps define the steps"
         )
     t0_ns = int(stamps[0])
-    n = int(round((int(stamps[-1]) - t0_ns) / ts_ns)) + 1
+    n = round((int(stamps[-1]) - t0_ns) / ts_ns) + 1
     off_grid = np.abs((stamps - t0_ns) / ts_ns - np.rint((stamps - t0_ns) / ts_ns)) > 0.25
     if off_grid.any():
         warnings.append(

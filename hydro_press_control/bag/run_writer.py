@@ -116,7 +116,7 @@ def write_run_bag(
         raise BagError("series has no samples; nothing to write")
     if parameters_yaml is None:
         parameters_yaml = parameters_yaml_of(series)
-    t0_ns = int(round(float(series.t[0]) * 1e9))
+    t0_ns = round(float(series.t[0]) * 1e9)
     stamps = [t0_ns + topics.step_stamp_ns(k, series.ts) for k in range(n)]
     mode = _governor_mode(series)
 
@@ -132,8 +132,9 @@ def write_run_bag(
     state_vel = np.column_stack(velocity_fields) if has_velocity else None
     command = np.column_stack([series.u_alpha, series.u_v]).astype(np.float64)
     flow = (
-        np.column_stack([_column(series.q_in, n), _column(series.q_pump, n),
-                         _column(series.q_valve, n)])
+        np.column_stack(
+            [_column(series.q_in, n), _column(series.q_pump, n), _column(series.q_valve, n)]
+        )
         if series.q_in is not None
         else None
     )
@@ -203,8 +204,10 @@ def _write_steps(
     pressure = np.asarray(series.pressure, dtype=np.float64)
     setpoint = np.asarray(series.setpoint, dtype=np.float64)
     reference = np.asarray(series.reference, dtype=np.float64)
-    t_clock, t_p, t_state = topics.CLOCK_TOPIC, absolute(topics.PRESSURE), absolute(
-        topics.ACTUATOR_STATE
+    t_clock, t_p, t_state = (
+        topics.CLOCK_TOPIC,
+        absolute(topics.PRESSURE),
+        absolute(topics.ACTUATOR_STATE),
     )
     t_sp, t_gov, t_ref = (
         absolute(topics.PRESSURE_SETPOINT),

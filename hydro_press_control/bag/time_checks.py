@@ -78,7 +78,8 @@ def time_warnings(
             warnings.append(
                 f"{topic}: header stamps run backwards {count} time(s) in bag-time order (by up "
                 f"to {largest * 1e-9:.6g} s): a plant restarted during the recording, or two "
-                "presses' topics or clocks mixed; the series mixes two runs")
+                "presses' topics or clocks mixed; the series mixes two runs"
+            )
         if topic in unbounded:
             continue
         outside = outside_run(stamps, t0_ns, ts_ns, n)
@@ -86,5 +87,6 @@ def time_warnings(
             warnings.append(
                 f"{topic}: {outside} message(s) stamped outside the run's steps "
                 f"({t0_ns * 1e-9:.6g} .. {(t0_ns + (n - 1) * ts_ns) * 1e-9:.6g} s): from "
-                "another run or another press?")
+                "another run or another press?"
+            )
     return warnings, jumps

@@ -82,9 +82,7 @@ def _time(stamp_ns: int) -> Any:
 
 
 def _header(stamp_ns: int, frame_id: str) -> Any:
-    return jazzy_typestore().types["std_msgs/msg/Header"](
-        stamp=_time(stamp_ns), frame_id=frame_id
-    )
+    return jazzy_typestore().types["std_msgs/msg/Header"](stamp=_time(stamp_ns), frame_id=frame_id)
 
 
 def _serialize(message: Any, msgtype: str) -> bytes:

@@ -87,8 +87,14 @@ def write_series_csv(series: RunSeries, path: str | os.PathLike[str]) -> Path:
         if values is not None:
             names.append(column)
             columns.append(np.asarray(values, dtype=np.float64))
-    np.savetxt(path, np.column_stack(columns), delimiter=",", header=",".join(names),
-               comments="", fmt="%.10g")
+    np.savetxt(
+        path,
+        np.column_stack(columns),
+        delimiter=",",
+        header=",".join(names),
+        comments="",
+        fmt="%.10g",
+    )
     return path
 
 
@@ -151,14 +157,23 @@ def _truth_lines(result: dict[str, Any]) -> list[str]:
     worst = _num(result.get("plateau_end_error_max_bar"), ".4f", "bar")
     lines.append(
         f"  plateau ends       worst |error| {worst}"
-        + (f" over {len(ends)}: " + ", ".join(f"{e['error_bar']:+.3f}" for e in ends[:8])
-           + (" ..." if len(ends) > 8 else "") if ends else "")
+        + (
+            f" over {len(ends)}: "
+            + ", ".join(f"{e['error_bar']:+.3f}" for e in ends[:8])
+            + (" ..." if len(ends) > 8 else "")
+            if ends
+            else ""
+        )
     )
     loss = result.get("valve_power_loss")
     lines.append(
         "  valve throttling   "
-        + (f"mean {_num(loss['mean_kw'], '.3f', 'kW')}, peak {_num(loss['peak_kw'], '.3f', 'kW')}"
-           f", {_num(loss['energy_kj'], '.3f', 'kJ')} ({loss['source']})" if loss else "-")
+        + (
+            f"mean {_num(loss['mean_kw'], '.3f', 'kW')}, peak {_num(loss['peak_kw'], '.3f', 'kW')}"
+            f", {_num(loss['energy_kj'], '.3f', 'kJ')} ({loss['source']})"
+            if loss
+            else "-"
+        )
     )
     lines.append(f"  bound ratio        {_num(result.get('bound_ratio'), '.3f')}")
     return lines
@@ -167,7 +182,7 @@ def _truth_lines(result: dict[str, Any]) -> list[str]:
 def format_table(result: dict[str, Any]) -> str:
     """The human-readable metrics table of one analysed bag."""
     ts = result.get("ts_s")
-    n_steps = int(round((result["sim_s"] or 0.0) / ts)) if ts else 0
+    n_steps = round((result["sim_s"] or 0.0) / ts) if ts else 0
     lines = [
         f"{result['bag']}  ({result.get('storage') or '?'}, {n_steps} steps of "
         f"{_num(ts * 1e3 if ts else None, '.6g', 'ms')}, governor "
@@ -215,9 +230,14 @@ def format_table(result: dict[str, Any]) -> str:
     if missing:
         lines.append("  missing samples    " + ", ".join(f"{k} {v}" for k, v in missing.items()))
     lost = result.get("lost_messages")
-    lines.append("  recorder lost      " + (
-        "(not recorded by bag_recorder)" if lost is None
-        else ", ".join(f"{k} {v}" for k, v in lost.items()) or "0"))
+    lines.append(
+        "  recorder lost      "
+        + (
+            "(not recorded by bag_recorder)"
+            if lost is None
+            else ", ".join(f"{k} {v}" for k, v in lost.items()) or "0"
+        )
+    )
     if len(steps) > 1:
         lines.append("  steps: t [s]   from -> to [bar]   rise [s]  settling [s]  overshoot [%]")
         for s in steps:
@@ -244,13 +264,16 @@ def read_bound(path: str) -> dict[str, Any]:
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise MetricsError(f"--bound {path}: cannot read the bound's JSON: {err}") from err
     if not isinstance(data, dict) or not isinstance(data.get("steps"), list):
-        raise MetricsError(f"--bound {path}: not the output of hydro-press-bound --json "
-                           "(no 'steps' list)")
+        raise MetricsError(
+            f"--bound {path}: not the output of hydro-press-bound --json (no 'steps' list)"
+        )
     return data
 
 
 def analyze_bag(
-    bag: str, limits: LimitsChoice | None, namespace: str | None,
+    bag: str,
+    limits: LimitsChoice | None,
+    namespace: str | None,
     bound: dict[str, Any] | None = None,
 ) -> tuple[RunSeries, dict[str, Any]]:
     """Read one bag and compute its metrics.
@@ -346,8 +369,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         _write_outputs(args, runs)
     except OSError as err:
-        print(f"{PROGRAM}: error: cannot write {err.filename or 'an output file'}: "
-              f"{err.strerror or err}", file=sys.stderr)
+        print(
+            f"{PROGRAM}: error: cannot write {err.filename or 'an output file'}: "
+            f"{err.strerror or err}",
+            file=sys.stderr,
+        )
         return 2
     if args.json:
         payload: Any = results[0] if len(results) == 1 else results

@@ -46,8 +46,13 @@ PROGRAM = "hydro-press-demo"
 #: Python modules of the executables, for a source tree that is not installed.
 MODULES = {
     name: f"hydro_press_control.nodes.{name}"
-    for name in ("press_plant", "pressure_controller", "reference_governor", "pressure_profile",
-                 "bag_recorder")
+    for name in (
+        "press_plant",
+        "pressure_controller",
+        "reference_governor",
+        "pressure_profile",
+        "bag_recorder",
+    )
 }
 
 
@@ -144,7 +149,7 @@ class NodeProcesses:
         ``extra``: further arguments (the user's ``--ros-args ...``), after the node's own.
         """
         self.log_dir.mkdir(parents=True, exist_ok=True)
-        log = open(self.log_dir / f"{node.executable}.log", "wb")  # noqa: SIM115
+        log = open(self.log_dir / f"{node.executable}.log", "wb")
         self._logs.append(log)
         command = executable_command(node.executable) + node.ros_arguments() + list(extra)
         child = subprocess.Popen(command, env=self.env, stdout=log, stderr=subprocess.STDOUT)
@@ -222,8 +227,9 @@ class RunMonitor:
                 self.first_command_s = time.monotonic()
             self.commands += 1
 
-        self.node.create_subscription(JointState, topics.ACTUATOR_COMMAND, on_command, STATE_QOS,
-                                      raw=True)
+        self.node.create_subscription(
+            JointState, topics.ACTUATOR_COMMAND, on_command, STATE_QOS, raw=True
+        )
 
     def spin(self, seconds: float) -> None:
         """Process messages for ``seconds``."""
@@ -252,8 +258,9 @@ class RunMonitor:
         self.context.try_shutdown()
 
 
-def wait_for(condition: Any, monitor: RunMonitor, processes: NodeProcesses, timeout_s: float,
-             what: str) -> None:
+def wait_for(
+    condition: Any, monitor: RunMonitor, processes: NodeProcesses, timeout_s: float, what: str
+) -> None:
     """Spin the monitor until ``condition()``; :class:`DemoError` on timeout or a dead child."""
     deadline = time.monotonic() + timeout_s
     while not condition():
@@ -277,18 +284,36 @@ def design_nodes(nodes: list[NodeLaunch], design: str) -> list[NodeLaunch]:
         if node.executable == "pressure_controller":
             node = replace(node, params_file=paper)
         elif node.executable == "reference_governor":
-            node = replace(node, params_file=paper, parameters={
-                **node.parameters, "controller_parameters_file": str(paper)})
+            node = replace(
+                node,
+                params_file=paper,
+                parameters={**node.parameters, "controller_parameters_file": str(paper)},
+            )
         out.append(node)
     return out
 
 
-def run_once(design: str, mode: str, args: argparse.Namespace, monitor: RunMonitor,
-             env: dict[str, str], out: Path, duration: float) -> Path:
+def run_once(
+    design: str,
+    mode: str,
+    args: argparse.Namespace,
+    monitor: RunMonitor,
+    env: dict[str, str],
+    out: Path,
+    duration: float,
+) -> Path:
     """Run the nodes once with ``design`` and governor ``mode``; returns the bag."""
     bag = out / "bags" / f"{args.case}_{design}_{mode}"
-    nodes = design_nodes(press_nodes(case=args.case, governor_mode=mode, timing=args.timing,
-                                     stop_time=duration, recorder_output=bag), design)
+    nodes = design_nodes(
+        press_nodes(
+            case=args.case,
+            governor_mode=mode,
+            timing=args.timing,
+            stop_time=duration,
+            recorder_output=bag,
+        ),
+        design,
+    )
     processes = NodeProcesses(env, out / "logs" / f"{args.case}_{design}_{mode}")
     monitor.reset()
     lockstep = args.timing == LOCKSTEP
@@ -297,15 +322,24 @@ def run_once(design: str, mode: str, args: argparse.Namespace, monitor: RunMonit
         say(f"  starting {', '.join(n.executable for n in first)} ...")
         for node in first:
             processes.start(node, args.ros_args)
-        wait_for(lambda: monitor.subscribers("/pressure") >= 3
-                 and monitor.publishers("/pressure_setpoint") >= 1
-                 and monitor.subscribers("/actuator_command") >= 2,
-                 monitor, processes, args.timeout, "the nodes to come up")
-        say(f"  starting press_plant ({args.timing}): the loop runs "
-            + ("as fast as the machine allows" if lockstep else "on the wall clock"))
+        wait_for(
+            lambda: (
+                monitor.subscribers("/pressure") >= 3
+                and monitor.publishers("/pressure_setpoint") >= 1
+                and monitor.subscribers("/actuator_command") >= 2
+            ),
+            monitor,
+            processes,
+            args.timeout,
+            "the nodes to come up",
+        )
+        say(
+            f"  starting press_plant ({args.timing}): the loop runs "
+            + ("as fast as the machine allows" if lockstep else "on the wall clock")
+        )
         started = time.monotonic()
         processes.start(plant, args.ros_args)
-        stop_ns = int(round(duration * 1e9))
+        stop_ns = round(duration * 1e9)
         if lockstep:
             next_report = time.monotonic() + 1.0
             reported = -1
@@ -317,35 +351,48 @@ def run_once(design: str, mode: str, args: argparse.Namespace, monitor: RunMonit
                 if time.monotonic() >= next_report:
                     next_report += 1.0
                     if monitor.last_command_ns is None:
-                        say("    waiting for the first command (the nodes load their "
-                            "compiled kernels) ...")
+                        say(
+                            "    waiting for the first command (the nodes load their "
+                            "compiled kernels) ..."
+                        )
                     elif monitor.last_command_ns != reported:
                         reported = monitor.last_command_ns
                         say(f"    t = {reported * 1e-9:5.2f} s of {duration:g} s")
         else:
-            wait_for(lambda: monitor.commands > 0, monitor, processes, args.timeout,
-                     "the first command")
+            wait_for(
+                lambda: monitor.commands > 0, monitor, processes, args.timeout, "the first command"
+            )
             monitor.spin(duration + 0.2)
             processes.check_alive()
         finished = time.monotonic()
         wall = finished - started
         if lockstep and monitor.last_command_ns is not None:
             ts = ControllerParameters.default().Ts
-            steps = int(round(monitor.last_command_ns * 1e-9 / ts)) + 1  # stamps are k Ts
+            steps = round(monitor.last_command_ns * 1e-9 / ts) + 1  # stamps are k Ts
         else:
             steps = monitor.commands
         loop_s = finished - (monitor.first_command_s or started)
-        say(f"  done: {duration:g} s simulated in {wall:.2f} s of wall time, start-up included; "
-            f"{steps} steps, {steps / max(loop_s, 1e-9):.0f} steps/s once running")
+        say(
+            f"  done: {duration:g} s simulated in {wall:.2f} s of wall time, start-up included; "
+            f"{steps} steps, {steps / max(loop_s, 1e-9):.0f} steps/s once running"
+        )
     finally:
-        codes = processes.stop(order=["press_plant", "pressure_profile", "reference_governor",
-                                      "pressure_controller", "bag_recorder"])
+        codes = processes.stop(
+            order=[
+                "press_plant",
+                "pressure_profile",
+                "reference_governor",
+                "pressure_controller",
+                "bag_recorder",
+            ]
+        )
     failed = {name: code for name, code in codes.items() if code != 0}
     if failed:
         say(f"  note: exit status {failed} (see {processes.log_dir})")
     if not bag.exists():
-        raise DemoError(f"the recorder wrote no bag at {bag}:\n"
-                        f"{processes.log_tail('bag_recorder')}")
+        raise DemoError(
+            f"the recorder wrote no bag at {bag}:\n{processes.log_tail('bag_recorder')}"
+        )
     return bag
 
 
@@ -354,8 +401,10 @@ def run_once(design: str, mode: str, args: argparse.Namespace, monitor: RunMonit
 
 def comparison_table(results: list[dict[str, Any]]) -> str:
     """One line per run: tracking metrics and constraint violations."""
-    header = (f"{'run':<15} {'rise [s]':>8} {'overshoot':>9} {'IAE':>8} "
-              f"{'u_alpha':>8} {'du_alpha':>15} {'u_v':>8} {'du_v':>15} {'plateaus':>8}")
+    header = (
+        f"{'run':<15} {'rise [s]':>8} {'overshoot':>9} {'IAE':>8} "
+        f"{'u_alpha':>8} {'du_alpha':>15} {'u_v':>8} {'du_v':>15} {'plateaus':>8}"
+    )
     lines = [header, "-" * len(header)]
 
     def num(value: Any, fmt: str) -> str:
@@ -372,12 +421,15 @@ def comparison_table(results: list[dict[str, Any]]) -> str:
             f"{r['label']:<15} {num(r['rise_time_s'], '.3f'):>8} "
             f"{num(r['overshoot_pct'], '.1f') + ' %':>9} {num(r['iae_bar_s'], '.3f'):>8} "
             f"{cell(v['u_alpha']):>8} {cell(v['du_alpha'], True):>15} {cell(v['u_v']):>8} "
-            f"{cell(v['du_v'], True):>15} {r['reference_intermediate_steps']:>8}")
+            f"{cell(v['du_v'], True):>15} {r['reference_intermediate_steps']:>8}"
+        )
     lines.append("")
-    lines.append("run: design/governor (default: config/*.yaml, paper: config/paper.yaml); "
-                 "rise: 10-90 % of the largest step; IAE: integral of |pressure - setpoint| "
-                 "[bar s]; constraint columns: violating steps (worst value / limit); "
-                 "plateaus: intermediate steps of the revised reference")
+    lines.append(
+        "run: design/governor (default: config/*.yaml, paper: config/paper.yaml); "
+        "rise: 10-90 % of the largest step; IAE: integral of |pressure - setpoint| "
+        "[bar s]; constraint columns: violating steps (worst value / limit); "
+        "plateaus: intermediate steps of the revised reference"
+    )
     return "\n".join(lines)
 
 
@@ -420,24 +472,46 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=PROGRAM,
         description="Run the paper's case study through the ROS 2 nodes (one OS process each), "
-        "once per governor mode; record, analyse and plot the runs.")
-    parser.add_argument("--case", default="violent",
-                        help="setpoint profile: mild, violent, another built-in, or a YAML file "
-                        "(default: violent, the paper's case 2)")
-    parser.add_argument("--modes", default="smooth",
-                        help="comma-separated governor modes of the package's default design, "
-                        "run in this order (default: smooth; '' for none)")
-    parser.add_argument("--paper-modes", default="smooth,nominal,lowpass",
-                        help="then these governor modes of the paper's design "
-                        "(config/paper.yaml; default: smooth,nominal,lowpass; '' for none)")
-    parser.add_argument("--timing", choices=TIMING_MODES, default=LOCKSTEP,
-                        help="lockstep (deterministic, as fast as possible) or realtime "
-                        "(wall clock); default: lockstep")
-    parser.add_argument("--output", type=Path, default=None,
-                        help="folder for bags, logs and figures (default: "
-                        "out/demo_<date>-<time> in the working directory)")
-    parser.add_argument("--timeout", type=float, default=180.0,
-                        help="give up on a run after this many seconds (default: 180)")
+        "once per governor mode; record, analyse and plot the runs.",
+    )
+    parser.add_argument(
+        "--case",
+        default="violent",
+        help="setpoint profile: mild, violent, another built-in, or a YAML file "
+        "(default: violent, the paper's case 2)",
+    )
+    parser.add_argument(
+        "--modes",
+        default="smooth",
+        help="comma-separated governor modes of the package's default design, "
+        "run in this order (default: smooth; '' for none)",
+    )
+    parser.add_argument(
+        "--paper-modes",
+        default="smooth,nominal,lowpass",
+        help="then these governor modes of the paper's design "
+        "(config/paper.yaml; default: smooth,nominal,lowpass; '' for none)",
+    )
+    parser.add_argument(
+        "--timing",
+        choices=TIMING_MODES,
+        default=LOCKSTEP,
+        help="lockstep (deterministic, as fast as possible) or realtime "
+        "(wall clock); default: lockstep",
+    )
+    parser.add_argument(
+        "--output",
+        type=Path,
+        default=None,
+        help="folder for bags, logs and figures (default: "
+        "out/demo_<date>-<time> in the working directory)",
+    )
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=180.0,
+        help="give up on a run after this many seconds (default: 180)",
+    )
     return parser
 
 
@@ -448,17 +522,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     Arguments from ``--ros-args`` on go to every node, after the demo's own.
     """
     argv = list(sys.argv[1:] if argv is None else argv)
-    ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
+    ros_args = argv[argv.index("--ros-args") :] if "--ros-args" in argv else []
     args = build_parser().parse_args(argv[: len(argv) - len(ros_args)])
     args.ros_args = ros_args
-    runs = [(design, m.strip()) for design, text in (("default", args.modes),
-                                                     ("paper", args.paper_modes))
-            for m in text.split(",") if m.strip()]
+    runs = [
+        (design, m.strip())
+        for design, text in (("default", args.modes), ("paper", args.paper_modes))
+        for m in text.split(",")
+        if m.strip()
+    ]
     modes = [mode for _, mode in runs]
     unknown = [m for m in modes if m not in GOVERNOR_MODES]
     if not modes or unknown:
-        print(f"{PROGRAM}: error: --modes: unknown mode(s) {', '.join(unknown) or '(none)'}; "
-              f"choose from {', '.join(GOVERNOR_MODES)}", file=sys.stderr)
+        print(
+            f"{PROGRAM}: error: --modes: unknown mode(s) {', '.join(unknown) or '(none)'}; "
+            f"choose from {', '.join(GOVERNOR_MODES)}",
+            file=sys.stderr,
+        )
         return 2
     try:
         profile = load_profile(args.case)
@@ -467,8 +547,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     out = (args.output or Path("out") / time.strftime("demo_%Y%m%d-%H%M%S")).resolve()
     if (out / "bags").exists() and any((out / "bags").iterdir()):
-        print(f"{PROGRAM}: error: {out / 'bags'} already holds recordings; choose another "
-              "--output", file=sys.stderr)
+        print(
+            f"{PROGRAM}: error: {out / 'bags'} already holds recordings; choose another --output",
+            file=sys.stderr,
+        )
         return 2
     out.mkdir(parents=True, exist_ok=True)
 
@@ -479,14 +561,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2 if "ROS_DOMAIN_ID" in str(err) else 1
     env = isolated_environment(domain_id)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # for the demo's own monitor
-    say(f"{PROGRAM}: profile '{profile.name}' ({profile.description}), {profile.duration:g} s, "
-        f"runs {', '.join(f'{d}/{m}' for d, m in runs)}, {args.timing} timing")
-    say(f"Each run starts the ROS 2 nodes as separate processes, as launch/press.launch.py "
-        f"does, on ROS domain {domain_id} with discovery limited to this machine:")
-    say("  bag_recorder (records every topic), pressure_controller (DOB controller), "
+    say(
+        f"{PROGRAM}: profile '{profile.name}' ({profile.description}), {profile.duration:g} s, "
+        f"runs {', '.join(f'{d}/{m}' for d, m in runs)}, {args.timing} timing"
+    )
+    say(
+        f"Each run starts the ROS 2 nodes as separate processes, as launch/press.launch.py "
+        f"does, on ROS domain {domain_id} with discovery limited to this machine:"
+    )
+    say(
+        "  bag_recorder (records every topic), pressure_controller (DOB controller), "
         "reference_governor, pressure_profile (the setpoint), then press_plant (the simulated "
-        "press" + (", which sets the pace: one step per command" if args.timing == LOCKSTEP
-                   else ", stepping on the wall clock") + ").")
+        "press"
+        + (
+            ", which sets the pace: one step per command"
+            if args.timing == LOCKSTEP
+            else ", stepping on the wall clock"
+        )
+        + ")."
+    )
     say(f"Outputs go to {out}")
     monitor = RunMonitor(domain_id)
     bags = []

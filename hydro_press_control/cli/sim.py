@@ -51,19 +51,25 @@ class ProgressBar:
             return
         width = 30
         filled = int(width * done / max(total, 1))
-        self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] "
-                          f"{100 * done / max(total, 1):3.0f}%")
+        self.stream.write(
+            f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] "
+            f"{100 * done / max(total, 1):3.0f}%"
+        )
         self.stream.flush()
         self.shown = True
         if done >= total:
             self.stream.write("\n")
 
 
-def load_parameter_sets(path: str | None) -> tuple[PlantParameters, ControllerParameters,
-                                                   GovernorParameters]:
+def load_parameter_sets(
+    path: str | None,
+) -> tuple[PlantParameters, ControllerParameters, GovernorParameters]:
     """Package defaults, overridden by the sections of ``path`` (any of the three node names)."""
-    plant, controller, governor = (PlantParameters.default(), ControllerParameters.default(),
-                                   GovernorParameters.default())
+    plant, controller, governor = (
+        PlantParameters.default(),
+        ControllerParameters.default(),
+        GovernorParameters.default(),
+    )
     if path is None:
         return plant, controller, governor
     sections = check_structure(path)  # as rcl matches them: /press_plant, /**/press_plant, ...
@@ -74,8 +80,9 @@ def load_parameter_sets(path: str | None) -> tuple[PlantParameters, ControllerPa
             sets[i] = cls.from_file(path, base=sets[i])
             found = True
     if not found:
-        raise ParameterError(f"{path}: no section for press_plant, pressure_controller or "
-                             "reference_governor")
+        raise ParameterError(
+            f"{path}: no section for press_plant, pressure_controller or reference_governor"
+        )
     return sets[0], sets[1], sets[2]
 
 
@@ -84,32 +91,56 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hydro-press-sim",
         description="Run a closed-loop case study offline (plant, DOB controller, reference "
-                    "governor; no ROS) and print its metrics.")
+        "governor; no ROS) and print its metrics.",
+    )
     source = parser.add_mutually_exclusive_group()
-    source.add_argument("--case", default="violent",
-                        help="built-in setpoint profile: mild (10->30 bar), violent (10->70 bar) "
-                             "or another file in config/profiles (default: violent)")
+    source.add_argument(
+        "--case",
+        default="violent",
+        help="built-in setpoint profile: mild (10->30 bar), violent (10->70 bar) "
+        "or another file in config/profiles (default: violent)",
+    )
     source.add_argument("--profile", metavar="FILE", help="a setpoint profile YAML file")
-    parser.add_argument("--governor", default="smooth",
-                        help=f"{', '.join(GOVERNOR_MODES)}, a comma-separated list, or 'all' "
-                             "(default: smooth)")
-    parser.add_argument("--params", metavar="FILE",
-                        help="ROS parameters file overriding the defaults (sections press_plant, "
-                             "pressure_controller, reference_governor)")
-    parser.add_argument("--json", action="store_true",
-                        help="print the metrics as JSON: one object for one governor, an object "
-                             "keyed by governor mode for several")
+    parser.add_argument(
+        "--governor",
+        default="smooth",
+        help=f"{', '.join(GOVERNOR_MODES)}, a comma-separated list, or 'all' (default: smooth)",
+    )
+    parser.add_argument(
+        "--params",
+        metavar="FILE",
+        help="ROS parameters file overriding the defaults (sections press_plant, "
+        "pressure_controller, reference_governor)",
+    )
+    parser.add_argument(
+        "--json",
+        action="store_true",
+        help="print the metrics as JSON: one object for one governor, an object "
+        "keyed by governor mode for several",
+    )
     parser.add_argument("--plot", metavar="FILE.png", help="write an overview figure")
-    parser.add_argument("--figures", metavar="DIR",
-                        help="write the paper's figures (tracking, reference, actuators, "
-                             "overview) into DIR")
-    parser.add_argument("--bag", metavar="DIR",
-                        help="write each run as a rosbag2 bag (DIR, or DIR/<mode> for several)")
-    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap",
-                        help="bag storage format (default: mcap)")
-    parser.add_argument("--bound", action="store_true",
-                        help="also compute the physical bound for the profile (as "
-                             "hydro-press-bound; seconds per step) for bound_ratio")
+    parser.add_argument(
+        "--figures",
+        metavar="DIR",
+        help="write the paper's figures (tracking, reference, actuators, overview) into DIR",
+    )
+    parser.add_argument(
+        "--bag",
+        metavar="DIR",
+        help="write each run as a rosbag2 bag (DIR, or DIR/<mode> for several)",
+    )
+    parser.add_argument(
+        "--storage",
+        choices=("mcap", "sqlite3"),
+        default="mcap",
+        help="bag storage format (default: mcap)",
+    )
+    parser.add_argument(
+        "--bound",
+        action="store_true",
+        help="also compute the physical bound for the profile (as "
+        "hydro-press-bound; seconds per step) for bound_ratio",
+    )
     return parser
 
 
@@ -117,8 +148,10 @@ def _modes(text: str) -> list[str]:
     modes = list(GOVERNOR_MODES) if text == "all" else [m.strip() for m in text.split(",")]
     bad = [m for m in modes if m not in GOVERNOR_MODES]
     if bad or not modes:
-        raise ParameterError(f"--governor {text!r}: unknown mode(s) {', '.join(bad)}; "
-                             f"use {', '.join(GOVERNOR_MODES)} or all")
+        raise ParameterError(
+            f"--governor {text!r}: unknown mode(s) {', '.join(bad)}; "
+            f"use {', '.join(GOVERNOR_MODES)} or all"
+        )
     if len(set(modes)) != len(modes):
         raise ParameterError(f"--governor {text!r} names a mode twice")
     return modes
@@ -128,27 +161,33 @@ def _bag_targets(bag: str | None, modes: list[str]) -> dict[str, Path]:
     """Where each run's bag goes; refuses existing ones before anything runs."""
     if bag is None:
         return {}
-    targets = ({modes[0]: Path(bag)} if len(modes) == 1
-               else {mode: Path(bag) / mode for mode in modes})
+    targets = (
+        {modes[0]: Path(bag)} if len(modes) == 1 else {mode: Path(bag) / mode for mode in modes}
+    )
     existing = [str(p) for p in targets.values() if p.exists()]
     if existing:
-        raise ParameterError(f"--bag: {', '.join(existing)} exists already; choose another "
-                             "directory (bags are never overwritten)")
+        raise ParameterError(
+            f"--bag: {', '.join(existing)} exists already; choose another "
+            "directory (bags are never overwritten)"
+        )
     return targets
 
 
 def format_table(results: dict[str, dict[str, Any]]) -> str:
     """A plain-text comparison table of metrics keyed by run label."""
+
     def num(value: Any, fmt: str) -> str:
         if value is None:  # as wide as a number would be
             width = fmt.split(".")[0]
             return "-".rjust(int(width) if width.isdigit() else 1)
         return format(value, fmt)
 
-    header = (f"{'governor':<9} {'rise s':>7} {'settle s':>8} {'OS %':>6} {'IAE bar s':>9} "
-              f"{'IAEref':>7} {'SSE bar':>8} {'u_a':>9} {'du_a':>12} {'u_v':>9} {'du_v':>12} "
-              f"{'TV bar':>7} {'plat':>4} {'gov ms med/p99/max':>20} {'end err':>7} "
-              f"{'valve kW':>8} {'bound x':>7}")
+    header = (
+        f"{'governor':<9} {'rise s':>7} {'settle s':>8} {'OS %':>6} {'IAE bar s':>9} "
+        f"{'IAEref':>7} {'SSE bar':>8} {'u_a':>9} {'du_a':>12} {'u_v':>9} {'du_v':>12} "
+        f"{'TV bar':>7} {'plat':>4} {'gov ms med/p99/max':>20} {'end err':>7} "
+        f"{'valve kW':>8} {'bound x':>7}"
+    )
     lines = [header, "-" * len(header)]
     for label, m in results.items():
         v = m["violations"]
@@ -157,9 +196,12 @@ def format_table(results: dict[str, dict[str, Any]]) -> str:
             return f"{v[key]['count']}/{num(v[key]['max_ratio'], '.2f')}"
 
         g = m.get("governor_step_ms") or {}
-        gov = ("-" if not g else
-               f"{num(g.get('median'), '.3f')}/{num(g.get('p99'), '.3f')}/"
-               f"{num(g.get('max'), '.2f')}")
+        gov = (
+            "-"
+            if not g
+            else f"{num(g.get('median'), '.3f')}/{num(g.get('p99'), '.3f')}/"
+            f"{num(g.get('max'), '.2f')}"
+        )
         lines.append(
             f"{label:<9} {num(m['rise_time_s'], '7.3f')} {num(m['settling_time_s'], '8.3f')} "
             f"{num(m['overshoot_pct'], '6.2f')} {num(m['iae_bar_s'], '9.3f')} "
@@ -169,11 +211,14 @@ def format_table(results: dict[str, dict[str, Any]]) -> str:
             f"{m['reference_intermediate_steps']:>4} {gov:>20} "
             f"{num(m.get('plateau_end_error_max_bar'), '7.3f')} "
             f"{num((m.get('valve_power_loss') or {}).get('mean_kw'), '8.3f')} "
-            f"{num(m.get('bound_ratio'), '7.2f')}")
-    lines.append("violations: steps over the limit / worst |value|/limit; plat: plateaus of "
-                 "the revised reference; times from the setpoint step; end err: worst |P1 - x_a| "
-                 "at a plateau's end [bar]; valve kW: mean throttling loss; bound x: rise over "
-                 "the bound's (--bound)")
+            f"{num(m.get('bound_ratio'), '7.2f')}"
+        )
+    lines.append(
+        "violations: steps over the limit / worst |value|/limit; plat: plateaus of "
+        "the revised reference; times from the setpoint step; end err: worst |P1 - x_a| "
+        "at a plateau's end [bar]; valve kW: mean throttling loss; bound x: rise over "
+        "the bound's (--bound)"
+    )
     return "\n".join(lines)
 
 
@@ -209,12 +254,12 @@ def run(args: argparse.Namespace) -> int:
         from hydro_press_control.plots import save_overview, write_figures
 
         if args.plot:
-            save_overview(list(runs.values()), args.plot,
-                          title=f"{profile.name}: {profile.description}")
+            save_overview(
+                list(runs.values()), args.plot, title=f"{profile.name}: {profile.description}"
+            )
             print(f"wrote {args.plot}", file=sys.stderr)
         if args.figures:
-            for path in write_figures(list(runs.values()), args.figures,
-                                      prefix=f"{profile.name}_"):
+            for path in write_figures(list(runs.values()), args.figures, prefix=f"{profile.name}_"):
                 print(f"wrote {path}", file=sys.stderr)
     if args.json:
         payload = results[modes[0]] if len(modes) == 1 else results
@@ -225,11 +270,15 @@ def run(args: argparse.Namespace) -> int:
         print(format_table(results))
         for mode in modes:
             m = results[mode]
-            print(f"{mode}: {m['sim_s']:.2f} s simulated in {m['wall_s']:.3f} s wall "
-                  f"({m['sim_s'] / m['wall_s']:.3g}x real time)")
+            print(
+                f"{mode}: {m['sim_s']:.2f} s simulated in {m['wall_s']:.3f} s wall "
+                f"({m['sim_s'] / m['wall_s']:.3g}x real time)"
+            )
         if bound is not None:
-            print(f"bound: rise {bound['rise_time_s']:.4f} s (largest step, replay on the "
-                  f"plant; {bound['wall_s']:.2f} s to compute)")
+            print(
+                f"bound: rise {bound['rise_time_s']:.4f} s (largest step, replay on the "
+                f"plant; {bound['wall_s']:.2f} s to compute)"
+            )
     return 0
 
 
@@ -246,8 +295,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"built-in profiles: {', '.join(builtin_profiles())}", file=sys.stderr)
         return 2
     except MemoryError:
-        print("hydro-press-sim: error: out of memory: the profile is too long to simulate "
-              "offline with a full record; shorten it", file=sys.stderr)
+        print(
+            "hydro-press-sim: error: out of memory: the profile is too long to simulate "
+            "offline with a full record; shorten it",
+            file=sys.stderr,
+        )
         return 2
 
 

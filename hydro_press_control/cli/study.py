@@ -33,19 +33,33 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hydro-press-study",
         description="Run a robustness study: many offline closed-loop runs over drawn presses, "
-                    "governors and profiles, on a Dask cluster; write the run table, "
-                    "summary.json, report.md, figures and the worst runs' parameter files.")
+        "governors and profiles, on a Dask cluster; write the run table, "
+        "summary.json, report.md, figures and the worst runs' parameter files.",
+    )
     parser.add_argument("spec", metavar="SPEC.yaml", help="the study file")
-    parser.add_argument("--out", metavar="DIR", default=None,
-                        help="output directory (default: study_<spec name>)")
-    parser.add_argument("--workers", type=int, default=None, metavar="N",
-                        help="worker processes of the local cluster (default: one per core)")
-    parser.add_argument("--scheduler", metavar="ADDRESS", default=None,
-                        help="use the Dask cluster of this scheduler (tcp://HOST:PORT) instead "
-                             "of a local one; its workers need hydro_press_control installed")
+    parser.add_argument(
+        "--out", metavar="DIR", default=None, help="output directory (default: study_<spec name>)"
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="worker processes of the local cluster (default: one per core)",
+    )
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        default=None,
+        help="use the Dask cluster of this scheduler (tcp://HOST:PORT) instead "
+        "of a local one; its workers need hydro_press_control installed",
+    )
     parser.add_argument("--json", action="store_true", help="print summary.json to stdout")
-    parser.add_argument("--resume", action="store_true",
-                        help="continue the study in --out, skipping its finished runs")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the study in --out, skipping its finished runs",
+    )
     parser.add_argument("--no-figures", action="store_true", help="write no figures")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
@@ -62,8 +76,10 @@ def _print_summary(summary: dict, out: Path) -> None:
         else:
             low, high = any_v["ci95"]
             viol = f"{any_v['estimate']:.3f} [{low:.3f}, {high:.3f}]"
-        print(f"  {g['governor']:<8} {g['profile']:<16} runs {g['runs']:>6}  failed "
-              f"{g['failed']:>4}  P(violation) {viol}  P(stall) {text}")
+        print(
+            f"  {g['governor']:<8} {g['profile']:<16} runs {g['runs']:>6}  failed "
+            f"{g['failed']:>4}  P(violation) {viol}  P(stall) {text}"
+        )
     print(f"report: {out / 'report.md'}")
 
 
@@ -74,24 +90,33 @@ def run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers {args.workers}: need at least 1")
     if args.workers is not None and args.scheduler is not None:
-        raise ParameterError("--workers sizes the local cluster; with --scheduler the cluster "
-                             "has its own workers: give one of them")
+        raise ParameterError(
+            "--workers sizes the local cluster; with --scheduler the cluster "
+            "has its own workers: give one of them"
+        )
     spec = load_spec(args.spec)
     try:
         from hydro_press_control.study import engine
         from hydro_press_control.study.outputs import write_outputs
     except ImportError as err:
-        print(f"hydro-press-study: error: {err} (install with: {INSTALL_HINT})",
-              file=sys.stderr)
+        print(f"hydro-press-study: error: {err} (install with: {INSTALL_HINT})", file=sys.stderr)
         return 2
     out = Path(args.out) if args.out else Path(f"study_{spec.name}")
     try:
-        stats = engine.compute(spec, out, workers=args.workers, scheduler=args.scheduler,
-                               resume=args.resume,
-                               progress=not args.no_progress and sys.stderr.isatty())
+        stats = engine.compute(
+            spec,
+            out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            resume=args.resume,
+            progress=not args.no_progress and sys.stderr.isatty(),
+        )
     except engine.StudyInterrupted as stop:
-        print(f"\nhydro-press-study: {stop}; continue with: hydro-press-study {args.spec} "
-              f"--out {out} --resume", file=sys.stderr)
+        print(
+            f"\nhydro-press-study: {stop}; continue with: hydro-press-study {args.spec} "
+            f"--out {out} --resume",
+            file=sys.stderr,
+        )
         return EXIT_INTERRUPTED
     except engine.StudyError as err:
         print(f"hydro-press-study: error: {err}", file=sys.stderr)
@@ -103,8 +128,10 @@ def run(args: argparse.Namespace) -> int:
     else:
         _print_summary(summary, out)
         if stats.runs_per_s:
-            print(f"{stats.runs_done} runs in {stats.compute_s:.1f} s on {stats.workers} "
-                  f"worker(s): {stats.runs_per_s:.2f} runs/s (start-up {stats.startup_s:.1f} s)")
+            print(
+                f"{stats.runs_done} runs in {stats.compute_s:.1f} s on {stats.workers} "
+                f"worker(s): {stats.runs_per_s:.2f} runs/s (start-up {stats.startup_s:.1f} s)"
+            )
     return 0
 
 
@@ -117,8 +144,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"hydro-press-study: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # while writing the outputs: the runs are in the parts
-        print("\nhydro-press-study: interrupted; the finished runs are kept: rerun with "
-              "--resume to write the outputs", file=sys.stderr)
+        print(
+            "\nhydro-press-study: interrupted; the finished runs are kept: rerun with "
+            "--resume to write the outputs",
+            file=sys.stderr,
+        )
         return EXIT_INTERRUPTED
 
 

@@ -195,11 +195,14 @@ class BagRecorder(Node):
         default_output = time.strftime("hydro_press_%Y_%m_%d-%H_%M_%S")
         output = self._declare("output", default_output, "bag directory to create")
         storage = self._declare("storage", "mcap", f"storage plugin: {', '.join(STORAGES)}")
-        requested = self._declare(
-            "topics",
-            Parameter.Type.STRING_ARRAY,
-            "topics to record; empty: the contract's topics and the effective parameters",
-        ) or []
+        requested = (
+            self._declare(
+                "topics",
+                Parameter.Type.STRING_ARRAY,
+                "topics to record; empty: the contract's topics and the effective parameters",
+            )
+            or []
+        )
         self._depth = self._declare(
             "qos_depth", 10000, "history depth of the data subscriptions", int_range=(1, 1000000)
         )
@@ -210,11 +213,16 @@ class BagRecorder(Node):
             "max_messages", 0, "stop after this many messages; 0: no limit", int_range=(0, 2**31)
         )
         diagnostic_period = self._declare(
-            "diagnostic_period", 1.0, "period of the node's /diagnostics [s]; 0: none",
-            float_range=(0, 3600))
+            "diagnostic_period",
+            1.0,
+            "period of the node's /diagnostics [s]; 0: none",
+            float_range=(0, 3600),
+        )
         log_time = self._declare("log_time", "auto", f"bag time: {', '.join(LOG_TIMES)}")
         self._progress_period = self._declare(
-            "progress_period", 0.005, "wall time between recorder_progress messages [s]; 0: none",
+            "progress_period",
+            0.005,
+            "wall time between recorder_progress messages [s]; 0: none",
             float_range=(0, 10.0),
         )
         if log_time not in LOG_TIMES:
@@ -257,12 +265,11 @@ class BagRecorder(Node):
             self._bag.close()
             shutil.rmtree(self._bag.path, ignore_errors=True)
             raise
-        self._discovery = (
-            self.create_timer(0.5, self._discover_types) if self._pending else None
-        )
+        self._discovery = self.create_timer(0.5, self._discover_types) if self._pending else None
         # what is written survives a SIGKILL up to the last flush (sqlite3 commit, MCAP chunk)
-        self.create_timer(FLUSH_PERIOD_S, self._bag.flush,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(
+            FLUSH_PERIOD_S, self._bag.flush, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
         if self._progress_period > 0 and self.resolve_topic_name(topics.PRESSURE) in (
             self._subscriptions_by_topic
         ):
@@ -271,7 +278,8 @@ class BagRecorder(Node):
                 JointState, topics.RECORDER_PROGRESS, _PROGRESS_QOS
             )
             self.create_timer(
-                self._progress_period, self._on_progress_timer,
+                self._progress_period,
+                self._on_progress_timer,
                 clock=Clock(clock_type=ClockType.STEADY_TIME),
             )
         self._deadline = (
@@ -305,8 +313,9 @@ class BagRecorder(Node):
             ]
         if float_range is not None:
             descriptor.floating_point_range = [
-                FloatingPointRange(from_value=float(float_range[0]),
-                                   to_value=float(float_range[1]), step=0.0)
+                FloatingPointRange(
+                    from_value=float(float_range[0]), to_value=float(float_range[1]), step=0.0
+                )
             ]
         try:
             return self.declare_parameter(name, default, descriptor).value
@@ -327,9 +336,7 @@ class BagRecorder(Node):
             history=HistoryPolicy.KEEP_LAST,
             depth=self._depth,  # latched too: changes in quick succession are all kept
             reliability=reliability,
-            durability=(
-                DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE
-            ),
+            durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE),
         )
 
     def _subscribe_all(self, requested: list[str]) -> None:
@@ -339,7 +346,7 @@ class BagRecorder(Node):
         for name in requested:
             try:
                 names.append(self.resolve_topic_name(name))
-            except Exception as err:  # noqa: BLE001 - rclpy raises several kinds for bad names
+            except Exception as err:
                 raise RecorderError(
                     f"parameter topics: invalid topic name {name!r}: {err}"
                 ) from err
@@ -366,12 +373,12 @@ class BagRecorder(Node):
             self._qos_for(topic),
             raw=True,
             event_callbacks=SubscriptionEventCallbacks(
-                message_lost=lambda status, name=topic: self._on_lost(name, status)),
+                message_lost=lambda status, name=topic: self._on_lost(name, status)
+            ),
         )
 
     def _on_lost(self, topic: str, status: object) -> None:
-        self._lost[topic] = self._lost.get(topic, 0) + int(
-            getattr(status, "total_count_change", 0))
+        self._lost[topic] = self._lost.get(topic, 0) + int(getattr(status, "total_count_change", 0))
 
     def _diagnose(self, status: Status) -> None:
         status.add("bag", self._bag.path)
@@ -453,8 +460,10 @@ class BagRecorder(Node):
     def progress(self) -> bag_progress.Progress:
         """The recorder's progress now (what ``recorder_progress`` says)."""
         return bag_progress.Progress(
-            self._written_steps.progress(self._active), self.get_fully_qualified_name(),
-            self._count, sum(g.lost for g in self._gaps.values()),
+            self._written_steps.progress(self._active),
+            self.get_fully_qualified_name(),
+            self._count,
+            sum(g.lost for g in self._gaps.values()),
         )
 
     def _publish_progress(self) -> None:
@@ -466,14 +475,15 @@ class BagRecorder(Node):
         self._sent = key
         try:
             self._progress_pub.publish(bag_progress.encode_progress(current))
-        except Exception:  # noqa: BLE001 - the context is gone at shutdown: nothing to tell
+        except Exception:
             pass
 
     def _on_progress_timer(self) -> None:
         if self._ticks % 50 == 0:
             # the per-step topics that have a publisher hold the progress back
             self._active = sorted(
-                t for t in self._step_topics
+                t
+                for t in self._step_topics
                 if t in self._subscriptions_by_topic
                 and self._subscriptions_by_topic[t].get_publisher_count() > 0
             )
@@ -503,7 +513,7 @@ class BagRecorder(Node):
     def _offered(self, topic: str) -> list[Qos]:
         try:
             publishers = self.get_publishers_info_by_topic(topic)
-        except Exception:  # noqa: BLE001 - the graph is gone after shutdown: use the contract's
+        except Exception:
             publishers = []
         if publishers:
             return [offered_qos(p.qos_profile) for p in publishers]
@@ -542,7 +552,7 @@ class BagRecorder(Node):
         while limit is None or taken_count < limit:
             try:
                 taken = subscription.handle.take_message(subscription.msg_type, True)
-            except Exception as err:  # noqa: BLE001 - a destroyed handle ends the taking
+            except Exception as err:
                 self.get_logger().warning(f"cannot take from {topic}: {err}")
                 break
             if taken is None:
@@ -569,15 +579,20 @@ class BagRecorder(Node):
         if uncounted:
             self.get_logger().warning(
                 "losses not counted on " + ", ".join(uncounted) + ": the middleware gives no "
-                "publication sequence numbers")
+                "publication sequence numbers"
+            )
         self._closed = True
         self._bag.close()
         counts = self._bag.counts
         self.get_logger().info(
             f"bag {self._bag.path} closed: {sum(counts.values())} message(s) on "
-            f"{len(counts)} topic(s)" + (f", {drained} taken at shutdown" if drained else "")
-            + (", lost: " + ", ".join(f"{t} {n}" for t, n in lost.items()) if lost
-               else ", no message lost")
+            f"{len(counts)} topic(s)"
+            + (f", {drained} taken at shutdown" if drained else "")
+            + (
+                ", lost: " + ", ".join(f"{t} {n}" for t, n in lost.items())
+                if lost
+                else ", no message lost"
+            )
         )
 
     def destroy_node(self) -> None:

@@ -33,8 +33,8 @@ DIAGNOSTICS_QOS = QoSProfile(
 #: The parameter every node declares for it.
 DIAGNOSTIC_SPECS = {
     "diagnostic_period": ParamSpec(
-        "diagnostic_period", float, "s", "period of the node's /diagnostics (0: none)", 0.0,
-        3600.0),
+        "diagnostic_period", float, "s", "period of the node's /diagnostics (0: none)", 0.0, 3600.0
+    ),
 }
 DIAGNOSTIC_DEFAULTS = {"diagnostic_period": 1.0}
 
@@ -76,16 +76,16 @@ class NodeDiagnostics:
 
     def __init__(self, node: Node, period_s: float) -> None:
         self._node = node
-        self.updater = Updater(prefix=f"{node.get_fully_qualified_name().lstrip('/')}: ",
-                               hardware_id=node.get_namespace())
+        self.updater = Updater(
+            prefix=f"{node.get_fully_qualified_name().lstrip('/')}: ",
+            hardware_id=node.get_namespace(),
+        )
         self._log = LevelLog()
         self._last = time.monotonic()
         self.window_s = period_s
-        self._publisher = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
-                                                DIAGNOSTICS_QOS)
+        self._publisher = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         if period_s > 0.0:
-            node.create_timer(period_s, self.update,
-                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+            node.create_timer(period_s, self.update, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def add(self, name: str, task: Task) -> None:
         """Add a task (see :class:`~hydro_press_control.diagnostics.Updater`)."""

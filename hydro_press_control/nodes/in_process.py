@@ -117,15 +117,24 @@ def start_system(
     nodes = InProcessSystem(
         context=context,
         executor=executor,
-        plant=PressPlantNode(**common, parameter_overrides=overrides(
-            {"stop_time": stop_time, **(plant or {})})),
-        controller=PressureControllerNode(**common, parameter_overrides=overrides(
-            dict(controller or {}))),
-        governor=ReferenceGovernorNode(**common, parameter_overrides=overrides(
-            {"mode": governor_mode, "wait_for_setpoint": case is not None, **(governor or {})})),
-        profile=None if case is None else PressureProfileNode(
-            **common, parameter_overrides=overrides(
-                {"case": case, "use_sim_time": True, **(profile or {})})),
+        plant=PressPlantNode(
+            **common, parameter_overrides=overrides({"stop_time": stop_time, **(plant or {})})
+        ),
+        controller=PressureControllerNode(
+            **common, parameter_overrides=overrides(dict(controller or {}))
+        ),
+        governor=ReferenceGovernorNode(
+            **common,
+            parameter_overrides=overrides(
+                {"mode": governor_mode, "wait_for_setpoint": case is not None, **(governor or {})}
+            ),
+        ),
+        profile=None
+        if case is None
+        else PressureProfileNode(
+            **common,
+            parameter_overrides=overrides({"case": case, "use_sim_time": True, **(profile or {})}),
+        ),
     )
     for node in nodes.nodes:
         executor.add_node(node)

@@ -50,8 +50,11 @@ class NodeLaunch:
     @property
     def fully_qualified_name(self) -> str:
         """The node's full name (``/press1/press_plant``)."""
-        return f"{self.namespace.rstrip('/')}/{self.executable}" if self.namespace else (
-            f"/{self.executable}")
+        return (
+            f"{self.namespace.rstrip('/')}/{self.executable}"
+            if self.namespace
+            else (f"/{self.executable}")
+        )
 
     def ros_arguments(self) -> list[str]:
         """The node's ``--ros-args`` command line (``-r __ns:=``, ``--params-file``, ``-p``)."""
@@ -77,8 +80,10 @@ def normalise_namespace(namespace: str) -> str:
     tokens = [t for t in namespace.strip().split("/") if t]
     for token in tokens:
         if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", token):
-            raise ParameterError(f"namespace {namespace!r}: {token!r} is not a valid name "
-                                 "token (letters, digits, underscores; no leading digit)")
+            raise ParameterError(
+                f"namespace {namespace!r}: {token!r} is not a valid name "
+                "token (letters, digits, underscores; no leading digit)"
+            )
     return "/" + "/".join(tokens) if tokens else ""
 
 
@@ -140,42 +145,62 @@ def press_nodes(
         a section for any node of the run.
     """
     if governor_mode not in GOVERNOR_MODES:
-        raise ParameterError(f"governor mode {governor_mode!r} is not one of "
-                             f"{', '.join(GOVERNOR_MODES)}")
+        raise ParameterError(
+            f"governor mode {governor_mode!r} is not one of {', '.join(GOVERNOR_MODES)}"
+        )
     if timing not in TIMING_MODES:
         raise ParameterError(f"timing {timing!r} is not one of {', '.join(TIMING_MODES)}")
     if use_sim_time not in USE_SIM_TIME_CHOICES:
-        raise ParameterError(f"use_sim_time {use_sim_time!r} is not one of "
-                             f"{', '.join(USE_SIM_TIME_CHOICES)}")
+        raise ParameterError(
+            f"use_sim_time {use_sim_time!r} is not one of {', '.join(USE_SIM_TIME_CHOICES)}"
+        )
     namespace = normalise_namespace(namespace)
     config = config or config_dir()
     lockstep = timing == LOCKSTEP
     controller_file = config / ControllerParameters.CONFIG_FILE
-    profile_case = {"case": case} if not case.endswith((".yaml", ".yml")) else {
-        "case": "file", "profile_file": case}
+    profile_case = (
+        {"case": case}
+        if not case.endswith((".yaml", ".yml"))
+        else {"case": "file", "profile_file": case}
+    )
     recording = int(recorder_output is not None)
     nodes = []
     if recording:
-        nodes.append(NodeLaunch("bag_recorder", None, {
-            "output": str(recorder_output), "use_sim_time": lockstep}))
+        nodes.append(
+            NodeLaunch(
+                "bag_recorder", None, {"output": str(recorder_output), "use_sim_time": lockstep}
+            )
+        )
     nodes += [
         NodeLaunch("pressure_controller", controller_file, {"timing_mode": timing}),
-        NodeLaunch("reference_governor", config / GovernorParameters.CONFIG_FILE, {
-            "mode": governor_mode,
-            "timing_mode": timing,
-            "controller_parameters_file": str(controller_file),
-            "wait_for_setpoint": lockstep,
-        }),
-        NodeLaunch("pressure_profile", config / ProfileParameters.CONFIG_FILE, {
-            **profile_case,
-            "use_sim_time": lockstep,
-            "wait_for_subscribers": 1 + recording,
-        }),
-        NodeLaunch("press_plant", config / PlantParameters.CONFIG_FILE, {
-            "mode": timing,
-            "stop_time": stop_time if lockstep else 0.0,
-            "wait_for_subscribers": wait_for_subscribers + recording,
-        }),
+        NodeLaunch(
+            "reference_governor",
+            config / GovernorParameters.CONFIG_FILE,
+            {
+                "mode": governor_mode,
+                "timing_mode": timing,
+                "controller_parameters_file": str(controller_file),
+                "wait_for_setpoint": lockstep,
+            },
+        ),
+        NodeLaunch(
+            "pressure_profile",
+            config / ProfileParameters.CONFIG_FILE,
+            {
+                **profile_case,
+                "use_sim_time": lockstep,
+                "wait_for_subscribers": 1 + recording,
+            },
+        ),
+        NodeLaunch(
+            "press_plant",
+            config / PlantParameters.CONFIG_FILE,
+            {
+                "mode": timing,
+                "stop_time": stop_time if lockstep else 0.0,
+                "wait_for_subscribers": wait_for_subscribers + recording,
+            },
+        ),
     ]
     if use_sim_time != "auto":
         for node in nodes:
@@ -192,17 +217,27 @@ def _with_params_file(nodes: list[NodeLaunch], path: Path) -> list[NodeLaunch]:
     sections = check_structure(path)
     out = []
     for node in nodes:
-        matched = [s for s in sections_for(sections, node.fully_qualified_name)
-                   if s.base_name == node.executable or s.wildcard]
+        matched = [
+            s
+            for s in sections_for(sections, node.fully_qualified_name)
+            if s.base_name == node.executable or s.wildcard
+        ]
         if matched:
             node = replace(node, extra_params_files=(*node.extra_params_files, path))
         out.append(node)
     if all(n.extra_params_files == o.extra_params_files for n, o in zip(out, nodes, strict=True)):
         found = ", ".join(s.key for s in sections)
-        hint = ("; rcl reads 'name:' as '/name', in the root namespace only: key the sections "
-                "'/**/name' to reach the nodes in any namespace") if any(
-                    n.namespace for n in nodes) else ""
-        raise ParameterError(f"params_file {path} has no section for any node of the run "
-                             f"({', '.join(n.fully_qualified_name for n in nodes)}; found: "
-                             f"{found}){hint}")
+        hint = (
+            (
+                "; rcl reads 'name:' as '/name', in the root namespace only: key the sections "
+                "'/**/name' to reach the nodes in any namespace"
+            )
+            if any(n.namespace for n in nodes)
+            else ""
+        )
+        raise ParameterError(
+            f"params_file {path} has no section for any node of the run "
+            f"({', '.join(n.fully_qualified_name for n in nodes)}; found: "
+            f"{found}){hint}"
+        )
     return out

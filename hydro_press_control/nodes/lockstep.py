@@ -109,10 +109,14 @@ CLOCK_QOS = QoSProfile(
 DRIVER_QOS_OVERRIDES = QoSOverridingOptions.with_default_policies()
 #: The setpoint subscription: durability too (transient local to take a latched setpoint, e.g.
 #: after a restart; the default volatile stays compatible with ``ros2 topic pub``).
-SETPOINT_QOS_OVERRIDES = QoSOverridingOptions([
-    QoSPolicyKind.HISTORY, QoSPolicyKind.DEPTH, QoSPolicyKind.RELIABILITY,
-    QoSPolicyKind.DURABILITY])
-
+SETPOINT_QOS_OVERRIDES = QoSOverridingOptions(
+    [
+        QoSPolicyKind.HISTORY,
+        QoSPolicyKind.DEPTH,
+        QoSPolicyKind.RELIABILITY,
+        QoSPolicyKind.DURABILITY,
+    ]
+)
 
 
 def own(qos: QoSProfile) -> QoSProfile:
@@ -162,7 +166,7 @@ def stack_clock(kwargs: dict[str, Any]) -> dict[str, Any]:
 
 def period_ns(period_s: float) -> int:
     """A period [s] in integer nanoseconds."""
-    return int(round(period_s * NS_PER_S))
+    return round(period_s * NS_PER_S)
 
 
 class MeasurementInputs:

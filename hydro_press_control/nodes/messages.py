@@ -65,8 +65,9 @@ def _deserialize(data: bytes, message_type: type) -> object:
     try:
         return deserialize_message(data, message_type)
     except (RuntimeError, ValueError, TypeError) as err:  # rclpy's RMWError is a RuntimeError
-        raise MessageError(f"not a valid {message_type.__name__} ({len(data)} bytes): "
-                           f"{err}") from err
+        raise MessageError(
+            f"not a valid {message_type.__name__} ({len(data)} bytes): {err}"
+        ) from err
 
 
 def _stamp_ns(stamp: object) -> int:
@@ -112,17 +113,20 @@ class JointLayout:
         self._tail = template[b + 8 * n_velocity : c]
         self._n, self._nv = n, n_velocity
         self._struct = struct.Struct(
-            f"<4siI{len(self._mid)}s{n}d{len(self._gap)}s{n_velocity}d{len(self._tail)}s")
+            f"<4siI{len(self._mid)}s{n}d{len(self._gap)}s{n_velocity}d{len(self._tail)}s"
+        )
         self.size = self._struct.size
         if self.encode(0, zeros, zeros[:n_velocity]) != template:
             raise AssertionError(f"JointLayout of {names} disagrees with bag.cdr")
 
-    def encode(self, stamp_ns: int, position: Sequence[float],
-               velocity: Sequence[float] = ()) -> bytes:
+    def encode(
+        self, stamp_ns: int, position: Sequence[float], velocity: Sequence[float] = ()
+    ) -> bytes:
         """The serialised message."""
         sec, nanosec = divmod(int(stamp_ns), _NS_PER_S)
-        return self._struct.pack(_CDR_LE, sec, nanosec, self._mid, *position, self._gap,
-                                 *velocity, self._tail)
+        return self._struct.pack(
+            _CDR_LE, sec, nanosec, self._mid, *position, self._gap, *velocity, self._tail
+        )
 
     def decode(self, data: bytes) -> tuple[int, tuple[float, ...], tuple[float, ...]] | None:
         """``(stamp [ns], position, velocity)``, or None if ``data`` is not of this layout."""
@@ -130,8 +134,12 @@ class JointLayout:
             return None
         fields = self._struct.unpack_from(data)
         n, nv = self._n, self._nv
-        if (fields[0] != _CDR_LE or fields[3] != self._mid or fields[4 + n] != self._gap
-                or fields[-1] != self._tail):
+        if (
+            fields[0] != _CDR_LE
+            or fields[3] != self._mid
+            or fields[4 + n] != self._gap
+            or fields[-1] != self._tail
+        ):
             return None
         return (fields[1] * _NS_PER_S + fields[2], fields[4 : 4 + n], fields[5 + n : 5 + n + nv])
 
@@ -196,8 +204,9 @@ def decode_joints(
     index = {name: i for i, name in enumerate(got)}
     missing = [name for name in names if name not in index]
     if missing:
-        raise MessageError(f"JointState lacks joint(s) {', '.join(missing)} (has: "
-                           f"{', '.join(got) or 'none'})")
+        raise MessageError(
+            f"JointState lacks joint(s) {', '.join(missing)} (has: {', '.join(got) or 'none'})"
+        )
     try:
         pos = tuple(position[index[name]] for name in names)
         vel = tuple(velocity[index[name]] for name in names) if with_velocity else ()
@@ -258,8 +267,9 @@ def measurement_from(
     pressure: float, position: Sequence[float], velocity: Sequence[float]
 ) -> Measurement:
     """The core's :class:`Measurement` from ``pressure`` and ``actuator_state``'s arrays."""
-    return Measurement(pressure, position[0], velocity[0], position[1], velocity[1], position[2],
-                       velocity[2])
+    return Measurement(
+        pressure, position[0], velocity[0], position[1], velocity[1], position[2], velocity[2]
+    )
 
 
 def encode_command(stamp_ns: int, u_alpha: float, u_v: float) -> bytes:

@@ -106,45 +106,111 @@ NODE_NAME = PlantParameters.NODE_NAME
 
 NODE_SPECS = {
     "mode": ParamSpec(
-        "mode", str, "-", "timing: lockstep (the plant is the time source and waits for each "
-        "command) or realtime (wall clock, zero-order hold)", choices=TIMING_MODES),
+        "mode",
+        str,
+        "-",
+        "timing: lockstep (the plant is the time source and waits for each "
+        "command) or realtime (wall clock, zero-order hold)",
+        choices=TIMING_MODES,
+    ),
     "republish_period": ParamSpec(
-        "republish_period", float, "s", "lockstep: publish the current step again when its "
-        "command has not come within this wall time", 1e-3, 60.0),
+        "republish_period",
+        float,
+        "s",
+        "lockstep: publish the current step again when its "
+        "command has not come within this wall time",
+        1e-3,
+        60.0,
+    ),
     "wait_for_subscribers": ParamSpec(
-        "wait_for_subscribers", int, "-", "lockstep: publish the first step once pressure has "
-        "this many subscribers (controller, governor, recorder)", 1, 1000),
+        "wait_for_subscribers",
+        int,
+        "-",
+        "lockstep: publish the first step once pressure has "
+        "this many subscribers (controller, governor, recorder)",
+        1,
+        1000,
+    ),
     "clock_period": ParamSpec(
-        "clock_period", float, "s", "lockstep: period of /clock in simulated time, rounded to "
-        "whole steps (0: every step)", 0.0, 10.0),
+        "clock_period",
+        float,
+        "s",
+        "lockstep: period of /clock in simulated time, rounded to whole steps (0: every step)",
+        0.0,
+        10.0,
+    ),
     "stop_time": ParamSpec(
-        "stop_time", float, "s", "lockstep: stop advancing after the step at this simulated "
-        "time (0: never)", 0.0, 1e9),
+        "stop_time",
+        float,
+        "s",
+        "lockstep: stop advancing after the step at this simulated time (0: never)",
+        0.0,
+        1e9,
+    ),
     "status_period": ParamSpec(
-        "status_period", float, "s", "realtime: period of plant_status", 1e-2, 3600.0),
+        "status_period", float, "s", "realtime: period of plant_status", 1e-2, 3600.0
+    ),
     "wait_for_recorder": ParamSpec(
-        "wait_for_recorder", bool, "-", "lockstep: while a bag_recorder publishes "
+        "wait_for_recorder",
+        bool,
+        "-",
+        "lockstep: while a bag_recorder publishes "
         "recorder_progress, run at most recorder_lead steps ahead of what it has written (no "
-        "sample is lost however slow it is)"),
+        "sample is lost however slow it is)",
+    ),
     "recorder_lead": ParamSpec(
-        "recorder_lead", int, "-", "lockstep: steps the plant may run ahead of a recorder "
-        "(below the publishers' history depth of 100)", 1, 90),
+        "recorder_lead",
+        int,
+        "-",
+        "lockstep: steps the plant may run ahead of a recorder "
+        "(below the publishers' history depth of 100)",
+        1,
+        90,
+    ),
     "command_timeout": ParamSpec(
-        "command_timeout", float, "s", "realtime: apply the safe command (u_alpha = 0, u_v = 0) "
-        "when no finite actuator_command arrived within this wall time", 1e-3, 10.0),
+        "command_timeout",
+        float,
+        "s",
+        "realtime: apply the safe command (u_alpha = 0, u_v = 0) "
+        "when no finite actuator_command arrived within this wall time",
+        1e-3,
+        10.0,
+    ),
     **DIAGNOSTIC_SPECS,
     "late_warn_fraction": ParamSpec(
-        "late_warn_fraction", float, "-", "realtime: /diagnostics WARN from this fraction of "
-        "late commands per step over one diagnostic period", 0.0, 1.0),
+        "late_warn_fraction",
+        float,
+        "-",
+        "realtime: /diagnostics WARN from this fraction of "
+        "late commands per step over one diagnostic period",
+        0.0,
+        1.0,
+    ),
     "late_error_fraction": ParamSpec(
-        "late_error_fraction", float, "-", "realtime: /diagnostics ERROR from this fraction of "
-        "late commands per step", 0.0, 1.0),
+        "late_error_fraction",
+        float,
+        "-",
+        "realtime: /diagnostics ERROR from this fraction of late commands per step",
+        0.0,
+        1.0,
+    ),
     "missed_warn_fraction": ParamSpec(
-        "missed_warn_fraction", float, "-", "realtime: /diagnostics WARN from this fraction of "
-        "steps integrated without their own command", 0.0, 1.0),
+        "missed_warn_fraction",
+        float,
+        "-",
+        "realtime: /diagnostics WARN from this fraction of "
+        "steps integrated without their own command",
+        0.0,
+        1.0,
+    ),
     "missed_error_fraction": ParamSpec(
-        "missed_error_fraction", float, "-", "realtime: /diagnostics ERROR from this fraction "
-        "of missed steps", 0.0, 1.0),
+        "missed_error_fraction",
+        float,
+        "-",
+        "realtime: /diagnostics ERROR from this fraction of missed steps",
+        0.0,
+        1.0,
+    ),
 }
 NODE_DEFAULTS: dict[str, Any] = {
     "mode": LOCKSTEP,
@@ -165,8 +231,17 @@ NODE_DEFAULTS: dict[str, Any] = {
 #: Lockstep: ``/diagnostics`` WARN once the loop has stood still this long [s] after its start
 #: (a dead or hanging controller or governor; a busy machine stalls it for a second at times).
 STALL_WARN_S = 3.0
-READ_ONLY = ("mode", "republish_period", "wait_for_subscribers", "clock_period", "recorder_lead",
-             "status_period", "step_period", "initial_pressure", "noise_seed")
+READ_ONLY = (
+    "mode",
+    "republish_period",
+    "wait_for_subscribers",
+    "clock_period",
+    "recorder_lead",
+    "status_period",
+    "step_period",
+    "initial_pressure",
+    "noise_seed",
+)
 
 
 @dataclass(frozen=True)
@@ -195,11 +270,15 @@ def build_config(values: Mapping[str, Any]) -> PlantConfig:
     plant = PlantParameters.from_dict({name: values[name] for name in PLANT_SPECS})
     config = PlantConfig(plant=plant, **check_values(NODE_SPECS, values, NODE_NAME))
     for what in ("late", "missed"):
-        warn, error = getattr(config, f"{what}_warn_fraction"), getattr(
-            config, f"{what}_error_fraction")
+        warn, error = (
+            getattr(config, f"{what}_warn_fraction"),
+            getattr(config, f"{what}_error_fraction"),
+        )
         if warn > error:
-            raise ParameterError(f"{NODE_NAME}: {what}_warn_fraction = {warn:g} must not exceed "
-                                 f"{what}_error_fraction = {error:g}")
+            raise ParameterError(
+                f"{NODE_NAME}: {what}_warn_fraction = {warn:g} must not exceed "
+                f"{what}_error_fraction = {error:g}"
+            )
     return config
 
 
@@ -250,15 +329,19 @@ class RealtimeStatistics:
         }
         if self.round_trips.size:
             rt = self.round_trips
-            out.update(round_trip_median_s=float(np.median(rt)),
-                       round_trip_p99_s=float(np.percentile(rt, 99)),
-                       round_trip_max_s=float(rt.max()))
+            out.update(
+                round_trip_median_s=float(np.median(rt)),
+                round_trip_p99_s=float(np.percentile(rt, 99)),
+                round_trip_max_s=float(rt.max()),
+            )
         if self.periods.size:
             jitter = self.periods - period_s
-            out.update(period_mean_s=float(self.periods.mean()),
-                       period_jitter_std_s=float(jitter.std()),
-                       period_jitter_p99_s=float(np.percentile(np.abs(jitter), 99)),
-                       period_max_s=float(self.periods.max()))
+            out.update(
+                period_mean_s=float(self.periods.mean()),
+                period_jitter_std_s=float(jitter.std()),
+                period_jitter_p99_s=float(np.percentile(np.abs(jitter), 99)),
+                period_max_s=float(self.periods.max()),
+            )
         return out
 
 
@@ -281,8 +364,7 @@ class PressPlantNode(Node):
 
     def __init__(self, *, parameter_files: Sequence[Path] = (), **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **stack_clock(kwargs))
-        files = [*parameter_files,
-                 *parameter_files_in(kwargs.get("cli_args") or [])]
+        files = [*parameter_files, *parameter_files_in(kwargs.get("cli_args") or [])]
         self.parameters = DeclaredParameters(
             self,
             {**PLANT_SPECS, **NODE_SPECS},
@@ -318,18 +400,25 @@ class PressPlantNode(Node):
         self._written_at_repeat = -2  # written count at the last repetition (-2: none yet)
 
         qos = {"qos_overriding_options": DRIVER_QOS_OVERRIDES}
-        self._pressure_pub = self.create_publisher(FluidPressure, topics.PRESSURE,
-                                                   own(STATE_PUB_QOS), **qos)
-        self._state_pub = self.create_publisher(JointState, topics.ACTUATOR_STATE,
-                                                own(STATE_PUB_QOS), **qos)
-        self.create_subscription(JointState, topics.ACTUATOR_COMMAND, self._on_command,
-                                 own(STATE_QOS), raw=True, **qos)
+        self._pressure_pub = self.create_publisher(
+            FluidPressure, topics.PRESSURE, own(STATE_PUB_QOS), **qos
+        )
+        self._state_pub = self.create_publisher(
+            JointState, topics.ACTUATOR_STATE, own(STATE_PUB_QOS), **qos
+        )
+        self.create_subscription(
+            JointState, topics.ACTUATOR_COMMAND, self._on_command, own(STATE_QOS), raw=True, **qos
+        )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.mode == LOCKSTEP:
             self._clock_pub = self.create_publisher(ClockMsg, topics.CLOCK_TOPIC, CLOCK_QOS)
             self._progress_sub = self.create_subscription(
-                JointState, topics.RECORDER_PROGRESS, self._on_recorder_progress, STATE_QOS,
-                raw=True)
+                JointState,
+                topics.RECORDER_PROGRESS,
+                self._on_recorder_progress,
+                STATE_QOS,
+                raw=True,
+            )
             self.create_timer(config.republish_period, self._on_stall_check, clock=steady)
         else:
             self._status_pub = self.create_publisher(JointState, topics.PLANT_STATUS, STATE_PUB_QOS)
@@ -364,7 +453,8 @@ class PressPlantNode(Node):
             if self._warn.ready(time.monotonic()):
                 self.get_logger().warning(
                     f"non-finite actuator command u_alpha={u_alpha!r}, u_v={u_v!r} at "
-                    f"t={self.plant.time:.3f} s: holding the last valid command")
+                    f"t={self.plant.time:.3f} s: holding the last valid command"
+                )
             u_alpha, u_v = self._command
         self._command = (u_alpha, u_v)
         self.plant.step(u_alpha, u_v)
@@ -379,10 +469,13 @@ class PressPlantNode(Node):
         """
         stamp = self.stamp_ns
         m = self.plant.measurement()
-        if (self.mode == LOCKSTEP and (repeat or self.plant.step_index % self._clock_steps == 0)
-                and self._clock_pub.get_subscription_count()):
+        if (
+            self.mode == LOCKSTEP
+            and (repeat or self.plant.step_index % self._clock_steps == 0)
+            and self._clock_pub.get_subscription_count()
+        ):
             self._clock_pub.publish(messages.encode_clock(stamp))
-        variance = self.plant.params.pressure_noise_std ** 2
+        variance = self.plant.params.pressure_noise_std**2
         self._pressure_pub.publish(messages.encode_pressure(stamp, m.pressure, variance))
         self._state_pub.publish(messages.encode_actuator_state(stamp, m))
         now = time.monotonic()
@@ -412,14 +505,18 @@ class PressPlantNode(Node):
             if stamp != current or self.stopped:
                 if stamp > current:
                     self._problems.report(
-                        topics.ACTUATOR_COMMAND, "future",
+                        topics.ACTUATOR_COMMAND,
+                        "future",
                         f"actuator_command stamped {stamp * 1e-9:.6f} s is ahead of the "
-                        f"current step {current * 1e-9:.6f} s: ignored (another plant?)")
-                elif (stamp == current - period_ns(self.plant.period) and not self.stopped):
+                        f"current step {current * 1e-9:.6f} s: ignored (another plant?)",
+                    )
+                elif stamp == current - period_ns(self.plant.period) and not self.stopped:
                     self._problems.report(
-                        topics.ACTUATOR_COMMAND, "duplicate",
+                        topics.ACTUATOR_COMMAND,
+                        "duplicate",
                         f"a second actuator_command for t = {stamp * 1e-9:.6f} s, a step "
-                        "already taken: ignored (another publisher on actuator_command?)")
+                        "already taken: ignored (another publisher on actuator_command?)",
+                    )
                 return
             self.advance(u_alpha, u_v)
             self._publish_when_recorded()
@@ -428,8 +525,11 @@ class PressPlantNode(Node):
         # non-finite one)
         verdict = self._command_gate.admit(stamp, self.stamp_ns)
         if verdict in (FUTURE, PAST):  # one far-future stamp must not latch the plant
-            self._problems.report(topics.ACTUATOR_COMMAND, verdict,
-                                  self._command_gate.describe(stamp, verdict, self.stamp_ns))
+            self._problems.report(
+                topics.ACTUATOR_COMMAND,
+                verdict,
+                self._command_gate.describe(stamp, verdict, self.stamp_ns),
+            )
             return
         if verdict == REPEAT:  # a second command for a step: the first one stands
             return
@@ -450,7 +550,8 @@ class PressPlantNode(Node):
             self._timed_out = False
             self.get_logger().info(
                 f"actuator_command resumed after {now - self._commanded_at:.3f} s: applying "
-                "the commands again")
+                "the commands again"
+            )
         self._commanded_at = now
 
     def check_command_timeout(self, now_s: float) -> bool:
@@ -471,7 +572,8 @@ class PressPlantNode(Node):
             self._timed_out = True
             self.get_logger().warning(
                 f"no finite actuator_command within command_timeout = {timeout:g} s: safe "
-                "command (u_alpha = 0, u_v = 0: valve centred, zero pump flow)")
+                "command (u_alpha = 0, u_v = 0: valve centred, zero pump flow)"
+            )
         return True
 
     # ---------------------------------------------------------------- lockstep and a recorder
@@ -499,7 +601,8 @@ class PressPlantNode(Node):
         """Lockstep: whether step ``step`` may be published (the recorders are close enough)."""
         recorded = self._recorder_progress_ns()
         return recorded is None or bag_progress.may_publish(
-            step, recorded, self.parameters.config.recorder_lead, self.plant.period)
+            step, recorded, self.parameters.config.recorder_lead, self.plant.period
+        )
 
     def _publish_when_recorded(self) -> None:
         """Lockstep: publish the new step now, or once the recorders have caught up."""
@@ -533,9 +636,14 @@ class PressPlantNode(Node):
                 slowest = min(self._recorders.values(), key=lambda p: p.stamp_ns, default=None)
                 self.get_logger().warning(
                     f"step t = {self.plant.time:.3f} s waits for "
-                    + (f"{slowest.recorder}, which has written up to "
-                       f"{slowest.stamp_ns * 1e-9:.3f} s" if slowest else "a bag_recorder")
-                    + " (wait_for_recorder:=false to run without it)")
+                    + (
+                        f"{slowest.recorder}, which has written up to "
+                        f"{slowest.stamp_ns * 1e-9:.3f} s"
+                        if slowest
+                        else "a bag_recorder"
+                    )
+                    + " (wait_for_recorder:=false to run without it)"
+                )
             return
         needed = self.parameters.config.wait_for_subscribers if self._first else 1
         if self._pressure_pub.get_subscription_count() < needed:
@@ -566,8 +674,9 @@ class PressPlantNode(Node):
 
     def _publish_status(self) -> None:
         s = self.stats
-        self._status_pub.publish(messages.encode_plant_status(self.stamp_ns, s.late, s.steps,
-                                                              s.missed))
+        self._status_pub.publish(
+            messages.encode_plant_status(self.stamp_ns, s.late, s.steps, s.missed)
+        )
 
     def _apply_parameters(self, config: PlantConfig, changed: frozenset[str]) -> None:
         self.plant.set_parameters(config.plant)
@@ -606,9 +715,12 @@ class PressPlantNode(Node):
         if self.stopped:
             status.summary(Level.OK, f"stop_time reached at t = {self.plant.time:.3f} s")
         elif self.mode == LOCKSTEP and waiting >= min(self.diagnostics.window_s, 1.0):
-            what = ("waiting for subscribers on pressure" if self._first else
-                    f"waiting for actuator_command of t = {self.plant.time:.3f} s for "
-                    f"{waiting:.1f} s")
+            what = (
+                "waiting for subscribers on pressure"
+                if self._first
+                else f"waiting for actuator_command of t = {self.plant.time:.3f} s for "
+                f"{waiting:.1f} s"
+            )
             # waiting at start-up or for a moment is normal; a loop that stands still is not
             level = Level.WARN if self.plant.step_index and waiting >= STALL_WARN_S else Level.OK
             status.summary(level, f"lockstep: {what}")
@@ -628,8 +740,9 @@ class PressPlantNode(Node):
             level, fraction, events, steps = monitor.window()
             status.add(f"{what}_fraction", fraction)
             status.add(f"{what}_commands_window", events)
-            status.add(f"{what}_commands" if what == "late" else "missed_commands",
-                       monitor.total_events)
+            status.add(
+                f"{what}_commands" if what == "late" else "missed_commands", monitor.total_events
+            )
             status.add(f"{what}_warn_fraction", monitor.warn)
             status.add(f"{what}_error_fraction", monitor.error)
             noun = "late commands" if what == "late" else "missed steps"
@@ -644,17 +757,26 @@ class PressPlantNode(Node):
         timeout = self.parameters.config.command_timeout
         status.add("command_timeout", timeout)
         status.add("safe_command", self._timed_out)
-        status.add("last_command_age",
-                   age_s(time.monotonic(), self._commanded_at if self._commanded_at is not None
-                         else -math.inf))
+        status.add(
+            "last_command_age",
+            age_s(
+                time.monotonic(),
+                self._commanded_at if self._commanded_at is not None else -math.inf,
+            ),
+        )
         if self._timed_out:
-            status.summary(Level.ERROR, "no finite actuator_command within command_timeout: "
-                           "safe command (u_alpha = 0, u_v = 0)")
+            status.summary(
+                Level.ERROR,
+                "no finite actuator_command within command_timeout: "
+                "safe command (u_alpha = 0, u_v = 0)",
+            )
         elif self.mode == LOCKSTEP:
             status.summary(Level.OK, "lockstep: no timeout (the plant waits for each command)")
         else:
-            status.summary(Level.OK, "commands arriving" if self._commanded_at is not None
-                           else "no command yet")
+            status.summary(
+                Level.OK,
+                "commands arriving" if self._commanded_at is not None else "no command yet",
+            )
 
     def destroy_node(self) -> None:
         """Destroy the node, then log the realtime statistics.
@@ -663,8 +785,11 @@ class PressPlantNode(Node):
         publisher with it; once the node is gone its logger writes to the console only.
         """
         logger = self.get_logger()
-        summary = (self.stats.summary(self.plant.period)
-                   if self.mode == REALTIME and self.stats.steps else None)
+        summary = (
+            self.stats.summary(self.plant.period)
+            if self.mode == REALTIME and self.stats.steps
+            else None
+        )
         super().destroy_node()
         if summary is not None:
             logger.info("realtime: " + ", ".join(f"{k} = {v:.6g}" for k, v in summary.items()))

@@ -101,12 +101,20 @@ NODE_NAME = ControllerParameters.NODE_NAME
 NODE_SPECS = {
     "timing_mode": TIMING_MODE_SPEC,
     "input_timeout": ParamSpec(
-        "input_timeout", float, "s", "safe state when no measurement or reference arrived "
-        "within this wall time (0: never)", 0.0, 3600.0),
+        "input_timeout",
+        float,
+        "s",
+        "safe state when no measurement or reference arrived within this wall time (0: never)",
+        0.0,
+        3600.0,
+    ),
     **DIAGNOSTIC_SPECS,
 }
-NODE_DEFAULTS: dict[str, Any] = {"timing_mode": LOCKSTEP, "input_timeout": 0.5,
-                                 **DIAGNOSTIC_DEFAULTS}
+NODE_DEFAULTS: dict[str, Any] = {
+    "timing_mode": LOCKSTEP,
+    "input_timeout": 0.5,
+    **DIAGNOSTIC_DEFAULTS,
+}
 READ_ONLY = ("timing_mode", "Ts")
 
 
@@ -145,8 +153,7 @@ class PressureControllerNode(Node):
 
     def __init__(self, *, parameter_files: Sequence[Path] = (), **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **stack_clock(kwargs))
-        files = [*parameter_files,
-                 *parameter_files_in(kwargs.get("cli_args") or [])]
+        files = [*parameter_files, *parameter_files_in(kwargs.get("cli_args") or [])]
         self.parameters = DeclaredParameters(
             self,
             {**CONTROLLER_SPECS, **NODE_SPECS},
@@ -184,23 +191,31 @@ class PressureControllerNode(Node):
 
         pub = STATE_PUB_QOS
         qos = {"qos_overriding_options": DRIVER_QOS_OVERRIDES}
-        self._command_pub = self.create_publisher(JointState, topics.ACTUATOR_COMMAND, own(pub),
-                                                   **qos)
+        self._command_pub = self.create_publisher(
+            JointState, topics.ACTUATOR_COMMAND, own(pub), **qos
+        )
         self._flow_pub = self.create_publisher(JointState, topics.FLOW_COMMAND, pub)
         self._state_pub = self.create_publisher(JointState, topics.CONTROLLER_STATE, pub)
-        self.create_subscription(FluidPressure, topics.PRESSURE, self._on_pressure,
-                                 own(STATE_QOS), raw=True, **qos)
-        self.create_subscription(JointState, topics.ACTUATOR_STATE, self._on_joints,
-                                 own(STATE_QOS), raw=True, **qos)
-        self.create_subscription(FluidPressure, topics.PRESSURE_REFERENCE, self._on_reference,
-                                 STATE_QOS, raw=True)
+        self.create_subscription(
+            FluidPressure, topics.PRESSURE, self._on_pressure, own(STATE_QOS), raw=True, **qos
+        )
+        self.create_subscription(
+            JointState, topics.ACTUATOR_STATE, self._on_joints, own(STATE_QOS), raw=True, **qos
+        )
+        self.create_subscription(
+            FluidPressure, topics.PRESSURE_REFERENCE, self._on_reference, STATE_QOS, raw=True
+        )
         if config.input_timeout > 0.0:
-            self.create_timer(min(config.input_timeout / 4.0, 0.05), self._on_watchdog,
-                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self.create_timer(
+                min(config.input_timeout / 4.0, 0.05),
+                self._on_watchdog,
+                clock=Clock(clock_type=ClockType.STEADY_TIME),
+            )
         self._setup_diagnostics(config)
         self.get_logger().info(
             f"{config.timing_mode}, Ts = {config.controller.Ts * 1e3:g} ms, input_timeout = "
-            f"{config.input_timeout:g} s")
+            f"{config.input_timeout:g} s"
+        )
 
     # ---------------------------------------------------------------- per-step work (no ROS)
 
@@ -212,26 +227,36 @@ class PressureControllerNode(Node):
         """
         finite_measurement = measurement.is_finite()
         if not (finite_measurement and math.isfinite(reference)) and self._warn.ready(
-                time.monotonic()):
-            what = ("measurement" if not finite_measurement else "reference")
-            action = ("safe command (valve centred, zero pump flow)" if not finite_measurement
-                      else "the last valid reference is used")
+            time.monotonic()
+        ):
+            what = "measurement" if not finite_measurement else "reference"
+            action = (
+                "safe command (valve centred, zero pump flow)"
+                if not finite_measurement
+                else "the last valid reference is used"
+            )
             self.get_logger().warning(
                 f"non-finite {what} at t = {stamp_ns * 1e-9:.3f} s (pressure "
-                f"{measurement.pressure!r}, reference {reference!r}): {action}")
+                f"{measurement.pressure!r}, reference {reference!r}): {action}"
+            )
         out = self.controller.step(measurement, reference)
-        if (finite_measurement and self.controller.refusal is not None
-                and self._warn.ready(time.monotonic())):
+        if (
+            finite_measurement
+            and self.controller.refusal is not None
+            and self._warn.ready(time.monotonic())
+        ):
             self.get_logger().warning(
                 f"implausible measurement at t = {stamp_ns * 1e-9:.3f} s refused "
                 f"({self.controller.refusal}): safe command (valve centred, zero pump flow); "
-                f"{self.controller.measurement_check.refused} refused so far")
+                f"{self.controller.measurement_check.refused} refused so far"
+            )
         if self.controller.guard_flags and self._command_warn.ready(time.monotonic()):
             n = self.controller.guard_counts
             self.get_logger().warning(
                 f"command at t = {stamp_ns * 1e-9:.3f} s limited by the command guard to "
                 f"u_alpha = {out.u_alpha:.6g} rad, u_v = {out.u_v:.6g} V (so far: "
-                f"{n.magnitude} magnitude, {n.rate} rate, {n.non_finite} non-finite)")
+                f"{n.magnitude} magnitude, {n.rate} rate, {n.non_finite} non-finite)"
+            )
         return out
 
     def checked_command(self, stamp_ns: int, out: ControllerOutput) -> ControllerOutput:
@@ -242,7 +267,8 @@ class PressureControllerNode(Node):
             self.get_logger().warning(
                 f"non-finite command u_alpha = {out.u_alpha!r} rad, u_v = {out.u_v!r} V at "
                 f"t = {stamp_ns * 1e-9:.3f} s replaced by the safe command (valve centred, "
-                "zero pump flow)")
+                "zero pump flow)"
+            )
         return self.controller.hold_output()
 
     # ---------------------------------------------------------------- ROS wiring
@@ -282,7 +308,8 @@ class PressureControllerNode(Node):
         self._outputs = ()
         self.get_logger().warning(
             f"pressure stamps went back from t = {old * 1e-9:.3f} s to t = {new * 1e-9:.3f} s "
-            "(the plant restarted): resynchronised, the controller starts again from rest")
+            "(the plant restarted): resynchronised, the controller starts again from rest"
+        )
 
     def _on_joints(self, data: bytes) -> None:
         try:
@@ -308,13 +335,18 @@ class PressureControllerNode(Node):
         previous, self._measured_stamp = self._measured_stamp, stamp
         if m.is_finite():
             self._measured_at = time.monotonic()
-        if (self.lockstep and previous >= 0 and not self._period_warned
-                and abs(stamp - previous - self._ts_ns) > 1):
+        if (
+            self.lockstep
+            and previous >= 0
+            and not self._period_warned
+            and abs(stamp - previous - self._ts_ns) > 1
+        ):
             self._period_warned = True
             self.get_logger().warning(
                 f"measurement stamps advance by {(stamp - previous) * 1e-6:g} ms but the "
                 f"controller's Ts is {self._ts_ns * 1e-6:g} ms: the plant's step_period "
-                "differs from Ts (the control law is tuned for Ts)")
+                "differs from Ts (the control law is tuned for Ts)"
+            )
 
     def _on_reference(self, data: bytes) -> None:
         try:
@@ -325,8 +357,11 @@ class PressureControllerNode(Node):
         clock = None if self.lockstep else self._clock_ns()
         verdict = self._reference_gate.admit(reference[0], clock)
         if verdict in (FUTURE, PAST):
-            self._problems.report(topics.PRESSURE_REFERENCE, "stamp",
-                                  self._reference_gate.describe(reference[0], verdict, clock))
+            self._problems.report(
+                topics.PRESSURE_REFERENCE,
+                "stamp",
+                self._reference_gate.describe(reference[0], verdict, clock),
+            )
             return
         self._reference = reference
         self._referenced_at = time.monotonic()
@@ -352,7 +387,8 @@ class PressureControllerNode(Node):
                     self.get_logger().warning(
                         f"{what} measurement at t = {stamp * 1e-9:.3f} s ({refusal}): "
                         f"waiting for a {'finite' if what == 'non-finite' else 'plausible'} "
-                        "one to start")
+                        "one to start"
+                    )
                 return
             self.controller.reset(m)
             self._hold_reference = m.pressure
@@ -377,8 +413,9 @@ class PressureControllerNode(Node):
             if not (self._inputs_fresh() and m.is_finite()):
                 # keep the safe state coming with every measurement (the watchdog sends it
                 # when none come): the plant applies only commands newer than the last one
-                self._finish_step(stamp, self.controller.safe_output(
-                    time.monotonic() - self._sent_at))
+                self._finish_step(
+                    stamp, self.controller.safe_output(time.monotonic() - self._sent_at)
+                )
                 return
             self._safe = False
             self.controller.reset(m, reference if math.isfinite(reference) else None)
@@ -399,7 +436,8 @@ class PressureControllerNode(Node):
                 f"the plant advanced to t = {stamp * 1e-9:.6f} s without this controller's "
                 f"command for t = {self._reference[0] * 1e-9:.6f} s (another publisher on "
                 f"{topics.ACTUATOR_COMMAND}?): computing t = {stamp * 1e-9:.6f} s with that "
-                "step's reference")
+                "step's reference"
+            )
         self._problems.count(topics.ACTUATOR_COMMAND, "skipped")
 
     def _finish_step(self, stamp: int, out: ControllerOutput) -> None:
@@ -411,8 +449,9 @@ class PressureControllerNode(Node):
         self._done = stamp
         self._sent_at = time.monotonic()
         out = self.checked_command(stamp, out)
-        self._state_msg = messages.encode_controller_state(stamp + self._ts_ns,
-                                                           self.controller.state)
+        self._state_msg = messages.encode_controller_state(
+            stamp + self._ts_ns, self.controller.state
+        )
         outputs = [
             (self._state_pub, self._state_msg),
             (self._command_pub, messages.encode_command(stamp, out.u_alpha, out.u_v)),
@@ -457,18 +496,23 @@ class PressureControllerNode(Node):
         stamp = self._inputs.stamp
         if self.lockstep:
             waiting = stamp is not None and stamp > self._done
-            if waiting and "pressure_reference" in stale and self._stall_warn.ready(
-                    time.monotonic()):
+            if (
+                waiting
+                and "pressure_reference" in stale
+                and self._stall_warn.ready(time.monotonic())
+            ):
                 self.get_logger().warning(
                     f"lockstep loop waiting: no pressure_reference for t = {stamp * 1e-9:.3f} s "
-                    f"within {timeout:g} s (is the governor running?)")
+                    f"within {timeout:g} s (is the governor running?)"
+                )
             return
         if not self._safe:
             self._safe = True
             self._safe_entries += 1
             self.get_logger().warning(
                 f"no fresh {' and '.join(stale)} within input_timeout = {timeout:g} s: safe "
-                "state (valve centred, zero pump flow)")
+                "state (valve centred, zero pump flow)"
+            )
         # the plant holds the latest command, so the safe one is sent on every check, each
         # stamped newer than the last command (the plant applies only newer ones) and
         # approached at the rate limits over the time since the last one

@@ -63,17 +63,37 @@ NODE_NAME = ProfileParameters.NODE_NAME
 
 NODE_SPECS = {
     "sample_period": ParamSpec(
-        "sample_period", float, "s", "sampling period of the profile (the control period Ts)",
-        1e-5, 1.0),
+        "sample_period",
+        float,
+        "s",
+        "sampling period of the profile (the control period Ts)",
+        1e-5,
+        1.0,
+    ),
     "wait_for_subscribers": ParamSpec(
-        "wait_for_subscribers", int, "-", "start the profile once pressure_setpoint has this "
-        "many subscribers (the governor, plus a recorder)", 1, 1000),
+        "wait_for_subscribers",
+        int,
+        "-",
+        "start the profile once pressure_setpoint has this "
+        "many subscribers (the governor, plus a recorder)",
+        1,
+        1000,
+    ),
     "wait_for_pressure": ParamSpec(
-        "wait_for_pressure", bool, "-", "start the profile only once pressure has a publisher "
-        "(the plant or a hardware driver is up)"),
+        "wait_for_pressure",
+        bool,
+        "-",
+        "start the profile only once pressure has a publisher "
+        "(the plant or a hardware driver is up)",
+    ),
     "preview": ParamSpec(
-        "preview", float, "s", "changes are published this long before they apply, stamped "
-        "with the time they apply", 0.0, 10.0),
+        "preview",
+        float,
+        "s",
+        "changes are published this long before they apply, stamped with the time they apply",
+        0.0,
+        10.0,
+    ),
     **DIAGNOSTIC_SPECS,
 }
 READ_ONLY = ("sample_period", "wait_for_subscribers", "wait_for_pressure", "preview")
@@ -97,13 +117,15 @@ def build_config(values: Mapping[str, Any]) -> ProfileConfig:
     params = ProfileParameters.from_dict({name: values[name] for name in PROFILE_SPECS})
     if params.case == "file":
         if not params.profile_file:
-            raise ParameterError(f"{NODE_NAME}.profile_file must name a profile YAML file when "
-                                 "case is 'file'")
+            raise ParameterError(
+                f"{NODE_NAME}.profile_file must name a profile YAML file when case is 'file'"
+            )
         profile = load_profile(params.profile_file)
     else:
         profile = load_profile(params.case)
-    return ProfileConfig(params=params, profile=profile,
-                         **check_values(NODE_SPECS, values, NODE_NAME))
+    return ProfileConfig(
+        params=params, profile=profile, **check_values(NODE_SPECS, values, NODE_NAME)
+    )
 
 
 class PressureProfileNode(Node):
@@ -125,14 +147,18 @@ class PressureProfileNode(Node):
 
     def __init__(self, *, parameter_files: Sequence[Path] = (), **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **stack_clock(kwargs))
-        files = [*parameter_files,
-                 *parameter_files_in(kwargs.get("cli_args") or [])]
+        files = [*parameter_files, *parameter_files_in(kwargs.get("cli_args") or [])]
         self.parameters = DeclaredParameters(
             self,
             {**PROFILE_SPECS, **NODE_SPECS},
-            {**ProfileParameters.default().to_dict(),
-             "sample_period": ControllerParameters.default().Ts, "wait_for_subscribers": 1,
-             "wait_for_pressure": True, "preview": 0.1, **DIAGNOSTIC_DEFAULTS},
+            {
+                **ProfileParameters.default().to_dict(),
+                "sample_period": ControllerParameters.default().Ts,
+                "wait_for_subscribers": 1,
+                "wait_for_pressure": True,
+                "preview": 0.1,
+                **DIAGNOSTIC_DEFAULTS,
+            },
             build_config,
             self._apply_parameters,
             required=PROFILE_SPECS,
@@ -145,23 +171,28 @@ class PressureProfileNode(Node):
         self._next = 0  # index of the next sample to consider
         self._last: float | None = None  # last value published
         self._finished = False
-        self._publisher = self.create_publisher(FluidPressure, topics.PRESSURE_SETPOINT,
-                                                SETPOINT_PUB_QOS)
-        self._start_timer = self.create_timer(0.05, self._on_start_check,
-                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._publisher = self.create_publisher(
+            FluidPressure, topics.PRESSURE_SETPOINT, SETPOINT_PUB_QOS
+        )
+        self._start_timer = self.create_timer(
+            0.05, self._on_start_check, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
         self.create_timer(max(config.preview / 2.0, config.sample_period), self._on_timer)
         self._published = 0
         self._backward_jumps = 0
         # the plant restarted (its /clock went back): start the profile again
         self._jump_handle = self.get_clock().create_jump_callback(
-            JumpThreshold(min_forward=None, min_backward=Duration(nanoseconds=-1),
-                          on_clock_change=False),
-            post_callback=self._on_time_jump)
+            JumpThreshold(
+                min_forward=None, min_backward=Duration(nanoseconds=-1), on_clock_change=False
+            ),
+            post_callback=self._on_time_jump,
+        )
         self.diagnostics = NodeDiagnostics(self, config.diagnostic_period)
         self.diagnostics.add("profile", self._diagnose_profile)
         self.get_logger().info(
             f"profile '{config.profile.name}': {config.profile.description or '-'} "
-            f"({config.profile.duration:g} s), waiting for a subscriber")
+            f"({config.profile.duration:g} s), waiting for a subscriber"
+        )
 
     # ---------------------------------------------------------------- per-step work (no ROS)
 
@@ -185,8 +216,13 @@ class PressureProfileNode(Node):
         self._next = int(last) + 1
         if self._next * config.sample_period > config.profile.duration:
             self._finished = True
-        out = [(self._origin_ns + topics.step_stamp_ns(int(ks[i]), config.sample_period),
-                float(values[i])) for i in changed]
+        out = [
+            (
+                self._origin_ns + topics.step_stamp_ns(int(ks[i]), config.sample_period),
+                float(values[i]),
+            )
+            for i in changed
+        ]
         if out:
             self._last = out[-1][1]
         return out
@@ -201,11 +237,13 @@ class PressureProfileNode(Node):
     def _on_start_check(self) -> None:
         config = self.parameters.config
         if self._publisher.get_subscription_count() >= config.wait_for_subscribers and (
-                not config.wait_for_pressure or self.count_publishers(topics.PRESSURE) > 0):
+            not config.wait_for_pressure or self.count_publishers(topics.PRESSURE) > 0
+        ):
             self._start_timer.cancel()
             self.get_logger().info(
                 f"starting '{config.profile.name}' at clock time "
-                f"{self.get_clock().now().nanoseconds * 1e-9:.3f} s")
+                f"{self.get_clock().now().nanoseconds * 1e-9:.3f} s"
+            )
             self._start()
 
     def _on_timer(self) -> None:
@@ -220,7 +258,8 @@ class PressureProfileNode(Node):
         if self._finished and not was_finished:
             self.get_logger().info(
                 f"profile '{self.parameters.config.profile.name}' complete: holding "
-                f"{(self._last or 0.0) / 1e5:g} bar")
+                f"{(self._last or 0.0) / 1e5:g} bar"
+            )
 
     def _on_time_jump(self, jump: TimeJump) -> None:
         """The clock went back (a restarted plant): the profile starts again from its t = 0."""
@@ -230,7 +269,8 @@ class PressureProfileNode(Node):
         self.get_logger().warning(
             f"the clock went back by {-jump.delta.nanoseconds * 1e-9:.3f} s to "
             f"{self.get_clock().now().nanoseconds * 1e-9:.3f} s (the plant restarted?): the "
-            f"profile '{self.parameters.config.profile.name}' starts again")
+            f"profile '{self.parameters.config.profile.name}' starts again"
+        )
         self._start()
 
     def _diagnose_profile(self, status: Status) -> None:
@@ -244,8 +284,11 @@ class PressureProfileNode(Node):
         status.add("setpoint", "" if self._last is None else self._last)
         status.add("clock_backward_jumps", self._backward_jumps)
         if self._backward_jumps:
-            status.summary(Level.WARN, f"the clock went back {self._backward_jumps} time(s) (a "
-                           "restarted plant, or another press's clock?): profile restarted")
+            status.summary(
+                Level.WARN,
+                f"the clock went back {self._backward_jumps} time(s) (a "
+                "restarted plant, or another press's clock?): profile restarted",
+            )
         elif self._origin_ns is None:
             status.summary(Level.OK, "waiting for subscribers and the plant")
         else:

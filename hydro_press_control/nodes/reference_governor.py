@@ -120,18 +120,35 @@ NODE_NAME = GovernorParameters.NODE_NAME
 NODE_SPECS = {
     "timing_mode": TIMING_MODE_SPEC,
     "controller_parameters_file": ParamSpec(
-        "controller_parameters_file", str, "-", "controller parameters of the prediction "
-        "model (section pressure_controller; empty: the package's config/controller.yaml)"),
+        "controller_parameters_file",
+        str,
+        "-",
+        "controller parameters of the prediction "
+        "model (section pressure_controller; empty: the package's config/controller.yaml)",
+    ),
     "controller_node": ParamSpec(
-        "controller_node", str, "-", "controller node whose parameters (effective_parameters "
+        "controller_node",
+        str,
+        "-",
+        "controller node whose parameters (effective_parameters "
         "and parameter events) the prediction model follows (relative names resolve in this "
-        "node's namespace)"),
+        "node's namespace)",
+    ),
     "wait_for_setpoint": ParamSpec(
-        "wait_for_setpoint", bool, "-", "lockstep: do not answer the first step before a "
-        "setpoint arrived"),
+        "wait_for_setpoint",
+        bool,
+        "-",
+        "lockstep: do not answer the first step before a setpoint arrived",
+    ),
     "max_setpoint_lead": ParamSpec(
-        "max_setpoint_lead", float, "s", "a setpoint stamped further ahead of the current "
-        "step takes effect at once (a stamp from another clock)", 0.0, 3600.0),
+        "max_setpoint_lead",
+        float,
+        "s",
+        "a setpoint stamped further ahead of the current "
+        "step takes effect at once (a stamp from another clock)",
+        0.0,
+        3600.0,
+    ),
     **DIAGNOSTIC_SPECS,
 }
 NODE_DEFAULTS: dict[str, Any] = {
@@ -190,8 +207,7 @@ class ReferenceGovernorNode(Node):
 
     def __init__(self, *, parameter_files: Sequence[Path] = (), **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **stack_clock(kwargs))
-        files = [*parameter_files,
-                 *parameter_files_in(kwargs.get("cli_args") or [])]
+        files = [*parameter_files, *parameter_files_in(kwargs.get("cli_args") or [])]
         self.parameters = DeclaredParameters(
             self,
             {**GOVERNOR_SPECS, **NODE_SPECS},
@@ -205,10 +221,12 @@ class ReferenceGovernorNode(Node):
         config = self.parameters.config
         try:
             self.controller_parameters = load_controller_parameters(
-                config.controller_parameters_file)
+                config.controller_parameters_file
+            )
         except ParameterError as err:
-            raise NodeStartupError(f"{self.get_fully_qualified_name()}: "
-                                   f"controller_parameters_file: {err}") from err
+            raise NodeStartupError(
+                f"{self.get_fully_qualified_name()}: controller_parameters_file: {err}"
+            ) from err
         self._controller_values = self.controller_parameters.to_dict()
         warm_up()  # compile the prediction kernels now, not in the first step
         self.governor = make_governor(config.governor, self.controller_parameters)
@@ -226,33 +244,52 @@ class ReferenceGovernorNode(Node):
         self._stall_warn = Throttle(5.0)
         self._warn = Throttle(2.0)
 
-        self._reference_pub = self.create_publisher(FluidPressure, topics.PRESSURE_REFERENCE,
-                                                    STATE_PUB_QOS)
+        self._reference_pub = self.create_publisher(
+            FluidPressure, topics.PRESSURE_REFERENCE, STATE_PUB_QOS
+        )
         self._status_pub = self.create_publisher(JointState, topics.GOVERNOR_STATUS, STATE_PUB_QOS)
         qos = {"qos_overriding_options": DRIVER_QOS_OVERRIDES}
-        self.create_subscription(FluidPressure, topics.PRESSURE_SETPOINT, self._on_setpoint,
-                                 own(SETPOINT_QOS), raw=True,
-                                 qos_overriding_options=SETPOINT_QOS_OVERRIDES)
+        self.create_subscription(
+            FluidPressure,
+            topics.PRESSURE_SETPOINT,
+            self._on_setpoint,
+            own(SETPOINT_QOS),
+            raw=True,
+            qos_overriding_options=SETPOINT_QOS_OVERRIDES,
+        )
         # the same topic latched: the setpoints a transient-local publisher (the profile) sent
         # before this node started; volatile publishers do not match it (and are not warned of)
         self._duplicates = DuplicateFilter()
         self.create_subscription(
-            FluidPressure, topics.PRESSURE_SETPOINT,
-            lambda data: self._on_setpoint(data, "latched"), SETPOINT_PUB_QOS, raw=True,
-            event_callbacks=SubscriptionEventCallbacks(incompatible_qos=lambda _event: None))
-        self.create_subscription(FluidPressure, topics.PRESSURE, self._on_pressure,
-                                 own(STATE_QOS), raw=True, **qos)
-        self.create_subscription(JointState, topics.ACTUATOR_STATE, self._on_joints,
-                                 own(STATE_QOS), raw=True, **qos)
-        self.create_subscription(JointState, topics.CONTROLLER_STATE, self._on_controller_state,
-                                 STATE_QOS, raw=True)
-        self.create_subscription(String, self._controller_node + EFFECTIVE_PARAMETERS_SUFFIX,
-                                 self._on_effective_parameters, LATCHED_QOS, raw=True)
+            FluidPressure,
+            topics.PRESSURE_SETPOINT,
+            lambda data: self._on_setpoint(data, "latched"),
+            SETPOINT_PUB_QOS,
+            raw=True,
+            event_callbacks=SubscriptionEventCallbacks(incompatible_qos=lambda _event: None),
+        )
+        self.create_subscription(
+            FluidPressure, topics.PRESSURE, self._on_pressure, own(STATE_QOS), raw=True, **qos
+        )
+        self.create_subscription(
+            JointState, topics.ACTUATOR_STATE, self._on_joints, own(STATE_QOS), raw=True, **qos
+        )
+        self.create_subscription(
+            JointState, topics.CONTROLLER_STATE, self._on_controller_state, STATE_QOS, raw=True
+        )
+        self.create_subscription(
+            String,
+            self._controller_node + EFFECTIVE_PARAMETERS_SUFFIX,
+            self._on_effective_parameters,
+            LATCHED_QOS,
+            raw=True,
+        )
         self._setup_diagnostics(config)
         self.get_logger().info(
             f"mode {self.governor.mode}, {config.timing_mode}, prediction model from "
             f"{config.controller_parameters_file or config_dir() / 'controller.yaml'}, "
-            f"following {self._controller_node}")
+            f"following {self._controller_node}"
+        )
 
     def _resolve(self, name: str) -> str:
         if name.startswith("/"):
@@ -262,8 +299,9 @@ class ReferenceGovernorNode(Node):
 
     # ---------------------------------------------------------------- per-step work (no ROS)
 
-    def update(self, stamp_ns: int, setpoint: float, measurement: Measurement,
-               controller_state: np.ndarray) -> GovernorOutput:
+    def update(
+        self, stamp_ns: int, setpoint: float, measurement: Measurement, controller_state: np.ndarray
+    ) -> GovernorOutput:
         """One governor step at ``stamp_ns``: the revised reference for ``setpoint`` [Pa]."""
         out = self.governor.step(setpoint, measurement, controller_state)
         if out.setpoint_rejected:
@@ -272,20 +310,23 @@ class ReferenceGovernorNode(Node):
             p = self.governor.params
             self.get_logger().warning(
                 f"setpoint {setpoint!r} Pa at t = {stamp_ns * 1e-9:.3f} s is outside "
-                f"[{p.setpoint_min:g}, {p.setpoint_max:g}] Pa: clamped")
+                f"[{p.setpoint_min:g}, {p.setpoint_max:g}] Pa: clamped"
+            )
         if out.stalled and self._stall_warn.ready(time.monotonic()):
             self.get_logger().warning(
                 f"stalled at t = {stamp_ns * 1e-9:.3f} s: the reference "
                 f"({out.reference:.6g} Pa) has not moved towards the setpoint for more than "
                 f"{self.governor.params.stall_time:g} s (alpha_k = {out.alpha:g}, holding "
-                f"{'infeasible' if out.hold_infeasible else 'feasible'})")
+                f"{'infeasible' if out.hold_infeasible else 'feasible'})"
+            )
         return out
 
     def _refuse_setpoint(self, value: float) -> None:
         """Log (throttled) that a non-finite setpoint is not used."""
         if self._warn.ready(time.monotonic()):
             self.get_logger().warning(
-                f"setpoint {value!r} refused: not finite; the last valid setpoint stays")
+                f"setpoint {value!r} refused: not finite; the last valid setpoint stays"
+            )
 
     # ---------------------------------------------------------------- ROS wiring
 
@@ -357,8 +398,12 @@ class ReferenceGovernorNode(Node):
         self.get_logger().warning(
             f"pressure stamps went back from t = {old * 1e-9:.3f} s to t = {new * 1e-9:.3f} s "
             "(the plant restarted): resynchronised, starting again from this step"
-            + (f", holding the setpoint {kept / 1e5:g} bar" if self.setpoints.current is not None
-               else ""))
+            + (
+                f", holding the setpoint {kept / 1e5:g} bar"
+                if self.setpoints.current is not None
+                else ""
+            )
+        )
 
     def _on_joints(self, data: bytes) -> None:
         try:
@@ -383,8 +428,11 @@ class ReferenceGovernorNode(Node):
         clock = None if self.lockstep else self._clock_ns()
         verdict = self._state_gate.admit(state[0], clock)
         if verdict in (FUTURE, PAST):
-            self._problems.report(topics.CONTROLLER_STATE, "stamp",
-                                  self._state_gate.describe(state[0], verdict, clock))
+            self._problems.report(
+                topics.CONTROLLER_STATE,
+                "stamp",
+                self._state_gate.describe(state[0], verdict, clock),
+            )
             return
         self._controller_state = state
         self._controller_state_at = time.monotonic()
@@ -408,8 +456,7 @@ class ReferenceGovernorNode(Node):
                 return  # never start holding a faulty sensor value: wait for a plausible one
             # held until a setpoint comes: the measured pressure, within the setpoint range
             p = self.governor.params
-            self._initial_pressure = min(max(self._inputs.pressure, p.setpoint_min),
-                                         p.setpoint_max)
+            self._initial_pressure = min(max(self._inputs.pressure, p.setpoint_min), p.setpoint_max)
             self.governor.reset(self._initial_pressure)
         self.setpoints.start(stamp)
         setpoint = self.setpoints.at(stamp)
@@ -426,7 +473,8 @@ class ReferenceGovernorNode(Node):
         outputs = [(self._reference_pub, messages.encode_pressure(stamp, out.reference))]
         if self._status_pub.get_subscription_count():  # informational: only for listeners
             outputs.append(
-                (self._status_pub, messages.encode_governor_status(stamp, self.governor.mode, out)))
+                (self._status_pub, messages.encode_governor_status(stamp, self.governor.mode, out))
+            )
         self._outputs = tuple(outputs)
         for publisher, data in self._outputs:
             publisher.publish(data)
@@ -440,18 +488,21 @@ class ReferenceGovernorNode(Node):
         topic = self._controller_node + EFFECTIVE_PARAMETERS_SUFFIX
         try:
             node, values = parse_parameters_yaml(messages.decode_string(data), topic)
-            foreign = [f"{info.node_namespace.rstrip('/')}/{info.node_name}"
-                       for info in self.get_publishers_info_by_topic(topic)]
+            foreign = [
+                f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+                for info in self.get_publishers_info_by_topic(topic)
+            ]
             foreign = [name for name in foreign if name != self._controller_node]
             if foreign:
-                raise BagError(f"{topic}: published by {', '.join(sorted(set(foreign)))} too, "
-                               f"not only by {self._controller_node}")
+                raise BagError(
+                    f"{topic}: published by {', '.join(sorted(set(foreign)))} too, "
+                    f"not only by {self._controller_node}"
+                )
             if node != self._controller_node.rsplit("/", 1)[-1]:
                 raise BagError(f"{topic}: parameters of node {node!r}, not of the controller")
             missing = [name for name in CONTROLLER_SPECS if name not in values]
             if missing:
-                raise BagError(f"{topic}: incomplete parameter set: missing "
-                               f"{', '.join(missing)}")
+                raise BagError(f"{topic}: incomplete parameter set: missing {', '.join(missing)}")
         except (BagError, messages.MessageError) as err:
             self._problems.report(topic, "refused", f"{topic} not followed: {err}")
             return
@@ -477,17 +528,22 @@ class ReferenceGovernorNode(Node):
             updated = ControllerParameters.from_dict(self._controller_values)
         except ParameterError as err:
             self.get_logger().warning(
-                f"{self._controller_node} parameters from {source} not followed: {err}")
+                f"{self._controller_node} parameters from {source} not followed: {err}"
+            )
             return
         if updated == self.controller_parameters:
             return
-        differing = [n for n in CONTROLLER_SPECS
-                     if getattr(updated, n) != getattr(self.controller_parameters, n)]
+        differing = [
+            n
+            for n in CONTROLLER_SPECS
+            if getattr(updated, n) != getattr(self.controller_parameters, n)
+        ]
         self.controller_parameters = updated
         self.governor.set_parameters(controller_params=updated)
         self.get_logger().info(
             f"prediction model follows {self._controller_node} (from {source}): "
-            + ", ".join(f"{n} = {getattr(updated, n)!r}" for n in differing))
+            + ", ".join(f"{n} = {getattr(updated, n)!r}" for n in differing)
+        )
 
     # ---------------------------------------------------------------- /diagnostics
 
@@ -531,8 +587,7 @@ class ReferenceGovernorNode(Node):
         if self._waiting_logged and self._done < 0:
             status.summary(Level.OK, "waiting for the first setpoint")
         elif self._done < 0:
-            status.summary(Level.OK, "waiting for pressure, actuator_state and "
-                           "controller_state")
+            status.summary(Level.OK, "waiting for pressure, actuator_state and controller_state")
         else:
             status.summary(Level.OK, f"{window['rate']:.0f} steps/s")
 
@@ -543,8 +598,9 @@ class ReferenceGovernorNode(Node):
         status.add("setpoint_age", age_s(now, self._setpoint_at))
         status.add("plant_restarts", self._restarts)
         if self._restarts:
-            status.summary(Level.WARN, f"the plant restarted {self._restarts} time(s): "
-                           "resynchronised")
+            status.summary(
+                Level.WARN, f"the plant restarted {self._restarts} time(s): resynchronised"
+            )
         else:
             status.summary(Level.OK, "")
 
@@ -573,11 +629,13 @@ class ReferenceGovernorNode(Node):
         status.add("alpha", out.alpha)
         status.add("stalled", stalled)
         if stalled:
-            status.summary(Level.WARN, f"reference stalled at {out.reference / 1e5:.3g} bar, "
-                           f"setpoint {setpoint / 1e5:.3g} bar")
+            status.summary(
+                Level.WARN,
+                f"reference stalled at {out.reference / 1e5:.3g} bar, "
+                f"setpoint {setpoint / 1e5:.3g} bar",
+            )
         elif window_holds:
-            status.summary(Level.WARN, f"{window_holds} step(s) holding with no feasible "
-                           "reference")
+            status.summary(Level.WARN, f"{window_holds} step(s) holding with no feasible reference")
         else:
             status.summary(Level.OK, f"alpha = {out.alpha:.3g}")
 

@@ -200,18 +200,22 @@ def check_parameter_files(
             raise NodeStartupError(f"{node_name}: {err}") from err
         matched = sections_for(sections, node_name)
         if not matched:
-            warnings.append(f"parameter file {describe_mismatch(path, sections, node_name)}: "
-                            "it gives this node nothing")
+            warnings.append(
+                f"parameter file {describe_mismatch(path, sections, node_name)}: "
+                "it gives this node nothing"
+            )
             continue
         for section in matched:
             given.update(section.parameters)
-            unknown = sorted(k for k in section.parameters
-                             if k not in known and not _is_ros_parameter(k))
+            unknown = sorted(
+                k for k in section.parameters if k not in known and not _is_ros_parameter(k)
+            )
             if section.base_name != base:  # /**, /*, /press1/*: shared by many nodes
                 if unknown:
                     warnings.append(
                         f"{path}: section '{section.key}': {', '.join(unknown)} not parameter(s) "
-                        f"of {node_name}: ignored")
+                        f"of {node_name}: ignored"
+                    )
                 continue
             if str(path) not in with_section:
                 with_section.append(str(path))
@@ -304,7 +308,8 @@ class DeclaredParameters(Generic[T]):
         for name, spec in self._specs.items():
             try:
                 node.declare_parameter(
-                    name, defaults[name], descriptor_for(spec, name in read_only))
+                    name, defaults[name], descriptor_for(spec, name in read_only)
+                )
             except InvalidParameterTypeException as err:
                 raise NodeStartupError(
                     f"{fq_name}: parameter '{name}' must be of type {spec.kind.__name__} "
@@ -315,9 +320,7 @@ class DeclaredParameters(Generic[T]):
                     f"{fq_name}: parameter '{name}' is invalid: {err} ({spec.description}, "
                     f"allowed {spec.describe_range()})"
                 ) from err
-        self.values: dict[str, Any] = {
-            name: node.get_parameter(name).value for name in self._specs
-        }
+        self.values: dict[str, Any] = {name: node.get_parameter(name).value for name in self._specs}
         try:
             self.config: T = build(self.values)
         except ParameterError as err:
@@ -339,8 +342,7 @@ class DeclaredParameters(Generic[T]):
             return
         for name, spec in self._specs.items():
             given = overrides.get(name)
-            if (spec.kind is float and given is not None
-                    and given.type_ == Parameter.Type.INTEGER):
+            if spec.kind is float and given is not None and given.type_ == Parameter.Type.INTEGER:
                 overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(given.value))
 
     def publish(self) -> None:

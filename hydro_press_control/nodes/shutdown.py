@@ -33,8 +33,7 @@ from pathlib import Path
 
 #: The node executables of the package (``setup.py`` console scripts, ``python -m`` modules).
 NODE_EXECUTABLES = frozenset(
-    {"press_plant", "pressure_controller", "reference_governor", "pressure_profile",
-     "bag_recorder"}
+    {"press_plant", "pressure_controller", "reference_governor", "pressure_profile", "bag_recorder"}
 )
 _MODULE_PREFIX = "hydro_press_control.nodes."
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)

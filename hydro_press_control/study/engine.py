@@ -41,8 +41,9 @@ try:
     from distributed import Client, LocalCluster, as_completed
     from distributed.diagnostics.plugin import WorkerPlugin
 except ImportError as err:  # pragma: no cover - depends on the environment
-    raise ImportError("hydro-press-study needs Dask and pyarrow: "
-                      "pip install hydro_press_control[study]") from err
+    raise ImportError(
+        "hydro-press-study needs Dask and pyarrow: pip install hydro_press_control[study]"
+    ) from err
 
 #: The file that ties an output directory to its study (for ``resume``).
 STUDY_FILE = "study.json"
@@ -74,7 +75,7 @@ class StudyError(RuntimeError):
     """The study cannot run as asked (output directory, cluster); the message says why."""
 
 
-class StudyInterrupted(KeyboardInterrupt):  # noqa: N818 - it is a KeyboardInterrupt
+class StudyInterrupted(KeyboardInterrupt):
     """Ctrl-C: the finished batches are kept; ``done`` of ``total`` runs are on disk."""
 
     def __init__(self, done: int, total: int, out_dir: Path) -> None:
@@ -130,11 +131,18 @@ class EngineStats:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
-        return {"workers": self.workers, "batch_size": self.batch_size,
-                "runs_done": self.runs_done, "runs_resumed": self.runs_resumed,
-                "startup_s": self.startup_s, "compute_s": self.compute_s,
-                "runs_per_s": self.runs_per_s, "worker_cpu_s": self.worker_cpu_s,
-                "client_cpu_s": self.client_cpu_s, "dask_version": distributed.__version__}
+        return {
+            "workers": self.workers,
+            "batch_size": self.batch_size,
+            "runs_done": self.runs_done,
+            "runs_resumed": self.runs_resumed,
+            "startup_s": self.startup_s,
+            "compute_s": self.compute_s,
+            "runs_per_s": self.runs_per_s,
+            "worker_cpu_s": self.worker_cpu_s,
+            "client_cpu_s": self.client_cpu_s,
+            "dask_version": distributed.__version__,
+        }
 
 
 def _prepare_out_dir(spec: StudySpec, out_dir: Path, resume: bool) -> None:
@@ -142,28 +150,41 @@ def _prepare_out_dir(spec: StudySpec, out_dir: Path, resume: bool) -> None:
     fingerprint = spec.fingerprint()
     if marker.exists() or table.part_files(out_dir):
         if not resume:
-            raise StudyError(f"{out_dir} holds results of a study already; use --resume to "
-                             "continue it, or choose another --out")
+            raise StudyError(
+                f"{out_dir} holds results of a study already; use --resume to "
+                "continue it, or choose another --out"
+            )
         if marker.exists():
             try:
                 previous = json.loads(marker.read_text(encoding="utf-8"))
             except (OSError, ValueError) as err:
                 raise StudyError(f"{marker}: unreadable ({err})") from err
             if previous.get("fingerprint") != fingerprint:
-                raise StudyError(f"{out_dir} holds a different study (from "
-                                 f"{previous.get('source')}): --resume needs the same study "
-                                 "file (samples, seed, profiles, governors, params, "
-                                 "uncertainty)")
+                raise StudyError(
+                    f"{out_dir} holds a different study (from "
+                    f"{previous.get('source')}): --resume needs the same study "
+                    "file (samples, seed, profiles, governors, params, "
+                    "uncertainty)"
+                )
     out_dir.mkdir(parents=True, exist_ok=True)
-    marker.write_text(json.dumps({"fingerprint": fingerprint, "source": spec.source,
-                                  "total_runs": spec.total_runs,
-                                  "parameter_keys": list(spec.parameter_keys)}, indent=2) + "\n",
-                      encoding="utf-8")
+    marker.write_text(
+        json.dumps(
+            {
+                "fingerprint": fingerprint,
+                "source": spec.source,
+                "total_runs": spec.total_runs,
+                "parameter_keys": list(spec.parameter_keys),
+            },
+            indent=2,
+        )
+        + "\n",
+        encoding="utf-8",
+    )
 
 
 def batches(tasks: Sequence[RunTask], size: int) -> list[list[RunTask]]:
     """``tasks`` cut into consecutive batches of at most ``size``."""
-    return [list(tasks[i:i + size]) for i in range(0, len(tasks), size)]
+    return [list(tasks[i : i + size]) for i in range(0, len(tasks), size)]
 
 
 def choose_batch_size(runs: int, workers: int) -> int:
@@ -175,10 +196,16 @@ def _failed_rows(spec: StudySpec, batch: Sequence[RunTask], err: BaseException) 
     rows = []
     for task in batch:
         row = dict.fromkeys(ID_COLUMNS)
-        row.update(run=task.run, governor=task.governor,
-                   profile=spec.profiles[task.profile_index].name, sample=task.sample,
-                   grid_point=task.grid_point, draw=task.draw, status="failed",
-                   error=f"batch lost: {type(err).__name__}: {err}"[:2000])
+        row.update(
+            run=task.run,
+            governor=task.governor,
+            profile=spec.profiles[task.profile_index].name,
+            sample=task.sample,
+            grid_point=task.grid_point,
+            draw=task.draw,
+            status="failed",
+            error=f"batch lost: {type(err).__name__}: {err}"[:2000],
+        )
         row.update(task.parameters)
         rows.append(row)
     return rows
@@ -197,8 +224,14 @@ class _Progress:
         if enabled:
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total, initial=initial, unit="run", file=sys.stderr,
-                            desc="hydro-press-study", mininterval=0.5)
+            self.bar = tqdm(
+                total=total,
+                initial=initial,
+                unit="run",
+                file=sys.stderr,
+                desc="hydro-press-study",
+                mininterval=0.5,
+            )
 
     def update(self, n: int) -> None:
         if self.bar is not None:
@@ -219,34 +252,50 @@ def _connect(workers: int | None, scheduler: str | None) -> tuple[Client, LocalC
             client.wait_for_workers(1, timeout=WORKER_TIMEOUT_S)
         except TimeoutError as err:
             client.close()
-            raise StudyError(f"--scheduler {scheduler}: no worker joined within "
-                             f"{WORKER_TIMEOUT_S:g} s") from err
+            raise StudyError(
+                f"--scheduler {scheduler}: no worker joined within {WORKER_TIMEOUT_S:g} s"
+            ) from err
         return client, None
     n = workers or os.cpu_count() or 1
     # The worker processes start with SIGINT ignored (a disposition that survives exec), so
     # that Ctrl-C, which a terminal sends to the whole process group, reaches only this
     # process: it cancels the work and closes the cluster in order.
-    previous = (signal.signal(signal.SIGINT, signal.SIG_IGN)
-                if threading.current_thread() is threading.main_thread() else None)
+    previous = (
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        if threading.current_thread() is threading.main_thread()
+        else None
+    )
     try:
         # on this machine only; the scheduler's HTTP endpoint (and the dashboard, where bokeh
         # is installed) on a free port; the workers' own logs silenced (a worker still running
         # a batch when Ctrl-C closes the cluster logs lost heartbeats; a lost batch is recorded
         # in the table all the same)
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                               silence_logs=logging.CRITICAL,
-                               env={"OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"})
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address="127.0.0.1:0",
+            silence_logs=logging.CRITICAL,
+            env={"OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"},
+        )
     finally:
         if previous is not None:
             signal.signal(signal.SIGINT, previous)
     return Client(cluster), cluster
 
 
-def compute(spec: StudySpec, out_dir: str | os.PathLike[str], *, workers: int | None = None,
-            scheduler: str | None = None, resume: bool = False, progress: bool = False,
-            batch_size: int | None = None,
-            on_part: Callable[[Path, int], None] | None = None) -> EngineStats:
+def compute(
+    spec: StudySpec,
+    out_dir: str | os.PathLike[str],
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    progress: bool = False,
+    batch_size: int | None = None,
+    on_part: Callable[[Path, int], None] | None = None,
+) -> EngineStats:
     """Run every unfinished sample of ``spec`` and write the parts into ``out_dir/parts``.
 
     Parameters
@@ -285,14 +334,23 @@ def compute(spec: StudySpec, out_dir: str | os.PathLike[str], *, workers: int | 
     if not todo:
         return stats
     with dask.config.set(LOCAL_DASK_CONFIG if scheduler is None else {}):
-        return _compute(spec, out, tasks, todo, stats, workers, scheduler, progress, batch_size,
-                        on_part)
+        return _compute(
+            spec, out, tasks, todo, stats, workers, scheduler, progress, batch_size, on_part
+        )
 
 
-def _compute(spec: StudySpec, out: Path, tasks: Sequence[RunTask], todo: Sequence[RunTask],
-             stats: EngineStats, workers: int | None, scheduler: str | None, progress: bool,
-             batch_size: int | None,
-             on_part: Callable[[Path, int], None] | None) -> EngineStats:
+def _compute(
+    spec: StudySpec,
+    out: Path,
+    tasks: Sequence[RunTask],
+    todo: Sequence[RunTask],
+    stats: EngineStats,
+    workers: int | None,
+    scheduler: str | None,
+    progress: bool,
+    batch_size: int | None,
+    on_part: Callable[[Path, int], None] | None,
+) -> EngineStats:
     started = time.perf_counter()
     try:
         client, cluster = _connect(workers, scheduler)
@@ -323,13 +381,16 @@ def _compute(spec: StudySpec, out: Path, tasks: Sequence[RunTask], todo: Sequenc
             return future
 
         # a bounded window of batches in flight: the scheduler holds little, Ctrl-C stops soon
-        window = [f for f in (submit() for _ in range(IN_FLIGHT_PER_WORKER * stats.workers))
-                  if f is not None]
+        window = [
+            f
+            for f in (submit() for _ in range(IN_FLIGHT_PER_WORKER * stats.workers))
+            if f is not None
+        ]
         running = as_completed(window)
         for future in running:
             try:
                 rows = future.result()
-            except Exception as err:  # noqa: BLE001 - a lost batch is recorded, not fatal
+            except Exception as err:
                 rows = _failed_rows(spec, batch_of[future.key], err)
             path = table.write_part(out, rows)
             stats.runs_done += len(rows)

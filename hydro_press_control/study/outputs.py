@@ -16,8 +16,9 @@ from hydro_press_control.study.spec import StudySpec
 from hydro_press_control.study.summary import summarize
 
 
-def write_outputs(spec: StudySpec, out_dir: str | Path, engine: dict[str, Any] | None = None,
-                  figures: bool = True) -> dict[str, Any]:
+def write_outputs(
+    spec: StudySpec, out_dir: str | Path, engine: dict[str, Any] | None = None, figures: bool = True
+) -> dict[str, Any]:
     """Write every output of a study whose runs are all in ``out_dir/parts``; returns the summary.
 
     Raises
@@ -28,8 +29,13 @@ def write_outputs(spec: StudySpec, out_dir: str | Path, engine: dict[str, Any] |
     out = Path(out_dir)
     merged = table.merge_parts(out)
     columns = table.columns(merged)
-    summary = summarize(columns, spec.governors, [p.name for p in spec.profiles],
-                        spec.parameter_keys, [u.key for u in spec.grid_axes])
+    summary = summarize(
+        columns,
+        spec.governors,
+        [p.name for p in spec.profiles],
+        spec.parameter_keys,
+        [u.key for u in spec.grid_axes],
+    )
     summary = {
         "study": spec.name,
         "source": spec.source,

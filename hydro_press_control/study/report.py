@@ -34,9 +34,16 @@ KEY_METRICS = ("rise_time_s", "overshoot_pct", "iae_bar_s", "steady_state_error_
 
 
 def _group_rows(columns: Columns, governor: str, profile: str) -> np.ndarray:
-    return np.array([i for i, (g, p, s) in enumerate(zip(columns["governor"], columns["profile"],
-                                                         columns["status"], strict=True))
-                     if g == governor and p == profile and s == "ok"], dtype=np.int64)
+    return np.array(
+        [
+            i
+            for i, (g, p, s) in enumerate(
+                zip(columns["governor"], columns["profile"], columns["status"], strict=True)
+            )
+            if g == governor and p == profile and s == "ok"
+        ],
+        dtype=np.int64,
+    )
 
 
 def worst_rows(columns: Columns, rows: np.ndarray, count: int = WORST_PER_GROUP) -> list[int]:
@@ -52,11 +59,15 @@ def worst_rows(columns: Columns, rows: np.ndarray, count: int = WORST_PER_GROUP)
 def task_of(spec: StudySpec, columns: Columns, i: int) -> RunTask:
     """The :class:`RunTask` of table row ``i`` (to replay it)."""
     names = [p.name for p in spec.profiles]
-    return RunTask(run=int(columns["run"][i]), governor=columns["governor"][i],
-                   profile_index=names.index(columns["profile"][i]),
-                   sample=int(columns["sample"][i]), grid_point=int(columns["grid_point"][i]),
-                   draw=int(columns["draw"][i]),
-                   parameters={k: columns[k][i] for k in spec.parameter_keys})
+    return RunTask(
+        run=int(columns["run"][i]),
+        governor=columns["governor"][i],
+        profile_index=names.index(columns["profile"][i]),
+        sample=int(columns["sample"][i]),
+        grid_point=int(columns["grid_point"][i]),
+        draw=int(columns["draw"][i]),
+        parameters={k: columns[k][i] for k in spec.parameter_keys},
+    )
 
 
 def replay_command(spec: StudySpec, task: RunTask, path: str) -> str:
@@ -103,11 +114,19 @@ def write_worst(spec: StudySpec, columns: Columns, out_dir: Path) -> list[dict[s
                     f"replay: {replay_command(spec, task, f'worst/{name}')}",
                     "",
                 ]
-                (directory / name).write_text(parameter_file_text(spec, task, header),
-                                              encoding="utf-8")
-                written.append({"file": f"worst/{name}", "run": task.run, "governor": governor,
-                                "profile": profile.name, "severity": _num(sev),
-                                "iae_bar_s": columns["iae_bar_s"][i]})
+                (directory / name).write_text(
+                    parameter_file_text(spec, task, header), encoding="utf-8"
+                )
+                written.append(
+                    {
+                        "file": f"worst/{name}",
+                        "run": task.run,
+                        "governor": governor,
+                        "profile": profile.name,
+                        "severity": _num(sev),
+                        "iae_bar_s": columns["iae_bar_s"][i],
+                    }
+                )
     return written
 
 
@@ -145,14 +164,18 @@ def histograms_figure(spec: StudySpec, columns: Columns, path: Path) -> Path:
     """
     metrics = ("severity", *KEY_METRICS)
     figure, axes = _figure(1, len(metrics), 3.2, 2.6)
-    groups = [(g, p.name, _group_rows(columns, g, p.name))
-              for g in spec.governors for p in spec.profiles]
+    groups = [
+        (g, p.name, _group_rows(columns, g, p.name)) for g in spec.governors for p in spec.profiles
+    ]
     n = len(columns["run"])
     for axis, metric in zip(axes[0], metrics, strict=True):
         per_group = []
         for governor, profile, rows in groups:
-            values = (severity(columns, rows) if metric == "severity"
-                      else _float_array(columns.get(metric, [None] * n))[rows])
+            values = (
+                severity(columns, rows)
+                if metric == "severity"
+                else _float_array(columns.get(metric, [None] * n))[rows]
+            )
             per_group.append((governor, profile, values[np.isfinite(values)]))
         pooled = np.concatenate([v for _, _, v in per_group]) if per_group else np.zeros(0)
         if not len(pooled):
@@ -162,10 +185,14 @@ def histograms_figure(spec: StudySpec, columns: Columns, path: Path) -> Path:
             low, high = low - 0.5, high + 0.5
         for governor, profile, values in per_group:
             if len(values):
-                axis.hist(np.clip(values, low, high), bins=25, range=(low, high),
-                          histtype="step", label=f"{governor}/{profile}")
-        axis.set_xlabel(("worst |u|/limit" if metric == "severity" else metric)
-                        + " (p1-p99)")
+                axis.hist(
+                    np.clip(values, low, high),
+                    bins=25,
+                    range=(low, high),
+                    histtype="step",
+                    label=f"{governor}/{profile}",
+                )
+        axis.set_xlabel(("worst |u|/limit" if metric == "severity" else metric) + " (p1-p99)")
         axis.set_ylabel("runs")
         if metric == "severity" and low < 1.0 < high:
             axis.axvline(1.0, color="0.4", linestyle="--", linewidth=0.8)
@@ -193,10 +220,12 @@ def violation_figure(spec: StudySpec, columns: Columns, parameter: str, path: Pa
             if len(edges) < 2:
                 continue
             which = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, len(edges) - 2)
-            centres = [float(np.mean(x[which == b])) for b in range(len(edges) - 1)
-                       if np.any(which == b)]
-            p = [float(np.mean(hit[which == b])) for b in range(len(edges) - 1)
-                 if np.any(which == b)]
+            centres = [
+                float(np.mean(x[which == b])) for b in range(len(edges) - 1) if np.any(which == b)
+            ]
+            p = [
+                float(np.mean(hit[which == b])) for b in range(len(edges) - 1) if np.any(which == b)
+            ]
             axis.plot(centres, p, marker="o", label=f"{governor}/{profile.name}")
     axis.set_xlabel(parameter)
     axis.set_ylabel("P(violation)")
@@ -213,11 +242,12 @@ def worst_run_figure(spec: StudySpec, columns: Columns, i: int, path: Path) -> P
     task = task_of(spec, columns, i)
     try:
         series, _ = simulate_task(spec, task)
-    except Exception:  # noqa: BLE001 - a figure is not worth failing the report
+    except Exception:
         return None
     series.label = f"run {task.run}"
-    return save_overview([series], path, title=f"worst run {task.run}: {task.governor} / "
-                         f"{columns['profile'][i]}")
+    return save_overview(
+        [series], path, title=f"worst run {task.run}: {task.governor} / {columns['profile'][i]}"
+    )
 
 
 # -- report.md ---------------------------------------------------------------------------------
@@ -230,67 +260,100 @@ def _p(entry: dict[str, Any]) -> str:
     return f"{entry['estimate']:.3f} [{low:.3f}, {high:.3f}]"
 
 
-def report_markdown(spec: StudySpec, summary: dict[str, Any], figures: dict[str, str],
-                    worst: list[dict[str, Any]]) -> str:
+def report_markdown(
+    spec: StudySpec, summary: dict[str, Any], figures: dict[str, str], worst: list[dict[str, Any]]
+) -> str:
     """The text of ``report.md``."""
     lines = [f"# Study {spec.name}", ""]
     if spec.description:
         lines += [spec.description, ""]
-    lines += [f"{summary['runs']} runs ({summary['failed']} failed): {spec.samples} draws x "
-              f"{len(spec.grid_points)} grid point(s) per governor and profile; seed {spec.seed}; "
-              f"parameters {spec.params_file or 'package defaults'}.", ""]
+    lines += [
+        f"{summary['runs']} runs ({summary['failed']} failed): {spec.samples} draws x "
+        f"{len(spec.grid_points)} grid point(s) per governor and profile; seed {spec.seed}; "
+        f"parameters {spec.params_file or 'package defaults'}.",
+        "",
+    ]
     if spec.uncertainty or spec.noise_seeds:
         lines += ["| parameter | nominal | distribution |", "|---|---|---|"]
         for u in spec.uncertainty:
             lines.append(f"| `{u.key}` | {_fmt(u.nominal)} | {u.describe()} |")
         if spec.noise_seeds:
-            lines.append(f"| `press_plant.noise_seed` | {spec.plant.noise_seed} | drawn per "
-                         "sample |")
+            lines.append(
+                f"| `press_plant.noise_seed` | {spec.plant.noise_seed} | drawn per sample |"
+            )
         lines.append("")
-    lines += ["## Violation and stall probabilities", "",
-              "Estimates over the completed runs with Wilson 95 % intervals.", "",
-              "| governor | profile | runs | failed | any | u_alpha | du_alpha | u_v | du_v | "
-              "stall |", "|---|---|---|---|---|---|---|---|---|---|"]
+    lines += [
+        "## Violation and stall probabilities",
+        "",
+        "Estimates over the completed runs with Wilson 95 % intervals.",
+        "",
+        "| governor | profile | runs | failed | any | u_alpha | du_alpha | u_v | du_v | stall |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for g in summary["groups"]:
         pv = g["p_violation"]
-        lines.append(f"| {g['governor']} | {g['profile']} | {g['runs']} | {g['failed']} | "
-                     f"{_p(pv['any'])} | {_p(pv['u_alpha'])} | {_p(pv['du_alpha'])} | "
-                     f"{_p(pv['u_v'])} | {_p(pv['du_v'])} | {_p(g['p_stall'])} |")
+        lines.append(
+            f"| {g['governor']} | {g['profile']} | {g['runs']} | {g['failed']} | "
+            f"{_p(pv['any'])} | {_p(pv['u_alpha'])} | {_p(pv['du_alpha'])} | "
+            f"{_p(pv['u_v'])} | {_p(pv['du_v'])} | {_p(g['p_stall'])} |"
+        )
     if any(g["p_stall"].get("available") is False for g in summary["groups"]):
         lines += ["", "stall n/a: the simulator reports no `stall_count` metric."]
     if any(g.get("p_guarded") for g in summary["groups"]):
-        lines += ["", "Runs in which the controller's command guard cut a demand (the sent "
-                  "commands then meet the limits; these are the violations the governor asked "
-                  "for):", "", "| governor | profile | rate | magnitude | non-finite |",
-                  "|---|---|---|---|---|"]
+        lines += [
+            "",
+            "Runs in which the controller's command guard cut a demand (the sent "
+            "commands then meet the limits; these are the violations the governor asked "
+            "for):",
+            "",
+            "| governor | profile | rate | magnitude | non-finite |",
+            "|---|---|---|---|---|",
+        ]
         for g in summary["groups"]:
             pg = g.get("p_guarded") or {}
             cells = [_p(pg[k]) if k in pg else "-" for k in ("rate", "magnitude", "non_finite")]
             lines.append(f"| {g['governor']} | {g['profile']} | " + " | ".join(cells) + " |")
-    lines += ["", "## Tracking (p5 / p50 / p95 / p99)", "",
-              "| governor | profile | " + " | ".join(KEY_METRICS) + " |",
-              "|---|---|" + "---|" * len(KEY_METRICS)]
+    lines += [
+        "",
+        "## Tracking (p5 / p50 / p95 / p99)",
+        "",
+        "| governor | profile | " + " | ".join(KEY_METRICS) + " |",
+        "|---|---|" + "---|" * len(KEY_METRICS),
+    ]
     for g in summary["groups"]:
         cells = []
         for m in KEY_METRICS:
             q = g["quantiles"].get(m) or {}
             cells.append(" / ".join(_fmt(q.get(k), ".3g") for k in ("p5", "p50", "p95", "p99")))
         lines.append(f"| {g['governor']} | {g['profile']} | " + " | ".join(cells) + " |")
-    lines += ["", "## What drives them", "",
-              "Spearman rank correlation of each drawn parameter with the run's worst "
-              "constraint ratio (violations) and with its IAE (tracking).", ""]
+    lines += [
+        "",
+        "## What drives them",
+        "",
+        "Spearman rank correlation of each drawn parameter with the run's worst "
+        "constraint ratio (violations) and with its IAE (tracking).",
+        "",
+    ]
     for g in summary["groups"]:
         if not g["ranking"]:
             continue
-        lines += [f"**{g['governor']} / {g['profile']}**", "",
-                  "| parameter | rho violation | rho IAE |", "|---|---|---|"]
+        lines += [
+            f"**{g['governor']} / {g['profile']}**",
+            "",
+            "| parameter | rho violation | rho IAE |",
+            "|---|---|---|",
+        ]
         for r in g["ranking"]:
-            lines.append(f"| `{r['parameter']}` | {_fmt(r['rho_violation'], '+.2f')} | "
-                         f"{_fmt(r['rho_iae'], '+.2f')} |")
+            lines.append(
+                f"| `{r['parameter']}` | {_fmt(r['rho_violation'], '+.2f')} | "
+                f"{_fmt(r['rho_iae'], '+.2f')} |"
+            )
         lines.append("")
         for key, entries in g["grid"].items():
-            lines.append(f"grid `{key}`: " + ", ".join(
-                f"{_fmt(e['value'])}: {_p(e['p_violation_any'])}" for e in entries))
+            lines.append(
+                f"grid `{key}`: "
+                + ", ".join(f"{_fmt(e['value'])}: {_p(e['p_violation_any'])}" for e in entries)
+            )
             lines.append("")
     if figures:
         lines += ["## Figures", ""]
@@ -298,19 +361,25 @@ def report_markdown(spec: StudySpec, summary: dict[str, Any], figures: dict[str,
         lines.append("")
     if worst:
         lines += ["## Worst runs", "", "Each file replays with the command in its header.", ""]
-        lines += [f"- [{w['file']}]({w['file']}): {w['governor']} / {w['profile']}, run "
-                  f"{w['run']}, worst ratio {_fmt(w['severity'])}" for w in worst]
+        lines += [
+            f"- [{w['file']}]({w['file']}): {w['governor']} / {w['profile']}, run "
+            f"{w['run']}, worst ratio {_fmt(w['severity'])}"
+            for w in worst
+        ]
         lines.append("")
     if summary["failures"]:
         lines += ["## Failed runs", ""]
-        lines += [f"- run {f['run']} ({f['governor']} / {f['profile']}): {f['error']}"
-                  for f in summary["failures"][:20]]
+        lines += [
+            f"- run {f['run']} ({f['governor']} / {f['profile']}): {f['error']}"
+            for f in summary["failures"][:20]
+        ]
         lines.append("")
     return "\n".join(lines)
 
 
-def write_report(spec: StudySpec, columns: Columns, summary: dict[str, Any], out_dir: Path,
-                 figures: bool = True) -> dict[str, Any]:
+def write_report(
+    spec: StudySpec, columns: Columns, summary: dict[str, Any], out_dir: Path, figures: bool = True
+) -> dict[str, Any]:
     """Write worst/*.yaml, figures/*.png and report.md; returns what was written."""
     worst = write_worst(spec, columns, out_dir)
     made: dict[str, str] = {}
@@ -325,9 +394,17 @@ def write_report(spec: StudySpec, columns: Columns, summary: dict[str, Any], out
                 if r["rho_violation"] is not None and r["parameter"] not in ranked:
                     ranked.append(r["parameter"])
         # the two parameters with the largest |rho| over all groups
-        best = sorted(ranked, key=lambda k: -max(abs(r["rho_violation"] or 0.0)
-                                                 for g in summary["groups"]
-                                                 for r in g["ranking"] if r["parameter"] == k))
+        best = sorted(
+            ranked,
+            key=lambda k: (
+                -max(
+                    abs(r["rho_violation"] or 0.0)
+                    for g in summary["groups"]
+                    for r in g["ranking"]
+                    if r["parameter"] == k
+                )
+            ),
+        )
         for key in best[:2]:
             name = f"violation_vs_{key.replace('.', '_')}.png"
             violation_figure(spec, columns, key, directory / name)
@@ -337,6 +414,7 @@ def write_report(spec: StudySpec, columns: Columns, summary: dict[str, Any], out
             i = list(columns["run"]).index(overall["run"])
             if worst_run_figure(spec, columns, i, directory / "worst_run.png") is not None:
                 made["worst run"] = "figures/worst_run.png"
-    (out_dir / "report.md").write_text(report_markdown(spec, summary, made, worst),
-                                       encoding="utf-8")
+    (out_dir / "report.md").write_text(
+        report_markdown(spec, summary, made, worst), encoding="utf-8"
+    )
     return {"worst": worst, "figures": made}

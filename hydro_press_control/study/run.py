@@ -41,8 +41,12 @@ from hydro_press_control.study.spec import StudySpec
 ID_COLUMNS = ("run", "governor", "profile", "sample", "grid_point", "draw", "status", "error")
 
 #: Columns measured by the wall clock: they differ between two runs of the same sample.
-TIMING_COLUMNS = ("wall_s", "governor_step_ms.median", "governor_step_ms.p99",
-                  "governor_step_ms.max")
+TIMING_COLUMNS = (
+    "wall_s",
+    "governor_step_ms.median",
+    "governor_step_ms.p99",
+    "governor_step_ms.max",
+)
 
 #: The constraints of (24), as named in the metrics' ``violations``.
 CONSTRAINTS = ("u_alpha", "du_alpha", "u_v", "du_v")
@@ -55,8 +59,9 @@ STALL_KEY = "stall_count"
 MAX_ERROR_CHARS = 2000
 
 
-def parameter_sets(spec: StudySpec, values: dict[str, Any]) -> tuple[
-        PlantParameters, ControllerParameters, GovernorParameters]:
+def parameter_sets(
+    spec: StudySpec, values: dict[str, Any]
+) -> tuple[PlantParameters, ControllerParameters, GovernorParameters]:
     """The nominal sets with the drawn ``values`` applied (validated: may raise ParameterError)."""
     changes: dict[str, dict[str, Any]] = {}
     for key, value in values.items():
@@ -88,8 +93,9 @@ def _check_finite(series: RunSeries) -> None:
         bad = np.flatnonzero(~np.isfinite(values))
         if len(bad):
             k = int(bad[0])
-            raise FloatingPointError(f"non-finite {name} = {float(values[k])!r} at step {k} "
-                                     f"(t = {series.t[k]:.4f} s)")
+            raise FloatingPointError(
+                f"non-finite {name} = {float(values[k])!r} at step {k} (t = {series.t[k]:.4f} s)"
+            )
 
 
 #: Counters of the simulator's run metadata kept as columns (when the simulator reports them):
@@ -106,8 +112,9 @@ def simulate_task(spec: StudySpec, task: RunTask) -> tuple[RunSeries, dict[str, 
     :data:`METADATA_COUNTERS` found in the run's metadata.
     """
     plant, controller, governor = parameter_sets(spec, task.parameters)
-    series = simulate(spec.profiles[task.profile_index], plant, controller, governor,
-                      mode=task.governor)
+    series = simulate(
+        spec.profiles[task.profile_index], plant, controller, governor, mode=task.governor
+    )
     _check_finite(series)
     metrics = compute_metrics(series, wall_s=series.metadata["wall_s"])
     for key in METADATA_COUNTERS:
@@ -130,9 +137,14 @@ def _error_text(err: BaseException) -> str:
 def run_task(spec: StudySpec, task: RunTask) -> dict[str, Any]:
     """The table row of one sample; never raises for a failing run (see the module docstring)."""
     row: dict[str, Any] = {
-        "run": task.run, "governor": task.governor,
-        "profile": spec.profiles[task.profile_index].name, "sample": task.sample,
-        "grid_point": task.grid_point, "draw": task.draw, "status": "ok", "error": None,
+        "run": task.run,
+        "governor": task.governor,
+        "profile": spec.profiles[task.profile_index].name,
+        "sample": task.sample,
+        "grid_point": task.grid_point,
+        "draw": task.draw,
+        "status": "ok",
+        "error": None,
     }
     row.update(task.parameters)
     try:
@@ -141,7 +153,7 @@ def run_task(spec: StudySpec, task: RunTask) -> dict[str, Any]:
         bad = [k for k, v in flat.items() if isinstance(v, float) and not math.isfinite(v)]
         if bad:
             raise FloatingPointError(f"non-finite metric(s) {', '.join(bad)}")
-    except Exception as err:  # noqa: BLE001 - a failed run is a result of the study
+    except Exception as err:
         row["status"] = "failed"
         row["error"] = _error_text(err)
         return row

@@ -62,7 +62,8 @@ class RunTask:
 def generator(seed: int, draw: int, key: str) -> np.random.Generator:
     """The generator of parameter ``key`` in draw ``draw``."""
     return np.random.default_rng(
-        np.random.SeedSequence(seed, spawn_key=(draw, zlib.crc32(key.encode()))))
+        np.random.SeedSequence(seed, spawn_key=(draw, zlib.crc32(key.encode())))
+    )
 
 
 def draw_value(u: Uncertain, seed: int, draw: int) -> float:

@@ -70,8 +70,17 @@ SECTIONS: dict[str, type[ParameterSet]] = {
 DISTRIBUTIONS = ("relative", "uniform", "normal", "values")
 
 #: The keys of a study file.
-SPEC_KEYS = ("name", "description", "samples", "seed", "profiles", "governors", "params",
-             "noise_seeds", "uncertainty")
+SPEC_KEYS = (
+    "name",
+    "description",
+    "samples",
+    "seed",
+    "profiles",
+    "governors",
+    "params",
+    "noise_seeds",
+    "uncertainty",
+)
 
 #: Largest number of runs one study file may ask for.
 MAX_RUNS = 10_000_000
@@ -213,17 +222,23 @@ class StudySpec:
 
     def nominal_set(self, section: str) -> ParameterSet:
         """The nominal parameter set of a node section."""
-        return {PlantParameters.NODE_NAME: self.plant,
-                ControllerParameters.NODE_NAME: self.controller,
-                GovernorParameters.NODE_NAME: self.governor}[section]
+        return {
+            PlantParameters.NODE_NAME: self.plant,
+            ControllerParameters.NODE_NAME: self.controller,
+            GovernorParameters.NODE_NAME: self.governor,
+        }[section]
 
     def fingerprint(self) -> str:
         """A hash of everything that decides the runs (for ``--resume``)."""
         payload = {
-            "samples": self.samples, "seed": self.seed, "governors": self.governors,
+            "samples": self.samples,
+            "seed": self.seed,
+            "governors": self.governors,
             "profiles": [p.to_dict() for p in self.profiles],
-            "plant": self.plant.to_dict(), "controller": self.controller.to_dict(),
-            "governor": self.governor.to_dict(), "noise_seeds": self.noise_seeds,
+            "plant": self.plant.to_dict(),
+            "controller": self.controller.to_dict(),
+            "governor": self.governor.to_dict(),
+            "noise_seeds": self.noise_seeds,
             "uncertainty": [[u.key, u.kind, list(u.args)] for u in self.uncertainty],
         }
         text = json.dumps(payload, sort_keys=True, default=repr)
@@ -266,8 +281,9 @@ def _resolve(path: str, base: Path) -> Path:
     return p if p.is_absolute() else base / p
 
 
-def _load_profiles(names: list[str], where: str,
-                   base: Path) -> tuple[tuple[SetpointProfile, ...], tuple[str, ...]]:
+def _load_profiles(
+    names: list[str], where: str, base: Path
+) -> tuple[tuple[SetpointProfile, ...], tuple[str, ...]]:
     profiles, sources = [], []
     for i, name in enumerate(names):
         looks_like_file = name.endswith((".yaml", ".yml")) or "/" in name
@@ -280,22 +296,30 @@ def _load_profiles(names: list[str], where: str,
     seen: dict[str, str] = {}
     for profile, name in zip(profiles, names, strict=True):
         if profile.name in seen:
-            raise _fail(where, f"profiles: {seen[profile.name]!r} and {name!r} are both named "
-                               f"{profile.name!r}; rename one (its 'name' key)")
+            raise _fail(
+                where,
+                f"profiles: {seen[profile.name]!r} and {name!r} are both named "
+                f"{profile.name!r}; rename one (its 'name' key)",
+            )
         seen[profile.name] = name
     return tuple(profiles), tuple(sources)
 
 
-def _parse_distribution(key: str, value: Any, nominal: Any, spec_kind: type,
-                        where: str, check: Any) -> Uncertain:
+def _parse_distribution(
+    key: str, value: Any, nominal: Any, spec_kind: type, where: str, check: Any
+) -> Uncertain:
     label = f"uncertainty.{key}"
     if not isinstance(value, Mapping) or len(value) != 1:
-        raise _fail(where, f"{label} must be one of {{relative: r}}, {{uniform: [low, high]}}, "
-                           "{normal: [mean, std]}, {values: [...]}")
+        raise _fail(
+            where,
+            f"{label} must be one of {{relative: r}}, {{uniform: [low, high]}}, "
+            "{normal: [mean, std]}, {values: [...]}",
+        )
     ((kind, args),) = value.items()
     if kind not in DISTRIBUTIONS:
-        raise _fail(where, f"{label}: unknown distribution {kind!r} (use "
-                           f"{', '.join(DISTRIBUTIONS)})")
+        raise _fail(
+            where, f"{label}: unknown distribution {kind!r} (use {', '.join(DISTRIBUTIONS)})"
+        )
     dist = f"{label}.{kind}"
 
     def checked(v: Any, what: str) -> Any:
@@ -337,8 +361,9 @@ def _parse_distribution(key: str, value: Any, nominal: Any, spec_kind: type,
     return Uncertain(key, kind, (a, b), nominal)
 
 
-def parse_spec(data: Any, base_dir: str | os.PathLike[str] = ".",
-               source: str = "<spec>") -> StudySpec:
+def parse_spec(
+    data: Any, base_dir: str | os.PathLike[str] = ".", source: str = "<spec>"
+) -> StudySpec:
     """Validate a study's YAML content and load its profiles and parameter files.
 
     Parameters
@@ -360,8 +385,10 @@ def parse_spec(data: Any, base_dir: str | os.PathLike[str] = ".",
     where = source
     base = Path(base_dir)
     if not isinstance(data, Mapping):
-        raise _fail(where, "a study file is a mapping with samples, seed, profiles, governors "
-                           "and uncertainty")
+        raise _fail(
+            where,
+            "a study file is a mapping with samples, seed, profiles, governors and uncertainty",
+        )
     unknown = sorted(set(map(str, data)) - set(SPEC_KEYS))
     if unknown:
         raise _fail(where, f"unknown key(s) {', '.join(unknown)} (known: {', '.join(SPEC_KEYS)})")
@@ -373,10 +400,10 @@ def parse_spec(data: Any, base_dir: str | os.PathLike[str] = ".",
     governors = _str_list(data["governors"], where, "governors")
     bad = [g for g in governors if g not in GOVERNOR_MODES]
     if bad:
-        raise _fail(where, f"governors: unknown mode(s) {', '.join(bad)} (use "
-                           f"{', '.join(GOVERNOR_MODES)})")
-    profiles, sources = _load_profiles(_str_list(data["profiles"], where, "profiles"),
-                                       where, base)
+        raise _fail(
+            where, f"governors: unknown mode(s) {', '.join(bad)} (use {', '.join(GOVERNOR_MODES)})"
+        )
+    profiles, sources = _load_profiles(_str_list(data["profiles"], where, "profiles"), where, base)
     params_file = None
     if data.get("params") is not None:
         if not isinstance(data["params"], str):
@@ -388,45 +415,74 @@ def parse_spec(data: Any, base_dir: str | os.PathLike[str] = ".",
             raise _fail(where, f"params: {err}") from err
     else:
         plant, controller, governor = load_parameter_sets(None)
-    nominal_sets: dict[str, ParameterSet] = {PlantParameters.NODE_NAME: plant,
-                                             ControllerParameters.NODE_NAME: controller,
-                                             GovernorParameters.NODE_NAME: governor}
+    nominal_sets: dict[str, ParameterSet] = {
+        PlantParameters.NODE_NAME: plant,
+        ControllerParameters.NODE_NAME: controller,
+        GovernorParameters.NODE_NAME: governor,
+    }
     noise_seeds = data.get("noise_seeds", False)
     if not isinstance(noise_seeds, bool):
         raise _fail(where, f"noise_seeds = {noise_seeds!r} must be true or false")
     raw_unc = data.get("uncertainty") or {}
     if not isinstance(raw_unc, Mapping):
-        raise _fail(where, "uncertainty must be a mapping '<node section>.<parameter>: "
-                           "distribution'")
+        raise _fail(
+            where, "uncertainty must be a mapping '<node section>.<parameter>: distribution'"
+        )
     uncertainty = []
     for key, value in raw_unc.items():
         key = str(key)
         section, dot, name = key.partition(".")
         if not dot or section not in SECTIONS:
-            raise _fail(where, f"uncertainty.{key}: the key must be <node section>.<parameter> "
-                               f"with a section of {', '.join(SECTIONS)}")
+            raise _fail(
+                where,
+                f"uncertainty.{key}: the key must be <node section>.<parameter> "
+                f"with a section of {', '.join(SECTIONS)}",
+            )
         specs = SECTIONS[section].specs()
         if name not in specs:
-            raise _fail(where, f"uncertainty.{key}: {section} has no parameter {name!r} "
-                               f"(known: {', '.join(specs)})")
+            raise _fail(
+                where,
+                f"uncertainty.{key}: {section} has no parameter {name!r} "
+                f"(known: {', '.join(specs)})",
+            )
         if key == f"{GovernorParameters.NODE_NAME}.mode":
             raise _fail(where, f"uncertainty.{key}: choose governor modes with 'governors'")
         if key == NOISE_SEED_KEY and noise_seeds:
             raise _fail(where, f"uncertainty.{key}: noise_seeds: true draws it already")
         spec = specs[name]
-        uncertainty.append(_parse_distribution(
-            key, value, getattr(nominal_sets[section], name), spec.kind, where,
-            lambda v, spec=spec, section=section: spec.check(v, section)))
-    result = StudySpec(samples=samples, seed=seed, profiles=profiles, profile_sources=sources,
-                       governors=tuple(governors), plant=plant, controller=controller,
-                       governor=governor, uncertainty=tuple(uncertainty),
-                       noise_seeds=noise_seeds, params_file=params_file,
-                       name=str(data.get("name", Path(source).stem)),
-                       description=str(data.get("description", "")), source=source,
-                       raw=dict(data))
+        uncertainty.append(
+            _parse_distribution(
+                key,
+                value,
+                getattr(nominal_sets[section], name),
+                spec.kind,
+                where,
+                lambda v, spec=spec, section=section: spec.check(v, section),
+            )
+        )
+    result = StudySpec(
+        samples=samples,
+        seed=seed,
+        profiles=profiles,
+        profile_sources=sources,
+        governors=tuple(governors),
+        plant=plant,
+        controller=controller,
+        governor=governor,
+        uncertainty=tuple(uncertainty),
+        noise_seeds=noise_seeds,
+        params_file=params_file,
+        name=str(data.get("name", Path(source).stem)),
+        description=str(data.get("description", "")),
+        source=source,
+        raw=dict(data),
+    )
     if result.total_runs > MAX_RUNS:
-        raise _fail(where, f"samples x grid points x governors x profiles = {result.total_runs} "
-                           f"runs, more than {MAX_RUNS}")
+        raise _fail(
+            where,
+            f"samples x grid points x governors x profiles = {result.total_runs} "
+            f"runs, more than {MAX_RUNS}",
+        )
     return result
 
 

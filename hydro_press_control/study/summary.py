@@ -91,15 +91,15 @@ def _float_array(values: Sequence[Any]) -> np.ndarray:
 
 def _is_numeric(values: Sequence[Any]) -> bool:
     present = [v for v in values if v is not None]
-    return bool(present) and all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                                 for v in present)
+    return bool(present) and all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) for v in present
+    )
 
 
 def metric_columns(columns: Columns, parameter_keys: Sequence[str]) -> list[str]:
     """The numeric metric columns (not ids, parameters, nor the JSON text of ``steps``)."""
     skip = set(ID_COLUMNS) | set(parameter_keys) | {"steps"}
-    return [name for name, values in columns.items()
-            if name not in skip and _is_numeric(values)]
+    return [name for name, values in columns.items() if name not in skip and _is_numeric(values)]
 
 
 def severity(columns: Columns, rows: np.ndarray) -> np.ndarray:
@@ -132,12 +132,16 @@ def spearman(x: np.ndarray, y: np.ndarray) -> float | None:
     return rho if math.isfinite(rho) else None
 
 
-def ranking(columns: Columns, rows: np.ndarray,
-            parameter_keys: Sequence[str]) -> list[dict[str, Any]]:
+def ranking(
+    columns: Columns, rows: np.ndarray, parameter_keys: Sequence[str]
+) -> list[dict[str, Any]]:
     """Drawn parameters by their rank correlation with violation severity and with IAE."""
     sev = severity(columns, rows)
-    iae = (_float_array(columns[TRACKING_KEY])[rows] if TRACKING_KEY in columns
-           else np.full(len(rows), np.nan))
+    iae = (
+        _float_array(columns[TRACKING_KEY])[rows]
+        if TRACKING_KEY in columns
+        else np.full(len(rows), np.nan)
+    )
     out = []
     for key in parameter_keys:
         if key == NOISE_SEED_KEY:  # a seed has no order: its rank correlation means nothing
@@ -146,15 +150,18 @@ def ranking(columns: Columns, rows: np.ndarray,
         if values is None or not _is_numeric(values):
             continue
         x = _float_array(values)[rows]
-        out.append({"parameter": key, "rho_violation": spearman(x, sev),
-                    "rho_iae": spearman(x, iae)})
-    out.sort(key=lambda r: (-abs(r["rho_violation"] or 0.0), -abs(r["rho_iae"] or 0.0),
-                            r["parameter"]))
+        out.append(
+            {"parameter": key, "rho_violation": spearman(x, sev), "rho_iae": spearman(x, iae)}
+        )
+    out.sort(
+        key=lambda r: (-abs(r["rho_violation"] or 0.0), -abs(r["rho_iae"] or 0.0), r["parameter"])
+    )
     return out
 
 
-def grid_effects(columns: Columns, rows: np.ndarray,
-                 grid_keys: Sequence[str]) -> dict[str, list[dict[str, Any]]]:
+def grid_effects(
+    columns: Columns, rows: np.ndarray, grid_keys: Sequence[str]
+) -> dict[str, list[dict[str, Any]]]:
     """For each grid axis: per value, the violation probability (any) over the group's runs."""
     out: dict[str, list[dict[str, Any]]] = {}
     if not grid_keys or not len(rows):
@@ -167,9 +174,13 @@ def grid_effects(columns: Columns, rows: np.ndarray,
         entries = []
         for value in dict.fromkeys(values):
             mask = np.array([v == value for v in values])
-            entries.append({"value": value, "runs": int(mask.sum()),
-                            "p_violation_any": proportion(int(any_violation[mask].sum()),
-                                                          int(mask.sum()))})
+            entries.append(
+                {
+                    "value": value,
+                    "runs": int(mask.sum()),
+                    "p_violation_any": proportion(int(any_violation[mask].sum()), int(mask.sum())),
+                }
+            )
         out[key] = entries
     return out
 
@@ -182,8 +193,9 @@ def quantiles(values: np.ndarray) -> dict[str, float | None]:
     return {name: float(np.percentile(finite, q)) for name, q in QUANTILES.items()}
 
 
-def group_summary(columns: Columns, rows: np.ndarray, parameter_keys: Sequence[str],
-                  grid_keys: Sequence[str] = ()) -> dict[str, Any]:
+def group_summary(
+    columns: Columns, rows: np.ndarray, parameter_keys: Sequence[str], grid_keys: Sequence[str] = ()
+) -> dict[str, Any]:
     """The summary of one (governor, profile) group; ``rows`` index every run of the group."""
     status = [columns["status"][i] for i in rows]
     ok = rows[np.array([s == "ok" for s in status], dtype=bool)] if len(rows) else rows
@@ -207,8 +219,7 @@ def group_summary(columns: Columns, rows: np.ndarray, parameter_keys: Sequence[s
             hit = np.nan_to_num(_float_array(columns[key])[ok], nan=0.0) > 0
             p_guarded[reason] = proportion(int(hit.sum()), n_ok)
     names = metric_columns(columns, parameter_keys)
-    q = {name: quantiles(_float_array(columns[name])[ok]) for name in names
-         if name not in ("run",)}
+    q = {name: quantiles(_float_array(columns[name])[ok]) for name in names if name not in ("run",)}
     return {
         "runs": len(rows),
         "completed": n_ok,
@@ -222,9 +233,14 @@ def group_summary(columns: Columns, rows: np.ndarray, parameter_keys: Sequence[s
     }
 
 
-def summarize(columns: Columns, governors: Sequence[str], profiles: Sequence[str],
-              parameter_keys: Sequence[str], grid_keys: Sequence[str] = (),
-              max_failures_listed: int = 50) -> dict[str, Any]:
+def summarize(
+    columns: Columns,
+    governors: Sequence[str],
+    profiles: Sequence[str],
+    parameter_keys: Sequence[str],
+    grid_keys: Sequence[str] = (),
+    max_failures_listed: int = 50,
+) -> dict[str, Any]:
     """The content of ``summary.json`` (see the module docstring and docs/robustness_study.md)."""
     n = len(columns["run"])
     gov = list(columns["governor"])
@@ -233,13 +249,24 @@ def summarize(columns: Columns, governors: Sequence[str], profiles: Sequence[str
     for g in governors:
         for p in profiles:
             rows = np.array([i for i in range(n) if gov[i] == g and prof[i] == p], dtype=np.int64)
-            groups.append({"governor": g, "profile": p,
-                           **group_summary(columns, rows, parameter_keys, grid_keys)})
+            groups.append(
+                {
+                    "governor": g,
+                    "profile": p,
+                    **group_summary(columns, rows, parameter_keys, grid_keys),
+                }
+            )
     failed_rows = [i for i in range(n) if columns["status"][i] != "ok"]
-    failures = [{"run": columns["run"][i], "governor": gov[i], "profile": prof[i],
-                 "error": columns["error"][i],
-                 "parameters": {k: columns[k][i] for k in parameter_keys if k in columns}}
-                for i in failed_rows[:max_failures_listed]]
+    failures = [
+        {
+            "run": columns["run"][i],
+            "governor": gov[i],
+            "profile": prof[i],
+            "error": columns["error"][i],
+            "parameters": {k: columns[k][i] for k in parameter_keys if k in columns},
+        }
+        for i in failed_rows[:max_failures_listed]
+    ]
     return {
         "runs": n,
         "failed": len(failed_rows),
