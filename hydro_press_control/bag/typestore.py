@@ -2,8 +2,8 @@
 
 The contract's messages (``sensor_msgs/msg/FluidPressure``, ``sensor_msgs/msg/JointState``,
 ``std_msgs/msg/String``, ``rosgraph_msgs/msg/Clock``) decode here from CDR; the two data types
-have fast dedicated codecs in :mod:`hydro_press_control.bag.cdr`.  The module also holds the QoS
-profiles that the bags offer for the contract's topics.
+have fast dedicated codecs in :mod:`hydro_press_control.bag.cdr`.  The module also turns the QoS
+profiles of :mod:`hydro_press_control.qos` into the offered profiles that the bags record.
 """
 
 from __future__ import annotations
@@ -16,26 +16,34 @@ from rosbags.interfaces import QosTime as _QosTime
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
-from hydro_press_control import topics
+from hydro_press_control import qos, topics
 from hydro_press_control.bag.errors import UnknownMessageTypeError
 
 _NS_PER_S = 1_000_000_000
 _UNSPECIFIED = _QosTime(0, 0)
+_RELIABILITY = {"reliable": QosReliability.RELIABLE, "best_effort": QosReliability.BEST_EFFORT}
+_DURABILITY = {"volatile": QosDurability.VOLATILE, "transient_local": QosDurability.TRANSIENT_LOCAL}
 
-#: Offered QoS of the contract's data topics: reliable, volatile, keep last 10.
-DATA_QOS = Qos(
-    QosHistory.KEEP_LAST,
-    10,
-    QosReliability.RELIABLE,
-    QosDurability.VOLATILE,
-    _UNSPECIFIED,
-    _UNSPECIFIED,
-    QosLiveliness.AUTOMATIC,
-    _UNSPECIFIED,
-    False,
-)
-#: Offered QoS of ``~/effective_parameters``: reliable, transient local, keep last 1.
-LATCHED_QOS = DATA_QOS._replace(depth=1, durability=QosDurability.TRANSIENT_LOCAL)
+
+def offered(spec: qos.QosSpec) -> Qos:
+    """``spec`` as the offered QoS profile that a bag's metadata records."""
+    return Qos(
+        QosHistory.KEEP_LAST,
+        spec.depth,
+        _RELIABILITY[spec.reliability],
+        _DURABILITY[spec.durability],
+        _UNSPECIFIED,
+        _UNSPECIFIED,
+        QosLiveliness.AUTOMATIC,
+        _UNSPECIFIED,
+        False,
+    )
+
+
+#: Offered QoS of the contract's data topics (:data:`hydro_press_control.qos.RECORDED_DATA`).
+DATA_QOS = offered(qos.RECORDED_DATA)
+#: Offered QoS of ``~/effective_parameters`` (:data:`hydro_press_control.qos.LATCHED`).
+LATCHED_QOS = offered(qos.LATCHED)
 
 
 @cache

@@ -94,6 +94,7 @@ from hydro_press_control.nodes.lockstep import (
     init_rclpy,
     stack_clock,
 )
+from hydro_press_control.nodes.qos import RECORDER_PROGRESS_QOS
 from hydro_press_control.parameters import (
     ControllerParameters,
     GovernorParameters,
@@ -116,15 +117,6 @@ _BATCH = 256
 #: Choices of the ``log_time`` parameter.
 LOG_TIMES = ("auto", "header", "receive")
 LOST_KEY = bag_progress.LOST_KEY
-
-
-#: ``recorder_progress``: reliable, keep last 1 (only the newest progress matters).
-_PROGRESS_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
 
 
 class RecorderError(RuntimeError):
@@ -275,7 +267,7 @@ class BagRecorder(Node):
         ):
             # only a recorder of the plant's pressure can tell it how far it has written
             self._progress_pub = self.create_publisher(
-                JointState, topics.RECORDER_PROGRESS, _PROGRESS_QOS
+                JointState, topics.RECORDER_PROGRESS, RECORDER_PROGRESS_QOS
             )
             self.create_timer(
                 self._progress_period,

@@ -16,20 +16,13 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from hydro_press_control.diagnostics import Level, LevelLog, Status, Task, Updater
+from hydro_press_control.nodes.qos import DIAGNOSTICS_QOS
 from hydro_press_control.parameters import ParamSpec
 
 #: The topic of every node's health (absolute, as diagnostic_updater's).
 DIAGNOSTICS_TOPIC = "/diagnostics"
-#: diagnostic_updater's publisher QoS: reliable, volatile, keep last 10 (rclcpp's default).
-DIAGNOSTICS_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
 #: The parameter every node declares for it.
 DIAGNOSTIC_SPECS = {
     "diagnostic_period": ParamSpec(

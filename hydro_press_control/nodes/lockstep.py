@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import bisect
 import contextlib
-import copy
 import io
 import itertools
 import math
@@ -32,13 +31,21 @@ from rclpy.exceptions import NameValidationException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.qos_overriding_options import QoSOverridingOptions, QoSPolicyKind
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from hydro_press_control import topics
 from hydro_press_control.nodes import messages, shutdown
+from hydro_press_control.nodes.qos import (  # the profiles the nodes import from here
+    CLOCK_QOS as CLOCK_QOS,
+)
+from hydro_press_control.nodes.qos import DRIVER_QOS_OVERRIDES as DRIVER_QOS_OVERRIDES
+from hydro_press_control.nodes.qos import SETPOINT_PUB_QOS as SETPOINT_PUB_QOS
+from hydro_press_control.nodes.qos import SETPOINT_QOS as SETPOINT_QOS
+from hydro_press_control.nodes.qos import SETPOINT_QOS_OVERRIDES as SETPOINT_QOS_OVERRIDES
+from hydro_press_control.nodes.qos import STATE_PUB_QOS as STATE_PUB_QOS
+from hydro_press_control.nodes.qos import STATE_QOS as STATE_QOS
+from hydro_press_control.nodes.qos import own as own
 from hydro_press_control.nodes.ros_parameters import (
     NodeStartupError,
     check_yaml_syntax,
@@ -49,84 +56,6 @@ from hydro_press_control.plant import Measurement
 from hydro_press_control.stamp_gate import FUTURE, PAST, REPEAT, StampGate
 
 LOCKSTEP, REALTIME = TIMING_MODES
-
-#: Measurements, commands and states: reliable (in lockstep a lost message would stall the
-#: loop until the plant re-publishes), keep last 1 (only the newest value of a signal matters;
-#: a deeper queue only delivers stale values later; in lockstep exactly one message per topic
-#: is in flight at a time).
-STATE_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
-#: Publishers of measurements, commands and states: the same, with a history of 100 samples so
-#: that a slower reader (a recorder) can still take every sample after a stall (in lockstep the
-#: plant runs at most ``recorder_lead`` < 100 steps ahead of a recorder); the subscriptions of
-#: the loop itself keep depth 1.
-STATE_PUB_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=100,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
-#: Setpoints: reliable and deep enough for a profile's preview window (one sample per step of a
-#: ramp, published in bursts) to arrive complete.
-SETPOINT_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1000,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
-#: The profile's setpoint publisher and the governor's second, *latched* setpoint subscription:
-#: the same, transient local, so that a governor started (or restarted) in the middle of a run
-#: gets the setpoints already published instead of forgetting them.  Volatile subscribers
-#: (``ros2 topic echo``, the recorder, the governor's main subscription) match the publisher too;
-#: the governor's main subscription stays volatile so that ``ros2 topic pub`` (volatile) still
-#: reaches it, and :class:`DuplicateFilter` drops the second copy of what both deliver.
-SETPOINT_PUB_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1000,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-#: ``/clock``: rclpy's and rclcpp's TimeSource subscribe best effort, depth 1; a reliable
-#: publisher serves both best-effort and reliable subscribers (a history of 100 lets a slow
-#: recorder take every one).
-CLOCK_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=100,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
-
-#: QoS a hardware driver or a tool may need to change, on the topics a driver replaces or
-#: feeds (``pressure``, ``actuator_state``, ``actuator_command``): history, depth and reliability
-#: become read-only parameters ``qos_overrides.<topic>.<publisher|subscription>.<policy>``
-#: (rclcpp's convention), e.g. a controller meeting a best-effort transducer driver
-#: (``qos_profile_sensor_data``):
-#: ``-p qos_overrides./pressure.subscription.reliability:=best_effort``.
-DRIVER_QOS_OVERRIDES = QoSOverridingOptions.with_default_policies()
-#: The setpoint subscription: durability too (transient local to take a latched setpoint, e.g.
-#: after a restart; the default volatile stays compatible with ``ros2 topic pub``).
-SETPOINT_QOS_OVERRIDES = QoSOverridingOptions(
-    [
-        QoSPolicyKind.HISTORY,
-        QoSPolicyKind.DEPTH,
-        QoSPolicyKind.RELIABILITY,
-        QoSPolicyKind.DURABILITY,
-    ]
-)
-
-
-def own(qos: QoSProfile) -> QoSProfile:
-    """A copy of ``qos`` for one entity with ``qos_overriding_options``.
-
-    rclpy writes the overridden policies into the profile it is given: a shared module-level
-    profile would carry one node's override to every entity created after it.
-    """
-    return copy.copy(qos)
-
 
 #: The ``timing_mode`` parameter of the controller and the governor (the plant's is ``mode``).
 TIMING_MODE_SPEC = ParamSpec(

@@ -42,22 +42,14 @@ from rcl_interfaces.msg import (
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
 from hydro_press_control import topics
+from hydro_press_control.nodes.qos import LATCHED_QOS as LATCHED_QOS
 from hydro_press_control.parameter_files import check_structure, describe_mismatch, sections_for
 from hydro_press_control.parameters import ParameterError, ParamSpec
 
 T = TypeVar("T")
-
-#: QoS of ``~/effective_parameters``: the last value is kept for late joiners (a recorder).
-LATCHED_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
 
 #: Parameters that rclpy declares itself, or that ROS tools put into parameter files.
 _ROS_PARAMETERS = ("use_sim_time", "start_type_description_service")
