@@ -17,7 +17,6 @@ import cmath
 import dataclasses
 import math
 import os
-import re
 import sys
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -26,8 +25,9 @@ from pathlib import Path
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
-import yaml
 
+from hydro_press_control.errors import ParameterError as ParameterError
+from hydro_press_control.ros_yaml import dump_parameters, load_parameter_file
 from hydro_press_control.series import ConstraintLimits
 
 PACKAGE_NAME = "hydro_press_control"
@@ -37,10 +37,6 @@ TIMING_MODES = ("lockstep", "realtime")
 PREDICTION_DISTURBANCES = ("zero", "observer", "flow_balance")
 ALLOCATORS = ("midrange", "constraint_aware")
 OBSERVER_FLOWS = ("demand", "measured", "limited")
-
-
-class ParameterError(ValueError):
-    """A parameter value, set or file is invalid; the message names the key and what is allowed."""
 
 
 @dataclass(frozen=True)
@@ -183,122 +179,6 @@ def config_dir() -> Path:
     raise ParameterError(f"cannot find the package's config directory; searched: {searched}")
 
 
-def flatten_parameters(value: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested ``ros__parameters`` mappings flattened with dots, as ROS names them."""
-    out: dict[str, Any] = {}
-    for key, item in value.items():
-        name = f"{prefix}.{key}" if prefix else str(key)
-        if isinstance(item, Mapping):
-            out.update(flatten_parameters(item, name))
-        else:
-            out[name] = item
-    return out
-
-
-class _NumbersLoader(yaml.SafeLoader):
-    """YAML 1.1 safe loading, but numbers as ROS reads them: ``1e6``, ``5e-8``, ``1.0e6``.
-
-    PyYAML (YAML 1.1) reads an exponent without a dot or without a sign as a string, where
-    rcl's parameter parser (and YAML 1.2) read a float: both readings must agree on one file.
-    """
-
-
-_NumbersLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(
-        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
-                  |[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+
-                  |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?
-                  |[-+]?\.(?:inf|Inf|INF)
-                  |\.(?:nan|NaN|NAN))$""",
-        re.VERBOSE,
-    ),
-    list("-+0123456789."),
-)
-
-
-#: Bounds of any parameter YAML read (files, recorded or received parameter sets): a parameter
-#: set is a few kB, two levels deep; deeper or larger text is refused before it is built.
-MAX_YAML_CHARS = 1 << 20
-MAX_YAML_DEPTH = 16
-
-
-class YamlBoundsError(yaml.YAMLError):
-    """YAML text larger or more deeply nested than :data:`MAX_YAML_CHARS`, MAX_YAML_DEPTH."""
-
-
-def check_yaml_bounds(text: str) -> None:
-    """Raise :class:`YamlBoundsError` if ``text`` is too large or too deeply nested.
-
-    The depth is counted over PyYAML's event stream (iteratively: a nesting that would exhaust
-    the recursion of the composer is found without recursing); aliases are refused too (a
-    parameter set needs none, and they can expand a small text into a huge value).
-    """
-    if len(text) > MAX_YAML_CHARS:
-        raise YamlBoundsError(f"YAML text of {len(text)} characters exceeds {MAX_YAML_CHARS}")
-    depth = 0
-    for event in yaml.parse(text, Loader=_NumbersLoader):
-        if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
-            depth += 1
-            if depth > MAX_YAML_DEPTH:
-                raise YamlBoundsError(f"YAML nested deeper than {MAX_YAML_DEPTH} levels")
-        elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
-            depth -= 1
-        elif isinstance(event, yaml.AliasEvent):
-            raise YamlBoundsError("YAML aliases are not accepted in parameter files")
-
-
-def parse_yaml(text: str) -> Any:
-    """Parse YAML text with ROS's reading of numbers (see :class:`_NumbersLoader`).
-
-    Raises
-    ------
-    yaml.YAMLError
-        If the text is not YAML, or (:class:`YamlBoundsError`) too large or too deep.
-    """
-    check_yaml_bounds(text)
-    return yaml.load(text, Loader=_NumbersLoader)
-
-
-def read_yaml(path: str | os.PathLike[str]) -> Any:
-    """Parse a YAML file, raising :class:`ParameterError` naming the file on any failure."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise ParameterError(f"cannot read parameter file {path}: {err.strerror}") from err
-    try:
-        return parse_yaml(text)
-    except yaml.YAMLError as err:
-        raise ParameterError(f"malformed YAML in {path}: {err}") from err
-
-
-def load_parameter_file(path: str | os.PathLike[str], node_name: str) -> dict[str, Any]:
-    """Return the ``ros__parameters`` a ROS 2 parameters file gives the node ``node_name``.
-
-    Sections match as rcl matches them (``hydro_press_control.parameter_files``): the node's
-    full name (``node_name`` is ``/node_name`` unless it names a namespace), ``/**``,
-    ``/**/node_name``, nested namespaces; applied in file order, later values overriding
-    earlier ones.  Nested parameter mappings are flattened with dots, as ROS does.
-
-    Raises
-    ------
-    ParameterError
-        If the file is unreadable, not YAML, not a parameters file or has no section for the node.
-    """
-    from hydro_press_control import parameter_files
-
-    fq_name = node_name if node_name.startswith("/") else f"/{node_name}"
-    sections = parameter_files.check_structure(path)
-    own = parameter_files.sections_for(sections, fq_name)
-    if not own:
-        raise ParameterError(parameter_files.describe_mismatch(Path(path), sections, fq_name))
-    merged: dict[str, Any] = {}
-    for section in own:
-        merged.update(section.parameters)
-    return merged
-
-
 # --------------------------------------------------------------------------------------------
 # Parameter sets
 # --------------------------------------------------------------------------------------------
@@ -377,9 +257,7 @@ class ParameterSet:
 
     def to_ros_yaml(self) -> str:
         """The set as a ROS 2 parameters file text (``node_name: ros__parameters: ...``)."""
-        return yaml.safe_dump(
-            {self.NODE_NAME: {"ros__parameters": self.to_dict()}}, sort_keys=False
-        )
+        return dump_parameters(self.NODE_NAME, self.to_dict())
 
     def check_consistency(self) -> None:
         """Cross-parameter checks; raise :class:`ParameterError`."""

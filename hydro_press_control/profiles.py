@@ -24,7 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from hydro_press_control.parameters import ParameterError, config_dir, read_yaml
+from hydro_press_control.parameters import ParameterError, config_dir
+from hydro_press_control.ros_yaml import read_yaml
 
 #: Highest pressure a profile may ask for [Pa] (the governor clamps to its own range too).
 MAX_PROFILE_PRESSURE = 1e8

@@ -20,12 +20,10 @@ from hydro_press_control.parameters import (
     ControllerParameters,
     ParameterError,
     PlantParameters,
-    YamlBoundsError,
-    load_parameter_file,
-    parse_yaml,
 )
 from hydro_press_control.plant import Measurement, PressPlant
 from hydro_press_control.profiles import load_profile
+from hydro_press_control.ros_yaml import YamlBoundsError, load_parameter_file, parse_yaml
 from hydro_press_control.simulation import simulate
 from hydro_press_control.stamp_gate import FUTURE, NEW, PAST, REPEAT, StampGate
 

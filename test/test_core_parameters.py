@@ -17,7 +17,6 @@ from hydro_press_control.parameters import (
     ProfileParameters,
     check_compatible,
     config_dir,
-    load_parameter_file,
     rk4_amplification,
     rk4_stable,
     rk4_substeps_needed,
@@ -28,6 +27,7 @@ from hydro_press_control.profiles import (
     builtin_profiles,
     load_profile,
 )
+from hydro_press_control.ros_yaml import load_parameter_file
 
 SETS = (PlantParameters, ControllerParameters, GovernorParameters, ProfileParameters)
 

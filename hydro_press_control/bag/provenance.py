@@ -13,20 +13,15 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-import yaml
-
 from hydro_press_control.bag.errors import BagError
 from hydro_press_control.parameters import (
     ControllerParameters,
     GovernorParameters,
     ParameterError,
-    flatten_parameters,
-    parse_yaml,
 )
+from hydro_press_control.ros_yaml import parse_node_parameters
 from hydro_press_control.series import ConstraintLimits
-
-#: Suffix of the parameter topics (``/<node>/effective_parameters``).
-EFFECTIVE_PARAMETERS_SUFFIX = "/effective_parameters"
+from hydro_press_control.topics import EFFECTIVE_PARAMETERS_SUFFIX as EFFECTIVE_PARAMETERS_SUFFIX
 
 
 @dataclass(frozen=True)
@@ -39,10 +34,7 @@ class LimitsChoice:
 
 
 def parse_parameters_yaml(text: str, where: str = "parameters") -> tuple[str, dict[str, Any]]:
-    """Split ROS-format parameter YAML of one node into (node name, flat parameters).
-
-    The node name is returned without namespace or leading slash (``/ns/pressure_controller``
-    gives ``pressure_controller``).  Nested parameter mappings are flattened with dots.
+    """One recorded node's parameter set (:func:`.ros_yaml.parse_node_parameters`).
 
     Raises
     ------
@@ -50,16 +42,9 @@ def parse_parameters_yaml(text: str, where: str = "parameters") -> tuple[str, di
         If the text is not YAML of the form ``node: ros__parameters: {...}`` with one node.
     """
     try:
-        data = parse_yaml(text)
-    except yaml.YAMLError as err:
-        raise BagError(f"{where}: malformed parameter YAML: {err}") from err
-    if not isinstance(data, Mapping) or len(data) != 1:
-        raise BagError(f"{where}: expected 'node_name: ros__parameters: ...' for exactly one node")
-    ((key, section),) = data.items()
-    if not isinstance(section, Mapping) or not isinstance(section.get("ros__parameters"), Mapping):
-        raise BagError(f"{where}: section {key!r} has no 'ros__parameters' mapping")
-    flat = flatten_parameters(section["ros__parameters"])
-    return str(key).rstrip("/").rsplit("/", 1)[-1], flat
+        return parse_node_parameters(text, where)
+    except ParameterError as err:
+        raise BagError(str(err)) from err
 
 
 def node_of_parameter_topic(topic: str) -> str | None:

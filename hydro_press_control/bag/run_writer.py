@@ -14,7 +14,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from hydro_press_control import topics
 from hydro_press_control.bag.cdr import encode_fluid_pressure as fluid_pressure_cdr
@@ -22,6 +21,7 @@ from hydro_press_control.bag.cdr import encode_joint_state as joint_state_cdr
 from hydro_press_control.bag.errors import BagError
 from hydro_press_control.bag.typestore import LATCHED_QOS, clock_cdr, string_cdr
 from hydro_press_control.bag.writer import BagWriter
+from hydro_press_control.ros_yaml import dump_parameters
 from hydro_press_control.series import RunSeries
 
 
@@ -45,9 +45,7 @@ def parameters_yaml_of(series: RunSeries) -> dict[str, str]:
     result: dict[str, str] = {}
     for node, values in sets.items():
         if isinstance(values, Mapping):
-            result[str(node)] = yaml.safe_dump(
-                {str(node): {"ros__parameters": dict(values)}}, sort_keys=False
-            )
+            result[str(node)] = dump_parameters(str(node), values)
     return result
 
 

@@ -22,7 +22,6 @@ from typing import Any, TextIO
 from hydro_press_control.bag.errors import BagError
 from hydro_press_control.cli.common import quiet_broken_pipe
 from hydro_press_control.metrics import MetricsError
-from hydro_press_control.parameter_files import check_structure, sections_for
 from hydro_press_control.parameters import (
     GOVERNOR_MODES,
     ControllerParameters,
@@ -31,6 +30,7 @@ from hydro_press_control.parameters import (
     PlantParameters,
 )
 from hydro_press_control.profiles import ProfileError, builtin_profiles, load_profile
+from hydro_press_control.ros_yaml import check_structure, sections_for
 from hydro_press_control.series import RunSeries
 from hydro_press_control.simulation import simulate
 

@@ -11,7 +11,6 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from hydro_press_control.parameter_files import check_structure, sections_for
 from hydro_press_control.parameters import (
     GOVERNOR_MODES,
     TIMING_MODES,
@@ -22,6 +21,7 @@ from hydro_press_control.parameters import (
     ProfileParameters,
     config_dir,
 )
+from hydro_press_control.ros_yaml import check_structure, sections_for
 
 LOCKSTEP, REALTIME = TIMING_MODES
 

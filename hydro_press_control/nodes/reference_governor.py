@@ -67,7 +67,6 @@ from std_msgs.msg import String
 
 from hydro_press_control import topics
 from hydro_press_control.bag.errors import BagError
-from hydro_press_control.bag.provenance import EFFECTIVE_PARAMETERS_SUFFIX, parse_parameters_yaml
 from hydro_press_control.diagnostics import Level, PeriodMonitor, Status, age_s
 from hydro_press_control.governor import GovernorOutput, make_governor, warm_up
 from hydro_press_control.nodes import messages
@@ -113,7 +112,9 @@ from hydro_press_control.parameters import (
 )
 from hydro_press_control.plant import Measurement
 from hydro_press_control.plausibility import implausibility
+from hydro_press_control.ros_yaml import parse_node_parameters
 from hydro_press_control.stamp_gate import FUTURE, PAST, StampGate
+from hydro_press_control.topics import EFFECTIVE_PARAMETERS_SUFFIX
 
 NODE_NAME = GovernorParameters.NODE_NAME
 
@@ -487,7 +488,7 @@ class ReferenceGovernorNode(Node):
         """
         topic = self._controller_node + EFFECTIVE_PARAMETERS_SUFFIX
         try:
-            node, values = parse_parameters_yaml(messages.decode_string(data), topic)
+            node, values = parse_node_parameters(messages.decode_string(data), topic)
             foreign = [
                 f"{info.node_namespace.rstrip('/')}/{info.node_name}"
                 for info in self.get_publishers_info_by_topic(topic)
@@ -503,7 +504,7 @@ class ReferenceGovernorNode(Node):
             missing = [name for name in CONTROLLER_SPECS if name not in values]
             if missing:
                 raise BagError(f"{topic}: incomplete parameter set: missing {', '.join(missing)}")
-        except (BagError, messages.MessageError) as err:
+        except (BagError, ParameterError, messages.MessageError) as err:
             self._problems.report(topic, "refused", f"{topic} not followed: {err}")
             return
         self._follow(values, topic)

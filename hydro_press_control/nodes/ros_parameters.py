@@ -6,7 +6,7 @@ Each node declares its parameter set through :class:`DeclaredParameters`, which
   allowed range as ``additional_constraints`` and as a FloatingPointRange / IntegerRange, so
   ``ros2 param describe`` shows it and rclpy itself refuses out-of-range numbers);
 - checks the parameter files given with ``--params-file`` at start-up, matched to the node as
-  rcl matches them (``parameter_files``: full names, ``/**``, ``/**/name``): a section naming
+  rcl matches them (``ros_yaml``: full names, ``/**``, ``/**/name``): a section naming
   the node must have no unknown key and the files together every parameter of the core set (a
   typo would otherwise silently run on the default); a file with no section for the node, and
   keys of a wildcard section the node lacks, are logged as warnings naming what the file has;
@@ -31,7 +31,6 @@ from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Generic, TypeVar
 
-import yaml
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -46,8 +45,13 @@ from std_msgs.msg import String
 
 from hydro_press_control import topics
 from hydro_press_control.nodes.qos import LATCHED_QOS as LATCHED_QOS
-from hydro_press_control.parameter_files import check_structure, describe_mismatch, sections_for
 from hydro_press_control.parameters import ParameterError, ParamSpec
+from hydro_press_control.ros_yaml import (
+    check_structure,
+    describe_mismatch,
+    dump_parameters,
+    sections_for,
+)
 
 T = TypeVar("T")
 
@@ -129,7 +133,7 @@ def check_yaml_syntax(files: Iterable[Path]) -> None:
 
     Run before ``rclpy.init``: rcl's own parser reports such files with a traceback, or not at
     all.  Unreadable files, text that is not UTF-8, malformed YAML, a YAML list, nesting deeper
-    than ``parameter_files.MAX_DEPTH``, a section without ``ros__parameters`` and values
+    than ``ros_yaml.MAX_DEPTH``, a section without ``ros__parameters`` and values
     without a ROS parameter type are named with the file.
     """
     for path in files:
@@ -237,9 +241,7 @@ def effective_parameters_yaml(node: Node) -> str:
     """The node's current parameters as a ROS 2 parameters file (``/node: ros__parameters:``)."""
     names = node.list_parameters([], 0).names
     values = {p.name: p.value for p in node.get_parameters(sorted(names))}
-    return yaml.safe_dump(
-        {node.get_fully_qualified_name(): {"ros__parameters": values}}, sort_keys=False
-    )
+    return dump_parameters(node.get_fully_qualified_name(), values)
 
 
 class DeclaredParameters(Generic[T]):

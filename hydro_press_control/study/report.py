@@ -19,8 +19,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from hydro_press_control.ros_yaml import dump_parameter_file
 from hydro_press_control.study.run import parameter_sets, simulate_task
 from hydro_press_control.study.sampling import RunTask
 from hydro_press_control.study.spec import StudySpec
@@ -81,13 +81,15 @@ def parameter_file_text(spec: StudySpec, task: RunTask, header: Sequence[str]) -
     """The ROS parameters file of a run: the drawn true press, the controller, the governor."""
     plant, controller, governor = parameter_sets(spec, task.parameters)
     governor_values = {**governor.to_dict(), "mode": task.governor}
-    document = {
-        plant.NODE_NAME: {"ros__parameters": plant.to_dict()},
-        controller.NODE_NAME: {"ros__parameters": controller.to_dict()},
-        governor.NODE_NAME: {"ros__parameters": governor_values},
-    }
+    text = dump_parameter_file(
+        {
+            plant.NODE_NAME: plant.to_dict(),
+            controller.NODE_NAME: controller.to_dict(),
+            governor.NODE_NAME: governor_values,
+        }
+    )
     lines = [f"# {line}" if line else "#" for line in header]
-    return "\n".join(lines) + "\n" + yaml.safe_dump(document, sort_keys=False)
+    return "\n".join(lines) + "\n" + text
 
 
 def write_worst(spec: StudySpec, columns: Columns, out_dir: Path) -> list[dict[str, Any]]:

@@ -55,9 +55,9 @@ from hydro_press_control.parameters import (
     ParameterError,
     ParameterSet,
     PlantParameters,
-    read_yaml,
 )
 from hydro_press_control.profiles import ProfileError, SetpointProfile, load_profile
+from hydro_press_control.ros_yaml import read_yaml
 
 #: Node sections whose parameters a study may draw, and their parameter sets.
 SECTIONS: dict[str, type[ParameterSet]] = {
