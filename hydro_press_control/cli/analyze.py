@@ -38,7 +38,8 @@ import numpy as np
 from hydro_press_control.bag.errors import BagError
 from hydro_press_control.bag.provenance import LimitsChoice, limits_from_file
 from hydro_press_control.bag.run_reader import read_run
-from hydro_press_control.cli.common import output_dir_problem, quiet_broken_pipe
+from hydro_press_control.cli.common import error, output_dir_problem, quiet_broken_pipe
+from hydro_press_control.cli.table import num
 from hydro_press_control.metrics import MetricsError, compute_metrics
 from hydro_press_control.series import RunSeries
 
@@ -135,12 +136,6 @@ def _unique_labels(runs: list[RunSeries]) -> None:
             run.label = f"{run.label} ({Path(run.metadata.get('source', '')).name})"
 
 
-def _num(value: float | None, fmt: str, unit: str = "") -> str:
-    if value is None:
-        return "-"
-    return f"{format(value, fmt)}{' ' + unit if unit else ''}"
-
-
 def _truth_lines(result: dict[str, Any]) -> list[str]:
     """Lines of the metrics beyond the paper (accepted setpoint, plateau ends, valve, bound)."""
     acc = result.get("accepted_setpoint") or {}
@@ -149,12 +144,12 @@ def _truth_lines(result: dict[str, Any]) -> list[str]:
         lines.append(
             f"  accepted setpoint  {acc['clamped_samples']} sample(s) clamped to "
             f"{acc['range_bar'][0]:g}..{acc['range_bar'][1]:g} bar: rise "
-            f"{_num(acc['rise_time_s'], '.4f', 's')}, settling "
-            f"{_num(acc['settling_time_s'], '.4f', 's')}, steady-state error "
-            f"{_num(acc['steady_state_error_bar'], '.4f', 'bar')}"
+            f"{num(acc['rise_time_s'], '.4f', 's')}, settling "
+            f"{num(acc['settling_time_s'], '.4f', 's')}, steady-state error "
+            f"{num(acc['steady_state_error_bar'], '.4f', 'bar')}"
         )
     ends = acc.get("plateau_end_errors") or []
-    worst = _num(result.get("plateau_end_error_max_bar"), ".4f", "bar")
+    worst = num(result.get("plateau_end_error_max_bar"), ".4f", "bar")
     lines.append(
         f"  plateau ends       worst |error| {worst}"
         + (
@@ -169,13 +164,13 @@ def _truth_lines(result: dict[str, Any]) -> list[str]:
     lines.append(
         "  valve throttling   "
         + (
-            f"mean {_num(loss['mean_kw'], '.3f', 'kW')}, peak {_num(loss['peak_kw'], '.3f', 'kW')}"
-            f", {_num(loss['energy_kj'], '.3f', 'kJ')} ({loss['source']})"
+            f"mean {num(loss['mean_kw'], '.3f', 'kW')}, peak {num(loss['peak_kw'], '.3f', 'kW')}"
+            f", {num(loss['energy_kj'], '.3f', 'kJ')} ({loss['source']})"
             if loss
             else "-"
         )
     )
-    lines.append(f"  bound ratio        {_num(result.get('bound_ratio'), '.3f')}")
+    lines.append(f"  bound ratio        {num(result.get('bound_ratio'), '.3f')}")
     return lines
 
 
@@ -185,7 +180,7 @@ def format_table(result: dict[str, Any]) -> str:
     n_steps = round((result["sim_s"] or 0.0) / ts) if ts else 0
     lines = [
         f"{result['bag']}  ({result.get('storage') or '?'}, {n_steps} steps of "
-        f"{_num(ts * 1e3 if ts else None, '.6g', 'ms')}, governor "
+        f"{num(ts * 1e3 if ts else None, '.6g', 'ms')}, governor "
         f"{result.get('governor_mode') or 'unknown'})",
         f"  limits from        {result['limits_source']}",
     ]
@@ -200,29 +195,29 @@ def format_table(result: dict[str, Any]) -> str:
         lines.append("  largest step       none (the setpoint does not change)")
     gov = result["governor_step_ms"]
     lines += [
-        f"  rise time 10-90 %  {_num(result['rise_time_s'], '.4f', 's')}",
-        f"  settling time 2 %  {_num(result['settling_time_s'], '.4f', 's')}",
-        f"  overshoot          {_num(result['overshoot_pct'], '.2f', '%')}",
-        f"  IAE vs setpoint    {_num(result['iae_bar_s'], '.4f', 'bar s')}",
-        f"  IAE vs reference   {_num(result['iae_reference_bar_s'], '.4f', 'bar s')}",
-        f"  steady-state error {_num(result['steady_state_error_bar'], '.4f', 'bar')}",
+        f"  rise time 10-90 %  {num(result['rise_time_s'], '.4f', 's')}",
+        f"  settling time 2 %  {num(result['settling_time_s'], '.4f', 's')}",
+        f"  overshoot          {num(result['overshoot_pct'], '.2f', '%')}",
+        f"  IAE vs setpoint    {num(result['iae_bar_s'], '.4f', 'bar s')}",
+        f"  IAE vs reference   {num(result['iae_reference_bar_s'], '.4f', 'bar s')}",
+        f"  steady-state error {num(result['steady_state_error_bar'], '.4f', 'bar')}",
         f"  reference          total variation "
-        f"{_num(result['reference_total_variation_bar'], '.3f', 'bar')}, "
+        f"{num(result['reference_total_variation_bar'], '.3f', 'bar')}, "
         f"{result['reference_intermediate_steps']} intermediate step(s)",
         "  governor step      "
         + (
-            f"median {_num(gov['median'], '.4f')} ms, p99 {_num(gov['p99'], '.4f')} ms, "
-            f"max {_num(gov['max'], '.4f')} ms"
+            f"median {num(gov['median'], '.4f')} ms, p99 {num(gov['p99'], '.4f')} ms, "
+            f"max {num(gov['max'], '.4f')} ms"
             if gov
             else "-"
         ),
-        f"  late commands      {_num(result['late_commands'], 'd')}",
+        f"  late commands      {num(result['late_commands'], 'd')}",
         *_truth_lines(result),
-        f"  duration           {_num(result['sim_s'], '.4f', 's')}",
+        f"  duration           {num(result['sim_s'], '.4f', 's')}",
         "  constraint   violating steps   worst |value|/limit",
     ]
     for name, entry in result["violations"].items():
-        lines.append(f"  {name:<10} {entry['count']:>17d}   {_num(entry['max_ratio'], '.4f')}")
+        lines.append(f"  {name:<10} {entry['count']:>17d}   {num(entry['max_ratio'], '.4f')}")
     non_finite = result.get("non_finite_samples") or {}
     if non_finite:
         lines.append("  non-finite samples " + ", ".join(f"{k} {v}" for k, v in non_finite.items()))
@@ -243,8 +238,8 @@ def format_table(result: dict[str, Any]) -> str:
         for s in steps:
             lines.append(
                 f"         {s['t_s']:<7.3f}{s['from_bar']:>7.2f} -> {s['to_bar']:<8.2f}"
-                f"{_num(s['rise_time_s'], '10.4f'):>10} {_num(s['settling_time_s'], '12.4f'):>12}"
-                f"  {_num(s['overshoot_pct'], '.2f'):>12}"
+                f"{num(s['rise_time_s'], '10.4f'):>10} {num(s['settling_time_s'], '12.4f'):>12}"
+                f"  {num(s['overshoot_pct'], '.2f'):>12}"
             )
     for warning in result.get("warnings") or []:
         lines.append(f"  note: {warning}")
@@ -333,22 +328,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     for option, directory in (("--plot", args.plot), ("--csv", args.csv)):
         problem = directory and output_dir_problem(directory, option)
         if problem:
-            print(f"{PROGRAM}: error: {problem}", file=sys.stderr)
-            return 2
+            return error(PROGRAM, problem)
     limits = None
     if args.params:
         try:
             limits = limits_from_file(args.params)
         except BagError as err:
-            print(f"{PROGRAM}: error: {err}", file=sys.stderr)
-            return 2
+            return error(PROGRAM, err)
     bound = None
     if args.bound:
         try:
             bound = read_bound(args.bound)
         except MetricsError as err:
-            print(f"{PROGRAM}: error: {err}", file=sys.stderr)
-            return 2
+            return error(PROGRAM, err)
     runs: list[RunSeries] = []
     results: list[dict[str, Any]] = []
     status = 0
@@ -369,12 +361,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         _write_outputs(args, runs)
     except OSError as err:
-        print(
-            f"{PROGRAM}: error: cannot write {err.filename or 'an output file'}: "
-            f"{err.strerror or err}",
-            file=sys.stderr,
+        return error(
+            PROGRAM, f"cannot write {err.filename or 'an output file'}: {err.strerror or err}"
         )
-        return 2
     if args.json:
         payload: Any = results[0] if len(results) == 1 else results
         print(json.dumps(payload, indent=2))

@@ -11,39 +11,37 @@ Examples
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from hydro_press_control.bound import BoundError, compute_bound
-from hydro_press_control.cli.sim import load_parameter_sets
+from hydro_press_control.cli.common import (
+    add_params_option,
+    add_profile_options,
+    error,
+    load_parameter_sets,
+    print_json,
+    profile_of,
+)
+from hydro_press_control.cli.table import Column, num, table_lines
 from hydro_press_control.metrics import MetricsError
 from hydro_press_control.parameters import ParameterError
-from hydro_press_control.profiles import ProfileError, builtin_profiles, load_profile
+from hydro_press_control.profiles import ProfileError
+
+PROGRAM = "hydro-press-bound"
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface."""
     parser = argparse.ArgumentParser(
-        prog="hydro-press-bound",
+        prog=PROGRAM,
         description="The fastest admissible pressure transition for the pump and valve limits "
         "(24)-(25): a linear program (HiGHS) on the linearised nominal model, "
         "replayed on the full plant (docs/bound.md).",
     )
-    source = parser.add_mutually_exclusive_group()
-    source.add_argument(
-        "--case",
-        default="violent",
-        help="built-in setpoint profile (mild, violent, ...; default: violent)",
-    )
-    source.add_argument("--profile", metavar="FILE", help="a setpoint profile YAML file")
-    parser.add_argument(
-        "--params",
-        metavar="FILE",
-        help="ROS parameters file overriding the defaults (sections press_plant, "
-        "pressure_controller, reference_governor), as hydro-press-sim",
-    )
+    add_profile_options(parser, "built-in setpoint profile (mild, violent, ...; default: violent)")
+    add_params_option(parser, ", as hydro-press-sim")
     parser.add_argument(
         "--json",
         action="store_true",
@@ -55,27 +53,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: The columns of :func:`format_report`, over the transitions of a bound.
+BOUND_COLUMNS: tuple[Column[Mapping[str, Any]], ...] = (
+    Column("t s", 7, lambda tr: num(tr["t_s"], "7.3f")),
+    Column("from", 6, lambda tr: num(tr["from_bar"], "6.1f")),
+    Column("to", 6, lambda tr: num(tr["to_bar"], "6.1f")),
+    Column("rise s", 7, lambda tr: num(tr["rise_time_s"], "7.4f")),
+    Column("settle s", 8, lambda tr: num(tr["settling_time_s"], "8.4f")),
+    Column("OS %", 5, lambda tr: num(tr["overshoot_pct"], "5.2f")),
+    Column("nom rise", 8, lambda tr: num(tr["nominal_rise_time_s"], "8.4f")),
+    Column("LPs", 4, lambda tr: tr["lp_solves"]),
+    Column("solve s", 7, lambda tr: num(tr["solve_s"], "7.2f")),
+)
+
+
 def format_report(name: str, result: dict[str, Any]) -> str:
     """Plain-text table: one row per transition, then the violations and the summary."""
-
-    def num(value: Any, fmt: str) -> str:
-        if value is None:  # as wide as a number would be
-            width = fmt.split(".")[0]
-            return "-".rjust(int(width) if width.isdigit() else 1)
-        return format(value, fmt)
-
-    header = (
-        f"{'t s':>7} {'from':>6} {'to':>6} {'rise s':>7} {'settle s':>8} {'OS %':>5} "
-        f"{'nom rise':>8} {'LPs':>4} {'solve s':>7}"
-    )
-    lines = [f"bound for {name}", header, "-" * len(header)]
-    for tr in result["transitions"]:
-        lines.append(
-            f"{num(tr['t_s'], '7.3f')} {num(tr['from_bar'], '6.1f')} {num(tr['to_bar'], '6.1f')} "
-            f"{num(tr['rise_time_s'], '7.4f')} {num(tr['settling_time_s'], '8.4f')} "
-            f"{num(tr['overshoot_pct'], '5.2f')} {num(tr['nominal_rise_time_s'], '8.4f')} "
-            f"{tr['lp_solves']:>4} {num(tr['solve_s'], '7.2f')}"
-        )
+    lines = [f"bound for {name}", *table_lines(BOUND_COLUMNS, result["transitions"])]
     v = result["violations"]
     lines.append(
         "violations (replay): "
@@ -96,7 +90,7 @@ def format_report(name: str, result: dict[str, Any]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
-    profile = load_profile(args.profile) if args.profile else load_profile(args.case)
+    profile = profile_of(args)
     plant, controller, governor = load_parameter_sets(args.params)
     bound = compute_bound(profile, plant, controller, governor)
     result = bound.to_dict()
@@ -113,8 +107,7 @@ def run(args: argparse.Namespace) -> int:
         )
         print(f"wrote {args.plot}", file=sys.stderr)
     if args.json:
-        json.dump(result, sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        print_json(result)
     else:
         print(format_report(profile.name, result))
     return 0
@@ -127,10 +120,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return run(args)
     except (ParameterError, ProfileError, MetricsError, BoundError) as err:
-        print(f"hydro-press-bound: error: {err}", file=sys.stderr)
-        if "unknown profile" in str(err):
-            print(f"built-in profiles: {', '.join(builtin_profiles())}", file=sys.stderr)
-        return 2
+        return error(PROGRAM, err, profiles_hint=True)
 
 
 if __name__ == "__main__":

@@ -1,17 +1,105 @@
-"""What the command-line programs share: output directories checked up front, quiet pipes."""
+"""What the command-line programs share.
+
+Error reporting (``program: error: ...``, exit 2), the ``--case``/``--profile`` and ``--params``
+options of the offline programs with their loading, output directories checked up front and
+quiet pipes.
+"""
 
 from __future__ import annotations
 
+import argparse
 import functools
+import json
 import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import TypeVar
+from typing import Any, TypeVar
+
+from hydro_press_control.parameters import (
+    ControllerParameters,
+    GovernorParameters,
+    ParameterError,
+    ParameterSet,
+    PlantParameters,
+)
+from hydro_press_control.profiles import SetpointProfile, builtin_profiles, load_profile
+from hydro_press_control.ros_yaml import check_structure, sections_for
 
 F = TypeVar("F", bound=Callable[..., int])
 #: Exit status after the reader of the output went away (128 + SIGPIPE, as a shell reports).
 BROKEN_PIPE_STATUS = 141
+#: Exit status of a mistake in the command line or its input files (as argparse's).
+USAGE_ERROR = 2
+
+
+def error(program: str, message: object, *, profiles_hint: bool = False) -> int:
+    """Print ``program: error: message`` on stderr; return :data:`USAGE_ERROR`.
+
+    With ``profiles_hint``, an unknown profile is followed by the list of built-in ones.
+    """
+    print(f"{program}: error: {message}", file=sys.stderr)
+    if profiles_hint and "unknown profile" in str(message):
+        print(f"built-in profiles: {', '.join(builtin_profiles())}", file=sys.stderr)
+    return USAGE_ERROR
+
+
+def print_json(payload: object) -> None:
+    """Write ``payload`` to stdout as indented JSON with a final newline."""
+    json.dump(payload, sys.stdout, indent=2)
+    sys.stdout.write("\n")
+
+
+def add_profile_options(parser: argparse.ArgumentParser, case_help: str) -> None:
+    """``--case NAME`` (default ``violent``) or ``--profile FILE``: the setpoint profile."""
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument("--case", default="violent", help=case_help)
+    source.add_argument("--profile", metavar="FILE", help="a setpoint profile YAML file")
+
+
+def profile_of(args: argparse.Namespace) -> SetpointProfile:
+    """The profile that :func:`add_profile_options` chose."""
+    return load_profile(args.profile) if args.profile else load_profile(args.case)
+
+
+def add_params_option(parser: argparse.ArgumentParser, extra_help: str = "") -> None:
+    """``--params FILE``: parameter sets over the defaults (see :func:`load_parameter_sets`)."""
+    parser.add_argument(
+        "--params",
+        metavar="FILE",
+        help="ROS parameters file overriding the defaults (sections press_plant, "
+        f"pressure_controller, reference_governor){extra_help}",
+    )
+
+
+def load_parameter_sets(
+    path: str | None,
+) -> tuple[PlantParameters, ControllerParameters, GovernorParameters]:
+    """Package defaults, overridden by the sections of ``path`` (any of the three node names)."""
+    plant, controller, governor = (
+        PlantParameters.default(),
+        ControllerParameters.default(),
+        GovernorParameters.default(),
+    )
+    if path is None:
+        return plant, controller, governor
+    sections = check_structure(path)  # as rcl matches them: /press_plant, /**/press_plant, ...
+    found = False
+    sets: list[Any] = [plant, controller, governor]
+    classes: tuple[type[ParameterSet], ...] = (
+        PlantParameters,
+        ControllerParameters,
+        GovernorParameters,
+    )
+    for i, cls in enumerate(classes):
+        if any(s.base_name == cls.NODE_NAME for s in sections_for(sections, f"/{cls.NODE_NAME}")):
+            sets[i] = cls.from_file(path, base=sets[i])
+            found = True
+    if not found:
+        raise ParameterError(
+            f"{path}: no section for press_plant, pressure_controller or reference_governor"
+        )
+    return sets[0], sets[1], sets[2]
 
 
 def output_dir_problem(path: str | os.PathLike[str], option: str) -> str | None:

@@ -24,13 +24,14 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import IO, Any
 
 from hydro_press_control import ros_domain
-from hydro_press_control.cli.common import quiet_broken_pipe
+from hydro_press_control.cli.common import error, quiet_broken_pipe
+from hydro_press_control.cli.table import Column, num, table_lines
 from hydro_press_control.nodes.launch_plan import LOCKSTEP, TIMING_MODES, NodeLaunch, press_nodes
 from hydro_press_control.parameters import (
     GOVERNOR_MODES,
@@ -399,30 +400,33 @@ def run_once(
 # ------------------------------------------------------------------ analysis
 
 
-def comparison_table(results: list[dict[str, Any]]) -> str:
-    """One line per run: tracking metrics and constraint violations."""
-    header = (
-        f"{'run':<15} {'rise [s]':>8} {'overshoot':>9} {'IAE':>8} "
-        f"{'u_alpha':>8} {'du_alpha':>15} {'u_v':>8} {'du_v':>15} {'plateaus':>8}"
-    )
-    lines = [header, "-" * len(header)]
-
-    def num(value: Any, fmt: str) -> str:
-        return "-" if value is None else format(value, fmt)
-
-    def cell(entry: dict[str, Any], ratio: bool = False) -> str:
+def _count(key: str, ratio: bool = False) -> Callable[[Mapping[str, Any]], str]:
+    def cell(r: Mapping[str, Any]) -> str:
+        entry = r["violations"][key]
         if not ratio:
             return f"{entry['count']}"
         return f"{entry['count']} ({num(entry['max_ratio'], '.2f')}x)"
 
-    for r in results:
-        v = r["violations"]
-        lines.append(
-            f"{r['label']:<15} {num(r['rise_time_s'], '.3f'):>8} "
-            f"{num(r['overshoot_pct'], '.1f') + ' %':>9} {num(r['iae_bar_s'], '.3f'):>8} "
-            f"{cell(v['u_alpha']):>8} {cell(v['du_alpha'], True):>15} {cell(v['u_v']):>8} "
-            f"{cell(v['du_v'], True):>15} {r['reference_intermediate_steps']:>8}"
-        )
+    return cell
+
+
+#: The columns of :func:`comparison_table`, over a run's metrics with its ``label``.
+DEMO_COLUMNS: tuple[Column[Mapping[str, Any]], ...] = (
+    Column("run", 15, lambda r: r["label"], "<"),
+    Column("rise [s]", 8, lambda r: num(r["rise_time_s"], ".3f")),
+    Column("overshoot", 9, lambda r: num(r["overshoot_pct"], ".1f") + " %"),
+    Column("IAE", 8, lambda r: num(r["iae_bar_s"], ".3f")),
+    Column("u_alpha", 8, _count("u_alpha")),
+    Column("du_alpha", 15, _count("du_alpha", ratio=True)),
+    Column("u_v", 8, _count("u_v")),
+    Column("du_v", 15, _count("du_v", ratio=True)),
+    Column("plateaus", 8, lambda r: r["reference_intermediate_steps"]),
+)
+
+
+def comparison_table(results: list[dict[str, Any]]) -> str:
+    """One line per run: tracking metrics and constraint violations."""
+    lines = table_lines(DEMO_COLUMNS, results)
     lines.append("")
     lines.append(
         "run: design/governor (default: config/*.yaml, paper: config/paper.yaml); "
@@ -534,24 +538,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     modes = [mode for _, mode in runs]
     unknown = [m for m in modes if m not in GOVERNOR_MODES]
     if not modes or unknown:
-        print(
-            f"{PROGRAM}: error: --modes: unknown mode(s) {', '.join(unknown) or '(none)'}; "
+        return error(
+            PROGRAM,
+            f"--modes: unknown mode(s) {', '.join(unknown) or '(none)'}; "
             f"choose from {', '.join(GOVERNOR_MODES)}",
-            file=sys.stderr,
         )
-        return 2
     try:
         profile = load_profile(args.case)
     except ParameterError as err:
-        print(f"{PROGRAM}: error: --case: {err}", file=sys.stderr)
-        return 2
+        return error(PROGRAM, f"--case: {err}")
     out = (args.output or Path("out") / time.strftime("demo_%Y%m%d-%H%M%S")).resolve()
     if (out / "bags").exists() and any((out / "bags").iterdir()):
-        print(
-            f"{PROGRAM}: error: {out / 'bags'} already holds recordings; choose another --output",
-            file=sys.stderr,
-        )
-        return 2
+        return error(PROGRAM, f"{out / 'bags'} already holds recordings; choose another --output")
     out.mkdir(parents=True, exist_ok=True)
 
     try:

@@ -12,27 +12,33 @@ Examples
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
 from hydro_press_control.bag.errors import BagError
-from hydro_press_control.cli.common import quiet_broken_pipe
+from hydro_press_control.cli.common import (
+    add_params_option,
+    add_profile_options,
+    error,
+    load_parameter_sets,
+    print_json,
+    profile_of,
+    quiet_broken_pipe,
+)
+from hydro_press_control.cli.table import Column, num, table_lines
 from hydro_press_control.metrics import MetricsError
 from hydro_press_control.parameters import (
     GOVERNOR_MODES,
-    ControllerParameters,
-    GovernorParameters,
     ParameterError,
-    PlantParameters,
 )
-from hydro_press_control.profiles import ProfileError, builtin_profiles, load_profile
-from hydro_press_control.ros_yaml import check_structure, sections_for
+from hydro_press_control.profiles import ProfileError
 from hydro_press_control.series import RunSeries
 from hydro_press_control.simulation import simulate
+
+PROGRAM = "hydro-press-sim"
 
 
 class ProgressBar:
@@ -61,57 +67,24 @@ class ProgressBar:
             self.stream.write("\n")
 
 
-def load_parameter_sets(
-    path: str | None,
-) -> tuple[PlantParameters, ControllerParameters, GovernorParameters]:
-    """Package defaults, overridden by the sections of ``path`` (any of the three node names)."""
-    plant, controller, governor = (
-        PlantParameters.default(),
-        ControllerParameters.default(),
-        GovernorParameters.default(),
-    )
-    if path is None:
-        return plant, controller, governor
-    sections = check_structure(path)  # as rcl matches them: /press_plant, /**/press_plant, ...
-    found = False
-    sets: list[Any] = [plant, controller, governor]
-    for i, cls in enumerate((PlantParameters, ControllerParameters, GovernorParameters)):
-        if any(s.base_name == cls.NODE_NAME for s in sections_for(sections, f"/{cls.NODE_NAME}")):
-            sets[i] = cls.from_file(path, base=sets[i])
-            found = True
-    if not found:
-        raise ParameterError(
-            f"{path}: no section for press_plant, pressure_controller or reference_governor"
-        )
-    return sets[0], sets[1], sets[2]
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface."""
     parser = argparse.ArgumentParser(
-        prog="hydro-press-sim",
+        prog=PROGRAM,
         description="Run a closed-loop case study offline (plant, DOB controller, reference "
         "governor; no ROS) and print its metrics.",
     )
-    source = parser.add_mutually_exclusive_group()
-    source.add_argument(
-        "--case",
-        default="violent",
-        help="built-in setpoint profile: mild (10->30 bar), violent (10->70 bar) "
+    add_profile_options(
+        parser,
+        "built-in setpoint profile: mild (10->30 bar), violent (10->70 bar) "
         "or another file in config/profiles (default: violent)",
     )
-    source.add_argument("--profile", metavar="FILE", help="a setpoint profile YAML file")
     parser.add_argument(
         "--governor",
         default="smooth",
         help=f"{', '.join(GOVERNOR_MODES)}, a comma-separated list, or 'all' (default: smooth)",
     )
-    parser.add_argument(
-        "--params",
-        metavar="FILE",
-        help="ROS parameters file overriding the defaults (sections press_plant, "
-        "pressure_controller, reference_governor)",
-    )
+    add_params_option(parser)
     parser.add_argument(
         "--json",
         action="store_true",
@@ -173,46 +146,49 @@ def _bag_targets(bag: str | None, modes: list[str]) -> dict[str, Path]:
     return targets
 
 
+def _metric(key: str, fmt: str) -> Callable[[Mapping[str, Any]], str]:
+    return lambda m: num(m[key], fmt)
+
+
+def _violation(key: str) -> Callable[[Mapping[str, Any]], str]:
+    return lambda m: (
+        f"{m['violations'][key]['count']}/{num(m['violations'][key]['max_ratio'], '.2f')}"
+    )
+
+
+def _governor_ms(m: Mapping[str, Any]) -> str:
+    g = m.get("governor_step_ms") or {}
+    if not g:
+        return "-"
+    return f"{num(g.get('median'), '.3f')}/{num(g.get('p99'), '.3f')}/{num(g.get('max'), '.2f')}"
+
+
+#: The columns of :func:`format_table`, over a run's metrics with its ``label``.
+SIM_COLUMNS: tuple[Column[Mapping[str, Any]], ...] = (
+    Column("governor", 9, lambda m: m["label"], "<"),
+    Column("rise s", 7, _metric("rise_time_s", "7.3f")),
+    Column("settle s", 8, _metric("settling_time_s", "8.3f")),
+    Column("OS %", 6, _metric("overshoot_pct", "6.2f")),
+    Column("IAE bar s", 9, _metric("iae_bar_s", "9.3f")),
+    Column("IAEref", 7, _metric("iae_reference_bar_s", "7.3f")),
+    Column("SSE bar", 8, _metric("steady_state_error_bar", "8.3f")),
+    Column("u_a", 9, _violation("u_alpha")),
+    Column("du_a", 12, _violation("du_alpha")),
+    Column("u_v", 9, _violation("u_v")),
+    Column("du_v", 12, _violation("du_v")),
+    Column("TV bar", 7, _metric("reference_total_variation_bar", "7.2f")),
+    Column("plat", 4, lambda m: m["reference_intermediate_steps"]),
+    Column("gov ms med/p99/max", 20, _governor_ms),
+    Column("end err", 7, lambda m: num(m.get("plateau_end_error_max_bar"), "7.3f")),
+    Column("valve kW", 8, lambda m: num((m.get("valve_power_loss") or {}).get("mean_kw"), "8.3f")),
+    Column("bound x", 7, lambda m: num(m.get("bound_ratio"), "7.2f")),
+)
+
+
 def format_table(results: dict[str, dict[str, Any]]) -> str:
     """A plain-text comparison table of metrics keyed by run label."""
-
-    def num(value: Any, fmt: str) -> str:
-        if value is None:  # as wide as a number would be
-            width = fmt.split(".")[0]
-            return "-".rjust(int(width) if width.isdigit() else 1)
-        return format(value, fmt)
-
-    header = (
-        f"{'governor':<9} {'rise s':>7} {'settle s':>8} {'OS %':>6} {'IAE bar s':>9} "
-        f"{'IAEref':>7} {'SSE bar':>8} {'u_a':>9} {'du_a':>12} {'u_v':>9} {'du_v':>12} "
-        f"{'TV bar':>7} {'plat':>4} {'gov ms med/p99/max':>20} {'end err':>7} "
-        f"{'valve kW':>8} {'bound x':>7}"
-    )
-    lines = [header, "-" * len(header)]
-    for label, m in results.items():
-        v = m["violations"]
-
-        def viol(key: str, v: dict[str, Any] = v) -> str:
-            return f"{v[key]['count']}/{num(v[key]['max_ratio'], '.2f')}"
-
-        g = m.get("governor_step_ms") or {}
-        gov = (
-            "-"
-            if not g
-            else f"{num(g.get('median'), '.3f')}/{num(g.get('p99'), '.3f')}/"
-            f"{num(g.get('max'), '.2f')}"
-        )
-        lines.append(
-            f"{label:<9} {num(m['rise_time_s'], '7.3f')} {num(m['settling_time_s'], '8.3f')} "
-            f"{num(m['overshoot_pct'], '6.2f')} {num(m['iae_bar_s'], '9.3f')} "
-            f"{num(m['iae_reference_bar_s'], '7.3f')} {num(m['steady_state_error_bar'], '8.3f')} "
-            f"{viol('u_alpha'):>9} {viol('du_alpha'):>12} {viol('u_v'):>9} {viol('du_v'):>12} "
-            f"{num(m['reference_total_variation_bar'], '7.2f')} "
-            f"{m['reference_intermediate_steps']:>4} {gov:>20} "
-            f"{num(m.get('plateau_end_error_max_bar'), '7.3f')} "
-            f"{num((m.get('valve_power_loss') or {}).get('mean_kw'), '8.3f')} "
-            f"{num(m.get('bound_ratio'), '7.2f')}"
-        )
+    rows = [{**m, "label": label} for label, m in results.items()]
+    lines = table_lines(SIM_COLUMNS, rows)
     lines.append(
         "violations: steps over the limit / worst |value|/limit; plat: plateaus of "
         "the revised reference; times from the setpoint step; end err: worst |P1 - x_a| "
@@ -226,7 +202,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
     from hydro_press_control.metrics import compute_metrics
 
-    profile = load_profile(args.profile) if args.profile else load_profile(args.case)
+    profile = profile_of(args)
     plant, controller, governor = load_parameter_sets(args.params)
     modes = _modes(args.governor)
     bags = _bag_targets(args.bag, modes)
@@ -263,8 +239,7 @@ def run(args: argparse.Namespace) -> int:
                 print(f"wrote {path}", file=sys.stderr)
     if args.json:
         payload = results[modes[0]] if len(modes) == 1 else results
-        json.dump(payload, sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        print_json(payload)
     else:
         print(f"case {profile.name}: {profile.description}")
         print(format_table(results))
@@ -290,17 +265,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return run(args)
     except (ParameterError, ProfileError, MetricsError, BagError) as err:
-        print(f"hydro-press-sim: error: {err}", file=sys.stderr)
-        if "unknown profile" in str(err):
-            print(f"built-in profiles: {', '.join(builtin_profiles())}", file=sys.stderr)
-        return 2
+        return error(PROGRAM, err, profiles_hint=True)
     except MemoryError:
-        print(
-            "hydro-press-sim: error: out of memory: the profile is too long to simulate "
-            "offline with a full record; shorten it",
-            file=sys.stderr,
+        return error(
+            PROGRAM,
+            "out of memory: the profile is too long to simulate offline with a full record; "
+            "shorten it",
         )
-        return 2
 
 
 if __name__ == "__main__":

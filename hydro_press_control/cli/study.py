@@ -15,23 +15,24 @@ docs/robustness_study.md.  Needs the ``study`` extra (``pip install hydro_press_
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from hydro_press_control.cli.common import error, print_json
 from hydro_press_control.parameters import ParameterError
 
 #: Exit code after Ctrl-C (128 + SIGINT), as a shell reports it.
 EXIT_INTERRUPTED = 130
 
 INSTALL_HINT = "pip install hydro_press_control[study]"
+PROGRAM = "hydro-press-study"
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface."""
     parser = argparse.ArgumentParser(
-        prog="hydro-press-study",
+        prog=PROGRAM,
         description="Run a robustness study: many offline closed-loop runs over drawn presses, "
         "governors and profiles, on a Dask cluster; write the run table, "
         "summary.json, report.md, figures and the worst runs' parameter files.",
@@ -99,8 +100,7 @@ def run(args: argparse.Namespace) -> int:
         from hydro_press_control.study import engine
         from hydro_press_control.study.outputs import write_outputs
     except ImportError as err:
-        print(f"hydro-press-study: error: {err} (install with: {INSTALL_HINT})", file=sys.stderr)
-        return 2
+        return error(PROGRAM, f"{err} (install with: {INSTALL_HINT})")
     out = Path(args.out) if args.out else Path(f"study_{spec.name}")
     try:
         stats = engine.compute(
@@ -119,12 +119,10 @@ def run(args: argparse.Namespace) -> int:
         )
         return EXIT_INTERRUPTED
     except engine.StudyError as err:
-        print(f"hydro-press-study: error: {err}", file=sys.stderr)
-        return 2
+        return error(PROGRAM, err)
     summary = write_outputs(spec, out, stats.to_dict(), figures=not args.no_figures)
     if args.json:
-        json.dump(summary, sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        print_json(summary)
     else:
         _print_summary(summary, out)
         if stats.runs_per_s:
@@ -141,8 +139,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return run(args)
     except ParameterError as err:
-        print(f"hydro-press-study: error: {err}", file=sys.stderr)
-        return 2
+        return error(PROGRAM, err)
     except KeyboardInterrupt:  # while writing the outputs: the runs are in the parts
         print(
             "\nhydro-press-study: interrupted; the finished runs are kept: rerun with "
