@@ -21,7 +21,8 @@ export PIP_DISABLE_PIP_VERSION_CHECK := 1
 
 help:
 	@echo "make demo          run hydro-press-demo (creates .venv on first use)"
-	@echo "make test          ruff check, then pytest over test/"
+	@echo "make lint          ruff check, ruff format --check, mypy (settings in pyproject.toml)"
+	@echo "make test          make lint, then pytest over test/"
 	@echo "make test-loaded   make test 3 times while 2 CPU-burning processes run (LOADED_ARGS)"
 	@echo "make bench         run every script in benchmarks/"
 	@echo "make figures       regenerate the case-study figures of docs/case_studies.md"
@@ -47,6 +48,7 @@ demo: $(STAMP)
 lint: $(STAMP)
 	"$(BIN)/ruff" check .
 	"$(BIN)/ruff" format --check .
+	"$(BIN)/mypy"
 
 test: lint
 	@rc=0; "$(BIN)/python" -m pytest $(PYTEST_ARGS) test/ || rc=$$?; \
@@ -80,5 +82,5 @@ colcon-check: $(COLCON_STAMP)
 	PATH="$(abspath $(BIN)):$$PATH" bash .ci/colcon_check
 
 clean:
-	rm -rf "$(VENV)" .pytest_cache .ruff_cache *.egg-info
+	rm -rf "$(VENV)" .pytest_cache .ruff_cache .mypy_cache *.egg-info
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +

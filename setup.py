@@ -34,6 +34,8 @@ setup(
     license="Apache-2.0",
     python_requires=">=3.11",
     packages=find_packages(include=[PACKAGE_NAME, f"{PACKAGE_NAME}.*"]),
+    # PEP 561: the package's annotations are its types for the programs that import it.
+    package_data={PACKAGE_NAME: ["py.typed"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE_NAME}"]),
         (f"share/{PACKAGE_NAME}", ["package.xml"]),
@@ -49,10 +51,11 @@ setup(
     # rclpy and the message packages are not listed here: a ROS installation provides them, and
     # on a machine without ROS the `ros` extra brings the PyPI wheels.
     install_requires=["numpy", "pyyaml", "numba", "rosbags", "matplotlib", "scipy"],
-    # ruff is pinned to a minor release: a new release's rules must not fail an unchanged tree.
+    # ruff and mypy are pinned to a minor release: a new release's rules must not fail an
+    # unchanged tree.
     extras_require={
         "ros": ROS_WHEELS,
-        "test": ["pytest", "ruff~=0.17.7", "hypothesis"],
+        "test": ["pytest", "ruff~=0.17.7", "mypy~=2.4.1", "types-PyYAML", "hypothesis"],
         "study": STUDY,
     },
     zip_safe=False,

@@ -188,6 +188,13 @@ def test_requirements_keep_ros_wheels_optional() -> None:
     )
     assert "pytest" in extras["test"]
     assert [r for r in extras["test"] if r.startswith("ruff")], extras["test"]
+    assert [r for r in extras["test"] if r.startswith("mypy")], extras["test"]
+
+
+def test_the_package_ships_its_types() -> None:
+    """PEP 561: ``py.typed`` is in the package and installed with it."""
+    assert (REPO / PACKAGE / "py.typed").is_file()
+    assert "py.typed" in setup_kwargs()["package_data"][PACKAGE]
 
 
 def test_setup_cfg_installs_executables_where_ros2_run_looks() -> None:
