@@ -10,16 +10,20 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
+from types import ModuleType
 from typing import Any, TypeVar
 
 F = TypeVar("F", bound=Callable[..., Any])
 
 JIT_DISABLED = os.environ.get("HYDRO_PRESS_NO_JIT", "") not in ("", "0")
 
+_numba: ModuleType | None
 try:  # pragma: no cover - depends on the environment
     if JIT_DISABLED:
         raise ImportError("disabled by HYDRO_PRESS_NO_JIT")
-    import numba as _numba
+    import numba
+
+    _numba = numba
 except ImportError:  # pragma: no cover - depends on the environment
     _numba = None
 
@@ -35,4 +39,5 @@ def njit(func: F) -> F:
     if _numba is None:
         func.py_func = func  # type: ignore[attr-defined]
         return func
-    return _numba.njit(cache=True, fastmath=False, error_model="numpy")(func)  # type: ignore[return-value]
+    compiled: F = _numba.njit(cache=True, fastmath=False, error_model="numpy")(func)
+    return compiled

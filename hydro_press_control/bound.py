@@ -396,9 +396,9 @@ def solve_lp(
         rows.append(rr.ravel())
         cols.append(np.repeat(iz[:-1, None, :], STATE_SIZE, axis=1).ravel())
         vals.append(-a_s[1:].ravel())
-    b_eq = np.zeros((horizon, STATE_SIZE))
-    b_eq[0] += a_s[0] @ zs0
-    b_eq = list(b_eq.ravel())
+    b_eq_first = np.zeros((horizon, STATE_SIZE))
+    b_eq_first[0] += a_s[0] @ zs0
+    b_eq = list(b_eq_first.ravel())
     n_eq = n_z
     a_eq = sp.csr_array(
         (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n_eq, n_var)
@@ -668,6 +668,7 @@ def plan_transition(
             solution = solve_lp(model, dynamics, z0, u_prev, target, band, settle, settle + tail)
             if solution is None:  # feasible without the objective, so only numerically
                 solution = found[settle]
+            assert solution is not None  # feasible() found it for this settle
         horizon = len(solution.u)
         nominal = simulate_nominal(model, h_eff, z0, solution.u[:, 0], solution.u[:, 1])
         gap = float(np.max(np.abs(nominal[:, ZX] - solution.z[:, ZX])))

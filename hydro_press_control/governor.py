@@ -602,7 +602,7 @@ class ReferenceGovernor:
             return
         self._setpoint = float(pressure)
         self._filtered = float(pressure)
-        self._reference = float(pressure)
+        self._reference: float = float(pressure)
         self._alpha_prev = 1.0
         self._idle_steps = 0
         self._stall_setpoint = float(pressure)

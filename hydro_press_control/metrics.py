@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, SupportsFloat
 
 import numpy as np
 
@@ -125,7 +125,7 @@ class SetpointChange:
 # -- helpers -----------------------------------------------------------------------------------
 
 
-def _f(value: float | None) -> float | None:
+def _f(value: SupportsFloat | None) -> float | None:
     """A plain float, None for None/NaN/inf (JSON has no NaN)."""
     if value is None:
         return None

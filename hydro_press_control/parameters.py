@@ -145,7 +145,7 @@ def _candidate_config_dirs() -> list[Path]:
     if env:
         candidates.append(Path(env))
     try:  # a colcon or apt install: the ament index knows the share directory
-        from ament_index_python.packages import (  # type: ignore[import-not-found]
+        from ament_index_python.packages import (
             PackageNotFoundError,
             get_package_share_directory,
         )
@@ -195,7 +195,8 @@ class ParameterSet:
     @classmethod
     def specs(cls) -> dict[str, ParamSpec]:
         """The set's parameter specs, in declaration order."""
-        return _specs_of(cls)
+        klass: type = cls  # as plain ``type``: mypy takes ``type[Self]`` for unhashable
+        return _specs_of(klass)
 
     @classmethod
     def from_dict(cls: type[T], values: Mapping[str, Any], base: T | None = None) -> T:
@@ -245,7 +246,8 @@ class ParameterSet:
     @classmethod
     def default(cls: type[T]) -> T:
         """The package's defaults, from ``config/<CONFIG_FILE>``."""
-        return _default_of(cls)  # type: ignore[return-value]
+        klass: type = cls  # as plain ``type``: mypy takes ``type[T]`` for unhashable
+        return _default_of(klass)  # type: ignore[return-value]  # the set of class ``cls``
 
     def to_dict(self) -> dict[str, Any]:
         """Name -> value, in declaration order."""
@@ -519,13 +521,13 @@ class ControllerParameters(ParameterSet):
             f"pressure_controller: c1 Ts = {self.c1 * ts:g} must be below 1 (the discrete "
             "tracking error would not decay monotonically)",
         )
-        poles = (
+        actuator_poles = (
             *_second_order_poles(self.valve_natural_frequency, self.valve_damping),
             *_second_order_poles(self.pump_natural_frequency, self.pump_damping),
         )
-        fastest = max(abs(p) for p in poles)
+        fastest = max(abs(p) for p in actuator_poles)
         _require(
-            rk4_stable(poles, ts),
+            rk4_stable(actuator_poles, ts),
             f"pressure_controller: Ts = {ts:g} s is too long for the governor's prediction "
             f"(one RK4 step per Ts) of the actuator dynamics ({fastest:.4g} rad/s)",
         )

@@ -13,6 +13,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -23,8 +24,8 @@ from hydro_press_control.metrics import MetricsError, compute_metrics
 from hydro_press_control.series import RunSeries
 
 PA_PER_BAR = 1e5
-_LIMIT_STYLE = {"color": "0.35", "linestyle": "--", "linewidth": 0.9}
-_SETPOINT_STYLE = {"color": "black", "linestyle": ":", "linewidth": 1.2}
+_LIMIT_STYLE: dict[str, Any] = {"color": "0.35", "linestyle": "--", "linewidth": 0.9}
+_SETPOINT_STYLE: dict[str, Any] = {"color": "black", "linestyle": ":", "linewidth": 1.2}
 
 #: File names written by :func:`write_figures`.
 FIGURE_FILES = {

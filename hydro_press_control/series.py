@@ -7,6 +7,7 @@ metrics and the plots: every array has one sample per control step ``k`` at time
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -65,4 +66,4 @@ class RunSeries:
     stalled: np.ndarray | None = None
     late_commands: int | None = None
     #: Free-form provenance: parameter sets, profile, governor mode, source of the limits.
-    metadata: dict = field(default_factory=dict)
+    metadata: dict[str, Any] = field(default_factory=dict)

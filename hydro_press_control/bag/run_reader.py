@@ -39,7 +39,7 @@ import os
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -394,6 +394,7 @@ def read_run(
                 continue
             name = wanted[message.topic]
             entry = samples[name]
+            row: list[float] | float
             if name in layouts:
                 stamp, frame_id, joint_names, position, velocity = _joint_state(reader, message)
                 index = layouts[name].indices(joint_names)
@@ -487,6 +488,7 @@ def read_run(
                 tuple(sorted(bag_topics)),
             )
 
+    required = cast(dict[str, np.ndarray], grids)  # REQUIRED_TOPICS are not None (above)
     mode = _governor_mode(samples.get(topics.GOVERNOR_STATUS), recorded)
     choice = _limits_choice(limits, controller)
     ts = ts_ns * 1e-9
@@ -506,9 +508,9 @@ def read_run(
     return RunSeries(
         ts=ts,
         t=np.arange(n) * ts,
-        setpoint=grids[topics.PRESSURE_SETPOINT][:, 0].copy(),
-        reference=grids[topics.PRESSURE_REFERENCE][:, 0].copy(),
-        pressure=grids[topics.PRESSURE][:, 0].copy(),
+        setpoint=required[topics.PRESSURE_SETPOINT][:, 0].copy(),
+        reference=required[topics.PRESSURE_REFERENCE][:, 0].copy(),
+        pressure=required[topics.PRESSURE][:, 0].copy(),
         u_alpha=command[:, 0].copy(),
         u_v=command[:, 1].copy(),
         limits=choice.limits,

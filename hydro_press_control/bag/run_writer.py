@@ -118,14 +118,12 @@ def write_run_bag(
     stamps = [t0_ns + topics.step_stamp_ns(k, series.ts) for k in range(n)]
     mode = _governor_mode(series)
 
-    state_fields = (
-        series.piston_position,
-        series.swashplate_angle,
-        series.valve_position,
-    )
-    velocity_fields = (series.piston_velocity, series.swashplate_rate, series.valve_velocity)
-    has_state = all(f is not None for f in state_fields)
-    has_velocity = has_state and all(f is not None for f in velocity_fields)
+    state = (series.piston_position, series.swashplate_angle, series.valve_position)
+    velocity = (series.piston_velocity, series.swashplate_rate, series.valve_velocity)
+    state_fields = [f for f in state if f is not None]
+    velocity_fields = [f for f in velocity if f is not None]
+    has_state = len(state_fields) == len(state)
+    has_velocity = has_state and len(velocity_fields) == len(velocity)
     state_pos = np.column_stack(state_fields) if has_state else None
     state_vel = np.column_stack(velocity_fields) if has_velocity else None
     command = np.column_stack([series.u_alpha, series.u_v]).astype(np.float64)

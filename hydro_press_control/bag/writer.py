@@ -15,6 +15,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 from types import TracebackType
+from typing import Any, Literal
 
 from rosbags.interfaces import Connection, Qos
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
@@ -28,7 +29,7 @@ STORAGES: dict[str, StoragePlugin] = {
     "sqlite3": StoragePlugin.SQLITE3,
 }
 #: rosbag2 metadata version written (ROS 2 Jazzy's).
-METADATA_VERSION = 9
+METADATA_VERSION: Literal[9] = 9
 #: ``ros_distro`` written into the metadata (``rosbags`` writes its own name there).
 ROS_DISTRO = "jazzy"
 #: A bag's storage is flushed at least this often [s] (sqlite3: a commit; MCAP: the pending
@@ -184,8 +185,9 @@ class BagWriter:
         storage = self._writer.storage
         chunk = getattr(storage, "chunk", None)
         if chunk is not None and chunk.bio.tell() and hasattr(storage, "close_chunk"):
-            storage.close_chunk()
-            storage.bio.flush()
+            mcap: Any = storage  # the MCAP writer: close_chunk and bio are not in its base class
+            mcap.close_chunk()
+            mcap.bio.flush()
 
     def set_custom_data(self, key: str, value: str) -> None:
         """Store a ``custom_data`` entry in ``metadata.yaml`` (written on close)."""

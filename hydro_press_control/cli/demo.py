@@ -32,10 +32,11 @@ from typing import IO, Any
 from hydro_press_control import ros_domain
 from hydro_press_control.cli.common import error, quiet_broken_pipe
 from hydro_press_control.cli.table import Column, num, table_lines
-from hydro_press_control.nodes.launch_plan import LOCKSTEP, TIMING_MODES, NodeLaunch, press_nodes
+from hydro_press_control.nodes.launch_plan import LOCKSTEP, NodeLaunch, press_nodes
 from hydro_press_control.parameters import (
     GOVERNOR_MODES,
     PACKAGE_NAME,
+    TIMING_MODES,
     ControllerParameters,
     ParameterError,
     config_dir,

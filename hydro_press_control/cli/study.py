@@ -18,6 +18,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from hydro_press_control.cli.common import error, print_json
 from hydro_press_control.parameters import ParameterError
@@ -66,7 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _print_summary(summary: dict, out: Path) -> None:
+def _print_summary(summary: dict[str, Any], out: Path) -> None:
     print(f"{summary['runs']} runs, {summary['failed']} failed; results in {out}")
     for g in summary["groups"]:
         any_v = g["p_violation"]["any"]

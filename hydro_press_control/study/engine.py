@@ -192,7 +192,9 @@ def choose_batch_size(runs: int, workers: int) -> int:
     return max(1, min(MAX_BATCH, math.ceil(runs / max(1, workers * BATCHES_PER_WORKER))))
 
 
-def _failed_rows(spec: StudySpec, batch: Sequence[RunTask], err: BaseException) -> list[dict]:
+def _failed_rows(
+    spec: StudySpec, batch: Sequence[RunTask], err: BaseException
+) -> list[dict[str, Any]]:
     rows = []
     for task in batch:
         row = dict.fromkeys(ID_COLUMNS)
@@ -369,7 +371,7 @@ def _compute(
         cpu0 = client.run(_process_cpu_s)
         client_cpu0 = time.process_time()
         t0 = time.perf_counter()
-        batch_of: dict[str, list[RunTask]] = {}
+        batch_of: dict[object, list[RunTask]] = {}  # by the futures' keys
 
         def submit() -> Any:
             batch = next(work, None)

@@ -52,7 +52,7 @@ def worst_rows(columns: Columns, rows: np.ndarray, count: int = WORST_PER_GROUP)
         return []
     sev = np.nan_to_num(severity(columns, rows), nan=-np.inf)
     iae = np.nan_to_num(_float_array(columns["iae_bar_s"])[rows], nan=-np.inf)
-    order = sorted(range(len(rows)), key=lambda j: (-sev[j], -iae[j], columns["run"][rows[j]]))
+    order = sorted(range(len(rows)), key=lambda j: (-sev[j], -iae[j], columns["run"][int(rows[j])]))
     return [int(rows[j]) for j in order[:count]]
 
 
@@ -205,7 +205,8 @@ def histograms_figure(spec: StudySpec, columns: Columns, path: Path) -> Path:
 
 def violation_figure(spec: StudySpec, columns: Columns, parameter: str, path: Path) -> Path:
     """Violation probability (any constraint) against ``parameter``, in bins, per group."""
-    from hydro_press_control.study.summary import CONSTRAINTS, violated
+    from hydro_press_control.study.run import CONSTRAINTS
+    from hydro_press_control.study.summary import violated
 
     figure, axes = _figure(1, 1, 5.0, 3.0)
     axis = axes[0][0]

@@ -380,7 +380,7 @@ def parse_spec(
     StudySpecError
         Naming the file and the key that is wrong.
     """
-    from hydro_press_control.cli.sim import load_parameter_sets
+    from hydro_press_control.cli.common import load_parameter_sets
 
     where = source
     base = Path(base_dir)

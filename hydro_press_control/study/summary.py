@@ -142,7 +142,7 @@ def ranking(
         if TRACKING_KEY in columns
         else np.full(len(rows), np.nan)
     )
-    out = []
+    out: list[dict[str, Any]] = []
     for key in parameter_keys:
         if key == NOISE_SEED_KEY:  # a seed has no order: its rank correlation means nothing
             continue
