@@ -63,6 +63,7 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any, cast
 
 import rclpy
 import yaml
@@ -73,6 +74,7 @@ from rclpy.exceptions import NameValidationException, ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 from rclpy.task import Future
@@ -161,7 +163,7 @@ def _duration(value: object) -> _QosTime:
 def offered_qos(profile: QoSProfile) -> Qos:
     """An rclpy QoS profile as the ``rosbags`` Qos recorded in ``metadata.yaml``."""
 
-    def member(enum: type, policy: object, fallback: str) -> object:
+    def member(enum: Any, policy: object, fallback: str) -> Any:
         return enum.__members__.get(getattr(policy, "name", fallback), enum[fallback])
 
     return Qos(
@@ -247,7 +249,7 @@ class BagRecorder(Node):
         self._step_topics = {self.resolve_topic_name(t) for t in bag_progress.STEP_TOPICS}
         self._active: list[str] = []
         self._sent: tuple[int, int, int] | None = None
-        self._progress_pub = None
+        self._progress_pub: Publisher | None = None
         self._ticks = 0
 
         try:
@@ -297,7 +299,7 @@ class BagRecorder(Node):
         *,
         int_range: tuple[int, int] | None = None,
         float_range: tuple[float, float] | None = None,
-    ) -> object:
+    ) -> Any:
         descriptor = ParameterDescriptor(description=description, read_only=True)
         if int_range is not None:
             descriptor.integer_range = [
@@ -361,11 +363,12 @@ class BagRecorder(Node):
         self._subscriptions_by_topic[topic] = self.create_subscription(
             cls,
             topic,
-            lambda data, info, name=topic: self._on_message(name, data, info),
+            # rclpy calls a two-argument callback with the message info; its hint has one
+            cast(Any, lambda data, info, name=topic: self._on_message(name, data, info)),
             self._qos_for(topic),
             raw=True,
             event_callbacks=SubscriptionEventCallbacks(
-                message_lost=lambda status, name=topic: self._on_lost(name, status)
+                message_lost=cast(Any, lambda status, name=topic: self._on_lost(name, status))
             ),
         )
 
@@ -408,12 +411,12 @@ class BagRecorder(Node):
         if not self._pending and self._discovery is not None:
             self._discovery.cancel()
 
-    def _on_message(self, topic: str, data: bytes, info: dict | None = None) -> None:
+    def _on_message(self, topic: str, data: bytes, info: dict[str, Any] | None = None) -> None:
         self._record(topic, data, info)
         # Take what else waits on this topic now: one executor round per burst, not per message.
         self._take_waiting(topic, _BATCH)
 
-    def _log_time(self, topic: str, data: bytes, info: dict | None) -> int:
+    def _log_time(self, topic: str, data: bytes, info: dict[str, Any] | None) -> int:
         """Bag time [ns] of a message (see the ``log_time`` parameter)."""
         if self._header_time and self._types.get(topic) in bag_progress.STAMPED_TYPES:
             stamp = bag_progress.header_stamp_ns(data)
@@ -425,7 +428,7 @@ class BagRecorder(Node):
                 return received
         return self.get_clock().now().nanoseconds
 
-    def _record(self, topic: str, data: bytes, info: dict | None) -> None:
+    def _record(self, topic: str, data: bytes, info: dict[str, Any] | None) -> None:
         """Write a message taken from a subscription: bag time, loss count, step progress."""
         if info is not None:
             gaps = self._gaps.get(topic)
@@ -462,7 +465,7 @@ class BagRecorder(Node):
         """Publish ``recorder_progress`` if it changed since the last one."""
         current = self.progress()
         key = (current.stamp_ns, current.written, current.lost)
-        if key == self._sent:
+        if key == self._sent or self._progress_pub is None:
             return
         self._sent = key
         try:
@@ -600,7 +603,7 @@ def main(args: Sequence[str] | None = None) -> int:
     """Run the recorder until Ctrl-C, SIGTERM, shutdown or a stop condition; close the bag."""
     shutdown.stop_quietly_while_starting()
     default_discovery_range()
-    init_rclpy(NODE_NAME, args)
+    init_rclpy(NODE_NAME, None if args is None else list(args))
     node = None
     status = 0
     # From here on a signal is a stop: once the bag exists it must be closed, not abandoned.

@@ -33,6 +33,7 @@ import math
 import struct
 from collections.abc import Sequence
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 from rclpy.serialization import deserialize_message
@@ -60,7 +61,7 @@ class MessageError(ValueError):
 # --------------------------------------------------------------------------------------------
 
 
-def _deserialize(data: bytes, message_type: type) -> object:
+def _deserialize(data: bytes, message_type: type) -> Any:
     """Deserialise with rclpy, raising :class:`MessageError` for bytes that are not a message."""
     try:
         return deserialize_message(data, message_type)
@@ -220,7 +221,7 @@ def decode_joints(
 
 def decode_string(data: bytes) -> str:
     """The text of a serialised ``std_msgs/String``; raises :class:`MessageError`."""
-    return _deserialize(data, String).data  # type: ignore[attr-defined]
+    return _deserialize(data, String).data
 
 
 def encode_clock(stamp_ns: int) -> bytes:

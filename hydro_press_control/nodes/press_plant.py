@@ -399,7 +399,7 @@ class PressPlantNode(Node):
         self._held_since: float | None = None
         self._written_at_repeat = -2  # written count at the last repetition (-2: none yet)
 
-        qos = {"qos_overriding_options": DRIVER_QOS_OVERRIDES}
+        qos: dict[str, Any] = {"qos_overriding_options": DRIVER_QOS_OVERRIDES}
         self._pressure_pub = self.create_publisher(
             FluidPressure, topics.PRESSURE, own(STATE_PUB_QOS), **qos
         )
@@ -422,7 +422,7 @@ class PressPlantNode(Node):
             self.create_timer(config.republish_period, self._on_stall_check, clock=steady)
         else:
             self._status_pub = self.create_publisher(JointState, topics.PLANT_STATUS, STATE_PUB_QOS)
-            self._last_tick = None
+            self._last_tick: float | None = None
             self.create_timer(config.plant.step_period, self._on_tick, clock=steady)
             self.create_timer(config.status_period, self._publish_status, clock=steady)
         self._setup_diagnostics(config)
@@ -546,7 +546,7 @@ class PressPlantNode(Node):
     def _command_resumed(self) -> None:
         """Realtime: a finite command arrived; end a command timeout."""
         now = time.monotonic()
-        if self._timed_out:
+        if self._timed_out and self._commanded_at is not None:  # timed out after a command
             self._timed_out = False
             self.get_logger().info(
                 f"actuator_command resumed after {now - self._commanded_at:.3f} s: applying "

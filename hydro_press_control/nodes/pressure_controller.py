@@ -190,7 +190,7 @@ class PressureControllerNode(Node):
         self._skip_warn = Throttle(2.0)
 
         pub = STATE_PUB_QOS
-        qos = {"qos_overriding_options": DRIVER_QOS_OVERRIDES}
+        qos: dict[str, Any] = {"qos_overriding_options": DRIVER_QOS_OVERRIDES}
         self._command_pub = self.create_publisher(
             JointState, topics.ACTUATOR_COMMAND, own(pub), **qos
         )
@@ -495,9 +495,9 @@ class PressureControllerNode(Node):
         timeout = self.parameters.config.input_timeout
         stamp = self._inputs.stamp
         if self.lockstep:
-            waiting = stamp is not None and stamp > self._done
             if (
-                waiting
+                stamp is not None
+                and stamp > self._done  # waiting for this step's inputs
                 and "pressure_reference" in stale
                 and self._stall_warn.ready(time.monotonic())
             ):

@@ -57,7 +57,7 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from rclpy.event_handler import SubscriptionEventCallbacks
@@ -249,7 +249,7 @@ class ReferenceGovernorNode(Node):
             FluidPressure, topics.PRESSURE_REFERENCE, STATE_PUB_QOS
         )
         self._status_pub = self.create_publisher(JointState, topics.GOVERNOR_STATUS, STATE_PUB_QOS)
-        qos = {"qos_overriding_options": DRIVER_QOS_OVERRIDES}
+        qos: dict[str, Any] = {"qos_overriding_options": DRIVER_QOS_OVERRIDES}
         self.create_subscription(
             FluidPressure,
             topics.PRESSURE_SETPOINT,
@@ -264,7 +264,7 @@ class ReferenceGovernorNode(Node):
         self.create_subscription(
             FluidPressure,
             topics.PRESSURE_SETPOINT,
-            lambda data: self._on_setpoint(data, "latched"),
+            lambda data: self._on_setpoint(cast(bytes, data), "latched"),  # raw=True
             SETPOINT_PUB_QOS,
             raw=True,
             event_callbacks=SubscriptionEventCallbacks(incompatible_qos=lambda _event: None),
@@ -400,7 +400,7 @@ class ReferenceGovernorNode(Node):
             f"pressure stamps went back from t = {old * 1e-9:.3f} s to t = {new * 1e-9:.3f} s "
             "(the plant restarted): resynchronised, starting again from this step"
             + (
-                f", holding the setpoint {kept / 1e5:g} bar"
+                f", holding the setpoint {self.setpoints.current / 1e5:g} bar"
                 if self.setpoints.current is not None
                 else ""
             )
