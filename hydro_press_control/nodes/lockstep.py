@@ -1,4 +1,4 @@
-"""Shared glue of the nodes: QoS, measurement inputs, setpoint scheduling, executor, spinning.
+"""Shared glue of the nodes: measurement inputs, setpoint scheduling, executor, spinning.
 
 Timing modes (``topics`` documents the stamps):
 
