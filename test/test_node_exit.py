@@ -18,6 +18,7 @@ from sensor_msgs.msg import JointState
 
 from hydro_press_control import topics
 from hydro_press_control.cli.demo import NodeProcesses, executable_command, isolated_environment
+from hydro_press_control.nodes import shutdown
 from hydro_press_control.nodes.launch_plan import press_nodes
 from hydro_press_control.nodes.lockstep import make_executor
 
@@ -81,7 +82,8 @@ def test_every_node_stops_within_2_s_of_a_signal(
             child = processes.children[name]
             child.send_signal(sig)
             took = _wait_exit(child, EXIT_WITHIN_S)
-            if took is None:
+            if took is None:  # the log gets the stacks of the node's threads
+                child.send_signal(shutdown.STACKS_SIGNAL)
                 took = _wait_exit(child, 30.0)
                 took = None if took is None else EXIT_WITHIN_S + took
             exits[name] = (child.poll(), took)
@@ -136,6 +138,43 @@ def test_a_signal_while_starting_ends_the_node_quietly(ros_domain_id, tmp_path, 
     text = output.decode(errors="replace")
     assert child.returncode == 0, text
     assert "Traceback" not in text and "KeyboardInterrupt" not in text, text
+
+
+def test_sigusr1_prints_the_stacks_and_the_node_goes_on(ros_domain_id, tmp_path) -> None:
+    """``kill -USR1`` shows where a node is (every thread's stack); SIGINT still stops it."""
+    log_path = tmp_path / "recorder.log"
+    with log_path.open("wb") as log:
+        child = subprocess.Popen(
+            [
+                *executable_command("bag_recorder"),
+                "--ros-args",
+                "-p",
+                f"output:={tmp_path / 'bag'}",
+            ],
+            env=isolated_environment(ros_domain_id),
+            stdout=log,
+            stderr=subprocess.STDOUT,
+        )
+    try:
+        deadline = time.monotonic() + 60.0
+        while not _catches(child.pid, shutdown.STACKS_SIGNAL):
+            assert child.poll() is None and time.monotonic() < deadline
+            time.sleep(0.005)
+        child.send_signal(shutdown.STACKS_SIGNAL)
+        while "most recent call first" not in log_path.read_text(errors="replace"):
+            assert child.poll() is None, "SIGUSR1 ended the node"
+            assert time.monotonic() < deadline, "no stacks printed"
+            time.sleep(0.01)
+        assert child.poll() is None, "SIGUSR1 ended the node"
+        child.send_signal(signal.SIGINT)
+        child.wait(timeout=60)
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+    text = log_path.read_text(errors="replace")
+    assert child.returncode == 0, text
+    assert "Traceback" not in text, text
 
 
 @pytest.mark.parametrize(

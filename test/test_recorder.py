@@ -123,6 +123,24 @@ def test_messages_waiting_at_shutdown_are_drained(ros_context: Context, tmp_path
     assert values == [1e5 * k for k in range(200)]
 
 
+def test_draining_at_shutdown_stops_at_its_deadline(ros_context: Context, tmp_path: Path) -> None:
+    """A stop is not held up by messages that keep coming: drain() ends at its deadline."""
+    node = recorder(ros_context, tmp_path / "bag")
+    talker = Node("talker", context=ros_context)
+    try:
+        publisher = talker.create_publisher(FluidPressure, "pressure", DATA_QOS)
+        wait_matched([publisher])
+        for k in range(600):
+            publisher.publish(pressure_msg(k, 1e5 * k))
+        assert publisher.wait_for_all_acked(ACKED)
+        first = node.drain(deadline_s=0.0)  # one batch of one topic, then the deadline
+        assert first < 600
+        assert node.drain() == 600 - first  # the rest, nothing twice
+    finally:
+        talker.destroy_node()
+        node.destroy_node()
+
+
 def test_topics_outside_the_contract_are_typed_from_the_graph(
     ros_context: Context, tmp_path: Path
 ) -> None:

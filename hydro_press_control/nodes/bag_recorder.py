@@ -113,6 +113,10 @@ _EFFECTIVE = topics.EFFECTIVE_PARAMETERS.removeprefix("~/")
 _NS_PER_S = 1_000_000_000
 #: Messages taken per subscription callback at most (then the other topics get their turn).
 _BATCH = 256
+#: Longest wait [s] of the executor before a signal's handler runs (see ``main``).
+SPIN_SLICE_S = 0.25
+#: Longest time [s] the recorder takes waiting messages when it stops (see ``drain``).
+DRAIN_DEADLINE_S = 1.0
 #: Choices of the ``log_time`` parameter.
 LOG_TIMES = ("auto", "header", "receive")
 LOST_KEY = bag_progress.LOST_KEY
@@ -561,12 +565,30 @@ class BagRecorder(Node):
             taken_count += 1
         return taken_count
 
-    def drain(self) -> int:
-        """Write every message still waiting in the subscriptions; return how many.
+    def drain(self, deadline_s: float = DRAIN_DEADLINE_S) -> int:
+        """Write the messages still waiting in the subscriptions; return how many.
 
-        Works after the context has been shut down (the middleware keeps the messages).
+        Works after the context has been shut down (the middleware keeps the messages).  It
+        stops after ``deadline_s`` [s] (publishers that go on publishing cannot hold the stop
+        up), with a warning; messages left behind then show as losses only if the publishers
+        number them (``lost``).
         """
-        return sum(self._take_waiting(topic) for topic in list(self._subscriptions_by_topic))
+        end = time.monotonic() + deadline_s
+        taken = 0
+        pending = list(self._subscriptions_by_topic)
+        while pending:
+            topic = pending.pop(0)
+            batch = self._take_waiting(topic, _BATCH)
+            taken += batch
+            if batch == _BATCH:
+                pending.append(topic)  # more may wait: come back after the other topics
+            if pending and time.monotonic() > end:
+                self.get_logger().warning(
+                    f"stopped taking waiting messages after {deadline_s:g} s ({taken} taken); "
+                    "not emptied: " + ", ".join(sorted(set(pending)))
+                )
+                break
+        return taken
 
     def close(self) -> None:
         """Drain the subscriptions and close the bag (idempotent)."""
@@ -620,7 +642,10 @@ def main(args: Sequence[str] | None = None) -> int:
         executor = SingleThreadedExecutor(context=node.context)
         executor.add_node(node)
         try:
-            executor.spin_until_future_complete(node.finished)
+            # In slices, so that a signal's handler runs within 0.25 s however quiet the
+            # topics are (it runs in this thread, between two waits of the executor).
+            while rclpy.ok(context=node.context) and not node.finished.done():
+                executor.spin_until_future_complete(node.finished, timeout_sec=SPIN_SLICE_S)
         finally:
             executor.remove_node(node)
             executor.shutdown()

@@ -24,6 +24,7 @@ recorder's ``main`` use it):
 from __future__ import annotations
 
 import contextlib
+import faulthandler
 import os
 import signal
 import sys
@@ -37,6 +38,8 @@ NODE_EXECUTABLES = frozenset(
 )
 _MODULE_PREFIX = "hydro_press_control.nodes."
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: The signal on which a node process prints every thread's stack (standard error).
+STACKS_SIGNAL = signal.SIGUSR1
 
 
 def is_node_process() -> bool:
@@ -72,10 +75,16 @@ def _exit_at_once(signum: int, frame: object) -> None:
 
 
 def stop_quietly_while_starting() -> None:
-    """In a node process: SIGINT or SIGTERM before ``rclpy.init`` ends it with status 0."""
+    """In a node process: SIGINT or SIGTERM before ``rclpy.init`` ends it with status 0.
+
+    Also, ``kill -USR1 <pid>`` then prints the stack of every thread of the node to its
+    standard error (:mod:`faulthandler`, at once, even while the main thread is blocked), to see
+    where a node that does not respond is.
+    """
     if is_node_process() and _in_main_thread():
         for sig in _SIGNALS:
             signal.signal(sig, _exit_at_once)
+        faulthandler.register(STACKS_SIGNAL, all_threads=True)
 
 
 def on_signal(request_stop: Callable[[int], None]) -> None:
