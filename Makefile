@@ -23,7 +23,7 @@ help:
 	@echo "make demo          run hydro-press-demo (creates .venv on first use)"
 	@echo "make test          ruff check, then pytest over test/"
 	@echo "make test-loaded   make test 3 times while 2 CPU-burning processes run (LOADED_ARGS)"
-	@echo "make bench         run every script in benchmarks/"
+	@echo "make bench         run every script in benchmarks/ (compare_revisions.py by hand)"
 	@echo "make figures       regenerate the case-study figures of docs/case_studies.md"
 	@echo "make colcon-check  build with colcon into a scratch dir and run a node from there"
 	@echo "make clean         remove .venv and caches"
@@ -64,6 +64,7 @@ bench: $(STAMP)
 	@shopt -s nullglob; scripts=(benchmarks/*.py); \
 	if [ $${#scripts[@]} -eq 0 ]; then echo "error: no benchmark scripts in benchmarks/" >&2; exit 1; fi; \
 	for script in "$${scripts[@]}"; do \
+	  case "$$script" in benchmarks/compare_*) continue;; esac; \
 	  echo "=== $$script"; "$(BIN)/python" "$$script" || exit $$?; \
 	done
 
