@@ -32,7 +32,7 @@ def absolute(name: str) -> str:
 
 def parameter_topic(node: str) -> str:
     """The recorded name of a node's ``~/effective_parameters`` topic."""
-    return f"/{node}/effective_parameters"
+    return f"/{node}{topics.EFFECTIVE_PARAMETERS_SUFFIX}"
 
 
 def parameters_yaml_of(series: RunSeries) -> dict[str, str]:
