@@ -136,11 +136,20 @@ def test_stale_reference_sends_the_actuators_to_the_safe_state(ros_context, capf
         held = user.latest_pressure
         log = Log(capfd)
         assert system.spin_until(lambda: log.has("safe state"), 120.0)
+
+        # Commands sent before the safe state may still wait in the queue of a busy machine;
+        # they arrive in order (one reliable publisher): once five safe ones came in a row,
+        # every later one must be safe too.
+        def safe(commands: list) -> bool:
+            # valve centred, pump at zero flow
+            return all(u_v == 0.0 and u_alpha == 0.0 for _stamp, u_alpha, u_v in commands)
+
+        assert system.spin_until(
+            lambda: len(user.commands) >= 5 and safe(user.commands[-5:]), 120.0
+        )
         n = len(user.commands)
-        assert system.spin_until(lambda: len(user.commands) > n + 5, 120.0)
-        for _stamp, u_alpha, u_v in user.commands[-5:]:
-            assert u_v == 0.0  # valve centred
-            assert u_alpha == 0.0  # pump at zero flow
+        assert system.spin_until(lambda: len(user.commands) > n + 20, 120.0)
+        assert safe(user.commands[n:]), user.commands[n:]
         k = system.plant.plant.step_index
         assert system.spin_until(lambda: system.plant.plant.step_index > k + 500, 120.0)
         # the press (no leakage, Table 1) holds its pressure with no supply flow
