@@ -38,8 +38,8 @@ RECORDER_PROGRESS_NAMES = ("messages_written", "messages_lost", "stamp_valid")
 #: Every node publishes its effective parameters as ROS-format YAML on ``~/effective_parameters``
 #: (std_msgs/String, transient local, depth 1) so that a recording keeps them.
 EFFECTIVE_PARAMETERS = "~/effective_parameters"
-#: Its tail in a full name (``/<namespace>/<node>/effective_parameters``).
-EFFECTIVE_PARAMETERS_SUFFIX = "/" + EFFECTIVE_PARAMETERS.removeprefix("~/")
+#: What a node's ``~/effective_parameters`` topic name ends with once resolved.
+EFFECTIVE_PARAMETERS_SUFFIX = EFFECTIVE_PARAMETERS.removeprefix("~")
 
 #: ``actuator_state`` (JointState): position [m, rad, m] and velocity [m/s, rad/s, m/s].
 ACTUATOR_STATE_NAMES = ("piston", "swashplate", "valve")

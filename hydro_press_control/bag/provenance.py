@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from hydro_press_control import topics
 from hydro_press_control.bag.errors import BagError
 from hydro_press_control.parameters import (
     ControllerParameters,
@@ -21,7 +22,9 @@ from hydro_press_control.parameters import (
 )
 from hydro_press_control.ros_yaml import parse_node_parameters
 from hydro_press_control.series import ConstraintLimits
-from hydro_press_control.topics import EFFECTIVE_PARAMETERS_SUFFIX as EFFECTIVE_PARAMETERS_SUFFIX
+
+#: Suffix of the parameter topics (``/<node>/effective_parameters``).
+EFFECTIVE_PARAMETERS_SUFFIX = topics.EFFECTIVE_PARAMETERS_SUFFIX
 
 
 @dataclass(frozen=True)
