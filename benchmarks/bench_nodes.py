@@ -43,11 +43,12 @@ from sensor_msgs.msg import FluidPressure  # noqa: E402
 
 from hydro_press_control import topics  # noqa: E402
 from hydro_press_control.governor import warm_up  # noqa: E402
+from hydro_press_control.loop.statistics import RealtimeStatistics  # noqa: E402
 from hydro_press_control.nodes import messages  # noqa: E402
 from hydro_press_control.nodes.in_process import overrides, start_system  # noqa: E402
 from hydro_press_control.nodes.launch_plan import NodeLaunch, press_nodes  # noqa: E402
 from hydro_press_control.nodes.lockstep import EXECUTOR_ENV, SETPOINT_QOS, make_executor  # noqa: E402
-from hydro_press_control.nodes.press_plant import PressPlantNode, RealtimeStatistics  # noqa: E402
+from hydro_press_control.nodes.press_plant import PressPlantNode  # noqa: E402
 
 CASE_STEPS = 3001
 

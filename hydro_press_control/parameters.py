@@ -61,6 +61,8 @@ class ParamSpec:
         Inclusive range for numbers.
     choices : tuple of str or None
         Allowed values for strings.
+    read_only : bool
+        A node cannot change it after start-up (``ros2 param set`` is refused).
     """
 
     name: str
@@ -70,6 +72,7 @@ class ParamSpec:
     minimum: float | None = None
     maximum: float | None = None
     choices: tuple[str, ...] | None = None
+    read_only: bool = False
 
     def describe_range(self) -> str:
         """Human-readable allowed range, e.g. ``[1, 1e+06] kg``."""
@@ -123,6 +126,7 @@ def _p(
     maximum: float | None = None,
     kind: type = float,
     choices: tuple[str, ...] | None = None,
+    read_only: bool = False,
 ) -> Any:
     """A dataclass field carrying its :class:`ParamSpec` pieces as metadata."""
     return field(
@@ -133,6 +137,7 @@ def _p(
             "minimum": minimum,
             "maximum": maximum,
             "choices": choices,
+            "read_only": read_only,
         }
     )
 
@@ -398,6 +403,7 @@ def _specs_of(cls: type) -> dict[str, ParamSpec]:
             minimum=meta["minimum"],
             maximum=meta["maximum"],
             choices=meta["choices"],
+            read_only=meta["read_only"],
         )
     return specs
 
@@ -489,10 +495,14 @@ class PlantParameters(ParameterSet):
     gravity: float = _p("m/s^2", "acceleration of gravity along x_p (0: horizontal press)", 0, 20)
     relief_pressure: float = _p("Pa", "cracking pressure of the cap-side relief valve", 1e5, 1e8)
     relief_flow_gain: float = _p("m^3/(s Pa)", "relief flow per Pa above cracking", 0.0, 1e-6)
-    initial_pressure: float = _p("Pa", "cap-side pressure at start (static equilibrium)", 0, 1e8)
+    initial_pressure: float = _p(
+        "Pa", "cap-side pressure at start (static equilibrium)", 0, 1e8, read_only=True
+    )
     pressure_noise_std: float = _p("Pa", "standard deviation of the pressure sensor noise", 0, 1e6)
-    noise_seed: int = _p("-", "seed of the sensor noise generator", 0, 2**31 - 1, kind=int)
-    step_period: float = _p("s", "plant step (control) period Ts", 1e-5, 1.0)
+    noise_seed: int = _p(
+        "-", "seed of the sensor noise generator", 0, 2**31 - 1, kind=int, read_only=True
+    )
+    step_period: float = _p("s", "plant step (control) period Ts", 1e-5, 1.0, read_only=True)
     substeps: int = _p("-", "RK4 integration substeps per step period", 1, 1000, kind=int)
 
     def check_consistency(self) -> None:  # noqa: D102
@@ -544,7 +554,7 @@ class ControllerParameters(ParameterSet):
     NODE_NAME: ClassVar[str] = "pressure_controller"
     CONFIG_FILE: ClassVar[str] = "controller.yaml"
 
-    Ts: float = _p("s", "control period T_s", 1e-5, 1.0)
+    Ts: float = _p("s", "control period T_s", 1e-5, 1.0, read_only=True)
     k1: float = _p("1/s", "observer gain k_1 in (12)", 1e-3, 1e6)
     k2: float = _p("m^3/(s Pa s)", "observer gain k_2 in (12)", 1e-15, 1e-2)
     c1: float = _p("1/s", "tracking gain c_1 in (16)", 1e-3, 1e5)

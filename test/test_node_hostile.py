@@ -210,7 +210,7 @@ def test_far_future_command_does_not_latch_the_realtime_plant(realtime, capfd) -
         lambda: publisher.publish(messages.encode_command(far, 0.1, 10.0)),
     )
     keeps_setpoint(system, attacker)
-    assert system.plant._command_stamp < far
+    assert system.plant.realtime.command_stamp < far
     assert log.has("future")
 
 
@@ -227,7 +227,7 @@ def test_future_pressure_does_not_blind_the_realtime_controller(realtime, capfd)
     keeps_setpoint(system, attacker)
     assert log.has("ignored: future")
     assert system.controller._inputs.pressure_gate.latest < far  # never latched
-    assert not system.controller._safe
+    assert not system.controller._watchdog.safe
 
 
 @pytest.mark.parametrize(
@@ -356,7 +356,7 @@ def test_dead_controller_sends_the_realtime_plant_to_the_safe_state(realtime, ca
         f"dead controller at {attacker.pressure[died][1] / 1e5:.2f} bar rising to 80 bar: "
         f"peak {peak / 1e5:.2f} bar"
     )
-    assert system.plant._next_command == (0.0, 0.0)
+    assert system.plant.realtime.next_command == (0.0, 0.0)
     # no runaway to the relief: the default design rises at up to ~600 bar/s, so the 0.1 s of the
     # last command may carry it past the setpoint, but not far; then the press holds
     assert peak < 0.75 * PlantParameters.default().relief_pressure
@@ -373,12 +373,12 @@ def test_stale_reference_safe_state_reaches_the_realtime_plant(realtime, capfd) 
     log = Log(capfd)
     system.executor.remove_node(system.governor)
     assert system.spin_until(lambda: log.has("safe state"), 10.0)
-    since = system.plant._command_stamp
+    since = system.plant.realtime.command_stamp
     # the plant takes the controller's safe commands (stamped newer than the last one)
     assert system.spin_until(
         lambda: (
-            system.plant._command_stamp > since + 100 * 10**6
-            and system.plant._next_command == (0.0, 0.0)
+            system.plant.realtime.command_stamp > since + 100 * 10**6
+            and system.plant.realtime.next_command == (0.0, 0.0)
         ),
         10.0,
     )

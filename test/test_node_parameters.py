@@ -67,7 +67,7 @@ def controller(ros_context):
 
 def test_a_node_without_parameter_file_runs_on_the_package_defaults(controller) -> None:
     node, _ = controller
-    assert node.parameters.config.controller == ControllerParameters.default()
+    assert node.parameters.config.core == ControllerParameters.default()
     assert node.get_parameter("k1").value == ControllerParameters.default().k1
 
 
@@ -241,7 +241,7 @@ def test_integer_for_a_float_in_file_is_taken_as_float_as_at_run_time(
     )
     try:
         assert node.get_parameter("c1").type_ == Parameter.Type.DOUBLE
-        assert node.parameters.config.controller.c1 == 10.0
+        assert node.parameters.config.core.c1 == 10.0
     finally:
         node.destroy_node()
 
@@ -310,7 +310,7 @@ def test_namespaced_node_takes_the_sections_rcl_gives_it(ros_context, tmp_path, 
     path.write_text(yaml.safe_dump({key: {"ros__parameters": _controller_values(k1=150.0)}}))
     node = _namespaced_controller(ros_context, path)
     try:
-        assert node.parameters.config.controller.k1 == 150.0
+        assert node.parameters.config.core.k1 == 150.0
     finally:
         node.destroy_node()
 
@@ -324,7 +324,7 @@ def test_nested_namespace_keys_match(ros_context, tmp_path) -> None:
     )
     node = _namespaced_controller(ros_context, path)
     try:
-        assert node.parameters.config.controller.k1 == 150.0
+        assert node.parameters.config.core.k1 == 150.0
     finally:
         node.destroy_node()
 
@@ -340,7 +340,7 @@ def test_namespaced_node_with_a_node_name_keyed_file_warns_and_names_the_fix(
     node = _namespaced_controller(ros_context, path)
     try:
         # what rcl gives it: nothing, so the package default, not the file's 150
-        assert node.parameters.config.controller.k1 == ControllerParameters.default().k1 != 150.0
+        assert node.parameters.config.core.k1 == ControllerParameters.default().k1 != 150.0
     finally:
         node.destroy_node()
     err = capfd.readouterr().err
@@ -366,7 +366,7 @@ def test_an_unknown_key_under_the_wildcard_is_warned_about(ros_context, tmp_path
         context=ros_context, cli_args=["--ros-args", "--params-file", str(path)]
     )
     try:
-        assert node.parameters.config.controller.k1 == 150.0
+        assert node.parameters.config.core.k1 == 150.0
     finally:
         node.destroy_node()
     assert (

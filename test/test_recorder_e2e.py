@@ -137,7 +137,7 @@ def _hold_recorder(system, recorder, commanded: list[int], pause_at_step: int) -
     try:
         # The frozen recorder has written at most what had been published by now.
         published = system.plant.plant.step_index
-        bound = published + system.plant.parameters.config.recorder_lead + 1
+        bound = published + system.plant.parameters.config.node.recorder_lead + 1
         assert system.spin_until(lambda: system.plant.waiting_for_recorder, 120.0)
         assert system.plant.plant.step_index <= bound
         system.spin_until(lambda: False, 1.0)  # the loop keeps running, the plant keeps waiting

@@ -19,7 +19,6 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from hydro_press_control.diagnostics import Level, LevelLog, Status, Task, Updater
-from hydro_press_control.parameters import ParamSpec
 
 #: The topic of every node's health (absolute, as diagnostic_updater's).
 DIAGNOSTICS_TOPIC = "/diagnostics"
@@ -30,14 +29,6 @@ DIAGNOSTICS_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
-#: The parameter every node declares for it.
-DIAGNOSTIC_SPECS = {
-    "diagnostic_period": ParamSpec(
-        "diagnostic_period", float, "s", "period of the node's /diagnostics (0: none)", 0.0, 3600.0
-    ),
-}
-DIAGNOSTIC_DEFAULTS = {"diagnostic_period": 1.0}
-
 _LEVEL_BYTES = {
     Level.OK: DiagnosticStatus.OK,
     Level.WARN: DiagnosticStatus.WARN,

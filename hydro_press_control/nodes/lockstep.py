@@ -44,7 +44,7 @@ from hydro_press_control.nodes.ros_parameters import (
     check_yaml_syntax,
     parameter_files_in,
 )
-from hydro_press_control.parameters import TIMING_MODES, ParameterError, ParamSpec
+from hydro_press_control.parameters import TIMING_MODES, ParameterError
 from hydro_press_control.plant import Measurement
 from hydro_press_control.stamp_gate import FUTURE, PAST, REPEAT, StampGate
 
@@ -127,16 +127,6 @@ def own(qos: QoSProfile) -> QoSProfile:
     """
     return copy.copy(qos)
 
-
-#: The ``timing_mode`` parameter of the controller and the governor (the plant's is ``mode``).
-TIMING_MODE_SPEC = ParamSpec(
-    name="timing_mode",
-    kind=str,
-    unit="-",
-    description="lockstep: compute step k from the inputs stamped t_k; realtime: on each "
-    "measurement, with the latest other inputs",
-    choices=TIMING_MODES,
-)
 
 NS_PER_S = 1_000_000_000
 
@@ -279,6 +269,81 @@ class MeasurementInputs:
         """The latest complete measurement (check :attr:`stamp` first)."""
         assert self._pressure is not None and self._joints is not None
         return messages.measurement_from(self._pressure[1], self._joints[1], self._joints[2])
+
+
+class MeasurementRouter:
+    """Routes the plant's ``pressure`` and ``actuator_state`` into a node's step.
+
+    The one callback pair of the controller and the governor: decode into
+    :class:`MeasurementInputs` (a malformed message or a refused stamp is reported), resynchronise
+    when the plant's time went back (lockstep: a restarted plant), then try the step.
+
+    Parameters
+    ----------
+    inputs : MeasurementInputs
+        Where the measurements go.
+    problems : InputProblems
+        Where dropped messages are counted and logged.
+    lockstep : bool
+        Lockstep timing (only then does a time that went back mean a restarted plant).
+    resynchronise : callable
+        ``resynchronise()``: start again from the older step kept aside.
+    step : callable
+        ``step(repeated)``: compute (or repeat) the step of the latest measurement.
+
+    Attributes
+    ----------
+    pressure_at : float
+        Monotonic arrival time [s] of the latest ``pressure`` message (any).
+    """
+
+    def __init__(
+        self,
+        inputs: MeasurementInputs,
+        problems: InputProblems,
+        lockstep: bool,
+        resynchronise: Callable[[], None],
+        step: Callable[[bool], None],
+    ) -> None:
+        self._inputs = inputs
+        self._problems = problems
+        self._lockstep = lockstep
+        self._resynchronise = resynchronise
+        self._step = step
+        self.pressure_at = -math.inf
+
+    def on_pressure(self, data: bytes) -> None:
+        """A ``pressure`` message: decode, check its stamp, step (or repeat the step)."""
+        self.pressure_at = time.monotonic()
+        inputs = self._inputs
+        try:
+            repeated = inputs.put_pressure(data)
+        except messages.MessageError as err:
+            self._problems.malformed(topics.PRESSURE, err)
+            return
+        if repeated is None and self._lockstep and inputs.rewound is not None:
+            self._resynchronise()
+            repeated = False
+        if repeated is None:
+            self._problems.report(topics.PRESSURE, "stamp", inputs.refusal)
+            return
+        self._step(repeated)
+
+    def on_joints(self, data: bytes) -> None:
+        """An ``actuator_state`` message: decode, check its stamp, step."""
+        inputs = self._inputs
+        try:
+            fresh = inputs.put_joints(data)
+        except messages.MessageError as err:
+            self._problems.malformed(topics.ACTUATOR_STATE, err)
+            return
+        if not fresh and self._lockstep and inputs.rewound is not None:
+            self._resynchronise()  # the restarted plant's state came after its pressure
+            fresh = True
+        if not fresh:
+            self._problems.report(topics.ACTUATOR_STATE, "stamp", inputs.refusal)
+            return
+        self._step(False)
 
 
 class SetpointSchedule:

@@ -50,13 +50,10 @@ from __future__ import annotations
 
 import math
 import time
-from collections import OrderedDict
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
@@ -67,12 +64,18 @@ from hydro_press_control import topics
 from hydro_press_control.bag import cdr
 from hydro_press_control.bag import progress as bag_progress
 from hydro_press_control.diagnostics import FractionMonitor, Level, PeriodMonitor, Status, age_s
-from hydro_press_control.nodes import messages
-from hydro_press_control.nodes.diagnostics import (
-    DIAGNOSTIC_DEFAULTS,
-    DIAGNOSTIC_SPECS,
-    NodeDiagnostics,
+from hydro_press_control.loop.plant_steppers import (
+    ADVANCE,
+    DUPLICATE,
+    FUTURE,
+    LockstepStepper,
+    RealtimeStepper,
+    RecorderPacer,
 )
+from hydro_press_control.loop.statistics import RealtimeStatistics
+from hydro_press_control.node_parameters import PlantNodeParameters
+from hydro_press_control.nodes import messages
+from hydro_press_control.nodes.diagnostics import NodeDiagnostics
 from hydro_press_control.nodes.lockstep import (
     CLOCK_QOS,
     DRIVER_QOS_OVERRIDES,
@@ -83,266 +86,25 @@ from hydro_press_control.nodes.lockstep import (
     InputProblems,
     Throttle,
     own,
-    period_ns,
     run_node,
     stack_clock,
 )
 from hydro_press_control.nodes.ros_parameters import (
     DeclaredParameters,
-    check_values,
+    NodeConfig,
     parameter_files_in,
 )
-from hydro_press_control.parameters import (
-    PLANT_SPECS,
-    TIMING_MODES,
-    ParameterError,
-    ParamSpec,
-    PlantParameters,
-)
+from hydro_press_control.parameters import PlantParameters
 from hydro_press_control.plant import Measurement, PressPlant
-from hydro_press_control.stamp_gate import FUTURE, PAST, REPEAT, StampGate
+from hydro_press_control.stamp_gate import PAST
 
 NODE_NAME = PlantParameters.NODE_NAME
+#: The node's validated parameters: the plant set and the node set.
+PlantConfig = NodeConfig[PlantParameters, PlantNodeParameters]
 
-NODE_SPECS = {
-    "mode": ParamSpec(
-        "mode",
-        str,
-        "-",
-        "timing: lockstep (the plant is the time source and waits for each "
-        "command) or realtime (wall clock, zero-order hold)",
-        choices=TIMING_MODES,
-    ),
-    "republish_period": ParamSpec(
-        "republish_period",
-        float,
-        "s",
-        "lockstep: publish the current step again when its "
-        "command has not come within this wall time",
-        1e-3,
-        60.0,
-    ),
-    "wait_for_subscribers": ParamSpec(
-        "wait_for_subscribers",
-        int,
-        "-",
-        "lockstep: publish the first step once pressure has "
-        "this many subscribers (controller, governor, recorder)",
-        1,
-        1000,
-    ),
-    "clock_period": ParamSpec(
-        "clock_period",
-        float,
-        "s",
-        "lockstep: period of /clock in simulated time, rounded to whole steps (0: every step)",
-        0.0,
-        10.0,
-    ),
-    "stop_time": ParamSpec(
-        "stop_time",
-        float,
-        "s",
-        "lockstep: stop advancing after the step at this simulated time (0: never)",
-        0.0,
-        1e9,
-    ),
-    "status_period": ParamSpec(
-        "status_period", float, "s", "realtime: period of plant_status", 1e-2, 3600.0
-    ),
-    "wait_for_recorder": ParamSpec(
-        "wait_for_recorder",
-        bool,
-        "-",
-        "lockstep: while a bag_recorder publishes "
-        "recorder_progress, run at most recorder_lead steps ahead of what it has written (no "
-        "sample is lost however slow it is)",
-    ),
-    "recorder_lead": ParamSpec(
-        "recorder_lead",
-        int,
-        "-",
-        "lockstep: steps the plant may run ahead of a recorder "
-        "(below the publishers' history depth of 100)",
-        1,
-        90,
-    ),
-    "command_timeout": ParamSpec(
-        "command_timeout",
-        float,
-        "s",
-        "realtime: apply the safe command (u_alpha = 0, u_v = 0) "
-        "when no finite actuator_command arrived within this wall time",
-        1e-3,
-        10.0,
-    ),
-    **DIAGNOSTIC_SPECS,
-    "late_warn_fraction": ParamSpec(
-        "late_warn_fraction",
-        float,
-        "-",
-        "realtime: /diagnostics WARN from this fraction of "
-        "late commands per step over one diagnostic period",
-        0.0,
-        1.0,
-    ),
-    "late_error_fraction": ParamSpec(
-        "late_error_fraction",
-        float,
-        "-",
-        "realtime: /diagnostics ERROR from this fraction of late commands per step",
-        0.0,
-        1.0,
-    ),
-    "missed_warn_fraction": ParamSpec(
-        "missed_warn_fraction",
-        float,
-        "-",
-        "realtime: /diagnostics WARN from this fraction of "
-        "steps integrated without their own command",
-        0.0,
-        1.0,
-    ),
-    "missed_error_fraction": ParamSpec(
-        "missed_error_fraction",
-        float,
-        "-",
-        "realtime: /diagnostics ERROR from this fraction of missed steps",
-        0.0,
-        1.0,
-    ),
-}
-NODE_DEFAULTS: dict[str, Any] = {
-    "mode": LOCKSTEP,
-    "republish_period": 0.1,
-    "wait_for_subscribers": 1,
-    "clock_period": 0.01,
-    "stop_time": 0.0,
-    "status_period": 0.5,
-    "command_timeout": 0.1,
-    **DIAGNOSTIC_DEFAULTS,
-    "late_warn_fraction": 0.05,
-    "late_error_fraction": 0.25,
-    "missed_warn_fraction": 0.05,
-    "missed_error_fraction": 0.25,
-    "wait_for_recorder": True,
-    "recorder_lead": 40,
-}
 #: Lockstep: ``/diagnostics`` WARN once the loop has stood still this long [s] after its start
 #: (a dead or hanging controller or governor; a busy machine stalls it for a second at times).
 STALL_WARN_S = 3.0
-READ_ONLY = (
-    "mode",
-    "republish_period",
-    "wait_for_subscribers",
-    "clock_period",
-    "recorder_lead",
-    "status_period",
-    "step_period",
-    "initial_pressure",
-    "noise_seed",
-)
-
-
-@dataclass(frozen=True)
-class PlantConfig:
-    """The node's validated parameters: the plant set and the node's own ones."""
-
-    plant: PlantParameters
-    mode: str
-    republish_period: float
-    wait_for_subscribers: int
-    clock_period: float
-    stop_time: float
-    status_period: float
-    command_timeout: float
-    diagnostic_period: float
-    late_warn_fraction: float
-    late_error_fraction: float
-    missed_warn_fraction: float
-    missed_error_fraction: float
-    wait_for_recorder: bool
-    recorder_lead: int
-
-
-def build_config(values: Mapping[str, Any]) -> PlantConfig:
-    """Validate the node's parameter values (raises :class:`ParameterError`)."""
-    plant = PlantParameters.from_dict({name: values[name] for name in PLANT_SPECS})
-    config = PlantConfig(plant=plant, **check_values(NODE_SPECS, values, NODE_NAME))
-    for what in ("late", "missed"):
-        warn, error = (
-            getattr(config, f"{what}_warn_fraction"),
-            getattr(config, f"{what}_error_fraction"),
-        )
-        if warn > error:
-            raise ParameterError(
-                f"{NODE_NAME}: {what}_warn_fraction = {warn:g} must not exceed "
-                f"{what}_error_fraction = {error:g}"
-            )
-    return config
-
-
-class RealtimeStatistics:
-    """Timing of a realtime run: step periods, command round trips, late and missed commands.
-
-    Round trip: from publishing step k's measurement to receiving its command [s].  Up to
-    ``capacity`` samples are kept (the most recent ones).
-    """
-
-    def __init__(self, capacity: int = 1 << 17) -> None:
-        self._periods = np.zeros(capacity)
-        self._round_trips = np.zeros(capacity)
-        self._n_periods = 0
-        self._n_round_trips = 0
-        self.steps = 0
-        self.missed = 0
-        self.late = 0
-
-    def add_period(self, seconds: float) -> None:
-        """Record the wall time between two steps [s]."""
-        self._periods[self._n_periods % self._periods.size] = seconds
-        self._n_periods += 1
-
-    def add_round_trip(self, seconds: float) -> None:
-        """Record one command round trip [s]."""
-        self._round_trips[self._n_round_trips % self._round_trips.size] = seconds
-        self._n_round_trips += 1
-
-    @property
-    def periods(self) -> np.ndarray:
-        """Recorded step periods [s]."""
-        return self._periods[: min(self._n_periods, self._periods.size)]
-
-    @property
-    def round_trips(self) -> np.ndarray:
-        """Recorded command round trips [s]."""
-        return self._round_trips[: min(self._n_round_trips, self._round_trips.size)]
-
-    def summary(self, period_s: float) -> dict[str, float]:
-        """Counts and percentiles (round trip and period jitter in seconds)."""
-        out: dict[str, float] = {
-            "steps": self.steps,
-            "missed_commands": self.missed,
-            "late_commands": self.late,
-            "late_fraction": self.late / self.steps if self.steps else 0.0,
-            "missed_fraction": self.missed / self.steps if self.steps else 0.0,
-        }
-        if self.round_trips.size:
-            rt = self.round_trips
-            out.update(
-                round_trip_median_s=float(np.median(rt)),
-                round_trip_p99_s=float(np.percentile(rt, 99)),
-                round_trip_max_s=float(rt.max()),
-            )
-        if self.periods.size:
-            jitter = self.periods - period_s
-            out.update(
-                period_mean_s=float(self.periods.mean()),
-                period_jitter_std_s=float(jitter.std()),
-                period_jitter_p99_s=float(np.percentile(np.abs(jitter), 99)),
-                period_max_s=float(self.periods.max()),
-            )
-        return out
 
 
 class PressPlantNode(Node):
@@ -367,37 +129,35 @@ class PressPlantNode(Node):
         files = [*parameter_files, *parameter_files_in(kwargs.get("cli_args") or [])]
         self.parameters = DeclaredParameters(
             self,
-            {**PLANT_SPECS, **NODE_SPECS},
-            {**PlantParameters.default().to_dict(), **NODE_DEFAULTS},
-            build_config,
+            PlantParameters,
+            PlantNodeParameters,
             self._apply_parameters,
-            required=PLANT_SPECS,
-            read_only=READ_ONLY,
             parameter_files=files,
         )
         config = self.parameters.config
-        self.plant = PressPlant(config.plant)
-        self.mode = config.mode
-        self._clock_steps = max(1, round(config.clock_period / config.plant.step_period))
-        self._epoch_ns = 0 if self.mode == LOCKSTEP else self.get_clock().now().nanoseconds
-        self._command = (0.0, 0.0)  # last applied command
-        self._next_command = (0.0, 0.0)  # realtime: latest received, applied at the next tick
-        self._command_stamp = -1
-        self._command_gate = StampGate(topics.ACTUATOR_COMMAND)  # realtime
+        own_config = config.node
+        self.plant = PressPlant(config.core)
+        self.mode = own_config.mode
+        self.lockstep: LockstepStepper | None = None
+        self.realtime: RealtimeStepper | None = None
+        if self.mode == LOCKSTEP:
+            self.lockstep = LockstepStepper(
+                self.plant, own_config.stop_time, own_config.clock_period
+            )
+        else:
+            self.realtime = RealtimeStepper(
+                self.plant, self.get_clock().now().nanoseconds, own_config.command_timeout
+            )
+        self.stepper = self.lockstep or self.realtime
+        self.pacer = RecorderPacer(
+            own_config.wait_for_recorder, own_config.recorder_lead, self.plant.period
+        )
         self._problems = InputProblems(self.get_logger())
-        self._commanded_at: float | None = None  # realtime: arrival of the latest finite command
-        self._timed_out = False
         #: Done when the plant reaches ``stop_time`` (lockstep): spin until it, see in_process.
         self.stop_reached = Future()
         self._first = True  # lockstep: step 0 not published yet
         self._published_at = -math.inf
         self._warn = Throttle(2.0)
-        self.stats = RealtimeStatistics()
-        self._sent: OrderedDict[int, float] = OrderedDict()  # stamp -> monotonic publish time
-        #: lockstep: recorder name -> its latest progress; a step held back for a recorder
-        self._recorders: dict[str, bag_progress.Progress] = {}
-        self._held_since: float | None = None
-        self._written_at_repeat = -2  # written count at the last repetition (-2: none yet)
 
         qos = {"qos_overriding_options": DRIVER_QOS_OVERRIDES}
         self._pressure_pub = self.create_publisher(
@@ -406,11 +166,16 @@ class PressPlantNode(Node):
         self._state_pub = self.create_publisher(
             JointState, topics.ACTUATOR_STATE, own(STATE_PUB_QOS), **qos
         )
-        self.create_subscription(
-            JointState, topics.ACTUATOR_COMMAND, self._on_command, own(STATE_QOS), raw=True, **qos
-        )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        if self.mode == LOCKSTEP:
+        if self.lockstep is not None:
+            self.create_subscription(
+                JointState,
+                topics.ACTUATOR_COMMAND,
+                self._on_lockstep_command,
+                own(STATE_QOS),
+                raw=True,
+                **qos,
+            )
             self._clock_pub = self.create_publisher(ClockMsg, topics.CLOCK_TOPIC, CLOCK_QOS)
             self._progress_sub = self.create_subscription(
                 JointState,
@@ -419,198 +184,124 @@ class PressPlantNode(Node):
                 STATE_QOS,
                 raw=True,
             )
-            self.create_timer(config.republish_period, self._on_stall_check, clock=steady)
+            self.create_timer(own_config.republish_period, self._on_stall_check, clock=steady)
         else:
+            self.create_subscription(
+                JointState,
+                topics.ACTUATOR_COMMAND,
+                self._on_realtime_command,
+                own(STATE_QOS),
+                raw=True,
+                **qos,
+            )
             self._status_pub = self.create_publisher(JointState, topics.PLANT_STATUS, STATE_PUB_QOS)
-            self._last_tick = None
-            self.create_timer(config.plant.step_period, self._on_tick, clock=steady)
-            self.create_timer(config.status_period, self._publish_status, clock=steady)
+            self.create_timer(config.core.step_period, self._on_tick, clock=steady)
+            self.create_timer(own_config.status_period, self._publish_status, clock=steady)
+        self._no_stats = RealtimeStatistics(capacity=1)  # lockstep: nothing is late or missed
         self._setup_diagnostics(config)
         self.get_logger().info(
-            f"{self.mode} at Ts = {config.plant.step_period * 1e3:g} ms, starting at "
-            f"{config.plant.initial_pressure / 1e5:g} bar (gauge)"
-            + (f", stopping at t = {config.stop_time:g} s" if config.stop_time > 0 else "")
+            f"{self.mode} at Ts = {config.core.step_period * 1e3:g} ms, starting at "
+            f"{config.core.initial_pressure / 1e5:g} bar (gauge)"
+            + (f", stopping at t = {own_config.stop_time:g} s" if own_config.stop_time > 0 else "")
         )
 
-    # ---------------------------------------------------------------- per-step work (no ROS)
+    # ---------------------------------------------------------------- state
 
     @property
     def stamp_ns(self) -> int:
         """Stamp of the current step [ns]: t_k in lockstep, epoch + t_k in realtime."""
-        return self._epoch_ns + topics.step_stamp_ns(self.plant.step_index, self.plant.period)
+        assert self.stepper is not None
+        return self.stepper.stamp_ns
 
     @property
     def stopped(self) -> bool:
         """Lockstep: the plant reached ``stop_time`` and no longer advances."""
         return self.stop_reached.done()
 
-    def advance(self, u_alpha: float, u_v: float) -> Measurement:
-        """Integrate one period with the commands held and return the new measurement.
+    @property
+    def stats(self) -> RealtimeStatistics:
+        """Realtime timing statistics (empty in lockstep)."""
+        return self.realtime.stats if self.realtime is not None else self._no_stats
 
-        A non-finite command is not applied: the last valid one is held instead.
-        """
-        if not messages.is_finite(u_alpha, u_v):
-            if self._warn.ready(time.monotonic()):
-                self.get_logger().warning(
-                    f"non-finite actuator command u_alpha={u_alpha!r}, u_v={u_v!r} at "
-                    f"t={self.plant.time:.3f} s: holding the last valid command"
-                )
-            u_alpha, u_v = self._command
-        self._command = (u_alpha, u_v)
-        self.plant.step(u_alpha, u_v)
-        return self.plant.measurement()
+    @stats.setter
+    def stats(self, stats: RealtimeStatistics) -> None:
+        if self.realtime is not None:
+            self.realtime.stats = stats
+        else:
+            self._no_stats = stats
 
-    # ---------------------------------------------------------------- ROS wiring
+    @property
+    def waiting_for_recorder(self) -> bool:
+        """Lockstep: a computed step is held back until a recorder has caught up."""
+        return self.pacer.held_since is not None
 
-    def publish_step(self, repeat: bool = False) -> None:
-        """Publish the current step: /clock, pressure, actuator_state.
+    def recorder_allows(self, step: int) -> bool:
+        """Lockstep: whether step ``step`` may be published (the recorders are close enough)."""
+        return self.pacer.allows(step, self._progress_sub.get_publisher_count())
 
-        ``/clock`` (lockstep only) every ``clock_period`` and on repeats.
-        """
-        stamp = self.stamp_ns
-        m = self.plant.measurement()
-        if (
-            self.mode == LOCKSTEP
-            and (repeat or self.plant.step_index % self._clock_steps == 0)
-            and self._clock_pub.get_subscription_count()
-        ):
-            self._clock_pub.publish(messages.encode_clock(stamp))
-        variance = self.plant.params.pressure_noise_std**2
-        self._pressure_pub.publish(messages.encode_pressure(stamp, m.pressure, variance))
-        self._state_pub.publish(messages.encode_actuator_state(stamp, m))
-        now = time.monotonic()
-        self._published_at = now
-        if not repeat:
-            self._loop.tick(now)
-        if self.mode == REALTIME:
-            self._sent[stamp] = now
-            if len(self._sent) > 64:
-                self._sent.popitem(last=False)
-        elif self._stop_reached(stamp):
-            self.stop_reached.set_result(stamp)
-            self.get_logger().info(f"stop_time reached at t = {self.plant.time:.3f} s: holding")
+    # ---------------------------------------------------------------- callbacks
 
-    def _stop_reached(self, stamp: int) -> bool:
-        stop = self.parameters.config.stop_time
-        return stop > 0.0 and stamp >= period_ns(stop)
-
-    def _on_command(self, data: bytes) -> None:
+    def _on_lockstep_command(self, data: bytes) -> None:
+        """Lockstep: the current step's command integrates it; the new step goes out."""
         try:
             stamp, u_alpha, u_v = messages.decode_command(data)
         except messages.MessageError as err:
             self._problems.malformed(topics.ACTUATOR_COMMAND, err)
             return
-        if self.mode == LOCKSTEP:
-            current = self.stamp_ns
-            if stamp != current or self.stopped:
-                if stamp > current:
-                    self._problems.report(
-                        topics.ACTUATOR_COMMAND,
-                        "future",
-                        f"actuator_command stamped {stamp * 1e-9:.6f} s is ahead of the "
-                        f"current step {current * 1e-9:.6f} s: ignored (another plant?)",
-                    )
-                elif stamp == current - period_ns(self.plant.period) and not self.stopped:
-                    self._problems.report(
-                        topics.ACTUATOR_COMMAND,
-                        "duplicate",
-                        f"a second actuator_command for t = {stamp * 1e-9:.6f} s, a step "
-                        "already taken: ignored (another publisher on actuator_command?)",
-                    )
-                return
-            self.advance(u_alpha, u_v)
+        assert self.lockstep is not None
+        verdict = self.lockstep.command(stamp)
+        if verdict == ADVANCE:
+            self._advance(u_alpha, u_v)
             self._publish_when_recorded()
+        elif verdict == FUTURE:
+            self._problems.report(
+                topics.ACTUATOR_COMMAND,
+                "future",
+                f"actuator_command stamped {stamp * 1e-9:.6f} s is ahead of the "
+                f"current step {self.stamp_ns * 1e-9:.6f} s: ignored (another plant?)",
+            )
+        elif verdict == DUPLICATE:
+            self._problems.report(
+                topics.ACTUATOR_COMMAND,
+                "duplicate",
+                f"a second actuator_command for t = {stamp * 1e-9:.6f} s, a step "
+                "already taken: ignored (another publisher on actuator_command?)",
+            )
+
+    def _on_realtime_command(self, data: bytes) -> None:
+        """Realtime: the newest command is applied at the next tick."""
+        try:
+            stamp, u_alpha, u_v = messages.decode_command(data)
+        except messages.MessageError as err:
+            self._problems.malformed(topics.ACTUATOR_COMMAND, err)
             return
-        # realtime: the newest command is applied at the next tick (advance() refuses a
-        # non-finite one)
-        verdict = self._command_gate.admit(stamp, self.stamp_ns)
-        if verdict in (FUTURE, PAST):  # one far-future stamp must not latch the plant
+        assert self.realtime is not None
+        verdict = self.realtime.command(stamp, u_alpha, u_v, time.monotonic())
+        if verdict in (FUTURE, PAST):
             self._problems.report(
                 topics.ACTUATOR_COMMAND,
                 verdict,
-                self._command_gate.describe(stamp, verdict, self.stamp_ns),
+                self.realtime.gate.describe(stamp, verdict, self.stamp_ns),
             )
-            return
-        if verdict == REPEAT:  # a second command for a step: the first one stands
-            return
-        sent = self._sent.get(stamp)
-        if sent is not None:
-            self.stats.add_round_trip(time.monotonic() - sent)
-        if stamp < self.stamp_ns:
-            self.stats.late += 1
-        self._command_stamp = stamp
-        self._next_command = (u_alpha, u_v)
-        if messages.is_finite(u_alpha, u_v):  # a NaN command does not keep the plant going
-            self._command_resumed()
-
-    def _command_resumed(self) -> None:
-        """Realtime: a finite command arrived; end a command timeout."""
-        now = time.monotonic()
-        if self._timed_out:
-            self._timed_out = False
+        elif self.realtime.resumed_after is not None:
             self.get_logger().info(
-                f"actuator_command resumed after {now - self._commanded_at:.3f} s: applying "
+                f"actuator_command resumed after {self.realtime.resumed_after:.3f} s: applying "
                 "the commands again"
             )
-        self._commanded_at = now
 
-    def check_command_timeout(self, now_s: float) -> bool:
-        """Realtime: True (and the safe command next) if no finite command came in time.
-
-        Parameters
-        ----------
-        now_s : float
-            Monotonic time [s].
-        """
-        timeout = self.parameters.config.command_timeout
-        if self._commanded_at is None:
-            return False
-        if now_s - self._commanded_at <= timeout:
-            return False
-        self._next_command = (0.0, 0.0)
-        if not self._timed_out:
-            self._timed_out = True
+    def _on_tick(self) -> None:
+        """Realtime: integrate one period with the latest command, publish the new step."""
+        assert self.realtime is not None
+        entered, finite = self.realtime.tick(time.monotonic())
+        if entered:
             self.get_logger().warning(
-                f"no finite actuator_command within command_timeout = {timeout:g} s: safe "
+                f"no finite actuator_command within command_timeout = "
+                f"{self.realtime.timeout.timeout_s:g} s: safe "
                 "command (u_alpha = 0, u_v = 0: valve centred, zero pump flow)"
             )
-        return True
-
-    # ---------------------------------------------------------------- lockstep and a recorder
-
-    def _recorder_progress_ns(self) -> int | None:
-        """The slowest recorder's progress [ns] (-1: none yet), None if none is waited for."""
-        if not self.parameters.config.wait_for_recorder:
-            return None
-        publishers = self._progress_sub.get_publisher_count()
-        if publishers == 0:
-            self._recorders.clear()
-            return None
-        if len(self._recorders) > publishers:  # a recorder has gone: the others report again
-            self._recorders.clear()
-        if len(self._recorders) < publishers:
-            return -1
-        return min(p.stamp_ns for p in self._recorders.values())
-
-    @property
-    def waiting_for_recorder(self) -> bool:
-        """Lockstep: a computed step is held back until a recorder has caught up."""
-        return self._held_since is not None
-
-    def recorder_allows(self, step: int) -> bool:
-        """Lockstep: whether step ``step`` may be published (the recorders are close enough)."""
-        recorded = self._recorder_progress_ns()
-        return recorded is None or bag_progress.may_publish(
-            step, recorded, self.parameters.config.recorder_lead, self.plant.period
-        )
-
-    def _publish_when_recorded(self) -> None:
-        """Lockstep: publish the new step now, or once the recorders have caught up."""
-        if self.recorder_allows(self.plant.step_index):
-            self._held_since = None
-            self.publish_step()
-        elif self._held_since is None:
-            self._held_since = time.monotonic()
+        if not finite:
+            self._warn_held(*self.realtime.next_command)
+        self.publish_step()
 
     def _on_recorder_progress(self, data: bytes) -> None:
         try:
@@ -619,21 +310,22 @@ class PressPlantNode(Node):
             if self._warn.ready(time.monotonic()):
                 self.get_logger().warning(f"recorder_progress ignored: {err}")
             return
-        self._recorders[progress.recorder] = progress
-        if self._held_since is not None and self.recorder_allows(self.plant.step_index):
-            self._held_since = None
+        self.pacer.note(progress)
+        if self.pacer.release_held(self.plant.step_index, self._progress_sub.get_publisher_count()):
             self.publish_step()
 
     def _on_stall_check(self) -> None:
         """Lockstep: publish the current step again if its command has not come."""
         if self.stopped:
             return
-        if self._held_since is not None:  # waiting for a recorder (or one that has gone)
-            if self.recorder_allows(self.plant.step_index):
-                self._held_since = None
+        publishers = self._progress_sub.get_publisher_count()
+        if self.pacer.held_since is not None:  # waiting for a recorder (or one that has gone)
+            if self.pacer.release_held(self.plant.step_index, publishers):
                 self.publish_step()
-            elif time.monotonic() - self._held_since > 5.0 and self._warn.ready(time.monotonic()):
-                slowest = min(self._recorders.values(), key=lambda p: p.stamp_ns, default=None)
+            elif time.monotonic() - self.pacer.held_since > 5.0 and self._warn.ready(
+                time.monotonic()
+            ):
+                slowest = self.pacer.slowest()
                 self.get_logger().warning(
                     f"step t = {self.plant.time:.3f} s waits for "
                     + (
@@ -645,32 +337,72 @@ class PressPlantNode(Node):
                     + " (wait_for_recorder:=false to run without it)"
                 )
             return
-        needed = self.parameters.config.wait_for_subscribers if self._first else 1
+        node = self.parameters.config.node
+        needed = node.wait_for_subscribers if self._first else 1
         if self._pressure_pub.get_subscription_count() < needed:
             return
         self._first = False
-        if time.monotonic() - self._published_at >= self.parameters.config.republish_period:
-            if self._recorder_progress_ns() is not None:
-                # a repetition adds to the publishers' histories: one at a time for a recorder
-                written = min((p.written for p in self._recorders.values()), default=-1)
-                if written == self._written_at_repeat:
-                    return
-                self._written_at_repeat = written
-            self.publish_step(repeat=True)
+        if time.monotonic() - self._published_at >= node.republish_period:
+            if self.pacer.may_repeat(publishers):
+                self.publish_step(repeat=True)
 
-    def _on_tick(self) -> None:
-        """Realtime: integrate one period with the latest command, publish the new step."""
+    # ---------------------------------------------------------------- publishing
+
+    def _advance(self, u_alpha: float, u_v: float) -> None:
+        """Lockstep: integrate the current step with its command (a non-finite one: held)."""
+        assert self.stepper is not None
+        if not self.stepper.advance(u_alpha, u_v):
+            self._warn_held(u_alpha, u_v)
+
+    def _warn_held(self, u_alpha: float, u_v: float) -> None:
+        if self._warn.ready(time.monotonic()):
+            self.get_logger().warning(
+                f"non-finite actuator command u_alpha={u_alpha!r}, u_v={u_v!r} at "
+                f"t={self.plant.time - self.plant.period:.3f} s: holding the last valid command"
+            )
+
+    def _publish_when_recorded(self) -> None:
+        """Lockstep: publish the new step now, or once the recorders have caught up."""
+        if self.pacer.release(
+            self.plant.step_index, self._progress_sub.get_publisher_count(), time.monotonic()
+        ):
+            self.publish_step()
+
+    def publish_step(self, repeat: bool = False) -> None:
+        """Publish the current step: /clock, pressure, actuator_state.
+
+        ``/clock`` (lockstep only) every ``clock_period`` and on repeats.
+        """
+        stamp = self.stamp_ns
+        m = self.plant.measurement()
+        lockstep = self.lockstep
+        if (
+            lockstep is not None
+            and lockstep.clock_due(repeat)
+            and self._clock_pub.get_subscription_count()
+        ):
+            self._clock_pub.publish(messages.encode_clock(stamp))
+        variance = self.plant.params.pressure_noise_std**2
+        self._pressure_pub.publish(messages.encode_pressure(stamp, m.pressure, variance))
+        self._state_pub.publish(messages.encode_actuator_state(stamp, m))
         now = time.monotonic()
-        if self._last_tick is not None:
-            self.stats.add_period(now - self._last_tick)
-        self._last_tick = now
-        if self._command_stamp >= 0:  # counted once the controller has answered
-            self.stats.steps += 1
-            if self._command_stamp != self.stamp_ns:
-                self.stats.missed += 1
-        self.check_command_timeout(now)
-        self.advance(*self._next_command)
-        self.publish_step()
+        self._published_at = now
+        if not repeat:
+            self._loop.tick(now)
+        if lockstep is None:
+            assert self.realtime is not None
+            self.realtime.published(stamp, now)
+        elif lockstep.reached_stop(stamp):
+            self.stop_reached.set_result(stamp)
+            self.get_logger().info(f"stop_time reached at t = {self.plant.time:.3f} s: holding")
+
+    def advance(self, u_alpha: float, u_v: float) -> Measurement:
+        """Integrate one period with the commands held and return the new measurement.
+
+        A non-finite command is not applied: the last valid one is held instead.
+        """
+        self._advance(u_alpha, u_v)
+        return self.plant.measurement()
 
     def _publish_status(self) -> None:
         s = self.stats
@@ -679,20 +411,27 @@ class PressPlantNode(Node):
         )
 
     def _apply_parameters(self, config: PlantConfig, changed: frozenset[str]) -> None:
-        self.plant.set_parameters(config.plant)
+        self.plant.set_parameters(config.core)
+        node = config.node
+        if self.lockstep is not None:
+            self.lockstep.stop_time_s = node.stop_time
+        if self.realtime is not None:
+            self.realtime.timeout.timeout_s = node.command_timeout
+        self.pacer.enabled = node.wait_for_recorder
         for what, monitor in (("late", self._late), ("missed", self._missed)):
-            monitor.warn = getattr(config, f"{what}_warn_fraction")
-            monitor.error = getattr(config, f"{what}_error_fraction")
+            monitor.warn = getattr(node, f"{what}_warn_fraction")
+            monitor.error = getattr(node, f"{what}_error_fraction")
 
     # ---------------------------------------------------------------- /diagnostics
 
     def _setup_diagnostics(self, config: PlantConfig) -> None:
-        self._loop = PeriodMonitor(config.plant.step_period if self.mode == REALTIME else None)
-        self._late = FractionMonitor(config.late_warn_fraction, config.late_error_fraction)
-        self._missed = FractionMonitor(config.missed_warn_fraction, config.missed_error_fraction)
+        node = config.node
+        self._loop = PeriodMonitor(config.core.step_period if self.mode == REALTIME else None)
+        self._late = FractionMonitor(node.late_warn_fraction, node.late_error_fraction)
+        self._missed = FractionMonitor(node.missed_warn_fraction, node.missed_error_fraction)
         self._steps_seen = 0
         self._advanced_at = time.monotonic()
-        self.diagnostics = NodeDiagnostics(self, config.diagnostic_period)
+        self.diagnostics = NodeDiagnostics(self, node.diagnostic_period)
         self.diagnostics.add("loop", self._diagnose_loop)
         self.diagnostics.add("commands", self._diagnose_commands)
         self.diagnostics.add("watchdog", self._diagnose_watchdog)
@@ -754,17 +493,17 @@ class PressPlantNode(Node):
             status.summary(Level.OK, "commands in time" if s.steps else "no command yet")
 
     def _diagnose_watchdog(self, status: Status) -> None:
-        timeout = self.parameters.config.command_timeout
+        timeout = self.parameters.config.node.command_timeout
+        watchdog = self.realtime.timeout if self.realtime is not None else None
+        commanded_at = watchdog.commanded_at if watchdog is not None else None
+        timed_out = watchdog is not None and watchdog.timed_out
         status.add("command_timeout", timeout)
-        status.add("safe_command", self._timed_out)
+        status.add("safe_command", timed_out)
         status.add(
             "last_command_age",
-            age_s(
-                time.monotonic(),
-                self._commanded_at if self._commanded_at is not None else -math.inf,
-            ),
+            age_s(time.monotonic(), commanded_at if commanded_at is not None else -math.inf),
         )
-        if self._timed_out:
+        if timed_out:
             status.summary(
                 Level.ERROR,
                 "no finite actuator_command within command_timeout: "
@@ -775,7 +514,7 @@ class PressPlantNode(Node):
         else:
             status.summary(
                 Level.OK,
-                "commands arriving" if self._commanded_at is not None else "no command yet",
+                "commands arriving" if commanded_at is not None else "no command yet",
             )
 
     def destroy_node(self) -> None:

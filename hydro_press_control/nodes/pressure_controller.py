@@ -50,8 +50,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -62,20 +61,19 @@ from sensor_msgs.msg import FluidPressure, JointState
 from hydro_press_control import topics
 from hydro_press_control.controller import ControllerOutput, PressureController
 from hydro_press_control.diagnostics import Level, PeriodMonitor, Status, age_s
+from hydro_press_control.loop.step_gate import StepGate
+from hydro_press_control.loop.watchdogs import InputWatchdog, SafeState
+from hydro_press_control.node_parameters import ControllerNodeParameters
 from hydro_press_control.nodes import messages
-from hydro_press_control.nodes.diagnostics import (
-    DIAGNOSTIC_DEFAULTS,
-    DIAGNOSTIC_SPECS,
-    NodeDiagnostics,
-)
+from hydro_press_control.nodes.diagnostics import NodeDiagnostics
 from hydro_press_control.nodes.lockstep import (
     DRIVER_QOS_OVERRIDES,
     LOCKSTEP,
     STATE_PUB_QOS,
     STATE_QOS,
-    TIMING_MODE_SPEC,
     InputProblems,
     MeasurementInputs,
+    MeasurementRouter,
     Throttle,
     own,
     period_ns,
@@ -84,54 +82,19 @@ from hydro_press_control.nodes.lockstep import (
 )
 from hydro_press_control.nodes.ros_parameters import (
     DeclaredParameters,
-    check_values,
+    NodeConfig,
     parameter_files_in,
 )
-from hydro_press_control.parameters import (
-    CONTROLLER_SPECS,
-    ControllerParameters,
-    ParamSpec,
-)
+from hydro_press_control.parameters import ControllerParameters
 from hydro_press_control.plant import Measurement
 from hydro_press_control.plausibility import implausibility
 from hydro_press_control.stamp_gate import FUTURE, PAST, StampGate
 
 NODE_NAME = ControllerParameters.NODE_NAME
-
-NODE_SPECS = {
-    "timing_mode": TIMING_MODE_SPEC,
-    "input_timeout": ParamSpec(
-        "input_timeout",
-        float,
-        "s",
-        "safe state when no measurement or reference arrived within this wall time (0: never)",
-        0.0,
-        3600.0,
-    ),
-    **DIAGNOSTIC_SPECS,
-}
-NODE_DEFAULTS: dict[str, Any] = {
-    "timing_mode": LOCKSTEP,
-    "input_timeout": 0.5,
-    **DIAGNOSTIC_DEFAULTS,
-}
-READ_ONLY = ("timing_mode", "Ts")
-
-
-@dataclass(frozen=True)
-class ControllerConfig:
-    """The node's validated parameters: the controller set and the node's own ones."""
-
-    controller: ControllerParameters
-    timing_mode: str
-    input_timeout: float
-    diagnostic_period: float
-
-
-def build_config(values: Mapping[str, Any]) -> ControllerConfig:
-    """Validate the node's parameter values (raises :class:`ParameterError`)."""
-    controller = ControllerParameters.from_dict({name: values[name] for name in CONTROLLER_SPECS})
-    return ControllerConfig(controller=controller, **check_values(NODE_SPECS, values, NODE_NAME))
+#: The node's validated parameters: the controller set and the node set.
+ControllerConfig = NodeConfig[ControllerParameters, ControllerNodeParameters]
+#: What one step publishes: (publisher, serialised message) pairs.
+Outputs = tuple[tuple[Any, bytes], ...]
 
 
 class PressureControllerNode(Node):
@@ -156,32 +119,29 @@ class PressureControllerNode(Node):
         files = [*parameter_files, *parameter_files_in(kwargs.get("cli_args") or [])]
         self.parameters = DeclaredParameters(
             self,
-            {**CONTROLLER_SPECS, **NODE_SPECS},
-            {**ControllerParameters.default().to_dict(), **NODE_DEFAULTS},
-            build_config,
+            ControllerParameters,
+            ControllerNodeParameters,
             self._apply_parameters,
-            required=CONTROLLER_SPECS,
-            read_only=READ_ONLY,
             parameter_files=files,
         )
         config = self.parameters.config
-        self.controller = PressureController(config.controller)
-        self.lockstep = config.timing_mode == LOCKSTEP
-        self._ts_ns = period_ns(config.controller.Ts)
-        # latest inputs (stamps [ns]) and their monotonic arrival times [s]
+        node = config.node
+        self.controller = PressureController(config.core)
+        self.lockstep = node.timing_mode == LOCKSTEP
+        self._ts_ns = period_ns(config.core.Ts)
         self._problems = InputProblems(self.get_logger())
         self._inputs = MeasurementInputs(None if self.lockstep else self._clock_ns)
+        self._router = MeasurementRouter(
+            self._inputs, self._problems, self.lockstep, self._resynchronise, self._try_step
+        )
         self._reference_gate = StampGate(topics.PRESSURE_REFERENCE)
         self._reference: tuple[int, float] | None = None
         self._sent_at = time.monotonic()  # when the latest command was sent
-        self._measured_at = -math.inf  # arrival of the latest finite measurement
+        self._watchdog = InputWatchdog(node.input_timeout)
         self._measured_stamp = -1  # stamp of the latest complete measurement
-        self._referenced_at = -math.inf
         self._hold_reference = 0.0  # realtime, before the first reference: the first pressure
-        self._done = -1  # stamp of the last step commanded
-        self._outputs: tuple[tuple[Any, bytes], ...] = ()  # (publisher, message) sent for it
+        self._gate: StepGate[Outputs] = StepGate()  # the last step commanded, what was sent
         self._state_msg = b""  # the last controller_state published
-        self._safe = False
         self._period_warned = False
         self._waiting_warned = False
         self._warn = Throttle(2.0)
@@ -197,24 +157,34 @@ class PressureControllerNode(Node):
         self._flow_pub = self.create_publisher(JointState, topics.FLOW_COMMAND, pub)
         self._state_pub = self.create_publisher(JointState, topics.CONTROLLER_STATE, pub)
         self.create_subscription(
-            FluidPressure, topics.PRESSURE, self._on_pressure, own(STATE_QOS), raw=True, **qos
+            FluidPressure,
+            topics.PRESSURE,
+            self._router.on_pressure,
+            own(STATE_QOS),
+            raw=True,
+            **qos,
         )
         self.create_subscription(
-            JointState, topics.ACTUATOR_STATE, self._on_joints, own(STATE_QOS), raw=True, **qos
+            JointState,
+            topics.ACTUATOR_STATE,
+            self._router.on_joints,
+            own(STATE_QOS),
+            raw=True,
+            **qos,
         )
         self.create_subscription(
             FluidPressure, topics.PRESSURE_REFERENCE, self._on_reference, STATE_QOS, raw=True
         )
-        if config.input_timeout > 0.0:
+        if node.input_timeout > 0.0:
             self.create_timer(
-                min(config.input_timeout / 4.0, 0.05),
+                min(node.input_timeout / 4.0, 0.05),
                 self._on_watchdog,
                 clock=Clock(clock_type=ClockType.STEADY_TIME),
             )
         self._setup_diagnostics(config)
         self.get_logger().info(
-            f"{config.timing_mode}, Ts = {config.controller.Ts * 1e3:g} ms, input_timeout = "
-            f"{config.input_timeout:g} s"
+            f"{node.timing_mode}, Ts = {config.core.Ts * 1e3:g} ms, input_timeout = "
+            f"{node.input_timeout:g} s"
         )
 
     # ---------------------------------------------------------------- per-step work (no ROS)
@@ -277,20 +247,6 @@ class PressureControllerNode(Node):
         """The node's clock [ns] (realtime: system time, which the plant's stamps follow)."""
         return self.get_clock().now().nanoseconds
 
-    def _on_pressure(self, data: bytes) -> None:
-        try:
-            repeated = self._inputs.put_pressure(data)
-        except messages.MessageError as err:
-            self._problems.malformed(topics.PRESSURE, err)
-            return
-        if repeated is None and self.lockstep and self._inputs.rewound is not None:
-            self._resynchronise()
-            repeated = False
-        if repeated is None:
-            self._problems.report(topics.PRESSURE, "stamp", self._inputs.refusal)
-            return
-        self._try_step(repeated)
-
     def _resynchronise(self) -> None:
         """Lockstep: the plant's time went back (it restarted): start again as a fresh node.
 
@@ -303,27 +259,13 @@ class PressureControllerNode(Node):
         self._restarts += 1
         self.controller.initialized = False
         self._reference = None
+        self._watchdog.forget_reference()
         self._measured_stamp = -1
-        self._done = -1
-        self._outputs = ()
+        self._gate.reset()
         self.get_logger().warning(
             f"pressure stamps went back from t = {old * 1e-9:.3f} s to t = {new * 1e-9:.3f} s "
             "(the plant restarted): resynchronised, the controller starts again from rest"
         )
-
-    def _on_joints(self, data: bytes) -> None:
-        try:
-            fresh = self._inputs.put_joints(data)
-        except messages.MessageError as err:
-            self._problems.malformed(topics.ACTUATOR_STATE, err)
-            return
-        if not fresh and self.lockstep and self._inputs.rewound is not None:
-            self._resynchronise()  # the restarted plant's state came after its pressure
-            fresh = True
-        if not fresh:
-            self._problems.report(topics.ACTUATOR_STATE, "stamp", self._inputs.refusal)
-            return
-        self._try_step(False)
 
     def _take_measurement(self, stamp: int, m: Measurement) -> None:
         """Note a complete measurement: only a finite one refreshes the stale-input watchdog.
@@ -333,8 +275,7 @@ class PressureControllerNode(Node):
         if stamp <= self._measured_stamp:
             return
         previous, self._measured_stamp = self._measured_stamp, stamp
-        if m.is_finite():
-            self._measured_at = time.monotonic()
+        self._watchdog.measurement(time.monotonic(), m.is_finite())
         if (
             self.lockstep
             and previous >= 0
@@ -364,7 +305,7 @@ class PressureControllerNode(Node):
             )
             return
         self._reference = reference
-        self._referenced_at = time.monotonic()
+        self._watchdog.reference(time.monotonic())
         self._try_step(False)
 
     def _publish(self, *outputs: tuple[Any, bytes]) -> None:
@@ -394,13 +335,15 @@ class PressureControllerNode(Node):
             self._hold_reference = m.pressure
             self._state_msg = messages.encode_controller_state(stamp, self.controller.state)
             self._state_pub.publish(self._state_msg)
-        if stamp <= self._done:
-            if repeated and stamp == self._done:  # the plant repeats a step: repeat its outputs
-                self._publish(*self._outputs)
+        gate = self._gate
+        if gate.answered(stamp):
+            replay = gate.replay(stamp, repeated)  # the plant repeats a step: repeat its outputs
+            if replay is not None:
+                self._publish(*replay)
             return
         if self.lockstep:
             if self._reference is None or self._reference[0] != stamp:
-                if self._reference is not None and self._done < self._reference[0] < stamp:
+                if self._reference is not None and gate.done < self._reference[0] < stamp:
                     self._skipped_step(stamp)
                 else:
                     if repeated:  # the governor may have missed the state it waits for
@@ -409,15 +352,13 @@ class PressureControllerNode(Node):
             reference = self._reference[1]
         else:
             reference = self._hold_reference if self._reference is None else self._reference[1]
-        if self._safe:
-            if not (self._inputs_fresh() and m.is_finite()):
-                # keep the safe state coming with every measurement (the watchdog sends it
-                # when none come): the plant applies only commands newer than the last one
-                self._finish_step(
-                    stamp, self.controller.safe_output(time.monotonic() - self._sent_at)
-                )
-                return
-            self._safe = False
+        state = self._watchdog.on_step(time.monotonic(), m.is_finite())
+        if state is SafeState.HOLD:
+            # keep the safe state coming with every measurement (the watchdog sends it
+            # when none come): the plant applies only commands newer than the last one
+            self._finish_step(stamp, self.controller.safe_output(time.monotonic() - self._sent_at))
+            return
+        if state is SafeState.RESUME:
             self.controller.reset(m, reference if math.isfinite(reference) else None)
             self.get_logger().info("inputs fresh again: control resumes from rest")
         out = self.update(stamp, m, reference)
@@ -446,7 +387,6 @@ class PressureControllerNode(Node):
         The state for the next step goes first (the governor waits for it), then the command
         and the flows.
         """
-        self._done = stamp
         self._sent_at = time.monotonic()
         out = self.checked_command(stamp, out)
         self._state_msg = messages.encode_controller_state(
@@ -458,28 +398,9 @@ class PressureControllerNode(Node):
         ]
         if self._flow_pub.get_subscription_count():  # informational: only for listeners
             outputs.append((self._flow_pub, messages.encode_flow_command(stamp, out)))
-        self._outputs = tuple(outputs)
-        self._publish(*self._outputs)
-
-    def _stale_inputs(self) -> list[str]:
-        """The inputs not received within ``input_timeout``.
-
-        The measurement counts only when finite (a sensor stuck at NaN is stale), the reference
-        only after a first one.
-        """
-        timeout = self.parameters.config.input_timeout
-        if timeout <= 0.0:
-            return []
-        now = time.monotonic()
-        stale = []
-        if now - self._measured_at > timeout:
-            stale.append("pressure")
-        if self._reference is not None and now - self._referenced_at > timeout:
-            stale.append("pressure_reference")
-        return stale
-
-    def _inputs_fresh(self) -> bool:
-        return not self._stale_inputs()
+        recorded = tuple(outputs)
+        self._gate.record(stamp, recorded)
+        self._publish(*recorded)
 
     def _on_watchdog(self) -> None:
         """Realtime: enter (and hold) the safe state when an input went stale.
@@ -489,26 +410,22 @@ class PressureControllerNode(Node):
         """
         if not self.controller.initialized:
             return
-        stale = self._stale_inputs()
-        if not stale:
-            return
-        timeout = self.parameters.config.input_timeout
-        stamp = self._inputs.stamp
+        now = time.monotonic()
+        timeout = self._watchdog.timeout_s
         if self.lockstep:
-            waiting = stamp is not None and stamp > self._done
-            if (
-                waiting
-                and "pressure_reference" in stale
-                and self._stall_warn.ready(time.monotonic())
-            ):
+            stale = self._watchdog.stale(now)
+            stamp = self._inputs.stamp
+            waiting = stamp is not None and stamp > self._gate.done
+            if waiting and "pressure_reference" in stale and self._stall_warn.ready(now):
                 self.get_logger().warning(
                     f"lockstep loop waiting: no pressure_reference for t = {stamp * 1e-9:.3f} s "
                     f"within {timeout:g} s (is the governor running?)"
                 )
             return
-        if not self._safe:
-            self._safe = True
-            self._safe_entries += 1
+        stale, entered = self._watchdog.expire(now)
+        if not stale:
+            return
+        if entered:
             self.get_logger().warning(
                 f"no fresh {' and '.join(stale)} within input_timeout = {timeout:g} s: safe "
                 "state (valve centred, zero pump flow)"
@@ -516,28 +433,28 @@ class PressureControllerNode(Node):
         # the plant holds the latest command, so the safe one is sent on every check, each
         # stamped newer than the last command (the plant applies only newer ones) and
         # approached at the rate limits over the time since the last one
-        latest = max(self._inputs.latest_stamp or -1, self._done + 1)
+        latest = max(self._inputs.latest_stamp or -1, self._gate.done + 1)
         self._finish_step(latest, self.controller.safe_output(time.monotonic() - self._sent_at))
 
     def _apply_parameters(self, config: ControllerConfig, changed: frozenset[str]) -> None:
-        self.controller.set_parameters(config.controller)
+        self.controller.set_parameters(config.core)
+        self._watchdog.timeout_s = config.node.input_timeout
 
     # ---------------------------------------------------------------- /diagnostics
 
     def _setup_diagnostics(self, config: ControllerConfig) -> None:
-        self._loop = PeriodMonitor(None if self.lockstep else config.controller.Ts)
-        self._safe_entries = 0
+        self._loop = PeriodMonitor(None if self.lockstep else config.core.Ts)
         self._restarts = 0
-        self.diagnostics = NodeDiagnostics(self, config.diagnostic_period)
+        self.diagnostics = NodeDiagnostics(self, config.node.diagnostic_period)
         self.diagnostics.add("loop", self._diagnose_loop)
         self.diagnostics.add("inputs", self._diagnose_inputs)
         self.diagnostics.add("safe_state", self._diagnose_safe_state)
 
     def _diagnose_loop(self, status: Status) -> None:
         window = self._loop.window(self.diagnostics.window_s)
-        status.add("timing_mode", self.parameters.config.timing_mode)
+        status.add("timing_mode", self.parameters.config.node.timing_mode)
         status.add("steps", self._loop.total)
-        status.add("time", max(self._done, 0) * 1e-9)
+        status.add("time", max(self._gate.done, 0) * 1e-9)
         status.add("rate", window["rate"])
         for key in ("period_mean", "period_jitter_std", "period_max"):
             if key in window:
@@ -549,10 +466,11 @@ class PressureControllerNode(Node):
 
     def _diagnose_inputs(self, status: Status) -> None:
         now = time.monotonic()
-        status.add("pressure_age", age_s(now, self._measured_at))
-        status.add("pressure_reference_age", age_s(now, self._referenced_at))
-        status.add("input_timeout", self.parameters.config.input_timeout)
-        stale = self._stale_inputs() if self.controller.initialized else []
+        watchdog = self._watchdog
+        status.add("pressure_age", age_s(now, watchdog.measured_at))
+        status.add("pressure_reference_age", age_s(now, watchdog.referenced_at))
+        status.add("input_timeout", watchdog.timeout_s)
+        stale = watchdog.stale(now) if self.controller.initialized else []
         status.add("stale", ", ".join(stale))
         status.add("plant_restarts", self._restarts)
         if stale and self.lockstep:  # simulated time stands still: nothing to protect
@@ -563,9 +481,9 @@ class PressureControllerNode(Node):
             status.summary(Level.OK, "inputs fresh")
 
     def _diagnose_safe_state(self, status: Status) -> None:
-        status.add("active", self._safe)
-        status.add("entries", self._safe_entries)
-        if self._safe:
+        status.add("active", self._watchdog.safe)
+        status.add("entries", self._watchdog.entries)
+        if self._watchdog.safe:
             status.summary(Level.ERROR, "safe state: valve centred, zero pump flow (stale inputs)")
         else:
             status.summary(Level.OK, "controlling")

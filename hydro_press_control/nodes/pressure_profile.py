@@ -20,8 +20,7 @@ Parameters: ``case``, ``profile_file`` (``config/profile.yaml``, section ``press
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -33,12 +32,9 @@ from sensor_msgs.msg import FluidPressure
 
 from hydro_press_control import topics
 from hydro_press_control.diagnostics import Level, Status
+from hydro_press_control.node_parameters import ProfileNodeParameters
 from hydro_press_control.nodes import messages
-from hydro_press_control.nodes.diagnostics import (
-    DIAGNOSTIC_DEFAULTS,
-    DIAGNOSTIC_SPECS,
-    NodeDiagnostics,
-)
+from hydro_press_control.nodes.diagnostics import NodeDiagnostics
 from hydro_press_control.nodes.lockstep import (
     SETPOINT_PUB_QOS,
     period_ns,
@@ -47,85 +43,26 @@ from hydro_press_control.nodes.lockstep import (
 )
 from hydro_press_control.nodes.ros_parameters import (
     DeclaredParameters,
-    check_values,
+    NodeConfig,
     parameter_files_in,
 )
-from hydro_press_control.parameters import (
-    PROFILE_SPECS,
-    ControllerParameters,
-    ParameterError,
-    ParamSpec,
-    ProfileParameters,
-)
+from hydro_press_control.parameters import ParameterError, ProfileParameters
 from hydro_press_control.profiles import SetpointProfile, load_profile
 
 NODE_NAME = ProfileParameters.NODE_NAME
-
-NODE_SPECS = {
-    "sample_period": ParamSpec(
-        "sample_period",
-        float,
-        "s",
-        "sampling period of the profile (the control period Ts)",
-        1e-5,
-        1.0,
-    ),
-    "wait_for_subscribers": ParamSpec(
-        "wait_for_subscribers",
-        int,
-        "-",
-        "start the profile once pressure_setpoint has this "
-        "many subscribers (the governor, plus a recorder)",
-        1,
-        1000,
-    ),
-    "wait_for_pressure": ParamSpec(
-        "wait_for_pressure",
-        bool,
-        "-",
-        "start the profile only once pressure has a publisher "
-        "(the plant or a hardware driver is up)",
-    ),
-    "preview": ParamSpec(
-        "preview",
-        float,
-        "s",
-        "changes are published this long before they apply, stamped with the time they apply",
-        0.0,
-        10.0,
-    ),
-    **DIAGNOSTIC_SPECS,
-}
-READ_ONLY = ("sample_period", "wait_for_subscribers", "wait_for_pressure", "preview")
+#: The node's validated parameters: the profile set and the node set.
+ProfileConfig = NodeConfig[ProfileParameters, ProfileNodeParameters]
 
 
-@dataclass(frozen=True)
-class ProfileConfig:
-    """The node's validated parameters and the profile they name."""
-
-    params: ProfileParameters
-    profile: SetpointProfile
-    sample_period: float
-    wait_for_subscribers: int
-    wait_for_pressure: bool
-    preview: float
-    diagnostic_period: float
-
-
-def build_config(values: Mapping[str, Any]) -> ProfileConfig:
-    """Validate the parameters and load the profile (raises :class:`ParameterError`)."""
-    params = ProfileParameters.from_dict({name: values[name] for name in PROFILE_SPECS})
+def profile_of(params: ProfileParameters) -> SetpointProfile:
+    """The profile that ``case`` (and ``profile_file``) name (raises :class:`ParameterError`)."""
     if params.case == "file":
         if not params.profile_file:
             raise ParameterError(
                 f"{NODE_NAME}.profile_file must name a profile YAML file when case is 'file'"
             )
-        profile = load_profile(params.profile_file)
-    else:
-        profile = load_profile(params.case)
-    return ProfileConfig(
-        params=params, profile=profile, **check_values(NODE_SPECS, values, NODE_NAME)
-    )
+        return load_profile(params.profile_file)
+    return load_profile(params.case)
 
 
 class PressureProfileNode(Node):
@@ -148,25 +85,21 @@ class PressureProfileNode(Node):
     def __init__(self, *, parameter_files: Sequence[Path] = (), **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **stack_clock(kwargs))
         files = [*parameter_files, *parameter_files_in(kwargs.get("cli_args") or [])]
+        self._candidate: SetpointProfile | None = None  # loaded by _check, taken by _apply
         self.parameters = DeclaredParameters(
             self,
-            {**PROFILE_SPECS, **NODE_SPECS},
-            {
-                **ProfileParameters.default().to_dict(),
-                "sample_period": ControllerParameters.default().Ts,
-                "wait_for_subscribers": 1,
-                "wait_for_pressure": True,
-                "preview": 0.1,
-                **DIAGNOSTIC_DEFAULTS,
-            },
-            build_config,
+            ProfileParameters,
+            ProfileNodeParameters,
             self._apply_parameters,
-            required=PROFILE_SPECS,
-            read_only=READ_ONLY,
+            validate=self._check,
             parameter_files=files,
         )
         config = self.parameters.config
-        self._ts_ns = period_ns(config.sample_period)
+        node = config.node
+        assert self._candidate is not None
+        #: The profile in force.
+        self.profile: SetpointProfile = self._candidate
+        self._ts_ns = period_ns(node.sample_period)
         self._origin_ns: int | None = None  # clock time of the profile's t = 0
         self._next = 0  # index of the next sample to consider
         self._last: float | None = None  # last value published
@@ -177,7 +110,7 @@ class PressureProfileNode(Node):
         self._start_timer = self.create_timer(
             0.05, self._on_start_check, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
-        self.create_timer(max(config.preview / 2.0, config.sample_period), self._on_timer)
+        self.create_timer(max(node.preview / 2.0, node.sample_period), self._on_timer)
         self._published = 0
         self._backward_jumps = 0
         # the plant restarted (its /clock went back): start the profile again
@@ -187,12 +120,17 @@ class PressureProfileNode(Node):
             ),
             post_callback=self._on_time_jump,
         )
-        self.diagnostics = NodeDiagnostics(self, config.diagnostic_period)
+        self.diagnostics = NodeDiagnostics(self, node.diagnostic_period)
         self.diagnostics.add("profile", self._diagnose_profile)
+        profile = self.profile
         self.get_logger().info(
-            f"profile '{config.profile.name}': {config.profile.description or '-'} "
-            f"({config.profile.duration:g} s), waiting for a subscriber"
+            f"profile '{profile.name}': {profile.description or '-'} "
+            f"({profile.duration:g} s), waiting for a subscriber"
         )
+
+    def _check(self, config: ProfileConfig) -> None:
+        """A candidate set is valid only if its profile loads (raises :class:`ParameterError`)."""
+        self._candidate = profile_of(config.core)
 
     # ---------------------------------------------------------------- per-step work (no ROS)
 
@@ -202,23 +140,24 @@ class PressureProfileNode(Node):
         Covers the samples up to ``now_ns + preview`` not covered before; a sample is a
         change when its value differs from the previous sample's.
         """
-        config = self.parameters.config
+        node = self.parameters.config.node
+        profile = self.profile
         if self._origin_ns is None or self._finished:
             return []
-        horizon = now_ns + period_ns(config.preview) - self._origin_ns
+        horizon = now_ns + period_ns(node.preview) - self._origin_ns
         last = horizon // self._ts_ns
         if last < self._next:
             return []
         ks = np.arange(self._next, last + 1)
-        values = config.profile.values(ks * config.sample_period)
+        values = profile.values(ks * node.sample_period)
         previous = np.concatenate(([np.nan if self._last is None else self._last], values[:-1]))
         changed = np.flatnonzero(values != previous)
         self._next = int(last) + 1
-        if self._next * config.sample_period > config.profile.duration:
+        if self._next * node.sample_period > profile.duration:
             self._finished = True
         out = [
             (
-                self._origin_ns + topics.step_stamp_ns(int(ks[i]), config.sample_period),
+                self._origin_ns + topics.step_stamp_ns(int(ks[i]), node.sample_period),
                 float(values[i]),
             )
             for i in changed
@@ -235,13 +174,13 @@ class PressureProfileNode(Node):
         self._publish_due()
 
     def _on_start_check(self) -> None:
-        config = self.parameters.config
-        if self._publisher.get_subscription_count() >= config.wait_for_subscribers and (
-            not config.wait_for_pressure or self.count_publishers(topics.PRESSURE) > 0
+        node = self.parameters.config.node
+        if self._publisher.get_subscription_count() >= node.wait_for_subscribers and (
+            not node.wait_for_pressure or self.count_publishers(topics.PRESSURE) > 0
         ):
             self._start_timer.cancel()
             self.get_logger().info(
-                f"starting '{config.profile.name}' at clock time "
+                f"starting '{self.profile.name}' at clock time "
                 f"{self.get_clock().now().nanoseconds * 1e-9:.3f} s"
             )
             self._start()
@@ -257,8 +196,7 @@ class PressureProfileNode(Node):
             self._published += 1
         if self._finished and not was_finished:
             self.get_logger().info(
-                f"profile '{self.parameters.config.profile.name}' complete: holding "
-                f"{(self._last or 0.0) / 1e5:g} bar"
+                f"profile '{self.profile.name}' complete: holding {(self._last or 0.0) / 1e5:g} bar"
             )
 
     def _on_time_jump(self, jump: TimeJump) -> None:
@@ -269,13 +207,12 @@ class PressureProfileNode(Node):
         self.get_logger().warning(
             f"the clock went back by {-jump.delta.nanoseconds * 1e-9:.3f} s to "
             f"{self.get_clock().now().nanoseconds * 1e-9:.3f} s (the plant restarted?): the "
-            f"profile '{self.parameters.config.profile.name}' starts again"
+            f"profile '{self.profile.name}' starts again"
         )
         self._start()
 
     def _diagnose_profile(self, status: Status) -> None:
-        config = self.parameters.config
-        status.add("profile", config.profile.name)
+        status.add("profile", self.profile.name)
         status.add("use_sim_time", self.get_parameter("use_sim_time").value)
         status.add("clock_time", self.get_clock().now().nanoseconds * 1e-9)
         status.add("started", self._origin_ns is not None)
@@ -295,8 +232,10 @@ class PressureProfileNode(Node):
             status.summary(Level.OK, "complete" if self._finished else "running")
 
     def _apply_parameters(self, config: ProfileConfig, changed: frozenset[str]) -> None:
+        assert self._candidate is not None
+        self.profile = self._candidate
         if self._origin_ns is not None and changed & {"case", "profile_file"}:
-            self.get_logger().info(f"switching to profile '{config.profile.name}' now")
+            self.get_logger().info(f"switching to profile '{self.profile.name}' now")
             self._start()
 
 

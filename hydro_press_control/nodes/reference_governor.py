@@ -55,7 +55,6 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -67,15 +66,15 @@ from std_msgs.msg import String
 
 from hydro_press_control import topics
 from hydro_press_control.bag.errors import BagError
-from hydro_press_control.bag.provenance import EFFECTIVE_PARAMETERS_SUFFIX, parse_parameters_yaml
+from hydro_press_control.bag.provenance import (
+    parse_parameters_yaml,  # see parse_effective_parameters
+)
 from hydro_press_control.diagnostics import Level, PeriodMonitor, Status, age_s
 from hydro_press_control.governor import GovernorOutput, make_governor, warm_up
+from hydro_press_control.loop.step_gate import StepGate
+from hydro_press_control.node_parameters import GovernorNodeParameters
 from hydro_press_control.nodes import messages
-from hydro_press_control.nodes.diagnostics import (
-    DIAGNOSTIC_DEFAULTS,
-    DIAGNOSTIC_SPECS,
-    NodeDiagnostics,
-)
+from hydro_press_control.nodes.diagnostics import NodeDiagnostics
 from hydro_press_control.nodes.lockstep import (
     DRIVER_QOS_OVERRIDES,
     LOCKSTEP,
@@ -84,10 +83,10 @@ from hydro_press_control.nodes.lockstep import (
     SETPOINT_QOS_OVERRIDES,
     STATE_PUB_QOS,
     STATE_QOS,
-    TIMING_MODE_SPEC,
     DuplicateFilter,
     InputProblems,
     MeasurementInputs,
+    MeasurementRouter,
     SetpointSchedule,
     Throttle,
     own,
@@ -98,17 +97,15 @@ from hydro_press_control.nodes.lockstep import (
 from hydro_press_control.nodes.ros_parameters import (
     LATCHED_QOS,
     DeclaredParameters,
+    NodeConfig,
     NodeStartupError,
-    check_values,
     parameter_files_in,
 )
 from hydro_press_control.parameters import (
     CONTROLLER_SPECS,
-    GOVERNOR_SPECS,
     ControllerParameters,
     GovernorParameters,
     ParameterError,
-    ParamSpec,
     config_dir,
 )
 from hydro_press_control.plant import Measurement
@@ -116,69 +113,32 @@ from hydro_press_control.plausibility import implausibility
 from hydro_press_control.stamp_gate import FUTURE, PAST, StampGate
 
 NODE_NAME = GovernorParameters.NODE_NAME
-
-NODE_SPECS = {
-    "timing_mode": TIMING_MODE_SPEC,
-    "controller_parameters_file": ParamSpec(
-        "controller_parameters_file",
-        str,
-        "-",
-        "controller parameters of the prediction "
-        "model (section pressure_controller; empty: the package's config/controller.yaml)",
-    ),
-    "controller_node": ParamSpec(
-        "controller_node",
-        str,
-        "-",
-        "controller node whose parameters (effective_parameters "
-        "and parameter events) the prediction model follows (relative names resolve in this "
-        "node's namespace)",
-    ),
-    "wait_for_setpoint": ParamSpec(
-        "wait_for_setpoint",
-        bool,
-        "-",
-        "lockstep: do not answer the first step before a setpoint arrived",
-    ),
-    "max_setpoint_lead": ParamSpec(
-        "max_setpoint_lead",
-        float,
-        "s",
-        "a setpoint stamped further ahead of the current "
-        "step takes effect at once (a stamp from another clock)",
-        0.0,
-        3600.0,
-    ),
-    **DIAGNOSTIC_SPECS,
-}
-NODE_DEFAULTS: dict[str, Any] = {
-    "timing_mode": LOCKSTEP,
-    "controller_parameters_file": "",
-    "controller_node": ControllerParameters.NODE_NAME,
-    "wait_for_setpoint": False,
-    "max_setpoint_lead": 1.0,
-    **DIAGNOSTIC_DEFAULTS,
-}
-READ_ONLY = ("timing_mode", "controller_parameters_file", "controller_node")
+#: The node's validated parameters: the governor set and the node set.
+GovernorConfig = NodeConfig[GovernorParameters, GovernorNodeParameters]
+#: What one step publishes: (publisher, serialised message) pairs.
+Outputs = tuple[tuple[Any, bytes], ...]
+#: ``<node>`` + this is the node's latched parameter topic (``topics.EFFECTIVE_PARAMETERS``).
+EFFECTIVE_PARAMETERS_SUFFIX = "/" + topics.EFFECTIVE_PARAMETERS.removeprefix("~/")
 
 
-@dataclass(frozen=True)
-class GovernorConfig:
-    """The node's validated parameters: the governor set and the node's own ones."""
-
-    governor: GovernorParameters
-    timing_mode: str
-    controller_parameters_file: str
-    controller_node: str
-    wait_for_setpoint: bool
-    max_setpoint_lead: float
-    diagnostic_period: float
+class RefusedParametersError(ValueError):
+    """A controller parameter set received on a topic that the prediction model does not follow."""
 
 
-def build_config(values: Mapping[str, Any]) -> GovernorConfig:
-    """Validate the node's parameter values (raises :class:`ParameterError`)."""
-    governor = GovernorParameters.from_dict({name: values[name] for name in GOVERNOR_SPECS})
-    return GovernorConfig(governor=governor, **check_values(NODE_SPECS, values, NODE_NAME))
+def parse_effective_parameters(text: str, topic: str) -> tuple[str, dict[str, Any]]:
+    """``(node name, flat parameters)`` of one node's ROS parameter YAML received on ``topic``.
+
+    The one place where this node reads ROS parameter YAML.
+
+    Raises
+    ------
+    RefusedParametersError
+        If the text is not one node's ``node: ros__parameters: {...}``.
+    """
+    try:
+        return parse_parameters_yaml(text, topic)
+    except BagError as err:
+        raise RefusedParametersError(str(err)) from err
 
 
 def load_controller_parameters(path: str) -> ControllerParameters:
@@ -210,36 +170,34 @@ class ReferenceGovernorNode(Node):
         files = [*parameter_files, *parameter_files_in(kwargs.get("cli_args") or [])]
         self.parameters = DeclaredParameters(
             self,
-            {**GOVERNOR_SPECS, **NODE_SPECS},
-            {**GovernorParameters.default().to_dict(), **NODE_DEFAULTS},
-            build_config,
+            GovernorParameters,
+            GovernorNodeParameters,
             self._apply_parameters,
-            required=GOVERNOR_SPECS,
-            read_only=READ_ONLY,
             parameter_files=files,
         )
         config = self.parameters.config
+        node = config.node
         try:
-            self.controller_parameters = load_controller_parameters(
-                config.controller_parameters_file
-            )
+            self.controller_parameters = load_controller_parameters(node.controller_parameters_file)
         except ParameterError as err:
             raise NodeStartupError(
                 f"{self.get_fully_qualified_name()}: controller_parameters_file: {err}"
             ) from err
         self._controller_values = self.controller_parameters.to_dict()
         warm_up()  # compile the prediction kernels now, not in the first step
-        self.governor = make_governor(config.governor, self.controller_parameters)
-        self.lockstep = config.timing_mode == LOCKSTEP
-        self.setpoints = SetpointSchedule(period_ns(config.max_setpoint_lead))
-        self._controller_node = self._resolve(config.controller_node)
+        self.governor = make_governor(config.core, self.controller_parameters)
+        self.lockstep = node.timing_mode == LOCKSTEP
+        self.setpoints = SetpointSchedule(period_ns(node.max_setpoint_lead))
+        self._controller_node = self._resolve(node.controller_node)
         self._problems = InputProblems(self.get_logger())
         self._inputs = MeasurementInputs(None if self.lockstep else self._clock_ns)
+        self._router = MeasurementRouter(
+            self._inputs, self._problems, self.lockstep, self._resynchronise, self._try_step
+        )
         self._state_gate = StampGate(topics.CONTROLLER_STATE)
         self._controller_state: tuple[int, np.ndarray] | None = None
         self._initial_pressure: float | None = None
-        self._done = -1  # stamp of the last step answered
-        self._outputs: tuple[tuple[Any, bytes], ...] = ()
+        self._gate: StepGate[Outputs] = StepGate()  # the last step answered, what was sent
         self._waiting_logged = False
         self._stall_warn = Throttle(5.0)
         self._warn = Throttle(2.0)
@@ -269,10 +227,20 @@ class ReferenceGovernorNode(Node):
             event_callbacks=SubscriptionEventCallbacks(incompatible_qos=lambda _event: None),
         )
         self.create_subscription(
-            FluidPressure, topics.PRESSURE, self._on_pressure, own(STATE_QOS), raw=True, **qos
+            FluidPressure,
+            topics.PRESSURE,
+            self._router.on_pressure,
+            own(STATE_QOS),
+            raw=True,
+            **qos,
         )
         self.create_subscription(
-            JointState, topics.ACTUATOR_STATE, self._on_joints, own(STATE_QOS), raw=True, **qos
+            JointState,
+            topics.ACTUATOR_STATE,
+            self._router.on_joints,
+            own(STATE_QOS),
+            raw=True,
+            **qos,
         )
         self.create_subscription(
             JointState, topics.CONTROLLER_STATE, self._on_controller_state, STATE_QOS, raw=True
@@ -286,8 +254,8 @@ class ReferenceGovernorNode(Node):
         )
         self._setup_diagnostics(config)
         self.get_logger().info(
-            f"mode {self.governor.mode}, {config.timing_mode}, prediction model from "
-            f"{config.controller_parameters_file or config_dir() / 'controller.yaml'}, "
+            f"mode {self.governor.mode}, {node.timing_mode}, prediction model from "
+            f"{node.controller_parameters_file or config_dir() / 'controller.yaml'}, "
             f"following {self._controller_node}"
         )
 
@@ -360,21 +328,6 @@ class ReferenceGovernorNode(Node):
             return latest
         return None if self.lockstep else self.get_clock().now().nanoseconds
 
-    def _on_pressure(self, data: bytes) -> None:
-        self._pressure_at = time.monotonic()
-        try:
-            repeated = self._inputs.put_pressure(data)
-        except messages.MessageError as err:
-            self._problems.malformed(topics.PRESSURE, err)
-            return
-        if repeated is None and self.lockstep and self._inputs.rewound is not None:
-            self._resynchronise()
-            repeated = False
-        if repeated is None:
-            self._problems.report(topics.PRESSURE, "stamp", self._inputs.refusal)
-            return
-        self._try_step(repeated)
-
     def _resynchronise(self) -> None:
         """Lockstep: the plant's time went back (it restarted): start again as a fresh node.
 
@@ -388,12 +341,11 @@ class ReferenceGovernorNode(Node):
         new = self._inputs.latest_stamp or 0
         self._restarts += 1
         kept = self.setpoints.restart()
-        if kept is not None and not self.parameters.config.wait_for_setpoint:
+        if kept is not None and not self.parameters.config.node.wait_for_setpoint:
             self.setpoints.current = kept
         self._controller_state = None
         self._initial_pressure = None
-        self._done = -1
-        self._outputs = ()
+        self._gate.reset()
         self._waiting_logged = False
         self.get_logger().warning(
             f"pressure stamps went back from t = {old * 1e-9:.3f} s to t = {new * 1e-9:.3f} s "
@@ -404,20 +356,6 @@ class ReferenceGovernorNode(Node):
                 else ""
             )
         )
-
-    def _on_joints(self, data: bytes) -> None:
-        try:
-            fresh = self._inputs.put_joints(data)
-        except messages.MessageError as err:
-            self._problems.malformed(topics.ACTUATOR_STATE, err)
-            return
-        if not fresh and self.lockstep and self._inputs.rewound is not None:
-            self._resynchronise()  # the restarted plant's state came after its pressure
-            fresh = True
-        if not fresh:
-            self._problems.report(topics.ACTUATOR_STATE, "stamp", self._inputs.refusal)
-            return
-        self._try_step(False)
 
     def _on_controller_state(self, data: bytes) -> None:
         try:
@@ -443,13 +381,15 @@ class ReferenceGovernorNode(Node):
         stamp = self._inputs.stamp
         if stamp is None or self._controller_state is None:
             return
-        if stamp <= self._done:
-            if repeated and stamp == self._done:  # the plant repeats a step: repeat the answer
-                for publisher, data in self._outputs:
+        gate = self._gate
+        if gate.answered(stamp):
+            replay = gate.replay(stamp, repeated)  # the plant repeats a step: repeat the answer
+            if replay is not None:
+                for publisher, data in replay:
                     publisher.publish(data)
             return
         state_stamp, state = self._controller_state
-        if self.lockstep and state_stamp <= self._done:
+        if self.lockstep and state_stamp <= gate.done:
             return  # the controller's state for this step has not come yet
         if self._initial_pressure is None:
             if implausibility(self._inputs.measurement(), self.controller_parameters):
@@ -461,7 +401,7 @@ class ReferenceGovernorNode(Node):
         self.setpoints.start(stamp)
         setpoint = self.setpoints.at(stamp)
         if setpoint is None:
-            if self.lockstep and self.parameters.config.wait_for_setpoint:
+            if self.lockstep and self.parameters.config.node.wait_for_setpoint:
                 if not self._waiting_logged:
                     self._waiting_logged = True
                     self.get_logger().info("waiting for the first setpoint")
@@ -469,14 +409,14 @@ class ReferenceGovernorNode(Node):
             setpoint = self._initial_pressure
         out = self.update(stamp, setpoint, self._inputs.measurement(), state)
         self._note_output(setpoint, out)
-        self._done = stamp
         outputs = [(self._reference_pub, messages.encode_pressure(stamp, out.reference))]
         if self._status_pub.get_subscription_count():  # informational: only for listeners
             outputs.append(
                 (self._status_pub, messages.encode_governor_status(stamp, self.governor.mode, out))
             )
-        self._outputs = tuple(outputs)
-        for publisher, data in self._outputs:
+        recorded = tuple(outputs)
+        gate.record(stamp, recorded)
+        for publisher, data in recorded:
             publisher.publish(data)
 
     def _on_effective_parameters(self, data: bytes) -> None:
@@ -487,23 +427,27 @@ class ReferenceGovernorNode(Node):
         """
         topic = self._controller_node + EFFECTIVE_PARAMETERS_SUFFIX
         try:
-            node, values = parse_parameters_yaml(messages.decode_string(data), topic)
+            node, values = parse_effective_parameters(messages.decode_string(data), topic)
             foreign = [
                 f"{info.node_namespace.rstrip('/')}/{info.node_name}"
                 for info in self.get_publishers_info_by_topic(topic)
             ]
             foreign = [name for name in foreign if name != self._controller_node]
             if foreign:
-                raise BagError(
+                raise RefusedParametersError(
                     f"{topic}: published by {', '.join(sorted(set(foreign)))} too, "
                     f"not only by {self._controller_node}"
                 )
             if node != self._controller_node.rsplit("/", 1)[-1]:
-                raise BagError(f"{topic}: parameters of node {node!r}, not of the controller")
+                raise RefusedParametersError(
+                    f"{topic}: parameters of node {node!r}, not of the controller"
+                )
             missing = [name for name in CONTROLLER_SPECS if name not in values]
             if missing:
-                raise BagError(f"{topic}: incomplete parameter set: missing {', '.join(missing)}")
-        except (BagError, messages.MessageError) as err:
+                raise RefusedParametersError(
+                    f"{topic}: incomplete parameter set: missing {', '.join(missing)}"
+                )
+        except (RefusedParametersError, messages.MessageError) as err:
             self._problems.report(topic, "refused", f"{topic} not followed: {err}")
             return
         self._follow(values, topic)
@@ -556,9 +500,8 @@ class ReferenceGovernorNode(Node):
         self._compute_max = 0.0
         self._setpoint_at = -math.inf
         self._restarts = 0
-        self._pressure_at = -math.inf
         self._controller_state_at = -math.inf
-        self.diagnostics = NodeDiagnostics(self, config.diagnostic_period)
+        self.diagnostics = NodeDiagnostics(self, config.node.diagnostic_period)
         self.diagnostics.add("loop", self._diagnose_loop)
         self.diagnostics.add("inputs", self._diagnose_inputs)
         self.diagnostics.add("governor", self._diagnose_governor)
@@ -577,23 +520,23 @@ class ReferenceGovernorNode(Node):
 
     def _diagnose_loop(self, status: Status) -> None:
         window = self._loop.window(self.diagnostics.window_s)
-        status.add("timing_mode", self.parameters.config.timing_mode)
+        status.add("timing_mode", self.parameters.config.node.timing_mode)
         status.add("steps", self._loop.total)
-        status.add("time", max(self._done, 0) * 1e-9)
+        status.add("time", max(self._gate.done, 0) * 1e-9)
         status.add("rate", window["rate"])
         for key in ("period_mean", "period_jitter_std", "period_max"):
             if key in window:
                 status.add(key, window[key])
-        if self._waiting_logged and self._done < 0:
+        if self._waiting_logged and self._gate.done < 0:
             status.summary(Level.OK, "waiting for the first setpoint")
-        elif self._done < 0:
+        elif self._gate.done < 0:
             status.summary(Level.OK, "waiting for pressure, actuator_state and controller_state")
         else:
             status.summary(Level.OK, f"{window['rate']:.0f} steps/s")
 
     def _diagnose_inputs(self, status: Status) -> None:
         now = time.monotonic()
-        status.add("pressure_age", age_s(now, self._pressure_at))
+        status.add("pressure_age", age_s(now, self._router.pressure_at))
         status.add("controller_state_age", age_s(now, self._controller_state_at))
         status.add("setpoint_age", age_s(now, self._setpoint_at))
         status.add("plant_restarts", self._restarts)
@@ -641,8 +584,8 @@ class ReferenceGovernorNode(Node):
 
     def _apply_parameters(self, config: GovernorConfig, changed: frozenset[str]) -> None:
         previous = self.governor.mode
-        self.governor.set_parameters(params=config.governor)
-        self.setpoints.max_lead_ns = period_ns(config.max_setpoint_lead)
+        self.governor.set_parameters(params=config.core)
+        self.setpoints.max_lead_ns = period_ns(config.node.max_setpoint_lead)
         if self.governor.mode != previous:
             self.get_logger().info(f"mode {previous} -> {self.governor.mode} (bumpless)")
 

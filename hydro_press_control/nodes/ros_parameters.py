@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Generic, TypeVar
 
@@ -47,9 +48,10 @@ from std_msgs.msg import String
 
 from hydro_press_control import topics
 from hydro_press_control.parameter_files import check_structure, describe_mismatch, sections_for
-from hydro_press_control.parameters import ParameterError, ParamSpec
+from hydro_press_control.parameters import ParameterError, ParameterSet, ParamSpec
 
-T = TypeVar("T")
+C = TypeVar("C", bound=ParameterSet)
+N = TypeVar("N", bound=ParameterSet)
 
 #: QoS of ``~/effective_parameters``: the last value is kept for late joiners (a recorder).
 LATCHED_QOS = QoSProfile(
@@ -76,15 +78,18 @@ class NodeStartupError(RuntimeError):
     """A node cannot start with its parameters; the message names the node, file and key."""
 
 
-def descriptor_for(spec: ParamSpec, read_only: bool = False) -> ParameterDescriptor:
-    """The ROS parameter descriptor of ``spec``: description with unit, range, type."""
+def descriptor_for(spec: ParamSpec, read_only: bool | None = None) -> ParameterDescriptor:
+    """The ROS parameter descriptor of ``spec``: description with unit, range, type, read-only.
+
+    ``read_only`` None: the spec's own flag.
+    """
     unit = "" if spec.unit in ("", "-") else f" [{spec.unit}]"
     desc = ParameterDescriptor(
         name=spec.name,
         type=_TYPES[spec.kind],
         description=f"{spec.description}{unit}",
         additional_constraints=spec.describe_range(),
-        read_only=read_only,
+        read_only=spec.read_only if read_only is None else read_only,
     )
     has_range = spec.minimum is not None or spec.maximum is not None
     if spec.kind is float and has_range:
@@ -234,13 +239,6 @@ def check_parameter_files(
     return warnings
 
 
-def check_values(
-    specs: Mapping[str, ParamSpec], values: Mapping[str, Any], where: str
-) -> dict[str, Any]:
-    """``values`` of ``specs``, checked and converted; raises :class:`ParameterError`."""
-    return {name: spec.check(values[name], where) for name, spec in specs.items()}
-
-
 def effective_parameters_yaml(node: Node) -> str:
     """The node's current parameters as a ROS 2 parameters file (``/node: ros__parameters:``)."""
     names = node.list_parameters([], 0).names
@@ -250,26 +248,36 @@ def effective_parameters_yaml(node: Node) -> str:
     )
 
 
-class DeclaredParameters(Generic[T]):
+@dataclass(frozen=True)
+class NodeConfig(Generic[C, N]):
+    """A node's validated parameters: its core set and its node set."""
+
+    core: C
+    node: N
+
+
+class DeclaredParameters(Generic[C, N]):
     """A node's declared, validated parameter set, kept current on ``ros2 param set``.
+
+    The node declares two sets, each a :class:`~hydro_press_control.parameters.ParameterSet`
+    whose specs carry unit, range and read-only flag and whose defaults live under ``config/``:
+    the core set (``PlantParameters``, ...) and the node set
+    (:mod:`hydro_press_control.node_parameters`).  :attr:`config` is their
+    :class:`NodeConfig`.
 
     Parameters
     ----------
     node : Node
         The node to declare on.
-    specs : mapping of str to ParamSpec
-        Every parameter of the node (core set and node-specific ones), in declaration order.
-    defaults : mapping of str to value
-        Default of each spec.
-    build : callable
-        ``build(values) -> T``: validate a complete value dict and build the node's typed
-        configuration; raises :class:`ParameterError` (message naming the key) to refuse it.
+    core : type of ParameterSet
+        The core set; a parameter file for this node must give all of it.
+    own : type of ParameterSet
+        The node set (defaults from ``config/nodes.yaml``).
     apply : callable, optional
         ``apply(config, changed_names)``: called after a change was accepted and stored.
-    required : collection of str
-        Parameters a parameter file for this node must give (default: all of ``specs``).
-    read_only : collection of str
-        Parameters that cannot change after start-up.
+    validate : callable, optional
+        ``validate(config)``: further checks of a candidate configuration (raises
+        :class:`ParameterError` to refuse it), e.g. the profile that ``case`` names loads.
     parameter_files : sequence of Path
         The node's ``--params-file`` files, checked by :func:`check_parameter_files`.
 
@@ -282,34 +290,33 @@ class DeclaredParameters(Generic[T]):
     def __init__(
         self,
         node: Node,
-        specs: Mapping[str, ParamSpec],
-        defaults: Mapping[str, Any],
-        build: Callable[[Mapping[str, Any]], T],
-        apply: Callable[[T, frozenset[str]], None] | None = None,
+        core: type[C],
+        own: type[N],
+        apply: Callable[[NodeConfig[C, N], frozenset[str]], None] | None = None,
         *,
-        required: Collection[str] | None = None,
-        read_only: Collection[str] = (),
+        validate: Callable[[NodeConfig[C, N]], None] | None = None,
         parameter_files: Sequence[Path] = (),
     ) -> None:
         self._node = node
-        self._specs = dict(specs)
-        self._build = build
+        self._core, self._own = core, own
+        self._core_names = tuple(core.specs())
+        self._own_names = tuple(own.specs())
+        self._specs = {**core.specs(), **own.specs()}
+        if len(self._specs) != len(self._core_names) + len(self._own_names):
+            raise ValueError(f"{core.__name__} and {own.__name__} declare the same name")
+        defaults = {**core.default().to_dict(), **own.default().to_dict()}
+        self._validate_config = validate
         self._apply = apply
-        self._pending: tuple[T, dict[str, Any]] | None = None
+        self._pending: tuple[NodeConfig[C, N], dict[str, Any]] | None = None
         fq_name = node.get_fully_qualified_name()
         for warning in check_parameter_files(
-            parameter_files,
-            fq_name,
-            known=self._specs,
-            required=self._specs if required is None else required,
+            parameter_files, fq_name, known=self._specs, required=self._core_names
         ):
             node.get_logger().warning(warning)
         self._integers_as_floats(node)
         for name, spec in self._specs.items():
             try:
-                node.declare_parameter(
-                    name, defaults[name], descriptor_for(spec, name in read_only)
-                )
+                node.declare_parameter(name, defaults[name], descriptor_for(spec))
             except InvalidParameterTypeException as err:
                 raise NodeStartupError(
                     f"{fq_name}: parameter '{name}' must be of type {spec.kind.__name__} "
@@ -322,7 +329,7 @@ class DeclaredParameters(Generic[T]):
                 ) from err
         self.values: dict[str, Any] = {name: node.get_parameter(name).value for name in self._specs}
         try:
-            self.config: T = build(self.values)
+            self.config: NodeConfig[C, N] = self._build(self.values)
         except ParameterError as err:
             raise NodeStartupError(f"{fq_name}: {err}") from err
         self._publisher = node.create_publisher(String, topics.EFFECTIVE_PARAMETERS, LATCHED_QOS)
@@ -330,6 +337,16 @@ class DeclaredParameters(Generic[T]):
         node.add_on_set_parameters_callback(self._validate)
         node.add_post_set_parameters_callback(self._store)
         self.publish()
+
+    def _build(self, values: Mapping[str, Any]) -> NodeConfig[C, N]:
+        """Both sets from a complete value dict (raises :class:`ParameterError`)."""
+        config = NodeConfig(
+            self._core.from_dict({name: values[name] for name in self._core_names}),
+            self._own.from_dict({name: values[name] for name in self._own_names}),
+        )
+        if self._validate_config is not None:
+            self._validate_config(config)
+        return config
 
     def _integers_as_floats(self, node: Node) -> None:
         """An integer given for a float parameter (file, ``-p``) is taken as that float.

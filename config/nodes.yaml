@@ -1,0 +1,43 @@
+# Parameters of the nodes beyond the core sets of plant.yaml, controller.yaml, governor.yaml and
+# profile.yaml: how each node runs its loop (timing, watchdogs, start-up, diagnostics). Declared
+# (unit, range, read-only) in hydro_press_control/node_parameters.py; tabled in docs/nodes.md.
+# The nodes take these values as their defaults; a --params-file, -p or launch argument overrides
+# them. '/**/' gives the section to the node in any namespace (launch's namespace:=, -r __ns:=)
+/**/press_plant:
+  ros__parameters:
+    diagnostic_period: 1.0        # s, diagnostic_updater's default period
+    mode: lockstep                # -, the plant is the time source: runs equal simulate() to 1e-12
+    republish_period: 0.1         # s, a step whose command has not come is published again (start-up,
+                                  #   restarts); long against a step, short against discovery
+    wait_for_subscribers: 1       # -, publish step 0 once pressure has a subscriber
+    clock_period: 0.01            # s, /clock at 100 Hz of simulated time, as Gazebo's publish_rate:
+                                  #   rclpy's TimeSource costs ~90 us per message
+    stop_time: 0.0                # s, never stop
+    status_period: 0.5            # s, plant_status twice a second
+    wait_for_recorder: true       # -, a lockstep run never outruns a recorder: no sample is lost
+    recorder_lead: 40             # -, below the publishers' history of 100
+    command_timeout: 0.1          # s, 100 missed 1 ms steps: a dead controller, not a late one
+    late_warn_fraction: 0.05      # -, WARN from 5 % late commands
+    late_error_fraction: 0.25     # -, ERROR from 25 %
+    missed_warn_fraction: 0.05    # -, the same for steps integrated without their command
+    missed_error_fraction: 0.25   # -
+/**/pressure_controller:
+  ros__parameters:
+    diagnostic_period: 1.0        # s
+    timing_mode: lockstep         # -, step k from the inputs stamped t_k
+    input_timeout: 0.5            # s, realtime: safe state after 500 steps without fresh inputs
+/**/reference_governor:
+  ros__parameters:
+    diagnostic_period: 1.0        # s
+    timing_mode: lockstep         # -
+    controller_parameters_file: ""  # -, empty: the package's controller.yaml
+    controller_node: pressure_controller  # -, whose effective_parameters the prediction follows
+    wait_for_setpoint: false      # -, hold the measured pressure until a setpoint comes
+    max_setpoint_lead: 1.0        # s, a setpoint stamped further ahead is from another clock
+/**/pressure_profile:
+  ros__parameters:
+    diagnostic_period: 1.0        # s
+    sample_period: 1.0e-3         # s, = the controller's Ts (controller.yaml; a test checks it)
+    wait_for_subscribers: 1       # -, the governor
+    wait_for_pressure: true       # -, and the plant (or a driver) is up
+    preview: 0.1                  # s, 100 steps ahead: longer than any message latency

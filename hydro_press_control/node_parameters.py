@@ -1,0 +1,297 @@
+"""Parameters of the nodes beyond the core sets: timing, watchdogs, start-up, diagnostics.
+
+Declared as the core sets of :mod:`hydro_press_control.parameters` are: one frozen dataclass per
+node whose fields carry their :class:`~hydro_press_control.parameters.ParamSpec` (unit, range,
+description, read-only), the values in one place, ``config/nodes.yaml`` (section per node, each
+value with its reason), loaded by ``XNodeParameters.default()``.  A node declares its core set
+and its node set together, with one
+:class:`~hydro_press_control.nodes.ros_parameters.DeclaredParameters` call.  The table of
+``docs/nodes.md`` is :func:`markdown_table` (``python -m hydro_press_control.node_parameters``
+prints it; a test compares the two).
+
+No rclpy: the offline tools and the docs read these too.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+from hydro_press_control.parameters import (
+    TIMING_MODES,
+    ControllerParameters,
+    GovernorParameters,
+    ParameterError,
+    ParameterSet,
+    ParamSpec,
+    PlantParameters,
+    ProfileParameters,
+    _p,
+)
+
+LOCKSTEP, REALTIME = TIMING_MODES
+#: The file under ``config/`` that holds the values of every node set.
+NODES_CONFIG_FILE = "nodes.yaml"
+
+
+def _timing_mode() -> Any:
+    """The ``timing_mode`` of the controller and the governor (the plant's is ``mode``)."""
+    return _p(
+        "-",
+        "lockstep: compute step k from the inputs stamped t_k; realtime: on each "
+        "measurement, with the latest other inputs",
+        kind=str,
+        choices=TIMING_MODES,
+        read_only=True,
+    )
+
+
+@dataclass(frozen=True)
+class NodeParameterSet(ParameterSet):
+    """Base of the node sets: the parameters every node has."""
+
+    CONFIG_FILE: ClassVar[str] = NODES_CONFIG_FILE
+    #: The core set the node declares alongside (its values: ``config/<CORE.CONFIG_FILE>``).
+    CORE: ClassVar[type[ParameterSet]] = ParameterSet
+
+    diagnostic_period: float = _p("s", "period of the node's /diagnostics (0: none)", 0.0, 3600.0)
+
+
+@dataclass(frozen=True)
+class PlantNodeParameters(NodeParameterSet):
+    """``press_plant``: lockstep time source or realtime stepping, command timeout, statuses."""
+
+    NODE_NAME: ClassVar[str] = PlantParameters.NODE_NAME
+    CORE: ClassVar[type[ParameterSet]] = PlantParameters
+
+    mode: str = _p(
+        "-",
+        "timing: lockstep (the plant is the time source and waits for each "
+        "command) or realtime (wall clock, zero-order hold)",
+        kind=str,
+        choices=TIMING_MODES,
+        read_only=True,
+    )
+    republish_period: float = _p(
+        "s",
+        "lockstep: publish the current step again when its "
+        "command has not come within this wall time",
+        1e-3,
+        60.0,
+        read_only=True,
+    )
+    wait_for_subscribers: int = _p(
+        "-",
+        "lockstep: publish the first step once pressure has "
+        "this many subscribers (controller, governor, recorder)",
+        1,
+        1000,
+        kind=int,
+        read_only=True,
+    )
+    clock_period: float = _p(
+        "s",
+        "lockstep: period of /clock in simulated time, rounded to whole steps (0: every step)",
+        0.0,
+        10.0,
+        read_only=True,
+    )
+    stop_time: float = _p(
+        "s", "lockstep: stop advancing after the step at this simulated time (0: never)", 0.0, 1e9
+    )
+    status_period: float = _p("s", "realtime: period of plant_status", 1e-2, 3600.0, read_only=True)
+    wait_for_recorder: bool = _p(
+        "-",
+        "lockstep: while a bag_recorder publishes "
+        "recorder_progress, run at most recorder_lead steps ahead of what it has written (no "
+        "sample is lost however slow it is)",
+        kind=bool,
+    )
+    recorder_lead: int = _p(
+        "-",
+        "lockstep: steps the plant may run ahead of a recorder "
+        "(below the publishers' history depth of 100)",
+        1,
+        90,
+        kind=int,
+        read_only=True,
+    )
+    command_timeout: float = _p(
+        "s",
+        "realtime: apply the safe command (u_alpha = 0, u_v = 0) "
+        "when no finite actuator_command arrived within this wall time",
+        1e-3,
+        10.0,
+    )
+    late_warn_fraction: float = _p(
+        "-",
+        "realtime: /diagnostics WARN from this fraction of "
+        "late commands per step over one diagnostic period",
+        0.0,
+        1.0,
+    )
+    late_error_fraction: float = _p(
+        "-",
+        "realtime: /diagnostics ERROR from this fraction of late commands per step",
+        0.0,
+        1.0,
+    )
+    missed_warn_fraction: float = _p(
+        "-",
+        "realtime: /diagnostics WARN from this fraction of "
+        "steps integrated without their own command",
+        0.0,
+        1.0,
+    )
+    missed_error_fraction: float = _p(
+        "-",
+        "realtime: /diagnostics ERROR from this fraction of missed steps",
+        0.0,
+        1.0,
+    )
+
+    def check_consistency(self) -> None:
+        """A WARN threshold must not exceed its ERROR threshold."""
+        for what in ("late", "missed"):
+            warn = getattr(self, f"{what}_warn_fraction")
+            error = getattr(self, f"{what}_error_fraction")
+            if warn > error:
+                raise ParameterError(
+                    f"{self.NODE_NAME}: {what}_warn_fraction = {warn:g} must not exceed "
+                    f"{what}_error_fraction = {error:g}"
+                )
+
+
+@dataclass(frozen=True)
+class ControllerNodeParameters(NodeParameterSet):
+    """``pressure_controller``: timing and the stale-input watchdog."""
+
+    NODE_NAME: ClassVar[str] = ControllerParameters.NODE_NAME
+    CORE: ClassVar[type[ParameterSet]] = ControllerParameters
+
+    timing_mode: str = _timing_mode()
+    input_timeout: float = _p(
+        "s",
+        "safe state when no measurement or reference arrived within this wall time (0: never)",
+        0.0,
+        3600.0,
+    )
+
+
+@dataclass(frozen=True)
+class GovernorNodeParameters(NodeParameterSet):
+    """``reference_governor``: timing, the prediction model's source, setpoint timing."""
+
+    NODE_NAME: ClassVar[str] = GovernorParameters.NODE_NAME
+    CORE: ClassVar[type[ParameterSet]] = GovernorParameters
+
+    timing_mode: str = _timing_mode()
+    controller_parameters_file: str = _p(
+        "-",
+        "controller parameters of the prediction "
+        "model (section pressure_controller; empty: the package's config/controller.yaml)",
+        kind=str,
+        read_only=True,
+    )
+    controller_node: str = _p(
+        "-",
+        "controller node whose parameters (effective_parameters "
+        "and parameter events) the prediction model follows (relative names resolve in this "
+        "node's namespace)",
+        kind=str,
+        read_only=True,
+    )
+    wait_for_setpoint: bool = _p(
+        "-", "lockstep: do not answer the first step before a setpoint arrived", kind=bool
+    )
+    max_setpoint_lead: float = _p(
+        "s",
+        "a setpoint stamped further ahead of the current "
+        "step takes effect at once (a stamp from another clock)",
+        0.0,
+        3600.0,
+    )
+
+
+@dataclass(frozen=True)
+class ProfileNodeParameters(NodeParameterSet):
+    """``pressure_profile``: sampling, preview and start-up of the profile."""
+
+    NODE_NAME: ClassVar[str] = ProfileParameters.NODE_NAME
+    CORE: ClassVar[type[ParameterSet]] = ProfileParameters
+
+    sample_period: float = _p(
+        "s", "sampling period of the profile (the control period Ts)", 1e-5, 1.0, read_only=True
+    )
+    wait_for_subscribers: int = _p(
+        "-",
+        "start the profile once pressure_setpoint has this "
+        "many subscribers (the governor, plus a recorder)",
+        1,
+        1000,
+        kind=int,
+        read_only=True,
+    )
+    wait_for_pressure: bool = _p(
+        "-",
+        "start the profile only once pressure has a publisher "
+        "(the plant or a hardware driver is up)",
+        kind=bool,
+        read_only=True,
+    )
+    preview: float = _p(
+        "s",
+        "changes are published this long before they apply, stamped with the time they apply",
+        0.0,
+        10.0,
+        read_only=True,
+    )
+
+
+#: Every node set, in the order of the docs table.
+NODE_SETS: tuple[type[NodeParameterSet], ...] = (
+    PlantNodeParameters,
+    ControllerNodeParameters,
+    GovernorNodeParameters,
+    ProfileNodeParameters,
+)
+
+
+def _markdown_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return value if value else '""'
+    return f"{value:g}"
+
+
+def _row(node: str, spec: ParamSpec, default: Any) -> str:
+    unit = "" if spec.unit in ("", "-") else f" [{spec.unit}]"
+    allowed = spec.describe_range() if spec.kind in (int, float) or spec.choices else ""
+    notes = [allowed] if allowed else []
+    if spec.read_only:
+        notes.append("read-only")
+    meaning = spec.description + (f" ({'; '.join(notes)})" if notes else "")
+    return f"| {node} | `{spec.name}`{unit} | {_markdown_value(default)} | {meaning} |"
+
+
+def markdown_table() -> str:
+    """The node parameters as the Markdown table of ``docs/nodes.md`` (defaults from config/)."""
+    lines = ["| node | parameter | default | meaning |", "|---|---|---|---|"]
+    for cls in NODE_SETS:
+        defaults = cls.default().to_dict()
+        for i, (name, spec) in enumerate(cls.specs().items()):
+            lines.append(_row(cls.NODE_NAME if i == 0 else "", spec, defaults[name]))
+    read_only = [
+        f"`{name}`"
+        for cls in NODE_SETS
+        for name, spec in cls.CORE.specs().items()
+        if spec.read_only
+    ]
+    lines.append("")
+    lines.append(f"Read-only parameters of the core sets: {', '.join(read_only)}.")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    print(markdown_table(), end="")
