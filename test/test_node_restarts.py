@@ -10,9 +10,10 @@ from test_node_lockstep import Probe
 
 from hydro_press_control import topics
 from hydro_press_control.controller import PressureController
+from hydro_press_control.loop.setpoints import DuplicateFilter, SetpointSchedule
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.in_process import overrides, start_system
-from hydro_press_control.nodes.lockstep import DuplicateFilter, SetpointSchedule, make_executor
+from hydro_press_control.nodes.lockstep import make_executor
 from hydro_press_control.nodes.press_plant import PressPlantNode
 from hydro_press_control.nodes.reference_governor import ReferenceGovernorNode
 from hydro_press_control.parameters import ControllerParameters, GovernorParameters

@@ -1,6 +1,8 @@
 """The press's nodes in one process: plant, controller, governor (and profile), one executor.
 
-The same nodes as the separate executables, on one rclpy context and one EventsExecutor: the
+The same nodes as the separate executables, started from the same plan
+(:func:`~hydro_press_control.nodes.launch_plan.press_nodes`: parameter files, parameters,
+namespace) as the launch file and the demo, on one rclpy context and one EventsExecutor: the
 fastest way to run the loop through real ROS topics (the benchmarks and the node tests use it).
 """
 
@@ -16,6 +18,7 @@ from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from hydro_press_control.nodes.launch_plan import LOCKSTEP, NodeLaunch, press_nodes
 from hydro_press_control.nodes.lockstep import make_executor
 from hydro_press_control.nodes.press_plant import PressPlantNode
 from hydro_press_control.nodes.pressure_controller import PressureControllerNode
@@ -73,6 +76,21 @@ class InProcessSystem:
         self.executor.shutdown()
 
 
+def node_arguments(
+    context: Context, launch: NodeLaunch, values: Mapping[str, Any] | None
+) -> dict[str, Any]:
+    """``Node`` keyword arguments for ``launch`` in this process: its command line, ``values``.
+
+    The command line is the one the launch file and the demo give the executable (namespace,
+    parameter files, parameters); ``values`` override it.
+    """
+    return {
+        "context": context,
+        "cli_args": launch.ros_arguments(),
+        "parameter_overrides": overrides(dict(values or {})),
+    }
+
+
 def start_system(
     context: Context,
     *,
@@ -86,8 +104,13 @@ def start_system(
     executor: Executor | None = None,
     extra: Sequence[Node] = (),
     namespace: str | None = None,
+    timing: str = LOCKSTEP,
 ) -> InProcessSystem:
     """Create plant, controller, governor and (with ``case``) the profile publisher.
+
+    The nodes, parameter files and parameters are those of the launch file
+    (:func:`~hydro_press_control.nodes.launch_plan.press_nodes`); the mappings below override
+    them.
 
     Parameters
     ----------
@@ -109,35 +132,39 @@ def start_system(
     namespace : str, optional
         Namespace of the nodes (several presses in one domain: each namespace has its own
         topics and its own ``clock``).
+    timing : str
+        ``lockstep`` or ``realtime`` (every node's timing, as launch's ``mode:=``).
     """
     executor = executor or make_executor(context)
-    common: dict[str, Any] = {"context": context}
-    if namespace is not None:
-        common["namespace"] = namespace
-    nodes = InProcessSystem(
+    plan = {
+        launch.executable: launch
+        for launch in press_nodes(
+            case=case or "violent",
+            governor_mode=governor_mode,
+            timing=timing,
+            stop_time=stop_time,
+            namespace=namespace or "",
+        )
+    }
+    if case is None:  # no profile: the governor holds the pressure until a setpoint comes
+        del plan["pressure_profile"]
+        plan["reference_governor"].parameters["wait_for_setpoint"] = False
+    system = InProcessSystem(
         context=context,
         executor=executor,
-        plant=PressPlantNode(
-            **common, parameter_overrides=overrides({"stop_time": stop_time, **(plant or {})})
-        ),
+        plant=PressPlantNode(**node_arguments(context, plan["press_plant"], plant)),
         controller=PressureControllerNode(
-            **common, parameter_overrides=overrides(dict(controller or {}))
+            **node_arguments(context, plan["pressure_controller"], controller)
         ),
         governor=ReferenceGovernorNode(
-            **common,
-            parameter_overrides=overrides(
-                {"mode": governor_mode, "wait_for_setpoint": case is not None, **(governor or {})}
-            ),
+            **node_arguments(context, plan["reference_governor"], governor)
         ),
         profile=None
         if case is None
-        else PressureProfileNode(
-            **common,
-            parameter_overrides=overrides({"case": case, "use_sim_time": True, **(profile or {})}),
-        ),
+        else PressureProfileNode(**node_arguments(context, plan["pressure_profile"], profile)),
     )
-    for node in nodes.nodes:
+    for node in system.nodes:
         executor.add_node(node)
     for node in extra:
-        nodes.add(node)
-    return nodes
+        system.add(node)
+    return system

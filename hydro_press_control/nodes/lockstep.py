@@ -1,4 +1,4 @@
-"""Shared glue of the nodes: QoS, measurement inputs, setpoint scheduling, executor, spinning.
+"""Shared glue of the nodes: QoS, measurement inputs and their routing, executor, spinning.
 
 Timing modes (``topics`` documents the stamps):
 
@@ -13,11 +13,9 @@ Timing modes (``topics`` documents the stamps):
 
 from __future__ import annotations
 
-import bisect
 import contextlib
 import copy
 import io
-import itertools
 import math
 import os
 import re
@@ -38,6 +36,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from hydro_press_control import topics
+from hydro_press_control.loop.problems import InputProblems
 from hydro_press_control.nodes import messages, shutdown
 from hydro_press_control.nodes.ros_parameters import (
     NodeStartupError,
@@ -344,150 +343,6 @@ class MeasurementRouter:
             self._problems.report(topics.ACTUATOR_STATE, "stamp", inputs.refusal)
             return
         self._step(False)
-
-
-class SetpointSchedule:
-    """Setpoints that take effect from their stamp on.
-
-    A setpoint stamped in the future (within ``max_lead_ns`` of the current step) waits for
-    its step: the profile publisher sends its samples ahead of time, so the step at which a
-    change takes effect does not depend on message latency.  A setpoint stamped at or before
-    the current step, with stamp 0, or further ahead than ``max_lead_ns`` (a stamp from another
-    clock, e.g. wall time in a simulation) takes effect at the next step.
-
-    Parameters
-    ----------
-    max_lead_ns : int
-        Largest accepted lead of a stamp over the current step [ns].
-    """
-
-    def __init__(self, max_lead_ns: int) -> None:
-        self.max_lead_ns = max_lead_ns
-        self._pending: list[tuple[int, int, float]] = []
-        self._order = itertools.count()
-        self._early: list[tuple[int, float]] = []  # received before the current step was known
-        self.current: float | None = None
-
-    def add(self, stamp_ns: int, value: float, now_ns: int | None) -> None:
-        """Queue ``value`` [Pa] stamped ``stamp_ns``; ``now_ns`` is the current step's stamp.
-
-        ``now_ns`` None (no step seen yet, e.g. latched setpoints delivered to a governor that
-        has just started): kept until :meth:`start` gives the current step.
-        """
-        if now_ns is None:
-            self._early.append((stamp_ns, value))
-            return
-        if stamp_ns <= now_ns or stamp_ns - now_ns > self.max_lead_ns:
-            stamp_ns = -1  # at the next step
-        bisect.insort(self._pending, (stamp_ns, next(self._order), value))
-
-    def start(self, now_ns: int) -> None:
-        """Queue the setpoints received before the first step, against step ``now_ns``."""
-        early, self._early = self._early, []
-        for stamp_ns, value in early:
-            self.add(stamp_ns, value, now_ns)
-
-    def restart(self) -> float | None:
-        """The plant's time went back: forget the old timeline; return the setpoint in force.
-
-        Setpoints stamped ahead in the old time are dropped; those waiting for the next step
-        stay; :attr:`current` is cleared (a restarted run starts like a fresh one) and returned
-        so that the caller can keep holding it.
-        """
-        previous, self.current = self.current, None
-        self._pending = [entry for entry in self._pending if entry[0] == -1]
-        return previous
-
-    def at(self, stamp_ns: int) -> float | None:
-        """The setpoint in force at step ``stamp_ns`` (None before the first one)."""
-        while self._pending and self._pending[0][0] <= stamp_ns:
-            self.current = self._pending.pop(0)[2]
-        return self.current
-
-
-class DuplicateFilter:
-    """Drops the second copy of a message that two subscriptions of one topic both deliver.
-
-    A message is identified by ``key`` (its stamp and value) and counted per ``source`` (the
-    subscription it came through): it is new when its source has now seen it more often than
-    any other source, so that a copy arriving through the second subscription (in either
-    order) is dropped, while a value that really is published again (a restarted profile
-    sends its first samples again) is taken, and a message only one subscription can deliver
-    (a latched history, a volatile publisher) is always new.  The last ``capacity`` keys are
-    kept.
-    """
-
-    def __init__(self, capacity: int = 4096) -> None:
-        self.capacity = capacity
-        self._counts: dict[object, dict[str, int]] = {}
-
-    def accept(self, key: object, source: str) -> bool:
-        """Count ``key`` from ``source``; True if it is not a copy of one already taken."""
-        counts = self._counts.pop(key, None) or {}
-        counts[source] = counts.get(source, 0) + 1
-        self._counts[key] = counts  # most recent last
-        if len(self._counts) > self.capacity:
-            del self._counts[next(iter(self._counts))]
-        return counts[source] > max((n for k, n in counts.items() if k != source), default=0)
-
-
-class InputProblems:
-    """Counts the messages a node drops, by input and kind, and logs them throttled per input.
-
-    Kinds: ``malformed`` (not the contract's message), ``future``, ``past`` (stamp refused),
-    and whatever else a node reports.
-
-    Parameters
-    ----------
-    logger : rclpy logger
-        Where the warnings go.
-    period_s : float
-        Least time between two warnings about one input [s].
-    """
-
-    def __init__(self, logger: Any, period_s: float = 2.0) -> None:
-        self._logger = logger
-        self._period_s = period_s
-        self._throttles: dict[str, Throttle] = {}
-        #: ``(input, kind) -> count``.
-        self.counts: dict[tuple[str, str], int] = {}
-
-    def count(self, topic: str, kind: str) -> int:
-        """Count one event of ``kind`` on ``topic``; returns the count so far."""
-        key = (topic, kind)
-        self.counts[key] = self.counts.get(key, 0) + 1
-        return self.counts[key]
-
-    def report(self, topic: str, kind: str, text: str) -> None:
-        """Count one dropped message on ``topic`` and log ``text`` unless throttled."""
-        key = (topic, kind)
-        self.count(topic, kind)
-        throttle = self._throttles.setdefault(topic, Throttle(self._period_s))
-        if throttle.ready(time.monotonic()):
-            self._logger.warning(f"{text} ({self.counts[key]} {kind} on {topic} so far)")
-
-    def malformed(self, topic: str, err: Exception) -> None:
-        """Report a message of ``topic`` that could not be decoded."""
-        self.report(topic, "malformed", f"{topic}: message dropped: {err}")
-
-    def total(self, kind: str | None = None) -> int:
-        """Messages dropped (of ``kind``, or all)."""
-        return sum(n for (_topic, k), n in self.counts.items() if kind is None or k == kind)
-
-
-class Throttle:
-    """Lets a log message through at most once per ``period_s`` of monotonic time."""
-
-    def __init__(self, period_s: float) -> None:
-        self.period_s = period_s
-        self._last = -math.inf
-
-    def ready(self, now_s: float) -> bool:
-        """True if a message may be emitted at monotonic time ``now_s`` [s]."""
-        if now_s - self._last >= self.period_s:
-            self._last = now_s
-            return True
-        return False
 
 
 #: Environment variable choosing the nodes' executor: ``events`` (default) or ``single``.

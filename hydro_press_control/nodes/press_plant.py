@@ -72,6 +72,7 @@ from hydro_press_control.loop.plant_steppers import (
     RealtimeStepper,
     RecorderPacer,
 )
+from hydro_press_control.loop.problems import InputProblems, Throttle
 from hydro_press_control.loop.statistics import RealtimeStatistics
 from hydro_press_control.node_parameters import PlantNodeParameters
 from hydro_press_control.nodes import messages
@@ -83,8 +84,6 @@ from hydro_press_control.nodes.lockstep import (
     REALTIME,
     STATE_PUB_QOS,
     STATE_QOS,
-    InputProblems,
-    Throttle,
     own,
     run_node,
     stack_clock,

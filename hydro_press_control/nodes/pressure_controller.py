@@ -61,6 +61,7 @@ from sensor_msgs.msg import FluidPressure, JointState
 from hydro_press_control import topics
 from hydro_press_control.controller import ControllerOutput, PressureController
 from hydro_press_control.diagnostics import Level, PeriodMonitor, Status, age_s
+from hydro_press_control.loop.problems import InputProblems, Throttle
 from hydro_press_control.loop.step_gate import StepGate
 from hydro_press_control.loop.watchdogs import InputWatchdog, SafeState
 from hydro_press_control.node_parameters import ControllerNodeParameters
@@ -71,10 +72,8 @@ from hydro_press_control.nodes.lockstep import (
     LOCKSTEP,
     STATE_PUB_QOS,
     STATE_QOS,
-    InputProblems,
     MeasurementInputs,
     MeasurementRouter,
-    Throttle,
     own,
     period_ns,
     run_node,

@@ -71,6 +71,8 @@ from hydro_press_control.bag.provenance import (
 )
 from hydro_press_control.diagnostics import Level, PeriodMonitor, Status, age_s
 from hydro_press_control.governor import GovernorOutput, make_governor, warm_up
+from hydro_press_control.loop.problems import InputProblems, Throttle
+from hydro_press_control.loop.setpoints import DuplicateFilter, SetpointSchedule
 from hydro_press_control.loop.step_gate import StepGate
 from hydro_press_control.node_parameters import GovernorNodeParameters
 from hydro_press_control.nodes import messages
@@ -83,12 +85,8 @@ from hydro_press_control.nodes.lockstep import (
     SETPOINT_QOS_OVERRIDES,
     STATE_PUB_QOS,
     STATE_QOS,
-    DuplicateFilter,
-    InputProblems,
     MeasurementInputs,
     MeasurementRouter,
-    SetpointSchedule,
-    Throttle,
     own,
     period_ns,
     run_node,
