@@ -22,10 +22,11 @@ from hydro_press_control.loop.plant_steppers import (
     RealtimeStepper,
     RecorderPacer,
 )
+from hydro_press_control.loop.prediction_model import PredictionModel, RefusedParametersError
 from hydro_press_control.loop.statistics import RealtimeStatistics
 from hydro_press_control.loop.step_gate import StepGate
 from hydro_press_control.loop.watchdogs import CommandTimeout, InputWatchdog, SafeState
-from hydro_press_control.parameters import PlantParameters
+from hydro_press_control.parameters import ControllerParameters, ParameterError, PlantParameters
 from hydro_press_control.plant import PressPlant
 
 TS_NS = 1_000_000  # the package's Ts = 1 ms
@@ -241,3 +242,25 @@ def test_realtime_statistics_keep_the_latest_samples() -> None:
         stats.add_period(1e-3 * (k + 1))
     assert sorted(stats.periods) == pytest.approx([3e-3, 4e-3, 5e-3, 6e-3])
     assert stats.summary(1e-3)["late_fraction"] == 0.0
+
+
+# ------------------------------------------------------------------------------ prediction model
+
+
+def test_prediction_model_follows_only_the_controllers_whole_valid_set() -> None:
+    base = ControllerParameters.default()
+    model = PredictionModel(base, "/press1/pressure_controller")
+    whole = {**base.to_dict(), "k1": 150.0, "timing_mode": "lockstep"}
+    model.check("t", "pressure_controller", whole, ["/press1/pressure_controller"])
+    with pytest.raises(RefusedParametersError, match="published by /intruder too"):
+        model.check("t", "pressure_controller", whole, ["/press1/pressure_controller", "/intruder"])
+    with pytest.raises(RefusedParametersError, match="parameters of node 'press_plant'"):
+        model.check("t", "press_plant", whole, [])
+    with pytest.raises(RefusedParametersError, match="missing Ts, k2, c1"):
+        model.check("t", "pressure_controller", {"k1": 150.0}, [])
+    assert model.follow(whole) == ["k1"] and model.parameters.k1 == 150.0
+    assert model.follow(whole) == []  # nothing new
+    with pytest.raises(ParameterError, match="u_alpha_min must be below u_alpha_max"):
+        model.follow({"u_alpha_min": 0.0, "u_alpha_max": 0.0})  # inconsistent for a moment
+    assert model.parameters.k1 == 150.0 and model.parameters.u_alpha_max == base.u_alpha_max
+    assert model.follow({"u_alpha_min": -0.05}) == ["u_alpha_min", "u_alpha_max"]

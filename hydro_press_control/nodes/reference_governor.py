@@ -54,7 +54,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -71,6 +71,7 @@ from hydro_press_control.bag.provenance import (
 )
 from hydro_press_control.diagnostics import Level, PeriodMonitor, Status, age_s
 from hydro_press_control.governor import GovernorOutput, make_governor, warm_up
+from hydro_press_control.loop.prediction_model import PredictionModel, RefusedParametersError
 from hydro_press_control.loop.problems import InputProblems, Throttle
 from hydro_press_control.loop.setpoints import DuplicateFilter, SetpointSchedule
 from hydro_press_control.loop.step_gate import StepGate
@@ -100,7 +101,6 @@ from hydro_press_control.nodes.ros_parameters import (
     parameter_files_in,
 )
 from hydro_press_control.parameters import (
-    CONTROLLER_SPECS,
     ControllerParameters,
     GovernorParameters,
     ParameterError,
@@ -117,10 +117,6 @@ GovernorConfig = NodeConfig[GovernorParameters, GovernorNodeParameters]
 Outputs = tuple[tuple[Any, bytes], ...]
 #: ``<node>`` + this is the node's latched parameter topic (``topics.EFFECTIVE_PARAMETERS``).
 EFFECTIVE_PARAMETERS_SUFFIX = "/" + topics.EFFECTIVE_PARAMETERS.removeprefix("~/")
-
-
-class RefusedParametersError(ValueError):
-    """A controller parameter set received on a topic that the prediction model does not follow."""
 
 
 def parse_effective_parameters(text: str, topic: str) -> tuple[str, dict[str, Any]]:
@@ -176,17 +172,17 @@ class ReferenceGovernorNode(Node):
         config = self.parameters.config
         node = config.node
         try:
-            self.controller_parameters = load_controller_parameters(node.controller_parameters_file)
+            model = load_controller_parameters(node.controller_parameters_file)
         except ParameterError as err:
             raise NodeStartupError(
                 f"{self.get_fully_qualified_name()}: controller_parameters_file: {err}"
             ) from err
-        self._controller_values = self.controller_parameters.to_dict()
         warm_up()  # compile the prediction kernels now, not in the first step
-        self.governor = make_governor(config.core, self.controller_parameters)
+        self.governor = make_governor(config.core, model)
         self.lockstep = node.timing_mode == LOCKSTEP
         self.setpoints = SetpointSchedule(period_ns(node.max_setpoint_lead))
         self._controller_node = self._resolve(node.controller_node)
+        self.model = PredictionModel(model, self._controller_node)
         self._problems = InputProblems(self.get_logger())
         self._inputs = MeasurementInputs(None if self.lockstep else self._clock_ns)
         self._router = MeasurementRouter(
@@ -426,66 +422,33 @@ class ReferenceGovernorNode(Node):
         topic = self._controller_node + EFFECTIVE_PARAMETERS_SUFFIX
         try:
             node, values = parse_effective_parameters(messages.decode_string(data), topic)
-            foreign = [
+            publishers = [
                 f"{info.node_namespace.rstrip('/')}/{info.node_name}"
                 for info in self.get_publishers_info_by_topic(topic)
             ]
-            foreign = [name for name in foreign if name != self._controller_node]
-            if foreign:
-                raise RefusedParametersError(
-                    f"{topic}: published by {', '.join(sorted(set(foreign)))} too, "
-                    f"not only by {self._controller_node}"
-                )
-            if node != self._controller_node.rsplit("/", 1)[-1]:
-                raise RefusedParametersError(
-                    f"{topic}: parameters of node {node!r}, not of the controller"
-                )
-            missing = [name for name in CONTROLLER_SPECS if name not in values]
-            if missing:
-                raise RefusedParametersError(
-                    f"{topic}: incomplete parameter set: missing {', '.join(missing)}"
-                )
+            self.model.check(topic, node, values, publishers)
         except (RefusedParametersError, messages.MessageError) as err:
             self._problems.report(topic, "refused", f"{topic} not followed: {err}")
             return
-        self._follow(values, topic)
-
-    def _follow(self, values: Mapping[str, Any], source: str) -> None:
-        """Take the controller parameters among ``values`` into the prediction model.
-
-        Parameters
-        ----------
-        values : mapping of str to value
-            Parameter values of the controller node (other names are ignored).
-        source : str
-            Where they came from (for the log).
-        """
-        changes = {name: value for name, value in values.items() if name in CONTROLLER_SPECS}
-        if not changes:
-            return
-        # kept whole, so that a set declared one parameter at a time (a controller starting)
-        # is followed once it is consistent again
-        self._controller_values.update(changes)
         try:
-            updated = ControllerParameters.from_dict(self._controller_values)
+            differing = self.model.follow(values)
         except ParameterError as err:
             self.get_logger().warning(
-                f"{self._controller_node} parameters from {source} not followed: {err}"
+                f"{self._controller_node} parameters from {topic} not followed: {err}"
             )
             return
-        if updated == self.controller_parameters:
-            return
-        differing = [
-            n
-            for n in CONTROLLER_SPECS
-            if getattr(updated, n) != getattr(self.controller_parameters, n)
-        ]
-        self.controller_parameters = updated
-        self.governor.set_parameters(controller_params=updated)
-        self.get_logger().info(
-            f"prediction model follows {self._controller_node} (from {source}): "
-            + ", ".join(f"{n} = {getattr(updated, n)!r}" for n in differing)
-        )
+        if differing:
+            updated = self.model.parameters
+            self.governor.set_parameters(controller_params=updated)
+            self.get_logger().info(
+                f"prediction model follows {self._controller_node} (from {topic}): "
+                + ", ".join(f"{n} = {getattr(updated, n)!r}" for n in differing)
+            )
+
+    @property
+    def controller_parameters(self) -> ControllerParameters:
+        """The prediction model's controller parameters in force."""
+        return self.model.parameters
 
     # ---------------------------------------------------------------- /diagnostics
 
