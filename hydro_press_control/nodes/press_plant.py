@@ -158,12 +158,17 @@ class PressPlantNode(Node):
         self._published_at = -math.inf
         self._warn = Throttle(2.0)
 
-        qos = {"qos_overriding_options": DRIVER_QOS_OVERRIDES}
         self._pressure_pub = self.create_publisher(
-            FluidPressure, topics.PRESSURE, own(STATE_PUB_QOS), **qos
+            FluidPressure,
+            topics.PRESSURE,
+            own(STATE_PUB_QOS),
+            qos_overriding_options=DRIVER_QOS_OVERRIDES,
         )
         self._state_pub = self.create_publisher(
-            JointState, topics.ACTUATOR_STATE, own(STATE_PUB_QOS), **qos
+            JointState,
+            topics.ACTUATOR_STATE,
+            own(STATE_PUB_QOS),
+            qos_overriding_options=DRIVER_QOS_OVERRIDES,
         )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.lockstep is not None:
@@ -173,7 +178,7 @@ class PressPlantNode(Node):
                 self._on_lockstep_command,
                 own(STATE_QOS),
                 raw=True,
-                **qos,
+                qos_overriding_options=DRIVER_QOS_OVERRIDES,
             )
             self._clock_pub = self.create_publisher(ClockMsg, topics.CLOCK_TOPIC, CLOCK_QOS)
             self._progress_sub = self.create_subscription(
@@ -191,7 +196,7 @@ class PressPlantNode(Node):
                 self._on_realtime_command,
                 own(STATE_QOS),
                 raw=True,
-                **qos,
+                qos_overriding_options=DRIVER_QOS_OVERRIDES,
             )
             self._status_pub = self.create_publisher(JointState, topics.PLANT_STATUS, STATE_PUB_QOS)
             self.create_timer(config.core.step_period, self._on_tick, clock=steady)

@@ -149,9 +149,11 @@ class PressureControllerNode(Node):
         self._skip_warn = Throttle(2.0)
 
         pub = STATE_PUB_QOS
-        qos = {"qos_overriding_options": DRIVER_QOS_OVERRIDES}
         self._command_pub = self.create_publisher(
-            JointState, topics.ACTUATOR_COMMAND, own(pub), **qos
+            JointState,
+            topics.ACTUATOR_COMMAND,
+            own(pub),
+            qos_overriding_options=DRIVER_QOS_OVERRIDES,
         )
         self._flow_pub = self.create_publisher(JointState, topics.FLOW_COMMAND, pub)
         self._state_pub = self.create_publisher(JointState, topics.CONTROLLER_STATE, pub)
@@ -161,7 +163,7 @@ class PressureControllerNode(Node):
             self._router.on_pressure,
             own(STATE_QOS),
             raw=True,
-            **qos,
+            qos_overriding_options=DRIVER_QOS_OVERRIDES,
         )
         self.create_subscription(
             JointState,
@@ -169,7 +171,7 @@ class PressureControllerNode(Node):
             self._router.on_joints,
             own(STATE_QOS),
             raw=True,
-            **qos,
+            qos_overriding_options=DRIVER_QOS_OVERRIDES,
         )
         self.create_subscription(
             FluidPressure, topics.PRESSURE_REFERENCE, self._on_reference, STATE_QOS, raw=True
@@ -415,7 +417,12 @@ class PressureControllerNode(Node):
             stale = self._watchdog.stale(now)
             stamp = self._inputs.stamp
             waiting = stamp is not None and stamp > self._gate.done
-            if waiting and "pressure_reference" in stale and self._stall_warn.ready(now):
+            if (
+                stamp is not None
+                and waiting
+                and "pressure_reference" in stale
+                and self._stall_warn.ready(now)
+            ):
                 self.get_logger().warning(
                     f"lockstep loop waiting: no pressure_reference for t = {stamp * 1e-9:.3f} s "
                     f"within {timeout:g} s (is the governor running?)"

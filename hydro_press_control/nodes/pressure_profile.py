@@ -96,9 +96,8 @@ class PressureProfileNode(Node):
         )
         config = self.parameters.config
         node = config.node
-        assert self._candidate is not None
         #: The profile in force.
-        self.profile: SetpointProfile = self._candidate
+        self.profile: SetpointProfile = self._checked_profile()
         self._ts_ns = period_ns(node.sample_period)
         self._origin_ns: int | None = None  # clock time of the profile's t = 0
         self._next = 0  # index of the next sample to consider
@@ -131,6 +130,12 @@ class PressureProfileNode(Node):
     def _check(self, config: ProfileConfig) -> None:
         """A candidate set is valid only if its profile loads (raises :class:`ParameterError`)."""
         self._candidate = profile_of(config.core)
+
+    def _checked_profile(self) -> SetpointProfile:
+        """The profile of the set just accepted (loaded by :meth:`_check`)."""
+        if self._candidate is None:
+            raise RuntimeError("no profile was checked")
+        return self._candidate
 
     # ---------------------------------------------------------------- per-step work (no ROS)
 
@@ -232,8 +237,7 @@ class PressureProfileNode(Node):
             status.summary(Level.OK, "complete" if self._finished else "running")
 
     def _apply_parameters(self, config: ProfileConfig, changed: frozenset[str]) -> None:
-        assert self._candidate is not None
-        self.profile = self._candidate
+        self.profile = self._checked_profile()
         if self._origin_ns is not None and changed & {"case", "profile_file"}:
             self.get_logger().info(f"switching to profile '{self.profile.name}' now")
             self._start()

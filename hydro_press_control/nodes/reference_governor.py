@@ -200,7 +200,6 @@ class ReferenceGovernorNode(Node):
             FluidPressure, topics.PRESSURE_REFERENCE, STATE_PUB_QOS
         )
         self._status_pub = self.create_publisher(JointState, topics.GOVERNOR_STATUS, STATE_PUB_QOS)
-        qos = {"qos_overriding_options": DRIVER_QOS_OVERRIDES}
         self.create_subscription(
             FluidPressure,
             topics.PRESSURE_SETPOINT,
@@ -215,7 +214,7 @@ class ReferenceGovernorNode(Node):
         self.create_subscription(
             FluidPressure,
             topics.PRESSURE_SETPOINT,
-            lambda data: self._on_setpoint(data, "latched"),
+            self._on_latched_setpoint,
             SETPOINT_PUB_QOS,
             raw=True,
             event_callbacks=SubscriptionEventCallbacks(incompatible_qos=lambda _event: None),
@@ -226,7 +225,7 @@ class ReferenceGovernorNode(Node):
             self._router.on_pressure,
             own(STATE_QOS),
             raw=True,
-            **qos,
+            qos_overriding_options=DRIVER_QOS_OVERRIDES,
         )
         self.create_subscription(
             JointState,
@@ -234,7 +233,7 @@ class ReferenceGovernorNode(Node):
             self._router.on_joints,
             own(STATE_QOS),
             raw=True,
-            **qos,
+            qos_overriding_options=DRIVER_QOS_OVERRIDES,
         )
         self.create_subscription(
             JointState, topics.CONTROLLER_STATE, self._on_controller_state, STATE_QOS, raw=True
@@ -310,6 +309,9 @@ class ReferenceGovernorNode(Node):
             return
         self.setpoints.add(stamp, value, self._now_ns())
 
+    def _on_latched_setpoint(self, data: bytes) -> None:
+        self._on_setpoint(data, "latched")
+
     def _now_ns(self) -> int | None:
         """The current step's stamp, the latest measurement's.
 
@@ -346,7 +348,7 @@ class ReferenceGovernorNode(Node):
             "(the plant restarted): resynchronised, starting again from this step"
             + (
                 f", holding the setpoint {kept / 1e5:g} bar"
-                if self.setpoints.current is not None
+                if kept is not None and self.setpoints.current is not None
                 else ""
             )
         )
