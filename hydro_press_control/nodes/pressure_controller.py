@@ -353,13 +353,15 @@ class PressureControllerNode(Node):
             reference = self._reference[1]
         else:
             reference = self._hold_reference if self._reference is None else self._reference[1]
-        state = self._watchdog.on_step(time.monotonic(), m.is_finite())
-        if state is SafeState.HOLD:
-            # keep the safe state coming with every measurement (the watchdog sends it
-            # when none come): the plant applies only commands newer than the last one
-            self._finish_step(stamp, self.controller.safe_output(time.monotonic() - self._sent_at))
-            return
-        if state is SafeState.RESUME:
+        if self._watchdog.safe:  # realtime, after stale inputs
+            state = self._watchdog.on_step(time.monotonic(), m.is_finite())
+            if state is SafeState.HOLD:
+                # keep the safe state coming with every measurement (the watchdog sends it
+                # when none come): the plant applies only commands newer than the last one
+                self._finish_step(
+                    stamp, self.controller.safe_output(time.monotonic() - self._sent_at)
+                )
+                return
             self.controller.reset(m, reference if math.isfinite(reference) else None)
             self.get_logger().info("inputs fresh again: control resumes from rest")
         out = self.update(stamp, m, reference)
