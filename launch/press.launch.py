@@ -9,7 +9,7 @@
 
 The nodes, their parameter files (the package's ``config/*.yaml``) and parameters come from
 :func:`hydro_press_control.nodes.launch_plan.press_nodes`, which ``hydro-press-demo`` uses too:
-the demo starts exactly these processes.  ``config:=DIR`` takes the four YAML files from DIR;
+the demo starts exactly these processes.  ``config:=DIR`` takes the YAML files from DIR;
 ``params_file:=FILE`` adds a ROS parameters file (given after the package's, to each node it has
 a section for); ``namespace:=NS`` puts every node (and its clock) under NS, so that several
 presses share a domain; ``use_sim_time:=auto|true|false`` (auto: the profile and the recorder
@@ -39,7 +39,7 @@ ARGUMENTS = (
     (
         "config",
         "",
-        "directory of plant.yaml, controller.yaml, governor.yaml, profile.yaml "
+        "directory of plant.yaml, controller.yaml, governor.yaml, profile.yaml, nodes.yaml "
         "(empty: the package's config/)",
     ),
     (

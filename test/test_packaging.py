@@ -217,7 +217,12 @@ def test_launch_plan_namespace_use_sim_time_and_params_file(tmp_path) -> None:
     assert controller.params_files[-1] == extra
     args = controller.ros_arguments()
     assert args[:3] == ["--ros-args", "-r", "__ns:=/press1"]
-    assert args.count("--params-file") == 2
+    assert args.count("--params-file") == 3  # the package's controller.yaml, nodes.yaml, extra
+    assert [path.name for path in controller.params_files] == [
+        "controller.yaml",
+        "nodes.yaml",
+        "paper.yaml",
+    ]
     # reference_governor: is /reference_governor for rcl, not /press1/reference_governor
     assert extra not in plan["reference_governor"].params_files
     assert plan["pressure_profile"].parameters["use_sim_time"] is True

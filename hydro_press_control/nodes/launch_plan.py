@@ -11,6 +11,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from hydro_press_control.node_parameters import NODES_CONFIG_FILE
 from hydro_press_control.parameter_files import check_structure, sections_for
 from hydro_press_control.parameters import (
     GOVERNOR_MODES,
@@ -122,6 +123,7 @@ def press_nodes(
         Lockstep: the plant stops advancing at this simulated time [s] (0: never).
     config : Path, optional
         Directory of ``plant.yaml``, ``controller.yaml``, ``governor.yaml``, ``profile.yaml``
+        and ``nodes.yaml`` (the node parameters; when absent, the package's values apply)
         (default: the package's ``config/``).
     recorder_output : Path, optional
         Also start ``bag_recorder`` writing this bag (first, so that it misses nothing).
@@ -206,6 +208,14 @@ def press_nodes(
         for node in nodes:
             if node.executable != "press_plant":
                 node.parameters["use_sim_time"] = use_sim_time == "true"
+    node_values = config / NODES_CONFIG_FILE  # the node sets' values (absent: the package's)
+    if node_values.is_file():
+        nodes = [
+            node
+            if node.executable == "bag_recorder"
+            else replace(node, extra_params_files=(*node.extra_params_files, node_values))
+            for node in nodes
+        ]
     nodes = [replace(node, namespace=namespace) for node in nodes]
     if params_file is not None:
         nodes = _with_params_file(nodes, Path(params_file))
