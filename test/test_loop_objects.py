@@ -24,7 +24,7 @@ from hydro_press_control.loop.plant_steppers import (
 )
 from hydro_press_control.loop.prediction_model import PredictionModel, RefusedParametersError
 from hydro_press_control.loop.statistics import RealtimeStatistics
-from hydro_press_control.loop.step_gate import StepGate
+from hydro_press_control.loop.step_gate import SKIPPED, USE, WAIT, StepGate, lockstep_reference
 from hydro_press_control.loop.watchdogs import CommandTimeout, InputWatchdog, SafeState
 from hydro_press_control.parameters import ControllerParameters, ParameterError, PlantParameters
 from hydro_press_control.plant import PressPlant
@@ -264,3 +264,11 @@ def test_prediction_model_follows_only_the_controllers_whole_valid_set() -> None
         model.follow({"u_alpha_min": 0.0, "u_alpha_max": 0.0})  # inconsistent for a moment
     assert model.parameters.k1 == 150.0 and model.parameters.u_alpha_max == base.u_alpha_max
     assert model.follow({"u_alpha_min": -0.05}) == ["u_alpha_min", "u_alpha_max"]
+
+
+def test_lockstep_reference_serves_its_step_or_a_step_the_plant_took_without_us() -> None:
+    assert lockstep_reference(5 * TS_NS, 5 * TS_NS, 4 * TS_NS) == USE
+    assert lockstep_reference(5 * TS_NS, 4 * TS_NS, 4 * TS_NS) == WAIT  # last step's
+    assert lockstep_reference(5 * TS_NS, None, 4 * TS_NS) == WAIT
+    assert lockstep_reference(6 * TS_NS, 5 * TS_NS, 4 * TS_NS) == SKIPPED  # step 5 went by
+    assert lockstep_reference(5 * TS_NS, 6 * TS_NS, 4 * TS_NS) == WAIT  # ahead: not yet

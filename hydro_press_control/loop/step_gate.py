@@ -46,3 +46,22 @@ class StepGate(Generic[T]):
         """Forget every step (the plant restarted)."""
         self.done = -1
         self.outputs = None
+
+
+#: Verdicts of :func:`lockstep_reference`.
+USE, SKIPPED, WAIT = "use", "skipped", "wait"
+
+
+def lockstep_reference(stamp_ns: int, reference_ns: int | None, done_ns: int) -> str:
+    """Lockstep: whether the reference in hand (stamped ``reference_ns``) serves step ``stamp_ns``.
+
+    ``use``: it is the step's own.  ``skipped``: it belongs to a step after the last one
+    commanded (``done_ns``) and before this one: the plant stepped without this node's command
+    (a foreign ``actuator_command``), and computing this step with it keeps the loop going.
+    ``wait``: none for this step yet (the governor's comes later).
+    """
+    if reference_ns == stamp_ns:
+        return USE
+    if reference_ns is not None and done_ns < reference_ns < stamp_ns:
+        return SKIPPED
+    return WAIT

@@ -62,7 +62,7 @@ from hydro_press_control import topics
 from hydro_press_control.controller import ControllerOutput, PressureController
 from hydro_press_control.diagnostics import Level, PeriodMonitor, Status, age_s
 from hydro_press_control.loop.problems import InputProblems, Throttle
-from hydro_press_control.loop.step_gate import StepGate
+from hydro_press_control.loop.step_gate import SKIPPED, WAIT, StepGate, lockstep_reference
 from hydro_press_control.loop.watchdogs import InputWatchdog, SafeState
 from hydro_press_control.node_parameters import ControllerNodeParameters
 from hydro_press_control.nodes import messages
@@ -343,14 +343,15 @@ class PressureControllerNode(Node):
                 self._publish(*replay)
             return
         if self.lockstep:
-            if self._reference is None or self._reference[0] != stamp:
-                if self._reference is not None and gate.done < self._reference[0] < stamp:
-                    self._skipped_step(stamp)
-                else:
-                    if repeated:  # the governor may have missed the state it waits for
-                        self._state_pub.publish(self._state_msg)
-                    return
-            reference = self._reference[1]
+            held = self._reference
+            verdict = lockstep_reference(stamp, None if held is None else held[0], gate.done)
+            if held is None or verdict == WAIT:
+                if repeated:  # the governor may have missed the state it waits for
+                    self._state_pub.publish(self._state_msg)
+                return
+            if verdict == SKIPPED:
+                self._skipped_step(stamp)
+            reference = held[1]
         else:
             reference = self._hold_reference if self._reference is None else self._reference[1]
         if self._watchdog.safe:  # realtime, after stale inputs
