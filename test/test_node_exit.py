@@ -8,6 +8,7 @@ machine takes tens of seconds).
 
 from __future__ import annotations
 
+import re
 import signal
 import subprocess
 import time
@@ -98,7 +99,13 @@ def test_every_node_stops_within_2_s_of_a_signal(
         assert status == 0, (name, status, log[-3000:])
         for bad in BAD_OUTPUT:
             assert bad not in log, (name, bad, log[-3000:])
-    assert "no message lost" in (tmp_path / "logs" / "bag_recorder.log").read_text()
+    recorder_log = (tmp_path / "logs" / "bag_recorder.log").read_text()
+    if timing == "lockstep":  # the plant waits for the recorder: nothing may be lost
+        assert "no message lost" in recorder_log, recorder_log[-3000:]
+    else:  # realtime waits for nobody: a busy recorder may lose messages, and says how many
+        assert re.search(r"closed: \d+ message\(s\).*(no message lost|lost: /)", recorder_log), (
+            recorder_log[-3000:]
+        )
 
 
 def _catches(pid: int, sig: int) -> bool:
