@@ -13,6 +13,8 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 F = TypeVar("F", bound=Callable[..., Any])
+G = TypeVar("G", bound=Callable[..., Any])
+R = TypeVar("R")
 
 JIT_DISABLED = os.environ.get("HYDRO_PRESS_NO_JIT", "") not in ("", "0")
 
@@ -27,12 +29,48 @@ except ImportError:  # pragma: no cover - depends on the environment
 JIT_ENABLED = _numba is not None
 
 
-def njit(func: F) -> F:
+def njit(func: F, cache: bool = True) -> F:
     """Compile ``func`` in nopython mode with an on-disk cache, or return it unchanged.
 
-    The original Python function stays reachable as ``func.py_func`` in both cases.
+    ``cache=False`` compiles without the cache (for a kernel numba cannot cache, such as a
+    closure; the cached kernels calling it are still cached).  The original Python function
+    stays reachable as ``func.py_func`` in both cases.
     """
     if _numba is None:
         func.py_func = func  # type: ignore[attr-defined]
         return func
-    return _numba.njit(cache=True, fastmath=False, error_model="numpy")(func)  # type: ignore[return-value]
+    return _numba.njit(cache=cache, fastmath=False, error_model="numpy")(func)  # type: ignore[return-value]
+
+
+def overload(func: Callable[..., Any]) -> Callable[[G], G]:
+    """Register the decorated typing function as numba's implementation of ``func``.
+
+    The decorated function receives numba *types* and returns the implementation to compile
+    (see ``numba.extending.overload``); plain Python keeps calling ``func`` itself.  Without
+    numba this registers nothing.
+    """
+
+    def register(typing_function: G) -> G:
+        if _numba is not None:
+            from numba.extending import overload as numba_overload
+
+            numba_overload(func)(typing_function)
+        return typing_function
+
+    return register
+
+
+def entry_point(func: Callable[..., R], *example_args: Any) -> Callable[..., R]:
+    """The compiled code of the kernel ``func`` for the types of ``example_args``.
+
+    Calling a numba dispatcher types every argument anew on each call, which for a
+    ``NamedTuple`` record costs about a microsecond per record; the returned entry point skips
+    that and only converts the arguments, which must then keep the types of
+    ``example_args`` (the records' builders fix every field's type).  Without numba ``func``
+    itself is returned.
+    """
+    if _numba is None:
+        return func
+    signature = tuple(_numba.typeof(arg) for arg in example_args)
+    func.compile(signature)  # type: ignore[attr-defined]  # a numba dispatcher
+    return func.overloads[signature].entry_point  # type: ignore[attr-defined, no-any-return]

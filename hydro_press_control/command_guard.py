@@ -25,7 +25,7 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from hydro_press_control.series import ConstraintLimits
+from hydro_press_control.records import ConstraintLimits
 
 #: Flags of :class:`GuardedCommand`: what the guard changed.
 NON_FINITE = 1

@@ -10,62 +10,120 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-import numpy as np
-
-from hydro_press_control._jit import njit
+from hydro_press_control._jit import entry_point, njit
 from hydro_press_control.command_guard import GuardCounts, guard_command
 from hydro_press_control.model import capacitance, saturate, valve_flow
 from hydro_press_control.parameters import ALLOCATORS, OBSERVER_FLOWS, ControllerParameters
-from hydro_press_control.plant import Measurement
 from hydro_press_control.plausibility import (
     MeasurementCheck,
     implausibility,
     reference_implausibility,
 )
-from hydro_press_control.topics import CONTROLLER_STATE_NAMES
+from hydro_press_control.records import ControllerOutput, ControllerState, Measurement
 
-# Controller state layout (topics.CONTROLLER_STATE_NAMES).
-CS_X_HAT, CS_D_HAT, CS_Z1, CS_Z2, CS_U_ALPHA_PREV, CS_U_V_PREV, CS_REF_PREV = range(7)
-CONTROLLER_STATE_SIZE = len(CONTROLLER_STATE_NAMES)
+__all__ = [
+    "ControllerConstants",
+    "ControllerOutput",
+    "ControllerState",
+    "Feedback",
+    "PressureController",
+    "allocator_coefficients",
+    "controller_constants",
+    "controller_law",
+    "controller_step",
+    "valve_inversion",
+]
 
-# Controller parameter array layout (see controller_parameter_array).
-(
-    CP_TS,
-    CP_K1,
-    CP_K2,
-    CP_C1,
-    CP_A1,
-    CP_BETA,
-    CP_V01,
-    CP_KP,
-    CP_KQKX,
-    CP_PS,
-    CP_PT,
-    CP_MARGIN,
-    CP_B0,
-    CP_B1,
-    CP_B2,
-    CP_A1F,
-    CP_A2F,
-    CP_INV_TS,
-    CP_INV_KP,
-    CP_ALLOCATOR,
-    CP_OBSERVER_FLOW,
-    CP_UA_MIN,
-    CP_UA_MAX,
-    CP_DUA_MIN,
-    CP_DUA_MAX,
-    CP_UV_MIN,
-    CP_UV_MAX,
-    CP_DUV_MIN,
-    CP_DUV_MAX,
-    CP_VALVE_LAG,
-) = range(30)
-CONTROLLER_PARAMETER_SIZE = 30
 #: ``allocator`` codes: the paper's mid-range split (17), the constraint-aware split.
-ALLOCATOR_MIDRANGE, ALLOCATOR_CONSTRAINT_AWARE = 0.0, 1.0
+ALLOCATOR_MIDRANGE, ALLOCATOR_CONSTRAINT_AWARE = 0, 1
 #: ``observer_flow`` codes: (12) driven by Q_in,d (the paper) or by the measured actuators' flow.
-OBSERVER_DEMAND, OBSERVER_MEASURED, OBSERVER_LIMITED = 0.0, 1.0, 2.0
+OBSERVER_DEMAND, OBSERVER_MEASURED, OBSERVER_LIMITED = 0, 1, 2
+
+
+class ControllerConstants(NamedTuple):
+    """The controller's constants as the kernels take them, built once per parameter set.
+
+    :func:`controller_constants` builds it from a :class:`~hydro_press_control.parameters.
+    ControllerParameters` (see there for the units); the governor's prediction reads the
+    nominal model and the limits (24)-(25) from here too.
+
+    Attributes
+    ----------
+    ts, inv_ts : float
+        Control period Ts [s] and 1 / Ts.
+    k1, k2, c1 : float
+        Observer gains of (12) and the flow law's gain of (16).
+    area_cap, bulk_modulus, dead_volume, pump_flow_gain, valve_flow_gain : float
+        The nominal model: A1 [m^2], beta_e [Pa], V01 [m^3], k_p [m^3/(s rad)] and
+        k_q k_x [m^3/(s V sqrt(Pa))].
+    supply_pressure, tank_pressure, pressure_margin : float
+        Ps, Pt and the least pressure drop of the valve inversion (22) [Pa].
+    valve_position_gain : float
+        k_x [m/V]: the spool's measured position in V is ``x_v / k_x``.
+    inv_pump_flow_gain : float
+        1 / k_p.
+    filter_b0, filter_b1, filter_b2, filter_a1, filter_a2 : float
+        :func:`allocator_coefficients` of H_p in (17).
+    allocator, observer_flow : int
+        ``ALLOCATOR_*`` and ``OBSERVER_*`` codes.
+    u_alpha_min, u_alpha_max, du_alpha_min, du_alpha_max, u_v_min, u_v_max, du_v_min, du_v_max
+        The limits (24)-(25) [rad, rad/s, V, V/s].
+    du_alpha_step_min, du_alpha_step_max, du_v_step_min, du_v_step_max : float
+        The rate limits over one period, ``du * Ts`` [rad], [V].
+    valve_lag : float
+        tau_v = 2 zeta_v / omega_v [s] of the constraint-aware allocator.
+    """
+
+    ts: float
+    inv_ts: float
+    k1: float
+    k2: float
+    c1: float
+    area_cap: float
+    bulk_modulus: float
+    dead_volume: float
+    pump_flow_gain: float
+    valve_flow_gain: float
+    supply_pressure: float
+    tank_pressure: float
+    pressure_margin: float
+    valve_position_gain: float
+    inv_pump_flow_gain: float
+    filter_b0: float
+    filter_b1: float
+    filter_b2: float
+    filter_a1: float
+    filter_a2: float
+    allocator: int
+    observer_flow: int
+    u_alpha_min: float
+    u_alpha_max: float
+    du_alpha_min: float
+    du_alpha_max: float
+    u_v_min: float
+    u_v_max: float
+    du_v_min: float
+    du_v_max: float
+    du_alpha_step_min: float
+    du_alpha_step_max: float
+    du_v_step_min: float
+    du_v_step_max: float
+    valve_lag: float
+
+
+class Feedback(NamedTuple):
+    """The sensors as the control law takes them: the spool in volts.
+
+    Pressure x = P1 [Pa], piston x_p [m] and x_p' [m/s], swashplate alpha [rad] and its rate
+    [rad/s], spool position x_v / k_x [V].
+    """
+
+    pressure: float
+    piston_position: float
+    piston_velocity: float
+    swashplate_angle: float
+    swashplate_rate: float
+    spool_volts: float
 
 
 def allocator_coefficients(t_da: float, zeta_da: float, ts: float) -> tuple[float, ...]:
@@ -88,34 +146,47 @@ def allocator_coefficients(t_da: float, zeta_da: float, ts: float) -> tuple[floa
     return ((a + 1.0) / d0, 2.0 / d0, (1.0 - a) / d0, (2.0 - 2.0 * b) / d0, (b - a + 1.0) / d0)
 
 
-def controller_parameter_array(p: ControllerParameters) -> np.ndarray:
-    """The controller parameters in the kernel's ``CP_*`` layout."""
-    arr = np.empty(CONTROLLER_PARAMETER_SIZE)
-    arr[CP_TS] = p.Ts
-    arr[CP_K1] = p.k1
-    arr[CP_K2] = p.k2
-    arr[CP_C1] = p.c1
-    arr[CP_A1] = p.area_cap
-    arr[CP_BETA] = p.bulk_modulus
-    arr[CP_V01] = p.dead_volume
-    arr[CP_KP] = p.pump_flow_gain
-    arr[CP_KQKX] = p.valve_flow_gain
-    arr[CP_PS] = p.supply_pressure
-    arr[CP_PT] = p.tank_pressure
-    arr[CP_MARGIN] = p.pressure_margin
+def controller_constants(p: ControllerParameters) -> ControllerConstants:
+    """The kernels' record of the controller's set ``p``."""
     b0, b1, b2, a1, a2 = allocator_coefficients(p.T_da, p.zeta_da, p.Ts)
-    arr[CP_B0], arr[CP_B1], arr[CP_B2], arr[CP_A1F], arr[CP_A2F] = b0, b1, b2, a1, a2
-    arr[CP_INV_TS] = 1.0 / p.Ts
-    arr[CP_INV_KP] = 1.0 / p.pump_flow_gain
-    arr[CP_ALLOCATOR] = ALLOCATORS.index(p.allocator)
-    arr[CP_OBSERVER_FLOW] = OBSERVER_FLOWS.index(p.observer_flow)
-    # per-step rate limits (the constraint-aware allocator keeps its commands inside (24))
-    arr[CP_UA_MIN], arr[CP_UA_MAX] = p.u_alpha_min, p.u_alpha_max
-    arr[CP_DUA_MIN], arr[CP_DUA_MAX] = p.du_alpha_min * p.Ts, p.du_alpha_max * p.Ts
-    arr[CP_UV_MIN], arr[CP_UV_MAX] = p.u_v_min, p.u_v_max
-    arr[CP_DUV_MIN], arr[CP_DUV_MAX] = p.du_v_min * p.Ts, p.du_v_max * p.Ts
-    arr[CP_VALVE_LAG] = 2.0 * p.valve_damping / p.valve_natural_frequency
-    return arr
+    return ControllerConstants(
+        ts=float(p.Ts),
+        inv_ts=1.0 / p.Ts,
+        k1=float(p.k1),
+        k2=float(p.k2),
+        c1=float(p.c1),
+        area_cap=float(p.area_cap),
+        bulk_modulus=float(p.bulk_modulus),
+        dead_volume=float(p.dead_volume),
+        pump_flow_gain=float(p.pump_flow_gain),
+        valve_flow_gain=float(p.valve_flow_gain),
+        supply_pressure=float(p.supply_pressure),
+        tank_pressure=float(p.tank_pressure),
+        pressure_margin=float(p.pressure_margin),
+        valve_position_gain=float(p.valve_position_gain),
+        inv_pump_flow_gain=1.0 / p.pump_flow_gain,
+        filter_b0=float(b0),
+        filter_b1=float(b1),
+        filter_b2=float(b2),
+        filter_a1=float(a1),
+        filter_a2=float(a2),
+        allocator=ALLOCATORS.index(p.allocator),
+        observer_flow=OBSERVER_FLOWS.index(p.observer_flow),
+        u_alpha_min=float(p.u_alpha_min),
+        u_alpha_max=float(p.u_alpha_max),
+        du_alpha_min=float(p.du_alpha_min),
+        du_alpha_max=float(p.du_alpha_max),
+        u_v_min=float(p.u_v_min),
+        u_v_max=float(p.u_v_max),
+        du_v_min=float(p.du_v_min),
+        du_v_max=float(p.du_v_max),
+        # per-step rate limits (the constraint-aware allocator keeps its commands inside (24))
+        du_alpha_step_min=p.du_alpha_min * p.Ts,
+        du_alpha_step_max=p.du_alpha_max * p.Ts,
+        du_v_step_min=p.du_v_min * p.Ts,
+        du_v_step_max=p.du_v_max * p.Ts,
+        valve_lag=2.0 * p.valve_damping / p.valve_natural_frequency,
+    )
 
 
 @njit
@@ -144,53 +215,30 @@ def valve_inversion(
 
 @njit
 def controller_law(
-    x_hat: float,
-    d_hat: float,
-    z1: float,
-    z2: float,
-    reference_prev: float,
-    u_alpha_prev: float,
-    u_v_prev: float,
-    pressure: float,
-    piston_position: float,
-    piston_velocity: float,
-    swashplate: float,
-    swashplate_rate: float,
-    spool_volts: float,
-    reference: float,
-    cp: np.ndarray,
-) -> tuple[float, float, float, float, float, float, float, float, float, float]:
+    state: ControllerState, feedback: Feedback, reference: float, cc: ControllerConstants
+) -> tuple[tuple[float, float, float, float, float], float, ControllerState]:
     """One control period as a pure function: commands, flows and the next state.
 
     Parameters
     ----------
-    x_hat, d_hat : float
-        Observer state: pressure estimate [Pa] and disturbance estimate [m^3/s].
-    z1, z2 : float
-        Allocator filter state [m^3/s].
-    reference_prev : float
-        x_d^rev(k-1) [Pa].
-    u_alpha_prev, u_v_prev : float
-        The previous step's commands [rad], [V] (the constraint-aware allocator's rate limits).
-    pressure : float
-        Measured load pressure x = P1 [Pa].
-    piston_position, piston_velocity : float
-        Measured x_p [m] and x_p' [m/s].
-    swashplate, swashplate_rate, spool_volts : float
-        Measured swashplate angle alpha [rad], its rate [rad/s] and the spool position
-        x_v / k_x [V] (used by the constraint-aware allocator and the measured-flow observer;
-        ignored by the paper's blocks).
+    state : ControllerState
+        The controller's state at step k: observer, allocator filter, the previous step's
+        commands (the constraint-aware allocator's rate limits) and x_d^rev(k-1).
+    feedback : Feedback
+        The sensors at step k.  The swashplate and the spool are used by the constraint-aware
+        allocator and the measured-flow observer only (ignored by the paper's blocks).
     reference : float
         Revised reference x_d^rev(k) [Pa].
-    cp : ndarray
-        Controller parameters (``CP_*`` layout).
+    cc : ControllerConstants
+        Gains, nominal model and limits.
 
     Returns
     -------
-    tuple of float
-        ``(u_alpha [rad], u_v [V], Q_in,d, Q_p,d, Q_v,d [m^3/s], x_hat, d_hat, z1, z2,
-        u_v demand [V])``: x_hat ... z2 for step k+1; the valve demand is u_v before the
-        constraint-aware allocator's limits (= u_v for the mid-range allocator).
+    tuple
+        ``((u_alpha [rad], u_v [V], Q_in,d, Q_p,d, Q_v,d [m^3/s]), u_v demand [V], state at
+        k+1)``: the valve demand is u_v before the constraint-aware allocator's limits (= u_v
+        for the mid-range allocator); the next state holds this step's commands as sent by the
+        kernel and ``reference`` as x_d^rev(k-1).
 
     Notes
     -----
@@ -219,118 +267,101 @@ def controller_law(
       observer``).  At Table 2's gains the discrete error poles are a double pole at 0.9
       (continuous: e^{-100 Ts} = 0.905).
     """
-    ts = cp[CP_TS]
-    h = capacitance(piston_position, cp[CP_BETA], cp[CP_A1], cp[CP_V01])
-    reference_rate = (reference - reference_prev) * cp[CP_INV_TS]
+    ts = cc.ts
+    pressure = feedback.pressure
+    piston_velocity = feedback.piston_velocity
+    h = capacitance(feedback.piston_position, cc.bulk_modulus, cc.area_cap, cc.dead_volume)
+    reference_rate = (reference - state.reference_prev) * cc.inv_ts
     q_in = (
-        cp[CP_A1] * piston_velocity
-        - d_hat
-        + (reference_rate - cp[CP_C1] * (pressure - reference)) / h
+        cc.area_cap * piston_velocity
+        - state.d_hat
+        + (reference_rate - cc.c1 * (pressure - reference)) / h
     )
-    q_pump = cp[CP_B0] * q_in + z1
-    z1_next = cp[CP_B1] * q_in - cp[CP_A1F] * q_pump + z2
-    z2_next = cp[CP_B2] * q_in - cp[CP_A2F] * q_pump
-    if cp[CP_ALLOCATOR] == ALLOCATOR_MIDRANGE:
+    q_pump = cc.filter_b0 * q_in + state.z1
+    z1_next = cc.filter_b1 * q_in - cc.filter_a1 * q_pump + state.z2
+    z2_next = cc.filter_b2 * q_in - cc.filter_a2 * q_pump
+    if cc.allocator == ALLOCATOR_MIDRANGE:
         q_valve = q_in - q_pump
-        u_alpha = q_pump * cp[CP_INV_KP]
-        u_v = valve_inversion(q_valve, pressure, cp[CP_KQKX], cp[CP_PS], cp[CP_PT], cp[CP_MARGIN])
+        u_alpha = q_pump * cc.inv_pump_flow_gain
+        u_v = valve_inversion(
+            q_valve,
+            pressure,
+            cc.valve_flow_gain,
+            cc.supply_pressure,
+            cc.tank_pressure,
+            cc.pressure_margin,
+        )
         u_v_demand = u_v
     else:
         u_alpha = saturate(
-            q_pump * cp[CP_INV_KP],
-            max(cp[CP_UA_MIN], u_alpha_prev + cp[CP_DUA_MIN]),
-            min(cp[CP_UA_MAX], u_alpha_prev + cp[CP_DUA_MAX]),
+            q_pump * cc.inv_pump_flow_gain,
+            max(cc.u_alpha_min, state.u_alpha_prev + cc.du_alpha_step_min),
+            min(cc.u_alpha_max, state.u_alpha_prev + cc.du_alpha_step_max),
         )
-        q_pump = cp[CP_KP] * u_alpha
-        q_valve = q_in - cp[CP_KP] * (swashplate + cp[CP_VALVE_LAG] * swashplate_rate)
+        q_pump = cc.pump_flow_gain * u_alpha
+        q_valve = q_in - cc.pump_flow_gain * (
+            feedback.swashplate_angle + cc.valve_lag * feedback.swashplate_rate
+        )
         u_v_demand = valve_inversion(
-            q_valve, pressure, cp[CP_KQKX], cp[CP_PS], cp[CP_PT], cp[CP_MARGIN]
+            q_valve,
+            pressure,
+            cc.valve_flow_gain,
+            cc.supply_pressure,
+            cc.tank_pressure,
+            cc.pressure_margin,
         )
         u_v = saturate(
             u_v_demand,
-            max(cp[CP_UV_MIN], u_v_prev + cp[CP_DUV_MIN]),
-            min(cp[CP_UV_MAX], u_v_prev + cp[CP_DUV_MAX]),
+            max(cc.u_v_min, state.u_v_prev + cc.du_v_step_min),
+            min(cc.u_v_max, state.u_v_prev + cc.du_v_step_max),
         )
-    if cp[CP_OBSERVER_FLOW] == OBSERVER_DEMAND:
+    if cc.observer_flow == OBSERVER_DEMAND:
         q_observer = q_in
-    elif cp[CP_OBSERVER_FLOW] == OBSERVER_MEASURED:
-        q_observer = cp[CP_KP] * swashplate + valve_flow(
-            pressure, spool_volts, cp[CP_KQKX], cp[CP_PS], cp[CP_PT]
+    elif cc.observer_flow == OBSERVER_MEASURED:
+        q_observer = cc.pump_flow_gain * feedback.swashplate_angle + valve_flow(
+            pressure, feedback.spool_volts, cc.valve_flow_gain, cc.supply_pressure, cc.tank_pressure
         )
     else:
-        q_observer = cp[CP_KP] * swashplate + valve_flow(
-            pressure, u_v, cp[CP_KQKX], cp[CP_PS], cp[CP_PT]
+        q_observer = cc.pump_flow_gain * feedback.swashplate_angle + valve_flow(
+            pressure, u_v, cc.valve_flow_gain, cc.supply_pressure, cc.tank_pressure
         )
-    error = pressure - x_hat
-    x_hat_next = x_hat + ts * (
-        h * (q_observer - cp[CP_A1] * piston_velocity + d_hat) + cp[CP_K1] * error
+    error = pressure - state.x_hat
+    x_hat_next = state.x_hat + ts * (
+        h * (q_observer - cc.area_cap * piston_velocity + state.d_hat) + cc.k1 * error
     )
-    d_hat_next = d_hat + ts * cp[CP_K2] * error
+    d_hat_next = state.d_hat + ts * cc.k2 * error
     return (
-        u_alpha,
-        u_v,
-        q_in,
-        q_pump,
-        q_valve,
-        x_hat_next,
-        d_hat_next,
-        z1_next,
-        z2_next,
+        (u_alpha, u_v, q_in, q_pump, q_valve),
         u_v_demand,
+        ControllerState(x_hat_next, d_hat_next, z1_next, z2_next, u_alpha, u_v, reference),
+    )
+
+
+@njit
+def feedback_of(m: Measurement, cc: ControllerConstants) -> Feedback:
+    """The control law's :class:`Feedback` from the sensors ``m`` (the spool to volts)."""
+    return Feedback(
+        m.pressure,
+        m.piston_position,
+        m.piston_velocity,
+        m.swashplate_angle,
+        m.swashplate_rate,
+        m.valve_position / cc.valve_position_gain,
     )
 
 
 @njit
 def controller_step(
-    cs: np.ndarray,
-    pressure: float,
-    piston_position: float,
-    piston_velocity: float,
-    swashplate: float,
-    swashplate_rate: float,
-    spool_volts: float,
-    reference: float,
-    cp: np.ndarray,
-) -> tuple[float, float, float, float, float]:
-    """:func:`controller_law` on the state array ``cs`` (``CS_*`` layout), updated in place.
+    state: ControllerState, m: Measurement, reference: float, cc: ControllerConstants
+) -> tuple[tuple[float, float, float, float, float], tuple[float, float, float, float]]:
+    """:func:`controller_law` on the sensors ``m``, as called once per control period.
 
-    Returns ``(u_alpha [rad], u_v [V], Q_in,d, Q_p,d, Q_v,d [m^3/s])``.
+    Returns ``((u_alpha [rad], u_v [V], Q_in,d, Q_p,d, Q_v,d [m^3/s]), (x_hat, d_hat, z1,
+    z2))``: the commands and flows, and the observer and allocator state of step k+1 (plain
+    tuples: the caller completes the next :class:`ControllerState` with the commands it sends).
     """
-    out = controller_law(
-        cs[CS_X_HAT],
-        cs[CS_D_HAT],
-        cs[CS_Z1],
-        cs[CS_Z2],
-        cs[CS_REF_PREV],
-        cs[CS_U_ALPHA_PREV],
-        cs[CS_U_V_PREV],
-        pressure,
-        piston_position,
-        piston_velocity,
-        swashplate,
-        swashplate_rate,
-        spool_volts,
-        reference,
-        cp,
-    )
-    cs[CS_X_HAT] = out[5]
-    cs[CS_D_HAT] = out[6]
-    cs[CS_Z1] = out[7]
-    cs[CS_Z2] = out[8]
-    cs[CS_U_ALPHA_PREV] = out[0]
-    cs[CS_U_V_PREV] = out[1]
-    cs[CS_REF_PREV] = reference
-    return out[0], out[1], out[2], out[3], out[4]
-
-
-class ControllerOutput(NamedTuple):
-    """One step's commands and flows: u_alpha [rad], u_v [V], Q_in,d, Q_p,d, Q_v,d [m^3/s]."""
-
-    u_alpha: float
-    u_v: float
-    q_in: float
-    q_pump: float
-    q_valve: float
+    out, _demand, nxt = controller_law(state, feedback_of(m, cc), reference, cc)
+    return out, (nxt.x_hat, nxt.d_hat, nxt.z1, nxt.z2)
 
 
 class PressureController:
@@ -352,10 +383,10 @@ class PressureController:
 
     def __init__(self, params: ControllerParameters) -> None:
         self.params = params
-        self._cp = controller_parameter_array(params)
-        self._kx = params.valve_position_gain
+        self._cc = controller_constants(params)
         self._limits = params.limits
-        self.state = np.zeros(CONTROLLER_STATE_SIZE)
+        #: The controller's state for the next step (``u_*_prev``: the commands sent last).
+        self.state = ControllerState()
         self.initialized = False
         self.measurement_check = MeasurementCheck(params)
         #: Commands the guard changed, by reason.
@@ -364,19 +395,21 @@ class PressureController:
         self.guard_flags = 0
         #: Why the latest step's measurement was refused (None: it was used).
         self.refusal: str | None = None
+        self._step = entry_point(
+            controller_step, self.state, Measurement(*(0.0,) * 7), 0.0, self._cc
+        )
 
     def set_parameters(self, params: ControllerParameters) -> None:
         """Use new parameters from the next step on, keeping the controller state."""
         self.params = params
-        self._cp = controller_parameter_array(params)
-        self._kx = params.valve_position_gain
+        self._cc = controller_constants(params)
         self._limits = params.limits
         self.measurement_check.set_parameters(params)
 
     @property
-    def parameter_array(self) -> np.ndarray:
-        """The kernel's parameter array (read-only use)."""
-        return self._cp
+    def constants(self) -> ControllerConstants:
+        """The kernels' record of the parameters in force."""
+        return self._cc
 
     def reset(self, measurement: Measurement, reference: float | None = None) -> None:
         """Start at rest: observer at the measured pressure, d_hat = 0, allocator empty.
@@ -390,11 +423,12 @@ class PressureController:
         start = measurement.pressure if reference is None else reference
         if implausibility(measurement, self.params) is not None or not math.isfinite(start):
             return
-        sent = self.state[[CS_U_ALPHA_PREV, CS_U_V_PREV]].copy()
-        self.state[:] = 0.0
-        self.state[CS_X_HAT] = measurement.pressure
-        self.state[CS_REF_PREV] = start
-        self.state[[CS_U_ALPHA_PREV, CS_U_V_PREV]] = sent
+        self.state = ControllerState(
+            x_hat=float(measurement.pressure),
+            u_alpha_prev=self.state.u_alpha_prev,
+            u_v_prev=self.state.u_v_prev,
+            reference_prev=float(start),
+        )
         self.measurement_check.reset(measurement)
         self.initialized = True
 
@@ -420,20 +454,10 @@ class PressureController:
         if self.refusal is not None:
             return self.safe_output()
         if reference_implausibility(reference, self.params) is not None:
-            reference = float(self.state[CS_REF_PREV])
-        sent = (float(self.state[CS_U_ALPHA_PREV]), float(self.state[CS_U_V_PREV]))
-        out = controller_step(
-            self.state,
-            measurement.pressure,
-            measurement.piston_position,
-            measurement.piston_velocity,
-            measurement.swashplate_angle,
-            measurement.swashplate_rate,
-            measurement.valve_position / self._kx,
-            float(reference),
-            self._cp,
-        )
-        return self._send(ControllerOutput._make(out), previous=sent)
+            reference = self.state.reference_prev
+        reference = float(reference)
+        out, estimates = self._step(self.state, measurement, reference, self._cc)
+        return self._send(ControllerOutput._make(out), estimates, reference)
 
     def safe_output(self, dt: float | None = None) -> ControllerOutput:
         """The safe state :meth:`hold_output` through the command guard.
@@ -441,33 +465,33 @@ class PressureController:
         With the rate limits enforced it is approached as fast as they allow over ``dt`` [s]
         since the command sent last (default: one period Ts).
         """
-        return self._send(self.hold_output(), dt)
+        state = self.state
+        return self._send(self.hold_output(), state[:4], state.reference_prev, dt)
 
     def _send(
         self,
         out: ControllerOutput,
+        estimates: tuple[float, ...],
+        reference: float,
         dt: float | None = None,
-        previous: tuple[float, float] | None = None,
     ) -> ControllerOutput:
-        """``out`` with its command guarded; the guarded command is recorded as sent.
+        """``out`` with its command guarded (relative to the commands sent last).
 
-        ``previous``: the commands sent last (default: the state's ``u_*_prev``).
+        The next state is ``estimates`` (x_hat, d_hat, z1, z2), the guarded command and
+        ``reference`` as x_d^rev(k-1).
         """
-        state = self.state
-        if previous is None:
-            previous = (float(state[CS_U_ALPHA_PREV]), float(state[CS_U_V_PREV]))
         guarded = guard_command(
             out.u_alpha,
             out.u_v,
-            previous[0],
-            previous[1],
+            self.state.u_alpha_prev,
+            self.state.u_v_prev,
             self.params.Ts if dt is None else dt,
             self._limits,
             self.params.limit_command_rate,
         )
         self.guard_flags = guarded.flags
-        state[CS_U_ALPHA_PREV] = guarded.u_alpha
-        state[CS_U_V_PREV] = guarded.u_v
+        x_hat, d_hat, z1, z2 = estimates
+        self.state = ControllerState(x_hat, d_hat, z1, z2, guarded.u_alpha, guarded.u_v, reference)
         if not guarded.flags:
             return out
         self.guard_counts.add(guarded.flags)

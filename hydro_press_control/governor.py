@@ -38,22 +38,16 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from typing import NamedTuple
 
-import numpy as np
-
-from hydro_press_control._jit import njit
+from hydro_press_control._jit import entry_point, njit
 from hydro_press_control.controller import (
-    CONTROLLER_STATE_SIZE,
-    CS_D_HAT,
-    CS_REF_PREV,
-    CS_U_ALPHA_PREV,
-    CS_U_V_PREV,
-    CS_X_HAT,
-    CS_Z1,
-    CS_Z2,
+    ControllerConstants,
+    Feedback,
+    controller_constants,
     controller_law,
-    controller_parameter_array,
+    feedback_of,
 )
 from hydro_press_control.model import (
     actuator_acceleration,
@@ -69,39 +63,50 @@ from hydro_press_control.parameters import (
     GovernorParameters,
     ParameterError,
 )
-from hydro_press_control.plant import Measurement
+from hydro_press_control.records import ControllerState, GovernorOutput, Measurement
+from hydro_press_control.rk4 import rk4_stepper
 
-# Prediction parameter array layout.
+__all__ = [
+    "CONSTRAINT_NAMES",
+    "GovernorOutput",
+    "PredictionConstants",
+    "ReferenceGovernor",
+    "Violation",
+    "bisect_alpha",
+    "first_violation",
+    "make_governor",
+    "prediction_constants",
+    "prediction_is_feasible",
+    "uncertainty_factors",
+    "warm_up",
+]
+
+#: ``prediction_disturbance`` codes (``parameters.PREDICTION_DISTURBANCES``).
+DISTURBANCE_ZERO, DISTURBANCE_OBSERVER, DISTURBANCE_FLOW_BALANCE = 0, 1, 2
+#: The constraints of (24)-(25) the prediction checks, in the order it checks them (the code a
+#: violation is reported with is the index here); ``u_v`` is the valve's demand.
+CONSTRAINT_NAMES = (
+    "u_alpha_max",
+    "u_alpha_min",
+    "du_alpha_max",
+    "du_alpha_min",
+    "u_v_max",
+    "u_v_min",
+    "du_v_max",
+    "du_v_min",
+)
 (
-    GP_TS,
-    GP_STEPS,
-    GP_BW_A,
-    GP_VG_A,
-    GP_BW_V,
-    GP_VG_V,
-    GP_UA_MIN,
-    GP_UA_MAX,
-    GP_DUA_MIN,
-    GP_DUA_MAX,
-    GP_UV_MIN,
-    GP_UV_MAX,
-    GP_DUV_MIN,
-    GP_DUV_MAX,
-    GP_KP,
-    GP_KQKX,
-    GP_PS,
-    GP_PT,
-    GP_A1,
-    GP_BETA,
-    GP_V01,
-    GP_STIFFNESS,
-    GP_DISTURBANCE,
-    GP_MARGIN_PUMP,
-    GP_MARGIN_VALVE,
-    GP_LEAKAGE,
-) = range(26)
-PREDICTION_PARAMETER_SIZE = 26
-DISTURBANCE_ZERO, DISTURBANCE_OBSERVER, DISTURBANCE_FLOW_BALANCE = 0.0, 1.0, 2.0
+    U_ALPHA_MAX,
+    U_ALPHA_MIN,
+    DU_ALPHA_MAX,
+    DU_ALPHA_MIN,
+    U_V_MAX,
+    U_V_MIN,
+    DU_V_MAX,
+    DU_V_MIN,
+) = range(len(CONSTRAINT_NAMES))
+#: :func:`first_violation`'s step and constraint when the horizon is feasible.
+NO_VIOLATION = -1
 
 # Relative slack on the constraint checks, so that a command exactly at a limit is admissible.
 _SLACK = 1e-9
@@ -112,39 +117,97 @@ STALL_PROGRESS = 0.1
 STALL_TOLERANCE = 1.0e3
 
 
-def prediction_parameter_array(g: GovernorParameters, c: ControllerParameters) -> np.ndarray:
-    """Prediction parameters (``GP_*`` layout) from the governor's and controller's sets."""
-    arr = np.empty(PREDICTION_PARAMETER_SIZE)
-    arr[GP_TS] = c.Ts
-    arr[GP_STEPS] = max(1, round(g.prediction_horizon / c.Ts))
-    arr[GP_BW_A], arr[GP_VG_A] = actuator_gains(c.pump_natural_frequency, c.pump_damping)
-    arr[GP_BW_V], arr[GP_VG_V] = actuator_gains(c.valve_natural_frequency, c.valve_damping)
-    arr[GP_UA_MIN] = c.u_alpha_min
-    arr[GP_UA_MAX] = c.u_alpha_max
-    arr[GP_DUA_MIN] = c.du_alpha_min
-    arr[GP_DUA_MAX] = c.du_alpha_max
-    arr[GP_UV_MIN] = c.u_v_min
-    arr[GP_UV_MAX] = c.u_v_max
-    arr[GP_DUV_MIN] = c.du_v_min
-    arr[GP_DUV_MAX] = c.du_v_max
-    arr[GP_KP] = c.pump_flow_gain
-    arr[GP_KQKX] = c.valve_flow_gain
-    arr[GP_PS] = c.supply_pressure
-    arr[GP_PT] = c.tank_pressure
-    arr[GP_A1] = c.area_cap
-    arr[GP_BETA] = c.bulk_modulus
-    arr[GP_V01] = c.dead_volume
-    arr[GP_STIFFNESS] = g.load_stiffness
-    arr[GP_DISTURBANCE] = PREDICTION_DISTURBANCES.index(g.prediction_disturbance)
+class PredictionConstants(NamedTuple):
+    """The governor's prediction constants, built once per pair of parameter sets.
+
+    The prediction takes the controller's :class:`~hydro_press_control.controller.
+    ControllerConstants` too (its nominal model, period and limits); this record holds only
+    what the governor adds.
+
+    Attributes
+    ----------
+    steps : int
+        Control periods predicted, ``round(T_p / Ts)`` (at least 1).
+    iterations : int
+        Bisection iterations of :func:`bisect_alpha`.
+    pump_bandwidth, pump_velocity_gain, valve_bandwidth, valve_velocity_gain : float
+        :func:`~hydro_press_control.model.actuator_gains` of the controller set's actuator
+        models [1/s].
+    compliance : float
+        A1 / k_load [m/Pa]: the quasi-static piston's x_p' per x'.
+    disturbance : int
+        ``DISTURBANCE_*`` code of ``prediction_disturbance``.
+    u_alpha_lo, u_alpha_hi, du_alpha_lo, du_alpha_hi : float
+        The pump's limits (24)-(25) checked, the rates over one period, tightened by the
+        declared uncertainty [rad].
+    u_v_lo, u_v_hi, du_v_lo, du_v_hi : float
+        The same for the valve's demand [V].
+    slack_alpha, slack_valve : float
+        Absolute slack of the checks [rad], [V].
+    leakage : float
+        Declared leakage uncertainty [m^3/(s Pa)].
+    """
+
+    steps: int
+    iterations: int
+    pump_bandwidth: float
+    pump_velocity_gain: float
+    valve_bandwidth: float
+    valve_velocity_gain: float
+    compliance: float
+    disturbance: int
+    u_alpha_lo: float
+    u_alpha_hi: float
+    du_alpha_lo: float
+    du_alpha_hi: float
+    u_v_lo: float
+    u_v_hi: float
+    du_v_lo: float
+    du_v_hi: float
+    slack_alpha: float
+    slack_valve: float
+    leakage: float
+
+
+def prediction_constants(g: GovernorParameters, c: ControllerParameters) -> PredictionConstants:
+    """The prediction's record from the governor's and the controller's sets."""
+    ts = c.Ts
     pump, valve = uncertainty_factors(g, c)
-    arr[GP_MARGIN_PUMP] = 1.0 / pump
-    arr[GP_MARGIN_VALVE] = 1.0 / valve
+    margin_pump = 1.0 / pump
     if c.allocator == "constraint_aware":
         # the allocator limits the pump's command to (24) itself, on every press, and the valve
         # makes up the shortfall: only the valve's demand needs the margin
-        arr[GP_MARGIN_PUMP] = 1.0
-    arr[GP_LEAKAGE] = g.uncertainty_leakage
-    return arr
+        margin_pump = 1.0
+    margin_valve = 1.0 / valve
+    # the constraints (24)-(25), tightened by the declared uncertainty (the actuator models keep
+    # the full ones)
+    ua_lo, ua_hi = c.u_alpha_min * margin_pump, c.u_alpha_max * margin_pump
+    uv_lo, uv_hi = c.u_v_min * margin_valve, c.u_v_max * margin_valve
+    pump_bandwidth, pump_velocity_gain = actuator_gains(c.pump_natural_frequency, c.pump_damping)
+    valve_bandwidth, valve_velocity_gain = actuator_gains(
+        c.valve_natural_frequency, c.valve_damping
+    )
+    return PredictionConstants(
+        steps=int(max(1, round(g.prediction_horizon / ts))),
+        iterations=int(g.bisection_iterations),
+        pump_bandwidth=float(pump_bandwidth),
+        pump_velocity_gain=float(pump_velocity_gain),
+        valve_bandwidth=float(valve_bandwidth),
+        valve_velocity_gain=float(valve_velocity_gain),
+        compliance=c.area_cap / g.load_stiffness,
+        disturbance=PREDICTION_DISTURBANCES.index(g.prediction_disturbance),
+        u_alpha_lo=float(ua_lo),
+        u_alpha_hi=float(ua_hi),
+        du_alpha_lo=c.du_alpha_min * ts * margin_pump,
+        du_alpha_hi=c.du_alpha_max * ts * margin_pump,
+        u_v_lo=float(uv_lo),
+        u_v_hi=float(uv_hi),
+        du_v_lo=c.du_v_min * ts * margin_valve,
+        du_v_hi=c.du_v_max * ts * margin_valve,
+        slack_alpha=_SLACK * (ua_hi - ua_lo),
+        slack_valve=_SLACK * (uv_hi - uv_lo),
+        leakage=float(g.uncertainty_leakage),
+    )
 
 
 def uncertainty_factors(g: GovernorParameters, c: ControllerParameters) -> tuple[float, float]:
@@ -181,219 +244,207 @@ def uncertainty_factors(g: GovernorParameters, c: ControllerParameters) -> tuple
 
 @njit
 def _prediction_derivatives(
-    p: float,
-    alpha: float,
-    alpha_rate: float,
-    spool: float,
-    spool_rate: float,
+    state: tuple[float, float, float, float, float],
     u_alpha: float,
     u_v: float,
     h_eff: float,
     disturbance: float,
     p0: float,
-    gp: np.ndarray,
+    cc: ControllerConstants,
+    gc: PredictionConstants,
 ) -> tuple[float, float, float, float, float]:
     """Right-hand side of the prediction model: (11) with quasi-static piston, (5), (8).
 
+    ``state`` is ``(x [Pa], alpha [rad], alpha' [rad/s], x_v / k_x [V], x_v' / k_x [V/s])``.
     The disturbance is ``d`` less the declared leakage's growth above the current pressure
     ``p0``, ``uncertainty_leakage * max(p - p0, 0)`` (d_hat holds the leakage at p0 already).
     """
+    p, alpha, alpha_rate, spool, spool_rate = state
     if p > p0:
-        disturbance -= gp[GP_LEAKAGE] * (p - p0)
-    q_in = supply_flow(p, alpha, spool, gp[GP_KP], gp[GP_KQKX], gp[GP_PS], gp[GP_PT])
+        disturbance -= gc.leakage * (p - p0)
+    q_in = supply_flow(
+        p,
+        alpha,
+        spool,
+        cc.pump_flow_gain,
+        cc.valve_flow_gain,
+        cc.supply_pressure,
+        cc.tank_pressure,
+    )
     a_alpha = actuator_acceleration(
         alpha,
         alpha_rate,
         u_alpha,
-        gp[GP_BW_A],
-        gp[GP_VG_A],
-        gp[GP_UA_MIN],
-        gp[GP_UA_MAX],
-        gp[GP_DUA_MIN],
-        gp[GP_DUA_MAX],
+        gc.pump_bandwidth,
+        gc.pump_velocity_gain,
+        cc.u_alpha_min,
+        cc.u_alpha_max,
+        cc.du_alpha_min,
+        cc.du_alpha_max,
     )
     a_spool = actuator_acceleration(
         spool,
         spool_rate,
         u_v,
-        gp[GP_BW_V],
-        gp[GP_VG_V],
-        gp[GP_UV_MIN],
-        gp[GP_UV_MAX],
-        gp[GP_DUV_MIN],
-        gp[GP_DUV_MAX],
+        gc.valve_bandwidth,
+        gc.valve_velocity_gain,
+        cc.u_v_min,
+        cc.u_v_max,
+        cc.du_v_min,
+        cc.du_v_max,
     )
     return h_eff * (q_in + disturbance), alpha_rate, a_alpha, spool_rate, a_spool
+
+
+_prediction_rk4_step = rk4_stepper(_prediction_derivatives)
+
+
+@njit
+def _violated_constraint(
+    u_alpha: float, du_alpha: float, u_v_demand: float, du_v: float, gc: PredictionConstants
+) -> int:
+    """The first constraint of ``CONSTRAINT_NAMES`` the commands violate, or ``NO_VIOLATION``."""
+    if u_alpha > gc.u_alpha_hi + gc.slack_alpha:
+        return U_ALPHA_MAX
+    if u_alpha < gc.u_alpha_lo - gc.slack_alpha:
+        return U_ALPHA_MIN
+    if du_alpha > gc.du_alpha_hi + gc.slack_alpha:
+        return DU_ALPHA_MAX
+    if du_alpha < gc.du_alpha_lo - gc.slack_alpha:
+        return DU_ALPHA_MIN
+    if u_v_demand > gc.u_v_hi + gc.slack_valve:
+        return U_V_MAX
+    if u_v_demand < gc.u_v_lo - gc.slack_valve:
+        return U_V_MIN
+    if du_v > gc.du_v_hi + gc.slack_valve:
+        return DU_V_MAX
+    if du_v < gc.du_v_lo - gc.slack_valve:
+        return DU_V_MIN
+    return NO_VIOLATION
+
+
+@njit
+def first_violation(
+    reference: float,
+    state: ControllerState,
+    m: Measurement,
+    cc: ControllerConstants,
+    gc: PredictionConstants,
+) -> tuple[int, int]:
+    """Where holding ``reference`` over the horizon first violates the constraints (24)-(25).
+
+    Simulates ``gc.steps`` control periods from the current state: at each step the controller
+    kernel computes the commands from the predicted pressure (the first step is exactly this
+    step's real command), the commands are checked against (24)-(25), and the prediction model
+    is advanced by one RK4 step of Ts with the commands held.  Stops at the first violation.
+
+    Parameters
+    ----------
+    reference : float
+        The candidate reference x_d^rev [Pa], held over the horizon.
+    state : ControllerState
+        The controller's state at step k (not modified).
+    m : Measurement
+        The plant's state at step k.
+    cc, gc : ControllerConstants, PredictionConstants
+        The controller's and the prediction's constants.
+
+    Returns
+    -------
+    tuple of int
+        ``(step, constraint)``: the step of the horizon (0 = this step's command) and the index
+        into ``CONSTRAINT_NAMES`` of the first violation, checked in that order; both
+        ``NO_VIOLATION`` when the whole horizon is feasible.
+    """
+    ts = cc.ts
+    feedback = feedback_of(m, cc)
+    pressure = feedback.pressure
+    piston_position = feedback.piston_position
+    h = capacitance(piston_position, cc.bulk_modulus, cc.area_cap, cc.dead_volume)
+    compliance = gc.compliance
+    h_eff = h / (1.0 + h * cc.area_cap * compliance)
+    disturbance = 0.0
+    if gc.disturbance == DISTURBANCE_OBSERVER:
+        disturbance = state.d_hat
+    elif gc.disturbance == DISTURBANCE_FLOW_BALANCE:
+        # d_hat lumps the actuators' flow error Q_in - Q_in,d(k-1) with d; remove it
+        q_actual = supply_flow(
+            pressure,
+            feedback.swashplate_angle,
+            feedback.spool_volts,
+            cc.pump_flow_gain,
+            cc.valve_flow_gain,
+            cc.supply_pressure,
+            cc.tank_pressure,
+        )
+        q_commanded = cc.pump_flow_gain * state.u_alpha_prev + valve_flow(
+            pressure, state.u_v_prev, cc.valve_flow_gain, cc.supply_pressure, cc.tank_pressure
+        )
+        disturbance = state.d_hat - (q_actual - q_commanded)
+    x = (
+        pressure,
+        feedback.swashplate_angle,
+        feedback.swashplate_rate,
+        feedback.spool_volts,
+        m.valve_velocity / cc.valve_position_gain,
+    )
+    for step in range(gc.steps):
+        (u_alpha, u_v, _q_in, _q_pump, _q_valve), u_v_demand, nxt = controller_law(
+            state, feedback, reference, cc
+        )
+        # the valve's demand (= u_v for the mid-range allocator; before the constraint-aware
+        # allocator's limits otherwise): the reference must not ask the valve for more
+        violated = _violated_constraint(
+            u_alpha, u_alpha - state.u_alpha_prev, u_v_demand, u_v_demand - state.u_v_prev, gc
+        )
+        if violated != NO_VIOLATION:
+            return step, violated
+        state = nxt
+        x = _prediction_rk4_step(x, ts, (u_alpha, u_v, h_eff, disturbance, pressure, cc, gc))
+        p, al, dal, xv, _dxv = x
+        # quasi-static piston: x_p' = (A1 / k_load) x', from the pressure rate at the new state
+        q_in = supply_flow(
+            p,
+            al,
+            xv,
+            cc.pump_flow_gain,
+            cc.valve_flow_gain,
+            cc.supply_pressure,
+            cc.tank_pressure,
+        )
+        feedback = Feedback(
+            p, piston_position, compliance * h_eff * (q_in + disturbance), al, dal, xv
+        )
+    return NO_VIOLATION, NO_VIOLATION
 
 
 @njit
 def prediction_is_feasible(
     reference: float,
-    cs0: np.ndarray,
-    pressure: float,
-    piston_position: float,
-    piston_velocity: float,
-    alpha: float,
-    alpha_rate: float,
-    spool_volts: float,
-    spool_rate_volts: float,
-    cp: np.ndarray,
-    gp: np.ndarray,
+    state: ControllerState,
+    m: Measurement,
+    cc: ControllerConstants,
+    gc: PredictionConstants,
 ) -> bool:
-    """Whether holding ``reference`` over the horizon meets the constraints (24)-(25).
-
-    Simulates ``GP_STEPS`` control periods from the current state: at each step the controller
-    kernel computes the commands from the predicted pressure (the first step is exactly this
-    step's real command), the commands are checked against (24)-(25), and the prediction model
-    is advanced by one RK4 step of Ts with the commands held.  Returns at the first violation.
-
-    ``cs0`` (the controller state, ``CS_*`` layout) is not modified.
-    """
-    ts = gp[GP_TS]
-    n_steps = int(gp[GP_STEPS])
-    # the constraints (24)-(25), tightened by the declared uncertainty (the actuator models keep
-    # the full ones)
-    margin = gp[GP_MARGIN_PUMP]
-    ua_lo, ua_hi = gp[GP_UA_MIN] * margin, gp[GP_UA_MAX] * margin
-    dua_lo, dua_hi = gp[GP_DUA_MIN] * ts * margin, gp[GP_DUA_MAX] * ts * margin
-    margin = gp[GP_MARGIN_VALVE]
-    uv_lo, uv_hi = gp[GP_UV_MIN] * margin, gp[GP_UV_MAX] * margin
-    duv_lo, duv_hi = gp[GP_DUV_MIN] * ts * margin, gp[GP_DUV_MAX] * ts * margin
-    slack_a = _SLACK * (ua_hi - ua_lo)
-    slack_v = _SLACK * (uv_hi - uv_lo)
-    h = capacitance(piston_position, gp[GP_BETA], gp[GP_A1], gp[GP_V01])
-    compliance = gp[GP_A1] / gp[GP_STIFFNESS]
-    h_eff = h / (1.0 + h * gp[GP_A1] * compliance)
-    disturbance = 0.0
-    if gp[GP_DISTURBANCE] == DISTURBANCE_OBSERVER:
-        disturbance = cs0[CS_D_HAT]
-    elif gp[GP_DISTURBANCE] == DISTURBANCE_FLOW_BALANCE:
-        # d_hat lumps the actuators' flow error Q_in - Q_in,d(k-1) with d; remove it
-        q_actual = supply_flow(
-            pressure, alpha, spool_volts, gp[GP_KP], gp[GP_KQKX], gp[GP_PS], gp[GP_PT]
-        )
-        q_commanded = gp[GP_KP] * cs0[CS_U_ALPHA_PREV] + valve_flow(
-            pressure, cs0[CS_U_V_PREV], gp[GP_KQKX], gp[GP_PS], gp[GP_PT]
-        )
-        disturbance = cs0[CS_D_HAT] - (q_actual - q_commanded)
-    u_alpha_prev = cs0[CS_U_ALPHA_PREV]
-    u_v_prev = cs0[CS_U_V_PREV]
-    p, al, dal, xv, dxv = pressure, alpha, alpha_rate, spool_volts, spool_rate_volts
-    vp = piston_velocity
-    x_hat, d_hat, z1, z2 = cs0[CS_X_HAT], cs0[CS_D_HAT], cs0[CS_Z1], cs0[CS_Z2]
-    reference_prev = cs0[CS_REF_PREV]
-    for _ in range(n_steps):
-        (u_alpha, u_v, _q_in, _q_pump, _q_valve, x_hat, d_hat, z1, z2, u_v_demand) = controller_law(
-            x_hat,
-            d_hat,
-            z1,
-            z2,
-            reference_prev,
-            u_alpha_prev,
-            u_v_prev,
-            p,
-            piston_position,
-            vp,
-            al,
-            dal,
-            xv,
-            reference,
-            cp,
-        )
-        reference_prev = reference
-        du_alpha = u_alpha - u_alpha_prev
-        # the valve's demand (= u_v for the mid-range allocator; before the constraint-aware
-        # allocator's limits otherwise): the reference must not ask the valve for more
-        du_v = u_v_demand - u_v_prev
-        if (
-            u_alpha > ua_hi + slack_a
-            or u_alpha < ua_lo - slack_a
-            or du_alpha > dua_hi + slack_a
-            or du_alpha < dua_lo - slack_a
-            or u_v_demand > uv_hi + slack_v
-            or u_v_demand < uv_lo - slack_v
-            or du_v > duv_hi + slack_v
-            or du_v < duv_lo - slack_v
-        ):
-            return False
-        u_alpha_prev = u_alpha
-        u_v_prev = u_v
-        k0 = _prediction_derivatives(
-            p, al, dal, xv, dxv, u_alpha, u_v, h_eff, disturbance, pressure, gp
-        )
-        hs = 0.5 * ts
-        k1 = _prediction_derivatives(
-            p + hs * k0[0],
-            al + hs * k0[1],
-            dal + hs * k0[2],
-            xv + hs * k0[3],
-            dxv + hs * k0[4],
-            u_alpha,
-            u_v,
-            h_eff,
-            disturbance,
-            pressure,
-            gp,
-        )
-        k2 = _prediction_derivatives(
-            p + hs * k1[0],
-            al + hs * k1[1],
-            dal + hs * k1[2],
-            xv + hs * k1[3],
-            dxv + hs * k1[4],
-            u_alpha,
-            u_v,
-            h_eff,
-            disturbance,
-            pressure,
-            gp,
-        )
-        k3 = _prediction_derivatives(
-            p + ts * k2[0],
-            al + ts * k2[1],
-            dal + ts * k2[2],
-            xv + ts * k2[3],
-            dxv + ts * k2[4],
-            u_alpha,
-            u_v,
-            h_eff,
-            disturbance,
-            pressure,
-            gp,
-        )
-        w = ts / 6.0
-        p += w * (k0[0] + 2.0 * k1[0] + 2.0 * k2[0] + k3[0])
-        al += w * (k0[1] + 2.0 * k1[1] + 2.0 * k2[1] + k3[1])
-        dal += w * (k0[2] + 2.0 * k1[2] + 2.0 * k2[2] + k3[2])
-        xv += w * (k0[3] + 2.0 * k1[3] + 2.0 * k2[3] + k3[3])
-        dxv += w * (k0[4] + 2.0 * k1[4] + 2.0 * k2[4] + k3[4])
-        # quasi-static piston: x_p' = (A1 / k_load) x', from the pressure rate at the new state
-        q_in = supply_flow(p, al, xv, gp[GP_KP], gp[GP_KQKX], gp[GP_PS], gp[GP_PT])
-        vp = compliance * h_eff * (q_in + disturbance)
-    return True
+    """Whether holding ``reference`` meets (24)-(25) over the horizon (:func:`first_violation`)."""
+    return first_violation(reference, state, m, cc, gc)[0] == NO_VIOLATION
 
 
 @njit
 def bisect_alpha(
     target: float,
     previous: float,
-    cs0: np.ndarray,
-    pressure: float,
-    piston_position: float,
-    piston_velocity: float,
-    alpha: float,
-    alpha_rate: float,
-    spool_volts: float,
-    spool_rate_volts: float,
-    cp: np.ndarray,
-    gp: np.ndarray,
-    iterations: int,
+    state: ControllerState,
+    m: Measurement,
+    cc: ControllerConstants,
+    gc: PredictionConstants,
 ) -> tuple[float, int, bool, bool]:
     """Largest admissible alpha_k of (23) found by bisection on [0, 1] (Figure 2).
 
-    Tries alpha_k = 1 first; if its prediction violates a constraint, halves the interval
-    ``iterations`` times keeping the largest feasible value found.  If no alpha_k > 0 is feasible
-    the reference is held (alpha_k = 0) and holding itself is checked.
+    Tries alpha_k = 1 first (the reference ``target``); if its prediction violates a
+    constraint, halves the interval ``gc.iterations`` times keeping the largest feasible value
+    found.  If no alpha_k > 0 is feasible the reference is held (alpha_k = 0, the reference
+    ``previous``) and holding itself is checked.
 
     A non-finite input (state or measurement) cannot be predicted from: the reference is held
     and the step reported as infeasible.
@@ -403,115 +454,52 @@ def bisect_alpha(
     tuple
         ``(alpha_k, predictions run, violation foreseen at alpha_k = 1, holding infeasible)``.
     """
+    kx = cc.valve_position_gain
     total = (
-        pressure
-        + piston_position
-        + piston_velocity
-        + alpha
-        + alpha_rate
-        + spool_volts
-        + spool_rate_volts
+        m.pressure
+        + m.piston_position
+        + m.piston_velocity
+        + m.swashplate_angle
+        + m.swashplate_rate
+        + m.valve_position / kx
+        + m.valve_velocity / kx
         + target
         + previous
     )
-    for i in range(cs0.shape[0]):
-        total += cs0[i]
+    for value in state:
+        total += value
     if not math.isfinite(total):
         return 0.0, 0, True, True
-    if prediction_is_feasible(
-        target,
-        cs0,
-        pressure,
-        piston_position,
-        piston_velocity,
-        alpha,
-        alpha_rate,
-        spool_volts,
-        spool_rate_volts,
-        cp,
-        gp,
-    ):
+    if prediction_is_feasible(target, state, m, cc, gc):
         return 1.0, 1, False, False
     if target == previous:  # every alpha_k gives the same reference: holding is infeasible
         return 0.0, 1, True, True
     lo, hi = 0.0, 1.0
     runs = 1
-    for _ in range(iterations):
+    for _ in range(gc.iterations):
         mid = 0.5 * (lo + hi)
         runs += 1
-        if prediction_is_feasible(
-            previous + mid * (target - previous),
-            cs0,
-            pressure,
-            piston_position,
-            piston_velocity,
-            alpha,
-            alpha_rate,
-            spool_volts,
-            spool_rate_volts,
-            cp,
-            gp,
-        ):
+        if prediction_is_feasible(previous + mid * (target - previous), state, m, cc, gc):
             lo = mid
         else:
             hi = mid
     hold_infeasible = False
     if lo == 0.0:
         runs += 1
-        hold_infeasible = not prediction_is_feasible(
-            previous,
-            cs0,
-            pressure,
-            piston_position,
-            piston_velocity,
-            alpha,
-            alpha_rate,
-            spool_volts,
-            spool_rate_volts,
-            cp,
-            gp,
-        )
+        hold_infeasible = not prediction_is_feasible(previous, state, m, cc, gc)
     return lo, runs, True, hold_infeasible
 
 
-class GovernorOutput(NamedTuple):
-    """One governor step.
+class Violation(NamedTuple):
+    """Where a prediction first violates the constraints (see :func:`first_violation`).
 
-    Attributes
-    ----------
-    reference : float
-        Revised reference x_d^rev(k) [Pa] for the controller.
-    alpha : float
-        alpha_k of (23) (1 for the modes without a prediction).
-    filtered_setpoint : float
-        x_df [Pa]: the RG's input (the filtered or rate-limited setpoint).
-    violation_foreseen : bool
-        The prediction at alpha_k = 1 violated a constraint.
-    hold_infeasible : bool
-        Not even holding the previous reference was feasible.
-    iterations : int
-        Predictions run.
-    compute_time_s : float
-        Wall time of the step [s].
-    setpoint_rejected : bool
-        The setpoint was not finite and the last valid one was used.
-    setpoint_clamped : bool
-        The setpoint was outside [setpoint_min, setpoint_max] and was clamped.
-    stalled : bool
-        For more than ``stall_time`` the reference has not closed ``STALL_PROGRESS`` (10 %) of
-        its distance to the accepted setpoint, which is more than ``STALL_TOLERANCE`` away.
+    ``step`` of the horizon (0: this step's command), ``time`` = step Ts [s] after now, and the
+    ``constraint`` (one of ``CONSTRAINT_NAMES``; ``u_v`` is the valve's demand).
     """
 
-    reference: float
-    alpha: float
-    filtered_setpoint: float
-    violation_foreseen: bool
-    hold_infeasible: bool
-    iterations: int
-    compute_time_s: float
-    setpoint_rejected: bool = False
-    setpoint_clamped: bool = False
-    stalled: bool = False
+    step: int
+    time: float
+    constraint: str
 
 
 class ReferenceGovernor:
@@ -556,10 +544,11 @@ class ReferenceGovernor:
     ) -> None:
         self.params = params
         self.controller_params = controller_params
-        self._cp = controller_parameter_array(controller_params)
-        self._gp = prediction_parameter_array(params, controller_params)
-        self._kx = controller_params.valve_position_gain
-        self._iterations = params.bisection_iterations
+        self._cc = controller_constants(controller_params)
+        self._gc = prediction_constants(params, controller_params)
+        self._bisect = entry_point(
+            bisect_alpha, 0.0, 0.0, ControllerState(), _ZERO_MEASUREMENT, self._cc, self._gc
+        )
         ts = controller_params.Ts
         self._lowpass_gain = 1.0 - math.exp(-ts / params.lowpass_time_constant)
         self._limiter_gain = (1.0 - math.exp(-params.feedback_gain * ts)) / ts
@@ -620,8 +609,32 @@ class ReferenceGovernor:
         self._setpoint = clamped
         return clamped, False, clamped != setpoint
 
+    def first_violation(
+        self,
+        reference: float,
+        measurement: Measurement,
+        controller_state: ControllerState | Sequence[float],
+    ) -> Violation | None:
+        """Where holding ``reference`` [Pa] from this state first violates (24)-(25), if at all.
+
+        The prediction of the nominal and smooth modes on its own (:func:`first_violation`).
+        """
+        step, constraint = first_violation(
+            float(reference),
+            _controller_state(controller_state),
+            Measurement._make(map(float, measurement)),
+            self._cc,
+            self._gc,
+        )
+        if step == NO_VIOLATION:
+            return None
+        return Violation(step, step * self._cc.ts, CONSTRAINT_NAMES[constraint])
+
     def step(
-        self, setpoint: float, measurement: Measurement, controller_state: np.ndarray
+        self,
+        setpoint: float,
+        measurement: Measurement,
+        controller_state: ControllerState | Sequence[float],
     ) -> GovernorOutput:
         """Revise the operator's ``setpoint`` [Pa] for this step.
 
@@ -632,8 +645,9 @@ class ReferenceGovernor:
             ``[setpoint_min, setpoint_max]`` is clamped.
         measurement : Measurement
             The plant's state at step k.
-        controller_state : ndarray
-            The controller's state for step k (``topics.CONTROLLER_STATE_NAMES``).
+        controller_state : ControllerState or sequence of float
+            The controller's state for step k (in the order of ``ControllerState``, which is
+            that of ``topics.CONTROLLER_STATE_NAMES``).
         """
         start = time.perf_counter()
         x_d, rejected, clamped = self._accept_setpoint(float(setpoint))
@@ -653,22 +667,14 @@ class ReferenceGovernor:
                 rate = min(max(self._limiter_gain * (x_d - self._filtered), -bound), bound)
                 self._filtered += self.controller_params.Ts * rate
             previous = self._reference
-            kx = self._kx
             # a non-finite measurement or state holds the last admissible reference (alpha = 0)
-            alpha, runs, foreseen, hold_infeasible = bisect_alpha(
+            alpha, runs, foreseen, hold_infeasible = self._bisect(
                 self._filtered,
                 previous,
-                controller_state,
-                measurement.pressure,
-                measurement.piston_position,
-                measurement.piston_velocity,
-                measurement.swashplate_angle,
-                measurement.swashplate_rate,
-                measurement.valve_position / kx,
-                measurement.valve_velocity / kx,
-                self._cp,
-                self._gp,
-                self._iterations,
+                _controller_state(controller_state),
+                measurement,
+                self._cc,
+                self._gc,
             )
             reference = previous + alpha * (self._filtered - previous)
         # stall: within stall_time the reference has not closed STALL_PROGRESS of its gap to the
@@ -700,6 +706,16 @@ class ReferenceGovernor:
         )
 
 
+_ZERO_MEASUREMENT = Measurement(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def _controller_state(state: ControllerState | Sequence[float]) -> ControllerState:
+    """``state`` as a :class:`ControllerState` of floats (a decoded topic gives an array)."""
+    if type(state) is ControllerState:
+        return state
+    return ControllerState._make([float(value) for value in state])
+
+
 def warm_up() -> None:
     """Compile (or load from numba's cache) the governor's and controller's kernels now.
 
@@ -708,10 +724,9 @@ def warm_up() -> None:
     """
     controller = ControllerParameters.default()
     governor = ReferenceGovernor(GovernorParameters.default(), controller, mode="nominal")
-    state = np.zeros(CONTROLLER_STATE_SIZE)
-    state[0] = state[6] = 1e6
+    state = ControllerState(x_hat=1e6, reference_prev=1e6)
     governor.reset(1e6)
-    governor.step(1.1e6, Measurement(1e6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), state)
+    governor.step(1.1e6, _ZERO_MEASUREMENT._replace(pressure=1e6), state)
 
 
 def make_governor(

@@ -16,10 +16,12 @@ convention.  The observer error then obeys s^2 + k1 s + k2 h = 0.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from hydro_press_control._jit import njit
+from hydro_press_control.rk4 import rk4_stepper
 
 #: Gauge pressure at which the oil cavitates (absolute zero, about -1 atm gauge) [Pa].
 CAVITATION_PRESSURE = -1.0e5
@@ -28,36 +30,42 @@ CAVITATION_PRESSURE = -1.0e5
 X_P, V_P, P1, ALPHA, ALPHA_RATE, X_V, V_V = range(7)
 PLANT_STATE_SIZE = 7
 
-# Plant parameter array layout (see plant.plant_parameter_array).
-(
-    PP_MASS,
-    PP_A1,
-    PP_A2,
-    PP_P2,
-    PP_PS,
-    PP_PT,
-    PP_CT,
-    PP_BETA,
-    PP_V01,
-    PP_KP,
-    PP_KQ,
-    PP_KX,
-    PP_BW_A,
-    PP_VG_A,
-    PP_BW_V,
-    PP_VG_V,
-    PP_ALPHA_MAX,
-    PP_ALPHA_RATE_MAX,
-    PP_XV_MAX,
-    PP_XV_RATE_MAX,
-    PP_K_CONTACT,
-    PP_C_CONTACT,
-    PP_GRAVITY,
-    PP_P_RELIEF,
-    PP_K_RELIEF,
-    PP_INV_MASS,
-) = range(26)
-PLANT_PARAMETER_SIZE = 26
+
+class PlantConstants(NamedTuple):
+    """The plant's constants as the kernels take them, built once per parameter set.
+
+    See :func:`hydro_press_control.plant.plant_constants` and
+    :class:`~hydro_press_control.parameters.PlantParameters` for the meaning and units.
+    ``*_bandwidth`` and ``*_velocity_gain`` are :func:`actuator_gains` of the actuator's
+    natural frequency and damping; ``inv_mass`` is ``1 / mass``.
+    """
+
+    mass: float
+    area_cap: float
+    area_rod: float
+    rod_pressure: float
+    supply_pressure: float
+    tank_pressure: float
+    leakage_coefficient: float
+    bulk_modulus: float
+    dead_volume: float
+    pump_flow_gain: float
+    valve_flow_gain: float
+    valve_position_gain: float
+    pump_bandwidth: float
+    pump_velocity_gain: float
+    valve_bandwidth: float
+    valve_velocity_gain: float
+    swashplate_angle_max: float
+    swashplate_rate_max: float
+    valve_position_max: float
+    valve_velocity_max: float
+    contact_stiffness: float
+    contact_damping: float
+    gravity: float
+    relief_pressure: float
+    relief_flow_gain: float
+    inv_mass: float
 
 
 @njit
@@ -155,33 +163,23 @@ def capacitance(
 
 @njit
 def plant_derivatives(
-    x_p: float,
-    v_p: float,
-    p1: float,
-    alpha: float,
-    alpha_rate: float,
-    x_v: float,
-    v_v: float,
+    state: tuple[float, float, float, float, float, float, float],
     u_alpha: float,
     u_v: float,
-    pp: np.ndarray,
+    pc: PlantConstants,
 ) -> tuple[float, float, float, float, float, float, float]:
     """Right-hand side of the 7th-order press model (9)-(10) with rod side, load and relief.
 
     Parameters
     ----------
-    x_p, v_p : float
-        Piston position [m] (0 at contact with the workpiece, positive pressing) and velocity.
-    p1 : float
-        Cap-side pressure [Pa].
-    alpha, alpha_rate : float
-        Swashplate angle [rad] and rate [rad/s].
-    x_v, v_v : float
-        Spool position [m] and velocity [m/s].
+    state : tuple of float
+        ``(x_p, x_p', P1, alpha, alpha', x_v, x_v')``: piston position [m] (0 at contact with
+        the workpiece, positive pressing) and velocity [m/s], cap-side pressure [Pa],
+        swashplate angle [rad] and rate [rad/s], spool position [m] and velocity [m/s].
     u_alpha, u_v : float
         Swashplate command [rad] and valve command [V].
-    pp : ndarray
-        Plant parameters in the ``PP_*`` layout.
+    pc : PlantConstants
+        The plant.
 
     Notes
     -----
@@ -191,115 +189,73 @@ def plant_derivatives(
     ``K_r max(0, P1 - P_relief)``.  The pressure does not fall below ``CAVITATION_PRESSURE``
     (vacuum: the oil cavitates).
     """
+    x_p, v_p, p1, alpha, alpha_rate, x_v, v_v = state
     contact = 0.0
     if x_p > 0.0:
-        contact = pp[PP_K_CONTACT] * x_p + pp[PP_C_CONTACT] * v_p
+        contact = pc.contact_stiffness * x_p + pc.contact_damping * v_p
         if contact < 0.0:
             contact = 0.0
-    load = contact - pp[PP_MASS] * pp[PP_GRAVITY]
-    a_p = (pp[PP_A1] * p1 - pp[PP_A2] * pp[PP_P2] - load) * pp[PP_INV_MASS]
-    q_in = supply_flow(p1, alpha, x_v, pp[PP_KP], pp[PP_KQ], pp[PP_PS], pp[PP_PT])
+    load = contact - pc.mass * pc.gravity
+    a_p = (pc.area_cap * p1 - pc.area_rod * pc.rod_pressure - load) * pc.inv_mass
+    q_in = supply_flow(
+        p1,
+        alpha,
+        x_v,
+        pc.pump_flow_gain,
+        pc.valve_flow_gain,
+        pc.supply_pressure,
+        pc.tank_pressure,
+    )
     q_relief = 0.0
-    if p1 > pp[PP_P_RELIEF]:
-        q_relief = pp[PP_K_RELIEF] * (p1 - pp[PP_P_RELIEF])
-    h = capacitance(x_p, pp[PP_BETA], pp[PP_A1], pp[PP_V01])
-    dp1 = h * (q_in - pp[PP_A1] * v_p - pp[PP_CT] * (p1 - pp[PP_P2]) - q_relief)
+    if p1 > pc.relief_pressure:
+        q_relief = pc.relief_flow_gain * (p1 - pc.relief_pressure)
+    h = capacitance(x_p, pc.bulk_modulus, pc.area_cap, pc.dead_volume)
+    dp1 = h * (
+        q_in - pc.area_cap * v_p - pc.leakage_coefficient * (p1 - pc.rod_pressure) - q_relief
+    )
     if p1 <= CAVITATION_PRESSURE and dp1 < 0.0:
         dp1 = 0.0  # the oil cavitates: the pressure does not fall below vacuum
     a_alpha = actuator_acceleration(
         alpha,
         alpha_rate,
         u_alpha,
-        pp[PP_BW_A],
-        pp[PP_VG_A],
-        -pp[PP_ALPHA_MAX],
-        pp[PP_ALPHA_MAX],
-        -pp[PP_ALPHA_RATE_MAX],
-        pp[PP_ALPHA_RATE_MAX],
+        pc.pump_bandwidth,
+        pc.pump_velocity_gain,
+        -pc.swashplate_angle_max,
+        pc.swashplate_angle_max,
+        -pc.swashplate_rate_max,
+        pc.swashplate_rate_max,
     )
     a_v = actuator_acceleration(
         x_v,
         v_v,
-        pp[PP_KX] * u_v,
-        pp[PP_BW_V],
-        pp[PP_VG_V],
-        -pp[PP_XV_MAX],
-        pp[PP_XV_MAX],
-        -pp[PP_XV_RATE_MAX],
-        pp[PP_XV_RATE_MAX],
+        pc.valve_position_gain * u_v,
+        pc.valve_bandwidth,
+        pc.valve_velocity_gain,
+        -pc.valve_position_max,
+        pc.valve_position_max,
+        -pc.valve_velocity_max,
+        pc.valve_velocity_max,
     )
     return v_p, a_p, dp1, alpha_rate, a_alpha, v_v, a_v
 
 
+#: One RK4 step of the plant model: ``plant_rk4_step(state, dt, (u_alpha, u_v, pc))``.
+plant_rk4_step = rk4_stepper(plant_derivatives)
+
+
 @njit
 def plant_advance(
-    state: np.ndarray, u_alpha: float, u_v: float, pp: np.ndarray, period: float, substeps: int
+    state: np.ndarray, u_alpha: float, u_v: float, pc: PlantConstants, period: float, substeps: int
 ) -> None:
     """Advance the plant state in place by ``period`` [s] with the commands held (ZOH).
 
-    Classical fourth-order Runge-Kutta with ``substeps`` equal substeps.
+    Classical fourth-order Runge-Kutta (:func:`~hydro_press_control.rk4.rk4_stepper`) with
+    ``substeps`` equal substeps.
     """
     dt = period / substeps
-    s0, s1, s2, s3, s4, s5, s6 = (
-        state[0],
-        state[1],
-        state[2],
-        state[3],
-        state[4],
-        state[5],
-        state[6],
-    )
+    x = (state[0], state[1], state[2], state[3], state[4], state[5], state[6])
     for _ in range(substeps):
-        a0, a1, a2, a3, a4, a5, a6 = plant_derivatives(s0, s1, s2, s3, s4, s5, s6, u_alpha, u_v, pp)
-        h = 0.5 * dt
-        b0, b1, b2, b3, b4, b5, b6 = plant_derivatives(
-            s0 + h * a0,
-            s1 + h * a1,
-            s2 + h * a2,
-            s3 + h * a3,
-            s4 + h * a4,
-            s5 + h * a5,
-            s6 + h * a6,
-            u_alpha,
-            u_v,
-            pp,
-        )
-        c0, c1, c2, c3, c4, c5, c6 = plant_derivatives(
-            s0 + h * b0,
-            s1 + h * b1,
-            s2 + h * b2,
-            s3 + h * b3,
-            s4 + h * b4,
-            s5 + h * b5,
-            s6 + h * b6,
-            u_alpha,
-            u_v,
-            pp,
-        )
-        d0, d1, d2, d3, d4, d5, d6 = plant_derivatives(
-            s0 + dt * c0,
-            s1 + dt * c1,
-            s2 + dt * c2,
-            s3 + dt * c3,
-            s4 + dt * c4,
-            s5 + dt * c5,
-            s6 + dt * c6,
-            u_alpha,
-            u_v,
-            pp,
-        )
-        w = dt / 6.0
-        s0 += w * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
-        s1 += w * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
-        s2 += w * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
-        s3 += w * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
-        s4 += w * (a4 + 2.0 * b4 + 2.0 * c4 + d4)
-        s5 += w * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
-        s6 += w * (a6 + 2.0 * b6 + 2.0 * c6 + d6)
-    state[0] = s0
-    state[1] = s1
-    state[2] = s2
-    state[3] = s3
-    state[4] = s4
-    state[5] = s5
-    state[6] = s6
+        x = plant_rk4_step(x, dt, (u_alpha, u_v, pc))
+    for i in range(PLANT_STATE_SIZE):
+        state[i] = x[i]

@@ -28,7 +28,7 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 import yaml
 
-from hydro_press_control.series import ConstraintLimits
+from hydro_press_control.records import ConstraintLimits
 
 PACKAGE_NAME = "hydro_press_control"
 

@@ -3,65 +3,53 @@
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 import numpy as np
 
 from hydro_press_control import model
+from hydro_press_control._jit import entry_point
 from hydro_press_control.parameters import PlantParameters
+from hydro_press_control.records import Measurement
+
+__all__ = ["Measurement", "PressPlant", "equilibrium_state", "plant_constants"]
 
 
-class Measurement(NamedTuple):
-    """What the press's sensors report at one step (the ``pressure`` and ``actuator_state`` topics).
-
-    Pressure in Pa (gauge); piston in m, m/s; swashplate in rad, rad/s; spool in m, m/s.
-    """
-
-    pressure: float
-    piston_position: float
-    piston_velocity: float
-    swashplate_angle: float
-    swashplate_rate: float
-    valve_position: float
-    valve_velocity: float
-
-    def is_finite(self) -> bool:
-        """True when every value is finite."""
-        return math.isfinite(sum(self))
-
-
-def plant_parameter_array(p: PlantParameters) -> np.ndarray:
-    """The plant parameters in the kernels' ``model.PP_*`` layout."""
-    arr = np.empty(model.PLANT_PARAMETER_SIZE)
-    arr[model.PP_MASS] = p.mass
-    arr[model.PP_A1] = p.area_cap
-    arr[model.PP_A2] = p.area_rod
-    arr[model.PP_P2] = p.rod_pressure
-    arr[model.PP_PS] = p.supply_pressure
-    arr[model.PP_PT] = p.tank_pressure
-    arr[model.PP_CT] = p.leakage_coefficient
-    arr[model.PP_BETA] = p.bulk_modulus
-    arr[model.PP_V01] = p.dead_volume
-    arr[model.PP_KP] = p.pump_flow_gain
-    arr[model.PP_KQ] = p.valve_flow_gain
-    arr[model.PP_KX] = p.valve_position_gain
-    arr[model.PP_BW_A], arr[model.PP_VG_A] = model.actuator_gains(
+def plant_constants(p: PlantParameters) -> model.PlantConstants:
+    """The kernels' record of the plant ``p`` (a :class:`model.PlantConstants`)."""
+    pump_bandwidth, pump_velocity_gain = model.actuator_gains(
         p.pump_natural_frequency, p.pump_damping
     )
-    arr[model.PP_BW_V], arr[model.PP_VG_V] = model.actuator_gains(
+    valve_bandwidth, valve_velocity_gain = model.actuator_gains(
         p.valve_natural_frequency, p.valve_damping
     )
-    arr[model.PP_ALPHA_MAX] = p.swashplate_angle_max
-    arr[model.PP_ALPHA_RATE_MAX] = p.swashplate_rate_max
-    arr[model.PP_XV_MAX] = p.valve_position_max
-    arr[model.PP_XV_RATE_MAX] = p.valve_velocity_max
-    arr[model.PP_K_CONTACT] = p.contact_stiffness
-    arr[model.PP_C_CONTACT] = p.contact_damping
-    arr[model.PP_GRAVITY] = p.gravity
-    arr[model.PP_P_RELIEF] = p.relief_pressure
-    arr[model.PP_K_RELIEF] = p.relief_flow_gain
-    arr[model.PP_INV_MASS] = 1.0 / p.mass
-    return arr
+    return model.PlantConstants(
+        mass=float(p.mass),
+        area_cap=float(p.area_cap),
+        area_rod=float(p.area_rod),
+        rod_pressure=float(p.rod_pressure),
+        supply_pressure=float(p.supply_pressure),
+        tank_pressure=float(p.tank_pressure),
+        leakage_coefficient=float(p.leakage_coefficient),
+        bulk_modulus=float(p.bulk_modulus),
+        dead_volume=float(p.dead_volume),
+        pump_flow_gain=float(p.pump_flow_gain),
+        valve_flow_gain=float(p.valve_flow_gain),
+        valve_position_gain=float(p.valve_position_gain),
+        pump_bandwidth=float(pump_bandwidth),
+        pump_velocity_gain=float(pump_velocity_gain),
+        valve_bandwidth=float(valve_bandwidth),
+        valve_velocity_gain=float(valve_velocity_gain),
+        swashplate_angle_max=float(p.swashplate_angle_max),
+        swashplate_rate_max=float(p.swashplate_rate_max),
+        valve_position_max=float(p.valve_position_max),
+        valve_velocity_max=float(p.valve_velocity_max),
+        contact_stiffness=float(p.contact_stiffness),
+        contact_damping=float(p.contact_damping),
+        gravity=float(p.gravity),
+        relief_pressure=float(p.relief_pressure),
+        relief_flow_gain=float(p.relief_flow_gain),
+        inv_mass=1.0 / p.mass,
+    )
 
 
 def equilibrium_state(p: PlantParameters, pressure: float) -> np.ndarray:
@@ -92,16 +80,19 @@ class PressPlant:
 
     def __init__(self, params: PlantParameters, seed: int | None = None) -> None:
         self.params = params
-        self._pp = plant_parameter_array(params)
+        self._pc = plant_constants(params)
         self._rng = np.random.default_rng(params.noise_seed if seed is None else seed)
         self.state = equilibrium_state(params, params.initial_pressure)
         self.step_index = 0
         self._noise = self._draw_noise()
+        self._advance = entry_point(
+            model.plant_advance, self.state, 0.0, 0.0, self._pc, params.step_period, 1
+        )
 
     def set_parameters(self, params: PlantParameters) -> None:
         """Use new parameters from the next step on, keeping the state, step and noise stream."""
         self.params = params
-        self._pp = plant_parameter_array(params)
+        self._pc = plant_constants(params)
 
     @property
     def period(self) -> float:
@@ -134,13 +125,13 @@ class PressPlant:
         """
         if not (math.isfinite(u_alpha) and math.isfinite(u_v)):
             raise ValueError(f"non-finite actuator command u_alpha={u_alpha!r}, u_v={u_v!r}")
-        model.plant_advance(
+        self._advance(
             self.state,
             float(u_alpha),
             float(u_v),
-            self._pp,
-            self.params.step_period,
-            self.params.substeps,
+            self._pc,
+            float(self.params.step_period),
+            int(self.params.substeps),
         )
         self.step_index += 1
         self._noise = self._draw_noise()

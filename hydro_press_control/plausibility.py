@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 
 from hydro_press_control.parameters import ControllerParameters
-from hydro_press_control.plant import Measurement
+from hydro_press_control.records import Measurement
 
 #: Least cap-side volume, as a fraction of V01, that a plausible piston position leaves.
 MIN_VOLUME_FRACTION = 0.1

@@ -10,23 +10,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hydro_press_control.records import ConstraintLimits
 
-@dataclass(frozen=True)
-class ConstraintLimits:
-    """The actuator constraints (24)-(25).
-
-    Magnitudes of the commands: u_alpha [rad], u_v [V]; rates [rad/s], [V/s].  A rate
-    constraint on a step is ``du_min * Ts <= u(k) - u(k-1) <= du_max * Ts``.
-    """
-
-    u_alpha_min: float
-    u_alpha_max: float
-    du_alpha_min: float
-    du_alpha_max: float
-    u_v_min: float
-    u_v_max: float
-    du_v_min: float
-    du_v_max: float
+__all__ = ["ConstraintLimits", "RunSeries"]
 
 
 @dataclass

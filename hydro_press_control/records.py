@@ -1,0 +1,134 @@
+"""The records the control core exchanges with whatever drives it: sensors in, commands out.
+
+Neither the simulated press (:mod:`plant`), the bags (:mod:`bag`) nor the nodes own these: a
+hardware driver, the offline simulator and the ROS nodes all speak them, and the controller
+and governor import only this module for them (never the simulator).  Every record is a
+``NamedTuple`` of floats (and flags), so the numba kernels take them as they are.
+
+Units: pressures in Pa (gauge), piston in m and m/s, swashplate in rad and rad/s, spool in m and
+m/s, valve command in V, flows in m^3/s.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+
+class Measurement(NamedTuple):
+    """What the press's sensors report at one step (the ``pressure`` and ``actuator_state`` topics).
+
+    Pressure in Pa (gauge); piston in m, m/s; swashplate in rad, rad/s; spool in m, m/s.
+    """
+
+    pressure: float
+    piston_position: float
+    piston_velocity: float
+    swashplate_angle: float
+    swashplate_rate: float
+    valve_position: float
+    valve_velocity: float
+
+    def is_finite(self) -> bool:
+        """True when every value is finite."""
+        return math.isfinite(sum(self))
+
+
+class ControllerState(NamedTuple):
+    """The controller's state between two steps (the ``controller_state`` topic, in its order).
+
+    Attributes
+    ----------
+    x_hat : float
+        Observer pressure estimate of (12) [Pa].
+    d_hat : float
+        Observer disturbance estimate of (12) [m^3/s].
+    z1, z2 : float
+        The allocator filter's state (17), transposed direct form II [m^3/s].
+    u_alpha_prev, u_v_prev : float
+        The commands sent last [rad], [V].
+    reference_prev : float
+        x_d^rev(k-1) [Pa].
+    """
+
+    x_hat: float = 0.0
+    d_hat: float = 0.0
+    z1: float = 0.0
+    z2: float = 0.0
+    u_alpha_prev: float = 0.0
+    u_v_prev: float = 0.0
+    reference_prev: float = 0.0
+
+    def is_finite(self) -> bool:
+        """True when every value is finite."""
+        return math.isfinite(sum(self))
+
+
+class ControllerOutput(NamedTuple):
+    """One step's commands and flows: u_alpha [rad], u_v [V], Q_in,d, Q_p,d, Q_v,d [m^3/s]."""
+
+    u_alpha: float
+    u_v: float
+    q_in: float
+    q_pump: float
+    q_valve: float
+
+
+class GovernorOutput(NamedTuple):
+    """One governor step.
+
+    Attributes
+    ----------
+    reference : float
+        Revised reference x_d^rev(k) [Pa] for the controller.
+    alpha : float
+        alpha_k of (23) (1 for the modes without a prediction).
+    filtered_setpoint : float
+        x_df [Pa]: the RG's input (the filtered or rate-limited setpoint).
+    violation_foreseen : bool
+        The prediction at alpha_k = 1 violated a constraint.
+    hold_infeasible : bool
+        Not even holding the previous reference was feasible.
+    iterations : int
+        Predictions run.
+    compute_time_s : float
+        Wall time of the step [s].
+    setpoint_rejected : bool
+        The setpoint was not finite and the last valid one was used.
+    setpoint_clamped : bool
+        The setpoint was outside [setpoint_min, setpoint_max] and was clamped.
+    stalled : bool
+        For more than ``stall_time`` the reference has not closed ``STALL_PROGRESS`` (10 %) of
+        its distance to the accepted setpoint, which is more than ``STALL_TOLERANCE`` away
+        (see :mod:`hydro_press_control.governor`).
+    """
+
+    reference: float
+    alpha: float
+    filtered_setpoint: float
+    violation_foreseen: bool
+    hold_infeasible: bool
+    iterations: int
+    compute_time_s: float
+    setpoint_rejected: bool = False
+    setpoint_clamped: bool = False
+    stalled: bool = False
+
+
+@dataclass(frozen=True)
+class ConstraintLimits:
+    """The actuator constraints (24)-(25).
+
+    Magnitudes of the commands: u_alpha [rad], u_v [V]; rates [rad/s], [V/s].  A rate
+    constraint on a step is ``du_min * Ts <= u(k) - u(k-1) <= du_max * Ts``.
+    """
+
+    u_alpha_min: float
+    u_alpha_max: float
+    du_alpha_min: float
+    du_alpha_max: float
+    u_v_min: float
+    u_v_max: float
+    du_v_min: float
+    du_v_max: float
