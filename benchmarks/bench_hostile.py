@@ -112,7 +112,7 @@ def scenarios() -> dict[str, tuple[int, Hostile]]:
         "pressure_setpoint NaN, 1 s": (1000, lambda i, m, sp, r, s: (m, math.nan, r, s)),
         "controller_state d_hat 1e300 (governor), 1 s": (
             1000,
-            lambda i, m, sp, r, s: (m, sp, r, np.where(np.arange(s.size) == 1, 1e300, s)),
+            lambda i, m, sp, r, s: (m, sp, r, np.where(np.arange(len(s)) == 1, 1e300, s)),
         ),
     }
 
@@ -146,7 +146,7 @@ def random_episodes(count: int, seed: int = 0) -> dict[str, dict[str, float]]:
         "pressure_reference": lambda v, f: lambda i, m, sp, r, s: (m, sp, v[i], s),
         "pressure_setpoint": lambda v, f: lambda i, m, sp, r, s: (m, v[i], r, s),
         "controller_state": lambda v, f: (
-            lambda i, m, sp, r, s: (m, sp, r, np.where(np.arange(s.size) == f[i] % s.size, v[i], s))
+            lambda i, m, sp, r, s: (m, sp, r, np.where(np.arange(len(s)) == f[i] % len(s), v[i], s))
         ),
     }
     worst = {}

@@ -8,20 +8,38 @@ import numpy as np
 import pytest
 
 from hydro_press_control import model
+from hydro_press_control._jit import njit
 from hydro_press_control.controller import (
-    CS_D_HAT,
-    CS_REF_PREV,
-    CS_U_ALPHA_PREV,
-    CS_U_V_PREV,
-    CS_X_HAT,
-    CS_Z1,
-    CS_Z2,
+    Feedback,
     PressureController,
     allocator_coefficients,
+    controller_constants,
+    controller_law,
     valve_inversion,
 )
 from hydro_press_control.parameters import ControllerParameters, PlantParameters, config_dir
-from hydro_press_control.plant import Measurement, PressPlant
+from hydro_press_control.plant import PressPlant
+from hydro_press_control.records import ControllerState, Measurement
+from hydro_press_control.rk4 import rk4_stepper
+
+
+def _actuator_derivatives(
+    state: tuple[float, float],
+    command: float,
+    bw: float,
+    vg: float,
+    lo: float,
+    hi: float,
+    rate: float,
+) -> tuple[float, float]:
+    position, velocity = state
+    return velocity, model.actuator_acceleration(
+        position, velocity, command, bw, vg, lo, hi, -rate, rate
+    )
+
+
+# the package's one RK4 (the plant's and the prediction's), on the actuator block alone
+_actuator_step = rk4_stepper(njit(_actuator_derivatives, cache=False))
 
 
 def simulate_actuator(
@@ -37,23 +55,15 @@ def simulate_actuator(
     """RK4 of the actuator block alone, from rest, for a step command."""
     bw, vg = model.actuator_gains(omega, zeta)
     n = round(t_end / dt)
-    pos, vel = 0.0, 0.0
+    state = (0.0, 0.0)
     t = np.arange(n + 1) * dt
-    positions, velocities = [pos], [vel]
-
-    def f(p: float, v: float) -> tuple[float, float]:
-        return v, model.actuator_acceleration(p, v, command, bw, vg, lo, hi, -rate, rate)
-
+    states = [state]
+    args = (float(command), bw, vg, float(lo), float(hi), float(rate))
     for _ in range(n):
-        k1 = f(pos, vel)
-        k2 = f(pos + 0.5 * dt * k1[0], vel + 0.5 * dt * k1[1])
-        k3 = f(pos + 0.5 * dt * k2[0], vel + 0.5 * dt * k2[1])
-        k4 = f(pos + dt * k3[0], vel + dt * k3[1])
-        pos += dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-        vel += dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-        positions.append(pos)
-        velocities.append(vel)
-    return t, np.array(positions), np.array(velocities)
+        state = _actuator_step(state, dt, args)
+        states.append(state)
+    positions, velocities = np.array(states).T
+    return t, positions, velocities
 
 
 @pytest.mark.parametrize("omega,zeta", [(25.0, 1.0), (200.0, 1.0), (200.0, 0.5)])
@@ -158,34 +168,27 @@ def test_controller_splits_flow_so_pump_and_valve_sum_to_the_virtual_flow() -> N
 
 
 def test_constraint_aware_allocator_gives_the_valve_what_the_swashplate_does_not_deliver() -> None:
-    from hydro_press_control.controller import controller_law, controller_parameter_array
-
     c = ControllerParameters.default().replace(allocator="constraint_aware")
-    cp = controller_parameter_array(c)
+    cc = controller_constants(c)
     rng = np.random.default_rng(1)
-    x_hat, d_hat, z1, z2, ref_prev = 1e6, 0.0, 0.0, 0.0, 1e6
-    u_alpha_prev = u_v_prev = 0.0
+    state = ControllerState(x_hat=1e6, reference_prev=1e6)
     for reference in 1e6 + rng.normal(0, 3e6, 300):
         swashplate, rate = float(rng.uniform(-0.1, 0.1)), float(rng.normal(0, 0.2))
         pressure = float(rng.uniform(0.5e6, 1.5e7))
-        (u_alpha, u_v, q_in, q_pump, q_valve, x_hat, d_hat, z1, z2, _demand) = controller_law(
-            x_hat,
-            d_hat,
-            z1,
-            z2,
-            ref_prev,
-            u_alpha_prev,
-            u_v_prev,
+        feedback = Feedback(
             pressure,
             2.3e-4,
             float(rng.normal(0, 1e-3)),
             swashplate,
             rate,
             float(rng.uniform(-10, 10)),
-            float(reference),
-            cp,
         )
-        ref_prev = float(reference)
+        out, _demand, nxt = controller_law(state, feedback, float(reference), cc)
+        u_alpha, u_v, q_in, q_pump, q_valve = out
+        u_alpha_prev, u_v_prev = state.u_alpha_prev, state.u_v_prev
+        # the next state holds the commands and the reference as the previous ones
+        assert (nxt.u_alpha_prev, nxt.u_v_prev, nxt.reference_prev) == (u_alpha, u_v, reference)
+        state = nxt
         tau_v = 2 * c.valve_damping / c.valve_natural_frequency
         assert q_valve + c.pump_flow_gain * (swashplate + tau_v * rate) == pytest.approx(
             q_in, rel=1e-9, abs=1e-15
@@ -197,7 +200,6 @@ def test_constraint_aware_allocator_gives_the_valve_what_the_swashplate_does_not
         assert c.du_alpha_min * c.Ts - 1e-15 <= u_alpha - u_alpha_prev
         assert u_alpha - u_alpha_prev <= c.du_alpha_max * c.Ts + 1e-15
         assert c.du_v_min * c.Ts - 1e-12 <= u_v - u_v_prev <= c.du_v_max * c.Ts + 1e-12
-        u_alpha_prev, u_v_prev = u_alpha, u_v
 
 
 def test_non_finite_measurement_gives_the_safe_state_and_keeps_the_state() -> None:
@@ -206,16 +208,18 @@ def test_non_finite_measurement_gives_the_safe_state_and_keeps_the_state() -> No
     good = Measurement(1e6, 2.3e-4, 0.0, 0.0, 0.0, 0.0, 0.0)
     ctrl.reset(good)
     assert ctrl.step(good, 1.2e6).u_alpha != 0.0
-    state = ctrl.state.copy()
+    state = ctrl.state
     for bad in (good._replace(pressure=math.nan), good._replace(piston_velocity=math.inf)):
         out = ctrl.step(bad, 1.2e6)
         # one rate-limited step of the guard reaches the safe state from the first command
         assert out == ctrl.hold_output() == (0.0, 0.0, 0.0, 0.0, 0.0)
         assert ctrl.refusal == "not finite"
         # the observer and allocator keep their state; the state records the command sent
-        keep = [CS_X_HAT, CS_D_HAT, CS_Z1, CS_Z2, CS_REF_PREV]
-        np.testing.assert_array_equal(ctrl.state[keep], state[keep])
-        assert ctrl.state[CS_U_ALPHA_PREV] == ctrl.state[CS_U_V_PREV] == 0.0
+        keep = ["x_hat", "d_hat", "z1", "z2", "reference_prev"]
+        np.testing.assert_array_equal(
+            [getattr(ctrl.state, name) for name in keep], [getattr(state, name) for name in keep]
+        )
+        assert ctrl.state.u_alpha_prev == ctrl.state.u_v_prev == 0.0
 
 
 def test_non_finite_reference_is_replaced_by_the_last_valid_one() -> None:
@@ -252,7 +256,7 @@ def closed_loop(
     for k in range(steps):
         out = ctrl.step(plant.measurement(), reference)
         plant.step(out.u_alpha, out.u_v)
-        d_hat[k] = ctrl.state[CS_D_HAT]
+        d_hat[k] = ctrl.state.d_hat
     return plant, ctrl, d_hat
 
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from hydro_press_control.controller import CS_U_ALPHA_PREV, PressureController
+from hydro_press_control.controller import PressureController
 from hydro_press_control.governor import GovernorOutput, make_governor
 from hydro_press_control.parameters import (
     ControllerParameters,
@@ -52,10 +52,9 @@ def test_rg_returns_alpha_zero_when_nothing_is_feasible(mode: str, at_rest) -> N
     midrange = ControllerParameters.default().replace(allocator="midrange")
     g = make_governor(GovernorParameters.default(), midrange, mode=mode)
     g.reset(1e6)
-    state = ctrl.state.copy()
     # the pump was commanded to 0.09 rad last step: whatever the reference, the next command
     # (near 0) breaks the 0.35 mrad-per-step rate limit
-    state[CS_U_ALPHA_PREV] = 0.09
+    state = ctrl.state._replace(u_alpha_prev=0.09)
     out = g.step(5e6, plant.measurement(), state)
     assert out.alpha == 0.0
     assert out.violation_foreseen and out.hold_infeasible
@@ -139,8 +138,7 @@ def test_rg_holds_the_reference_on_a_broken_state(mode: str, at_rest) -> None:
     plant, ctrl = at_rest
     g = governor(mode)
     m = plant.measurement()
-    state = ctrl.state.copy()
-    state[0] = math.nan
+    state = ctrl.state._replace(x_hat=math.nan)
     out: GovernorOutput = g.step(3e6, m, state)
     assert out.alpha == 0.0 and out.hold_infeasible and out.reference == 1e6
     out = g.step(3e6, m._replace(pressure=math.inf), ctrl.state)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from hydro_press_control.command_guard import MAGNITUDE, NON_FINITE, RATE, guard_command
-from hydro_press_control.controller import CS_U_ALPHA_PREV, CS_U_V_PREV, PressureController
+from hydro_press_control.controller import PressureController
 from hydro_press_control.metrics import compute_metrics
 from hydro_press_control.nodes.lockstep import default_discovery_range
 from hydro_press_control.parameters import (
@@ -122,11 +122,11 @@ def test_safe_output_ramps_at_the_rate_limits_and_the_state_records_what_was_sen
     controller = PressureController(PARAMS)
     m = Measurement(SETPOINT, 6e-4, 0.0, 0.0, 0.0, 0.0, 0.0)
     controller.reset(m)
-    controller.state[CS_U_ALPHA_PREV], controller.state[CS_U_V_PREV] = 0.05, 6.0
+    controller.state = controller.state._replace(u_alpha_prev=0.05, u_v_prev=6.0)
     out = controller.safe_output()
     assert out.u_alpha == pytest.approx(0.05 - 0.35e-3) and out.u_v == pytest.approx(3.0)
-    assert controller.state[CS_U_ALPHA_PREV] == out.u_alpha
-    assert controller.state[CS_U_V_PREV] == out.u_v
+    assert controller.state.u_alpha_prev == out.u_alpha
+    assert controller.state.u_v_prev == out.u_v
     out = controller.safe_output(dt=1.0)  # a watchdog 1 s later: reached at once
     assert (out.u_alpha, out.u_v) == (0.0, 0.0)
 
@@ -135,9 +135,9 @@ def test_reset_keeps_the_commands_sent_last() -> None:
     controller = PressureController(PARAMS)
     m = Measurement(SETPOINT, 6e-4, 0.0, 0.0, 0.0, 0.0, 0.0)
     controller.reset(m)
-    controller.state[CS_U_ALPHA_PREV] = 0.05
+    controller.state = controller.state._replace(u_alpha_prev=0.05)
     controller.reset(m)  # control resumes from rest: the swashplate is still at 0.05
-    assert controller.state[CS_U_ALPHA_PREV] == 0.05
+    assert controller.state.u_alpha_prev == 0.05
     out = controller.step(m, SETPOINT)
     assert abs(out.u_alpha - 0.05) <= 0.35e-3 + 1e-15
 

@@ -143,7 +143,7 @@ class FakeLoop(Node):
         m = Measurement(-1e5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         controller = PressureController(ControllerParameters.default())
         controller.reset(m)
-        self._m, self._cstate = m, controller.state.copy()
+        self._m, self._cstate = m, controller.state
 
     def _publish(self) -> None:
         stamp = topics.step_stamp_ns(5000, TS)

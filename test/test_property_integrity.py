@@ -187,7 +187,7 @@ def test_hostile_pressure_setpoint_through_the_governor(values: list[float]) -> 
 def test_hostile_controller_state_at_the_governor(values: list[tuple[int, float]]) -> None:
     def hostile(i, m, r, s):
         field, value = values[i]
-        state = s.copy()
+        state = list(s)
         state[field] = value
         return m, r, state
 

@@ -285,7 +285,7 @@ def decode_command(data: bytes) -> tuple[int, float, float]:
 
 def encode_controller_state(stamp_ns: int, state: np.ndarray) -> bytes:
     """``controller_state`` (``topics.CONTROLLER_STATE_NAMES``) for the step ``stamp_ns``."""
-    return _CONTROLLER_STATE.encode(stamp_ns, state.tolist())
+    return _CONTROLLER_STATE.encode(stamp_ns, [float(value) for value in state])
 
 
 def decode_controller_state(data: bytes) -> tuple[int, np.ndarray]:
