@@ -242,16 +242,72 @@ def uncertainty_factors(g: GovernorParameters, c: ControllerParameters) -> tuple
     )
 
 
+class _PredictionModel(NamedTuple):
+    """What the prediction model's right-hand side needs, gathered once per prediction.
+
+    Taken from the controller's and the prediction's records: a handful of scalars rather than
+    both records make a shorter argument list for the four derivative calls of each RK4 step
+    (measured: the prediction is 10 % slower with both records).  ``h_eff`` [Pa/m^3] is
+    h / (1 + h A1^2 / k_load), ``disturbance`` d [m^3/s], ``p0`` the pressure at the start of
+    the horizon [Pa].
+    """
+
+    pump_flow_gain: float
+    valve_flow_gain: float
+    supply_pressure: float
+    tank_pressure: float
+    pump_bandwidth: float
+    pump_velocity_gain: float
+    valve_bandwidth: float
+    valve_velocity_gain: float
+    u_alpha_min: float
+    u_alpha_max: float
+    du_alpha_min: float
+    du_alpha_max: float
+    u_v_min: float
+    u_v_max: float
+    du_v_min: float
+    du_v_max: float
+    leakage: float
+    h_eff: float
+    disturbance: float
+    p0: float
+
+
+@njit
+def _prediction_model(
+    cc: ControllerConstants, gc: PredictionConstants, h_eff: float, disturbance: float, p0: float
+) -> _PredictionModel:
+    return _PredictionModel(
+        cc.pump_flow_gain,
+        cc.valve_flow_gain,
+        cc.supply_pressure,
+        cc.tank_pressure,
+        gc.pump_bandwidth,
+        gc.pump_velocity_gain,
+        gc.valve_bandwidth,
+        gc.valve_velocity_gain,
+        cc.u_alpha_min,
+        cc.u_alpha_max,
+        cc.du_alpha_min,
+        cc.du_alpha_max,
+        cc.u_v_min,
+        cc.u_v_max,
+        cc.du_v_min,
+        cc.du_v_max,
+        gc.leakage,
+        h_eff,
+        disturbance,
+        p0,
+    )
+
+
 @njit
 def _prediction_derivatives(
     state: tuple[float, float, float, float, float],
     u_alpha: float,
     u_v: float,
-    h_eff: float,
-    disturbance: float,
-    p0: float,
-    cc: ControllerConstants,
-    gc: PredictionConstants,
+    pm: _PredictionModel,
 ) -> tuple[float, float, float, float, float]:
     """Right-hand side of the prediction model: (11) with quasi-static piston, (5), (8).
 
@@ -260,40 +316,41 @@ def _prediction_derivatives(
     ``p0``, ``uncertainty_leakage * max(p - p0, 0)`` (d_hat holds the leakage at p0 already).
     """
     p, alpha, alpha_rate, spool, spool_rate = state
-    if p > p0:
-        disturbance -= gc.leakage * (p - p0)
+    disturbance = pm.disturbance
+    if p > pm.p0:
+        disturbance -= pm.leakage * (p - pm.p0)
     q_in = supply_flow(
         p,
         alpha,
         spool,
-        cc.pump_flow_gain,
-        cc.valve_flow_gain,
-        cc.supply_pressure,
-        cc.tank_pressure,
+        pm.pump_flow_gain,
+        pm.valve_flow_gain,
+        pm.supply_pressure,
+        pm.tank_pressure,
     )
     a_alpha = actuator_acceleration(
         alpha,
         alpha_rate,
         u_alpha,
-        gc.pump_bandwidth,
-        gc.pump_velocity_gain,
-        cc.u_alpha_min,
-        cc.u_alpha_max,
-        cc.du_alpha_min,
-        cc.du_alpha_max,
+        pm.pump_bandwidth,
+        pm.pump_velocity_gain,
+        pm.u_alpha_min,
+        pm.u_alpha_max,
+        pm.du_alpha_min,
+        pm.du_alpha_max,
     )
     a_spool = actuator_acceleration(
         spool,
         spool_rate,
         u_v,
-        gc.valve_bandwidth,
-        gc.valve_velocity_gain,
-        cc.u_v_min,
-        cc.u_v_max,
-        cc.du_v_min,
-        cc.du_v_max,
+        pm.valve_bandwidth,
+        pm.valve_velocity_gain,
+        pm.u_v_min,
+        pm.u_v_max,
+        pm.du_v_min,
+        pm.du_v_max,
     )
-    return h_eff * (q_in + disturbance), alpha_rate, a_alpha, spool_rate, a_spool
+    return pm.h_eff * (q_in + disturbance), alpha_rate, a_alpha, spool_rate, a_spool
 
 
 _prediction_rk4_step = rk4_stepper(_prediction_derivatives)
@@ -388,6 +445,7 @@ def first_violation(
         feedback.spool_volts,
         m.valve_velocity / cc.valve_position_gain,
     )
+    pm = _prediction_model(cc, gc, h_eff, disturbance, pressure)
     for step in range(gc.steps):
         (u_alpha, u_v, _q_in, _q_pump, _q_valve), u_v_demand, nxt = controller_law(
             state, feedback, reference, cc
@@ -400,7 +458,7 @@ def first_violation(
         if violated != NO_VIOLATION:
             return step, violated
         state = nxt
-        x = _prediction_rk4_step(x, ts, (u_alpha, u_v, h_eff, disturbance, pressure, cc, gc))
+        x = _prediction_rk4_step(x, ts, (u_alpha, u_v, pm))
         p, al, dal, xv, _dxv = x
         # quasi-static piston: x_p' = (A1 / k_load) x', from the pressure rate at the new state
         q_in = supply_flow(
