@@ -75,7 +75,7 @@ def governor_steps(
     """
     from hydro_press_control.controller import PressureController
     from hydro_press_control.governor import make_governor, warm_up
-    from hydro_press_control.plant import Measurement
+    from hydro_press_control.records import Measurement
 
     data = np.load(path)
     rows = np.column_stack([data[name] for name in SIGNALS[1:]]).tolist()

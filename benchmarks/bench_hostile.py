@@ -27,7 +27,8 @@ from hydro_press_control.parameters import (
     GovernorParameters,
     PlantParameters,
 )
-from hydro_press_control.plant import Measurement, PressPlant
+from hydro_press_control.plant import PressPlant
+from hydro_press_control.records import Measurement
 
 SETPOINT = 3.0e6
 RECOVERY = 2000

@@ -63,7 +63,8 @@ from hydro_press_control.parameters import (
 )
 from hydro_press_control.plant import PressPlant
 from hydro_press_control.profiles import SetpointProfile
-from hydro_press_control.series import ConstraintLimits, RunSeries
+from hydro_press_control.records import ConstraintLimits
+from hydro_press_control.series import RunSeries
 
 #: Nominal-model state layout of the LP: pressure, swashplate angle and rate, spool and rate.
 ZX, ZA, ZDA, ZV, ZDV = range(5)

@@ -30,7 +30,8 @@ from typing import Any
 
 import numpy as np
 
-from hydro_press_control.series import ConstraintLimits, RunSeries
+from hydro_press_control.records import ConstraintLimits
+from hydro_press_control.series import RunSeries
 
 #: Pascal per bar.
 PA_PER_BAR = 1e5

@@ -60,10 +60,6 @@ class ControllerState(NamedTuple):
     u_v_prev: float = 0.0
     reference_prev: float = 0.0
 
-    def is_finite(self) -> bool:
-        """True when every value is finite."""
-        return math.isfinite(sum(self))
-
 
 class ControllerOutput(NamedTuple):
     """One step's commands and flows: u_alpha [rad], u_v [V], Q_in,d, Q_p,d, Q_v,d [m^3/s]."""

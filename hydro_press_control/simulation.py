@@ -14,8 +14,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from hydro_press_control.controller import ControllerOutput, PressureController
-from hydro_press_control.governor import GovernorOutput, make_governor, warm_up
+from hydro_press_control.controller import PressureController
+from hydro_press_control.governor import make_governor, warm_up
 from hydro_press_control.parameters import (
     ControllerParameters,
     GovernorParameters,
@@ -23,8 +23,9 @@ from hydro_press_control.parameters import (
     PlantParameters,
     check_compatible,
 )
-from hydro_press_control.plant import Measurement, PressPlant
+from hydro_press_control.plant import PressPlant
 from hydro_press_control.profiles import SetpointProfile
+from hydro_press_control.records import ControllerOutput, GovernorOutput, Measurement
 from hydro_press_control.series import RunSeries
 
 ProgressCallback = Callable[[int, int], None]

@@ -19,7 +19,8 @@ from hydro_press_control.bag.run_writer import parameters_yaml_of
 from hydro_press_control.bag.typestore import LATCHED_QOS, clock_cdr, string_cdr
 from hydro_press_control.metrics import compare_series, compute_metrics
 from hydro_press_control.parameters import ControllerParameters
-from hydro_press_control.series import ConstraintLimits, RunSeries
+from hydro_press_control.records import ConstraintLimits
+from hydro_press_control.series import RunSeries
 
 TS = 1e-3
 BAR = 1e5

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hydro_press_control.controller import PressureController
-from hydro_press_control.governor import GovernorOutput, make_governor
+from hydro_press_control.governor import make_governor
 from hydro_press_control.parameters import (
     ControllerParameters,
     GovernorParameters,
@@ -17,6 +17,7 @@ from hydro_press_control.parameters import (
 )
 from hydro_press_control.plant import PressPlant
 from hydro_press_control.profiles import SetpointProfile, load_profile
+from hydro_press_control.records import GovernorOutput
 from hydro_press_control.simulation import simulate
 
 

@@ -24,8 +24,9 @@ from hydro_press_control.parameters import (
     load_parameter_file,
     parse_yaml,
 )
-from hydro_press_control.plant import Measurement, PressPlant
+from hydro_press_control.plant import PressPlant
 from hydro_press_control.profiles import load_profile
+from hydro_press_control.records import Measurement
 from hydro_press_control.simulation import simulate
 from hydro_press_control.stamp_gate import FUTURE, NEW, PAST, REPEAT, StampGate
 

@@ -15,7 +15,8 @@ from hydro_press_control.metrics import (
     find_setpoint_changes,
     violations,
 )
-from hydro_press_control.series import ConstraintLimits, RunSeries
+from hydro_press_control.records import ConstraintLimits
+from hydro_press_control.series import RunSeries
 
 TS = 1e-3
 BAR = 1e5

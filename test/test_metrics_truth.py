@@ -14,7 +14,8 @@ from hydro_press_control.metrics import (
     valve_power_loss,
     valve_throttling_power,
 )
-from hydro_press_control.series import ConstraintLimits, RunSeries
+from hydro_press_control.records import ConstraintLimits
+from hydro_press_control.series import RunSeries
 
 TS = 1e-3
 BAR = 1e5

@@ -10,10 +10,8 @@ from sensor_msgs.msg import FluidPressure, JointState
 
 from hydro_press_control import topics
 from hydro_press_control.bag import cdr
-from hydro_press_control.controller import ControllerOutput
-from hydro_press_control.governor import GovernorOutput
 from hydro_press_control.nodes import messages
-from hydro_press_control.plant import Measurement
+from hydro_press_control.records import ControllerOutput, GovernorOutput, Measurement
 
 STAMP = 3 * 1_000_000_000 + 123_456_789
 

@@ -16,8 +16,8 @@ from hydro_press_control.nodes.lockstep import DuplicateFilter, SetpointSchedule
 from hydro_press_control.nodes.press_plant import PressPlantNode
 from hydro_press_control.nodes.reference_governor import ReferenceGovernorNode
 from hydro_press_control.parameters import ControllerParameters, GovernorParameters
-from hydro_press_control.plant import Measurement
 from hydro_press_control.profiles import load_profile
+from hydro_press_control.records import Measurement
 from hydro_press_control.simulation import simulate
 
 TS = 1e-3

@@ -23,7 +23,7 @@ from hydro_press_control.nodes.press_plant import PressPlantNode
 from hydro_press_control.nodes.pressure_controller import PressureControllerNode
 from hydro_press_control.nodes.reference_governor import ReferenceGovernorNode
 from hydro_press_control.parameters import ControllerParameters
-from hydro_press_control.plant import Measurement
+from hydro_press_control.records import Measurement
 
 TS_NS = 1_000_000  # the controller's default Ts = 1 ms
 PRESSURE = 2.0e6  # Pa (gauge)

@@ -28,7 +28,8 @@ from hydro_press_control.parameters import (
     GovernorParameters,
     PlantParameters,
 )
-from hydro_press_control.plant import Measurement, PressPlant
+from hydro_press_control.plant import PressPlant
+from hydro_press_control.records import Measurement
 from hydro_press_control.stamp_gate import FUTURE, PAST, StampGate
 
 SETPOINT = 3.0e6  # Pa: the press holds 30 bar
