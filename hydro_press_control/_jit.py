@@ -73,4 +73,4 @@ def entry_point(func: Callable[..., R], *example_args: Any) -> Callable[..., R]:
         return func
     signature = tuple(_numba.typeof(arg) for arg in example_args)
     func.compile(signature)  # type: ignore[attr-defined]  # a numba dispatcher
-    return func.overloads[signature].entry_point  # type: ignore[attr-defined, no-any-return]
+    return func.overloads[signature].entry_point  # type: ignore[attr-defined]  # a dispatcher

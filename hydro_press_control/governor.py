@@ -438,7 +438,7 @@ def first_violation(
             pressure, state.u_v_prev, cc.valve_flow_gain, cc.supply_pressure, cc.tank_pressure
         )
         disturbance = state.d_hat - (q_actual - q_commanded)
-    x = (
+    x: tuple[float, ...] = (
         pressure,
         feedback.swashplate_angle,
         feedback.swashplate_rate,

@@ -254,7 +254,7 @@ def plant_advance(
     ``substeps`` equal substeps.
     """
     dt = period / substeps
-    x = (state[0], state[1], state[2], state[3], state[4], state[5], state[6])
+    x: tuple[float, ...] = (state[0], state[1], state[2], state[3], state[4], state[5], state[6])
     for _ in range(substeps):
         x = plant_rk4_step(x, dt, (u_alpha, u_v, pc))
     for i in range(PLANT_STATE_SIZE):

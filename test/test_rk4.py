@@ -19,7 +19,7 @@ def _decoupled_kernel(size: int) -> Callable[..., tuple[float, ...]]:
     items = ", ".join(f"rates[{i}] * state[{i}]" for i in range(size))
     namespace: dict[str, Any] = {}
     exec(f"def f(state, rates):\n    return ({items},)\n", namespace)
-    return njit(namespace["f"], cache=False)  # type: ignore[no-any-return]  # exec'd
+    return njit(namespace["f"], cache=False)
 
 
 def _oscillator(state: tuple[float, float], omega: float) -> tuple[float, float]:
@@ -48,7 +48,7 @@ def test_the_compiled_step_equals_the_plain_python_step() -> None:
     rates = (-3.0, -1.0, 0.5, 2.0, -7.0, -0.1, 4.0)
     state = (1.0, -2.0, 3.0, 0.25, -1.5, 9.0, 0.0)
     compiled = step(state, 0.01, (rates,))
-    python = step.py_func(state, 0.01, (rates,))
+    python = getattr(step, "py_func")(state, 0.01, (rates,))  # noqa: B009 - set by njit
     assert compiled == python  # the same operations in the same order: bit for bit
 
 
@@ -57,7 +57,7 @@ def test_harmonic_oscillator_converges_at_fourth_order_to_the_closed_form() -> N
 
     def error(n: int) -> float:
         dt = t_end / n
-        state = (1.0, 0.0)
+        state: tuple[float, ...] = (1.0, 0.0)
         for _ in range(n):
             state = _oscillator_step(state, dt, (omega,))
         exact = (math.cos(omega * t_end), -omega * math.sin(omega * t_end))
@@ -73,7 +73,7 @@ def test_oscillator_steps_are_the_powers_of_the_rk4_matrix_polynomial() -> None:
     omega, dt, n = 3.0, 0.02, 50
     a = np.array([[0.0, 1.0], [-(omega**2), 0.0]]) * dt
     step_matrix = np.eye(2) + a + a @ a / 2 + a @ a @ a / 6 + a @ a @ a @ a / 24
-    state = (0.3, -1.2)
+    state: tuple[float, ...] = (0.3, -1.2)
     for _ in range(n):
         state = _oscillator_step(state, dt, (omega,))
     expected = np.linalg.matrix_power(step_matrix, n) @ np.array([0.3, -1.2])
