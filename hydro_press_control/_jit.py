@@ -65,9 +65,9 @@ def entry_point(func: Callable[..., R], *example_args: Any) -> Callable[..., R]:
 
     Calling a numba dispatcher types every argument anew on each call, which for a
     ``NamedTuple`` record costs about a microsecond per record; the returned entry point skips
-    that and only converts the arguments, which must then keep the types of
-    ``example_args`` (the records' builders fix every field's type).  Without numba ``func``
-    itself is returned.
+    that and only converts the arguments to the types of ``example_args`` (the records'
+    builders fix every field's type): a number of another type is converted like ``float()``
+    does, anything else raises ``TypeError``.  Without numba ``func`` itself is returned.
     """
     if _numba is None:
         return func
