@@ -29,17 +29,22 @@ except ImportError:  # pragma: no cover - depends on the environment
 JIT_ENABLED = _numba is not None
 
 
-def njit(func: F, cache: bool = True) -> F:
+def njit(func: F, cache: bool = True, forceinline: bool = False) -> F:
     """Compile ``func`` in nopython mode with an on-disk cache, or return it unchanged.
 
     ``cache=False`` compiles without the cache (for a kernel numba cannot cache, such as a
-    closure; the cached kernels calling it are still cached).  The original Python function
-    stays reachable as ``func.py_func`` in both cases.
+    closure; the cached kernels calling it are still cached).  ``forceinline`` has LLVM inline
+    every call of ``func`` (for a kernel called in an inner loop with a long argument list: a
+    record's fields are passed one by one).  The original Python function stays reachable as
+    ``func.py_func`` in both cases.
     """
     if _numba is None:
         func.py_func = func  # type: ignore[attr-defined]
         return func
-    return _numba.njit(cache=cache, fastmath=False, error_model="numpy")(func)  # type: ignore[return-value]
+    compile_with = _numba.njit(
+        cache=cache, fastmath=False, error_model="numpy", forceinline=forceinline
+    )
+    return compile_with(func)  # type: ignore[no-any-return]
 
 
 def overload(func: Callable[..., Any]) -> Callable[[G], G]:

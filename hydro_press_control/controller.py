@@ -8,6 +8,7 @@ exactly by calling it too.
 from __future__ import annotations
 
 import math
+from functools import partial
 from typing import NamedTuple
 
 from hydro_press_control._jit import entry_point, njit
@@ -213,7 +214,7 @@ def valve_inversion(
     return q_valve / (flow_gain * math.sqrt(drop))
 
 
-@njit
+@partial(njit, forceinline=True)
 def controller_law(
     state: ControllerState, feedback: Feedback, reference: float, cc: ControllerConstants
 ) -> tuple[tuple[float, float, float, float, float], float, ControllerState]:
