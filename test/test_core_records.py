@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 from typing import Any, NamedTuple
 
 import pytest
@@ -73,3 +75,19 @@ def test_an_entry_point_converts_numbers_and_refuses_what_is_none() -> None:
         kernel(Measurement("x", 0, 0, 0, 0, 0, 0))  # type: ignore[arg-type]  # on purpose
     with pytest.raises(TypeError):
         kernel((1.0, 2.0))  # not a 7-field record
+
+
+def test_the_control_core_imports_neither_the_simulator_nor_the_bags() -> None:
+    # a hardware driver uses the controller and the governor without the simulated press
+    code = (
+        "import sys\n"
+        "import hydro_press_control.governor, hydro_press_control.controller\n"
+        "import hydro_press_control.parameters, hydro_press_control.records\n"
+        "bad = [m for m in ('plant', 'simulation', 'series', 'bag', 'metrics')\n"
+        "       if 'hydro_press_control.' + m in sys.modules]\n"
+        "print(','.join(bad))\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300
+    )
+    assert result.stdout.strip() == ""
