@@ -23,7 +23,7 @@ from hydro_press_control.parameters import (
     flatten_parameters,
     parse_yaml,
 )
-from hydro_press_control.series import ConstraintLimits
+from hydro_press_control.records import ConstraintLimits
 
 #: Suffix of the parameter topics (``/<node>/effective_parameters``).
 EFFECTIVE_PARAMETERS_SUFFIX = "/effective_parameters"

@@ -64,7 +64,8 @@ from hydro_press_control.bag.reader import BagReader, RawMessage, TopicInfo
 from hydro_press_control.bag.time_checks import time_warnings
 from hydro_press_control.bag.typestore import stamp_to_ns
 from hydro_press_control.parameters import ControllerParameters, GovernorParameters
-from hydro_press_control.series import ConstraintLimits, RunSeries
+from hydro_press_control.records import ConstraintLimits
+from hydro_press_control.series import RunSeries
 
 #: Topics without which no metrics can be computed.
 REQUIRED_TOPICS = (

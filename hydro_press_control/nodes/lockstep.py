@@ -45,7 +45,7 @@ from hydro_press_control.nodes.ros_parameters import (
     parameter_files_in,
 )
 from hydro_press_control.parameters import TIMING_MODES, ParameterError, ParamSpec
-from hydro_press_control.plant import Measurement
+from hydro_press_control.records import Measurement
 from hydro_press_control.stamp_gate import FUTURE, PAST, REPEAT, StampGate
 
 LOCKSTEP, REALTIME = TIMING_MODES

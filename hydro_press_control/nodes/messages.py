@@ -42,9 +42,7 @@ from std_msgs.msg import String
 
 from hydro_press_control import topics
 from hydro_press_control.bag import cdr
-from hydro_press_control.controller import ControllerOutput
-from hydro_press_control.governor import GovernorOutput
-from hydro_press_control.plant import Measurement
+from hydro_press_control.records import ControllerOutput, GovernorOutput, Measurement
 
 _NS_PER_S = 1_000_000_000
 _CLOCK = struct.Struct("<4siI")

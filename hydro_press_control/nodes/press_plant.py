@@ -99,7 +99,8 @@ from hydro_press_control.parameters import (
     ParamSpec,
     PlantParameters,
 )
-from hydro_press_control.plant import Measurement, PressPlant
+from hydro_press_control.plant import PressPlant
+from hydro_press_control.records import Measurement
 from hydro_press_control.stamp_gate import FUTURE, PAST, REPEAT, StampGate
 
 NODE_NAME = PlantParameters.NODE_NAME

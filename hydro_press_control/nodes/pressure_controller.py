@@ -60,7 +60,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
 
 from hydro_press_control import topics
-from hydro_press_control.controller import ControllerOutput, PressureController
+from hydro_press_control.controller import PressureController
 from hydro_press_control.diagnostics import Level, PeriodMonitor, Status, age_s
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.diagnostics import (
@@ -92,8 +92,8 @@ from hydro_press_control.parameters import (
     ControllerParameters,
     ParamSpec,
 )
-from hydro_press_control.plant import Measurement
 from hydro_press_control.plausibility import implausibility
+from hydro_press_control.records import ControllerOutput, Measurement
 from hydro_press_control.stamp_gate import FUTURE, PAST, StampGate
 
 NODE_NAME = ControllerParameters.NODE_NAME

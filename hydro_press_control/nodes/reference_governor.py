@@ -69,7 +69,7 @@ from hydro_press_control import topics
 from hydro_press_control.bag.errors import BagError
 from hydro_press_control.bag.provenance import EFFECTIVE_PARAMETERS_SUFFIX, parse_parameters_yaml
 from hydro_press_control.diagnostics import Level, PeriodMonitor, Status, age_s
-from hydro_press_control.governor import GovernorOutput, make_governor, warm_up
+from hydro_press_control.governor import make_governor, warm_up
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.diagnostics import (
     DIAGNOSTIC_DEFAULTS,
@@ -111,8 +111,8 @@ from hydro_press_control.parameters import (
     ParamSpec,
     config_dir,
 )
-from hydro_press_control.plant import Measurement
 from hydro_press_control.plausibility import implausibility
+from hydro_press_control.records import GovernorOutput, Measurement
 from hydro_press_control.stamp_gate import FUTURE, PAST, StampGate
 
 NODE_NAME = GovernorParameters.NODE_NAME
