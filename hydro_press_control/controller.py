@@ -458,7 +458,8 @@ class PressureController:
             reference = self.state.reference_prev
         reference = float(reference)
         out, estimates = self._step(self.state, measurement, reference, self._cc)
-        return self._send(ControllerOutput._make(out), estimates, reference)
+        # tuple.__new__: the records without their Python-level constructors (once per step)
+        return self._send(tuple.__new__(ControllerOutput, out), estimates, reference)
 
     def safe_output(self, dt: float | None = None) -> ControllerOutput:
         """The safe state :meth:`hold_output` through the command guard.
@@ -492,7 +493,9 @@ class PressureController:
         )
         self.guard_flags = guarded.flags
         x_hat, d_hat, z1, z2 = estimates
-        self.state = ControllerState(x_hat, d_hat, z1, z2, guarded.u_alpha, guarded.u_v, reference)
+        self.state = tuple.__new__(
+            ControllerState, (x_hat, d_hat, z1, z2, guarded.u_alpha, guarded.u_v, reference)
+        )
         if not guarded.flags:
             return out
         self.guard_counts.add(guarded.flags)
