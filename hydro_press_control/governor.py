@@ -750,17 +750,22 @@ class ReferenceGovernor:
             self._idle_steps += 1
         self._alpha_prev = alpha
         self._reference = reference
-        return GovernorOutput(
-            reference,
-            alpha,
-            self._filtered,
-            foreseen,
-            hold_infeasible,
-            runs,
-            time.perf_counter() - start,
-            rejected,
-            clamped,
-            self._idle_steps >= self._stall_steps,
+        stalled = self._idle_steps >= self._stall_steps
+        # tuple.__new__: the record without its Python-level constructor (once per step)
+        return tuple.__new__(
+            GovernorOutput,
+            (
+                reference,
+                alpha,
+                self._filtered,
+                foreseen,
+                hold_infeasible,
+                runs,
+                time.perf_counter() - start,
+                rejected,
+                clamped,
+                stalled,
+            ),
         )
 
 

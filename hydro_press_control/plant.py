@@ -139,4 +139,5 @@ class PressPlant:
     def measurement(self) -> Measurement:
         """The sensors at the current step (pressure with the optional noise)."""
         x_p, v_p, p1, alpha, alpha_rate, x_v, v_v = self.state.tolist()
-        return Measurement(p1 + self._noise, x_p, v_p, alpha, alpha_rate, x_v, v_v)
+        # tuple.__new__: the record without its Python-level constructor (once per step)
+        return tuple.__new__(Measurement, (p1 + self._noise, x_p, v_p, alpha, alpha_rate, x_v, v_v))
