@@ -54,8 +54,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -67,15 +66,18 @@ from std_msgs.msg import String
 
 from hydro_press_control import topics
 from hydro_press_control.bag.errors import BagError
-from hydro_press_control.bag.provenance import EFFECTIVE_PARAMETERS_SUFFIX, parse_parameters_yaml
+from hydro_press_control.bag.provenance import (
+    parse_parameters_yaml,  # see parse_effective_parameters
+)
 from hydro_press_control.diagnostics import Level, PeriodMonitor, Status, age_s
 from hydro_press_control.governor import make_governor, warm_up
+from hydro_press_control.loop.prediction_model import PredictionModel, RefusedParametersError
+from hydro_press_control.loop.problems import InputProblems, Throttle
+from hydro_press_control.loop.setpoints import DuplicateFilter, SetpointSchedule
+from hydro_press_control.loop.step_gate import StepGate
+from hydro_press_control.node_parameters import GovernorNodeParameters
 from hydro_press_control.nodes import messages
-from hydro_press_control.nodes.diagnostics import (
-    DIAGNOSTIC_DEFAULTS,
-    DIAGNOSTIC_SPECS,
-    NodeDiagnostics,
-)
+from hydro_press_control.nodes.diagnostics import NodeDiagnostics
 from hydro_press_control.nodes.lockstep import (
     DRIVER_QOS_OVERRIDES,
     LOCKSTEP,
@@ -84,12 +86,8 @@ from hydro_press_control.nodes.lockstep import (
     SETPOINT_QOS_OVERRIDES,
     STATE_PUB_QOS,
     STATE_QOS,
-    TIMING_MODE_SPEC,
-    DuplicateFilter,
-    InputProblems,
     MeasurementInputs,
-    SetpointSchedule,
-    Throttle,
+    MeasurementRouter,
     own,
     period_ns,
     run_node,
@@ -98,17 +96,14 @@ from hydro_press_control.nodes.lockstep import (
 from hydro_press_control.nodes.ros_parameters import (
     LATCHED_QOS,
     DeclaredParameters,
+    NodeConfig,
     NodeStartupError,
-    check_values,
     parameter_files_in,
 )
 from hydro_press_control.parameters import (
-    CONTROLLER_SPECS,
-    GOVERNOR_SPECS,
     ControllerParameters,
     GovernorParameters,
     ParameterError,
-    ParamSpec,
     config_dir,
 )
 from hydro_press_control.plausibility import implausibility
@@ -116,69 +111,28 @@ from hydro_press_control.records import GovernorOutput, Measurement
 from hydro_press_control.stamp_gate import FUTURE, PAST, StampGate
 
 NODE_NAME = GovernorParameters.NODE_NAME
-
-NODE_SPECS = {
-    "timing_mode": TIMING_MODE_SPEC,
-    "controller_parameters_file": ParamSpec(
-        "controller_parameters_file",
-        str,
-        "-",
-        "controller parameters of the prediction "
-        "model (section pressure_controller; empty: the package's config/controller.yaml)",
-    ),
-    "controller_node": ParamSpec(
-        "controller_node",
-        str,
-        "-",
-        "controller node whose parameters (effective_parameters "
-        "and parameter events) the prediction model follows (relative names resolve in this "
-        "node's namespace)",
-    ),
-    "wait_for_setpoint": ParamSpec(
-        "wait_for_setpoint",
-        bool,
-        "-",
-        "lockstep: do not answer the first step before a setpoint arrived",
-    ),
-    "max_setpoint_lead": ParamSpec(
-        "max_setpoint_lead",
-        float,
-        "s",
-        "a setpoint stamped further ahead of the current "
-        "step takes effect at once (a stamp from another clock)",
-        0.0,
-        3600.0,
-    ),
-    **DIAGNOSTIC_SPECS,
-}
-NODE_DEFAULTS: dict[str, Any] = {
-    "timing_mode": LOCKSTEP,
-    "controller_parameters_file": "",
-    "controller_node": ControllerParameters.NODE_NAME,
-    "wait_for_setpoint": False,
-    "max_setpoint_lead": 1.0,
-    **DIAGNOSTIC_DEFAULTS,
-}
-READ_ONLY = ("timing_mode", "controller_parameters_file", "controller_node")
+#: The node's validated parameters: the governor set and the node set.
+GovernorConfig = NodeConfig[GovernorParameters, GovernorNodeParameters]
+#: What one step publishes: (publisher, serialised message) pairs.
+Outputs = tuple[tuple[Any, bytes], ...]
+#: ``<node>`` + this is the node's latched parameter topic (``topics.EFFECTIVE_PARAMETERS``).
+EFFECTIVE_PARAMETERS_SUFFIX = "/" + topics.EFFECTIVE_PARAMETERS.removeprefix("~/")
 
 
-@dataclass(frozen=True)
-class GovernorConfig:
-    """The node's validated parameters: the governor set and the node's own ones."""
+def parse_effective_parameters(text: str, topic: str) -> tuple[str, dict[str, Any]]:
+    """``(node name, flat parameters)`` of one node's ROS parameter YAML received on ``topic``.
 
-    governor: GovernorParameters
-    timing_mode: str
-    controller_parameters_file: str
-    controller_node: str
-    wait_for_setpoint: bool
-    max_setpoint_lead: float
-    diagnostic_period: float
+    The one place where this node reads ROS parameter YAML.
 
-
-def build_config(values: Mapping[str, Any]) -> GovernorConfig:
-    """Validate the node's parameter values (raises :class:`ParameterError`)."""
-    governor = GovernorParameters.from_dict({name: values[name] for name in GOVERNOR_SPECS})
-    return GovernorConfig(governor=governor, **check_values(NODE_SPECS, values, NODE_NAME))
+    Raises
+    ------
+    RefusedParametersError
+        If the text is not one node's ``node: ros__parameters: {...}``.
+    """
+    try:
+        return parse_parameters_yaml(text, topic)
+    except BagError as err:
+        raise RefusedParametersError(str(err)) from err
 
 
 def load_controller_parameters(path: str) -> ControllerParameters:
@@ -210,36 +164,34 @@ class ReferenceGovernorNode(Node):
         files = [*parameter_files, *parameter_files_in(kwargs.get("cli_args") or [])]
         self.parameters = DeclaredParameters(
             self,
-            {**GOVERNOR_SPECS, **NODE_SPECS},
-            {**GovernorParameters.default().to_dict(), **NODE_DEFAULTS},
-            build_config,
+            GovernorParameters,
+            GovernorNodeParameters,
             self._apply_parameters,
-            required=GOVERNOR_SPECS,
-            read_only=READ_ONLY,
             parameter_files=files,
         )
         config = self.parameters.config
+        node = config.node
         try:
-            self.controller_parameters = load_controller_parameters(
-                config.controller_parameters_file
-            )
+            model = load_controller_parameters(node.controller_parameters_file)
         except ParameterError as err:
             raise NodeStartupError(
                 f"{self.get_fully_qualified_name()}: controller_parameters_file: {err}"
             ) from err
-        self._controller_values = self.controller_parameters.to_dict()
         warm_up()  # compile the prediction kernels now, not in the first step
-        self.governor = make_governor(config.governor, self.controller_parameters)
-        self.lockstep = config.timing_mode == LOCKSTEP
-        self.setpoints = SetpointSchedule(period_ns(config.max_setpoint_lead))
-        self._controller_node = self._resolve(config.controller_node)
+        self.governor = make_governor(config.core, model)
+        self.lockstep = node.timing_mode == LOCKSTEP
+        self.setpoints = SetpointSchedule(period_ns(node.max_setpoint_lead))
+        self._controller_node = self._resolve(node.controller_node)
+        self.model = PredictionModel(model, self._controller_node)
         self._problems = InputProblems(self.get_logger())
         self._inputs = MeasurementInputs(None if self.lockstep else self._clock_ns)
+        self._router = MeasurementRouter(
+            self._inputs, self._problems, self.lockstep, self._resynchronise, self._try_step
+        )
         self._state_gate = StampGate(topics.CONTROLLER_STATE)
         self._controller_state: tuple[int, np.ndarray] | None = None
         self._initial_pressure: float | None = None
-        self._done = -1  # stamp of the last step answered
-        self._outputs: tuple[tuple[Any, bytes], ...] = ()
+        self._gate: StepGate[Outputs] = StepGate()  # the last step answered, what was sent
         self._waiting_logged = False
         self._stall_warn = Throttle(5.0)
         self._warn = Throttle(2.0)
@@ -248,7 +200,6 @@ class ReferenceGovernorNode(Node):
             FluidPressure, topics.PRESSURE_REFERENCE, STATE_PUB_QOS
         )
         self._status_pub = self.create_publisher(JointState, topics.GOVERNOR_STATUS, STATE_PUB_QOS)
-        qos = {"qos_overriding_options": DRIVER_QOS_OVERRIDES}
         self.create_subscription(
             FluidPressure,
             topics.PRESSURE_SETPOINT,
@@ -263,16 +214,26 @@ class ReferenceGovernorNode(Node):
         self.create_subscription(
             FluidPressure,
             topics.PRESSURE_SETPOINT,
-            lambda data: self._on_setpoint(data, "latched"),
+            self._on_latched_setpoint,
             SETPOINT_PUB_QOS,
             raw=True,
             event_callbacks=SubscriptionEventCallbacks(incompatible_qos=lambda _event: None),
         )
         self.create_subscription(
-            FluidPressure, topics.PRESSURE, self._on_pressure, own(STATE_QOS), raw=True, **qos
+            FluidPressure,
+            topics.PRESSURE,
+            self._router.on_pressure,
+            own(STATE_QOS),
+            raw=True,
+            qos_overriding_options=DRIVER_QOS_OVERRIDES,
         )
         self.create_subscription(
-            JointState, topics.ACTUATOR_STATE, self._on_joints, own(STATE_QOS), raw=True, **qos
+            JointState,
+            topics.ACTUATOR_STATE,
+            self._router.on_joints,
+            own(STATE_QOS),
+            raw=True,
+            qos_overriding_options=DRIVER_QOS_OVERRIDES,
         )
         self.create_subscription(
             JointState, topics.CONTROLLER_STATE, self._on_controller_state, STATE_QOS, raw=True
@@ -286,8 +247,8 @@ class ReferenceGovernorNode(Node):
         )
         self._setup_diagnostics(config)
         self.get_logger().info(
-            f"mode {self.governor.mode}, {config.timing_mode}, prediction model from "
-            f"{config.controller_parameters_file or config_dir() / 'controller.yaml'}, "
+            f"mode {self.governor.mode}, {node.timing_mode}, prediction model from "
+            f"{node.controller_parameters_file or config_dir() / 'controller.yaml'}, "
             f"following {self._controller_node}"
         )
 
@@ -348,6 +309,9 @@ class ReferenceGovernorNode(Node):
             return
         self.setpoints.add(stamp, value, self._now_ns())
 
+    def _on_latched_setpoint(self, data: bytes) -> None:
+        self._on_setpoint(data, "latched")
+
     def _now_ns(self) -> int | None:
         """The current step's stamp, the latest measurement's.
 
@@ -359,21 +323,6 @@ class ReferenceGovernorNode(Node):
         if latest is not None:
             return latest
         return None if self.lockstep else self.get_clock().now().nanoseconds
-
-    def _on_pressure(self, data: bytes) -> None:
-        self._pressure_at = time.monotonic()
-        try:
-            repeated = self._inputs.put_pressure(data)
-        except messages.MessageError as err:
-            self._problems.malformed(topics.PRESSURE, err)
-            return
-        if repeated is None and self.lockstep and self._inputs.rewound is not None:
-            self._resynchronise()
-            repeated = False
-        if repeated is None:
-            self._problems.report(topics.PRESSURE, "stamp", self._inputs.refusal)
-            return
-        self._try_step(repeated)
 
     def _resynchronise(self) -> None:
         """Lockstep: the plant's time went back (it restarted): start again as a fresh node.
@@ -388,36 +337,21 @@ class ReferenceGovernorNode(Node):
         new = self._inputs.latest_stamp or 0
         self._restarts += 1
         kept = self.setpoints.restart()
-        if kept is not None and not self.parameters.config.wait_for_setpoint:
+        if kept is not None and not self.parameters.config.node.wait_for_setpoint:
             self.setpoints.current = kept
         self._controller_state = None
         self._initial_pressure = None
-        self._done = -1
-        self._outputs = ()
+        self._gate.reset()
         self._waiting_logged = False
         self.get_logger().warning(
             f"pressure stamps went back from t = {old * 1e-9:.3f} s to t = {new * 1e-9:.3f} s "
             "(the plant restarted): resynchronised, starting again from this step"
             + (
                 f", holding the setpoint {kept / 1e5:g} bar"
-                if self.setpoints.current is not None
+                if kept is not None and self.setpoints.current is not None
                 else ""
             )
         )
-
-    def _on_joints(self, data: bytes) -> None:
-        try:
-            fresh = self._inputs.put_joints(data)
-        except messages.MessageError as err:
-            self._problems.malformed(topics.ACTUATOR_STATE, err)
-            return
-        if not fresh and self.lockstep and self._inputs.rewound is not None:
-            self._resynchronise()  # the restarted plant's state came after its pressure
-            fresh = True
-        if not fresh:
-            self._problems.report(topics.ACTUATOR_STATE, "stamp", self._inputs.refusal)
-            return
-        self._try_step(False)
 
     def _on_controller_state(self, data: bytes) -> None:
         try:
@@ -443,13 +377,15 @@ class ReferenceGovernorNode(Node):
         stamp = self._inputs.stamp
         if stamp is None or self._controller_state is None:
             return
-        if stamp <= self._done:
-            if repeated and stamp == self._done:  # the plant repeats a step: repeat the answer
-                for publisher, data in self._outputs:
+        gate = self._gate
+        if gate.answered(stamp):
+            replay = gate.replay(stamp, repeated)  # the plant repeats a step: repeat the answer
+            if replay is not None:
+                for publisher, data in replay:
                     publisher.publish(data)
             return
         state_stamp, state = self._controller_state
-        if self.lockstep and state_stamp <= self._done:
+        if self.lockstep and state_stamp <= gate.done:
             return  # the controller's state for this step has not come yet
         if self._initial_pressure is None:
             if implausibility(self._inputs.measurement(), self.controller_parameters):
@@ -461,7 +397,7 @@ class ReferenceGovernorNode(Node):
         self.setpoints.start(stamp)
         setpoint = self.setpoints.at(stamp)
         if setpoint is None:
-            if self.lockstep and self.parameters.config.wait_for_setpoint:
+            if self.lockstep and self.parameters.config.node.wait_for_setpoint:
                 if not self._waiting_logged:
                     self._waiting_logged = True
                     self.get_logger().info("waiting for the first setpoint")
@@ -469,14 +405,14 @@ class ReferenceGovernorNode(Node):
             setpoint = self._initial_pressure
         out = self.update(stamp, setpoint, self._inputs.measurement(), state)
         self._note_output(setpoint, out)
-        self._done = stamp
         outputs = [(self._reference_pub, messages.encode_pressure(stamp, out.reference))]
         if self._status_pub.get_subscription_count():  # informational: only for listeners
             outputs.append(
                 (self._status_pub, messages.encode_governor_status(stamp, self.governor.mode, out))
             )
-        self._outputs = tuple(outputs)
-        for publisher, data in self._outputs:
+        recorded = tuple(outputs)
+        gate.record(stamp, recorded)
+        for publisher, data in recorded:
             publisher.publish(data)
 
     def _on_effective_parameters(self, data: bytes) -> None:
@@ -487,63 +423,34 @@ class ReferenceGovernorNode(Node):
         """
         topic = self._controller_node + EFFECTIVE_PARAMETERS_SUFFIX
         try:
-            node, values = parse_parameters_yaml(messages.decode_string(data), topic)
-            foreign = [
+            node, values = parse_effective_parameters(messages.decode_string(data), topic)
+            publishers = [
                 f"{info.node_namespace.rstrip('/')}/{info.node_name}"
                 for info in self.get_publishers_info_by_topic(topic)
             ]
-            foreign = [name for name in foreign if name != self._controller_node]
-            if foreign:
-                raise BagError(
-                    f"{topic}: published by {', '.join(sorted(set(foreign)))} too, "
-                    f"not only by {self._controller_node}"
-                )
-            if node != self._controller_node.rsplit("/", 1)[-1]:
-                raise BagError(f"{topic}: parameters of node {node!r}, not of the controller")
-            missing = [name for name in CONTROLLER_SPECS if name not in values]
-            if missing:
-                raise BagError(f"{topic}: incomplete parameter set: missing {', '.join(missing)}")
-        except (BagError, messages.MessageError) as err:
+            self.model.check(topic, node, values, publishers)
+        except (RefusedParametersError, messages.MessageError) as err:
             self._problems.report(topic, "refused", f"{topic} not followed: {err}")
             return
-        self._follow(values, topic)
-
-    def _follow(self, values: Mapping[str, Any], source: str) -> None:
-        """Take the controller parameters among ``values`` into the prediction model.
-
-        Parameters
-        ----------
-        values : mapping of str to value
-            Parameter values of the controller node (other names are ignored).
-        source : str
-            Where they came from (for the log).
-        """
-        changes = {name: value for name, value in values.items() if name in CONTROLLER_SPECS}
-        if not changes:
-            return
-        # kept whole, so that a set declared one parameter at a time (a controller starting)
-        # is followed once it is consistent again
-        self._controller_values.update(changes)
         try:
-            updated = ControllerParameters.from_dict(self._controller_values)
+            differing = self.model.follow(values)
         except ParameterError as err:
             self.get_logger().warning(
-                f"{self._controller_node} parameters from {source} not followed: {err}"
+                f"{self._controller_node} parameters from {topic} not followed: {err}"
             )
             return
-        if updated == self.controller_parameters:
-            return
-        differing = [
-            n
-            for n in CONTROLLER_SPECS
-            if getattr(updated, n) != getattr(self.controller_parameters, n)
-        ]
-        self.controller_parameters = updated
-        self.governor.set_parameters(controller_params=updated)
-        self.get_logger().info(
-            f"prediction model follows {self._controller_node} (from {source}): "
-            + ", ".join(f"{n} = {getattr(updated, n)!r}" for n in differing)
-        )
+        if differing:
+            updated = self.model.parameters
+            self.governor.set_parameters(controller_params=updated)
+            self.get_logger().info(
+                f"prediction model follows {self._controller_node} (from {topic}): "
+                + ", ".join(f"{n} = {getattr(updated, n)!r}" for n in differing)
+            )
+
+    @property
+    def controller_parameters(self) -> ControllerParameters:
+        """The prediction model's controller parameters in force."""
+        return self.model.parameters
 
     # ---------------------------------------------------------------- /diagnostics
 
@@ -556,9 +463,8 @@ class ReferenceGovernorNode(Node):
         self._compute_max = 0.0
         self._setpoint_at = -math.inf
         self._restarts = 0
-        self._pressure_at = -math.inf
         self._controller_state_at = -math.inf
-        self.diagnostics = NodeDiagnostics(self, config.diagnostic_period)
+        self.diagnostics = NodeDiagnostics(self, config.node.diagnostic_period)
         self.diagnostics.add("loop", self._diagnose_loop)
         self.diagnostics.add("inputs", self._diagnose_inputs)
         self.diagnostics.add("governor", self._diagnose_governor)
@@ -577,23 +483,23 @@ class ReferenceGovernorNode(Node):
 
     def _diagnose_loop(self, status: Status) -> None:
         window = self._loop.window(self.diagnostics.window_s)
-        status.add("timing_mode", self.parameters.config.timing_mode)
+        status.add("timing_mode", self.parameters.config.node.timing_mode)
         status.add("steps", self._loop.total)
-        status.add("time", max(self._done, 0) * 1e-9)
+        status.add("time", max(self._gate.done, 0) * 1e-9)
         status.add("rate", window["rate"])
         for key in ("period_mean", "period_jitter_std", "period_max"):
             if key in window:
                 status.add(key, window[key])
-        if self._waiting_logged and self._done < 0:
+        if self._waiting_logged and self._gate.done < 0:
             status.summary(Level.OK, "waiting for the first setpoint")
-        elif self._done < 0:
+        elif self._gate.done < 0:
             status.summary(Level.OK, "waiting for pressure, actuator_state and controller_state")
         else:
             status.summary(Level.OK, f"{window['rate']:.0f} steps/s")
 
     def _diagnose_inputs(self, status: Status) -> None:
         now = time.monotonic()
-        status.add("pressure_age", age_s(now, self._pressure_at))
+        status.add("pressure_age", age_s(now, self._router.pressure_at))
         status.add("controller_state_age", age_s(now, self._controller_state_at))
         status.add("setpoint_age", age_s(now, self._setpoint_at))
         status.add("plant_restarts", self._restarts)
@@ -641,8 +547,8 @@ class ReferenceGovernorNode(Node):
 
     def _apply_parameters(self, config: GovernorConfig, changed: frozenset[str]) -> None:
         previous = self.governor.mode
-        self.governor.set_parameters(params=config.governor)
-        self.setpoints.max_lead_ns = period_ns(config.max_setpoint_lead)
+        self.governor.set_parameters(params=config.core)
+        self.setpoints.max_lead_ns = period_ns(config.node.max_setpoint_lead)
         if self.governor.mode != previous:
             self.get_logger().info(f"mode {previous} -> {self.governor.mode} (bumpless)")
 
