@@ -27,8 +27,8 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 
 from hydro_press_control.errors import ParameterError as ParameterError
+from hydro_press_control.records import ConstraintLimits
 from hydro_press_control.ros_yaml import dump_parameters, load_parameter_file
-from hydro_press_control.series import ConstraintLimits
 
 PACKAGE_NAME = "hydro_press_control"
 

@@ -17,8 +17,8 @@ from hydro_press_control.nodes.lockstep import make_executor
 from hydro_press_control.nodes.press_plant import PressPlantNode
 from hydro_press_control.nodes.reference_governor import ReferenceGovernorNode
 from hydro_press_control.parameters import ControllerParameters, GovernorParameters
-from hydro_press_control.plant import Measurement
 from hydro_press_control.profiles import load_profile
+from hydro_press_control.records import Measurement
 from hydro_press_control.simulation import simulate
 
 TS = 1e-3
@@ -144,7 +144,7 @@ class FakeLoop(Node):
         m = Measurement(-1e5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         controller = PressureController(ControllerParameters.default())
         controller.reset(m)
-        self._m, self._cstate = m, controller.state.copy()
+        self._m, self._cstate = m, controller.state
 
     def _publish(self) -> None:
         stamp = topics.step_stamp_ns(5000, TS)

@@ -28,7 +28,8 @@ from hydro_press_control.parameters import (
     GovernorParameters,
     PlantParameters,
 )
-from hydro_press_control.plant import Measurement, PressPlant
+from hydro_press_control.plant import PressPlant
+from hydro_press_control.records import Measurement
 from hydro_press_control.stamp_gate import FUTURE, PAST, StampGate
 
 SETPOINT = 3.0e6  # Pa: the press holds 30 bar
@@ -187,7 +188,7 @@ def test_hostile_pressure_setpoint_through_the_governor(values: list[float]) -> 
 def test_hostile_controller_state_at_the_governor(values: list[tuple[int, float]]) -> None:
     def hostile(i, m, r, s):
         field, value = values[i]
-        state = s.copy()
+        state = list(s)
         state[field] = value
         return m, r, state
 

@@ -20,8 +20,8 @@ from hydro_press_control.parameters import (
     GovernorParameters,
     ParameterError,
 )
+from hydro_press_control.records import ConstraintLimits
 from hydro_press_control.ros_yaml import parse_node_parameters
-from hydro_press_control.series import ConstraintLimits
 
 #: Suffix of the parameter topics (``/<node>/effective_parameters``).
 EFFECTIVE_PARAMETERS_SUFFIX = topics.EFFECTIVE_PARAMETERS_SUFFIX

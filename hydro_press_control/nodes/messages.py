@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 import struct
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from functools import lru_cache
 from typing import Any
 
@@ -43,9 +43,7 @@ from std_msgs.msg import String
 
 from hydro_press_control import topics
 from hydro_press_control.bag import cdr
-from hydro_press_control.controller import ControllerOutput
-from hydro_press_control.governor import GovernorOutput
-from hydro_press_control.plant import Measurement
+from hydro_press_control.records import ControllerOutput, GovernorOutput, Measurement
 
 _NS_PER_S = 1_000_000_000
 _CLOCK = struct.Struct("<4siI")
@@ -284,9 +282,9 @@ def decode_command(data: bytes) -> tuple[int, float, float]:
     return stamp, u_alpha, u_v
 
 
-def encode_controller_state(stamp_ns: int, state: np.ndarray) -> bytes:
+def encode_controller_state(stamp_ns: int, state: Iterable[float]) -> bytes:
     """``controller_state`` (``topics.CONTROLLER_STATE_NAMES``) for the step ``stamp_ns``."""
-    return _CONTROLLER_STATE.encode(stamp_ns, state.tolist())
+    return _CONTROLLER_STATE.encode(stamp_ns, [float(value) for value in state])
 
 
 def decode_controller_state(data: bytes) -> tuple[int, np.ndarray]:

@@ -66,7 +66,7 @@ from std_msgs.msg import String
 
 from hydro_press_control import topics
 from hydro_press_control.diagnostics import Level, PeriodMonitor, Status, age_s
-from hydro_press_control.governor import GovernorOutput, make_governor, warm_up
+from hydro_press_control.governor import make_governor, warm_up
 from hydro_press_control.loop.prediction_model import PredictionModel, RefusedParametersError
 from hydro_press_control.loop.problems import InputProblems, Throttle
 from hydro_press_control.loop.setpoints import DuplicateFilter, SetpointSchedule
@@ -102,8 +102,8 @@ from hydro_press_control.parameters import (
     ParameterError,
     config_dir,
 )
-from hydro_press_control.plant import Measurement
 from hydro_press_control.plausibility import implausibility
+from hydro_press_control.records import GovernorOutput, Measurement
 from hydro_press_control.ros_yaml import parse_node_parameters
 from hydro_press_control.stamp_gate import FUTURE, PAST, StampGate
 
@@ -261,7 +261,8 @@ class ReferenceGovernorNode(Node):
         self, stamp_ns: int, setpoint: float, measurement: Measurement, controller_state: np.ndarray
     ) -> GovernorOutput:
         """One governor step at ``stamp_ns``: the revised reference for ``setpoint`` [Pa]."""
-        out = self.governor.step(setpoint, measurement, controller_state)
+        # an ndarray in the state layout, indexed like the sequence the hint names
+        out = self.governor.step(setpoint, measurement, controller_state)  # type: ignore[arg-type]
         if out.setpoint_rejected:
             self._refuse_setpoint(setpoint)
         elif out.setpoint_clamped and self._warn.ready(time.monotonic()):
