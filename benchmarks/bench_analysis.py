@@ -49,9 +49,9 @@ OPTIONAL = (
     "q_in",
     "q_pump",
     "q_valve",
-    "alpha_k",
+    "alpha",
     "filtered_setpoint",
-    "governor_compute_s",
+    "compute_time",
 )
 
 

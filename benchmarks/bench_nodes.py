@@ -127,7 +127,7 @@ def core_costs() -> dict[str, float]:
     run = simulate(load_profile("violent"), mode="smooth")
     return {
         "core loop (plant + governor + controller)": run.metadata["wall_s"] / run.t.size * 1e6,
-        "governor step (mean)": float(run.governor_compute_s.mean() * 1e6),
+        "governor step (mean)": float(run.compute_time.mean() * 1e6),
     }
 
 

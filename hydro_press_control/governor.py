@@ -491,7 +491,7 @@ class GovernorOutput(NamedTuple):
         Not even holding the previous reference was feasible.
     iterations : int
         Predictions run.
-    compute_time_s : float
+    compute_time : float
         Wall time of the step [s].
     setpoint_rejected : bool
         The setpoint was not finite and the last valid one was used.
@@ -508,7 +508,7 @@ class GovernorOutput(NamedTuple):
     violation_foreseen: bool
     hold_infeasible: bool
     iterations: int
-    compute_time_s: float
+    compute_time: float
     setpoint_rejected: bool = False
     setpoint_clamped: bool = False
     stalled: bool = False

@@ -690,7 +690,7 @@ def compute_metrics(
         "violations": violations(series.u_alpha, series.u_v, series.limits, ts, options),
         "reference_total_variation_bar": _f(np.sum(np.abs(np.diff(reference))) / PA_PER_BAR),
         "reference_intermediate_steps": count_reference_plateaus(series, changes, options),
-        "governor_step_ms": governor_step_ms(series.governor_compute_s),
+        "governor_step_ms": governor_step_ms(series.compute_time),
         "late_commands": int(series.late_commands) if series.late_commands is not None else None,
         **stall_metrics(series.stalled, ts),
         "sim_s": _f(n * ts),
@@ -744,7 +744,7 @@ COMPARED_SIGNALS = (
     "q_in",
     "q_pump",
     "q_valve",
-    "alpha_k",
+    "alpha",
     "filtered_setpoint",
 )
 

@@ -2,13 +2,19 @@
 
 A :class:`RunSeries` is the common currency between the offline simulator, the bag reader, the
 metrics and the plots: every array has one sample per control step ``k`` at time ``t[k]``.
+Its signal fields are the signals of the topic contract (``topics.CONTRACT_TOPICS``, where
+each has its unit and its topic), named as there.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from typing import Any
 
 import numpy as np
+
+from hydro_press_control.topics import SignalKind
 
 
 @dataclass(frozen=True)
@@ -55,14 +61,74 @@ class RunSeries:
     q_in: np.ndarray | None = None
     q_pump: np.ndarray | None = None
     q_valve: np.ndarray | None = None
-    alpha_k: np.ndarray | None = None
+    #: alpha_k of (23) per step (``governor_status/alpha``).
+    alpha: np.ndarray | None = None
     filtered_setpoint: np.ndarray | None = None
     violation_foreseen: np.ndarray | None = None
     hold_infeasible: np.ndarray | None = None
     iterations: np.ndarray | None = None
-    governor_compute_s: np.ndarray | None = None
+    #: Wall time of the governor step [s] (``governor_status/compute_time``).
+    compute_time: np.ndarray | None = None
     #: The governor's stall flag per step (see ``GovernorParameters.stall_time``).
     stalled: np.ndarray | None = None
     late_commands: int | None = None
     #: Free-form provenance: parameter sets, profile, governor mode, source of the limits.
     metadata: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_signals(
+        cls,
+        ts: float,
+        t: np.ndarray,
+        limits: ConstraintLimits,
+        signals: Mapping[str, np.ndarray | None],
+        *,
+        label: str = "",
+        late_commands: int | None = None,
+        metadata: dict[str, Any] | None = None,
+    ) -> RunSeries:
+        """A series from its signal arrays by name (the contract's signal names).
+
+        Raises
+        ------
+        ValueError
+            If a required signal is missing or a name is not a signal field.
+        """
+        unknown = sorted(set(signals) - _SIGNAL_FIELDS)
+        missing = [name for name in _REQUIRED if signals.get(name) is None]
+        if unknown or missing:
+            raise ValueError(
+                f"RunSeries signals: unknown {unknown or 'none'}, missing {missing or 'none'}"
+            )
+        series = cls(
+            ts,
+            t,
+            *(np.asarray(signals[name]) for name in _REQUIRED),
+            limits=limits,
+            label=label,
+            late_commands=late_commands,
+            metadata=metadata if metadata is not None else {},
+        )
+        for name, values in signals.items():
+            if name not in _REQUIRED:
+                setattr(series, name, values)
+        return series
+
+
+#: Signal fields of :class:`RunSeries` that every series has, in constructor order.
+_REQUIRED = ("setpoint", "reference", "pressure", "u_alpha", "u_v")
+#: Every per-step signal field of :class:`RunSeries`.
+_SIGNAL_FIELDS = frozenset(
+    f.name
+    for f in fields(RunSeries)
+    if f.name not in ("ts", "t", "limits", "label", "metadata", "late_commands")
+)
+
+
+def typed_signal(values: np.ndarray, kind: SignalKind) -> np.ndarray:
+    """A signal's column as ``RunSeries`` holds it: flags as bool (> 0.5), counts as int64."""
+    if kind == "flag":
+        return np.asarray(values) > 0.5
+    if kind == "count":
+        return np.rint(values).astype(np.int64)
+    return np.array(values, dtype=np.float64)

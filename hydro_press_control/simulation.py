@@ -25,7 +25,8 @@ from hydro_press_control.parameters import (
 )
 from hydro_press_control.plant import Measurement, PressPlant
 from hydro_press_control.profiles import SetpointProfile
-from hydro_press_control.series import RunSeries
+from hydro_press_control.series import RunSeries, typed_signal
+from hydro_press_control.topics import series_signals
 
 ProgressCallback = Callable[[int, int], None]
 
@@ -126,32 +127,18 @@ def simulate(
     table = np.array(rows, dtype=np.float64)
     col = dict(zip(_MEASUREMENT + _GOVERNOR + _CONTROLLER, table.T, strict=True))
 
-    return RunSeries(
-        ts=ts,
-        t=t,
-        setpoint=setpoint,
-        limits=controller_params.limits,
+    # the records' fields are named as the contract's signals (topics.CONTRACT_TOPICS)
+    signals = {
+        signal.name: typed_signal(col[signal.name], signal.kind)
+        for _topic, signal in series_signals()
+        if signal.name in col
+    }
+    return RunSeries.from_signals(
+        ts,
+        t,
+        controller_params.limits,
+        {"setpoint": setpoint, **signals},
         label=governor.mode,
-        reference=col["reference"],
-        pressure=col["pressure"],
-        u_alpha=col["u_alpha"],
-        u_v=col["u_v"],
-        piston_position=col["piston_position"],
-        piston_velocity=col["piston_velocity"],
-        swashplate_angle=col["swashplate_angle"],
-        swashplate_rate=col["swashplate_rate"],
-        valve_position=col["valve_position"],
-        valve_velocity=col["valve_velocity"],
-        q_in=col["q_in"],
-        q_pump=col["q_pump"],
-        q_valve=col["q_valve"],
-        alpha_k=col["alpha"],
-        filtered_setpoint=col["filtered_setpoint"],
-        governor_compute_s=col["compute_time_s"],
-        violation_foreseen=col["violation_foreseen"].astype(bool),
-        hold_infeasible=col["hold_infeasible"].astype(bool),
-        iterations=col["iterations"].astype(np.int64),
-        stalled=col["stalled"].astype(bool),
         metadata={
             "source": "offline simulator",
             "governor_mode": governor.mode,

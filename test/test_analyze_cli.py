@@ -73,8 +73,8 @@ def run_of(mode: str, tau: float = TAU, n: int = 1501, u_alpha_peak: float = 0.0
         limits=ControllerParameters.default().limits,
         label=mode,
         metadata={"governor_mode": mode},
-        alpha_k=np.ones(n),
-        governor_compute_s=np.full(n, 3e-5),
+        alpha=np.ones(n),
+        compute_time=np.full(n, 3e-5),
     )
 
 

@@ -35,9 +35,9 @@ OPTIONAL = (
     "q_in",
     "q_pump",
     "q_valve",
-    "alpha_k",
+    "alpha",
     "filtered_setpoint",
-    "governor_compute_s",
+    "compute_time",
 )
 
 
@@ -276,7 +276,7 @@ def test_compare_series_of_a_bag_and_its_source(tmp_path: Path) -> None:
     write_run_bag(run, tmp_path / "bag")
     back = read_run(tmp_path / "bag")
     differences = compare_series(run, back)
-    assert set(differences) >= {"pressure", "u_alpha", "q_in", "alpha_k"}
+    assert set(differences) >= {"pressure", "u_alpha", "q_in", "alpha"}
     assert max(d.max_abs for d in differences.values()) == 0.0
 
 

@@ -208,7 +208,7 @@ def test_a_stall_is_flagged_and_counted() -> None:
     m = compute_metrics(run)
     assert m["stall_count"] >= 1 and m["stalled_time_s"] > 0.1
     first = int(np.argmax(run.stalled))
-    assert np.all(run.alpha_k[first - int(governor.stall_time / run.ts) + 1 : first + 1] < 1.0)
+    assert np.all(run.alpha[first - int(governor.stall_time / run.ts) + 1 : first + 1] < 1.0)
     # the default's prediction takes d = d_hat: no stall on the same press
     m = compute_metrics(simulate(load_profile("violent"), leaking))
     assert m["stall_count"] == 0 and m["stalled_time_s"] == 0.0

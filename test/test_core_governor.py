@@ -81,7 +81,7 @@ def test_smooth_rate_never_exceeds_alpha_times_m_f(floor: float) -> None:
     result = simulate(load_profile("violent"), governor_params=params, mode="smooth")
     m_f = params.rate_bound
     rate = np.diff(result.filtered_setpoint) / result.ts
-    bound = np.maximum(result.alpha_k[:-1], floor) * m_f  # (27) uses alpha_{k-1}
+    bound = np.maximum(result.alpha[:-1], floor) * m_f  # (27) uses alpha_{k-1}
     assert np.all(np.abs(rate) <= bound * (1 + 1e-9) + 1e-6)
     assert np.max(np.abs(rate)) > 0.99 * m_f  # the limiter does bind in case 2
 

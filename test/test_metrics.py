@@ -271,7 +271,7 @@ def test_governor_timing_and_late_commands() -> None:
     compute = np.full(n, 20e-6)
     compute[::100] = 1e-3  # 10 slow steps of 1 ms
     compute[7] = 3e-3
-    run = make_series(np.full(n, BAR), np.full(n, BAR), governor_compute_s=compute, late_commands=4)
+    run = make_series(np.full(n, BAR), np.full(n, BAR), compute_time=compute, late_commands=4)
     m = compute_metrics(run)
     assert m["governor_step_ms"]["median"] == pytest.approx(0.02)
     assert m["governor_step_ms"]["max"] == pytest.approx(3.0)

@@ -145,7 +145,7 @@ def test_lockstep_run_reproduces_the_offline_simulator(ros_context, case, mode, 
             atol=1e-12,
             err_msg=f"{case}/{mode}: {name} differs from simulate()",
         )
-    np.testing.assert_allclose(got["alpha"], offline.alpha_k, rtol=0, atol=0)
+    np.testing.assert_allclose(got["alpha"], offline.alpha, rtol=0, atol=0)
 
     final_setpoint = offline.setpoint[-1]
     count = violations(got["u_alpha"], got["u_v"])

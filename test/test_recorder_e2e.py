@@ -40,7 +40,7 @@ EXACT = (
     "q_in",
     "q_pump",
     "q_valve",
-    "alpha_k",
+    "alpha",
     "filtered_setpoint",
 )
 

@@ -1,17 +1,23 @@
-"""Fast CDR codecs of the contract's two data types: FluidPressure and JointState.
+"""The CDR wire layout of the contract's messages, written once (no rclpy).
 
+Both the nodes (``nodes/messages.py``, over DDS) and the bags (``bag/``) use these codecs.
 A lockstep run at 1 kHz makes some 9000 messages per simulated second; the generic ``rosbags``
 (de)serialiser costs 7-20 us per message, these dedicated codecs a third of that or less
-(``benchmarks/bench_analysis.py``).  They
-produce the bytes that Fast DDS puts on the wire and ``rosbags`` writes (little-endian CDR,
-encapsulation ``00 01 00 00``, zeroed padding, alignment relative to the end of the 4-byte
-encapsulation header, no alignment after the count of an empty sequence); the tests check them
-byte for byte against ``rosbags`` and against messages received from rclpy.
+(``benchmarks/bench_analysis.py``).  They produce the bytes that Fast DDS puts on the wire and
+``rosbags`` writes (little-endian CDR, encapsulation ``00 01 00 00``, zeroed padding, alignment
+relative to the end of the 4-byte encapsulation header, no alignment after the count of an
+empty sequence); the tests check them byte for byte against ``rosbags`` and against messages
+received from rclpy.
+
+A JointState of fixed frame_id, names and array lengths (every topic of the contract) is
+compiled once into a :class:`JointLayout`: a single ``struct`` format, one C call per message,
+built from the same blocks as the generic :func:`encode_joint_state`.  FluidPressure and Clock
+have fixed layouts as well.
 
 Decoding accepts trailing bytes (``rclpy.serialization.serialize_message`` appends some) and
 raises :class:`CdrError` on anything it does not understand (big-endian data, short buffers,
 strings that are not UTF-8);
-callers then fall back to the generic ``rosbags`` decoder, whose error message is precise.
+callers then fall back to a generic decoder (``rosbags``, rclpy), whose error message is precise.
 """
 
 from __future__ import annotations
@@ -71,10 +77,21 @@ def _stamp(stamp_ns: int) -> bytes:
     return _STAMP.pack(sec, nanosec)
 
 
+#: FluidPressure with an empty frame_id: stamp, frame_id block with padding, 2 doubles.
+_EMPTY_FRAME = _frame_block("") + b"\x00" * _pad(8 + len(_frame_block("")), 8)
+_FIXED_PRESSURE = struct.Struct(f"<4siI{len(_EMPTY_FRAME)}sdd")
+_CLOCK = struct.Struct("<4siI")
+
+
 def encode_fluid_pressure(
     stamp_ns: int, pressure: float, frame_id: str = "", variance: float = 0.0
 ) -> bytes:
     """``sensor_msgs/msg/FluidPressure`` as CDR bytes."""
+    if not frame_id:
+        sec, nanosec = divmod(int(stamp_ns), _NS_PER_S)
+        return _FIXED_PRESSURE.pack(
+            _ENCAPSULATION_LE, sec, nanosec, _EMPTY_FRAME, float(pressure), float(variance)
+        )
     frame = _frame_block(frame_id)
     offset = 8 + len(frame)
     return b"".join(
@@ -88,14 +105,90 @@ def encode_fluid_pressure(
     )
 
 
-def _f64_sequence(values: Sequence[float] | np.ndarray, offset: int) -> tuple[bytes, int]:
-    count = b"\x00" * _pad(offset, 4) + _U32.pack(len(values))
-    offset += len(count)
-    if len(values) == 0:
-        return count, offset
-    pad = b"\x00" * _pad(offset, 8)
-    data = struct.pack(f"<{len(values)}d", *values)
-    return count + pad + data, offset + len(pad) + len(data)
+def _sequence_head(count: int, offset: int) -> bytes:
+    """Count of a float64 sequence at body ``offset`` and the padding before its first value."""
+    head = b"\x00" * _pad(offset, 4) + _U32.pack(count)
+    if count:
+        head += b"\x00" * _pad(offset + len(head), 8)
+    return head
+
+
+class JointLayout:
+    """A JointState of fixed frame_id, names and array lengths, packed as one ``struct``.
+
+    Parameters
+    ----------
+    names : tuple of str
+        Joint names.
+    n_velocity : int
+        Length of ``velocity``; ``effort`` is empty.
+    frame_id : str
+        ``header.frame_id``.
+    n_position : int, optional
+        Length of ``position``; default: one value per name.
+    """
+
+    def __init__(
+        self,
+        names: tuple[str, ...],
+        n_velocity: int = 0,
+        frame_id: str = "",
+        n_position: int | None = None,
+    ) -> None:
+        n = len(names) if n_position is None else n_position
+        self.names = names
+        head = _names_block(frame_id, names)
+        offset = 8 + len(head)
+        position_head = _sequence_head(n, offset)
+        offset += len(position_head) + 8 * n
+        velocity_head = _sequence_head(n_velocity, offset)
+        offset += len(velocity_head) + 8 * n_velocity
+        # the blocks between the arrays: names and position count, velocity count, effort count
+        self._mid = head + position_head
+        self._gap = velocity_head
+        self._tail = _sequence_head(0, offset)
+        self._n, self._nv = n, n_velocity
+        self._struct = struct.Struct(
+            f"<4siI{len(self._mid)}s{n}d{len(self._gap)}s{n_velocity}d{len(self._tail)}s"
+        )
+        self.size = self._struct.size
+
+    def encode(
+        self,
+        stamp_ns: int,
+        position: Sequence[float] | np.ndarray,
+        velocity: Sequence[float] | np.ndarray = (),
+    ) -> bytes:
+        """The serialised message."""
+        sec, nanosec = divmod(int(stamp_ns), _NS_PER_S)
+        return self._struct.pack(
+            _ENCAPSULATION_LE, sec, nanosec, self._mid, *position, self._gap, *velocity, self._tail
+        )
+
+    def decode(
+        self, data: bytes | memoryview
+    ) -> tuple[int, tuple[float, ...], tuple[float, ...]] | None:
+        """``(stamp [ns], position, velocity)``, or None if ``data`` is not of this layout."""
+        if len(data) < self.size:
+            return None
+        fields = self._struct.unpack_from(data)
+        n, nv = self._n, self._nv
+        if (
+            fields[0] != _ENCAPSULATION_LE
+            or fields[3] != self._mid
+            or fields[4 + n] != self._gap
+            or fields[-1] != self._tail
+        ):
+            return None
+        return (fields[1] * _NS_PER_S + fields[2], fields[4 : 4 + n], fields[5 + n : 5 + n + nv])
+
+
+@lru_cache(maxsize=64)
+def joint_layout(
+    names: tuple[str, ...], n_velocity: int = 0, frame_id: str = "", n_position: int | None = None
+) -> JointLayout:
+    """The (cached) :class:`JointLayout` of a JointState."""
+    return JointLayout(names, n_velocity, frame_id, n_position)
 
 
 def encode_joint_state(
@@ -107,13 +200,12 @@ def encode_joint_state(
     frame_id: str = "",
 ) -> bytes:
     """``sensor_msgs/msg/JointState`` as CDR bytes."""
-    head = _names_block(frame_id, tuple(names))
-    parts = [_ENCAPSULATION_LE, _stamp(stamp_ns), head]
-    offset = 8 + len(head)
-    for values in (position, velocity, effort):
-        block, offset = _f64_sequence(values, offset)
-        parts.append(block)
-    return b"".join(parts)
+    layout = joint_layout(tuple(names), len(velocity), frame_id, len(position))
+    if len(effort) == 0:
+        return layout.encode(stamp_ns, position, velocity)
+    data = layout.encode(stamp_ns, position, velocity)[: -len(layout._tail)]
+    offset = len(data) - _HEADER
+    return data + _sequence_head(len(effort), offset) + _doubles(len(effort)).pack(*effort)
 
 
 def _check_encapsulation(buf: bytes | memoryview) -> None:
@@ -144,6 +236,29 @@ def _header(buf: bytes | memoryview) -> tuple[int, str, int]:
     sec, nanosec = _STAMP.unpack_from(buf, _HEADER)
     frame_id, pos = _read_string(buf, _HEADER + 8, len(buf))
     return sec * _NS_PER_S + nanosec, frame_id, pos
+
+
+def decode_fixed_fluid_pressure(buf: bytes | memoryview) -> tuple[int, float] | None:
+    """``(stamp [ns], fluid_pressure [Pa])`` of a FluidPressure with frame_id "", else None."""
+    if len(buf) >= _FIXED_PRESSURE.size:
+        enc, sec, nanosec, frame, pressure, _variance = _FIXED_PRESSURE.unpack_from(buf)
+        if enc == _ENCAPSULATION_LE and frame == _EMPTY_FRAME:
+            return sec * _NS_PER_S + nanosec, pressure
+    return None
+
+
+def encode_clock(stamp_ns: int) -> bytes:
+    """``rosgraph_msgs/msg/Clock`` as CDR bytes."""
+    sec, nanosec = divmod(int(stamp_ns), _NS_PER_S)
+    return _CLOCK.pack(_ENCAPSULATION_LE, sec, nanosec)
+
+
+def decode_clock(buf: bytes | memoryview) -> int:
+    """The time [ns] of a Clock message."""
+    if len(buf) < _CLOCK.size or bytes(buf[:2]) != _ENCAPSULATION_LE[:2]:
+        raise CdrError("not a little-endian CDR Clock message")
+    _enc, sec, nanosec = _CLOCK.unpack_from(buf)
+    return sec * _NS_PER_S + nanosec
 
 
 def decode_fluid_pressure(buf: bytes | memoryview) -> tuple[int, str, float]:

@@ -52,7 +52,6 @@ from hydro_press_control.bag.errors import (
 )
 from hydro_press_control.bag.progress import LOST_KEY, parse_loss_report
 from hydro_press_control.bag.provenance import (
-    EFFECTIVE_PARAMETERS_SUFFIX,
     LimitsChoice,
     controller_parameters_from,
     default_limits,
@@ -64,67 +63,27 @@ from hydro_press_control.bag.reader import BagReader, RawMessage, TopicInfo
 from hydro_press_control.bag.time_checks import time_warnings
 from hydro_press_control.bag.typestore import stamp_to_ns
 from hydro_press_control.parameters import ControllerParameters, GovernorParameters
-from hydro_press_control.series import ConstraintLimits, RunSeries
+from hydro_press_control.series import ConstraintLimits, RunSeries, typed_signal
 
+#: The contract's topics that hold ``RunSeries`` signals: the ones a recording is read for.
+READ_TOPICS: tuple[topics.TopicSpec, ...] = tuple(
+    spec for spec in topics.SIGNAL_TOPICS if any(s.series != "none" for s in spec.signals)
+)
+_SPECS = {spec.name: spec for spec in READ_TOPICS}
 #: Topics without which no metrics can be computed.
-REQUIRED_TOPICS = (
-    topics.PRESSURE,
-    topics.PRESSURE_SETPOINT,
-    topics.PRESSURE_REFERENCE,
-    topics.ACTUATOR_COMMAND,
-)
+REQUIRED_TOPICS = tuple(spec.name for spec in READ_TOPICS if spec.required)
 #: Optional topics read when present.
-OPTIONAL_TOPICS = (
-    topics.ACTUATOR_STATE,
-    topics.FLOW_COMMAND,
-    topics.GOVERNOR_STATUS,
-    topics.PLANT_STATUS,
-)
+OPTIONAL_TOPICS = tuple(spec.name for spec in READ_TOPICS if not spec.required)
 _TYPES = {spec.name: spec.msgtype for spec in topics.CONTRACT_TOPICS}
-#: RunSeries field of each value column of a topic (``topic/field`` names a signal).
-SIGNALS = {
-    topics.PRESSURE: ("pressure",),
-    topics.PRESSURE_SETPOINT: ("setpoint",),
-    topics.PRESSURE_REFERENCE: ("reference",),
-    topics.ACTUATOR_COMMAND: ("u_alpha", "u_v"),
-    topics.ACTUATOR_STATE: (
-        "piston_position",
-        "swashplate_angle",
-        "valve_position",
-        "piston_velocity",
-        "swashplate_rate",
-        "valve_velocity",
-    ),
-    topics.FLOW_COMMAND: ("q_in", "q_pump", "q_valve"),
-    topics.GOVERNOR_STATUS: (
-        "alpha_k",
-        "filtered_setpoint",
-        "violation_foreseen",
-        "hold_infeasible",
-        "iterations",
-        "governor_compute_s",
-        "stalled",
-    ),
-    topics.PLANT_STATUS: ("late_commands", "steps", "missed_commands"),
-}
+#: Signal names of each value column of a topic (``topic/signal`` names a signal in warnings).
+SIGNALS = {spec.name: spec.signal_names for spec in READ_TOPICS}
 #: Topics published at every control step: steps without a message are worth a warning (the
 #: setpoint is published on change, the plant status rarely).
-PER_STEP_TOPICS = (
-    topics.PRESSURE,
-    topics.PRESSURE_REFERENCE,
-    topics.ACTUATOR_COMMAND,
-    topics.ACTUATOR_STATE,
-    topics.FLOW_COMMAND,
-    topics.GOVERNOR_STATUS,
-)
-_JOINT_NAMES = {
-    topics.ACTUATOR_STATE: topics.ACTUATOR_STATE_NAMES,
-    topics.ACTUATOR_COMMAND: topics.ACTUATOR_COMMAND_NAMES,
-    topics.FLOW_COMMAND: topics.FLOW_COMMAND_NAMES,
-    topics.GOVERNOR_STATUS: topics.GOVERNOR_STATUS_NAMES,
-    topics.PLANT_STATUS: topics.PLANT_STATUS_NAMES,
-}
-_OPTIONAL_JOINT_NAMES = {topics.GOVERNOR_STATUS: topics.GOVERNOR_STATUS_OPTIONAL_NAMES}
+PER_STEP_TOPICS = tuple(spec.name for spec in READ_TOPICS if spec.per_step)
+#: Topics whose non-finite values are kept (a fault of the controller the metrics must see).
+_KEEP_NON_FINITE = (topics.ACTUATOR_COMMAND,)
+#: Topics whose zero stamps are unset in any run (``ros2 topic pub`` into a lockstep run).
+_ZERO_STAMP_UNSET = (topics.PRESSURE_SETPOINT,)
 
 
 def _join(namespace: str, name: str) -> str:
@@ -167,16 +126,22 @@ class _Samples:
     rows: list[Any] = field(default_factory=list)
     frame_ids: set[str] = field(default_factory=set)
 
+    def add(self, stamp: int, bag_time: int, row: Any, frame_id: str) -> None:
+        self.stamps.append(stamp)
+        self.bag_times.append(bag_time)
+        self.rows.append(row)
+        if frame_id:
+            self.frame_ids.add(frame_id)
+
 
 class _JointLayout:
     """Maps the names of a JointState to the contract's order, caching per names tuple."""
 
-    def __init__(
-        self, topic: str, expected: tuple[str, ...], path: Path, optional: tuple[str, ...] = ()
-    ) -> None:
+    def __init__(self, topic: str, spec: topics.TopicSpec, path: Path) -> None:
         self.topic = topic
-        self.expected = expected
-        self.optional = optional
+        self.expected = spec.joint_names
+        self.optional = tuple(s.joint or s.name for s in spec.signals if s.name in spec.optional)
+        self.with_velocity = bool(spec.array_signals("velocity"))
         self.path = path
         self._cache: dict[tuple[str, ...], tuple[int, ...]] = {}
 
@@ -194,6 +159,16 @@ class _JointLayout:
             index = tuple(key.index(n) if n in key else -1 for n in self.expected)
             self._cache[key] = index
         return index
+
+    def row(
+        self, names: Iterable[str], position: tuple[float, ...], velocity: tuple[float, ...]
+    ) -> list[float]:
+        """The message's values in the topic's signal order (position, then velocity)."""
+        index = self.indices(names)
+        row = _select(position, index)
+        if self.with_velocity:
+            row += _select(velocity, index)
+        return row
 
 
 def _fluid_pressure(reader: BagReader, message: RawMessage) -> tuple[int, str, float]:
@@ -364,6 +339,84 @@ def read_run(
         If a topic has the wrong type or JointState names.
     """
     path = Path(path)
+    raw = _read_messages(path, namespace)
+    names, samples = raw.names, raw.samples
+    warnings = list(raw.warnings)
+    _check_samples(path, raw)
+    recorded = _recorded_parameters(raw.parameters, path)
+    controller = recorded.get(ControllerParameters.NODE_NAME)
+    ts_param = controller.Ts if controller is not None else None
+    t0_ns, ts_ns, n = _grid(samples[topics.PRESSURE], ts_param, path, warnings)
+    time_notes, backward = time_warnings(
+        {names[name]: entry.stamps for name, entry in samples.items()},
+        t0_ns,
+        ts_ns,
+        n,
+        unbounded=tuple(names[spec.name] for spec in READ_TOPICS if not spec.per_step),
+    )
+    warnings += time_notes
+    placed = _place_all(samples, t0_ns, ts_ns, n)
+    warnings += _grid_warnings(placed, names, n)
+    warnings += _lost_warnings(raw.lost)
+    non_finite = _non_finite_counts(placed, names)
+    warnings += _non_finite_warnings(non_finite, names)
+    grids = {name: grid.values for name, grid in placed.items()}
+    _check_finite(path, raw, grids)
+
+    mode = _governor_mode(samples.get(topics.GOVERNOR_STATUS), recorded)
+    choice = _limits_choice(limits, controller)
+    ts = ts_ns * 1e-9
+    return RunSeries.from_signals(
+        ts,
+        np.arange(n) * ts,
+        choice.limits,
+        _series_signals(grids),
+        label=label or mode or path.name,
+        late_commands=_last_count(grids, topics.PLANT_STATUS, "late_commands"),
+        metadata={
+            "source": str(path),
+            "storage": raw.storage,
+            "namespace": raw.namespace,
+            "topics": {name: names[name] for name in samples},
+            "t0_stamp_ns": t0_ns,
+            "governor_mode": mode,
+            "parameters": raw.parameters,
+            "parameter_values": _parameter_values(raw.parameters, path),
+            "limits_source": choice.source,
+            "held_samples": {names[name]: grid.held for name, grid in placed.items()},
+            "missing_samples": {
+                names[name]: grid.missing
+                for name, grid in placed.items()
+                if name in PER_STEP_TOPICS
+            },
+            "lost_messages": raw.lost,
+            "aligned_by_bag_time": {
+                names[name]: grid.by_bag_time for name, grid in placed.items() if grid.by_bag_time
+            },
+            "non_finite_samples": non_finite,
+            "backward_stamps": backward,
+            "warnings": warnings,
+        },
+    )
+
+
+@dataclass
+class _Recording:
+    """What :func:`_read_messages` took from a bag: decoded samples per topic and more."""
+
+    path: Path
+    namespace: str
+    names: dict[str, str]  # contract topic -> recorded topic
+    bag_topics: Mapping[str, TopicInfo]
+    samples: dict[str, _Samples]
+    parameters: dict[str, str]  # node -> YAML text
+    warnings: list[str]
+    storage: str
+    lost: dict[str, int] | None
+
+
+def _read_messages(path: Path, namespace: str | None) -> _Recording:
+    """Decode the contract's topics and the nodes' parameters of one namespace of a bag."""
     with BagReader(path) as reader:
         bag_topics = reader.topics
         ns = (
@@ -378,99 +431,103 @@ def read_run(
             for topic, info in bag_topics.items()
             if info.msgtype == topics.STRING
             and (node := node_of_parameter_topic(topic)) is not None
-            and topic == _join(ns, f"{node}{EFFECTIVE_PARAMETERS_SUFFIX}")
+            and topic == topics.effective_parameters_topic(node, ns)
         }
         wanted = {names[n]: n for n in names if names[n] in bag_topics}
         samples = {name: _Samples() for name in wanted.values()}
         parameters: dict[str, str] = {}
         layouts = {
-            name: _JointLayout(topic, _JOINT_NAMES[name], path, _OPTIONAL_JOINT_NAMES.get(name, ()))
+            name: _JointLayout(topic, _SPECS[name], path)
             for topic, name in wanted.items()
-            if name in _JOINT_NAMES
+            if _SPECS[name].msgtype == topics.JOINT_STATE
         }
         for message in reader.messages(list(wanted) + list(parameter_topics)):
             if message.topic in parameter_topics:
                 parameters[parameter_topics[message.topic]] = reader.decode(message).data
                 continue
             name = wanted[message.topic]
-            entry = samples[name]
-            if name in layouts:
+            layout = layouts.get(name)
+            if layout is not None:
                 stamp, frame_id, joint_names, position, velocity = _joint_state(reader, message)
-                index = layouts[name].indices(joint_names)
-                row = _select(position, index)
-                if name == topics.ACTUATOR_STATE:
-                    row += _select(velocity, index)
+                row: Any = layout.row(joint_names, position, velocity)
             else:
                 stamp, frame_id, row = _fluid_pressure(reader, message)
-            entry.stamps.append(stamp)
-            entry.bag_times.append(message.timestamp_ns)
-            entry.rows.append(row)
-            if frame_id:
-                entry.frame_ids.add(frame_id)
-        warnings = list(reader.warnings)
-        storage = reader.storage_identifier
-        lost = parse_loss_report(reader.custom_data.get(LOST_KEY))
+            samples[name].add(stamp, message.timestamp_ns, row, frame_id)
+        return _Recording(
+            path,
+            ns,
+            names,
+            bag_topics,
+            samples,
+            parameters,
+            list(reader.warnings),
+            reader.storage_identifier,
+            parse_loss_report(reader.custom_data.get(LOST_KEY)),
+        )
 
-    missing = [n for n in REQUIRED_TOPICS if not samples.get(n) or not samples[n].rows]
+
+def _check_samples(path: Path, raw: _Recording) -> None:
+    """Every required topic has messages (:class:`MissingTopicError` names those without)."""
+    missing = [n for n in REQUIRED_TOPICS if not raw.samples.get(n) or not raw.samples[n].rows]
     if missing:
         raise MissingTopicError(
-            f"bag {path}: no messages on {', '.join(names[n] for n in missing)}",
+            f"bag {path}: no messages on {', '.join(raw.names[n] for n in missing)}",
             tuple(missing),
-            tuple(sorted(bag_topics)),
+            tuple(sorted(raw.bag_topics)),
         )
-    recorded = _recorded_parameters(parameters, path)
-    controller = recorded.get(ControllerParameters.NODE_NAME)
-    ts_param = controller.Ts if controller is not None else None
-    t0_ns, ts_ns, n = _grid(samples[topics.PRESSURE], ts_param, path, warnings)
-    time_notes, backward = time_warnings(
-        {names[name]: entry.stamps for name, entry in samples.items()},
-        t0_ns,
-        ts_ns,
-        n,
-        unbounded=(names[topics.PRESSURE_SETPOINT], names[topics.PLANT_STATUS]),
-    )
-    warnings += time_notes
-    grid_bag_times = _grid_bag_times(samples[topics.PRESSURE], t0_ns, ts_ns, n)
 
-    grids: dict[str, np.ndarray | None] = {}
-    held: dict[str, int] = {}
-    missing_samples: dict[str, int] = {}
-    by_bag_time: dict[str, int] = {}
-    non_finite: dict[str, int] = {}
-    for name, entry in samples.items():
-        width = len(SIGNALS[name])
-        placed = _on_grid(
+
+def _place_all(samples: dict[str, _Samples], t0_ns: int, ts_ns: float, n: int) -> dict[str, _Grid]:
+    """Every topic on the step grid of the ``pressure`` topic."""
+    grid_bag_times = _grid_bag_times(samples[topics.PRESSURE], t0_ns, ts_ns, n)
+    return {
+        name: _on_grid(
             entry,
             t0_ns,
             ts_ns,
             n,
             grid_bag_times,
-            width,
-            keep_non_finite=name == topics.ACTUATOR_COMMAND,
-            unset_zero_stamps=name == topics.PRESSURE_SETPOINT,
+            len(SIGNALS[name]),
+            keep_non_finite=name in _KEEP_NON_FINITE,
+            unset_zero_stamps=name in _ZERO_STAMP_UNSET,
         )
-        grids[name] = placed.values
-        held[names[name]] = placed.held
-        if name in PER_STEP_TOPICS:
-            missing_samples[names[name]] = placed.missing
-        if placed.by_bag_time:
-            by_bag_time[names[name]] = placed.by_bag_time
+        for name, entry in samples.items()
+    }
+
+
+def _grid_warnings(placed: Mapping[str, _Grid], names: Mapping[str, str], n: int) -> list[str]:
+    """Steps without a message of the topics published at every step."""
+    return [
+        f"{names[name]}: {grid.missing} of {n} steps have no message (missing "
+        "samples); they hold the previous value"
+        for name, grid in placed.items()
+        if name in PER_STEP_TOPICS and grid.values is not None and grid.missing
+    ]
+
+
+def _lost_warnings(lost: Mapping[str, int] | None) -> list[str]:
+    return [
+        f"{topic}: the recorder lost {count} message(s) (publication sequence numbers skipped)"
+        for topic, count in (lost or {}).items()
+    ]
+
+
+def _non_finite_counts(placed: Mapping[str, _Grid], names: Mapping[str, str]) -> dict[str, int]:
+    """``{"<topic>/<signal>": steps}`` whose message had a non-finite value."""
+    result: dict[str, int] = {}
+    for name, grid in placed.items():
         for col, signal in enumerate(SIGNALS[name]):
             # An all-NaN column is a signal the publisher does not provide (not a fault).
-            if placed.non_finite[col] and placed.finite_any[col]:
-                non_finite[f"{names[name]}/{signal}"] = int(placed.non_finite[col])
-        if name in PER_STEP_TOPICS and placed.values is not None and placed.missing:
-            warnings.append(
-                f"{names[name]}: {placed.missing} of {n} steps have no message (missing "
-                "samples); they hold the previous value"
-            )
-    for topic, count in (lost or {}).items():
-        warnings.append(
-            f"{topic}: the recorder lost {count} message(s) (publication sequence numbers skipped)"
-        )
+            if grid.non_finite[col] and grid.finite_any[col]:
+                result[f"{names[name]}/{signal}"] = int(grid.non_finite[col])
+    return result
+
+
+def _non_finite_warnings(non_finite: Mapping[str, int], names: Mapping[str, str]) -> list[str]:
+    kept = {names[name] for name in _KEEP_NON_FINITE if name in names}
+    warnings = []
     for key, count in non_finite.items():
-        topic = key.rsplit("/", 1)[0]
-        if topic == names[topics.ACTUATOR_COMMAND]:
+        if key.rsplit("/", 1)[0] in kept:
             warnings.append(
                 f"{key}: {count} non-finite command sample(s), kept as such and counted as "
                 "violations of the magnitude limit"
@@ -479,76 +536,48 @@ def read_run(
             warnings.append(
                 f"{key}: {count} non-finite sample(s); they hold the previous finite value"
             )
+    return warnings
+
+
+def _check_finite(path: Path, raw: _Recording, grids: Mapping[str, np.ndarray | None]) -> None:
+    """Every required topic has a finite value within the run's steps."""
     for name in REQUIRED_TOPICS:
         if grids[name] is None:
             raise MissingTopicError(
-                f"bag {path}: {names[name]} has no finite value within the run's steps",
+                f"bag {path}: {raw.names[name]} has no finite value within the run's steps",
                 (name,),
-                tuple(sorted(bag_topics)),
+                tuple(sorted(raw.bag_topics)),
             )
 
-    mode = _governor_mode(samples.get(topics.GOVERNOR_STATUS), recorded)
-    choice = _limits_choice(limits, controller)
-    ts = ts_ns * 1e-9
-    state = grids.get(topics.ACTUATOR_STATE)
-    flow = grids.get(topics.FLOW_COMMAND)
-    gov = grids.get(topics.GOVERNOR_STATUS)
-    command = grids[topics.ACTUATOR_COMMAND]
-    assert command is not None
-    status = grids.get(topics.PLANT_STATUS)
-    late = None
-    if status is not None and np.isfinite(status[-1, 0]):
-        late = int(status[-1, 0])
-    iterations = _column_or_none(gov, 4)
-    foreseen = _column_or_none(gov, 2)
-    infeasible = _column_or_none(gov, 3)
-    stalled = _column_or_none(gov, 6)
-    return RunSeries(
-        ts=ts,
-        t=np.arange(n) * ts,
-        setpoint=grids[topics.PRESSURE_SETPOINT][:, 0].copy(),
-        reference=grids[topics.PRESSURE_REFERENCE][:, 0].copy(),
-        pressure=grids[topics.PRESSURE][:, 0].copy(),
-        u_alpha=command[:, 0].copy(),
-        u_v=command[:, 1].copy(),
-        limits=choice.limits,
-        label=label or mode or path.name,
-        piston_position=_column_or_none(state, 0),
-        swashplate_angle=_column_or_none(state, 1),
-        valve_position=_column_or_none(state, 2),
-        piston_velocity=_column_or_none(state, 3),
-        swashplate_rate=_column_or_none(state, 4),
-        valve_velocity=_column_or_none(state, 5),
-        q_in=_column_or_none(flow, 0),
-        q_pump=_column_or_none(flow, 1),
-        q_valve=_column_or_none(flow, 2),
-        alpha_k=_column_or_none(gov, 0),
-        filtered_setpoint=_column_or_none(gov, 1),
-        violation_foreseen=foreseen > 0.5 if foreseen is not None else None,
-        hold_infeasible=infeasible > 0.5 if infeasible is not None else None,
-        iterations=np.rint(iterations).astype(np.int64) if iterations is not None else None,
-        governor_compute_s=_column_or_none(gov, 5),
-        stalled=stalled > 0.5 if stalled is not None else None,
-        late_commands=late,
-        metadata={
-            "source": str(path),
-            "storage": storage,
-            "namespace": ns,
-            "topics": {name: names[name] for name in samples},
-            "t0_stamp_ns": t0_ns,
-            "governor_mode": mode,
-            "parameters": parameters,
-            "parameter_values": _parameter_values(parameters, path),
-            "limits_source": choice.source,
-            "held_samples": held,
-            "missing_samples": missing_samples,
-            "lost_messages": lost,
-            "aligned_by_bag_time": by_bag_time,
-            "non_finite_samples": non_finite,
-            "backward_stamps": backward,
-            "warnings": warnings,
-        },
-    )
+
+def _series_signals(grids: Mapping[str, np.ndarray | None]) -> dict[str, np.ndarray | None]:
+    """The ``RunSeries`` signals of the grids by name.
+
+    A required topic's column is taken as it is (non-finite commands stay); an optional
+    signal is None unless finite at every step.
+    """
+    result: dict[str, np.ndarray | None] = {}
+    for spec in READ_TOPICS:
+        grid = grids.get(spec.name)
+        for col, signal in enumerate(spec.signals):
+            if signal.series != "steps":
+                continue
+            if spec.required:
+                assert grid is not None  # _check_finite
+                result[signal.name] = typed_signal(grid[:, col], signal.kind)
+                continue
+            values = _column_or_none(grid, col)
+            result[signal.name] = typed_signal(values, signal.kind) if values is not None else None
+    return result
+
+
+def _last_count(grids: Mapping[str, np.ndarray | None], topic: str, signal: str) -> int | None:
+    """The last value of a count signal kept as such (``RunSeries.late_commands``)."""
+    grid = grids.get(topic)
+    col = SIGNALS[topic].index(signal)
+    if grid is None or not np.isfinite(grid[-1, col]):
+        return None
+    return int(grid[-1, col])
 
 
 def _check_topics(path: Path, bag_topics: Mapping[str, TopicInfo], names: dict[str, str]) -> None:
@@ -582,7 +611,7 @@ def _recorded_parameters(parameters: dict[str, str], path: Path) -> dict[str, An
     """Validated parameter sets of the controller and governor found in the bag."""
     result: dict[str, Any] = {}
     for node, text in parameters.items():
-        where = f"bag {path}: /{node}/effective_parameters"
+        where = f"bag {path}: {topics.effective_parameters_topic(node)}"
         _, values = parse_parameters_yaml(text, where)
         if node == ControllerParameters.NODE_NAME:
             result[node] = controller_parameters_from(values, where)
@@ -596,7 +625,8 @@ def _parameter_values(parameters: dict[str, str], path: Path) -> dict[str, dict[
     result: dict[str, dict[str, Any]] = {}
     for node, text in parameters.items():
         try:
-            _, values = parse_parameters_yaml(text, f"bag {path}: /{node}/effective_parameters")
+            where = f"bag {path}: {topics.effective_parameters_topic(node)}"
+            _, values = parse_parameters_yaml(text, where)
         except BagError:
             continue
         result[node] = values

@@ -9,20 +9,31 @@ the nodes in lockstep mode (``bag_recorder`` in the root namespace), so that one
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import yaml
 
 from hydro_press_control import topics
-from hydro_press_control.bag.cdr import encode_fluid_pressure as fluid_pressure_cdr
-from hydro_press_control.bag.cdr import encode_joint_state as joint_state_cdr
+from hydro_press_control.bag import cdr
 from hydro_press_control.bag.errors import BagError
-from hydro_press_control.bag.typestore import LATCHED_QOS, clock_cdr, string_cdr
+from hydro_press_control.bag.typestore import LATCHED_QOS, string_cdr
 from hydro_press_control.bag.writer import BagWriter
 from hydro_press_control.series import RunSeries
+
+#: The per-step topics in the order the nodes publish them within a lockstep step (after
+#: ``/clock``): plant, governor (setpoint in, reference out), controller.
+STEP_ORDER = (
+    topics.PRESSURE,
+    topics.ACTUATOR_STATE,
+    topics.PRESSURE_SETPOINT,
+    topics.GOVERNOR_STATUS,
+    topics.PRESSURE_REFERENCE,
+    topics.ACTUATOR_COMMAND,
+    topics.FLOW_COMMAND,
+)
 
 
 def absolute(name: str) -> str:
@@ -32,7 +43,7 @@ def absolute(name: str) -> str:
 
 def parameter_topic(node: str) -> str:
     """The recorded name of a node's ``~/effective_parameters`` topic."""
-    return f"/{node}/effective_parameters"
+    return topics.effective_parameters_topic(node)
 
 
 def parameters_yaml_of(series: RunSeries) -> dict[str, str]:
@@ -59,18 +70,72 @@ def _governor_mode(series: RunSeries) -> str:
     return str(governor.get("mode") or series.label or "")
 
 
-def _column(values: np.ndarray | None, n: int) -> np.ndarray:
-    if values is None:
-        return np.full(n, np.nan)
-    return np.asarray(values, dtype=np.float64)
-
-
 def _check_lengths(series: RunSeries) -> int:
     n = len(series.t)
     for name in ("setpoint", "reference", "pressure", "u_alpha", "u_v"):
         if len(getattr(series, name)) != n:
             raise BagError(f"series.{name} has {len(getattr(series, name))} samples, t has {n}")
+    if n == 0:
+        raise BagError("series has no samples; nothing to write")
     return n
+
+
+def _stack(series: RunSeries, signals: tuple[topics.Signal, ...], n: int) -> list[list[float]]:
+    """Rows (one per step) of ``signals`` of ``series``; NaN for a signal it lacks."""
+    columns = [getattr(series, s.name) for s in signals]
+    filled = [np.full(n, np.nan) if c is None else np.asarray(c, dtype=np.float64) for c in columns]
+    return np.column_stack(filled).tolist()  # Python floats pack fastest
+
+
+@dataclass(frozen=True)
+class _StepTopic:
+    """One per-step topic of the series: recorded name and a message per step."""
+
+    topic: str
+    msgtype: str
+    message: Callable[[int, int], bytes]  # (step, stamp [ns]) -> CDR
+
+
+def _step_topic(series: RunSeries, spec: topics.TopicSpec, n: int, mode: str) -> _StepTopic | None:
+    """The messages of one topic of the contract; None if the series lacks its first signal.
+
+    Signals the series lacks are NaN; a JointState whose velocity signals are all missing
+    gets an empty velocity array.
+    """
+    if getattr(series, spec.signals[0].name) is None:
+        return None
+    topic = absolute(spec.name)
+    if spec.msgtype == topics.FLUID_PRESSURE:
+        values = np.asarray(getattr(series, spec.signals[0].name), dtype=np.float64).tolist()
+        return _StepTopic(
+            topic, spec.msgtype, lambda k, stamp: cdr.encode_fluid_pressure(stamp, values[k])
+        )
+    velocity_signals = spec.array_signals("velocity")
+    if all(getattr(series, s.name) is None for s in velocity_signals):
+        velocity_signals = ()
+    position = _stack(series, spec.array_signals("position"), n)
+    velocity = _stack(series, velocity_signals, n) if velocity_signals else [[]] * n
+    layout = cdr.joint_layout(
+        spec.joint_names, len(velocity_signals), mode if spec.frame_id else ""
+    )
+    return _StepTopic(
+        topic, spec.msgtype, lambda k, stamp: layout.encode(stamp, position[k], velocity[k])
+    )
+
+
+def _step_topics(series: RunSeries, n: int) -> list[_StepTopic]:
+    """The per-step topics the series has, in :data:`STEP_ORDER`."""
+    mode = _governor_mode(series)
+    found = (_step_topic(series, topics.TOPIC_SPECS[name], n, mode) for name in STEP_ORDER)
+    return [entry for entry in found if entry is not None]
+
+
+def _plant_status(series: RunSeries, n: int, stamp: int) -> bytes:
+    """The one ``plant_status`` message at the end: late commands, steps, missed (unknown)."""
+    assert series.late_commands is not None
+    return cdr.joint_layout(topics.PLANT_STATUS_NAMES).encode(
+        stamp, (float(series.late_commands), float(n), float("nan"))
+    )
 
 
 def write_run_bag(
@@ -81,11 +146,11 @@ def write_run_bag(
 ) -> Path:
     """Write ``series`` as a recording of the nodes' topics.
 
-    Topics (absolute names): ``/clock``, ``/pressure``, ``/actuator_state`` (if the series has
-    the piston, swashplate and valve positions), ``/pressure_setpoint``, ``/governor_status``
-    (if it has ``alpha_k``; ``header.frame_id`` = governor mode), ``/pressure_reference``,
-    ``/actuator_command``, ``/flow_command`` (if it has ``q_in``), ``/plant_status`` (one
-    message at the end if ``late_commands`` is known) and ``/<node>/effective_parameters``.
+    Topics (absolute names): ``/clock``, ``/<node>/effective_parameters``, then every topic of
+    :data:`STEP_ORDER` whose first signal the series has (``/pressure``, ``/actuator_state``,
+    ``/pressure_setpoint``, ``/governor_status`` with ``header.frame_id`` = governor mode,
+    ``/pressure_reference``, ``/actuator_command``, ``/flow_command``), and ``/plant_status``
+    (one message at the end if ``late_commands`` is known).
 
     Parameters
     ----------
@@ -112,133 +177,47 @@ def write_run_bag(
         If the series is inconsistent or the bag cannot be written.
     """
     n = _check_lengths(series)
-    if n == 0:
-        raise BagError("series has no samples; nothing to write")
     if parameters_yaml is None:
         parameters_yaml = parameters_yaml_of(series)
     t0_ns = round(float(series.t[0]) * 1e9)
     stamps = [t0_ns + topics.step_stamp_ns(k, series.ts) for k in range(n)]
-    mode = _governor_mode(series)
-
-    state_fields = (
-        series.piston_position,
-        series.swashplate_angle,
-        series.valve_position,
-    )
-    velocity_fields = (series.piston_velocity, series.swashplate_rate, series.valve_velocity)
-    has_state = all(f is not None for f in state_fields)
-    has_velocity = has_state and all(f is not None for f in velocity_fields)
-    state_pos = np.column_stack(state_fields) if has_state else None
-    state_vel = np.column_stack(velocity_fields) if has_velocity else None
-    command = np.column_stack([series.u_alpha, series.u_v]).astype(np.float64)
-    flow = (
-        np.column_stack(
-            [_column(series.q_in, n), _column(series.q_pump, n), _column(series.q_valve, n)]
-        )
-        if series.q_in is not None
-        else None
-    )
-    governor = (
-        np.column_stack(
-            [
-                _column(series.alpha_k, n),
-                _column(series.filtered_setpoint, n),
-                _column(series.violation_foreseen, n),
-                _column(series.hold_infeasible, n),
-                _column(series.iterations, n),
-                _column(series.governor_compute_s, n),
-                _column(series.stalled, n),
-            ]
-        )
-        if series.alpha_k is not None
-        else None
-    )
-
+    step_topics = _step_topics(series, n)
     path = Path(path)
     with BagWriter(path, storage) as bag:
         bag.set_custom_data("hydro_press_control.source", str(series.metadata.get("source", "")))
-        bag.add_topic(topics.CLOCK_TOPIC, topics.CLOCK)
-        for node in parameters_yaml:
-            bag.add_topic(parameter_topic(node), topics.STRING, (LATCHED_QOS,))
-        for name, msgtype, present in (
-            (topics.PRESSURE, topics.FLUID_PRESSURE, True),
-            (topics.ACTUATOR_STATE, topics.JOINT_STATE, has_state),
-            (topics.PRESSURE_SETPOINT, topics.FLUID_PRESSURE, True),
-            (topics.GOVERNOR_STATUS, topics.JOINT_STATE, governor is not None),
-            (topics.PRESSURE_REFERENCE, topics.FLUID_PRESSURE, True),
-            (topics.ACTUATOR_COMMAND, topics.JOINT_STATE, True),
-            (topics.FLOW_COMMAND, topics.JOINT_STATE, flow is not None),
-            (topics.PLANT_STATUS, topics.JOINT_STATE, series.late_commands is not None),
-        ):
-            if present:
-                bag.add_topic(absolute(name), msgtype)
-
+        _add_topics(bag, parameters_yaml, step_topics, series.late_commands is not None)
         for node, text in parameters_yaml.items():
             bag.write(parameter_topic(node), string_cdr(text), stamps[0])
-        _write_steps(bag, series, stamps, state_pos, state_vel, command, flow, governor, mode)
+        _write_steps(bag, step_topics, stamps)
         if series.late_commands is not None:
             bag.write(
-                absolute(topics.PLANT_STATUS),
-                joint_state_cdr(
-                    stamps[-1],
-                    topics.PLANT_STATUS_NAMES,
-                    [float(series.late_commands), float(n), float("nan")],
-                ),
-                stamps[-1],
+                absolute(topics.PLANT_STATUS), _plant_status(series, n, stamps[-1]), stamps[-1]
             )
     return path
 
 
-def _write_steps(
+def _add_topics(
     bag: BagWriter,
-    series: RunSeries,
-    stamps: list[int],
-    state_pos: np.ndarray | None,
-    state_vel: np.ndarray | None,
-    command: np.ndarray,
-    flow: np.ndarray | None,
-    governor: np.ndarray | None,
-    mode: str,
+    parameters_yaml: Mapping[str, str],
+    step_topics: list[_StepTopic],
+    plant_status: bool,
 ) -> None:
+    """Register the topics: ``/clock``, the parameters (latched), the per-step topics."""
+    bag.add_topic(topics.CLOCK_TOPIC, topics.CLOCK)
+    for node in parameters_yaml:
+        bag.add_topic(parameter_topic(node), topics.STRING, (LATCHED_QOS,))
+    for entry in step_topics:
+        bag.add_topic(entry.topic, entry.msgtype)
+    if plant_status:
+        bag.add_topic(absolute(topics.PLANT_STATUS), topics.JOINT_STATE)
+
+
+def _write_steps(bag: BagWriter, step_topics: list[_StepTopic], stamps: list[int]) -> None:
     """One lockstep step after the other, in the order the nodes publish them."""
-    pressure = np.asarray(series.pressure, dtype=np.float64)
-    setpoint = np.asarray(series.setpoint, dtype=np.float64)
-    reference = np.asarray(series.reference, dtype=np.float64)
-    t_clock, t_p, t_state = (
-        topics.CLOCK_TOPIC,
-        absolute(topics.PRESSURE),
-        absolute(topics.ACTUATOR_STATE),
-    )
-    t_sp, t_gov, t_ref = (
-        absolute(topics.PRESSURE_SETPOINT),
-        absolute(topics.GOVERNOR_STATUS),
-        absolute(topics.PRESSURE_REFERENCE),
-    )
-    t_cmd, t_flow = absolute(topics.ACTUATOR_COMMAND), absolute(topics.FLOW_COMMAND)
     write = bag.write
-    empty: Any = ()
+    clock = cdr.encode_clock
+    entries = [(entry.topic, entry.message) for entry in step_topics]
     for k, stamp in enumerate(stamps):
-        write(t_clock, clock_cdr(stamp), stamp)
-        write(t_p, fluid_pressure_cdr(stamp, pressure[k]), stamp)
-        if state_pos is not None:
-            write(
-                t_state,
-                joint_state_cdr(
-                    stamp,
-                    topics.ACTUATOR_STATE_NAMES,
-                    state_pos[k],
-                    state_vel[k] if state_vel is not None else empty,
-                ),
-                stamp,
-            )
-        write(t_sp, fluid_pressure_cdr(stamp, setpoint[k]), stamp)
-        if governor is not None:
-            write(
-                t_gov,
-                joint_state_cdr(stamp, topics.GOVERNOR_STATUS_NAMES, governor[k], frame_id=mode),
-                stamp,
-            )
-        write(t_ref, fluid_pressure_cdr(stamp, reference[k]), stamp)
-        write(t_cmd, joint_state_cdr(stamp, topics.ACTUATOR_COMMAND_NAMES, command[k]), stamp)
-        if flow is not None:
-            write(t_flow, joint_state_cdr(stamp, topics.FLOW_COMMAND_NAMES, flow[k]), stamp)
+        write(topics.CLOCK_TOPIC, clock(stamp), stamp)
+        for topic, message in entries:
+            write(topic, message(k, stamp), stamp)

@@ -60,12 +60,12 @@ CSV_COLUMNS = (
     ("q_in", "q_in_m3_s"),
     ("q_pump", "q_pump_m3_s"),
     ("q_valve", "q_valve_m3_s"),
-    ("alpha_k", "alpha_k"),
+    ("alpha", "alpha"),
     ("filtered_setpoint", "filtered_setpoint_pa"),
     ("violation_foreseen", "violation_foreseen"),
     ("hold_infeasible", "hold_infeasible"),
     ("iterations", "iterations"),
-    ("governor_compute_s", "governor_compute_s"),
+    ("compute_time", "compute_time_s"),
     ("stalled", "stalled"),
 )
 

@@ -31,8 +31,8 @@ from __future__ import annotations
 
 import math
 import struct
-from collections.abc import Sequence
-from functools import lru_cache
+from collections.abc import Callable, Sequence
+from operator import attrgetter
 
 import numpy as np
 from rclpy.serialization import deserialize_message
@@ -47,8 +47,6 @@ from hydro_press_control.governor import GovernorOutput
 from hydro_press_control.plant import Measurement
 
 _NS_PER_S = 1_000_000_000
-_CLOCK = struct.Struct("<4siI")
-_CDR_LE = b"\x00\x01\x00\x00"
 
 
 class MessageError(ValueError):
@@ -74,85 +72,9 @@ def _stamp_ns(stamp: object) -> int:
     return int(stamp.sec) * _NS_PER_S + int(stamp.nanosec)  # type: ignore[attr-defined]
 
 
-class JointLayout:
-    """A JointState of fixed frame_id, names and array lengths, packed as one ``struct``.
-
-    Parameters
-    ----------
-    names : tuple of str
-        Joint names.
-    n_velocity : int
-        Length of ``velocity`` (0 or ``len(names)``); ``position`` has one value per name and
-        ``effort`` is empty.
-    frame_id : str
-        ``header.frame_id``.
-    """
-
-    def __init__(self, names: tuple[str, ...], n_velocity: int = 0, frame_id: str = "") -> None:
-        self.names = names
-        n = len(names)
-        zeros = (0.0,) * n
-        template = cdr.encode_joint_state(0, names, zeros, zeros[:n_velocity], frame_id=frame_id)
-        # CDR offsets (alignment relative to the body after the 4-byte encapsulation header)
-        body = 8 + 4 + len(frame_id.encode()) + 1
-        body += -body % 4 + 4
-        for name in names:
-            body += -body % 4 + 4 + len(name.encode()) + 1
-        body += -body % 4 + 4
-        pos_at = body + (-body % 8 if n else 0)
-        body = pos_at + 8 * n
-        body += -body % 4 + 4
-        vel_at = body + (-body % 8 if n_velocity else 0)
-        body = vel_at + 8 * n_velocity
-        body += -body % 4 + 4
-        if body + 4 != len(template):
-            raise AssertionError(f"JointLayout of {names} disagrees with bag.cdr")
-        a, b, c = pos_at + 4, vel_at + 4, body + 4
-        self._mid = template[12:a]
-        self._gap = template[a + 8 * n : b]
-        self._tail = template[b + 8 * n_velocity : c]
-        self._n, self._nv = n, n_velocity
-        self._struct = struct.Struct(
-            f"<4siI{len(self._mid)}s{n}d{len(self._gap)}s{n_velocity}d{len(self._tail)}s"
-        )
-        self.size = self._struct.size
-        if self.encode(0, zeros, zeros[:n_velocity]) != template:
-            raise AssertionError(f"JointLayout of {names} disagrees with bag.cdr")
-
-    def encode(
-        self, stamp_ns: int, position: Sequence[float], velocity: Sequence[float] = ()
-    ) -> bytes:
-        """The serialised message."""
-        sec, nanosec = divmod(int(stamp_ns), _NS_PER_S)
-        return self._struct.pack(
-            _CDR_LE, sec, nanosec, self._mid, *position, self._gap, *velocity, self._tail
-        )
-
-    def decode(self, data: bytes) -> tuple[int, tuple[float, ...], tuple[float, ...]] | None:
-        """``(stamp [ns], position, velocity)``, or None if ``data`` is not of this layout."""
-        if len(data) < self.size:
-            return None
-        fields = self._struct.unpack_from(data)
-        n, nv = self._n, self._nv
-        if (
-            fields[0] != _CDR_LE
-            or fields[3] != self._mid
-            or fields[4 + n] != self._gap
-            or fields[-1] != self._tail
-        ):
-            return None
-        return (fields[1] * _NS_PER_S + fields[2], fields[4 : 4 + n], fields[5 + n : 5 + n + nv])
-
-
-@lru_cache(maxsize=32)
-def joint_layout(names: tuple[str, ...], n_velocity: int = 0, frame_id: str = "") -> JointLayout:
-    """The (cached) :class:`JointLayout` of a contract message."""
-    return JointLayout(names, n_velocity, frame_id)
-
-
-#: FluidPressure with an empty frame_id: stamp, frame_id "" (length 1, NUL, padding), 2 doubles.
-_PRESSURE = struct.Struct("<4siI8sdd")
-_PRESSURE_FRAME = b"\x01\x00\x00\x00\x00\x00\x00\x00"
+#: The compiled JointState layouts (``bag.cdr``, the one wire module), re-exported for the nodes.
+JointLayout = cdr.JointLayout
+joint_layout = cdr.joint_layout
 
 
 def decode_pressure(data: bytes) -> tuple[int, float]:
@@ -163,10 +85,9 @@ def decode_pressure(data: bytes) -> tuple[int, float]:
     MessageError
         If ``data`` is not a FluidPressure.
     """
-    if len(data) >= _PRESSURE.size:
-        enc, sec, nanosec, frame, pressure, _variance = _PRESSURE.unpack_from(data)
-        if enc == _CDR_LE and frame == _PRESSURE_FRAME:
-            return sec * _NS_PER_S + nanosec, pressure
+    fast = cdr.decode_fixed_fluid_pressure(data)
+    if fast is not None:
+        return fast
     try:
         stamp, _frame, pressure = cdr.decode_fluid_pressure(data)
     except (cdr.CdrError, struct.error):
@@ -177,8 +98,7 @@ def decode_pressure(data: bytes) -> tuple[int, float]:
 
 def encode_pressure(stamp_ns: int, pressure: float, variance: float = 0.0) -> bytes:
     """A serialised FluidPressure of ``pressure`` [Pa] (gauge) stamped ``stamp_ns``."""
-    sec, nanosec = divmod(int(stamp_ns), _NS_PER_S)
-    return _PRESSURE.pack(_CDR_LE, sec, nanosec, _PRESSURE_FRAME, pressure, variance)
+    return cdr.encode_fluid_pressure(stamp_ns, pressure, "", variance)
 
 
 def decode_joints(
@@ -223,18 +143,16 @@ def decode_string(data: bytes) -> str:
     return _deserialize(data, String).data  # type: ignore[attr-defined]
 
 
-def encode_clock(stamp_ns: int) -> bytes:
-    """A serialised ``rosgraph_msgs/Clock`` at ``stamp_ns``."""
-    sec, nanosec = divmod(int(stamp_ns), _NS_PER_S)
-    return _CLOCK.pack(_CDR_LE, sec, nanosec)
+#: A serialised ``rosgraph_msgs/Clock`` at ``stamp_ns``.
+encode_clock = cdr.encode_clock
 
 
 def decode_clock(data: bytes) -> int:
     """The time [ns] of a serialised Clock."""
-    if len(data) >= _CLOCK.size and data[:2] == _CDR_LE[:2]:
-        _enc, sec, nanosec = _CLOCK.unpack_from(data)
-        return sec * _NS_PER_S + nanosec
-    return _stamp_ns(_deserialize(data, Clock).clock)
+    try:
+        return cdr.decode_clock(data)
+    except cdr.CdrError:
+        return _stamp_ns(_deserialize(data, Clock).clock)
 
 
 # --------------------------------------------------------------------------------------------
@@ -242,34 +160,81 @@ def decode_clock(data: bytes) -> int:
 # --------------------------------------------------------------------------------------------
 
 
-_STATE = joint_layout(topics.ACTUATOR_STATE_NAMES, len(topics.ACTUATOR_STATE_NAMES))
-_COMMAND = joint_layout(topics.ACTUATOR_COMMAND_NAMES)
-_CONTROLLER_STATE = joint_layout(topics.CONTROLLER_STATE_NAMES)
-_FLOW = joint_layout(topics.FLOW_COMMAND_NAMES)
-_PLANT_STATUS = joint_layout(topics.PLANT_STATUS_NAMES)
+class JointCodec:
+    """The codec of one JointState topic of the contract, generated from its ``TopicSpec``.
+
+    ``encode`` takes a record (``Measurement``, ``ControllerOutput``, ``GovernorOutput``) whose
+    fields are named as the topic's signals and packs them with the topic's compiled layout.
+    """
+
+    def __init__(self, spec: topics.TopicSpec, frame_id: str = "") -> None:
+        self.spec = spec
+        self.names = spec.joint_names
+        position = [s.name for s in spec.array_signals("position")]
+        velocity = [s.name for s in spec.array_signals("velocity")]
+        self.with_velocity = bool(velocity)
+        self._position = _getter(position)
+        self._velocity = _getter(velocity)
+        self.layout = joint_layout(self.names, len(velocity), frame_id)
+
+    def encode(self, stamp_ns: int, record: object) -> bytes:
+        """The message of ``record``'s signals stamped ``stamp_ns``."""
+        return self.layout.encode(stamp_ns, self._position(record), self._velocity(record))
+
+    def with_frame(self, frame_id: str) -> JointLayout:
+        """The layout of this topic with ``header.frame_id`` = ``frame_id``."""
+        return joint_layout(self.names, len(self.spec.array_signals("velocity")), frame_id)
+
+    def decode(self, data: bytes) -> tuple[int, tuple[float, ...], tuple[float, ...]]:
+        """``(stamp [ns], positions, velocities)`` in the topic's joint order."""
+        return decode_joints(data, self.names, self.with_velocity)
+
+
+def _getter(names: Sequence[str]) -> Callable[[object], tuple[float, ...]]:
+    """``record -> tuple of its fields`` (an empty tuple for no names)."""
+    if not names:
+        return lambda _record: ()
+    get = attrgetter(*names)
+    if len(names) == 1:
+        return lambda record: (get(record),)
+    return get  # type: ignore[no-any-return]  # attrgetter of several names returns a tuple
+
+
+#: The codecs of the contract's JointState topics, by topic name.
+CODECS: dict[str, JointCodec] = {
+    spec.name: JointCodec(spec)
+    for spec in topics.TOPIC_SPECS.values()
+    if spec.msgtype == topics.JOINT_STATE
+}
+_STATE = CODECS[topics.ACTUATOR_STATE]
+_COMMAND = CODECS[topics.ACTUATOR_COMMAND].layout
+_CONTROLLER_STATE = CODECS[topics.CONTROLLER_STATE].layout
+_FLOW = CODECS[topics.FLOW_COMMAND]
+_GOVERNOR = CODECS[topics.GOVERNOR_STATUS]
+_PLANT_STATUS = CODECS[topics.PLANT_STATUS].layout
+#: Where each ``Measurement`` field is in ``(pressure, *positions, *velocities)``.
+_MEASUREMENT_INDEX = tuple(
+    (*topics.TOPIC_SPECS[topics.PRESSURE].signal_names, *_STATE.spec.signal_names).index(name)
+    for name in Measurement._fields
+)
 
 
 def encode_actuator_state(stamp_ns: int, m: Measurement) -> bytes:
     """``actuator_state`` of a measurement: piston, swashplate, valve position and velocity."""
-    return _STATE.encode(
-        stamp_ns,
-        (m.piston_position, m.swashplate_angle, m.valve_position),
-        (m.piston_velocity, m.swashplate_rate, m.valve_velocity),
-    )
+    return _STATE.encode(stamp_ns, m)
 
 
 def decode_actuator_state(data: bytes) -> tuple[int, tuple[float, ...], tuple[float, ...]]:
     """``(stamp [ns], positions, velocities)`` of ``actuator_state`` (piston, swashplate, valve)."""
-    return decode_joints(data, topics.ACTUATOR_STATE_NAMES, with_velocity=True)
+    return _STATE.decode(data)
 
 
 def measurement_from(
     pressure: float, position: Sequence[float], velocity: Sequence[float]
 ) -> Measurement:
     """The core's :class:`Measurement` from ``pressure`` and ``actuator_state``'s arrays."""
-    return Measurement(
-        pressure, position[0], velocity[0], position[1], velocity[1], position[2], velocity[2]
-    )
+    values = (pressure, *position, *velocity)
+    return Measurement._make([values[i] for i in _MEASUREMENT_INDEX])
 
 
 def encode_command(stamp_ns: int, u_alpha: float, u_v: float) -> bytes:
@@ -296,23 +261,15 @@ def decode_controller_state(data: bytes) -> tuple[int, np.ndarray]:
 
 def encode_flow_command(stamp_ns: int, out: ControllerOutput) -> bytes:
     """``flow_command``: Q_in,d, Q_p,d, Q_v,d [m^3/s] of (16)-(17)."""
-    return _FLOW.encode(stamp_ns, (out.q_in, out.q_pump, out.q_valve))
+    return _FLOW.encode(stamp_ns, out)
 
 
 def encode_governor_status(stamp_ns: int, mode: str, out: GovernorOutput) -> bytes:
-    """``governor_status`` (``topics.GOVERNOR_STATUS_NAMES``), frame_id = the governor mode."""
-    return joint_layout(topics.GOVERNOR_STATUS_NAMES, 0, mode).encode(
-        stamp_ns,
-        (
-            out.alpha,
-            out.filtered_setpoint,
-            1.0 if out.violation_foreseen else 0.0,
-            1.0 if out.hold_infeasible else 0.0,
-            float(out.iterations),
-            out.compute_time_s,
-            1.0 if out.stalled else 0.0,
-        ),
-    )
+    """``governor_status`` (``topics.GOVERNOR_STATUS_NAMES``), frame_id = the governor mode.
+
+    Flags are sent as 0/1 and the count as a float (``struct`` packs bools and ints as doubles).
+    """
+    return _GOVERNOR.with_frame(mode).encode(stamp_ns, _GOVERNOR._position(out))
 
 
 def encode_plant_status(stamp_ns: int, late: int, steps: int, missed: int) -> bytes:

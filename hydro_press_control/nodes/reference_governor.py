@@ -573,7 +573,7 @@ class ReferenceGovernorNode(Node):
             self._foreseen[0] += 1
             self._foreseen[1] += 1
         self._iterations_max = max(self._iterations_max, out.iterations)
-        self._compute_max = max(self._compute_max, out.compute_time_s)
+        self._compute_max = max(self._compute_max, out.compute_time)
 
     def _diagnose_loop(self, status: Status) -> None:
         window = self._loop.window(self.diagnostics.window_s)
