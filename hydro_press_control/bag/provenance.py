@@ -15,6 +15,7 @@ from typing import Any
 
 import yaml
 
+from hydro_press_control import topics
 from hydro_press_control.bag.errors import BagError
 from hydro_press_control.parameters import (
     ControllerParameters,
@@ -26,7 +27,7 @@ from hydro_press_control.parameters import (
 from hydro_press_control.series import ConstraintLimits
 
 #: Suffix of the parameter topics (``/<node>/effective_parameters``).
-EFFECTIVE_PARAMETERS_SUFFIX = "/effective_parameters"
+EFFECTIVE_PARAMETERS_SUFFIX = topics.EFFECTIVE_PARAMETERS_SUFFIX
 
 
 @dataclass(frozen=True)

@@ -689,7 +689,7 @@ def _limits_choice(
     if controller is not None:
         return LimitsChoice(
             controller.limits,
-            f"bag parameters (/{ControllerParameters.NODE_NAME}/effective_parameters)",
+            f"bag parameters ({topics.effective_parameters_topic(ControllerParameters.NODE_NAME)})",
             controller.Ts,
         )
     return default_limits()
