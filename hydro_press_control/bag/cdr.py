@@ -77,9 +77,13 @@ def _stamp(stamp_ns: int) -> bytes:
     return _STAMP.pack(sec, nanosec)
 
 
-#: FluidPressure with an empty frame_id: stamp, frame_id block with padding, 2 doubles.
-_EMPTY_FRAME = _frame_block("") + b"\x00" * _pad(8 + len(_frame_block("")), 8)
-_FIXED_PRESSURE = struct.Struct(f"<4siI{len(_EMPTY_FRAME)}sdd")
+#: Encapsulation header of little-endian CDR.
+ENCAPSULATION_LE = _ENCAPSULATION_LE
+#: An empty frame_id with the padding before a FluidPressure's doubles.
+EMPTY_FRAME = _frame_block("") + b"\x00" * _pad(8 + len(_frame_block("")), 8)
+#: FluidPressure with an empty frame_id: encapsulation, stamp, :data:`EMPTY_FRAME`, 2 doubles.
+FIXED_FLUID_PRESSURE = struct.Struct(f"<4siI{len(EMPTY_FRAME)}sdd")
+_EMPTY_FRAME, _FIXED_PRESSURE = EMPTY_FRAME, FIXED_FLUID_PRESSURE
 _CLOCK = struct.Struct("<4siI")
 
 

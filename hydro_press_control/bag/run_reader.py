@@ -44,7 +44,12 @@ from typing import Any
 import numpy as np
 
 from hydro_press_control import topics
-from hydro_press_control.bag.cdr import CdrError, decode_fluid_pressure, decode_joint_state
+from hydro_press_control.bag.cdr import (
+    CdrError,
+    decode_fixed_fluid_pressure,
+    decode_fluid_pressure,
+    decode_joint_state,
+)
 from hydro_press_control.bag.errors import (
     BagError,
     MissingTopicError,
@@ -126,13 +131,6 @@ class _Samples:
     rows: list[Any] = field(default_factory=list)
     frame_ids: set[str] = field(default_factory=set)
 
-    def add(self, stamp: int, bag_time: int, row: Any, frame_id: str) -> None:
-        self.stamps.append(stamp)
-        self.bag_times.append(bag_time)
-        self.rows.append(row)
-        if frame_id:
-            self.frame_ids.add(frame_id)
-
 
 class _JointLayout:
     """Maps the names of a JointState to the contract's order, caching per names tuple."""
@@ -160,19 +158,12 @@ class _JointLayout:
             self._cache[key] = index
         return index
 
-    def row(
-        self, names: Iterable[str], position: tuple[float, ...], velocity: tuple[float, ...]
-    ) -> list[float]:
-        """The message's values in the topic's signal order (position, then velocity)."""
-        index = self.indices(names)
-        row = _select(position, index)
-        if self.with_velocity:
-            row += _select(velocity, index)
-        return row
-
 
 def _fluid_pressure(reader: BagReader, message: RawMessage) -> tuple[int, str, float]:
     """(stamp [ns], frame_id, pressure [Pa]); the generic decoder explains malformed data."""
+    fast = decode_fixed_fluid_pressure(message.data)
+    if fast is not None:
+        return fast[0], "", fast[1]
     try:
         return decode_fluid_pressure(message.data)
     except CdrError:
@@ -449,10 +440,18 @@ def _read_messages(path: Path, namespace: str | None) -> _Recording:
             layout = layouts.get(name)
             if layout is not None:
                 stamp, frame_id, joint_names, position, velocity = _joint_state(reader, message)
-                row: Any = layout.row(joint_names, position, velocity)
+                index = layout.indices(joint_names)
+                row: Any = _select(position, index)
+                if layout.with_velocity:
+                    row += _select(velocity, index)
             else:
                 stamp, frame_id, row = _fluid_pressure(reader, message)
-            samples[name].add(stamp, message.timestamp_ns, row, frame_id)
+            entry = samples[name]
+            entry.stamps.append(stamp)
+            entry.bag_times.append(message.timestamp_ns)
+            entry.rows.append(row)
+            if frame_id:
+                entry.frame_ids.add(frame_id)
         return _Recording(
             path,
             ns,

@@ -47,6 +47,7 @@ from hydro_press_control.governor import GovernorOutput
 from hydro_press_control.plant import Measurement
 
 _NS_PER_S = 1_000_000_000
+_PRESSURE, _EMPTY_FRAME, _CDR_LE = cdr.FIXED_FLUID_PRESSURE, cdr.EMPTY_FRAME, cdr.ENCAPSULATION_LE
 
 
 class MessageError(ValueError):
@@ -85,9 +86,10 @@ def decode_pressure(data: bytes) -> tuple[int, float]:
     MessageError
         If ``data`` is not a FluidPressure.
     """
-    fast = cdr.decode_fixed_fluid_pressure(data)
-    if fast is not None:
-        return fast
+    if len(data) >= _PRESSURE.size:  # cdr's fixed layout, inlined: the most frequent message
+        enc, sec, nanosec, frame, pressure, _variance = _PRESSURE.unpack_from(data)
+        if enc == _CDR_LE and frame == _EMPTY_FRAME:
+            return sec * _NS_PER_S + nanosec, pressure
     try:
         stamp, _frame, pressure = cdr.decode_fluid_pressure(data)
     except (cdr.CdrError, struct.error):
@@ -98,7 +100,8 @@ def decode_pressure(data: bytes) -> tuple[int, float]:
 
 def encode_pressure(stamp_ns: int, pressure: float, variance: float = 0.0) -> bytes:
     """A serialised FluidPressure of ``pressure`` [Pa] (gauge) stamped ``stamp_ns``."""
-    return cdr.encode_fluid_pressure(stamp_ns, pressure, "", variance)
+    sec, nanosec = divmod(int(stamp_ns), _NS_PER_S)
+    return _PRESSURE.pack(_CDR_LE, sec, nanosec, _EMPTY_FRAME, pressure, variance)
 
 
 def decode_joints(
@@ -173,17 +176,22 @@ class JointCodec:
         position = [s.name for s in spec.array_signals("position")]
         velocity = [s.name for s in spec.array_signals("velocity")]
         self.with_velocity = bool(velocity)
-        self._position = _getter(position)
-        self._velocity = _getter(velocity)
+        self.position_of = _getter(position)
+        self.velocity_of = _getter(velocity)
         self.layout = joint_layout(self.names, len(velocity), frame_id)
+        self._framed: dict[str, JointLayout] = {frame_id: self.layout}
 
     def encode(self, stamp_ns: int, record: object) -> bytes:
         """The message of ``record``'s signals stamped ``stamp_ns``."""
-        return self.layout.encode(stamp_ns, self._position(record), self._velocity(record))
+        return self.layout.encode(stamp_ns, self.position_of(record), self.velocity_of(record))
 
     def with_frame(self, frame_id: str) -> JointLayout:
-        """The layout of this topic with ``header.frame_id`` = ``frame_id``."""
-        return joint_layout(self.names, len(self.spec.array_signals("velocity")), frame_id)
+        """The layout of this topic with ``header.frame_id`` = ``frame_id`` (cached)."""
+        layout = self._framed.get(frame_id)
+        if layout is None:
+            n_velocity = len(self.spec.array_signals("velocity"))
+            layout = self._framed[frame_id] = joint_layout(self.names, n_velocity, frame_id)
+        return layout
 
     def decode(self, data: bytes) -> tuple[int, tuple[float, ...], tuple[float, ...]]:
         """``(stamp [ns], positions, velocities)`` in the topic's joint order."""
@@ -207,21 +215,23 @@ CODECS: dict[str, JointCodec] = {
     if spec.msgtype == topics.JOINT_STATE
 }
 _STATE = CODECS[topics.ACTUATOR_STATE]
+_STATE_LAYOUT, _STATE_POSITION, _STATE_VELOCITY = (
+    _STATE.layout,
+    _STATE.position_of,
+    _STATE.velocity_of,
+)
 _COMMAND = CODECS[topics.ACTUATOR_COMMAND].layout
 _CONTROLLER_STATE = CODECS[topics.CONTROLLER_STATE].layout
-_FLOW = CODECS[topics.FLOW_COMMAND]
+_FLOW = CODECS[topics.FLOW_COMMAND].layout
+_FLOW_SIGNALS = CODECS[topics.FLOW_COMMAND].position_of
 _GOVERNOR = CODECS[topics.GOVERNOR_STATUS]
+_GOVERNOR_SIGNALS = _GOVERNOR.position_of
 _PLANT_STATUS = CODECS[topics.PLANT_STATUS].layout
-#: Where each ``Measurement`` field is in ``(pressure, *positions, *velocities)``.
-_MEASUREMENT_INDEX = tuple(
-    (*topics.TOPIC_SPECS[topics.PRESSURE].signal_names, *_STATE.spec.signal_names).index(name)
-    for name in Measurement._fields
-)
 
 
 def encode_actuator_state(stamp_ns: int, m: Measurement) -> bytes:
     """``actuator_state`` of a measurement: piston, swashplate, valve position and velocity."""
-    return _STATE.encode(stamp_ns, m)
+    return _STATE_LAYOUT.encode(stamp_ns, _STATE_POSITION(m), _STATE_VELOCITY(m))
 
 
 def decode_actuator_state(data: bytes) -> tuple[int, tuple[float, ...], tuple[float, ...]]:
@@ -233,8 +243,11 @@ def measurement_from(
     pressure: float, position: Sequence[float], velocity: Sequence[float]
 ) -> Measurement:
     """The core's :class:`Measurement` from ``pressure`` and ``actuator_state``'s arrays."""
-    values = (pressure, *position, *velocity)
-    return Measurement._make([values[i] for i in _MEASUREMENT_INDEX])
+    # the field order of Measurement: pressure, then position and velocity of each joint of
+    # actuator_state in the table's order (test/test_signal_table.py)
+    return Measurement(
+        pressure, position[0], velocity[0], position[1], velocity[1], position[2], velocity[2]
+    )
 
 
 def encode_command(stamp_ns: int, u_alpha: float, u_v: float) -> bytes:
@@ -261,7 +274,7 @@ def decode_controller_state(data: bytes) -> tuple[int, np.ndarray]:
 
 def encode_flow_command(stamp_ns: int, out: ControllerOutput) -> bytes:
     """``flow_command``: Q_in,d, Q_p,d, Q_v,d [m^3/s] of (16)-(17)."""
-    return _FLOW.encode(stamp_ns, out)
+    return _FLOW.encode(stamp_ns, _FLOW_SIGNALS(out))
 
 
 def encode_governor_status(stamp_ns: int, mode: str, out: GovernorOutput) -> bytes:
@@ -269,7 +282,7 @@ def encode_governor_status(stamp_ns: int, mode: str, out: GovernorOutput) -> byt
 
     Flags are sent as 0/1 and the count as a float (``struct`` packs bools and ints as doubles).
     """
-    return _GOVERNOR.with_frame(mode).encode(stamp_ns, _GOVERNOR._position(out))
+    return _GOVERNOR.with_frame(mode).encode(stamp_ns, _GOVERNOR_SIGNALS(out))
 
 
 def encode_plant_status(stamp_ns: int, late: int, steps: int, missed: int) -> bytes:
