@@ -73,7 +73,7 @@ class RunSeries:
     stalled: np.ndarray | None = None
     late_commands: int | None = None
     #: Free-form provenance: parameter sets, profile, governor mode, source of the limits.
-    metadata: dict = field(default_factory=dict)
+    metadata: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
     def from_signals(
@@ -100,10 +100,15 @@ class RunSeries:
             raise ValueError(
                 f"RunSeries signals: unknown {unknown or 'none'}, missing {missing or 'none'}"
             )
+        required = {name: np.asarray(signals[name]) for name in _REQUIRED}
         series = cls(
             ts,
             t,
-            *(np.asarray(signals[name]) for name in _REQUIRED),
+            setpoint=required["setpoint"],
+            reference=required["reference"],
+            pressure=required["pressure"],
+            u_alpha=required["u_alpha"],
+            u_v=required["u_v"],
             limits=limits,
             label=label,
             late_commands=late_commands,
@@ -115,7 +120,7 @@ class RunSeries:
         return series
 
 
-#: Signal fields of :class:`RunSeries` that every series has, in constructor order.
+#: Signal fields of :class:`RunSeries` that every series has.
 _REQUIRED = ("setpoint", "reference", "pressure", "u_alpha", "u_v")
 #: Every per-step signal field of :class:`RunSeries`.
 _SIGNAL_FIELDS = frozenset(

@@ -33,6 +33,7 @@ import math
 import struct
 from collections.abc import Callable, Sequence
 from operator import attrgetter
+from typing import Any
 
 import numpy as np
 from rclpy.serialization import deserialize_message
@@ -59,7 +60,7 @@ class MessageError(ValueError):
 # --------------------------------------------------------------------------------------------
 
 
-def _deserialize(data: bytes, message_type: type) -> object:
+def _deserialize(data: bytes, message_type: type) -> Any:
     """Deserialise with rclpy, raising :class:`MessageError` for bytes that are not a message."""
     try:
         return deserialize_message(data, message_type)
@@ -69,8 +70,8 @@ def _deserialize(data: bytes, message_type: type) -> object:
         ) from err
 
 
-def _stamp_ns(stamp: object) -> int:
-    return int(stamp.sec) * _NS_PER_S + int(stamp.nanosec)  # type: ignore[attr-defined]
+def _stamp_ns(stamp: Any) -> int:
+    return int(stamp.sec) * _NS_PER_S + int(stamp.nanosec)
 
 
 #: The compiled JointState layouts (``bag.cdr``, the one wire module), re-exported for the nodes.
@@ -143,7 +144,7 @@ def decode_joints(
 
 def decode_string(data: bytes) -> str:
     """The text of a serialised ``std_msgs/String``; raises :class:`MessageError`."""
-    return _deserialize(data, String).data  # type: ignore[attr-defined]
+    return str(_deserialize(data, String).data)
 
 
 #: A serialised ``rosgraph_msgs/Clock`` at ``stamp_ns``.
@@ -198,14 +199,19 @@ class JointCodec:
         return decode_joints(data, self.names, self.with_velocity)
 
 
+def _no_values(_record: object) -> tuple[float, ...]:
+    return ()
+
+
 def _getter(names: Sequence[str]) -> Callable[[object], tuple[float, ...]]:
     """``record -> tuple of its fields`` (an empty tuple for no names)."""
     if not names:
-        return lambda _record: ()
-    get = attrgetter(*names)
+        return _no_values
     if len(names) == 1:
-        return lambda record: (get(record),)
-    return get  # type: ignore[no-any-return]  # attrgetter of several names returns a tuple
+        get_one = attrgetter(names[0])
+        return lambda record: (get_one(record),)
+    get: Callable[[object], tuple[float, ...]] = attrgetter(*names)
+    return get
 
 
 #: The codecs of the contract's JointState topics, by topic name.
