@@ -257,8 +257,22 @@ def _on_grid(
     non_finite = np.count_nonzero(bad, axis=0).astype(np.int64)
     missing = int(n - np.count_nonzero(received))
     finite_any = np.isfinite(grid).any(axis=0)
+    held = _hold(grid, bad, keep_non_finite)
+    values = grid if finite_any.any() else None
+    return _Grid(
+        values, held if values is not None else n, missing, by_bag_time, non_finite, finite_any
+    )
+
+
+def _hold(grid: np.ndarray, bad: np.ndarray, keep_non_finite: bool) -> int:
+    """Fill each column's steps without a finite value with the previous finite one, in place.
+
+    Steps before the first finite value take that value; with ``keep_non_finite`` the steps
+    whose message was non-finite (``bad``) keep it.  Returns the most steps held in a column.
+    """
+    n = grid.shape[0]
     held = 0
-    for col in range(width):
+    for col in range(grid.shape[1]):
         column = grid[:, col]
         observed = np.isfinite(column)
         if not observed.any():
@@ -275,10 +289,7 @@ def _on_grid(
         if keep_non_finite:
             filled[bad[:, col]] = column[bad[:, col]]
         grid[:, col] = filled
-    values = grid if finite_any.any() else None
-    return _Grid(
-        values, held if values is not None else n, missing, by_bag_time, non_finite, finite_any
-    )
+    return held
 
 
 def _column_or_none(grid: np.ndarray | None, col: int) -> np.ndarray | None:
@@ -349,8 +360,7 @@ def read_run(
     placed = _place_all(samples, t0_ns, ts_ns, n)
     warnings += _grid_warnings(placed, names, n)
     warnings += _lost_warnings(raw.lost)
-    non_finite = _non_finite_counts(placed, names)
-    warnings += _non_finite_warnings(non_finite, names)
+    warnings += _non_finite_warnings(_non_finite_counts(placed, names), names)
     grids = {name: grid.values for name, grid in placed.items()}
     _check_finite(path, raw, grids)
 
@@ -364,31 +374,43 @@ def read_run(
         _series_signals(grids),
         label=label or mode or path.name,
         late_commands=_last_count(grids, topics.PLANT_STATUS, "late_commands"),
-        metadata={
-            "source": str(path),
-            "storage": raw.storage,
-            "namespace": raw.namespace,
-            "topics": {name: names[name] for name in samples},
-            "t0_stamp_ns": t0_ns,
-            "governor_mode": mode,
-            "parameters": raw.parameters,
-            "parameter_values": _parameter_values(raw.parameters, path),
-            "limits_source": choice.source,
-            "held_samples": {names[name]: grid.held for name, grid in placed.items()},
-            "missing_samples": {
-                names[name]: grid.missing
-                for name, grid in placed.items()
-                if name in PER_STEP_TOPICS
-            },
-            "lost_messages": raw.lost,
-            "aligned_by_bag_time": {
-                names[name]: grid.by_bag_time for name, grid in placed.items() if grid.by_bag_time
-            },
-            "non_finite_samples": non_finite,
-            "backward_stamps": backward,
-            "warnings": warnings,
-        },
+        metadata=_metadata(raw, placed, t0_ns, mode, choice.source, backward, warnings),
     )
+
+
+def _metadata(
+    raw: _Recording,
+    placed: Mapping[str, _Grid],
+    t0_ns: int,
+    mode: str | None,
+    limits_source: str,
+    backward: dict[str, int],
+    warnings: list[str],
+) -> dict[str, Any]:
+    """``RunSeries.metadata`` of a recording (see :func:`read_run`)."""
+    names = raw.names
+    return {
+        "source": str(raw.path),
+        "storage": raw.storage,
+        "namespace": raw.namespace,
+        "topics": {name: names[name] for name in raw.samples},
+        "t0_stamp_ns": t0_ns,
+        "governor_mode": mode,
+        "parameters": raw.parameters,
+        "parameter_values": _parameter_values(raw.parameters, raw.path),
+        "limits_source": limits_source,
+        "held_samples": {names[name]: grid.held for name, grid in placed.items()},
+        "missing_samples": {
+            names[name]: grid.missing for name, grid in placed.items() if name in PER_STEP_TOPICS
+        },
+        "lost_messages": raw.lost,
+        "aligned_by_bag_time": {
+            names[name]: grid.by_bag_time for name, grid in placed.items() if grid.by_bag_time
+        },
+        "non_finite_samples": _non_finite_counts(placed, names),
+        "backward_stamps": backward,
+        "warnings": warnings,
+    }
 
 
 @dataclass
