@@ -171,8 +171,8 @@ def test_the_reader_keys_warnings_by_signal_name(tmp_path: Path) -> None:
     assert back.compute_time[4] == series.compute_time[3]
 
 
-def test_a_recording_of_the_previous_version_reads(tmp_path: Path) -> None:
-    """A bag of the layout before the signal table (joint names as recorded since then)."""
+def test_a_recording_without_an_optional_signal_reads(tmp_path: Path) -> None:
+    """A governor_status without ``stalled`` (recordings made before it existed) reads."""
     n = 5
     path = tmp_path / "old"
     from hydro_press_control.bag.writer import BagWriter
@@ -220,6 +220,35 @@ def test_a_recording_of_the_previous_version_reads(tmp_path: Path) -> None:
     np.testing.assert_array_equal(run.hold_infeasible, np.ones(n, dtype=bool))
     np.testing.assert_array_equal(run.iterations, np.full(n, 3))
     assert run.stalled is None
+
+
+def test_a_bag_written_by_the_previous_version_reads() -> None:
+    """test/data/run_before_signal_table: ``write_run_bag`` of the version before the table.
+
+    It simulated this profile then (7 steps, ``late_commands`` set to 2); the run is
+    deterministic, so today's simulator gives the same values but the governor's wall time.
+    """
+    from hydro_press_control.profiles import SetpointProfile
+    from hydro_press_control.simulation import simulate
+
+    recorded = read_run(ROOT / "test/data/run_before_signal_table")
+    profile = SetpointProfile.from_dict(
+        {
+            "name": "fixture",
+            "initial": 1e6,
+            "duration": 0.006,
+            "segments": [{"at": 0.002, "to": 2e6}],
+        }
+    )
+    today = simulate(profile)
+    assert len(recorded.t) == len(today.t) == 7
+    for name in STEP_SIGNALS:
+        if name == "compute_time":
+            assert np.all((recorded.compute_time > 0) & (recorded.compute_time < 1))
+            continue
+        np.testing.assert_array_equal(getattr(recorded, name), getattr(today, name), err_msg=name)
+    assert recorded.late_commands == 2
+    assert recorded.metadata["warnings"] == []
 
 
 def test_the_simulator_fills_every_series_signal() -> None:
