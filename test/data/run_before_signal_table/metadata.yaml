@@ -2,7 +2,7 @@ rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
   custom_data:
-    hydro_press_control_before.source: offline simulator
+    hydro_press_control.source: offline simulator
   duration:
     nanoseconds: 6000000
   files:
