@@ -6,13 +6,15 @@ conversion between Python message objects and CDR costs 20-40 us per message, mo
 control step itself.  The bytes are those of :mod:`hydro_press_control.bag.cdr` (what Fast
 DDS puts on the wire and ``ros2 bag`` records, padding zeroed).  The contract's messages have
 fixed layouts (names, array lengths), so each layout is compiled once into a single ``struct``
-format (:class:`JointLayout`, checked against ``bag.cdr`` when built): one C call per message.
+format (``bag.cdr.JointLayout``, built from the generic codec's blocks): one C call per message.
 A message that does not match its layout byte for byte (other names or lengths, padding that is
 not zero) goes through ``bag.cdr``'s generic decoder, and any other encoding a foreign publisher
 may use (big-endian CDR, XCDR2) through rclpy's deserialiser, so every conforming publisher is
 understood.
 
-Message layouts are the topic contract of :mod:`hydro_press_control.topics`:
+Message layouts are the topic contract of :mod:`hydro_press_control.topics`, whose table
+(``CONTRACT_TOPICS``) the codecs here are built from (:data:`CODECS`: a record's fields named as
+the topic's signals are packed in the table's order):
 
 - ``pressure``, ``pressure_setpoint``, ``pressure_reference``: ``sensor_msgs/FluidPressure``,
   **gauge** pressure [Pa] (the message documents absolute pressure; the whole package works in
