@@ -68,7 +68,8 @@ from hydro_press_control.bag.reader import BagReader, RawMessage, TopicInfo
 from hydro_press_control.bag.time_checks import time_warnings
 from hydro_press_control.bag.typestore import stamp_to_ns
 from hydro_press_control.parameters import ControllerParameters, GovernorParameters
-from hydro_press_control.series import ConstraintLimits, RunSeries, typed_signal
+from hydro_press_control.records import ConstraintLimits
+from hydro_press_control.series import RunSeries, typed_signal
 
 #: The contract's topics that hold ``RunSeries`` signals: the ones a recording is read for.
 READ_TOPICS: tuple[topics.TopicSpec, ...] = tuple(

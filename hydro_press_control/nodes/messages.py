@@ -45,9 +45,7 @@ from std_msgs.msg import String
 
 from hydro_press_control import topics
 from hydro_press_control.bag import cdr
-from hydro_press_control.controller import ControllerOutput
-from hydro_press_control.governor import GovernorOutput
-from hydro_press_control.plant import Measurement
+from hydro_press_control.records import ControllerOutput, GovernorOutput, Measurement
 
 _NS_PER_S = 1_000_000_000
 _PRESSURE, _EMPTY_FRAME, _CDR_LE = cdr.FIXED_FLUID_PRESSURE, cdr.EMPTY_FRAME, cdr.ENCAPSULATION_LE
@@ -271,7 +269,7 @@ def decode_command(data: bytes) -> tuple[int, float, float]:
 
 def encode_controller_state(stamp_ns: int, state: np.ndarray) -> bytes:
     """``controller_state`` (``topics.CONTROLLER_STATE_NAMES``) for the step ``stamp_ns``."""
-    return _CONTROLLER_STATE.encode(stamp_ns, state.tolist())
+    return _CONTROLLER_STATE.encode(stamp_ns, [float(value) for value in state])
 
 
 def decode_controller_state(data: bytes) -> tuple[int, np.ndarray]:

@@ -94,7 +94,8 @@ from hydro_press_control.nodes.ros_parameters import (
     parameter_files_in,
 )
 from hydro_press_control.parameters import PlantParameters
-from hydro_press_control.plant import Measurement, PressPlant
+from hydro_press_control.plant import PressPlant
+from hydro_press_control.records import Measurement
 from hydro_press_control.stamp_gate import PAST
 
 NODE_NAME = PlantParameters.NODE_NAME

@@ -59,7 +59,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
 
 from hydro_press_control import topics
-from hydro_press_control.controller import ControllerOutput, PressureController
+from hydro_press_control.controller import PressureController
 from hydro_press_control.diagnostics import Level, PeriodMonitor, Status, age_s
 from hydro_press_control.loop.problems import InputProblems, Throttle
 from hydro_press_control.loop.step_gate import SKIPPED, WAIT, StepGate, lockstep_reference
@@ -85,8 +85,8 @@ from hydro_press_control.nodes.ros_parameters import (
     parameter_files_in,
 )
 from hydro_press_control.parameters import ControllerParameters
-from hydro_press_control.plant import Measurement
 from hydro_press_control.plausibility import implausibility
+from hydro_press_control.records import ControllerOutput, Measurement
 from hydro_press_control.stamp_gate import FUTURE, PAST, StampGate
 
 NODE_NAME = ControllerParameters.NODE_NAME

@@ -70,7 +70,7 @@ from hydro_press_control.bag.provenance import (
     parse_parameters_yaml,  # see parse_effective_parameters
 )
 from hydro_press_control.diagnostics import Level, PeriodMonitor, Status, age_s
-from hydro_press_control.governor import GovernorOutput, make_governor, warm_up
+from hydro_press_control.governor import make_governor, warm_up
 from hydro_press_control.loop.prediction_model import PredictionModel, RefusedParametersError
 from hydro_press_control.loop.problems import InputProblems, Throttle
 from hydro_press_control.loop.setpoints import DuplicateFilter, SetpointSchedule
@@ -106,8 +106,8 @@ from hydro_press_control.parameters import (
     ParameterError,
     config_dir,
 )
-from hydro_press_control.plant import Measurement
 from hydro_press_control.plausibility import implausibility
+from hydro_press_control.records import GovernorOutput, Measurement
 from hydro_press_control.stamp_gate import FUTURE, PAST, StampGate
 
 NODE_NAME = GovernorParameters.NODE_NAME
