@@ -37,22 +37,9 @@ from hydro_press_control.bag import cdr, read_run, write_run_bag
 from hydro_press_control.bag.typestore import jazzy_typestore
 from hydro_press_control.metrics import compute_metrics
 from hydro_press_control.parameters import ControllerParameters
-from hydro_press_control.series import RunSeries
+from hydro_press_control.series import OPTIONAL_VALUE_SIGNALS, RunSeries
 
-OPTIONAL = (
-    "piston_position",
-    "piston_velocity",
-    "swashplate_angle",
-    "swashplate_rate",
-    "valve_position",
-    "valve_velocity",
-    "q_in",
-    "q_pump",
-    "q_valve",
-    "alpha",
-    "filtered_setpoint",
-    "compute_time",
-)
+OPTIONAL = OPTIONAL_VALUE_SIGNALS
 
 
 def synthetic_run(seconds: float, ts: float = 1e-3) -> RunSeries:

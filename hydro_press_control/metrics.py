@@ -31,7 +31,7 @@ from typing import Any, SupportsFloat
 import numpy as np
 
 from hydro_press_control.records import ConstraintLimits
-from hydro_press_control.series import RunSeries
+from hydro_press_control.series import VALUE_SIGNALS, RunSeries
 
 #: Pascal per bar.
 PA_PER_BAR = 1e5
@@ -729,25 +729,9 @@ def stall_metrics(stalled: np.ndarray | None, ts: float) -> dict[str, Any]:
 
 # -- comparing two runs ------------------------------------------------------------------------
 
-#: Signals that :func:`compare_series` compares when both runs have them.
-COMPARED_SIGNALS = (
-    "setpoint",
-    "reference",
-    "pressure",
-    "u_alpha",
-    "u_v",
-    "piston_position",
-    "piston_velocity",
-    "swashplate_angle",
-    "swashplate_rate",
-    "valve_position",
-    "valve_velocity",
-    "q_in",
-    "q_pump",
-    "q_valve",
-    "alpha",
-    "filtered_setpoint",
-)
+#: Signals that :func:`compare_series` compares when both runs have them: every float signal
+#: of the contract but the governor's compute time (wall-clock time, different in every run).
+COMPARED_SIGNALS: tuple[str, ...] = tuple(n for n in VALUE_SIGNALS if n != "compute_time")
 
 
 @dataclass(frozen=True)

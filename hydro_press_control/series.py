@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from hydro_press_control.records import ConstraintLimits
-from hydro_press_control.topics import SignalKind
+from hydro_press_control.topics import SignalKind, series_signals
 
 __all__ = ["ConstraintLimits", "RunSeries"]
 
@@ -107,6 +107,13 @@ class RunSeries:
 
 #: Signal fields of :class:`RunSeries` that every series has.
 _REQUIRED = ("setpoint", "reference", "pressure", "u_alpha", "u_v")
+#: The per-step float signals of :class:`RunSeries` (no flags, no counts), in the contract's
+#: order (``topics.CONTRACT_TOPICS``).
+VALUE_SIGNALS: tuple[str, ...] = tuple(
+    signal.name for _topic, signal in series_signals() if signal.kind == "value"
+)
+#: The float signals a series may lack (those of the contract's optional topics and signals).
+OPTIONAL_VALUE_SIGNALS: tuple[str, ...] = tuple(n for n in VALUE_SIGNALS if n not in _REQUIRED)
 #: Every per-step signal field of :class:`RunSeries`.
 _SIGNAL_FIELDS = frozenset(
     f.name

@@ -20,26 +20,13 @@ from hydro_press_control.bag.typestore import LATCHED_QOS, clock_cdr, string_cdr
 from hydro_press_control.metrics import compare_series, compute_metrics
 from hydro_press_control.parameters import ControllerParameters
 from hydro_press_control.records import ConstraintLimits
-from hydro_press_control.series import RunSeries
+from hydro_press_control.series import OPTIONAL_VALUE_SIGNALS, RunSeries
 
 TS = 1e-3
 BAR = 1e5
 TAU = 0.1
 LIMITS = ControllerParameters.default().limits
-OPTIONAL = (
-    "piston_position",
-    "piston_velocity",
-    "swashplate_angle",
-    "swashplate_rate",
-    "valve_position",
-    "valve_velocity",
-    "q_in",
-    "q_pump",
-    "q_valve",
-    "alpha",
-    "filtered_setpoint",
-    "compute_time",
-)
+OPTIONAL = OPTIONAL_VALUE_SIGNALS
 
 
 def closed_form_run(n: int = 2001, with_optional: bool = True) -> RunSeries:

@@ -17,7 +17,7 @@ from sensor_msgs.msg import JointState
 from hydro_press_control import topics
 from hydro_press_control.bag import read_run
 from hydro_press_control.bag.recorder_process import RecorderProcess
-from hydro_press_control.metrics import compare_series, compute_metrics
+from hydro_press_control.metrics import COMPARED_SIGNALS, compare_series, compute_metrics
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.in_process import start_system
 from hydro_press_control.profiles import load_profile
@@ -25,24 +25,7 @@ from hydro_press_control.simulation import simulate
 
 DURATION = 3.0  # s: the case profiles
 TS = 1e-3  # s: the package's control period
-EXACT = (
-    "setpoint",
-    "reference",
-    "pressure",
-    "u_alpha",
-    "u_v",
-    "piston_position",
-    "piston_velocity",
-    "swashplate_angle",
-    "swashplate_rate",
-    "valve_position",
-    "valve_velocity",
-    "q_in",
-    "q_pump",
-    "q_valve",
-    "alpha",
-    "filtered_setpoint",
-)
+EXACT = COMPARED_SIGNALS  # every float signal but the governor's compute time
 
 
 def record_lockstep_run(

@@ -30,11 +30,13 @@ import json
 import os
 import sys
 from collections.abc import Sequence
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from hydro_press_control import topics
 from hydro_press_control.bag.errors import BagError
 from hydro_press_control.bag.provenance import LimitsChoice, limits_from_file
 from hydro_press_control.bag.run_reader import read_run
@@ -45,29 +47,23 @@ from hydro_press_control.series import RunSeries
 
 PROGRAM = "hydro-press-analyze"
 
-#: CSV columns: (RunSeries field, column name with unit).
-CSV_COLUMNS = (
-    ("setpoint", "setpoint_pa"),
-    ("reference", "reference_pa"),
-    ("pressure", "pressure_pa"),
-    ("u_alpha", "u_alpha_rad"),
-    ("u_v", "u_v_v"),
-    ("piston_position", "piston_position_m"),
-    ("piston_velocity", "piston_velocity_m_s"),
-    ("swashplate_angle", "swashplate_angle_rad"),
-    ("swashplate_rate", "swashplate_rate_rad_s"),
-    ("valve_position", "valve_position_m"),
-    ("valve_velocity", "valve_velocity_m_s"),
-    ("q_in", "q_in_m3_s"),
-    ("q_pump", "q_pump_m3_s"),
-    ("q_valve", "q_valve_m3_s"),
-    ("alpha", "alpha"),
-    ("filtered_setpoint", "filtered_setpoint_pa"),
-    ("violation_foreseen", "violation_foreseen"),
-    ("hold_infeasible", "hold_infeasible"),
-    ("iterations", "iterations"),
-    ("compute_time", "compute_time_s"),
-    ("stalled", "stalled"),
+#: The CSV column name's unit suffix of each unit of the signal table.
+_UNIT_SUFFIX = {
+    "Pa": "_pa",
+    "m": "_m",
+    "m/s": "_m_s",
+    "rad": "_rad",
+    "rad/s": "_rad_s",
+    "V": "_v",
+    "m^3/s": "_m3_s",
+    "s": "_s",
+    "-": "",
+}
+_UNITS = {signal.name: signal.unit for _topic, signal in topics.series_signals()}
+#: CSV columns: (RunSeries field, column name with unit), every per-step signal of the
+#: contract (``topics.CONTRACT_TOPICS``), in the order of the ``RunSeries`` fields.
+CSV_COLUMNS: tuple[tuple[str, str], ...] = tuple(
+    (f.name, f.name + _UNIT_SUFFIX[_UNITS[f.name]]) for f in fields(RunSeries) if f.name in _UNITS
 )
 
 
