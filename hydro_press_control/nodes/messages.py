@@ -37,7 +37,6 @@ from collections.abc import Callable, Iterable, Sequence
 from operator import attrgetter
 from typing import Any
 
-import numpy as np
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, JointState
@@ -45,7 +44,12 @@ from std_msgs.msg import String
 
 from hydro_press_control import topics
 from hydro_press_control.bag import cdr
-from hydro_press_control.records import ControllerOutput, GovernorOutput, Measurement
+from hydro_press_control.records import (
+    ControllerOutput,
+    ControllerState,
+    GovernorOutput,
+    Measurement,
+)
 
 _NS_PER_S = 1_000_000_000
 _PRESSURE, _EMPTY_FRAME, _CDR_LE = cdr.FIXED_FLUID_PRESSURE, cdr.EMPTY_FRAME, cdr.ENCAPSULATION_LE
@@ -272,10 +276,10 @@ def encode_controller_state(stamp_ns: int, state: Iterable[float]) -> bytes:
     return _CONTROLLER_STATE.encode(stamp_ns, [float(value) for value in state])
 
 
-def decode_controller_state(data: bytes) -> tuple[int, np.ndarray]:
-    """``(stamp [ns], state)`` of ``controller_state``."""
+def decode_controller_state(data: bytes) -> tuple[int, ControllerState]:
+    """``(stamp [ns], state)`` of ``controller_state`` (the record the governor takes)."""
     stamp, state, _vel = decode_joints(data, topics.CONTROLLER_STATE_NAMES)
-    return stamp, np.array(state, dtype=float)
+    return stamp, ControllerState._make(float(v) for v in state)
 
 
 def encode_flow_command(stamp_ns: int, out: ControllerOutput) -> bytes:

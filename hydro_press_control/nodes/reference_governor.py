@@ -58,7 +58,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
@@ -103,7 +102,7 @@ from hydro_press_control.parameters import (
     config_dir,
 )
 from hydro_press_control.plausibility import implausibility
-from hydro_press_control.records import GovernorOutput, Measurement
+from hydro_press_control.records import ControllerState, GovernorOutput, Measurement
 from hydro_press_control.ros_yaml import parse_node_parameters
 from hydro_press_control.stamp_gate import FUTURE, PAST, StampGate
 
@@ -186,7 +185,7 @@ class ReferenceGovernorNode(Node):
             self._inputs, self._problems, self.lockstep, self._resynchronise, self._try_step
         )
         self._state_gate = StampGate(topics.CONTROLLER_STATE)
-        self._controller_state: tuple[int, np.ndarray] | None = None
+        self._controller_state: tuple[int, ControllerState] | None = None
         self._initial_pressure: float | None = None
         self._gate: StepGate[Outputs] = StepGate()  # the last step answered, what was sent
         self._waiting_logged = False
@@ -258,11 +257,14 @@ class ReferenceGovernorNode(Node):
     # ---------------------------------------------------------------- per-step work (no ROS)
 
     def update(
-        self, stamp_ns: int, setpoint: float, measurement: Measurement, controller_state: np.ndarray
+        self,
+        stamp_ns: int,
+        setpoint: float,
+        measurement: Measurement,
+        controller_state: ControllerState,
     ) -> GovernorOutput:
         """One governor step at ``stamp_ns``: the revised reference for ``setpoint`` [Pa]."""
-        # an ndarray in the state layout, indexed like the sequence the hint names
-        out = self.governor.step(setpoint, measurement, controller_state)  # type: ignore[arg-type]
+        out = self.governor.step(setpoint, measurement, controller_state)
         if out.setpoint_rejected:
             self._refuse_setpoint(setpoint)
         elif out.setpoint_clamped and self._warn.ready(time.monotonic()):
