@@ -47,8 +47,9 @@ from hydro_press_control.loop.statistics import RealtimeStatistics  # noqa: E402
 from hydro_press_control.nodes import messages  # noqa: E402
 from hydro_press_control.nodes.in_process import overrides, start_system  # noqa: E402
 from hydro_press_control.nodes.launch_plan import NodeLaunch, press_nodes  # noqa: E402
-from hydro_press_control.nodes.lockstep import EXECUTOR_ENV, SETPOINT_QOS, make_executor  # noqa: E402
+from hydro_press_control.nodes.lockstep import EXECUTOR_ENV, make_executor  # noqa: E402
 from hydro_press_control.nodes.press_plant import PressPlantNode  # noqa: E402
+from hydro_press_control.nodes.qos import SETPOINT_PUB_QOS  # noqa: E402
 
 CASE_STEPS = 3001
 
@@ -164,7 +165,7 @@ class SetpointUser(Node):
     def __init__(self, context: Context) -> None:
         super().__init__("bench_user", context=context)
         self.publisher = self.create_publisher(
-            FluidPressure, topics.PRESSURE_SETPOINT, SETPOINT_QOS
+            FluidPressure, topics.PRESSURE_SETPOINT, SETPOINT_PUB_QOS
         )
         self.clock: list[tuple[float, int]] = []
         self.create_subscription(Clock, topics.CLOCK_TOPIC, self._on_clock, 10, raw=True)
@@ -235,7 +236,7 @@ def realtime(seconds: float, env: dict[str, str], logs: Path) -> dict[str, float
     executor = make_executor(context)
     plant = PressPlantNode(context=context, parameter_overrides=overrides({"mode": "realtime"}))
     user = Node("bench_user", context=context)
-    setpoint = user.create_publisher(FluidPressure, topics.PRESSURE_SETPOINT, 10)
+    setpoint = user.create_publisher(FluidPressure, topics.PRESSURE_SETPOINT, SETPOINT_PUB_QOS)
     for node in (plant, user):
         executor.add_node(node)
     processes = NodeProcesses(env, logs)

@@ -31,6 +31,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
+from sensor_msgs.msg import FluidPressure, JointState
 
 from hydro_press_control import topics
 from hydro_press_control.loop.problems import InputProblems
@@ -239,6 +240,25 @@ class MeasurementRouter:
         self._resynchronise = resynchronise
         self._step = step
         self.pressure_at = -math.inf
+
+    def subscribe(self, node: Node) -> None:
+        """Subscribe ``node`` to ``pressure`` and ``actuator_state`` through this router.
+
+        Raw (CDR) subscriptions with the state QoS, whose policies a hardware driver may need
+        to change are overridable (``qos_overriding_options``).
+        """
+        for msgtype, topic, callback in (
+            (FluidPressure, topics.PRESSURE, self.on_pressure),
+            (JointState, topics.ACTUATOR_STATE, self.on_joints),
+        ):
+            node.create_subscription(
+                msgtype,
+                topic,
+                callback,
+                own(STATE_QOS),
+                raw=True,
+                qos_overriding_options=DRIVER_QOS_OVERRIDES,
+            )
 
     def on_pressure(self, data: bytes) -> None:
         """A ``pressure`` message: decode, check its stamp, step (or repeat the step)."""

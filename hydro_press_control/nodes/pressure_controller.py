@@ -157,22 +157,7 @@ class PressureControllerNode(Node):
         )
         self._flow_pub = self.create_publisher(JointState, topics.FLOW_COMMAND, pub)
         self._state_pub = self.create_publisher(JointState, topics.CONTROLLER_STATE, pub)
-        self.create_subscription(
-            FluidPressure,
-            topics.PRESSURE,
-            self._router.on_pressure,
-            own(STATE_QOS),
-            raw=True,
-            qos_overriding_options=DRIVER_QOS_OVERRIDES,
-        )
-        self.create_subscription(
-            JointState,
-            topics.ACTUATOR_STATE,
-            self._router.on_joints,
-            own(STATE_QOS),
-            raw=True,
-            qos_overriding_options=DRIVER_QOS_OVERRIDES,
-        )
+        self._router.subscribe(self)
         self.create_subscription(
             FluidPressure, topics.PRESSURE_REFERENCE, self._on_reference, STATE_QOS, raw=True
         )

@@ -74,7 +74,6 @@ from hydro_press_control.node_parameters import GovernorNodeParameters
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.diagnostics import NodeDiagnostics
 from hydro_press_control.nodes.lockstep import (
-    DRIVER_QOS_OVERRIDES,
     LOCKSTEP,
     SETPOINT_PUB_QOS,
     SETPOINT_QOS,
@@ -215,22 +214,7 @@ class ReferenceGovernorNode(Node):
             raw=True,
             event_callbacks=SubscriptionEventCallbacks(incompatible_qos=lambda _event: None),
         )
-        self.create_subscription(
-            FluidPressure,
-            topics.PRESSURE,
-            self._router.on_pressure,
-            own(STATE_QOS),
-            raw=True,
-            qos_overriding_options=DRIVER_QOS_OVERRIDES,
-        )
-        self.create_subscription(
-            JointState,
-            topics.ACTUATOR_STATE,
-            self._router.on_joints,
-            own(STATE_QOS),
-            raw=True,
-            qos_overriding_options=DRIVER_QOS_OVERRIDES,
-        )
+        self._router.subscribe(self)
         self.create_subscription(
             JointState, topics.CONTROLLER_STATE, self._on_controller_state, STATE_QOS, raw=True
         )
