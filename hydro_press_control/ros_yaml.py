@@ -59,18 +59,26 @@ class _NumbersLoader(yaml.SafeLoader):
     """
 
 
-_NumbersLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(
-        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
-                  |[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+
-                  |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?
-                  |[-+]?\.(?:inf|Inf|INF)
-                  |\.(?:nan|NaN|NAN))$""",
-        re.VERBOSE,
-    ),
-    list("-+0123456789."),
+#: Numbers as rcl reads them, which YAML 1.1 would read as strings (``1e6``, ``5e-8``).
+_ROS_FLOAT = re.compile(
+    r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+              |[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+
+              |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+              |[-+]?\.(?:inf|Inf|INF)
+              |\.(?:nan|NaN|NAN))$""",
+    re.VERBOSE,
 )
+_NumbersLoader.add_implicit_resolver("tag:yaml.org,2002:float", _ROS_FLOAT, list("-+0123456789."))
+
+
+class _NumbersDumper(yaml.SafeDumper):
+    """Safe dumping that quotes every string :class:`_NumbersLoader` would read as a number.
+
+    A string parameter ``'0E0'`` is written ``'0E0'``, not ``0E0`` (a float to rcl).
+    """
+
+
+_NumbersDumper.add_implicit_resolver("tag:yaml.org,2002:float", _ROS_FLOAT, list("-+0123456789."))
 
 
 #: Bounds of any parameter YAML read (files, recorded or received parameter sets): a parameter
@@ -321,7 +329,7 @@ def parse_node_parameters(text: str, where: str = "parameters") -> tuple[str, di
 def dump_parameter_file(sections: Mapping[str, Mapping[str, Any]]) -> str:
     """A parameter file's text: ``node_name: ros__parameters: {...}`` per entry, in order."""
     document = {str(node): {SECTION: dict(values)} for node, values in sections.items()}
-    return yaml.safe_dump(document, sort_keys=False)
+    return yaml.dump(document, Dumper=_NumbersDumper, sort_keys=False)
 
 
 def dump_parameters(node_name: str, values: Mapping[str, Any]) -> str:

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from hydro_press_control import ros_yaml
@@ -146,6 +146,7 @@ scalars = (
 
 
 @given(st.dictionaries(st.from_regex(r"[a-z][a-z0-9_]{0,8}", fullmatch=True), scalars))
+@example({"a": "0E0", "b": "1e6", "c": "-.5", "d": ".inf"})  # strings rcl would read as floats
 def test_dump_then_parse_is_the_identity(values: dict[str, object]) -> None:
     name, back = ros_yaml.parse_node_parameters(ros_yaml.dump_parameters("/n", values))
     assert name == "n" and back == values
