@@ -41,3 +41,15 @@
     wait_for_subscribers: 1       # -, the governor
     wait_for_pressure: true       # -, and the plant (or a driver) is up
     preview: 0.1                  # s, 100 steps ahead: longer than any message latency
+/**/bag_recorder:
+  ros__parameters:
+    diagnostic_period: 1.0        # s
+    output: hydro_press_%Y_%m_%d-%H_%M_%S  # -, in the working directory, named by the start time
+                                  #   (as ros2 bag record's rosbag2_<date>-<time>)
+    storage: mcap                 # -, ros2 bag's default; sqlite3 on request
+    topics: []                    # -, the contract's topics and the nodes' effective_parameters
+    qos_depth: 10000              # -, 10 s of a 1 kHz topic should the recorder fall behind
+    stop_after_s: 0.0             # s, never
+    max_messages: 0               # -, no limit
+    log_time: auto                # -, exact step times in lockstep (use_sim_time), else reception
+    progress_period: 0.005        # s, 5 steps of 1 ms: far below the plant's recorder_lead of 40

@@ -15,7 +15,7 @@ No rclpy: the offline tools and the docs read these too.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, TypeVar
 
 from hydro_press_control.parameters import (
     TIMING_MODES,
@@ -30,6 +30,7 @@ from hydro_press_control.parameters import (
 )
 
 LOCKSTEP, REALTIME = TIMING_MODES
+T = TypeVar("T", bound=ParameterSet)
 #: The file under ``config/`` that holds the values of every node set.
 NODES_CONFIG_FILE = "nodes.yaml"
 
@@ -248,12 +249,77 @@ class ProfileNodeParameters(NodeParameterSet):
     )
 
 
+@dataclass(frozen=True)
+class NoCoreParameters(ParameterSet):
+    """The core set of a node that has none (``bag_recorder``): empty, no file."""
+
+    @classmethod
+    def default(cls: type[T]) -> T:
+        """The empty set (nothing to read from ``config/``)."""
+        return cls()
+
+
+@dataclass(frozen=True)
+class RecorderNodeParameters(NodeParameterSet):
+    """``bag_recorder``: the bag, the topics, the subscriptions' depth, stop conditions.
+
+    Every value is read-only: the recorder takes them once, when it creates the bag.  The
+    choices of ``storage`` and ``log_time`` are checked by the recorder (``bag.writer.STORAGES``,
+    ``nodes.bag_recorder.LOG_TIMES``).
+    """
+
+    NODE_NAME: ClassVar[str] = "bag_recorder"
+    CORE: ClassVar[type[ParameterSet]] = NoCoreParameters
+
+    diagnostic_period: float = _p(
+        "s", "period of the node's /diagnostics (0: none)", 0.0, 3600.0, read_only=True
+    )
+    output: str = _p(
+        "-",
+        "bag directory to create (an existing path is refused); the default's strftime codes "
+        "(%Y, %m, %d, %H, %M, %S) are the start time",
+        kind=str,
+        read_only=True,
+    )
+    storage: str = _p("-", "storage plugin of the bag: mcap or sqlite3", kind=str, read_only=True)
+    topics: tuple[str, ...] = _p(
+        "-",
+        "topics to record (relative names resolve in the recorder's namespace); empty: the "
+        "contract's topics and the nodes' effective_parameters",
+        kind=tuple,
+        read_only=True,
+    )
+    qos_depth: int = _p(
+        "-", "history depth of the data subscriptions", 1, 1000000, kind=int, read_only=True
+    )
+    stop_after_s: float = _p("s", "stop after this wall time (0: never)", 0.0, 1e7, read_only=True)
+    max_messages: int = _p(
+        "-", "stop after this many messages (0: no limit)", 0, 2**31, kind=int, read_only=True
+    )
+    log_time: str = _p(
+        "-",
+        "bag time of a message: header (its header stamp), receive (its reception time) or "
+        "auto (header under use_sim_time, else receive)",
+        kind=str,
+        read_only=True,
+    )
+    progress_period: float = _p(
+        "s",
+        "wall time between recorder_progress messages (0: none, and no lockstep plant waits "
+        "for this recorder)",
+        0.0,
+        10.0,
+        read_only=True,
+    )
+
+
 #: Every node set, in the order of the docs table.
 NODE_SETS: tuple[type[NodeParameterSet], ...] = (
     PlantNodeParameters,
     ControllerNodeParameters,
     GovernorNodeParameters,
     ProfileNodeParameters,
+    RecorderNodeParameters,
 )
 
 
@@ -262,6 +328,8 @@ def _markdown_value(value: Any) -> str:
         return "true" if value else "false"
     if isinstance(value, str):
         return value if value else '""'
+    if isinstance(value, tuple):
+        return "[" + ", ".join(value) + "]"
     return f"{value:g}"
 
 

@@ -48,7 +48,7 @@ class ParamSpec:
     name : str
         Parameter name, as in the YAML file and on ``ros2 param``.
     kind : type
-        ``float``, ``int``, ``str`` or ``bool``.
+        ``float``, ``int``, ``str``, ``bool`` or ``tuple`` (a string array: a tuple of str).
     unit : str
         Unit of the value ("-" for dimensionless).
     description : str
@@ -78,6 +78,8 @@ class ParamSpec:
             return "true or false"
         if self.kind is str:
             return "a string"
+        if self.kind is tuple:
+            return "a list of strings"
         lo = "-inf" if self.minimum is None else f"{self.minimum:g}"
         hi = "inf" if self.maximum is None else f"{self.maximum:g}"
         return f"[{lo}, {hi}] {self.unit}".rstrip()
@@ -95,6 +97,12 @@ class ParamSpec:
             if self.choices is not None and value not in self.choices:
                 raise ParameterError(f"{label} = {value!r} must be {self.describe_range()}")
             return value
+        if self.kind is tuple:
+            if value is None:  # a string array declared without a value (rclpy: not set)
+                return ()
+            if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+                raise ParameterError(f"{label} = {value!r} must be a list of strings")
+            return tuple(value)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ParameterError(f"{label} = {value!r} must be a number in {self.describe_range()}")
         if self.kind is int:

@@ -9,6 +9,7 @@ import pytest
 from hydro_press_control.node_parameters import (
     NODE_SETS,
     PlantNodeParameters,
+    ProfileNodeParameters,
     markdown_table,
 )
 from hydro_press_control.parameters import (
@@ -44,7 +45,7 @@ def test_read_only_flags_and_the_profile_sampling_at_the_controllers_ts() -> Non
     plant = PlantNodeParameters.specs()
     assert plant["mode"].read_only and not plant["stop_time"].read_only
     assert ControllerParameters.specs()["Ts"].read_only
-    profile = NODE_SETS[-1].default()
+    profile = ProfileNodeParameters.default()
     assert profile.sample_period == ControllerParameters.default().Ts
 
 

@@ -5,34 +5,19 @@ never re-serialised.  The bag is MCAP by default (``storage:=sqlite3`` on reques
 the publishers' offered QoS profiles and the message definitions, so that ``ros2 bag info`` and
 ``ros2 bag play`` accept it and any reader decodes it.
 
-Parameters
-----------
-output : str
-    Bag directory to create (default ``hydro_press_<date>-<time>`` in the working directory);
-    an existing path is refused.
-storage : str
-    ``mcap`` (default) or ``sqlite3``.
-topics : str[]
-    Topics to record; empty (default): the contract's topics (``topics.CONTRACT_TOPICS``) and
-    the nodes' ``<node>/effective_parameters``.  Relative names resolve in the recorder's
-    namespace; types of topics outside the contract are taken from the ROS graph once a
-    publisher appears.
-qos_depth : int
-    History depth of the data subscriptions (reliable, keep last); 1000 holds a second of a
-    1 kHz topic should the recorder fall behind.
-stop_after_s : float
-    Stop recording after this many seconds of wall time (0: never).
-max_messages : int
-    Stop after this many messages (0: no limit).
-log_time : str
-    Bag time of each message: ``header`` (the header stamp of stamped messages: exact step
-    times in lockstep; reception time for unstamped ones or a stamp of 0), ``receive`` (the
-    middleware's reception time, or the node's clock under ``use_sim_time``), ``auto``
-    (default: ``header`` under ``use_sim_time``, else ``receive``).
-progress_period : float
-    Period [s] of wall time of ``recorder_progress`` (sent when it changed; 0: never, and no
-    lockstep plant waits for this recorder).  A plant ``recorder_lead`` steps ahead waits up to
-    this long for the next one.
+Parameters: ``RecorderNodeParameters`` (``hydro_press_control.node_parameters``: unit, range,
+all read-only), values in ``config/nodes.yaml`` (section ``bag_recorder``), tabled in
+``docs/nodes.md``; declared with one ``DeclaredParameters`` call like every node's.  The bag's
+``output`` (default: ``hydro_press_<date>-<time>`` in the working directory, from the pattern
+of the file) must not exist; ``storage`` is ``mcap`` or ``sqlite3``; an empty ``topics``
+records the contract's topics (``topics.CONTRACT_TOPICS``) and the nodes'
+``<node>/effective_parameters``; relative names resolve in the recorder's namespace, and types
+of topics outside the contract are taken from the ROS graph once a publisher appears.
+``log_time`` is the bag time of each message: ``header`` (the header stamp of stamped
+messages: exact step times in lockstep; reception time for unstamped ones or a stamp of 0),
+``receive`` (the middleware's reception time, or the node's clock under ``use_sim_time``),
+``auto`` (``header`` under ``use_sim_time``, else ``receive``).  A plant ``recorder_lead``
+steps ahead waits up to ``progress_period`` for the next ``recorder_progress``.
 
 Lossless recording: in lockstep the recorder publishes ``recorder_progress`` (see
 ``bag.progress``): the newest step of which every per-step topic has been written; the plant
@@ -67,13 +52,11 @@ from typing import Any, cast
 
 import rclpy
 import yaml
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.exceptions import NameValidationException, ParameterException
+from rclpy.exceptions import NameValidationException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
@@ -88,6 +71,7 @@ from hydro_press_control.bag.errors import BagError
 from hydro_press_control.bag.typestore import DATA_QOS, LATCHED_QOS, check_known
 from hydro_press_control.bag.writer import FLUSH_PERIOD_S, STORAGES, BagWriter
 from hydro_press_control.diagnostics import Level, Status
+from hydro_press_control.node_parameters import NoCoreParameters, RecorderNodeParameters
 from hydro_press_control.nodes import shutdown
 from hydro_press_control.nodes.diagnostics import NodeDiagnostics
 from hydro_press_control.nodes.lockstep import (
@@ -97,6 +81,11 @@ from hydro_press_control.nodes.lockstep import (
     stack_clock,
 )
 from hydro_press_control.nodes.qos import RECORDER_PROGRESS_QOS
+from hydro_press_control.nodes.ros_parameters import (
+    DeclaredParameters,
+    NodeStartupError,
+    parameter_files_in,
+)
 from hydro_press_control.parameters import (
     ControllerParameters,
     GovernorParameters,
@@ -104,7 +93,7 @@ from hydro_press_control.parameters import (
     ProfileParameters,
 )
 
-NODE_NAME = "bag_recorder"
+NODE_NAME = RecorderNodeParameters.NODE_NAME
 #: Nodes whose ``~/effective_parameters`` are recorded by default.
 PARAMETER_NODES = (
     PlantParameters.NODE_NAME,
@@ -186,43 +175,32 @@ def offered_qos(profile: QoSProfile) -> Qos:
 class BagRecorder(Node):
     """Records topics into a rosbag2 bag; :meth:`write` is the per-message work."""
 
-    def __init__(self, **kwargs: object) -> None:
+    def __init__(self, *, parameter_files: Sequence[Path] = (), **kwargs: Any) -> None:
         # No rosout: the recorder logs its summary after shutdown, when rosout is gone.
         kwargs.setdefault("enable_rosout", False)
         super().__init__(NODE_NAME, **stack_clock(kwargs))
-        default_output = time.strftime("hydro_press_%Y_%m_%d-%H_%M_%S")
-        output = self._declare("output", default_output, "bag directory to create")
-        storage = self._declare("storage", "mcap", f"storage plugin: {', '.join(STORAGES)}")
-        requested = (
-            self._declare(
-                "topics",
-                Parameter.Type.STRING_ARRAY,
-                "topics to record; empty: the contract's topics and the effective parameters",
+        files = [*parameter_files, *parameter_files_in(kwargs.get("cli_args") or [])]
+        pattern = RecorderNodeParameters.default().output
+        try:
+            self.parameters = DeclaredParameters(
+                self,
+                NoCoreParameters,
+                RecorderNodeParameters,
+                parameter_files=files,
+                defaults={"output": time.strftime(pattern)},  # the start time names the bag
             )
-            or []
-        )
-        self._depth = self._declare(
-            "qos_depth", 10000, "history depth of the data subscriptions", int_range=(1, 1000000)
-        )
-        self._stop_after_s = self._declare(
-            "stop_after_s", 0.0, "stop after this wall time [s]; 0: never", float_range=(0, 1e7)
-        )
-        self._max_messages = self._declare(
-            "max_messages", 0, "stop after this many messages; 0: no limit", int_range=(0, 2**31)
-        )
-        diagnostic_period = self._declare(
-            "diagnostic_period",
-            1.0,
-            "period of the node's /diagnostics [s]; 0: none",
-            float_range=(0, 3600),
-        )
-        log_time = self._declare("log_time", "auto", f"bag time: {', '.join(LOG_TIMES)}")
-        self._progress_period = self._declare(
-            "progress_period",
-            0.005,
-            "wall time between recorder_progress messages [s]; 0: none",
-            float_range=(0, 10.0),
-        )
+        except NodeStartupError as err:
+            # the recorder's message for a value rclpy refuses: "parameter <name>: <rclpy's>"
+            if err.parameter is not None and err.__cause__ is not None:
+                raise RecorderError(f"parameter {err.parameter}: {err.__cause__}") from err
+            raise RecorderError(str(err)) from err
+        config = self.parameters.config.node
+        output, storage, log_time = config.output, config.storage, config.log_time
+        requested = config.topics
+        self._depth = config.qos_depth
+        self._stop_after_s = config.stop_after_s
+        self._max_messages = config.max_messages
+        self._progress_period = config.progress_period
         if log_time not in LOG_TIMES:
             raise RecorderError(
                 f"parameter log_time={log_time!r} is not one of: {', '.join(LOG_TIMES)}"
@@ -285,40 +263,13 @@ class BagRecorder(Node):
             if self._stop_after_s > 0
             else None
         )
-        self.diagnostics = NodeDiagnostics(self, diagnostic_period)
+        self.diagnostics = NodeDiagnostics(self, config.diagnostic_period)
         self.diagnostics.add("recorder", self._diagnose)
         self.get_logger().info(
             f"recording {len(self._subscriptions_by_topic)} topic(s)"
             + (f" (+{len(self._pending)} awaiting a publisher)" if self._pending else "")
             + f" into {self._bag.path} ({storage})"
         )
-
-    # -- parameters ---------------------------------------------------------------------------
-
-    def _declare(
-        self,
-        name: str,
-        default: object,
-        description: str,
-        *,
-        int_range: tuple[int, int] | None = None,
-        float_range: tuple[float, float] | None = None,
-    ) -> Any:
-        descriptor = ParameterDescriptor(description=description, read_only=True)
-        if int_range is not None:
-            descriptor.integer_range = [
-                IntegerRange(from_value=int_range[0], to_value=int_range[1], step=0)
-            ]
-        if float_range is not None:
-            descriptor.floating_point_range = [
-                FloatingPointRange(
-                    from_value=float(float_range[0]), to_value=float(float_range[1]), step=0.0
-                )
-            ]
-        try:
-            return self.declare_parameter(name, default, descriptor).value
-        except (ParameterException, TypeError, ValueError) as err:
-            raise RecorderError(f"parameter {name}: {err}") from err
 
     # -- subscriptions ------------------------------------------------------------------------
 
@@ -632,7 +583,7 @@ def main(args: Sequence[str] | None = None) -> int:
     stop = StopRequest()
     shutdown.on_signal(stop.request)
     try:
-        node = BagRecorder()
+        node = BagRecorder(parameter_files=parameter_files_in(args))
         stop.forward(node.finished)
         executor = SingleThreadedExecutor(context=node.context)
         executor.add_node(node)

@@ -67,11 +67,17 @@ _TYPES = {
     int: ParameterType.PARAMETER_INTEGER,
     bool: ParameterType.PARAMETER_BOOL,
     str: ParameterType.PARAMETER_STRING,
+    tuple: ParameterType.PARAMETER_STRING_ARRAY,
 }
 
 
 class NodeStartupError(RuntimeError):
     """A node cannot start with its parameters; the message names the node, file and key."""
+
+    def __init__(self, message: str, *, parameter: str | None = None) -> None:
+        super().__init__(message)
+        #: The parameter that rclpy refused to declare (type or range), if that was the error.
+        self.parameter = parameter
 
 
 def descriptor_for(spec: ParamSpec, read_only: bool | None = None) -> ParameterDescriptor:
@@ -238,7 +244,9 @@ def check_parameter_files(
 def effective_parameters_yaml(node: Node) -> str:
     """The node's current parameters as a ROS 2 parameters file (``/node: ros__parameters:``)."""
     names = node.list_parameters([], 0).names
-    values = {p.name: p.value for p in node.get_parameters(sorted(names))}
+    parameters = [node.get_parameter_or(name) for name in sorted(names)]
+    # a parameter declared by type without a value (an empty string array) has none to write
+    values = {p.name: p.value for p in parameters if p.type_ != Parameter.Type.NOT_SET}
     return dump_parameters(node.get_fully_qualified_name(), values)
 
 
@@ -274,6 +282,9 @@ class DeclaredParameters(Generic[C, N]):
         :class:`ParameterError` to refuse it), e.g. the profile that ``case`` names loads.
     parameter_files : sequence of Path
         The node's ``--params-file`` files, checked by :func:`check_parameter_files`.
+    defaults : mapping, optional
+        Defaults of this node that replace the ones from ``config/`` (a value made at
+        start-up, e.g. the recorder's bag name from its pattern).
 
     Raises
     ------
@@ -290,6 +301,7 @@ class DeclaredParameters(Generic[C, N]):
         *,
         validate: Callable[[NodeConfig[C, N]], None] | None = None,
         parameter_files: Sequence[Path] = (),
+        defaults: Mapping[str, Any] | None = None,
     ) -> None:
         self._node = node
         self._core, self._own = core, own
@@ -298,7 +310,7 @@ class DeclaredParameters(Generic[C, N]):
         self._specs = {**core.specs(), **own.specs()}
         if len(self._specs) != len(self._core_names) + len(self._own_names):
             raise ValueError(f"{core.__name__} and {own.__name__} declare the same name")
-        defaults = {**core.default().to_dict(), **own.default().to_dict()}
+        initial = {**core.default().to_dict(), **own.default().to_dict(), **(defaults or {})}
         self._validate_config = validate
         self._apply = apply
         self._pending: tuple[NodeConfig[C, N], dict[str, Any]] | None = None
@@ -309,19 +321,26 @@ class DeclaredParameters(Generic[C, N]):
             node.get_logger().warning(warning)
         self._integers_as_floats(node)
         for name, spec in self._specs.items():
+            default = initial[name]
+            if spec.kind is tuple:  # rclpy types a list by its items: an empty one by type
+                default = list(default) if default else Parameter.Type.STRING_ARRAY
             try:
-                node.declare_parameter(name, defaults[name], descriptor_for(spec))
+                node.declare_parameter(name, default, descriptor_for(spec))
             except InvalidParameterTypeException as err:
                 raise NodeStartupError(
                     f"{fq_name}: parameter '{name}' must be of type {spec.kind.__name__} "
-                    f"({spec.description}, {spec.describe_range()}); {err}"
+                    f"({spec.description}, {spec.describe_range()}); {err}",
+                    parameter=name,
                 ) from err
             except InvalidParameterValueException as err:
                 raise NodeStartupError(
                     f"{fq_name}: parameter '{name}' is invalid: {err} ({spec.description}, "
-                    f"allowed {spec.describe_range()})"
+                    f"allowed {spec.describe_range()})",
+                    parameter=name,
                 ) from err
-        self.values: dict[str, Any] = {name: node.get_parameter(name).value for name in self._specs}
+        self.values: dict[str, Any] = {
+            name: node.get_parameter_or(name).value for name in self._specs
+        }
         try:
             self.config: NodeConfig[C, N] = self._build(self.values)
         except ParameterError as err:
