@@ -13,10 +13,10 @@ from rosbags.rosbag2 import Reader
 
 from hydro_press_control import topics
 from hydro_press_control.bag import BagError, BagWriter, read_run, write_run_bag
-from hydro_press_control.bag.cdr import encode_fluid_pressure, encode_joint_state
+from hydro_press_control.bag.cdr import encode_clock, encode_fluid_pressure, encode_joint_state
 from hydro_press_control.bag.provenance import LimitsChoice
 from hydro_press_control.bag.run_writer import parameters_yaml_of
-from hydro_press_control.bag.typestore import LATCHED_QOS, clock_cdr, string_cdr
+from hydro_press_control.bag.typestore import LATCHED_QOS, string_cdr
 from hydro_press_control.metrics import compare_series, compute_metrics
 from hydro_press_control.parameters import ControllerParameters
 from hydro_press_control.records import ConstraintLimits
@@ -254,7 +254,7 @@ def test_namespaced_recording_is_found_and_ambiguity_refused(tmp_path: Path) -> 
 def test_clock_and_string_helpers_decode_with_rosbags(tmp_path: Path) -> None:
     from hydro_press_control.bag.typestore import deserialize
 
-    assert deserialize(clock_cdr(1_500_000_001), topics.CLOCK).clock.nanosec == 500_000_001
+    assert deserialize(encode_clock(1_500_000_001), topics.CLOCK).clock.nanosec == 500_000_001
     assert deserialize(string_cdr("a: 1"), topics.STRING).data == "a: 1"
     assert LATCHED_QOS.depth == 1
 

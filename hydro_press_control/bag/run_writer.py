@@ -23,17 +23,10 @@ from hydro_press_control.bag.writer import BagWriter
 from hydro_press_control.ros_yaml import dump_parameters
 from hydro_press_control.series import RunSeries
 
-#: The per-step topics in the order the nodes publish them within a lockstep step (after
-#: ``/clock``): plant, governor (setpoint in, reference out), controller.
-STEP_ORDER = (
-    topics.PRESSURE,
-    topics.ACTUATOR_STATE,
-    topics.PRESSURE_SETPOINT,
-    topics.GOVERNOR_STATUS,
-    topics.PRESSURE_REFERENCE,
-    topics.ACTUATOR_COMMAND,
-    topics.FLOW_COMMAND,
-)
+#: The topics written at every step (after ``/clock``), in the signal table's order: those with
+#: a signal of which ``RunSeries`` holds one value per step (``topics.series_signals``).  The
+#: reader aligns each topic by its stamps, so the order among the topics of one step is free.
+STEP_ORDER = tuple(dict.fromkeys(spec.name for spec, _ in topics.series_signals()))
 
 
 def absolute(name: str) -> str:
@@ -145,10 +138,10 @@ def write_run_bag(
     """Write ``series`` as a recording of the nodes' topics.
 
     Topics (absolute names): ``/clock``, ``/<node>/effective_parameters``, then every topic of
-    :data:`STEP_ORDER` whose first signal the series has (``/pressure``, ``/actuator_state``,
-    ``/pressure_setpoint``, ``/governor_status`` with ``header.frame_id`` = governor mode,
-    ``/pressure_reference``, ``/actuator_command``, ``/flow_command``), and ``/plant_status``
-    (one message at the end if ``late_commands`` is known).
+    :data:`STEP_ORDER` whose first signal the series has (``/pressure``, ``/pressure_setpoint``,
+    ``/pressure_reference``, ``/actuator_state``, ``/actuator_command``, ``/flow_command``,
+    ``/governor_status`` with ``header.frame_id`` = governor mode), and ``/plant_status`` (one
+    message at the end if ``late_commands`` is known).
 
     Parameters
     ----------
@@ -211,7 +204,7 @@ def _add_topics(
 
 
 def _write_steps(bag: BagWriter, step_topics: list[_StepTopic], stamps: list[int]) -> None:
-    """One lockstep step after the other, in the order the nodes publish them."""
+    """One lockstep step after the other: ``/clock``, then the step's topics."""
     write = bag.write
     clock = cdr.encode_clock
     entries = [(entry.topic, entry.message) for entry in step_topics]

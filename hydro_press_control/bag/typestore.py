@@ -84,23 +84,8 @@ def stamp_to_ns(stamp: Any) -> int:
     return int(stamp.sec) * _NS_PER_S + int(stamp.nanosec)
 
 
-def _time(stamp_ns: int) -> Any:
-    sec, nanosec = divmod(int(stamp_ns), _NS_PER_S)
-    return jazzy_typestore().types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec)
-
-
-def _header(stamp_ns: int, frame_id: str) -> Any:
-    return jazzy_typestore().types["std_msgs/msg/Header"](stamp=_time(stamp_ns), frame_id=frame_id)
-
-
 def _serialize(message: Any, msgtype: str) -> bytes:
     return bytes(jazzy_typestore().serialize_cdr(message, msgtype))
-
-
-def clock_cdr(stamp_ns: int) -> bytes:
-    """A ``rosgraph_msgs/msg/Clock`` as CDR bytes."""
-    message = jazzy_typestore().types[topics.CLOCK](clock=_time(stamp_ns))
-    return _serialize(message, topics.CLOCK)
 
 
 def string_cdr(text: str) -> bytes:
