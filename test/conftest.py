@@ -11,6 +11,11 @@ module imports rclpy or numba:
   ``HYDRO_PRESS_KEEP_DOMAIN=1`` says to keep it.
 * ``NUMBA_CACHE_DIR``: compiled kernels are cached in a per-user directory across runs (unless
   already set).
+* Hypothesis: the profile ``suite`` (hypothesis' own ``ci`` profile: derandomized, no example
+  database, no deadline) is loaded in every run, CI or not, so a property test draws the same
+  cases each time and a loaded machine cannot time it out; ``pytest --hypothesis-profile=explore``
+  draws new cases (random, 1000 per test, failures kept in ``.hypothesis/``), and
+  ``--hypothesis-profile=explore --hypothesis-seed=N`` replays one such run.
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ from pathlib import Path
 from typing import IO, TYPE_CHECKING
 
 import pytest
+from hypothesis import settings
 
 from hydro_press_control import ros_domain
 from hydro_press_control.ros_domain import DomainClaimError
@@ -74,6 +80,13 @@ os.environ.setdefault(
         / "numba"
     ),
 )
+
+# pytest's --hypothesis-profile, applied after this file is imported, overrides the load below.
+settings.register_profile("suite", settings.get_profile("ci"))
+settings.register_profile(
+    "explore", settings.get_profile("default"), max_examples=1000, deadline=None
+)
+settings.load_profile("suite")
 
 
 def pytest_report_header(config: pytest.Config) -> list[str]:

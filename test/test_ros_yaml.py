@@ -148,6 +148,13 @@ scalars = (
 @given(st.dictionaries(st.from_regex(r"[a-z][a-z0-9_]{0,8}", fullmatch=True), scalars))
 @example({"a": "0E0", "b": "1e6", "c": "-.5", "d": ".inf"})  # strings rcl would read as floats
 def test_dump_then_parse_is_the_identity(values: dict[str, object]) -> None:
+    """Any flat set of scalars survives writing and reading, each value with its type.
+
+    The suite draws the same cases in every run (profile ``suite`` of ``test/conftest.py``:
+    derandomized), plus its examples; to search for new failing cases run
+    ``pytest test/test_ros_yaml.py --hypothesis-profile=explore`` (random, 1000 cases; add
+    ``--hypothesis-seed=N`` to replay a run) and add what it finds as an ``@example``.
+    """
     name, back = ros_yaml.parse_node_parameters(ros_yaml.dump_parameters("/n", values))
     assert name == "n" and back == values
     assert all(type(back[k]) is type(v) for k, v in values.items())
