@@ -29,7 +29,6 @@ from collections.abc import Iterable, Iterator
 from contextlib import ExitStack, suppress
 from dataclasses import dataclass
 from pathlib import Path
-from types import TracebackType
 from typing import Any, NamedTuple
 
 import yaml
@@ -39,6 +38,7 @@ from rosbags.typesys import Stores as _Stores
 from rosbags.typesys import get_types_from_idl, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
+from hydro_press_control.bag.closing import Closing
 from hydro_press_control.bag.errors import (
     BagError,
     BagNotFoundError,
@@ -93,7 +93,7 @@ def _storage_name(path: Path) -> str:
     return STORAGE_SUFFIXES.get(path.suffix, path.suffix.lstrip(".") or "unknown")
 
 
-class BagReader:
+class BagReader(Closing):
     """An open rosbag2 recording: a bag directory, or a bare ``.mcap`` / ``.db3`` file.
 
     Use as a context manager (or call :meth:`close`).
@@ -489,14 +489,3 @@ class BagReader:
             self._stack.close()
         self._files.clear()
         self._directory_reader = None
-
-    def __enter__(self) -> BagReader:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        traceback: TracebackType | None,
-    ) -> None:
-        self.close()

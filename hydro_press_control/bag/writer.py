@@ -14,12 +14,12 @@ import os
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from types import TracebackType
 from typing import Any, Literal
 
 from rosbags.interfaces import Connection, Qos
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 
+from hydro_press_control.bag.closing import Closing
 from hydro_press_control.bag.errors import BagError, BagExistsError
 from hydro_press_control.bag.typestore import DATA_QOS, message_definition
 
@@ -51,7 +51,7 @@ def storage_plugin(storage: str) -> StoragePlugin:
         ) from None
 
 
-class BagWriter:
+class BagWriter(Closing):
     """A new rosbag2 bag directory, written one serialised message at a time.
 
     Use as a context manager or call :meth:`close`; the bag is readable only after closing
@@ -218,14 +218,3 @@ class BagWriter:
             meta.write_text(_with_distro(meta.read_text(encoding="utf-8")), encoding="utf-8")
         except (OSError, WriterError) as err:
             raise BagError(f"cannot finish bag {self.path}: {err}") from err
-
-    def __enter__(self) -> BagWriter:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        traceback: TracebackType | None,
-    ) -> None:
-        self.close()

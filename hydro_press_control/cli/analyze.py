@@ -325,18 +325,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         problem = directory and output_dir_problem(directory, option)
         if problem:
             return error(PROGRAM, problem)
-    limits = None
-    if args.params:
-        try:
-            limits = limits_from_file(args.params)
-        except BagError as err:
-            return error(PROGRAM, err)
-    bound = None
-    if args.bound:
-        try:
-            bound = read_bound(args.bound)
-        except MetricsError as err:
-            return error(PROGRAM, err)
+    try:
+        limits = limits_from_file(args.params) if args.params else None
+        bound = read_bound(args.bound) if args.bound else None
+    except (BagError, MetricsError) as err:
+        return error(PROGRAM, err)
     runs: list[RunSeries] = []
     results: list[dict[str, Any]] = []
     status = 0

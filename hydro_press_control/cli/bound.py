@@ -19,10 +19,9 @@ from hydro_press_control.bound import BoundError, compute_bound
 from hydro_press_control.cli.common import (
     add_params_option,
     add_profile_options,
+    case_of,
     error,
-    load_parameter_sets,
     print_json,
-    profile_of,
 )
 from hydro_press_control.cli.table import Column, num, table_lines
 from hydro_press_control.metrics import MetricsError
@@ -90,8 +89,7 @@ def format_report(name: str, result: dict[str, Any]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
-    profile = profile_of(args)
-    plant, controller, governor = load_parameter_sets(args.params)
+    profile, plant, controller, governor = case_of(args)
     bound = compute_bound(profile, plant, controller, governor)
     result = bound.to_dict()
     if args.plot:

@@ -102,6 +102,17 @@ def load_parameter_sets(
     return sets[0], sets[1], sets[2]
 
 
+def case_of(
+    args: argparse.Namespace,
+) -> tuple[SetpointProfile, PlantParameters, ControllerParameters, GovernorParameters]:
+    """The run that :func:`add_profile_options` and :func:`add_params_option` chose.
+
+    The profile (``--case`` or ``--profile``), then the plant, controller and governor sets
+    (the defaults, overridden by ``--params``).
+    """
+    return (profile_of(args), *load_parameter_sets(args.params))
+
+
 def output_dir_problem(path: str | os.PathLike[str], option: str) -> str | None:
     """Why ``path`` cannot take output files (None if it can): checked before any work.
 

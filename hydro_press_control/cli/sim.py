@@ -22,12 +22,14 @@ from hydro_press_control.bag.errors import BagError
 from hydro_press_control.cli.common import (
     add_params_option,
     add_profile_options,
+    case_of,
     error,
-    load_parameter_sets,
     print_json,
-    profile_of,
     quiet_broken_pipe,
 )
+
+# re-exported: the tests and benchmarks load the parameter sets as hydro-press-sim does
+from hydro_press_control.cli.common import load_parameter_sets as load_parameter_sets
 from hydro_press_control.cli.table import Column, num, table_lines
 from hydro_press_control.metrics import MetricsError
 from hydro_press_control.parameters import (
@@ -202,8 +204,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
     from hydro_press_control.metrics import compute_metrics
 
-    profile = profile_of(args)
-    plant, controller, governor = load_parameter_sets(args.params)
+    profile, plant, controller, governor = case_of(args)
     modes = _modes(args.governor)
     bags = _bag_targets(args.bag, modes)
     bound = None

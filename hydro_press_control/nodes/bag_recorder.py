@@ -78,6 +78,7 @@ from hydro_press_control.nodes.lockstep import (
     StopRequest,
     default_discovery_range,
     init_rclpy,
+    spin,
     stack_clock,
 )
 from hydro_press_control.nodes.qos import RECORDER_PROGRESS_QOS
@@ -105,8 +106,6 @@ _EFFECTIVE = topics.EFFECTIVE_PARAMETERS.removeprefix("~/")
 _NS_PER_S = 1_000_000_000
 #: Messages taken per subscription callback at most (then the other topics get their turn).
 _BATCH = 256
-#: Longest wait [s] of the executor before a signal's handler runs (see ``main``).
-SPIN_SLICE_S = 0.25
 #: Longest time [s] the recorder takes waiting messages when it stops (see ``drain``).
 DRAIN_DEADLINE_S = 1.0
 #: Choices of the ``log_time`` parameter.
@@ -586,14 +585,11 @@ def main(args: Sequence[str] | None = None) -> int:
         node = BagRecorder(parameter_files=parameter_files_in(args))
         stop.forward(node.finished)
         executor = SingleThreadedExecutor(context=node.context)
-        executor.add_node(node)
         try:
             # In slices, so that a signal's handler runs within 0.25 s however quiet the
             # topics are (it runs in this thread, between two waits of the executor).
-            while rclpy.ok(context=node.context) and not node.finished.done():
-                executor.spin_until_future_complete(node.finished, timeout_sec=SPIN_SLICE_S)
+            spin(node, executor, until=node.finished)
         finally:
-            executor.remove_node(node)
             executor.shutdown()
     except (RecorderError, NameValidationException) as err:
         print(f"{NODE_NAME}: error: {err}", file=sys.stderr)
