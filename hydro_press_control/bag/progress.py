@@ -29,16 +29,9 @@ from dataclasses import dataclass, field
 from hydro_press_control import topics
 from hydro_press_control.bag import cdr
 
-#: Topics that carry exactly one message per step in lockstep (repetitions aside).
-STEP_TOPICS = (
-    topics.PRESSURE,
-    topics.ACTUATOR_STATE,
-    topics.ACTUATOR_COMMAND,
-    topics.FLOW_COMMAND,
-    topics.CONTROLLER_STATE,
-    topics.PRESSURE_REFERENCE,
-    topics.GOVERNOR_STATUS,
-)
+#: Topics that carry exactly one message per step in lockstep (repetitions aside): the signal
+#: table's ``per_step`` topics (``/clock`` has no signals: it runs at the plant's clock_period).
+STEP_TOPICS = tuple(spec.name for spec in topics.SIGNAL_TOPICS if spec.per_step)
 #: Message types whose serialised form starts with a ``builtin_interfaces/Time`` stamp.
 STAMPED_TYPES = frozenset({topics.FLUID_PRESSURE, topics.JOINT_STATE, topics.CLOCK})
 PROGRESS_NAMES = topics.RECORDER_PROGRESS_NAMES
