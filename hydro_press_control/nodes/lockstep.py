@@ -21,7 +21,7 @@ import re
 import sys
 import time
 from collections.abc import Callable, Iterable
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 import rclpy
 from rclpy.context import Context
@@ -29,6 +29,7 @@ from rclpy.exceptions import NameValidationException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from sensor_msgs.msg import FluidPressure, JointState
@@ -56,6 +57,9 @@ from hydro_press_control.records import Measurement
 from hydro_press_control.stamp_gate import FUTURE, PAST, REPEAT, StampGate
 
 LOCKSTEP, REALTIME = TIMING_MODES
+
+#: A decoded message whose first field is its stamp [ns].
+StampedT = TypeVar("StampedT", bound=tuple[Any, ...])
 
 NS_PER_S = 1_000_000_000
 
@@ -111,14 +115,15 @@ class MeasurementInputs:
         self._joints: tuple[int, tuple[float, ...], tuple[float, ...]] | None = None
         self._older_pressure: tuple[int, float] | None = None
         self._older_joints: tuple[int, tuple[float, ...], tuple[float, ...]] | None = None
-        self._clock = clock
+        #: The clock the stamps follow (None in lockstep), for the node's other inputs too.
+        self.clock = clock
         self.pressure_gate = StampGate(topics.PRESSURE)
         self.joints_gate = StampGate(topics.ACTUATOR_STATE)
         #: Why the latest refused message was refused.
         self.refusal = ""
 
     def _admit(self, gate: StampGate, stamp: int) -> str:
-        clock = None if self._clock is None else self._clock()
+        clock = None if self.clock is None else self.clock()
         verdict = gate.admit(stamp, clock)
         if verdict in (FUTURE, PAST):
             self.refusal = gate.describe(stamp, verdict, clock)
@@ -198,6 +203,71 @@ class MeasurementInputs:
         """The latest complete measurement (check :attr:`stamp` first)."""
         assert self._pressure is not None and self._joints is not None
         return messages.measurement_from(self._pressure[1], self._joints[1], self._joints[2])
+
+
+class GatedInput(Generic[StampedT]):
+    """One stamped input of a node besides the measurements: decode, check the stamp, report.
+
+    The controller's ``pressure_reference`` and the governor's ``controller_state``: a
+    malformed message or one whose stamp its :class:`~hydro_press_control.stamp_gate.StampGate`
+    refuses is counted and logged by ``problems`` and :meth:`take` returns None; else the
+    decoded message, whose first field is its stamp [ns].
+
+    Parameters
+    ----------
+    topic : str
+        The input's topic (for the gate and the problem reports).
+    decode : callable
+        ``decode(data)``: the message, or :class:`messages.MessageError`.
+    problems : InputProblems
+        Where dropped messages are counted and logged.
+    clock : callable, optional
+        Returns the node's clock [ns] the stamps follow (realtime); None in lockstep.
+    """
+
+    def __init__(
+        self,
+        topic: str,
+        decode: Callable[[bytes], StampedT],
+        problems: InputProblems,
+        clock: Callable[[], int] | None = None,
+    ) -> None:
+        self.topic = topic
+        self.gate = StampGate(topic)
+        self._decode = decode
+        self._problems = problems
+        self._clock = clock
+
+    def subscribe(
+        self,
+        node: Node,
+        msgtype: type,
+        qos: QoSProfile,
+        on_message: Callable[[StampedT], None],
+    ) -> None:
+        """Subscribe ``node`` to the input (raw): each message :meth:`take` admits goes on."""
+
+        def receive(data: bytes) -> None:
+            message = self.take(data)
+            if message is not None:
+                on_message(message)
+
+        node.create_subscription(msgtype, self.topic, receive, qos, raw=True)
+
+    def take(self, data: bytes) -> StampedT | None:
+        """The decoded message if it is well formed and its stamp admitted, else None."""
+        try:
+            message = self._decode(data)
+        except messages.MessageError as err:
+            self._problems.malformed(self.topic, err)
+            return None
+        clock = None if self._clock is None else self._clock()
+        stamp = message[0]
+        verdict = self.gate.admit(stamp, clock)
+        if verdict in (FUTURE, PAST):
+            self._problems.report(self.topic, "stamp", self.gate.describe(stamp, verdict, clock))
+            return None
+        return message
 
 
 class MeasurementRouter:

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 import struct
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from operator import attrgetter
 from typing import Any
 
@@ -200,6 +200,9 @@ class JointCodec:
 
     def decode(self, data: bytes) -> tuple[int, tuple[float, ...], tuple[float, ...]]:
         """``(stamp [ns], positions, velocities)`` in the topic's joint order."""
+        fast = self.layout.decode(data)  # the contract's own layout: no lookup by name
+        if fast is not None:
+            return fast
         return decode_joints(data, self.names, self.with_velocity)
 
 
@@ -230,8 +233,10 @@ _STATE_LAYOUT, _STATE_POSITION, _STATE_VELOCITY = (
     _STATE.position_of,
     _STATE.velocity_of,
 )
-_COMMAND = CODECS[topics.ACTUATOR_COMMAND].layout
-_CONTROLLER_STATE = CODECS[topics.CONTROLLER_STATE].layout
+_COMMAND_CODEC = CODECS[topics.ACTUATOR_COMMAND]
+_COMMAND = _COMMAND_CODEC.layout
+_CONTROLLER_STATE_CODEC = CODECS[topics.CONTROLLER_STATE]
+_CONTROLLER_STATE = _CONTROLLER_STATE_CODEC.layout
 _FLOW = CODECS[topics.FLOW_COMMAND].layout
 _FLOW_SIGNALS = CODECS[topics.FLOW_COMMAND].position_of
 _GOVERNOR = CODECS[topics.GOVERNOR_STATUS]
@@ -267,19 +272,19 @@ def encode_command(stamp_ns: int, u_alpha: float, u_v: float) -> bytes:
 
 def decode_command(data: bytes) -> tuple[int, float, float]:
     """``(stamp [ns], u_alpha [rad], u_v [V])`` of ``actuator_command``."""
-    stamp, (u_alpha, u_v), _vel = decode_joints(data, topics.ACTUATOR_COMMAND_NAMES)
+    stamp, (u_alpha, u_v), _vel = _COMMAND_CODEC.decode(data)
     return stamp, u_alpha, u_v
 
 
-def encode_controller_state(stamp_ns: int, state: Iterable[float]) -> bytes:
+def encode_controller_state(stamp_ns: int, state: Sequence[float]) -> bytes:
     """``controller_state`` (``topics.CONTROLLER_STATE_NAMES``) for the step ``stamp_ns``."""
-    return _CONTROLLER_STATE.encode(stamp_ns, [float(value) for value in state])
+    return _CONTROLLER_STATE.encode(stamp_ns, state)
 
 
 def decode_controller_state(data: bytes) -> tuple[int, ControllerState]:
     """``(stamp [ns], state)`` of ``controller_state`` (the record the governor takes)."""
-    stamp, state, _vel = decode_joints(data, topics.CONTROLLER_STATE_NAMES)
-    return stamp, ControllerState._make(float(v) for v in state)
+    stamp, state, _vel = _CONTROLLER_STATE_CODEC.decode(data)
+    return stamp, ControllerState._make(state)
 
 
 def encode_flow_command(stamp_ns: int, out: ControllerOutput) -> bytes:

@@ -72,6 +72,7 @@ from hydro_press_control.nodes.lockstep import (
     LOCKSTEP,
     STATE_PUB_QOS,
     STATE_QOS,
+    GatedInput,
     MeasurementInputs,
     MeasurementRouter,
     own,
@@ -87,7 +88,6 @@ from hydro_press_control.nodes.ros_parameters import (
 from hydro_press_control.parameters import ControllerParameters
 from hydro_press_control.plausibility import implausibility
 from hydro_press_control.records import ControllerOutput, Measurement
-from hydro_press_control.stamp_gate import FUTURE, PAST, StampGate
 
 NODE_NAME = ControllerParameters.NODE_NAME
 #: The node's validated parameters: the controller set and the node set.
@@ -133,7 +133,9 @@ class PressureControllerNode(Node):
         self._router = MeasurementRouter(
             self._inputs, self._problems, self.lockstep, self._resynchronise, self._try_step
         )
-        self._reference_gate = StampGate(topics.PRESSURE_REFERENCE)
+        self._reference_input = GatedInput(
+            topics.PRESSURE_REFERENCE, messages.decode_pressure, self._problems, self._inputs.clock
+        )
         self._reference: tuple[int, float] | None = None
         self._sent_at = time.monotonic()  # when the latest command was sent
         self._watchdog = InputWatchdog(node.input_timeout)
@@ -158,9 +160,7 @@ class PressureControllerNode(Node):
         self._flow_pub = self.create_publisher(JointState, topics.FLOW_COMMAND, pub)
         self._state_pub = self.create_publisher(JointState, topics.CONTROLLER_STATE, pub)
         self._router.subscribe(self)
-        self.create_subscription(
-            FluidPressure, topics.PRESSURE_REFERENCE, self._on_reference, STATE_QOS, raw=True
-        )
+        self._reference_input.subscribe(self, FluidPressure, STATE_QOS, self._on_reference)
         if node.input_timeout > 0.0:
             self.create_timer(
                 min(node.input_timeout / 4.0, 0.05),
@@ -275,21 +275,7 @@ class PressureControllerNode(Node):
                 "differs from Ts (the control law is tuned for Ts)"
             )
 
-    def _on_reference(self, data: bytes) -> None:
-        try:
-            reference = messages.decode_pressure(data)
-        except messages.MessageError as err:
-            self._problems.malformed(topics.PRESSURE_REFERENCE, err)
-            return
-        clock = None if self.lockstep else self._clock_ns()
-        verdict = self._reference_gate.admit(reference[0], clock)
-        if verdict in (FUTURE, PAST):
-            self._problems.report(
-                topics.PRESSURE_REFERENCE,
-                "stamp",
-                self._reference_gate.describe(reference[0], verdict, clock),
-            )
-            return
+    def _on_reference(self, reference: tuple[int, float]) -> None:
         self._reference = reference
         self._watchdog.reference(time.monotonic())
         self._try_step(False)

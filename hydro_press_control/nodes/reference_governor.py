@@ -80,6 +80,7 @@ from hydro_press_control.nodes.lockstep import (
     SETPOINT_QOS_OVERRIDES,
     STATE_PUB_QOS,
     STATE_QOS,
+    GatedInput,
     MeasurementInputs,
     MeasurementRouter,
     own,
@@ -103,7 +104,6 @@ from hydro_press_control.parameters import (
 from hydro_press_control.plausibility import implausibility
 from hydro_press_control.records import ControllerState, GovernorOutput, Measurement
 from hydro_press_control.ros_yaml import parse_node_parameters
-from hydro_press_control.stamp_gate import FUTURE, PAST, StampGate
 
 NODE_NAME = GovernorParameters.NODE_NAME
 #: The node's validated parameters: the governor set and the node set.
@@ -183,7 +183,12 @@ class ReferenceGovernorNode(Node):
         self._router = MeasurementRouter(
             self._inputs, self._problems, self.lockstep, self._resynchronise, self._try_step
         )
-        self._state_gate = StampGate(topics.CONTROLLER_STATE)
+        self._state_input = GatedInput(
+            topics.CONTROLLER_STATE,
+            messages.decode_controller_state,
+            self._problems,
+            self._inputs.clock,
+        )
         self._controller_state: tuple[int, ControllerState] | None = None
         self._initial_pressure: float | None = None
         self._gate: StepGate[Outputs] = StepGate()  # the last step answered, what was sent
@@ -215,9 +220,7 @@ class ReferenceGovernorNode(Node):
             event_callbacks=SubscriptionEventCallbacks(incompatible_qos=lambda _event: None),
         )
         self._router.subscribe(self)
-        self.create_subscription(
-            JointState, topics.CONTROLLER_STATE, self._on_controller_state, STATE_QOS, raw=True
-        )
+        self._state_input.subscribe(self, JointState, STATE_QOS, self._on_controller_state)
         self.create_subscription(
             String,
             self._controller_node + EFFECTIVE_PARAMETERS_SUFFIX,
@@ -337,21 +340,7 @@ class ReferenceGovernorNode(Node):
             )
         )
 
-    def _on_controller_state(self, data: bytes) -> None:
-        try:
-            state = messages.decode_controller_state(data)
-        except messages.MessageError as err:
-            self._problems.malformed(topics.CONTROLLER_STATE, err)
-            return
-        clock = None if self.lockstep else self._clock_ns()
-        verdict = self._state_gate.admit(state[0], clock)
-        if verdict in (FUTURE, PAST):
-            self._problems.report(
-                topics.CONTROLLER_STATE,
-                "stamp",
-                self._state_gate.describe(state[0], verdict, clock),
-            )
-            return
+    def _on_controller_state(self, state: tuple[int, ControllerState]) -> None:
         self._controller_state = state
         self._controller_state_at = time.monotonic()
         self._try_step(False)
