@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from hydro_press_control.loop.problems import InputProblems
 from hydro_press_control.nodes import messages
-from hydro_press_control.nodes.lockstep import MeasurementInputs, MeasurementRouter
+from hydro_press_control.nodes.lockstep import GatedInput, MeasurementInputs, MeasurementRouter
 from hydro_press_control.parameters import PlantParameters
 from hydro_press_control.plant import PressPlant
+from hydro_press_control.records import ControllerState
 
 TS_NS = 1_000_000
 
@@ -78,3 +79,27 @@ def test_a_restarted_plant_resynchronises_and_a_malformed_message_is_counted() -
         ("actuator_state", "malformed"): 1,
     }
     assert len(node.logger.lines) == 2  # throttled per input
+
+
+def test_a_gated_input_passes_admitted_messages_and_reports_the_rest() -> None:
+    logger = Logger()
+    problems = InputProblems(logger)
+    clock_ns = [10 * TS_NS]
+    reference = GatedInput(
+        "pressure_reference", messages.decode_pressure, problems, lambda: clock_ns[0]
+    )
+    assert reference.take(messages.encode_pressure(10 * TS_NS, 5e6)) == (10 * TS_NS, 5e6)
+    assert reference.take(messages.encode_pressure(10 * TS_NS, 6e6)) == (10 * TS_NS, 6e6)  # repeat
+    assert reference.take(messages.encode_pressure(9 * TS_NS, 5e6)) is None  # past
+    far = clock_ns[0] + 2_000_000_000  # 2 s ahead of the node's clock
+    assert reference.take(messages.encode_pressure(far, 5e6)) is None  # future
+    assert reference.take(b"\x00\x01\x00\x00garbage") is None
+    assert problems.counts == {
+        ("pressure_reference", "stamp"): 2,
+        ("pressure_reference", "malformed"): 1,
+    }
+    assert "ignored: past" in logger.lines[0] and len(logger.lines) == 1  # throttled per input
+    assert reference.gate.latest == 10 * TS_NS  # nothing refused moved the gate
+    state = GatedInput("controller_state", messages.decode_controller_state, problems)
+    sent = ControllerState(1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0)
+    assert state.take(messages.encode_controller_state(TS_NS, sent)) == (TS_NS, sent)
