@@ -20,7 +20,8 @@ import os
 import re
 import sys
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
 from typing import Any, Generic, TypeVar
 
 import rclpy
@@ -48,15 +49,20 @@ from hydro_press_control.nodes.qos import STATE_PUB_QOS as STATE_PUB_QOS
 from hydro_press_control.nodes.qos import STATE_QOS as STATE_QOS
 from hydro_press_control.nodes.qos import own as own
 from hydro_press_control.nodes.ros_parameters import (
+    DeclaredParameters,
+    NodeConfig,
     NodeStartupError,
     check_yaml_syntax,
     parameter_files_in,
 )
-from hydro_press_control.parameters import TIMING_MODES, ParameterError
+from hydro_press_control.parameters import TIMING_MODES, ParameterError, ParameterSet
 from hydro_press_control.records import Measurement
 from hydro_press_control.stamp_gate import FUTURE, PAST, REPEAT, StampGate
 
 LOCKSTEP, REALTIME = TIMING_MODES
+
+CoreT = TypeVar("CoreT", bound=ParameterSet)
+OwnT = TypeVar("OwnT", bound=ParameterSet)
 
 #: A decoded message whose first field is its stamp [ns].
 StampedT = TypeVar("StampedT", bound=tuple[Any, ...])
@@ -85,6 +91,53 @@ def stack_clock(kwargs: dict[str, Any]) -> dict[str, Any]:
     if _remaps_clock(cli) or _remaps_clock(sys.argv):
         return kwargs
     return {**kwargs, "cli_args": [*cli, "--ros-args", "-r", CLOCK_REMAP]}
+
+
+class ConfiguredNode(Node, Generic[CoreT, OwnT]):
+    """A node of the package: its stack's clock and its declared, validated parameters.
+
+    Named after the core set's ``NODE_NAME``; ``/clock`` remapped by :func:`stack_clock`;
+    :attr:`parameters` declares the core set and the node set in one
+    :class:`~hydro_press_control.nodes.ros_parameters.DeclaredParameters`, and an accepted
+    ``ros2 param set`` calls :meth:`_apply_parameters`.
+
+    Parameters
+    ----------
+    core : type of ParameterSet
+        The core set (``PlantParameters``, ...); a parameter file for the node gives all of it.
+    own : type of ParameterSet
+        The node set (``hydro_press_control.node_parameters``).
+    parameter_files : sequence of path
+        The ``--params-file`` files of the command line (checked for completeness); files in
+        ``cli_args`` are found by the node itself.
+    validate : callable, optional
+        ``validate(config)``: further checks of a candidate configuration.
+    **kwargs
+        Passed to :class:`rclpy.node.Node` (``context``, ``cli_args``, ``parameter_overrides``).
+
+    Raises
+    ------
+    NodeStartupError
+        If a parameter or parameter file is invalid.
+    """
+
+    def __init__(
+        self,
+        core: type[CoreT],
+        own: type[OwnT],
+        *,
+        parameter_files: Sequence[Path] = (),
+        validate: Callable[[NodeConfig[CoreT, OwnT]], None] | None = None,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(core.NODE_NAME, **stack_clock(kwargs))
+        files = [*parameter_files, *parameter_files_in(kwargs.get("cli_args") or [])]
+        self.parameters = DeclaredParameters(
+            self, core, own, self._apply_parameters, validate=validate, parameter_files=files
+        )
+
+    def _apply_parameters(self, config: NodeConfig[CoreT, OwnT], changed: frozenset[str]) -> None:
+        """Take an accepted parameter change (``changed``: the names that changed)."""
 
 
 def period_ns(period_s: float) -> int:

@@ -55,7 +55,6 @@ from pathlib import Path
 from typing import Any
 
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import FluidPressure, JointState
@@ -83,14 +82,12 @@ from hydro_press_control.nodes.lockstep import (
     REALTIME,
     STATE_PUB_QOS,
     STATE_QOS,
+    ConfiguredNode,
     own,
     run_node,
-    stack_clock,
 )
 from hydro_press_control.nodes.ros_parameters import (
-    DeclaredParameters,
     NodeConfig,
-    parameter_files_in,
 )
 from hydro_press_control.parameters import PlantParameters
 from hydro_press_control.plant import PressPlant
@@ -106,16 +103,11 @@ PlantConfig = NodeConfig[PlantParameters, PlantNodeParameters]
 STALL_WARN_S = 3.0
 
 
-class PressPlantNode(Node):
+class PressPlantNode(ConfiguredNode[PlantParameters, PlantNodeParameters]):
     """The simulated press (see the module docstring for topics, timing and parameters).
 
-    Parameters
-    ----------
-    parameter_files : sequence of path
-        The ``--params-file`` files of the command line (checked for completeness); files in
-        ``cli_args`` are found by the node itself.
-    **kwargs
-        Passed to :class:`rclpy.node.Node` (``context``, ``cli_args``, ``parameter_overrides``).
+    ``parameter_files`` and the keyword arguments: see
+    :class:`~hydro_press_control.nodes.lockstep.ConfiguredNode`.
 
     Raises
     ------
@@ -124,14 +116,8 @@ class PressPlantNode(Node):
     """
 
     def __init__(self, *, parameter_files: Sequence[Path] = (), **kwargs: Any) -> None:
-        super().__init__(NODE_NAME, **stack_clock(kwargs))
-        files = [*parameter_files, *parameter_files_in(kwargs.get("cli_args") or [])]
-        self.parameters = DeclaredParameters(
-            self,
-            PlantParameters,
-            PlantNodeParameters,
-            self._apply_parameters,
-            parameter_files=files,
+        super().__init__(
+            PlantParameters, PlantNodeParameters, parameter_files=parameter_files, **kwargs
         )
         config = self.parameters.config
         own_config = config.node

@@ -55,7 +55,6 @@ from pathlib import Path
 from typing import Any
 
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
 
 from hydro_press_control import topics
@@ -72,18 +71,16 @@ from hydro_press_control.nodes.lockstep import (
     LOCKSTEP,
     STATE_PUB_QOS,
     STATE_QOS,
+    ConfiguredNode,
     GatedInput,
     MeasurementInputs,
     MeasurementRouter,
     own,
     period_ns,
     run_node,
-    stack_clock,
 )
 from hydro_press_control.nodes.ros_parameters import (
-    DeclaredParameters,
     NodeConfig,
-    parameter_files_in,
 )
 from hydro_press_control.parameters import ControllerParameters
 from hydro_press_control.plausibility import implausibility
@@ -96,16 +93,11 @@ ControllerConfig = NodeConfig[ControllerParameters, ControllerNodeParameters]
 Outputs = tuple[tuple[Any, bytes], ...]
 
 
-class PressureControllerNode(Node):
+class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNodeParameters]):
     """The pressure controller (see the module docstring for topics, timing and parameters).
 
-    Parameters
-    ----------
-    parameter_files : sequence of path
-        The ``--params-file`` files of the command line (checked for completeness); files in
-        ``cli_args`` are found by the node itself.
-    **kwargs
-        Passed to :class:`rclpy.node.Node`.
+    ``parameter_files`` and the keyword arguments: see
+    :class:`~hydro_press_control.nodes.lockstep.ConfiguredNode`.
 
     Raises
     ------
@@ -114,14 +106,11 @@ class PressureControllerNode(Node):
     """
 
     def __init__(self, *, parameter_files: Sequence[Path] = (), **kwargs: Any) -> None:
-        super().__init__(NODE_NAME, **stack_clock(kwargs))
-        files = [*parameter_files, *parameter_files_in(kwargs.get("cli_args") or [])]
-        self.parameters = DeclaredParameters(
-            self,
+        super().__init__(
             ControllerParameters,
             ControllerNodeParameters,
-            self._apply_parameters,
-            parameter_files=files,
+            parameter_files=parameter_files,
+            **kwargs,
         )
         config = self.parameters.config
         node = config.node

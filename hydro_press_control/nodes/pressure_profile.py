@@ -27,7 +27,6 @@ from typing import Any
 import numpy as np
 from rclpy.clock import Clock, ClockType, JumpThreshold, TimeJump
 from rclpy.duration import Duration
-from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure
 
 from hydro_press_control import topics
@@ -37,14 +36,12 @@ from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.diagnostics import NodeDiagnostics
 from hydro_press_control.nodes.lockstep import (
     SETPOINT_PUB_QOS,
+    ConfiguredNode,
     period_ns,
     run_node,
-    stack_clock,
 )
 from hydro_press_control.nodes.ros_parameters import (
-    DeclaredParameters,
     NodeConfig,
-    parameter_files_in,
 )
 from hydro_press_control.parameters import ParameterError, ProfileParameters
 from hydro_press_control.profiles import SetpointProfile, load_profile
@@ -65,16 +62,11 @@ def profile_of(params: ProfileParameters) -> SetpointProfile:
     return load_profile(params.case)
 
 
-class PressureProfileNode(Node):
+class PressureProfileNode(ConfiguredNode[ProfileParameters, ProfileNodeParameters]):
     """The setpoint profile publisher (see the module docstring).
 
-    Parameters
-    ----------
-    parameter_files : sequence of path
-        The ``--params-file`` files of the command line; files in ``cli_args`` are found by
-        the node itself.
-    **kwargs
-        Passed to :class:`rclpy.node.Node`.
+    ``parameter_files`` and the keyword arguments: see
+    :class:`~hydro_press_control.nodes.lockstep.ConfiguredNode`.
 
     Raises
     ------
@@ -83,16 +75,13 @@ class PressureProfileNode(Node):
     """
 
     def __init__(self, *, parameter_files: Sequence[Path] = (), **kwargs: Any) -> None:
-        super().__init__(NODE_NAME, **stack_clock(kwargs))
-        files = [*parameter_files, *parameter_files_in(kwargs.get("cli_args") or [])]
         self._candidate: SetpointProfile | None = None  # loaded by _check, taken by _apply
-        self.parameters = DeclaredParameters(
-            self,
+        super().__init__(
             ProfileParameters,
             ProfileNodeParameters,
-            self._apply_parameters,
+            parameter_files=parameter_files,
             validate=self._check,
-            parameter_files=files,
+            **kwargs,
         )
         config = self.parameters.config
         node = config.node

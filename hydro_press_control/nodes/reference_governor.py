@@ -59,7 +59,6 @@ from pathlib import Path
 from typing import Any
 
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import String
 
@@ -80,20 +79,18 @@ from hydro_press_control.nodes.lockstep import (
     SETPOINT_QOS_OVERRIDES,
     STATE_PUB_QOS,
     STATE_QOS,
+    ConfiguredNode,
     GatedInput,
     MeasurementInputs,
     MeasurementRouter,
     own,
     period_ns,
     run_node,
-    stack_clock,
 )
 from hydro_press_control.nodes.ros_parameters import (
     LATCHED_QOS,
-    DeclaredParameters,
     NodeConfig,
     NodeStartupError,
-    parameter_files_in,
 )
 from hydro_press_control.parameters import (
     ControllerParameters,
@@ -137,16 +134,11 @@ def load_controller_parameters(path: str) -> ControllerParameters:
     return ControllerParameters.from_file(path)
 
 
-class ReferenceGovernorNode(Node):
+class ReferenceGovernorNode(ConfiguredNode[GovernorParameters, GovernorNodeParameters]):
     """The reference governor (see the module docstring for topics, timing and parameters).
 
-    Parameters
-    ----------
-    parameter_files : sequence of path
-        The ``--params-file`` files of the command line (checked for completeness); files in
-        ``cli_args`` are found by the node itself.
-    **kwargs
-        Passed to :class:`rclpy.node.Node`.
+    ``parameter_files`` and the keyword arguments: see
+    :class:`~hydro_press_control.nodes.lockstep.ConfiguredNode`.
 
     Raises
     ------
@@ -155,14 +147,8 @@ class ReferenceGovernorNode(Node):
     """
 
     def __init__(self, *, parameter_files: Sequence[Path] = (), **kwargs: Any) -> None:
-        super().__init__(NODE_NAME, **stack_clock(kwargs))
-        files = [*parameter_files, *parameter_files_in(kwargs.get("cli_args") or [])]
-        self.parameters = DeclaredParameters(
-            self,
-            GovernorParameters,
-            GovernorNodeParameters,
-            self._apply_parameters,
-            parameter_files=files,
+        super().__init__(
+            GovernorParameters, GovernorNodeParameters, parameter_files=parameter_files, **kwargs
         )
         config = self.parameters.config
         node = config.node
