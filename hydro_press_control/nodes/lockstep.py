@@ -30,6 +30,7 @@ from rclpy.exceptions import NameValidationException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
@@ -37,6 +38,7 @@ from sensor_msgs.msg import FluidPressure, JointState
 
 from hydro_press_control import topics
 from hydro_press_control.loop.problems import InputProblems
+from hydro_press_control.loop.step_gate import StepGate
 from hydro_press_control.nodes import messages, shutdown
 from hydro_press_control.nodes.qos import (  # the profiles the nodes import from here
     CLOCK_QOS as CLOCK_QOS,
@@ -256,6 +258,35 @@ class MeasurementInputs:
         """The latest complete measurement (check :attr:`stamp` first)."""
         assert self._pressure is not None and self._joints is not None
         return messages.measurement_from(self._pressure[1], self._joints[1], self._joints[2])
+
+
+#: What a node publishes for one step: (publisher, serialised message) pairs, in order.
+Outputs = tuple[tuple[Publisher, bytes], ...]
+
+
+class StepAnswers(StepGate[Outputs]):
+    """A node's :class:`~hydro_press_control.loop.step_gate.StepGate` that also publishes.
+
+    Compute once per stamp, replay on repeat: :meth:`replayed` says whether a step was answered
+    already (and sends a repeated step's outputs again), :meth:`send` publishes a new step's
+    outputs and keeps them for a repeat.
+    """
+
+    def replayed(self, stamp_ns: int, repeated: bool) -> bool:
+        """Whether step ``stamp_ns`` (or a later one) was answered; a repeat is sent again."""
+        if stamp_ns > self.done:
+            return False
+        if repeated and stamp_ns == self.done and self.outputs is not None:
+            for publisher, data in self.outputs:  # the plant repeats a step: repeat the answer
+                publisher.publish(data)
+        return True
+
+    def send(self, stamp_ns: int, outputs: Iterable[tuple[Publisher, bytes]]) -> None:
+        """Publish step ``stamp_ns``'s ``outputs`` in order and keep them for a repeat."""
+        recorded = tuple(outputs)
+        self.record(stamp_ns, recorded)
+        for publisher, data in recorded:
+            publisher.publish(data)
 
 
 class GatedInput(Generic[StampedT]):

@@ -61,7 +61,7 @@ from hydro_press_control import topics
 from hydro_press_control.controller import PressureController
 from hydro_press_control.diagnostics import Level, PeriodMonitor, Status, age_s
 from hydro_press_control.loop.problems import InputProblems, Throttle
-from hydro_press_control.loop.step_gate import SKIPPED, WAIT, StepGate, lockstep_reference
+from hydro_press_control.loop.step_gate import SKIPPED, WAIT, lockstep_reference
 from hydro_press_control.loop.watchdogs import InputWatchdog, SafeState
 from hydro_press_control.node_parameters import ControllerNodeParameters
 from hydro_press_control.nodes import messages
@@ -75,6 +75,7 @@ from hydro_press_control.nodes.lockstep import (
     GatedInput,
     MeasurementInputs,
     MeasurementRouter,
+    StepAnswers,
     own,
     period_ns,
     run_node,
@@ -89,8 +90,6 @@ from hydro_press_control.records import ControllerOutput, Measurement
 NODE_NAME = ControllerParameters.NODE_NAME
 #: The node's validated parameters: the controller set and the node set.
 ControllerConfig = NodeConfig[ControllerParameters, ControllerNodeParameters]
-#: What one step publishes: (publisher, serialised message) pairs.
-Outputs = tuple[tuple[Any, bytes], ...]
 
 
 class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNodeParameters]):
@@ -130,7 +129,7 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
         self._watchdog = InputWatchdog(node.input_timeout)
         self._measured_stamp = -1  # stamp of the latest complete measurement
         self._hold_reference = 0.0  # realtime, before the first reference: the first pressure
-        self._gate: StepGate[Outputs] = StepGate()  # the last step commanded, what was sent
+        self._gate = StepAnswers()  # the last step commanded, what was sent
         self._state_msg = b""  # the last controller_state published
         self._period_warned = False
         self._waiting_warned = False
@@ -269,10 +268,6 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
         self._watchdog.reference(time.monotonic())
         self._try_step(False)
 
-    def _publish(self, *outputs: tuple[Any, bytes]) -> None:
-        for publisher, data in outputs:
-            publisher.publish(data)
-
     def _try_step(self, repeated: bool) -> None:
         """Compute the step of the latest measurement once its inputs are complete."""
         stamp = self._inputs.stamp
@@ -297,10 +292,7 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
             self._state_msg = messages.encode_controller_state(stamp, self.controller.state)
             self._state_pub.publish(self._state_msg)
         gate = self._gate
-        if gate.answered(stamp):
-            replay = gate.replay(stamp, repeated)  # the plant repeats a step: repeat its outputs
-            if replay is not None:
-                self._publish(*replay)
+        if gate.replayed(stamp, repeated):
             return
         if self.lockstep:
             held = self._reference
@@ -362,9 +354,7 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
         ]
         if self._flow_pub.get_subscription_count():  # informational: only for listeners
             outputs.append((self._flow_pub, messages.encode_flow_command(stamp, out)))
-        recorded = tuple(outputs)
-        self._gate.record(stamp, recorded)
-        self._publish(*recorded)
+        self._gate.send(stamp, outputs)
 
     def _on_watchdog(self) -> None:
         """Realtime: enter (and hold) the safe state when an input went stale.

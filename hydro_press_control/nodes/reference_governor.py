@@ -68,7 +68,6 @@ from hydro_press_control.governor import make_governor, warm_up
 from hydro_press_control.loop.prediction_model import PredictionModel, RefusedParametersError
 from hydro_press_control.loop.problems import InputProblems, Throttle
 from hydro_press_control.loop.setpoints import DuplicateFilter, SetpointSchedule
-from hydro_press_control.loop.step_gate import StepGate
 from hydro_press_control.node_parameters import GovernorNodeParameters
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.diagnostics import NodeDiagnostics
@@ -83,6 +82,7 @@ from hydro_press_control.nodes.lockstep import (
     GatedInput,
     MeasurementInputs,
     MeasurementRouter,
+    StepAnswers,
     own,
     period_ns,
     run_node,
@@ -105,8 +105,6 @@ from hydro_press_control.ros_yaml import parse_node_parameters
 NODE_NAME = GovernorParameters.NODE_NAME
 #: The node's validated parameters: the governor set and the node set.
 GovernorConfig = NodeConfig[GovernorParameters, GovernorNodeParameters]
-#: What one step publishes: (publisher, serialised message) pairs.
-Outputs = tuple[tuple[Any, bytes], ...]
 #: ``<node>`` + this is the node's latched parameter topic (``topics.EFFECTIVE_PARAMETERS``).
 EFFECTIVE_PARAMETERS_SUFFIX = topics.EFFECTIVE_PARAMETERS_SUFFIX
 
@@ -177,7 +175,7 @@ class ReferenceGovernorNode(ConfiguredNode[GovernorParameters, GovernorNodeParam
         )
         self._controller_state: tuple[int, ControllerState] | None = None
         self._initial_pressure: float | None = None
-        self._gate: StepGate[Outputs] = StepGate()  # the last step answered, what was sent
+        self._gate = StepAnswers()  # the last step answered, what was sent
         self._waiting_logged = False
         self._stall_warn = Throttle(5.0)
         self._warn = Throttle(2.0)
@@ -337,11 +335,7 @@ class ReferenceGovernorNode(ConfiguredNode[GovernorParameters, GovernorNodeParam
         if stamp is None or self._controller_state is None:
             return
         gate = self._gate
-        if gate.answered(stamp):
-            replay = gate.replay(stamp, repeated)  # the plant repeats a step: repeat the answer
-            if replay is not None:
-                for publisher, data in replay:
-                    publisher.publish(data)
+        if gate.replayed(stamp, repeated):
             return
         state_stamp, state = self._controller_state
         if self.lockstep and state_stamp <= gate.done:
@@ -369,10 +363,7 @@ class ReferenceGovernorNode(ConfiguredNode[GovernorParameters, GovernorNodeParam
             outputs.append(
                 (self._status_pub, messages.encode_governor_status(stamp, self.governor.mode, out))
             )
-        recorded = tuple(outputs)
-        gate.record(stamp, recorded)
-        for publisher, data in recorded:
-            publisher.publish(data)
+        gate.send(stamp, outputs)
 
     def _on_effective_parameters(self, data: bytes) -> None:
         """Follow the controller's latched parameter set (also one published before we started).
