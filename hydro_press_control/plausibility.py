@@ -27,6 +27,7 @@ Pure Python, no ROS.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 from hydro_press_control.parameters import ControllerParameters
 from hydro_press_control.records import Measurement
@@ -35,6 +36,73 @@ from hydro_press_control.records import Measurement
 MIN_VOLUME_FRACTION = 0.1
 #: How far beyond their command limits (24) plausible actuator readings may lie.
 ACTUATOR_FACTOR = 2.0
+
+
+class PlausibleRange(NamedTuple):
+    """The bounds of the range checks for one controller parameter set (see the module notes).
+
+    Built once per parameter set (:meth:`of`); :meth:`why` checks a measurement against them.
+    Pressures [Pa], piston speed [m/s] and stroke [m], volumes [m^3], area [m^2], swashplate
+    angle [rad] and rate [rad/s], spool position [m].
+    """
+
+    pressure_low: float
+    pressure_high: float
+    piston_speed: float
+    piston_stroke: float
+    dead_volume: float
+    area_cap: float
+    min_volume: float
+    swashplate_angle: float
+    swashplate_rate: float
+    spool_position: float
+
+    @classmethod
+    def of(cls, p: ControllerParameters) -> PlausibleRange:
+        """The bounds of ``p``: its supply and tank pressure, margins, nominal A1 and V01."""
+        margin = p.plausible_pressure_margin
+        return cls(
+            pressure_low=p.tank_pressure - margin,
+            pressure_high=p.supply_pressure + margin,
+            piston_speed=p.plausible_piston_speed,
+            piston_stroke=p.plausible_piston_stroke,
+            dead_volume=p.dead_volume,
+            area_cap=p.area_cap,
+            min_volume=MIN_VOLUME_FRACTION * p.dead_volume,
+            swashplate_angle=ACTUATOR_FACTOR * max(-p.u_alpha_min, p.u_alpha_max),
+            swashplate_rate=ACTUATOR_FACTOR * max(-p.du_alpha_min, p.du_alpha_max),
+            spool_position=ACTUATOR_FACTOR * max(-p.u_v_min, p.u_v_max) * p.valve_position_gain,
+        )
+
+    def why(self, m: Measurement) -> str | None:
+        """Why ``m`` is not plausible on its own (range checks), or None if it is."""
+        if not m.is_finite():
+            return "not finite"
+        if not self.pressure_low <= m.pressure <= self.pressure_high:
+            return (
+                f"pressure {m.pressure:.6g} Pa outside [{self.pressure_low:g}, "
+                f"{self.pressure_high:g}] Pa"
+            )
+        if abs(m.piston_velocity) > self.piston_speed:
+            return f"piston velocity {m.piston_velocity:.6g} m/s beyond {self.piston_speed:g} m/s"
+        if (
+            abs(m.piston_position) > self.piston_stroke
+            or self.dead_volume + self.area_cap * m.piston_position < self.min_volume
+        ):
+            return f"piston position {m.piston_position:.6g} m implausible"
+        if abs(m.swashplate_angle) > self.swashplate_angle:
+            return (
+                f"swashplate angle {m.swashplate_angle:.6g} rad beyond "
+                f"{self.swashplate_angle:g} rad"
+            )
+        if abs(m.swashplate_rate) > self.swashplate_rate:
+            return (
+                f"swashplate rate {m.swashplate_rate:.6g} rad/s beyond "
+                f"{self.swashplate_rate:g} rad/s"
+            )
+        if abs(m.valve_position) > self.spool_position:
+            return f"spool position {m.valve_position:.6g} m beyond {self.spool_position:g} m"
+        return None
 
 
 def implausibility(m: Measurement, p: ControllerParameters) -> str | None:
@@ -47,33 +115,7 @@ def implausibility(m: Measurement, p: ControllerParameters) -> str | None:
     p : ControllerParameters
         The controller's set (supply and tank pressure, margins, nominal A1 and V01).
     """
-    if not m.is_finite():
-        return "not finite"
-    margin = p.plausible_pressure_margin
-    if not p.tank_pressure - margin <= m.pressure <= p.supply_pressure + margin:
-        return (
-            f"pressure {m.pressure:.6g} Pa outside [{p.tank_pressure - margin:g}, "
-            f"{p.supply_pressure + margin:g}] Pa"
-        )
-    if abs(m.piston_velocity) > p.plausible_piston_speed:
-        return (
-            f"piston velocity {m.piston_velocity:.6g} m/s beyond {p.plausible_piston_speed:g} m/s"
-        )
-    if (
-        abs(m.piston_position) > p.plausible_piston_stroke
-        or p.dead_volume + p.area_cap * m.piston_position < MIN_VOLUME_FRACTION * p.dead_volume
-    ):
-        return f"piston position {m.piston_position:.6g} m implausible"
-    angle = ACTUATOR_FACTOR * max(-p.u_alpha_min, p.u_alpha_max)
-    if abs(m.swashplate_angle) > angle:
-        return f"swashplate angle {m.swashplate_angle:.6g} rad beyond {angle:g} rad"
-    rate = ACTUATOR_FACTOR * max(-p.du_alpha_min, p.du_alpha_max)
-    if abs(m.swashplate_rate) > rate:
-        return f"swashplate rate {m.swashplate_rate:.6g} rad/s beyond {rate:g} rad/s"
-    volts = ACTUATOR_FACTOR * max(-p.u_v_min, p.u_v_max)
-    if abs(m.valve_position) > volts * p.valve_position_gain:
-        return f"spool position {m.valve_position:.6g} m beyond {volts * p.valve_position_gain:g} m"
-    return None
+    return PlausibleRange.of(p).why(m)
 
 
 def reference_implausibility(reference: float, p: ControllerParameters) -> str | None:
@@ -95,6 +137,7 @@ class MeasurementCheck:
 
     def __init__(self, params: ControllerParameters) -> None:
         self.params = params
+        self._range = PlausibleRange.of(params)
         self._last_pressure: float | None = None
         self._steps_since = 0
         #: Measurements refused so far.
@@ -103,6 +146,7 @@ class MeasurementCheck:
     def set_parameters(self, params: ControllerParameters) -> None:
         """Check against ``params`` from the next step on."""
         self.params = params
+        self._range = PlausibleRange.of(params)
 
     def reset(self, m: Measurement) -> None:
         """Take ``m`` (a plausible measurement) as the last plausible one."""
@@ -112,7 +156,7 @@ class MeasurementCheck:
     def check(self, m: Measurement) -> str | None:
         """Why this step's ``m`` is refused, or None (then it becomes the last plausible one)."""
         self._steps_since += 1
-        reason = implausibility(m, self.params)
+        reason = self._range.why(m)
         if reason is None and self._last_pressure is not None:
             allowed = self.params.plausible_pressure_rate * self.params.Ts * self._steps_since
             change = m.pressure - self._last_pressure

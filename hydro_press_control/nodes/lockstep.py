@@ -170,6 +170,7 @@ class MeasurementInputs:
         self._joints: tuple[int, tuple[float, ...], tuple[float, ...]] | None = None
         self._older_pressure: tuple[int, float] | None = None
         self._older_joints: tuple[int, tuple[float, ...], tuple[float, ...]] | None = None
+        self._measurement: Measurement | None = None  # of the latest pressure and joints
         #: The clock the stamps follow (None in lockstep), for the node's other inputs too.
         self.clock = clock
         self.pressure_gate = StampGate(topics.PRESSURE)
@@ -198,7 +199,7 @@ class MeasurementInputs:
             if verdict == PAST:
                 self._older_pressure = (stamp, value)
             return None
-        self._pressure = (stamp, value)
+        self._pressure, self._measurement = (stamp, value), None
         return verdict == REPEAT
 
     @property
@@ -216,6 +217,7 @@ class MeasurementInputs:
         assert self._older_pressure is not None and self._older_joints is not None
         self._pressure, self._older_pressure = self._older_pressure, None
         self._joints, self._older_joints = self._older_joints, None
+        self._measurement = None
         self.pressure_gate.latest = self._pressure[0]
         self.joints_gate.latest = self._joints[0]
 
@@ -233,7 +235,7 @@ class MeasurementInputs:
             if verdict == PAST:
                 self._older_joints = (stamp, position, velocity)
             return False
-        self._joints = (stamp, position, velocity)
+        self._joints, self._measurement = (stamp, position, velocity), None
         return True
 
     @property
@@ -255,9 +257,13 @@ class MeasurementInputs:
         return self._pressure[1]
 
     def measurement(self) -> Measurement:
-        """The latest complete measurement (check :attr:`stamp` first)."""
-        assert self._pressure is not None and self._joints is not None
-        return messages.measurement_from(self._pressure[1], self._joints[1], self._joints[2])
+        """The latest complete measurement (check :attr:`stamp` first), built once per input."""
+        if self._measurement is None:
+            assert self._pressure is not None and self._joints is not None
+            self._measurement = messages.measurement_from(
+                self._pressure[1], self._joints[1], self._joints[2]
+            )
+        return self._measurement
 
 
 #: What a node publishes for one step: (publisher, serialised message) pairs, in order.
