@@ -59,7 +59,6 @@ from pathlib import Path
 from typing import Any
 
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import String
 
@@ -69,7 +68,6 @@ from hydro_press_control.governor import make_governor, warm_up
 from hydro_press_control.loop.prediction_model import PredictionModel, RefusedParametersError
 from hydro_press_control.loop.problems import InputProblems, Throttle
 from hydro_press_control.loop.setpoints import DuplicateFilter, SetpointSchedule
-from hydro_press_control.loop.step_gate import StepGate
 from hydro_press_control.node_parameters import GovernorNodeParameters
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.diagnostics import NodeDiagnostics
@@ -80,19 +78,19 @@ from hydro_press_control.nodes.lockstep import (
     SETPOINT_QOS_OVERRIDES,
     STATE_PUB_QOS,
     STATE_QOS,
+    ConfiguredNode,
+    GatedInput,
     MeasurementInputs,
     MeasurementRouter,
+    StepAnswers,
     own,
     period_ns,
     run_node,
-    stack_clock,
 )
 from hydro_press_control.nodes.ros_parameters import (
     LATCHED_QOS,
-    DeclaredParameters,
     NodeConfig,
     NodeStartupError,
-    parameter_files_in,
 )
 from hydro_press_control.parameters import (
     ControllerParameters,
@@ -103,13 +101,10 @@ from hydro_press_control.parameters import (
 from hydro_press_control.plausibility import implausibility
 from hydro_press_control.records import ControllerState, GovernorOutput, Measurement
 from hydro_press_control.ros_yaml import parse_node_parameters
-from hydro_press_control.stamp_gate import FUTURE, PAST, StampGate
 
 NODE_NAME = GovernorParameters.NODE_NAME
 #: The node's validated parameters: the governor set and the node set.
 GovernorConfig = NodeConfig[GovernorParameters, GovernorNodeParameters]
-#: What one step publishes: (publisher, serialised message) pairs.
-Outputs = tuple[tuple[Any, bytes], ...]
 #: ``<node>`` + this is the node's latched parameter topic (``topics.EFFECTIVE_PARAMETERS``).
 EFFECTIVE_PARAMETERS_SUFFIX = topics.EFFECTIVE_PARAMETERS_SUFFIX
 
@@ -137,16 +132,11 @@ def load_controller_parameters(path: str) -> ControllerParameters:
     return ControllerParameters.from_file(path)
 
 
-class ReferenceGovernorNode(Node):
+class ReferenceGovernorNode(ConfiguredNode[GovernorParameters, GovernorNodeParameters]):
     """The reference governor (see the module docstring for topics, timing and parameters).
 
-    Parameters
-    ----------
-    parameter_files : sequence of path
-        The ``--params-file`` files of the command line (checked for completeness); files in
-        ``cli_args`` are found by the node itself.
-    **kwargs
-        Passed to :class:`rclpy.node.Node`.
+    ``parameter_files`` and the keyword arguments: see
+    :class:`~hydro_press_control.nodes.lockstep.ConfiguredNode`.
 
     Raises
     ------
@@ -155,14 +145,8 @@ class ReferenceGovernorNode(Node):
     """
 
     def __init__(self, *, parameter_files: Sequence[Path] = (), **kwargs: Any) -> None:
-        super().__init__(NODE_NAME, **stack_clock(kwargs))
-        files = [*parameter_files, *parameter_files_in(kwargs.get("cli_args") or [])]
-        self.parameters = DeclaredParameters(
-            self,
-            GovernorParameters,
-            GovernorNodeParameters,
-            self._apply_parameters,
-            parameter_files=files,
+        super().__init__(
+            GovernorParameters, GovernorNodeParameters, parameter_files=parameter_files, **kwargs
         )
         config = self.parameters.config
         node = config.node
@@ -183,10 +167,15 @@ class ReferenceGovernorNode(Node):
         self._router = MeasurementRouter(
             self._inputs, self._problems, self.lockstep, self._resynchronise, self._try_step
         )
-        self._state_gate = StampGate(topics.CONTROLLER_STATE)
+        self._state_input = GatedInput(
+            topics.CONTROLLER_STATE,
+            messages.decode_controller_state,
+            self._problems,
+            self._inputs.clock,
+        )
         self._controller_state: tuple[int, ControllerState] | None = None
         self._initial_pressure: float | None = None
-        self._gate: StepGate[Outputs] = StepGate()  # the last step answered, what was sent
+        self._gate = StepAnswers()  # the last step answered, what was sent
         self._waiting_logged = False
         self._stall_warn = Throttle(5.0)
         self._warn = Throttle(2.0)
@@ -215,9 +204,7 @@ class ReferenceGovernorNode(Node):
             event_callbacks=SubscriptionEventCallbacks(incompatible_qos=lambda _event: None),
         )
         self._router.subscribe(self)
-        self.create_subscription(
-            JointState, topics.CONTROLLER_STATE, self._on_controller_state, STATE_QOS, raw=True
-        )
+        self._state_input.subscribe(self, JointState, STATE_QOS, self._on_controller_state)
         self.create_subscription(
             String,
             self._controller_node + EFFECTIVE_PARAMETERS_SUFFIX,
@@ -337,21 +324,7 @@ class ReferenceGovernorNode(Node):
             )
         )
 
-    def _on_controller_state(self, data: bytes) -> None:
-        try:
-            state = messages.decode_controller_state(data)
-        except messages.MessageError as err:
-            self._problems.malformed(topics.CONTROLLER_STATE, err)
-            return
-        clock = None if self.lockstep else self._clock_ns()
-        verdict = self._state_gate.admit(state[0], clock)
-        if verdict in (FUTURE, PAST):
-            self._problems.report(
-                topics.CONTROLLER_STATE,
-                "stamp",
-                self._state_gate.describe(state[0], verdict, clock),
-            )
-            return
+    def _on_controller_state(self, state: tuple[int, ControllerState]) -> None:
         self._controller_state = state
         self._controller_state_at = time.monotonic()
         self._try_step(False)
@@ -362,11 +335,7 @@ class ReferenceGovernorNode(Node):
         if stamp is None or self._controller_state is None:
             return
         gate = self._gate
-        if gate.answered(stamp):
-            replay = gate.replay(stamp, repeated)  # the plant repeats a step: repeat the answer
-            if replay is not None:
-                for publisher, data in replay:
-                    publisher.publish(data)
+        if gate.replayed(stamp, repeated):
             return
         state_stamp, state = self._controller_state
         if self.lockstep and state_stamp <= gate.done:
@@ -394,10 +363,7 @@ class ReferenceGovernorNode(Node):
             outputs.append(
                 (self._status_pub, messages.encode_governor_status(stamp, self.governor.mode, out))
             )
-        recorded = tuple(outputs)
-        gate.record(stamp, recorded)
-        for publisher, data in recorded:
-            publisher.publish(data)
+        gate.send(stamp, outputs)
 
     def _on_effective_parameters(self, data: bytes) -> None:
         """Follow the controller's latched parameter set (also one published before we started).
