@@ -281,18 +281,10 @@ def controller_law(
     q_pump = cc.filter_b0 * q_in + state.z1
     z1_next = cc.filter_b1 * q_in - cc.filter_a1 * q_pump + state.z2
     z2_next = cc.filter_b2 * q_in - cc.filter_a2 * q_pump
-    if cc.allocator == ALLOCATOR_MIDRANGE:
+    midrange = cc.allocator == ALLOCATOR_MIDRANGE
+    if midrange:
         q_valve = q_in - q_pump
         u_alpha = q_pump * cc.inv_pump_flow_gain
-        u_v = valve_inversion(
-            q_valve,
-            pressure,
-            cc.valve_flow_gain,
-            cc.supply_pressure,
-            cc.tank_pressure,
-            cc.pressure_margin,
-        )
-        u_v_demand = u_v
     else:
         u_alpha = saturate(
             q_pump * cc.inv_pump_flow_gain,
@@ -303,14 +295,16 @@ def controller_law(
         q_valve = q_in - cc.pump_flow_gain * (
             feedback.swashplate_angle + cc.valve_lag * feedback.swashplate_rate
         )
-        u_v_demand = valve_inversion(
-            q_valve,
-            pressure,
-            cc.valve_flow_gain,
-            cc.supply_pressure,
-            cc.tank_pressure,
-            cc.pressure_margin,
-        )
+    u_v_demand = valve_inversion(
+        q_valve,
+        pressure,
+        cc.valve_flow_gain,
+        cc.supply_pressure,
+        cc.tank_pressure,
+        cc.pressure_margin,
+    )
+    u_v = u_v_demand
+    if not midrange:
         u_v = saturate(
             u_v_demand,
             max(cc.u_v_min, state.u_v_prev + cc.du_v_step_min),

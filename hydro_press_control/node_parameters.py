@@ -51,8 +51,13 @@ class NodeParameterSet(ParameterSet):
     """Base of the node sets: the parameters every node has."""
 
     CONFIG_FILE: ClassVar[str] = NODES_CONFIG_FILE
-    #: The core set the node declares alongside (its values: ``config/<CORE.CONFIG_FILE>``).
+    #: The core set the node declares alongside (its values: ``config/<CORE.CONFIG_FILE>``);
+    #: the node set's ``NODE_NAME`` (its section in ``config/nodes.yaml``) is the core set's.
     CORE: ClassVar[type[ParameterSet]] = ParameterSet
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls.NODE_NAME = cls.CORE.NODE_NAME
 
     diagnostic_period: float = _p("s", "period of the node's /diagnostics (0: none)", 0.0, 3600.0)
 
@@ -61,7 +66,6 @@ class NodeParameterSet(ParameterSet):
 class PlantNodeParameters(NodeParameterSet):
     """``press_plant``: lockstep time source or realtime stepping, command timeout, statuses."""
 
-    NODE_NAME: ClassVar[str] = PlantParameters.NODE_NAME
     CORE: ClassVar[type[ParameterSet]] = PlantParameters
 
     mode: str = _p(
@@ -166,7 +170,6 @@ class PlantNodeParameters(NodeParameterSet):
 class ControllerNodeParameters(NodeParameterSet):
     """``pressure_controller``: timing and the stale-input watchdog."""
 
-    NODE_NAME: ClassVar[str] = ControllerParameters.NODE_NAME
     CORE: ClassVar[type[ParameterSet]] = ControllerParameters
 
     timing_mode: str = _timing_mode()
@@ -182,7 +185,6 @@ class ControllerNodeParameters(NodeParameterSet):
 class GovernorNodeParameters(NodeParameterSet):
     """``reference_governor``: timing, the prediction model's source, setpoint timing."""
 
-    NODE_NAME: ClassVar[str] = GovernorParameters.NODE_NAME
     CORE: ClassVar[type[ParameterSet]] = GovernorParameters
 
     timing_mode: str = _timing_mode()
@@ -217,7 +219,6 @@ class GovernorNodeParameters(NodeParameterSet):
 class ProfileNodeParameters(NodeParameterSet):
     """``pressure_profile``: sampling, preview and start-up of the profile."""
 
-    NODE_NAME: ClassVar[str] = ProfileParameters.NODE_NAME
     CORE: ClassVar[type[ParameterSet]] = ProfileParameters
 
     sample_period: float = _p(

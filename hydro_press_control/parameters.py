@@ -544,16 +544,9 @@ class ControllerParameters(ParameterSet):
 
     @property
     def limits(self) -> ConstraintLimits:
-        """The constraints (24) as a :class:`ConstraintLimits`."""
+        """The constraints (24) as a :class:`ConstraintLimits` (its fields are named as ours)."""
         return ConstraintLimits(
-            u_alpha_min=self.u_alpha_min,
-            u_alpha_max=self.u_alpha_max,
-            du_alpha_min=self.du_alpha_min,
-            du_alpha_max=self.du_alpha_max,
-            u_v_min=self.u_v_min,
-            u_v_max=self.u_v_max,
-            du_v_min=self.du_v_min,
-            du_v_max=self.du_v_max,
+            **{f.name: getattr(self, f.name) for f in dataclasses.fields(ConstraintLimits)}
         )
 
 

@@ -95,13 +95,18 @@ def _setpoints(axis: Axes, runs: Sequence[RunSeries]) -> None:
         )
 
 
-def draw_pressure(axis: Axes, runs: Sequence[RunSeries]) -> None:
-    """Measured pressure P1 of each run and the setpoint [bar] (Figs 5a, 7a)."""
+def _with_setpoints(axis: Axes, runs: Sequence[RunSeries], signal: str, ylabel: str) -> None:
+    """The pressure signal ``signal`` of each run and the setpoint [bar]."""
     _setpoints(axis, runs)
     for run, label in zip(runs, _labels(runs), strict=True):
-        axis.plot(run.t, run.pressure / PA_PER_BAR, label=label, linewidth=1.1)
-    axis.set_ylabel("pressure $P_1$ [bar]")
+        axis.plot(run.t, getattr(run, signal) / PA_PER_BAR, label=label, linewidth=1.1)
+    axis.set_ylabel(ylabel)
     axis.legend(loc="best", fontsize="small")
+
+
+def draw_pressure(axis: Axes, runs: Sequence[RunSeries]) -> None:
+    """Measured pressure P1 of each run and the setpoint [bar] (Figs 5a, 7a)."""
+    _with_setpoints(axis, runs, "pressure", "pressure $P_1$ [bar]")
 
 
 def draw_tracking_error(axis: Axes, runs: Sequence[RunSeries]) -> None:
@@ -115,11 +120,7 @@ def draw_tracking_error(axis: Axes, runs: Sequence[RunSeries]) -> None:
 
 def draw_reference(axis: Axes, runs: Sequence[RunSeries]) -> None:
     """Revised reference x_d^rev of each run and the setpoint [bar] (Fig 8)."""
-    _setpoints(axis, runs)
-    for run, label in zip(runs, _labels(runs), strict=True):
-        axis.plot(run.t, run.reference / PA_PER_BAR, label=label, linewidth=1.1)
-    axis.set_ylabel("reference $x_d^{rev}$ [bar]")
-    axis.legend(loc="best", fontsize="small")
+    _with_setpoints(axis, runs, "reference", "reference $x_d^{rev}$ [bar]")
 
 
 def draw_actuator(magnitude: Axes, rate: Axes, runs: Sequence[RunSeries], which: str) -> None:
