@@ -27,7 +27,7 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 
 from hydro_press_control.errors import ParameterError as ParameterError
-from hydro_press_control.records import ConstraintLimits
+from hydro_press_control.records import CONSTRAINED, ConstraintLimits
 from hydro_press_control.ros_yaml import dump_parameters, load_parameter_file
 
 PACKAGE_NAME = "hydro_press_control"
@@ -508,7 +508,7 @@ class ControllerParameters(ParameterSet):
     )
 
     def check_consistency(self) -> None:  # noqa: D102
-        for name in ("u_alpha", "du_alpha", "u_v", "du_v"):
+        for name in CONSTRAINED:
             lo, hi = getattr(self, f"{name}_min"), getattr(self, f"{name}_max")
             _require(lo < hi, f"pressure_controller.{name}_min must be below {name}_max")
         _require(

@@ -112,6 +112,11 @@ class GovernorOutput(NamedTuple):
     stalled: bool = False
 
 
+#: What the constraints (24)-(25) bound, each between the fields ``<name>_min`` and
+#: ``<name>_max`` of :class:`ConstraintLimits` (the keys of the metrics' ``violations``).
+CONSTRAINED = ("u_alpha", "du_alpha", "u_v", "du_v")
+
+
 @dataclass(frozen=True)
 class ConstraintLimits:
     """The actuator constraints (24)-(25).

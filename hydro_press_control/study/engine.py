@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from hydro_press_control.study import table
-from hydro_press_control.study.run import ID_COLUMNS, run_batch, warm_up
+from hydro_press_control.study.run import run_batch, task_row, warm_up
 from hydro_press_control.study.sampling import RunTask, plan_runs
 from hydro_press_control.study.spec import StudySpec
 
@@ -195,22 +195,8 @@ def choose_batch_size(runs: int, workers: int) -> int:
 def _failed_rows(
     spec: StudySpec, batch: Sequence[RunTask], err: BaseException
 ) -> list[dict[str, Any]]:
-    rows = []
-    for task in batch:
-        row = dict.fromkeys(ID_COLUMNS)
-        row.update(
-            run=task.run,
-            governor=task.governor,
-            profile=spec.profiles[task.profile_index].name,
-            sample=task.sample,
-            grid_point=task.grid_point,
-            draw=task.draw,
-            status="failed",
-            error=f"batch lost: {type(err).__name__}: {err}"[:2000],
-        )
-        row.update(task.parameters)
-        rows.append(row)
-    return rows
+    error = f"batch lost: {type(err).__name__}: {err}"
+    return [task_row(spec, task, "failed", error) for task in batch]
 
 
 def _process_cpu_s() -> float:

@@ -32,6 +32,7 @@ from hydro_press_control.parameters import (
     ParameterError,
     PlantParameters,
 )
+from hydro_press_control.records import CONSTRAINED
 from hydro_press_control.series import RunSeries
 from hydro_press_control.simulation import simulate
 from hydro_press_control.study.sampling import RunTask
@@ -49,7 +50,7 @@ TIMING_COLUMNS = (
 )
 
 #: The constraints of (24), as named in the metrics' ``violations``.
-CONSTRAINTS = ("u_alpha", "du_alpha", "u_v", "du_v")
+CONSTRAINTS = CONSTRAINED
 
 #: The metric of the stall flag; runs without it (a simulator that does not report stalls) have
 #: no ``stall_count`` column, and the summary reports the stall probability as unknown.
@@ -134,8 +135,10 @@ def _error_text(err: BaseException) -> str:
     return text[:MAX_ERROR_CHARS]
 
 
-def run_task(spec: StudySpec, task: RunTask) -> dict[str, Any]:
-    """The table row of one sample; never raises for a failing run (see the module docstring)."""
+def task_row(
+    spec: StudySpec, task: RunTask, status: str = "ok", error: str | None = None
+) -> dict[str, Any]:
+    """The :data:`ID_COLUMNS` of ``task``'s row and its drawn parameters (no metrics yet)."""
     row: dict[str, Any] = {
         "run": task.run,
         "governor": task.governor,
@@ -143,10 +146,16 @@ def run_task(spec: StudySpec, task: RunTask) -> dict[str, Any]:
         "sample": task.sample,
         "grid_point": task.grid_point,
         "draw": task.draw,
-        "status": "ok",
-        "error": None,
+        "status": status,
+        "error": None if error is None else error[:MAX_ERROR_CHARS],
     }
     row.update(task.parameters)
+    return row
+
+
+def run_task(spec: StudySpec, task: RunTask) -> dict[str, Any]:
+    """The table row of one sample; never raises for a failing run (see the module docstring)."""
+    row = task_row(spec, task)
     try:
         _, metrics = simulate_task(spec, task)
         flat = flatten_metrics(metrics)
