@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import METRIC_KEYS
 
 from hydro_press_control.bag import write_run_bag
 from hydro_press_control.cli.analyze import main
@@ -21,28 +22,6 @@ from hydro_press_control.series import RunSeries
 TS = 1e-3
 TAU = 0.1
 FOREIGN = Path("/work/shared/testdata/foreign-bags/talker_mcap")
-METRIC_KEYS = {
-    "rise_time_s",
-    "settling_time_s",
-    "overshoot_pct",
-    "iae_bar_s",
-    "iae_reference_bar_s",
-    "steady_state_error_bar",
-    "violations",
-    "reference_total_variation_bar",
-    "reference_intermediate_steps",
-    "governor_step_ms",
-    "late_commands",
-    "stall_count",
-    "stalled_time_s",
-    "sim_s",
-    "steps",
-    "accepted_setpoint",
-    "plateau_end_error_max_bar",
-    "valve_power_loss",
-    "bound_ratio",
-    "bound_ratios",
-}
 EXTRA_KEYS = {
     "bag",
     "label",

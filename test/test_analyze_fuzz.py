@@ -8,13 +8,11 @@ import random
 import shutil
 from pathlib import Path
 
-import numpy as np
 import pytest
+from helpers import small_run
 
 from hydro_press_control.bag import write_run_bag
 from hydro_press_control.cli.analyze import main
-from hydro_press_control.parameters import ControllerParameters
-from hydro_press_control.series import RunSeries
 
 SEED = 20261216
 
@@ -22,18 +20,7 @@ SEED = 20261216
 @pytest.fixture(scope="module")
 def bags(tmp_path_factory) -> dict[str, Path]:
     root = tmp_path_factory.mktemp("fuzz")
-    n = 1500
-    x = np.where(np.arange(n) >= 100, 3e6, 1e6)
-    run = RunSeries(
-        ts=1e-3,
-        t=np.arange(n) * 1e-3,
-        setpoint=x,
-        reference=x.copy(),
-        pressure=x.copy(),
-        u_alpha=np.zeros(n),
-        u_v=np.zeros(n),
-        limits=ControllerParameters.default().limits,
-    )
+    run = small_run(1500)
     return {st: write_run_bag(run, root / f"base_{st}", storage=st) for st in ("mcap", "sqlite3")}
 
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import add_loop_topics, small_run
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
@@ -37,21 +38,6 @@ def foreign(name: str) -> Path:
     if not path.exists():
         pytest.fail(f"test data {path} is missing (see /work/shared/testdata/README.md)")
     return path
-
-
-def small_run(n: int = 300) -> RunSeries:
-    t = np.arange(n) * 1e-3
-    x = np.where(np.arange(n) >= 100, 3e6, 1e6)
-    return RunSeries(
-        ts=1e-3,
-        t=t,
-        setpoint=x,
-        reference=x.copy(),
-        pressure=x.copy(),
-        u_alpha=np.zeros(n),
-        u_v=np.zeros(n),
-        limits=ControllerParameters.default().limits,
-    )
 
 
 @pytest.mark.parametrize("name", [*TALKERS, "split_mcap"])
@@ -280,13 +266,7 @@ def test_non_finite_commands_stay_visible_and_are_warned(tmp_path: Path) -> None
 def test_steps_without_messages_are_warned(tmp_path: Path) -> None:
     t0 = 1_000_000_000
     with BagWriter(tmp_path / "gaps") as bag:
-        for name, msgtype in (
-            (topics.PRESSURE, topics.FLUID_PRESSURE),
-            (topics.PRESSURE_SETPOINT, topics.FLUID_PRESSURE),
-            (topics.PRESSURE_REFERENCE, topics.FLUID_PRESSURE),
-            (topics.ACTUATOR_COMMAND, topics.JOINT_STATE),
-        ):
-            bag.add_topic(f"/{name}", msgtype)
+        add_loop_topics(bag)
         bag.write("/pressure_setpoint", encode_fluid_pressure(t0, 3e6), t0)  # once: no warning
         for k in range(10):
             stamp = t0 + k * 1_000_000
@@ -317,13 +297,7 @@ def test_a_setpoint_stamped_zero_in_a_lockstep_run_goes_by_reception_time(tmp_pa
     # lockstep stamps start at 0; a user's `ros2 topic pub` setpoint is stamped 0 too, at any step
     wall0 = 1_700_000_000_000_000_000  # bag (reception) times
     with BagWriter(tmp_path / "user") as bag:
-        for name, msgtype in (
-            (topics.PRESSURE, topics.FLUID_PRESSURE),
-            (topics.PRESSURE_SETPOINT, topics.FLUID_PRESSURE),
-            (topics.PRESSURE_REFERENCE, topics.FLUID_PRESSURE),
-            (topics.ACTUATOR_COMMAND, topics.JOINT_STATE),
-        ):
-            bag.add_topic(f"/{name}", msgtype)
+        add_loop_topics(bag)
         bag.write("/pressure_setpoint", encode_fluid_pressure(0, 1e6), wall0 - 1000)
         for k in range(1000):
             stamp, received = k * 1_000_000, wall0 + k * 300_000  # 3300 steps/s

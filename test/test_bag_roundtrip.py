@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from helpers import add_loop_topics
 from rosbags.interfaces import QosDurability, QosReliability
 from rosbags.rosbag2 import Reader
 
@@ -180,13 +181,7 @@ def _hand_written_bag(path: Path, prefix: str = "", pressure_stamps=None, setpoi
     if stamps is None:
         stamps = [T0 + k * 1_000_000 for k in range(n)]
     with BagWriter(path) as bag:
-        for name, msgtype in (
-            (topics.PRESSURE, topics.FLUID_PRESSURE),
-            (topics.PRESSURE_SETPOINT, topics.FLUID_PRESSURE),
-            (topics.PRESSURE_REFERENCE, topics.FLUID_PRESSURE),
-            (topics.ACTUATOR_COMMAND, topics.JOINT_STATE),
-        ):
-            bag.add_topic(f"{prefix}/{name}", msgtype)
+        add_loop_topics(bag, prefix)
         bag_time = 10**18  # reception times on another clock than the stamps
         for k, stamp in enumerate(stamps):
             bag_time += 1_000_000

@@ -6,23 +6,10 @@ import json
 from pathlib import Path
 
 import pytest
+from helpers import METRIC_KEYS
 
 from hydro_press_control.cli import sim
 from hydro_press_control.parameters import config_dir
-
-JSON_KEYS = {
-    "rise_time_s",
-    "settling_time_s",
-    "overshoot_pct",
-    "iae_bar_s",
-    "iae_reference_bar_s",
-    "steady_state_error_bar",
-    "violations",
-    "reference_total_variation_bar",
-    "governor_step_ms",
-    "sim_s",
-    "wall_s",
-}
 
 
 def run_json(capsys: pytest.CaptureFixture[str], *args: str) -> dict:
@@ -32,7 +19,7 @@ def run_json(capsys: pytest.CaptureFixture[str], *args: str) -> dict:
 
 def test_json_has_the_documented_keys(capsys: pytest.CaptureFixture[str]) -> None:
     out = run_json(capsys, "--case", "violent", "--governor", "smooth")
-    assert JSON_KEYS <= set(out)
+    assert METRIC_KEYS | {"wall_s"} <= set(out)
     assert set(out["violations"]) == {"u_alpha", "du_alpha", "u_v", "du_v"}
     assert all(set(v) == {"count", "max_ratio"} for v in out["violations"].values())
     assert set(out["governor_step_ms"]) == {"median", "p99", "max"}

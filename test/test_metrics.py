@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import METRIC_KEYS
 
 from hydro_press_control.metrics import (
     MetricsError,
@@ -30,28 +31,6 @@ LIMITS = ConstraintLimits(
     du_v_min=-3000.0,
     du_v_max=3000.0,
 )
-METRIC_KEYS = {
-    "rise_time_s",
-    "settling_time_s",
-    "overshoot_pct",
-    "iae_bar_s",
-    "iae_reference_bar_s",
-    "steady_state_error_bar",
-    "violations",
-    "reference_total_variation_bar",
-    "reference_intermediate_steps",
-    "governor_step_ms",
-    "late_commands",
-    "stall_count",
-    "stalled_time_s",
-    "sim_s",
-    "steps",
-    "accepted_setpoint",
-    "plateau_end_error_max_bar",
-    "valve_power_loss",
-    "bound_ratio",
-    "bound_ratios",
-}
 
 
 def make_series(

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import math
-import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from node_logs import Log
+from helpers import Log, Spinner
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
 
@@ -22,7 +21,6 @@ from hydro_press_control.diagnostics import (
 )
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.in_process import overrides, start_system
-from hydro_press_control.nodes.lockstep import make_executor
 from hydro_press_control.nodes.press_plant import PressPlantNode
 
 FAST = {"diagnostic_period": 0.2}
@@ -210,32 +208,23 @@ def test_realtime_late_commands_raise_warn_and_log_it(ros_context, capfd) -> Non
             }
         ),
     )
-    late = LateController(ros_context)
     listener = DiagnosticsListener(ros_context)
-    executor = make_executor(ros_context)
-    for node in (plant, late, listener):
-        executor.add_node(node)
+    spinner = Spinner(ros_context, [plant, LateController(ros_context), listener])
     name = "press_plant: commands"
     try:
-        deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline and not (
-            name in listener.latest and listener.latest[name].level[0] >= Level.WARN
-        ):
-            executor.spin_once(timeout_sec=0.01)
+        spinner.until(
+            lambda: name in listener.latest and listener.latest[name].level[0] >= Level.WARN, 60.0
+        )
         status = listener.latest[name]
         assert status.level[0] >= Level.WARN, status
         keys = listener.keys(name)
         assert float(keys["late_fraction"]) >= 0.05
         assert int(keys["late_commands"]) > 0
         assert "late commands" in status.message
-        deadline = time.monotonic() + 10.0
-        while time.monotonic() < deadline and not log.has("press_plant: commands: "):
-            executor.spin_once(timeout_sec=0.05)
+        spinner.until(lambda: log.has("press_plant: commands: "), 10.0)
         assert "late commands" in log.text  # the crossing is logged when it happens
     finally:
-        for node in (plant, late, listener):
-            executor.remove_node(node)
-            node.destroy_node()
+        spinner.destroy()
 
 
 def test_recorder_reports_messages_and_drops(ros_context, tmp_path) -> None:
@@ -279,24 +268,17 @@ def test_a_lockstep_loop_that_stands_still_is_a_warn(ros_context) -> None:
     plant = PressPlantNode(
         context=ros_context, parameter_overrides=overrides({"diagnostic_period": 0.2})
     )
-    controller = StoppingController(ros_context, steps=5)
     listener = DiagnosticsListener(ros_context)
-    executor = make_executor(ros_context)
-    for node in (plant, controller, listener):
-        executor.add_node(node)
+    spinner = Spinner(ros_context, [plant, StoppingController(ros_context, steps=5), listener])
     name = "press_plant: loop"
     try:
-        deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline and not (
-            name in listener.latest and listener.latest[name].level[0] == Level.WARN
-        ):
-            executor.spin_once(timeout_sec=0.01)
+        spinner.until(
+            lambda: name in listener.latest and listener.latest[name].level[0] == Level.WARN, 60.0
+        )
         status = listener.latest[name]
         assert status.level[0] == Level.WARN, status
         assert "waiting for actuator_command of t = 0.005 s" in status.message
         assert float(listener.keys(name)["waiting_for"]) >= 3.0
         assert Level.OK in listener.history[name]  # before: running, then waiting briefly
     finally:
-        for node in (plant, controller, listener):
-            executor.remove_node(node)
-            node.destroy_node()
+        spinner.destroy()

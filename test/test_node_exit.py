@@ -12,6 +12,7 @@ import re
 import signal
 import subprocess
 import time
+from pathlib import Path
 
 import pytest
 from rclpy.node import Node
@@ -108,6 +109,28 @@ def test_every_node_stops_within_2_s_of_a_signal(
         )
 
 
+def recorder_command(tmp_path: Path, *args: str) -> list[str]:
+    """The ``bag_recorder`` executable writing to ``tmp_path / "bag"``, with more ROS arguments."""
+    return [
+        *executable_command("bag_recorder"),
+        "--ros-args",
+        "-p",
+        f"output:={tmp_path / 'bag'}",
+        *args,
+    ]
+
+
+def run_to_end(ros_domain_id: int, command: list[str]) -> subprocess.CompletedProcess[str]:
+    """``command`` run in the isolated environment until it ends, its output captured."""
+    return subprocess.run(
+        command,
+        env=isolated_environment(ros_domain_id),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
 def _catches(pid: int, sig: int) -> bool:
     """Whether process ``pid`` has a handler for ``sig`` (``SigCgt`` of /proc/<pid>/status)."""
     try:
@@ -124,9 +147,7 @@ def _catches(pid: int, sig: int) -> bool:
 def test_a_signal_while_starting_ends_the_node_quietly(ros_domain_id, tmp_path, name) -> None:
     """Ctrl-C while the node still imports numba and rclpy: status 0, no traceback."""
     child = subprocess.Popen(
-        [*executable_command(name), "--ros-args", "-p", f"output:={tmp_path / 'bag'}"]
-        if name == "bag_recorder"
-        else executable_command(name),
+        recorder_command(tmp_path) if name == "bag_recorder" else executable_command(name),
         env=isolated_environment(ros_domain_id),
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
@@ -152,12 +173,7 @@ def test_sigusr1_prints_the_stacks_and_the_node_goes_on(ros_domain_id, tmp_path)
     log_path = tmp_path / "recorder.log"
     with log_path.open("wb") as log:
         child = subprocess.Popen(
-            [
-                *executable_command("bag_recorder"),
-                "--ros-args",
-                "-p",
-                f"output:={tmp_path / 'bag'}",
-            ],
+            recorder_command(tmp_path),
             env=isolated_environment(ros_domain_id),
             stdout=log,
             stderr=subprocess.STDOUT,
@@ -195,13 +211,7 @@ def test_sigusr1_prints_the_stacks_and_the_node_goes_on(ros_domain_id, tmp_path)
     ],
 )
 def test_an_unknown_ros_argument_is_a_clean_error(ros_domain_id, name) -> None:
-    done = subprocess.run(
-        [*executable_command(name), "--ros-args", "--bogus-flag"],
-        env=isolated_environment(ros_domain_id),
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    done = run_to_end(ros_domain_id, [*executable_command(name), "--ros-args", "--bogus-flag"])
     assert done.returncode == 2, done.stderr
     assert "--bogus-flag" in done.stderr and "invalid command line" in done.stderr
     assert "Traceback" not in done.stderr + done.stdout
@@ -219,19 +229,7 @@ def test_an_unknown_ros_argument_is_a_clean_error(ros_domain_id, name) -> None:
     ],
 )
 def test_bad_recorder_parameters_are_clean_errors(ros_domain_id, tmp_path, args, message) -> None:
-    done = subprocess.run(
-        [
-            *executable_command("bag_recorder"),
-            "--ros-args",
-            "-p",
-            f"output:={tmp_path / 'bag'}",
-            *args,
-        ],
-        env=isolated_environment(ros_domain_id),
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    done = run_to_end(ros_domain_id, recorder_command(tmp_path, *args))
     assert done.returncode == 2, done.stderr
     assert message in done.stderr, done.stderr
     assert "Traceback" not in done.stderr + done.stdout

@@ -8,16 +8,15 @@ from __future__ import annotations
 import math
 
 import pytest
-from node_logs import Log
+from helpers import Log, Spinner, commands_within_limits, record
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
 
 from hydro_press_control import topics
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.in_process import start_system
-from hydro_press_control.nodes.lockstep import STATE_QOS, make_executor
+from hydro_press_control.nodes.lockstep import STATE_QOS
 from hydro_press_control.nodes.press_plant import PressPlantNode
-from hydro_press_control.parameters import ControllerParameters
 
 
 class User(Node):
@@ -26,29 +25,14 @@ class User(Node):
     def __init__(self, context) -> None:
         super().__init__("user", context=context)
         self.setpoint = self.create_publisher(FluidPressure, topics.PRESSURE_SETPOINT, 10)
-        self.pressure: list[tuple[int, float]] = []
-        self.commands: list[tuple[int, float, float]] = []
-        self.references: list[float] = []
-        self.create_subscription(
-            FluidPressure,
-            topics.PRESSURE,
-            lambda d: self.pressure.append(messages.decode_pressure(d)),
-            100,
-            raw=True,
+        self.pressure: list[tuple[int, float]] = record(
+            self, FluidPressure, topics.PRESSURE, messages.decode_pressure
         )
-        self.create_subscription(
-            JointState,
-            topics.ACTUATOR_COMMAND,
-            lambda d: self.commands.append(messages.decode_command(d)),
-            100,
-            raw=True,
+        self.commands: list[tuple[int, float, float]] = record(
+            self, JointState, topics.ACTUATOR_COMMAND, messages.decode_command
         )
-        self.create_subscription(
-            FluidPressure,
-            topics.PRESSURE_REFERENCE,
-            lambda d: self.references.append(messages.decode_pressure(d)[1]),
-            100,
-            raw=True,
+        self.references: list[float] = record(
+            self, FluidPressure, topics.PRESSURE_REFERENCE, lambda d: messages.decode_pressure(d)[1]
         )
 
     def publish(self, pressure: float) -> None:
@@ -59,17 +43,6 @@ class User(Node):
     @property
     def latest_pressure(self) -> float:
         return self.pressure[-1][1] if self.pressure else math.nan
-
-
-def commands_within_limits(commands) -> bool:
-    lim = ControllerParameters.default().limits
-    return all(
-        math.isfinite(ua)
-        and math.isfinite(uv)
-        and lim.u_alpha_min <= ua <= lim.u_alpha_max
-        and lim.u_v_min <= uv <= lim.u_v_max
-        for _stamp, ua, uv in commands
-    )
 
 
 @pytest.fixture
@@ -182,34 +155,18 @@ def test_lockstep_waits_for_a_late_governor_without_commanding(loop, capfd) -> N
 
 
 def test_non_finite_command_is_not_applied_by_the_plant(ros_context, capfd) -> None:
-    executor = make_executor(ros_context)
     plant = PressPlantNode(context=ros_context)
     driver = Node("driver", context=ros_context)
     command = driver.create_publisher(JointState, topics.ACTUATOR_COMMAND, STATE_QOS)
-    seen: list[tuple[int, float]] = []
-    driver.create_subscription(
-        FluidPressure,
-        topics.PRESSURE,
-        lambda d: seen.append(messages.decode_pressure(d)),
-        10,
-        raw=True,
-    )
-    for node in (plant, driver):
-        executor.add_node(node)
+    seen = record(driver, FluidPressure, topics.PRESSURE, messages.decode_pressure, 10)
+    spinner = Spinner(ros_context, [plant, driver])
     try:
-        deadline_spins = 0
-        while not seen and deadline_spins < 1000:
-            executor.spin_once(timeout_sec=0.01)
-            deadline_spins += 1
-        assert seen, "the plant never published step 0"
+        assert spinner.until(lambda: seen, 120.0), "the plant never published step 0"
         command.publish(messages.encode_command(seen[-1][0], math.nan, 5.0))
-        while plant.plant.step_index < 1 and deadline_spins < 2000:
-            executor.spin_once(timeout_sec=0.01)
-            deadline_spins += 1
+        spinner.until(lambda: plant.plant.step_index >= 1, 120.0)
         assert plant.plant.step_index == 1  # the step was taken, with the last valid command
         assert plant.plant.measurement().is_finite()
         assert plant.plant.measurement().valve_position == 0.0  # 5 V was not applied
         assert "non-finite actuator command" in capfd.readouterr().err
     finally:
-        driver.destroy_node()
-        plant.destroy_node()
+        spinner.destroy()

@@ -12,7 +12,7 @@ import math
 import os
 
 import pytest
-from node_logs import Log
+from helpers import Log, commands_within_limits
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterEvent, ParameterType, ParameterValue
 from rclpy.node import Node
@@ -89,16 +89,6 @@ class Attacker(Node):
         return self.pressure[-1][1] if self.pressure else math.nan
 
 
-def within_limits(commands) -> bool:
-    return all(
-        math.isfinite(ua)
-        and math.isfinite(uv)
-        and LIMITS.u_alpha_min <= ua <= LIMITS.u_alpha_max
-        and LIMITS.u_v_min <= uv <= LIMITS.u_v_max
-        for _stamp, ua, uv in commands
-    )
-
-
 def settle(system, attacker, steps: int = 1500) -> None:
     attacker.set_point(SETPOINT)
     assert system.spin_until(lambda: abs(attacker.latest - SETPOINT) < 0.2 * TOLERANCE, 60.0)
@@ -113,7 +103,7 @@ def keeps_setpoint(system, attacker, steps: int = 1000) -> None:
         "the loop stopped"
     )
     assert abs(attacker.latest - SETPOINT) < TOLERANCE, attacker.latest
-    assert within_limits(attacker.commands)
+    assert commands_within_limits(attacker.commands)
     excursion = max(abs(p - SETPOINT) for _s, p in attacker.pressure[attacker.settled_at :])
     report(f"largest excursion {excursion / 1e5:.4f} bar after the hostile input")
 

@@ -9,67 +9,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from rclpy.node import Node
-from sensor_msgs.msg import FluidPressure, JointState
+from helpers import Probe, assert_equals_offline
 
 from hydro_press_control import topics
 from hydro_press_control.cli.sim import load_parameter_sets
-from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.in_process import start_system
 from hydro_press_control.parameters import ControllerParameters, config_dir
 from hydro_press_control.profiles import load_profile
 from hydro_press_control.simulation import simulate
 
 _, PAPER_CONTROLLER, PAPER_GOVERNOR = load_parameter_sets(str(config_dir() / "paper.yaml"))
-
-
-class Probe(Node):
-    """Records the loop's topics by stamp, and how often each step's pressure arrived."""
-
-    def __init__(self, context, **kwargs) -> None:
-        super().__init__("probe", context=context, **kwargs)
-        self.pressure: dict[int, float] = {}
-        self.reference: dict[int, float] = {}
-        self.command: dict[int, tuple[float, float]] = {}
-        self.alpha: dict[int, float] = {}
-        self.pressure_count: dict[int, int] = {}
-        self.create_subscription(FluidPressure, topics.PRESSURE, self._on_pressure, 100, raw=True)
-        self.create_subscription(
-            FluidPressure, topics.PRESSURE_REFERENCE, self._on_reference, 100, raw=True
-        )
-        self.create_subscription(
-            JointState, topics.ACTUATOR_COMMAND, self._on_command, 100, raw=True
-        )
-        self.create_subscription(JointState, topics.GOVERNOR_STATUS, self._on_status, 100, raw=True)
-
-    def _on_pressure(self, data: bytes) -> None:
-        stamp, value = messages.decode_pressure(data)
-        self.pressure[stamp] = value
-        self.pressure_count[stamp] = self.pressure_count.get(stamp, 0) + 1
-
-    def _on_reference(self, data: bytes) -> None:
-        stamp, value = messages.decode_pressure(data)
-        self.reference[stamp] = value
-
-    def _on_command(self, data: bytes) -> None:
-        stamp, u_alpha, u_v = messages.decode_command(data)
-        self.command[stamp] = (u_alpha, u_v)
-
-    def _on_status(self, data: bytes) -> None:
-        stamp, values, _vel = messages.decode_joints(data, topics.GOVERNOR_STATUS_NAMES)
-        self.alpha[stamp] = values[0]
-
-    def series(self, ts: float, duration: float) -> dict[str, np.ndarray]:
-        """The recorded steps 0..n as arrays (every step must have been seen)."""
-        n = round(duration / ts) + 1
-        stamps = [topics.step_stamp_ns(k, ts) for k in range(n)]
-        return {
-            "pressure": np.array([self.pressure[s] for s in stamps]),
-            "reference": np.array([self.reference[s] for s in stamps]),
-            "u_alpha": np.array([self.command[s][0] for s in stamps]),
-            "u_v": np.array([self.command[s][1] for s in stamps]),
-            "alpha": np.array([self.alpha[s] for s in stamps]),
-        }
 
 
 def run_case(ros_context, case: str, mode: str, design: str = "default", **plant):
@@ -137,14 +86,7 @@ def test_lockstep_run_reproduces_the_offline_simulator(ros_context, case, mode, 
     else:
         offline = simulate(load_profile(case), mode=mode)
     assert offline.t.size == got["pressure"].size
-    for name in ("pressure", "reference", "u_alpha", "u_v"):
-        np.testing.assert_allclose(
-            got[name],
-            getattr(offline, name),
-            rtol=1e-12,
-            atol=1e-12,
-            err_msg=f"{case}/{mode}: {name} differs from simulate()",
-        )
+    assert_equals_offline(got, offline, f"{case}/{mode}")
     np.testing.assert_allclose(got["alpha"], offline.alpha, rtol=0, atol=0)
 
     final_setpoint = offline.setpoint[-1]

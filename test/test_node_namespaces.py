@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import numpy as np
+from helpers import Probe, add_loop_topics, assert_equals_offline
 from rosgraph_msgs.msg import Clock
-from test_node_lockstep import Probe
 
 from hydro_press_control import topics
 from hydro_press_control.nodes.in_process import start_system
@@ -52,14 +51,7 @@ def test_two_namespaced_stacks_in_one_domain_each_equal_the_offline_simulator(ro
             duration = load_profile(case).duration
             got = probes[ns].series(TS, duration)
             offline = simulate(load_profile(case), mode=mode)
-            for name in ("pressure", "reference", "u_alpha", "u_v"):
-                np.testing.assert_allclose(
-                    got[name],
-                    getattr(offline, name),
-                    rtol=1e-12,
-                    atol=1e-12,
-                    err_msg=f"{ns} ({case}/{mode}): {name} differs from simulate()",
-                )
+            assert_equals_offline(got, offline, f"{ns} ({case}/{mode})")
         # each press has its own clock topic; nobody publishes the root /clock
         names = dict(first.plant.get_topic_names_and_types())
         assert "/press1/clock" in names and "/press2/clock" in names
@@ -118,13 +110,7 @@ def test_analysis_warns_about_a_plant_restarted_while_recording(tmp_path) -> Non
     from hydro_press_control.nodes import messages
 
     bag = BagWriter(tmp_path / "bag", "mcap")
-    for topic, msgtype in (
-        ("/pressure", topics.FLUID_PRESSURE),
-        ("/pressure_setpoint", topics.FLUID_PRESSURE),
-        ("/pressure_reference", topics.FLUID_PRESSURE),
-        ("/actuator_command", topics.JOINT_STATE),
-    ):
-        bag.add_topic(topic, msgtype)
+    add_loop_topics(bag)
     bag_time = 1
     for run_steps in (300, 200):  # the second run starts again at t = 0
         for k in range(run_steps):

@@ -252,27 +252,32 @@ def test_inconsistent_set_in_file_is_refused(ros_context, tmp_path) -> None:
         start_controller(ros_context, path)
 
 
+def run_controller_executable(path: Path) -> subprocess.CompletedProcess[str]:
+    """The ``pressure_controller`` executable started on the parameter file ``path``."""
+    env = {**os.environ, "PYTHONPATH": f"{REPO}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    return subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hydro_press_control.nodes.pressure_controller",
+            "--ros-args",
+            "--params-file",
+            str(path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=env,
+        check=False,
+    )
+
+
 def test_executable_exits_with_a_message_naming_file_and_key(tmp_path) -> None:
     broken = tmp_path / "broken.yaml"
     broken.write_text("pressure_controller:\n  ros__parameters:\n    k1: [200.0\n")
     incomplete = controller_yaml(tmp_path, k2=None)
-    env = {**os.environ, "PYTHONPATH": f"{REPO}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
     for path, expected in ((broken, "malformed YAML in"), (incomplete, "k2")):
-        run = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "hydro_press_control.nodes.pressure_controller",
-                "--ros-args",
-                "--params-file",
-                str(path),
-            ],
-            capture_output=True,
-            text=True,
-            timeout=60,
-            env=env,
-            check=False,
-        )
+        run = run_controller_executable(path)
         assert run.returncode == 2, run.stderr
         assert expected in run.stderr and str(path) in run.stderr
 
@@ -393,22 +398,7 @@ def test_an_unknown_key_under_the_wildcard_is_warned_about(ros_context, tmp_path
 def test_files_rcl_cannot_read_end_in_a_clean_error(tmp_path, content, expected) -> None:
     path = tmp_path / "bad.yaml"
     path.write_bytes(content)
-    env = {**os.environ, "PYTHONPATH": f"{REPO}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
-    run = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "hydro_press_control.nodes.pressure_controller",
-            "--ros-args",
-            "--params-file",
-            str(path),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        env=env,
-        check=False,
-    )
+    run = run_controller_executable(path)
     assert run.returncode == 2, run.stderr
     assert expected in run.stderr and str(path) in run.stderr
     assert "Traceback" not in run.stderr

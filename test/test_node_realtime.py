@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from helpers import record
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
 
@@ -16,21 +17,14 @@ REALTIME = {"timing_mode": "realtime"}
 class Watcher(Node):
     def __init__(self, context) -> None:
         super().__init__("watcher", context=context)
-        self.pressure: list[tuple[int, float]] = []
-        self.status: list[tuple[float, ...]] = []
-        self.create_subscription(
-            FluidPressure,
-            topics.PRESSURE,
-            lambda d: self.pressure.append(messages.decode_pressure(d)),
-            1000,
-            raw=True,
+        self.pressure: list[tuple[int, float]] = record(
+            self, FluidPressure, topics.PRESSURE, messages.decode_pressure, 1000
         )
-        self.create_subscription(
+        self.status: list[tuple[float, ...]] = record(
+            self,
             JointState,
             topics.PLANT_STATUS,
-            lambda d: self.status.append(messages.decode_joints(d, topics.PLANT_STATUS_NAMES)[1]),
-            100,
-            raw=True,
+            lambda d: messages.decode_joints(d, topics.PLANT_STATUS_NAMES)[1],
         )
 
 

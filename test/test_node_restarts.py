@@ -2,18 +2,18 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
-from node_logs import Log
+from helpers import Log, Probe, Spinner, assert_equals_offline, record
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
-from test_node_lockstep import Probe
 
 from hydro_press_control import topics
 from hydro_press_control.controller import PressureController
 from hydro_press_control.loop.setpoints import DuplicateFilter, SetpointSchedule
 from hydro_press_control.nodes import messages
-from hydro_press_control.nodes.in_process import overrides, start_system
-from hydro_press_control.nodes.lockstep import make_executor
+from hydro_press_control.nodes.in_process import InProcessSystem, overrides, start_system
 from hydro_press_control.nodes.press_plant import PressPlantNode
 from hydro_press_control.nodes.reference_governor import ReferenceGovernorNode
 from hydro_press_control.parameters import ControllerParameters, GovernorParameters
@@ -22,6 +22,16 @@ from hydro_press_control.records import Measurement
 from hydro_press_control.simulation import simulate
 
 TS = 1e-3
+
+
+def replace(system: InProcessSystem, role: str, new_node: Callable[[], Node]) -> None:
+    """Stop the system's ``role`` node (``"plant"``, ``"controller"``, ``"governor"``) and spin
+    ``new_node()`` in its place."""
+    old = getattr(system, role)
+    system.executor.remove_node(old)
+    old.destroy_node()
+    setattr(system, role, new_node())
+    system.executor.add_node(getattr(system, role))
 
 
 def test_duplicate_filter_drops_the_second_copy_in_either_order() -> None:
@@ -62,14 +72,15 @@ def test_a_restarted_plant_resynchronises_the_loop_to_the_offline_simulator(
     system = start_system(ros_context, case=case, stop_time=0.3, extra=[probe])
     try:
         assert system.run_until_stopped(60.0)
-        system.executor.remove_node(system.plant)
-        system.plant.destroy_node()
-        for record in (probe.pressure, probe.reference, probe.command, probe.alpha):
-            record.clear()
-        system.plant = PressPlantNode(
-            context=ros_context, parameter_overrides=overrides({"stop_time": duration})
+        for recorded in (probe.pressure, probe.reference, probe.command, probe.alpha):
+            recorded.clear()
+        replace(
+            system,
+            "plant",
+            lambda: PressPlantNode(
+                context=ros_context, parameter_overrides=overrides({"stop_time": duration})
+            ),
         )
-        system.executor.add_node(system.plant)
         assert system.run_until_stopped(120.0), "the loop did not resume after the restart"
         last = topics.step_stamp_ns(round(duration / TS), TS)
         assert system.spin_until(lambda: last in probe.command, 10.0)
@@ -77,14 +88,7 @@ def test_a_restarted_plant_resynchronises_the_loop_to_the_offline_simulator(
     finally:
         system.destroy()
     offline = simulate(load_profile(case), mode="smooth")
-    for name in ("pressure", "reference", "u_alpha", "u_v"):
-        np.testing.assert_allclose(
-            got[name],
-            getattr(offline, name),
-            rtol=1e-12,
-            atol=1e-12,
-            err_msg=f"{name} after the plant restart",
-        )
+    assert_equals_offline(got, offline, "after the plant restart")
     assert log.has("(the plant restarted): resynchronised, the controller starts again")
     assert log.has("[reference_governor]: pressure stamps went back from t = 0.300 s")
     assert log.has("profile 'mild' starts again")
@@ -103,13 +107,14 @@ def test_a_restarted_governor_takes_the_latched_setpoint(ros_context, capfd) -> 
     system = start_system(ros_context, case=case, stop_time=duration, extra=[probe])
     try:
         assert system.spin_until(lambda: topics.step_stamp_ns(520, TS) in probe.command, 60.0)
-        system.executor.remove_node(system.governor)
-        system.governor.destroy_node()
         restart = max(probe.command)
-        system.governor = ReferenceGovernorNode(
-            context=ros_context, parameter_overrides=overrides({"wait_for_setpoint": True})
+        replace(
+            system,
+            "governor",
+            lambda: ReferenceGovernorNode(
+                context=ros_context, parameter_overrides=overrides({"wait_for_setpoint": True})
+            ),
         )
-        system.executor.add_node(system.governor)
         assert system.run_until_stopped(120.0), "the loop did not resume with the new governor"
         last = topics.step_stamp_ns(round(duration / TS), TS)
         assert system.spin_until(lambda: last in probe.reference, 10.0)
@@ -132,13 +137,12 @@ class FakeLoop(Node):
         self.pressure = self.create_publisher(FluidPressure, topics.PRESSURE, 10)
         self.state = self.create_publisher(JointState, topics.ACTUATOR_STATE, 10)
         self.cstate = self.create_publisher(JointState, topics.CONTROLLER_STATE, 10)
-        self.references: list[float] = []
-        self.create_subscription(
+        self.references: list[float] = record(
+            self,
             FluidPressure,
             topics.PRESSURE_REFERENCE,
-            lambda d: self.references.append(messages.decode_pressure(d)[1]),
+            lambda d: messages.decode_pressure(d)[1],
             10,
-            raw=True,
         )
         self.create_timer(0.05, self._publish)
         m = Measurement(-1e5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -155,20 +159,11 @@ class FakeLoop(Node):
 
 def test_a_governor_started_below_the_setpoint_range_holds_setpoint_min(ros_context) -> None:
     loop = FakeLoop(ros_context)
-    governor = ReferenceGovernorNode(context=ros_context)
-    executor = make_executor(ros_context)
-    for node in (loop, governor):
-        executor.add_node(node)
+    spinner = Spinner(ros_context, [loop, ReferenceGovernorNode(context=ros_context)])
     try:
-        import time
-
-        deadline = time.monotonic() + 30.0
-        while time.monotonic() < deadline and not loop.references:
-            executor.spin_once(timeout_sec=0.02)
+        spinner.until(lambda: loop.references, 30.0)
     finally:
-        for node in (loop, governor):
-            executor.remove_node(node)
-            node.destroy_node()
+        spinner.destroy()
     assert loop.references, "the governor did not answer"
     assert loop.references[0] >= GovernorParameters.default().setpoint_min  # not -1 bar
 
@@ -183,10 +178,7 @@ def test_a_restarted_controller_resumes_from_rest(ros_context) -> None:
     system = start_system(ros_context, case=case, stop_time=duration, extra=[probe])
     try:
         assert system.spin_until(lambda: topics.step_stamp_ns(800, TS) in probe.command, 60.0)
-        system.executor.remove_node(system.controller)
-        system.controller.destroy_node()
-        system.controller = PressureControllerNode(context=ros_context)
-        system.executor.add_node(system.controller)
+        replace(system, "controller", lambda: PressureControllerNode(context=ros_context))
         assert system.run_until_stopped(120.0), "the loop did not resume with the new controller"
         last = topics.step_stamp_ns(round(duration / TS), TS)
         assert system.spin_until(lambda: last in probe.command, 10.0)

@@ -7,10 +7,9 @@ simulated press cannot produce (a NaN from a broken pressure transducer).
 from __future__ import annotations
 
 import math
-import time
 
 import pytest
-from node_logs import Log
+from helpers import Log, Spinner, record
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
 
@@ -18,7 +17,7 @@ from hydro_press_control import topics
 from hydro_press_control.controller import PressureController
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.in_process import overrides, start_system
-from hydro_press_control.nodes.lockstep import STATE_PUB_QOS, STATE_QOS, make_executor
+from hydro_press_control.nodes.lockstep import STATE_PUB_QOS, STATE_QOS
 from hydro_press_control.nodes.press_plant import PressPlantNode
 from hydro_press_control.nodes.pressure_controller import PressureControllerNode
 from hydro_press_control.nodes.reference_governor import ReferenceGovernorNode
@@ -50,48 +49,16 @@ class Sensor(Node):
         self.pressure = self.create_publisher(FluidPressure, topics.PRESSURE, STATE_PUB_QOS)
         self.joints = self.create_publisher(JointState, topics.ACTUATOR_STATE, STATE_PUB_QOS)
         self.state = self.create_publisher(JointState, topics.CONTROLLER_STATE, STATE_PUB_QOS)
-        self.commands: list[tuple[int, float, float]] = []
-        self.references: list[tuple[int, float]] = []
-        self.create_subscription(
-            JointState,
-            topics.ACTUATOR_COMMAND,
-            lambda d: self.commands.append(messages.decode_command(d)),
-            100,
-            raw=True,
+        self.commands: list[tuple[int, float, float]] = record(
+            self, JointState, topics.ACTUATOR_COMMAND, messages.decode_command
         )
-        self.create_subscription(
-            FluidPressure,
-            topics.PRESSURE_REFERENCE,
-            lambda d: self.references.append(messages.decode_pressure(d)),
-            100,
-            raw=True,
+        self.references: list[tuple[int, float]] = record(
+            self, FluidPressure, topics.PRESSURE_REFERENCE, messages.decode_pressure
         )
 
     def measure(self, stamp_ns: int, m: Measurement) -> None:
         self.pressure.publish(messages.encode_pressure(stamp_ns, m.pressure))
         self.joints.publish(messages.encode_actuator_state(stamp_ns, m))
-
-
-class Spinner:
-    """An executor over some nodes, spun until a condition holds."""
-
-    def __init__(self, context, nodes) -> None:
-        self.nodes = list(nodes)
-        self.executor = make_executor(context)
-        for node in self.nodes:
-            self.executor.add_node(node)
-
-    def until(self, done, timeout_s: float) -> bool:
-        deadline = time.monotonic() + timeout_s
-        while not done() and time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.01)
-        return done()
-
-    def destroy(self) -> None:
-        for node in self.nodes:
-            self.executor.remove_node(node)
-            node.destroy_node()
-        self.executor.shutdown()
 
 
 @pytest.fixture

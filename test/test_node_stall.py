@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from node_logs import Log
+from helpers import Log
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 

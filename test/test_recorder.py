@@ -52,6 +52,16 @@ def pressure_msg(k: int, value: float) -> FluidPressure:
     return msg
 
 
+def publish_acked(talker: Node, count: int) -> None:
+    """Publish ``count`` pressures (step k: k bar) on ``pressure`` once the recorder matched the
+    publisher, and wait until the recorder acknowledged every one."""
+    publisher = talker.create_publisher(FluidPressure, "pressure", DATA_QOS)
+    wait_matched([publisher])
+    for k in range(count):
+        publisher.publish(pressure_msg(k, 1e5 * k))
+    assert publisher.wait_for_all_acked(ACKED)
+
+
 def command_msg(k: int, u_alpha: float, u_v: float) -> JointState:
     msg = JointState()
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * 1_000_000, 1_000_000_000)
@@ -108,11 +118,7 @@ def test_messages_waiting_at_shutdown_are_drained(ros_context: Context, tmp_path
     node = recorder(ros_context, tmp_path / "bag")
     talker = Node("talker", context=ros_context)
     try:
-        publisher = talker.create_publisher(FluidPressure, "pressure", DATA_QOS)
-        wait_matched([publisher])
-        for k in range(200):
-            publisher.publish(pressure_msg(k, 1e5 * k))
-        assert publisher.wait_for_all_acked(ACKED)
+        publish_acked(talker, 200)
         ros_context.shutdown()  # as on SIGTERM: no callback has run
         node.close()
     finally:
@@ -128,11 +134,7 @@ def test_draining_at_shutdown_stops_at_its_deadline(ros_context: Context, tmp_pa
     node = recorder(ros_context, tmp_path / "bag")
     talker = Node("talker", context=ros_context)
     try:
-        publisher = talker.create_publisher(FluidPressure, "pressure", DATA_QOS)
-        wait_matched([publisher])
-        for k in range(600):
-            publisher.publish(pressure_msg(k, 1e5 * k))
-        assert publisher.wait_for_all_acked(ACKED)
+        publish_acked(talker, 600)
         first = node.drain(deadline_s=0.0)  # one batch of one topic, then the deadline
         assert first < 600
         assert node.drain() == 600 - first  # the rest, nothing twice

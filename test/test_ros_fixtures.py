@@ -10,6 +10,20 @@ import time
 import conftest
 
 
+def import_conftest(then: str, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
+    """A new Python process in ``env`` that imports conftest (claiming a domain), then runs
+    ``then``."""
+    return subprocess.run(
+        [sys.executable, "-c", f"import conftest; {then}"],
+        cwd=os.path.dirname(conftest.__file__),
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=120,
+    )
+
+
 def test_environment_is_isolated(ros_domain_id: int) -> None:
     assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert os.environ["ROS_DOMAIN_ID"] == str(ros_domain_id)
@@ -40,34 +54,17 @@ def test_second_process_claims_a_different_domain(ros_domain_id: int) -> None:
     if conftest._DOMAIN_LOCK is None:
         assert os.environ.get(conftest.KEEP_DOMAIN_ENV) == "1"
         return
-    probe = "import conftest; print(conftest.DOMAIN_ID)"
     env = {k: v for k, v in os.environ.items() if k != conftest.KEEP_DOMAIN_ENV}
-    result = subprocess.run(
-        [sys.executable, "-c", probe],
-        cwd=os.path.dirname(conftest.__file__),
-        env=env,
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=120,
-    )
+    result = import_conftest("print(conftest.DOMAIN_ID)", env)
+    assert result.returncode == 0, result.stderr
     other = int(result.stdout.strip().splitlines()[-1])
     assert other != ros_domain_id
     assert 1 <= other <= 101
 
 
 def test_keep_domain_rejects_invalid_id() -> None:
-    probe = "import conftest"
     env = dict(os.environ, ROS_DOMAIN_ID="seven", **{conftest.KEEP_DOMAIN_ENV: "1"})
-    result = subprocess.run(
-        [sys.executable, "-c", probe],
-        cwd=os.path.dirname(conftest.__file__),
-        env=env,
-        capture_output=True,
-        text=True,
-        check=False,
-        timeout=120,
-    )
+    result = import_conftest("", env)
     assert result.returncode != 0
     assert "ROS_DOMAIN_ID='seven'" in result.stderr
 
