@@ -25,6 +25,7 @@ import os
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -43,7 +44,11 @@ from sensor_msgs.msg import FluidPressure  # noqa: E402
 
 from hydro_press_control import topics  # noqa: E402
 from hydro_press_control.nodes import messages  # noqa: E402
-from hydro_press_control.nodes.in_process import overrides, start_system  # noqa: E402
+from hydro_press_control.nodes.in_process import (  # noqa: E402
+    InProcessSystem,
+    overrides,
+    start_system,
+)
 from hydro_press_control.nodes.press_plant import PressPlantNode  # noqa: E402
 from hydro_press_control.nodes.reference_governor import ReferenceGovernorNode  # noqa: E402
 from hydro_press_control.profiles import load_profile  # noqa: E402
@@ -84,6 +89,26 @@ def new_context() -> Context:
     return context
 
 
+def restart_and_finish(
+    system: InProcessSystem,
+    rec: Recorder,
+    role: str,
+    new_node: Callable[[], Node],
+    duration: float,
+) -> np.ndarray:
+    """Replace the system's ``role`` node by ``new_node()``, run the loop to ``duration`` [s];
+    the pressure of every step."""
+    old = getattr(system, role)
+    system.executor.remove_node(old)
+    old.destroy_node()
+    setattr(system, role, new_node())
+    system.executor.add_node(getattr(system, role))
+    assert system.run_until_stopped(120.0), f"no resume with the new {role}"
+    n = round(duration / TS) + 1
+    system.spin_until(lambda: topics.step_stamp_ns(n - 1, TS) in rec.pressure, 5.0)
+    return rec.series(n)
+
+
 def plant_restart() -> None:
     context = new_context()
     duration = load_profile("mild").duration
@@ -91,17 +116,16 @@ def plant_restart() -> None:
     system = start_system(context, case="mild", stop_time=0.3, extra=[rec])
     try:
         assert system.run_until_stopped(60.0)
-        system.executor.remove_node(system.plant)
-        system.plant.destroy_node()
         rec.pressure.clear()
-        system.plant = PressPlantNode(
-            context=context, parameter_overrides=overrides({"stop_time": duration})
+        got = restart_and_finish(
+            system,
+            rec,
+            "plant",
+            lambda: PressPlantNode(
+                context=context, parameter_overrides=overrides({"stop_time": duration})
+            ),
+            duration,
         )
-        system.executor.add_node(system.plant)
-        assert system.run_until_stopped(120.0)
-        n = round(duration / TS) + 1
-        system.spin_until(lambda: topics.step_stamp_ns(n - 1, TS) in rec.pressure, 5.0)
-        got = rec.series(n)
     finally:
         system.destroy()
         rclpy.shutdown(context=context)
@@ -140,17 +164,16 @@ def governor_restart(source: str) -> None:
             assert system.spin_until(lambda: topics.step_stamp_ns(499, TS) in rec.reference, 60.0)
             operator.send(3e6)
         assert system.spin_until(lambda: topics.step_stamp_ns(520, TS) in rec.reference, 60.0)
-        system.executor.remove_node(system.governor)
-        system.governor.destroy_node()
         restart = max(rec.pressure)
-        system.governor = ReferenceGovernorNode(
-            context=context, parameter_overrides=overrides({"wait_for_setpoint": profile})
+        got = restart_and_finish(
+            system,
+            rec,
+            "governor",
+            lambda: ReferenceGovernorNode(
+                context=context, parameter_overrides=overrides({"wait_for_setpoint": profile})
+            ),
+            duration,
         )
-        system.executor.add_node(system.governor)
-        assert system.run_until_stopped(120.0), "no resume"
-        n = round(duration / TS) + 1
-        system.spin_until(lambda: topics.step_stamp_ns(n - 1, TS) in rec.pressure, 5.0)
-        got = rec.series(n)
     finally:
         system.destroy()
         rclpy.shutdown(context=context)

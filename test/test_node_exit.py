@@ -143,6 +143,14 @@ def _catches(pid: int, sig: int) -> bool:
     return False
 
 
+def wait_catching(child: subprocess.Popen, sig: int, timeout_s: float = 60.0) -> None:
+    """Wait (polling /proc) until the running ``child`` has a handler for ``sig``."""
+    deadline = time.monotonic() + timeout_s
+    while not _catches(child.pid, sig):
+        assert child.poll() is None and time.monotonic() < deadline
+        time.sleep(0.005)
+
+
 @pytest.mark.parametrize("name", ["press_plant", "bag_recorder"])
 def test_a_signal_while_starting_ends_the_node_quietly(ros_domain_id, tmp_path, name) -> None:
     """Ctrl-C while the node still imports numba and rclpy: status 0, no traceback."""
@@ -153,10 +161,7 @@ def test_a_signal_while_starting_ends_the_node_quietly(ros_domain_id, tmp_path, 
         stderr=subprocess.STDOUT,
     )
     try:
-        deadline = time.monotonic() + 60.0
-        while not _catches(child.pid, signal.SIGTERM):  # the package's handlers are in place
-            assert child.poll() is None and time.monotonic() < deadline
-            time.sleep(0.005)
+        wait_catching(child, signal.SIGTERM)  # the package's handlers are in place
         child.send_signal(signal.SIGINT)
         output, _ = child.communicate(timeout=60)
     finally:
@@ -179,11 +184,9 @@ def test_sigusr1_prints_the_stacks_and_the_node_goes_on(ros_domain_id, tmp_path)
             stderr=subprocess.STDOUT,
         )
     try:
-        deadline = time.monotonic() + 60.0
-        while not _catches(child.pid, shutdown.STACKS_SIGNAL):
-            assert child.poll() is None and time.monotonic() < deadline
-            time.sleep(0.005)
+        wait_catching(child, shutdown.STACKS_SIGNAL)
         child.send_signal(shutdown.STACKS_SIGNAL)
+        deadline = time.monotonic() + 60.0
         while "most recent call first" not in log_path.read_text(errors="replace"):
             assert child.poll() is None, "SIGUSR1 ended the node"
             assert time.monotonic() < deadline, "no stacks printed"

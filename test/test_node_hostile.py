@@ -151,14 +151,15 @@ def hostile_publisher(system, attacker, topic: str):
     return publisher
 
 
-def send_until_counted(system, topic: str, publish) -> None:
-    """Publish until a node counted a dropped message of ``topic``.
+def send_until_counted(system, attacker, topic: str, message: bytes) -> None:
+    """Publish the serialised ``message`` on ``topic`` until a node counted a dropped one.
 
     The loop's subscriptions keep one message (depth 1): a hostile one can be overwritten by
     the next real one before the node takes it, so it is sent once per 10 ms until one arrives.
     """
+    publisher = hostile_publisher(system, attacker, topic)
     for _ in range(500):
-        publish()
+        publisher.publish(message)
         if system.spin_until(lambda: problems(system, topic) > 0, 0.01):
             return
     raise AssertionError(f"no dropped message counted on {topic}")
@@ -193,11 +194,8 @@ def test_far_future_command_does_not_latch_the_realtime_plant(realtime, capfd) -
     settle(system, attacker)
     log = Log(capfd)
     far = system.plant.stamp_ns + 10**17  # 3 years ahead
-    publisher = hostile_publisher(system, attacker, topics.ACTUATOR_COMMAND)
     send_until_counted(
-        system,
-        topics.ACTUATOR_COMMAND,
-        lambda: publisher.publish(messages.encode_command(far, 0.1, 10.0)),
+        system, attacker, topics.ACTUATOR_COMMAND, messages.encode_command(far, 0.1, 10.0)
     )
     keeps_setpoint(system, attacker)
     assert system.plant.realtime.command_stamp < far
@@ -209,11 +207,8 @@ def test_future_pressure_does_not_blind_the_realtime_controller(realtime, capfd)
     settle(system, attacker)
     log = Log(capfd)
     far = system.plant.stamp_ns + 10**15  # 11 days ahead
-    publisher = hostile_publisher(system, attacker, topics.PRESSURE)
     attacker.sent.add((far, 1.5e7))
-    send_until_counted(
-        system, topics.PRESSURE, lambda: publisher.publish(messages.encode_pressure(far, 1.5e7))
-    )
+    send_until_counted(system, attacker, topics.PRESSURE, messages.encode_pressure(far, 1.5e7))
     keeps_setpoint(system, attacker)
     assert log.has("ignored: future")
     assert system.controller._inputs.pressure_gate.latest < far  # never latched
@@ -229,17 +224,15 @@ def test_future_stamp_in_lockstep_is_refused_or_outlived(lockstep, topic) -> Non
     system, attacker = lockstep
     settle(system, attacker)
     far = system.plant.stamp_ns + 10**15
-    publisher = hostile_publisher(system, attacker, topic)
     state = system.controller.controller.state
     attacker.sent.add((far, 1.5e7))
     send_until_counted(
         system,
+        attacker,
         topic,
-        lambda: publisher.publish(
-            messages.encode_controller_state(far, state)
-            if topic == topics.CONTROLLER_STATE
-            else messages.encode_pressure(far, 1.5e7)
-        ),
+        messages.encode_controller_state(far, state)
+        if topic == topics.CONTROLLER_STATE
+        else messages.encode_pressure(far, 1.5e7),
     )
     keeps_setpoint(system, attacker)
 

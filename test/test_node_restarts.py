@@ -24,14 +24,21 @@ from hydro_press_control.simulation import simulate
 TS = 1e-3
 
 
-def replace(system: InProcessSystem, role: str, new_node: Callable[[], Node]) -> None:
-    """Stop the system's ``role`` node (``"plant"``, ``"controller"``, ``"governor"``) and spin
-    ``new_node()`` in its place."""
+def restart_and_finish(
+    system: InProcessSystem, probe: Probe, role: str, new_node: Callable[[], Node], duration: float
+) -> int:
+    """Replace the system's ``role`` node (``"plant"``, ``"controller"``, ``"governor"``) by
+    ``new_node()`` and run the loop to ``duration`` [s], until ``probe`` recorded the last
+    step's reference and command; returns that step's stamp [ns]."""
     old = getattr(system, role)
     system.executor.remove_node(old)
     old.destroy_node()
     setattr(system, role, new_node())
     system.executor.add_node(getattr(system, role))
+    assert system.run_until_stopped(120.0), f"the loop did not resume with the new {role}"
+    last = topics.step_stamp_ns(round(duration / TS), TS)
+    assert system.spin_until(lambda: last in probe.reference and last in probe.command, 10.0)
+    return last
 
 
 def test_duplicate_filter_drops_the_second_copy_in_either_order() -> None:
@@ -74,16 +81,15 @@ def test_a_restarted_plant_resynchronises_the_loop_to_the_offline_simulator(
         assert system.run_until_stopped(60.0)
         for recorded in (probe.pressure, probe.reference, probe.command, probe.alpha):
             recorded.clear()
-        replace(
+        restart_and_finish(
             system,
+            probe,
             "plant",
             lambda: PressPlantNode(
                 context=ros_context, parameter_overrides=overrides({"stop_time": duration})
             ),
+            duration,
         )
-        assert system.run_until_stopped(120.0), "the loop did not resume after the restart"
-        last = topics.step_stamp_ns(round(duration / TS), TS)
-        assert system.spin_until(lambda: last in probe.command, 10.0)
         got = probe.series(TS, duration)
     finally:
         system.destroy()
@@ -108,16 +114,15 @@ def test_a_restarted_governor_takes_the_latched_setpoint(ros_context, capfd) -> 
     try:
         assert system.spin_until(lambda: topics.step_stamp_ns(520, TS) in probe.command, 60.0)
         restart = max(probe.command)
-        replace(
+        last = restart_and_finish(
             system,
+            probe,
             "governor",
             lambda: ReferenceGovernorNode(
                 context=ros_context, parameter_overrides=overrides({"wait_for_setpoint": True})
             ),
+            duration,
         )
-        assert system.run_until_stopped(120.0), "the loop did not resume with the new governor"
-        last = topics.step_stamp_ns(round(duration / TS), TS)
-        assert system.spin_until(lambda: last in probe.reference, 10.0)
     finally:
         system.destroy()
     after = np.array([v for s, v in sorted(probe.reference.items()) if s > restart])
@@ -178,10 +183,13 @@ def test_a_restarted_controller_resumes_from_rest(ros_context) -> None:
     system = start_system(ros_context, case=case, stop_time=duration, extra=[probe])
     try:
         assert system.spin_until(lambda: topics.step_stamp_ns(800, TS) in probe.command, 60.0)
-        replace(system, "controller", lambda: PressureControllerNode(context=ros_context))
-        assert system.run_until_stopped(120.0), "the loop did not resume with the new controller"
-        last = topics.step_stamp_ns(round(duration / TS), TS)
-        assert system.spin_until(lambda: last in probe.command, 10.0)
+        restart_and_finish(
+            system,
+            probe,
+            "controller",
+            lambda: PressureControllerNode(context=ros_context),
+            duration,
+        )
         got = probe.series(TS, duration)  # every step has its pressure, reference, command
     finally:
         system.destroy()
