@@ -25,8 +25,8 @@ import os
 import subprocess
 import sys
 import time
-from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -93,15 +93,16 @@ def restart_and_finish(
     system: InProcessSystem,
     rec: Recorder,
     role: str,
-    new_node: Callable[[], Node],
+    node_class: type[Node],
+    values: dict[str, Any],
     duration: float,
 ) -> np.ndarray:
-    """Replace the system's ``role`` node by ``new_node()``, run the loop to ``duration`` [s];
-    the pressure of every step."""
+    """Replace the system's ``role`` node by a new ``node_class`` with the parameters
+    ``values``, run the loop to ``duration`` [s]; the pressure of every step."""
     old = getattr(system, role)
     system.executor.remove_node(old)
     old.destroy_node()
-    setattr(system, role, new_node())
+    setattr(system, role, node_class(context=system.context, parameter_overrides=overrides(values)))
     system.executor.add_node(getattr(system, role))
     assert system.run_until_stopped(120.0), f"no resume with the new {role}"
     n = round(duration / TS) + 1
@@ -118,13 +119,7 @@ def plant_restart() -> None:
         assert system.run_until_stopped(60.0)
         rec.pressure.clear()
         got = restart_and_finish(
-            system,
-            rec,
-            "plant",
-            lambda: PressPlantNode(
-                context=context, parameter_overrides=overrides({"stop_time": duration})
-            ),
-            duration,
+            system, rec, "plant", PressPlantNode, {"stop_time": duration}, duration
         )
     finally:
         system.destroy()
@@ -166,13 +161,7 @@ def governor_restart(source: str) -> None:
         assert system.spin_until(lambda: topics.step_stamp_ns(520, TS) in rec.reference, 60.0)
         restart = max(rec.pressure)
         got = restart_and_finish(
-            system,
-            rec,
-            "governor",
-            lambda: ReferenceGovernorNode(
-                context=context, parameter_overrides=overrides({"wait_for_setpoint": profile})
-            ),
-            duration,
+            system, rec, "governor", ReferenceGovernorNode, {"wait_for_setpoint": profile}, duration
         )
     finally:
         system.destroy()

@@ -143,6 +143,18 @@ def _catches(pid: int, sig: int) -> bool:
     return False
 
 
+def kill_if_running(child: subprocess.Popen) -> None:
+    if child.poll() is None:
+        child.kill()
+        child.wait()
+
+
+def assert_ended_cleanly(child: subprocess.Popen, text: str) -> None:
+    """``child`` exited with status 0, and ``text`` (its output) shows no traceback."""
+    assert child.returncode == 0, text
+    assert "Traceback" not in text and "KeyboardInterrupt" not in text, text
+
+
 def wait_catching(child: subprocess.Popen, sig: int, timeout_s: float = 60.0) -> None:
     """Wait (polling /proc) until the running ``child`` has a handler for ``sig``."""
     deadline = time.monotonic() + timeout_s
@@ -165,12 +177,8 @@ def test_a_signal_while_starting_ends_the_node_quietly(ros_domain_id, tmp_path, 
         child.send_signal(signal.SIGINT)
         output, _ = child.communicate(timeout=60)
     finally:
-        if child.poll() is None:
-            child.kill()
-            child.wait()
-    text = output.decode(errors="replace")
-    assert child.returncode == 0, text
-    assert "Traceback" not in text and "KeyboardInterrupt" not in text, text
+        kill_if_running(child)
+    assert_ended_cleanly(child, output.decode(errors="replace"))
 
 
 def test_sigusr1_prints_the_stacks_and_the_node_goes_on(ros_domain_id, tmp_path) -> None:
@@ -195,12 +203,8 @@ def test_sigusr1_prints_the_stacks_and_the_node_goes_on(ros_domain_id, tmp_path)
         child.send_signal(signal.SIGINT)
         child.wait(timeout=60)
     finally:
-        if child.poll() is None:
-            child.kill()
-            child.wait()
-    text = log_path.read_text(errors="replace")
-    assert child.returncode == 0, text
-    assert "Traceback" not in text, text
+        kill_if_running(child)
+    assert_ended_cleanly(child, log_path.read_text(errors="replace"))
 
 
 @pytest.mark.parametrize(

@@ -15,6 +15,7 @@ from sensor_msgs.msg import FluidPressure, JointState
 from hydro_press_control import topics
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.in_process import start_system
+from hydro_press_control.nodes.launch_plan import REALTIME
 from hydro_press_control.nodes.lockstep import STATE_QOS
 from hydro_press_control.nodes.press_plant import PressPlantNode
 
@@ -89,14 +90,8 @@ def test_out_of_range_setpoint_is_clamped_and_logged(loop, capfd) -> None:
 def test_stale_reference_sends_the_actuators_to_the_safe_state(ros_context, capfd) -> None:
     """Realtime: the governor stops answering; the controller holds the press and resumes."""
     user = User(ros_context)
-    realtime = {"timing_mode": "realtime"}
     system = start_system(
-        ros_context,
-        case=None,
-        plant={"mode": "realtime"},
-        controller={**realtime, "input_timeout": 0.3},
-        governor=realtime,
-        extra=[user],
+        ros_context, case=None, timing=REALTIME, controller={"input_timeout": 0.3}, extra=[user]
     )
     try:
         assert system.spin_until(lambda: user.setpoint.get_subscription_count() > 0, 120.0)

@@ -23,6 +23,7 @@ from std_msgs.msg import String
 from hydro_press_control import topics
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.in_process import overrides, start_system
+from hydro_press_control.nodes.launch_plan import REALTIME
 from hydro_press_control.nodes.lockstep import SETPOINT_QOS, STATE_PUB_QOS
 from hydro_press_control.nodes.press_plant import PressPlantNode
 from hydro_press_control.nodes.ros_parameters import LATCHED_QOS, NodeStartupError
@@ -130,15 +131,7 @@ def lockstep(ros_context):
 @pytest.fixture
 def realtime(ros_context):
     attacker = Attacker(ros_context)
-    rt = {"timing_mode": "realtime"}
-    system = start_system(
-        ros_context,
-        case=None,
-        plant={"mode": "realtime"},
-        controller=rt,
-        governor=rt,
-        extra=[attacker],
-    )
+    system = start_system(ros_context, case=None, timing=REALTIME, extra=[attacker])
     assert system.spin_until(lambda: attacker.setpoint.get_subscription_count() > 0, 10.0)
     yield system, attacker
     system.destroy()

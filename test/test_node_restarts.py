@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from helpers import Log, Probe, Spinner, assert_equals_offline, record
@@ -25,15 +25,20 @@ TS = 1e-3
 
 
 def restart_and_finish(
-    system: InProcessSystem, probe: Probe, role: str, new_node: Callable[[], Node], duration: float
+    system: InProcessSystem,
+    probe: Probe,
+    role: str,
+    node_class: type[Node],
+    values: dict[str, Any],
+    duration: float,
 ) -> int:
-    """Replace the system's ``role`` node (``"plant"``, ``"controller"``, ``"governor"``) by
-    ``new_node()`` and run the loop to ``duration`` [s], until ``probe`` recorded the last
-    step's reference and command; returns that step's stamp [ns]."""
+    """Replace the system's ``role`` node (``"plant"``, ``"controller"``, ``"governor"``) by a
+    new ``node_class`` with the parameters ``values`` and run the loop to ``duration`` [s],
+    until ``probe`` recorded the last step's reference and command; returns its stamp [ns]."""
     old = getattr(system, role)
     system.executor.remove_node(old)
     old.destroy_node()
-    setattr(system, role, new_node())
+    setattr(system, role, node_class(context=system.context, parameter_overrides=overrides(values)))
     system.executor.add_node(getattr(system, role))
     assert system.run_until_stopped(120.0), f"the loop did not resume with the new {role}"
     last = topics.step_stamp_ns(round(duration / TS), TS)
@@ -82,13 +87,7 @@ def test_a_restarted_plant_resynchronises_the_loop_to_the_offline_simulator(
         for recorded in (probe.pressure, probe.reference, probe.command, probe.alpha):
             recorded.clear()
         restart_and_finish(
-            system,
-            probe,
-            "plant",
-            lambda: PressPlantNode(
-                context=ros_context, parameter_overrides=overrides({"stop_time": duration})
-            ),
-            duration,
+            system, probe, "plant", PressPlantNode, {"stop_time": duration}, duration
         )
         got = probe.series(TS, duration)
     finally:
@@ -115,13 +114,7 @@ def test_a_restarted_governor_takes_the_latched_setpoint(ros_context, capfd) -> 
         assert system.spin_until(lambda: topics.step_stamp_ns(520, TS) in probe.command, 60.0)
         restart = max(probe.command)
         last = restart_and_finish(
-            system,
-            probe,
-            "governor",
-            lambda: ReferenceGovernorNode(
-                context=ros_context, parameter_overrides=overrides({"wait_for_setpoint": True})
-            ),
-            duration,
+            system, probe, "governor", ReferenceGovernorNode, {"wait_for_setpoint": True}, duration
         )
     finally:
         system.destroy()
@@ -183,13 +176,7 @@ def test_a_restarted_controller_resumes_from_rest(ros_context) -> None:
     system = start_system(ros_context, case=case, stop_time=duration, extra=[probe])
     try:
         assert system.spin_until(lambda: topics.step_stamp_ns(800, TS) in probe.command, 60.0)
-        restart_and_finish(
-            system,
-            probe,
-            "controller",
-            lambda: PressureControllerNode(context=ros_context),
-            duration,
-        )
+        restart_and_finish(system, probe, "controller", PressureControllerNode, {}, duration)
         got = probe.series(TS, duration)  # every step has its pressure, reference, command
     finally:
         system.destroy()
