@@ -25,6 +25,8 @@ import os
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -83,10 +85,15 @@ class Recorder(Node):
         return np.array([self.pressure[topics.step_stamp_ns(k, TS)] for k in range(n)])
 
 
-def new_context() -> Context:
+@contextmanager
+def new_context() -> Iterator[Context]:
+    """An initialised rclpy context on this run's domain, shut down at the end."""
     context = Context()
     rclpy.init(context=context, domain_id=DOMAIN_ID)
-    return context
+    try:
+        yield context
+    finally:
+        rclpy.shutdown(context=context)
 
 
 def restart_and_finish(
@@ -111,19 +118,18 @@ def restart_and_finish(
 
 
 def plant_restart() -> None:
-    context = new_context()
     duration = load_profile("mild").duration
-    rec = Recorder(context)
-    system = start_system(context, case="mild", stop_time=0.3, extra=[rec])
-    try:
-        assert system.run_until_stopped(60.0)
-        rec.pressure.clear()
-        got = restart_and_finish(
-            system, rec, "plant", PressPlantNode, {"stop_time": duration}, duration
-        )
-    finally:
-        system.destroy()
-        rclpy.shutdown(context=context)
+    with new_context() as context:
+        rec = Recorder(context)
+        system = start_system(context, case="mild", stop_time=0.3, extra=[rec])
+        try:
+            assert system.run_until_stopped(60.0)
+            rec.pressure.clear()
+            got = restart_and_finish(
+                system, rec, "plant", PressPlantNode, {"stop_time": duration}, duration
+            )
+        finally:
+            system.destroy()
     offline = simulate(load_profile("mild"), mode="smooth")
     fresh = (offline.pressure.max() - 3e6) / 1e5
     print(
@@ -146,26 +152,32 @@ class Operator(Node):
 
 def governor_restart(source: str) -> None:
     """The governor replaced at 0.52 s; setpoints from the profile or from an operator."""
-    context = new_context()
     duration = load_profile("mild").duration
-    rec = Recorder(context)
-    operator = Operator(context)
     profile = source == "profile"
-    system = start_system(
-        context, case="mild" if profile else None, stop_time=duration, extra=[rec, operator]
-    )
-    try:
-        if not profile:  # 30 bar from t = 0.5 s, like the profile
-            assert system.spin_until(lambda: topics.step_stamp_ns(499, TS) in rec.reference, 60.0)
-            operator.send(3e6)
-        assert system.spin_until(lambda: topics.step_stamp_ns(520, TS) in rec.reference, 60.0)
-        restart = max(rec.pressure)
-        got = restart_and_finish(
-            system, rec, "governor", ReferenceGovernorNode, {"wait_for_setpoint": profile}, duration
+    with new_context() as context:
+        rec = Recorder(context)
+        operator = Operator(context)
+        system = start_system(
+            context, case="mild" if profile else None, stop_time=duration, extra=[rec, operator]
         )
-    finally:
-        system.destroy()
-        rclpy.shutdown(context=context)
+        try:
+            if not profile:  # 30 bar from t = 0.5 s, like the profile
+                assert system.spin_until(
+                    lambda: topics.step_stamp_ns(499, TS) in rec.reference, 60.0
+                )
+                operator.send(3e6)
+            assert system.spin_until(lambda: topics.step_stamp_ns(520, TS) in rec.reference, 60.0)
+            restart = max(rec.pressure)
+            got = restart_and_finish(
+                system,
+                rec,
+                "governor",
+                ReferenceGovernorNode,
+                {"wait_for_setpoint": profile},
+                duration,
+            )
+        finally:
+            system.destroy()
     offline = simulate(load_profile("mild"), mode="smooth")
     k0 = round(restart * 1e-9 / TS)
     after = got[k0:]
@@ -184,65 +196,65 @@ def governor_restart(source: str) -> None:
 
 
 def two_presses() -> None:
-    context = new_context()
     cases = {"/press1": ("mild", "smooth"), "/press2": ("violent", "lowpass")}
-    recs, systems, executor = {}, {}, None
-    try:
-        for ns, (case, mode) in cases.items():
-            recs[ns] = Recorder(context, ns)
-            systems[ns] = start_system(
-                context,
-                governor_mode=mode,
-                case=case,
-                namespace=ns,
-                stop_time=load_profile(case).duration,
-                executor=executor,
-                extra=[recs[ns]],
-            )
-            executor = systems[ns].executor
-        first = systems["/press1"]
-        assert first.spin_until(lambda: all(s.plant.stopped for s in systems.values()), 240.0)
-        for ns, (case, mode) in cases.items():
-            n = round(load_profile(case).duration / TS) + 1
-            last = topics.step_stamp_ns(n - 1, TS)
-            first.spin_until(lambda r=recs[ns], s=last: s in r.pressure, 5.0)
-            got = recs[ns].series(n)
-            offline = simulate(load_profile(case), mode=mode)
-            print(
-                f"two-presses {ns} ({case}/{mode}): max |p - simulate| = "
-                f"{np.max(np.abs(got - offline.pressure)):.3g} Pa"
-            )
-    finally:
-        for system in systems.values():
-            system.destroy()
-        rclpy.shutdown(context=context)
+    with new_context() as context:
+        recs, systems, executor = {}, {}, None
+        try:
+            for ns, (case, mode) in cases.items():
+                recs[ns] = Recorder(context, ns)
+                systems[ns] = start_system(
+                    context,
+                    governor_mode=mode,
+                    case=case,
+                    namespace=ns,
+                    stop_time=load_profile(case).duration,
+                    executor=executor,
+                    extra=[recs[ns]],
+                )
+                executor = systems[ns].executor
+            first = systems["/press1"]
+            assert first.spin_until(lambda: all(s.plant.stopped for s in systems.values()), 240.0)
+            for ns, (case, mode) in cases.items():
+                n = round(load_profile(case).duration / TS) + 1
+                last = topics.step_stamp_ns(n - 1, TS)
+                first.spin_until(lambda r=recs[ns], s=last: s in r.pressure, 5.0)
+                got = recs[ns].series(n)
+                offline = simulate(load_profile(case), mode=mode)
+                print(
+                    f"two-presses {ns} ({case}/{mode}): max |p - simulate| = "
+                    f"{np.max(np.abs(got - offline.pressure)):.3g} Pa"
+                )
+        finally:
+            for system in systems.values():
+                system.destroy()
 
 
 def realtime(burners: int) -> None:
     procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(burners)]
-    context = new_context()
-    rec = Recorder(context)
-    rt = {"timing_mode": "realtime"}
-    system = start_system(
-        context,
-        case="mild",
-        plant={"mode": "realtime"},
-        controller=rt,
-        governor=rt,
-        profile={"use_sim_time": False},
-        extra=[rec],
-    )
     try:
-        # 8 s of wall time (the profile steps to 30 bar 0.5 s after its start)
-        start = time.monotonic()
-        system.spin_until(lambda: time.monotonic() - start > 8.0, 12.0)
-        stats = system.plant.stats.summary(TS)
-        stamps = np.array(sorted(rec.pressure))
-        p = np.array([rec.pressure[s] for s in stamps])
-        t = (stamps - stamps[0]) * 1e-9
+        with new_context() as context:
+            rec = Recorder(context)
+            rt = {"timing_mode": "realtime"}
+            system = start_system(
+                context,
+                case="mild",
+                plant={"mode": "realtime"},
+                controller=rt,
+                governor=rt,
+                profile={"use_sim_time": False},
+                extra=[rec],
+            )
+            try:
+                # 8 s of wall time (the profile steps to 30 bar 0.5 s after its start)
+                start = time.monotonic()
+                system.spin_until(lambda: time.monotonic() - start > 8.0, 12.0)
+                stats = system.plant.stats.summary(TS)
+                stamps = np.array(sorted(rec.pressure))
+                p = np.array([rec.pressure[s] for s in stamps])
+                t = (stamps - stamps[0]) * 1e-9
+            finally:
+                system.destroy()
     finally:
-        system.destroy()
-        rclpy.shutdown(context=context)
         for proc in procs:
             proc.kill()
             proc.wait()
