@@ -20,8 +20,9 @@ import os
 import re
 import sys
 import time
-from collections.abc import Callable, Iterable
-from typing import Any
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
+from typing import Any, Generic, TypeVar
 
 import rclpy
 from rclpy.context import Context
@@ -29,12 +30,15 @@ from rclpy.exceptions import NameValidationException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from sensor_msgs.msg import FluidPressure, JointState
 
 from hydro_press_control import topics
 from hydro_press_control.loop.problems import InputProblems
+from hydro_press_control.loop.step_gate import StepGate
 from hydro_press_control.nodes import messages, shutdown
 from hydro_press_control.nodes.qos import (  # the profiles the nodes import from here
     CLOCK_QOS as CLOCK_QOS,
@@ -47,15 +51,23 @@ from hydro_press_control.nodes.qos import STATE_PUB_QOS as STATE_PUB_QOS
 from hydro_press_control.nodes.qos import STATE_QOS as STATE_QOS
 from hydro_press_control.nodes.qos import own as own
 from hydro_press_control.nodes.ros_parameters import (
+    DeclaredParameters,
+    NodeConfig,
     NodeStartupError,
     check_yaml_syntax,
     parameter_files_in,
 )
-from hydro_press_control.parameters import TIMING_MODES, ParameterError
+from hydro_press_control.parameters import TIMING_MODES, ParameterError, ParameterSet
 from hydro_press_control.records import Measurement
 from hydro_press_control.stamp_gate import FUTURE, PAST, REPEAT, StampGate
 
 LOCKSTEP, REALTIME = TIMING_MODES
+
+CoreT = TypeVar("CoreT", bound=ParameterSet)
+OwnT = TypeVar("OwnT", bound=ParameterSet)
+
+#: A decoded message whose first field is its stamp [ns].
+StampedT = TypeVar("StampedT", bound=tuple[Any, ...])
 
 NS_PER_S = 1_000_000_000
 
@@ -81,6 +93,53 @@ def stack_clock(kwargs: dict[str, Any]) -> dict[str, Any]:
     if _remaps_clock(cli) or _remaps_clock(sys.argv):
         return kwargs
     return {**kwargs, "cli_args": [*cli, "--ros-args", "-r", CLOCK_REMAP]}
+
+
+class ConfiguredNode(Node, Generic[CoreT, OwnT]):
+    """A node of the package: its stack's clock and its declared, validated parameters.
+
+    Named after the core set's ``NODE_NAME``; ``/clock`` remapped by :func:`stack_clock`;
+    :attr:`parameters` declares the core set and the node set in one
+    :class:`~hydro_press_control.nodes.ros_parameters.DeclaredParameters`, and an accepted
+    ``ros2 param set`` calls :meth:`_apply_parameters`.
+
+    Parameters
+    ----------
+    core : type of ParameterSet
+        The core set (``PlantParameters``, ...); a parameter file for the node gives all of it.
+    own : type of ParameterSet
+        The node set (``hydro_press_control.node_parameters``).
+    parameter_files : sequence of path
+        The ``--params-file`` files of the command line (checked for completeness); files in
+        ``cli_args`` are found by the node itself.
+    validate : callable, optional
+        ``validate(config)``: further checks of a candidate configuration.
+    **kwargs
+        Passed to :class:`rclpy.node.Node` (``context``, ``cli_args``, ``parameter_overrides``).
+
+    Raises
+    ------
+    NodeStartupError
+        If a parameter or parameter file is invalid.
+    """
+
+    def __init__(
+        self,
+        core: type[CoreT],
+        own: type[OwnT],
+        *,
+        parameter_files: Sequence[Path] = (),
+        validate: Callable[[NodeConfig[CoreT, OwnT]], None] | None = None,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(core.NODE_NAME, **stack_clock(kwargs))
+        files = [*parameter_files, *parameter_files_in(kwargs.get("cli_args") or [])]
+        self.parameters = DeclaredParameters(
+            self, core, own, self._apply_parameters, validate=validate, parameter_files=files
+        )
+
+    def _apply_parameters(self, config: NodeConfig[CoreT, OwnT], changed: frozenset[str]) -> None:
+        """Take an accepted parameter change (``changed``: the names that changed)."""
 
 
 def period_ns(period_s: float) -> int:
@@ -111,14 +170,16 @@ class MeasurementInputs:
         self._joints: tuple[int, tuple[float, ...], tuple[float, ...]] | None = None
         self._older_pressure: tuple[int, float] | None = None
         self._older_joints: tuple[int, tuple[float, ...], tuple[float, ...]] | None = None
-        self._clock = clock
+        self._measurement: Measurement | None = None  # of the latest pressure and joints
+        #: The clock the stamps follow (None in lockstep), for the node's other inputs too.
+        self.clock = clock
         self.pressure_gate = StampGate(topics.PRESSURE)
         self.joints_gate = StampGate(topics.ACTUATOR_STATE)
         #: Why the latest refused message was refused.
         self.refusal = ""
 
     def _admit(self, gate: StampGate, stamp: int) -> str:
-        clock = None if self._clock is None else self._clock()
+        clock = None if self.clock is None else self.clock()
         verdict = gate.admit(stamp, clock)
         if verdict in (FUTURE, PAST):
             self.refusal = gate.describe(stamp, verdict, clock)
@@ -138,7 +199,7 @@ class MeasurementInputs:
             if verdict == PAST:
                 self._older_pressure = (stamp, value)
             return None
-        self._pressure = (stamp, value)
+        self._pressure, self._measurement = (stamp, value), None
         return verdict == REPEAT
 
     @property
@@ -156,6 +217,7 @@ class MeasurementInputs:
         assert self._older_pressure is not None and self._older_joints is not None
         self._pressure, self._older_pressure = self._older_pressure, None
         self._joints, self._older_joints = self._older_joints, None
+        self._measurement = None
         self.pressure_gate.latest = self._pressure[0]
         self.joints_gate.latest = self._joints[0]
 
@@ -173,7 +235,7 @@ class MeasurementInputs:
             if verdict == PAST:
                 self._older_joints = (stamp, position, velocity)
             return False
-        self._joints = (stamp, position, velocity)
+        self._joints, self._measurement = (stamp, position, velocity), None
         return True
 
     @property
@@ -195,9 +257,107 @@ class MeasurementInputs:
         return self._pressure[1]
 
     def measurement(self) -> Measurement:
-        """The latest complete measurement (check :attr:`stamp` first)."""
-        assert self._pressure is not None and self._joints is not None
-        return messages.measurement_from(self._pressure[1], self._joints[1], self._joints[2])
+        """The latest complete measurement (check :attr:`stamp` first), built once per input."""
+        if self._measurement is None:
+            assert self._pressure is not None and self._joints is not None
+            self._measurement = messages.measurement_from(
+                self._pressure[1], self._joints[1], self._joints[2]
+            )
+        return self._measurement
+
+
+#: What a node publishes for one step: (publisher, serialised message) pairs, in order.
+Outputs = tuple[tuple[Publisher, bytes], ...]
+
+
+class StepAnswers(StepGate[Outputs]):
+    """A node's :class:`~hydro_press_control.loop.step_gate.StepGate` that also publishes.
+
+    Compute once per stamp, replay on repeat: :meth:`replayed` says whether a step was answered
+    already (and sends a repeated step's outputs again), :meth:`send` publishes a new step's
+    outputs and keeps them for a repeat.
+    """
+
+    def replayed(self, stamp_ns: int, repeated: bool) -> bool:
+        """Whether step ``stamp_ns`` (or a later one) was answered; a repeat is sent again."""
+        if stamp_ns > self.done:
+            return False
+        if repeated and stamp_ns == self.done and self.outputs is not None:
+            for publisher, data in self.outputs:  # the plant repeats a step: repeat the answer
+                publisher.publish(data)
+        return True
+
+    def send(self, stamp_ns: int, outputs: Iterable[tuple[Publisher, bytes]]) -> None:
+        """Publish step ``stamp_ns``'s ``outputs`` in order and keep them for a repeat."""
+        recorded = tuple(outputs)
+        self.record(stamp_ns, recorded)
+        for publisher, data in recorded:
+            publisher.publish(data)
+
+
+class GatedInput(Generic[StampedT]):
+    """One stamped input of a node besides the measurements: decode, check the stamp, report.
+
+    The controller's ``pressure_reference`` and the governor's ``controller_state``: a
+    malformed message or one whose stamp its :class:`~hydro_press_control.stamp_gate.StampGate`
+    refuses is counted and logged by ``problems`` and :meth:`take` returns None; else the
+    decoded message, whose first field is its stamp [ns].
+
+    Parameters
+    ----------
+    topic : str
+        The input's topic (for the gate and the problem reports).
+    decode : callable
+        ``decode(data)``: the message, or :class:`messages.MessageError`.
+    problems : InputProblems
+        Where dropped messages are counted and logged.
+    clock : callable, optional
+        Returns the node's clock [ns] the stamps follow (realtime); None in lockstep.
+    """
+
+    def __init__(
+        self,
+        topic: str,
+        decode: Callable[[bytes], StampedT],
+        problems: InputProblems,
+        clock: Callable[[], int] | None = None,
+    ) -> None:
+        self.topic = topic
+        self.gate = StampGate(topic)
+        self._decode = decode
+        self._problems = problems
+        self._clock = clock
+
+    def subscribe(
+        self,
+        node: Node,
+        msgtype: type,
+        qos: QoSProfile,
+        on_message: Callable[[StampedT], None],
+    ) -> None:
+        """Subscribe ``node`` to the input (raw): each message :meth:`take` admits goes on."""
+
+        def receive(data: bytes) -> None:
+            message = self.take(data)
+            if message is not None:
+                on_message(message)
+
+        node.create_subscription(msgtype, self.topic, receive, qos, raw=True)
+
+    def take(self, data: bytes) -> StampedT | None:
+        """The decoded message if it is well formed and its stamp admitted, else None."""
+        try:
+            message = self._decode(data)
+        except messages.MessageError as err:
+            self._problems.malformed(self.topic, err)
+            return None
+        clock = None if self._clock is None else self._clock()
+        stamp = message[0]
+        verdict = self.gate.admit(stamp, clock)
+        if verdict in (FUTURE, PAST):
+            self._problems.report(self.topic, "stamp", self.gate.describe(stamp, verdict, clock))
+            return None
+        return message
 
 
 class MeasurementRouter:

@@ -55,14 +55,13 @@ from pathlib import Path
 from typing import Any
 
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
 
 from hydro_press_control import topics
 from hydro_press_control.controller import PressureController
 from hydro_press_control.diagnostics import Level, PeriodMonitor, Status, age_s
 from hydro_press_control.loop.problems import InputProblems, Throttle
-from hydro_press_control.loop.step_gate import SKIPPED, WAIT, StepGate, lockstep_reference
+from hydro_press_control.loop.step_gate import SKIPPED, WAIT, lockstep_reference
 from hydro_press_control.loop.watchdogs import InputWatchdog, SafeState
 from hydro_press_control.node_parameters import ControllerNodeParameters
 from hydro_press_control.nodes import messages
@@ -72,40 +71,32 @@ from hydro_press_control.nodes.lockstep import (
     LOCKSTEP,
     STATE_PUB_QOS,
     STATE_QOS,
+    ConfiguredNode,
+    GatedInput,
     MeasurementInputs,
     MeasurementRouter,
+    StepAnswers,
     own,
     period_ns,
     run_node,
-    stack_clock,
 )
 from hydro_press_control.nodes.ros_parameters import (
-    DeclaredParameters,
     NodeConfig,
-    parameter_files_in,
 )
 from hydro_press_control.parameters import ControllerParameters
 from hydro_press_control.plausibility import implausibility
 from hydro_press_control.records import ControllerOutput, Measurement
-from hydro_press_control.stamp_gate import FUTURE, PAST, StampGate
 
 NODE_NAME = ControllerParameters.NODE_NAME
 #: The node's validated parameters: the controller set and the node set.
 ControllerConfig = NodeConfig[ControllerParameters, ControllerNodeParameters]
-#: What one step publishes: (publisher, serialised message) pairs.
-Outputs = tuple[tuple[Any, bytes], ...]
 
 
-class PressureControllerNode(Node):
+class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNodeParameters]):
     """The pressure controller (see the module docstring for topics, timing and parameters).
 
-    Parameters
-    ----------
-    parameter_files : sequence of path
-        The ``--params-file`` files of the command line (checked for completeness); files in
-        ``cli_args`` are found by the node itself.
-    **kwargs
-        Passed to :class:`rclpy.node.Node`.
+    ``parameter_files`` and the keyword arguments: see
+    :class:`~hydro_press_control.nodes.lockstep.ConfiguredNode`.
 
     Raises
     ------
@@ -114,14 +105,11 @@ class PressureControllerNode(Node):
     """
 
     def __init__(self, *, parameter_files: Sequence[Path] = (), **kwargs: Any) -> None:
-        super().__init__(NODE_NAME, **stack_clock(kwargs))
-        files = [*parameter_files, *parameter_files_in(kwargs.get("cli_args") or [])]
-        self.parameters = DeclaredParameters(
-            self,
+        super().__init__(
             ControllerParameters,
             ControllerNodeParameters,
-            self._apply_parameters,
-            parameter_files=files,
+            parameter_files=parameter_files,
+            **kwargs,
         )
         config = self.parameters.config
         node = config.node
@@ -133,13 +121,15 @@ class PressureControllerNode(Node):
         self._router = MeasurementRouter(
             self._inputs, self._problems, self.lockstep, self._resynchronise, self._try_step
         )
-        self._reference_gate = StampGate(topics.PRESSURE_REFERENCE)
+        self._reference_input = GatedInput(
+            topics.PRESSURE_REFERENCE, messages.decode_pressure, self._problems, self._inputs.clock
+        )
         self._reference: tuple[int, float] | None = None
         self._sent_at = time.monotonic()  # when the latest command was sent
         self._watchdog = InputWatchdog(node.input_timeout)
         self._measured_stamp = -1  # stamp of the latest complete measurement
         self._hold_reference = 0.0  # realtime, before the first reference: the first pressure
-        self._gate: StepGate[Outputs] = StepGate()  # the last step commanded, what was sent
+        self._gate = StepAnswers()  # the last step commanded, what was sent
         self._state_msg = b""  # the last controller_state published
         self._period_warned = False
         self._waiting_warned = False
@@ -158,9 +148,7 @@ class PressureControllerNode(Node):
         self._flow_pub = self.create_publisher(JointState, topics.FLOW_COMMAND, pub)
         self._state_pub = self.create_publisher(JointState, topics.CONTROLLER_STATE, pub)
         self._router.subscribe(self)
-        self.create_subscription(
-            FluidPressure, topics.PRESSURE_REFERENCE, self._on_reference, STATE_QOS, raw=True
-        )
+        self._reference_input.subscribe(self, FluidPressure, STATE_QOS, self._on_reference)
         if node.input_timeout > 0.0:
             self.create_timer(
                 min(node.input_timeout / 4.0, 0.05),
@@ -275,28 +263,10 @@ class PressureControllerNode(Node):
                 "differs from Ts (the control law is tuned for Ts)"
             )
 
-    def _on_reference(self, data: bytes) -> None:
-        try:
-            reference = messages.decode_pressure(data)
-        except messages.MessageError as err:
-            self._problems.malformed(topics.PRESSURE_REFERENCE, err)
-            return
-        clock = None if self.lockstep else self._clock_ns()
-        verdict = self._reference_gate.admit(reference[0], clock)
-        if verdict in (FUTURE, PAST):
-            self._problems.report(
-                topics.PRESSURE_REFERENCE,
-                "stamp",
-                self._reference_gate.describe(reference[0], verdict, clock),
-            )
-            return
+    def _on_reference(self, reference: tuple[int, float]) -> None:
         self._reference = reference
         self._watchdog.reference(time.monotonic())
         self._try_step(False)
-
-    def _publish(self, *outputs: tuple[Any, bytes]) -> None:
-        for publisher, data in outputs:
-            publisher.publish(data)
 
     def _try_step(self, repeated: bool) -> None:
         """Compute the step of the latest measurement once its inputs are complete."""
@@ -322,10 +292,7 @@ class PressureControllerNode(Node):
             self._state_msg = messages.encode_controller_state(stamp, self.controller.state)
             self._state_pub.publish(self._state_msg)
         gate = self._gate
-        if gate.answered(stamp):
-            replay = gate.replay(stamp, repeated)  # the plant repeats a step: repeat its outputs
-            if replay is not None:
-                self._publish(*replay)
+        if gate.replayed(stamp, repeated):
             return
         if self.lockstep:
             held = self._reference
@@ -387,9 +354,7 @@ class PressureControllerNode(Node):
         ]
         if self._flow_pub.get_subscription_count():  # informational: only for listeners
             outputs.append((self._flow_pub, messages.encode_flow_command(stamp, out)))
-        recorded = tuple(outputs)
-        self._gate.record(stamp, recorded)
-        self._publish(*recorded)
+        self._gate.send(stamp, outputs)
 
     def _on_watchdog(self) -> None:
         """Realtime: enter (and hold) the safe state when an input went stale.
