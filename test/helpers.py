@@ -1,9 +1,10 @@
-"""Helpers shared by the test modules (imported by them, not a test module).
+"""Helpers shared by the test modules (imported by them, not a test module; fixtures are in
+conftest.py).
 
 Runs and metrics: the keys of ``compute_metrics``, a small step run.  ROS helpers for the node
-tests: what the nodes logged, an executor spun until a condition holds, a node recording topics,
-the lockstep probe and its comparison with the offline simulator, the actuator limits check.
-Bags: the loop's topics declared in a hand-written bag.
+tests: what the nodes logged, an executor spun until a condition holds, a topic recorded into a
+list, the lockstep probe and its comparison with the offline simulator, the actuator limits
+check.  Bags: the loop's topics declared in a hand-written bag.
 """
 
 from __future__ import annotations
@@ -106,7 +107,7 @@ class Spinner:
 
 def record(
     node: Node, msg_type: type, topic: str, decode: Callable[[bytes], Any], depth: int = 100
-):
+) -> list[Any]:
     """A list to which ``node`` appends ``decode(message)`` of every message on ``topic``."""
     received: list[Any] = []
     node.create_subscription(
