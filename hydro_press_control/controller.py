@@ -275,11 +275,11 @@ def controller_law(
     reference_rate = (reference - state.reference_prev) * cc.inv_ts
     q_in = (
         cc.area_cap * piston_velocity
-        - state.d_hat
+        - state.disturbance
         + (reference_rate - cc.c1 * (pressure - reference)) / h
     )
-    q_pump = cc.filter_b0 * q_in + state.z1
-    z1_next = cc.filter_b1 * q_in - cc.filter_a1 * q_pump + state.z2
+    q_pump = cc.filter_b0 * q_in + state.allocator_z1
+    z1_next = cc.filter_b1 * q_in - cc.filter_a1 * q_pump + state.allocator_z2
     z2_next = cc.filter_b2 * q_in - cc.filter_a2 * q_pump
     midrange = cc.allocator == ALLOCATOR_MIDRANGE
     if midrange:
@@ -320,11 +320,11 @@ def controller_law(
         q_observer = cc.pump_flow_gain * feedback.swashplate_angle + valve_flow(
             pressure, u_v, cc.valve_flow_gain, cc.supply_pressure, cc.tank_pressure
         )
-    error = pressure - state.x_hat
-    x_hat_next = state.x_hat + ts * (
-        h * (q_observer - cc.area_cap * piston_velocity + state.d_hat) + cc.k1 * error
+    error = pressure - state.observer_pressure
+    x_hat_next = state.observer_pressure + ts * (
+        h * (q_observer - cc.area_cap * piston_velocity + state.disturbance) + cc.k1 * error
     )
-    d_hat_next = state.d_hat + ts * cc.k2 * error
+    d_hat_next = state.disturbance + ts * cc.k2 * error
     return (
         (u_alpha, u_v, q_in, q_pump, q_valve),
         u_v_demand,
@@ -356,7 +356,7 @@ def controller_step(
     tuples: the caller completes the next :class:`ControllerState` with the commands it sends).
     """
     out, _demand, nxt = controller_law(state, feedback_of(m, cc), reference, cc)
-    return out, (nxt.x_hat, nxt.d_hat, nxt.z1, nxt.z2)
+    return out, (nxt.observer_pressure, nxt.disturbance, nxt.allocator_z1, nxt.allocator_z2)
 
 
 class PressureController:
@@ -419,7 +419,7 @@ class PressureController:
         if implausibility(measurement, self.params) is not None or not math.isfinite(start):
             return
         self.state = ControllerState(
-            x_hat=float(measurement.pressure),
+            observer_pressure=float(measurement.pressure),
             u_alpha_prev=self.state.u_alpha_prev,
             u_v_prev=self.state.u_v_prev,
             reference_prev=float(start),

@@ -422,7 +422,7 @@ def first_violation(
     h_eff = h / (1.0 + h * cc.area_cap * compliance)
     disturbance = 0.0
     if gc.disturbance == DISTURBANCE_OBSERVER:
-        disturbance = state.d_hat
+        disturbance = state.disturbance
     elif gc.disturbance == DISTURBANCE_FLOW_BALANCE:
         # d_hat lumps the actuators' flow error Q_in - Q_in,d(k-1) with d; remove it
         q_actual = supply_flow(
@@ -437,7 +437,7 @@ def first_violation(
         q_commanded = cc.pump_flow_gain * state.u_alpha_prev + valve_flow(
             pressure, state.u_v_prev, cc.valve_flow_gain, cc.supply_pressure, cc.tank_pressure
         )
-        disturbance = state.d_hat - (q_actual - q_commanded)
+        disturbance = state.disturbance - (q_actual - q_commanded)
     x: tuple[float, ...] = (
         pressure,
         feedback.swashplate_angle,
@@ -787,7 +787,7 @@ def warm_up() -> None:
     """
     controller = ControllerParameters.default()
     governor = ReferenceGovernor(GovernorParameters.default(), controller, mode="nominal")
-    state = ControllerState(x_hat=1e6, reference_prev=1e6)
+    state = ControllerState(observer_pressure=1e6, reference_prev=1e6)
     governor.reset(1e6)
     governor.step(1.1e6, _ZERO_MEASUREMENT._replace(pressure=1e6), state)
 

@@ -36,26 +36,26 @@ class Measurement(NamedTuple):
 
 
 class ControllerState(NamedTuple):
-    """The controller's state between two steps (the ``controller_state`` topic, in its order).
+    """The controller's state between two steps (the ``controller_state`` topic: its signals, in order).
 
     Attributes
     ----------
-    x_hat : float
-        Observer pressure estimate of (12) [Pa].
-    d_hat : float
-        Observer disturbance estimate of (12) [m^3/s].
-    z1, z2 : float
-        The allocator filter's state (17), transposed direct form II [m^3/s].
+    observer_pressure : float
+        The observer's pressure estimate x_hat of (12) [Pa].
+    disturbance : float
+        The observer's disturbance estimate d_hat of (12) [m^3/s].
+    allocator_z1, allocator_z2 : float
+        The allocator filter's state z1, z2 of (17), transposed direct form II [m^3/s].
     u_alpha_prev, u_v_prev : float
         The commands sent last [rad], [V].
     reference_prev : float
         x_d^rev(k-1) [Pa].
     """
 
-    x_hat: float = 0.0
-    d_hat: float = 0.0
-    z1: float = 0.0
-    z2: float = 0.0
+    observer_pressure: float = 0.0
+    disturbance: float = 0.0
+    allocator_z1: float = 0.0
+    allocator_z2: float = 0.0
     u_alpha_prev: float = 0.0
     u_v_prev: float = 0.0
     reference_prev: float = 0.0

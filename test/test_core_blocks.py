@@ -171,7 +171,7 @@ def test_constraint_aware_allocator_gives_the_valve_what_the_swashplate_does_not
     c = ControllerParameters.default().replace(allocator="constraint_aware")
     cc = controller_constants(c)
     rng = np.random.default_rng(1)
-    state = ControllerState(x_hat=1e6, reference_prev=1e6)
+    state = ControllerState(observer_pressure=1e6, reference_prev=1e6)
     for reference in 1e6 + rng.normal(0, 3e6, 300):
         swashplate, rate = float(rng.uniform(-0.1, 0.1)), float(rng.normal(0, 0.2))
         pressure = float(rng.uniform(0.5e6, 1.5e7))
@@ -215,7 +215,13 @@ def test_non_finite_measurement_gives_the_safe_state_and_keeps_the_state() -> No
         assert out == ctrl.hold_output() == (0.0, 0.0, 0.0, 0.0, 0.0)
         assert ctrl.refusal == "not finite"
         # the observer and allocator keep their state; the state records the command sent
-        keep = ["x_hat", "d_hat", "z1", "z2", "reference_prev"]
+        keep = [
+            "observer_pressure",
+            "disturbance",
+            "allocator_z1",
+            "allocator_z2",
+            "reference_prev",
+        ]
         np.testing.assert_array_equal(
             [getattr(ctrl.state, name) for name in keep], [getattr(state, name) for name in keep]
         )
@@ -256,7 +262,7 @@ def closed_loop(
     for k in range(steps):
         out = ctrl.step(plant.measurement(), reference)
         plant.step(out.u_alpha, out.u_v)
-        d_hat[k] = ctrl.state.d_hat
+        d_hat[k] = ctrl.state.disturbance
     return plant, ctrl, d_hat
 
 

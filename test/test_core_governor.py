@@ -139,7 +139,7 @@ def test_rg_holds_the_reference_on_a_broken_state(mode: str, at_rest) -> None:
     plant, ctrl = at_rest
     g = governor(mode)
     m = plant.measurement()
-    state = ctrl.state._replace(x_hat=math.nan)
+    state = ctrl.state._replace(observer_pressure=math.nan)
     out: GovernorOutput = g.step(3e6, m, state)
     assert out.alpha == 0.0 and out.hold_infeasible and out.reference == 1e6
     out = g.step(3e6, m._replace(pressure=math.inf), ctrl.state)

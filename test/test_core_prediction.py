@@ -101,7 +101,7 @@ def test_a_disturbance_the_pump_takes_over_violates_later_and_exactly_there(
     # the observer holds a disturbance that needs the pump at ``share`` rad (beyond its 0.1 rad
     # limit): the valve takes it at once, the allocator hands it to the pump over T_da, and the
     # pump's command ramps (rate limit) or settles (magnitude limit) beyond its limits later
-    state = rest_state(controller)._replace(d_hat=-share * controller.pump_flow_gain)
+    state = rest_state(controller)._replace(disturbance=-share * controller.pump_flow_gain)
     ts = controller.Ts
     violation = governor_for(controller).first_violation(1e6, AT_REST, state)
     assert violation is not None
@@ -114,7 +114,7 @@ def test_a_disturbance_the_pump_takes_over_violates_later_and_exactly_there(
     after = governor_for(controller, horizon=(violation.step + 1) * ts)
     assert after.first_violation(1e6, AT_REST, state) == violation
     # a smaller share that the pump can hold is feasible over the whole horizon
-    small = rest_state(controller)._replace(d_hat=-0.5 * share * controller.pump_flow_gain)
+    small = rest_state(controller)._replace(disturbance=-0.5 * share * controller.pump_flow_gain)
     assert governor_for(controller).first_violation(1e6, AT_REST, small) is None
 
 
@@ -122,7 +122,7 @@ def test_the_prediction_ignores_a_disturbance_when_told_to() -> None:
     # prediction_disturbance = zero (the paper's design): the predicted press has no disturbance
     # of its own, and the same state is now predicted to violate earlier (the controller's
     # -d_hat then drives the pressure away, which it fights with ever larger commands)
-    state = rest_state(WIDE_VALVE)._replace(d_hat=-0.12 * WIDE_VALVE.pump_flow_gain)
+    state = rest_state(WIDE_VALVE)._replace(disturbance=-0.12 * WIDE_VALVE.pump_flow_gain)
     observer = governor_for(WIDE_VALVE).first_violation(1e6, AT_REST, state)
     zero = governor_for(WIDE_VALVE, prediction_disturbance="zero").first_violation(
         1e6, AT_REST, state
@@ -142,5 +142,5 @@ def test_the_state_may_come_as_an_array_and_a_broken_one_is_refused_upstream() -
     )
     # bisect_alpha checks finiteness before predicting: the step holds the reference
     g.reset(1e6)
-    out = g.step(3e6, AT_REST, state._replace(d_hat=math.nan))
+    out = g.step(3e6, AT_REST, state._replace(disturbance=math.nan))
     assert out.alpha == 0.0 and out.hold_infeasible and out.reference == 1e6

@@ -24,6 +24,7 @@ from hydro_press_control.governor import GovernorOutput
 from hydro_press_control.nodes import messages
 from hydro_press_control.parameters import ControllerParameters
 from hydro_press_control.plant import Measurement
+from hydro_press_control.records import ControllerState
 from hydro_press_control.series import RunSeries
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -49,6 +50,8 @@ def test_record_fields_carry_the_signal_names() -> None:
     assert set(spec[topics.FLOW_COMMAND].signal_names) <= set(ControllerOutput._fields)
     assert set(spec[topics.ACTUATOR_COMMAND].signal_names) <= set(ControllerOutput._fields)
     assert set(spec[topics.GOVERNOR_STATUS].signal_names) <= set(GovernorOutput._fields)
+    # the controller's state is the topic itself: the same names in the same order
+    assert spec[topics.CONTROLLER_STATE].signal_names == ControllerState._fields
 
 
 def test_a_broken_layout_is_refused() -> None:
