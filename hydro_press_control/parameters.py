@@ -27,7 +27,7 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 
 from hydro_press_control.errors import ParameterError as ParameterError
-from hydro_press_control.records import ConstraintLimits
+from hydro_press_control.records import CONSTRAINED, ConstraintLimits
 from hydro_press_control.ros_yaml import dump_parameters, load_parameter_file
 
 PACKAGE_NAME = "hydro_press_control"
@@ -516,7 +516,7 @@ class ControllerParameters(ParameterSet):
     )
 
     def check_consistency(self) -> None:  # noqa: D102
-        for name in ("u_alpha", "du_alpha", "u_v", "du_v"):
+        for name in CONSTRAINED:
             lo, hi = getattr(self, f"{name}_min"), getattr(self, f"{name}_max")
             _require(lo < hi, f"pressure_controller.{name}_min must be below {name}_max")
         _require(
@@ -552,16 +552,9 @@ class ControllerParameters(ParameterSet):
 
     @property
     def limits(self) -> ConstraintLimits:
-        """The constraints (24) as a :class:`ConstraintLimits`."""
+        """The constraints (24) as a :class:`ConstraintLimits` (its fields are named as ours)."""
         return ConstraintLimits(
-            u_alpha_min=self.u_alpha_min,
-            u_alpha_max=self.u_alpha_max,
-            du_alpha_min=self.du_alpha_min,
-            du_alpha_max=self.du_alpha_max,
-            u_v_min=self.u_v_min,
-            u_v_max=self.u_v_max,
-            du_v_min=self.du_v_min,
-            du_v_max=self.du_v_max,
+            **{f.name: getattr(self, f.name) for f in dataclasses.fields(ConstraintLimits)}
         )
 
 

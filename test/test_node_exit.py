@@ -12,6 +12,7 @@ import re
 import signal
 import subprocess
 import time
+from pathlib import Path
 
 import pytest
 from rclpy.node import Node
@@ -108,6 +109,28 @@ def test_every_node_stops_within_2_s_of_a_signal(
         )
 
 
+def recorder_command(tmp_path: Path, *args: str) -> list[str]:
+    """The ``bag_recorder`` executable writing to ``tmp_path / "bag"``, with more ROS arguments."""
+    return [
+        *executable_command("bag_recorder"),
+        "--ros-args",
+        "-p",
+        f"output:={tmp_path / 'bag'}",
+        *args,
+    ]
+
+
+def run_to_end(ros_domain_id: int, command: list[str]) -> subprocess.CompletedProcess[str]:
+    """``command`` run in the isolated environment until it ends, its output captured."""
+    return subprocess.run(
+        command,
+        env=isolated_environment(ros_domain_id),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
 def _catches(pid: int, sig: int) -> bool:
     """Whether process ``pid`` has a handler for ``sig`` (``SigCgt`` of /proc/<pid>/status)."""
     try:
@@ -120,31 +143,42 @@ def _catches(pid: int, sig: int) -> bool:
     return False
 
 
+def kill_if_running(child: subprocess.Popen) -> None:
+    if child.poll() is None:
+        child.kill()
+        child.wait()
+
+
+def assert_ended_cleanly(child: subprocess.Popen, text: str) -> None:
+    """``child`` exited with status 0, and ``text`` (its output) shows no traceback."""
+    assert child.returncode == 0, text
+    assert "Traceback" not in text and "KeyboardInterrupt" not in text, text
+
+
+def wait_catching(child: subprocess.Popen, sig: int, timeout_s: float = 60.0) -> None:
+    """Wait (polling /proc) until the running ``child`` has a handler for ``sig``."""
+    deadline = time.monotonic() + timeout_s
+    while not _catches(child.pid, sig):
+        assert child.poll() is None and time.monotonic() < deadline
+        time.sleep(0.005)
+
+
 @pytest.mark.parametrize("name", ["press_plant", "bag_recorder"])
 def test_a_signal_while_starting_ends_the_node_quietly(ros_domain_id, tmp_path, name) -> None:
     """Ctrl-C while the node still imports numba and rclpy: status 0, no traceback."""
     child = subprocess.Popen(
-        [*executable_command(name), "--ros-args", "-p", f"output:={tmp_path / 'bag'}"]
-        if name == "bag_recorder"
-        else executable_command(name),
+        recorder_command(tmp_path) if name == "bag_recorder" else executable_command(name),
         env=isolated_environment(ros_domain_id),
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
     )
     try:
-        deadline = time.monotonic() + 60.0
-        while not _catches(child.pid, signal.SIGTERM):  # the package's handlers are in place
-            assert child.poll() is None and time.monotonic() < deadline
-            time.sleep(0.005)
+        wait_catching(child, signal.SIGTERM)  # the package's handlers are in place
         child.send_signal(signal.SIGINT)
         output, _ = child.communicate(timeout=60)
     finally:
-        if child.poll() is None:
-            child.kill()
-            child.wait()
-    text = output.decode(errors="replace")
-    assert child.returncode == 0, text
-    assert "Traceback" not in text and "KeyboardInterrupt" not in text, text
+        kill_if_running(child)
+    assert_ended_cleanly(child, output.decode(errors="replace"))
 
 
 def test_sigusr1_prints_the_stacks_and_the_node_goes_on(ros_domain_id, tmp_path) -> None:
@@ -152,22 +186,15 @@ def test_sigusr1_prints_the_stacks_and_the_node_goes_on(ros_domain_id, tmp_path)
     log_path = tmp_path / "recorder.log"
     with log_path.open("wb") as log:
         child = subprocess.Popen(
-            [
-                *executable_command("bag_recorder"),
-                "--ros-args",
-                "-p",
-                f"output:={tmp_path / 'bag'}",
-            ],
+            recorder_command(tmp_path),
             env=isolated_environment(ros_domain_id),
             stdout=log,
             stderr=subprocess.STDOUT,
         )
     try:
-        deadline = time.monotonic() + 60.0
-        while not _catches(child.pid, shutdown.STACKS_SIGNAL):
-            assert child.poll() is None and time.monotonic() < deadline
-            time.sleep(0.005)
+        wait_catching(child, shutdown.STACKS_SIGNAL)
         child.send_signal(shutdown.STACKS_SIGNAL)
+        deadline = time.monotonic() + 60.0
         while "most recent call first" not in log_path.read_text(errors="replace"):
             assert child.poll() is None, "SIGUSR1 ended the node"
             assert time.monotonic() < deadline, "no stacks printed"
@@ -176,12 +203,8 @@ def test_sigusr1_prints_the_stacks_and_the_node_goes_on(ros_domain_id, tmp_path)
         child.send_signal(signal.SIGINT)
         child.wait(timeout=60)
     finally:
-        if child.poll() is None:
-            child.kill()
-            child.wait()
-    text = log_path.read_text(errors="replace")
-    assert child.returncode == 0, text
-    assert "Traceback" not in text, text
+        kill_if_running(child)
+    assert_ended_cleanly(child, log_path.read_text(errors="replace"))
 
 
 @pytest.mark.parametrize(
@@ -195,13 +218,7 @@ def test_sigusr1_prints_the_stacks_and_the_node_goes_on(ros_domain_id, tmp_path)
     ],
 )
 def test_an_unknown_ros_argument_is_a_clean_error(ros_domain_id, name) -> None:
-    done = subprocess.run(
-        [*executable_command(name), "--ros-args", "--bogus-flag"],
-        env=isolated_environment(ros_domain_id),
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    done = run_to_end(ros_domain_id, [*executable_command(name), "--ros-args", "--bogus-flag"])
     assert done.returncode == 2, done.stderr
     assert "--bogus-flag" in done.stderr and "invalid command line" in done.stderr
     assert "Traceback" not in done.stderr + done.stdout
@@ -219,19 +236,7 @@ def test_an_unknown_ros_argument_is_a_clean_error(ros_domain_id, name) -> None:
     ],
 )
 def test_bad_recorder_parameters_are_clean_errors(ros_domain_id, tmp_path, args, message) -> None:
-    done = subprocess.run(
-        [
-            *executable_command("bag_recorder"),
-            "--ros-args",
-            "-p",
-            f"output:={tmp_path / 'bag'}",
-            *args,
-        ],
-        env=isolated_environment(ros_domain_id),
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    done = run_to_end(ros_domain_id, recorder_command(tmp_path, *args))
     assert done.returncode == 2, done.stderr
     assert message in done.stderr, done.stderr
     assert "Traceback" not in done.stderr + done.stdout

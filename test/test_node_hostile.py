@@ -12,7 +12,7 @@ import math
 import os
 
 import pytest
-from node_logs import Log
+from helpers import Log, commands_within_limits
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterEvent, ParameterType, ParameterValue
 from rclpy.node import Node
@@ -23,6 +23,7 @@ from std_msgs.msg import String
 from hydro_press_control import topics
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.in_process import overrides, start_system
+from hydro_press_control.nodes.launch_plan import REALTIME
 from hydro_press_control.nodes.lockstep import SETPOINT_QOS, STATE_PUB_QOS
 from hydro_press_control.nodes.press_plant import PressPlantNode
 from hydro_press_control.nodes.ros_parameters import LATCHED_QOS, NodeStartupError
@@ -89,16 +90,6 @@ class Attacker(Node):
         return self.pressure[-1][1] if self.pressure else math.nan
 
 
-def within_limits(commands) -> bool:
-    return all(
-        math.isfinite(ua)
-        and math.isfinite(uv)
-        and LIMITS.u_alpha_min <= ua <= LIMITS.u_alpha_max
-        and LIMITS.u_v_min <= uv <= LIMITS.u_v_max
-        for _stamp, ua, uv in commands
-    )
-
-
 def settle(system, attacker, steps: int = 1500) -> None:
     attacker.set_point(SETPOINT)
     assert system.spin_until(lambda: abs(attacker.latest - SETPOINT) < 0.2 * TOLERANCE, 60.0)
@@ -113,7 +104,7 @@ def keeps_setpoint(system, attacker, steps: int = 1000) -> None:
         "the loop stopped"
     )
     assert abs(attacker.latest - SETPOINT) < TOLERANCE, attacker.latest
-    assert within_limits(attacker.commands)
+    assert commands_within_limits(attacker.commands)
     excursion = max(abs(p - SETPOINT) for _s, p in attacker.pressure[attacker.settled_at :])
     report(f"largest excursion {excursion / 1e5:.4f} bar after the hostile input")
 
@@ -140,15 +131,7 @@ def lockstep(ros_context):
 @pytest.fixture
 def realtime(ros_context):
     attacker = Attacker(ros_context)
-    rt = {"timing_mode": "realtime"}
-    system = start_system(
-        ros_context,
-        case=None,
-        plant={"mode": "realtime"},
-        controller=rt,
-        governor=rt,
-        extra=[attacker],
-    )
+    system = start_system(ros_context, case=None, timing=REALTIME, extra=[attacker])
     assert system.spin_until(lambda: attacker.setpoint.get_subscription_count() > 0, 10.0)
     yield system, attacker
     system.destroy()
@@ -161,14 +144,15 @@ def hostile_publisher(system, attacker, topic: str):
     return publisher
 
 
-def send_until_counted(system, topic: str, publish) -> None:
-    """Publish until a node counted a dropped message of ``topic``.
+def send_until_counted(system, attacker, topic: str, message: bytes) -> None:
+    """Publish the serialised ``message`` on ``topic`` until a node counted a dropped one.
 
     The loop's subscriptions keep one message (depth 1): a hostile one can be overwritten by
     the next real one before the node takes it, so it is sent once per 10 ms until one arrives.
     """
+    publisher = hostile_publisher(system, attacker, topic)
     for _ in range(500):
-        publish()
+        publisher.publish(message)
         if system.spin_until(lambda: problems(system, topic) > 0, 0.01):
             return
     raise AssertionError(f"no dropped message counted on {topic}")
@@ -203,11 +187,8 @@ def test_far_future_command_does_not_latch_the_realtime_plant(realtime, capfd) -
     settle(system, attacker)
     log = Log(capfd)
     far = system.plant.stamp_ns + 10**17  # 3 years ahead
-    publisher = hostile_publisher(system, attacker, topics.ACTUATOR_COMMAND)
     send_until_counted(
-        system,
-        topics.ACTUATOR_COMMAND,
-        lambda: publisher.publish(messages.encode_command(far, 0.1, 10.0)),
+        system, attacker, topics.ACTUATOR_COMMAND, messages.encode_command(far, 0.1, 10.0)
     )
     keeps_setpoint(system, attacker)
     assert system.plant.realtime.command_stamp < far
@@ -219,11 +200,8 @@ def test_future_pressure_does_not_blind_the_realtime_controller(realtime, capfd)
     settle(system, attacker)
     log = Log(capfd)
     far = system.plant.stamp_ns + 10**15  # 11 days ahead
-    publisher = hostile_publisher(system, attacker, topics.PRESSURE)
     attacker.sent.add((far, 1.5e7))
-    send_until_counted(
-        system, topics.PRESSURE, lambda: publisher.publish(messages.encode_pressure(far, 1.5e7))
-    )
+    send_until_counted(system, attacker, topics.PRESSURE, messages.encode_pressure(far, 1.5e7))
     keeps_setpoint(system, attacker)
     assert log.has("ignored: future")
     assert system.controller._inputs.pressure_gate.latest < far  # never latched
@@ -239,17 +217,15 @@ def test_future_stamp_in_lockstep_is_refused_or_outlived(lockstep, topic) -> Non
     system, attacker = lockstep
     settle(system, attacker)
     far = system.plant.stamp_ns + 10**15
-    publisher = hostile_publisher(system, attacker, topic)
     state = system.controller.controller.state
     attacker.sent.add((far, 1.5e7))
     send_until_counted(
         system,
+        attacker,
         topic,
-        lambda: publisher.publish(
-            messages.encode_controller_state(far, state)
-            if topic == topics.CONTROLLER_STATE
-            else messages.encode_pressure(far, 1.5e7)
-        ),
+        messages.encode_controller_state(far, state)
+        if topic == topics.CONTROLLER_STATE
+        else messages.encode_pressure(far, 1.5e7),
     )
     keeps_setpoint(system, attacker)
 
