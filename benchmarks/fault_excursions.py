@@ -48,7 +48,6 @@ from hydro_press_control import topics  # noqa: E402
 from hydro_press_control.nodes import messages  # noqa: E402
 from hydro_press_control.nodes.in_process import (  # noqa: E402
     InProcessSystem,
-    overrides,
     start_system,
 )
 from hydro_press_control.nodes.press_plant import PressPlantNode  # noqa: E402
@@ -106,11 +105,7 @@ def restart_and_finish(
 ) -> np.ndarray:
     """Replace the system's ``role`` node by a new ``node_class`` with the parameters
     ``values``, run the loop to ``duration`` [s]; the pressure of every step."""
-    old = getattr(system, role)
-    system.executor.remove_node(old)
-    old.destroy_node()
-    setattr(system, role, node_class(context=system.context, parameter_overrides=overrides(values)))
-    system.executor.add_node(getattr(system, role))
+    system.replace(role, node_class, values)
     assert system.run_until_stopped(120.0), f"no resume with the new {role}"
     n = round(duration / TS) + 1
     system.spin_until(lambda: topics.step_stamp_ns(n - 1, TS) in rec.pressure, 5.0)

@@ -13,7 +13,7 @@ from hydro_press_control import topics
 from hydro_press_control.controller import PressureController
 from hydro_press_control.loop.setpoints import DuplicateFilter, SetpointSchedule
 from hydro_press_control.nodes import messages
-from hydro_press_control.nodes.in_process import InProcessSystem, overrides, start_system
+from hydro_press_control.nodes.in_process import InProcessSystem, start_system
 from hydro_press_control.nodes.press_plant import PressPlantNode
 from hydro_press_control.nodes.reference_governor import ReferenceGovernorNode
 from hydro_press_control.parameters import ControllerParameters, GovernorParameters
@@ -35,11 +35,7 @@ def restart_and_finish(
     """Replace the system's ``role`` node (``"plant"``, ``"controller"``, ``"governor"``) by a
     new ``node_class`` with the parameters ``values`` and run the loop to ``duration`` [s],
     until ``probe`` recorded the last step's reference and command; returns its stamp [ns]."""
-    old = getattr(system, role)
-    system.executor.remove_node(old)
-    old.destroy_node()
-    setattr(system, role, node_class(context=system.context, parameter_overrides=overrides(values)))
-    system.executor.add_node(getattr(system, role))
+    system.replace(role, node_class, values)
     assert system.run_until_stopped(120.0), f"the loop did not resume with the new {role}"
     last = topics.step_stamp_ns(round(duration / TS), TS)
     assert system.spin_until(lambda: last in probe.reference and last in probe.command, 10.0)

@@ -54,6 +54,24 @@ class InProcessSystem:
         self.extra.append(node)
         self.executor.add_node(node)
 
+    def replace(
+        self, role: str, node_class: Callable[..., Node], values: Mapping[str, Any]
+    ) -> Node:
+        """Replace the ``role`` node (``plant``, ``controller``, ``governor``) by a new one.
+
+        The old node is destroyed; the new ``node_class`` gets the parameters ``values`` and is
+        spun with the system (a restarted or upgraded node in a running loop).
+        """
+        if role not in ("plant", "controller", "governor"):
+            raise ValueError(f"role {role!r}: choose 'plant', 'controller' or 'governor'")
+        old = getattr(self, role)
+        self.executor.remove_node(old)
+        old.destroy_node()
+        new = node_class(context=self.context, parameter_overrides=overrides(values))
+        setattr(self, role, new)
+        self.executor.add_node(new)
+        return new
+
     def spin_until(self, done: Callable[[], bool], timeout_s: float) -> bool:
         """Spin until ``done()`` is true or ``timeout_s`` [s] passed; returns ``done()``."""
         deadline = time.monotonic() + timeout_s
