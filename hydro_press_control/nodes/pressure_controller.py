@@ -80,9 +80,7 @@ from hydro_press_control.nodes.lockstep import (
     period_ns,
     run_node,
 )
-from hydro_press_control.nodes.ros_parameters import (
-    NodeConfig,
-)
+from hydro_press_control.nodes.ros_parameters import NodeConfig
 from hydro_press_control.parameters import ControllerParameters
 from hydro_press_control.plausibility import implausibility
 from hydro_press_control.records import ControllerOutput, Measurement
