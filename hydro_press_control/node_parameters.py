@@ -53,12 +53,13 @@ class NodeParameterSet(ParameterSet):
 
     CONFIG_FILE: ClassVar[str] = NODES_CONFIG_FILE
     #: The core set the node declares alongside (its values: ``config/<CORE.CONFIG_FILE>``);
-    #: the node set's ``NODE_NAME`` (its section in ``config/nodes.yaml``) is the core set's.
+    #: the node set's ``NODE_NAME`` (its section in ``config/nodes.yaml``) is the core set's
+    #: (a node without a core set, ``bag_recorder``, names its node set).
     CORE: ClassVar[type[ParameterSet]] = ParameterSet
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
-        cls.NODE_NAME = cls.CORE.NODE_NAME
+        cls.NODE_NAME = cls.CORE.NODE_NAME or cls.NODE_NAME
 
     diagnostic_period: float = _p("s", "period of the node's /diagnostics (0: none)", 0.0, 3600.0)
 
