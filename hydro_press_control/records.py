@@ -36,7 +36,7 @@ class Measurement(NamedTuple):
 
 
 class ControllerState(NamedTuple):
-    """The controller's state between two steps (the ``controller_state`` topic: its signals, in order).
+    """The controller's state between two steps (the ``controller_state`` signals, in order).
 
     Attributes
     ----------
