@@ -64,3 +64,19 @@ def test_given_topics_and_an_integer_for_a_float_are_taken(
         assert node.get_parameter("stop_after_s").value == 30.0
     finally:
         node.destroy_node()
+
+
+def test_a_pattern_given_for_output_is_named_by_the_start_time(
+    ros_context: Context, tmp_path: Path
+) -> None:
+    """config/nodes.yaml passed as a parameter file gives its pattern: not a literal name."""
+    pattern = str(tmp_path / RecorderNodeParameters.default().output)
+    node = BagRecorder(
+        context=ros_context, parameter_overrides=[Parameter("output", value=pattern)]
+    )
+    try:
+        assert "%" not in str(node.bag_path)
+        assert re.fullmatch(r"hydro_press_\d{4}_\d\d_\d\d-\d\d_\d\d_\d\d", node.bag_path.name)
+        assert node.bag_path.parent == tmp_path
+    finally:
+        node.destroy_node()

@@ -9,7 +9,8 @@ Parameters: ``RecorderNodeParameters`` (``hydro_press_control.node_parameters``:
 all read-only), values in ``config/nodes.yaml`` (section ``bag_recorder``), tabled in
 ``docs/nodes.md``; declared with one ``DeclaredParameters`` call like every node's.  The bag's
 ``output`` (default: ``hydro_press_<date>-<time>`` in the working directory, from the pattern
-of the file) must not exist; ``storage`` is ``mcap`` or ``sqlite3``; an empty ``topics``
+of the file; the ``strftime`` codes of any value are replaced by the start time) must not
+exist; ``storage`` is ``mcap`` or ``sqlite3``; an empty ``topics``
 records the contract's topics (``topics.CONTRACT_TOPICS``) and the nodes'
 ``<node>/effective_parameters``; relative names resolve in the recorder's namespace, and types
 of topics outside the contract are taken from the ROS graph once a publisher appears.
@@ -195,6 +196,9 @@ class BagRecorder(Node):
             raise RecorderError(str(err)) from err
         config = self.parameters.config.node
         output, storage, log_time = config.output, config.storage, config.log_time
+        # a pattern given by a file or the command line (config/nodes.yaml's own, say) is named
+        # by the start time too
+        output = time.strftime(output) if "%" in output else output
         requested = config.topics
         self._depth = config.qos_depth
         self._stop_after_s = config.stop_after_s
