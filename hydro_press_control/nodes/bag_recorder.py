@@ -56,7 +56,7 @@ import yaml
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import NameValidationException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -79,6 +79,7 @@ from hydro_press_control.nodes.lockstep import (
     StopRequest,
     default_discovery_range,
     init_rclpy,
+    shutdown_is_a_stop,
     spin,
     stack_clock,
 )
@@ -586,26 +587,20 @@ def main(args: Sequence[str] | None = None) -> int:
     stop = StopRequest()
     shutdown.on_signal(stop.request)
     try:
-        node = BagRecorder(parameter_files=parameter_files_in(args))
-        stop.forward(node.finished)
-        executor = SingleThreadedExecutor(context=node.context)
-        try:
-            # In slices, so that a signal's handler runs within 0.25 s however quiet the
-            # topics are (it runs in this thread, between two waits of the executor).
-            spin(node, executor, until=node.finished)
-        finally:
-            executor.shutdown()
-    except (RecorderError, NameValidationException) as err:
-        print(f"{NODE_NAME}: error: {err}", file=sys.stderr)
-        status = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        # A signal that lands while the executor builds its wait set makes rclpy raise
-        # RCLError ("context is not valid") instead of ExternalShutdownException: the same
-        # shutdown.  Anything raised while the context is still valid is a real error.
-        if rclpy.ok():
-            raise
+        with shutdown_is_a_stop():
+            try:
+                node = BagRecorder(parameter_files=parameter_files_in(args))
+                stop.forward(node.finished)
+                executor = SingleThreadedExecutor(context=node.context)
+                try:
+                    # In slices, so that a signal's handler runs within 0.25 s however quiet
+                    # the topics are (it runs in this thread, between two waits of the executor).
+                    spin(node, executor, until=node.finished)
+                finally:
+                    executor.shutdown()
+            except (RecorderError, NameValidationException) as err:
+                print(f"{NODE_NAME}: error: {err}", file=sys.stderr)
+                status = 2
     finally:
         if node is not None:
             node.destroy_node()

@@ -20,7 +20,7 @@ import os
 import re
 import sys
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, Generic, TypeVar
 
@@ -540,6 +540,25 @@ def spin(
             executor.remove_node(node)
 
 
+@contextlib.contextmanager
+def shutdown_is_a_stop() -> Iterator[None]:
+    """Let Ctrl-C, SIGTERM or a context shut down elsewhere end :func:`spin` quietly.
+
+    ``KeyboardInterrupt`` and ``ExternalShutdownException`` are absorbed, and so is any error
+    raised once the context is no longer valid: a signal that lands while the executor builds
+    its wait set makes rclpy raise ``RCLError`` ("context is not valid") instead of
+    ``ExternalShutdownException``.  Anything raised while the context is still valid is a real
+    error and goes on.
+    """
+    try:
+        yield
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:
+        if rclpy.ok():
+            raise
+
+
 def init_rclpy(name: str, args: list[str] | None) -> None:
     """``rclpy.init(args=args)``; a command line rcl refuses exits with status 2 and says why.
 
@@ -606,14 +625,8 @@ def run_node(node_class: Callable[..., Node], name: str, args: list[str] | None 
     stop = StopRequest()
     shutdown.on_signal(stop.request)
     try:
-        spin(node, until=stop.future)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        # A signal that lands while the executor builds its wait set makes rclpy raise
-        # RCLError ("context is not valid") instead of ExternalShutdownException.
-        if rclpy.ok():
-            raise
+        with shutdown_is_a_stop():
+            spin(node, until=stop.future)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
