@@ -117,12 +117,16 @@ def run_bench(tree: Path, bench: str) -> str:
         cwd=tree,
         env=env,
         stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
         text=True,
         check=False,
     )
     if done.returncode != 0:
-        print(f"  warning: {bench} in {tree} ended with status {done.returncode}", file=sys.stderr)
+        tail = "\n".join(f"    {line}" for line in done.stderr.splitlines()[-15:])
+        print(
+            f"  warning: {bench} in {tree} ended with status {done.returncode}:\n{tail}",
+            file=sys.stderr,
+        )
     return done.stdout
 
 
