@@ -116,8 +116,7 @@ def run_bench(tree: Path, bench: str) -> str:
         [sys.executable, *BENCHES[bench]],
         cwd=tree,
         env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
+        capture_output=True,
         text=True,
         check=False,
     )
