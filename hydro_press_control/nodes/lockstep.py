@@ -280,10 +280,11 @@ class StepAnswers(StepGate[Outputs]):
 
     def replayed(self, stamp_ns: int, repeated: bool) -> bool:
         """Whether step ``stamp_ns`` (or a later one) was answered; a repeat is sent again."""
-        if stamp_ns > self.done:
+        if not self.answered(stamp_ns):
             return False
-        if repeated and stamp_ns == self.done and self.outputs is not None:
-            for publisher, data in self.outputs:  # the plant repeats a step: repeat the answer
+        replay = self.replay(stamp_ns, repeated)
+        if replay is not None:
+            for publisher, data in replay:  # the plant repeats a step: repeat the answer
                 publisher.publish(data)
         return True
 
