@@ -278,8 +278,8 @@ class RecorderNodeParameters(NodeParameterSet):
     )
     output: str = _p(
         "-",
-        "bag directory to create (an existing path is refused); the default's strftime codes "
-        "(%Y, %m, %d, %H, %M, %S) are the start time",
+        "bag directory to create (an existing path is refused); its strftime codes "
+        "(%Y, %m, %d, %H, %M, %S) are replaced by the start time",
         kind=str,
         read_only=True,
     )
