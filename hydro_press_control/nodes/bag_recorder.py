@@ -89,6 +89,7 @@ from hydro_press_control.nodes.ros_parameters import (
     NodeStartupError,
     parameter_files_in,
 )
+from hydro_press_control.nodes.usage import exit_if_help
 from hydro_press_control.parameters import (
     ControllerParameters,
     GovernorParameters,
@@ -578,6 +579,7 @@ class BagRecorder(Node):
 
 def main(args: Sequence[str] | None = None) -> int:
     """Run the recorder until Ctrl-C, SIGTERM, shutdown or a stop condition; close the bag."""
+    exit_if_help(NODE_NAME, __doc__, args)
     shutdown.stop_quietly_while_starting()
     default_discovery_range()
     init_rclpy(NODE_NAME, None if args is None else list(args))

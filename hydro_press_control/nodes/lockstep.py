@@ -57,6 +57,7 @@ from hydro_press_control.nodes.ros_parameters import (
     check_yaml_syntax,
     parameter_files_in,
 )
+from hydro_press_control.nodes.usage import exit_if_help
 from hydro_press_control.parameters import TIMING_MODES, ParameterError, ParameterSet
 from hydro_press_control.records import Measurement
 from hydro_press_control.stamp_gate import FUTURE, PAST, REPEAT, StampGate
@@ -110,7 +111,7 @@ class ConfiguredNode(Node, Generic[CoreT, OwnT]):
     own : type of ParameterSet
         The node set (``hydro_press_control.node_parameters``).
     parameter_files : sequence of path
-        The ``--params-file`` files of the command line (checked for completeness); files in
+        The ``--params-file`` files of the command line (unknown keys refused); files in
         ``cli_args`` are found by the node itself.
     validate : callable, optional
         ``validate(config)``: further checks of a candidate configuration.
@@ -600,7 +601,9 @@ def run_node(node_class: Callable[..., Node], name: str, args: list[str] | None 
     initialises rclpy, builds the node and spins it until Ctrl-C or SIGTERM, then destroys it,
     shuts down and exits with status 0 (at once: see :mod:`hydro_press_control.nodes.shutdown`).
     A bad parameter or parameter file prints the message, naming the key, and exits with status 2.
+    ``-h`` / ``--help`` prints the usage and the parameters and exits 0 before anything starts.
     """
+    exit_if_help(name, sys.modules[node_class.__module__].__doc__, args)
     default_discovery_range()
     files = parameter_files_in(args)
     shutdown.stop_quietly_while_starting()
