@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from helpers import Log
 from rcl_interfaces.msg import ParameterType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -214,10 +215,33 @@ def test_paper_file_starts_controller_and_governor_on_the_papers_design(ros_cont
         governor.destroy_node()
 
 
-def test_incomplete_file_names_the_missing_key(ros_context, tmp_path) -> None:
-    path = controller_yaml(tmp_path, c1=None)
-    with pytest.raises(NodeStartupError, match=r"missing parameter\(s\) c1"):
-        start_controller(ros_context, path)
+def test_a_file_with_one_key_overrides_that_key_and_keeps_the_defaults(
+    ros_context, tmp_path
+) -> None:
+    path = tmp_path / "k1.yaml"
+    path.write_text("/**/pressure_controller:\n  ros__parameters:\n    k1: 300.0\n")
+    node = PressureControllerNode(
+        context=ros_context, cli_args=["--ros-args", "--params-file", str(path)]
+    )
+    try:
+        core = node.parameters.config.core
+        assert core.k1 == 300.0
+        assert core.replace(k1=ControllerParameters.default().k1) == ControllerParameters.default()
+    finally:
+        node.destroy_node()
+
+
+def test_an_override_of_an_undeclared_name_is_warned_by_name(ros_context, capfd) -> None:
+    node = PressureControllerNode(
+        context=ros_context, cli_args=["--ros-args", "-p", "kl:=400.0", "-p", "k1:=300.0"]
+    )
+    try:
+        assert node.parameters.config.core.k1 == 300.0
+        log = Log(capfd)
+        assert log.has("undeclared parameter(s) kl "), log.text
+        assert "k1," not in log.text.split("undeclared parameter(s)")[1].split("(known")[0]
+    finally:
+        node.destroy_node()
 
 
 def test_unknown_key_is_named(ros_context, tmp_path) -> None:
@@ -275,8 +299,8 @@ def run_controller_executable(path: Path) -> subprocess.CompletedProcess[str]:
 def test_executable_exits_with_a_message_naming_file_and_key(tmp_path) -> None:
     broken = tmp_path / "broken.yaml"
     broken.write_text("pressure_controller:\n  ros__parameters:\n    k1: [200.0\n")
-    incomplete = controller_yaml(tmp_path, k2=None)
-    for path, expected in ((broken, "malformed YAML in"), (incomplete, "k2")):
+    unknown = controller_yaml(tmp_path, k_two=1.0)
+    for path, expected in ((broken, "malformed YAML in"), (unknown, "k_two")):
         run = run_controller_executable(path)
         assert run.returncode == 2, run.stderr
         assert expected in run.stderr and str(path) in run.stderr

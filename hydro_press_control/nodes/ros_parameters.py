@@ -7,9 +7,10 @@ Each node declares its parameter set through :class:`DeclaredParameters`, which
   ``ros2 param describe`` shows it and rclpy itself refuses out-of-range numbers);
 - checks the parameter files given with ``--params-file`` at start-up, matched to the node as
   rcl matches them (``ros_yaml``: full names, ``/**``, ``/**/name``): a section naming
-  the node must have no unknown key and the files together every parameter of the core set (a
-  typo would otherwise silently run on the default); a file with no section for the node, and
-  keys of a wildcard section the node lacks, are logged as warnings naming what the file has;
+  the node must have no unknown key (a typo would otherwise silently run on the default), and
+  may give any subset of the parameters, the others keeping their defaults, as rcl does; a
+  file with no section for the node, keys of a wildcard section the node lacks and ``-p``
+  overrides of undeclared names are logged as warnings naming them;
   a file rcl cannot read (malformed YAML, a list, not UTF-8, too deep) stops the node with the
   file's name;
 - takes an integer for a float parameter as that float, at start-up as on ``ros2 param set``;
@@ -162,16 +163,16 @@ def check_parameter_files(
     files: Iterable[Path],
     node_name: str,
     known: Collection[str],
-    required: Collection[str],
-) -> list[str]:
+) -> tuple[list[str], set[str]]:
     """Check the node's sections of its parameter files, matched as rcl matches them.
 
     A section *names* the node when it matches the node's full name and ends in the node's
     name (``/press1/pressure_controller``, ``/**/pressure_controller``, or
     ``pressure_controller`` for a node in the root namespace); such a section must not have an
-    unknown key, and as soon as one exists the files together must give every ``required``
-    parameter (a missing key would silently run on the package default), while further files
-    or wildcard sections (``/**``, launch's ``parameters=[file, {...}]``) may override parts.
+    unknown key (a typo would otherwise silently run on the default).  As with rcl, a file
+    may give any subset of the parameters: the others keep the package defaults, and later
+    files or wildcard sections (``/**``, launch's ``parameters=[file, {...}]``) override
+    earlier ones.
 
     Parameters
     ----------
@@ -181,24 +182,23 @@ def check_parameter_files(
         The node's fully qualified name (``/press_plant`` or ``/ns/press_plant``).
     known : collection of str
         Every parameter the node declares.
-    required : collection of str
-        The parameters the files must give (the core's set).
 
     Returns
     -------
-    list of str
+    warnings : list of str
         Warnings for the node's log: a file with no section for the node (naming what it has,
         and how to key it when a section has the node's name in another namespace), and keys
         of wildcard sections that the node does not have (ignored by rcl).
+    given : set of str
+        Every key the files' sections for the node give.
 
     Raises
     ------
     NodeStartupError
-        Naming the file and the unknown keys, or the files and the missing keys.
+        Naming the file, the section and the unknown keys.
     """
     base = node_name.rsplit("/", 1)[-1]
     given: set[str] = set()
-    with_section: list[str] = []
     warnings: list[str] = []
     for path in files:
         try:
@@ -224,21 +224,34 @@ def check_parameter_files(
                         f"of {node_name}: ignored"
                     )
                 continue
-            if str(path) not in with_section:
-                with_section.append(str(path))
             if unknown:
                 raise NodeStartupError(
                     f"{node_name}: {path}: section '{section.key}': unknown parameter(s) "
                     f"{', '.join(unknown)} (known: {', '.join(known)})"
                 )
-    missing = [name for name in required if name not in given]
-    if with_section and missing:
-        raise NodeStartupError(
-            f"{node_name}: {', '.join(with_section)}: incomplete parameter set: missing "
-            f"parameter(s) {', '.join(missing)} (the files for this node must give the whole "
-            "set; without a file the node runs on the package defaults)"
-        )
-    return warnings
+    return warnings, given
+
+
+def undeclared_overrides(
+    overrides: Iterable[str], node_name: str, known: Collection[str], from_files: Collection[str]
+) -> str | None:
+    """A warning naming the ``-p`` overrides that are no parameter of the node, or None.
+
+    rcl hands a node every ``-p name:=value`` of its command line; one the node does not
+    declare (``-p kl:=400.0`` for ``k1``) would be ignored without a word.  Keys that came
+    from a parameter file are left to :func:`check_parameter_files`.
+    """
+    unknown = sorted(
+        name
+        for name in overrides
+        if name not in known and name not in from_files and not _is_ros_parameter(name)
+    )
+    if not unknown:
+        return None
+    return (
+        f"{node_name}: ignored -p override(s) of undeclared parameter(s) {', '.join(unknown)} "
+        f"(known: {', '.join(known)})"
+    )
 
 
 def effective_parameters_yaml(node: Node) -> str:
@@ -272,7 +285,7 @@ class DeclaredParameters(Generic[C, N]):
     node : Node
         The node to declare on.
     core : type of ParameterSet
-        The core set; a parameter file for this node must give all of it.
+        The core set (defaults from ``config/``; a parameter file may give any part of it).
     own : type of ParameterSet
         The node set (defaults from ``config/nodes.yaml``).
     apply : callable, optional
@@ -315,9 +328,12 @@ class DeclaredParameters(Generic[C, N]):
         self._apply = apply
         self._pending: tuple[NodeConfig[C, N], dict[str, Any]] | None = None
         fq_name = node.get_fully_qualified_name()
-        for warning in check_parameter_files(
-            parameter_files, fq_name, known=self._specs, required=self._core_names
-        ):
+        warnings, from_files = check_parameter_files(parameter_files, fq_name, known=self._specs)
+        overrides = getattr(node, "_parameter_overrides", None)
+        typo = undeclared_overrides(
+            overrides if isinstance(overrides, dict) else (), fq_name, self._specs, from_files
+        )
+        for warning in [*warnings, *([typo] if typo else [])]:
             node.get_logger().warning(warning)
         self._integers_as_floats(node)
         for name, spec in self._specs.items():
