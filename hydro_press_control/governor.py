@@ -765,6 +765,7 @@ class ReferenceGovernor:
                 rejected,
                 clamped,
                 stalled,
+                x_d,
             ),
         )
 

@@ -429,14 +429,22 @@ def setpoint_range(series: RunSeries) -> tuple[float, float] | None:
 
 
 def accepted_setpoint(series: RunSeries) -> np.ndarray:
-    """The setpoint as the governor accepted it: clamped to its ``[setpoint_min, setpoint_max]``.
+    """The setpoint as the governor accepted it [Pa], per step.
 
-    ``x_a(k) = min(max(x_d(k), setpoint_min), setpoint_max)`` [Pa]; ``x_d`` itself when the
-    run does not say what the governor's range was.
+    Where the run recorded it (``governor_status/accepted_setpoint``) that is the truth: the
+    setpoint in force at the governor, whether it came on the topic or as the ``setpoint``
+    parameter, clamped, and the held one before the first (a setpoint the governor never got
+    is not in it).  Elsewhere (older recordings, steps without a status) the recorded
+    setpoint clamped to the governor's range, ``x_a(k) = min(max(x_d(k), setpoint_min),
+    setpoint_max)``; ``x_d`` itself when the run does not say what the range was.
     """
     setpoint = np.asarray(series.setpoint, dtype=np.float64)
     bounds = setpoint_range(series)
-    return setpoint if bounds is None else np.clip(setpoint, bounds[0], bounds[1])
+    clamped = setpoint if bounds is None else np.clip(setpoint, bounds[0], bounds[1])
+    if series.accepted_setpoint is None:
+        return clamped
+    governed = np.asarray(series.accepted_setpoint, dtype=np.float64)
+    return np.where(np.isfinite(governed), governed, clamped)
 
 
 def plateau_end_errors(

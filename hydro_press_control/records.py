@@ -98,6 +98,9 @@ class GovernorOutput(NamedTuple):
         For more than ``stall_time`` the reference has not closed ``STALL_PROGRESS`` (10 %) of
         its distance to the accepted setpoint, which is more than ``STALL_TOLERANCE`` away
         (see :mod:`hydro_press_control.governor`).
+    accepted_setpoint : float
+        x_d [Pa] as the governor followed it this step: the setpoint in force, clamped to
+        [setpoint_min, setpoint_max] (the last valid one after a rejected setpoint).
     """
 
     reference: float
@@ -110,6 +113,7 @@ class GovernorOutput(NamedTuple):
     setpoint_rejected: bool = False
     setpoint_clamped: bool = False
     stalled: bool = False
+    accepted_setpoint: float = math.nan
 
 
 #: What the constraints (24)-(25) bound, each between the fields ``<name>_min`` and

@@ -56,6 +56,8 @@ class RunSeries:
     compute_time: np.ndarray | None = None
     #: The governor's stall flag per step (see ``GovernorParameters.stall_time``).
     stalled: np.ndarray | None = None
+    #: x_d as the governor followed it [Pa] (``governor_status/accepted_setpoint``).
+    accepted_setpoint: np.ndarray | None = None
     late_commands: int | None = None
     #: Free-form provenance: parameter sets, profile, governor mode, source of the limits.
     metadata: dict[str, Any] = field(default_factory=dict)

@@ -224,9 +224,14 @@ CONTRACT_TOPICS: tuple[TopicSpec, ...] = (
             Signal("iterations", "-", "predictions run", kind="count"),
             Signal("compute_time", "s", "wall time of the governor step"),
             _flag("stalled", "the reference has not moved towards the setpoint for stall_time"),
+            Signal(
+                "accepted_setpoint",
+                "Pa",
+                "x_d the governor follows: the setpoint in force (topic or parameter), clamped",
+            ),
         ),
         frame_id="governor mode",
-        optional=("stalled",),
+        optional=("stalled", "accepted_setpoint"),
     ),
     TopicSpec(
         PLANT_STATUS,

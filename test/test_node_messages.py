@@ -101,11 +101,13 @@ def test_controller_state_flow_and_status_layouts() -> None:
     assert list(flow.name) == list(topics.FLOW_COMMAND_NAMES)
     assert list(flow.position) == [1e-3, 2e-3, -1e-3]
 
-    out = GovernorOutput(7e6, 0.5, 6.9e6, True, False, 11, 4e-5, stalled=True)
+    out = GovernorOutput(
+        7e6, 0.5, 6.9e6, True, False, 11, 4e-5, stalled=True, accepted_setpoint=7.1e6
+    )
     status = deserialize_message(messages.encode_governor_status(STAMP, "nominal", out), JointState)
     assert status.header.frame_id == "nominal"
     assert list(status.name) == list(topics.GOVERNOR_STATUS_NAMES)
-    assert list(status.position) == [0.5, 6.9e6, 1.0, 0.0, 11.0, 4e-5, 1.0]
+    assert list(status.position) == [0.5, 6.9e6, 1.0, 0.0, 11.0, 4e-5, 1.0, 7.1e6]
 
     plant = deserialize_message(messages.encode_plant_status(STAMP, 3, 1000, 5), JointState)
     assert list(plant.name) == list(topics.PLANT_STATUS_NAMES)

@@ -75,7 +75,9 @@ def _records() -> dict[str, object]:
     """A record per JointState topic with distinct values per signal."""
     m = Measurement(3e6, 0.01, 0.02, 0.03, 0.04, 0.005, 0.006)
     out = ControllerOutput(0.1, 2.5, 1e-3, 2e-3, -1e-3)
-    gov = GovernorOutput(7e6, 0.5, 6.9e6, True, False, 11, 4e-5, stalled=True)
+    gov = GovernorOutput(
+        7e6, 0.5, 6.9e6, True, False, 11, 4e-5, stalled=True, accepted_setpoint=7.1e6
+    )
     return {topics.ACTUATOR_STATE: m, topics.FLOW_COMMAND: out, topics.GOVERNOR_STATUS: gov}
 
 
@@ -248,6 +250,9 @@ def test_a_bag_written_by_the_previous_version_reads() -> None:
     for name in STEP_SIGNALS:
         if name == "compute_time":
             assert np.all((recorded.compute_time > 0) & (recorded.compute_time < 1))
+            continue
+        if name == "accepted_setpoint":  # optional: newer than that version
+            assert recorded.accepted_setpoint is None
             continue
         np.testing.assert_array_equal(getattr(recorded, name), getattr(today, name), err_msg=name)
     assert recorded.late_commands == 2
