@@ -34,6 +34,8 @@
     controller_node: pressure_controller  # -, whose effective_parameters the prediction follows
     wait_for_setpoint: false      # -, hold the measured pressure until a setpoint comes
     max_setpoint_lead: 1.0        # s, a setpoint stamped further ahead is from another clock
+    setpoint: -1.0                # Pa, none: setpoints come on pressure_setpoint until an operator
+                                  #   sets one (ros2 param set ... setpoint 3.0e6, acknowledged)
 /**/pressure_profile:
   ros__parameters:
     diagnostic_period: 1.0        # s

@@ -215,6 +215,14 @@ class GovernorNodeParameters(NodeParameterSet):
         0.0,
         3600.0,
     )
+    setpoint: float = _p(
+        "Pa",
+        "operator's setpoint x_d, acknowledged: a value set (ros2 param set) takes effect at "
+        "the next step, until the next one set or received on pressure_setpoint; refused "
+        "outside [setpoint_min, setpoint_max]; negative: none set",
+        -1.0,
+        1e8,
+    )
 
 
 @dataclass(frozen=True)

@@ -45,9 +45,15 @@ A stall is never silent: when for ``stall_time`` the reference has not closed 10
 distance to the accepted setpoint, ``governor_status.stalled`` is 1 and the node warns
 (throttled to once every 5 s).
 
+An operator's setpoint that cannot be lost: ``ros2 param set /reference_governor setpoint
+3.0e6`` is acknowledged (a service call: ``Set parameter successful``), refused with the reason
+outside ``[setpoint_min, setpoint_max]``, and takes effect at the next step, as a setpoint
+stamped 0 on the topic would; it stays in force until the next one set or received.  The
+setpoint the governor follows is ``governor_status/accepted_setpoint`` (so in a recording).
+
 Parameters: the governor set ``GOVERNOR_SPECS`` (``config/governor.yaml``, section
 ``reference_governor``) and ``timing_mode``, ``controller_parameters_file``,
-``controller_node``, ``wait_for_setpoint``, ``max_setpoint_lead``.
+``controller_node``, ``wait_for_setpoint``, ``max_setpoint_lead``, ``setpoint``.
 """
 
 from __future__ import annotations
@@ -146,7 +152,11 @@ class ReferenceGovernorNode(ConfiguredNode[GovernorParameters, GovernorNodeParam
 
     def __init__(self, *, parameter_files: Sequence[Path] = (), **kwargs: Any) -> None:
         super().__init__(
-            GovernorParameters, GovernorNodeParameters, parameter_files=parameter_files, **kwargs
+            GovernorParameters,
+            GovernorNodeParameters,
+            parameter_files=parameter_files,
+            validate=self._check_setpoint_parameter,
+            **kwargs,
         )
         config = self.parameters.config
         node = config.node
@@ -213,6 +223,8 @@ class ReferenceGovernorNode(ConfiguredNode[GovernorParameters, GovernorNodeParam
             raw=True,
         )
         self._setup_diagnostics(config)
+        if node.setpoint >= 0.0:
+            self._take_parameter_setpoint(node.setpoint)
         self.get_logger().info(
             f"mode {self.governor.mode}, {node.timing_mode}, prediction model from "
             f"{node.controller_parameters_file or config_dir() / 'controller.yaml'}, "
@@ -279,6 +291,32 @@ class ReferenceGovernorNode(ConfiguredNode[GovernorParameters, GovernorNodeParam
             self._refuse_setpoint(value)
             return
         self.setpoints.add(stamp, value, self._now_ns())
+
+    def _check_setpoint_parameter(self, config: GovernorConfig) -> None:
+        """Refuse a ``setpoint`` parameter outside the governor's setpoint range.
+
+        Only a new value is checked (the range may be changed later without touching it).
+        """
+        value = config.node.setpoint
+        previous = getattr(self, "parameters", None)
+        if value < 0.0 or (previous is not None and previous.config.node.setpoint == value):
+            return
+        p = config.core
+        if not p.setpoint_min <= value <= p.setpoint_max:
+            raise ParameterError(
+                f"setpoint = {value!r} Pa is outside the governor's setpoint range "
+                f"[setpoint_min, setpoint_max] = [{p.setpoint_min:g}, {p.setpoint_max:g}] Pa: "
+                "refused (the setpoint in force stays)"
+            )
+
+    def _take_parameter_setpoint(self, value: float) -> None:
+        """The ``setpoint`` parameter: x_d from the next step on (stamp 0 on the schedule)."""
+        self._setpoint_at = time.monotonic()
+        self.setpoints.add(0, value, self._now_ns())
+        self.get_logger().info(
+            f"setpoint {value:g} Pa ({value / 1e5:g} bar) from the setpoint parameter: "
+            "in force from the next step"
+        )
 
     def _on_latched_setpoint(self, data: bytes) -> None:
         self._on_setpoint(data, "latched")
@@ -499,6 +537,8 @@ class ReferenceGovernorNode(ConfiguredNode[GovernorParameters, GovernorNodeParam
         previous = self.governor.mode
         self.governor.set_parameters(params=config.core)
         self.setpoints.max_lead_ns = period_ns(config.node.max_setpoint_lead)
+        if "setpoint" in changed and config.node.setpoint >= 0.0:
+            self._take_parameter_setpoint(config.node.setpoint)
         if self.governor.mode != previous:
             self.get_logger().info(f"mode {previous} -> {self.governor.mode} (bumpless)")
 
