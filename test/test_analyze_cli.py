@@ -26,6 +26,8 @@ EXTRA_KEYS = {
     "bag",
     "label",
     "governor_mode",
+    "governor_modes",
+    "timing",
     "limits_source",
     "storage",
     "ts_s",

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -131,6 +131,8 @@ class _Samples:
     bag_times: list[int] = field(default_factory=list)
     rows: list[Any] = field(default_factory=list)
     frame_ids: set[str] = field(default_factory=set)
+    #: Each sample's frame_id, in arrival order (the governor's mode per step).
+    frames: list[str] = field(default_factory=list)
 
 
 class _JointLayout:
@@ -326,7 +328,8 @@ def read_run(
     RunSeries
         The run on its step grid; ``metadata`` holds the bag path and storage, ``t0_stamp_ns``,
         the topics used, the recorded parameters (node -> YAML text; ``parameter_values``:
-        node -> parsed values, for the metrics), ``governor_mode``,
+        node -> parsed values, for the metrics), ``governor_mode`` (the mode of the most
+        steps), ``governor_modes`` (each segment of one mode: :func:`mode_segments`),
         ``limits_source``, ``held_samples``, ``aligned_by_bag_time``, ``non_finite_samples``,
         ``missing_samples`` (steps without a message, per per-step topic), ``lost_messages``
         (the recorder's count of messages lost, per topic; None for a bag of another
@@ -365,7 +368,15 @@ def read_run(
     grids = {name: grid.values for name, grid in placed.items()}
     _check_finite(path, raw, grids)
 
-    mode = _governor_mode(samples.get(topics.GOVERNOR_STATUS), recorded)
+    status = samples.get(topics.GOVERNOR_STATUS)
+    segments = mode_segments(status.stamps, status.frames, t0_ns) if status is not None else []
+    if len(segments) > 1:
+        warnings.append(
+            "the governor switched modes during the run: "
+            + ", ".join(f"{s['mode']} {s['from_s']:.3f}-{s['to_s']:.3f} s" for s in segments)
+            + "; the label is the mode of the most steps"
+        )
+    mode = _governor_mode(segments, recorded)
     choice = _limits_choice(limits, controller)
     ts = ts_ns * 1e-9
     return RunSeries.from_signals(
@@ -375,7 +386,10 @@ def read_run(
         _series_signals(grids),
         label=label or mode or path.name,
         late_commands=_last_count(grids, topics.PLANT_STATUS, "late_commands"),
-        metadata=_metadata(raw, placed, t0_ns, mode, choice.source, backward, warnings),
+        metadata={
+            **_metadata(raw, placed, t0_ns, mode, choice.source, backward, warnings),
+            "governor_modes": segments,
+        },
     )
 
 
@@ -473,6 +487,7 @@ def _read_messages(path: Path, namespace: str | None) -> _Recording:
             entry.stamps.append(stamp)
             entry.bag_times.append(message.timestamp_ns)
             entry.rows.append(row)
+            entry.frames.append(frame_id)
             if frame_id:
                 entry.frame_ids.add(frame_id)
         return _Recording(
@@ -694,9 +709,42 @@ def _grid_bag_times(pressure: _Samples, t0_ns: int, ts_ns: float, n: int) -> np.
     return np.minimum.accumulate(grid[::-1])[::-1]
 
 
-def _governor_mode(status: _Samples | None, recorded: Mapping[str, Any]) -> str | None:
-    if status is not None and status.frame_ids:
-        return sorted(status.frame_ids)[0]
+def mode_segments(stamps: Sequence[int], frames: Sequence[str], t0_ns: int) -> list[dict[str, Any]]:
+    """The governor's modes over time: maximal runs of one ``frame_id`` in stamp order.
+
+    Returns
+    -------
+    list of dict
+        ``{"mode", "from_s", "to_s", "steps"}`` per segment (times of its first and last
+        sample relative to ``t0_ns`` [s]), in time order; samples without a frame_id are left
+        out.
+    """
+    order = sorted((s, f) for s, f in zip(stamps, frames, strict=True) if f)
+    segments: list[dict[str, Any]] = []
+    for stamp, frame in order:
+        t = (stamp - t0_ns) * 1e-9
+        if segments and segments[-1]["mode"] == frame:
+            segments[-1]["to_s"] = t
+            segments[-1]["steps"] += 1
+        else:
+            segments.append({"mode": frame, "from_s": t, "to_s": t, "steps": 1})
+    return segments
+
+
+def main_mode(segments: Sequence[Mapping[str, Any]]) -> str | None:
+    """The mode of the most samples (the first seen of equals); None without segments."""
+    steps: dict[str, int] = {}
+    for segment in segments:
+        steps[segment["mode"]] = steps.get(segment["mode"], 0) + int(segment["steps"])
+    return max(steps, key=lambda mode: steps[mode]) if steps else None
+
+
+def _governor_mode(
+    segments: Sequence[Mapping[str, Any]], recorded: Mapping[str, Any]
+) -> str | None:
+    mode = main_mode(segments)
+    if mode is not None:
+        return mode
     values = recorded.get(GovernorParameters.NODE_NAME)
     return governor_mode_from(values) if values is not None else None
 

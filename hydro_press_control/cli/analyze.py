@@ -13,7 +13,11 @@ printed per bag.  With ``--json`` the output is, for one bag, one JSON object wi
 period), ``non_finite_samples`` (``{"<topic>/<signal>": count}`` of NaN/inf samples in the bag),
 ``missing_samples`` (``{"<topic>": steps without a message}`` of the per-step topics),
 ``lost_messages`` (``{"<topic>": count}`` the recorder counted as lost, null for a bag of another
-recorder) and ``warnings`` (held and non-finite samples among them); for several bags a
+recorder), ``governor_modes`` (each segment of one mode, ``{"mode", "from_s", "to_s",
+"steps"}``; ``governor_mode`` is the mode of the most steps), ``timing`` (steps without a
+command, late commands, ``timing_reliable``: false when more than 5 % of the steps went
+unanswered or late, with a warning first in ``warnings``) and ``warnings`` (held and non-finite
+samples among them); for several bags a
 JSON list of such objects, in the order given.  A bag that cannot be analysed gives
 ``{"bag": ..., "error": ...}`` (and a message on stderr without ``--json``).
 
@@ -180,6 +184,15 @@ def format_table(result: dict[str, Any]) -> str:
         f"{result.get('governor_mode') or 'unknown'})",
         f"  limits from        {result['limits_source']}",
     ]
+    timing = result.get("timing") or {}
+    if timing and not timing.get("timing_reliable", True):
+        lines.insert(1, "  !! " + result["warnings"][0])
+    modes = result.get("governor_modes") or []
+    if len(modes) > 1:
+        lines.append(
+            "  governor modes     "
+            + ", ".join(f"{m['mode']} {m['from_s']:.3f}-{m['to_s']:.3f} s" for m in modes)
+        )
     steps = result["steps"]
     if steps:
         largest = max(steps, key=lambda s: abs(s["size_bar"] or 0.0))
@@ -261,6 +274,34 @@ def read_bound(path: str) -> dict[str, Any]:
     return data
 
 
+#: Above this share of steps without a command or late, the timing metrics are not meaningful.
+UNRELIABLE_STEP_SHARE = 0.05
+
+
+def step_losses(result: dict[str, Any], n_steps: int) -> dict[str, Any]:
+    """How many steps the loop did not answer, or answered late, and whether that matters.
+
+    Steps without an ``actuator_command`` (``missing_samples``) and the plant's
+    ``late_commands`` are counted against the run's steps; when either exceeds
+    :data:`UNRELIABLE_STEP_SHARE` the loop did not hold its period (an overloaded realtime
+    run) and its rise time, overshoot and IAE describe a different controller.  Recorder loss
+    is not a missed step: ``lost_messages`` says what the recorder dropped.
+    """
+    command = topics.ACTUATOR_COMMAND
+    missing = next(
+        (n for name, n in (result.get("missing_samples") or {}).items() if name.endswith(command)),
+        0,
+    )
+    late = result.get("late_commands") or 0
+    share = max(missing, late) / n_steps if n_steps else 0.0
+    return {
+        "steps_without_command": int(missing),
+        "late_commands": int(late) if result.get("late_commands") is not None else None,
+        "unanswered_share": share,
+        "timing_reliable": share <= UNRELIABLE_STEP_SHARE,
+    }
+
+
 def analyze_bag(
     bag: str,
     limits: LimitsChoice | None,
@@ -295,8 +336,18 @@ def analyze_bag(
         "missing_samples": dict(meta.get("missing_samples") or {}),
         "lost_messages": meta.get("lost_messages"),
         "warnings": list(meta.get("warnings") or []),
+        "governor_modes": list(meta.get("governor_modes") or []),
         **metrics,
     }
+    losses = step_losses(result, len(series.t))
+    result["timing"] = losses
+    if not losses["timing_reliable"]:
+        result["warnings"].insert(
+            0,
+            f"WARNING: {losses['unanswered_share']:.0%} of the {len(series.t)} steps had no "
+            "command or a late one: the loop did not hold its period (an overloaded realtime "
+            "run?); rise time, overshoot and IAE are not meaningful for this run",
+        )
     return series, result
 
 
