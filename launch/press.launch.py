@@ -13,18 +13,28 @@ the demo starts exactly these processes.  ``config:=DIR`` takes the YAML files f
 ``params_file:=FILE`` adds a ROS parameters file (given after the package's, to each node it has
 a section for); ``namespace:=NS`` puts every node (and its clock) under NS, so that several
 presses share a domain; ``use_sim_time:=auto|true|false`` (auto: the profile and the recorder
-follow the plant's clock in lockstep).
+follow the plant's clock in lockstep).  ``params_file`` is looked up in the working directory,
+then in the package's share directory (so ``config/paper.yaml`` works from an install).
+
+A bad argument (an unknown ``case``, ``stop_time:=abc``) stops the launch before any node
+starts, naming the argument.  A node that exits with an error, or the plant, the controller or
+the governor ending at all, shuts the whole launch down and says which node and why.
 """
 
+import math
 from pathlib import Path
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, EmitEvent, LogInfo, OpaqueFunction
+from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from hydro_press_control.nodes.launch_plan import USE_SIM_TIME_CHOICES, press_nodes
-from hydro_press_control.parameters import GOVERNOR_MODES, TIMING_MODES
+from hydro_press_control.parameters import GOVERNOR_MODES, TIMING_MODES, ParameterError
+
+#: Nodes that never end by themselves: their exit, with any status, ends the launch.
+REQUIRED = ("press_plant", "pressure_controller", "reference_governor")
 
 ARGUMENTS = (
     ("mode", "lockstep", f"timing: {' | '.join(TIMING_MODES)}"),
@@ -62,13 +72,41 @@ ARGUMENTS = (
 )
 
 
+def _seconds(name: str, text: str) -> float:
+    """A launch argument in seconds; the error names the argument."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value) or value < 0.0:
+        raise ParameterError(f"launch argument {name}:={text!r} must be a number of seconds >= 0")
+    return value
+
+
+def _end_launch(executable: str):
+    """``on_exit`` of a node: a failed node, or a required one ending, shuts the launch down."""
+
+    def on_exit(event, context):
+        if context.is_shutdown or (event.returncode == 0 and executable not in REQUIRED):
+            return None
+        why = (
+            f"exited with status {event.returncode} (its error is above)"
+            if event.returncode
+            else "exited"
+        )
+        reason = f"{executable} {why}: the press cannot run without it"
+        return [LogInfo(msg=f"shutting down: {reason}"), EmitEvent(event=Shutdown(reason=reason))]
+
+    return on_exit
+
+
 def _nodes(context, *_args, **_kwargs):
     value = {name: LaunchConfiguration(name).perform(context) for name, _d, _h in ARGUMENTS}
     plan = press_nodes(
         case=value["case"],
         governor_mode=value["governor_mode"],
         timing=value["mode"],
-        stop_time=float(value["stop_time"]),
+        stop_time=_seconds("stop_time", value["stop_time"]),
         config=Path(value["config"]) if value["config"] else None,
         recorder_output=Path(value["record"]) if value["record"] else None,
         namespace=value["namespace"],
@@ -84,6 +122,7 @@ def _nodes(context, *_args, **_kwargs):
             output="screen",
             emulate_tty=True,
             parameters=[str(path) for path in node.params_files] + [node.parameters],
+            on_exit=_end_launch(node.executable),
         )
         for node in plan
     ]

@@ -21,6 +21,8 @@ module imports rclpy or numba:
 from __future__ import annotations
 
 import os
+import shutil
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, TYPE_CHECKING
@@ -121,3 +123,38 @@ def ros_context(ros_domain_id: int) -> Iterator[Context]:
         yield context
     finally:
         context.try_shutdown()
+
+
+# ---------------------------------------------------------------- launch (where installed)
+
+EXECUTABLES = (
+    "press_plant",
+    "pressure_controller",
+    "reference_governor",
+    "pressure_profile",
+    "bag_recorder",
+)
+
+
+@pytest.fixture
+def ament_prefix(tmp_path, monkeypatch) -> Path:
+    prefix = tmp_path / "prefix"
+    index = prefix / "share" / "ament_index" / "resource_index" / "packages"
+    index.mkdir(parents=True)
+    (index / "hydro_press_control").touch()
+    share = prefix / "share" / "hydro_press_control"
+    share.mkdir()
+    (share / "config").symlink_to(Path(__file__).resolve().parents[1] / "config")
+    lib = prefix / "lib" / "hydro_press_control"
+    lib.mkdir(parents=True)
+    bindir = Path(sys.executable).parent
+    for name in EXECUTABLES:
+        script = bindir / name
+        if not script.exists():
+            found = shutil.which(name)
+            if found is None:
+                pytest.skip(f"executable {name} not installed")
+            script = Path(found)
+        (lib / name).symlink_to(script)
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(prefix))
+    return prefix

@@ -8,8 +8,6 @@ scripts next to the Python that runs the tests.
 
 from __future__ import annotations
 
-import shutil
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -23,37 +21,6 @@ launch = pytest.importorskip("launch")
 pytest.importorskip("launch_ros")
 
 REPO = Path(__file__).resolve().parents[1]
-EXECUTABLES = (
-    "press_plant",
-    "pressure_controller",
-    "reference_governor",
-    "pressure_profile",
-    "bag_recorder",
-)
-
-
-@pytest.fixture
-def ament_prefix(tmp_path, monkeypatch) -> Path:
-    prefix = tmp_path / "prefix"
-    index = prefix / "share" / "ament_index" / "resource_index" / "packages"
-    index.mkdir(parents=True)
-    (index / "hydro_press_control").touch()
-    share = prefix / "share" / "hydro_press_control"
-    share.mkdir()
-    (share / "config").symlink_to(REPO / "config")
-    lib = prefix / "lib" / "hydro_press_control"
-    lib.mkdir(parents=True)
-    bindir = Path(sys.executable).parent
-    for name in EXECUTABLES:
-        script = bindir / name
-        if not script.exists():
-            found = shutil.which(name)
-            if found is None:
-                pytest.skip(f"executable {name} not installed")
-            script = Path(found)
-        (lib / name).symlink_to(script)
-    monkeypatch.setenv("AMENT_PREFIX_PATH", str(prefix))
-    return prefix
 
 
 def test_namespaced_launch_records_a_run_equal_to_the_offline_simulator(

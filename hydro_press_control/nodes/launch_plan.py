@@ -22,6 +22,7 @@ from hydro_press_control.parameters import (
     ProfileParameters,
     config_dir,
 )
+from hydro_press_control.profiles import load_profile
 from hydro_press_control.ros_yaml import check_structure, sections_for
 
 LOCKSTEP, REALTIME = TIMING_MODES
@@ -143,8 +144,9 @@ def press_nodes(
     Raises
     ------
     ParameterError
-        If a choice is unknown, the namespace invalid, or ``params_file`` unreadable or without
-        a section for any node of the run.
+        If a choice or the profile ``case`` is unknown, the namespace invalid, or
+        ``params_file`` missing (see :func:`resolve_params_file`), unreadable or without a
+        section for any node of the run.
     """
     if governor_mode not in GOVERNOR_MODES:
         raise ParameterError(
@@ -158,6 +160,7 @@ def press_nodes(
         )
     namespace = normalise_namespace(namespace)
     config = config or config_dir()
+    load_profile(case)  # an unknown case is named here, before any node starts
     lockstep = timing == LOCKSTEP
     controller_file = config / ControllerParameters.CONFIG_FILE
     profile_case = (
@@ -218,8 +221,32 @@ def press_nodes(
         ]
     nodes = [replace(node, namespace=namespace) for node in nodes]
     if params_file is not None:
-        nodes = _with_params_file(nodes, Path(params_file))
+        nodes = _with_params_file(nodes, resolve_params_file(params_file))
     return nodes
+
+
+def resolve_params_file(path: str | Path) -> Path:
+    """``path`` as given if it exists, else relative to the package's share directory.
+
+    So ``params_file:=config/paper.yaml`` works from the source tree and from an install
+    (``share/hydro_press_control/config/paper.yaml``) alike.
+
+    Raises
+    ------
+    ParameterError
+        Naming both places looked at.
+    """
+    given = Path(path)
+    if given.is_file():
+        return given
+    share = config_dir().parent
+    candidates = [share / given] + ([config_dir() / given] if len(given.parts) == 1 else [])
+    for candidate in candidates:
+        if not given.is_absolute() and candidate.is_file():
+            return candidate
+    raise ParameterError(
+        f"params_file {path}: no such file (looked in the working directory and in {share})"
+    )
 
 
 def _with_params_file(nodes: list[NodeLaunch], path: Path) -> list[NodeLaunch]:
