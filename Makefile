@@ -37,7 +37,7 @@ $(STAMP): setup.py setup.cfg package.xml pyproject.toml
 	  $(PYTHON) -m venv "$(VENV)"; \
 	fi
 	@echo "installing hydro_press_control with its ROS 2 wheels into $(VENV) (about a minute)"
-	"$(BIN)/python" -m pip install --quiet --progress-bar off -e ".[ros,test,study]"
+	"$(BIN)/python" -m pip install --quiet --progress-bar off -e ".[ros,test,study,live]"
 	@touch "$@"
 
 venv: $(STAMP)

@@ -24,6 +24,9 @@ ROS_WHEELS = [
 #: (its statistics use scipy, a core dependency).  The core works without them.
 STUDY = ["dask[distributed]", "pyarrow", "tqdm"]
 
+#: hydro-press-foxglove: the live view's WebSocket server (the Foxglove SDK).
+LIVE = ["foxglove-sdk"]
+
 setup(
     name=PACKAGE_NAME,
     version=VERSION,
@@ -46,6 +49,8 @@ setup(
             f"share/{PACKAGE_NAME}/config/studies/profiles",
             sorted(glob("config/studies/profiles/*.yaml")),
         ),
+        (f"share/{PACKAGE_NAME}/config/foxglove", sorted(glob("config/foxglove/*.json"))),
+        (f"share/{PACKAGE_NAME}/config/plotjuggler", sorted(glob("config/plotjuggler/*.xml"))),
         (f"share/{PACKAGE_NAME}/launch", sorted(glob("launch/*.launch.py"))),
     ],
     # rclpy and the message packages are not listed here: a ROS installation provides them, and
@@ -55,8 +60,16 @@ setup(
     # unchanged tree.
     extras_require={
         "ros": ROS_WHEELS,
-        "test": ["pytest", "ruff~=0.17.7", "mypy~=2.4.1", "types-PyYAML", "hypothesis"],
+        "test": [
+            "pytest",
+            "ruff~=0.17.7",
+            "mypy~=2.4.1",
+            "types-PyYAML",
+            "hypothesis",
+            "websockets",
+        ],
         "study": STUDY,
+        "live": LIVE,
     },
     zip_safe=False,
     entry_points={
@@ -71,6 +84,7 @@ setup(
             "hydro-press-analyze = hydro_press_control.cli.analyze:main",
             "hydro-press-bound = hydro_press_control.cli.bound:main",
             "hydro-press-study = hydro_press_control.cli.study:main",
+            "hydro-press-foxglove = hydro_press_control.nodes.foxglove_bridge:main",
         ],
     },
 )

@@ -1,0 +1,155 @@
+"""``hydro-press-foxglove``: the stack's topics live in Foxglove, without a ROS installation.
+
+A small rclpy node subscribes to every topic of the contract (``topics.CONTRACT_TOPICS``, in
+the press's namespace) and to ``/diagnostics``, and forwards each message, as the CDR bytes it
+arrived in, to a Foxglove WebSocket server (the ``foxglove-sdk`` package): one channel per
+topic, ``message_encoding`` ``cdr`` with the message's ``ros2msg`` definition as its schema, so
+Foxglove decodes them as it decodes a ROS 2 bridge's.  Open Foxglove, connect to
+``ws://127.0.0.1:8765`` and import ``config/foxglove/press.json`` for the press's panels.
+
+Subscriptions are best effort and volatile: they match every publisher (a reliable or a
+best-effort driver alike) and ask nothing of the loop; a viewer that falls behind drops
+samples, never the loop's messages.
+
+Usage::
+
+    hydro-press-foxglove [--host 127.0.0.1] [--port 8765] [--namespace /press1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from hydro_press_control import topics
+from hydro_press_control.bag.typestore import message_definition
+from hydro_press_control.nodes import shutdown
+from hydro_press_control.nodes.bag_recorder import message_class
+from hydro_press_control.nodes.lockstep import (
+    StopRequest,
+    default_discovery_range,
+    init_rclpy,
+    shutdown_is_a_stop,
+    spin,
+)
+
+PROGRAM = "hydro-press-foxglove"
+NODE_NAME = "foxglove_bridge"
+DIAGNOSTICS = ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
+#: Matches every publisher, reliable or not; a slow viewer drops samples, not the loop.
+VIEWER_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+
+def bridged_topics(namespace: str) -> dict[str, str]:
+    """Full topic name -> message type of what the bridge serves (the contract, diagnostics)."""
+    ns = namespace.rstrip("/")
+    if ns and not ns.startswith("/"):
+        ns = "/" + ns
+    # the clock too is the namespace's (every node of the press remaps /clock into it)
+    served = {f"{ns}/{spec.name.lstrip('/')}": spec.msgtype for spec in topics.CONTRACT_TOPICS}
+    served[DIAGNOSTICS[0]] = DIAGNOSTICS[1]
+    return served
+
+
+class FoxgloveBridge(Node):
+    """Forwards the served topics' CDR messages to Foxglove channels (one per topic)."""
+
+    def __init__(self, namespace: str = "", **kwargs: Any) -> None:
+        import foxglove  # the live-view extra: only this node needs it
+
+        super().__init__(NODE_NAME, **kwargs)
+        self.forwarded: dict[str, int] = {}
+        self._channels: dict[str, Any] = {}
+        for topic, msgtype in bridged_topics(namespace).items():
+            definition, _hash = message_definition(msgtype)
+            schema = foxglove.Schema(
+                name=msgtype, encoding="ros2msg", data=definition.encode("utf-8")
+            )
+            self._channels[topic] = foxglove.Channel(topic, message_encoding="cdr", schema=schema)
+            self.forwarded[topic] = 0
+            self.create_subscription(
+                message_class(msgtype), topic, self._forwarder(topic), VIEWER_QOS, raw=True
+            )
+
+    def _forwarder(self, topic: str) -> Callable[[bytes], None]:
+        channel = self._channels[topic]
+
+        def forward(data: bytes) -> None:
+            channel.log(data, log_time=self.get_clock().now().nanoseconds)
+            self.forwarded[topic] += 1
+
+        return forward
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line parser (ROS arguments after ``--ros-args`` go to rclpy)."""
+    parser = argparse.ArgumentParser(
+        prog=PROGRAM,
+        description="Serve the press's topics to Foxglove over its WebSocket protocol "
+        "(then connect Foxglove to ws://HOST:PORT and import config/foxglove/press.json).",
+    )
+    parser.add_argument("--host", default="127.0.0.1", help="address to serve on")
+    parser.add_argument("--port", type=int, default=8765, help="port (0: any free one)")
+    parser.add_argument(
+        "--namespace", default="", help="namespace of the press's nodes (default: the root)"
+    )
+    return parser
+
+
+def start_server(host: str, port: int) -> Any:
+    """The Foxglove WebSocket server on ``host:port`` (``port`` 0: a free one)."""
+    import foxglove
+
+    return foxglove.start_server(name="hydro_press_control", host=host, port=port)
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Run the bridge until Ctrl-C or SIGTERM."""
+    argv = list(sys.argv[1:] if args is None else args)
+    own = argv[: argv.index("--ros-args")] if "--ros-args" in argv else argv
+    options = build_parser().parse_args(own)
+    try:
+        import foxglove  # noqa: F401
+    except ImportError:
+        print(
+            f"{PROGRAM}: error: the foxglove-sdk package is not installed "
+            '(pip install "hydro_press_control[live]")',
+            file=sys.stderr,
+        )
+        return 2
+    shutdown.stop_quietly_while_starting()
+    default_discovery_range()
+    init_rclpy(PROGRAM, [PROGRAM, *argv[len(own) :]])
+    try:
+        server = start_server(options.host, options.port)
+    except Exception as err:  # the SDK raises its own error types for a busy port
+        print(f"{PROGRAM}: error: cannot serve on {options.host}:{options.port}: {err}")
+        rclpy.try_shutdown()
+        return 2
+    node = FoxgloveBridge(options.namespace)
+    print(f"{PROGRAM}: serving on ws://{options.host}:{server.port}", flush=True)
+    stop = StopRequest()
+    shutdown.on_signal(stop.request)
+    try:
+        with shutdown_is_a_stop():
+            spin(node, until=stop.future)
+    finally:
+        node.destroy_node()
+        server.stop()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
