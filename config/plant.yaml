@@ -20,7 +20,7 @@
     pump_damping: 1.0             # -, Table 1 (zeta_alpha)
     valve_natural_frequency: 200.0  # rad/s, Table 1 (w_v)
     valve_damping: 1.0            # -, Table 1 (zeta_v)
-    swashplate_angle_max: 0.10    # rad, not in the paper: +-5.7 deg gives 656 l/min
+    swashplate_angle_max: 0.10    # rad, not in the paper: +-5.7 deg gives k_p x 0.1 = 0.656 l/s = 39 l/min
     swashplate_rate_max: 0.35     # rad/s, not in the paper: binds in the 10 -> 70 bar step, not in 10 -> 30
     valve_position_max: 1.0e-3    # m, = 10 V x k_x
     valve_velocity_max: 0.30      # m/s, = 3000 V/s x k_x
@@ -31,6 +31,12 @@
     relief_flow_gain: 1.0e-9      # m^3/(s Pa): the full pump flow passes at 6.6 bar over cracking
     initial_pressure: 1.0e+6       # Pa, both case studies start at 10 bar
     pressure_noise_std: 0.0       # Pa, noise-free as in the paper; e.g. 2e+4 for a 0.2 bar sensor
+    pressure_resolution: 0.0      # Pa, an ideal reading as in the paper; e.g. 1525.9 for a 14-bit ADC over
+                                  #   0-250 bar (250e5 / 2^14); quantised to the nearest step after the noise
+    measurement_delay: 0.0        # s, the paper's sensors are instantaneous; a whole number of step periods
+                                  #   (else refused): transducer, filter and bus delay of every reading
+    command_delay: 0.0            # s, the paper's commands act at once; a whole number of step periods
+                                  #   (else refused): bus and amplifier latency before the actuators
     noise_seed: 0                 # -, seed of the sensor noise
     step_period: 1.0e-3           # s, = the controller's Ts (Table 2)
     substeps: 10                  # -, RK4 substeps per step: converged to < 1 Pa (see the tests)

@@ -344,6 +344,27 @@ def rk4_substeps_needed(poles: Sequence[complex], period: float) -> int:
     return n
 
 
+def delay_steps(delay: float, period: float, name: str = "delay") -> int:
+    """The whole number of periods ``period`` [s] in ``delay`` [s].
+
+    A delay is simulated in whole step periods (the plant is sampled at its step); one that is
+    not a whole number of periods (within 1e-6 of a period) is refused rather than rounded.
+
+    Raises
+    ------
+    ParameterError
+        If ``delay`` is negative or not a whole number of periods.
+    """
+    steps = round(delay / period)
+    if delay < 0.0 or abs(delay / period - steps) > 1e-6:
+        lower = math.floor(delay / period) * period
+        raise ParameterError(
+            f"{name} = {delay:g} s is not a whole number of step periods (step_period = "
+            f"{period:g} s): use {max(lower, 0.0):g} or {lower + period:g} s"
+        )
+    return steps
+
+
 def _require(condition: bool, message: str) -> None:
     if not condition:
         raise ParameterError(message)
@@ -387,6 +408,15 @@ class PlantParameters(ParameterSet):
         "Pa", "cap-side pressure at start (static equilibrium)", 0, 1e8, read_only=True
     )
     pressure_noise_std: float = _p("Pa", "standard deviation of the pressure sensor noise", 0, 1e6)
+    pressure_resolution: float = _p(
+        "Pa", "ADC step of the pressure reading, quantised after the noise (0: none)", 0, 1e6
+    )
+    measurement_delay: float = _p(
+        "s", "transport delay of every measurement, whole step periods (0: none)", 0, 1.0
+    )
+    command_delay: float = _p(
+        "s", "delay of the commands to the actuators, whole step periods (0: none)", 0, 1.0
+    )
     noise_seed: int = _p(
         "-", "seed of the sensor noise generator", 0, 2**31 - 1, kind=int, read_only=True
     )
@@ -407,6 +437,8 @@ class PlantParameters(ParameterSet):
             f"press_plant.initial_pressure = {self.initial_pressure:g} must lie between "
             f"tank_pressure and supply_pressure",
         )
+        for name in ("measurement_delay", "command_delay"):
+            delay_steps(getattr(self, name), self.step_period, f"press_plant.{name}")
         dt = self.step_period / self.substeps
         modes = {
             "spool": _second_order_poles(self.valve_natural_frequency, self.valve_damping),

@@ -3,15 +3,21 @@
 from __future__ import annotations
 
 import math
+from collections import deque
+from typing import Any
 
 import numpy as np
 
 from hydro_press_control import model
 from hydro_press_control._jit import entry_point
-from hydro_press_control.parameters import PlantParameters
+from hydro_press_control.parameters import PlantParameters, delay_steps
 from hydro_press_control.records import Measurement
 
-__all__ = ["Measurement", "PressPlant", "equilibrium_state", "plant_constants"]
+__all__ = ["INITIAL_COMMAND", "Measurement", "PressPlant", "equilibrium_state", "plant_constants"]
+
+#: The command the actuators hold before the first delayed command arrives: ``(u_alpha [rad],
+#: u_v [V])`` = swashplate and spool centred, as at rest in :func:`equilibrium_state`.
+INITIAL_COMMAND = (0.0, 0.0)
 
 
 def plant_constants(p: PlantParameters) -> model.PlantConstants:
@@ -70,6 +76,20 @@ def equilibrium_state(p: PlantParameters, pressure: float) -> np.ndarray:
 class PressPlant:
     """The press cylinder with pump, valve and workpiece, stepped at ``step_period``.
 
+    Sensors and actuators as a real press has them (each off at 0, the paper's ideal plant):
+
+    - ``pressure_noise_std``: white Gaussian noise on the pressure reading, drawn every step;
+    - ``pressure_resolution`` q: the pressure reading (with the noise) is rounded to the nearest
+      multiple of q, as an ADC does (error <= q/2);
+    - ``measurement_delay`` = n_m Ts: :meth:`measurement` at step k returns the sensors' reading
+      of step k - n_m (all of them: pressure, piston, swashplate, spool); before step n_m it
+      returns the reading of step 0 (the press was at rest before it);
+    - ``command_delay`` = n_c Ts: the command given at step k acts during step k + n_c; the
+      actuators hold :data:`INITIAL_COMMAND` for the first n_c steps.
+
+    Both delays are whole numbers of step periods (:func:`~hydro_press_control.parameters.
+    delay_steps` refuses others); the two queues hold the readings and commands in flight.
+
     Parameters
     ----------
     params : PlantParameters
@@ -85,14 +105,35 @@ class PressPlant:
         self.state = equilibrium_state(params, params.initial_pressure)
         self.step_index = 0
         self._noise = self._draw_noise()
+        self._readings: deque[Measurement] = deque()
+        self._commands: deque[tuple[float, float]] = deque()
+        self._applied = INITIAL_COMMAND  # the command integrated in the last step
+        self._measurement_steps = self._command_steps = 0
+        self._configure_delays(params)
         self._advance = entry_point(
             model.plant_advance, self.state, 0.0, 0.0, self._pc, params.step_period, 1
         )
 
     def set_parameters(self, params: PlantParameters) -> None:
-        """Use new parameters from the next step on, keeping the state, step and noise stream."""
+        """Use new parameters from the next step on, keeping the state, step and noise stream.
+
+        A longer delay holds the reading last returned (the command last applied) for the extra
+        steps, a shorter one drops the oldest in flight: nothing is invented.
+        """
         self.params = params
         self._pc = plant_constants(params)
+        self._configure_delays(params)
+
+    def _configure_delays(self, params: PlantParameters) -> None:
+        ts = params.step_period
+        if not self._measurement_steps:  # the queue is not kept without a delay
+            self._readings = deque([self._sensor_reading()])
+        self._measurement_steps = delay_steps(
+            params.measurement_delay, ts, "press_plant.measurement_delay"
+        )
+        self._command_steps = delay_steps(params.command_delay, ts, "press_plant.command_delay")
+        _resize(self._readings, self._measurement_steps + 1, self._readings[0])
+        _resize(self._commands, self._command_steps, self._applied)
 
     @property
     def period(self) -> float:
@@ -104,12 +145,21 @@ class PressPlant:
         """Simulated time of the current step [s]."""
         return self.step_index * self.params.step_period
 
+    @property
+    def pressure_variance(self) -> float:
+        """Variance of the pressure reading's error [Pa^2]: noise std^2 + q^2 / 12 of the ADC."""
+        p = self.params
+        return p.pressure_noise_std**2 + p.pressure_resolution**2 / 12.0
+
     def _draw_noise(self) -> float:
         std = self.params.pressure_noise_std
         return float(self._rng.normal(0.0, std)) if std > 0.0 else 0.0
 
     def step(self, u_alpha: float, u_v: float) -> None:
         """Advance one period with the commands held (zero-order hold).
+
+        With ``command_delay`` the command integrated is the one given ``command_delay`` earlier
+        (the one given now waits in the queue).
 
         Parameters
         ----------
@@ -121,10 +171,14 @@ class PressPlant:
         Raises
         ------
         ValueError
-            If a command is not finite (nothing is integrated).
+            If a command is not finite (nothing is integrated, nothing queued).
         """
         if not (math.isfinite(u_alpha) and math.isfinite(u_v)):
             raise ValueError(f"non-finite actuator command u_alpha={u_alpha!r}, u_v={u_v!r}")
+        if self._command_steps:
+            self._commands.append((float(u_alpha), float(u_v)))
+            u_alpha, u_v = self._commands.popleft()
+        self._applied = (u_alpha, u_v)
         self._advance(
             self.state,
             float(u_alpha),
@@ -135,9 +189,30 @@ class PressPlant:
         )
         self.step_index += 1
         self._noise = self._draw_noise()
+        if self._measurement_steps:
+            self._readings.append(self._sensor_reading())
+            self._readings.popleft()
+
+    def _sensor_reading(self) -> Measurement:
+        """The sensors' reading of the current state (noise, then the ADC's rounding)."""
+        x_p, v_p, p1, alpha, alpha_rate, x_v, v_v = self.state.tolist()
+        pressure = p1 + self._noise
+        q = self.params.pressure_resolution
+        if q > 0.0:
+            pressure = round(pressure / q) * q
+        # tuple.__new__: the record without its Python-level constructor (once per step)
+        return tuple.__new__(Measurement, (pressure, x_p, v_p, alpha, alpha_rate, x_v, v_v))
 
     def measurement(self) -> Measurement:
-        """The sensors at the current step (pressure with the optional noise)."""
-        x_p, v_p, p1, alpha, alpha_rate, x_v, v_v = self.state.tolist()
-        # tuple.__new__: the record without its Python-level constructor (once per step)
-        return tuple.__new__(Measurement, (p1 + self._noise, x_p, v_p, alpha, alpha_rate, x_v, v_v))
+        """The sensors' reading at the current step (``measurement_delay`` old, if set)."""
+        if self._measurement_steps:
+            return self._readings[0]
+        return self._sensor_reading()
+
+
+def _resize(queue: deque[Any], length: int, hold: Any) -> None:
+    """Make ``queue`` ``length`` long: drop its oldest entries, or put ``hold`` in front."""
+    while len(queue) > length:
+        queue.popleft()
+    while len(queue) < length:
+        queue.appendleft(hold)

@@ -372,7 +372,7 @@ class PressPlantNode(ConfiguredNode[PlantParameters, PlantNodeParameters]):
             and self._clock_pub.get_subscription_count()
         ):
             self._clock_pub.publish(messages.encode_clock(stamp))
-        variance = self.plant.params.pressure_noise_std**2
+        variance = self.plant.pressure_variance
         self._pressure_pub.publish(messages.encode_pressure(stamp, m.pressure, variance))
         self._state_pub.publish(messages.encode_actuator_state(stamp, m))
         now = time.monotonic()
