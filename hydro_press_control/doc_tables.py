@@ -14,6 +14,10 @@ parameter files as the tools read them::
     python -m hydro_press_control.doc_tables            # rewrite every table
     python -m hydro_press_control.doc_tables --check    # exit 1 naming the tables that differ
     python -m hydro_press_control.doc_tables --only case_studies_case1 readme_case2
+    python -m hydro_press_control.doc_tables --study OUT [--by KEY ...] [--where KEY=VALUE ...]
+
+The last prints the table of a robustness study's outputs (``hydro-press-study ... --out OUT``)
+that docs/robustness_study.md shows; studies take minutes, so it is not part of ``--check``.
 
 A design is ``default`` (the package's ``config/``) or ``paper`` (``--params config/paper.yaml``).
 """
@@ -22,7 +26,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -260,6 +264,96 @@ def bound_ratios(runs: Runs) -> str:
     return markdown(header, rows)
 
 
+# ---------------------------------------------------------------------------------- studies
+
+#: Overshoot per step [%] above which a step counts in the studies' tables (the target's 3 %).
+OVERSHOOT_LIMIT_PCT = 3.0
+
+
+def _interval(p: dict[str, Any] | None) -> str:
+    """A summary proportion in %, with its Wilson 95 % interval."""
+    if not p or p.get("estimate") is None:
+        return "n/a"
+    low, high = p["ci95"]
+    return f"{100 * p['estimate']:.1f} [{100 * low:.1f}, {100 * high:.1f}]"
+
+
+def _quantiles(values: Sequence[float], digits: int) -> str:
+    import numpy as np
+
+    v = np.asarray([x for x in values if x == x], dtype=float)  # NaN: no value in the run
+    if not v.size:
+        return "-"
+    p50, p95 = np.percentile(v, [50.0, 95.0])
+    return f"{p50:.{digits}f} / {p95:.{digits}f} / {v.max():.{digits}f}"
+
+
+def _number(text: str) -> float:
+    return float(text) if text not in ("", "None", "nan") else float("nan")
+
+
+def study_table(out: Path, by: Sequence[str] = (), where: Mapping[str, float] | None = None) -> str:
+    """The Markdown table of one study's outputs (``hydro-press-study ... --out OUT``).
+
+    From its ``runs.csv`` (the runs whose parameters have the values ``where``, if given), per
+    governor and profile (and per value of the parameters ``by``):
+    completed runs; P(violation) and P(stall) as the study's report defines them (a run with a
+    violation count above 0, with ``stall_count`` above 0) and the fraction of runs with a step
+    overshooting more than :data:`OVERSHOOT_LIMIT_PCT`, each with the report's Wilson 95 %
+    interval; p50 / p95 / max over the runs of the worst step overshoot [%], of the worst
+    plateau-end error [bar] and of the valve's throttling loss [kJ].
+    """
+    import csv
+    import json
+
+    from hydro_press_control.study.run import CONSTRAINTS, STALL_KEY
+    from hydro_press_control.study.summary import proportion
+
+    with (out / "runs.csv").open(newline="") as f:
+        runs = [r for r in csv.DictReader(f) if r["status"] == "ok"]
+    for key, value in (where or {}).items():
+        runs = [r for r in runs if _number(r[key]) == value]
+    keyed: dict[tuple[str, ...], list[dict[str, str]]] = {}
+    for r in runs:
+        keyed.setdefault((r["governor"], r["profile"], *(r[k] for k in by)), []).append(r)
+    rows = []
+    for key, members in keyed.items():
+        worst = [
+            max((st["overshoot_pct"] or 0.0 for st in json.loads(r["steps"])), default=0.0)
+            for r in members
+        ]
+        over = sum(w > OVERSHOOT_LIMIT_PCT for w in worst)
+        violating = sum(
+            any(_number(r[f"violations.{c}.count"]) > 0 for c in CONSTRAINTS) for r in members
+        )
+        stalled = sum(_number(r[STALL_KEY]) > 0 for r in members)
+        rows.append(
+            [
+                *key,
+                str(len(members)),
+                _interval(proportion(violating, len(members))),
+                _interval(proportion(stalled, len(members))),
+                _interval(proportion(over, len(members))),
+                _quantiles(worst, 1),
+                _quantiles([_number(r["plateau_end_error_max_bar"]) for r in members], 3),
+                _quantiles([_number(r["valve_power_loss.energy_kj"]) for r in members], 2),
+            ]
+        )
+    header = (
+        "governor",
+        "profile",
+        *(k.split(".")[-1] for k in by),
+        "runs",
+        "P(violation) %",
+        "P(stall) %",
+        f"P(a step > {OVERSHOOT_LIMIT_PCT:g} % overshoot) %",
+        "worst step overshoot % p50 / p95 / max",
+        "plateau-end error bar p50 / p95 / max",
+        "throttling kJ p50 / p95 / max",
+    )
+    return markdown(header, rows)
+
+
 @dataclass(frozen=True)
 class Table:
     """A generated table: its name, the file it stands in (from the repository), its builder."""
@@ -328,7 +422,32 @@ def main(argv: Sequence[str] | None = None, runs: Runs | None = None) -> int:
     parser.add_argument("--check", action="store_true", help="exit 1 if a table differs")
     parser.add_argument("--only", nargs="+", choices=sorted(TABLES_BY_NAME), metavar="TABLE")
     parser.add_argument("--root", type=Path, default=repository_root(), help=argparse.SUPPRESS)
+    parser.add_argument(
+        "--study",
+        type=Path,
+        metavar="OUT",
+        help="print the table of the study outputs in OUT (hydro-press-study --out OUT) instead",
+    )
+    parser.add_argument(
+        "--by", nargs="+", default=[], metavar="PARAMETER", help="with --study: also group by these"
+    )
+    parser.add_argument(
+        "--where",
+        nargs="+",
+        default=[],
+        metavar="PARAMETER=VALUE",
+        help="with --study: only the runs with these values",
+    )
     args = parser.parse_args(argv)
+    if args.study is not None:
+        where = {}
+        for item in args.where:
+            key, sep, value = item.partition("=")
+            if not sep:
+                parser.error(f"--where {item!r}: expected PARAMETER=VALUE")
+            where[key] = float(value)
+        print(study_table(args.study, args.by, where), end="")
+        return 0
     runs = runs or Runs()
     stale = []
     for table in TABLES:

@@ -71,3 +71,34 @@ def test_cells_round_as_the_docs_show_them() -> None:
     assert doc_tables.ratio(143.4) == "143" and doc_tables.fixed(None, 3, "never") == "never"
     violations = {"violations": {"du_v": {"count": 4, "max_ratio": 5.4034}}}
     assert doc_tables.violation(violations, "du_v") == "4 / 5.40"
+
+
+def test_a_study_table_counts_the_worst_step_of_each_run_with_its_interval(tmp_path: Path) -> None:
+    import csv
+    import json
+
+    fields = ["governor", "profile", "status", "steps", "plateau_end_error_max_bar"]
+    fields += ["valve_power_loss.energy_kj", "press_plant.command_delay", "stall_count"]
+    fields += [f"violations.{c}.count" for c in ("u_alpha", "du_alpha", "u_v", "du_v")]
+    with (tmp_path / "runs.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fields)
+        w.writeheader()
+        for overshoots, delay in (([1.0, 5.0], 0.0), ([2.0, None], 0.002), ([0.0], 0.0)):
+            steps = json.dumps([{"overshoot_pct": o} for o in overshoots])
+            counts = [0, 0, 0, 4 if delay else 0]  # the delayed run violates du_v
+            row = ["smooth", "stairs", "ok", steps, 0.1, 1.5, delay, 0, *counts]
+            w.writerow(dict(zip(fields, row, strict=True)))
+        row = ["smooth", "stairs", "failed", "[]", "", "", 0.0, "", "", "", "", ""]
+        w.writerow(dict(zip(fields, row, strict=True)))
+    table = doc_tables.study_table(tmp_path).splitlines()
+    # of the 3 completed runs 1 violates, none stalls, 1 has a step above 3 % (Wilson 95 %
+    # intervals [6.1, 79.2] and [0, 56.1] %); worst steps 5, 2, 0 %
+    assert table[2] == (
+        "| smooth | stairs | 3 | 33.3 [6.1, 79.2] | 0.0 [0.0, 56.1] | 33.3 [6.1, 79.2] "
+        "| 2.0 / 4.7 / 5.0 | 0.100 / 0.100 / 0.100 | 1.50 / 1.50 / 1.50 |"
+    )
+    by = doc_tables.study_table(tmp_path, ["press_plant.command_delay"]).splitlines()
+    assert by[0].startswith("| governor | profile | command_delay | runs |")
+    assert [row.split(" | ")[2:4] for row in by[2:]] == [["0.0", "2"], ["0.002", "1"]]
+    only = doc_tables.study_table(tmp_path, where={"press_plant.command_delay": 0.002})
+    assert only.splitlines()[2].split(" | ")[2:4] == ["1", "100.0 [20.7, 100.0]"]
