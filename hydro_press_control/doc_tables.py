@@ -311,13 +311,13 @@ def study_table(out: Path, by: Sequence[str] = (), where: Mapping[str, float] | 
 
     with (out / "runs.csv").open(newline="") as f:
         runs = [r for r in csv.DictReader(f) if r["status"] == "ok"]
-    for key, value in (where or {}).items():
-        runs = [r for r in runs if _number(r[key]) == value]
+    for name, value in (where or {}).items():
+        runs = [r for r in runs if _number(r[name]) == value]
     keyed: dict[tuple[str, ...], list[dict[str, str]]] = {}
     for r in runs:
         keyed.setdefault((r["governor"], r["profile"], *(r[k] for k in by)), []).append(r)
     rows = []
-    for key, members in keyed.items():
+    for group, members in keyed.items():
         worst = [
             max((st["overshoot_pct"] or 0.0 for st in json.loads(r["steps"])), default=0.0)
             for r in members
@@ -329,7 +329,7 @@ def study_table(out: Path, by: Sequence[str] = (), where: Mapping[str, float] | 
         stalled = sum(_number(r[STALL_KEY]) > 0 for r in members)
         rows.append(
             [
-                *key,
+                *group,
                 str(len(members)),
                 _interval(proportion(violating, len(members))),
                 _interval(proportion(stalled, len(members))),
