@@ -5,6 +5,7 @@
 /**/pressure_controller:
   ros__parameters:
     Ts: 1.0e-3                    # s, Table 2 (T_s)
+    control_law: dob              # -, the DOB law (12), (16); pid_ff: the saturated PID baseline (pid_* below)
     k1: 400.0                     # 1/s, twice Table 2's: observer error poles at (s + 200)^2 ...
     k2: 2.172e-7                  # m^3/(s Pa s), ... with k2 h = 4e+4 (Table 2: 5.43e-8, (s + 100)^2): d_hat
                                   #   follows a press 20-30 % off the model fast enough not to overshoot
@@ -43,3 +44,14 @@
                                   #   can change it at contact, h(0) (k_p u_alpha_max + k_q k_x u_v_max sqrt(Ps))
     plausible_piston_speed: 0.2   # m/s, 5x the speed the full pump and valve flow gives (0.038 m/s)
     plausible_piston_stroke: 2.0  # m, refuse a piston position beyond +- 2 m
+    # The pid_ff baseline (control_law: pid_ff; config/pid_ff.yaml runs it with governor none), unused
+    # by dob. Tuned over the 64 corners of the box (pump/valve gain +-20 %, bulk modulus, dead volume,
+    # load stiffness +-30 %, leakage 0 or 2.8e-11) on the staircase 10-25-45-65-40-15 bar, 0.4 s a step,
+    # and on cases 1 and 2 (docs/beyond_the_paper.md, "The baseline"):
+    pid_gain: 220.0               # 1/s, K_c: as high as the stiff corners (h 1.9x nominal, valve +20 %) stay
+                                  #   without a limit cycle (250 cycles at +-0.4 bar); lower gains overshoot
+                                  #   more on the soft corners, where the integral has longer to grow
+    pid_integral_time: 0.3        # s, T_i: 0.6 s halves nothing but lengthens the leakage corners' settling;
+                                  #   0.1 s overshoots 4-5 % (the integral winds during the linear approach)
+    pid_derivative_time: 5.0e-3   # s, T_d: half the valve's lag 2 zeta_v / w_v; 4 ms overshoots 5 %, 7 ms is slower
+    pid_derivative_filter: 2.0e-3  # s, T_f: a 2 ms low-pass on the derivative (1 ms: as good, noisier)

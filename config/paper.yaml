@@ -8,6 +8,7 @@
 /**/pressure_controller:
   ros__parameters:
     Ts: 1.0e-3                    # s, Table 2 (T_s)
+    control_law: dob              # -, the paper's DOB law (12), (16)
     k1: 200.0                     # 1/s, Table 2
     k2: 5.43e-8                   # m^3/(s Pa s), Table 2: with V01 = 5.43e-3 m^3, k2 h = 1e+4
     c1: 10.0                      # 1/s, Table 2
@@ -42,6 +43,10 @@
     plausible_pressure_rate: 2.0e+9    # Pa/s, 20 bar per 1 ms step (see controller.yaml)
     plausible_piston_speed: 0.2   # m/s, 5x the speed the full pump and valve flow gives (0.038 m/s)
     plausible_piston_stroke: 2.0  # m, refuse a piston position beyond +- 2 m
+    pid_gain: 220.0               # 1/s, the pid_ff baseline's (config/controller.yaml); unused by dob
+    pid_integral_time: 0.3        # s
+    pid_derivative_time: 5.0e-3   # s
+    pid_derivative_filter: 2.0e-3  # s
 /**/reference_governor:
   ros__parameters:
     mode: smooth                  # smooth (the paper's SRG), nominal (RG), lowpass (LPF), none

@@ -14,7 +14,12 @@ from typing import NamedTuple
 from hydro_press_control._jit import entry_point, njit
 from hydro_press_control.command_guard import GuardCounts, guard_command
 from hydro_press_control.model import capacitance, saturate, valve_flow
-from hydro_press_control.parameters import ALLOCATORS, OBSERVER_FLOWS, ControllerParameters
+from hydro_press_control.parameters import (
+    ALLOCATORS,
+    CONTROL_LAWS,
+    OBSERVER_FLOWS,
+    ControllerParameters,
+)
 from hydro_press_control.plausibility import (
     MeasurementCheck,
     implausibility,
@@ -32,6 +37,7 @@ __all__ = [
     "controller_constants",
     "controller_law",
     "controller_step",
+    "pid_ff_law",
     "valve_inversion",
 ]
 
@@ -39,6 +45,8 @@ __all__ = [
 ALLOCATOR_MIDRANGE, ALLOCATOR_CONSTRAINT_AWARE = 0, 1
 #: ``observer_flow`` codes: (12) driven by Q_in,d (the paper) or by the measured actuators' flow.
 OBSERVER_DEMAND, OBSERVER_MEASURED, OBSERVER_LIMITED = 0, 1, 2
+#: ``control_law`` codes (``parameters.CONTROL_LAWS``).
+CONTROL_LAW_DOB, CONTROL_LAW_PID_FF = CONTROL_LAWS["dob"], CONTROL_LAWS["pid_ff"]
 
 
 class ControllerConstants(NamedTuple):
@@ -72,7 +80,13 @@ class ControllerConstants(NamedTuple):
     du_alpha_step_min, du_alpha_step_max, du_v_step_min, du_v_step_max : float
         The rate limits over one period, ``du * Ts`` [rad], [V].
     valve_lag : float
-        tau_v = 2 zeta_v / omega_v [s] of the constraint-aware allocator.
+        tau_v = 2 zeta_v / omega_v [s] of the constraint-aware allocator (and of pid_ff).
+    control_law : int
+        ``CONTROL_LAW_*`` code.
+    pid_gain, pid_integral_gain : float
+        pid_ff: K_c [1/s] and K_c / T_i [1/s^2].
+    pid_derivative_time, pid_derivative_filter : float
+        pid_ff: T_d and T_f [s].
     """
 
     ts: float
@@ -110,6 +124,11 @@ class ControllerConstants(NamedTuple):
     du_v_step_min: float
     du_v_step_max: float
     valve_lag: float
+    control_law: int
+    pid_gain: float
+    pid_integral_gain: float
+    pid_derivative_time: float
+    pid_derivative_filter: float
 
 
 class Feedback(NamedTuple):
@@ -187,6 +206,11 @@ def controller_constants(p: ControllerParameters) -> ControllerConstants:
         du_v_step_min=p.du_v_min * p.Ts,
         du_v_step_max=p.du_v_max * p.Ts,
         valve_lag=2.0 * p.valve_damping / p.valve_natural_frequency,
+        control_law=CONTROL_LAWS[p.control_law],
+        pid_gain=float(p.pid_gain),
+        pid_integral_gain=p.pid_gain / p.pid_integral_time,
+        pid_derivative_time=float(p.pid_derivative_time),
+        pid_derivative_filter=float(p.pid_derivative_filter),
     )
 
 
@@ -212,6 +236,86 @@ def valve_inversion(
     if drop < margin:
         drop = margin
     return q_valve / (flow_gain * math.sqrt(drop))
+
+
+@partial(njit, forceinline=True)
+def pid_ff_law(
+    state: ControllerState, feedback: Feedback, reference: float, cc: ControllerConstants
+) -> tuple[tuple[float, float, float, float, float], float, ControllerState]:
+    """The baseline law ``pid_ff``: a saturated PID on the valve in flow units, pump fed forward.
+
+    Same signature and returns as :func:`controller_law`.  The :class:`ControllerState`
+    fields keep their DOB names, with these meanings: ``observer_pressure`` is the derivative
+    filter's low-passed pressure x_f [Pa], ``disturbance`` minus the integral action's flow
+    -Q_I [m^3/s] (the flow the integral ascribes to a disturbance, with d_hat's sign);
+    ``allocator_z1`` and ``allocator_z2`` are 0.
+
+    Notes
+    -----
+    With e = x_d - x, h = h(x_p) the nominal capacitance, K_c, T_i, T_d, T_f the ``pid_*``
+    parameters and x_d' the backward difference of the reference:
+
+    - the derivative acts on the pressure (no kick on a reference step), filtered: backward
+      Euler of ``s / (T_f s + 1)``, ``x' ~ (x - x_f) / (T_f + Ts)``, ``x_f <- x - T_f x'``;
+    - the flow demand, in flow units so that the pressure loop's gain is K_c [1/s] whatever
+      the pressure: ``Q_d = (x_d' + K_c (e - T_d x')) / h + Q_I``;
+    - the pump is fed forward the flow the reference asks for, ``Q_ff = x_d' / h + Q_I`` (the
+      reference's rate and the integral's steady flow: leakage), limited to the magnitude and
+      rate limits (24)-(25) of u_alpha;
+    - the valve makes up what the *measured* swashplate does not deliver,
+      ``Q_v,d = Q_d - k_p (alpha + tau_v alpha')`` (tau_v the valve's lag, as in the
+      constraint-aware allocator), inverted by (22) (:func:`valve_inversion`) and limited to
+      (24)-(25) of u_v;
+    - anti-windup by conditional integration: ``Q_I += Ts K_c / (T_i h) e`` only while
+      neither the valve nor the pump is held by a limit in the direction the error pushes it.
+
+    The measured piston velocity is not fed forward (unlike A1 x_p' in (16)): through the
+    load's compliance it is a positive feedback of the pressure's rate, which the valve's lag
+    turns into ringing.  The valve demand returned is u_v before its limits (the governor's
+    prediction keeps it inside them).
+    """
+    ts = cc.ts
+    pressure = feedback.pressure
+    h = capacitance(feedback.piston_position, cc.bulk_modulus, cc.area_cap, cc.dead_volume)
+    error = reference - pressure
+    rate = (pressure - state.observer_pressure) / (cc.pid_derivative_filter + ts)
+    filtered_next = pressure - cc.pid_derivative_filter * rate
+    reference_rate = (reference - state.reference_prev) * cc.inv_ts
+    q_feedforward = reference_rate / h - state.disturbance
+    q_in = q_feedforward + cc.pid_gain * (error - cc.pid_derivative_time * rate) / h
+    alpha_demand = q_feedforward * cc.inv_pump_flow_gain
+    u_alpha = saturate(
+        alpha_demand,
+        max(cc.u_alpha_min, state.u_alpha_prev + cc.du_alpha_step_min),
+        min(cc.u_alpha_max, state.u_alpha_prev + cc.du_alpha_step_max),
+    )
+    q_valve = q_in - cc.pump_flow_gain * (
+        feedback.swashplate_angle + cc.valve_lag * feedback.swashplate_rate
+    )
+    u_v_demand = valve_inversion(
+        q_valve,
+        pressure,
+        cc.valve_flow_gain,
+        cc.supply_pressure,
+        cc.tank_pressure,
+        cc.pressure_margin,
+    )
+    u_v = saturate(
+        u_v_demand,
+        max(cc.u_v_min, state.u_v_prev + cc.du_v_step_min),
+        min(cc.u_v_max, state.u_v_prev + cc.du_v_step_max),
+    )
+    disturbance_next = state.disturbance
+    held = (error > 0.0 and (u_v < u_v_demand or u_alpha < alpha_demand)) or (
+        error < 0.0 and (u_v > u_v_demand or u_alpha > alpha_demand)
+    )
+    if not held:
+        disturbance_next -= ts * cc.pid_integral_gain * error / h
+    return (
+        (u_alpha, u_v, q_in, cc.pump_flow_gain * u_alpha, q_valve),
+        u_v_demand,
+        ControllerState(filtered_next, disturbance_next, 0.0, 0.0, u_alpha, u_v, reference),
+    )
 
 
 @partial(njit, forceinline=True)
@@ -267,7 +371,11 @@ def controller_law(
       disturbance, which the governor's prediction may use (``prediction_disturbance:
       observer``).  At Table 2's gains the discrete error poles are a double pole at 0.9
       (continuous: e^{-100 Ts} = 0.905).
+    - ``control_law = pid_ff``: the baseline :func:`pid_ff_law` instead (the governor's
+      prediction, which calls this kernel, follows whichever law runs).
     """
+    if cc.control_law == CONTROL_LAW_PID_FF:
+        return pid_ff_law(state, feedback, reference, cc)
     ts = cc.ts
     pressure = feedback.pressure
     piston_velocity = feedback.piston_velocity

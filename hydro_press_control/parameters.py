@@ -37,6 +37,9 @@ TIMING_MODES = ("lockstep", "realtime")
 PREDICTION_DISTURBANCES = ("zero", "observer", "flow_balance")
 ALLOCATORS = ("midrange", "constraint_aware")
 OBSERVER_FLOWS = ("demand", "measured", "limited")
+#: The control laws of ``pressure_controller.control_law``, name -> the kernels' code: the DOB
+#: law (12), (16), (17) of the paper and the saturated PID baseline (``controller.pid_ff_law``).
+CONTROL_LAWS: dict[str, int] = {"dob": 0, "pid_ff": 1}
 
 
 @dataclass(frozen=True)
@@ -443,6 +446,14 @@ class ControllerParameters(ParameterSet):
     CONFIG_FILE: ClassVar[str] = "controller.yaml"
 
     Ts: float = _p("s", "control period T_s", 1e-5, 1.0, read_only=True)
+    control_law: str = _p(
+        "-",
+        "control law: dob (the DOB law (12), (16) with the allocator below) or pid_ff (the "
+        "baseline: saturated PID on the valve in flow units with the pump fed forward, "
+        "the pid_* parameters)",
+        kind=str,
+        choices=tuple(CONTROL_LAWS),
+    )
     k1: float = _p("1/s", "observer gain k_1 in (12)", 1e-3, 1e6)
     k2: float = _p("m^3/(s Pa s)", "observer gain k_2 in (12)", 1e-15, 1e-2)
     c1: float = _p("1/s", "tracking gain c_1 in (16)", 1e-3, 1e5)
@@ -514,6 +525,18 @@ class ControllerParameters(ParameterSet):
     plausible_piston_stroke: float = _p(
         "m", "a measured piston position beyond +- this is refused", 1e-4, 100.0
     )
+    pid_gain: float = _p(
+        "1/s",
+        "pid_ff: proportional gain K_c in flow units: the flow demand K_c (x_d - x) / h "
+        "would close the pressure error at the rate K_c",
+        1e-3,
+        1e5,
+    )
+    pid_integral_time: float = _p("s", "pid_ff: integral time T_i", 1e-4, 1e4)
+    pid_derivative_time: float = _p("s", "pid_ff: derivative time T_d (on the pressure)", 0, 10)
+    pid_derivative_filter: float = _p(
+        "s", "pid_ff: time constant T_f of the derivative's first-order filter", 0.0, 10.0
+    )
 
     def check_consistency(self) -> None:  # noqa: D102
         for name in CONSTRAINED:
@@ -538,6 +561,11 @@ class ControllerParameters(ParameterSet):
             self.c1 * ts < 1.0,
             f"pressure_controller: c1 Ts = {self.c1 * ts:g} must be below 1 (the discrete "
             "tracking error would not decay monotonically)",
+        )
+        _require(
+            self.control_law != "pid_ff" or self.pid_gain * ts < 1.0,
+            f"pressure_controller: pid_gain Ts = {self.pid_gain * ts:g} must be below 1 (the "
+            "discrete proportional loop would not decay monotonically)",
         )
         actuator_poles = (
             *_second_order_poles(self.valve_natural_frequency, self.valve_damping),

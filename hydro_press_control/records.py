@@ -50,6 +50,15 @@ class ControllerState(NamedTuple):
         The commands sent last [rad], [V].
     reference_prev : float
         x_d^rev(k-1) [Pa].
+
+    Notes
+    -----
+    With ``control_law: pid_ff`` (the PID baseline, ``controller.pid_ff_law``) the fields
+    keep their names and units but three DOB meanings do not apply: ``observer_pressure`` is
+    the derivative filter's low-passed pressure x_f [Pa], ``disturbance`` is minus the integral
+    action's flow, -Q_I [m^3/s] (the flow the integral ascribes to a disturbance, with d_hat's
+    sign, so ``prediction_disturbance: observer`` reads a like quantity), and
+    ``allocator_z1``, ``allocator_z2`` are 0.  The commands sent and x_d^rev(k-1) are as above.
     """
 
     observer_pressure: float = 0.0

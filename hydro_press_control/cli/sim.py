@@ -7,6 +7,7 @@ Examples
     hydro-press-sim --case violent --governor smooth --json
     hydro-press-sim --case mild --governor all --plot mild.png
     hydro-press-sim --profile my_profile.yaml --params my_plant.yaml --bag runs/smooth
+    hydro-press-sim --case violent --control-law pid_ff     # the saturated PID baseline
 """
 
 from __future__ import annotations
@@ -33,8 +34,12 @@ from hydro_press_control.cli.common import load_parameter_sets as load_parameter
 from hydro_press_control.cli.table import Column, num, table_lines
 from hydro_press_control.metrics import MetricsError
 from hydro_press_control.parameters import (
+    CONTROL_LAWS,
     GOVERNOR_MODES,
+    ControllerParameters,
+    GovernorParameters,
     ParameterError,
+    config_dir,
 )
 from hydro_press_control.profiles import ProfileError
 from hydro_press_control.series import RunSeries
@@ -83,10 +88,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--governor",
-        default="smooth",
-        help=f"{', '.join(GOVERNOR_MODES)}, a comma-separated list, or 'all' (default: smooth)",
+        help=f"{', '.join(GOVERNOR_MODES)}, a comma-separated list, or 'all' (default: the "
+        "parameters' reference_governor.mode: smooth, config/pid_ff.yaml's none)",
     )
     add_params_option(parser)
+    parser.add_argument(
+        "--control-law",
+        help=f"pressure_controller.control_law over the parameters: {', '.join(CONTROL_LAWS)}; "
+        "a law with a file config/<law>.yaml (pid_ff) also takes its governor mode from there "
+        "unless --governor is given",
+    )
     parser.add_argument(
         "--json",
         action="store_true",
@@ -117,6 +128,24 @@ def build_parser() -> argparse.ArgumentParser:
         "hydro-press-bound; seconds per step) for bound_ratio",
     )
     return parser
+
+
+def with_control_law(
+    law: str | None, controller: ControllerParameters, governor: GovernorParameters
+) -> tuple[ControllerParameters, GovernorParameters]:
+    """The sets with ``pressure_controller.control_law = law`` (None: as they are).
+
+    The law's own file ``config/<law>.yaml`` (``pid_ff.yaml``: governor ``none``), if there is
+    one, gives the governor's mode the law is run with.
+    """
+    if law is None:
+        return controller, governor
+    controller = controller.replace(control_law=law)
+    own = config_dir() / f"{law}.yaml"
+    if own.is_file():
+        mode = GovernorParameters.from_file(own, base=governor).mode
+        governor = governor.replace(mode=mode)
+    return controller, governor
 
 
 def _modes(text: str) -> list[str]:
@@ -205,7 +234,11 @@ def run(args: argparse.Namespace) -> int:
     from hydro_press_control.metrics import compute_metrics
 
     profile, plant, controller, governor = case_of(args)
-    modes = _modes(args.governor)
+    try:
+        controller, governor = with_control_law(args.control_law, controller, governor)
+    except ParameterError as err:
+        raise ParameterError(f"--control-law: {err}") from err
+    modes = _modes(args.governor or governor.mode)
     bags = _bag_targets(args.bag, modes)
     bound = None
     if args.bound:
