@@ -19,6 +19,7 @@ from hydro_press_control.loop.plant_steppers import (
     RealtimeStepper,
 )
 from hydro_press_control.nodes.in_process import start_system
+from hydro_press_control.nodes.press_plant import PressPlantNode
 from hydro_press_control.parameters import ParameterError, PlantParameters
 from hydro_press_control.plant import INITIAL_COMMAND, PressPlant
 from hydro_press_control.profiles import load_profile
@@ -193,29 +194,37 @@ def test_both_steppers_of_the_node_apply_the_commands_through_the_delay() -> Non
     assert SAFE_COMMAND == INITIAL_COMMAND
 
 
-def test_a_delayed_quantised_noisy_plant_node_reproduces_the_offline_simulator(
+def test_a_delayed_quantised_noisy_plant_node_reproduces_the_offline_simulator_and_restarts(
     ros_context,
 ) -> None:
+    """Lockstep through the nodes equals simulate() with the same plant; a new plant node (a
+    restart: t = 0 again) starts with its queues full of its own first reading and the initial
+    command, so the loop after the restart equals simulate() again."""
     sensors = {
         "measurement_delay": 0.005,
         "command_delay": 0.002,
         "pressure_resolution": 1525.9,
         "pressure_noise_std": 2e4,
     }
-    duration = 0.4
+    offline = simulate(load_profile("violent"), BASE.replace(**sensors))
     probe = Probe(ros_context)
-    system = start_system(
-        ros_context, case="violent", stop_time=duration, plant=sensors, extra=[probe]
-    )
+    system = start_system(ros_context, case="violent", stop_time=0.2, plant=sensors, extra=[probe])
     try:
-        assert system.run_until_stopped(timeout_s=120.0), "the lockstep run did not finish"
-        last = topics.step_stamp_ns(round(duration / TS), TS)
-        system.spin_until(lambda: last in probe.command, 120.0)
-        got = probe.series(TS, duration)
+        runs = []
+        for duration in (0.2, 0.4):  # the first plant to 0.2 s, the restarted one to 0.4 s
+            if duration == 0.4:
+                for recorded in (probe.pressure, probe.reference, probe.command, probe.alpha):
+                    recorded.clear()
+                system.replace("plant", PressPlantNode, {**sensors, "stop_time": duration})
+            assert system.run_until_stopped(timeout_s=120.0), "the lockstep run did not finish"
+            last = topics.step_stamp_ns(round(duration / TS), TS)
+            assert system.spin_until(lambda last=last: last in probe.command, 120.0)
+            runs.append(probe.series(TS, duration))
     finally:
         system.destroy()
-    offline = simulate(load_profile("violent"), BASE.replace(**sensors))
-    n = got["pressure"].size
-    offline_part = type("Part", (), {k: getattr(offline, k)[:n] for k in got})
-    assert_equals_offline(got, offline_part, "delayed plant")
-    assert np.all(np.abs(got["pressure"] / 1525.9 - np.round(got["pressure"] / 1525.9)) < 1e-9)
+    for what, got in zip(("first plant", "restarted plant"), runs, strict=True):
+        n = got["pressure"].size
+        part = type("Part", (), {k: getattr(offline, k)[:n] for k in got})
+        assert_equals_offline(got, part, what)
+        levels = got["pressure"] / 1525.9
+        assert np.all(np.abs(levels - np.round(levels)) < 1e-9)
