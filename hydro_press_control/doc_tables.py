@@ -16,8 +16,11 @@ parameter files as the tools read them::
     python -m hydro_press_control.doc_tables --only case_studies_case1 readme_case2
     python -m hydro_press_control.doc_tables --study OUT [--by KEY ...] [--where KEY=VALUE ...]
 
-The last prints the table of a robustness study's outputs (``hydro-press-study ... --out OUT``)
-that docs/robustness_study.md shows; studies take minutes, so it is not part of ``--check``.
+Without ``--only`` the numbers of the docs' prose that the tools print (:data:`FACTS`) are
+checked too: a sentence that no longer says what the tools print is named (exit 1), not
+rewritten.  ``--study`` prints the table of a robustness study's outputs (``hydro-press-study
+... --out OUT``) that docs/robustness_study.md shows; studies take minutes, so they are not part
+of ``--check``.
 
 A design is ``default`` (the package's ``config/``) or ``paper`` (``--params config/paper.yaml``).
 """
@@ -45,6 +48,8 @@ class Runs:
 
     metrics: dict[tuple[str, str, str], dict[str, Any]] = field(default_factory=dict)
     bounds: dict[tuple[str, str], dict[str, Any]] = field(default_factory=dict)
+    #: Steps whose governor found even holding the reference infeasible (``hold_infeasible``).
+    holds: dict[tuple[str, str, str], int] = field(default_factory=dict)
 
     @staticmethod
     def sets(design: str) -> tuple[Any, Any, Any]:
@@ -66,7 +71,14 @@ class Runs:
         if key not in self.metrics:
             series = simulate(load_profile(case), plant, controller, governor, mode=mode)
             self.metrics[key] = compute_metrics(series)
+            held = series.hold_infeasible
+            self.holds[key] = 0 if held is None else int(held.astype(bool).sum())
         return self.metrics[key]
+
+    def hold_infeasible(self, case: str, design: str, mode: str) -> int:
+        """Steps of the run in which holding the reference was infeasible."""
+        self.run(case, design, mode)
+        return self.holds[(case, design, mode)]
 
     def bound(self, case: str, design: str) -> dict[str, Any]:
         """``hydro-press-bound --case CASE [--params] --json``."""
@@ -375,6 +387,130 @@ TABLES = (
 TABLES_BY_NAME = {t.name: t for t in TABLES}
 
 
+@dataclass(frozen=True)
+class Fact:
+    """A number in a doc's prose: ``text`` (a format string) filled by ``values`` must appear.
+
+    Whitespace is compared as single spaces (a sentence may break anywhere).
+    """
+
+    path: str
+    text: str
+    values: Callable[[Runs], dict[str, Any]]
+    slow: bool = False
+
+    def expected(self, runs: Runs) -> str:
+        """The sentence with the tools' numbers."""
+        return self.text.format(**self.values(runs))
+
+
+def _paper(runs: Runs, case: str, mode: str) -> dict[str, Any]:
+    return runs.run(case, "paper", mode)
+
+
+def _case2_lowpass(runs: Runs) -> dict[str, Any]:
+    m = _paper(runs, "violent", "lowpass")
+    v = m["violations"]["du_alpha"]
+    return {
+        "count": v["count"],
+        "ratio": v["max_ratio"],
+        "overshoot": m["overshoot_pct"],
+        "settle": m["settling_time_s"],
+    }
+
+
+def _case2_nominal(runs: Runs) -> dict[str, Any]:
+    m = _paper(runs, "violent", "nominal")
+    v = m["violations"]["du_alpha"]
+    return {
+        "plateaus": m["reference_intermediate_steps"],
+        "count": v["count"],
+        "ratio": v["max_ratio"],
+        "held": runs.hold_infeasible("violent", "paper", "nominal"),
+    }
+
+
+def _case2_smooth(runs: Runs) -> dict[str, Any]:
+    m = {mode: _paper(runs, "violent", mode) for mode in ("smooth", "nominal", "lowpass")}
+    return {
+        "ratio": m["smooth"]["violations"]["du_alpha"]["max_ratio"],
+        "overshoot": m["smooth"]["overshoot_pct"],
+        **{f"ref_{mode}": m[mode]["iae_reference_bar_s"] for mode in m},
+        **{f"iae_{mode}": m[mode]["iae_bar_s"] for mode in m},
+    }
+
+
+def _case1_none(runs: Runs) -> dict[str, Any]:
+    return {"ratio": _paper(runs, "mild", "none")["violations"]["du_alpha"]["max_ratio"]}
+
+
+def _bounds(runs: Runs) -> dict[str, Any]:
+    values = {}
+    for case, name in (("violent", "case2"), ("mild", "case1")):
+        bound = runs.bound(case, "paper")["rise_time_s"]
+        values[f"bound_{name}"] = bound
+        values[f"ratio_{name}"] = _paper(runs, case, "smooth")["rise_time_s"] / bound
+    return values
+
+
+#: The tool-made numbers of the docs' prose.
+FACTS = (
+    Fact(
+        "docs/case_studies.md",
+        "({count} of 2500 steps after the step, up to {ratio:.1f} times the limit) and the "
+        "pressure oscillates ({overshoot:.1f} % overshoot, settling only after {settle:.1f} s)",
+        _case2_lowpass,
+    ),
+    Fact(
+        "docs/case_studies.md",
+        "({plateaus} plateaus, Fig 8)",
+        _case2_nominal,
+    ),
+    Fact(
+        "docs/case_studies.md",
+        "({count} steps, {ratio:.2f} times the pump rate limit) because the prediction model "
+        "differs from the plant. {held} steps found even holding the reference infeasible.",
+        _case2_nominal,
+    ),
+    Fact(
+        "docs/case_studies.md",
+        "(worst pump rate {ratio:.2f} of its limit), {overshoot:.2f} % overshoot, and the revised "
+        "reference is followed best of all (IAEref {ref_smooth:.2f} bar s against "
+        "{ref_nominal:.2f} and {ref_lowpass:.2f})",
+        _case2_smooth,
+    ),
+    Fact(
+        "docs/case_studies.md",
+        "the nominal RG ({iae_nominal:.1f} bar s) and even the oscillating baseline "
+        "({iae_lowpass:.1f}) beat the smooth RG ({iae_smooth:.1f})",
+        _case2_smooth,
+    ),
+    Fact(
+        "docs/case_studies.md",
+        "Without any governor the raw step asks for {ratio:.0f} times the pump's rate limit.",
+        _case1_none,
+    ),
+    Fact(
+        "README.md",
+        "is a {bound_case2:.4f} s rise in case 2 and {bound_case1:.4f} s in case 1: the paper's "
+        "smooth RG takes {ratio_case2:.1f}x and {ratio_case1:.1f}x that",
+        _bounds,
+        slow=True,
+    ),
+)
+
+
+def normalised(text: str) -> str:
+    """``text`` with every run of whitespace one space."""
+    return " ".join(text.split())
+
+
+def fact_holds(fact: Fact, runs: Runs, root: Path | None = None) -> bool:
+    """Whether ``fact``'s sentence, with the tools' numbers, stands in its doc."""
+    text = ((root or repository_root()) / fact.path).read_text()
+    return normalised(fact.expected(runs)) in normalised(text)
+
+
 def repository_root() -> Path:
     """The repository (the folder of README.md above the package)."""
     return Path(__file__).resolve().parents[1]
@@ -463,7 +599,12 @@ def main(argv: Sequence[str] | None = None, runs: Runs | None = None) -> int:
             path.write_text(replace(text, table.name, new))
     for line in stale:
         print(("differs: " if args.check else "rewrote: ") + line, file=sys.stderr)
-    return 1 if args.check and stale else 0
+    wrong = []
+    if not args.only:  # the prose is checked (a sentence is not rewritten)
+        wrong = [fact for fact in FACTS if not fact_holds(fact, runs, args.root)]
+    for fact in wrong:
+        print(f"{fact.path}: the text should say: {fact.expected(runs)}", file=sys.stderr)
+    return 1 if (args.check and stale) or wrong else 0
 
 
 if __name__ == "__main__":

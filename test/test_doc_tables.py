@@ -33,6 +33,23 @@ def test_a_simulator_table_in_the_docs_is_the_generated_one(runs: Runs, table) -
     )
 
 
+@pytest.mark.parametrize(
+    "fact", [f for f in doc_tables.FACTS if not f.slow], ids=lambda f: f.text[:30]
+)
+def test_a_number_in_the_prose_is_what_the_tools_print(runs: Runs, fact) -> None:
+    assert doc_tables.fact_holds(fact, runs), f"{fact.path} should say: {fact.expected(runs)}"
+
+
+def test_a_sentence_with_a_stale_number_is_caught(runs: Runs, tmp_path: Path) -> None:
+    (tmp_path / "docs").mkdir()
+    text = (ROOT / "docs" / "case_studies.md").read_text()
+    assert "(10 plateaus,\n" not in text  # the check reads across line breaks
+    (tmp_path / "docs" / "case_studies.md").write_text(text.replace("(10 plateaus", "(9 plateaus"))
+    (fact,) = [f for f in doc_tables.FACTS if f.text.startswith("({plateaus}")]
+    assert not doc_tables.fact_holds(fact, runs, tmp_path)
+    assert doc_tables.fact_holds(fact, runs, ROOT)
+
+
 def test_the_bound_tables_rows_of_case_2_are_what_the_bound_gives(runs: Runs) -> None:
     text = (ROOT / "docs" / "bound.md").read_text()
     cases = doc_tables.current(text, "bound_cases")
