@@ -453,8 +453,20 @@ def _bounds(runs: Runs) -> dict[str, Any]:
     return values
 
 
+def _case2_bound(runs: Runs) -> dict[str, Any]:
+    b = runs.bound("violent", "default")
+    loss = b["valve_power_loss"]
+    return {"rise": b["rise_time_s"], "energy": loss["energy_kj"], "peak": loss["peak_kw"]}
+
+
 #: The tool-made numbers of the docs' prose.
 FACTS = (
+    Fact("docs/bound.md", "Case 2's {rise:.4f} s agrees with", _case2_bound),
+    Fact(
+        "docs/bound.md",
+        "(throttling: {energy:.2f} kJ over the run, {peak:.1f} kW peak,",
+        _case2_bound,
+    ),
     Fact(
         "docs/case_studies.md",
         "({count} of 2500 steps after the step, up to {ratio:.1f} times the limit) and the "
