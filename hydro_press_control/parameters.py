@@ -375,7 +375,7 @@ def _require(condition: bool, message: str) -> None:
 
 @dataclass(frozen=True)
 class PlantParameters(ParameterSet):
-    """The simulated press: model (1)-(10) with rod side, load, leakage, relief and sensor."""
+    """The simulated press: model (1)-(10) with rod side, load, leakage, relief, sensors, delays."""
 
     NODE_NAME: ClassVar[str] = "press_plant"
     CONFIG_FILE: ClassVar[str] = "plant.yaml"
