@@ -37,6 +37,9 @@ TIMING_MODES = ("lockstep", "realtime")
 PREDICTION_DISTURBANCES = ("zero", "observer", "flow_balance")
 ALLOCATORS = ("midrange", "constraint_aware")
 OBSERVER_FLOWS = ("demand", "measured", "limited")
+#: The control laws of ``pressure_controller.control_law``, name -> the kernels' code: the DOB
+#: law (12), (16), (17) of the paper and the saturated PID baseline (``controller.pid_ff_law``).
+CONTROL_LAWS: dict[str, int] = {"dob": 0, "pid_ff": 1}
 
 
 @dataclass(frozen=True)
@@ -344,6 +347,27 @@ def rk4_substeps_needed(poles: Sequence[complex], period: float) -> int:
     return n
 
 
+def delay_steps(delay: float, period: float, name: str = "delay") -> int:
+    """The whole number of periods ``period`` [s] in ``delay`` [s].
+
+    A delay is simulated in whole step periods (the plant is sampled at its step); one that is
+    not a whole number of periods (within 1e-6 of a period) is refused rather than rounded.
+
+    Raises
+    ------
+    ParameterError
+        If ``delay`` is negative or not a whole number of periods.
+    """
+    steps = round(delay / period)
+    if delay < 0.0 or abs(delay / period - steps) > 1e-6:
+        lower = math.floor(delay / period) * period
+        raise ParameterError(
+            f"{name} = {delay:g} s is not a whole number of step periods (step_period = "
+            f"{period:g} s): use {max(lower, 0.0):g} or {lower + period:g} s"
+        )
+    return steps
+
+
 def _require(condition: bool, message: str) -> None:
     if not condition:
         raise ParameterError(message)
@@ -351,7 +375,7 @@ def _require(condition: bool, message: str) -> None:
 
 @dataclass(frozen=True)
 class PlantParameters(ParameterSet):
-    """The simulated press: model (1)-(10) with rod side, load, leakage, relief and sensor."""
+    """The simulated press: model (1)-(10) with rod side, load, leakage, relief, sensors, delays."""
 
     NODE_NAME: ClassVar[str] = "press_plant"
     CONFIG_FILE: ClassVar[str] = "plant.yaml"
@@ -387,6 +411,15 @@ class PlantParameters(ParameterSet):
         "Pa", "cap-side pressure at start (static equilibrium)", 0, 1e8, read_only=True
     )
     pressure_noise_std: float = _p("Pa", "standard deviation of the pressure sensor noise", 0, 1e6)
+    pressure_resolution: float = _p(
+        "Pa", "ADC step of the pressure reading, quantised after the noise (0: none)", 0, 1e6
+    )
+    measurement_delay: float = _p(
+        "s", "transport delay of every measurement, whole step periods (0: none)", 0, 1.0
+    )
+    command_delay: float = _p(
+        "s", "delay of the commands to the actuators, whole step periods (0: none)", 0, 1.0
+    )
     noise_seed: int = _p(
         "-", "seed of the sensor noise generator", 0, 2**31 - 1, kind=int, read_only=True
     )
@@ -407,6 +440,8 @@ class PlantParameters(ParameterSet):
             f"press_plant.initial_pressure = {self.initial_pressure:g} must lie between "
             f"tank_pressure and supply_pressure",
         )
+        for name in ("measurement_delay", "command_delay"):
+            delay_steps(getattr(self, name), self.step_period, f"press_plant.{name}")
         dt = self.step_period / self.substeps
         modes = {
             "spool": _second_order_poles(self.valve_natural_frequency, self.valve_damping),
@@ -443,6 +478,14 @@ class ControllerParameters(ParameterSet):
     CONFIG_FILE: ClassVar[str] = "controller.yaml"
 
     Ts: float = _p("s", "control period T_s", 1e-5, 1.0, read_only=True)
+    control_law: str = _p(
+        "-",
+        "control law: dob (the DOB law (12), (16) with the allocator below) or pid_ff (the "
+        "baseline: saturated PID on the valve in flow units with the pump fed forward, "
+        "the pid_* parameters)",
+        kind=str,
+        choices=tuple(CONTROL_LAWS),
+    )
     k1: float = _p("1/s", "observer gain k_1 in (12)", 1e-3, 1e6)
     k2: float = _p("m^3/(s Pa s)", "observer gain k_2 in (12)", 1e-15, 1e-2)
     c1: float = _p("1/s", "tracking gain c_1 in (16)", 1e-3, 1e5)
@@ -514,6 +557,18 @@ class ControllerParameters(ParameterSet):
     plausible_piston_stroke: float = _p(
         "m", "a measured piston position beyond +- this is refused", 1e-4, 100.0
     )
+    pid_gain: float = _p(
+        "1/s",
+        "pid_ff: proportional gain K_c in flow units: the flow demand K_c (x_d - x) / h "
+        "would close the pressure error at the rate K_c",
+        1e-3,
+        1e5,
+    )
+    pid_integral_time: float = _p("s", "pid_ff: integral time T_i", 1e-4, 1e4)
+    pid_derivative_time: float = _p("s", "pid_ff: derivative time T_d (on the pressure)", 0, 10)
+    pid_derivative_filter: float = _p(
+        "s", "pid_ff: time constant T_f of the derivative's first-order filter", 0.0, 10.0
+    )
 
     def check_consistency(self) -> None:  # noqa: D102
         for name in CONSTRAINED:
@@ -538,6 +593,11 @@ class ControllerParameters(ParameterSet):
             self.c1 * ts < 1.0,
             f"pressure_controller: c1 Ts = {self.c1 * ts:g} must be below 1 (the discrete "
             "tracking error would not decay monotonically)",
+        )
+        _require(
+            self.control_law != "pid_ff" or self.pid_gain * ts < 1.0,
+            f"pressure_controller: pid_gain Ts = {self.pid_gain * ts:g} must be below 1 (the "
+            "discrete proportional loop would not decay monotonically)",
         )
         actuator_poles = (
             *_second_order_poles(self.valve_natural_frequency, self.valve_damping),
