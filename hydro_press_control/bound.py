@@ -579,6 +579,7 @@ def plan_transition(
     target: float,
     window: int,
     options: BoundOptions = DEFAULT_BOUND_OPTIONS,
+    rest_at_end: bool = True,
 ) -> TransitionPlan:
     """The fastest admissible transition from state ``z0`` to ``target`` [Pa].
 
@@ -598,6 +599,10 @@ def plan_transition(
         Steps until the next change (the plan is at most this long).
     options : BoundOptions
         Tail, search range, refinement.
+    rest_at_end : bool
+        Another change follows: a plan that cannot settle within the window still ends it at
+        rest, both actuators centred, if it can (the least tracking error under that
+        condition); otherwise, and for the profile's last change, the window's end is free.
     """
     start_wall = time.perf_counter()
     h_eff = model.effective_capacitance(piston_position)
@@ -658,10 +663,16 @@ def plan_transition(
             else None
         )
         if settle is None:
-            solves += 1
-            solution = solve_lp(
-                model, dynamics, z0, u_prev, target, None, length, length, rest_at_end=False
-            )
+            # no settling within the window: the least tracking error over it, ending at rest
+            # when another change follows (the next plan starts from that state), else free
+            solution = None
+            for rest in (True, False) if rest_at_end else (False,):
+                solves += 1
+                solution = solve_lp(
+                    model, dynamics, z0, u_prev, target, None, length, length, rest_at_end=rest
+                )
+                if solution is not None:
+                    break
             if solution is None:
                 raise BoundError("the bound's LP without band is infeasible (check the limits)")
         else:
@@ -853,6 +864,7 @@ def compute_bound(
                 change.final,
                 change.window_end - k,
                 options,
+                rest_at_end=change is not changes[-1],
             )
             plans.append(plan)
             plan_u, plan_start = plan.u, k
