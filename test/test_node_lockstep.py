@@ -19,6 +19,7 @@ from hydro_press_control.profiles import load_profile
 from hydro_press_control.simulation import simulate
 
 _, PAPER_CONTROLLER, PAPER_GOVERNOR = load_parameter_sets(str(config_dir() / "paper.yaml"))
+_, PID_CONTROLLER, PID_GOVERNOR = load_parameter_sets(str(config_dir() / "pid_ff.yaml"))
 
 
 def run_case(ros_context, case: str, mode: str, design: str = "default", **plant):
@@ -29,6 +30,8 @@ def run_case(ros_context, case: str, mode: str, design: str = "default", **plant
         governor = PAPER_GOVERNOR.to_dict()
         del governor["mode"]
         overrides = {"controller": PAPER_CONTROLLER.to_dict(), "governor": governor}
+    if design == "pid_ff":  # the PID baseline in the controller and the governor's prediction
+        overrides = {"controller": PID_CONTROLLER.to_dict()}
     system = start_system(
         ros_context,
         governor_mode=mode,
@@ -77,12 +80,15 @@ def violations(u_alpha: np.ndarray, u_v: np.ndarray) -> dict[str, int]:
         ("violent", "smooth", "default"),
         ("violent", "nominal", "default"),
         ("press_cycle", "smooth", "default"),
+        ("mild", "smooth", "pid_ff"),
     ],
 )
 def test_lockstep_run_reproduces_the_offline_simulator(ros_context, case, mode, design) -> None:
     _probe, got = run_case(ros_context, case, mode, design)
     if design == "paper":
         offline = simulate(load_profile(case), None, PAPER_CONTROLLER, PAPER_GOVERNOR, mode=mode)
+    elif design == "pid_ff":
+        offline = simulate(load_profile(case), None, PID_CONTROLLER, PID_GOVERNOR, mode=mode)
     else:
         offline = simulate(load_profile(case), mode=mode)
     assert offline.t.size == got["pressure"].size
@@ -91,8 +97,8 @@ def test_lockstep_run_reproduces_the_offline_simulator(ros_context, case, mode, 
 
     final_setpoint = offline.setpoint[-1]
     count = violations(got["u_alpha"], got["u_v"])
-    if design == "default":
-        # the default design keeps every constraint with every governor, and tracks
+    if design in ("default", "pid_ff"):
+        # the default design (and the PID baseline) keeps every constraint with every governor, and tracks
         assert count == {"u_alpha": 0, "u_v": 0, "du_alpha": 0, "du_v": 0}, count
         assert abs(got["pressure"][-1] - final_setpoint) < 0.05e5
     if case == "mild" or (case == "violent" and mode == "smooth"):
