@@ -29,7 +29,24 @@ The plan ends at rest, both actuators centred.  Solver: HiGHS through
 
 The commands are then replayed, open loop, on the full nonlinear plant (:mod:`plant`, the plant's
 parameter set) and the run is evaluated like a closed-loop run (:func:`metrics.compute_metrics`).
-Each setpoint change is planned from the replayed plant's state at its start.
+Each setpoint change is planned from the replayed plant's state at its start, without knowing
+the next one; a change whose window is too short to settle and come to rest still ends it at
+rest when another change follows (so the next plan does not start with the pump running
+against the valve), and the profile's last change ends free.
+
+What this is and is not:
+
+- The plan is a **local optimum**, not a proven lower bound: sequential linear programming over
+  the orifice gain finds a local optimum of the nonlinear nominal problem, and each change is
+  planned on its own (a plan over the whole profile could be faster on a later change).
+- :func:`reach_lower_bound` is a **true lower bound** of a narrower quantity: the earliest
+  times from the change at which any command sequence inside (24)-(25) can bring the nominal
+  model (``h_eff`` frozen, quasi-static piston, no leakage, linear actuators with
+  ``zeta >= 1``) to 10 % and 90 % of the change (the metrics' t10, t90), by comparison with
+  both commands pushed as fast as the limits allow.  It is reported beside each plan
+  (``t10_lower_bound_s``, ``t90_lower_bound_s``); where the plan's t90 meets it, the plan is
+  as fast to 90 % as anything can be on that model.  It does not bound the rise t90 - t10 (a
+  loop that starts late can rise faster between the two) or a press unlike the model.
 
 Units: SI (Pa, rad, V, s) unless a name says otherwise.  docs/bound.md explains the assumptions.
 """
@@ -319,6 +336,100 @@ def simulate_nominal(
             z = z + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         out[k + 1] = z
     return out
+
+
+def reach_lower_bound(
+    model: NominalModel,
+    h_eff: float,
+    z0: np.ndarray,
+    u_prev: np.ndarray,
+    initial: float,
+    target: float,
+    levels: tuple[float, ...],
+    steps: int,
+    substeps: int = 8,
+) -> tuple[float | None, ...]:
+    """Earliest times [s] at which *any* admissible commands bring x to each level of a change.
+
+    A true lower bound, by comparison, not an optimisation: both commands pushed towards the
+    target as fast as (24)-(25) allow, ``u(k) = min(u(-1) + (k + 1) du_max Ts, u_max)``
+    (rising; the mirror image falling), are the pointwise largest admissible sequences; linear
+    actuators (5), (8) with ``zeta >= 1`` have a non-negative impulse response, so their
+    swashplate angle and spool are the largest too at every instant; the orifice flow (3)
+    grows with the spool, so by the comparison theorem for the scalar ODE
+    ``x' = h_eff (k_p alpha + Q_v(x, x_v))`` their pressure is the highest of all at every
+    instant, and no admissible command sequence reaches a level sooner.
+
+    Assumptions (those of the LP's model): the nominal model with ``h_eff`` frozen and the
+    quasi-static piston, no leakage or disturbance, actuators linear (their rate saturation
+    S_R unreached; it can only slow them further if it is reached) from the state ``z0``, the
+    commands of (24)-(25) starting from ``u_prev``.  Integrated by RK4 with ``substeps`` per
+    Ts; the crossing is interpolated linearly between substeps.
+
+    Parameters
+    ----------
+    levels : tuple of float
+        Fractions of the change ``target - initial`` (the metrics' 0.1, 0.9 for t10, t90).
+    steps : int
+        Horizon [control periods]; a level not reached within it gives None.
+
+    Returns
+    -------
+    tuple
+        One time per level, from the change [s], or None (not reached, or ``zeta < 1``:
+        an overshooting actuator's response is not monotone in its command, so no bound).
+    """
+    if model.zeta_a < 1.0 or model.zeta_v < 1.0:
+        return tuple(None for _ in levels)
+    lim = model.limits
+    rising = target >= initial
+    sign = 1.0 if rising else -1.0
+    k = np.arange(1, steps + 1) * model.ts
+    if rising:
+        u_alpha = np.minimum(u_prev[0] + k * lim.du_alpha_max, lim.u_alpha_max)
+        u_v = np.minimum(u_prev[1] + k * lim.du_v_max, lim.u_v_max)
+    else:
+        u_alpha = np.maximum(u_prev[0] + k * lim.du_alpha_min, lim.u_alpha_min)
+        u_v = np.maximum(u_prev[1] + k * lim.du_v_min, lim.u_v_min)
+    wa2, wv2 = model.omega_a**2, model.omega_v**2
+    ba, bv = 2.0 * model.zeta_a * model.omega_a, 2.0 * model.zeta_v * model.omega_v
+    kp, kq, ps, pt = model.pump_gain, model.valve_gain, model.supply_pressure, model.tank_pressure
+
+    def rhs(z: np.ndarray, ua: float, uv: float) -> np.ndarray:
+        x, a, da, v, dv = z
+        return np.array(
+            [
+                h_eff * (kp * a + valve_flow(x, v, kq, ps, pt)),
+                da,
+                wa2 * (ua - a) - ba * da,
+                dv,
+                wv2 * (uv - v) - bv * dv,
+            ]
+        )
+
+    goals = [initial + level * (target - initial) for level in levels]
+    times: list[float | None] = [None] * len(levels)
+    z = np.asarray(z0, dtype=np.float64).copy()
+    for i, goal in enumerate(goals):
+        if sign * (z[ZX] - goal) >= 0.0:
+            times[i] = 0.0
+    dt = model.ts / substeps
+    t = 0.0
+    for ua, uv in zip(u_alpha.tolist(), u_v.tolist(), strict=True):
+        for _ in range(substeps):
+            x_before = z[ZX]
+            k1 = rhs(z, ua, uv)
+            k2 = rhs(z + 0.5 * dt * k1, ua, uv)
+            k3 = rhs(z + 0.5 * dt * k2, ua, uv)
+            k4 = rhs(z + dt * k3, ua, uv)
+            z = z + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            for i, goal in enumerate(goals):
+                if times[i] is None and sign * (z[ZX] - goal) >= 0.0:
+                    times[i] = t + dt * (goal - x_before) / (z[ZX] - x_before)
+            t += dt
+        if all(time_ is not None for time_ in times):
+            break
+    return tuple(times)
 
 
 # -- the linear program ------------------------------------------------------------------------
@@ -693,6 +804,16 @@ def plan_transition(
         lin_v = np.concatenate([nominal[:, ZV], np.full(length - horizon, nominal[-1, ZV])])
     assert best is not None
     gap, solution, nominal, settle = best  # the plan the nominal model follows most closely
+    lower = reach_lower_bound(
+        model,
+        h_eff,
+        z0,
+        u_prev,
+        initial,
+        target,
+        (options.metrics.rise_low, options.metrics.rise_high),
+        length,
+    )
     return TransitionPlan(
         u=solution.u,
         z_linear=solution.z,
@@ -705,6 +826,8 @@ def plan_transition(
             "linear_vs_nominal_bar": gap / PA_PER_BAR,
             "l1_bar_s": solution.l1_pa_s / PA_PER_BAR,
             "band_bar": band / PA_PER_BAR,
+            "t10_lower_bound_s": lower[0],
+            "t90_lower_bound_s": lower[1],
         },
     )
 
@@ -742,6 +865,8 @@ class BoundResult:
                     "lp_solves": plan.lp_solves,
                     "slp_iterations": plan.slp_iterations,
                     "linear_vs_nominal_bar": plan.info["linear_vs_nominal_bar"],
+                    "t10_lower_bound_s": _opt(plan.info["t10_lower_bound_s"]),
+                    "t90_lower_bound_s": _opt(plan.info["t90_lower_bound_s"]),
                     "solve_s": plan.solve_s,
                 }
             )
@@ -758,6 +883,11 @@ class BoundResult:
         }
         metrics["wall_s"] = self.wall_s
         return metrics
+
+
+def _opt(value: float | None) -> float | None:
+    """``value`` as a JSON float (None stays None)."""
+    return None if value is None else float(value)
 
 
 def _nominal_step_metrics(
@@ -924,6 +1054,7 @@ __all__ = [
     "discretise",
     "orifice_gain",
     "plan_transition",
+    "reach_lower_bound",
     "simulate_nominal",
     "solve_lp",
 ]

@@ -5,10 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hydro_press_control.bound import BoundResult, compute_bound
+from hydro_press_control.bound import (
+    BoundResult,
+    NominalModel,
+    compute_bound,
+    reach_lower_bound,
+    simulate_nominal,
+)
 from hydro_press_control.cli.sim import load_parameter_sets
 from hydro_press_control.metrics import compute_metrics
-from hydro_press_control.parameters import config_dir
+from hydro_press_control.parameters import ControllerParameters, GovernorParameters, config_dir
 from hydro_press_control.profiles import Segment, SetpointProfile
 from hydro_press_control.series import RunSeries
 from hydro_press_control.simulation import simulate
@@ -94,3 +100,53 @@ def test_a_step_down_after_a_short_plateau_reaches_its_setpoint(
     assert abs(end - change.final) < 0.05 * abs(change.final - change.initial)
     first = bound.changes[0]
     assert abs(bound.replay.u_alpha[first.window_end - 1]) < 1e-9  # the first plan ends at rest
+
+
+def test_the_lower_bound_of_the_time_to_90_percent_holds_for_random_admissible_commands() -> None:
+    # reach_lower_bound is a bound by comparison: no command sequence inside (24)-(25) brings
+    # the nominal model to 10 % or 90 % sooner; random sequences (rates anywhere within their
+    # limits) never do
+    model = NominalModel.from_parameters(
+        ControllerParameters.default(), GovernorParameters.default()
+    )
+    h = model.effective_capacitance(0.0)
+    lim = model.limits
+    rng = np.random.default_rng(7)
+    for start, target in ((1e6, 7e6), (7e6, 1e6)):
+        z0 = np.array([start, 0.0, 0.0, 0.0, 0.0])
+        lower = reach_lower_bound(model, h, z0, np.zeros(2), start, target, (0.1, 0.9), 400)
+        assert None not in lower
+        for _ in range(20):
+            # a random walk of the rates, biased towards the target, clipped to (24)-(25)
+            bias = 1.0 if target > start else -1.0
+            rates = np.clip(rng.normal(0.6 * bias, 0.6, (400, 2)), -1.0, 1.0)
+            ua, uv = np.zeros(400), np.zeros(400)
+            a = v = 0.0
+            for k in range(400):
+                up = rates[k] > 0
+                a = a + rates[k, 0] * (lim.du_alpha_max if up[0] else -lim.du_alpha_min) * model.ts
+                v = v + rates[k, 1] * (lim.du_v_max if up[1] else -lim.du_v_min) * model.ts
+                a = min(max(a, lim.u_alpha_min), lim.u_alpha_max)
+                v = min(max(v, lim.u_v_min), lim.u_v_max)
+                ua[k], uv[k] = a, v
+            x = simulate_nominal(model, h, z0, ua, uv)[:, 0]
+            for level, bound in zip((0.1, 0.9), lower, strict=True):
+                reached = first_crossing(x, start, target, level)
+                if reached is not None:
+                    assert reached * model.ts >= bound - 1e-4
+
+
+def test_the_plan_meets_the_lower_bound_to_90_percent_and_the_closed_loop_does_not_beat_it(
+    runs: dict[str, tuple[BoundResult, RunSeries]],
+) -> None:
+    bound, closed = runs["up_down"]
+    result = bound.to_dict()
+    measured = compute_metrics(closed)["steps"]
+    for transition, step in zip(result["transitions"], measured, strict=True):
+        lower = transition["t90_lower_bound_s"]
+        assert lower is not None
+        # the replay runs on the full plant, which the nominal model of the lower bound
+        # approximates (the piston's inertia: a fraction of a millisecond)
+        assert transition["t90_s"] == pytest.approx(lower, abs=1e-3)
+        if step["t90_s"] is not None:  # None: the closed loop did not get to 90 % at all
+            assert step["t90_s"] >= lower - 1e-3

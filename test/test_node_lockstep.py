@@ -98,7 +98,7 @@ def test_lockstep_run_reproduces_the_offline_simulator(ros_context, case, mode, 
     final_setpoint = offline.setpoint[-1]
     count = violations(got["u_alpha"], got["u_v"])
     if design in ("default", "pid_ff"):
-        # the default design (and the PID baseline) keeps every constraint with every governor, and tracks
+        # the default design and the PID baseline keep every constraint, and track
         assert count == {"u_alpha": 0, "u_v": 0, "du_alpha": 0, "du_v": 0}, count
         assert abs(got["pressure"][-1] - final_setpoint) < 0.05e5
     if case == "mild" or (case == "violent" and mode == "smooth"):

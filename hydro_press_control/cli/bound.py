@@ -37,7 +37,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog=PROGRAM,
         description="The fastest admissible pressure transition for the pump and valve limits "
         "(24)-(25): a linear program (HiGHS) on the linearised nominal model, "
-        "replayed on the full plant (docs/bound.md).",
+        "replayed on the full plant (a local optimum), with a true lower bound of the time "
+        "to 90 % on the nominal model (docs/bound.md).",
     )
     add_profile_options(parser, "built-in setpoint profile (mild, violent, ...; default: violent)")
     add_params_option(parser, ", as hydro-press-sim")
@@ -61,6 +62,8 @@ BOUND_COLUMNS: tuple[Column[Mapping[str, Any]], ...] = (
     Column("settle s", 8, lambda tr: num(tr["settling_time_s"], "8.4f")),
     Column("OS %", 5, lambda tr: num(tr["overshoot_pct"], "5.2f")),
     Column("nom rise", 8, lambda tr: num(tr["nominal_rise_time_s"], "8.4f")),
+    Column("t90 s", 7, lambda tr: num(tr["t90_s"], "7.4f")),
+    Column("t90 LB", 7, lambda tr: num(tr["t90_lower_bound_s"], "7.4f")),
     Column("LPs", 4, lambda tr: tr["lp_solves"]),
     Column("solve s", 7, lambda tr: num(tr["solve_s"], "7.2f")),
 )
@@ -83,6 +86,11 @@ def format_report(name: str, result: dict[str, Any]) -> str:
     lines.append(
         "rise 10-90 % and settling (2 % band) of the replay on the plant, from the "
         "setpoint change; nom rise: on the nominal model"
+    )
+    lines.append(
+        "the plan is a local optimum (sequential LP, each change on its own), not a proven "
+        "bound; t90 LB: a true lower bound of the time to 90 % on the nominal model (no "
+        "commands inside (24)-(25) get there sooner; docs/bound.md)"
     )
     return "\n".join(lines)
 
