@@ -26,6 +26,11 @@
     diagnostic_period: 1.0        # s
     timing_mode: lockstep         # -, step k from the inputs stamped t_k
     input_timeout: 0.5            # s, realtime: safe state after 500 steps without fresh inputs
+    measurement_timeout_periods: 5.0  # -, realtime: 5 ms at Ts = 1 ms: a blackout of the driver is
+                                  #   caught before the press moves (at 300 bar/s a held command
+                                  #   adds 1.5 bar in 5 ms), beyond the jitter of a loaded machine
+    step_warn_fraction: 0.05      # -, WARN from 5 % unanswered or late samples (as the plant's late_*)
+    step_error_fraction: 0.25     # -, ERROR from 25 %
 /**/reference_governor:
   ros__parameters:
     diagnostic_period: 1.0        # s

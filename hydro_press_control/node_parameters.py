@@ -170,7 +170,7 @@ class PlantNodeParameters(NodeParameterSet):
 
 @dataclass(frozen=True)
 class ControllerNodeParameters(NodeParameterSet):
-    """``pressure_controller``: timing and the stale-input watchdog."""
+    """``pressure_controller``: timing, the stale-input watchdog and the watch on the driver."""
 
     CORE: ClassVar[type[ParameterSet]] = ControllerParameters
 
@@ -181,6 +181,34 @@ class ControllerNodeParameters(NodeParameterSet):
         0.0,
         3600.0,
     )
+    measurement_timeout_periods: float = _p(
+        "-",
+        "realtime: safe state when no complete measurement (pressure and actuator_state of "
+        "one stamp) arrived within this many control periods Ts of wall time (0: never)",
+        0.0,
+        1e6,
+    )
+    step_warn_fraction: float = _p(
+        "-",
+        "realtime: /diagnostics WARN from this fraction of the samples (pressure stamps) over "
+        "one diagnostic period that got no command, or got it more than Ts after their stamp",
+        0.0,
+        1.0,
+    )
+    step_error_fraction: float = _p(
+        "-",
+        "realtime: /diagnostics ERROR from this fraction of unanswered or late samples",
+        0.0,
+        1.0,
+    )
+
+    def check_consistency(self) -> None:
+        """The WARN threshold must not exceed the ERROR threshold."""
+        if self.step_warn_fraction > self.step_error_fraction:
+            raise ParameterError(
+                f"{self.NODE_NAME}: step_warn_fraction = {self.step_warn_fraction:g} must not "
+                f"exceed step_error_fraction = {self.step_error_fraction:g}"
+            )
 
 
 @dataclass(frozen=True)

@@ -86,7 +86,10 @@ def test_a_best_effort_sensor_driver_reaches_the_overridden_controller(ros_conte
 def test_without_the_override_the_reliable_subscription_does_not_match(ros_context) -> None:
     commands, matched, reliability = run(ros_context, {}, 3.0)
     assert reliability == "reliable"
-    assert matched == 0 and commands == []
+    assert matched == 0
+    # never a pressure, so never a control step: only the measurement watchdog's safe state
+    # (the driver's actuator_state arrives, so a driver is there)
+    assert set(commands) <= {(0.0, 0.0)}
 
 
 def test_plant_publishers_and_subscriptions_are_overridable(ros_context) -> None:

@@ -251,6 +251,11 @@ class MeasurementInputs:
         return None if self._pressure is None else self._pressure[0]
 
     @property
+    def joints_stamp(self) -> int | None:
+        """Stamp of the latest actuator state (complete or not)."""
+        return None if self._joints is None else self._joints[0]
+
+    @property
     def pressure(self) -> float:
         """The latest pressure [Pa]."""
         assert self._pressure is not None

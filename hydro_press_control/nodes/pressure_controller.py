@@ -32,6 +32,30 @@ changes a lockstep run; the node warns once if the measurement stamps advance by
 but its ``Ts`` (a plant with another ``step_period``).  Nothing non-finite is ever published
 on ``actuator_command``: a non-finite command is replaced by ``hold_output`` (and logged).
 
+The watch on the driver (realtime; ``docs/driver_contract.md`` states the rules):
+
+- measurement watchdog: when no complete measurement (pressure and actuator_state of one stamp)
+  arrived within ``measurement_timeout_periods`` Ts of wall time (default 5: 5 ms), the node
+  commands the safe state on a timer (every half timeout), each command stamped newer than the
+  last one and approached at the rate limits, and says so (a WARN log, ERROR on
+  ``/diagnostics``); the next complete measurement resumes control from rest.  A driver that
+  holds the last command forever (no command timeout of its own) therefore still stops the
+  pump and centres the valve within a few periods of a sensor blackout.  Lockstep: off (the
+  plant waits for each command: a slow machine slows the simulated press as well);
+- unpaired stamps: a pressure or actuator_state overtaken by a newer one of its topic before a
+  message of the other topic with the same stamp came (a driver stamping each topic on its
+  own, a lost message) is never computed; it is counted per topic with the reason (throttled
+  log, ``/diagnostics``);
+- sample period: the median interval of the stamps over 100 samples against Ts.  Faster than
+  Ts / 1.5 is refused (the per-step rate limits would be exceeded in time): every measurement
+  gets the safe command, with an ERROR naming the two periods, until the stamps show Ts again.
+  Slower than 1.5 Ts is accepted and reported (WARN on ``/diagnostics``, logged once): the
+  per-step limits then move the commands slower than designed, the safe direction, as with an
+  overloaded driver, which must degrade, not stop;
+- the loop's health: samples unanswered, or answered more than Ts after their stamp, against
+  ``step_warn_fraction`` / ``step_error_fraction`` on ``/diagnostics``, with the measurement's
+  age and its stamp-to-command latency.
+
 Command integrity and hostile input (docs/faults.md): every command passes the core's command
 guard (finite, inside (24) and (25)); an implausible measurement (range, rate of change) or
 reference is refused like a non-finite one, with a throttled warning; a message that is not the
@@ -43,7 +67,8 @@ state every measurement, and every watchdog check, gets the safe command, each s
 than the last command (the realtime plant applies only newer ones).
 
 Parameters: the controller set ``CONTROLLER_SPECS`` (``config/controller.yaml``, section
-``pressure_controller``) and ``timing_mode``, ``input_timeout``.
+``pressure_controller``) and ``timing_mode``, ``input_timeout``,
+``measurement_timeout_periods``, ``step_warn_fraction``, ``step_error_fraction``.
 """
 
 from __future__ import annotations
@@ -59,10 +84,17 @@ from sensor_msgs.msg import FluidPressure, JointState
 
 from hydro_press_control import topics
 from hydro_press_control.controller import PressureController
-from hydro_press_control.diagnostics import Level, PeriodMonitor, Status, age_s
+from hydro_press_control.diagnostics import FractionMonitor, Level, PeriodMonitor, Status, age_s
 from hydro_press_control.loop.problems import InputProblems, Throttle
 from hydro_press_control.loop.step_gate import SKIPPED, WAIT, lockstep_reference
-from hydro_press_control.loop.watchdogs import InputWatchdog, SafeState
+from hydro_press_control.loop.watchdogs import (
+    InputWatchdog,
+    MeasurementWatchdog,
+    SafeState,
+    SamplePeriod,
+    StampPairing,
+    StepTiming,
+)
 from hydro_press_control.node_parameters import ControllerNodeParameters
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.diagnostics import NodeDiagnostics
@@ -135,6 +167,16 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
         self._command_warn = Throttle(2.0)
         self._stall_warn = Throttle(10.0)
         self._skip_warn = Throttle(2.0)
+        self._pair_warn = Throttle(2.0)
+        ts = config.core.Ts
+        # the watch on the driver (realtime only: in lockstep the plant waits for each command)
+        self._driver_watch = MeasurementWatchdog(
+            ts, 0.0 if self.lockstep else node.measurement_timeout_periods
+        )
+        self._pairing = StampPairing(ts, (topics.PRESSURE, topics.ACTUATOR_STATE))
+        self._sample_period = SamplePeriod(ts)
+        self._timing = StepTiming(ts)
+        self._resume: str | None = None  # why control resumes from rest at the next step
 
         pub = STATE_PUB_QOS
         self._command_pub = self.create_publisher(
@@ -153,10 +195,21 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
                 self._on_watchdog,
                 clock=Clock(clock_type=ClockType.STEADY_TIME),
             )
+        if not self.lockstep:
+            self._driver_timer = self.create_timer(
+                self._driver_check_period(),
+                self._on_driver_watchdog,
+                clock=Clock(clock_type=ClockType.STEADY_TIME),
+            )
         self._setup_diagnostics(config)
         self.get_logger().info(
             f"{node.timing_mode}, Ts = {config.core.Ts * 1e3:g} ms, input_timeout = "
             f"{node.input_timeout:g} s"
+            + (
+                ""
+                if self.lockstep
+                else f", measurement timeout = {self._driver_watch.timeout_s * 1e3:g} ms"
+            )
         )
 
     # ---------------------------------------------------------------- per-step work (no ROS)
@@ -233,6 +286,7 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
         self._reference = None
         self._watchdog.forget_reference()
         self._measured_stamp = -1
+        self._pairing.paired = -1
         self._gate.reset()
         self.get_logger().warning(
             f"pressure stamps went back from t = {old * 1e-9:.3f} s to t = {new * 1e-9:.3f} s "
@@ -247,7 +301,24 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
         if stamp <= self._measured_stamp:
             return
         previous, self._measured_stamp = self._measured_stamp, stamp
-        self._watchdog.measurement(time.monotonic(), m.is_finite())
+        now = time.monotonic()
+        self._watchdog.measurement(now, m.is_finite())
+        if self.lockstep:
+            self._driver_watch.measurement(now)
+        else:
+            gap = now - self._driver_watch.measured_at
+            if self._driver_watch.measurement(now):
+                self._resume = f"measurements again after {gap * 1e3:.1f} ms"
+            period = self._sample_period
+            changed = period.stamp(stamp)
+            if changed is True:
+                self.get_logger().error(period.describe())
+            if period.slow and not self._period_warned:
+                self._period_warned = True
+                self.get_logger().warning(period.describe())
+            elif changed is False:
+                median = (period.median_s or 0.0) * 1e3
+                self._resume = f"the sample period is Ts again ({median:.3g} ms)"
         if (
             self.lockstep
             and previous >= 0
@@ -266,8 +337,27 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
         self._watchdog.reference(time.monotonic())
         self._try_step(False)
 
+    def _watch_pairing(self) -> None:
+        """Count the samples one of whose two messages stayed without a partner (with why)."""
+        inputs = self._inputs
+        latest = inputs.latest_stamp
+        for unpaired in self._pairing.observe(latest, inputs.joints_stamp):
+            self._problems.count(unpaired.topic, "unpaired")
+            if self._pair_warn.ready(time.monotonic()):
+                counts = self._pairing.counts
+                self.get_logger().warning(
+                    f"{unpaired.topic} stamped {unpaired.stamp_ns * 1e-9:.6f} s never computed: "
+                    f"{unpaired.reason}; unpaired so far: "
+                    + ", ".join(f"{n} {topic}" for topic, n in counts.items())
+                )
+        if not self.lockstep:
+            self._driver_watch.heard(time.monotonic())
+            if latest is not None:
+                self._timing.sample(latest)
+
     def _try_step(self, repeated: bool) -> None:
         """Compute the step of the latest measurement once its inputs are complete."""
+        self._watch_pairing()
         stamp = self._inputs.stamp
         if stamp is None:
             return
@@ -304,6 +394,13 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
             reference = held[1]
         else:
             reference = self._hold_reference if self._reference is None else self._reference[1]
+        if self._sample_period.refused:  # realtime: a driver at another rate than Ts
+            self._finish_step(stamp, self.controller.safe_output(time.monotonic() - self._sent_at))
+            return
+        if self._resume is not None and not self._watchdog.safe:
+            self.controller.reset(m, reference if math.isfinite(reference) else None)
+            self.get_logger().info(f"{self._resume}: control resumes from rest")
+            self._resume = None
         if self._watchdog.safe:  # realtime, after stale inputs
             state = self._watchdog.on_step(time.monotonic(), m.is_finite())
             if state is SafeState.HOLD:
@@ -353,6 +450,43 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
         if self._flow_pub.get_subscription_count():  # informational: only for listeners
             outputs.append((self._flow_pub, messages.encode_flow_command(stamp, out)))
         self._gate.send(stamp, outputs)
+        if not self.lockstep and stamp == self._measured_stamp:
+            self._timing.answer(stamp, self._clock_ns())
+
+    def _driver_check_period(self) -> float:
+        """Period [s] of the measurement watchdog's timer: half its timeout, 1 Ts to 50 ms."""
+        timeout = self._driver_watch.timeout_s
+        if timeout <= 0.0:
+            return 0.05  # off: the timer only idles
+        return min(max(timeout / 2.0, self._driver_watch.period_s), 0.05)
+
+    def _on_driver_watchdog(self) -> None:
+        """Realtime: the safe state while no complete measurement comes (the driver stopped).
+
+        Also before the first complete one, once a measurement message came: a driver whose
+        stamps never pair is never controlled, but its actuators get the safe state.
+        """
+        now = time.monotonic()
+        expired, entered = self._driver_watch.check(now)
+        if not expired:
+            return
+        if entered:
+            age = self._driver_watch.age_s(now)
+            self.get_logger().warning(
+                f"no complete measurement (pressure and actuator_state of one stamp) for "
+                f"{age * 1e3:.1f} ms (measurement timeout "
+                f"{self._driver_watch.timeout_s * 1e3:g} ms): safe state (valve centred, zero "
+                "pump flow) until the driver's measurements come again"
+            )
+        self._send_safe()
+
+    def _send_safe(self) -> None:
+        """Send the safe command, approached at the rate limits since the last command.
+
+        Stamped newer than the last command: the driver applies only newer ones.
+        """
+        latest = max(self._inputs.latest_stamp or -1, self._gate.done + 1)
+        self._finish_step(latest, self.controller.safe_output(time.monotonic() - self._sent_at))
 
     def _on_watchdog(self) -> None:
         """Realtime: enter (and hold) the safe state when an input went stale.
@@ -387,20 +521,31 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
                 f"no fresh {' and '.join(stale)} within input_timeout = {timeout:g} s: safe "
                 "state (valve centred, zero pump flow)"
             )
-        # the plant holds the latest command, so the safe one is sent on every check, each
-        # stamped newer than the last command (the plant applies only newer ones) and
-        # approached at the rate limits over the time since the last one
-        latest = max(self._inputs.latest_stamp or -1, self._gate.done + 1)
-        self._finish_step(latest, self.controller.safe_output(time.monotonic() - self._sent_at))
+        # the plant holds the latest command, so the safe one is sent on every check (unless
+        # the measurement watchdog sends it already), each stamped newer than the last command
+        # (the plant applies only newer ones), approached at the rate limits
+        if not self._driver_watch.safe:
+            self._send_safe()
 
     def _apply_parameters(self, config: ControllerConfig, changed: frozenset[str]) -> None:
         self.controller.set_parameters(config.core)
-        self._watchdog.timeout_s = config.node.input_timeout
+        node = config.node
+        self._watchdog.timeout_s = node.input_timeout
+        if not self.lockstep:
+            self._driver_watch.timeout_periods = node.measurement_timeout_periods
+            if "measurement_timeout_periods" in changed:
+                self._driver_timer.timer_period_ns = round(self._driver_check_period() * 1e9)
+        for monitor in (self._unanswered, self._late):
+            monitor.warn, monitor.error = node.step_warn_fraction, node.step_error_fraction
 
     # ---------------------------------------------------------------- /diagnostics
 
     def _setup_diagnostics(self, config: ControllerConfig) -> None:
         self._loop = PeriodMonitor(None if self.lockstep else config.core.Ts)
+        node = config.node
+        self._unanswered = FractionMonitor(node.step_warn_fraction, node.step_error_fraction)
+        self._late = FractionMonitor(node.step_warn_fraction, node.step_error_fraction)
+        self._unpaired_seen = 0
         self._restarts = 0
         self.diagnostics = NodeDiagnostics(self, config.node.diagnostic_period)
         self.diagnostics.add("loop", self._diagnose_loop)
@@ -418,8 +563,30 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
                 status.add(key, window[key])
         if not self.controller.initialized:
             status.summary(Level.OK, "waiting for a finite measurement to start")
-        else:
-            status.summary(Level.OK, f"{window['rate']:.0f} steps/s")
+            return
+        status.summary(Level.OK, f"{window['rate']:.0f} steps/s")
+        if self.lockstep:
+            return
+        timing = self._timing
+        self._unanswered.set(timing.unanswered, timing.samples)
+        self._late.set(timing.late, timing.samples)
+        status.add("samples", timing.samples)
+        status.add("unanswered_samples", timing.unanswered)
+        status.add("late_answers", timing.late)
+        status.add("latency", timing.latency_s)
+        period = self._sample_period
+        status.add("sample_period_median", period.median_s or math.nan)
+        status.add("sample_period_mean", period.mean_s or math.nan)
+        status.add("step_warn_fraction", self._unanswered.warn)
+        status.add("step_error_fraction", self._unanswered.error)
+        for what, monitor in (("unanswered", self._unanswered), ("late", self._late)):
+            level, fraction, events, samples = monitor.window()
+            status.add(f"{what}_fraction", fraction)
+            if level > Level.OK:
+                noun = "samples unanswered" if what == "unanswered" else "answered late (> Ts)"
+                status.merge_summary(level, f"{fraction:.1%} {noun} ({events} of {samples})")
+        if period.slow:
+            status.merge_summary(Level.WARN, period.describe())
 
     def _diagnose_inputs(self, status: Status) -> None:
         now = time.monotonic()
@@ -430,20 +597,52 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
         stale = watchdog.stale(now) if self.controller.initialized else []
         status.add("stale", ", ".join(stale))
         status.add("plant_restarts", self._restarts)
+        measured = self._inputs.stamp
+        status.add("measurement_age", age_s(now, self._driver_watch.measured_at))
+        status.add(
+            "measurement_stamp_age",
+            math.nan if measured is None or self.lockstep else (self._clock_ns() - measured) * 1e-9,
+        )
+        pairing = self._pairing
+        for topic, n in pairing.counts.items():
+            status.add(f"unpaired_{topic}", n)
+        status.add("unpaired_reason", pairing.last.reason if pairing.last else "")
+        new_unpaired = pairing.total - self._unpaired_seen
+        self._unpaired_seen = pairing.total
         if stale and self.lockstep:  # simulated time stands still: nothing to protect
             status.summary(Level.OK, f"lockstep: waiting for {' and '.join(stale)}")
         elif stale:
             status.summary(Level.WARN, f"stale: {', '.join(stale)}")
         else:
             status.summary(Level.OK, "inputs fresh")
+        if new_unpaired and pairing.last is not None:
+            status.merge_summary(
+                Level.WARN,
+                f"{new_unpaired} unpaired measurement message(s): {pairing.last.reason}",
+            )
 
     def _diagnose_safe_state(self, status: Status) -> None:
-        status.add("active", self._watchdog.safe)
+        watch = self._driver_watch
+        status.add("active", self._watchdog.safe or watch.safe or self._sample_period.refused)
         status.add("entries", self._watchdog.entries)
+        status.add("measurement_timeout", watch.timeout_s)
+        status.add("measurement_watchdog_active", watch.safe)
+        status.add("measurement_watchdog_entries", watch.entries)
+        status.add("longest_measurement_gap", watch.longest_gap_s)
+        status.add("sample_period_refused", self._sample_period.refused)
+        status.summary(Level.OK, "controlling")
         if self._watchdog.safe:
-            status.summary(Level.ERROR, "safe state: valve centred, zero pump flow (stale inputs)")
-        else:
-            status.summary(Level.OK, "controlling")
+            status.merge_summary(
+                Level.ERROR, "safe state: valve centred, zero pump flow (stale inputs)"
+            )
+        if watch.safe:
+            status.merge_summary(
+                Level.ERROR,
+                "safe state: valve centred, zero pump flow (no measurement for "
+                f"{watch.age_s(time.monotonic()) * 1e3:.0f} ms)",
+            )
+        if self._sample_period.refused:
+            status.merge_summary(Level.ERROR, self._sample_period.describe())
 
 
 def main(args: list[str] | None = None) -> None:
