@@ -2,7 +2,7 @@
 
 Not a test module: the driver tests import it.  A :class:`ContractDriver` integrates the
 package's :class:`~hydro_press_control.plant.PressPlant` (its independent model of the press)
-every tick of its own steady-clock timer, stamps each sample with the system time, publishes
+every tick of its own steady-clock timer, stamps each sample with its system time, publishes
 ``pressure`` and ``actuator_state`` with the same stamp and applies the newest
 ``actuator_command``, with a command timeout to the safe state; the keyword arguments break one
 rule each (unpaired stamps, another rate, no command timeout, a wrong sign, older commands
@@ -81,14 +81,16 @@ class ContractDriver(Node):
         self.blackouts = 0
         self.peak_pressure = -math.inf  # the press's true pressure, from the first blackout on
         self.ticks = 0
+        self.last_stamp = 0
         self.pressure_pub = self.create_publisher(FluidPressure, topics.PRESSURE, STATE_PUB_QOS)
         self.state_pub = self.create_publisher(JointState, topics.ACTUATOR_STATE, STATE_PUB_QOS)
         self.create_subscription(
             JointState, topics.ACTUATOR_COMMAND, self._on_command, STATE_QOS, raw=True
         )
-        self.create_timer(
-            1.0 / rate_hz, self._on_tick, clock=Clock(clock_type=ClockType.STEADY_TIME)
-        )
+        self.status_pub = self.create_publisher(JointState, topics.PLANT_STATUS, STATE_PUB_QOS)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(1.0 / rate_hz, self._on_tick, clock=steady)
+        self.create_timer(0.5, self._on_status, clock=steady)
 
     @property
     def pressure(self) -> float:
@@ -110,6 +112,9 @@ class ContractDriver(Node):
         self.commanded_at = time.monotonic()
         self.commands += 1
         self.timed_out = False
+
+    def _on_status(self) -> None:
+        self.status_pub.publish(messages.encode_plant_status(self.last_stamp, 0, self.ticks, 0))
 
     def _on_tick(self) -> None:
         now = time.monotonic()
@@ -134,7 +139,8 @@ class ContractDriver(Node):
         if self.blackout_ticks:
             self.blackout_ticks -= 1
             return
-        stamp = time.time_ns()
+        stamp = max(time.time_ns(), self.last_stamp + 1)  # the sample's system time
+        self.last_stamp = stamp
         m = self.plant.measurement()
         m = m._replace(swashplate_angle=self.swashplate_sign * m.swashplate_angle)
         self.pressure_pub.publish(messages.encode_pressure(stamp, m.pressure, 0.0))
