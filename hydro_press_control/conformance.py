@@ -22,6 +22,28 @@ Level = Literal["MUST", "SHOULD"]
 MUST: Level = "MUST"
 SHOULD: Level = "SHOULD"
 
+#: Every check the tool reports, with its level, in the order of a run (the table of
+#: docs/driver_contract.md, "Conformance"; ``samples`` is the one result when no driver answers).
+CHECKS: dict[str, Level] = {
+    "samples": MUST,
+    "rate": MUST,
+    "jitter": SHOULD,
+    "paired stamps": MUST,
+    "monotonic pressure": MUST,
+    "monotonic actuator_state": MUST,
+    "system clock": MUST,
+    "latency": SHOULD,
+    "swashplate sign": MUST,
+    "swashplate units": SHOULD,
+    "pressure sign": MUST,
+    "piston sign": SHOULD,
+    "spool sign and units": MUST,
+    "valve pressure sign": MUST,
+    "newest command only": MUST,
+    "command timeout": MUST,
+    "reports": SHOULD,
+}
+
 #: Largest relative deviation of the median sample interval from Ts (contract: Rate).
 RATE_TOLERANCE = 0.1
 #: Share of pressure samples that must have an actuator_state of the identical stamp.

@@ -127,20 +127,10 @@ def test_a_driver_to_the_contract_passes(ros_context) -> None:
         driver.destroy_node()
     assert failed_musts(results) == set(), conformance.table(results)
     assert conformance.exit_status(results) == 0
-    names = [r.name for r in results]
-    for name in (
-        "rate",
-        "paired stamps",
-        "system clock",
-        "swashplate sign",
-        "pressure sign",
-        "spool sign and units",
-        "newest command only",
-        "command timeout",
-        "reports",
-    ):
-        assert name in names
-    assert all(r.passed is not None for r in results if r.level == MUST)
+    # every check ran, in order, at its level, and judged something
+    expected = [(n, level) for n, level in conformance.CHECKS.items() if n != "samples"]
+    assert [(r.name, r.level) for r in results] == expected
+    assert all(r.passed is not None for r in results)
 
 
 @pytest.mark.parametrize(
@@ -162,6 +152,7 @@ def test_a_broken_driver_fails_the_named_must(ros_context, fault, named: str) ->
     finally:
         driver.destroy_node()
     assert named in failed_musts(results), conformance.table(results)
+    assert {(r.name, r.level) for r in results} <= set(conformance.CHECKS.items())
     assert conformance.exit_status(results) == 1
     assert 0.5e6 < pressure < 2.2e6  # the excitation stayed small (the press started at 10 bar)
 

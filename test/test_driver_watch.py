@@ -51,7 +51,7 @@ def test_a_blackout_during_a_rise_stays_near_the_setpoint(
 
     The driver holds the last command forever (no command timeout): only the controller's
     measurement watchdog stops the pump and centres the valve.  Without it (0 periods) the
-    press overshoots far beyond the setpoint, which is what the watchdog is for.
+    press overshoots beyond the 5 bar band, which is what the watchdog is for.
     """
     driver = ContractDriver(ros_context, command_timeout_s=None)
     driver.blackout_when_rising_past(30e5, 300)
@@ -77,7 +77,8 @@ def test_a_blackout_during_a_rise_stays_near_the_setpoint(
         assert peak <= 75e5, f"peak {peak / 1e5:.1f} bar with the measurement watchdog"
         assert entries >= 1
     else:
-        assert peak > 100e5, f"peak {peak / 1e5:.1f} bar without the watchdog"
+        # 83-86 bar on a loaded machine, 164 bar offline with ideal timing
+        assert peak > 75e5, f"peak {peak / 1e5:.1f} bar without the watchdog"
         assert entries == 0
 
 

@@ -1,6 +1,8 @@
 """``press_plant``: the simulated press of the paper's (1)-(10) as a ROS 2 node.
 
-It stands where the hardware drivers will stand: it publishes what the press's sensors would
+It stands where the hardware drivers will stand, and in ``realtime`` it is the reference
+implementation of the driver contract, ``docs/driver_contract.md`` (what a driver of a real
+press must do; ``hydro-press-driver-check`` checks one): it publishes what the press's sensors would
 (``pressure``: cap-side pressure P1, **gauge** [Pa]; ``actuator_state``: piston, swashplate and
 spool position and velocity) and applies ``actuator_command`` (u_alpha [rad], u_v [V]) with a
 zero-order hold.  The physics is the core's :class:`~hydro_press_control.plant.PressPlant`.
