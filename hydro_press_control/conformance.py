@@ -146,29 +146,47 @@ def check_monotonic(name: str, stamps_ns: Sequence[int]) -> CheckResult:
     )
 
 
-def check_pairing(pressure_ns: Sequence[int], joints_ns: Sequence[int]) -> CheckResult:
-    """One stamp per sample on both topics (MUST: 99 % of the pressures have their twin)."""
-    pressure = set(pressure_ns)
-    if not pressure:
-        return CheckResult("paired stamps", MUST, False, "no pressure received")
-    twins = len(pressure & set(joints_ns))
-    share = twins / len(pressure)
-    detail = f"{twins} of {len(pressure)} pressure stamps also on actuator_state ({share:.1%})"
-    if twins < len(pressure) and joints_ns:
-        joints = np.sort(np.asarray(list(joints_ns), dtype=np.int64))
-        lone = np.asarray(sorted(pressure - set(joints_ns)), dtype=np.int64)
-        nearest = np.clip(np.searchsorted(joints, lone), 0, joints.size - 1)
-        below = np.clip(nearest - 1, 0, joints.size - 1)
-        offset = np.where(
-            np.abs(joints[nearest] - lone) < np.abs(joints[below] - lone),
-            joints[nearest] - lone,
-            joints[below] - lone,
+def check_pairing(
+    pressure_ns: Sequence[int], joints_ns: Sequence[int], ts: float
+) -> CheckResult:
+    """One stamp per sample on both topics (MUST).
+
+    A sample whose ``actuator_state`` the tool did not receive at all (lost at the tool: it is
+    slower than the driver on a loaded machine) says nothing about the driver's stamps; so the
+    judgement is over the pressures with an ``actuator_state`` within Ts / 2 of their stamp:
+    99 % of them must carry the identical stamp, and at least half of all pressures must have
+    such a neighbour (else the two topics are stamped apart by Ts / 2 or more).
+    """
+    pressure = np.unique(np.asarray(list(pressure_ns), dtype=np.int64))
+    joints = np.unique(np.asarray(list(joints_ns), dtype=np.int64))
+    if pressure.size == 0 or joints.size == 0:
+        return CheckResult(
+            "paired stamps", MUST, False, f"{pressure.size} pressure, {joints.size} joint stamps"
         )
+    right = np.clip(np.searchsorted(joints, pressure), 0, joints.size - 1)
+    left = np.clip(right - 1, 0, joints.size - 1)
+    offset = np.where(
+        np.abs(joints[right] - pressure) <= np.abs(joints[left] - pressure),
+        joints[right] - pressure,
+        joints[left] - pressure,
+    )
+    near = np.abs(offset) < 0.5 * ts * 1e9
+    twins = int(np.sum(offset == 0))
+    judged = int(np.sum(near))
+    share = twins / judged if judged else 0.0
+    detail = (
+        f"{twins} of the {judged} pressure stamps with an actuator_state within Ts / 2 are "
+        f"identical ({share:.1%}; {pressure.size} pressures, {joints.size} actuator states "
+        "received)"
+    )
+    if twins < judged or judged < 0.5 * pressure.size:
+        median = float(np.median(_ns_to_ms(offset)))
         detail += (
-            f"; median offset of the nearest actuator_state {np.median(_ns_to_ms(offset)):+.3g}"
-            " ms (stamp both topics of a sample with one time)"
+            f"; median offset of the nearest actuator_state {median:+.3g} ms (stamp both "
+            "topics of a sample with one time)"
         )
-    return CheckResult("paired stamps", MUST, share >= PAIRED_FRACTION, detail)
+    ok = judged >= 0.5 * pressure.size and share >= PAIRED_FRACTION
+    return CheckResult("paired stamps", MUST, ok, detail)
 
 
 def check_clock(

@@ -51,10 +51,20 @@ def test_rate_and_jitter_judge_the_median_interval() -> None:
 
 def test_pairing_names_the_offset() -> None:
     pressure = [k * MS for k in range(100)]
-    assert conformance.check_pairing(pressure, pressure).passed
-    own = conformance.check_pairing(pressure, [s + 20_000 for s in pressure])
+    assert conformance.check_pairing(pressure, pressure, 1e-3).passed
+    own = conformance.check_pairing(pressure, [s + 20_000 for s in pressure], 1e-3)
     assert own.passed is False and "+0.02 ms" in own.detail
-    assert conformance.check_pairing([], []).passed is False
+    apart = conformance.check_pairing(pressure, [s + 600_000 for s in pressure], 1e-3)
+    assert apart.passed is False and "-0.4 ms" in apart.detail  # the nearest: the previous one
+    assert conformance.check_pairing([], [], 1e-3).passed is False
+
+
+def test_messages_the_tool_lost_do_not_count_against_the_driver() -> None:
+    pressure = [k * MS for k in range(100)]
+    received = [s for k, s in enumerate(pressure) if k % 10 < 7]  # 30 % lost at the tool
+    result = conformance.check_pairing(pressure, received, 1e-3)
+    assert result.passed, result.detail
+    assert "70 of the 70" in result.detail
 
 
 def test_monotonic_and_clock() -> None:

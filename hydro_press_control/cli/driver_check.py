@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from hydro_press_control import conformance, topics
+from hydro_press_control import qos as topics_qos
 from hydro_press_control.cli.common import USAGE_ERROR, error
 from hydro_press_control.conformance import CheckResult, StepResponse
 from hydro_press_control.parameters import ControllerParameters
@@ -53,6 +54,8 @@ if TYPE_CHECKING:
 PROGRAM = "hydro-press-driver-check"
 #: The allowance [s] for the spool's own response after the driver's command timeout.
 SPOOL_SETTLE_S = 0.1
+#: History depth of the tool's sample subscriptions (10 s at 1 kHz, as the recorder's).
+SAMPLE_DEPTH = 10000
 #: How much older [s] the stamps of the older commands are than the newest one.
 OLDER_BY_S = 0.05
 #: Share of a step at which an actuator has visibly followed it.
@@ -132,11 +135,12 @@ class DriverProbe:
         from rclpy.node import Node
         from sensor_msgs.msg import FluidPressure, JointState
 
-        from hydro_press_control.nodes.qos import DIAGNOSTICS_QOS, STATE_PUB_QOS
+        from hydro_press_control.nodes.qos import DIAGNOSTICS_QOS, STATE_PUB_QOS, profile
 
         self.options = options
         self.node = Node("driver_check", namespace=options.namespace or "/", context=context)
-        deep = STATE_PUB_QOS  # reliable as the controller's, depth 100: every sample
+        # reliable as the controller's, and deep: every sample even when the tool lags
+        deep = profile(topics_qos.QosSpec(depth=SAMPLE_DEPTH))
         self.samples: list[Sample] = []
         self.pressure_stamps: list[int] = []
         self.joint_stamps: list[int] = []
@@ -251,7 +255,7 @@ class Checker:
         pressure = probe.pressure_stamps[p0:]
         joints = probe.joint_stamps[j0:]
         self.results += conformance.check_rate(pressure, self.o.ts)
-        self.results.append(conformance.check_pairing(pressure, joints))
+        self.results.append(conformance.check_pairing(pressure, joints, self.o.ts))
         self.results.append(conformance.check_monotonic("pressure", pressure))
         self.results.append(conformance.check_monotonic("actuator_state", joints))
         self.results += conformance.check_clock(
@@ -518,6 +522,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     import rclpy
     from rclpy.context import Context
     from rclpy.exceptions import InvalidNamespaceException
+    from rclpy.executors import ExternalShutdownException
 
     from hydro_press_control.nodes.lockstep import default_discovery_range
 
@@ -528,7 +533,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         results = check_driver(context, options)
     except (ValueError, InvalidNamespaceException) as err:
         return error(PROGRAM, err)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
+        # stopped mid-run: the driver's own command timeout brings the safe state (CMD-6)
+        print(f"{PROGRAM}: interrupted", file=sys.stderr)
         return 130
     finally:
         context.try_shutdown()
