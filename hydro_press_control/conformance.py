@@ -146,9 +146,7 @@ def check_monotonic(name: str, stamps_ns: Sequence[int]) -> CheckResult:
     )
 
 
-def check_pairing(
-    pressure_ns: Sequence[int], joints_ns: Sequence[int], ts: float
-) -> CheckResult:
+def check_pairing(pressure_ns: Sequence[int], joints_ns: Sequence[int], ts: float) -> CheckResult:
     """One stamp per sample on both topics (MUST).
 
     A sample whose ``actuator_state`` the tool did not receive at all (lost at the tool: it is
