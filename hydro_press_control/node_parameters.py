@@ -187,6 +187,7 @@ class ControllerNodeParameters(NodeParameterSet):
         "one stamp) arrived within this many control periods Ts of wall time (0: never)",
         0.0,
         1e6,
+        read_only=True,
     )
     step_warn_fraction: float = _p(
         "-",

@@ -196,7 +196,7 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
                 clock=Clock(clock_type=ClockType.STEADY_TIME),
             )
         if not self.lockstep:
-            self._driver_timer = self.create_timer(
+            self.create_timer(
                 self._driver_check_period(),
                 self._on_driver_watchdog,
                 clock=Clock(clock_type=ClockType.STEADY_TIME),
@@ -531,10 +531,6 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
         self.controller.set_parameters(config.core)
         node = config.node
         self._watchdog.timeout_s = node.input_timeout
-        if not self.lockstep:
-            self._driver_watch.timeout_periods = node.measurement_timeout_periods
-            if "measurement_timeout_periods" in changed:
-                self._driver_timer.timer_period_ns = round(self._driver_check_period() * 1e9)
         for monitor in (self._unanswered, self._late):
             monitor.warn, monitor.error = node.step_warn_fraction, node.step_error_fraction
 
