@@ -118,5 +118,27 @@ def test_a_slower_driver_is_reported(ros_context, capfd) -> None:
     finally:
         spinner.destroy()
     assert not controller._sample_period.refused
-    assert loop.level >= Level.WARN
-    assert re.search(r"every 2(\.\d+)? ms", loop.message) and "Ts is 1 ms" in loop.message
+    assert loop.level >= Level.WARN  # (an ERROR for late answers on a loaded machine wins)
+    assert float(loop.values["sample_period_median"]) > 1.5e-3  # 2 ms, more on a loaded machine
+    assert re.search(r"samples every [\d.]+ ms .*Ts is 1 ms: slower than Ts", log.text)
+
+
+def test_a_faster_driver_is_refused(ros_context) -> None:
+    """A 1 kHz driver for a controller designed at Ts = 2 ms: safe state, ERROR naming both."""
+    driver = ContractDriver(ros_context, rate_hz=1000.0)
+    driver.command = (0.02, 1.0)  # the safe state must undo what the actuators held
+    controller = PressureControllerNode(
+        context=ros_context, parameter_overrides=overrides({**REALTIME, "Ts": 2e-3})
+    )
+    spinner = Spinner(ros_context, [driver, controller])
+    try:
+        assert spinner.until(lambda: controller._sample_period.refused, 60.0)
+        applied = driver.applied_stamp
+        assert spinner.until(lambda: driver.applied_stamp > applied, 10.0)
+        safe = status(controller._diagnose_safe_state, "safe_state")
+    finally:
+        spinner.destroy()
+    assert driver.command == (0.0, 0.0)
+    assert safe.level == Level.ERROR
+    assert "faster than Ts, measurements refused" in safe.message
+    assert "Ts is 2 ms" in safe.message

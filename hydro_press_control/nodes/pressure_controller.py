@@ -313,12 +313,12 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
             changed = period.stamp(stamp)
             if changed is True:
                 self.get_logger().error(period.describe())
-            if period.slow and not self._period_warned:
-                self._period_warned = True
-                self.get_logger().warning(period.describe())
             elif changed is False:
                 median = (period.median_s or 0.0) * 1e3
                 self._resume = f"the sample period is Ts again ({median:.3g} ms)"
+            if period.slow and not self._period_warned:
+                self._period_warned = True
+                self.get_logger().warning(period.describe())
         if (
             self.lockstep
             and previous >= 0
