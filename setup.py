@@ -85,6 +85,7 @@ setup(
             "hydro-press-bound = hydro_press_control.cli.bound:main",
             "hydro-press-study = hydro_press_control.cli.study:main",
             "hydro-press-foxglove = hydro_press_control.nodes.foxglove_bridge:main",
+            "hydro-press-driver-check = hydro_press_control.cli.driver_check:main",
         ],
     },
 )

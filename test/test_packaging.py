@@ -32,6 +32,7 @@ CLI_PROGRAMS = (
     "hydro-press-bound",
     "hydro-press-study",
     "hydro-press-foxglove",
+    "hydro-press-driver-check",
 )
 NODE_CONFIG_FILES = ("plant.yaml", "controller.yaml", "governor.yaml")
 EXEC_DEPENDS = (
