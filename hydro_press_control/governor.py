@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
+from functools import partial
 from typing import NamedTuple
 
 from hydro_press_control._jit import entry_point, njit
@@ -75,6 +76,7 @@ __all__ = [
     "bisect_alpha",
     "first_violation",
     "make_governor",
+    "predict_next_step",
     "prediction_constants",
     "prediction_is_feasible",
     "uncertainty_factors",
@@ -380,6 +382,120 @@ def _violated_constraint(
     return NO_VIOLATION
 
 
+
+@partial(njit, forceinline=True)
+def _prediction_start(
+    state: ControllerState, m: Measurement, cc: ControllerConstants, gc: PredictionConstants
+) -> tuple[tuple[float, float, float, float, float], Feedback, _PredictionModel]:
+    """The prediction's initial state, the control law's feedback and the model, from step k.
+
+    ``(x, feedback, model)``: ``x`` is ``(x [Pa], alpha [rad], alpha' [rad/s], x_v / k_x [V],
+    x_v' / k_x [V/s])`` as measured, the disturbance as ``prediction_disturbance`` chooses.
+    """
+    feedback = feedback_of(m, cc)
+    pressure = feedback.pressure
+    h = capacitance(feedback.piston_position, cc.bulk_modulus, cc.area_cap, cc.dead_volume)
+    h_eff = h / (1.0 + h * cc.area_cap * gc.compliance)
+    disturbance = 0.0
+    if gc.disturbance == DISTURBANCE_OBSERVER:
+        disturbance = state.disturbance
+    elif gc.disturbance == DISTURBANCE_FLOW_BALANCE:
+        # d_hat lumps the actuators' flow error Q_in - Q_in,d(k-1) with d; remove it
+        q_actual = supply_flow(
+            pressure,
+            feedback.swashplate_angle,
+            feedback.spool_volts,
+            cc.pump_flow_gain,
+            cc.valve_flow_gain,
+            cc.supply_pressure,
+            cc.tank_pressure,
+        )
+        q_commanded = cc.pump_flow_gain * state.u_alpha_prev + valve_flow(
+            pressure, state.u_v_prev, cc.valve_flow_gain, cc.supply_pressure, cc.tank_pressure
+        )
+        disturbance = state.disturbance - (q_actual - q_commanded)
+    x = (
+        pressure,
+        feedback.swashplate_angle,
+        feedback.swashplate_rate,
+        feedback.spool_volts,
+        m.valve_velocity / cc.valve_position_gain,
+    )
+    return x, feedback, _prediction_model(cc, gc, h_eff, disturbance, pressure)
+
+
+@partial(njit, forceinline=True)
+def _prediction_advance(
+    x: tuple[float, float, float, float, float],
+    feedback: Feedback,
+    u_alpha: float,
+    u_v: float,
+    pm: _PredictionModel,
+    cc: ControllerConstants,
+    gc: PredictionConstants,
+) -> tuple[tuple[float, float, float, float, float], Feedback]:
+    """One period Ts of the prediction model with the commands held; the next feedback.
+
+    One RK4 step; the piston is quasi-static, ``x_p' = (A1 / k_load) x'`` from the pressure
+    rate at the new state, its position held.
+    """
+    x = _prediction_rk4_step(x, cc.ts, (u_alpha, u_v, pm))
+    p, al, dal, xv, _dxv = x
+    q_in = supply_flow(
+        p,
+        al,
+        xv,
+        cc.pump_flow_gain,
+        cc.valve_flow_gain,
+        cc.supply_pressure,
+        cc.tank_pressure,
+    )
+    piston_velocity = gc.compliance * pm.h_eff * (q_in + pm.disturbance)
+    return x, Feedback(p, feedback.piston_position, piston_velocity, al, dal, xv)
+
+
+@njit
+def predict_next_step(
+    reference: float,
+    state: ControllerState,
+    m: Measurement,
+    cc: ControllerConstants,
+    gc: PredictionConstants,
+) -> tuple[Measurement, ControllerState]:
+    """The plant's and the controller's state at step k+1, predicted from step k.
+
+    The controller's step k with ``reference`` (exactly the controller's kernel), then one
+    period of the prediction model with its commands held, as the first step of
+    :func:`first_violation`.  For a governor whose reference takes effect one step after the
+    state it is computed from (realtime: the controller has answered step k with the reference
+    it held before the governor's answer for step k comes), so that its prediction starts from
+    the step its reference applies to.
+
+    Returns
+    -------
+    tuple
+        ``(measurement, controller state)`` of step k+1: the pressure, swashplate and spool
+        predicted, the piston where it is (its velocity quasi-static); the state as the
+        controller computes it.
+    """
+    x, feedback, pm = _prediction_start(state, m, cc, gc)
+    (u_alpha, u_v, _q_in, _q_pump, _q_valve), _demand, nxt = controller_law(
+        state, feedback, reference, cc
+    )
+    x, feedback = _prediction_advance(x, feedback, u_alpha, u_v, pm, cc, gc)
+    kx = cc.valve_position_gain
+    measurement = Measurement(
+        feedback.pressure,
+        feedback.piston_position,
+        feedback.piston_velocity,
+        feedback.swashplate_angle,
+        feedback.swashplate_rate,
+        x[3] * kx,
+        x[4] * kx,
+    )
+    return measurement, nxt
+
+
 @njit
 def first_violation(
     reference: float,
@@ -413,39 +529,7 @@ def first_violation(
         into ``CONSTRAINT_NAMES`` of the first violation, checked in that order; both
         ``NO_VIOLATION`` when the whole horizon is feasible.
     """
-    ts = cc.ts
-    feedback = feedback_of(m, cc)
-    pressure = feedback.pressure
-    piston_position = feedback.piston_position
-    h = capacitance(piston_position, cc.bulk_modulus, cc.area_cap, cc.dead_volume)
-    compliance = gc.compliance
-    h_eff = h / (1.0 + h * cc.area_cap * compliance)
-    disturbance = 0.0
-    if gc.disturbance == DISTURBANCE_OBSERVER:
-        disturbance = state.disturbance
-    elif gc.disturbance == DISTURBANCE_FLOW_BALANCE:
-        # d_hat lumps the actuators' flow error Q_in - Q_in,d(k-1) with d; remove it
-        q_actual = supply_flow(
-            pressure,
-            feedback.swashplate_angle,
-            feedback.spool_volts,
-            cc.pump_flow_gain,
-            cc.valve_flow_gain,
-            cc.supply_pressure,
-            cc.tank_pressure,
-        )
-        q_commanded = cc.pump_flow_gain * state.u_alpha_prev + valve_flow(
-            pressure, state.u_v_prev, cc.valve_flow_gain, cc.supply_pressure, cc.tank_pressure
-        )
-        disturbance = state.disturbance - (q_actual - q_commanded)
-    x: tuple[float, ...] = (
-        pressure,
-        feedback.swashplate_angle,
-        feedback.swashplate_rate,
-        feedback.spool_volts,
-        m.valve_velocity / cc.valve_position_gain,
-    )
-    pm = _prediction_model(cc, gc, h_eff, disturbance, pressure)
+    x, feedback, pm = _prediction_start(state, m, cc, gc)
     for step in range(gc.steps):
         (u_alpha, u_v, _q_in, _q_pump, _q_valve), u_v_demand, nxt = controller_law(
             state, feedback, reference, cc
@@ -458,21 +542,7 @@ def first_violation(
         if violated != NO_VIOLATION:
             return step, violated
         state = nxt
-        x = _prediction_rk4_step(x, ts, (u_alpha, u_v, pm))
-        p, al, dal, xv, _dxv = x
-        # quasi-static piston: x_p' = (A1 / k_load) x', from the pressure rate at the new state
-        q_in = supply_flow(
-            p,
-            al,
-            xv,
-            cc.pump_flow_gain,
-            cc.valve_flow_gain,
-            cc.supply_pressure,
-            cc.tank_pressure,
-        )
-        feedback = Feedback(
-            p, piston_position, compliance * h_eff * (q_in + disturbance), al, dal, xv
-        )
+        x, feedback = _prediction_advance(x, feedback, u_alpha, u_v, pm, cc, gc)
     return NO_VIOLATION, NO_VIOLATION
 
 
@@ -607,6 +677,9 @@ class ReferenceGovernor:
         self._bisect = entry_point(
             bisect_alpha, 0.0, 0.0, ControllerState(), _ZERO_MEASUREMENT, self._cc, self._gc
         )
+        self._next_step = entry_point(
+            predict_next_step, 0.0, ControllerState(), _ZERO_MEASUREMENT, self._cc, self._gc
+        )
         ts = controller_params.Ts
         self._lowpass_gain = 1.0 - math.exp(-ts / params.lowpass_time_constant)
         self._limiter_gain = (1.0 - math.exp(-params.feedback_gain * ts)) / ts
@@ -687,6 +760,25 @@ class ReferenceGovernor:
         if step == NO_VIOLATION:
             return None
         return Violation(step, step * self._cc.ts, CONSTRAINT_NAMES[constraint])
+
+    def predict_next_step(
+        self,
+        measurement: Measurement,
+        controller_state: ControllerState | Sequence[float],
+        reference: float | None = None,
+    ) -> tuple[Measurement, ControllerState]:
+        """The plant's and the controller's state one step ahead (:func:`predict_next_step`).
+
+        The controller's step k with ``reference`` (default: the reference in force, the one
+        this governor gave last), then one period of the prediction model.
+        """
+        return self._next_step(
+            self._reference if reference is None else float(reference),
+            _controller_state(controller_state),
+            Measurement._make(map(float, measurement)),
+            self._cc,
+            self._gc,
+        )
 
     def step(
         self,
@@ -789,7 +881,8 @@ def warm_up() -> None:
     governor = ReferenceGovernor(GovernorParameters.default(), controller, mode="nominal")
     state = ControllerState(observer_pressure=1e6, reference_prev=1e6)
     governor.reset(1e6)
-    governor.step(1.1e6, _ZERO_MEASUREMENT._replace(pressure=1e6), state)
+    at_rest = _ZERO_MEASUREMENT._replace(pressure=1e6)
+    governor.step(1.1e6, *governor.predict_next_step(at_rest, state))
 
 
 def make_governor(

@@ -144,3 +144,33 @@ def test_the_state_may_come_as_an_array_and_a_broken_one_is_refused_upstream() -
     g.reset(1e6)
     out = g.step(3e6, AT_REST, state._replace(disturbance=math.nan))
     assert out.alpha == 0.0 and out.hold_infeasible and out.reference == 1e6
+
+
+@pytest.mark.parametrize(
+    "controller, share, constraint",
+    [(WIDE_VALVE, 0.12, "du_alpha_max"), (WIDE_VALVE_AND_PUMP_RATE, -0.12, "u_alpha_min")],
+)
+def test_the_next_step_is_the_first_step_of_the_prediction(
+    controller: ControllerParameters, share: float, constraint: str
+) -> None:
+    # the controller's own step k: the state of step k+1 is exactly the controller's
+    state = rest_state(controller)._replace(disturbance=-share * controller.pump_flow_gain)
+    governor = governor_for(controller)
+    measurement, next_state = governor.predict_next_step(AT_REST, state, 1e6)
+    ctrl = PressureController(controller)
+    ctrl.reset(AT_REST)
+    ctrl.state = state
+    ctrl.step(AT_REST, 1e6)
+    assert next_state == pytest.approx(ctrl.state, rel=1e-12, abs=1e-15)
+    # the plant one period on: the spool has moved towards its command, the piston stays
+    assert measurement.piston_position == AT_REST.piston_position
+    assert measurement.valve_position != 0.0 and measurement.pressure != AT_REST.pressure
+    # from there the horizon sees the violation one step earlier, for the same constraint
+    violation = governor.first_violation(1e6, AT_REST, state)
+    ahead = governor.first_violation(1e6, measurement, next_state)
+    assert violation is not None and ahead is not None
+    assert ahead.constraint == violation.constraint == constraint
+    assert ahead.step == violation.step - 1
+    # by default the reference is the one in force (the controller holds the governor's last)
+    governor.reset(1e6)
+    assert governor.predict_next_step(AT_REST, state) == (measurement, next_state)
