@@ -132,7 +132,11 @@ def test_non_finite_command_is_replaced_by_the_safe_command(loop_without_plant, 
 
 
 def test_governor_with_nan_first_pressure_recovers(ros_context) -> None:
-    """Realtime: the governor holds the first finite pressure, not the NaN before it."""
+    """Realtime: the governor holds the first finite pressure, not the NaN before it.
+
+    Each measurement comes with the controller's state of its step; the realtime governor
+    answers step k with the reference of step k+1.
+    """
     sensor = Sensor(ros_context)
     governor = ReferenceGovernorNode(
         context=ros_context, parameter_overrides=overrides({"timing_mode": "realtime"})
@@ -154,9 +158,11 @@ def test_governor_with_nan_first_pressure_recovers(ros_context) -> None:
         spinner.until(lambda: False, 0.3)
         assert sensor.references == []  # no reference from a NaN
         for k in range(2, 22):
+            sensor.state.publish(messages.encode_controller_state(k * TS_NS, core.state))
             sensor.measure(k * TS_NS, at_rest(PRESSURE))
             assert spinner.until(
-                lambda k=k: sensor.references and sensor.references[-1][0] == k * TS_NS, 120.0
+                lambda k=k: sensor.references and sensor.references[-1][0] == (k + 1) * TS_NS,
+                120.0,
             )
         assert len(sensor.references) == 20
         assert all(abs(r - PRESSURE) < 1e3 for _s, r in sensor.references)

@@ -17,7 +17,9 @@ Topics
 
 Timing (``timing_mode``): in ``lockstep`` step k is computed once pressure, actuator_state and
 pressure_reference stamped t_k are all there; in ``realtime`` on each measurement with the
-latest reference (before the first one: holding the first measured pressure).
+newest reference stamped at or before it (the realtime governor answers step k with the
+reference of step k+1, stamped t_{k+1}; before the first one: holding the first measured
+pressure).
 
 A non-finite measurement (a sensor fault) makes the core command its safe state
 ``hold_output`` for that step, a non-finite reference makes it use the last valid one.
@@ -50,6 +52,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -123,6 +126,8 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
             topics.PRESSURE_REFERENCE, messages.decode_pressure, self._problems, self._inputs.clock
         )
         self._reference: tuple[int, float] | None = None
+        #: realtime: references received for steps to come (the governor answers ahead)
+        self._references: deque[tuple[int, float]] = deque(maxlen=8)
         self._sent_at = time.monotonic()  # when the latest command was sent
         self._watchdog = InputWatchdog(node.input_timeout)
         self._measured_stamp = -1  # stamp of the latest complete measurement
@@ -231,6 +236,7 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
         self._restarts += 1
         self.controller.initialized = False
         self._reference = None
+        self._references.clear()
         self._watchdog.forget_reference()
         self._measured_stamp = -1
         self._gate.reset()
@@ -262,9 +268,22 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
             )
 
     def _on_reference(self, reference: tuple[int, float]) -> None:
-        self._reference = reference
+        if self.lockstep:
+            self._reference = reference
+        else:  # applied from its stamp on (the realtime governor answers step k for step k+1)
+            self._references.append(reference)
         self._watchdog.reference(time.monotonic())
         self._try_step(False)
+
+    def _realtime_reference(self, stamp: int) -> float:
+        """Realtime: the newest reference stamped at or before step ``stamp`` [Pa].
+
+        Before the first one: the first measured pressure.
+        """
+        pending = self._references
+        while pending and pending[0][0] <= stamp:
+            self._reference = pending.popleft()
+        return self._hold_reference if self._reference is None else self._reference[1]
 
     def _try_step(self, repeated: bool) -> None:
         """Compute the step of the latest measurement once its inputs are complete."""
@@ -303,7 +322,7 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
                 self._skipped_step(stamp)
             reference = held[1]
         else:
-            reference = self._hold_reference if self._reference is None else self._reference[1]
+            reference = self._realtime_reference(stamp)
         if self._watchdog.safe:  # realtime, after stale inputs
             state = self._watchdog.on_step(time.monotonic(), m.is_finite())
             if state is SafeState.HOLD:

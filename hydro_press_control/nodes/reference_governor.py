@@ -15,6 +15,20 @@ Topics
 - out: ``pressure_reference`` (x_d^rev(k)) and ``governor_status`` (``GOVERNOR_STATUS_NAMES``,
   frame_id = the mode), both stamped t_k.
 
+Timing (``timing_mode``): in ``lockstep`` step k is answered from the measurement and the
+controller state stamped t_k, and the controller waits for that answer, as in the offline loop.
+In ``realtime`` the controller answers each measurement at once, with the reference it holds,
+so a reference computed from step k can only apply from step k+1: the node pairs the
+measurement of step k with the controller state stamped t_k (kept by stamp: the state of the
+next step may already be there), predicts both one period ahead (the controller's step k with
+the reference this node gave for it, then the prediction model:
+:func:`~hydro_press_control.governor.predict_next_step`), and answers with x_d^rev(k+1),
+stamped t_{k+1}; the controller applies the newest reference stamped at or before its step.
+Its prediction so starts from the step its reference applies to, as offline; predicting from
+step k a reference that first applies at k+1 counts every increment twice (the prediction
+charges the step-k command with it, the controller applies it a step later) and made the
+realtime governor hold with no feasible reference on every other step of a rise.
+
 Setpoints take effect from their stamp on (a profile sends its samples ahead of time, so a
 step's timing does not depend on message latency); stamp 0, a past stamp, or one more than
 ``max_setpoint_lead`` ahead takes effect at the next step.  A non-finite setpoint is refused, one
@@ -54,6 +68,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import OrderedDict
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -105,6 +120,9 @@ from hydro_press_control.ros_yaml import parse_node_parameters
 NODE_NAME = GovernorParameters.NODE_NAME
 #: The node's validated parameters: the governor set and the node set.
 GovernorConfig = NodeConfig[GovernorParameters, GovernorNodeParameters]
+#: Realtime: controller states kept by stamp, to pair each measurement with its step's state
+#: (one arrives before its measurement, the next one may overtake it).
+PAIRED_STATES = 8
 #: ``<node>`` + this is the node's latched parameter topic (``topics.EFFECTIVE_PARAMETERS``).
 EFFECTIVE_PARAMETERS_SUFFIX = topics.EFFECTIVE_PARAMETERS_SUFFIX
 
@@ -174,6 +192,8 @@ class ReferenceGovernorNode(ConfiguredNode[GovernorParameters, GovernorNodeParam
             self._inputs.clock,
         )
         self._controller_state: tuple[int, ControllerState] | None = None
+        #: realtime: the controller's latest states by stamp, to pair each with its measurement
+        self._states: OrderedDict[int, ControllerState] = OrderedDict()
         self._initial_pressure: float | None = None
         self._gate = StepAnswers()  # the last step answered, what was sent
         self._waiting_logged = False
@@ -311,6 +331,7 @@ class ReferenceGovernorNode(ConfiguredNode[GovernorParameters, GovernorNodeParam
         if kept is not None and not self.parameters.config.node.wait_for_setpoint:
             self.setpoints.current = kept
         self._controller_state = None
+        self._states.clear()
         self._initial_pressure = None
         self._gate.reset()
         self._waiting_logged = False
@@ -326,6 +347,10 @@ class ReferenceGovernorNode(ConfiguredNode[GovernorParameters, GovernorNodeParam
 
     def _on_controller_state(self, state: tuple[int, ControllerState]) -> None:
         self._controller_state = state
+        if not self.lockstep:
+            self._states[state[0]] = state[1]
+            while len(self._states) > PAIRED_STATES:
+                self._states.popitem(last=False)
         self._controller_state_at = time.monotonic()
         self._try_step(False)
 
@@ -340,6 +365,11 @@ class ReferenceGovernorNode(ConfiguredNode[GovernorParameters, GovernorNodeParam
         state_stamp, state = self._controller_state
         if self.lockstep and state_stamp <= gate.done:
             return  # the controller's state for this step has not come yet
+        if not self.lockstep:
+            paired = self._states.get(stamp)
+            if paired is None:
+                return  # the controller's state of this step has not come (yet)
+            state = paired
         if self._initial_pressure is None:
             if implausibility(self._inputs.measurement(), self.controller_parameters):
                 return  # never start holding a faulty sensor value: wait for a plausible one
@@ -347,8 +377,15 @@ class ReferenceGovernorNode(ConfiguredNode[GovernorParameters, GovernorNodeParam
             p = self.governor.params
             self._initial_pressure = min(max(self._inputs.pressure, p.setpoint_min), p.setpoint_max)
             self.governor.reset(self._initial_pressure)
+        measurement = self._inputs.measurement()
+        target = stamp
+        if not self.lockstep:
+            # the controller answers step k with the reference it holds (the one this node gave
+            # for step k): this answer is for step k+1, predicted from the true state of step k
+            measurement, state = self.governor.predict_next_step(measurement, state)
+            target = stamp + period_ns(self.controller_parameters.Ts)
         self.setpoints.start(stamp)
-        setpoint = self.setpoints.at(stamp)
+        setpoint = self.setpoints.at(target)
         if setpoint is None:
             if self.lockstep and self.parameters.config.node.wait_for_setpoint:
                 if not self._waiting_logged:
@@ -356,12 +393,12 @@ class ReferenceGovernorNode(ConfiguredNode[GovernorParameters, GovernorNodeParam
                     self.get_logger().info("waiting for the first setpoint")
                 return
             setpoint = self._initial_pressure
-        out = self.update(stamp, setpoint, self._inputs.measurement(), state)
+        out = self.update(target, setpoint, measurement, state)
         self._note_output(setpoint, out)
-        outputs = [(self._reference_pub, messages.encode_pressure(stamp, out.reference))]
+        outputs = [(self._reference_pub, messages.encode_pressure(target, out.reference))]
         if self._status_pub.get_subscription_count():  # informational: only for listeners
             outputs.append(
-                (self._status_pub, messages.encode_governor_status(stamp, self.governor.mode, out))
+                (self._status_pub, messages.encode_governor_status(target, self.governor.mode, out))
             )
         gate.send(stamp, outputs)
 
