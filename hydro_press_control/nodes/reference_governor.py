@@ -20,7 +20,8 @@ controller state stamped t_k, and the controller waits for that answer, as in th
 In ``realtime`` the controller answers each measurement at once, with the reference it holds,
 so a reference computed from step k can only apply from step k+1: the node pairs the
 measurement of step k with the controller state stamped t_k (kept by stamp: the state of the
-next step may already be there), predicts both one period ahead (the controller's step k with
+next step may already be there; after steps the plant skipped, the newest one before t_k, the
+one the controller answers from), predicts both one period ahead (the controller's step k with
 the reference this node gave for it, then the prediction model:
 :func:`~hydro_press_control.governor.predict_next_step`), and answers with x_d^rev(k+1),
 stamped t_{k+1}; the controller applies the newest reference stamped at or before its step.
@@ -366,7 +367,7 @@ class ReferenceGovernorNode(ConfiguredNode[GovernorParameters, GovernorNodeParam
         if self.lockstep and state_stamp <= gate.done:
             return  # the controller's state for this step has not come yet
         if not self.lockstep:
-            paired = self._states.get(stamp)
+            paired = self._paired_state(stamp)
             if paired is None:
                 return  # the controller's state of this step has not come (yet)
             state = paired
@@ -401,6 +402,19 @@ class ReferenceGovernorNode(ConfiguredNode[GovernorParameters, GovernorNodeParam
                 (self._status_pub, messages.encode_governor_status(target, self.governor.mode, out))
             )
         gate.send(stamp, outputs)
+
+    def _paired_state(self, stamp: int) -> ControllerState | None:
+        """Realtime: the controller state the controller answers measurement ``stamp`` from.
+
+        The newest state stamped at or before ``stamp``: t_k's own when the controller keeps
+        up (it comes a period before its measurement), an older one after steps the plant
+        skipped or the controller did not answer (it answers from the newest state it has);
+        None before any (the step is answered when one comes).
+        """
+        for state_stamp in reversed(self._states):
+            if state_stamp <= stamp:
+                return self._states[state_stamp]
+        return None
 
     def _on_effective_parameters(self, data: bytes) -> None:
         """Follow the controller's latched parameter set (also one published before we started).
