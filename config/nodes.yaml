@@ -6,6 +6,12 @@
 /**/press_plant:
   ros__parameters:
     diagnostic_period: 1.0        # s, diagnostic_updater's default period
+    thread_priority: 0            # -, normal scheduling: SCHED_FIFO needs root or CAP_SYS_NICE and
+                                  #   takes a core from everything else; 80 on a dedicated machine
+                                  #   (README "Realtime": what it buys on a busy one)
+    cpu_affinity: ""              # -, every CPU
+    lock_memory: false            # -, no mlockall: it needs CAP_IPC_LOCK and pins ~600 MB a node
+                                  #   (press_plant measured: 594 MB resident, 236 MB without)
     mode: lockstep                # -, the plant is the time source: runs equal simulate() to 1e-12
     republish_period: 0.1         # s, a step whose command has not come is published again (start-up,
                                   #   restarts); long against a step, short against discovery
@@ -21,14 +27,27 @@
     late_error_fraction: 0.25     # -, ERROR from 25 %
     missed_warn_fraction: 0.05    # -, the same for steps integrated without their command
     missed_error_fraction: 0.25   # -
+    overrun_warn_fraction: 0.01   # -, WARN once 1 % of the periods had no sample (10 a second at
+                                  #   1 kHz: the plant falls behind the wall clock, not just jitter)
+    overrun_error_fraction: 0.1   # -, ERROR from 10 %: the loop runs far slower than Ts
 /**/pressure_controller:
   ros__parameters:
     diagnostic_period: 1.0        # s
+    thread_priority: 0            # -, normal scheduling: SCHED_FIFO needs root or CAP_SYS_NICE and
+                                  #   takes a core from everything else (see press_plant)
+    cpu_affinity: ""              # -, every CPU
+    lock_memory: false            # -, no mlockall: it needs CAP_IPC_LOCK and pins ~600 MB a node
+                                  #   (press_plant measured: 594 MB resident, 236 MB without)
     timing_mode: lockstep         # -, step k from the inputs stamped t_k
     input_timeout: 0.5            # s, realtime: safe state after 500 steps without fresh inputs
 /**/reference_governor:
   ros__parameters:
     diagnostic_period: 1.0        # s
+    thread_priority: 0            # -, normal scheduling: SCHED_FIFO needs root or CAP_SYS_NICE and
+                                  #   takes a core from everything else (see press_plant)
+    cpu_affinity: ""              # -, every CPU
+    lock_memory: false            # -, no mlockall: it needs CAP_IPC_LOCK and pins ~600 MB a node
+                                  #   (press_plant measured: 594 MB resident, 236 MB without)
     timing_mode: lockstep         # -
     controller_parameters_file: ""  # -, empty: the package's controller.yaml
     controller_node: pressure_controller  # -, whose effective_parameters the prediction follows

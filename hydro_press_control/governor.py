@@ -382,11 +382,10 @@ def _violated_constraint(
     return NO_VIOLATION
 
 
-
 @partial(njit, forceinline=True)
 def _prediction_start(
     state: ControllerState, m: Measurement, cc: ControllerConstants, gc: PredictionConstants
-) -> tuple[tuple[float, float, float, float, float], Feedback, _PredictionModel]:
+) -> tuple[tuple[float, ...], Feedback, _PredictionModel]:
     """The prediction's initial state, the control law's feedback and the model, from step k.
 
     ``(x, feedback, model)``: ``x`` is ``(x [Pa], alpha [rad], alpha' [rad/s], x_v / k_x [V],
@@ -414,7 +413,7 @@ def _prediction_start(
             pressure, state.u_v_prev, cc.valve_flow_gain, cc.supply_pressure, cc.tank_pressure
         )
         disturbance = state.disturbance - (q_actual - q_commanded)
-    x = (
+    x: tuple[float, ...] = (
         pressure,
         feedback.swashplate_angle,
         feedback.swashplate_rate,
@@ -426,14 +425,14 @@ def _prediction_start(
 
 @partial(njit, forceinline=True)
 def _prediction_advance(
-    x: tuple[float, float, float, float, float],
+    x: tuple[float, ...],
     feedback: Feedback,
     u_alpha: float,
     u_v: float,
     pm: _PredictionModel,
     cc: ControllerConstants,
     gc: PredictionConstants,
-) -> tuple[tuple[float, float, float, float, float], Feedback]:
+) -> tuple[tuple[float, ...], Feedback]:
     """One period Ts of the prediction model with the commands held; the next feedback.
 
     One RK4 step; the piston is quasi-static, ``x_p' = (A1 / k_load) x'`` from the pressure

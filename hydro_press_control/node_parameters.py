@@ -40,11 +40,40 @@ def _timing_mode() -> Any:
     return _p(
         "-",
         "lockstep: compute step k from the inputs stamped t_k; realtime: on each "
-        "measurement, with the latest other inputs",
+        "measurement at once (the controller with the newest reference stamped up to it, the "
+        "governor for the next step from the controller state of this one)",
         kind=str,
         choices=TIMING_MODES,
         read_only=True,
     )
+
+
+def parse_cpu_list(text: str) -> frozenset[int]:
+    """The CPUs of a Linux CPU list, the format of ``taskset -c`` (``"1"``, ``"0,2-3"``).
+
+    Empty (or blank): no CPU given, ``frozenset()``.
+
+    Raises
+    ------
+    ValueError
+        If an entry is not a CPU number or an ascending range ``a-b`` of them.
+    """
+    cpus: set[int] = set()
+    if not text.strip():
+        return frozenset()
+    for entry in (e.strip() for e in text.split(",")):
+        first, sep, last = entry.partition("-")
+        try:
+            lo = int(first)
+            hi = int(last) if sep else lo
+        except ValueError:
+            raise ValueError(
+                f"{text!r}: {entry!r} is not a CPU number or a range a-b (as taskset -c takes)"
+            ) from None
+        if lo < 0 or hi < lo:
+            raise ValueError(f"{text!r}: {entry!r} is not an ascending range of CPU numbers")
+        cpus.update(range(lo, hi + 1))
+    return frozenset(cpus)
 
 
 @dataclass(frozen=True)
@@ -65,7 +94,47 @@ class NodeParameterSet(ParameterSet):
 
 
 @dataclass(frozen=True)
-class PlantNodeParameters(NodeParameterSet):
+class RealtimeNodeParameters(NodeParameterSet):
+    """Base of the loop's nodes (plant, controller, governor): real-time scheduling.
+
+    As ros2_control's ``realtime_tools`` offer them (``loop/scheduling.py``); each off by
+    default, applied at start-up to the node's whole process, and where the system refuses
+    one the node warns and keeps normal scheduling.
+    """
+
+    thread_priority: int = _p(
+        "-",
+        "SCHED_FIFO priority of the node's process, 1-99, above every normal process (0: "
+        "normal scheduling); needs root or CAP_SYS_NICE, else a warning and normal priority",
+        0,
+        99,
+        kind=int,
+        read_only=True,
+    )
+    cpu_affinity: str = _p(
+        "-",
+        "CPUs the node's process runs on, as taskset -c takes them ('1', '0,2-3'; empty: all)",
+        kind=str,
+        read_only=True,
+    )
+    lock_memory: bool = _p(
+        "-",
+        "lock the process's memory (mlockall): no page fault pages it back in during the loop; "
+        "needs root or CAP_IPC_LOCK",
+        kind=bool,
+        read_only=True,
+    )
+
+    def check_consistency(self) -> None:
+        """The CPU list must be in the ``taskset -c`` format."""
+        try:
+            parse_cpu_list(self.cpu_affinity)
+        except ValueError as err:
+            raise ParameterError(f"{self.NODE_NAME}.cpu_affinity: {err}") from err
+
+
+@dataclass(frozen=True)
+class PlantNodeParameters(RealtimeNodeParameters):
     """``press_plant``: lockstep time source or realtime stepping, command timeout, statuses."""
 
     CORE: ClassVar[type[ParameterSet]] = PlantParameters
@@ -155,10 +224,24 @@ class PlantNodeParameters(NodeParameterSet):
         0.0,
         1.0,
     )
+    overrun_warn_fraction: float = _p(
+        "-",
+        "realtime: /diagnostics WARN from this fraction of periods integrated without a "
+        "sample (the plant fell behind the wall clock: an overloaded machine)",
+        0.0,
+        1.0,
+    )
+    overrun_error_fraction: float = _p(
+        "-",
+        "realtime: /diagnostics ERROR from this fraction of periods without a sample",
+        0.0,
+        1.0,
+    )
 
     def check_consistency(self) -> None:
-        """A WARN threshold must not exceed its ERROR threshold."""
-        for what in ("late", "missed"):
+        """A WARN threshold must not exceed its ERROR threshold; the CPU list is valid."""
+        super().check_consistency()
+        for what in ("late", "missed", "overrun"):
             warn = getattr(self, f"{what}_warn_fraction")
             error = getattr(self, f"{what}_error_fraction")
             if warn > error:
@@ -169,7 +252,7 @@ class PlantNodeParameters(NodeParameterSet):
 
 
 @dataclass(frozen=True)
-class ControllerNodeParameters(NodeParameterSet):
+class ControllerNodeParameters(RealtimeNodeParameters):
     """``pressure_controller``: timing and the stale-input watchdog."""
 
     CORE: ClassVar[type[ParameterSet]] = ControllerParameters
@@ -184,7 +267,7 @@ class ControllerNodeParameters(NodeParameterSet):
 
 
 @dataclass(frozen=True)
-class GovernorNodeParameters(NodeParameterSet):
+class GovernorNodeParameters(RealtimeNodeParameters):
     """``reference_governor``: timing, the prediction model's source, setpoint timing."""
 
     CORE: ClassVar[type[ParameterSet]] = GovernorParameters

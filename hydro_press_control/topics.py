@@ -231,12 +231,20 @@ CONTRACT_TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(
         PLANT_STATUS,
         JOINT_STATE,
-        "late and missed commands (realtime mode)",
+        "late and missed commands, overruns (realtime mode)",
         (
             Signal("late_commands", "-", "commands that came late", kind="count", series="last"),
             Signal("steps", "-", "steps run", kind="count", series="none"),
             Signal("missed_commands", "-", "steps without a command", kind="count", series="none"),
+            Signal(
+                "overruns",
+                "-",
+                "periods integrated without a sample (the plant fell behind the wall clock)",
+                kind="count",
+                series="none",
+            ),
         ),
+        optional=("overruns",),
         per_step=False,
     ),
     TopicSpec(CLOCK_TOPIC, CLOCK, "simulation time (lockstep mode)"),

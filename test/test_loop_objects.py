@@ -199,14 +199,48 @@ def test_realtime_non_finite_commands_never_reach_the_plant_nor_keep_it_going(ba
     for _ in range(50):  # 50 ms of non-finite commands
         t += 0.001
         assert stepper.command(stepper.stamp_ns, bad, bad, t) == TAKEN
-        entered, finite = stepper.tick(t)
-        assert not finite and not entered
+        entered, finite, periods = stepper.tick(t)
+        assert not finite and not entered and periods == 1
         twin.step(0.02, 2.0)
     np.testing.assert_array_equal(state(stepper.plant), state(twin))
-    entered, _ = stepper.tick(0.2)  # no finite command for more than the timeout
+    entered, _, _ = stepper.tick(0.2)  # no finite command for more than the timeout
     assert entered and stepper.applied == SAFE_COMMAND and stepper.timeout.timed_out
     assert stepper.command(stepper.stamp_ns, 0.01, 1.0, 0.3) == TAKEN
     assert stepper.resumed_after == pytest.approx(0.3)
+
+
+def test_realtime_keeps_real_time_a_late_tick_integrates_every_period_that_passed() -> None:
+    twin = plant()  # step k is due at k Ts
+    stepper = RealtimeStepper(plant(), epoch_ns=10**18, command_timeout_s=0.1, start_s=0.0)
+    assert stepper.tick(0.0005) == (False, True, 0)  # before step 1 is due: nothing
+    assert stepper.tick(0.0012).periods == 1  # step 1, a little late
+    twin.step(0.0, 0.0)
+    stepper.published(stepper.stamp_ns, 0.0012)
+    stepper.command(stepper.stamp_ns, 0.02, 2.0, 0.0015)
+    stepper.tick(0.0020)
+    twin.step(0.02, 2.0)
+    # an overloaded machine: the next tick comes 7.5 periods late
+    tick = stepper.tick(0.0095)
+    assert tick.periods == 7 and tick.finite
+    for _ in range(7):
+        twin.step(0.02, 2.0)  # the command held over every period that passed
+    np.testing.assert_array_equal(state(stepper.plant), state(twin))
+    # the sample is stamped with its real time, never by the count of ticks
+    assert stepper.plant.step_index == 9
+    assert stepper.stamp_ns == 10**18 + 9 * TS_NS
+    s = stepper.stats
+    assert (s.steps, s.missed, s.overruns) == (8, 7, 6)  # from the first command on
+    assert s.summary(1e-3)["overruns"] == 6
+    assert stepper.tick(0.0099).periods == 0  # the rest of that period: nothing again
+
+
+def test_realtime_starts_at_its_first_tick_however_long_the_start_up() -> None:
+    stepper = RealtimeStepper(plant(), epoch_ns=10**18, command_timeout_s=0.1, start_s=0.0)
+    assert stepper.tick(0.0503).periods == 1  # 50 ms of start-up are not integrated
+    assert stepper.stats.overruns == 0
+    assert stepper.stamp_ns == 10**18 + 50 * TS_NS  # the system time of that step
+    assert stepper.tick(0.0512).periods == 1  # then on the same grid
+    assert stepper.stamp_ns == 10**18 + 51 * TS_NS
 
 
 # ------------------------------------------------------------------------------ recorder pacing

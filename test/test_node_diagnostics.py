@@ -202,7 +202,10 @@ def test_realtime_late_commands_raise_warn_and_log_it(ros_context, capfd) -> Non
                 "mode": "realtime",
                 "diagnostic_period": 0.2,
                 "late_warn_fraction": 0.05,
-                "late_error_fraction": 1.0,
+                # every command is late and every step missed, but on a busy machine the
+                # periods the plant integrates without a sample (overruns) have no command at
+                # all: ERROR for both, so that the message names both
+                "late_error_fraction": 0.06,
                 "missed_warn_fraction": 0.05,
                 "missed_error_fraction": 1.0,
             }

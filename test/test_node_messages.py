@@ -107,9 +107,9 @@ def test_controller_state_flow_and_status_layouts() -> None:
     assert list(status.name) == list(topics.GOVERNOR_STATUS_NAMES)
     assert list(status.position) == [0.5, 6.9e6, 1.0, 0.0, 11.0, 4e-5, 1.0]
 
-    plant = deserialize_message(messages.encode_plant_status(STAMP, 3, 1000, 5), JointState)
+    plant = deserialize_message(messages.encode_plant_status(STAMP, 3, 1000, 5, 7), JointState)
     assert list(plant.name) == list(topics.PLANT_STATUS_NAMES)
-    assert list(plant.position) == [3.0, 1000.0, 5.0]
+    assert list(plant.position) == [3.0, 1000.0, 5.0, 7.0]
 
 
 def test_compiled_layouts_equal_the_bag_codec_and_take_the_fast_path() -> None:

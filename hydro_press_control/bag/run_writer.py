@@ -122,10 +122,13 @@ def _step_topics(series: RunSeries, n: int) -> list[_StepTopic]:
 
 
 def _plant_status(series: RunSeries, n: int, stamp: int) -> bytes:
-    """The one ``plant_status`` message at the end: late commands, steps, missed (unknown)."""
+    """The one ``plant_status`` message at the end: late commands, steps, missed, overruns.
+
+    Missed commands and overruns are not known (NaN).
+    """
     assert series.late_commands is not None
     return cdr.joint_layout(topics.PLANT_STATUS_NAMES).encode(
-        stamp, (float(series.late_commands), float(n), float("nan"))
+        stamp, (float(series.late_commands), float(n), float("nan"), float("nan"))
     )
 
 

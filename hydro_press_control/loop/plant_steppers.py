@@ -2,9 +2,10 @@
 
 - :class:`LockstepStepper`: the plant is the time source; it integrates one period only on the
   command stamped with the current step, and stops after ``stop_time``.
-- :class:`RealtimeStepper`: it integrates every period with the latest command (zero-order
-  hold), counts late and missed commands and round trips, refuses commands with implausible
-  stamps, and applies the safe command after ``command_timeout``.
+- :class:`RealtimeStepper`: it integrates the periods of the steady clock that really passed
+  with the latest command (zero-order hold; a late tick catches up, so the press keeps real
+  time), counts late and missed commands, overruns and round trips, refuses commands with
+  implausible stamps, and applies the safe command after ``command_timeout``.
 - :class:`RecorderPacer`: lockstep, a recorder that reports its progress holds the plant at
   most ``recorder_lead`` steps ahead of what it has written.
 
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
+from typing import NamedTuple
 
 from hydro_press_control import topics
 from hydro_press_control.bag import progress as bag_progress
@@ -119,17 +121,48 @@ class LockstepStepper(PlantStepper):
         return True
 
 
+class Tick(NamedTuple):
+    """What one realtime tick did.
+
+    Attributes
+    ----------
+    timeout_entered : bool
+        The command timeout began with this tick (the safe command is applied).
+    finite : bool
+        The command integrated was finite (a non-finite one is not applied: the last valid
+        one holds).
+    periods : int
+        Periods Ts integrated (0: the tick came before the next period was due, nothing to
+        publish; more than 1: the plant fell behind the wall clock and caught up, the
+        command held over the periods it could not publish).
+    """
+
+    timeout_entered: bool
+    finite: bool
+    periods: int
+
+
 class RealtimeStepper(PlantStepper):
-    """Realtime: every period with the latest command; late, missed, round trips; timeout.
+    """Realtime: the time that really passed, with the latest command; late, missed, timeout.
+
+    The plant's steps are the periods of the steady clock since ``start_s``: step k is due at
+    ``start_s + k Ts`` and stamped ``epoch + k Ts`` (the system time of that instant).  Each
+    tick integrates every period elapsed since the previous one, the command held (zero-order
+    hold): a tick that comes late (an overloaded machine) integrates the missed periods as
+    well, so the press keeps real time and its stamps never fall behind the system clock; the
+    periods it could not publish are counted as *overruns*.
 
     Parameters
     ----------
     plant : PressPlant
         The simulated press.
     epoch_ns : int
-        Stamp of step 0 [ns] (the system time at start).
+        Stamp of step 0 [ns] (the system time at ``start_s``).
     command_timeout_s : float
         Safe command when no finite command arrived within this time [s].
+    start_s : float, optional
+        Monotonic time of step 0 [s] (at most the tick timer's start: ticks come at whole
+        periods from it); default: one period before the first tick.
 
     Attributes
     ----------
@@ -138,20 +171,27 @@ class RealtimeStepper(PlantStepper):
     command_stamp : int
         Stamp of the latest command taken (-1: none yet; steps are counted from the first).
     stats : RealtimeStatistics
-        Periods, round trips, steps, late and missed commands.
+        Periods, round trips, steps, late and missed commands, overruns.
     timeout : CommandTimeout
         The command timeout.
     resumed_after : float or None
         Set by :meth:`command`: the length [s] of the command timeout the command ended.
     """
 
-    def __init__(self, plant: PressPlant, epoch_ns: int, command_timeout_s: float) -> None:
+    def __init__(
+        self,
+        plant: PressPlant,
+        epoch_ns: int,
+        command_timeout_s: float,
+        start_s: float | None = None,
+    ) -> None:
         super().__init__(plant, epoch_ns)
         self.next_command = SAFE_COMMAND
         self.command_stamp = -1
         self.gate = StampGate(topics.ACTUATOR_COMMAND)
         self.stats = RealtimeStatistics()
         self.timeout = CommandTimeout(command_timeout_s)
+        self.start_s = start_s
         self._sent: OrderedDict[int, float] = OrderedDict()  # stamp -> monotonic publish time
         self._last_tick: float | None = None
         self.resumed_after: float | None = None
@@ -179,26 +219,48 @@ class RealtimeStepper(PlantStepper):
             self.resumed_after = self.timeout.command(now_s)
         return TAKEN
 
-    def tick(self, now_s: float) -> tuple[bool, bool]:
-        """One period: count it, apply the timeout, integrate with the latest command.
+    def due_step(self, now_s: float) -> int:
+        """The step due at monotonic time ``now_s``: whole periods since step 0.
 
-        Returns
-        -------
-        (bool, bool)
-            Whether the command timeout began with this tick, and whether the command
-            integrated was finite (a non-finite one is not applied, the last valid one holds).
+        The first call starts the plant: step 1 is due then (the grid moves by whole periods,
+        the stamps with it, so the time before the first tick, spent starting up, is neither
+        integrated nor counted as overruns).
         """
+        period = self.plant.period
+        if self.start_s is None:
+            self.start_s = now_s - period
+        # a tick fires at its period or a little after; the tolerance absorbs rounding only
+        due = math.floor((now_s - self.start_s) / period + 1e-6)
+        if self._last_tick is None and self.plant.step_index == 0 and due > 1:
+            self.start_s += (due - 1) * period
+            self.epoch_ns += (due - 1) * _ns(period)
+            due = 1
+        return due
+
+    def tick(self, now_s: float) -> Tick:
+        """Integrate the periods elapsed up to ``now_s`` with the latest command; count them.
+
+        The command timeout is checked first (an expired one applies the safe command).  The
+        first period is the one the latest sample was published for (missed if its command
+        has not come); the others had no sample (overruns, missed).
+        """
+        periods = self.due_step(now_s) - self.plant.step_index
+        if periods <= 0:
+            return Tick(False, True, 0)
         if self._last_tick is not None:
             self.stats.add_period(now_s - self._last_tick)
         self._last_tick = now_s
         if self.command_stamp >= 0:  # counted once the controller has answered
-            self.stats.steps += 1
-            if self.command_stamp != self.stamp_ns:
-                self.stats.missed += 1
+            self.stats.steps += periods
+            self.stats.missed += periods - 1 + (self.command_stamp != self.stamp_ns)
+        self.stats.overruns += periods - 1
         expired, entered = self.timeout.check(now_s)
         if expired:
             self.next_command = SAFE_COMMAND
-        return entered, self.advance(*self.next_command)
+        finite = self.advance(*self.next_command)
+        for _ in range(periods - 1):
+            self.plant.step(*self.applied)
+        return Tick(entered, finite, periods)
 
     def published(self, stamp_ns: int, now_s: float) -> None:
         """Step ``stamp_ns`` went out at ``now_s`` (for the round trip of its command)."""

@@ -1,4 +1,4 @@
-"""Timing of a realtime plant: step periods, command round trips, late and missed commands.
+"""Timing of a realtime plant: periods, command round trips, late and missed commands, overruns.
 
 Pure numpy, no ROS.
 """
@@ -22,6 +22,9 @@ class RealtimeStatistics:
         Steps integrated without their own command.
     late : int
         Commands that arrived after their step.
+    overruns : int
+        Periods integrated without a sample published (the plant fell behind the wall clock
+        and caught up; counted from the start).
     """
 
     def __init__(self, capacity: int = 1 << 17) -> None:
@@ -32,6 +35,7 @@ class RealtimeStatistics:
         self.steps = 0
         self.missed = 0
         self.late = 0
+        self.overruns = 0
 
     def add_period(self, seconds: float) -> None:
         """Record the wall time between two steps [s]."""
@@ -61,6 +65,7 @@ class RealtimeStatistics:
             "late_commands": self.late,
             "late_fraction": self.late / self.steps if self.steps else 0.0,
             "missed_fraction": self.missed / self.steps if self.steps else 0.0,
+            "overruns": self.overruns,
         }
         if self.round_trips.size:
             rt = self.round_trips

@@ -38,7 +38,9 @@ from sensor_msgs.msg import FluidPressure, JointState
 
 from hydro_press_control import topics
 from hydro_press_control.loop.problems import InputProblems
+from hydro_press_control.loop.scheduling import SchedulingRequest, apply_scheduling
 from hydro_press_control.loop.step_gate import StepGate
+from hydro_press_control.node_parameters import RealtimeNodeParameters
 from hydro_press_control.nodes import messages, shutdown
 from hydro_press_control.nodes.qos import (  # the profiles the nodes import from here
     CLOCK_QOS as CLOCK_QOS,
@@ -137,6 +139,23 @@ class ConfiguredNode(Node, Generic[CoreT, OwnT]):
         self.parameters = DeclaredParameters(
             self, core, own, self._apply_parameters, validate=validate, parameter_files=files
         )
+        node = self.parameters.config.node
+        if isinstance(node, RealtimeNodeParameters):
+            self._apply_scheduling(SchedulingRequest.of(node))
+
+    def _apply_scheduling(self, request: SchedulingRequest) -> None:
+        """Real-time scheduling of this process (``thread_priority``, ...): log what took.
+
+        What the system refuses is a warning, and the process keeps normal scheduling for it.
+        """
+        if request.empty:
+            return
+        result = apply_scheduling(request)
+        logger = self.get_logger()
+        for line in result.applied:
+            logger.info(f"real-time scheduling: {line}")
+        for line in result.refused:
+            logger.warning(f"real-time scheduling: {line}")
 
     def _apply_parameters(self, config: NodeConfig[CoreT, OwnT], changed: frozenset[str]) -> None:
         """Take an accepted parameter change (``changed``: the names that changed)."""

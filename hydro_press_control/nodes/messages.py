@@ -300,9 +300,13 @@ def encode_governor_status(stamp_ns: int, mode: str, out: GovernorOutput) -> byt
     return _GOVERNOR.with_frame(mode).encode(stamp_ns, _GOVERNOR_SIGNALS(out))
 
 
-def encode_plant_status(stamp_ns: int, late: int, steps: int, missed: int) -> bytes:
-    """``plant_status`` (``topics.PLANT_STATUS_NAMES``): late, steps, missed command counts."""
-    return _PLANT_STATUS.encode(stamp_ns, (float(late), float(steps), float(missed)))
+def encode_plant_status(
+    stamp_ns: int, late: int, steps: int, missed: int, overruns: int = 0
+) -> bytes:
+    """``plant_status`` (``topics.PLANT_STATUS_NAMES``): late, steps, missed, overrun counts."""
+    return _PLANT_STATUS.encode(
+        stamp_ns, (float(late), float(steps), float(missed), float(overruns))
+    )
 
 
 def is_finite(*values: float) -> bool:

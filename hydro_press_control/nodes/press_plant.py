@@ -129,10 +129,8 @@ class PressPlantNode(ConfiguredNode[PlantParameters, PlantNodeParameters]):
             self.lockstep = LockstepStepper(
                 self.plant, own_config.stop_time, own_config.clock_period
             )
-        else:
-            self.realtime = RealtimeStepper(
-                self.plant, self.get_clock().now().nanoseconds, own_config.command_timeout
-            )
+        else:  # the grid's origin is set just before the tick timer starts
+            self.realtime = RealtimeStepper(self.plant, 0, own_config.command_timeout)
         self.stepper = self.lockstep or self.realtime
         self.pacer = RecorderPacer(
             own_config.wait_for_recorder, own_config.recorder_lead, self.plant.period
@@ -143,6 +141,7 @@ class PressPlantNode(ConfiguredNode[PlantParameters, PlantNodeParameters]):
         self._first = True  # lockstep: step 0 not published yet
         self._published_at = -math.inf
         self._warn = Throttle(2.0)
+        self._overrun_warn = Throttle(5.0)
 
         self._pressure_pub = self.create_publisher(
             FluidPressure,
@@ -185,6 +184,11 @@ class PressPlantNode(ConfiguredNode[PlantParameters, PlantNodeParameters]):
                 qos_overriding_options=DRIVER_QOS_OVERRIDES,
             )
             self._status_pub = self.create_publisher(JointState, topics.PLANT_STATUS, STATE_PUB_QOS)
+            # step k is due at start + k Ts, stamped epoch + k Ts: the origin is taken just
+            # before the timer (whose ticks come at its creation + k Ts, or a little later)
+            assert self.realtime is not None
+            self.realtime.start_s = time.monotonic()
+            self.realtime.epoch_ns = self.get_clock().now().nanoseconds
             self.create_timer(config.core.step_period, self._on_tick, clock=steady)
             self.create_timer(own_config.status_period, self._publish_status, clock=steady)
         self._no_stats = RealtimeStatistics(capacity=1)  # lockstep: nothing is late or missed
@@ -280,17 +284,27 @@ class PressPlantNode(ConfiguredNode[PlantParameters, PlantNodeParameters]):
             )
 
     def _on_tick(self) -> None:
-        """Realtime: integrate one period with the latest command, publish the new step."""
+        """Realtime: integrate the periods elapsed with the latest command, publish the step."""
         assert self.realtime is not None
-        entered, finite = self.realtime.tick(time.monotonic())
-        if entered:
+        now = time.monotonic()
+        tick = self.realtime.tick(now)
+        if not tick.periods:
+            return  # the next period is not due yet
+        if tick.timeout_entered:
             self.get_logger().warning(
                 f"no finite actuator_command within command_timeout = "
                 f"{self.realtime.timeout.timeout_s:g} s: safe "
                 "command (u_alpha = 0, u_v = 0: valve centred, zero pump flow)"
             )
-        if not finite:
+        if not tick.finite:
             self._warn_held(*self.realtime.next_command)
+        if tick.periods > 1 and self._overrun_warn.ready(now):
+            hint = "" if self.parameters.config.node.thread_priority else " (thread_priority helps)"
+            self.get_logger().warning(
+                f"behind the wall clock: {tick.periods} periods integrated at once with the "
+                f"command held ({self.realtime.stats.overruns} periods without a sample so "
+                f"far): the machine is overloaded{hint}"
+            )
         self.publish_step()
 
     def _on_recorder_progress(self, data: bytes) -> None:
@@ -397,7 +411,7 @@ class PressPlantNode(ConfiguredNode[PlantParameters, PlantNodeParameters]):
     def _publish_status(self) -> None:
         s = self.stats
         self._status_pub.publish(
-            messages.encode_plant_status(self.stamp_ns, s.late, s.steps, s.missed)
+            messages.encode_plant_status(self.stamp_ns, s.late, s.steps, s.missed, s.overruns)
         )
 
     def _apply_parameters(self, config: PlantConfig, changed: frozenset[str]) -> None:
@@ -408,7 +422,11 @@ class PressPlantNode(ConfiguredNode[PlantParameters, PlantNodeParameters]):
         if self.realtime is not None:
             self.realtime.timeout.timeout_s = node.command_timeout
         self.pacer.enabled = node.wait_for_recorder
-        for what, monitor in (("late", self._late), ("missed", self._missed)):
+        for what, monitor in (
+            ("late", self._late),
+            ("missed", self._missed),
+            ("overrun", self._overruns),
+        ):
             monitor.warn = getattr(node, f"{what}_warn_fraction")
             monitor.error = getattr(node, f"{what}_error_fraction")
 
@@ -419,6 +437,7 @@ class PressPlantNode(ConfiguredNode[PlantParameters, PlantNodeParameters]):
         self._loop = PeriodMonitor(config.core.step_period if self.mode == REALTIME else None)
         self._late = FractionMonitor(node.late_warn_fraction, node.late_error_fraction)
         self._missed = FractionMonitor(node.missed_warn_fraction, node.missed_error_fraction)
+        self._overruns = FractionMonitor(node.overrun_warn_fraction, node.overrun_error_fraction)
         self._steps_seen = 0
         self._advanced_at = time.monotonic()
         self.diagnostics = NodeDiagnostics(self, node.diagnostic_period)
@@ -441,6 +460,8 @@ class PressPlantNode(ConfiguredNode[PlantParameters, PlantNodeParameters]):
             self._steps_seen, self._advanced_at = self.plant.step_index, now
         waiting = now - self._advanced_at
         status.add("waiting_for", waiting)
+        if self.realtime is not None:
+            self._diagnose_realtime(status)
         if self.stopped:
             status.summary(Level.OK, f"stop_time reached at t = {self.plant.time:.3f} s")
         elif self.mode == LOCKSTEP and waiting >= min(self.diagnostics.window_s, 1.0):
@@ -453,8 +474,27 @@ class PressPlantNode(ConfiguredNode[PlantParameters, PlantNodeParameters]):
             # waiting at start-up or for a moment is normal; a loop that stands still is not
             level = Level.WARN if self.plant.step_index and waiting >= STALL_WARN_S else Level.OK
             status.summary(level, f"lockstep: {what}")
-        else:
+        elif status.level == Level.OK:
             status.summary(Level.OK, f"{window['rate']:.0f} steps/s")
+
+    def _diagnose_realtime(self, status: Status) -> None:
+        """Realtime: overruns (periods without a sample) and how far the stamps trail."""
+        assert self.realtime is not None
+        overruns = self.realtime.stats.overruns
+        self._overruns.set(overruns, self.plant.step_index)
+        level, fraction, events, periods = self._overruns.window()
+        status.add("overruns", overruns)
+        status.add("overrun_fraction", fraction)
+        status.add("overrun_warn_fraction", self._overruns.warn)
+        status.add("overrun_error_fraction", self._overruns.error)
+        # the latest sample's stamp against the system clock (a few Ts at most)
+        status.add("stamp_lag", (self.get_clock().now().nanoseconds - self.stamp_ns) * 1e-9)
+        if level > Level.OK:
+            status.summary(
+                level,
+                f"overloaded: {fraction:.1%} of the periods without a sample ({events} of "
+                f"{periods}); the press keeps real time, the loop runs slower",
+            )
 
     def _diagnose_commands(self, status: Status) -> None:
         s = self.stats
