@@ -17,7 +17,9 @@ Topics
 
 Timing (``timing_mode``): in ``lockstep`` step k is computed once pressure, actuator_state and
 pressure_reference stamped t_k are all there; in ``realtime`` on each measurement with the
-latest reference (before the first one: holding the first measured pressure).
+newest reference stamped at or before it (the realtime governor answers step k with the
+reference of step k+1, stamped t_{k+1}; before the first one: holding the first measured
+pressure).
 
 A non-finite measurement (a sensor fault) makes the core command its safe state
 ``hold_output`` for that step, a non-finite reference makes it use the last valid one.
@@ -75,6 +77,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -155,6 +158,8 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
             topics.PRESSURE_REFERENCE, messages.decode_pressure, self._problems, self._inputs.clock
         )
         self._reference: tuple[int, float] | None = None
+        #: realtime: references received for steps to come (the governor answers ahead)
+        self._references: deque[tuple[int, float]] = deque(maxlen=8)
         self._sent_at = time.monotonic()  # when the latest command was sent
         self._watchdog = InputWatchdog(node.input_timeout)
         self._measured_stamp = -1  # stamp of the latest complete measurement
@@ -284,6 +289,7 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
         self._restarts += 1
         self.controller.initialized = False
         self._reference = None
+        self._references.clear()
         self._watchdog.forget_reference()
         self._measured_stamp = -1
         self._pairing.paired = -1
@@ -333,7 +339,10 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
             )
 
     def _on_reference(self, reference: tuple[int, float]) -> None:
-        self._reference = reference
+        if self.lockstep:
+            self._reference = reference
+        else:  # applied from its stamp on (the realtime governor answers step k for step k+1)
+            self._references.append(reference)
         self._watchdog.reference(time.monotonic())
         self._try_step(False)
 
@@ -354,6 +363,16 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
             self._driver_watch.heard(time.monotonic())
             if latest is not None:
                 self._timing.sample(latest)
+
+    def _realtime_reference(self, stamp: int) -> float:
+        """Realtime: the newest reference stamped at or before step ``stamp`` [Pa].
+
+        Before the first one: the first measured pressure.
+        """
+        pending = self._references
+        while pending and pending[0][0] <= stamp:
+            self._reference = pending.popleft()
+        return self._hold_reference if self._reference is None else self._reference[1]
 
     def _try_step(self, repeated: bool) -> None:
         """Compute the step of the latest measurement once its inputs are complete."""
@@ -393,7 +412,7 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
                 self._skipped_step(stamp)
             reference = held[1]
         else:
-            reference = self._hold_reference if self._reference is None else self._reference[1]
+            reference = self._realtime_reference(stamp)
         if self._sample_period.refused:  # realtime: a driver at another rate than Ts
             self._finish_step(stamp, self.controller.safe_output(time.monotonic() - self._sent_at))
             return
