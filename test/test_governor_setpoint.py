@@ -66,3 +66,63 @@ def test_setpoint_parameter_is_acknowledged_followed_and_refused_outside_the_ran
         assert system.governor.get_parameter("setpoint").value == 3.0e6
     finally:
         system.destroy()
+
+
+def test_an_ordinary_publisher_meets_no_incompatible_subscription_after_catch_up(
+    ros_context, monkeypatch
+) -> None:
+    """``ros2 topic pub`` (volatile) is warned only while the latched catch-up exists."""
+    import time
+
+    from rclpy.event_handler import PublisherEventCallbacks
+    from rclpy.qos import DurabilityPolicy
+    from sensor_msgs.msg import FluidPressure
+
+    from hydro_press_control.nodes import reference_governor
+    from hydro_press_control.nodes.lockstep import make_executor
+
+    monkeypatch.setattr(reference_governor, "LATCHED_CATCH_UP_S", 600.0)
+    governor = reference_governor.ReferenceGovernorNode(context=ros_context)
+    user = Node("user", context=ros_context)
+    executor = make_executor(ros_context)
+    for node in (governor, user):
+        executor.add_node(node)
+    incompatible = {"early": 0, "late": 0}
+
+    def publisher(name: str):
+        events = PublisherEventCallbacks(
+            incompatible_qos=lambda _e, n=name: incompatible.__setitem__(n, incompatible[n] + 1)
+        )
+        return user.create_publisher(
+            FluidPressure, topics.PRESSURE_SETPOINT, 10, event_callbacks=events
+        )
+
+    def spin_until(done, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while not done() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.02)
+        return done()
+
+    try:
+        early = publisher("early")  # kept: a publisher collected under the executor crashes it
+        assert spin_until(lambda: incompatible["early"] > 0, 120.0)  # the warning users saw
+        governor._end_catch_up()
+
+        def latched_readers() -> int:
+            infos = user.get_subscriptions_info_by_topic("/" + topics.PRESSURE_SETPOINT)
+            return sum(
+                info.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for info in infos
+            )
+
+        assert spin_until(lambda: latched_readers() == 0, 120.0)  # gone from the graph
+        late = publisher("late")
+        assert spin_until(lambda: late.get_subscription_count() >= 1, 120.0)
+        spin_until(lambda: False, 1.0)
+        assert incompatible["late"] == 0
+        assert governor._latched_setpoints is None
+        assert early.get_subscription_count() >= 1  # the volatile subscription stays
+    finally:
+        for node in (user, governor):
+            executor.remove_node(node)  # an EventsExecutor must let go of a node first
+            node.destroy_node()
+        executor.shutdown()

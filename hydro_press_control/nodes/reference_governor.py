@@ -80,6 +80,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import String
@@ -125,6 +126,10 @@ from hydro_press_control.records import ControllerState, GovernorOutput, Measure
 from hydro_press_control.ros_yaml import parse_node_parameters
 
 NODE_NAME = GovernorParameters.NODE_NAME
+#: Wall time [s] the latched setpoint subscription exists after start-up: long enough for a
+#: transient-local publisher's history to arrive (discovery takes well under a second), short
+#: enough that an operator's volatile publisher never meets an incompatible subscription.
+LATCHED_CATCH_UP_S = 5.0
 #: The node's validated parameters: the governor set and the node set.
 GovernorConfig = NodeConfig[GovernorParameters, GovernorNodeParameters]
 #: Realtime: controller states kept by stamp, to pair each measurement with its step's state
@@ -223,16 +228,23 @@ class ReferenceGovernorNode(ConfiguredNode[GovernorParameters, GovernorNodeParam
             raw=True,
             qos_overriding_options=SETPOINT_QOS_OVERRIDES,
         )
-        # the same topic latched: the setpoints a transient-local publisher (the profile) sent
-        # before this node started; volatile publishers do not match it (and are not warned of)
+        # the same topic latched, for LATCHED_CATCH_UP_S after start-up: the setpoints a
+        # transient-local publisher (the profile) sent before this node started.  A volatile
+        # publisher (ros2 topic pub) cannot match it and would warn of an incompatible QoS for
+        # as long as it exists, so it goes once the history had time to arrive.
         self._duplicates = DuplicateFilter()
-        self.create_subscription(
+        self._latched_setpoints: Any = self.create_subscription(
             FluidPressure,
             topics.PRESSURE_SETPOINT,
             self._on_latched_setpoint,
             SETPOINT_PUB_QOS,
             raw=True,
-            event_callbacks=SubscriptionEventCallbacks(incompatible_qos=lambda _event: None),
+            # no event handlers at all (no incompatible-QoS log of its own): a subscription
+            # with one cannot be destroyed under a running EventsExecutor
+            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
+        )
+        self._catch_up_timer = self.create_timer(
+            LATCHED_CATCH_UP_S, self._end_catch_up, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
         self._router.subscribe(self)
         self._state_input.subscribe(self, JointState, STATE_QOS, self._on_controller_state)
@@ -338,6 +350,14 @@ class ReferenceGovernorNode(ConfiguredNode[GovernorParameters, GovernorNodeParam
             f"setpoint {value:g} Pa ({value / 1e5:g} bar) from the setpoint parameter: "
             "in force from the next step"
         )
+
+    def _end_catch_up(self) -> None:
+        """Drop the latched setpoint subscription: the history it was for has come."""
+        self._catch_up_timer.cancel()
+        self.destroy_timer(self._catch_up_timer)
+        if self._latched_setpoints is not None:
+            self.destroy_subscription(self._latched_setpoints)
+            self._latched_setpoints = None
 
     def _on_latched_setpoint(self, data: bytes) -> None:
         self._on_setpoint(data, "latched")
