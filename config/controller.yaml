@@ -48,10 +48,13 @@
     # by dob. Tuned over the 64 corners of the box (pump/valve gain +-20 %, bulk modulus, dead volume,
     # load stiffness +-30 %, leakage 0 or 2.8e-11) on the staircase 10-25-45-65-40-15 bar, 0.4 s a step,
     # and on cases 1 and 2 (docs/beyond_the_paper.md, "The baseline"):
-    pid_gain: 220.0               # 1/s, K_c: as high as the stiff corners (h 1.9x nominal, valve +20 %) stay
-                                  #   without a limit cycle (250 cycles at +-0.4 bar); lower gains overshoot
-                                  #   more on the soft corners, where the integral has longer to grow
-    pid_integral_time: 0.3        # s, T_i: 0.6 s halves nothing but lengthens the leakage corners' settling;
-                                  #   0.1 s overshoots 4-5 % (the integral winds during the linear approach)
-    pid_derivative_time: 5.0e-3   # s, T_d: half the valve's lag 2 zeta_v / w_v; 4 ms overshoots 5 %, 7 ms is slower
-    pid_derivative_filter: 2.0e-3  # s, T_f: a 2 ms low-pass on the derivative (1 ms: as good, noisier)
+    pid_gain: 220.0               # 1/s, K_c: the stiff corners (h 1.9x nominal, valve +20 %) bound it (250: 2.98 %
+                                  #   overshoot; without the band it cycled at +-0.4 bar), 190 is slower (case 1 1.11x)
+    pid_integral_time: 0.1        # s, T_i: with the band below; 0.05 s overshoots 3.1-3.4 %, 0.3 s (no band)
+                                  #   leaves 0.57 bar at a leaking corner's plateau end (0.11 bar at 0.1 s)
+    pid_derivative_time: 5.0e-3   # s, T_d: half the valve's lag 2 zeta_v / w_v; 4 ms overshoots 4.2 %, 7 ms 3.7 %
+                                  #   and case 1 rises 1.16x the bound
+    pid_derivative_filter: 2.0e-3  # s, T_f: a 2 ms low-pass on the derivative (1 ms: 2.9 % overshoot)
+    pid_integral_band: 3.0e+5      # Pa, integrate only within 3 bar of the reference: the integral no longer
+                                  #   grows during a large step's approach (the soft corners' overshoot:
+                                  #   2.28 % against 3.03 % at 5 bar and 3.96 % without a band, T_i = 0.1 s)

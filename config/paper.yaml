@@ -44,9 +44,10 @@
     plausible_piston_speed: 0.2   # m/s, 5x the speed the full pump and valve flow gives (0.038 m/s)
     plausible_piston_stroke: 2.0  # m, refuse a piston position beyond +- 2 m
     pid_gain: 220.0               # 1/s, the pid_ff baseline's (config/controller.yaml); unused by dob
-    pid_integral_time: 0.3        # s
+    pid_integral_time: 0.1        # s
     pid_derivative_time: 5.0e-3   # s
     pid_derivative_filter: 2.0e-3  # s
+    pid_integral_band: 3.0e+5      # Pa
 /**/reference_governor:
   ros__parameters:
     mode: smooth                  # smooth (the paper's SRG), nominal (RG), lowpass (LPF), none

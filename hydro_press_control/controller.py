@@ -87,6 +87,8 @@ class ControllerConstants(NamedTuple):
         pid_ff: K_c [1/s] and K_c / T_i [1/s^2].
     pid_derivative_time, pid_derivative_filter : float
         pid_ff: T_d and T_f [s].
+    pid_integral_band : float
+        pid_ff: the integral integrates only while |x_d - x| is within this [Pa].
     """
 
     ts: float
@@ -129,6 +131,7 @@ class ControllerConstants(NamedTuple):
     pid_integral_gain: float
     pid_derivative_time: float
     pid_derivative_filter: float
+    pid_integral_band: float
 
 
 class Feedback(NamedTuple):
@@ -211,6 +214,7 @@ def controller_constants(p: ControllerParameters) -> ControllerConstants:
         pid_integral_gain=p.pid_gain / p.pid_integral_time,
         pid_derivative_time=float(p.pid_derivative_time),
         pid_derivative_filter=float(p.pid_derivative_filter),
+        pid_integral_band=float(p.pid_integral_band),
     )
 
 
@@ -267,7 +271,8 @@ def pid_ff_law(
       constraint-aware allocator), inverted by (22) (:func:`valve_inversion`) and limited to
       (24)-(25) of u_v;
     - anti-windup by conditional integration: ``Q_I += Ts K_c / (T_i h) e`` only while
-      neither the valve nor the pump is held by a limit in the direction the error pushes it.
+      ``|e|`` is within ``pid_integral_band`` and neither the valve nor the pump is held by a
+      limit in the direction the error pushes it.
 
     The measured piston velocity is not fed forward (unlike A1 x_p' in (16)): through the
     load's compliance it is a positive feedback of the pressure's rate, which the valve's lag
@@ -309,7 +314,7 @@ def pid_ff_law(
     held = (error > 0.0 and (u_v < u_v_demand or u_alpha < alpha_demand)) or (
         error < 0.0 and (u_v > u_v_demand or u_alpha > alpha_demand)
     )
-    if not held:
+    if not held and abs(error) <= cc.pid_integral_band:
         disturbance_next -= ts * cc.pid_integral_gain * error / h
     return (
         (u_alpha, u_v, q_in, cc.pump_flow_gain * u_alpha, q_valve),

@@ -537,6 +537,13 @@ class ControllerParameters(ParameterSet):
     pid_derivative_filter: float = _p(
         "s", "pid_ff: time constant T_f of the derivative's first-order filter", 0.0, 10.0
     )
+    pid_integral_band: float = _p(
+        "Pa",
+        "pid_ff: the integral integrates only while the pressure error is within this "
+        "(conditional integration; it also stops while a command is held by a limit)",
+        0.0,
+        1e8,
+    )
 
     def check_consistency(self) -> None:  # noqa: D102
         for name in CONSTRAINED:
