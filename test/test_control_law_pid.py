@@ -192,3 +192,28 @@ def test_the_study_and_the_nodes_take_the_law_from_a_parameter_file(tmp_path) ->
     )
     spec = load_spec(spec_file)
     assert spec.controller.control_law == "pid_ff"
+
+
+def test_one_flag_of_hydro_press_sim_runs_the_baseline(capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    from hydro_press_control.cli import sim
+
+    assert sim.main(["--case", "violent", "--control-law", "pid_ff", "--json"]) == 0
+    flag = json.loads(capsys.readouterr().out)
+    assert (
+        sim.main(["--case", "violent", "--params", str(config_dir() / "pid_ff.yaml"), "--json"])
+        == 0
+    )
+    params = json.loads(capsys.readouterr().out)
+    # governor none: the reference is the setpoint
+    assert flag["iae_reference_bar_s"] == flag["iae_bar_s"]
+    assert flag == {
+        **params,
+        "wall_s": flag["wall_s"],
+        "governor_step_ms": flag["governor_step_ms"],
+    }
+    assert flag["rise_time_s"] == params["rise_time_s"] <= 1.10 * CASE2_BOUND_RISE
+    assert sim.main(["--case", "mild", "--control-law", "pid"]) == 2
+    err = capsys.readouterr().err
+    assert "--control-law" in err and "'dob'" in err and "'pid_ff'" in err
