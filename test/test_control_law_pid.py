@@ -182,7 +182,7 @@ def test_non_finite_input_never_moves_the_command_outside_the_limits(bad: float)
     assert abs(plant.measurement().pressure - 5e6) < 0.5e5
 
 
-def test_the_study_and_the_nodes_take_the_law_from_a_parameter_file(tmp_path) -> None:
+def test_a_study_takes_the_law_from_its_params_file(tmp_path) -> None:
     from hydro_press_control.study.spec import load_spec
 
     spec_file = tmp_path / "study.yaml"
