@@ -2,7 +2,8 @@
 
 Not a test module: the driver tests import it.  A :class:`ContractDriver` integrates the
 package's :class:`~hydro_press_control.plant.PressPlant` (its independent model of the press)
-every tick of its own steady-clock timer, stamps each sample with its system time, publishes
+every tick of its own steady-clock timer, stamps each sample with its system time (on the grid
+of its period, so a loaded machine's late ticks do not move the median interval), publishes
 ``pressure`` and ``actuator_state`` with the same stamp and applies the newest
 ``actuator_command``, with a command timeout to the safe state; the keyword arguments break one
 rule each (unpaired stamps, another rate, no command timeout, a wrong sign, older commands
@@ -82,6 +83,9 @@ class ContractDriver(Node):
         self.peak_pressure = -math.inf  # the press's true pressure, from the first blackout on
         self.ticks = 0
         self.last_stamp = 0
+        self.period_ns = round(1e9 / rate_hz)
+        self.epoch_ns = time.time_ns()
+        self.index = -1
         self.pressure_pub = self.create_publisher(FluidPressure, topics.PRESSURE, STATE_PUB_QOS)
         self.state_pub = self.create_publisher(JointState, topics.ACTUATOR_STATE, STATE_PUB_QOS)
         self.create_subscription(
@@ -139,8 +143,13 @@ class ContractDriver(Node):
         if self.blackout_ticks:
             self.blackout_ticks -= 1
             return
-        stamp = max(time.time_ns(), self.last_stamp + 1)  # the sample's system time
-        self.last_stamp = stamp
+        # the sample's system time on the grid of the period: a late tick is stamped late,
+        # never ahead of the clock; a second tick in one period is no new sample
+        index = (time.time_ns() - self.epoch_ns) // self.period_ns
+        if index <= self.index:
+            return
+        self.index = index
+        stamp = self.last_stamp = self.epoch_ns + index * self.period_ns
         m = self.plant.measurement()
         m = m._replace(swashplate_angle=self.swashplate_sign * m.swashplate_angle)
         self.pressure_pub.publish(messages.encode_pressure(stamp, m.pressure, 0.0))
