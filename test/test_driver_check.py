@@ -8,6 +8,10 @@ about 3 s; its phases have deadlines, the verdicts do not depend on how fast the
 
 from __future__ import annotations
 
+import subprocess
+import sys
+import time
+
 import pytest
 from driver_doubles import ContractDriver
 from rclpy.node import Node
@@ -18,6 +22,7 @@ from hydro_press_control.cli import driver_check
 from hydro_press_control.cli.driver_check import Options, check_driver
 from hydro_press_control.conformance import MUST, CheckResult, StepResponse
 from hydro_press_control.nodes.in_process import overrides
+from hydro_press_control.nodes.lockstep import make_executor
 from hydro_press_control.nodes.press_plant import PressPlantNode
 
 TS = 0.01
@@ -208,3 +213,37 @@ def test_press_plant_passes_every_check_but_the_clock(ros_context) -> None:
     assert failed_musts(results) <= {"system clock"}, conformance.table(results)
     reports = next(r for r in results if r.name == "reports")
     assert reports.passed
+
+
+@pytest.mark.parametrize(
+    ("fault", "status", "says"),
+    [({}, 0, "every MUST passed"), ({"swashplate_sign": -1.0}, 1, "MUST failed: swashplate sign")],
+    ids=["good", "wrong-sign"],
+)
+def test_the_command_line_against_a_driver_in_another_process(
+    ros_context, fault, status: int, says: str
+) -> None:
+    """``hydro-press-driver-check`` as a process: the table on stdout, the exit status."""
+    driver = ContractDriver(ros_context, namespace=NS, **{"rate_hz": 1 / TS, **fault})
+    executor = make_executor(ros_context)
+    executor.add_node(driver)
+    command = [sys.executable, "-m", "hydro_press_control.cli.driver_check"]
+    args = ["--namespace", NS, "--ts", str(TS), "--duration", "0.5", "--wait", "30"]
+    process = subprocess.Popen(
+        command + args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        deadline = time.monotonic() + 120.0
+        while process.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        out, err = process.communicate(timeout=10.0)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+        executor.remove_node(driver)
+        driver.destroy_node()
+        executor.shutdown()
+    assert process.returncode == status, out + err
+    assert out.startswith("| requirement | level | result | measured |")
+    assert says in err
