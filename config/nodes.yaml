@@ -26,9 +26,10 @@
     diagnostic_period: 1.0        # s
     timing_mode: lockstep         # -, step k from the inputs stamped t_k
     input_timeout: 0.5            # s, realtime: safe state after 500 steps without fresh inputs
-    measurement_timeout_periods: 5.0  # -, realtime: 5 ms at Ts = 1 ms: a blackout of the driver is
-                                  #   caught before the press moves (at 300 bar/s a held command
-                                  #   adds 1.5 bar in 5 ms), beyond the jitter of a loaded machine
+    measurement_timeout_periods: 20.0  # -, realtime: 20 ms at Ts = 1 ms: a 300 ms blackout during a
+                                  #   rise peaks at 51.5 bar (5 Ts: 42.8, held: 164; bench_blackout.py),
+                                  #   while a loaded machine's pauses (up to 20-30 ms at load 19 on 2
+                                  #   cores) fire 5 Ts some 50 times a second and 20 Ts not at all
     step_warn_fraction: 0.05      # -, WARN from 5 % unanswered or late samples (as the plant's late_*)
     step_error_fraction: 0.25     # -, ERROR from 25 %
 /**/reference_governor:

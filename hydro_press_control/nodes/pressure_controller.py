@@ -35,10 +35,11 @@ on ``actuator_command``: a non-finite command is replaced by ``hold_output`` (an
 The watch on the driver (realtime; ``docs/driver_contract.md`` states the rules):
 
 - measurement watchdog: when no complete measurement (pressure and actuator_state of one stamp)
-  arrived within ``measurement_timeout_periods`` Ts of wall time (default 5: 5 ms), the node
-  commands the safe state on a timer (every half timeout), each command stamped newer than the
-  last one and approached at the rate limits, and says so (a WARN log, ERROR on
-  ``/diagnostics``); the next complete measurement resumes control from rest.  A driver that
+  arrived within ``measurement_timeout_periods`` Ts of wall time (default 20: 20 ms; checked on
+  a timer every timeout), the node commands the safe state, each command stamped newer than the
+  last one and approached at the rate limits, then every ``SAFE_REPEAT_S``, and says so (a
+  throttled WARN log, ERROR on ``/diagnostics``); the next complete measurement resumes control
+  from rest.  A driver that
   holds the last command forever (no command timeout of its own) therefore still stops the
   pump and centres the valve within a few periods of a sensor blackout.  Lockstep: off (the
   plant waits for each command: a slow machine slows the simulated press as well);
@@ -118,6 +119,9 @@ from hydro_press_control.plausibility import implausibility
 from hydro_press_control.records import ControllerOutput, Measurement
 
 NODE_NAME = ControllerParameters.NODE_NAME
+#: In the measurement watchdog's safe state, once the safe command is reached, it is sent again
+#: this often [s] (the driver holds it; before, at every check, to approach it at the limits).
+SAFE_REPEAT_S = 0.05
 #: The node's validated parameters: the controller set and the node set.
 ControllerConfig = NodeConfig[ControllerParameters, ControllerNodeParameters]
 
@@ -168,6 +172,8 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
         self._stall_warn = Throttle(10.0)
         self._skip_warn = Throttle(2.0)
         self._pair_warn = Throttle(2.0)
+        self._blackout_warn = Throttle(2.0)
+        self._resume_info = Throttle(2.0)
         ts = config.core.Ts
         # the watch on the driver (realtime only: in lockstep the plant waits for each command)
         self._driver_watch = MeasurementWatchdog(
@@ -399,7 +405,8 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
             return
         if self._resume is not None and not self._watchdog.safe:
             self.controller.reset(m, reference if math.isfinite(reference) else None)
-            self.get_logger().info(f"{self._resume}: control resumes from rest")
+            if self._resume_info.ready(time.monotonic()):
+                self.get_logger().info(f"{self._resume}: control resumes from rest")
             self._resume = None
         if self._watchdog.safe:  # realtime, after stale inputs
             state = self._watchdog.on_step(time.monotonic(), m.is_finite())
@@ -454,11 +461,15 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
             self._timing.answer(stamp, self._clock_ns())
 
     def _driver_check_period(self) -> float:
-        """Period [s] of the measurement watchdog's timer: half its timeout, 1 Ts to 50 ms."""
+        """Period [s] of the measurement watchdog's timer: its timeout, 1 Ts to 50 ms.
+
+        The safe state then begins between one and two timeouts after the last measurement;
+        a shorter period would cost a loaded machine more than it gains.
+        """
         timeout = self._driver_watch.timeout_s
         if timeout <= 0.0:
-            return 0.05  # off: the timer only idles
-        return min(max(timeout / 2.0, self._driver_watch.period_s), 0.05)
+            return SAFE_REPEAT_S  # off: the timer only idles
+        return min(max(timeout, self._driver_watch.period_s), SAFE_REPEAT_S)
 
     def _on_driver_watchdog(self) -> None:
         """Realtime: the safe state while no complete measurement comes (the driver stopped).
@@ -470,15 +481,20 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
         expired, entered = self._driver_watch.check(now)
         if not expired:
             return
-        if entered:
-            age = self._driver_watch.age_s(now)
+        if entered and self._blackout_warn.ready(now):
+            watch = self._driver_watch
             self.get_logger().warning(
                 f"no complete measurement (pressure and actuator_state of one stamp) for "
-                f"{age * 1e3:.1f} ms (measurement timeout "
-                f"{self._driver_watch.timeout_s * 1e3:g} ms): safe state (valve centred, zero "
-                "pump flow) until the driver's measurements come again"
+                f"{watch.age_s(now) * 1e3:.1f} ms (measurement timeout "
+                f"{watch.timeout_s * 1e3:g} ms): safe state (valve centred, zero pump flow) "
+                f"until the driver's measurements come again ({watch.entries} times so far)"
             )
-        self._send_safe()
+        state = self.controller.state
+        reached = state.u_alpha_prev == 0.0 and state.u_v_prev == 0.0
+        # towards the safe command at every check; once there, now and then (the driver holds
+        # it): a stalled machine is not loaded further by the watchdog
+        if entered or not reached or now - self._sent_at >= SAFE_REPEAT_S:
+            self._send_safe()
 
     def _send_safe(self) -> None:
         """Send the safe command, approached at the rate limits since the last command.
