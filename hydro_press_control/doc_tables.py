@@ -217,6 +217,8 @@ def bound_case_rows(case: str, b: dict[str, Any]) -> list[list[str]]:
             fixed(tr["overshoot_pct"], 2),
             str(violations) if i == 0 else "",
             fixed(tr["nominal_rise_time_s"], 4),
+            fixed(tr["t90_s"], 4),
+            fixed(tr.get("t90_lower_bound_s"), 4),
             str(tr["lp_solves"]),
         ]
         for i, tr in enumerate(b["transitions"])
@@ -236,6 +238,8 @@ def bound_cases(runs: Runs) -> str:
         "overshoot [%]",
         "violations",
         "nominal rise [s]",
+        "t90 [s]",
+        "t90 lower bound [s]",
         "LPs",
     )
     return markdown(header, rows)
@@ -459,8 +463,22 @@ def _case2_bound(runs: Runs) -> dict[str, Any]:
     return {"rise": b["rise_time_s"], "energy": loss["energy_kj"], "peak": loss["peak_kw"]}
 
 
+def _t90_against_lower_bound(runs: Runs) -> dict[str, Any]:
+    values = {}
+    for case, name in (("violent", "2"), ("mild", "1")):
+        (tr,) = runs.bound(case, "default")["transitions"]
+        values[f"t90_{name}"], values[f"lb_{name}"] = tr["t90_s"], tr["t90_lower_bound_s"]
+    return values
+
+
 #: The tool-made numbers of the docs' prose.
 FACTS = (
+    Fact(
+        "docs/bound.md",
+        "(case 2: {t90_2:.4f} s against {lb_2:.4f} s; case 1: {t90_1:.4f} s against {lb_1:.4f} s)",
+        _t90_against_lower_bound,
+        slow=True,
+    ),
     Fact("docs/bound.md", "Case 2's {rise:.4f} s agrees with", _case2_bound),
     Fact(
         "docs/bound.md",
