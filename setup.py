@@ -71,6 +71,7 @@ setup(
             "hydro-press-analyze = hydro_press_control.cli.analyze:main",
             "hydro-press-bound = hydro_press_control.cli.bound:main",
             "hydro-press-study = hydro_press_control.cli.study:main",
+            "hydro-press-identify = hydro_press_control.cli.identify:main",
         ],
     },
 )

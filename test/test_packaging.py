@@ -31,6 +31,7 @@ CLI_PROGRAMS = (
     "hydro-press-analyze",
     "hydro-press-bound",
     "hydro-press-study",
+    "hydro-press-identify",
 )
 NODE_CONFIG_FILES = ("plant.yaml", "controller.yaml", "governor.yaml")
 EXEC_DEPENDS = (
