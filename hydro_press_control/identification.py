@@ -18,16 +18,17 @@ model's response:
    right-hand side (:func:`hydro_press_control.model.plant_derivatives`, RK4 as the press), the
    piston and actuator states reset to their measurements at every step (multiple shooting,
    driven by the measured actuators), each window's initial pressure a free parameter;
-   residual: the measured pressure.  Parameters: pump flow gain k_p, valve flow gain k_q, the
-   capacitance ``h0 = beta_e / V01``, the leakage Ct and, where the data separate it, V01.
+   residual: the measured pressure.  Parameters: pump flow gain k_p, valve flow gain k_q, bulk
+   modulus, dead volume and leakage Ct, fitted in the coordinates of
+   :data:`PRESSURE_COORDINATES` (see :func:`compliance` for why).
 
 Uncertainty: the covariance ``s^2 (J^T J)^-1`` of each stage's estimate (s^2 the residual
 variance), whose diagonal gives the 95 % intervals; where the cost is not quadratic over that
 interval (checked along the linearised profile path of each parameter), the interval is the
 likelihood-ratio one, found on that path.  A parameter is *identifiable* when its 95 % interval is
-narrower than :data:`IDENTIFIABLE_HALF_WIDTH` of its scale; one that is not keeps the base
-value (the capacitance's split into bulk modulus and dead volume, typically: only their ratio
-acts while the ram rests on the workpiece).
+narrower than :data:`IDENTIFIABLE_HALF_WIDTH` of its scale; the report says which are not (the
+split of the compliance into bulk modulus and dead volume, typically: only their ratio acts
+while the ram rests on the workpiece) and which combinations the data determine instead.
 
 Validation: the identified model is simulated from the recorded commands alone (actuators
 included) over windows of ``validation_window`` seconds of the part of the recording not used
@@ -74,7 +75,7 @@ ProgressCallback = Callable[[str], None]
 
 #: A parameter counts as identifiable when its 95 % interval's half-width is at most this
 #: fraction of its scale (its estimate; for the leakage, :data:`LEAKAGE_SCALE`).
-IDENTIFIABLE_HALF_WIDTH = 0.10
+IDENTIFIABLE_HALF_WIDTH = 0.05
 
 #: The press_plant parameters the identification estimates, in the order of its reports.
 IDENTIFIED_PARAMETERS: tuple[str, ...] = (
@@ -765,12 +766,15 @@ def _stage_fit(
     blocks: Sequence[tuple[int, int]] | None = None,
     jac_sparsity: Any = None,
     residual_unit: float = 1.0,
+    resolution: float = 0.0,
     progress: ProgressCallback | None = None,
 ) -> tuple[StageFit, np.ndarray]:
     """Least squares of ``fun`` from ``z0``; estimates with 95 % intervals; diagnostics.
 
     ``fun(z)`` returns residuals scaled by ``1 / residual_unit``; the first ``n_global``
     coordinates are the parameters, the others nuisance (one per block of rows).
+    ``resolution`` [the residual's unit] is the least residual standard deviation the
+    intervals assume: a noise-free signal (a simulated actuator) still has a finite resolution.
     """
     from scipy.optimize import brentq, least_squares
 
@@ -818,7 +822,7 @@ def _stage_fit(
         if not float(trial @ trial) < float(r @ r):
             break
         z, r = z + step, trial
-    s2 = float(r @ r) / dof
+    s2 = max(float(r @ r) / dof, (resolution / residual_unit) ** 2)
     cov = s2 * np.linalg.pinv(info)
     # singular values of the projected problem: sqrt of the information's eigenvalues
     eig, vec = np.linalg.eigh(info)
@@ -898,6 +902,11 @@ def _stage_fit(
     return stage, z
 
 
+#: The least noise the intervals assume on an actuator position, as a fraction of its limit
+#: (no sensor resolves better than a millionth of its range).
+RESOLUTION = 1e-6
+#: The least noise the intervals assume on the pressure [Pa].
+PRESSURE_RESOLUTION = 1.0
 #: Most residual evaluations of one fit's optimiser.
 MAX_EVALUATIONS = 400
 #: Gauss-Newton steps after the optimiser (each kept only if it lowers the cost).
@@ -926,7 +935,9 @@ class IdentificationOptions:
     validation_window : float
         Length of the validation's windows [s] (the model run from the commands alone).
     substeps : int or None
-        RK4 substeps per period of the simulated response (default: the base plant's).
+        RK4 substeps per period of the simulated response (default: half the base plant's,
+        rounded up: 5 for the package's press, whose pressure over a 0.2 s window they give
+        within 5 Pa of 20 substeps, a thousandth of a 0.05 bar sensor's noise).
     """
 
     window: float = 0.2
@@ -947,6 +958,10 @@ class IdentificationOptions:
         if self.substeps is not None and not 1 <= self.substeps <= 1000:
             raise ParameterError(f"substeps = {self.substeps!r} must lie in [1, 1000]")
 
+    def fit_substeps(self, base: PlantParameters) -> int:
+        """The RK4 substeps per period of the fits (see ``substeps``)."""
+        return self.substeps or max(1, math.ceil(base.substeps / 2))
+
 
 def fit_actuator(
     records: Sequence[Record],
@@ -960,7 +975,7 @@ def fit_actuator(
     The spool's fit includes its position gain k_x [m/V]; both keep the base plant's magnitude
     and rate limits.
     """
-    substeps = options.substeps or base.substeps
+    substeps = options.fit_substeps(base)
     if which == "pump":
         column, command = model.ALPHA, "u_alpha"
         position_max, rate_max = base.swashplate_angle_max, base.swashplate_rate_max
@@ -1022,6 +1037,7 @@ def fit_actuator(
         quantities,
         names,
         residual_unit=unit,
+        resolution=RESOLUTION * position_max,
         progress=progress,
     )
     residuals(z)
@@ -1095,6 +1111,7 @@ def fit_piston(
         quantities,
         names,
         residual_unit=unit,
+        resolution=PRESSURE_RESOLUTION,
         progress=progress,
     )
     stage.traces = {
@@ -1156,7 +1173,7 @@ def fit_pressure(
     """
     from scipy import sparse
 
-    substeps = options.substeps or base.substeps
+    substeps = options.fit_substeps(base)
     windows = [_windows(r, max(round(options.window / r.ts), 4)) for r in records]
     if sum(w[0].size for w in windows) < 3:
         raise IdentificationError("too few valid windows to fit the pressure")
@@ -1271,6 +1288,7 @@ def fit_pressure(
         blocks=blocks,
         jac_sparsity=sparsity,
         residual_unit=unit,
+        resolution=PRESSURE_RESOLUTION,
         progress=progress,
     )
     residuals(z)
@@ -1717,3 +1735,98 @@ def study_spec(result: IdentificationResult, params_file: str = "nominal.yaml") 
 def spec_is_read_only(name: str) -> bool:
     """Whether the press_plant parameter ``name`` is read-only (a study cannot draw it)."""
     return bool(PLANT_SPECS[name].read_only)
+
+
+# --------------------------------------------------------------------------------------------
+# How far a press is from the model in use (hydro-press-analyze --model)
+# --------------------------------------------------------------------------------------------
+
+
+def plant_of_nominal(
+    controller: ControllerParameters,
+    governor: GovernorParameters | None = None,
+    base: PlantParameters | None = None,
+) -> PlantParameters:
+    """The press the controller's nominal model (and the governor's load stiffness) describe.
+
+    The nominal keys (:data:`NOMINAL_KEYS`) and ``load_stiffness`` over ``base`` (default: the
+    package's plant); the nominal model has no leakage, so the leakage is 0.
+    """
+    base = base or PlantParameters.default()
+    values: dict[str, Any] = {
+        "area_cap": controller.area_cap,
+        "bulk_modulus": controller.bulk_modulus,
+        "dead_volume": controller.dead_volume,
+        "pump_flow_gain": controller.pump_flow_gain,
+        "valve_flow_gain": controller.valve_flow_gain / controller.valve_position_gain,
+        "valve_position_gain": controller.valve_position_gain,
+        "supply_pressure": controller.supply_pressure,
+        "tank_pressure": controller.tank_pressure,
+        "pump_natural_frequency": controller.pump_natural_frequency,
+        "pump_damping": controller.pump_damping,
+        "valve_natural_frequency": controller.valve_natural_frequency,
+        "valve_damping": controller.valve_damping,
+        "leakage_coefficient": 0.0,
+    }
+    if governor is not None:
+        values["contact_stiffness"] = governor.load_stiffness
+    return base.replace(**values)
+
+
+def model_check(
+    series: Sequence[RunSeries],
+    model_in_use: PlantParameters,
+    options: IdentificationOptions | None = None,
+    progress: ProgressCallback | None = None,
+    source: str = "",
+) -> dict[str, Any]:
+    """How far the recorded press is from ``model_in_use``.
+
+    The model in use is run from the recorded commands alone over the whole recording
+    (windows of ``validation_window``, as the validation); the press is identified from the
+    same recording (:func:`identify`, started at the model in use), and each parameter's
+    deviation is given in standard errors of the identified value.
+
+    Returns
+    -------
+    dict
+        ``model`` (its source), ``pressure_rms_pa`` and ``pressure_max_pa`` of the model in
+        use, ``identified_pressure_rms_pa`` (the identified model, same windows), and
+        ``out_of_line``: per parameter ``model``, ``identified``, ``ci95``, ``deviation``
+        (model / identified - 1) and ``sigmas`` (|model - identified| / std), largest first.
+    """
+    options = options or IdentificationOptions()
+    records = [record_of(s, 0.0) for s in series]
+    in_use = validate(records, model_in_use, options.validation_window, part="all")
+    result = identify(series, model_in_use, options, progress)
+    identified = validate(records, result.plant, options.validation_window, part="all")
+    rows: list[dict[str, Any]] = []
+    for name, e in result.estimates.items():
+        used = float(getattr(model_in_use, name))
+        sigmas = abs(used - e.estimate) / e.std if e.std > 0 else math.inf
+        if used == e.estimate:
+            sigmas = 0.0
+        rows.append(
+            {
+                "parameter": name,
+                "model": used,
+                "identified": e.estimate,
+                "ci95": list(e.ci95),
+                "identifiable": e.identifiable,
+                "deviation": used / e.estimate - 1.0 if e.estimate else None,
+                "sigmas": sigmas,
+                "outside_ci95": not e.ci95[0] <= used <= e.ci95[1],
+            }
+        )
+    # the model's values outside the identified interval first, the largest deviation first
+    rows.sort(key=lambda r: (not r["outside_ci95"], -abs(r["deviation"] or 0.0)))
+    return {
+        "model": source,
+        "pressure_rms_pa": in_use.rms,
+        "pressure_max_pa": in_use.max,
+        "identified_pressure_rms_pa": identified.rms,
+        "identified_pressure_max_pa": identified.max,
+        "windows": in_use.windows,
+        "window_s": in_use.window,
+        "out_of_line": rows,
+    }

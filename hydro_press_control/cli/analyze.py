@@ -46,6 +46,10 @@ from hydro_press_control.metrics import MetricsError, compute_metrics
 from hydro_press_control.series import RunSeries
 
 PROGRAM = "hydro-press-analyze"
+#: ``--model`` without FILE: the model recorded in the bag.
+RECORDED_MODEL = "recorded"
+#: Parameters of ``--model`` shown in the table (the most out of line first).
+MODEL_ROWS = 5
 
 #: The CSV column name's unit suffix of each unit of the signal table.
 _UNIT_SUFFIX = {
@@ -112,6 +116,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--csv", metavar="DIR", help="write each bag's time series as CSV")
     parser.add_argument(
         "--namespace", metavar="NS", help="namespace of the nodes (default: found in the bag)"
+    )
+    parser.add_argument(
+        "--model",
+        nargs="?",
+        const=RECORDED_MODEL,
+        metavar="FILE",
+        help="how far is this press from the model in use: run the model from the recorded "
+        "commands, report the pressure error and the parameters most out of line (identified "
+        "from the bag, docs/identification.md); the model is the bag's recorded "
+        "pressure_controller/reference_governor parameters, or FILE (its press_plant section, "
+        "else its pressure_controller and reference_governor sections)",
     )
     parser.add_argument(
         "--bound",
@@ -237,6 +252,8 @@ def format_table(result: dict[str, Any]) -> str:
                 f"{num(s['rise_time_s'], '10.4f'):>10} {num(s['settling_time_s'], '12.4f'):>12}"
                 f"  {num(s['overshoot_pct'], '.2f'):>12}"
             )
+    if result.get("model_check"):
+        lines += model_lines(result["model_check"])
     for warning in result.get("warnings") or []:
         lines.append(f"  note: {warning}")
     return "\n".join(lines)
@@ -261,11 +278,98 @@ def read_bound(path: str) -> dict[str, Any]:
     return data
 
 
+def model_in_use(series: RunSeries, model: str) -> tuple[Any, str]:
+    """The press model of ``--model``: (PlantParameters, where it came from).
+
+    Raises
+    ------
+    BagError
+        If FILE has none of the sections, or its values are invalid.
+    """
+    from hydro_press_control.identification import plant_of_nominal
+    from hydro_press_control.parameters import (
+        ControllerParameters,
+        GovernorParameters,
+        ParameterError,
+        PlantParameters,
+    )
+
+    try:
+        if model != RECORDED_MODEL:
+            from hydro_press_control.ros_yaml import check_structure, sections_for
+
+            sections = check_structure(model)
+            if sections_for(sections, f"/{PlantParameters.NODE_NAME}"):
+                return PlantParameters.from_file(model, base=PlantParameters.default()), (
+                    f"{model} (press_plant)"
+                )
+            controller = ControllerParameters.from_file(model, base=ControllerParameters.default())
+            governor = GovernorParameters.default()
+            if sections_for(sections, f"/{GovernorParameters.NODE_NAME}"):
+                governor = GovernorParameters.from_file(model, base=governor)
+            return plant_of_nominal(controller, governor), f"{model} (nominal model)"
+        recorded = series.metadata.get("parameter_values") or {}
+        values = recorded.get(ControllerParameters.NODE_NAME)
+        if values is None:
+            return plant_of_nominal(
+                ControllerParameters.default(), GovernorParameters.default()
+            ), "package defaults (the bag records no pressure_controller parameters)"
+        known = ControllerParameters.specs()
+        controller = ControllerParameters.from_dict(
+            {k: v for k, v in values.items() if k in known}, base=ControllerParameters.default()
+        )
+        gov_values = recorded.get(GovernorParameters.NODE_NAME) or {}
+        governor = GovernorParameters.default().replace(
+            **{k: v for k, v in gov_values.items() if k == "load_stiffness"}
+        )
+        return plant_of_nominal(controller, governor), "recorded in the bag (nominal model)"
+    except ParameterError as err:
+        raise BagError(f"--model: {err}") from err
+
+
+def check_model(series: RunSeries, model: str) -> dict[str, Any]:
+    """``--model``: the pressure error of the model in use and the parameters out of line.
+
+    Raises
+    ------
+    BagError
+        If the model cannot be read or the bag cannot identify anything.
+    """
+    from hydro_press_control.identification import IdentificationError, model_check
+
+    plant, source = model_in_use(series, model)
+    try:
+        return model_check([series], plant, source=source)
+    except IdentificationError as err:
+        raise BagError(f"--model: {err}") from err
+
+
+def model_lines(check: dict[str, Any]) -> list[str]:
+    """The table lines of ``--model``."""
+    lines = [
+        f"  model in use       {check['model']}",
+        f"  model vs press     pressure rms {check['pressure_rms_pa'] / 1e5:.4f} bar, max "
+        f"{check['pressure_max_pa'] / 1e5:.4f} bar over {check['windows']} windows of "
+        f"{check['window_s']:g} s from the commands (identified model: rms "
+        f"{check['identified_pressure_rms_pa'] / 1e5:.4f} bar)",
+        "  most out of line   parameter                  model      identified  deviation  sigmas",
+    ]
+    for row in check["out_of_line"][:MODEL_ROWS]:
+        dev = row["deviation"]
+        lines.append(
+            f"                     {row['parameter']:<24} {row['model']:>11.5g} "
+            f"{row['identified']:>11.5g}  {num(100 * dev if dev is not None else None, '+8.2f')}%"
+            f"  {row['sigmas']:>6.1f}"
+        )
+    return lines
+
+
 def analyze_bag(
     bag: str,
     limits: LimitsChoice | None,
     namespace: str | None,
     bound: dict[str, Any] | None = None,
+    model: str | None = None,
 ) -> tuple[RunSeries, dict[str, Any]]:
     """Read one bag and compute its metrics.
 
@@ -297,6 +401,8 @@ def analyze_bag(
         "warnings": list(meta.get("warnings") or []),
         **metrics,
     }
+    if model is not None:
+        result["model_check"] = check_model(series, model)
     return series, result
 
 
@@ -335,7 +441,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     status = 0
     for bag in args.bags:
         try:
-            series, result = analyze_bag(bag, limits, args.namespace, bound)
+            series, result = analyze_bag(bag, limits, args.namespace, bound, args.model)
         except (BagError, MetricsError) as err:
             status = 1
             results.append({"bag": bag, "error": str(err)})
