@@ -10,7 +10,8 @@ the recording is identified from the package's default model.
 Prints per noise level and parameter: how often it was identifiable, the largest and the
 rms error of the identifiable estimates, the share within 5 % (0.05 bar) or 10 % (0.2 bar)
 and how often the 95 % interval held the truth (coverage); then the baseline (the base
-model's error) and the wall time of each identification.  ``--json FILE`` writes every row.
+model's error) and the wall and CPU time of each identification (the CPU time is what an idle
+core takes: the fit runs in one thread).  ``--json FILE`` writes every row.
 """
 
 from __future__ import annotations
@@ -58,13 +59,14 @@ def run(presses: int, noises: list[float], seed: int) -> list[dict]:
             truth = draw_press(rng, base, noise, seed * 1000 + i)
             series = simulate(profile, truth)
             violations = sum(v["count"] for v in compute_metrics(series)["violations"].values())
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.process_time()
             result = identify([series], base)
-            wall = time.perf_counter() - start
+            wall, cpu = time.perf_counter() - start, time.process_time() - cpu
             row = {
                 "noise_pa": noise,
                 "press": i,
                 "wall_s": wall,
+                "cpu_s": cpu,
                 "validation_rms_pa": result.validation.rms if result.validation else None,
                 "validation_max_pa": result.validation.max if result.validation else None,
                 "base_validation_rms_pa": result.base_validation.rms
@@ -144,14 +146,16 @@ def summarise(rows: list[dict]) -> None:
                 f"{within:>7.2f}{cover:>7.2f}{base:>11}"
             )
         walls = [r["wall_s"] for r in group]
+        cpus = [r.get("cpu_s", math.nan) for r in group]
         violations = sum(r["constraint_violations"] for r in group)
         print(f"constraint violations in the recordings: {violations}")
         val = [r["validation_rms_pa"] / 1e5 for r in group]
         base_val = [r["base_validation_rms_pa"] / 1e5 for r in group]
         print(
             f"coverage over all parameters {np.mean(inside_all):.3f}; leakage errors in units "
-            f"of {LEAKAGE_MAX:g}; wall per identification: median {np.median(walls):.1f} s, "
-            f"max {np.max(walls):.1f} s; validation rms: identified median {np.median(val):.4f} "
+            f"of {LEAKAGE_MAX:g}; per identification: wall median {np.median(walls):.1f} s, "
+            f"max {np.max(walls):.1f} s, CPU median {np.median(cpus):.1f} s, max "
+            f"{np.max(cpus):.1f} s; validation rms: identified median {np.median(val):.4f} "
             f"bar (max {np.max(val):.4f}), base model median {np.median(base_val):.3f} bar"
         )
 

@@ -247,3 +247,22 @@ def test_make_profile_writes_a_profile_the_sim_runs(tmp_path: Path) -> None:
 def test_bad_options_are_refused_naming_them(option, value) -> None:
     with pytest.raises(ParameterError, match=option):
         IdentificationOptions(**{option: value})
+
+
+def test_analyze_model_names_the_parameters_out_of_line(short_run, tmp_path: Path, capsys) -> None:
+    from hydro_press_control.cli import analyze
+
+    bag = write_run_bag(short_run, tmp_path / "bag")
+    nominal = tmp_path / "package.yaml"
+    nominal.write_text("pressure_controller:\n  ros__parameters:\n    pump_flow_gain: 6.56e-3\n")
+    assert analyze.main([str(bag), "--model", str(nominal), "--json"]) == 0
+    check = json.loads(capsys.readouterr().out)["model_check"]
+    assert check["model"].startswith(str(nominal))
+    # the package's model is far from this press; the identified one is at the sensor's noise
+    assert check["pressure_rms_pa"] > 10 * check["identified_pressure_rms_pa"]
+    assert check["identified_pressure_rms_pa"] < 1.5 * 5e3
+    rows = {row["parameter"]: row for row in check["out_of_line"]}
+    assert rows["contact_stiffness"]["outside_ci95"]
+    assert rows["contact_stiffness"]["deviation"] == pytest.approx(1 / 0.75 - 1, rel=0.02)
+    first = check["out_of_line"][0]
+    assert first["outside_ci95"] and abs(first["deviation"]) > 0.1
