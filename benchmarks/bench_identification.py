@@ -1,11 +1,12 @@
 """Accuracy, interval coverage and speed of ``hydro-press-identify`` over drawn presses.
 
 Run: ``.venv/bin/python benchmarks/bench_identification.py [--presses N] [--noise BAR ...]
-[--seed S]`` (default: 20 presses at 0.05 and 0.2 bar).  Each press is drawn from the box pump
-and valve flow gain +-20 %, bulk modulus, dead volume and contact stiffness +-30 %, leakage
-U[0, 2.8e-11] m^3/(s Pa) around the package's plant; it runs the identification profile in
-the offline closed loop (hydro-press-sim --case identification) with that sensor noise, and
-the recording is identified from the package's default model.
+[--seed S] [--recordings R]`` (default: 20 presses at 0.05 and 0.2 bar, one recording each).
+Each press is drawn from the box pump and valve flow gain +-20 %, bulk modulus, dead volume
+and contact stiffness +-30 %, leakage U[0, 2.8e-11] m^3/(s Pa) around the package's plant; it
+runs the identification profile in the offline closed loop (hydro-press-sim --case
+identification) with that sensor noise, and the recording is identified from the package's
+default model.
 
 Prints per noise level and parameter: how often it was identifiable, the largest and the
 rms error of the identifiable estimates, the share within 5 % (0.05 bar) or 10 % (0.2 bar)
@@ -23,7 +24,12 @@ import time
 
 import numpy as np
 
-from hydro_press_control.identification import IDENTIFIED_PARAMETERS, identify
+from hydro_press_control.identification import (
+    IDENTIFIABLE_HALF_WIDTH,
+    IDENTIFIED_PARAMETERS,
+    identify,
+    leakage_scale,
+)
 from hydro_press_control.metrics import compute_metrics
 from hydro_press_control.parameters import PlantParameters
 from hydro_press_control.profiles import load_profile
@@ -49,18 +55,25 @@ def draw_press(rng: np.random.Generator, base: PlantParameters, noise: float, se
     return base.replace(**values, pressure_noise_std=noise, noise_seed=seed)
 
 
-def run(presses: int, noises: list[float], seed: int) -> list[dict]:
+def run(presses: int, noises: list[float], seed: int, recordings: int = 1) -> list[dict]:
     base = PlantParameters.default()
     profile = load_profile("identification")
     rows = []
     for noise in noises:
         rng = np.random.default_rng(seed)
         for i in range(presses):
-            truth = draw_press(rng, base, noise, seed * 1000 + i)
-            series = simulate(profile, truth)
-            violations = sum(v["count"] for v in compute_metrics(series)["violations"].values())
+            truth = draw_press(rng, base, noise, seed * 1000 + round(noise) + i)
+            runs = [
+                simulate(profile, truth.replace(noise_seed=truth.noise_seed + 100_000 * j))
+                for j in range(recordings)
+            ]
+            violations = sum(
+                v["count"]
+                for series in runs
+                for v in compute_metrics(series)["violations"].values()
+            )
             start, cpu = time.perf_counter(), time.process_time()
-            result = identify([series], base)
+            result = identify(runs, base)
             wall, cpu = time.perf_counter() - start, time.process_time() - cpu
             row = {
                 "noise_pa": noise,
@@ -116,6 +129,16 @@ def run(presses: int, noises: list[float], seed: int) -> list[dict]:
     return rows
 
 
+def reclassify(rows: list[dict]) -> None:
+    """Set ``identifiable`` from the intervals with the current IDENTIFIABLE_HALF_WIDTH."""
+    scale = leakage_scale(PlantParameters.default())
+    for row in rows:
+        for name, p in row["parameters"].items():
+            reference = scale if name == "leakage_coefficient" else abs(p["estimate"])
+            half = (p["ci95"][1] - p["ci95"][0]) / 2.0
+            p["identifiable"] = bool(half <= IDENTIFIABLE_HALF_WIDTH * reference)
+
+
 def summarise(rows: list[dict]) -> None:
     for noise in sorted({r["noise_pa"] for r in rows}):
         group = [r for r in rows if r["noise_pa"] == noise]
@@ -165,9 +188,23 @@ def main() -> None:
     parser.add_argument("--presses", type=int, default=20)
     parser.add_argument("--noise", type=float, nargs="+", default=[0.05, 0.2], metavar="BAR")
     parser.add_argument("--seed", type=int, default=7)
-    parser.add_argument("--json", metavar="FILE")
+    parser.add_argument(
+        "--recordings", type=int, default=1, help="recordings of each press (noise drawn anew)"
+    )
+    parser.add_argument("--json", metavar="FILE", help="write every row to FILE")
+    parser.add_argument(
+        "--summary-of",
+        metavar="FILE",
+        help="summarise the rows of an earlier --json FILE (identifiable as of now)",
+    )
     args = parser.parse_args()
-    rows = run(args.presses, [1e5 * n for n in args.noise], args.seed)
+    if args.summary_of:
+        with open(args.summary_of, encoding="utf-8") as f:
+            rows = json.load(f)
+        reclassify(rows)
+        summarise(rows)
+        return
+    rows = run(args.presses, [1e5 * n for n in args.noise], args.seed, args.recordings)
     summarise(rows)
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:
