@@ -602,7 +602,7 @@ class Estimate:
         Whether the interval's half-width is within :data:`IDENTIFIABLE_HALF_WIDTH` of the
         parameter's scale.
     stage : str
-        ``actuators``, ``piston`` or ``pressure``.
+        The fit: ``pump actuator``, ``valve actuator``, ``piston`` or ``pressure``.
     base : float
         The base model's value (the fit's starting point).
     interval : str
@@ -1554,6 +1554,11 @@ def identify(
     )
 
 
+def _half_percent(e: Estimate) -> float:
+    """The 95 % interval's half-width in per cent of the estimate."""
+    return 50.0 * (e.ci95[1] - e.ci95[0]) / abs(e.estimate) if e.estimate else math.inf
+
+
 def _statements(
     estimates: dict[str, Estimate], ratio: Estimate, stages: dict[str, StageFit]
 ) -> list[str]:
@@ -1578,6 +1583,19 @@ def _statements(
             "(V01 + A1 x_p); with the ram on the workpiece x_p stays small and only their "
             f"ratio is identified: {ratio.estimate:.4g} Pa/m^3, 95 % "
             f"[{ratio.ci95[0]:.4g}, {ratio.ci95[1]:.4g}]"
+        )
+    pressure = stages.get("pressure")
+    if pressure is not None and any(
+        {a, b} == {"pump_flow_gain", "compliance"} and rho > 0.99
+        for a, b, rho in pressure.correlations
+    ):
+        scale = pressure.estimates["compliance"]
+        gain = pressure.estimates["pump_flow_gain/compliance"]
+        lines.append(
+            "pump_flow_gain, valve_flow_gain, leakage_coefficient and the compliance C = "
+            "V01 / beta_e + A1^2 / k share one scale factor, which only the ram's ringing "
+            f"tells: it is determined to +-{_half_percent(scale):.3g} %; their ratios (the "
+            f"pressure gains, e.g. k_p / C) to +-{_half_percent(gain):.3g} %"
         )
     for stage in stages.values():
         for a, b, rho in stage.correlations:
