@@ -10,10 +10,11 @@ model's response:
    measured position and velocity; residual: the measured position.  Parameters: natural
    frequency and damping of each, and the spool's position gain k_x [m/V].  The magnitude and
    rate limits are the base plant's (a data-sheet value, not fitted).
-2. **Piston on the workpiece** (1): the force balance ``A1 P1 = k x_p + c x_p' + m x_p'' +
-   A2 P2 - m g`` over the steps in contact, with P1 the measured pressure (the only noisy signal
-   of the balance, so the residual is the sensor's noise); parameters: the contact stiffness k and
-   damping c (mass, areas and rod pressure are the base plant's).
+2. **Piston on the workpiece** (1): the force balance ``m x_p'' = A1 P1 - k x_p - c x_p' -
+   A2 P2 + m g`` integrated over pairs of periods in contact (Simpson's rule), with P1 the
+   measured pressure (the only noisy signal of the balance, so the residual is the sensor's
+   noise); parameters: the contact stiffness k and damping c (mass, areas and rod pressure are
+   the base plant's).
 3. **Pressure** (9)-(10): P1 simulated over windows of ``window`` seconds with the full plant
    right-hand side (:func:`hydro_press_control.model.plant_derivatives`, RK4 as the press), the
    piston and actuator states reset to their measurements at every step (multiple shooting,
@@ -1068,21 +1069,41 @@ def fit_piston(
 ) -> StageFit:
     """Fit the contact stiffness and damping from the ram's force balance (1).
 
-    Residual: ``(k x_p + c x_p' + m x_p'' + A2 P2 - m g) / A1 - P1`` over the fitted steps in
-    contact (x_p > 0), x_p'' the central difference of the measured velocity [Pa].
+    The balance ``m x_p'' = A1 P1 - k x_p - c x_p' - A2 P2 + m g`` integrated over two periods
+    ``[t_(k-1), t_(k+1)]``, k odd (the intervals do not overlap, so their residuals are
+    independent), the integrals by Simpson's rule over the three samples: residual
+    ``(k S(x_p) + c S(x_p') + m (v_(k+1) - v_(k-1)) / (2 Ts) + A2 P2 - m g) / A1 - S(P1)`` [Pa],
+    ``S`` the Simpson mean, over the fitted steps in contact (x_p > 0).  P1 is the balance's one
+    noisy signal; Simpson's error on the ram's ~100 Hz ringing is ~1e-3 of it where a central
+    difference of the velocity would make 6 % of the inertia term.
     """
+
+    def simpson(column: np.ndarray, k: np.ndarray) -> np.ndarray:
+        return (column[k - 1] + 4.0 * column[k] + column[k + 1]) / 6.0
+
     rows = []
     for r in records:
         m = r.measured
-        k = np.arange(1, r.n_fit - 1)
-        ok = r.valid[k] & r.valid[k - 1] & r.valid[k + 1] & (m[k, model.X_P] > 0.0)
+        k = np.arange(1, r.n_fit - 1, 2)
+        x_p = m[:, model.X_P]
+        ok = r.valid[k] & r.valid[k - 1] & r.valid[k + 1]
+        ok &= (x_p[k - 1] > 0.0) & (x_p[k] > 0.0) & (x_p[k + 1] > 0.0)
         k = k[ok]
-        accel = (m[k + 1, model.V_P] - m[k - 1, model.V_P]) / (2.0 * r.ts)
-        rows.append(np.column_stack([m[k, model.X_P], m[k, model.V_P], accel, m[k, model.P1]]))
+        velocity = m[:, model.V_P]
+        rows.append(
+            np.column_stack(
+                [
+                    simpson(x_p, k),
+                    simpson(velocity, k),
+                    (velocity[k + 1] - velocity[k - 1]) / (2.0 * r.ts),
+                    simpson(m[:, model.P1], k),
+                ]
+            )
+        )
     data = np.concatenate(rows)
     if data.shape[0] < 100 or float(np.ptp(data[:, 0])) <= 0.0:
         raise IdentificationError(
-            "no excitation of the ram: fewer than 100 steps in contact with the workpiece, "
+            "no excitation of the ram: fewer than 200 steps in contact with the workpiece, "
             "or the piston does not move"
         )
     k0, c0 = base.contact_stiffness, max(base.contact_damping, 1.0)
@@ -1115,7 +1136,7 @@ def fit_piston(
         progress=progress,
     )
     stage.traces = {
-        "t": np.arange(data.shape[0]) * records[0].ts,
+        "t": np.arange(data.shape[0]) * 2.0 * records[0].ts,
         "measured": data[:, 3],
         "simulated": data[:, 3] + residuals(z) * unit,
     }
