@@ -1156,13 +1156,16 @@ def leakage_scale(base: PlantParameters) -> float:
 
 
 #: Coordinates of the pressure fit, relative to the base: log k_p, log k_q, log C (the
-#: compliance at contact, see :func:`compliance`), log beta_e, and the leakage rate Ct / C.
+#: compliance at contact, see :func:`compliance`), log beta_e, the leakage rate Ct / C, and the
+#: contact damping (free again here: it damps the ram's ringing, which sets the flow gains'
+#: scale, so that its uncertainty from the piston's fit reaches their intervals).
 PRESSURE_COORDINATES = (
     "pump_flow_gain",
     "valve_flow_gain",
     "compliance",
     "bulk_modulus",
     "leakage_coefficient/compliance",
+    "contact_damping",
 )
 
 
@@ -1206,6 +1209,7 @@ def fit_pressure(
     c0 = compliance(base)
     c_ram = base.area_cap**2 / base.contact_stiffness
     ct_scale = leakage_scale(base)
+    damping = max(base.contact_damping, 1.0)
     pc0 = _plant_constants(base)
     unit = 1e4  # Pa
 
@@ -1224,6 +1228,7 @@ def fit_pressure(
             bulk_modulus=base.bulk_modulus * math.exp(z[3]),
             dead_volume=dead_volume(z),
             leakage_coefficient=leakage(z),
+            contact_damping=max(damping * z[5], 0.0),
         )
 
     def residuals(z: np.ndarray) -> np.ndarray:
@@ -1256,6 +1261,7 @@ def fit_pressure(
     ).tocsr()
     z0 = np.zeros(n_global + len(blocks))
     z0[4] = base.leakage_coefficient / ct_scale
+    z0[5] = base.contact_damping / damping
     z0[n_global:] = np.concatenate(
         [r.pressure[w[0]] / 1e5 for r, w in zip(records, windows, strict=True)]
     )
