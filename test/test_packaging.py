@@ -33,6 +33,7 @@ CLI_PROGRAMS = (
     "hydro-press-study",
     "hydro-press-foxglove",
     "hydro-press-driver-check",
+    "hydro-press-identify",
 )
 NODE_CONFIG_FILES = ("plant.yaml", "controller.yaml", "governor.yaml")
 EXEC_DEPENDS = (
