@@ -21,8 +21,9 @@ ROS_WHEELS = [
 ]
 
 #: hydro-press-study: Dask for the runs, pyarrow for the run table, tqdm for the progress bar
-#: (its statistics use scipy, a core dependency).  The core works without them.
-STUDY = ["dask[distributed]", "pyarrow", "tqdm"]
+#: (its statistics use scipy, a core dependency); hydro-press-tune: Optuna for the search.  The
+#: core works without them.
+STUDY = ["dask[distributed]", "pyarrow", "tqdm", "optuna"]
 
 setup(
     name=PACKAGE_NAME,
@@ -71,6 +72,7 @@ setup(
             "hydro-press-analyze = hydro_press_control.cli.analyze:main",
             "hydro-press-bound = hydro_press_control.cli.bound:main",
             "hydro-press-study = hydro_press_control.cli.study:main",
+            "hydro-press-tune = hydro_press_control.cli.tune:main",
         ],
     },
 )

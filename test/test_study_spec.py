@@ -315,3 +315,112 @@ def test_shipped_study_files_are_valid(name: str) -> None:
     assert spec.total_runs > 0
     if name.startswith("robustness_"):  # the true press only: the controller stays nominal
         assert all(u.section == "press_plant" for u in spec.uncertainty)
+
+
+# -- corners and bounded sizes --------------------------------------------------------------------
+
+
+def test_corners_make_every_end_of_the_box_a_grid_point(tmp_path: Path) -> None:
+    unc = {
+        "press_plant.pump_flow_gain": {"relative": 0.2},
+        "press_plant.leakage_coefficient": {"uniform": [0.0, 1.0e-11]},
+        "press_plant.dead_volume": {"normal": [5.43e-3, 1.0e-4]},
+        "press_plant.valve_flow_gain": {"values": [1.5e-4, 1.6e-4, 1.782e-4]},
+    }
+    spec = spec_of(tmp_path, uncertainty=unc, corners=True, samples=2)
+    assert spec.corners
+    kinds = {u.key: u.kind for u in spec.uncertainty}
+    assert kinds["press_plant.pump_flow_gain"] == "corners"
+    assert kinds["press_plant.leakage_coefficient"] == "corners"
+    assert kinds["press_plant.dead_volume"] == "normal"  # stays a draw
+    assert spec.grid_size == 2 * 2 * 3 == len(spec.grid_points)
+    assert spec.total_runs == 2 * 12
+    k = spec.plant.pump_flow_gain
+    axes = [u.key for u in spec.grid_axes]
+    gain, leakage = axes.index("press_plant.pump_flow_gain"), axes.index(
+        "press_plant.leakage_coefficient"
+    )
+    assert sorted({p[gain] / k for p in spec.grid_points}) == pytest.approx([0.8, 1.2])
+    assert {p[leakage] for p in spec.grid_points} == {0.0, 1.0e-11}
+    # grid_point(i) is grid_points[i] without building the product
+    assert [spec.grid_point(i) for i in range(spec.grid_size)] == spec.grid_points
+    # each corner gets the same draws of the normal parameter (paired)
+    tasks = plan_runs(spec)
+    volumes = [t.parameters["press_plant.dead_volume"] for t in tasks]
+    assert volumes[:2] == volumes[2:4] and volumes[0] != volumes[1]
+    assert spec.grid_axes[gain].describe().startswith("corners ")
+    # the fingerprint tells a corner study from the random one
+    assert spec.fingerprint() != spec_of(tmp_path, uncertainty=unc, samples=2).fingerprint()
+
+
+def test_corners_must_be_a_boolean(tmp_path: Path) -> None:
+    with pytest.raises(StudySpecError, match="corners = 'all' must be true or false"):
+        spec_of(tmp_path, corners="all")
+
+
+def _explosive(tmp_path: Path, axes: int = 6, entries: int = 100) -> Path:
+    names = [
+        ("pump_flow_gain", 6.56e-3),
+        ("valve_flow_gain", 1.782e-4),
+        ("bulk_modulus", 1.0e9),
+        ("dead_volume", 5.43e-3),
+        ("contact_stiffness", 2.0e8),
+        ("mass", 1200.0),
+    ][:axes]
+    unc = {
+        f"press_plant.{name}": {"values": [nominal * (0.5 + 0.01 * i) for i in range(entries)]}
+        for name, nominal in names
+    }
+    path = tmp_path / "explosive.yaml"
+    path.write_text(yaml.safe_dump({**BASE, "uncertainty": unc}), encoding="utf-8")
+    return path
+
+
+def test_a_study_too_large_is_refused_at_once_with_its_size(tmp_path: Path) -> None:
+    import time
+
+    from hydro_press_control.study.spec import DEFAULT_MAX_RUNS
+
+    spec_of(tmp_path)  # the imports and the default sets, loaded once
+    path = _explosive(tmp_path)
+    started = time.perf_counter()
+    with pytest.raises(StudySpecError) as caught:
+        load_spec(path)
+    took = time.perf_counter() - started
+    text = str(caught.value)
+    assert "4 samples x 1000000000000 (100 x 100 x 100 x 100 x 100 x 100) grid points" in text
+    assert "= 4,000,000,000,000 runs" in text
+    assert f"more than the limit of {DEFAULT_MAX_RUNS:,}" in text and "--max-runs" in text
+    assert took < 1.0, f"the refusal took {took:.2f} s"
+    # raising the run limit leaves the memory limit: refused as fast, with the numbers
+    started = time.perf_counter()
+    with pytest.raises(StudySpecError, match=r"need about 3\.2e\+07 GB; .* GB of memory"):
+        load_spec(path, max_runs=10**15)
+    assert time.perf_counter() - started < 1.0
+
+
+def test_max_runs_raises_the_limit_on_purpose(tmp_path: Path) -> None:
+    from hydro_press_control.study.spec import BYTES_PER_RUN, check_size
+
+    path = _explosive(tmp_path, axes=2, entries=60)  # 4 x 3600 = 14,400 runs
+    with pytest.raises(StudySpecError, match="14,400 runs, more than the limit of 10,000"):
+        load_spec(path, max_runs=10_000)
+    spec = load_spec(path, max_runs=20_000)
+    assert spec.total_runs == 14_400 and spec.grid_size == 3600
+    with pytest.raises(StudySpecError, match="need about 0.115 GB; 0.2 GB of memory"):
+        check_size(spec, 20_000, available=200_000_000)
+    check_size(spec, 20_000, available=4 * 14_400 * BYTES_PER_RUN)
+
+
+def test_cli_refuses_an_explosive_study_fast_and_max_runs_is_an_option(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from hydro_press_control.cli import study as study_cli
+
+    path = _explosive(tmp_path)
+    assert study_cli.main([str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "4,000,000,000,000 runs, more than the limit" in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
+    assert study_cli.main([str(path), "--max-runs", "0"]) == 2
+    assert "--max-runs 0: need at least 1" in capsys.readouterr().err

@@ -62,9 +62,31 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="continue the study in --out, skipping its finished runs",
     )
+    add_max_runs_option(parser)
     parser.add_argument("--no-figures", action="store_true", help="write no figures")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
+
+
+def add_max_runs_option(parser: argparse.ArgumentParser) -> None:
+    """``--max-runs N``: the most runs a study may have (its size is checked before it runs)."""
+    from hydro_press_control.study.spec import DEFAULT_MAX_RUNS
+
+    parser.add_argument(
+        "--max-runs",
+        type=int,
+        default=DEFAULT_MAX_RUNS,
+        metavar="N",
+        help="refuse a study of more runs than N before anything runs "
+        f"(default {DEFAULT_MAX_RUNS:,}; raise it on purpose for a larger study)",
+    )
+
+
+def max_runs_of(args: argparse.Namespace) -> int:
+    """The ``--max-runs`` value, checked."""
+    if args.max_runs < 1:
+        raise ParameterError(f"--max-runs {args.max_runs}: need at least 1")
+    return int(args.max_runs)
 
 
 def _print_summary(summary: dict[str, Any], out: Path) -> None:
@@ -96,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
             "--workers sizes the local cluster; with --scheduler the cluster "
             "has its own workers: give one of them"
         )
-    spec = load_spec(args.spec)
+    spec = load_spec(args.spec, max_runs=max_runs_of(args))
     try:
         from hydro_press_control.study import engine
         from hydro_press_control.study.outputs import write_outputs

@@ -13,6 +13,10 @@ This is the one module of the package that imports ``dask.distributed`` (the ``s
   Parquet part, so an interrupted study keeps every finished batch and ``resume`` runs only the
   missing samples.  A batch that fails as a whole (a worker lost) is recorded as failed runs.
 * Ctrl-C cancels the pending batches, closes the cluster and raises :class:`StudyInterrupted`.
+
+:class:`Evaluator` keeps one cluster for many small sets of runs whose rows come back in memory
+(``hydro-press-tune`` evaluates each candidate design over the same presses): a run's row
+depends on its task alone, never on the worker or the batch that ran it.
 """
 
 from __future__ import annotations
@@ -406,3 +410,93 @@ def _compute(
         if cluster is not None:
             cluster.close()
     return stats
+
+
+class Evaluator:
+    """One cluster for many evaluations: runs tasks of ``spec`` and returns their rows in order.
+
+    Use as a context manager (the cluster closes on exit)::
+
+        with Evaluator(spec, workers=2) as evaluator:
+            rows = evaluator.run(tasks)
+
+    Parameters
+    ----------
+    spec : StudySpec
+        The study the tasks belong to (sent to every worker once).
+    workers : int, optional
+        Worker processes of the local cluster (default: one per core).
+    scheduler : str, optional
+        Address of an existing Dask scheduler, ``tcp://HOST:PORT``.
+
+    Raises
+    ------
+    StudyError
+        The cluster cannot be reached.
+    """
+
+    def __init__(
+        self, spec: StudySpec, *, workers: int | None = None, scheduler: str | None = None
+    ) -> None:
+        started = time.perf_counter()
+        self._config = dask.config.set(LOCAL_DASK_CONFIG if scheduler is None else {})
+        self._config.__enter__()
+        try:
+            self.client, self.cluster = _connect(workers, scheduler)
+            self.client.register_plugin(WarmUpPlugin())
+            self.workers = len(self.client.scheduler_info(n_workers=-1)["workers"])
+            self._spec = self.client.scatter(spec, broadcast=True, hash=False)
+        except BaseException:
+            self.close()
+            raise
+        self.spec = spec
+        self.startup_s = time.perf_counter() - started
+        self.runs_done = 0
+        self.compute_s = 0.0
+
+    def run(self, tasks: Sequence[RunTask], batch_size: int | None = None) -> list[dict[str, Any]]:
+        """The rows of ``tasks`` (:func:`~hydro_press_control.study.run.run_task`), in order.
+
+        A batch lost as a whole (a worker died) gives failed rows.  Ctrl-C cancels the batches
+        and propagates.
+        """
+        if not tasks:
+            return []
+        t0 = time.perf_counter()
+        size = batch_size or choose_batch_size(len(tasks), self.workers)
+        parts = batches(tasks, size)
+        futures = [
+            self.client.submit(run_batch, self._spec, batch, pure=False) for batch in parts
+        ]
+        rows: list[dict[str, Any]] = []
+        try:
+            for batch, future in zip(parts, futures, strict=True):
+                try:
+                    rows.extend(future.result())
+                except Exception as err:
+                    rows.extend(_failed_rows(self.spec, batch, err))
+        except KeyboardInterrupt:
+            self.client.cancel(futures)
+            raise
+        finally:
+            for future in futures:
+                future.release()
+        self.runs_done += len(rows)
+        self.compute_s += time.perf_counter() - t0
+        return rows
+
+    def close(self) -> None:
+        """Close the client and the local cluster."""
+        client = getattr(self, "client", None)
+        cluster = getattr(self, "cluster", None)
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+        self._config.__exit__(None, None, None)
+
+    def __enter__(self) -> Evaluator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

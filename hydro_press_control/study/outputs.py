@@ -41,7 +41,7 @@ def write_outputs(
         "source": spec.source,
         "seed": spec.seed,
         "samples": spec.samples,
-        "grid_points": len(spec.grid_points),
+        "grid_points": spec.grid_size,
         "params": spec.params_file,
         "parameters": list(spec.parameter_keys),
         **summary,

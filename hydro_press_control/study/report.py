@@ -272,7 +272,7 @@ def report_markdown(
         lines += [spec.description, ""]
     lines += [
         f"{summary['runs']} runs ({summary['failed']} failed): {spec.samples} draws x "
-        f"{len(spec.grid_points)} grid point(s) per governor and profile; seed {spec.seed}; "
+        f"{spec.grid_size} grid point(s) per governor and profile; seed {spec.seed}; "
         f"parameters {spec.params_file or 'package defaults'}.",
         "",
     ]

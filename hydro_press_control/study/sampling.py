@@ -43,7 +43,7 @@ class RunTask:
     sample : int
         Index within the (governor, profile) group.
     grid_point : int
-        Index into ``StudySpec.grid_points``.
+        Index of the grid point (``StudySpec.grid_point``).
     draw : int
         Index of the random draw (shared by every group and grid point).
     parameters : dict
@@ -82,7 +82,7 @@ def draw_value(u: Uncertain, seed: int, draw: int) -> float:
 def draw_parameters(spec: StudySpec, sample: int) -> tuple[int, int, dict[str, Any]]:
     """Grid point, draw and parameters of sample ``sample`` of any group."""
     grid_point, draw = divmod(sample, spec.samples)
-    point = spec.grid_points[grid_point]
+    point = spec.grid_point(grid_point)
     axes = {u.key: value for u, value in zip(spec.grid_axes, point, strict=True)}
     values: dict[str, Any] = {}
     for u in spec.uncertainty:

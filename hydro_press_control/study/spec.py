@@ -10,6 +10,7 @@ A study file (YAML)::
     governors: [smooth]             # modes of reference_governor
     params: my_press.yaml           # optional, as hydro-press-sim --params (relative to this file)
     noise_seeds: true               # optional: each sample draws press_plant.noise_seed
+    corners: false                  # optional: run the corners of the box (see below)
     uncertainty:                    # <node section>.<parameter>: distribution
       press_plant.pump_flow_gain: {relative: 0.2}                # nominal x U[0.8, 1.2]
       press_plant.leakage_coefficient: {uniform: [0.0, 2.0e-11]}
@@ -29,6 +30,19 @@ The distributions:
     A grid axis: every value is run.  Several axes form their Cartesian product, and each grid
     point gets ``samples`` draws of the random parameters (the same draws at every grid point,
     so that the grid compares like with like).
+
+``corners: true`` turns every ``relative`` and ``uniform`` distribution into a grid axis of its two
+ends (``nominal * (1 - r)``, ``nominal * (1 + r)``; ``low``, ``high``): the grid is then every corner
+of the box (2^n points for n such parameters, times the ``values`` axes), and each corner gets
+``samples`` draws of the ``normal`` parameters (and of the noise seed).
+
+A ``tune`` mapping is the search of ``hydro-press-tune`` (:mod:`hydro_press_control.study.tune`
+validates it); ``hydro-press-study`` ignores it.
+
+The size of a study (``samples`` x grid points x governors x profiles) is computed from the file
+before anything is built, and a study of more than ``max_runs`` runs (default
+:data:`DEFAULT_MAX_RUNS`; ``hydro-press-study --max-runs`` raises it), or one whose run plan and run
+table would need more than half the memory available, is refused with the numbers.
 
 Only ``press_plant.*`` draws change the true press; the controller and the governor keep their
 nominal model (``pressure_controller.*`` and ``reference_governor.*`` draws are tuning sweeps).
@@ -69,6 +83,9 @@ SECTIONS: dict[str, type[ParameterSet]] = {
 #: The distributions of ``uncertainty`` (see the module docstring).
 DISTRIBUTIONS = ("relative", "uniform", "normal", "values")
 
+#: The grid axes' kinds: a ``values`` axis, and the two ends of a distribution with ``corners``.
+GRID_KINDS = ("values", "corners")
+
 #: The keys of a study file.
 SPEC_KEYS = (
     "name",
@@ -79,11 +96,22 @@ SPEC_KEYS = (
     "governors",
     "params",
     "noise_seeds",
+    "corners",
     "uncertainty",
+    "tune",
 )
 
-#: Largest number of runs one study file may ask for.
+#: Largest ``samples`` of a study file.
 MAX_RUNS = 10_000_000
+
+#: Most runs a study may have unless the caller raises the limit (``--max-runs``): about half a
+#: day of runs on two cores, and a run table of a few hundred MB.
+DEFAULT_MAX_RUNS = 100_000
+
+#: Memory one run of a study takes at its peak [bytes]: its task in the run plan (about 1 kB)
+#: and its row of the run table when the summary reads it (about 6 kB as Python values;
+#: measured on robustness_default.yaml, ``benchmarks/bench_study.py``).
+BYTES_PER_RUN = 8_000
 
 NOISE_SEED_KEY = "press_plant.noise_seed"
 
@@ -101,9 +129,11 @@ class Uncertain:
     key : str
         ``<node section>.<parameter>``, e.g. ``press_plant.pump_flow_gain``.
     kind : str
-        One of :data:`DISTRIBUTIONS`.
+        One of :data:`DISTRIBUTIONS`, or ``corners`` (a ``relative`` or ``uniform`` distribution
+        of a study with ``corners: true``: a grid axis of its two ends).
     args : tuple
-        ``(r,)``, ``(low, high)``, ``(mean, std)`` or the grid values.
+        ``(r,)``, ``(low, high)``, ``(mean, std)`` or the grid values (``(low, high)`` for
+        ``corners``).
     nominal : float or int or str or bool
         The value of ``params`` (or the package default).
     """
@@ -125,8 +155,8 @@ class Uncertain:
 
     @property
     def is_grid(self) -> bool:
-        """True for a ``values`` axis."""
-        return self.kind == "values"
+        """True for a grid axis (``values`` or ``corners``)."""
+        return self.kind in GRID_KINDS
 
     def describe(self) -> str:
         """The distribution as written in a study file, e.g. ``relative 0.2``."""
@@ -136,7 +166,33 @@ class Uncertain:
             return f"U[{self.args[0]:.4g}, {self.args[1]:.4g}]"
         if self.kind == "normal":
             return f"N({self.args[0]:.4g}, {self.args[1]:.4g}^2)"
+        if self.kind == "corners":
+            return f"corners {self.args[0]:.4g}, {self.args[1]:.4g}"
         return "grid " + ", ".join(_short(v) for v in self.args)
+
+    def as_corners(self) -> Uncertain:
+        """A ``relative`` or ``uniform`` distribution as the grid axis of its two ends."""
+        if self.kind == "relative":
+            (r,) = self.args
+            ends = (self.nominal * (1.0 - r), self.nominal * (1.0 + r))
+        elif self.kind == "uniform":
+            ends = (self.args[0], self.args[1])
+        else:
+            raise ValueError(f"{self.key}: a {self.kind} distribution has no corners")
+        return Uncertain(self.key, "corners", (float(ends[0]), float(ends[1])), self.nominal)
+
+    def bounds(self) -> tuple[float, float] | None:
+        """The range of the values drawn: ends of a box or a grid; None for ``normal``."""
+        if self.kind == "relative":
+            (r,) = self.args
+            return self.nominal * (1.0 - r), self.nominal * (1.0 + r)
+        if self.kind in ("uniform", "corners"):
+            return float(self.args[0]), float(self.args[1])
+        if self.kind == "values" and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in self.args
+        ):
+            return float(min(self.args)), float(max(self.args))
+        return None
 
 
 def _short(value: Any) -> str:
@@ -169,6 +225,8 @@ class StudySpec:
         The drawn parameters, in the file's order.
     noise_seeds : bool
         Whether each sample draws ``press_plant.noise_seed``.
+    corners : bool
+        Whether the ``relative`` and ``uniform`` distributions were turned into corners.
     source : str
         The file the spec came from (for messages).
     """
@@ -183,6 +241,7 @@ class StudySpec:
     governor: GovernorParameters
     uncertainty: tuple[Uncertain, ...] = ()
     noise_seeds: bool = False
+    corners: bool = False
     params_file: str | None = None
     name: str = "study"
     description: str = ""
@@ -205,9 +264,24 @@ class StudySpec:
         return list(itertools.product(*(u.args for u in self.grid_axes)))
 
     @property
+    def grid_size(self) -> int:
+        """The number of grid points, computed without building them."""
+        return math.prod(len(u.args) for u in self.grid_axes)
+
+    def grid_point(self, index: int) -> tuple[Any, ...]:
+        """Grid point ``index`` (as ``grid_points[index]``, without building the others)."""
+        if not 0 <= index < self.grid_size:
+            raise IndexError(f"grid point {index} of {self.grid_size}")
+        values = []
+        for u in reversed(self.grid_axes):  # the last axis fastest
+            index, i = divmod(index, len(u.args))
+            values.append(u.args[i])
+        return tuple(reversed(values))
+
+    @property
     def runs_per_group(self) -> int:
         """Runs per (governor, profile): ``samples`` times the number of grid points."""
-        return self.samples * len(self.grid_points)
+        return self.samples * self.grid_size
 
     @property
     def total_runs(self) -> int:
@@ -239,6 +313,7 @@ class StudySpec:
             "controller": self.controller.to_dict(),
             "governor": self.governor.to_dict(),
             "noise_seeds": self.noise_seeds,
+            "corners": self.corners,
             "uncertainty": [[u.key, u.kind, list(u.args)] for u in self.uncertainty],
         }
         text = json.dumps(payload, sort_keys=True, default=repr)
@@ -362,7 +437,11 @@ def _parse_distribution(
 
 
 def parse_spec(
-    data: Any, base_dir: str | os.PathLike[str] = ".", source: str = "<spec>"
+    data: Any,
+    base_dir: str | os.PathLike[str] = ".",
+    source: str = "<spec>",
+    *,
+    max_runs: int = DEFAULT_MAX_RUNS,
 ) -> StudySpec:
     """Validate a study's YAML content and load its profiles and parameter files.
 
@@ -374,11 +453,14 @@ def parse_spec(
         Directory that relative ``profiles`` and ``params`` paths are relative to.
     source : str
         Name of the file, for messages.
+    max_runs : int
+        Most runs the study may have (see :func:`check_size`).
 
     Raises
     ------
     StudySpecError
-        Naming the file and the key that is wrong.
+        Naming the file and the key that is wrong, or the study's size and the limit it
+        exceeds.
     """
     from hydro_press_control.cli.common import load_parameter_sets
 
@@ -423,6 +505,9 @@ def parse_spec(
     noise_seeds = data.get("noise_seeds", False)
     if not isinstance(noise_seeds, bool):
         raise _fail(where, f"noise_seeds = {noise_seeds!r} must be true or false")
+    corners = data.get("corners", False)
+    if not isinstance(corners, bool):
+        raise _fail(where, f"corners = {corners!r} must be true or false")
     raw_unc = data.get("uncertainty") or {}
     if not isinstance(raw_unc, Mapping):
         raise _fail(
@@ -460,6 +545,8 @@ def parse_spec(
                 lambda v, spec=spec, section=section: spec.check(v, section),
             )
         )
+    if corners:
+        uncertainty = [u.as_corners() if u.kind in ("relative", "uniform") else u for u in uncertainty]
     result = StudySpec(
         samples=samples,
         seed=seed,
@@ -471,26 +558,75 @@ def parse_spec(
         governor=governor,
         uncertainty=tuple(uncertainty),
         noise_seeds=noise_seeds,
+        corners=corners,
         params_file=params_file,
         name=str(data.get("name", Path(source).stem)),
         description=str(data.get("description", "")),
         source=source,
         raw=dict(data),
     )
-    if result.total_runs > MAX_RUNS:
-        raise _fail(
-            where,
-            f"samples x grid points x governors x profiles = {result.total_runs} "
-            f"runs, more than {MAX_RUNS}",
-        )
+    check_size(result, max_runs)
     return result
 
 
-def load_spec(path: str | os.PathLike[str]) -> StudySpec:
+def size_text(spec: StudySpec) -> str:
+    """``samples x grid points x governors x profiles = runs``, with the grid's axes."""
+    axes = spec.grid_axes
+    grid = f"{spec.grid_size}"
+    if len(axes) > 1:
+        grid += " (" + " x ".join(str(len(u.args)) for u in axes) + ")"
+    return (
+        f"{spec.samples} samples x {grid} grid points x {len(spec.governors)} governor(s) x "
+        f"{len(spec.profiles)} profile(s) = {spec.total_runs:,} runs"
+    )
+
+
+def check_size(
+    spec: StudySpec, max_runs: int = DEFAULT_MAX_RUNS, available: int | None = None
+) -> None:
+    """Refuse a study too large to run, from its size alone (nothing of it is built).
+
+    Parameters
+    ----------
+    spec : StudySpec
+        The study.
+    max_runs : int
+        Most runs allowed (``--max-runs``).
+    available : int, optional
+        Memory available [bytes]; default: what the system reports now
+        (:func:`hydro_press_control.simulation.available_memory`).
+
+    Raises
+    ------
+    StudySpecError
+        With the study's size and the limit: more than ``max_runs`` runs, or a run plan and run
+        table (:data:`BYTES_PER_RUN` per run) larger than half the memory available.
+    """
+    from hydro_press_control.simulation import available_memory
+
+    runs = spec.total_runs
+    if runs > max_runs:
+        raise _fail(
+            spec.source,
+            f"{size_text(spec)}, more than the limit of {max_runs:,}: reduce samples, grid "
+            "values or corners, or raise the limit on purpose (--max-runs)",
+        )
+    memory = available if available is not None else available_memory()
+    needed = runs * BYTES_PER_RUN
+    if memory is not None and needed > memory // 2:
+        raise _fail(
+            spec.source,
+            f"{size_text(spec)}, whose run plan and run table need about "
+            f"{needed / 1e9:.3g} GB; {memory / 1e9:.3g} GB of memory is available: run it in "
+            "parts (fewer samples or grid values per file)",
+        )
+
+
+def load_spec(path: str | os.PathLike[str], *, max_runs: int = DEFAULT_MAX_RUNS) -> StudySpec:
     """Read and validate a study file (relative paths in it are relative to the file)."""
     path = Path(path)
     try:
         data = read_yaml(path)
     except ParameterError as err:
         raise StudySpecError(str(err)) from err
-    return parse_spec(data, base_dir=path.parent, source=str(path))
+    return parse_spec(data, base_dir=path.parent, source=str(path), max_runs=max_runs)
