@@ -337,8 +337,9 @@ def test_corners_make_every_end_of_the_box_a_grid_point(tmp_path: Path) -> None:
     assert spec.total_runs == 2 * 12
     k = spec.plant.pump_flow_gain
     axes = [u.key for u in spec.grid_axes]
-    gain, leakage = axes.index("press_plant.pump_flow_gain"), axes.index(
-        "press_plant.leakage_coefficient"
+    gain, leakage = (
+        axes.index("press_plant.pump_flow_gain"),
+        axes.index("press_plant.leakage_coefficient"),
     )
     assert sorted({p[gain] / k for p in spec.grid_points}) == pytest.approx([0.8, 1.2])
     assert {p[leakage] for p in spec.grid_points} == {0.0, 1.0e-11}
@@ -407,7 +408,7 @@ def test_max_runs_raises_the_limit_on_purpose(tmp_path: Path) -> None:
         load_spec(path, max_runs=10_000)
     spec = load_spec(path, max_runs=20_000)
     assert spec.total_runs == 14_400 and spec.grid_size == 3600
-    with pytest.raises(StudySpecError, match="need about 0.115 GB; 0.2 GB of memory"):
+    with pytest.raises(StudySpecError, match=r"need about 0\.115 GB; 0\.2 GB of memory"):
         check_size(spec, 20_000, available=200_000_000)
     check_size(spec, 20_000, available=4 * 14_400 * BYTES_PER_RUN)
 

@@ -68,7 +68,10 @@ def test_default_settings_and_the_files_tune_mapping(spec) -> None:
     assert more.trials == 9
     dims = {d.key: d for d in more.space}
     assert not dims["pressure_controller.c1"].searched
-    assert (dims["reference_governor.feedback_gain"].low, dims["reference_governor.feedback_gain"].high) == (5.0, 50.0)
+    assert (
+        dims["reference_governor.feedback_gain"].low,
+        dims["reference_governor.feedback_gain"].high,
+    ) == (5.0, 50.0)
     assert "pressure_controller.c1" not in {d.key for d in more.searched}
 
 
@@ -125,7 +128,9 @@ def test_the_governor_margin_follows_the_box(spec) -> None:
     assert deviations["uncertainty_bulk_modulus"] == pytest.approx(0.3)
     assert deviations["uncertainty_valve_gain"] == pytest.approx(0.0)
     settings = search.parse_settings(None, spec)
-    values = search.design_values({search.GOVERNOR_MARGIN: 0.5, search.OBSERVER_BANDWIDTH: 100.0}, settings, spec)
+    values = search.design_values(
+        {search.GOVERNOR_MARGIN: 0.5, search.OBSERVER_BANDWIDTH: 100.0}, settings, spec
+    )
     assert values["reference_governor.uncertainty_pump_gain"] == pytest.approx(0.1)
     assert values["reference_governor.uncertainty_bulk_modulus"] == pytest.approx(0.15)
     assert values["pressure_controller.k1"] == pytest.approx(200.0)
@@ -140,8 +145,10 @@ def test_evaluated_presses_are_the_corners_and_the_draws(spec) -> None:
     assert [t.run for t in tasks] == list(range(4 + 3))
     k, beta = spec.plant.pump_flow_gain, spec.plant.bulk_modulus
     corners = {
-        (round(t.parameters["press_plant.pump_flow_gain"] / k, 6),
-         round(t.parameters["press_plant.bulk_modulus"] / beta, 6))
+        (
+            round(t.parameters["press_plant.pump_flow_gain"] / k, 6),
+            round(t.parameters["press_plant.bulk_modulus"] / beta, 6),
+        )
         for t in tasks[:4]
     }
     assert corners == {(0.8, 0.7), (0.8, 1.3), (1.2, 0.7), (1.2, 1.3)}
@@ -152,7 +159,10 @@ def test_evaluated_presses_are_the_corners_and_the_draws(spec) -> None:
 
 def test_a_search_too_large_is_refused_before_any_run(spec) -> None:
     settings = search.parse_settings({"trials": 1000, "samples": 200}, spec)
-    with pytest.raises(StudySpecError, match=r"204 runs per design x \(1000 trials \+ the baseline\) = 204,204 runs"):
+    with pytest.raises(
+        StudySpecError,
+        match=r"204 runs per design x \(1000 trials \+ the baseline\) = 204,204 runs",
+    ):
         search.check_tuning_size(spec, settings)
     assert search.check_tuning_size(spec, settings, max_runs=300_000) == 204
 
@@ -163,7 +173,10 @@ def _row(**changes: object) -> dict:
         "stall_count": 0,
         "steps": json.dumps([{"rise_time_s": 0.05, "overshoot_pct": 1.0}]),
         "accepted_setpoint.steps": json.dumps(
-            [{"rise_time_s": 0.04, "overshoot_pct": 1.0}, {"rise_time_s": 0.06, "overshoot_pct": 2.5}]
+            [
+                {"rise_time_s": 0.04, "overshoot_pct": 1.0},
+                {"rise_time_s": 0.06, "overshoot_pct": 2.5},
+            ]
         ),
     }
     for c in ("u_alpha", "du_alpha", "u_v", "du_v"):
@@ -180,7 +193,9 @@ def test_the_constraints_of_one_run() -> None:
     guarded = search.score_row(_row(**{"commands_guarded.rate": 1}), 3.0)
     assert not guarded.feasible and guarded.violations == 1
     assert not search.score_row(_row(stall_count=1), 3.0).feasible
-    unreached = _row(**{"accepted_setpoint.steps": json.dumps([{"rise_time_s": None, "overshoot_pct": 0.0}])})
+    unreached = _row(
+        **{"accepted_setpoint.steps": json.dumps([{"rise_time_s": None, "overshoot_pct": 0.0}])}
+    )
     score = search.score_row(unreached, 3.0)
     assert not score.feasible and score.unreached == 1 and score.rise_s is None
     failed = search.score_row({"status": "failed", "error": "ParameterError: x"}, 3.0)
@@ -217,18 +232,19 @@ def test_a_tiny_search_in_process_is_deterministic_and_better_than_before(spec, 
     assert [t.point for t in first.trials] == [t.point for t in again.trials]
     assert len(first.trials) == settings.trials
     # trial 0 is the study's own design
-    assert first.trials[0].values == {
-        k: pytest.approx(v) for k, v in first.before_values.items()
-    }
+    assert first.trials[0].values == {k: pytest.approx(v) for k, v in first.before_values.items()}
     if first.best is not None:
         kind = settings.objective
         assert first.after is not None and first.after.feasible
-        assert first.after.objective(kind) <= first.trials[0].evaluation.objective(kind) or not first.trials[0].feasible
+        assert (
+            first.after.objective(kind) <= first.trials[0].evaluation.objective(kind)
+            or not first.trials[0].feasible
+        )
         text = search.parameter_file_text(first, spec)
         assert text == search.parameter_file_text(again, spec)
         out = tmp_path / "tuned.yaml"
         out.write_text(text, encoding="utf-8")
-        plant, controller, governor = load_parameter_sets(str(out))
+        _, controller, governor = load_parameter_sets(str(out))
         assert controller == first.controller
         assert governor.mode == "smooth"
         assert isinstance(governor, GovernorParameters)
@@ -253,7 +269,18 @@ def test_cli_writes_the_same_file_with_one_and_two_workers(tmp_path, capsys) -> 
     # usable as hydro-press-sim --params
     from hydro_press_control.cli import sim
 
-    assert sim.main(["--profile", str(tmp_path / "short.yaml"), "--params", str(tmp_path / "tuned_1.yaml"), "--json"]) == 0
+    assert (
+        sim.main(
+            [
+                "--profile",
+                str(tmp_path / "short.yaml"),
+                "--params",
+                str(tmp_path / "tuned_1.yaml"),
+                "--json",
+            ]
+        )
+        == 0
+    )
     metrics = json.loads(capsys.readouterr().out)
     assert isinstance(metrics, (dict, list))
 

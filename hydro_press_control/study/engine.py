@@ -465,9 +465,7 @@ class Evaluator:
         t0 = time.perf_counter()
         size = batch_size or choose_batch_size(len(tasks), self.workers)
         parts = batches(tasks, size)
-        futures = [
-            self.client.submit(run_batch, self._spec, batch, pure=False) for batch in parts
-        ]
+        futures = [self.client.submit(run_batch, self._spec, batch, pure=False) for batch in parts]
         rows: list[dict[str, Any]] = []
         try:
             for batch, future in zip(parts, futures, strict=True):

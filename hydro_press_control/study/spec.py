@@ -31,10 +31,10 @@ The distributions:
     point gets ``samples`` draws of the random parameters (the same draws at every grid point,
     so that the grid compares like with like).
 
-``corners: true`` turns every ``relative`` and ``uniform`` distribution into a grid axis of its two
-ends (``nominal * (1 - r)``, ``nominal * (1 + r)``; ``low``, ``high``): the grid is then every corner
-of the box (2^n points for n such parameters, times the ``values`` axes), and each corner gets
-``samples`` draws of the ``normal`` parameters (and of the noise seed).
+``corners: true`` turns every ``relative`` and ``uniform`` distribution into a grid axis of its
+two ends (``nominal * (1 - r)``, ``nominal * (1 + r)``; ``low``, ``high``): the grid is then every
+corner of the box (2^n points for n such parameters, times the ``values`` axes), and each corner
+gets ``samples`` draws of the ``normal`` parameters (and of the noise seed).
 
 A ``tune`` mapping is the search of ``hydro-press-tune`` (:mod:`hydro_press_control.study.tune`
 validates it); ``hydro-press-study`` ignores it.
@@ -546,7 +546,9 @@ def parse_spec(
             )
         )
     if corners:
-        uncertainty = [u.as_corners() if u.kind in ("relative", "uniform") else u for u in uncertainty]
+        uncertainty = [
+            u.as_corners() if u.kind in ("relative", "uniform") else u for u in uncertainty
+        ]
     result = StudySpec(
         samples=samples,
         seed=seed,

@@ -102,11 +102,18 @@ TUNE_KEYS = (
     "space",
 )
 
+#: Optuna's constraint values of a trial (:meth:`Evaluation.constraints`; feasible: all <= 0).
+CONSTRAINT_NAMES = ("violating_runs", "stalled_runs", "unreached_or_failed", "overshoot_excess_pct")
+
 #: The aggregates of the rise time over the presses.
 OBJECTIVES = ("mean", "worst")
 
 #: Demands cut by the controller's command guard that count as violations.
-GUARD_COUNTERS = ("commands_guarded.non_finite", "commands_guarded.magnitude", "commands_guarded.rate")
+GUARD_COUNTERS = (
+    "commands_guarded.non_finite",
+    "commands_guarded.magnitude",
+    "commands_guarded.rate",
+)
 
 #: The governor's uncertainty margins, the press parameter each one covers, and how the true
 #: value compares with the nominal model's (a function of the box's end and the nominal sets).
@@ -239,8 +246,9 @@ def parse_dimension(key: str, value: Any, where: str = "tune") -> Dimension:
     _known_design_key(key, where)
     if not isinstance(value, Mapping) or len(value) != 1:
         raise _fail(
-            where, f"tune.space.{key} must be {{log: [low, high]}}, {{uniform: [low, high]}} "
-            "or {fixed: value}"
+            where,
+            f"tune.space.{key} must be {{log: [low, high]}}, {{uniform: [low, high]}} "
+            "or {fixed: value}",
         )
     ((form, args),) = value.items()
     if form not in FORMS:
@@ -287,7 +295,9 @@ def parse_settings(
             merged[key] = value
     unknown = sorted(set(map(str, merged)) - set(TUNE_KEYS))
     if unknown:
-        raise _fail(where, f"tune: unknown key(s) {', '.join(unknown)} (known: {', '.join(TUNE_KEYS)})")
+        raise _fail(
+            where, f"tune: unknown key(s) {', '.join(unknown)} (known: {', '.join(TUNE_KEYS)})"
+        )
 
     def integer(key: str, default: int, low: int, high: int) -> int:
         v = merged.get(key, default)
@@ -308,8 +318,10 @@ def parse_settings(
     if objective not in OBJECTIVES:
         raise _fail(where, f"tune.objective = {objective!r} (use {', '.join(OBJECTIVES)})")
     overshoot = merged.get("overshoot_max_pct", TuneSettings.overshoot_max_pct)
-    if isinstance(overshoot, bool) or not isinstance(overshoot, (int, float)) or not (
-        0.0 <= overshoot < 100.0
+    if (
+        isinstance(overshoot, bool)
+        or not isinstance(overshoot, (int, float))
+        or not (0.0 <= overshoot < 100.0)
     ):
         raise _fail(where, f"tune.overshoot_max_pct = {overshoot!r} must lie in [0, 100)")
     raw_space = merged.get("space")
@@ -457,7 +469,7 @@ def design_values(
         else:
             section, _, name = key.partition(".")
             kind = specs[section][name].kind
-            values[key] = int(round(value)) if kind is int else float(value)
+            values[key] = round(value) if kind is int else float(value)
     return values
 
 
@@ -501,8 +513,11 @@ def baseline_point(settings: TuneSettings, spec: StudySpec) -> dict[str, float] 
 
 
 def evaluation_tasks(spec: StudySpec, settings: TuneSettings) -> list[RunTask]:
-    """The runs of one design: the box's corners and ``samples`` presses inside, every profile
-    and governor of the study, numbered 0.. (the design's values are added per trial)."""
+    """The runs of one design: the box's corners and ``samples`` presses inside.
+
+    Every profile and governor of the study, numbered from 0 (a trial adds its design's values
+    to each task's parameters).
+    """
     tasks: list[RunTask] = []
     if settings.corners:
         corner_axes = tuple(
@@ -574,9 +589,7 @@ def score_row(row: Mapping[str, Any], overshoot_max_pct: float) -> RunScore:
     unreached = len(steps) - len(rises)
     overshoot = max((float(s.get("overshoot_pct") or 0.0) for s in steps), default=0.0)
     rise = float(np.mean(rises)) if rises else None
-    feasible = (
-        violations == 0 and stalls == 0 and unreached == 0 and overshoot <= overshoot_max_pct
-    )
+    feasible = violations == 0 and stalls == 0 and unreached == 0 and overshoot <= overshoot_max_pct
     return RunScore(feasible, rise, overshoot, violations, stalls, unreached, False)
 
 
@@ -774,9 +787,7 @@ def tune(
     before = evaluate_design(run, tasks, {}, settings, stop_early=False)
     before_values = {
         key: getattr(spec.nominal_set(key.partition(".")[0]), key.partition(".")[2])
-        for key in design_values(
-            {d.key: d.low for d in settings.searched}, settings, spec
-        )
+        for key in design_values({d.key: d.low for d in settings.searched}, settings, spec)
     }
     result = TuneResult(settings, len(tasks), before, before_values)
     failures = np.array(
@@ -786,10 +797,8 @@ def tune(
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     sampler = optuna.samplers.TPESampler(
         seed=settings.seed,
-        constraints_func=lambda t: t.user_attrs["constraints"],
         n_startup_trials=min(10, max(1, settings.trials // 4)),
         multivariate=True,
-        warn_independent_sampling=False,
     )
     study = optuna.create_study(direction="minimize", sampler=sampler)
     start = baseline_point(settings, spec)
@@ -806,19 +815,19 @@ def tune(
             design_sets(spec, values)
         except ParameterError as err:
             record.error = str(err)
-            trial.set_user_attr("constraints", [1.0, 1.0, 1.0, 1.0])
+            for name in CONSTRAINT_NAMES:
+                trial.set_constraint(name, 1.0)
             study.tell(trial, big)
         else:
             # the presses that failed most often first, then in task order (stable)
-            order = np.argsort(-failures, kind="stable")
+            order = [int(i) for i in np.argsort(-failures, kind="stable")]
             evaluation = evaluate_design(run, tasks, values, settings, order=order)
             record.evaluation = evaluation
             for i, s in evaluation.scores.items():
                 failures[i] += 0 if s.feasible else 1
-            trial.set_user_attr(
-                "constraints",
-                [float(c) for c in evaluation.constraints(settings.overshoot_max_pct)],
-            )
+            limits = evaluation.constraints(settings.overshoot_max_pct)
+            for name, value in zip(CONSTRAINT_NAMES, limits, strict=True):
+                trial.set_constraint(name, float(value))
             objective = evaluation.objective(settings.objective)
             study.tell(trial, objective if math.isfinite(objective) else big)
         record.wall_s = time.perf_counter() - t0
@@ -857,15 +866,15 @@ def parameter_file_text(result: TuneResult, spec: StudySpec) -> str:
     presses = f"every corner of the box and {s.samples}" if s.corners else f"{s.samples}"
     governor = result.governor.replace(mode=spec.governors[0])
     lines = [
-        f"# Controller and governor tuned by hydro-press-tune for the uncertainty of {spec.source}:",
+        "# Controller and governor tuned by hydro-press-tune for the uncertainty of "
+        f"{spec.source}:",
         f"# {presses} presses drawn inside it, on the profiles "
         f"{', '.join(p.name for p in spec.profiles)} ({result.tasks} runs per design).",
         f"# Seed {s.seed}, {len(result.trials)} trials; trial {result.best.number}: "
         f"{s.objective} rise time {after['objective_s']:.4f} s, max overshoot "
         f"{after['max_overshoot_pct']:.2f} % (bound {s.overshoot_max_pct:g} %), 0 violations, "
         "no stall.",
-        "# Tuned: "
-        + ", ".join(f"{k} = {_short(v)}" for k, v in result.best.values.items()),
+        "# Tuned: " + ", ".join(f"{k} = {_short(v)}" for k, v in result.best.values.items()),
         "# Use: hydro-press-sim --params FILE, or the nodes' --params-file FILE.",
     ]
     body = dump_parameter_file(
@@ -902,10 +911,16 @@ def print_progress(objective: str = "mean", stream: Any = sys.stderr) -> Progres
             state = f"invalid ({trial.error})"
         else:
             e = trial.evaluation
+            n = e.summary(objective)
+            why = (
+                f"max overshoot {n['max_overshoot_pct'] or 0.0:.1f} %, {n['violating_runs']} "
+                f"violating, {n['stalled_runs']} stalled, {n['unreached_steps']} unreached, "
+                f"{n['failed']} failed"
+            )
             state = (
                 f"feasible, {objective} rise {e.objective(objective):.4f} s"
                 if e.feasible
-                else f"infeasible after {e.runs} runs"
+                else f"infeasible after {e.runs} runs ({why})"
             )
         best_text = (
             "none feasible yet"
