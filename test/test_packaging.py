@@ -31,6 +31,8 @@ CLI_PROGRAMS = (
     "hydro-press-analyze",
     "hydro-press-bound",
     "hydro-press-study",
+    "hydro-press-identify",
+    "hydro-press-tune",
 )
 NODE_CONFIG_FILES = ("plant.yaml", "controller.yaml", "governor.yaml")
 EXEC_DEPENDS = (
