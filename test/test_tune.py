@@ -59,7 +59,15 @@ def test_default_settings_and_the_files_tune_mapping(spec) -> None:
     assert settings.trials == 5 and settings.samples == 1 and settings.seed == STUDY["seed"]
     assert settings.corners and settings.objective == "mean"
     assert settings.overshoot_max_pct == 3.0
-    assert {d.key for d in settings.space} == {d.key for d in search.DEFAULT_SPACE}
+    assert {d.key for d in settings.space} == set(search.DEFAULT_SPACE)
+    dims = {d.key: d for d in settings.space}
+    c1 = spec.controller.c1  # the ranges follow the study's own design
+    assert (dims["pressure_controller.c1"].low, dims["pressure_controller.c1"].high) == (
+        pytest.approx(c1 / 3.0),
+        pytest.approx(4.0 * c1),
+    )
+    assert dims[search.GOVERNOR_MARGIN].form == "uniform"
+    assert search.baseline_point(settings, spec) is not None
     more = search.parse_settings(
         {"space": {"pressure_controller.c1": {"fixed": 40.0}}},
         spec,

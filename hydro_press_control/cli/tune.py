@@ -61,6 +61,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--overshoot-max", type=float, default=None, metavar="PCT", help="default 3 %%"
     )
     parser.add_argument(
+        "--profile",
+        action="append",
+        default=[],
+        metavar="NAME_OR_FILE",
+        help="tune on this setpoint profile instead of the study's (a built-in name or a "
+        "file; repeatable)",
+    )
+    parser.add_argument(
         "--search",
         action="append",
         default=[],
@@ -128,6 +136,16 @@ def _value(value: Any) -> str:
     return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
+def with_profiles(spec: Any, names: Sequence[str]) -> Any:
+    """``spec`` with the profiles ``names`` (``--profile``: relative to the working directory)."""
+    import dataclasses
+
+    from hydro_press_control.study.spec import load_profiles
+
+    profiles, sources = load_profiles(list(names), "--profile", Path.cwd())
+    return dataclasses.replace(spec, profiles=profiles, profile_sources=sources)
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
     from hydro_press_control.study.spec import load_spec
@@ -143,6 +161,8 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(f"--out {out}: the directory {out.parent} does not exist")
     max_runs = max_runs_of(args)
     spec = load_spec(args.spec, max_runs=max_runs)
+    if args.profile:
+        spec = with_profiles(spec, args.profile)
     try:
         from hydro_press_control.study import engine
         from hydro_press_control.study import tune as search
@@ -178,6 +198,8 @@ def run(args: argparse.Namespace) -> int:
                 progress=None if args.quiet else search.print_progress(settings.objective),
             )
             workers = ev.workers
+            worker_cpu_s = ev.worker_cpu_s()
+            startup_s = ev.startup_s
     except engine.StudyError as err:
         return error(PROGRAM, err)
     except KeyboardInterrupt:
@@ -185,15 +207,19 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_INTERRUPTED
     summary = result.to_dict()
     summary["workers"] = workers
+    summary["worker_cpu_s"] = worker_cpu_s
+    summary["startup_s"] = startup_s
     if result.best is not None:
         out.write_text(search.parameter_file_text(result, spec), encoding="utf-8")
     if args.json:
         print_json(summary)
     else:
         print(format_table(summary))
+        runs = sum(t["runs"] for t in summary["history"]) + summary["before"]["runs"]
         print(
-            f"{len(result.trials)} trials ({summary['feasible_trials']} feasible) in "
-            f"{result.wall_s:.1f} s on {workers} worker(s)"
+            f"{len(result.trials)} trials ({summary['feasible_trials']} feasible), {runs} runs "
+            f"in {result.wall_s:.1f} s on {workers} worker(s) (their CPU {worker_cpu_s:.1f} s; "
+            f"cluster start {startup_s:.1f} s)"
         )
     if result.best is None:
         print(

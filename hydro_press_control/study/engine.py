@@ -439,13 +439,17 @@ class Evaluator:
         self, spec: StudySpec, *, workers: int | None = None, scheduler: str | None = None
     ) -> None:
         started = time.perf_counter()
-        self._config = dask.config.set(LOCAL_DASK_CONFIG if scheduler is None else {})
+        self.client: Client | None = None
+        self.cluster: LocalCluster | None = None
+        self._config: Any = dask.config.set(LOCAL_DASK_CONFIG if scheduler is None else {})
         self._config.__enter__()
         try:
-            self.client, self.cluster = _connect(workers, scheduler)
-            self.client.register_plugin(WarmUpPlugin())
-            self.workers = len(self.client.scheduler_info(n_workers=-1)["workers"])
-            self._spec = self.client.scatter(spec, broadcast=True, hash=False)
+            client, self.cluster = _connect(workers, scheduler)
+            self.client = client
+            client.register_plugin(WarmUpPlugin())
+            self.workers = len(client.scheduler_info(n_workers=-1)["workers"])
+            self._spec = client.scatter(spec, broadcast=True, hash=False)
+            self._cpu0 = client.run(_process_cpu_s)
         except BaseException:
             self.close()
             raise
@@ -453,6 +457,16 @@ class Evaluator:
         self.startup_s = time.perf_counter() - started
         self.runs_done = 0
         self.compute_s = 0.0
+
+    def _client(self) -> Client:
+        if self.client is None:
+            raise StudyError("the evaluator's cluster is closed")
+        return self.client
+
+    def worker_cpu_s(self) -> float:
+        """CPU time the workers' processes spent since the cluster was reached [s]."""
+        now = self._client().run(_process_cpu_s)
+        return float(sum(now[w] - self._cpu0[w] for w in now if w in self._cpu0))
 
     def run(self, tasks: Sequence[RunTask], batch_size: int | None = None) -> list[dict[str, Any]]:
         """The rows of ``tasks`` (:func:`~hydro_press_control.study.run.run_task`), in order.
@@ -463,9 +477,10 @@ class Evaluator:
         if not tasks:
             return []
         t0 = time.perf_counter()
+        client = self._client()
         size = batch_size or choose_batch_size(len(tasks), self.workers)
         parts = batches(tasks, size)
-        futures = [self.client.submit(run_batch, self._spec, batch, pure=False) for batch in parts]
+        futures = [client.submit(run_batch, self._spec, batch, pure=False) for batch in parts]
         rows: list[dict[str, Any]] = []
         try:
             for batch, future in zip(parts, futures, strict=True):
@@ -474,7 +489,7 @@ class Evaluator:
                 except Exception as err:
                     rows.extend(_failed_rows(self.spec, batch, err))
         except KeyboardInterrupt:
-            self.client.cancel(futures)
+            client.cancel(futures)
             raise
         finally:
             for future in futures:
@@ -484,14 +499,17 @@ class Evaluator:
         return rows
 
     def close(self) -> None:
-        """Close the client and the local cluster."""
+        """Close the client and the local cluster (once)."""
         client = getattr(self, "client", None)
         cluster = getattr(self, "cluster", None)
+        self.client = self.cluster = None
         if client is not None:
             client.close()
         if cluster is not None:
             cluster.close()
-        self._config.__exit__(None, None, None)
+        if self._config is not None:
+            self._config.__exit__(None, None, None)
+            self._config = None
 
     def __enter__(self) -> Evaluator:
         return self

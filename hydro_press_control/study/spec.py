@@ -356,9 +356,16 @@ def _resolve(path: str, base: Path) -> Path:
     return p if p.is_absolute() else base / p
 
 
-def _load_profiles(
+def load_profiles(
     names: list[str], where: str, base: Path
 ) -> tuple[tuple[SetpointProfile, ...], tuple[str, ...]]:
+    """The profiles ``names`` (built-in names, or files relative to ``base``) and their sources.
+
+    Raises
+    ------
+    StudySpecError
+        Naming ``where`` and the profile that cannot be loaded, or two of one name.
+    """
     profiles, sources = [], []
     for i, name in enumerate(names):
         looks_like_file = name.endswith((".yaml", ".yml")) or "/" in name
@@ -485,7 +492,7 @@ def parse_spec(
         raise _fail(
             where, f"governors: unknown mode(s) {', '.join(bad)} (use {', '.join(GOVERNOR_MODES)})"
         )
-    profiles, sources = _load_profiles(_str_list(data["profiles"], where, "profiles"), where, base)
+    profiles, sources = load_profiles(_str_list(data["profiles"], where, "profiles"), where, base)
     params_file = None
     if data.get("params") is not None:
         if not isinstance(data["params"], str):

@@ -23,11 +23,12 @@ The search
 ----------
 Optuna's TPE sampler (seeded, with its constraint handling: a trial's constraint values are
 the counts of violating runs, stalls, unreached steps and failures, and the worst overshoot
-beyond the bound) proposes the designs one after the other; the first trial is the study's own
-design (``params`` or the package defaults) where it lies in the space.  Each trial's runs go
-to the Dask workers (:class:`hydro_press_control.study.engine.Evaluator`) in chunks of
-``chunk`` runs, the presses that failed most often in earlier trials first; a trial stops at
-the first chunk with an infeasible run (it is infeasible whatever the rest gives).  Every
+beyond the bound) proposes the designs one after the other; the first trials are the study's
+own design (``params`` or the package defaults) and that design with its governor (K_f, M_f)
+0.8, 0.64 and 1.25 times as fast (:func:`seed_points`), where they lie in the space.  Each
+trial's runs go to the Dask workers (:class:`hydro_press_control.study.engine.Evaluator`) in
+chunks of ``chunk`` runs, the presses that failed most often in earlier trials first; a trial
+stops at the first chunk with an infeasible run (it is infeasible whatever the rest gives).  Every
 quantity is a function of the study, the settings and the seed alone: the chunks do not
 depend on the number of workers, and each run's row depends only on its task, so 1 and 2
 workers give the same trials and the same file.
@@ -46,8 +47,9 @@ high]}`` or ``{fixed: value}``.  Parameters are ``pressure_controller.<name>`` a
     the largest relative deviation of the box's ends from the nominal model (pump and valve
     gain, bulk modulus, dead volume, load stiffness; the leakage: its largest value).
 
-:data:`DEFAULT_SPACE` is used where the file gives no ``space``; entries of the file's
-``space`` replace or extend it (``{fixed: ...}`` removes a dimension and sets its value).
+:func:`default_space` (:data:`DEFAULT_SPACE`: ranges around the study's own design) is used
+where the file gives no ``space``; entries of the file's ``space`` (and ``--search``) replace or
+extend it (``{fixed: ...}`` removes a dimension and sets its value).
 """
 
 from __future__ import annotations
@@ -163,16 +165,44 @@ class Dimension:
 
 
 #: The search space used where the study file gives none: the design's speed (c1, the
-#: observer, the pump share's filter) and the governor's (K_f, M_f, T_p, the margins).
-DEFAULT_SPACE: tuple[Dimension, ...] = (
-    Dimension("pressure_controller.c1", "log", 5.0, 300.0),
-    Dimension(OBSERVER_BANDWIDTH, "log", 50.0, 400.0),
-    Dimension("pressure_controller.T_da", "log", 0.05, 2.0),
-    Dimension("reference_governor.feedback_gain", "log", 2.0, 200.0),
-    Dimension("reference_governor.rate_bound", "log", 1.0e7, 5.0e8),
-    Dimension("reference_governor.prediction_horizon", "uniform", 0.02, 0.2),
-    Dimension(GOVERNOR_MARGIN, "uniform", 0.0, 1.5),
-)
+#: observer, the pump share's filter) and the governor's (K_f, M_f, T_p, the margins).  Each
+#: entry is ``(form, low, high)`` as factors on the study's own design (so the space follows
+#: whatever design the study starts from, which lies inside it), or ``absolute`` values.
+DEFAULT_SPACE: dict[str, tuple[str, float, float]] = {
+    "pressure_controller.c1": ("log", 1.0 / 3.0, 4.0),
+    OBSERVER_BANDWIDTH: ("log", 0.5, 2.0),
+    "pressure_controller.T_da": ("log", 0.25, 4.0),
+    "reference_governor.feedback_gain": ("log", 0.25, 4.0),
+    "reference_governor.rate_bound": ("log", 1.0 / 3.0, 5.0),
+    "reference_governor.prediction_horizon": ("uniform", 0.5, 2.0),
+    GOVERNOR_MARGIN: ("absolute", 0.0, 1.5),
+}
+
+
+def default_space(spec: StudySpec) -> tuple[Dimension, ...]:
+    """:data:`DEFAULT_SPACE` around the study's own design, inside each parameter's range."""
+    dims = []
+    for key, (form, low, high) in DEFAULT_SPACE.items():
+        if form == "absolute":
+            dims.append(Dimension(key, "uniform", low, high))
+            continue
+        if key == OBSERVER_BANDWIDTH:
+            base, lo, hi = spec.controller.k1 / 2.0, None, None
+        else:
+            section, _, name = key.partition(".")
+            base = float(getattr(spec.nominal_set(section), name))
+            p = {
+                ControllerParameters.NODE_NAME: ControllerParameters.specs(),
+                GovernorParameters.NODE_NAME: GovernorParameters.specs(),
+            }[section][name]
+            lo, hi = p.minimum, p.maximum
+        a, b = base * low, base * high
+        if lo is not None:
+            a = max(a, lo)
+        if hi is not None:
+            b = min(b, hi)
+        dims.append(Dimension(key, form, a, b))
+    return tuple(dims)
 
 
 @dataclass(frozen=True)
@@ -199,14 +229,14 @@ class TuneSettings:
         The search space.
     """
 
-    trials: int = 60
+    trials: int = 40
     seed: int = 0
     samples: int = 8
     corners: bool = True
     objective: str = "mean"
     overshoot_max_pct: float = 3.0
     chunk: int = 16
-    space: tuple[Dimension, ...] = DEFAULT_SPACE
+    space: tuple[Dimension, ...] = ()
 
     @property
     def searched(self) -> tuple[Dimension, ...]:
@@ -327,7 +357,7 @@ def parse_settings(
     raw_space = merged.get("space")
     if raw_space is not None and not isinstance(raw_space, Mapping):
         raise _fail(where, "tune.space must be a mapping '<parameter>: {log|uniform|fixed: ...}'")
-    space = {d.key: d for d in DEFAULT_SPACE}
+    space = {d.key: d for d in default_space(spec)}
     for key, value in {**dict(raw_space or {}), **extra_space}.items():
         space[str(key)] = parse_dimension(str(key), value, where)
     if OBSERVER_BANDWIDTH in space and (
@@ -507,6 +537,35 @@ def baseline_point(settings: TuneSettings, spec: StudySpec) -> dict[str, float] 
             return None
         point[d.key] = value
     return point
+
+
+#: The governor's speed parameters and the factors of the first trials on them (the study's own
+#: design, then its governor slower and faster): a design that overshoots slightly, or has
+#: margin to spare, has its nearest feasible or faster neighbour among the first trials.
+SPEED_KEYS = ("reference_governor.feedback_gain", "reference_governor.rate_bound")
+SPEED_FACTORS = (1.0, 0.8, 0.64, 1.25)
+
+
+def seed_points(settings: TuneSettings, spec: StudySpec) -> list[dict[str, float]]:
+    """The first trials: the study's design and its governor scaled by :data:`SPEED_FACTORS`.
+
+    Empty when the study's design lies outside the space; factors that leave the space (or
+    change nothing, without a speed dimension) are skipped.
+    """
+    start = baseline_point(settings, spec)
+    if start is None:
+        return []
+    dims = {d.key: d for d in settings.searched}
+    points: list[dict[str, float]] = []
+    for factor in SPEED_FACTORS:
+        point = dict(start)
+        for key in SPEED_KEYS:
+            if key in dims:
+                point[key] = start[key] * factor
+        inside = all(dims[k].low <= v <= dims[k].high for k, v in point.items())
+        if inside and point not in points:
+            points.append(point)
+    return points
 
 
 # -- the presses ---------------------------------------------------------------------------------
@@ -801,9 +860,8 @@ def tune(
         multivariate=True,
     )
     study = optuna.create_study(direction="minimize", sampler=sampler)
-    start = baseline_point(settings, spec)
-    if start is not None:
-        study.enqueue_trial(start)
+    for point in seed_points(settings, spec)[: settings.trials]:
+        study.enqueue_trial(point)
     big = 1e3  # objective of a design that cannot be built or reaches no step [s]
     for number in range(settings.trials):
         t0 = time.perf_counter()
