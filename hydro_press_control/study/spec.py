@@ -108,9 +108,10 @@ MAX_RUNS = 10_000_000
 #: day of runs on two cores, and a run table of a few hundred MB.
 DEFAULT_MAX_RUNS = 100_000
 
-#: Memory one run of a study takes at its peak [bytes]: its task in the run plan (about 1 kB)
-#: and its row of the run table when the summary reads it (about 6 kB as Python values;
-#: measured on robustness_default.yaml, ``benchmarks/bench_study.py``).
+#: Memory one run of a study takes at its peak [bytes]: its task in the run plan and its row of
+#: the run table when the summary reads it as Python columns (measured with tracemalloc on
+#: robustness_default.yaml: 0.5 kB per task, 2.8 kB per row of 63 columns), with room for the
+#: summary's copies of the columns.
 BYTES_PER_RUN = 8_000
 
 NOISE_SEED_KEY = "press_plant.noise_seed"
