@@ -21,8 +21,9 @@ ROS_WHEELS = [
 ]
 
 #: hydro-press-study: Dask for the runs, pyarrow for the run table, tqdm for the progress bar
-#: (its statistics use scipy, a core dependency).  The core works without them.
-STUDY = ["dask[distributed]", "pyarrow", "tqdm"]
+#: (its statistics use scipy, a core dependency); hydro-press-tune: Optuna for the search.  The
+#: core works without them.
+STUDY = ["dask[distributed]", "pyarrow", "tqdm", "optuna"]
 
 #: hydro-press-foxglove: the live view's WebSocket server (the Foxglove SDK).
 LIVE = ["foxglove-sdk"]
@@ -87,6 +88,7 @@ setup(
             "hydro-press-foxglove = hydro_press_control.nodes.foxglove_bridge:main",
             "hydro-press-driver-check = hydro_press_control.cli.driver_check:main",
             "hydro-press-identify = hydro_press_control.cli.identify:main",
+            "hydro-press-tune = hydro_press_control.cli.tune:main",
         ],
     },
 )

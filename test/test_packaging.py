@@ -34,6 +34,7 @@ CLI_PROGRAMS = (
     "hydro-press-foxglove",
     "hydro-press-driver-check",
     "hydro-press-identify",
+    "hydro-press-tune",
 )
 NODE_CONFIG_FILES = ("plant.yaml", "controller.yaml", "governor.yaml")
 EXEC_DEPENDS = (
