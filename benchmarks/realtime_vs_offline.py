@@ -67,7 +67,14 @@ def _row(
     **extra: Any,
 ) -> dict[str, Any]:
     """Rise and overshoot of the largest setpoint change (as ``metrics.step_metrics``)."""
-    change = max(find_setpoint_changes(setpoint), key=lambda c: abs(c.size))
+    changes = find_setpoint_changes(setpoint)
+    counts = {
+        "hold_infeasible": int(np.sum(hold_infeasible > 0.5)),
+        "foreseen": int(np.sum(foreseen > 0.5)),
+    }
+    if not changes:  # a recording that missed the step (an overloaded machine)
+        return {"run": run, "rise": None, "overshoot": float("nan"), **counts, **extra}
+    change = max(changes, key=lambda c: abs(c.size))
     window = slice(change.start, change.window_end)
     progress = (pressure[window] - change.initial) / change.size
     t_rel = t[window] - t[change.start]
@@ -76,8 +83,7 @@ def _row(
         "run": run,
         "rise": None if t10 is None or t90 is None else t90 - t10,
         "overshoot": _overshoot(progress),
-        "hold_infeasible": int(np.sum(hold_infeasible > 0.5)),
-        "foreseen": int(np.sum(foreseen > 0.5)),
+        **counts,
         **extra,
     }
 

@@ -18,13 +18,17 @@ Timing (parameter ``mode``):
   no finer time, every message being stamped exactly.  With ``stop_time`` > 0 it stops
   advancing after the step at that time, so a recording of a case study has a fixed number of
   steps.
-- ``realtime``: it steps every Ts on the steady clock with the latest command (zero-order
-  hold).  Step k is stamped epoch + k Ts, epoch being the system time at start-up and k the
-  number of steps taken: a tick the executor could not take in time is skipped, not made up,
-  so after an overrun the stamps fall behind the system clock (they are the plant's simulated
-  time, which matches the integration).  It counts, from the first command on, on
-  ``plant_status`` every ``status_period``: the steps, the *missed* steps (no command of that
-  step when it was integrated) and the *late* commands (arrived after their step).  No
+- ``realtime``: it steps on the steady clock with the latest command (zero-order hold), step
+  k due k Ts after the first tick and stamped epoch + k Ts (epoch: the system time of step 0),
+  so each sample carries the system time at which it was taken.  A tick that comes late (an
+  overloaded machine) integrates every period that passed, the command held, and publishes
+  the step now due: the press keeps real time and its stamps never fall behind the system
+  clock (by more than the time since the last tick).  It counts, on ``plant_status`` every
+  ``status_period``: the steps, the *missed* steps (integrated without their own command), the
+  *late* commands (arrived after their step), all from the first command on, and the
+  *overruns* (periods integrated without a sample: it fell behind the wall clock); overruns
+  also raise ``/diagnostics`` (``loop`` WARN/ERROR from ``overrun_*_fraction``) and a log line
+  (at most every 5 s).  No
   ``/clock``: the other nodes run on system time.  When no finite command arrived for
   ``command_timeout`` [s] of wall time (a controller that died or hangs), the plant applies the
   safe command u_alpha = 0, u_v = 0 (valve centred, zero pump flow; as ros2_control's
@@ -32,11 +36,13 @@ Timing (parameter ``mode``):
 
 ``/clock`` is the namespace's ``clock`` (every node remaps it, so presses in different
 namespaces keep their own time).  ``/diagnostics``: loop rate and period jitter, late and
-missed commands against ``late_*_fraction`` / ``missed_*_fraction``, the command watchdog.
+missed commands against ``late_*_fraction`` / ``missed_*_fraction``, overruns and the stamps'
+lag behind the system clock, the command watchdog.
 
 Parameters: the plant set ``PLANT_SPECS`` (``config/plant.yaml``, section ``press_plant``) and
 ``mode``, ``republish_period``, ``wait_for_subscribers``, ``clock_period``, ``stop_time``,
-``status_period``, ``command_timeout``.
+``status_period``, ``command_timeout``, the diagnostics thresholds, and the real-time
+scheduling of the process (``thread_priority``, ``cpu_affinity``, ``lock_memory``).
 
 Hostile input: a message on ``actuator_command`` that is not a JointState of the contract is
 dropped, counted and logged (throttled); in realtime a command stamped more than 1 s ahead of
