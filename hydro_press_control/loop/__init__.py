@@ -5,9 +5,10 @@
 - :mod:`.watchdogs`: the controller's input watchdog with its safe-state machine, the plant's
   command timeout.
 - :mod:`.plant_steppers`: how the plant advances: lockstep (on the command of the current step,
-  paced by a recorder) or realtime (every period, with the latest command, counting late and
-  missed commands).
+  paced by a recorder) or realtime (every period that really passed, with the latest command,
+  counting late and missed commands and overruns).
 - :mod:`.statistics`: realtime timing statistics of the plant.
+- :mod:`.scheduling`: real-time priority, CPU affinity and memory locking of a node's process.
 
 The nodes (``hydro_press_control.nodes``) decode a message, call one of these, publish.
 """
