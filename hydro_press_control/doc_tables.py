@@ -606,6 +606,9 @@ def main(argv: Sequence[str] | None = None, runs: Runs | None = None) -> int:
     )
     args = parser.parse_args(argv)
     if args.study is not None:
+        missing = [n for n in ("runs.csv",) if not (args.study / n).is_file()]
+        if missing:
+            parser.error(f"--study {args.study}: no {missing[0]} (a hydro-press-study --out DIR?)")
         where = {}
         for item in args.where:
             key, sep, value = item.partition("=")
