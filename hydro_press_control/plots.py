@@ -11,6 +11,7 @@ rate [V/s]; the constraint limits (24) are drawn as dashed lines.
 from __future__ import annotations
 
 import os
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -53,6 +54,60 @@ def _labels(runs: Sequence[RunSeries]) -> list[str]:
         label = run.label or str(run.metadata.get("governor_mode") or f"run {i + 1}")
         labels.append(label)
     return labels
+
+
+#: Line styles by run: two runs that coincide still both show (a dash-dot line over a solid
+#: one); plain dashes are the limits' (``_LIMIT_STYLE``).
+_DASHES: tuple[Any, ...] = ("-", "-.", ":", (0, (8, 2, 2, 2, 2, 2)))
+
+
+def _run_style(index: int, width: float) -> dict[str, Any]:
+    """The line style of the ``index``-th run: its own dash pattern, earlier runs wider."""
+    return {
+        "linestyle": _DASHES[index % len(_DASHES)],
+        "linewidth": width * (1.6 if index == 0 else 1.0),
+    }
+
+
+def _legend(axis: Axes) -> None:
+    """The axis' legend outside the data, to the right (it never hides a trace)."""
+    axis.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize="small")
+
+
+def profile_title(name: str, description: str = "") -> str:
+    """``name: description``, or the name alone when the profile has no description."""
+    return f"{name}: {description}" if description else name
+
+
+def runs_title(runs: Sequence[RunSeries]) -> str:
+    """What a figure of ``runs`` shows: the profile and the design (control law, governors).
+
+    From the runs' metadata (the simulator's ``profile``, the parameters a run or recording
+    used); a recording without a profile is named by its source.
+    """
+    first = runs[0].metadata
+    profile = first.get("profile")
+    if isinstance(profile, dict) and profile.get("name"):
+        what = profile_title(str(profile["name"]), str(profile.get("description") or ""))
+    else:
+        what = Path(str(first.get("source") or "run")).name
+    laws = []
+    for run in runs:
+        parameters = run.metadata.get("parameter_values") or run.metadata.get("parameters") or {}
+        controller = parameters.get("pressure_controller") if isinstance(parameters, dict) else None
+        law = controller.get("control_law") if isinstance(controller, dict) else None
+        if law and law not in laws:
+            laws.append(str(law))
+    design = f"control law {', '.join(laws)}; " if laws else ""
+    return f"{what}  ({design}governor {', '.join(_labels(runs))})"
+
+
+def _titled(figure: Figure, runs: Sequence[RunSeries], title: str | None) -> Figure:
+    """``title`` (default :func:`runs_title`) wrapped to the figure's width."""
+    text = title if title is not None else runs_title(runs)
+    width = max(40, round(figure.get_figwidth() * 11))  # characters of a medium font per line
+    figure.suptitle("\n".join(textwrap.wrap(text, width)), fontsize="medium")
+    return figure
 
 
 def _check(runs: Sequence[RunSeries]) -> None:
@@ -98,10 +153,10 @@ def _setpoints(axis: Axes, runs: Sequence[RunSeries]) -> None:
 def _with_setpoints(axis: Axes, runs: Sequence[RunSeries], signal: str, ylabel: str) -> None:
     """The pressure signal ``signal`` of each run and the setpoint [bar]."""
     _setpoints(axis, runs)
-    for run, label in zip(runs, _labels(runs), strict=True):
-        axis.plot(run.t, getattr(run, signal) / PA_PER_BAR, label=label, linewidth=1.1)
+    for i, (run, label) in enumerate(zip(runs, _labels(runs), strict=True)):
+        axis.plot(run.t, getattr(run, signal) / PA_PER_BAR, label=label, **_run_style(i, 1.1))
     axis.set_ylabel(ylabel)
-    axis.legend(loc="best", fontsize="small")
+    _legend(axis)
 
 
 def draw_pressure(axis: Axes, runs: Sequence[RunSeries]) -> None:
@@ -111,11 +166,12 @@ def draw_pressure(axis: Axes, runs: Sequence[RunSeries]) -> None:
 
 def draw_tracking_error(axis: Axes, runs: Sequence[RunSeries]) -> None:
     """Tracking error P1 - x_d of each run [bar] (Figs 5b, 7b)."""
-    for run, label in zip(runs, _labels(runs), strict=True):
-        axis.plot(run.t, (run.pressure - run.setpoint) / PA_PER_BAR, label=label, linewidth=1.0)
+    for i, (run, label) in enumerate(zip(runs, _labels(runs), strict=True)):
+        error = (run.pressure - run.setpoint) / PA_PER_BAR
+        axis.plot(run.t, error, label=label, **_run_style(i, 1.0))
     axis.axhline(0.0, color="0.6", linewidth=0.6)
     axis.set_ylabel("error $P_1 - x_d$ [bar]")
-    axis.legend(loc="best", fontsize="small")
+    _legend(axis)
 
 
 def draw_reference(axis: Axes, runs: Sequence[RunSeries]) -> None:
@@ -126,15 +182,15 @@ def draw_reference(axis: Axes, runs: Sequence[RunSeries]) -> None:
 def draw_actuator(magnitude: Axes, rate: Axes, runs: Sequence[RunSeries], which: str) -> None:
     """Command and rate of the swashplate (``which="alpha"``) or valve (``"v"``) with limits."""
     unit, name = ("rad", "swashplate $u_\\alpha$") if which == "alpha" else ("V", "valve $u_v$")
-    for run, label in zip(runs, _labels(runs), strict=True):
+    for i, (run, label) in enumerate(zip(runs, _labels(runs), strict=True)):
         values = run.u_alpha if which == "alpha" else run.u_v
-        magnitude.plot(run.t, values, label=label, linewidth=1.0)
-        rate.plot(*_rate(run, values), label=label, linewidth=0.8)
+        magnitude.plot(run.t, values, label=label, **_run_style(i, 1.0))
+        rate.plot(*_rate(run, values), label=label, **_run_style(i, 0.8))
     _limit_lines(magnitude, runs, f"u_{which}_min", f"u_{which}_max")
     _limit_lines(rate, runs, f"du_{which}_min", f"du_{which}_max")
     magnitude.set_ylabel(f"{name} [{unit}]")
     rate.set_ylabel(f"rate [{unit}/s]")
-    magnitude.legend(loc="best", fontsize="small")
+    _legend(magnitude)
 
 
 def _summary_line(run: RunSeries, label: str) -> str:
@@ -169,33 +225,36 @@ def draw_summary(axis: Axes, runs: Sequence[RunSeries]) -> None:
     )
 
 
-def tracking_figure(runs: Sequence[RunSeries]) -> Figure:
-    """(a) pressure and setpoint, (b) tracking error: the paper's Figs 5 and 7."""
+def tracking_figure(runs: Sequence[RunSeries], title: str | None = None) -> Figure:
+    """(a) pressure and setpoint, (b) tracking error: the paper's Figs 5 and 7.
+
+    ``title`` defaults to :func:`runs_title` (the profile and the design), as in every figure.
+    """
     _check(runs)
     figure, axes = _new_figure(2, 1)
     draw_pressure(axes[0], runs)
     draw_tracking_error(axes[1], runs)
     axes[-1].set_xlabel("time [s]")
-    return figure
+    return _titled(figure, runs, title)
 
 
-def reference_figure(runs: Sequence[RunSeries]) -> Figure:
+def reference_figure(runs: Sequence[RunSeries], title: str | None = None) -> Figure:
     """The revised reference of each governor: the paper's Fig 8."""
     _check(runs)
     figure, axes = _new_figure(1, 1, 3.2)
     draw_reference(axes[0], runs)
     axes[0].set_xlabel("time [s]")
-    return figure
+    return _titled(figure, runs, title)
 
 
-def actuators_figure(runs: Sequence[RunSeries]) -> Figure:
+def actuators_figure(runs: Sequence[RunSeries], title: str | None = None) -> Figure:
     """Swashplate angle and rate, valve command and rate, with limits: Figs 6 and 9."""
     _check(runs)
     figure, axes = _new_figure(4, 1, 2.0)
     draw_actuator(axes[0], axes[1], runs, "alpha")
     draw_actuator(axes[2], axes[3], runs, "v")
     axes[-1].set_xlabel("time [s]")
-    return figure
+    return _titled(figure, runs, title)
 
 
 def overview_figure(runs: Sequence[RunSeries], title: str | None = None) -> Figure:
@@ -212,9 +271,7 @@ def overview_figure(runs: Sequence[RunSeries], title: str | None = None) -> Figu
     draw_actuator(right[2], right[3], runs, "v")
     for axis in (left[2], right[3]):
         axis.set_xlabel("time [s]")
-    if title:
-        figure.suptitle(title)
-    return figure
+    return _titled(figure, runs, title)
 
 
 def save_figure(figure: Figure, path: str | os.PathLike[str], dpi: int = 130) -> Path:
@@ -275,7 +332,7 @@ def bound_figure(
             linestyle="--",
         )
     axes[0].set_ylabel("pressure $P_1$ [bar]")
-    axes[0].legend(loc="best", fontsize="small")
+    _legend(axes[0])
     for axis, which, unit, name in (
         (axes[1], "alpha", "rad", "swashplate $u_\\alpha$"),
         (axes[2], "v", "V", "valve $u_v$"),
@@ -285,7 +342,7 @@ def bound_figure(
         )
         _limit_lines(axis, [replay], f"u_{which}_min", f"u_{which}_max")
         axis.set_ylabel(f"{name} [{unit}]")
-        axis.legend(loc="best", fontsize="small")
+        _legend(axis)
     axes[-1].set_xlabel("time [s]")
     if title:
         figure.suptitle(title)

@@ -101,13 +101,13 @@ def run(args: argparse.Namespace) -> int:
     bound = compute_bound(profile, plant, controller, governor)
     result = bound.to_dict()
     if args.plot:
-        from hydro_press_control.plots import bound_figure, save_figure
+        from hydro_press_control.plots import bound_figure, profile_title, save_figure
 
         save_figure(
             bound_figure(
                 bound.replay,
                 bound.nominal_pressure,
-                title=f"bound: {profile.name}: {profile.description}",
+                title=f"bound: {profile_title(profile.name, profile.description)}",
             ),
             args.plot,
         )

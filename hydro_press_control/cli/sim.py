@@ -264,9 +264,7 @@ def run(args: argparse.Namespace) -> int:
         from hydro_press_control.plots import save_overview, write_figures
 
         if args.plot:
-            save_overview(
-                list(runs.values()), args.plot, title=f"{profile.name}: {profile.description}"
-            )
+            save_overview(list(runs.values()), args.plot, title=None)
             print(f"wrote {args.plot}", file=sys.stderr)
         if args.figures:
             for path in write_figures(list(runs.values()), args.figures, prefix=f"{profile.name}_"):
