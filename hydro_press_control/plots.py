@@ -98,7 +98,9 @@ def runs_title(runs: Sequence[RunSeries]) -> str:
         law = controller.get("control_law") if isinstance(controller, dict) else None
         if law and law not in laws:
             laws.append(str(law))
-    design = f"control law {', '.join(laws)}; " if laws else ""
+    files = [str(run.metadata["design"]) for run in runs if run.metadata.get("design")]
+    design = f"{', '.join(dict.fromkeys(files))}: " if files else ""
+    design += f"control law {', '.join(laws)}; " if laws else ""
     return f"{what}  ({design}governor {', '.join(_labels(runs))})"
 
 

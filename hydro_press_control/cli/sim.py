@@ -253,6 +253,8 @@ def run(args: argparse.Namespace) -> int:
     for mode in modes:
         bar = ProgressBar(f"{profile.name} / {mode}")
         series = simulate(profile, plant, controller, governor, mode=mode, progress=bar)
+        if args.params:  # the figures' titles name the design file
+            series.metadata["design"] = Path(args.params).name
         runs[mode] = series
         results[mode] = compute_metrics(series, wall_s=series.metadata["wall_s"], bound=bound)
         if mode in bags:
