@@ -795,8 +795,18 @@ def _stage_fit(
 
     kwargs: dict[str, Any] = {"method": "trf", "x_scale": "jac", "max_nfev": MAX_EVALUATIONS}
     if jac_sparsity is not None:
-        kwargs.update(jac_sparsity=jac_sparsity, tr_solver="lsmr")
+        kwargs.update(
+            jac_sparsity=jac_sparsity, tr_solver="lsmr", tr_options={"atol": 1e-12, "btol": 1e-12}
+        )
     result = least_squares(counted, z0, **kwargs)
+    for _ in range(RESTARTS):
+        # the trust region's iterative solver can stall in a weak direction: start it again
+        again = least_squares(counted, result.x, **kwargs)
+        improved = again.cost < result.cost * (1.0 - 1e-6)
+        if again.cost <= result.cost:
+            result = again
+        if not improved:
+            break
     z = result.x
     r = result.fun
     dof = max(r.size - z.size, 1)
@@ -910,6 +920,8 @@ RESOLUTION = 1e-6
 PRESSURE_RESOLUTION = 1.0
 #: Most residual evaluations of one fit's optimiser.
 MAX_EVALUATIONS = 400
+#: Restarts of the optimiser while they lower the cost (by more than a millionth).
+RESTARTS = 4
 #: Gauss-Newton steps after the optimiser (each kept only if it lowers the cost).
 POLISH_STEPS = 2
 #: Seconds between progress reports of a long fit.
@@ -1156,8 +1168,8 @@ def leakage_scale(base: PlantParameters) -> float:
 
 
 #: Coordinates of the pressure fit, relative to the base: log k_p, log k_q, log C (the
-#: compliance at contact, see :func:`compliance`), log beta_e, the leakage rate Ct / C, and the
-#: contact damping (free again here: it damps the ram's ringing, which sets the flow gains'
+#: compliance at contact, see :func:`compliance`), log beta_e, the leakage rate Ct / C, and log
+#: of the contact damping (free again here: it damps the ram's ringing, which sets the flow gains'
 #: scale, so that its uncertainty from the piston's fit reaches their intervals).
 PRESSURE_COORDINATES = (
     "pump_flow_gain",
@@ -1228,7 +1240,7 @@ def fit_pressure(
             bulk_modulus=base.bulk_modulus * math.exp(z[3]),
             dead_volume=dead_volume(z),
             leakage_coefficient=leakage(z),
-            contact_damping=max(damping * z[5], 0.0),
+            contact_damping=damping * math.exp(z[5]),
         )
 
     def residuals(z: np.ndarray) -> np.ndarray:
@@ -1261,7 +1273,7 @@ def fit_pressure(
     ).tocsr()
     z0 = np.zeros(n_global + len(blocks))
     z0[4] = base.leakage_coefficient / ct_scale
-    z0[5] = base.contact_damping / damping
+    z0[5] = 0.0
     z0[n_global:] = np.concatenate(
         [r.pressure[w[0]] / 1e5 for r, w in zip(records, windows, strict=True)]
     )
