@@ -1168,16 +1168,13 @@ def leakage_scale(base: PlantParameters) -> float:
 
 
 #: Coordinates of the pressure fit, relative to the base: log k_p, log k_q, log C (the
-#: compliance at contact, see :func:`compliance`), log beta_e, the leakage rate Ct / C, and log
-#: of the contact damping (free again here: it damps the ram's ringing, which sets the flow gains'
-#: scale, so that its uncertainty from the piston's fit reaches their intervals).
+#: compliance at contact, see :func:`compliance`), log beta_e, and the leakage rate Ct / C.
 PRESSURE_COORDINATES = (
     "pump_flow_gain",
     "valve_flow_gain",
     "compliance",
     "bulk_modulus",
     "leakage_coefficient/compliance",
-    "contact_damping",
 )
 
 
@@ -1221,7 +1218,6 @@ def fit_pressure(
     c0 = compliance(base)
     c_ram = base.area_cap**2 / base.contact_stiffness
     ct_scale = leakage_scale(base)
-    damping = max(base.contact_damping, 1.0)
     pc0 = _plant_constants(base)
     unit = 1e4  # Pa
 
@@ -1240,7 +1236,6 @@ def fit_pressure(
             bulk_modulus=base.bulk_modulus * math.exp(z[3]),
             dead_volume=dead_volume(z),
             leakage_coefficient=leakage(z),
-            contact_damping=damping * math.exp(z[5]),
         )
 
     def residuals(z: np.ndarray) -> np.ndarray:
@@ -1273,7 +1268,6 @@ def fit_pressure(
     ).tocsr()
     z0 = np.zeros(n_global + len(blocks))
     z0[4] = base.leakage_coefficient / ct_scale
-    z0[5] = 0.0
     z0[n_global:] = np.concatenate(
         [r.pressure[w[0]] / 1e5 for r, w in zip(records, windows, strict=True)]
     )
