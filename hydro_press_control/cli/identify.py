@@ -7,7 +7,7 @@ Usage::
 
 Each BAG is a recording with the contract's ``pressure``, ``actuator_state`` and
 ``actuator_command`` topics (this package's recorder, ``ros2 bag record`` or
-``hydro-press-sim --bag``; any press driver), best of the identification profile
+``hydro-press-sim --bag``; any press driver), ideally of the identification profile
 (``config/profiles/identification.yaml``).  The method is in docs/identification.md.
 
 DIR receives ``identified.json`` (per press_plant parameter: ``estimate``, ``ci95``,
