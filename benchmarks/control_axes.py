@@ -6,7 +6,7 @@ Prints one table (one row per axis, with its target, one column per design, PASS
     python benchmarks/control_axes.py                       # default, pid_ff, paper
     python benchmarks/control_axes.py --design mine=my.yaml # and a params file of one's own
     python benchmarks/control_axes.py --holdout 7           # other profiles and presses (seed 7)
-    python benchmarks/control_axes.py --only default --processes 1
+    python benchmarks/control_axes.py --only default --processes 1 --json runs.json
 
 A design is a ROS parameters file over the package defaults (sections ``pressure_controller``
 and ``reference_governor``, as ``hydro-press-sim --params``); ``default`` is the package's own,
@@ -699,7 +699,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--holdout", type=int, metavar="SEED", help="random profiles and presses")
     parser.add_argument("--processes", type=int, default=2, help="worker processes (at most 2)")
     parser.add_argument("--repeat", type=int, default=3, help="runs of the speed measurement")
-    parser.add_argument("--json", action="store_true", help="print every number as JSON")
+    parser.add_argument(
+        "--json", metavar="FILE", help="also write every number as JSON to FILE ('-': stdout only)"
+    )
     args = parser.parse_args(argv)
     designs = builtin_designs() + list(args.design)
     if args.only:
@@ -718,12 +720,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not usable:
         parser.error("no design can run")
     result = evaluate(usable, args.holdout, max(1, min(args.processes, 2)), args.repeat)
-    if args.json:
-        payload = {k: v for k, v in result.items() if not k.startswith("_")}
+    payload = {k: v for k, v in result.items() if not k.startswith("_")}
+    if args.json == "-":
         json.dump(payload, sys.stdout, indent=1)
         sys.stdout.write("\n")
-    else:
-        print(format_table(result, usable))
+        return 0
+    if args.json:
+        Path(args.json).write_text(json.dumps(payload, indent=1) + "\n")
+    print(format_table(result, usable))
     return 0
 
 
