@@ -15,6 +15,7 @@
     load_stiffness: 2.0e+8         # N/m, the press's nominal stiffness for the quasi-static piston
     prediction_disturbance: observer  # -, d = d_hat(k) held: with observer_flow measured, d_hat is the
                                   #   plant's own disturbance (leakage, model error), as in the observer
+    check_valve_demand_rate: true  # -, the valve demand's rate is checked against (25) as well
     uncertainty_pump_gain: 0.0    # -, declared deviations of the true press from the nominal model: the
     uncertainty_valve_gain: 0.0   #   prediction checks the limits divided by the worst command growth
     uncertainty_bulk_modulus: 0.0  #   they allow (GovernorParameters, docs/beyond_the_paper.md); 0: the

@@ -16,6 +16,8 @@
     zeta_da: 1.0                  # -, Table 2
     allocator: midrange           # -, the paper's mid-range split (17)
     observer_flow: demand         # -, the paper's (12): the observer integrates Q_in,d
+    piston_feedforward: 1.0       # -, the paper's (16): the measured piston flow A1 x_p'
+    load_stiffness: 2.0e+8         # N/m, unused by the paper's (16) (piston_feedforward 1)
     area_cap: 3.8e-2              # m^2, Table 1
     bulk_modulus: 1.0e+9           # Pa, Table 1
     dead_volume: 5.43e-3          # m^3, see plant.yaml
@@ -58,6 +60,7 @@
     bisection_iterations: 10      # -, alpha_k = 1 first, then 10 halvings (resolution 1/1024)
     load_stiffness: 2.0e+8         # N/m, the press's nominal stiffness for the quasi-static piston
     prediction_disturbance: zero  # -, the predicted plant has d = 0; its observer starts from d_hat(k)
+    check_valve_demand_rate: true  # -, every limit of (24)-(25) is checked
     uncertainty_pump_gain: 0.0    # -, declared deviations of the true press from the nominal model: the
     uncertainty_valve_gain: 0.0   #   prediction checks the limits divided by the worst command growth
     uncertainty_bulk_modulus: 0.0  #   they allow (GovernorParameters, docs/beyond_the_paper.md); 0: the

@@ -81,6 +81,8 @@ class ControllerConstants(NamedTuple):
         The rate limits over one period, ``du * Ts`` [rad], [V].
     valve_lag : float
         tau_v = 2 zeta_v / omega_v [s] of the constraint-aware allocator (and of pid_ff).
+    piston_share, load_compliance : float
+        phi = ``piston_feedforward`` and (1 - phi) A1^2 / k_load [m^3/Pa] of (16).
     control_law : int
         ``CONTROL_LAW_*`` code.
     pid_gain, pid_integral_gain : float
@@ -124,6 +126,8 @@ class ControllerConstants(NamedTuple):
     du_v_step_min: float
     du_v_step_max: float
     valve_lag: float
+    piston_share: float
+    load_compliance: float
     control_law: int
     pid_gain: float
     pid_integral_gain: float
@@ -206,6 +210,8 @@ def controller_constants(p: ControllerParameters) -> ControllerConstants:
         du_v_step_min=p.du_v_min * p.Ts,
         du_v_step_max=p.du_v_max * p.Ts,
         valve_lag=2.0 * p.valve_damping / p.valve_natural_frequency,
+        piston_share=float(p.piston_feedforward),
+        load_compliance=(1.0 - p.piston_feedforward) * p.area_cap**2 / p.load_stiffness,
         control_law=CONTROL_LAWS[p.control_law],
         pid_gain=float(p.pid_gain),
         pid_integral_gain=p.pid_gain / p.pid_integral_time,
@@ -348,7 +354,13 @@ def controller_law(
     Notes
     -----
     - (16), with ``a`` read as h(x_p) and x_d' the backward difference of the revised reference:
-      ``Q_in,d = A1 x_p' - d_hat + (x_d' - c1 (x - x_d)) / h(x_p)``.
+      ``Q_in,d = A1 x_p' - d_hat + (x_d' - c1 (x - x_d)) / h(x_p)``.  With
+      ``piston_feedforward`` phi < 1 only phi A1 x_p' is the measured piston's, and the rest of
+      the piston's flow comes from the quasi-static piston of the nominal load (Section 3.3):
+      ``Q_in,d = phi A1 x_p' - d_hat + (x_d' - c1 (x - x_d)) (1 / h + (1 - phi) A1^2 / k_load)``
+      (phi = 0: (16) with h_eff = h / (1 + h A1^2 / k_load)).  Fed forward, the measured x_p' is
+      a positive feedback of the pressure's rate through the load's compliance, which the valve's
+      lag turns into overshoot on a soft press.
     - ``allocator = midrange``, (17): ``Q_p,d = H_p Q_in,d`` (transposed direct form II) and
       ``Q_v,d = Q_in,d - Q_p,d``; (21): ``u_alpha = Q_p,d / k_p``; (22) through
       :func:`valve_inversion`.  Nothing is limited.
@@ -381,11 +393,18 @@ def controller_law(
     piston_velocity = feedback.piston_velocity
     h = capacitance(feedback.piston_position, cc.bulk_modulus, cc.area_cap, cc.dead_volume)
     reference_rate = (reference - state.reference_prev) * cc.inv_ts
-    q_in = (
-        cc.area_cap * piston_velocity
-        - state.disturbance
-        + (reference_rate - cc.c1 * (pressure - reference)) / h
-    )
+    if cc.load_compliance == 0.0:
+        q_in = (
+            cc.area_cap * piston_velocity
+            - state.disturbance
+            + (reference_rate - cc.c1 * (pressure - reference)) / h
+        )
+    else:
+        q_in = (
+            cc.piston_share * cc.area_cap * piston_velocity
+            - state.disturbance
+            + (reference_rate - cc.c1 * (pressure - reference)) * (1.0 / h + cc.load_compliance)
+        )
     q_pump = cc.filter_b0 * q_in + state.allocator_z1
     z1_next = cc.filter_b1 * q_in - cc.filter_a1 * q_pump + state.allocator_z2
     z2_next = cc.filter_b2 * q_in - cc.filter_a2 * q_pump

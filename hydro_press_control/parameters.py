@@ -507,6 +507,20 @@ class ControllerParameters(ParameterSet):
         kind=str,
         choices=OBSERVER_FLOWS,
     )
+    piston_feedforward: float = _p(
+        "-",
+        "share phi of the measured piston flow A1 x_p' in (16) (1: the paper's); the rest of "
+        "the piston's flow is taken from the quasi-static piston, (1 - phi) A1^2 / load_stiffness "
+        "times the reference rate and the tracking term",
+        0.0,
+        1.0,
+    )
+    load_stiffness: float = _p(
+        "N/m",
+        "nominal load stiffness of the quasi-static piston in (16) (piston_feedforward < 1)",
+        1e3,
+        1e15,
+    )
     area_cap: float = _p("m^2", "nominal cap-side piston area A1", 1e-5, 10.0)
     bulk_modulus: float = _p("Pa", "nominal bulk modulus beta_e", 1e7, 1e10)
     dead_volume: float = _p("m^3", "nominal volume V01 at contact", 1e-6, 10.0)
@@ -658,6 +672,12 @@ class GovernorParameters(ParameterSet):
         "disturbance of the predicted plant: zero, observer (d_hat held) or flow_balance",
         kind=str,
         choices=PREDICTION_DISTURBANCES,
+    )
+    check_valve_demand_rate: bool = _p(
+        "-",
+        "the prediction checks the valve demand's rate against (25) (false: its magnitude only; "
+        "the constraint-aware allocator keeps the command's rate itself)",
+        kind=bool,
     )
     uncertainty_pump_gain: float = _p(
         "-",
