@@ -17,8 +17,10 @@
                                   #   swashplate does not deliver (no pump-lag ringing); midrange: the paper
     observer_flow: measured       # -, the observer integrates the flow of the measured swashplate and
                                   #   spool: no windup, d_hat is the true disturbance; demand: the paper
-    piston_feedforward: 1.0       # -, (16) feeds the measured piston flow A1 x_p' forward (0: the quasi-static
-                                  #   piston through load_stiffness)
+    piston_feedforward: 0.0       # -, (16) with h / (1 + h A1^2 / load_stiffness), the quasi-static piston, in
+                                  #   place of the measured A1 x_p' (1: the paper): fed back, the measured
+                                  #   piston velocity is a positive feedback of the pressure's rate through
+                                  #   the load, which overshot 28 % on a soft press (docs/beyond_the_paper.md)
     load_stiffness: 2.0e+8         # N/m, the quasi-static piston of (16), as reference_governor.load_stiffness
     area_cap: 3.8e-2              # m^2, Table 1
     bulk_modulus: 1.0e+9           # Pa, Table 1

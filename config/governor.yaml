@@ -8,14 +8,17 @@
     prediction_horizon: 0.05      # s, T_p: gives the same decisions as Table 2's 0.3 s on the default design
                                   #   (the valve demand peaks within a few steps), at a sixth of the cost
     lowpass_time_constant: 0.17   # s, the paper's LPF baseline; also the filter ahead of the nominal RG
-    feedback_gain: 20.0           # 1/s, K_f: unsaturated, (26) is a 50 ms filter (the paper: 1/0.17)
+    feedback_gain: 25.0           # 1/s, K_f: unsaturated, (26) is a 40 ms filter (the paper: 1/0.17); 30 1/s
+                                  #   rises faster (case 1 1.7x the bound) but overshoots 15 % on the box
     rate_bound: 6.0e+7             # Pa/s, M_f = 600 bar/s: the valve alone builds 60 bar in 0.1 s
     rate_bound_floor: 0.1         # -, the limiter keeps 10 % of M_f while alpha_k = 0: no frozen filter
     bisection_iterations: 10      # -, alpha_k = 1 first, then 10 halvings (resolution 1/1024)
     load_stiffness: 2.0e+8         # N/m, the press's nominal stiffness for the quasi-static piston
     prediction_disturbance: observer  # -, d = d_hat(k) held: with observer_flow measured, d_hat is the
                                   #   plant's own disturbance (leakage, model error), as in the observer
-    check_valve_demand_rate: true  # -, the valve demand's rate is checked against (25) as well
+    check_valve_demand_rate: false  # -, a held reference drops (16)'s rate feedforward x_d' / h_eff in one step,
+                                  #   beyond the valve's rate limit: checked, that held case 2 to 5.5x the bound;
+                                  #   the allocator keeps the valve command's rate itself
     uncertainty_pump_gain: 0.0    # -, declared deviations of the true press from the nominal model: the
     uncertainty_valve_gain: 0.0   #   prediction checks the limits divided by the worst command growth
     uncertainty_bulk_modulus: 0.0  #   they allow (GovernorParameters, docs/beyond_the_paper.md); 0: the

@@ -246,7 +246,11 @@ def test_declared_uncertainty_keeps_the_valve_off_its_limits_on_the_worst_corner
         simulate(
             SHORT_STEP,
             plant_params=plant,
-            governor_params=GovernorParameters.default().replace(**DECLARED),
+            # the valve demand's rate is kept off its limit only where it is checked (the
+            # default leaves the valve command's rate to the allocator)
+            governor_params=GovernorParameters.default().replace(
+                **DECLARED, check_valve_demand_rate=True
+            ),
         )
     )
     assert plain["violations"]["u_v"]["max_ratio"] > 0.95
