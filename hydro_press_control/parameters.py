@@ -675,8 +675,9 @@ class GovernorParameters(ParameterSet):
     )
     check_valve_demand_rate: bool = _p(
         "-",
-        "the prediction checks the valve demand's rate against (25) (false: its magnitude only; "
-        "the constraint-aware allocator keeps the command's rate itself)",
+        "the prediction checks the valve demand's rate against (25) (false: with the "
+        "constraint-aware allocator, which keeps the command's rate itself, the demand's "
+        "magnitude only; the mid-range allocator's demand is always checked)",
         kind=bool,
     )
     uncertainty_pump_gain: float = _p(

@@ -19,9 +19,13 @@ from hydro_press_control.governor import (
 from hydro_press_control.parameters import ControllerParameters, GovernorParameters
 from hydro_press_control.records import ControllerState, Measurement
 
+#: The default controller with (16)'s measured piston flow: the expected violations below are
+#: that law's (the quasi-static piston's larger rate feedforward breaks other limits first).
+CONTROLLER = ControllerParameters.default().replace(piston_feedforward=1.0)
+
 AT_REST = Measurement(1e6, 2.3e-4, 0.0, 0.0, 0.0, 0.0, 0.0)
 # the paper's allocator with a valve that never binds: the pump's limits decide
-WIDE_VALVE = ControllerParameters.default().replace(
+WIDE_VALVE = CONTROLLER.replace(
     allocator="midrange", u_v_min=-100.0, u_v_max=100.0, du_v_min=-1e6, du_v_max=1e6
 )
 # ... and with a pump whose rate never binds either: its magnitude decides
@@ -42,7 +46,7 @@ def rest_state(controller: ControllerParameters) -> ControllerState:
 
 
 def test_a_small_request_is_feasible_over_the_whole_horizon() -> None:
-    c = ControllerParameters.default()
+    c = CONTROLLER
     g = governor_for(c, horizon=0.3)
     state = rest_state(c)
     assert g.first_violation(1.001e6, AT_REST, state) is None
@@ -68,7 +72,7 @@ def test_a_small_request_is_feasible_over_the_whole_horizon() -> None:
 def test_the_commands_of_this_step_are_step_zero(
     state_change: dict[str, float], constraint: str
 ) -> None:
-    c = ControllerParameters.default().replace(allocator="midrange")
+    c = CONTROLLER.replace(allocator="midrange")
     g = governor_for(c, horizon=0.05)
     state = rest_state(c)._replace(**state_change)
     assert g.first_violation(1e6, AT_REST, state) == Violation(0, 0.0, constraint)
@@ -81,7 +85,7 @@ def test_a_reference_step_is_refused_at_once_for_the_constraint_it_breaks(
     reference: float, constraint: str
 ) -> None:
     # the backward difference of a step in the reference is x_d' = step / Ts at step 0
-    c = ControllerParameters.default().replace(allocator="midrange")
+    c = CONTROLLER.replace(allocator="midrange")
     violation = governor_for(c, horizon=0.05).first_violation(reference, AT_REST, rest_state(c))
     assert violation == Violation(0, 0.0, constraint)
 
@@ -133,7 +137,7 @@ def test_the_prediction_ignores_a_disturbance_when_told_to() -> None:
 
 
 def test_the_state_may_come_as_an_array_and_a_broken_one_is_refused_upstream() -> None:
-    c = ControllerParameters.default()
+    c = CONTROLLER
     g = governor_for(c, horizon=0.05)
     state = rest_state(c)
     # a decoded controller_state topic is a sequence of floats in ControllerState's order
