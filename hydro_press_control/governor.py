@@ -37,6 +37,7 @@ above the current pressure is added to the predicted disturbance.  See docs/beyo
 from __future__ import annotations
 
 import math
+import sys
 import time
 from collections.abc import Sequence
 from typing import NamedTuple
@@ -180,7 +181,8 @@ def prediction_constants(g: GovernorParameters, c: ControllerParameters) -> Pred
         margin_pump = 1.0
     margin_valve = 1.0 / valve
     # the constraint-aware allocator keeps the valve command's rate itself: the rate of its
-    # demand may go unchecked; the mid-range allocator's demand is its command
+    # demand may go unchecked (bounds at the largest float); the mid-range allocator's demand
+    # is its command
     valve_rate = g.check_valve_demand_rate or c.allocator != "constraint_aware"
     # the constraints (24)-(25), tightened by the declared uncertainty (the actuator models keep
     # the full ones)
@@ -205,8 +207,8 @@ def prediction_constants(g: GovernorParameters, c: ControllerParameters) -> Pred
         du_alpha_hi=c.du_alpha_max * ts * margin_pump,
         u_v_lo=float(uv_lo),
         u_v_hi=float(uv_hi),
-        du_v_lo=c.du_v_min * ts * margin_valve if valve_rate else -math.inf,
-        du_v_hi=c.du_v_max * ts * margin_valve if valve_rate else math.inf,
+        du_v_lo=c.du_v_min * ts * margin_valve if valve_rate else -sys.float_info.max,
+        du_v_hi=c.du_v_max * ts * margin_valve if valve_rate else sys.float_info.max,
         slack_alpha=_SLACK * (ua_hi - ua_lo),
         slack_valve=_SLACK * (uv_hi - uv_lo),
         leakage=float(g.uncertainty_leakage),
