@@ -10,24 +10,26 @@ model's response:
    measured position and velocity; residual: the measured position.  Parameters: natural
    frequency and damping of each, and the spool's position gain k_x [m/V].  The magnitude and
    rate limits are the base plant's (a data-sheet value, not fitted).
-2. **Piston on the workpiece** (1): the force balance ``A1 P1 = k x_p + c x_p' + m x_p'' +
-   A2 P2 - m g`` over the steps in contact, with P1 the measured pressure (the only noisy signal
-   of the balance, so the residual is the sensor's noise); parameters: the contact stiffness k and
-   damping c (mass, areas and rod pressure are the base plant's).
+2. **Piston on the workpiece** (1): the force balance ``m x_p'' = A1 P1 - k x_p - c x_p' -
+   A2 P2 + m g`` integrated over pairs of periods in contact (Simpson's rule), with P1 the
+   measured pressure (the only noisy signal of the balance, so the residual is the sensor's
+   noise); parameters: the contact stiffness k and damping c (mass, areas and rod pressure are
+   the base plant's).
 3. **Pressure** (9)-(10): P1 simulated over windows of ``window`` seconds with the full plant
    right-hand side (:func:`hydro_press_control.model.plant_derivatives`, RK4 as the press), the
    piston and actuator states reset to their measurements at every step (multiple shooting,
    driven by the measured actuators), each window's initial pressure a free parameter;
-   residual: the measured pressure.  Parameters: pump flow gain k_p, valve flow gain k_q, the
-   capacitance ``h0 = beta_e / V01``, the leakage Ct and, where the data separate it, V01.
+   residual: the measured pressure.  Parameters: pump flow gain k_p, valve flow gain k_q, bulk
+   modulus, dead volume and leakage Ct, fitted in the coordinates of
+   :data:`PRESSURE_COORDINATES` (see :func:`compliance` for why).
 
 Uncertainty: the covariance ``s^2 (J^T J)^-1`` of each stage's estimate (s^2 the residual
 variance), whose diagonal gives the 95 % intervals; where the cost is not quadratic over that
 interval (checked along the linearised profile path of each parameter), the interval is the
 likelihood-ratio one, found on that path.  A parameter is *identifiable* when its 95 % interval is
-narrower than :data:`IDENTIFIABLE_HALF_WIDTH` of its scale; one that is not keeps the base
-value (the capacitance's split into bulk modulus and dead volume, typically: only their ratio
-acts while the ram rests on the workpiece).
+narrower than :data:`IDENTIFIABLE_HALF_WIDTH` of its scale; the report says which are not (the
+split of the compliance into bulk modulus and dead volume, typically: only their ratio acts
+while the ram rests on the workpiece) and which combinations the data determine instead.
 
 Validation: the identified model is simulated from the recorded commands alone (actuators
 included) over windows of ``validation_window`` seconds of the part of the recording not used
@@ -74,7 +76,7 @@ ProgressCallback = Callable[[str], None]
 
 #: A parameter counts as identifiable when its 95 % interval's half-width is at most this
 #: fraction of its scale (its estimate; for the leakage, :data:`LEAKAGE_SCALE`).
-IDENTIFIABLE_HALF_WIDTH = 0.10
+IDENTIFIABLE_HALF_WIDTH = 0.05
 
 #: The press_plant parameters the identification estimates, in the order of its reports.
 IDENTIFIED_PARAMETERS: tuple[str, ...] = (
@@ -601,7 +603,7 @@ class Estimate:
         Whether the interval's half-width is within :data:`IDENTIFIABLE_HALF_WIDTH` of the
         parameter's scale.
     stage : str
-        ``actuators``, ``piston`` or ``pressure``.
+        The fit: ``pump actuator``, ``valve actuator``, ``piston`` or ``pressure``.
     base : float
         The base model's value (the fit's starting point).
     interval : str
@@ -765,12 +767,15 @@ def _stage_fit(
     blocks: Sequence[tuple[int, int]] | None = None,
     jac_sparsity: Any = None,
     residual_unit: float = 1.0,
+    resolution: float = 0.0,
     progress: ProgressCallback | None = None,
 ) -> tuple[StageFit, np.ndarray]:
     """Least squares of ``fun`` from ``z0``; estimates with 95 % intervals; diagnostics.
 
     ``fun(z)`` returns residuals scaled by ``1 / residual_unit``; the first ``n_global``
     coordinates are the parameters, the others nuisance (one per block of rows).
+    ``resolution`` [the residual's unit] is the least residual standard deviation the
+    intervals assume: a noise-free signal (a simulated actuator) still has a finite resolution.
     """
     from scipy.optimize import brentq, least_squares
 
@@ -790,8 +795,18 @@ def _stage_fit(
 
     kwargs: dict[str, Any] = {"method": "trf", "x_scale": "jac", "max_nfev": MAX_EVALUATIONS}
     if jac_sparsity is not None:
-        kwargs.update(jac_sparsity=jac_sparsity, tr_solver="lsmr")
+        kwargs.update(
+            jac_sparsity=jac_sparsity, tr_solver="lsmr", tr_options={"atol": 1e-12, "btol": 1e-12}
+        )
     result = least_squares(counted, z0, **kwargs)
+    for _ in range(RESTARTS):
+        # the trust region's iterative solver can stall in a weak direction: start it again
+        again = least_squares(counted, result.x, **kwargs)
+        improved = again.cost < result.cost * (1.0 - 1e-6)
+        if again.cost <= result.cost:
+            result = again
+        if not improved:
+            break
     z = result.x
     r = result.fun
     dof = max(r.size - z.size, 1)
@@ -818,7 +833,7 @@ def _stage_fit(
         if not float(trial @ trial) < float(r @ r):
             break
         z, r = z + step, trial
-    s2 = float(r @ r) / dof
+    s2 = max(float(r @ r) / dof, (resolution / residual_unit) ** 2)
     cov = s2 * np.linalg.pinv(info)
     # singular values of the projected problem: sqrt of the information's eigenvalues
     eig, vec = np.linalg.eigh(info)
@@ -898,8 +913,15 @@ def _stage_fit(
     return stage, z
 
 
+#: The least noise the intervals assume on an actuator position, as a fraction of its limit
+#: (no sensor resolves better than a millionth of its range).
+RESOLUTION = 1e-6
+#: The least noise the intervals assume on the pressure [Pa].
+PRESSURE_RESOLUTION = 1.0
 #: Most residual evaluations of one fit's optimiser.
 MAX_EVALUATIONS = 400
+#: Restarts of the optimiser while they lower the cost (by more than a millionth).
+RESTARTS = 4
 #: Gauss-Newton steps after the optimiser (each kept only if it lowers the cost).
 POLISH_STEPS = 2
 #: Seconds between progress reports of a long fit.
@@ -926,7 +948,9 @@ class IdentificationOptions:
     validation_window : float
         Length of the validation's windows [s] (the model run from the commands alone).
     substeps : int or None
-        RK4 substeps per period of the simulated response (default: the base plant's).
+        RK4 substeps per period of the simulated response (default: half the base plant's,
+        rounded up: 5 for the package's press, whose pressure over a 0.2 s window they give
+        within 5 Pa of 20 substeps, a thousandth of a 0.05 bar sensor's noise).
     """
 
     window: float = 0.2
@@ -947,6 +971,10 @@ class IdentificationOptions:
         if self.substeps is not None and not 1 <= self.substeps <= 1000:
             raise ParameterError(f"substeps = {self.substeps!r} must lie in [1, 1000]")
 
+    def fit_substeps(self, base: PlantParameters) -> int:
+        """The RK4 substeps per period of the fits (see ``substeps``)."""
+        return self.substeps or max(1, math.ceil(base.substeps / 2))
+
 
 def fit_actuator(
     records: Sequence[Record],
@@ -960,7 +988,7 @@ def fit_actuator(
     The spool's fit includes its position gain k_x [m/V]; both keep the base plant's magnitude
     and rate limits.
     """
-    substeps = options.substeps or base.substeps
+    substeps = options.fit_substeps(base)
     if which == "pump":
         column, command = model.ALPHA, "u_alpha"
         position_max, rate_max = base.swashplate_angle_max, base.swashplate_rate_max
@@ -1022,6 +1050,7 @@ def fit_actuator(
         quantities,
         names,
         residual_unit=unit,
+        resolution=RESOLUTION * position_max,
         progress=progress,
     )
     residuals(z)
@@ -1052,21 +1081,41 @@ def fit_piston(
 ) -> StageFit:
     """Fit the contact stiffness and damping from the ram's force balance (1).
 
-    Residual: ``(k x_p + c x_p' + m x_p'' + A2 P2 - m g) / A1 - P1`` over the fitted steps in
-    contact (x_p > 0), x_p'' the central difference of the measured velocity [Pa].
+    The balance ``m x_p'' = A1 P1 - k x_p - c x_p' - A2 P2 + m g`` integrated over two periods
+    ``[t_(k-1), t_(k+1)]``, k odd (the intervals do not overlap, so their residuals are
+    independent), the integrals by Simpson's rule over the three samples: residual
+    ``(k S(x_p) + c S(x_p') + m (v_(k+1) - v_(k-1)) / (2 Ts) + A2 P2 - m g) / A1 - S(P1)`` [Pa],
+    ``S`` the Simpson mean, over the fitted steps in contact (x_p > 0).  P1 is the balance's one
+    noisy signal; Simpson's error on the ram's ~100 Hz ringing is ~1e-3 of it where a central
+    difference of the velocity would make 6 % of the inertia term.
     """
+
+    def simpson(column: np.ndarray, k: np.ndarray) -> np.ndarray:
+        return (column[k - 1] + 4.0 * column[k] + column[k + 1]) / 6.0
+
     rows = []
     for r in records:
         m = r.measured
-        k = np.arange(1, r.n_fit - 1)
-        ok = r.valid[k] & r.valid[k - 1] & r.valid[k + 1] & (m[k, model.X_P] > 0.0)
+        k = np.arange(1, r.n_fit - 1, 2)
+        x_p = m[:, model.X_P]
+        ok = r.valid[k] & r.valid[k - 1] & r.valid[k + 1]
+        ok &= (x_p[k - 1] > 0.0) & (x_p[k] > 0.0) & (x_p[k + 1] > 0.0)
         k = k[ok]
-        accel = (m[k + 1, model.V_P] - m[k - 1, model.V_P]) / (2.0 * r.ts)
-        rows.append(np.column_stack([m[k, model.X_P], m[k, model.V_P], accel, m[k, model.P1]]))
+        velocity = m[:, model.V_P]
+        rows.append(
+            np.column_stack(
+                [
+                    simpson(x_p, k),
+                    simpson(velocity, k),
+                    (velocity[k + 1] - velocity[k - 1]) / (2.0 * r.ts),
+                    simpson(m[:, model.P1], k),
+                ]
+            )
+        )
     data = np.concatenate(rows)
     if data.shape[0] < 100 or float(np.ptp(data[:, 0])) <= 0.0:
         raise IdentificationError(
-            "no excitation of the ram: fewer than 100 steps in contact with the workpiece, "
+            "no excitation of the ram: fewer than 200 steps in contact with the workpiece, "
             "or the piston does not move"
         )
     k0, c0 = base.contact_stiffness, max(base.contact_damping, 1.0)
@@ -1095,10 +1144,11 @@ def fit_piston(
         quantities,
         names,
         residual_unit=unit,
+        resolution=PRESSURE_RESOLUTION,
         progress=progress,
     )
     stage.traces = {
-        "t": np.arange(data.shape[0]) * records[0].ts,
+        "t": np.arange(data.shape[0]) * 2.0 * records[0].ts,
         "measured": data[:, 3],
         "simulated": data[:, 3] + residuals(z) * unit,
     }
@@ -1156,7 +1206,7 @@ def fit_pressure(
     """
     from scipy import sparse
 
-    substeps = options.substeps or base.substeps
+    substeps = options.fit_substeps(base)
     windows = [_windows(r, max(round(options.window / r.ts), 4)) for r in records]
     if sum(w[0].size for w in windows) < 3:
         raise IdentificationError("too few valid windows to fit the pressure")
@@ -1271,6 +1321,7 @@ def fit_pressure(
         blocks=blocks,
         jac_sparsity=sparsity,
         residual_unit=unit,
+        resolution=PRESSURE_RESOLUTION,
         progress=progress,
     )
     residuals(z)
@@ -1536,6 +1587,11 @@ def identify(
     )
 
 
+def _half_percent(e: Estimate) -> float:
+    """The 95 % interval's half-width in per cent of the estimate."""
+    return 50.0 * (e.ci95[1] - e.ci95[0]) / abs(e.estimate) if e.estimate else math.inf
+
+
 def _statements(
     estimates: dict[str, Estimate], ratio: Estimate, stages: dict[str, StageFit]
 ) -> list[str]:
@@ -1560,6 +1616,19 @@ def _statements(
             "(V01 + A1 x_p); with the ram on the workpiece x_p stays small and only their "
             f"ratio is identified: {ratio.estimate:.4g} Pa/m^3, 95 % "
             f"[{ratio.ci95[0]:.4g}, {ratio.ci95[1]:.4g}]"
+        )
+    pressure = stages.get("pressure")
+    if pressure is not None and any(
+        {a, b} == {"pump_flow_gain", "compliance"} and rho > 0.99
+        for a, b, rho in pressure.correlations
+    ):
+        scale = pressure.estimates["compliance"]
+        gain = pressure.estimates["pump_flow_gain/compliance"]
+        lines.append(
+            "pump_flow_gain, valve_flow_gain, leakage_coefficient and the compliance C = "
+            "V01 / beta_e + A1^2 / k share one scale factor, which only the ram's ringing "
+            f"tells: it is determined to +-{_half_percent(scale):.3g} %; their ratios (the "
+            f"pressure gains, e.g. k_p / C) to +-{_half_percent(gain):.3g} %"
         )
     for stage in stages.values():
         for a, b, rho in stage.correlations:
@@ -1717,3 +1786,98 @@ def study_spec(result: IdentificationResult, params_file: str = "nominal.yaml") 
 def spec_is_read_only(name: str) -> bool:
     """Whether the press_plant parameter ``name`` is read-only (a study cannot draw it)."""
     return bool(PLANT_SPECS[name].read_only)
+
+
+# --------------------------------------------------------------------------------------------
+# How far a press is from the model in use (hydro-press-analyze --model)
+# --------------------------------------------------------------------------------------------
+
+
+def plant_of_nominal(
+    controller: ControllerParameters,
+    governor: GovernorParameters | None = None,
+    base: PlantParameters | None = None,
+) -> PlantParameters:
+    """The press the controller's nominal model (and the governor's load stiffness) describe.
+
+    The nominal keys (:data:`NOMINAL_KEYS`) and ``load_stiffness`` over ``base`` (default: the
+    package's plant); the nominal model has no leakage, so the leakage is 0.
+    """
+    base = base or PlantParameters.default()
+    values: dict[str, Any] = {
+        "area_cap": controller.area_cap,
+        "bulk_modulus": controller.bulk_modulus,
+        "dead_volume": controller.dead_volume,
+        "pump_flow_gain": controller.pump_flow_gain,
+        "valve_flow_gain": controller.valve_flow_gain / controller.valve_position_gain,
+        "valve_position_gain": controller.valve_position_gain,
+        "supply_pressure": controller.supply_pressure,
+        "tank_pressure": controller.tank_pressure,
+        "pump_natural_frequency": controller.pump_natural_frequency,
+        "pump_damping": controller.pump_damping,
+        "valve_natural_frequency": controller.valve_natural_frequency,
+        "valve_damping": controller.valve_damping,
+        "leakage_coefficient": 0.0,
+    }
+    if governor is not None:
+        values["contact_stiffness"] = governor.load_stiffness
+    return base.replace(**values)
+
+
+def model_check(
+    series: Sequence[RunSeries],
+    model_in_use: PlantParameters,
+    options: IdentificationOptions | None = None,
+    progress: ProgressCallback | None = None,
+    source: str = "",
+) -> dict[str, Any]:
+    """How far the recorded press is from ``model_in_use``.
+
+    The model in use is run from the recorded commands alone over the whole recording
+    (windows of ``validation_window``, as the validation); the press is identified from the
+    same recording (:func:`identify`, started at the model in use), and each parameter's
+    deviation is given in standard errors of the identified value.
+
+    Returns
+    -------
+    dict
+        ``model`` (its source), ``pressure_rms_pa`` and ``pressure_max_pa`` of the model in
+        use, ``identified_pressure_rms_pa`` (the identified model, same windows), and
+        ``out_of_line``: per parameter ``model``, ``identified``, ``ci95``, ``deviation``
+        (model / identified - 1) and ``sigmas`` (|model - identified| / std), largest first.
+    """
+    options = options or IdentificationOptions()
+    records = [record_of(s, 0.0) for s in series]
+    in_use = validate(records, model_in_use, options.validation_window, part="all")
+    result = identify(series, model_in_use, options, progress)
+    identified = validate(records, result.plant, options.validation_window, part="all")
+    rows: list[dict[str, Any]] = []
+    for name, e in result.estimates.items():
+        used = float(getattr(model_in_use, name))
+        sigmas = abs(used - e.estimate) / e.std if e.std > 0 else math.inf
+        if used == e.estimate:
+            sigmas = 0.0
+        rows.append(
+            {
+                "parameter": name,
+                "model": used,
+                "identified": e.estimate,
+                "ci95": list(e.ci95),
+                "identifiable": e.identifiable,
+                "deviation": used / e.estimate - 1.0 if e.estimate else None,
+                "sigmas": sigmas,
+                "outside_ci95": not e.ci95[0] <= used <= e.ci95[1],
+            }
+        )
+    # the model's values outside the identified interval first, the largest deviation first
+    rows.sort(key=lambda r: (not r["outside_ci95"], -abs(r["deviation"] or 0.0)))
+    return {
+        "model": source,
+        "pressure_rms_pa": in_use.rms,
+        "pressure_max_pa": in_use.max,
+        "identified_pressure_rms_pa": identified.rms,
+        "identified_pressure_max_pa": identified.max,
+        "windows": in_use.windows,
+        "window_s": in_use.window,
+        "out_of_line": rows,
+    }
