@@ -76,8 +76,8 @@ segments:
   - {at: 1.0, to: 3.0e+6}
 """
 
-#: The tuning budget of the test (the doc's run uses the defaults): the corners of the
-#: identified box on the verification staircase.
+#: The tuning budget of the test (the doc's run uses the defaults): every corner of the
+#: identified box on the verification staircase, 8 trials.
 TUNE_ARGS = ["--trials", "8", "--samples", "0", "--workers", "2"]
 
 TS = 1e-3
