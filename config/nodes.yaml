@@ -46,6 +46,21 @@
                                   #   cores) fire 5 Ts some 50 times a second and 20 Ts not at all
     step_warn_fraction: 0.05      # -, WARN from 5 % unanswered or late samples (as the plant's late_*)
     step_error_fraction: 0.25     # -, ERROR from 25 %
+    sensor_fault_detection: true  # -, no false alarm on the 64 corners of the declared box at 0.2 bar
+                                  #   noise, with and without the sensor delays, on config/profiles/
+                                  #   (test/test_sensor_faults.py; docs/faults.md)
+    sensor_fault_window: 0.03     # s, 30 periods: several times the observer's 2 / k1 = 5 ms, short
+                                  #   enough that a freeze is caught ~90 ms after a setpoint step
+    sensor_fault_frozen_change: 2.0e+5  # Pa, 2 bar: 7x the noise of a difference of two 0.2 bar samples
+    sensor_fault_frozen_ratio: 0.2  # -, the declared box keeps the true change above 0.54 of the least
+                                  #   change (h within 0.7/1.3 .. 1.3/0.7 of nominal): 0.2 leaves noise room
+    sensor_fault_flow_uncertainty: 0.2  # -, the declared box: pump and valve gain +-20 %
+    sensor_fault_leakage_max: 2.8e-11  # m^3/(s Pa), the declared box's largest leakage (12 l/min at 70 bar)
+    sensor_fault_load_stiffness: 2.0e+8  # N/m, plant.yaml's contact_stiffness
+    sensor_fault_contact_pressure: -2.0979e+5  # Pa, (A2 P2 - m g) / A1 of plant.yaml: -2.1 bar
+    sensor_fault_load_uncertainty: 0.3  # -, the declared box: load stiffness +-30 %
+    sensor_fault_load_margin: 3.0e+5  # Pa, 3 bar: the ram's damping and inertia (0.1 s low-pass: noise
+                                  #   0.014 bar); the box's worst corner reached 0.95 of the bound
 /**/reference_governor:
   ros__parameters:
     diagnostic_period: 1.0        # s

@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar, TypeVar
 
+from hydro_press_control.loop.sensor_faults import SensorFaultSettings
 from hydro_press_control.parameters import (
     TIMING_MODES,
     ControllerParameters,
@@ -285,6 +286,60 @@ class ControllerNodeParameters(RealtimeNodeParameters):
         0.0,
         1.0,
     )
+    sensor_fault_detection: bool = _p(
+        "-",
+        "check the pressure sensor against the model and the load (loop/sensor_faults.py): "
+        "a frozen sensor latches the safe state with an ERROR, a load mismatch is a WARN",
+        kind=bool,
+    )
+    sensor_fault_window: float = _p(
+        "s", "flow-balance window of the frozen-sensor test", 1e-3, 10.0
+    )
+    sensor_fault_frozen_change: float = _p(
+        "Pa",
+        "frozen: least pressure change the declared press must make over the window",
+        1.0,
+        1e8,
+    )
+    sensor_fault_frozen_ratio: float = _p(
+        "-",
+        "frozen: the measured change is below this fraction of that least change",
+        1e-3,
+        0.99,
+    )
+    sensor_fault_flow_uncertainty: float = _p(
+        "-", "relative uncertainty of the pump and valve flow gains", 0.0, 0.99
+    )
+    sensor_fault_leakage_max: float = _p(
+        "m^3/(s Pa)", "largest leakage coefficient of the declared press", 0.0, 1e-8
+    )
+    sensor_fault_load_stiffness: float = _p(
+        "N/m", "nominal load stiffness k of the load relation (0: no load relation)", 0.0, 1e12
+    )
+    sensor_fault_contact_pressure: float = _p(
+        "Pa", "cap pressure at contact (A2 P2 - m g) / A1 of the load relation", -1e8, 1e8
+    )
+    sensor_fault_load_uncertainty: float = _p(
+        "-", "relative uncertainty of the load stiffness", 0.0, 0.99
+    )
+    sensor_fault_load_margin: float = _p(
+        "Pa", "load relation: margin for noise and the unmodelled dynamics", 0.0, 1e8
+    )
+
+    def sensor_fault_settings(self) -> SensorFaultSettings:
+        """The ``sensor_fault_*`` parameters as the detector takes them."""
+        return SensorFaultSettings(
+            enabled=self.sensor_fault_detection,
+            window=self.sensor_fault_window,
+            frozen_change=self.sensor_fault_frozen_change,
+            frozen_ratio=self.sensor_fault_frozen_ratio,
+            flow_uncertainty=self.sensor_fault_flow_uncertainty,
+            leakage_max=self.sensor_fault_leakage_max,
+            load_stiffness=self.sensor_fault_load_stiffness,
+            contact_pressure=self.sensor_fault_contact_pressure,
+            load_uncertainty=self.sensor_fault_load_uncertainty,
+            load_margin=self.sensor_fault_load_margin,
+        )
 
     def check_consistency(self) -> None:
         """The WARN threshold must not exceed the ERROR threshold."""

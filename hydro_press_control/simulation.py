@@ -8,6 +8,7 @@ state, the controller's commands, then the plant advances one period.  No ROS, n
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import time
 from collections.abc import Callable
@@ -16,6 +17,8 @@ import numpy as np
 
 from hydro_press_control.controller import PressureController
 from hydro_press_control.governor import make_governor, warm_up
+from hydro_press_control.loop.sensor_faults import SensorFaultDetector, SensorFaultSettings
+from hydro_press_control.model import P1
 from hydro_press_control.parameters import (
     ControllerParameters,
     GovernorParameters,
@@ -30,6 +33,8 @@ from hydro_press_control.series import RunSeries, typed_signal
 from hydro_press_control.topics import series_signals
 
 ProgressCallback = Callable[[int, int], None]
+#: ``sensor(t, measurement)``: what the controller and governor see instead of the reading.
+SensorHook = Callable[[float, Measurement], Measurement]
 
 _MEASUREMENT = Measurement._fields
 _GOVERNOR = GovernorOutput._fields
@@ -69,6 +74,8 @@ def simulate(
     *,
     mode: str | None = None,
     progress: ProgressCallback | None = None,
+    sensor_faults: SensorFaultSettings | None = None,
+    sensor: SensorHook | None = None,
 ) -> RunSeries:
     """Run ``profile`` through the closed loop and return every signal per step.
 
@@ -82,12 +89,20 @@ def simulate(
         Governor mode, overriding ``governor_params.mode``.
     progress : callable, optional
         Called as ``progress(step, n_steps)`` every 100 steps.
+    sensor_faults : SensorFaultSettings, optional
+        Run the pressure sensor checks (:mod:`~hydro_press_control.loop.sensor_faults`) as the
+        controller node does: a latched frozen sensor gives the safe state.  Until something is
+        detected the run is identical to one without.
+    sensor : callable, optional
+        ``sensor(t, measurement)`` returns the measurement the loop sees at step time t [s]
+        (a sensor fault injected); the series then records what the loop saw.
 
     Returns
     -------
     RunSeries
         One sample per control step; ``metadata`` holds the parameter sets, the profile, the
-        governor mode and the wall time (``wall_s``).
+        governor mode and the wall time (``wall_s``); with ``sensor_faults`` or ``sensor``,
+        ``metadata["sensor_faults"]`` holds the detections and the true pressure's peak.
     """
     plant_params = plant_params or PlantParameters.default()
     controller_params = controller_params or ControllerParameters.default()
@@ -113,15 +128,47 @@ def simulate(
 
     warm_up()  # compile (or load) the kernels outside the timed loop
     PressPlant(plant_params).step(0.0, 0.0)
+    detector = None
+    if sensor_faults is not None and sensor_faults.enabled:
+        detector = SensorFaultDetector(sensor_faults, controller.constants)
+    faults: dict[str, object] = {}
+    peak = -np.inf
     wall_start = time.perf_counter()
-    for k in range(n):
-        m = plant.measurement()
-        g = governor.step(setpoints[k], m, controller.state)
-        out = controller.step(m, g.reference)
-        record((*m, *g, *out))
-        plant.step(out.u_alpha, out.u_v)
-        if progress is not None and k % 100 == 0:
-            progress(k, n)
+    if detector is None and sensor is None:
+        for k in range(n):
+            m = plant.measurement()
+            g = governor.step(setpoints[k], m, controller.state)
+            out = controller.step(m, g.reference)
+            record((*m, *g, *out))
+            plant.step(out.u_alpha, out.u_v)
+            if progress is not None and k % 100 == 0:
+                progress(k, n)
+    else:
+        load_steps = 0
+        for k in range(n):
+            m = plant.measurement()
+            if sensor is not None:
+                m = sensor(k * ts, m)
+            g = governor.step(setpoints[k], m, controller.state)
+            if detector is not None and detector.update(k * ts, m).frozen:
+                out = controller.safe_output()
+            else:
+                out = controller.step(m, g.reference)
+            if detector is not None and detector.load_mismatch:
+                load_steps += 1
+            record((*m, *g, *out))
+            peak = max(peak, float(plant.state[P1]))
+            plant.step(out.u_alpha, out.u_v)
+            if progress is not None and k % 100 == 0:
+                progress(k, n)
+        faults = {
+            "frozen_at": None if detector is None else detector.frozen_at,
+            "load_mismatch_steps": load_steps,
+            "load_mismatches": 0 if detector is None else detector.load_mismatches,
+            "true_pressure_peak": peak,
+            "frozen_margin": math.inf if detector is None else detector.frozen_margin,
+            "load_margin": 0.0 if detector is None else detector.load_margin,
+        }
     wall_s = time.perf_counter() - wall_start
     if progress is not None:
         progress(n, n)
@@ -155,5 +202,6 @@ def simulate(
             "setpoints_clamped": int(col["setpoint_clamped"].sum()),
             "commands_guarded": dataclasses.asdict(controller.guard_counts),
             "measurements_refused": controller.measurement_check.refused,
+            **({"sensor_faults": faults} if faults else {}),
         },
     )

@@ -90,6 +90,7 @@ from hydro_press_control import topics
 from hydro_press_control.controller import PressureController
 from hydro_press_control.diagnostics import FractionMonitor, Level, PeriodMonitor, Status, age_s
 from hydro_press_control.loop.problems import InputProblems, Throttle
+from hydro_press_control.loop.sensor_faults import SensorFaultDetector
 from hydro_press_control.loop.step_gate import SKIPPED, WAIT, lockstep_reference
 from hydro_press_control.loop.watchdogs import (
     InputWatchdog,
@@ -151,6 +152,7 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
         config = self.parameters.config
         node = config.node
         self.controller = PressureController(config.core)
+        self._sensor_faults = self._sensor_fault_detector(node)
         self.lockstep = node.timing_mode == LOCKSTEP
         self._ts_ns = period_ns(config.core.Ts)
         self._problems = InputProblems(self.get_logger())
@@ -245,6 +247,19 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
                 f"non-finite {what} at t = {stamp_ns * 1e-9:.3f} s (pressure "
                 f"{measurement.pressure!r}, reference {reference!r}): {action}"
             )
+        detector = self._sensor_faults
+        if detector is not None and finite_measurement:
+            frozen, mismatch = detector.frozen, detector.load_mismatch
+            detector.update(stamp_ns * 1e-9, measurement)
+            if detector.frozen and not frozen:
+                self.get_logger().error(
+                    f"{detector.describe()}: safe state (valve centred, zero pump flow), "
+                    "latched until a plant restart or a sensor_fault_* parameter is set"
+                )
+            if detector.load_mismatch and not mismatch:
+                self.get_logger().warning(f"at t = {stamp_ns * 1e-9:.3f} s: {detector.describe()}")
+        if detector is not None and detector.frozen:
+            return self.controller.safe_output()
         out = self.controller.step(measurement, reference)
         if (
             finite_measurement
@@ -300,6 +315,8 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
         self._measured_stamp = -1
         self._pairing.paired = -1
         self._gate.reset()
+        if self._sensor_faults is not None:
+            self._sensor_faults.reset()
         self.get_logger().warning(
             f"pressure stamps went back from t = {old * 1e-9:.3f} s to t = {new * 1e-9:.3f} s "
             "(the plant restarted): resynchronised, the controller starts again from rest"
@@ -562,9 +579,24 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
         if not self._driver_watch.safe:
             self._send_safe()
 
+    def _sensor_fault_detector(self, node: ControllerNodeParameters) -> SensorFaultDetector | None:
+        """The pressure sensor checks of ``node``'s ``sensor_fault_*`` parameters (None: off)."""
+        settings = node.sensor_fault_settings()
+        if not settings.enabled:
+            return None
+        return SensorFaultDetector(settings, self.controller.constants)
+
     def _apply_parameters(self, config: ControllerConfig, changed: frozenset[str]) -> None:
         self.controller.set_parameters(config.core)
         node = config.node
+        if any(name.startswith("sensor_fault_") for name in changed):
+            self._sensor_faults = self._sensor_fault_detector(node)  # re-armed
+            self.get_logger().info(
+                "pressure sensor checks "
+                + ("re-armed" if self._sensor_faults is not None else "off")
+            )
+        elif self._sensor_faults is not None:
+            self._sensor_faults.constants = self.controller.constants
         self._watchdog.timeout_s = node.input_timeout
         for monitor in (self._unanswered, self._late):
             monitor.warn, monitor.error = node.step_warn_fraction, node.step_error_fraction
@@ -582,6 +614,7 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
         self.diagnostics.add("loop", self._diagnose_loop)
         self.diagnostics.add("inputs", self._diagnose_inputs)
         self.diagnostics.add("safe_state", self._diagnose_safe_state)
+        self.diagnostics.add("pressure_sensor", self._diagnose_pressure_sensor)
 
     def _diagnose_loop(self, status: Status) -> None:
         window = self._loop.window(self.diagnostics.window_s)
@@ -654,7 +687,11 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
 
     def _diagnose_safe_state(self, status: Status) -> None:
         watch = self._driver_watch
-        status.add("active", self._watchdog.safe or watch.safe or self._sample_period.refused)
+        frozen = self._sensor_faults is not None and self._sensor_faults.frozen
+        status.add(
+            "active",
+            self._watchdog.safe or watch.safe or self._sample_period.refused or frozen,
+        )
         status.add("entries", self._watchdog.entries)
         status.add("measurement_timeout", watch.timeout_s)
         status.add("measurement_watchdog_active", watch.safe)
@@ -674,6 +711,31 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
             )
         if self._sample_period.refused:
             status.merge_summary(Level.ERROR, self._sample_period.describe())
+        if frozen:
+            status.merge_summary(
+                Level.ERROR, "safe state: valve centred, zero pump flow (pressure sensor frozen)"
+            )
+
+    def _diagnose_pressure_sensor(self, status: Status) -> None:
+        detector = self._sensor_faults
+        status.add("checks", detector is not None)
+        if detector is None:
+            status.summary(Level.OK, "checks off (sensor_fault_detection false)")
+            return
+        st = detector.status
+        status.add("frozen", detector.frozen)
+        status.add("frozen_at", math.nan if detector.frozen_at is None else detector.frozen_at)
+        status.add("predicted_change", st.predicted_change)
+        status.add("measured_change", st.measured_change)
+        status.add("load_residual", st.load_residual)
+        status.add("load_bound", st.load_bound)
+        status.add("load_mismatches", detector.load_mismatches)
+        status.summary(Level.OK, "consistent with the model and the load")
+        message = detector.describe()
+        if detector.frozen and message:
+            status.summary(Level.ERROR, message)
+        elif message:
+            status.summary(Level.WARN, message)
 
 
 def main(args: list[str] | None = None) -> None:
