@@ -185,7 +185,10 @@ def _corners() -> list[PlantParameters]:
         *gains, leak = signs
         # half the corners (an odd number of upper values) with the delays and the ADC
         base = SENSOR_EFFECTS if sum(s > 0 for s in signs) % 2 else NOISY
-        changes = {n: getattr(base, n) * (1.0 + s * r) for (n, r), s in zip(BOX.items(), gains)}
+        changes = {
+            n: getattr(base, n) * (1.0 + s * r)
+            for (n, r), s in zip(BOX.items(), gains, strict=True)
+        }
         presses.append(base.replace(leakage_coefficient=2.8e-11 if leak > 0 else 0.0, **changes))
     return presses
 

@@ -235,10 +235,7 @@ class SensorFaultDetector:
         self._changes.append(hts * (q_pump + q_valve - q_piston))
         self._spreads.append(
             hts
-            * (
-                s.flow_uncertainty * (abs(q_pump) + abs(q_valve))
-                + s.leakage_max * abs(m.pressure)
-            )
+            * (s.flow_uncertainty * (abs(q_pump) + abs(q_valve)) + s.leakage_max * abs(m.pressure))
         )
         self._pressures.append(m.pressure)
         predicted = measured = math.nan
