@@ -202,3 +202,34 @@ def test_no_false_alarm_on_the_corners_of_the_declared_box(profile_name: str) ->
         if faults["frozen_at"] is not None or faults["load_mismatches"]:
             alarms.append((press, faults))
     assert alarms == []
+
+
+def test_controller_node_latches_the_safe_state_with_an_error_naming_the_sensor(
+    ros_context, capfd
+) -> None:
+    """The node's hook: a frozen reading under pump flow, the ERROR, the re-arm by a parameter."""
+    from rclpy.parameter import Parameter
+
+    from hydro_press_control.diagnostics import Level, Status
+    from hydro_press_control.nodes.pressure_controller import PressureControllerNode
+
+    node = PressureControllerNode(context=ros_context)
+    try:
+        frozen = _at_rest(30e5)._replace(swashplate_angle=0.05)
+        outs = [node.update(k * 1_000_000, frozen, 30e5) for k in range(60)]
+        detector = node._sensor_faults
+        assert detector is not None and detector.frozen
+        latched = round(detector.frozen_at / TS)
+        assert latched == detector.steps + SETTINGS.frozen_confirm - 1
+        assert all(o.u_v == 0.0 and o.q_in == 0.0 for o in outs[latched + 4 :])
+        sensor, safe = Status("pressure_sensor"), Status("safe_state")
+        node._diagnose_pressure_sensor(sensor)
+        node._diagnose_safe_state(safe)
+        assert sensor.level == Level.ERROR and "pressure sensor frozen" in sensor.message
+        assert safe.level == Level.ERROR and "pressure sensor frozen" in safe.message
+        assert "pressure sensor frozen" in capfd.readouterr().err
+        # the operator re-arms the checks by setting one of their parameters
+        node.set_parameters([Parameter("sensor_fault_window", value=0.03)])
+        assert node._sensor_faults is not None and not node._sensor_faults.frozen
+    finally:
+        node.destroy_node()
