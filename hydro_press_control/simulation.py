@@ -165,6 +165,7 @@ def simulate(
             "frozen_at": None if detector is None else detector.frozen_at,
             "load_mismatch_steps": load_steps,
             "load_mismatches": 0 if detector is None else detector.load_mismatches,
+            "load_mismatch_at": None if detector is None else detector.load_mismatch_at,
             "true_pressure_peak": peak,
             "frozen_margin": math.inf if detector is None else detector.frozen_margin,
             "load_margin": 0.0 if detector is None else detector.load_margin,

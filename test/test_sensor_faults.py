@@ -176,7 +176,9 @@ BOX = {
     "dead_volume": 0.3,
     "contact_stiffness": 0.3,
 }
-PROFILES = sorted(p.stem for p in (config_dir() / "profiles").glob("*.yaml"))
+#: steps, a staircase, ramps and reversals (``benchmarks/bench_sensor_faults.py --box`` runs
+#: every profile of config/profiles/, without and with the sensor effects on all 64 corners)
+PROFILES = ["fast_reversals", "ramp_then_step", "staircase"]
 
 
 def _corners() -> list[PlantParameters]:

@@ -204,6 +204,7 @@ class SensorFaultDetector:
         self.frozen_count = 0
         self.load_mismatches = 0
         self.frozen_at: float | None = None
+        self.load_mismatch_at: float | None = None  # the first WARN [s]
         self.frozen_margin = math.inf
         self.load_margin = 0.0
         self.reset()
@@ -277,6 +278,8 @@ class SensorFaultDetector:
         mismatch = self._beyond > self.hold_steps
         if mismatch and not self.load_mismatch:
             self.load_mismatches += 1
+            if self.load_mismatch_at is None:
+                self.load_mismatch_at = time
         self.load_mismatch = mismatch
         self.status = FaultStatus(self.frozen, mismatch, predicted, measured, residual, bound)
         return self.status
