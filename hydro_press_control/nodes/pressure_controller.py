@@ -69,9 +69,17 @@ commanded (a foreign ``actuator_command``) is followed, so the loop does not sta
 state every measurement, and every watchdog check, gets the safe command, each stamped newer
 than the last command (the realtime plant applies only newer ones).
 
+The pressure sensor is checked against the model and the load every step
+(:mod:`hydro_press_control.loop.sensor_faults`, ``sensor_fault_*``): a frozen reading while the
+measured actuators must move the pressure by several bar latches the safe state, with an ERROR
+in the log and on ``/diagnostics`` (``pressure_sensor``, ``safe_state``) naming the sensor,
+until a plant restart or until a ``sensor_fault_*`` parameter is set (the operator re-arms); a
+reading that disagrees with the load relation (bias, drift) is a WARN.
+
 Parameters: the controller set ``CONTROLLER_SPECS`` (``config/controller.yaml``, section
 ``pressure_controller``) and ``timing_mode``, ``input_timeout``,
-``measurement_timeout_periods``, ``step_warn_fraction``, ``step_error_fraction``.
+``measurement_timeout_periods``, ``step_warn_fraction``, ``step_error_fraction`` and the
+``sensor_fault_*`` checks.
 """
 
 from __future__ import annotations
