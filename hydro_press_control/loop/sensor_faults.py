@@ -3,21 +3,26 @@
 Two redundant relations tell how the measured cap pressure x = P1 must behave:
 
 1. **Flow balance** (the model (10) the observer (12) runs on): over a window of N periods the
-   measured actuators must change the pressure by
+   measured actuators change the pressure by
 
-   ``dP_pred = sum_j Ts h(x_p,j) [k_p alpha_j + Q_v(x_j, x_v,j) - A1 x_p',j + d_hat_0]``
+   ``dP_pred = sum_j Ts h(x_p,j) [k_p alpha_j + Q_v(x_j, x_v,j) - A1 x_p',j]``
 
-   with the measured swashplate alpha, spool x_v, piston x_p, x_p' and the observer's
-   disturbance estimate d_hat_0 taken at the *start* of the window (the observer absorbs a
-   frozen reading into d_hat within its error time constant, about 2 / k1; its value from
-   before the window has not yet seen the fault).  A sensor is **frozen** when the model
-   predicts a change of at least ``frozen_change`` while the measured change over the same
-   window is below ``frozen_ratio`` times the prediction: the actuators deliver a large net
-   flow without effect.  The test is robust to the declared model box because it asks for a
-   factor 1 / frozen_ratio between the two, far beyond what +-20 % gains and +-30 % bulk
-   modulus and volume explain; leakage and the other slow disturbances are in d_hat_0.
-   Undetectable by construction: a freeze while the actuators are at rest (nothing must
-   move), which is harmless until the next setpoint change, and is then caught.
+   with the measured swashplate alpha, spool x_v, piston x_p, x_p' and the nominal model.
+   What the declared press can make of it differently is bounded by
+
+   ``spread = sum_j Ts h(x_p,j) [u_q (|k_p alpha_j| + |Q_v,j|) + C_max |x_j|]``
+
+   (pump and valve gains +-u_q, leakage up to C_max), so the press must have changed its
+   pressure by at least ``dP_min = |dP_pred| - spread`` times h_true / h_nom, which the box's
+   bulk modulus and dead volume (+-30 %) keep above 0.54.  A sensor is **frozen** when
+   ``dP_min >= frozen_change`` while the measured change over the same window is below
+   ``frozen_ratio dP_min`` for ``frozen_confirm`` steps in a row: the actuators deliver a large
+   net flow without effect.  The observer's d_hat is not used: it absorbs a frozen reading
+   within its error time constant (about 2 / k1), so it cannot be the reference.  Undetectable
+   by construction: a freeze while the actuators are at rest (nothing must move), which is
+   harmless until the next setpoint change, and is then caught.  Steps the loop missed
+   (realtime) make the window longer than N Ts while dP_pred counts N periods: the test then
+   asks for less evidence than there is, never more.
 
 2. **Load relation** (in contact, quasi-static): ``A1 P1 = k x_p + A2 P2 - m g``, i.e.
    ``P1 = P_c + (k / A1) x_p`` with the contact pressure ``P_c = (A2 P2 - m g) / A1``.  With
