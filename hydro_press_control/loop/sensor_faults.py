@@ -22,7 +22,7 @@ Two redundant relations tell how the measured cap pressure x = P1 must behave:
    by construction: a freeze while the actuators are at rest (nothing must move), which is
    harmless until the next setpoint change, and is then caught.  Steps the loop missed
    (realtime) make the window longer than N Ts while dP_pred counts N periods: the test then
-   asks for less evidence than there is, never more.
+   sees less evidence than there is and errs towards no alarm.
 
 2. **Load relation** (in contact, quasi-static): ``A1 P1 = k x_p + A2 P2 - m g``, i.e.
    ``P1 = P_c + (k / A1) x_p`` with the contact pressure ``P_c = (A2 P2 - m g) / A1``.  With
