@@ -37,7 +37,8 @@ Two redundant relations tell how the measured cap pressure x = P1 must behave:
    accumulated offset exceeds that bound.
 
 No ROS here; :class:`SensorFaultDetector` is stepped once per control period with the
-measurement and the controller state before the controller's step.
+measurement, before the controller's step (a latched frozen fault replaces that step by the
+safe state).
 """
 
 from __future__ import annotations
@@ -58,9 +59,6 @@ __all__ = [
     "SensorFaultSettings",
     "model_flows",
 ]
-
-#: What :class:`FaultStatus` ``kind`` says.
-HEALTHY, FROZEN, LOAD_MISMATCH = "ok", "frozen", "load_mismatch"
 
 
 @dataclass(frozen=True)
