@@ -342,7 +342,8 @@ class ControllerNodeParameters(RealtimeNodeParameters):
         )
 
     def check_consistency(self) -> None:
-        """The WARN threshold must not exceed the ERROR threshold."""
+        """The WARN threshold must not exceed the ERROR threshold; the CPU list is valid."""
+        super().check_consistency()
         if self.step_warn_fraction > self.step_error_fraction:
             raise ParameterError(
                 f"{self.NODE_NAME}: step_warn_fraction = {self.step_warn_fraction:g} must not "

@@ -290,7 +290,7 @@ def test_prediction_model_follows_only_the_controllers_whole_valid_set() -> None
         model.check("t", "pressure_controller", whole, ["/press1/pressure_controller", "/intruder"])
     with pytest.raises(RefusedParametersError, match="parameters of node 'press_plant'"):
         model.check("t", "press_plant", whole, [])
-    with pytest.raises(RefusedParametersError, match="missing Ts, k2, c1"):
+    with pytest.raises(RefusedParametersError, match="missing Ts, control_law, k2, c1"):
         model.check("t", "pressure_controller", {"k1": 150.0}, [])
     assert model.follow(whole) == ["k1"] and model.parameters.k1 == 150.0
     assert model.follow(whole) == []  # nothing new

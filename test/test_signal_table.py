@@ -230,9 +230,11 @@ def test_a_recording_without_an_optional_signal_reads(tmp_path: Path) -> None:
 def test_a_bag_written_by_the_previous_version_reads() -> None:
     """test/data/run_before_signal_table: ``write_run_bag`` of the version before the table.
 
-    It simulated this profile then (7 steps, ``late_commands`` set to 2); the run is
-    deterministic, so today's simulator gives the same values but the governor's wall time.
+    It simulated this profile then (7 steps, ``late_commands`` set to 2) with that version's
+    default design; the run is deterministic, so today's simulator with that design gives the
+    same values but the governor's wall time.
     """
+    from hydro_press_control.parameters import ControllerParameters, GovernorParameters
     from hydro_press_control.profiles import SetpointProfile
     from hydro_press_control.simulation import simulate
 
@@ -245,7 +247,13 @@ def test_a_bag_written_by_the_previous_version_reads() -> None:
             "segments": [{"at": 0.002, "to": 2e6}],
         }
     )
-    today = simulate(profile)
+    # the default design of that version: the measured piston flow in (16), K_f 20 1/s, the
+    # valve demand's rate checked by the governor
+    controller = ControllerParameters.default().replace(piston_feedforward=1.0)
+    governor = GovernorParameters.default().replace(
+        feedback_gain=20.0, check_valve_demand_rate=True
+    )
+    today = simulate(profile, None, controller, governor)
     assert len(recorded.t) == len(today.t) == 7
     for name in STEP_SIGNALS:
         if name == "compute_time":
