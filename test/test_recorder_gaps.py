@@ -43,7 +43,9 @@ def test_the_recorder_stores_a_blackout_in_the_bag(ros_context: Context, tmp_pat
     talker = Node("talker", context=ros_context)
     try:
         publisher = talker.create_publisher(
-            FluidPressure, "/pressure", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+            FluidPressure,
+            "/pressure",
+            QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE),
         )
         deadline = time.monotonic() + 120.0
         while publisher.get_subscription_count() == 0:
@@ -62,6 +64,10 @@ def test_the_recorder_stores_a_blackout_in_the_bag(ros_context: Context, tmp_pat
         stored = yaml.safe_load(bag.custom_data[GAPS_KEY])
     second = 1_000_000_000
     assert stored == [
-        {"topic": "/pressure", "after_ns": second + 199 * MS, "before_ns": second + 500 * MS,
-         "periods": 301}
+        {
+            "topic": "/pressure",
+            "after_ns": second + 199 * MS,
+            "before_ns": second + 500 * MS,
+            "periods": 301,
+        }
     ]

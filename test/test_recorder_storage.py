@@ -125,7 +125,9 @@ def test_a_full_disk_keeps_the_flushed_bag_and_counts_what_was_not_written(
     executor.add_node(node)
     try:
         publisher = talker.create_publisher(
-            FluidPressure, "/pressure", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+            FluidPressure,
+            "/pressure",
+            QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE),
         )
         while publisher.get_subscription_count() == 0:
             executor.spin_once(timeout_sec=0.05)

@@ -57,7 +57,9 @@ RESERVE_BYTES = 1 << 20
 #: Name of the reserve file in the bag directory.
 RESERVE_NAME = ".reserve"
 #: Errors of the storage itself (full disk, I/O error), as opposed to misuse of the writer.
-STORAGE_ERRORS: tuple[type[BaseException], ...] = (OSError, sqlite3.Error)
+STORAGE_ERRORS: tuple[type[Exception], ...] = (OSError, sqlite3.Error)
+#: What closing a bag may raise: the storage's errors and ``rosbags``' own.
+_CLOSE_ERRORS: tuple[type[Exception], ...] = (*STORAGE_ERRORS, WriterError)
 
 
 def storage_error_reason(err: BaseException) -> str:
@@ -419,7 +421,7 @@ class BagWriter(Closing):
         self._release_reserve()
         try:
             self._finish()
-        except (*STORAGE_ERRORS, WriterError) as err:
+        except _CLOSE_ERRORS as err:
             if self.failure is None and not isinstance(err, WriterError):
                 failure = self._fail(err, {})  # the last chunk or the summary did not fit
                 if on_failure is not None:
@@ -427,7 +429,7 @@ class BagWriter(Closing):
                 try:
                     self._finish()
                     return
-                except (*STORAGE_ERRORS, WriterError) as again:
+                except _CLOSE_ERRORS as again:
                     err = again
             self._abandon()
             raise BagError(
@@ -455,5 +457,5 @@ class BagWriter(Closing):
                 except OSError:
                     pass
                 os.truncate(mcap.path, self._checkpoint.offset)
-        except (*STORAGE_ERRORS, WriterError):
+        except _CLOSE_ERRORS:
             pass

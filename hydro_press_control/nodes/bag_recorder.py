@@ -427,7 +427,7 @@ class BagRecorder(Node):
         try:
             self.write(topic, data, self._log_time(topic, data, info))
         except RecorderError:
-            if self.failure is None:
+            if not self.stopped_by_storage:  # write() may just have stopped the recording
                 raise
             return
         if topic in self._step_topics:
@@ -481,6 +481,11 @@ class BagRecorder(Node):
         self._ticks += 1
         self._publish_progress()
 
+    @property
+    def stopped_by_storage(self) -> bool:
+        """Whether a storage failure (full disk, I/O error) stopped the recording."""
+        return self.failure is not None
+
     def _flush(self) -> None:
         try:
             self._bag.flush()
@@ -498,9 +503,7 @@ class BagRecorder(Node):
             # a plant waits only while a recorder publishes progress: this one no longer does
             self.destroy_publisher(self._progress_pub)
             self._progress_pub = None
-        self.get_logger().error(
-            f"recording stopped: {err}; the bag is closed as of its last flush"
-        )
+        self.get_logger().error(f"recording stopped: {err}; the bag is closed as of its last flush")
         self._finish()
 
     def _on_deadline(self) -> None:
@@ -579,9 +582,7 @@ class BagRecorder(Node):
             taken_count += 1
         return taken_count
 
-    def drain(
-        self, deadline_s: float = DRAIN_DEADLINE_S, count_s: float = COUNT_DEADLINE_S
-    ) -> int:
+    def drain(self, deadline_s: float = DRAIN_DEADLINE_S, count_s: float = COUNT_DEADLINE_S) -> int:
         """Write the messages still waiting in the subscriptions until all are empty.
 
         Returns how many were taken.  Works after the context has been shut down (the
@@ -601,7 +602,8 @@ class BagRecorder(Node):
             not_written = sum(self._unwritten.values()) - before
             self.get_logger().warning(
                 f"stopped taking waiting messages after {deadline_s:g} s ({taken} taken); "
-                "not emptied: " + ", ".join(sorted(set(pending)))
+                "not emptied: "
+                + ", ".join(sorted(set(pending)))
                 + f"; {not_written} more taken without writing"
                 + (" and more still waiting on " + ", ".join(sorted(set(still))) if still else "")
             )
