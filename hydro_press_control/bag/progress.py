@@ -136,6 +136,8 @@ class SequenceGaps:
         self.lost = 0
         self.received = 0
         self.unsupported = False
+        #: the lowest sequence number taken (None: none yet)
+        self.lowest: int | None = None
         self._expected: dict[int, int] = {}  # expected next number -> last use (a counter)
 
     def take(self, sequence: int) -> int:
@@ -149,6 +151,8 @@ class SequenceGaps:
         if sequence in (SEQUENCE_UNSUPPORTED, _UNSUPPORTED_MAX) or sequence < 0:
             self.unsupported = True
             return 0
+        if self.lowest is None or sequence < self.lowest:
+            self.lowest = sequence
         gap = 0
         if sequence in self._expected:
             del self._expected[sequence]
@@ -184,6 +188,25 @@ def parse_loss_report(text: str | None) -> dict[str, int] | None:
         return {str(k): int(v) for k, v in data.items()}
     except (TypeError, ValueError):
         return None
+
+
+#: ``custom_data`` key of ``metadata.yaml``: per topic, at least how many messages were
+#: published before the first one the recorder received (it matched the publisher late).
+MISSED_AT_START_KEY = "hydro_press_control.missed_at_start"
+
+
+def missed_at_start(gaps: Mapping[str, SequenceGaps]) -> dict[str, int]:
+    """Topic -> messages published before the first one received (a lower bound).
+
+    A publisher numbers its samples from 1: the lowest number received, less one, were
+    published before the recorder matched the publisher (a volatile topic does not deliver
+    them).  With several publishers only the earliest-numbered one counts (a lower bound).
+    """
+    return {
+        topic: g.lowest - 1
+        for topic, g in sorted(gaps.items())
+        if g.lowest is not None and g.lowest > 1
+    }
 
 
 def loss_report(gaps: Mapping[str, SequenceGaps]) -> dict[str, int]:

@@ -31,6 +31,10 @@ counted per topic, published in ``recorder_progress``, logged at close and store
 QoS: reliable and volatile for data topics, reliable and transient local (depth 1) for the
 ``effective_parameters`` topics, so that parameters published before the recorder started are
 still received; a topic whose publishers all offer best effort is subscribed best effort.
+``pressure_setpoint`` is subscribed a second time, transient local, for the first
+``LATCHED_CATCH_UP_S`` seconds: the setpoints a latched publisher (the profile) sent before
+the recorder started reach the bag too (each sample once: the two subscriptions' copies share
+the publisher's source stamp and sequence number).
 
 Crash safety: the bag is flushed every 0.25 s (sqlite3: a commit; MCAP: a chunk), so a
 recorder killed with SIGKILL leaves what it wrote up to then; ``hydro-press-analyze`` reads
@@ -126,6 +130,10 @@ DRAIN_DEADLINE_S = 60.0
 COUNT_DEADLINE_S = 2.0
 #: ``custom_data`` key of ``metadata.yaml``: why the storage failed (absent if it did not).
 STORAGE_ERROR_KEY = "hydro_press_control.storage_error"
+#: Time [s] the latched second subscription of :data:`LATCHED_DATA_TOPICS` lives after start.
+LATCHED_CATCH_UP_S = 5.0
+#: Data topics whose publishers may be latched (transient local): their history is caught up.
+LATCHED_DATA_TOPICS = (topics.PRESSURE_SETPOINT,)
 #: Choices of the ``log_time`` parameter.
 LOG_TIMES = ("auto", "header", "receive")
 LOST_KEY = bag_progress.LOST_KEY
@@ -250,6 +258,8 @@ class BagRecorder(Node):
         self.failure: BagWriteError | None = None
         self._unwritten: dict[str, int] = {}  # taken but not written (storage failed, deadline)
         self._counting_only = False  # after the drain's deadline: take and count, not write
+        self._catch_up: dict[str, Subscription] = {}  # latched second subscriptions
+        self._seen: dict[str, set[tuple[int, int]]] = {}  # their samples, while they live
         self._gaps: dict[str, bag_progress.SequenceGaps] = {}
         self._written_steps = bag_progress.WrittenSteps()
         self._stamp_gaps = bag_progress.StampGaps()
@@ -267,6 +277,15 @@ class BagRecorder(Node):
             shutil.rmtree(self._bag.path, ignore_errors=True)
             raise
         self._discovery = self.create_timer(0.5, self._discover_types) if self._pending else None
+        self._catch_up_timer = (
+            self.create_timer(
+                LATCHED_CATCH_UP_S,
+                self._end_catch_up,
+                clock=Clock(clock_type=ClockType.STEADY_TIME),
+            )
+            if self._catch_up
+            else None
+        )
         # what is written survives a SIGKILL up to the last flush (sqlite3 commit, MCAP chunk)
         self.create_timer(
             FLUSH_PERIOD_S, self._flush, clock=Clock(clock_type=ClockType.STEADY_TIME)
@@ -351,6 +370,42 @@ class BagRecorder(Node):
                 message_lost=cast(Any, lambda status, name=topic: self._on_lost(name, status))
             ),
         )
+        if topic in {self.resolve_topic_name(t) for t in LATCHED_DATA_TOPICS}:
+            latched = self._qos_for(topic)
+            latched.durability = DurabilityPolicy.TRANSIENT_LOCAL
+            self._seen[topic] = set()
+            self._catch_up[topic] = self.create_subscription(
+                cls,
+                topic,
+                cast(Any, lambda data, info, name=topic: self._record(name, data, info)),
+                latched,
+                raw=True,
+                # no event handlers (no incompatible-QoS log for a volatile publisher)
+                event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
+            )
+
+    def _end_catch_up(self) -> None:
+        """The latched history had its time: back to the volatile subscriptions alone."""
+        for subscription in self._catch_up.values():
+            self.destroy_subscription(subscription)
+        self._catch_up.clear()
+        self._seen.clear()
+        if self._catch_up_timer is not None:
+            self._catch_up_timer.cancel()
+
+    def _duplicate(self, topic: str, info: dict[str, Any] | None) -> bool:
+        """Whether a latched topic's sample came already (through its other subscription)."""
+        seen = self._seen.get(topic)
+        if seen is None or not info:
+            return False
+        key = (
+            int(info.get("source_timestamp") or 0),
+            int(info.get("publication_sequence_number") or 0),
+        )
+        if key in seen:
+            return True
+        seen.add(key)
+        return False
 
     def _on_lost(self, topic: str, status: object) -> None:
         self._lost[topic] = self._lost.get(topic, 0) + int(getattr(status, "total_count_change", 0))
@@ -412,6 +467,8 @@ class BagRecorder(Node):
 
     def _record(self, topic: str, data: bytes, info: dict[str, Any] | None) -> None:
         """Write a message taken from a subscription: bag time, loss count, step progress."""
+        if self._duplicate(topic, info):
+            return
         if self.failure is not None or self._counting_only:  # taken, not written: counted
             self._unwritten[topic] = self._unwritten.get(topic, 0) + 1
             return
@@ -643,7 +700,21 @@ class BagRecorder(Node):
         if self.failure is not None:
             self._bag.set_custom_data(STORAGE_ERROR_KEY, self.failure.reason)
         self._bag.set_custom_data(bag_progress.GAPS_KEY, self._stamp_gaps.report())
+        missed = self.missed_at_start
+        self._bag.set_custom_data(
+            bag_progress.MISSED_AT_START_KEY,
+            yaml.safe_dump(missed, default_flow_style=True).strip(),
+        )
         return lost
+
+    @property
+    def missed_at_start(self) -> dict[str, int]:
+        """Data topic -> messages published before the first one received (a lower bound)."""
+        return {
+            topic: count
+            for topic, count in bag_progress.missed_at_start(self._gaps).items()
+            if not is_parameter_topic(topic)  # latched depth 1: earlier values are replaced
+        }
 
     def close(self) -> None:
         """Drain the subscriptions and close the bag (idempotent)."""
@@ -678,6 +749,7 @@ class BagRecorder(Node):
                     ", lost: " + ", ".join(f"{t} {n}" for t, n in lost.items())
                     if lost
                     else ", no message lost"
+                    + (" after the first of each topic" if self.missed_at_start else "")
                 )
                 + (
                     f", {self._stamp_gaps.count} gap(s) in per-step topics"
@@ -685,6 +757,13 @@ class BagRecorder(Node):
                     else ""
                 )
             )
+            missed = self.missed_at_start
+            if missed:
+                self.get_logger().warning(
+                    "published before the first message recorded (the recorder matched the "
+                    "publisher late; not counted as lost): "
+                    + ", ".join(f"{t} {n}" for t, n in missed.items())
+                )
             if self.failure is not None:
                 self.get_logger().error(
                     f"{summary}; recording stopped early: {self.failure.reason}; not written: "
