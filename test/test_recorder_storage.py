@@ -8,6 +8,7 @@ a number of inserts.  Where this process may mount a tmpfs (root), a real full d
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import os
 import sqlite3
@@ -199,15 +200,14 @@ def test_the_lockstep_plant_is_released_by_a_recorder_whose_disk_fills(
     assert lost["/pressure"] > 0
 
 
-@pytest.fixture
-def small_disk(tmp_path: Path) -> Iterator[Path]:
-    """A 1.5 MiB tmpfs (the recorder's reserve takes 1 MiB); skipped where mounting is refused."""
-    mount = tmp_path / "disk"
+@contextlib.contextmanager
+def tmpfs(mount: Path, size: str) -> Iterator[Path]:
+    """A tmpfs of ``size`` at ``mount``; the test is skipped where mounting is refused."""
     mount.mkdir()
     if os.geteuid() != 0:
         pytest.skip("a real full disk needs root to mount a tmpfs")
     result = subprocess.run(
-        ["mount", "-t", "tmpfs", "-o", "size=1536k", "tmpfs", str(mount)],
+        ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(mount)],
         capture_output=True,
         text=True,
         check=False,
@@ -218,6 +218,22 @@ def small_disk(tmp_path: Path) -> Iterator[Path]:
         yield mount
     finally:
         subprocess.run(["umount", "-l", str(mount)], check=False)
+
+
+@pytest.fixture
+def small_disk(tmp_path: Path) -> Iterator[Path]:
+    """A 1.5 MiB tmpfs (the recorder's reserve takes 1 MiB)."""
+    with tmpfs(tmp_path / "disk", "1536k") as mount:
+        yield mount
+
+
+def test_a_disk_without_room_for_the_reserve_is_refused_at_start(tmp_path: Path) -> None:
+    with tmpfs(tmp_path / "disk", "512k") as mount:
+        process = RecorderProcess(mount / "bag", log_path=tmp_path / "log").start()
+        assert process.wait(timeout=60) == 2, process.log()
+        assert "no room for its 1048576 byte reserve" in process.log(), process.log()
+        assert "No space left on device (ENOSPC)" in process.log()
+        assert not (mount / "bag").exists()
 
 
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])

@@ -73,6 +73,20 @@ def storage_error_reason(err: BaseException) -> str:
     return text
 
 
+def _allocate(path: Path, size: int) -> None:
+    """Create ``path`` with ``size`` bytes really allocated on its disk (OSError if no room)."""
+    with path.open("xb") as file:
+        try:
+            os.posix_fallocate(file.fileno(), 0, size)
+            return
+        except OSError as err:
+            if err.errno not in (errno.EOPNOTSUPP, errno.EINVAL, errno.ENOSYS):
+                raise
+        file.write(b"\xff" * size)  # a file system without fallocate: written blocks
+        file.flush()
+        os.fsync(file.fileno())
+
+
 class BagWriteError(BagError):
     """The storage failed (disk full, I/O error); the bag keeps what was flushed before.
 
@@ -177,8 +191,7 @@ class BagWriter(Closing):
             storage_.close = close_with_distro  # type: ignore[method-assign]
         self._reserve = self.path / RESERVE_NAME
         try:
-            with self._reserve.open("xb") as reserve:
-                os.posix_fallocate(reserve.fileno(), 0, RESERVE_BYTES)
+            _allocate(self._reserve, RESERVE_BYTES)
         except OSError as err:
             self._closed = True
             self._writer.abort()
