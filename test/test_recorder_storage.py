@@ -44,16 +44,17 @@ SQLITE_FULL = "sqlite3: database or disk is full"
 class FullFile:
     """A storage file that takes ``budget`` more bytes, then fails like a full disk."""
 
-    def __init__(self, real: Any, budget: int) -> None:
+    def __init__(self, real: Any, budget: int, error: int = errno.ENOSPC) -> None:
         self._real = real
         self.budget = budget
+        self.error = error
 
     def write(self, data: Any) -> int:
         data = bytes(data)
         if len(data) > self.budget:
             self._real.write(data[: self.budget])  # a full disk takes what fits
             self.budget = 0
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+            raise OSError(self.error, os.strerror(self.error))
         self.budget -= len(data)
         return int(self._real.write(data))
 
@@ -64,14 +65,15 @@ class FullFile:
 class FullCursor:
     """An sqlite3 cursor whose message inserts fail once ``inserts`` more have been made."""
 
-    def __init__(self, real: sqlite3.Cursor, inserts: int) -> None:
+    def __init__(self, real: sqlite3.Cursor, inserts: int, error: str) -> None:
         self._real = real
         self.left = inserts
+        self.error = error
 
     def execute(self, sql: str, parameters: Any = ()) -> Any:
         if sql.startswith("INSERT INTO messages"):
             if self.left == 0:
-                raise sqlite3.OperationalError("database or disk is full")
+                raise sqlite3.OperationalError(self.error)
             self.left -= 1
         return self._real.execute(sql, parameters)
 
@@ -79,13 +81,23 @@ class FullCursor:
         return getattr(self._real, name)
 
 
-def fill_disk(node: BagRecorder, storage: str) -> None:
+#: (storage, fault) -> the reason the recorder must give.
+FAULTS = {
+    ("mcap", "full"): ENOSPC,
+    ("mcap", "io"): "Input/output error (EIO)",
+    ("sqlite3", "full"): SQLITE_FULL,
+    ("sqlite3", "io"): "sqlite3: disk I/O error",
+}
+
+
+def fill_disk(node: BagRecorder, storage: str, fault: str = "full") -> None:
     """From now on the recorder's storage fails (MCAP: after 500 bytes; sqlite3: 100 inserts)."""
     backend: Any = node._bag._writer.storage
     if storage == "mcap":
-        backend.bio = FullFile(backend.bio, 500)
+        backend.bio = FullFile(backend.bio, 500, errno.ENOSPC if fault == "full" else errno.EIO)
     else:
-        backend.cursor = FullCursor(backend.cursor, 100)
+        error = "database or disk is full" if fault == "full" else "disk I/O error"
+        backend.cursor = FullCursor(backend.cursor, 100, error)
 
 
 def pressure_msg(k: int) -> FluidPressure:
@@ -108,9 +120,9 @@ def bag_values(path: Path) -> tuple[list[float], dict[str, str]]:
         return values, dict(bag.custom_data)
 
 
-@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+@pytest.mark.parametrize(("storage", "fault"), list(FAULTS), ids=[f"{s}-{f}" for s, f in FAULTS])
 def test_a_full_disk_keeps_the_flushed_bag_and_counts_what_was_not_written(
-    ros_context: Context, tmp_path: Path, storage: str, caplog: pytest.LogCaptureFixture
+    ros_context: Context, tmp_path: Path, storage: str, fault: str
 ) -> None:
     first, second = 300, 500
     node = BagRecorder(
@@ -136,7 +148,7 @@ def test_a_full_disk_keeps_the_flushed_bag_and_counts_what_was_not_written(
             publisher.publish(pressure_msg(k))
         spin_until(executor, lambda: node.message_count == first, "first batch not written")
         node._flush()  # the first batch is on disk
-        fill_disk(node, storage)
+        fill_disk(node, storage, fault)
         for k in range(first, first + second):
             publisher.publish(pressure_msg(k))
         assert publisher.wait_for_all_acked(ACKED)
@@ -148,12 +160,16 @@ def test_a_full_disk_keeps_the_flushed_bag_and_counts_what_was_not_written(
         executor.shutdown()
         talker.destroy_node()
         node.destroy_node()
-    reason = ENOSPC if storage == "mcap" else SQLITE_FULL
+    reason = FAULTS[storage, fault]
     assert node.failure.reason == reason
-    assert node.unwritten == {"/pressure": second}  # every message acknowledged, none silent
     values, custom = bag_values(tmp_path / "bag")
-    assert values == [float(k) for k in range(first)]  # a valid bag up to the last flush
-    assert yaml.safe_load(custom[LOST_KEY]) == {"/pressure": second}
+    kept = len(values)  # the first batch, and what a commit of the second may have added
+    assert first <= kept < first + second
+    assert kept == first or storage == "sqlite3"  # (an MCAP flush fails at once here)
+    assert values == [float(k) for k in range(kept)]  # a valid bag up to the last flush
+    # every message acknowledged is in the bag or counted, none silently gone
+    assert node.unwritten == {"/pressure": first + second - kept}
+    assert yaml.safe_load(custom[LOST_KEY]) == {"/pressure": first + second - kept}
     assert custom[STORAGE_ERROR_KEY] == reason
     assert not (tmp_path / "bag" / RESERVE_NAME).exists()
 

@@ -309,6 +309,7 @@ class BagWriter(Closing):
         except STORAGE_ERRORS as err:
             raise self._fail(err, {}) from err
         self._dirty = False
+        self._committed_at = time.monotonic()
         self._checkpoint = self._take_checkpoint()
 
     def _flush_storage(self) -> None:
