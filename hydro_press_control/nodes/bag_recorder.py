@@ -47,6 +47,11 @@ readable.  Only publishers that never stop can hold the stop up: after ``DRAIN_D
 it ends with a warning naming the topics not emptied, and the messages left there are
 counted (taken without being written) and reported as not written.
 
+Gaps: a per-step topic whose consecutive stamps are more than ``bag.progress.GAP_PERIODS``
+periods apart (a blackout) is logged (WARNING) and listed in ``hydro_press_control.gaps``.
+Samples published before the first one received on a topic (the recorder matched the publisher
+late) are logged and stored in ``hydro_press_control.missed_at_start``.
+
 Storage failures (a full disk, an I/O error): the recorder logs an ERROR naming the bag and
 the reason, withdraws its ``recorder_progress`` publisher at once (a lockstep plant stops
 waiting for it as soon as no recorder publishes progress), stops writing, closes the bag as of
