@@ -749,7 +749,7 @@ class BagRecorder(Node):
             summary = (
                 f"bag {self._bag.path} closed: {sum(counts.values())} message(s) on "
                 f"{len(counts)} topic(s)"
-                + (f", {drained} taken at shutdown" if drained else "")
+                + (f", {drained} taken at shutdown" if drained and self.failure is None else "")
                 + (
                     ", lost: " + ", ".join(f"{t} {n}" for t, n in lost.items())
                     if lost
