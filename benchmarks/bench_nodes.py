@@ -234,7 +234,9 @@ def report_processes() -> None:
 def realtime(seconds: float, env: dict[str, str], logs: Path) -> dict[str, float]:
     context = new_context()
     executor = make_executor(context)
-    plant = PressPlantNode(context=context, parameter_overrides=overrides({"mode": "realtime"}))
+    plant = PressPlantNode(
+        context=context, parameter_overrides=overrides({"timing_mode": "realtime"})
+    )
     user = Node("bench_user", context=context)
     setpoint = user.create_publisher(FluidPressure, topics.PRESSURE_SETPOINT, SETPOINT_PUB_QOS)
     for node in (plant, user):

@@ -233,7 +233,7 @@ def realtime(burners: int) -> None:
             system = start_system(
                 context,
                 case="mild",
-                plant={"mode": "realtime"},
+                plant={"timing_mode": "realtime"},
                 controller=rt,
                 governor=rt,
                 profile={"use_sim_time": False},

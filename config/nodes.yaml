@@ -12,7 +12,7 @@
     cpu_affinity: ""              # -, every CPU
     lock_memory: false            # -, no mlockall: it needs CAP_IPC_LOCK and pins ~600 MB a node
                                   #   (press_plant measured: 594 MB resident, 236 MB without)
-    mode: lockstep                # -, the plant is the time source: runs equal simulate() to 1e-12
+    timing_mode: lockstep         # -, the plant is the time source: runs equal simulate() to 1e-12
     republish_period: 0.1         # s, a step whose command has not come is published again (start-up,
                                   #   restarts); long against a step, short against discovery
     wait_for_subscribers: 1       # -, publish step 0 once pressure has a subscriber

@@ -37,7 +37,7 @@ NODES_CONFIG_FILE = "nodes.yaml"
 
 
 def _timing_mode() -> Any:
-    """The ``timing_mode`` of the controller and the governor (the plant's is ``mode``)."""
+    """The ``timing_mode`` of the controller and the governor (the plant has its own text)."""
     return _p(
         "-",
         "lockstep: compute step k from the inputs stamped t_k; realtime: on each "
@@ -140,7 +140,7 @@ class PlantNodeParameters(RealtimeNodeParameters):
 
     CORE: ClassVar[type[ParameterSet]] = PlantParameters
 
-    mode: str = _p(
+    timing_mode: str = _p(
         "-",
         "timing: lockstep (the plant is the time source and waits for each "
         "command) or realtime (wall clock, zero-order hold)",

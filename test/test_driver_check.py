@@ -194,7 +194,7 @@ def _press_plant(ros_context) -> PressPlantNode:
         context=ros_context,
         cli_args=["--ros-args", "-r", f"__ns:={NS}"],
         parameter_overrides=overrides(
-            {"mode": "realtime", "step_period": TS, "diagnostic_period": 0.2}
+            {"timing_mode": "realtime", "step_period": TS, "diagnostic_period": 0.2}
         ),
     )
 

@@ -111,7 +111,9 @@ def test_the_reference_driver_offers_the_documented_qos(ros_context, name: str) 
     from hydro_press_control.nodes.in_process import overrides
     from hydro_press_control.nodes.press_plant import PressPlantNode
 
-    plant = PressPlantNode(context=ros_context, parameter_overrides=overrides({"mode": "realtime"}))
+    plant = PressPlantNode(
+        context=ros_context, parameter_overrides=overrides({"timing_mode": "realtime"})
+    )
     try:
         role, _spec = DRIVER_QOS[name]
         topic = name if name.startswith("/") else f"/{name}"

@@ -110,7 +110,7 @@ class DiagnosticsListener(Node):
 
 
 EXPECTED = {
-    "press_plant: loop": {"mode", "time", "steps", "rate", "step_period"},
+    "press_plant: loop": {"timing_mode", "time", "steps", "rate", "step_period"},
     "press_plant: commands": {"late_commands", "missed_commands"},
     "press_plant: watchdog": {"command_timeout", "safe_command", "last_command_age"},
     "pressure_controller: loop": {"timing_mode", "steps", "time", "rate", "period_jitter_std"},
@@ -199,7 +199,7 @@ def test_realtime_late_commands_raise_warn_and_log_it(ros_context, capfd) -> Non
         context=ros_context,
         parameter_overrides=overrides(
             {
-                "mode": "realtime",
+                "timing_mode": "realtime",
                 "diagnostic_period": 0.2,
                 "late_warn_fraction": 0.05,
                 # every command is late and every step missed, but on a busy machine the

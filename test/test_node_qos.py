@@ -98,7 +98,10 @@ def test_plant_publishers_and_subscriptions_are_overridable(ros_context) -> None
     plant = PressPlantNode(
         context=ros_context,
         parameter_overrides=overrides(
-            {"mode": "realtime", "qos_overrides./pressure.publisher.reliability": "best_effort"}
+            {
+                "timing_mode": "realtime",
+                "qos_overrides./pressure.publisher.reliability": "best_effort",
+            }
         ),
     )
     try:

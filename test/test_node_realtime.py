@@ -37,7 +37,7 @@ def test_realtime_loop_follows_the_profile_and_reports_its_timing(ros_context) -
     system = start_system(
         ros_context,
         case="mild",
-        plant={"mode": "realtime", "status_period": 0.1},
+        plant={"timing_mode": "realtime", "status_period": 0.1},
         controller=REALTIME,
         governor=REALTIME,
         profile={"use_sim_time": False},
@@ -101,7 +101,7 @@ def test_realtime_case_2_rises_about_as_fast_as_offline_without_infeasible_holds
     system = start_system(
         ros_context,
         case="violent",
-        plant={"mode": "realtime"},
+        plant={"timing_mode": "realtime"},
         controller=REALTIME,
         governor=REALTIME,
         profile={"use_sim_time": False},

@@ -173,7 +173,7 @@ def test_governor_with_nan_first_pressure_recovers(ros_context) -> None:
 def test_realtime_plant_applies_the_safe_command_after_command_timeout(ros_context, capfd) -> None:
     plant = PressPlantNode(
         context=ros_context,
-        parameter_overrides=overrides({"mode": "realtime", "command_timeout": 0.2}),
+        parameter_overrides=overrides({"timing_mode": "realtime", "command_timeout": 0.2}),
     )
     driver = Node("driver", context=ros_context)
     command = driver.create_publisher(JointState, topics.ACTUATOR_COMMAND, STATE_QOS)

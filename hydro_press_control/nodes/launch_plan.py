@@ -201,7 +201,7 @@ def press_nodes(
             "press_plant",
             config / PlantParameters.CONFIG_FILE,
             {
-                "mode": timing,
+                "timing_mode": timing,
                 "stop_time": stop_time if lockstep else 0.0,
                 "wait_for_subscribers": wait_for_subscribers + recording,
             },

@@ -7,7 +7,7 @@ press must do; ``hydro-press-driver-check`` checks one): it publishes what the p
 spool position and velocity) and applies ``actuator_command`` (u_alpha [rad], u_v [V]) with a
 zero-order hold.  The physics is the core's :class:`~hydro_press_control.plant.PressPlant`.
 
-Timing (parameter ``mode``):
+Timing (parameter ``timing_mode``, as on the controller and the governor):
 
 - ``lockstep`` (default): the plant is the time source.  It publishes ``/clock`` = t_k, then
   ``pressure`` and ``actuator_state`` stamped t_k, and integrates one period Ts only when the
@@ -42,7 +42,7 @@ missed commands against ``late_*_fraction`` / ``missed_*_fraction``, overruns an
 lag behind the system clock, the command watchdog.
 
 Parameters: the plant set ``PLANT_SPECS`` (``config/plant.yaml``, section ``press_plant``) and
-``mode``, ``republish_period``, ``wait_for_subscribers``, ``clock_period``, ``stop_time``,
+``timing_mode``, ``republish_period``, ``wait_for_subscribers``, ``clock_period``, ``stop_time``,
 ``status_period``, ``command_timeout``, the diagnostics thresholds, and the real-time
 scheduling of the process (``thread_priority``, ``cpu_affinity``, ``lock_memory``).
 
@@ -130,7 +130,7 @@ class PressPlantNode(ConfiguredNode[PlantParameters, PlantNodeParameters]):
         config = self.parameters.config
         own_config = config.node
         self.plant = PressPlant(config.core)
-        self.mode = own_config.mode
+        self.mode = own_config.timing_mode
         self.lockstep: LockstepStepper | None = None
         self.realtime: RealtimeStepper | None = None
         if self.mode == LOCKSTEP:
@@ -455,7 +455,7 @@ class PressPlantNode(ConfiguredNode[PlantParameters, PlantNodeParameters]):
 
     def _diagnose_loop(self, status: Status) -> None:
         window = self._loop.window(self.diagnostics.window_s)
-        status.add("mode", self.mode)
+        status.add("timing_mode", self.mode)
         status.add("time", self.plant.time)
         status.add("steps", self.plant.step_index)
         status.add("rate", window["rate"])
