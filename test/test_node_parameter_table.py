@@ -43,7 +43,7 @@ def test_the_docs_table_is_the_one_generated_from_the_specs() -> None:
 
 def test_read_only_flags_and_the_profile_sampling_at_the_controllers_ts() -> None:
     plant = PlantNodeParameters.specs()
-    assert plant["mode"].read_only and not plant["stop_time"].read_only
+    assert plant["timing_mode"].read_only and not plant["stop_time"].read_only
     assert ControllerParameters.specs()["Ts"].read_only
     profile = ProfileNodeParameters.default()
     assert profile.sample_period == ControllerParameters.default().Ts
