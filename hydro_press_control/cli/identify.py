@@ -240,37 +240,43 @@ def write_figures(result: IdentificationResult, out: Path) -> list[Path]:
     import numpy as np
 
     written = []
-    fit = result.stages["pressure"].traces
-    fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
-    axes[0].plot(fit["t"], fit["measured"] / 1e5, lw=0.6, label="measured")
-    axes[0].plot(fit["t"], fit["simulated"] / 1e5, lw=0.6, label="simulated (fit windows)")
-    axes[0].set_ylabel("P1 [bar]")
-    axes[0].legend(loc="upper right", fontsize=8)
-    axes[1].plot(fit["t"], (fit["simulated"] - fit["measured"]) / 1e5, lw=0.4)
-    axes[1].set_ylabel("residual [bar]")
-    axes[1].set_xlabel("t [s]")
-    fig.suptitle("pressure fit: measured vs simulated from the measured actuators")
-    fig.tight_layout()
-    written.append(out / "fit.png")
-    fig.savefig(written[-1], dpi=90)
-    plt.close(fig)
 
-    if result.validation is not None and result.base_validation is not None:
-        v, b = result.validation.traces, result.base_validation.traces
+    def pressure_figure(
+        path: Path, traces: Any, label: str, error: str, title: str, base: Any = None
+    ) -> None:
+        """Measured vs simulated pressure, and their difference, into ``path``."""
         fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
-        axes[0].plot(v["t"], v["measured"] / 1e5, lw=0.6, label="measured")
-        axes[0].plot(v["t"], v["simulated"] / 1e5, lw=0.6, label="identified model")
-        axes[0].plot(b["t"], b["simulated"] / 1e5, lw=0.6, ls="--", label="base model")
+        axes[0].plot(traces["t"], traces["measured"] / 1e5, lw=0.6, label="measured")
+        axes[0].plot(traces["t"], traces["simulated"] / 1e5, lw=0.6, label=label)
+        if base is not None:
+            axes[0].plot(base["t"], base["simulated"] / 1e5, lw=0.6, ls="--", label="base model")
         axes[0].set_ylabel("P1 [bar]")
         axes[0].legend(loc="upper right", fontsize=8)
-        axes[1].plot(v["t"], (v["simulated"] - v["measured"]) / 1e5, lw=0.5)
-        axes[1].set_ylabel("error [bar]")
+        axes[1].plot(traces["t"], (traces["simulated"] - traces["measured"]) / 1e5, lw=0.5)
+        axes[1].set_ylabel(f"{error} [bar]")
         axes[1].set_xlabel("t [s]")
-        fig.suptitle("validation: the model from the recorded commands alone (part not fitted)")
+        fig.suptitle(title)
         fig.tight_layout()
-        written.append(out / "validation.png")
-        fig.savefig(written[-1], dpi=90)
+        written.append(path)
+        fig.savefig(path, dpi=90)
         plt.close(fig)
+
+    pressure_figure(
+        out / "fit.png",
+        result.stages["pressure"].traces,
+        "simulated (fit windows)",
+        "residual",
+        "pressure fit: measured vs simulated from the measured actuators",
+    )
+    if result.validation is not None and result.base_validation is not None:
+        pressure_figure(
+            out / "validation.png",
+            result.validation.traces,
+            "identified model",
+            "error",
+            "validation: the model from the recorded commands alone (part not fitted)",
+            base=result.base_validation.traces,
+        )
 
     names = [n for n, e in result.estimates.items() if e.estimate and e.base]
     fig, ax = plt.subplots(figsize=(8, 0.35 * len(names) + 1.2))
