@@ -158,11 +158,39 @@ def _figure(rows: int, cols: int, width: float = 4.0, height: float = 2.6) -> tu
     return figure, np.atleast_1d(figure.subplots(rows, cols, squeeze=False))
 
 
+#: Markers and line styles by series: series that coincide still all show (nested markers of
+#: decreasing size, each its own dash pattern, a small sideways offset).
+_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
+_LINESTYLES: tuple[Any, ...] = ("-", "--", "-.", ":", (0, (8, 2, 2, 2)), (0, (1, 1)))
+
+
+def _series_style(index: int, count: int) -> dict[str, Any]:
+    """The style of the ``index``-th of ``count`` series of a study figure."""
+    return {
+        "color": f"C{index % 10}",
+        "marker": _MARKERS[index % len(_MARKERS)],
+        "linestyle": _LINESTYLES[index % len(_LINESTYLES)],
+        "markersize": 4.0 + 3.0 * (count - 1 - index) / max(count - 1, 1),
+        "markerfacecolor": "none" if index % 2 else f"C{index % 10}",
+    }
+
+
+def _outside_legend(axis: Any) -> None:
+    """The legend to the right of the data (it never hides a series)."""
+    axis.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, fontsize="small")
+
+
+def _study_title(spec: StudySpec, what: str) -> str:
+    design = spec.params_file and Path(spec.params_file).name or "package defaults"
+    return f"study {spec.name}: {what}  ({design})"
+
+
 def histograms_figure(spec: StudySpec, columns: Columns, path: Path) -> Path:
     """Histograms of the severity and the key metrics, one curve per group.
 
     The axis of each metric spans the 1st to 99th percentile of all groups' values; the values
     beyond are counted in the outer bins (heavy tails would squeeze the rest into one bin).
+    Each group has its own colour and dash pattern, so groups with equal counts all show.
     """
     metrics = ("severity", *KEY_METRICS)
     figure, axes = _figure(1, len(metrics), 3.2, 2.6)
@@ -185,57 +213,89 @@ def histograms_figure(spec: StudySpec, columns: Columns, path: Path) -> Path:
         low, high = np.percentile(pooled, [1.0, 99.0])
         if not high > low:
             low, high = low - 0.5, high + 0.5
-        for governor, profile, values in per_group:
+        for index, (governor, profile, values) in enumerate(per_group):
             if len(values):
+                style = _series_style(index, len(per_group))
                 axis.hist(
                     np.clip(values, low, high),
                     bins=25,
                     range=(low, high),
                     histtype="step",
+                    color=style["color"],
+                    linestyle=style["linestyle"],
+                    linewidth=1.0 + 1.2 * (len(per_group) - 1 - index) / max(len(per_group) - 1, 1),
                     label=f"{governor}/{profile}",
                 )
         axis.set_xlabel(("worst |u|/limit" if metric == "severity" else metric) + " (p1-p99)")
         axis.set_ylabel("runs")
+        axis.ticklabel_format(axis="x", useOffset=False)
         if metric == "severity" and low < 1.0 < high:
             axis.axvline(1.0, color="0.4", linestyle="--", linewidth=0.8)
-    axes[0][-1].legend(fontsize="small")
+    _outside_legend(axes[0][-1])
+    figure.suptitle(_study_title(spec, "distributions per governor/profile"), fontsize="medium")
     figure.savefig(path, dpi=90)
     return path
 
 
 def violation_figure(spec: StudySpec, columns: Columns, parameter: str, path: Path) -> Path:
-    """Violation probability (any constraint) against ``parameter``, in bins, per group."""
-    from hydro_press_control.study.run import CONSTRAINTS
-    from hydro_press_control.study.summary import violated
-
-    figure, axes = _figure(1, 1, 5.0, 3.0)
-    axis = axes[0][0]
-    for governor in spec.governors:
-        for profile in spec.profiles:
-            rows = _group_rows(columns, governor, profile.name)
-            if len(rows) < 2:
-                continue
-            x = _float_array(columns[parameter])[rows]
-            hit = np.zeros(len(rows), dtype=bool)
-            for c in CONSTRAINTS:
-                hit |= violated(columns, c, rows)
-            edges = np.unique(np.quantile(x, np.linspace(0.0, 1.0, 9)))
-            if len(edges) < 2:
-                continue
-            which = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, len(edges) - 2)
-            centres = [
-                float(np.mean(x[which == b])) for b in range(len(edges) - 1) if np.any(which == b)
-            ]
-            p = [
-                float(np.mean(hit[which == b])) for b in range(len(edges) - 1) if np.any(which == b)
-            ]
-            axis.plot(centres, p, marker="o", label=f"{governor}/{profile.name}")
-    axis.set_xlabel(parameter)
-    axis.set_ylabel("P(violation)")
-    axis.set_ylim(-0.03, 1.03)
-    axis.legend(fontsize="small")
-    figure.savefig(path, dpi=90)
+    """Write :func:`violation_axes_figure` to ``path``."""
+    violation_axes_figure(spec, columns, parameter).savefig(path, dpi=90)
     return path
+
+
+def violation_axes_figure(spec: StudySpec, columns: Columns, parameter: str) -> Any:
+    """Violation probability (any constraint) against ``parameter``, in bins, per group.
+
+    Each point is the fraction of a group's runs in one of eight quantile bins of ``parameter``
+    that violated any constraint, with its Wilson 95 % interval as an error bar.  The groups are
+    offset sideways by a small fraction of the axis and drawn with their own marker and dash
+    pattern, so coinciding groups (all at 0, say) each show.
+    """
+    from hydro_press_control.study.run import CONSTRAINTS
+    from hydro_press_control.study.summary import violated, wilson_interval
+
+    figure, axes = _figure(1, 1, 6.4, 3.2)
+    axis = axes[0][0]
+    groups = [
+        (governor, profile.name, _group_rows(columns, governor, profile.name))
+        for governor in spec.governors
+        for profile in spec.profiles
+    ]
+    groups = [g for g in groups if len(g[2]) >= 2]
+    values = _float_array(columns[parameter])
+    finite = values[np.isfinite(values)]
+    span = float(np.ptp(finite)) if len(finite) else 0.0
+    for index, (governor, profile, rows) in enumerate(groups):
+        x = values[rows]
+        hit = np.zeros(len(rows), dtype=bool)
+        for c in CONSTRAINTS:
+            hit |= violated(columns, c, rows)
+        edges = np.unique(np.quantile(x, np.linspace(0.0, 1.0, 9)))
+        if len(edges) < 2:
+            continue
+        which = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, len(edges) - 2)
+        bins = [b for b in range(len(edges) - 1) if np.any(which == b)]
+        offset = span * 0.012 * (index - (len(groups) - 1) / 2.0)
+        centres = np.array([float(np.mean(x[which == b])) for b in bins]) + offset
+        counts = [(int(np.sum(hit[which == b])), int(np.sum(which == b))) for b in bins]
+        p = np.array([k / m for k, m in counts])
+        intervals = np.array([wilson_interval(k, m) for k, m in counts])
+        style = _series_style(index, len(groups))
+        axis.errorbar(
+            centres,
+            p,
+            yerr=np.vstack([p - intervals[:, 0], intervals[:, 1] - p]),
+            capsize=2.0,
+            elinewidth=0.7,
+            label=f"{governor}/{profile}",
+            **style,
+        )
+    axis.set_xlabel(parameter)
+    axis.set_ylabel("P(violation), Wilson 95 %")
+    axis.set_ylim(-0.03, 1.03)
+    _outside_legend(axis)
+    figure.suptitle(_study_title(spec, f"violations against {parameter}"), fontsize="medium")
+    return figure
 
 
 def worst_run_figure(spec: StudySpec, columns: Columns, i: int, path: Path) -> Path | None:
