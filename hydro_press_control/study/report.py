@@ -181,7 +181,7 @@ def _outside_legend(axis: Any) -> None:
 
 
 def _study_title(spec: StudySpec, what: str) -> str:
-    design = spec.params_file and Path(spec.params_file).name or "package defaults"
+    design = Path(spec.params_file).name if spec.params_file else "package defaults"
     return f"study {spec.name}: {what}  ({design})"
 
 
