@@ -57,3 +57,58 @@ def test_demo_refuses_an_invalid_ros_domain_id(tmp_path, capsys, monkeypatch) ->
 def test_demo_refuses_an_unknown_mode(capsys) -> None:
     assert demo.main(["--modes", "smooth,fast"]) == 2
     assert "unknown mode(s) fast" in capsys.readouterr().err
+
+
+def _children(pid: int) -> set[int]:
+    """The live child processes of ``pid`` (from /proc)."""
+    from pathlib import Path
+
+    found = set()
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid and fields[0] != "Z":
+            found.add(int(stat.parent.name))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    from pathlib import Path
+
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def test_sigterm_stops_the_demo_and_its_nodes(tmp_path, ros_domain_id) -> None:
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    command = [sys.executable, "-m", "hydro_press_control.cli.demo", "--modes", "smooth"]
+    command += ["--paper-modes", "", "--timing", "realtime", "--output", str(tmp_path / "d")]
+    env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain_id))
+    demo_process = subprocess.Popen(
+        command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
+    try:
+        deadline = time.monotonic() + 120.0
+        children: set[int] = set()
+        while len(children) < 3 and time.monotonic() < deadline:  # recorder, controller, ...
+            children = _children(demo_process.pid)
+            time.sleep(0.1)
+        assert len(children) >= 3, "the demo started no nodes"
+        demo_process.send_signal(signal.SIGTERM)
+        out, _ = demo_process.communicate(timeout=90.0)
+        assert demo_process.returncode == 143, out
+        assert not [pid for pid in children if _alive(pid)], "nodes left running"
+    finally:
+        if demo_process.poll() is None:
+            demo_process.kill()
+            demo_process.wait()

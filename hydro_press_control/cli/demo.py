@@ -520,9 +520,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM arrived: unwinds like Ctrl-C, so every run's ``finally`` stops its nodes."""
+
+
+def _terminated(signum: int, frame: Any) -> None:
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a second one must not cut the clean-up
+    raise Terminated()
+
+
 @quiet_broken_pipe
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the demo; return the exit status.
+    """Run the demo; return the exit status (143 after SIGTERM, 130 after Ctrl-C).
 
     Arguments from ``--ros-args`` on go to every node, after the demo's own.
     """
@@ -582,6 +591,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     say(f"Outputs go to {out}")
     monitor = RunMonitor(domain_id)
     bags = []
+    # SIGTERM (kill, a service manager) stops the nodes as Ctrl-C does: without this handler
+    # Python would exit at once and leave the node processes running
+    previous = signal.signal(signal.SIGTERM, _terminated)
     try:
         for i, (design, mode) in enumerate(runs, 1):
             say()
@@ -594,10 +606,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except DemoError as err:
         print(f"{PROGRAM}: error: {err}", file=sys.stderr)
         return 1
+    except Terminated:
+        print(f"{PROGRAM}: terminated (SIGTERM); the nodes are stopped", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print(f"{PROGRAM}: interrupted", file=sys.stderr)
         return 130
     finally:
+        signal.signal(signal.SIGTERM, previous)
         monitor.close()
         if lock is not None:
             lock.close()
