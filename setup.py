@@ -25,8 +25,9 @@ ROS_WHEELS = [
 #: core works without them.
 STUDY = ["dask[distributed]", "pyarrow", "tqdm", "optuna"]
 
-#: hydro-press-foxglove: the live view's WebSocket server (the Foxglove SDK).
-LIVE = ["foxglove-sdk"]
+#: hydro-press-foxglove: the live view's WebSocket server (the Foxglove SDK);
+#: hydro-press-live-view: a WebSocket client of it that draws the layout (websockets).
+LIVE = ["foxglove-sdk", "websockets"]
 
 setup(
     name=PACKAGE_NAME,
@@ -86,6 +87,7 @@ setup(
             "hydro-press-bound = hydro_press_control.cli.bound:main",
             "hydro-press-study = hydro_press_control.cli.study:main",
             "hydro-press-foxglove = hydro_press_control.nodes.foxglove_bridge:main",
+            "hydro-press-live-view = hydro_press_control.cli.live_view:main",
             "hydro-press-driver-check = hydro_press_control.cli.driver_check:main",
             "hydro-press-identify = hydro_press_control.cli.identify:main",
             "hydro-press-tune = hydro_press_control.cli.tune:main",

@@ -12,8 +12,10 @@ import asyncio
 import json
 import struct
 import threading
+import time
 from typing import Any
 
+import numpy as np
 import pytest
 
 from hydro_press_control import topics
@@ -162,3 +164,86 @@ def test_the_plotjuggler_layout_names_joints_and_fields_of_the_contract() -> Non
             assert joint in spec.joint_names and array == "position", name
         else:
             assert rest == ["fluid_pressure"], name
+
+
+# ---------------------------------------------------------------- hydro-press-live-view
+
+
+def test_the_live_view_parses_every_panel_of_the_installed_layout() -> None:
+    from hydro_press_control.cli import live_view
+    from hydro_press_control.parameters import config_dir
+
+    layout = live_view.load_layout(config_dir() / "foxglove" / "press.json")
+    assert [panel.key for panel in layout.plots] == [
+        "Plot!pressure",
+        "Plot!pump",
+        "Plot!valve",
+        "Plot!governor",
+    ]
+    assert sum(len(panel.paths) for panel in layout.plots) == 10
+    assert set(layout.topics) <= set(bridged_topics(""))
+    assert layout.diagnostics_topic == "/diagnostics"
+    assert layout.plots[1].y_range == (-0.1, 0.1)
+
+
+def test_the_live_view_refuses_what_it_cannot_draw(tmp_path, capsys) -> None:
+    from hydro_press_control.cli import live_view
+
+    with pytest.raises(live_view.LiveViewError, match=r"'/pressure\{x==1\}'"):
+        live_view.parse_path("/pressure{x==1}")
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"configById": {"RawMessages!a": {}}}', encoding="utf-8")
+    with pytest.raises(live_view.LiveViewError, match="no Plot panel"):
+        live_view.load_layout(bad)
+    # nobody serves on this port: a clear error and exit 2, no figure
+    out = tmp_path / "live.png"
+    assert live_view.main(["--url", "ws://127.0.0.1:9", "--seconds", "1", "--out", str(out)]) == 2
+    assert "cannot connect to ws://127.0.0.1:9" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_the_live_view_draws_the_layout_from_a_live_stack(ros_context, tmp_path) -> None:
+    from hydro_press_control.cli import live_view
+    from hydro_press_control.parameters import config_dir
+
+    layout = live_view.load_layout(config_dir() / "foxglove" / "press.json")
+    server = start_server("127.0.0.1", 0)
+    bridge = FoxgloveBridge(context=ros_context, max_rate=50.0)
+    system = start_system(ros_context, case="mild", extra=[bridge])
+    result: dict[str, Any] = {}
+    counted = ["/pressure", "/actuator_command", "/governor_status"]
+
+    def run() -> None:
+        try:
+            url = f"ws://127.0.0.1:{server.port}"
+            result["received"] = live_view.collect(
+                url, layout.topics, 180.0, enough=20, counted=counted
+            )
+        except BaseException as err:  # reported by the test below
+            result["error"] = err
+
+    thread = threading.Thread(target=run, daemon=True)
+    started = time.monotonic()
+    thread.start()
+    try:
+        assert system.spin_until(lambda: not thread.is_alive(), 200.0)
+        elapsed = time.monotonic() - started
+        assert "error" not in result, result.get("error")
+        received = result["received"]
+        assert all(received.count(t) >= 20 for t in counted)
+        figure = live_view.draw(layout, received, "mild")
+        axes = figure.axes
+        assert len(axes) == len(layout.plots) + 1  # the plots, then the diagnostics
+        pressure = {line.get_label().split(" (")[0]: line for line in axes[0].get_lines()}
+        assert set(pressure) == {"P1", "setpoint x_d", "reference x_d^rev", "accepted setpoint"}
+        p1 = np.asarray(pressure["P1"].get_ydata())
+        assert len(p1) >= 20 and np.all((0.9e6 < p1) & (p1 < 3.5e6))  # mild: 10 -> 30 bar
+        assert axes[1].get_ylim() == (-0.1, 0.1)
+        # the bridge forwarded at most 50 per second of its clock and thinned the rest
+        assert bridge.thinned["/pressure"] > 0
+        assert 20 <= bridge.forwarded["/pressure"] <= 50.0 * elapsed + 1
+        figure.savefig(tmp_path / "live.png")
+        assert (tmp_path / "live.png").stat().st_size > 10_000
+    finally:
+        system.destroy()
+        server.stop()

@@ -9,16 +9,21 @@ Foxglove decodes them as it decodes a ROS 2 bridge's.  Open Foxglove, connect to
 
 Subscriptions are best effort and volatile: they match every publisher (a reliable or a
 best-effort driver alike) and ask nothing of the loop; a viewer that falls behind drops
-samples, never the loop's messages.
+samples, never the loop's messages.  The bridge takes CPU from the loop's processes only
+when they leave it some: it lowers its own scheduling priority (``--nice``, default 10), and
+forwards at most ``--max-rate`` messages per second and topic (default 100 Hz, what a plot on
+a screen shows; 0: every message), so a 1 kHz loop costs the viewer's client a tenth.
 
 Usage::
 
     hydro-press-foxglove [--host 127.0.0.1] [--port 8765] [--namespace /press1]
+                         [--max-rate 100] [--nice 10]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -65,11 +70,16 @@ def bridged_topics(namespace: str) -> dict[str, str]:
 class FoxgloveBridge(Node):
     """Forwards the served topics' CDR messages to Foxglove channels (one per topic)."""
 
-    def __init__(self, namespace: str = "", **kwargs: Any) -> None:
+    def __init__(self, namespace: str = "", max_rate: float = 0.0, **kwargs: Any) -> None:
         import foxglove  # the live-view extra: only this node needs it
 
         super().__init__(NODE_NAME, **kwargs)
+        #: Least time between two forwarded messages of a topic [ns] (0: forward every one).
+        self._min_interval_ns = int(1e9 / max_rate) if max_rate > 0 else 0
+        self._last_ns: dict[str, int] = {}
         self.forwarded: dict[str, int] = {}
+        #: Messages received but not forwarded (over ``max_rate``), per topic.
+        self.thinned: dict[str, int] = {}
         self._channels: dict[str, Any] = {}
         for topic, msgtype in bridged_topics(namespace).items():
             definition, _hash = message_definition(msgtype)
@@ -78,6 +88,7 @@ class FoxgloveBridge(Node):
             )
             self._channels[topic] = foxglove.Channel(topic, message_encoding="cdr", schema=schema)
             self.forwarded[topic] = 0
+            self.thinned[topic] = 0
             self.create_subscription(
                 message_class(msgtype), topic, self._forwarder(topic), VIEWER_QOS, raw=True
             )
@@ -86,7 +97,13 @@ class FoxgloveBridge(Node):
         channel = self._channels[topic]
 
         def forward(data: bytes) -> None:
-            channel.log(data, log_time=self.get_clock().now().nanoseconds)
+            now = self.get_clock().now().nanoseconds
+            last = self._last_ns.get(topic)
+            if last is not None and 0 <= now - last < self._min_interval_ns:
+                self.thinned[topic] += 1
+                return
+            self._last_ns[topic] = now
+            channel.log(data, log_time=now)
             self.forwarded[topic] += 1
 
         return forward
@@ -104,6 +121,19 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--namespace", default="", help="namespace of the press's nodes (default: the root)"
     )
+    parser.add_argument(
+        "--max-rate",
+        type=float,
+        default=100.0,
+        help="forward at most this many messages per second and topic [Hz] (0: all; default 100)",
+    )
+    parser.add_argument(
+        "--nice",
+        type=int,
+        default=10,
+        help="raise the bridge's niceness by this much (0-19; default 10): the loop's "
+        "processes come first",
+    )
     return parser
 
 
@@ -118,7 +148,12 @@ def main(args: Sequence[str] | None = None) -> int:
     """Run the bridge until Ctrl-C or SIGTERM."""
     argv = list(sys.argv[1:] if args is None else args)
     own = argv[: argv.index("--ros-args")] if "--ros-args" in argv else argv
-    options = build_parser().parse_args(own)
+    parser = build_parser()
+    options = parser.parse_args(own)
+    if not options.max_rate >= 0:
+        parser.error(f"--max-rate must be >= 0 Hz (got {options.max_rate})")
+    if not 0 <= options.nice <= 19:
+        parser.error(f"--nice must be 0-19 (got {options.nice})")
     try:
         import foxglove  # noqa: F401
     except ImportError:
@@ -128,6 +163,8 @@ def main(args: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
+    if options.nice:
+        os.nice(options.nice)
     shutdown.stop_quietly_while_starting()
     default_discovery_range()
     init_rclpy(PROGRAM, [PROGRAM, *argv[len(own) :]])
@@ -137,7 +174,7 @@ def main(args: Sequence[str] | None = None) -> int:
         print(f"{PROGRAM}: error: cannot serve on {options.host}:{options.port}: {err}")
         rclpy.try_shutdown()
         return 2
-    node = FoxgloveBridge(options.namespace)
+    node = FoxgloveBridge(options.namespace, max_rate=options.max_rate)
     print(f"{PROGRAM}: serving on ws://{options.host}:{server.port}", flush=True)
     stop = StopRequest()
     shutdown.on_signal(stop.request)
