@@ -173,8 +173,47 @@ def test_every_node_reports_its_statuses_with_their_keys(ros_context) -> None:
         assert 0.0 <= alpha <= 1.0
         assert listener.latest["press_plant: commands"].level == DiagnosticStatus.OK
         assert listener.latest["press_plant: loop"].hardware_id == "/"
+        _check_aggregator_config(set(listener.latest))
     finally:
         system.destroy()
+
+
+def _check_aggregator_config(published: set[str]) -> None:
+    """config/diagnostic_aggregator.yaml groups every published status once, expects only those.
+
+    Matching as diagnostic_aggregator's GenericAnalyzer does: ``name``/``expected`` equal,
+    ``startswith`` a prefix, ``contains`` a substring, ``regex`` a full match.
+    """
+    import re
+
+    import yaml
+
+    from hydro_press_control.parameters import config_dir
+
+    config = yaml.safe_load((config_dir() / "diagnostic_aggregator.yaml").read_text())
+    analyzers = {
+        key: value
+        for key, value in config["analyzers"]["ros__parameters"].items()
+        if isinstance(value, dict)
+    }
+    assert all(a["type"] == "diagnostic_aggregator/GenericAnalyzer" for a in analyzers.values())
+
+    def matches(analyzer: dict, name: str) -> bool:
+        return (
+            name in analyzer.get("name", []) + analyzer.get("expected", [])
+            or any(name.startswith(p) for p in analyzer.get("startswith", []))
+            or any(c in name for c in analyzer.get("contains", []))
+            or any(re.fullmatch(r, name) for r in analyzer.get("regex", []))
+        )
+
+    for name in published:
+        owners = [key for key, analyzer in analyzers.items() if matches(analyzer, name)]
+        assert len(owners) == 1, (name, owners)
+        # and a press in a namespace goes to the same analyzer
+        namespaced = [key for key, a in analyzers.items() if matches(a, f"/press1/{name}")]
+        assert namespaced == owners, name
+    expected = {name for a in analyzers.values() for name in a.get("expected", [])}
+    assert expected <= published, sorted(expected - published)
 
 
 class LateController(Node):

@@ -32,6 +32,7 @@ CLI_PROGRAMS = (
     "hydro-press-bound",
     "hydro-press-study",
     "hydro-press-foxglove",
+    "hydro-press-live-view",
     "hydro-press-driver-check",
     "hydro-press-identify",
     "hydro-press-tune",
