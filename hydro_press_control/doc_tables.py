@@ -280,6 +280,95 @@ def bound_ratios(runs: Runs) -> str:
     return markdown(header, rows)
 
 
+# ------------------------------------------------------------- paper against default
+
+
+def _worst(m: dict[str, Any]) -> str:
+    """Violating steps over the four limits and the worst |value|/limit of any."""
+    violations = m["violations"].values()
+    count = sum(v["count"] for v in violations)
+    return f"{count} ({ratio(max(v['max_ratio'] for v in violations))})"
+
+
+def beyond_cases(runs: Runs) -> str:
+    """docs/beyond_the_paper.md: the paper's two cases, paper against default, with the bound."""
+    rows = []
+    for case, label in (("mild", "mild (1)"), ("violent", "violent (2)")):
+        for design in ("paper", "default"):
+            m = runs.run(case, design, "smooth")
+            bound = runs.bound(case, design)["rise_time_s"]
+            loss = m["valve_power_loss"]
+            rows.append(
+                [
+                    label,
+                    design,
+                    fixed(m["rise_time_s"], 3),
+                    f"{m['rise_time_s'] / bound:.2f}",
+                    fixed(m["overshoot_pct"], 2),
+                    fixed(m["plateau_end_error_max_bar"], 3),
+                    _worst(m),
+                    f"{loss['energy_kj']:.2f} / {loss['peak_kw']:.1f}",
+                    str(m["stall_count"]),
+                ]
+            )
+    header = (
+        "case",
+        "design",
+        "rise s",
+        "bound ratio",
+        "overshoot %",
+        "plateau-end error bar",
+        "violations (worst)",
+        "valve loss kJ / peak kW",
+        "stalls",
+    )
+    return markdown(header, rows)
+
+
+#: docs/beyond_the_paper.md's invented profiles (config/profiles/).
+BEYOND_PROFILES = (
+    "press_cycle",
+    "staircase",
+    "ramp_then_step",
+    "fast_reversals",
+    "setpoint_max",
+    "above_setpoint_max",
+    "small_steps",
+)
+
+
+def beyond_profiles(runs: Runs) -> str:
+    """docs/beyond_the_paper.md: the invented profiles, paper against default (smooth RG)."""
+    rows = []
+    for profile in BEYOND_PROFILES:
+        for design in ("paper", "default"):
+            m = runs.run(profile, design, "smooth")
+            end = (m.get("accepted_setpoint") or {}).get("steady_state_error_bar")
+            rows.append(
+                [
+                    profile,
+                    design,
+                    fixed(m["rise_time_s"], 3),
+                    fixed(m["overshoot_pct"], 2),
+                    "-" if end is None else f"{end:+.3f}",
+                    _worst(m),
+                    str(m["reference_intermediate_steps"]),
+                    str(m["stall_count"]),
+                ]
+            )
+    header = (
+        "profile",
+        "design",
+        "rise s",
+        "overshoot %",
+        "end error bar",
+        "violations (worst)",
+        "plateaus",
+        "stalls",
+    )
+    return markdown(header, rows)
+
+
 # ---------------------------------------------------------------------------------- studies
 
 #: Overshoot per step [%] above which a step counts in the studies' tables (the target's 3 %).
@@ -387,6 +476,8 @@ TABLES = (
     Table("readme_case2", "README.md", readme_case2),
     Table("bound_cases", "docs/bound.md", bound_cases, slow=True),
     Table("bound_ratios", "docs/bound.md", bound_ratios, slow=True),
+    Table("beyond_cases", "docs/beyond_the_paper.md", beyond_cases, slow=True),
+    Table("beyond_profiles", "docs/beyond_the_paper.md", beyond_profiles),
 )
 TABLES_BY_NAME = {t.name: t for t in TABLES}
 
@@ -471,8 +562,60 @@ def _t90_against_lower_bound(runs: Runs) -> dict[str, Any]:
     return values
 
 
+def _beyond_speedup(runs: Runs) -> dict[str, Any]:
+    values: dict[str, Any] = {}
+    for case, name in (("mild", "1"), ("violent", "2")):
+        paper, default = runs.run(case, "paper", "smooth"), runs.run(case, "default", "smooth")
+        values[f"x{name}"] = paper["rise_time_s"] / default["rise_time_s"]
+        values[f"r{name}"] = default["rise_time_s"] / runs.bound(case, "default")["rise_time_s"]
+        values[f"b{name}"] = runs.bound(case, "default")["rise_time_s"]
+    loss = {d: runs.run("violent", d, "smooth")["valve_power_loss"] for d in ("paper", "default")}
+    values["loss"] = loss["default"]["energy_kj"] / loss["paper"]["energy_kj"]
+    bound = runs.bound("violent", "default")["valve_power_loss"]
+    values["bound_kj"], values["bound_kw"] = bound["energy_kj"], bound["peak_kw"]
+    return values
+
+
+def _beyond_staircase(runs: Runs) -> dict[str, Any]:
+    return {
+        d: runs.run("staircase", d, "smooth")["plateau_end_error_max_bar"]
+        for d in ("paper", "default")
+    }
+
+
+def _default_none(runs: Runs) -> dict[str, Any]:
+    m = runs.run("violent", "default", "none")
+    return {"rise": m["rise_time_s"], "overshoot": m["overshoot_pct"]}
+
+
 #: The tool-made numbers of the docs' prose.
 FACTS = (
+    Fact(
+        "docs/beyond_the_paper.md",
+        "`bound_ratio` (rise over the bound's: {b1:.4f} s in case 1, {b2:.4f} s in case 2,",
+        _beyond_speedup,
+        slow=True,
+    ),
+    Fact(
+        "docs/beyond_the_paper.md",
+        "The default is {x1:.1f}x (case 1) and {x2:.1f}x (case 2) faster and pays with the "
+        "valve: {loss:.1f} times the throttling energy in case 2 (the bound's own replay: "
+        "{bound_kj:.2f} kJ, {bound_kw:.1f} kW peak). Case 2 is {r2:.2f}x the bound, case 1 "
+        "{r1:.2f}x:",
+        _beyond_speedup,
+        slow=True,
+    ),
+    Fact(
+        "docs/beyond_the_paper.md",
+        "on `staircase` it is {default:.3f} bar for the default against {paper:.1f} bar for the "
+        "paper's design.",
+        _beyond_staircase,
+    ),
+    Fact(
+        "docs/beyond_the_paper.md",
+        "rises in {rise:.3f} s with {overshoot:.2f} % overshoot;",
+        _default_none,
+    ),
     Fact(
         "docs/bound.md",
         "(case 2: {t90_2:.4f} s against {lb_2:.4f} s; case 1: {t90_1:.4f} s against {lb_1:.4f} s)",
