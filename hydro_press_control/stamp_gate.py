@@ -10,10 +10,13 @@ therefore
   own step stamp), else the newest accepted stamp (lockstep: stamps advance one period per
   step);
 - refuses a stamp older than the newest accepted one (``past``);
-- and, after ``resync_after`` refusals in a row with nothing accepted in between, accepts the
-  stream as it now is (``resync``): if the newest accepted stamp was the bad one, or the source
-  restarted its clock, the node follows the source again after a few messages instead of never.
-  A future stamp is never resynced to where a clock says it is in the future.
+- and, after ``resync_after`` refusals in a row with nothing accepted in between *and stamps
+  that advance from one refused message to the next*, accepts the stream as it now is
+  (``resync``): if the newest accepted stamp was the bad one, or the source restarted its clock,
+  the node follows the source again after a few messages instead of never.  A stamp that does
+  not advance (a flood of zero or constant stale stamps, two sources interleaved) starts the
+  count again: such a flood is refused for ever and never becomes the input.  A future stamp is
+  never resynced to where a clock says it is in the future.
 
 Each verdict is counted.  Pure Python, no ROS.
 """
@@ -56,6 +59,7 @@ class StampGate:
         default_factory=lambda: {NEW: 0, REPEAT: 0, FUTURE: 0, PAST: 0, "resync": 0}
     )
     _refused_run: int = 0
+    _refused_last: int | None = None
 
     def admit(self, stamp_ns: int, clock_ns: int | None = None) -> str:
         """The verdict on a message stamped ``stamp_ns``: NEW, REPEAT (accepted) or FUTURE, PAST.
@@ -77,19 +81,31 @@ class StampGate:
             verdict = REPEAT if stamp_ns == self.latest else NEW
         if verdict in (NEW, REPEAT):
             self.latest = stamp_ns
-            self._refused_run = 0
+            self._refused_run, self._refused_last = 0, None
             self.counts[verdict] += 1
             return verdict
         self.counts[verdict] += 1
         if verdict == FUTURE and clock_ns is not None:
             return verdict  # the clock says so: never followed
-        self._refused_run += 1
+        advancing = self._refused_last is None or stamp_ns > self._refused_last
+        self._refused_run = self._refused_run + 1 if advancing else 1
+        self._refused_last = stamp_ns
         if self._refused_run >= self.resync_after:
             self.latest = stamp_ns
-            self._refused_run = 0
+            self._refused_run, self._refused_last = 0, None
             self.counts["resync"] += 1
             return NEW
         return verdict
+
+    def forget(self) -> None:
+        """Follow the stream from its next message on (the source is known to have restarted).
+
+        The counts stay.  A node calls it when another input proved the restart (the plant's
+        measurement stamps went back), so a restarted source's first message, repeated while the
+        loop waits for it, is taken at once instead of refused as past.
+        """
+        self.latest = None
+        self._refused_run, self._refused_last = 0, None
 
     @property
     def refused(self) -> int:

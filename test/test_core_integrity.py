@@ -158,9 +158,24 @@ def test_stamp_gate_refuses_future_and_past_and_resyncs() -> None:
     assert gate.admit(200, clock_ns=100) == FUTURE  # against a clock
     for _ in range(5):  # never resynced to a stamp a clock says is in the future
         assert gate.admit(200, clock_ns=100) == FUTURE
-    assert [gate.admit(1) for _ in range(3)] == [PAST, PAST, NEW]  # a source that restarted
+    assert [gate.admit(k) for k in (1, 2, 3)] == [PAST, PAST, NEW]  # a source that restarted
     assert gate.counts["resync"] == 1
     assert (gate.counts[FUTURE], gate.counts[PAST]) == (7, 4)
+
+
+@pytest.mark.parametrize("stale", [0, 1, 104])
+def test_a_flood_of_stale_stamps_never_becomes_the_input(stale: int) -> None:
+    """Zero or constant stale stamps, 50 for every real message: all refused, the real accepted."""
+    gate = StampGate("pressure", max_lead_ns=10**9, resync_after=10)
+    assert gate.admit(105) == NEW
+    for k in range(1, 200):
+        assert [gate.admit(stale) for _ in range(50)] == [PAST] * 50
+        assert gate.admit(105 + k) == NEW
+    assert gate.counts["resync"] == 0 and gate.counts[PAST] == 199 * 50
+    # two stale sources interleaved do not advance either
+    for _ in range(20):
+        assert (gate.admit(3), gate.admit(2)) == (PAST, PAST)
+    assert gate.counts["resync"] == 0
 
 
 def test_discovery_range_defaults_to_localhost_but_the_users_choice_stays(monkeypatch) -> None:

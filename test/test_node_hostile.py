@@ -242,6 +242,25 @@ def test_past_stamp_is_refused(lockstep) -> None:
     keeps_setpoint(system, attacker)
 
 
+def test_a_flood_of_stale_pressure_never_becomes_the_measurement(lockstep) -> None:
+    """2000 readings of 150 bar stamped 0, in bursts of 20 between the real ones: all refused.
+
+    (A gate that followed any 10 refusals in a row would take the stale stream as a restarted
+    plant and control on 150 bar.)
+    """
+    system, attacker = lockstep
+    settle(system, attacker)
+    publisher = hostile_publisher(system, attacker, topics.PRESSURE)
+    attacker.sent.add((0, 1.5e7))
+    for _ in range(100):
+        for _ in range(20):
+            publisher.publish(messages.encode_pressure(0, 1.5e7))
+        system.spin_until(lambda: False, 0.005)
+    assert system.spin_until(lambda: problems(system, topics.PRESSURE) >= 100, 10.0)
+    assert system.controller._inputs.pressure_gate.counts["resync"] == 0
+    keeps_setpoint(system, attacker)
+
+
 def test_foreign_command_stamped_with_the_current_step_does_not_stall_lockstep(
     lockstep, capfd
 ) -> None:

@@ -314,6 +314,7 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
         """
         old = self._inputs.latest_stamp or 0
         self._inputs.rewind()
+        self._reference_input.gate.forget()  # the governor restarts its stamps with the plant
         new = self._inputs.latest_stamp or 0
         self._restarts += 1
         self.controller.initialized = False

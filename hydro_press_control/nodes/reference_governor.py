@@ -384,6 +384,7 @@ class ReferenceGovernorNode(ConfiguredNode[GovernorParameters, GovernorNodeParam
         """
         old = self._inputs.latest_stamp or 0
         self._inputs.rewind()
+        self._state_input.gate.forget()  # the controller restarted its stamps with the plant
         new = self._inputs.latest_stamp or 0
         self._restarts += 1
         kept = self.setpoints.restart()
