@@ -280,7 +280,8 @@ def test_foreign_command_stamped_with_the_current_step_does_not_stall_lockstep(
 
     assert system.spin_until(interfere, 60.0), "the loop stalled under foreign commands"
     keeps_setpoint(system, attacker, steps=2000)
-    assert log.has("another publisher on actuator_command")
+    # the plant names the second publisher it sees (a re-sent answer of one controller is quiet)
+    assert log.has("2 publishers on actuator_command"), log.text[-2000:]
 
 
 def test_spoofed_parameter_event_does_not_change_the_governors_model(lockstep) -> None:

@@ -165,7 +165,7 @@ class PressPlantNode(ConfiguredNode[PlantParameters, PlantNodeParameters]):
         )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.lockstep is not None:
-            self.create_subscription(
+            self._command_sub = self.create_subscription(
                 JointState,
                 topics.ACTUATOR_COMMAND,
                 self._on_lockstep_command,
@@ -263,12 +263,16 @@ class PressPlantNode(ConfiguredNode[PlantParameters, PlantNodeParameters]):
                 f"current step {self.stamp_ns * 1e-9:.6f} s: ignored (another plant?)",
             )
         elif verdict == DUPLICATE:
-            self._problems.report(
-                topics.ACTUATOR_COMMAND,
-                "duplicate",
-                f"a second actuator_command for t = {stamp * 1e-9:.6f} s, a step "
-                "already taken: ignored (another publisher on actuator_command?)",
-            )
+            publishers = self.count_publishers(self._command_sub.topic_name)
+            if publishers > 1:
+                self._problems.report(
+                    topics.ACTUATOR_COMMAND,
+                    "duplicate",
+                    f"a second actuator_command for t = {stamp * 1e-9:.6f} s, a step "
+                    f"already taken: ignored ({publishers} publishers on actuator_command)",
+                )
+            else:  # the one controller answered a re-sent step again: nothing to warn about
+                self._problems.count(topics.ACTUATOR_COMMAND, "resent")
 
     def _on_realtime_command(self, data: bytes) -> None:
         """Realtime: the newest command is applied at the next tick."""
