@@ -20,9 +20,9 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import FluidPressure
 
 from hydro_press_control import topics
+from hydro_press_control.cli.common import load_parameter_sets
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.in_process import start_system
-from hydro_press_control.cli.common import load_parameter_sets
 from hydro_press_control.profiles import Segment, SetpointProfile
 from hydro_press_control.simulation import simulate
 
@@ -107,7 +107,8 @@ def test_a_parameter_change_during_a_rise_is_bumpless(ros_context, name, value) 
             if restore:
                 ok = system.controller.set_parameters([Parameter(name, value=default)])
                 assert ok[0].successful
-            assert system.spin_until(lambda: plant.time >= t_ns * 1e-9 + 0.8, 120.0)
+            until = t_ns * 1e-9 + 0.8
+            assert system.spin_until(lambda u=until: plant.time >= u, 120.0)
             final = log.samples[-1][1]
             assert abs(final - setpoint) < 0.5e5, f"{name}: {final / 1e5:.3f} bar"
             after = [p for stamp, p in log.samples if stamp >= t_ns]
