@@ -21,6 +21,7 @@ from std_msgs.msg import String
 from hydro_press_control import topics
 from hydro_press_control.bag import BagError, BagReader, read_run
 from hydro_press_control.bag.cdr import decode_fluid_pressure, encode_fluid_pressure
+from hydro_press_control.bag.progress import LOST_KEY, MISSED_AT_START_KEY
 from hydro_press_control.bag.recorder_process import RecorderProcess
 from hydro_press_control.nodes.bag_recorder import BagRecorder, RecorderError
 from hydro_press_control.parameters import ControllerParameters
@@ -130,17 +131,58 @@ def test_messages_waiting_at_shutdown_are_drained(ros_context: Context, tmp_path
 
 
 def test_draining_at_shutdown_stops_at_its_deadline(ros_context: Context, tmp_path: Path) -> None:
-    """A stop is not held up by messages that keep coming: drain() ends at its deadline."""
+    """A stop is not held up by messages that keep coming: drain() ends at its deadline, and
+    what it leaves is counted as not written, in the log and in the bag."""
     node = recorder(ros_context, tmp_path / "bag")
     talker = Node("talker", context=ros_context)
     try:
         publish_acked(talker, 600)
-        first = node.drain(deadline_s=0.0)  # one batch of one topic, then the deadline
-        assert first < 600
-        assert node.drain() == 600 - first  # the rest, nothing twice
+        # one batch of one topic, then the deadline: the rest is taken, counted, not written
+        assert node.drain(deadline_s=0.0) == 600
+        written = node.message_count
+        assert written < 600
+        assert node.unwritten == {"/pressure": 600 - written}
+        assert node.drain() == 0  # nothing twice
+        node.close()
     finally:
         talker.destroy_node()
         node.destroy_node()
+    with BagReader(tmp_path / "bag") as bag:
+        assert bag.topics["/pressure"].count == written
+        assert yaml.safe_load(bag.custom_data[LOST_KEY]) == {"/pressure": 600 - written}
+
+
+def test_a_slow_disk_does_not_cut_the_drain_short(ros_context: Context, tmp_path: Path) -> None:
+    """The stop is bounded by completeness: 2 x 1500 messages at 0.5 ms each (1.5 s) all kept."""
+    n = 1500
+    node = recorder(ros_context, tmp_path / "bag")
+    talker = Node("talker", context=ros_context)
+    write = node._bag.write
+
+    def slow_write(topic: str, data: bytes, stamp_ns: int) -> None:
+        time.sleep(0.0005)
+        write(topic, data, stamp_ns)
+
+    try:
+        pressure = talker.create_publisher(FluidPressure, "pressure", DATA_QOS)
+        command = talker.create_publisher(JointState, "actuator_command", DATA_QOS)
+        wait_matched([pressure, command])
+        for k in range(n):
+            pressure.publish(pressure_msg(k, float(k)))
+            command.publish(command_msg(k, 0.0, float(k)))
+        assert pressure.wait_for_all_acked(ACKED) and command.wait_for_all_acked(ACKED)
+        ros_context.shutdown()  # as on SIGTERM: no callback has run
+        node._bag.write = slow_write  # type: ignore[method-assign]
+        started = time.monotonic()
+        node.close()
+        took = time.monotonic() - started
+    finally:
+        talker.destroy_node()
+        node.destroy_node()
+    assert took > 1.0  # longer than the old fixed 1 s deadline
+    with BagReader(tmp_path / "bag") as bag:
+        assert bag.topics["/pressure"].count == n and bag.topics["/actuator_command"].count == n
+        assert yaml.safe_load(bag.custom_data[LOST_KEY]) == {}
 
 
 def test_topics_outside_the_contract_are_typed_from_the_graph(
@@ -321,3 +363,71 @@ def test_stop_after_s_ends_the_recording_by_itself(tmp_path: Path) -> None:
     assert "stop_after_s = 0.5 s reached" in process.log()
     with BagReader(tmp_path / "bag") as bag:
         assert bag.storage_identifier == "sqlite3" and bag.warnings == []
+
+
+def test_latched_setpoints_published_before_the_recorder_reach_the_bag(
+    ros_context: Context, tmp_path: Path
+) -> None:
+    """A transient-local setpoint publisher (the profile's QoS): its history and what follows,
+    each sample once."""
+    talker = Node("talker", context=ros_context)
+    latched = QoSProfile(
+        depth=100,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+    setpoint = talker.create_publisher(FluidPressure, "pressure_setpoint", latched)
+    for k in range(3):  # before the recorder exists
+        setpoint.publish(pressure_msg(k, 1e6 * (k + 1)))
+    node = recorder(ros_context, tmp_path / "bag", topics=["/pressure_setpoint"])
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    try:
+        deadline = time.monotonic() + 120.0
+        while node.message_count < 3:
+            assert time.monotonic() < deadline, "the latched setpoints never arrived"
+            executor.spin_once(timeout_sec=0.05)
+        for k in range(3, 5):
+            setpoint.publish(pressure_msg(k, 1e6 * (k + 1)))
+        assert setpoint.wait_for_all_acked(ACKED)
+        deadline = time.monotonic() + 120.0
+        while node.message_count < 5:
+            assert time.monotonic() < deadline, "the live setpoints never arrived"
+            executor.spin_once(timeout_sec=0.05)
+        for _ in range(20):  # a duplicate would come now
+            executor.spin_once(timeout_sec=0.01)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+        talker.destroy_node()
+        node.destroy_node()
+    with BagReader(tmp_path / "bag") as bag:
+        values = sorted(decode_fluid_pressure(m.data)[2] for m in bag.messages())
+        lost = yaml.safe_load(bag.custom_data[LOST_KEY])
+    assert values == [1e6 * (k + 1) for k in range(5)]
+    assert lost == {}
+
+
+def test_messages_published_before_the_recorder_matched_are_reported(
+    ros_context: Context, tmp_path: Path
+) -> None:
+    """A volatile publisher that started first: its early samples never reach the recorder,
+    and the bag says how many (not "no message lost" alone)."""
+    talker = Node("talker", context=ros_context)
+    pressure = talker.create_publisher(FluidPressure, "pressure", DATA_QOS)
+    for k in range(50):  # nobody subscribes yet
+        pressure.publish(pressure_msg(k, float(k)))
+    node = recorder(ros_context, tmp_path / "bag", topics=["/pressure"])
+    try:
+        wait_matched([pressure])
+        for k in range(50, 60):
+            pressure.publish(pressure_msg(k, float(k)))
+        assert pressure.wait_for_all_acked(ACKED)
+        node.close()
+    finally:
+        talker.destroy_node()
+        node.destroy_node()
+    with BagReader(tmp_path / "bag") as bag:
+        assert bag.topics["/pressure"].count == 10
+        missed = yaml.safe_load(bag.custom_data[MISSED_AT_START_KEY])
+    assert missed == {"/pressure": 50}

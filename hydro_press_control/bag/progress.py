@@ -136,6 +136,8 @@ class SequenceGaps:
         self.lost = 0
         self.received = 0
         self.unsupported = False
+        #: the lowest sequence number taken (None: none yet)
+        self.lowest: int | None = None
         self._expected: dict[int, int] = {}  # expected next number -> last use (a counter)
 
     def take(self, sequence: int) -> int:
@@ -149,6 +151,8 @@ class SequenceGaps:
         if sequence in (SEQUENCE_UNSUPPORTED, _UNSUPPORTED_MAX) or sequence < 0:
             self.unsupported = True
             return 0
+        if self.lowest is None or sequence < self.lowest:
+            self.lowest = sequence
         gap = 0
         if sequence in self._expected:
             del self._expected[sequence]
@@ -186,6 +190,97 @@ def parse_loss_report(text: str | None) -> dict[str, int] | None:
         return None
 
 
+#: ``custom_data`` key of ``metadata.yaml``: per topic, at least how many messages were
+#: published before the first one the recorder received (it matched the publisher late).
+MISSED_AT_START_KEY = "hydro_press_control.missed_at_start"
+
+
+def missed_at_start(gaps: Mapping[str, SequenceGaps]) -> dict[str, int]:
+    """Topic -> messages published before the first one received (a lower bound).
+
+    A publisher numbers its samples from 1: the lowest number received, less one, were
+    published before the recorder matched the publisher (a volatile topic does not deliver
+    them).  With several publishers only the earliest-numbered one counts (a lower bound).
+    """
+    return {
+        topic: g.lowest - 1
+        for topic, g in sorted(gaps.items())
+        if g.lowest is not None and g.lowest > 1
+    }
+
+
 def loss_report(gaps: Mapping[str, SequenceGaps]) -> dict[str, int]:
     """Topic -> messages lost, for every topic that lost any."""
     return {topic: g.lost for topic, g in sorted(gaps.items()) if g.lost}
+
+
+#: ``custom_data`` key of ``metadata.yaml``: gaps in per-step topics (a blackout), a YAML list
+#: of ``{topic, after_ns, before_ns, periods}``: no message stamped strictly in between.
+GAPS_KEY = "hydro_press_control.gaps"
+#: A per-step topic is in a gap when consecutive stamps are more than this many periods apart.
+GAP_PERIODS = 10
+#: Gaps kept per bag (more are counted, under ``count`` of the last entry's topic, not listed).
+MAX_GAPS = 100
+
+
+@dataclass(frozen=True)
+class StampGap:
+    """No message of ``topic`` stamped between ``after_ns`` and ``before_ns``."""
+
+    topic: str
+    after_ns: int
+    before_ns: int
+    periods: int  # (before - after) / the topic's period
+
+
+class StampGaps:
+    """Finds blackouts in per-step topics from their header stamps (no ROS).
+
+    A topic's period is the smallest positive difference between consecutive stamps seen so
+    far (the step period Ts once two consecutive steps arrived); a difference of more than
+    :data:`GAP_PERIODS` periods is a gap.  Stamps that go backwards (a repetition, a restart)
+    are ignored and restart the comparison.
+    """
+
+    def __init__(self, periods: int = GAP_PERIODS) -> None:
+        self.periods = periods
+        self.gaps: list[StampGap] = []
+        self.count = 0
+        self._last: dict[str, int] = {}
+        self._period: dict[str, int] = {}
+
+    def take(self, topic: str, stamp_ns: int) -> StampGap | None:
+        """Note a message of ``topic`` stamped ``stamp_ns``; return the gap it ends, if any."""
+        last = self._last.get(topic)
+        self._last[topic] = stamp_ns
+        if last is None or stamp_ns <= last:
+            return None
+        step = stamp_ns - last
+        period = self._period.get(topic)
+        if period is None or step < period:
+            self._period[topic] = step
+            return None
+        if step <= self.periods * period:
+            return None
+        gap = StampGap(topic, last, stamp_ns, round(step / period))
+        self.count += 1
+        if len(self.gaps) < MAX_GAPS:
+            self.gaps.append(gap)
+        return gap
+
+    def report(self) -> str:
+        """The gaps as the YAML stored under :data:`GAPS_KEY`."""
+        import yaml
+
+        return yaml.safe_dump(
+            [
+                {
+                    "topic": g.topic,
+                    "after_ns": g.after_ns,
+                    "before_ns": g.before_ns,
+                    "periods": g.periods,
+                }
+                for g in self.gaps
+            ],
+            default_flow_style=True,
+        ).strip()

@@ -31,6 +31,10 @@ counted per topic, published in ``recorder_progress``, logged at close and store
 QoS: reliable and volatile for data topics, reliable and transient local (depth 1) for the
 ``effective_parameters`` topics, so that parameters published before the recorder started are
 still received; a topic whose publishers all offer best effort is subscribed best effort.
+``pressure_setpoint`` is subscribed a second time, transient local, for the first
+``LATCHED_CATCH_UP_S`` seconds: the setpoints a latched publisher (the profile) sent before
+the recorder started reach the bag too (each sample once: the two subscriptions' copies share
+the publisher's source stamp and sequence number).
 
 Crash safety: the bag is flushed every 0.25 s (sqlite3: a commit; MCAP: a chunk), so a
 recorder killed with SIGKILL leaves what it wrote up to then; ``hydro-press-analyze`` reads
@@ -38,7 +42,22 @@ such a bag (without ``metadata.yaml``, an MCAP file cut short) with a warning.
 
 Shutdown: on Ctrl-C, SIGTERM or an rclpy shutdown the recorder takes every message still
 waiting in its subscriptions (the middleware has them: a reliable publisher counts them as
-acknowledged) and closes the bag, which is then complete and readable.
+acknowledged) until they are all empty, and closes the bag, which is then complete and
+readable.  Only publishers that never stop can hold the stop up: after ``DRAIN_DEADLINE_S``
+it ends with a warning naming the topics not emptied, and the messages left there are
+counted (taken without being written) and reported as not written.
+
+Gaps: a per-step topic whose consecutive stamps are more than ``bag.progress.GAP_PERIODS``
+periods apart (a blackout) is logged (WARNING) and listed in ``hydro_press_control.gaps``.
+Samples published before the first one received on a topic (the recorder matched the publisher
+late) are logged and stored in ``hydro_press_control.missed_at_start``.
+
+Storage failures (a full disk, an I/O error): the recorder logs an ERROR naming the bag and
+the reason, withdraws its ``recorder_progress`` publisher at once (a lockstep plant stops
+waiting for it as soon as no recorder publishes progress), stops writing, closes the bag as of
+its last flush (readable; see ``bag.writer``), reports per topic the messages it took but did
+not write (in the log and, with the losses, in ``hydro_press_control.lost_messages``; the
+reason in ``hydro_press_control.storage_error``) and exits with status 2.
 """
 
 from __future__ import annotations
@@ -70,7 +89,7 @@ from hydro_press_control import topics
 from hydro_press_control.bag import progress as bag_progress
 from hydro_press_control.bag.errors import BagError
 from hydro_press_control.bag.typestore import DATA_QOS, LATCHED_QOS, check_known
-from hydro_press_control.bag.writer import FLUSH_PERIOD_S, STORAGES, BagWriter
+from hydro_press_control.bag.writer import FLUSH_PERIOD_S, STORAGES, BagWriteError, BagWriter
 from hydro_press_control.diagnostics import Level, Status
 from hydro_press_control.node_parameters import NoCoreParameters, RecorderNodeParameters
 from hydro_press_control.nodes import shutdown
@@ -109,8 +128,17 @@ _EFFECTIVE = topics.EFFECTIVE_PARAMETERS.removeprefix("~/")
 _NS_PER_S = 1_000_000_000
 #: Messages taken per subscription callback at most (then the other topics get their turn).
 _BATCH = 256
-#: Longest time [s] the recorder takes waiting messages when it stops (see ``drain``).
-DRAIN_DEADLINE_S = 1.0
+#: Longest time [s] the recorder takes waiting messages when it stops (see ``drain``): a safety
+#: bound for publishers that never stop; a stop ends as soon as the subscriptions are empty.
+DRAIN_DEADLINE_S = 60.0
+#: After ``DRAIN_DEADLINE_S``: time [s] spent counting (not writing) the messages left.
+COUNT_DEADLINE_S = 2.0
+#: ``custom_data`` key of ``metadata.yaml``: why the storage failed (absent if it did not).
+STORAGE_ERROR_KEY = "hydro_press_control.storage_error"
+#: Time [s] the latched second subscription of :data:`LATCHED_DATA_TOPICS` lives after start.
+LATCHED_CATCH_UP_S = 5.0
+#: Data topics whose publishers may be latched (transient local): their history is caught up.
+LATCHED_DATA_TOPICS = (topics.PRESSURE_SETPOINT,)
 #: Choices of the ``log_time`` parameter.
 LOG_TIMES = ("auto", "header", "receive")
 LOST_KEY = bag_progress.LOST_KEY
@@ -231,8 +259,15 @@ class BagRecorder(Node):
         self._count = 0
         self._closed = False
         self._lost: dict[str, int] = {}  # messages the middleware reports lost, per topic
+        #: the storage failure that stopped the recording (None: none)
+        self.failure: BagWriteError | None = None
+        self._unwritten: dict[str, int] = {}  # taken but not written (storage failed, deadline)
+        self._counting_only = False  # after the drain's deadline: take and count, not write
+        self._catch_up: dict[str, Subscription] = {}  # latched second subscriptions
+        self._seen: dict[str, set[tuple[int, int]]] = {}  # their samples, while they live
         self._gaps: dict[str, bag_progress.SequenceGaps] = {}
         self._written_steps = bag_progress.WrittenSteps()
+        self._stamp_gaps = bag_progress.StampGaps()
         self._step_topics = {self.resolve_topic_name(t) for t in bag_progress.STEP_TOPICS}
         self._active: list[str] = []
         self._sent: tuple[int, int, int] | None = None
@@ -247,9 +282,18 @@ class BagRecorder(Node):
             shutil.rmtree(self._bag.path, ignore_errors=True)
             raise
         self._discovery = self.create_timer(0.5, self._discover_types) if self._pending else None
+        self._catch_up_timer = (
+            self.create_timer(
+                LATCHED_CATCH_UP_S,
+                self._end_catch_up,
+                clock=Clock(clock_type=ClockType.STEADY_TIME),
+            )
+            if self._catch_up
+            else None
+        )
         # what is written survives a SIGKILL up to the last flush (sqlite3 commit, MCAP chunk)
         self.create_timer(
-            FLUSH_PERIOD_S, self._bag.flush, clock=Clock(clock_type=ClockType.STEADY_TIME)
+            FLUSH_PERIOD_S, self._flush, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
         if self._progress_period > 0 and self.resolve_topic_name(topics.PRESSURE) in (
             self._subscriptions_by_topic
@@ -331,6 +375,42 @@ class BagRecorder(Node):
                 message_lost=cast(Any, lambda status, name=topic: self._on_lost(name, status))
             ),
         )
+        if topic in {self.resolve_topic_name(t) for t in LATCHED_DATA_TOPICS}:
+            latched = self._qos_for(topic)
+            latched.durability = DurabilityPolicy.TRANSIENT_LOCAL
+            self._seen[topic] = set()
+            self._catch_up[topic] = self.create_subscription(
+                cls,
+                topic,
+                cast(Any, lambda data, info, name=topic: self._record(name, data, info)),
+                latched,
+                raw=True,
+                # no event handlers (no incompatible-QoS log for a volatile publisher)
+                event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
+            )
+
+    def _end_catch_up(self) -> None:
+        """The latched history had its time: back to the volatile subscriptions alone."""
+        for subscription in self._catch_up.values():
+            self.destroy_subscription(subscription)
+        self._catch_up.clear()
+        self._seen.clear()
+        if self._catch_up_timer is not None:
+            self._catch_up_timer.cancel()
+
+    def _duplicate(self, topic: str, info: dict[str, Any] | None) -> bool:
+        """Whether a latched topic's sample came already (through its other subscription)."""
+        seen = self._seen.get(topic)
+        if seen is None or not info:
+            return False
+        key = (
+            int(info.get("source_timestamp") or 0),
+            int(info.get("publication_sequence_number") or 0),
+        )
+        if key in seen:
+            return True
+        seen.add(key)
+        return False
 
     def _on_lost(self, topic: str, status: object) -> None:
         self._lost[topic] = self._lost.get(topic, 0) + int(getattr(status, "total_count_change", 0))
@@ -349,7 +429,9 @@ class BagRecorder(Node):
         for topic, count in sorted(lost.items()):
             if count:
                 status.add(f"dropped {topic}", count)
-        if self._closed:
+        if self.failure is not None:
+            status.summary(Level.ERROR, f"recording stopped: {self.failure.reason}")
+        elif self._closed:
             status.summary(Level.OK, "bag closed")
         elif dropped:
             status.summary(Level.ERROR, f"{dropped} message(s) lost before recording")
@@ -390,6 +472,11 @@ class BagRecorder(Node):
 
     def _record(self, topic: str, data: bytes, info: dict[str, Any] | None) -> None:
         """Write a message taken from a subscription: bag time, loss count, step progress."""
+        if self._duplicate(topic, info):
+            return
+        if self.failure is not None or self._counting_only:  # taken, not written: counted
+            self._unwritten[topic] = self._unwritten.get(topic, 0) + 1
+            return
         if info is not None:
             gaps = self._gaps.get(topic)
             if gaps is None:
@@ -399,11 +486,22 @@ class BagRecorder(Node):
                 self.get_logger().warning(
                     f"{topic}: {lost} message(s) lost before this one ({gaps.lost} in all)"
                 )
-        self.write(topic, data, self._log_time(topic, data, info))
+        try:
+            self.write(topic, data, self._log_time(topic, data, info))
+        except RecorderError:
+            if not self.stopped_by_storage:  # write() may just have stopped the recording
+                raise
+            return
         if topic in self._step_topics:
             stamp = bag_progress.header_stamp_ns(data)
             if stamp is not None:
                 self._written_steps.wrote(topic, stamp)
+                gap = self._stamp_gaps.take(topic, stamp)
+                if gap is not None:
+                    self.get_logger().warning(
+                        f"gap in {topic}: no message stamped between {gap.after_ns * 1e-9:.6f} s "
+                        f"and {gap.before_ns * 1e-9:.6f} s ({gap.periods} periods)"
+                    )
 
     # -- progress -----------------------------------------------------------------------------
 
@@ -444,6 +542,31 @@ class BagRecorder(Node):
             )
         self._ticks += 1
         self._publish_progress()
+
+    @property
+    def stopped_by_storage(self) -> bool:
+        """Whether a storage failure (full disk, I/O error) stopped the recording."""
+        return self.failure is not None
+
+    def _flush(self) -> None:
+        try:
+            self._bag.flush()
+        except BagWriteError as err:
+            self._storage_failed(err)
+
+    def _storage_failed(self, err: BagWriteError) -> None:
+        """The storage failed: stop recording, release a lockstep plant, stop the node."""
+        if self.failure is not None:
+            return
+        self.failure = err
+        for topic, count in err.lost.items():
+            self._unwritten[topic] = self._unwritten.get(topic, 0) + count
+        if self._progress_pub is not None:
+            # a plant waits only while a recorder publishes progress: this one no longer does
+            self.destroy_publisher(self._progress_pub)
+            self._progress_pub = None
+        self.get_logger().error(f"recording stopped: {err}; the bag is closed as of its last flush")
+        self._finish()
 
     def _on_deadline(self) -> None:
         self.get_logger().info(f"stop_after_s = {self._stop_after_s} s reached")
@@ -487,6 +610,8 @@ class BagRecorder(Node):
         """
         if self._closed:
             raise RecorderError(f"bag {self._bag.path} is closed; {topic} not recorded")
+        if self.failure is not None:
+            raise RecorderError(f"bag {self._bag.path}: recording stopped ({self.failure.reason})")
         try:
             if not self._bag.has_topic(topic):
                 msgtype = msgtype or self._types.get(topic)
@@ -494,6 +619,9 @@ class BagRecorder(Node):
                     raise RecorderError(f"topic {topic} has no known message type")
                 self._bag.add_topic(topic, msgtype, self._offered(topic))
             self._bag.write(topic, data, stamp_ns)
+        except BagWriteError as err:
+            self._storage_failed(err)
+            raise RecorderError(str(err)) from err
         except BagError as err:
             raise RecorderError(str(err)) from err
         self._count += 1
@@ -516,13 +644,38 @@ class BagRecorder(Node):
             taken_count += 1
         return taken_count
 
-    def drain(self, deadline_s: float = DRAIN_DEADLINE_S) -> int:
-        """Write the messages still waiting in the subscriptions; return how many.
+    def drain(self, deadline_s: float = DRAIN_DEADLINE_S, count_s: float = COUNT_DEADLINE_S) -> int:
+        """Write the messages still waiting in the subscriptions until all are empty.
 
-        Works after the context has been shut down (the middleware keeps the messages).  It
-        stops after ``deadline_s`` [s] (publishers that go on publishing cannot hold the stop
-        up), with a warning; messages left behind then show as losses only if the publishers
-        number them (``lost``).
+        Returns how many were taken.  Works after the context has been shut down (the
+        middleware keeps the messages).  ``deadline_s`` [s] is a safety bound for publishers
+        that go on publishing: reached, the recorder warns, naming the topics not emptied,
+        then for up to ``count_s`` [s] takes what is left without writing it, counted as not
+        written (``unwritten``).
+        """
+        taken, pending = self._drain_for(deadline_s)
+        if pending:
+            before = sum(self._unwritten.values())
+            counting = self.failure is None
+            if counting:
+                self._counting_only = True
+            left, still = self._drain_for(count_s)
+            self._counting_only = False
+            not_written = sum(self._unwritten.values()) - before
+            self.get_logger().warning(
+                f"stopped taking waiting messages after {deadline_s:g} s ({taken} taken); "
+                "not emptied: "
+                + ", ".join(sorted(set(pending)))
+                + f"; {not_written} more taken without writing"
+                + (" and more still waiting on " + ", ".join(sorted(set(still))) if still else "")
+            )
+            taken += left
+        return taken
+
+    def _drain_for(self, deadline_s: float) -> tuple[int, list[str]]:
+        """Take waiting messages, topic by topic, until all are empty or ``deadline_s`` passes.
+
+        Returns the messages taken and the topics not emptied.
         """
         end = time.monotonic() + deadline_s
         taken = 0
@@ -534,20 +687,46 @@ class BagRecorder(Node):
             if batch == _BATCH:
                 pending.append(topic)  # more may wait: come back after the other topics
             if pending and time.monotonic() > end:
-                self.get_logger().warning(
-                    f"stopped taking waiting messages after {deadline_s:g} s ({taken} taken); "
-                    "not emptied: " + ", ".join(sorted(set(pending)))
-                )
                 break
-        return taken
+        return taken, pending
+
+    @property
+    def unwritten(self) -> dict[str, int]:
+        """Topic -> messages taken from the middleware but not written to the bag."""
+        return {t: n for t, n in sorted(self._unwritten.items()) if n}
+
+    def _store_losses(self) -> dict[str, int]:
+        """Losses (before recording, and taken but not written) into the bag's custom data."""
+        lost = self.lost
+        for topic, count in self.unwritten.items():  # the bag lacks these too
+            lost[topic] = lost.get(topic, 0) + count
+        lost = dict(sorted(lost.items()))
+        self._bag.set_custom_data(LOST_KEY, yaml.safe_dump(lost, default_flow_style=True).strip())
+        if self.failure is not None:
+            self._bag.set_custom_data(STORAGE_ERROR_KEY, self.failure.reason)
+        self._bag.set_custom_data(bag_progress.GAPS_KEY, self._stamp_gaps.report())
+        missed = self.missed_at_start
+        self._bag.set_custom_data(
+            bag_progress.MISSED_AT_START_KEY,
+            yaml.safe_dump(missed, default_flow_style=True).strip(),
+        )
+        return lost
+
+    @property
+    def missed_at_start(self) -> dict[str, int]:
+        """Data topic -> messages published before the first one received (a lower bound)."""
+        return {
+            topic: count
+            for topic, count in bag_progress.missed_at_start(self._gaps).items()
+            if not is_parameter_topic(topic)  # latched depth 1: earlier values are replaced
+        }
 
     def close(self) -> None:
         """Drain the subscriptions and close the bag (idempotent)."""
         if self._closed:
             return
         drained = self.drain()
-        lost = self.lost
-        self._bag.set_custom_data(LOST_KEY, yaml.safe_dump(lost, default_flow_style=True).strip())
+        lost = self._store_losses()
         uncounted = sorted(t for t, g in self._gaps.items() if g.unsupported)
         if uncounted:
             self.get_logger().warning(
@@ -555,18 +734,48 @@ class BagRecorder(Node):
                 "publication sequence numbers"
             )
         self._closed = True
-        self._bag.close()
-        counts = self._bag.counts
-        self.get_logger().info(
-            f"bag {self._bag.path} closed: {sum(counts.values())} message(s) on "
-            f"{len(counts)} topic(s)"
-            + (f", {drained} taken at shutdown" if drained else "")
-            + (
-                ", lost: " + ", ".join(f"{t} {n}" for t, n in lost.items())
-                if lost
-                else ", no message lost"
+
+        def failed_at_close(err: BagWriteError) -> None:
+            nonlocal lost
+            self.failure = err
+            for topic, count in err.lost.items():
+                self._unwritten[topic] = self._unwritten.get(topic, 0) + count
+            lost = self._store_losses()
+
+        try:
+            self._bag.close(on_failure=failed_at_close)
+        finally:
+            counts = self._bag.counts
+            summary = (
+                f"bag {self._bag.path} closed: {sum(counts.values())} message(s) on "
+                f"{len(counts)} topic(s)"
+                + (f", {drained} taken at shutdown" if drained and self.failure is None else "")
+                + (
+                    ", lost: " + ", ".join(f"{t} {n}" for t, n in lost.items())
+                    if lost
+                    else ", no message lost"
+                    + (" after the first of each topic" if self.missed_at_start else "")
+                )
+                + (
+                    f", {self._stamp_gaps.count} gap(s) in per-step topics"
+                    if self._stamp_gaps.count
+                    else ""
+                )
             )
-        )
+            missed = self.missed_at_start
+            if missed:
+                self.get_logger().warning(
+                    "published before the first message recorded (the recorder matched the "
+                    "publisher late; not counted as lost): "
+                    + ", ".join(f"{t} {n}" for t, n in missed.items())
+                )
+            if self.failure is not None:
+                self.get_logger().error(
+                    f"{summary}; recording stopped early: {self.failure.reason}; not written: "
+                    + (", ".join(f"{t} {n}" for t, n in self.unwritten.items()) or "none")
+                )
+            else:
+                self.get_logger().info(summary)
 
     def destroy_node(self) -> None:
         """Close the bag, then destroy the node."""
@@ -606,6 +815,8 @@ def main(args: Sequence[str] | None = None) -> int:
     finally:
         if node is not None:
             node.destroy_node()
+            if node.failure is not None:
+                status = 2
         rclpy.try_shutdown()
     shutdown.exit_now(status)
     return status
