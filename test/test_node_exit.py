@@ -16,13 +16,14 @@ from pathlib import Path
 
 import pytest
 from rclpy.node import Node
+from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
 from hydro_press_control import topics
 from hydro_press_control.cli.demo import NodeProcesses, executable_command, isolated_environment
 from hydro_press_control.nodes import shutdown
 from hydro_press_control.nodes.launch_plan import press_nodes
-from hydro_press_control.nodes.lockstep import make_executor
+from hydro_press_control.nodes.lockstep import StopRequest, make_executor
 
 EXIT_WITHIN_S = 2.0
 STOP_ORDER = (
@@ -240,3 +241,23 @@ def test_bad_recorder_parameters_are_clean_errors(ros_domain_id, tmp_path, args,
     assert done.returncode == 2, done.stderr
     assert message in done.stderr, done.stderr
     assert "Traceback" not in done.stderr + done.stdout
+
+
+def test_a_stop_requested_while_the_main_thread_holds_the_futures_lock_completes() -> None:
+    """A signal that lands inside ``Future.add_done_callback`` (every executor slice calls it)
+    finds the future's lock taken by the thread it interrupted: the request must return at
+    once and complete the future when the lock is free (it used to wait for it forever)."""
+    stop = StopRequest()
+    forwarded = Future()
+    stop.forward(forwarded)
+    with stop.future._lock:  # as the interrupted main thread holds it
+        stop.request(signal.SIGTERM)
+        assert not stop.future.done()
+    deadline = time.monotonic() + 30.0
+    while not (stop.future.done() and forwarded.done()):
+        assert time.monotonic() < deadline, "the stop never completed"
+        time.sleep(0.001)
+    assert stop.future.result() == forwarded.result() == signal.SIGTERM
+    late = Future()
+    stop.forward(late)  # forwarded after the stop: completed at once
+    assert late.done() and late.result() == signal.SIGTERM

@@ -19,6 +19,7 @@ import math
 import os
 import re
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
@@ -511,10 +512,13 @@ class StopRequest:
     """A stop asked for from a signal handler, carried out by the executor between callbacks.
 
     :meth:`request` completes :attr:`future`, on which :func:`spin` waits.  A Python signal
-    handler runs in the main thread between two bytecodes: inside a callback that the executor
-    runs, or when a slice of :func:`spin` returns (0.25 s at most); either way the executor
-    stops between callbacks, and the context stays valid until the node has been destroyed
-    (see ``nodes.shutdown``).  (Jazzy's EventsExecutor supports no guard conditions.)
+    handler runs in the main thread between two bytecodes, possibly while that thread holds a
+    lock of rclpy's (``Future.add_done_callback``, which every executor slice calls, holds the
+    future's lock; ``create_task`` the executor's): completing the future right there would wait
+    for that lock forever.  So :meth:`request` only notes the signal and hands the completion
+    to a short-lived thread, which takes the locks once the handler has returned; the executor
+    wakes and stops between callbacks, and the context stays valid until the node has been
+    destroyed (see ``nodes.shutdown``).  (Jazzy's EventsExecutor supports no guard conditions.)
 
     Parameters
     ----------
@@ -528,8 +532,14 @@ class StopRequest:
         self._forwarded: list[Future] = []
 
     def request(self, signum: int = 0) -> None:
-        """Ask for the stop (callable from a signal handler)."""
+        """Ask for the stop; callable from a signal handler.
+
+        The futures complete soon after, in a thread of their own (see the class).
+        """
         self.signal = signum
+        threading.Thread(target=self._complete, args=(signum,), daemon=True).start()
+
+    def _complete(self, signum: int) -> None:
         for future in (self.future, *self._forwarded):
             if not future.done():
                 future.set_result(signum)
@@ -537,7 +547,7 @@ class StopRequest:
     def forward(self, future: Future) -> None:
         """Complete ``future`` too on a stop (at once if one was asked for already)."""
         self._forwarded.append(future)
-        if self.future.done() and not future.done():
+        if self.signal is not None and not future.done():
             future.set_result(self.signal)
 
 
