@@ -95,3 +95,5 @@
     max_messages: 0               # -, no limit
     log_time: auto                # -, exact step times in lockstep (use_sim_time), else reception
     progress_period: 0.005        # s, 5 steps of 1 ms: far below the plant's recorder_lead of 40
+    gap_periods: 20.0             # -, the controller's measurement_timeout_periods: a gap is a
+                                  #   stretch the controller would call a lost measurement

@@ -489,6 +489,14 @@ class RecorderNodeParameters(NodeParameterSet):
         10.0,
         read_only=True,
     )
+    gap_periods: float = _p(
+        "-",
+        "a per-step topic whose consecutive stamps are more than this many of its periods apart "
+        "(the period learned from its stamps) has a gap, logged and stored in the bag",
+        1.5,
+        1e6,
+        read_only=True,
+    )
 
 
 #: Every node set, in the order of the docs table.

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import signal
+import threading
 import time
 from pathlib import Path
 
@@ -150,6 +151,56 @@ def test_draining_at_shutdown_stops_at_its_deadline(ros_context: Context, tmp_pa
     with BagReader(tmp_path / "bag") as bag:
         assert bag.topics["/pressure"].count == written
         assert yaml.safe_load(bag.custom_data[LOST_KEY]) == {"/pressure": 600 - written}
+
+
+def test_a_publisher_that_goes_on_does_not_hold_the_stop_up(
+    ros_context: Context, tmp_path: Path
+) -> None:
+    """The drain ends at the stop instant: everything acknowledged before it is written, a
+    stream that keeps coming (a realtime plant) ends each topic's drain at its first message
+    received after the stop, which is counted, not recorded and not lost."""
+    node = recorder(ros_context, tmp_path / "bag")
+    talker = Node("talker", context=ros_context)
+    publisher = talker.create_publisher(FluidPressure, "pressure", DATA_QOS)
+    running = threading.Event()
+    running.set()
+    published = [0]
+
+    def keep_publishing() -> None:
+        k = published[0]
+        while running.is_set():
+            publisher.publish(pressure_msg(k, float(k)))
+            k += 1
+            published[0] = k
+            time.sleep(0.0002)
+
+    try:
+        wait_matched([publisher])
+        for k in range(2000):
+            publisher.publish(pressure_msg(k, float(k)))
+        published[0] = 2000
+        assert publisher.wait_for_all_acked(ACKED)
+        thread = threading.Thread(target=keep_publishing, daemon=True)
+        thread.start()
+        deadline = time.monotonic() + 60.0
+        while published[0] < 2500:  # the stream runs while the recorder stops
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+        started = time.monotonic()
+        node.close()
+        took = time.monotonic() - started
+        assert thread.is_alive() and running.is_set()  # it kept publishing throughout
+    finally:
+        running.clear()
+        talker.destroy_node()
+        node.destroy_node()
+    assert took < 30.0  # writes what had arrived; a loaded machine's pace, not the stream's
+    assert node.after_stop == {"/pressure": 1}
+    with BagReader(tmp_path / "bag") as bag:
+        values = [decode_fluid_pressure(m.data)[2] for m in bag.messages(["/pressure"])]
+        lost = yaml.safe_load(bag.custom_data[LOST_KEY])
+    assert len(values) >= 2000 and values == [float(k) for k in range(len(values))]
+    assert lost == {}
 
 
 def test_a_slow_disk_does_not_cut_the_drain_short(ros_context: Context, tmp_path: Path) -> None:

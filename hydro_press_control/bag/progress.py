@@ -22,9 +22,11 @@ a full history).  A topic with several publishers is handled as several interlea
 
 from __future__ import annotations
 
+import statistics
 import struct
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 from hydro_press_control import topics
 from hydro_press_control.bag import cdr
@@ -217,10 +219,15 @@ def loss_report(gaps: Mapping[str, SequenceGaps]) -> dict[str, int]:
 #: ``custom_data`` key of ``metadata.yaml``: gaps in per-step topics (a blackout), a YAML list
 #: of ``{topic, after_ns, before_ns, periods}``: no message stamped strictly in between.
 GAPS_KEY = "hydro_press_control.gaps"
-#: A per-step topic is in a gap when consecutive stamps are more than this many periods apart.
-GAP_PERIODS = 10
+#: A per-step topic is in a gap when consecutive stamps are more than this many of its periods
+#: apart (the recorder's ``gap_periods`` parameter; this is its value in ``config/nodes.yaml``).
+GAP_PERIODS = 20
 #: Gaps kept per bag (more are counted, under ``count`` of the last entry's topic, not listed).
 MAX_GAPS = 100
+#: Stamp differences in one block of a topic's period estimate (see :class:`StampGaps`).
+PERIOD_WINDOW = 64
+#: Stamp differences needed before a topic's period is known (no gap is found before).
+PERIOD_MIN_DIFFS = 8
 
 
 @dataclass(frozen=True)
@@ -233,43 +240,74 @@ class StampGap:
     periods: int  # (before - after) / the topic's period
 
 
+@dataclass
+class _TopicPeriod:
+    """One topic's last stamp and its period estimate."""
+
+    last: int
+    period: int = 0  # [ns], 0: not known yet
+    diffs: list[int] = field(default_factory=list)
+
+
 class StampGaps:
     """Finds blackouts in per-step topics from their header stamps (no ROS).
 
-    A topic's period is the smallest positive difference between consecutive stamps seen so
-    far (the step period Ts once two consecutive steps arrived); a difference of more than
-    :data:`GAP_PERIODS` periods is a gap.  Stamps that go backwards (a repetition, a restart)
-    are ignored and restart the comparison.
+    A topic's period is learned from its own stamps: the median of its last
+    :data:`PERIOD_WINDOW` positive differences between consecutive stamps (updated once per
+    window; known after :data:`PERIOD_MIN_DIFFS`).  The median is the step period Ts in lockstep
+    and the typical one in realtime, where the periods jitter, a step is skipped now and then and
+    a topic may carry two messages a few nanoseconds apart (a safe-state command stamped just
+    after the measurement's answer): none of these moves it, and no single long difference
+    does.  A difference of more than ``periods`` periods is a gap.  Stamps that go backwards
+    or repeat (a repetition, a restart) are not compared: the next stamp is compared with them.
+
+    Parameters
+    ----------
+    periods : float
+        Least difference between consecutive stamps, in periods, that is a gap (> 1).
     """
 
-    def __init__(self, periods: int = GAP_PERIODS) -> None:
+    def __init__(self, periods: float = GAP_PERIODS) -> None:
+        if not periods > 1.0:
+            raise ValueError(f"gap periods must be > 1, not {periods}")
         self.periods = periods
         self.gaps: list[StampGap] = []
         self.count = 0
-        self._last: dict[str, int] = {}
-        self._period: dict[str, int] = {}
+        self._topics: dict[str, _TopicPeriod] = {}
+
+    def period_ns(self, topic: str) -> int | None:
+        """The learned period [ns] of ``topic`` (None: not known yet)."""
+        state = self._topics.get(topic)
+        return state.period if state is not None and state.period else None
 
     def take(self, topic: str, stamp_ns: int) -> StampGap | None:
         """Note a message of ``topic`` stamped ``stamp_ns``; return the gap it ends, if any."""
-        last = self._last.get(topic)
-        self._last[topic] = stamp_ns
-        if last is None or stamp_ns <= last:
+        state = self._topics.get(topic)
+        if state is None:
+            self._topics[topic] = _TopicPeriod(stamp_ns)
+            return None
+        last = state.last
+        state.last = stamp_ns
+        if stamp_ns <= last:
             return None
         step = stamp_ns - last
-        period = self._period.get(topic)
-        if period is None or step < period:
-            self._period[topic] = step
-            return None
-        if step <= self.periods * period:
-            return None
-        gap = StampGap(topic, last, stamp_ns, round(step / period))
-        self.count += 1
-        if len(self.gaps) < MAX_GAPS:
-            self.gaps.append(gap)
+        period = state.period
+        gap = None
+        if period and step > self.periods * period:
+            gap = StampGap(topic, last, stamp_ns, round(step / period))
+            self.count += 1
+            if len(self.gaps) < MAX_GAPS:
+                self.gaps.append(gap)
+        diffs = state.diffs
+        diffs.append(step)
+        if len(diffs) >= PERIOD_WINDOW or (not period and len(diffs) >= PERIOD_MIN_DIFFS):
+            state.period = statistics.median_low(diffs)
+            if len(diffs) >= PERIOD_WINDOW:
+                diffs.clear()
         return gap
 
     def report(self) -> str:
-        """The gaps as the YAML stored under :data:`GAPS_KEY`."""
+        """The gaps as the YAML stored under :data:`GAPS_KEY` (:func:`parse_gaps_report`)."""
         import yaml
 
         return yaml.safe_dump(
@@ -284,3 +322,37 @@ class StampGaps:
             ],
             default_flow_style=True,
         ).strip()
+
+
+def parse_gaps_report(text: str | None) -> list[dict[str, Any]] | None:
+    """The gaps stored under :data:`GAPS_KEY` (None if absent or unreadable).
+
+    Returns
+    -------
+    list of dict or None
+        ``{"topic": str, "after_ns": int, "before_ns": int, "periods": int}`` per gap.
+    """
+    if text is None:
+        return None
+    import yaml
+
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError:
+        return None
+    if data is None:
+        return []
+    if not isinstance(data, list):
+        return None
+    try:
+        return [
+            {
+                "topic": str(g["topic"]),
+                "after_ns": int(g["after_ns"]),
+                "before_ns": int(g["before_ns"]),
+                "periods": int(g["periods"]),
+            }
+            for g in data
+        ]
+    except (KeyError, TypeError, ValueError):
+        return None

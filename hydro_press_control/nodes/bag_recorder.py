@@ -41,14 +41,20 @@ recorder killed with SIGKILL leaves what it wrote up to then; ``hydro-press-anal
 such a bag (without ``metadata.yaml``, an MCAP file cut short) with a warning.
 
 Shutdown: on Ctrl-C, SIGTERM or an rclpy shutdown the recorder takes every message still
-waiting in its subscriptions (the middleware has them: a reliable publisher counts them as
-acknowledged) until they are all empty, and closes the bag, which is then complete and
-readable.  Only publishers that never stop can hold the stop up: after ``DRAIN_DEADLINE_S``
-it ends with a warning naming the topics not emptied, and the messages left there are
-counted (taken without being written) and reported as not written.
+waiting in its subscriptions that the middleware received up to the stop (a reliable publisher
+counts those as acknowledged) and closes the bag, which is then complete and readable.  The
+stop is the instant the recorder stops spinning; a message received after it (its reception
+time, else its source time, is later) ends its topic's drain and is not recorded (counted and
+logged as received after the stop, not as lost), so publishers that go on publishing (a
+realtime plant at 1 kHz) cannot hold the stop up: it lasts as long as writing what had
+arrived.  ``DRAIN_DEADLINE_S`` is a safety bound for a storage too slow to write that: reached,
+the recorder warns, naming the topics not emptied, and the messages left there are counted
+(taken without being written) and reported as not written.
 
-Gaps: a per-step topic whose consecutive stamps are more than ``bag.progress.GAP_PERIODS``
-periods apart (a blackout) is logged (WARNING) and listed in ``hydro_press_control.gaps``.
+Gaps: a per-step topic whose consecutive stamps are more than ``gap_periods`` of its periods
+apart (a blackout) is logged (WARNING, the first ``MAX_LOGGED_GAPS``) and listed in
+``hydro_press_control.gaps``; the period is learned per topic from its stamps
+(``bag.progress.StampGaps``: the median difference, so realtime jitter is no gap).
 Samples published before the first one received on a topic (the recorder matched the publisher
 late) are logged and stored in ``hydro_press_control.missed_at_start``.
 
@@ -129,8 +135,11 @@ _NS_PER_S = 1_000_000_000
 #: Messages taken per subscription callback at most (then the other topics get their turn).
 _BATCH = 256
 #: Longest time [s] the recorder takes waiting messages when it stops (see ``drain``): a safety
-#: bound for publishers that never stop; a stop ends as soon as the subscriptions are empty.
+#: bound for a storage too slow to write what arrived before the stop; a stop ends as soon as
+#: every subscription is empty or has given a message received after the stop.
 DRAIN_DEADLINE_S = 60.0
+#: Gaps logged one by one at most (all are counted and stored).
+MAX_LOGGED_GAPS = 10
 #: After ``DRAIN_DEADLINE_S``: time [s] spent counting (not writing) the messages left.
 COUNT_DEADLINE_S = 2.0
 #: ``custom_data`` key of ``metadata.yaml``: why the storage failed (absent if it did not).
@@ -142,6 +151,21 @@ LATCHED_DATA_TOPICS = (topics.PRESSURE_SETPOINT,)
 #: Choices of the ``log_time`` parameter.
 LOG_TIMES = ("auto", "header", "receive")
 LOST_KEY = bag_progress.LOST_KEY
+
+
+def _received_after(info: dict[str, Any] | None, stop_ns: int) -> bool:
+    """Whether a message (its info from the middleware) arrived after ``stop_ns`` [ns].
+
+    The reception time, else the source time, on the system clock; a message of neither is
+    taken as received before (what the middleware holds of it was acknowledged).
+    """
+    if not info:
+        return False
+    for key in ("received_timestamp", "source_timestamp"):
+        value = int(info.get(key) or 0)
+        if value > 0:
+            return value > stop_ns
+    return False
 
 
 class RecorderError(RuntimeError):
@@ -267,7 +291,10 @@ class BagRecorder(Node):
         self._seen: dict[str, set[tuple[int, int]]] = {}  # their samples, while they live
         self._gaps: dict[str, bag_progress.SequenceGaps] = {}
         self._written_steps = bag_progress.WrittenSteps()
-        self._stamp_gaps = bag_progress.StampGaps()
+        self._stamp_gaps = bag_progress.StampGaps(config.gap_periods)
+        #: the stop instant [ns, system time] of a drain (None: not stopped)
+        self._stop_ns: int | None = None
+        self._after_stop: dict[str, int] = {}  # received after the stop: taken, not recorded
         self._step_topics = {self.resolve_topic_name(t) for t in bag_progress.STEP_TOPICS}
         self._active: list[str] = []
         self._sent: tuple[int, int, int] | None = None
@@ -497,10 +524,16 @@ class BagRecorder(Node):
             if stamp is not None:
                 self._written_steps.wrote(topic, stamp)
                 gap = self._stamp_gaps.take(topic, stamp)
-                if gap is not None:
+                if gap is not None and self._stamp_gaps.count <= MAX_LOGGED_GAPS:
                     self.get_logger().warning(
                         f"gap in {topic}: no message stamped between {gap.after_ns * 1e-9:.6f} s "
-                        f"and {gap.before_ns * 1e-9:.6f} s ({gap.periods} periods)"
+                        f"and {gap.before_ns * 1e-9:.6f} s ({gap.periods} periods of "
+                        f"{(self._stamp_gaps.period_ns(topic) or 0) * 1e-6:.6g} ms)"
+                        + (
+                            "; further gaps are counted and stored, not logged"
+                            if self._stamp_gaps.count == MAX_LOGGED_GAPS
+                            else ""
+                        )
                     )
 
     # -- progress -----------------------------------------------------------------------------
@@ -628,9 +661,17 @@ class BagRecorder(Node):
         if self._max_messages and self._count >= self._max_messages:
             self._finish()
 
-    def _take_waiting(self, topic: str, limit: int | None = None) -> int:
-        """Write up to ``limit`` messages waiting in ``topic``'s subscription; return how many."""
-        subscription = self._subscriptions_by_topic[topic]
+    def _take_waiting(
+        self, topic: str, limit: int | None = None, subscription: Subscription | None = None
+    ) -> tuple[int, bool]:
+        """Write up to ``limit`` messages waiting in ``topic``'s subscription.
+
+        Returns how many, and whether the stop was reached: during a drain (:meth:`drain`) a
+        message received after the stop is taken but not recorded, and ends the
+        subscription's drain (it is counted in :attr:`after_stop`).
+        """
+        if subscription is None:
+            subscription = self._subscriptions_by_topic[topic]
         taken_count = 0
         while limit is None or taken_count < limit:
             try:
@@ -640,19 +681,33 @@ class BagRecorder(Node):
                 break
             if taken is None:
                 break
-            self._record(topic, taken[0], taken[1] if len(taken) > 1 else None)
+            info = taken[1] if len(taken) > 1 else None
+            if self._stop_ns is not None and _received_after(info, self._stop_ns):
+                self._after_stop[topic] = self._after_stop.get(topic, 0) + 1
+                return taken_count, True
+            self._record(topic, taken[0], info)
             taken_count += 1
-        return taken_count
+        return taken_count, False
 
-    def drain(self, deadline_s: float = DRAIN_DEADLINE_S, count_s: float = COUNT_DEADLINE_S) -> int:
-        """Write the messages still waiting in the subscriptions until all are empty.
+    def drain(
+        self,
+        deadline_s: float = DRAIN_DEADLINE_S,
+        count_s: float = COUNT_DEADLINE_S,
+        stop_ns: int | None = None,
+    ) -> int:
+        """Write the messages the middleware received up to the stop and still holds.
 
-        Returns how many were taken.  Works after the context has been shut down (the
-        middleware keeps the messages).  ``deadline_s`` [s] is a safety bound for publishers
-        that go on publishing: reached, the recorder warns, naming the topics not emptied,
-        then for up to ``count_s`` [s] takes what is left without writing it, counted as not
-        written (``unwritten``).
+        The stop is ``stop_ns`` [ns, system time], default the first drain's start.  Each
+        subscription is taken until it is empty or gives a message received after the stop
+        (then that topic is done: publishers that go on publishing do not hold the stop up).
+        Returns how many were taken before the stop.  Works after the context has been shut
+        down (the middleware keeps the messages).  ``deadline_s`` [s] is a safety bound for a
+        storage too slow to write them: reached, the recorder warns, naming the topics not
+        emptied, then for up to ``count_s`` [s] takes what is left without writing it, counted
+        as not written (``unwritten``).
         """
+        if self._stop_ns is None:
+            self._stop_ns = stop_ns if stop_ns is not None else time.time_ns()
         taken, pending = self._drain_for(deadline_s)
         if pending:
             before = sum(self._unwritten.values())
@@ -665,7 +720,7 @@ class BagRecorder(Node):
             self.get_logger().warning(
                 f"stopped taking waiting messages after {deadline_s:g} s ({taken} taken); "
                 "not emptied: "
-                + ", ".join(sorted(set(pending)))
+                + ", ".join(pending)
                 + f"; {not_written} more taken without writing"
                 + (" and more still waiting on " + ", ".join(sorted(set(still))) if still else "")
             )
@@ -679,16 +734,25 @@ class BagRecorder(Node):
         """
         end = time.monotonic() + deadline_s
         taken = 0
-        pending = list(self._subscriptions_by_topic)
+        # the latched catch-up subscriptions too: they may hold samples from before the start
+        pending = [
+            *((topic, sub) for topic, sub in self._subscriptions_by_topic.items()),
+            *((topic, sub) for topic, sub in self._catch_up.items()),
+        ]
         while pending:
-            topic = pending.pop(0)
-            batch = self._take_waiting(topic, _BATCH)
+            topic, subscription = pending.pop(0)
+            batch, stopped = self._take_waiting(topic, _BATCH, subscription)
             taken += batch
-            if batch == _BATCH:
-                pending.append(topic)  # more may wait: come back after the other topics
+            if batch == _BATCH and not stopped:  # more may wait: come back after the others
+                pending.append((topic, subscription))
             if pending and time.monotonic() > end:
                 break
-        return taken, pending
+        return taken, sorted({topic for topic, _ in pending})
+
+    @property
+    def after_stop(self) -> dict[str, int]:
+        """Topic -> messages taken at the drain that the middleware received after the stop."""
+        return dict(sorted(self._after_stop.items()))
 
     @property
     def unwritten(self) -> dict[str, int]:
@@ -750,6 +814,11 @@ class BagRecorder(Node):
                 f"bag {self._bag.path} closed: {sum(counts.values())} message(s) on "
                 f"{len(counts)} topic(s)"
                 + (f", {drained} taken at shutdown" if drained and self.failure is None else "")
+                + (
+                    f", {sum(self._after_stop.values())} received after the stop not recorded"
+                    if self._after_stop
+                    else ""
+                )
                 + (
                     ", lost: " + ", ".join(f"{t} {n}" for t, n in lost.items())
                     if lost
