@@ -34,6 +34,10 @@ EXTRA_KEYS = {
     "non_finite_samples",
     "missing_samples",
     "lost_messages",
+    "missed_at_start",
+    "gaps",
+    "rate_violations",
+    "steady_state_errors",
     "warnings",
 }
 

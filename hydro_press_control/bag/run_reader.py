@@ -55,7 +55,13 @@ from hydro_press_control.bag.errors import (
     MissingTopicError,
     TopicTypeError,
 )
-from hydro_press_control.bag.progress import LOST_KEY, parse_loss_report
+from hydro_press_control.bag.progress import (
+    GAPS_KEY,
+    LOST_KEY,
+    MISSED_AT_START_KEY,
+    parse_gaps_report,
+    parse_loss_report,
+)
 from hydro_press_control.bag.provenance import (
     LimitsChoice,
     controller_parameters_from,
@@ -208,6 +214,7 @@ class _Grid:
     by_bag_time: int  # messages placed by bag time
     non_finite: np.ndarray  # per column: steps whose (last) message had a non-finite value
     finite_any: np.ndarray  # per column: whether any step has a finite value
+    received: np.ndarray  # per step: whether a message of the topic is placed on it
 
 
 def _on_grid(
@@ -231,7 +238,7 @@ def _on_grid(
     """
     if not samples.rows:
         empty = np.zeros(width, dtype=np.int64)
-        return _Grid(None, n, n, 0, empty, np.zeros(width, dtype=bool))
+        return _Grid(None, n, n, 0, empty, np.zeros(width, dtype=bool), np.zeros(n, dtype=bool))
     stamps = np.asarray(samples.stamps, dtype=np.int64)
     rows = np.asarray(samples.rows, dtype=np.float64).reshape(len(samples.rows), width)
     index = np.rint((stamps - t0_ns) / ts_ns).astype(np.int64)
@@ -263,7 +270,13 @@ def _on_grid(
     held = _hold(grid, bad, keep_non_finite)
     values = grid if finite_any.any() else None
     return _Grid(
-        values, held if values is not None else n, missing, by_bag_time, non_finite, finite_any
+        values,
+        held if values is not None else n,
+        missing,
+        by_bag_time,
+        non_finite,
+        finite_any,
+        received,
     )
 
 
@@ -333,7 +346,11 @@ def read_run(
         ``limits_source``, ``held_samples``, ``aligned_by_bag_time``, ``non_finite_samples``,
         ``missing_samples`` (steps without a message, per per-step topic), ``lost_messages``
         (the recorder's count of messages lost, per topic; None for a bag of another
-        recorder) and ``warnings``.
+        recorder), ``recorder_gaps`` (the recorder's gaps in per-step topics,
+        ``{topic, after_ns, before_ns, periods}``; None for a bag of another recorder),
+        ``missed_at_start`` (per topic, messages published before the recorder's first; None
+        likewise), ``received_steps`` (per per-step topic, a boolean per step: whether a message
+        is on it) and ``warnings``.
 
     Raises
     ------
@@ -419,6 +436,11 @@ def _metadata(
             names[name]: grid.missing for name, grid in placed.items() if name in PER_STEP_TOPICS
         },
         "lost_messages": raw.lost,
+        "recorder_gaps": raw.gaps,
+        "missed_at_start": raw.missed_at_start,
+        "received_steps": {
+            names[name]: grid.received for name, grid in placed.items() if name in PER_STEP_TOPICS
+        },
         "aligned_by_bag_time": {
             names[name]: grid.by_bag_time for name, grid in placed.items() if grid.by_bag_time
         },
@@ -441,6 +463,8 @@ class _Recording:
     warnings: list[str]
     storage: str
     lost: dict[str, int] | None
+    gaps: list[dict[str, Any]] | None  # the recorder's gaps (None: not recorded)
+    missed_at_start: dict[str, int] | None  # the recorder's count (None: not recorded)
 
 
 def _read_messages(path: Path, namespace: str | None) -> _Recording:
@@ -500,6 +524,8 @@ def _read_messages(path: Path, namespace: str | None) -> _Recording:
             list(reader.warnings),
             reader.storage_identifier,
             parse_loss_report(reader.custom_data.get(LOST_KEY)),
+            parse_gaps_report(reader.custom_data.get(GAPS_KEY)),
+            parse_loss_report(reader.custom_data.get(MISSED_AT_START_KEY)),
         )
 
 

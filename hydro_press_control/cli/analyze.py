@@ -13,13 +13,23 @@ printed per bag.  With ``--json`` the output is, for one bag, one JSON object wi
 period), ``non_finite_samples`` (``{"<topic>/<signal>": count}`` of NaN/inf samples in the bag),
 ``missing_samples`` (``{"<topic>": steps without a message}`` of the per-step topics),
 ``lost_messages`` (``{"<topic>": count}`` the recorder counted as lost, null for a bag of another
-recorder), ``governor_modes`` (each segment of one mode, ``{"mode", "from_s", "to_s",
+recorder), ``missed_at_start`` (``{"<topic>": count}`` published before the recorder's first
+message, null likewise), ``gaps`` (blackouts of the per-step topics: :func:`stream_gaps`),
+``governor_modes`` (each segment of one mode, ``{"mode", "from_s", "to_s",
 "steps"}``; ``governor_mode`` is the mode of the most steps), ``timing`` (steps without a
-command, late commands, ``timing_reliable``: false when more than 5 % of the steps went
-unanswered or late, with a warning first in ``warnings``) and ``warnings`` (held and non-finite
-samples among them); for several bags a
+command, those the recorder lost, those the loop left unanswered, late commands,
+``timing_reliable``: false when more than 5 % of the steps went unanswered or late, with a
+warning first in ``warnings``; see :func:`step_losses`), ``rate_violations`` (the rate
+violations between two recorded commands and those across steps without one:
+:func:`rate_violation_causes`), ``steady_state_errors`` (per plateau of the accepted setpoint:
+:func:`plateau_steady_state_errors`) and ``warnings`` (held and non-finite samples among them);
+for several bags a
 JSON list of such objects, in the order given.  A bag that cannot be analysed gives
 ``{"bag": ..., "error": ...}`` (and a message on stderr without ``--json``).
+
+The analysis needs no ``plant_status`` (a driver other than press_plant may not publish it):
+without it late commands are unknown (null) and the timing rests on the steps left
+unanswered.
 
 Constraint limits: from ``--params FILE`` (its ``pressure_controller`` section), else from the
 controller parameters recorded in the bag, else the package defaults; the output says which.
@@ -31,6 +41,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 from collections.abc import Sequence
@@ -42,11 +53,20 @@ import numpy as np
 
 from hydro_press_control import topics
 from hydro_press_control.bag.errors import BagError
+from hydro_press_control.bag.progress import GAP_PERIODS
 from hydro_press_control.bag.provenance import LimitsChoice, limits_from_file
 from hydro_press_control.bag.run_reader import read_run
 from hydro_press_control.cli.common import error, output_dir_problem, quiet_broken_pipe
 from hydro_press_control.cli.table import num
-from hydro_press_control.metrics import MetricsError, compute_metrics
+from hydro_press_control.metrics import (
+    DEFAULT_OPTIONS,
+    PA_PER_BAR,
+    MetricsError,
+    MetricsOptions,
+    accepted_setpoint,
+    compute_metrics,
+    violations,
+)
 from hydro_press_control.series import RunSeries
 
 PROGRAM = "hydro-press-analyze"
@@ -224,7 +244,9 @@ def format_table(result: dict[str, Any]) -> str:
         f"  overshoot          {num(result['overshoot_pct'], '.2f', '%')}",
         f"  IAE vs setpoint    {num(result['iae_bar_s'], '.4f', 'bar s')}",
         f"  IAE vs reference   {num(result['iae_reference_bar_s'], '.4f', 'bar s')}",
-        f"  steady-state error {num(result['steady_state_error_bar'], '.4f', 'bar')}",
+        f"  steady-state error {num(result['steady_state_error_bar'], '.4f', 'bar')} "
+        "(last 10 % of the run)",
+        *_plateau_lines(result),
         f"  reference          total variation "
         f"{num(result['reference_total_variation_bar'], '.3f', 'bar')}, "
         f"{result['reference_intermediate_steps']} intermediate step(s)",
@@ -257,6 +279,26 @@ def format_table(result: dict[str, Any]) -> str:
             else ", ".join(f"{k} {v}" for k, v in lost.items()) or "0"
         )
     )
+    timing = result.get("timing") or {}
+    if timing.get("steps_without_command"):
+        lines.append(
+            f"  no command         {timing['steps_without_command']} step(s): "
+            f"{timing['commands_lost_by_recorder']} lost by the recorder, "
+            f"{timing['unanswered_steps']} unanswered by the loop, the rest without a sample"
+        )
+    gaps = result.get("gaps") or []
+    if gaps:
+        spans: dict[tuple[float, float], list[str]] = {}
+        for gap in gaps:  # one entry per stretch, naming every topic it silenced
+            key = (round(gap["from_s"], 3), round(gap["to_s"], 3))
+            spans.setdefault(key, []).append(gap["topic"])
+        lines.append(
+            "  gaps               "
+            + "; ".join(
+                f"{a:.3f}-{b:.3f} s {', '.join(names)}" for (a, b), names in list(spans.items())[:4]
+            )
+            + (f" (+{len(spans) - 4} more)" if len(spans) > 4 else "")
+        )
     if len(steps) > 1:
         lines.append("  steps: t [s]   from -> to [bar]   rise [s]  settling [s]  overshoot [%]")
         for s in steps:
@@ -270,6 +312,20 @@ def format_table(result: dict[str, Any]) -> str:
     for warning in result.get("warnings") or []:
         lines.append(f"  note: {warning}")
     return "\n".join(lines)
+
+
+def _plateau_lines(result: dict[str, Any]) -> list[str]:
+    """The table's line of the steady-state error per plateau of the accepted setpoint."""
+    plateaus = result.get("steady_state_errors") or []
+    if not plateaus:
+        return []
+    worst = max(abs(p["error_bar"]) for p in plateaus)
+    return [
+        f"  per plateau        worst |error| {worst:.4f} bar over {len(plateaus)} (last 10 % "
+        "of each): "
+        + ", ".join(f"{p['setpoint_bar']:.1f} bar {p['error_bar']:+.4f}" for p in plateaus[:6])
+        + (" ..." if len(plateaus) > 6 else "")
+    ]
 
 
 def read_bound(path: str) -> dict[str, Any]:
@@ -295,28 +351,235 @@ def read_bound(path: str) -> dict[str, Any]:
 UNRELIABLE_STEP_SHARE = 0.05
 
 
-def step_losses(result: dict[str, Any], n_steps: int) -> dict[str, Any]:
+def _of_topic(counts: dict[str, int] | None, topic: str) -> int:
+    """The count of the recorded topic named ``topic`` (any namespace) in ``counts`` (0)."""
+    return next(
+        (int(n) for name, n in (counts or {}).items() if name.rsplit("/", 1)[-1] == topic), 0
+    )
+
+
+def _received(series: RunSeries, topic: str) -> np.ndarray | None:
+    """Per step, whether a message of the recorded ``topic`` is on it (None: not known)."""
+    for name, mask in (series.metadata.get("received_steps") or {}).items():
+        if name.rsplit("/", 1)[-1] == topic and len(mask) == len(series.t):
+            return np.asarray(mask, dtype=bool)
+    return None
+
+
+def step_losses(
+    result: dict[str, Any], n_steps: int, series: RunSeries | None = None
+) -> dict[str, Any]:
     """How many steps the loop did not answer, or answered late, and whether that matters.
 
-    Steps without an ``actuator_command`` (``missing_samples``) and the plant's
-    ``late_commands`` are counted against the run's steps; when either exceeds
-    :data:`UNRELIABLE_STEP_SHARE` the loop did not hold its period (an overloaded realtime
-    run) and its rise time, overshoot and IAE describe a different controller.  Recorder loss
-    is not a missed step: ``lost_messages`` says what the recorder dropped.
+    A step without an ``actuator_command`` in the bag is one of three things: a command the
+    recorder lost (``lost_messages``) or never saw (``missed_at_start``): recorder loss,
+    ``commands_lost_by_recorder``; a step without a ``pressure`` sample (a driver's
+    blackout: nothing to answer); or a sample the loop left unanswered, ``unanswered_steps``
+    = steps with a pressure sample and no command, less the recorder's loss of commands.
+    That and the plant's ``late_commands`` (None without ``plant_status``) are counted against
+    the run's steps; when either exceeds :data:`UNRELIABLE_STEP_SHARE` the loop did not hold
+    its period (an overloaded realtime run) and its rise time, overshoot and IAE describe a
+    different controller.  Recorder loss is not a missed step.
     """
     command = topics.ACTUATOR_COMMAND
-    missing = next(
-        (n for name, n in (result.get("missing_samples") or {}).items() if name.endswith(command)),
-        0,
+    missing = _of_topic(result.get("missing_samples"), command)
+    by_recorder = _of_topic(result.get("lost_messages"), command) + _of_topic(
+        result.get("missed_at_start"), command
     )
+    answered = _received(series, command) if series is not None else None
+    sampled = _received(series, topics.PRESSURE) if series is not None else None
+    without = missing
+    if answered is not None and sampled is not None:
+        without = int(np.count_nonzero(sampled & ~answered))
+    lost_here = min(by_recorder, without)
+    unanswered = without - lost_here
     late = result.get("late_commands") or 0
-    share = max(missing, late) / n_steps if n_steps else 0.0
+    share = max(unanswered, late) / n_steps if n_steps else 0.0
     return {
         "steps_without_command": int(missing),
+        "commands_lost_by_recorder": int(lost_here),
+        "unanswered_steps": int(unanswered),
         "late_commands": int(late) if result.get("late_commands") is not None else None,
         "unanswered_share": share,
         "timing_reliable": share <= UNRELIABLE_STEP_SHARE,
     }
+
+
+def rate_violation_causes(
+    series: RunSeries, options: MetricsOptions = DEFAULT_OPTIONS
+) -> dict[str, dict[str, int]] | None:
+    """The rate violations of the commands, split by whether both commands were recorded.
+
+    Across a step without a recorded command (lost by the recorder, or unanswered) the held
+    value jumps to the next command at once: ``u(k+1) - u(k)`` then spans several steps of
+    the controller and may exceed the rate limit (24) without the controller ever breaking
+    it.  ``between_recorded`` counts the violations of ``du_alpha`` / ``du_v`` between two
+    consecutive recorded commands (the controller's), ``across_missing`` the rest.
+
+    Returns
+    -------
+    dict or None
+        ``{"du_alpha": {"between_recorded", "across_missing"}, "du_v": {...}}``; None when the
+        bag does not say which steps have a command.
+    """
+    answered = _received(series, topics.ACTUATOR_COMMAND)
+    if answered is None:
+        return None
+    u_alpha = np.asarray(series.u_alpha, dtype=np.float64)
+    u_v = np.asarray(series.u_v, dtype=np.float64)
+    everywhere = violations(u_alpha, u_v, series.limits, series.ts, options)
+    # a held sample as non-finite: the rates to and from it are left out (see violations)
+    recorded = violations(
+        np.where(answered, u_alpha, np.nan),
+        np.where(answered, u_v, np.nan),
+        series.limits,
+        series.ts,
+        options,
+    )
+    result = {}
+    for name in ("du_alpha", "du_v"):
+        own = int(recorded[name]["count"] or 0)
+        total = int(everywhere[name]["count"] or 0)
+        result[name] = {"between_recorded": own, "across_missing": max(0, total - own)}
+    return result
+
+
+def stream_gaps(series: RunSeries) -> list[dict[str, Any]]:
+    """Blackouts of the per-step topics: stretches without a message, in time order.
+
+    From the recorder's own list where the bag has one (``hydro_press_control.gaps``: found
+    while recording, the period learned per topic), else from the step grid: a run of at
+    least :data:`~hydro_press_control.bag.progress.GAP_PERIODS` steps without a message of a
+    per-step topic, between two with one.  ``cause`` says what the recorder knows: none of the
+    topic's messages lost (the publisher sent nothing: a blackout), some lost (the gap may be
+    the recorder's), or unknown (not a bag_recorder bag).
+
+    Returns
+    -------
+    list of dict
+        ``{"topic", "from_s", "to_s", "duration_s", "periods", "found_by", "cause"}``; times
+        from the run's first step [s]: the last message before and the first after.
+    """
+    meta = series.metadata
+    t0 = int(meta.get("t0_stamp_ns") or 0)
+    lost = meta.get("lost_messages")
+    found: list[tuple[str, float, float, int, str]] = []
+    recorded = meta.get("recorder_gaps")
+    if recorded is not None:
+        for gap in recorded:
+            found.append(
+                (
+                    gap["topic"],
+                    (gap["after_ns"] - t0) * 1e-9,
+                    (gap["before_ns"] - t0) * 1e-9,
+                    int(gap["periods"]),
+                    "recorder",
+                )
+            )
+    else:
+        t = np.asarray(series.t, dtype=np.float64)
+        for topic, mask in (meta.get("received_steps") or {}).items():
+            steps = np.flatnonzero(np.asarray(mask, dtype=bool))
+            for before, after in zip(steps[:-1].tolist(), steps[1:].tolist(), strict=True):
+                if after - before > GAP_PERIODS:
+                    found.append(
+                        (topic, float(t[before]), float(t[after]), after - before, "steps")
+                    )
+    result = []
+    for topic, start, end, periods, by in sorted(found, key=lambda g: (g[1], g[0])):
+        if lost is None:
+            cause = "unknown: not recorded by bag_recorder"
+        elif lost.get(topic, 0):
+            cause = f"the recorder lost {lost[topic]} message(s) of this topic: maybe its own"
+        else:
+            cause = "no message lost by the recorder: the publisher sent none (a blackout)"
+        result.append(
+            {
+                "topic": topic,
+                "from_s": start,
+                "to_s": end,
+                "duration_s": end - start,
+                "periods": periods,
+                "found_by": by,
+                "cause": cause,
+            }
+        )
+    return result
+
+
+#: Shortest plateau of the accepted setpoint given a steady-state error [s] (a ramp's samples
+#: and a setpoint changed at once again are no plateau).
+MIN_PLATEAU_S = 0.1
+
+
+def plateau_steady_state_errors(
+    series: RunSeries, options: MetricsOptions = DEFAULT_OPTIONS
+) -> list[dict[str, float]]:
+    """The steady-state error of every plateau of the accepted setpoint [bar].
+
+    A plateau is a maximal run of samples over which the accepted setpoint
+    (:func:`~hydro_press_control.metrics.accepted_setpoint`) does not move (no change above
+    ``move_tolerance_pa``), lasting at least :data:`MIN_PLATEAU_S`.  Its steady-state error is
+    the mean of ``P1 - x_a`` over the plateau's last ``steady_state_fraction`` (10 %, at least
+    one sample): the paper's last-10 % error taken per setpoint held, so that a long idle
+    stretch or a run ending soon after a step does not mix transients into it.
+
+    Returns
+    -------
+    list of dict
+        ``{"from_s", "to_s", "setpoint_bar", "error_bar"}`` per plateau, in time order.
+    """
+    x = accepted_setpoint(series)
+    p = np.asarray(series.pressure, dtype=np.float64)
+    t = np.asarray(series.t, dtype=np.float64)
+    if len(x) < 2:
+        return []
+    moves = np.flatnonzero(np.abs(np.diff(x)) > options.move_tolerance_pa) + 1
+    starts = np.concatenate([[0], moves])
+    ends = np.concatenate([moves, [len(x)]])  # exclusive
+    result = []
+    for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
+        if (b - a) * series.ts < MIN_PLATEAU_S:
+            continue
+        first = b - max(1, math.ceil(options.steady_state_fraction * (b - a)))
+        result.append(
+            {
+                "from_s": float(t[a]),
+                "to_s": float(t[b - 1]),
+                "setpoint_bar": float(x[b - 1] / PA_PER_BAR),
+                "error_bar": float(np.mean(p[first:b] - x[first:b]) / PA_PER_BAR),
+            }
+        )
+    return result
+
+
+def recorder_warnings(result: dict[str, Any]) -> list[str]:
+    """Sentences on what the recorder missed and on the blackouts (for ``warnings``)."""
+    notes = []
+    for topic, count in (result.get("missed_at_start") or {}).items():
+        notes.append(
+            f"{topic}: {count} message(s) published before the recorder's first (it matched "
+            "the publisher late); not in the bag, not the loop's fault"
+        )
+    gaps = result.get("gaps") or []
+    for gap in gaps[:10]:
+        notes.append(
+            f"gap in {gap['topic']}: no message from {gap['from_s']:.3f} s to {gap['to_s']:.3f} s "
+            f"({gap['periods']} periods); {gap['cause']}"
+        )
+    if len(gaps) > 10:
+        notes.append(f"{len(gaps) - 10} more gap(s) (see gaps)")
+    rates = result.get("rate_violations") or {}
+    across = {name: c["across_missing"] for name, c in rates.items() if c["across_missing"]}
+    if across:
+        notes.append(
+            "rate violations across steps without a recorded command (the held value jumps "
+            "to the next; not the controller's rate): "
+            + ", ".join(f"{name} {n}" for name, n in across.items())
+            + "; between recorded commands: "
+            + ", ".join(f"{name} {c['between_recorded']}" for name, c in rates.items())
+        )
+    return notes
 
 
 def model_in_use(series: RunSeries, model: str) -> tuple[Any, str]:
@@ -419,7 +682,8 @@ def analyze_bag(
     tuple of (RunSeries, dict)
         The run, and the metrics with ``bag``, ``label``, ``governor_mode``, ``limits_source``,
         ``storage``, ``ts_s``, ``non_finite_samples``, ``missing_samples``,
-        ``lost_messages`` and ``warnings`` added.
+        ``lost_messages``, ``missed_at_start``, ``gaps``, ``timing``, ``rate_violations``,
+        ``steady_state_errors`` and ``warnings`` added.
 
     Raises
     ------
@@ -439,11 +703,16 @@ def analyze_bag(
         "non_finite_samples": dict(meta.get("non_finite_samples") or {}),
         "missing_samples": dict(meta.get("missing_samples") or {}),
         "lost_messages": meta.get("lost_messages"),
+        "missed_at_start": meta.get("missed_at_start"),
         "warnings": list(meta.get("warnings") or []),
         "governor_modes": list(meta.get("governor_modes") or []),
         **metrics,
     }
-    losses = step_losses(result, len(series.t))
+    result["gaps"] = stream_gaps(series)
+    result["rate_violations"] = rate_violation_causes(series)
+    result["steady_state_errors"] = plateau_steady_state_errors(series)
+    result["warnings"] += recorder_warnings(result)
+    losses = step_losses(result, len(series.t), series)
     result["timing"] = losses
     if not losses["timing_reliable"]:
         result["warnings"].insert(
