@@ -2,22 +2,33 @@
 
 from __future__ import annotations
 
+import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from driver_doubles import ContractDriver
+from helpers import Spinner
 from rclpy.context import Context
 from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import FluidPressure
 
+from hydro_press_control import topics
 from hydro_press_control.bag import BagReader
-from hydro_press_control.bag.progress import GAPS_KEY, StampGaps
+from hydro_press_control.bag.progress import GAPS_KEY, LOST_KEY, StampGaps
+from hydro_press_control.cli.analyze import analyze_bag
+from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.bag_recorder import BagRecorder
+from hydro_press_control.nodes.in_process import overrides
+from hydro_press_control.nodes.pressure_controller import PressureControllerNode
+from hydro_press_control.nodes.qos import SETPOINT_PUB_QOS
+from hydro_press_control.nodes.reference_governor import ReferenceGovernorNode
 
 MS = 1_000_000
 
@@ -113,3 +124,63 @@ def test_the_recorder_stores_a_blackout_in_the_bag(ros_context: Context, tmp_pat
             "periods": 301,
         }
     ]
+
+
+def test_a_realtime_blackout_through_the_nodes_is_marked_and_analysed(
+    ros_context: Context, tmp_path: Path
+) -> None:
+    """A realtime driver stops both measurement topics for 300 samples during a rise: the
+    recorder, beside the realtime controller and governor, marks a gap of 300 ms or more on
+    each (in periods of the rate the driver really ran at: on a loaded machine in one process
+    it managed 2 ms), and the analysis lists it as a blackout (the recorder lost none)."""
+    driver = ContractDriver(ros_context, command_timeout_s=None)
+    driver.blackout_when_rising_past(30e5, 300)
+    realtime = overrides({"timing_mode": "realtime"})
+    controller = PressureControllerNode(context=ros_context, parameter_overrides=realtime)
+    governor = ReferenceGovernorNode(context=ros_context, parameter_overrides=realtime)
+    bag_path = tmp_path / "bag"
+    recording = BagRecorder(
+        context=ros_context, parameter_overrides=[Parameter("output", value=str(bag_path))]
+    )
+    operator = Node("operator", context=ros_context)
+    setpoint = operator.create_publisher(FluidPressure, topics.PRESSURE_SETPOINT, SETPOINT_PUB_QOS)
+    setpoint.publish(messages.encode_pressure(time.time_ns(), 70e5))
+    spinner = Spinner(ros_context, [driver, controller, governor, operator])
+    # the recorder in an executor and thread of its own, as in its process (SingleThreaded)
+    own = SingleThreadedExecutor(context=ros_context)
+    own.add_node(recording)
+    running = threading.Event()
+    running.set()
+
+    def spin_recorder() -> None:
+        while running.is_set():
+            own.spin_once(timeout_sec=0.05)
+
+    thread = threading.Thread(target=spin_recorder, daemon=True)
+    thread.start()
+    try:
+        assert spinner.until(lambda: driver.blackouts == 1, 120.0), "no rise past 30 bar"
+        end = driver.ticks + driver.blackout_ticks
+        assert spinner.until(lambda: driver.ticks >= end + 300, 120.0)
+    finally:
+        running.clear()
+        thread.join(timeout=30.0)
+        own.remove_node(recording)
+        own.shutdown()
+        recording.destroy_node()  # drains and closes the bag
+        spinner.destroy()
+    with BagReader(bag_path) as bag:
+        stored = yaml.safe_load(bag.custom_data[GAPS_KEY])
+        lost = yaml.safe_load(bag.custom_data[LOST_KEY])
+    longest: dict[str, int] = {}  # [ns]; the driver may run slower than 1 kHz when loaded
+    for gap in stored:
+        span = gap["before_ns"] - gap["after_ns"]
+        longest[gap["topic"]] = max(longest.get(gap["topic"], 0), span)
+    assert longest.get("/pressure", 0) >= 280 * MS and longest.get("/actuator_state", 0) >= 280 * MS
+    assert lost.get("/pressure", 0) == 0
+    _run, result = analyze_bag(str(bag_path), None, None)
+    blackout = max(
+        (g for g in result["gaps"] if g["topic"] == "/pressure"), key=lambda g: g["periods"]
+    )
+    assert blackout["found_by"] == "recorder" and "a blackout" in blackout["cause"]
+    assert blackout["duration_s"] >= 0.28
