@@ -24,7 +24,7 @@ from hydro_press_control.bag import BagError, BagReader, read_run
 from hydro_press_control.bag.cdr import decode_fluid_pressure, encode_fluid_pressure
 from hydro_press_control.bag.progress import LOST_KEY, MISSED_AT_START_KEY
 from hydro_press_control.bag.recorder_process import RecorderProcess
-from hydro_press_control.nodes.bag_recorder import BagRecorder, RecorderError
+from hydro_press_control.nodes.bag_recorder import BagRecorder, RecorderError, _received_after
 from hydro_press_control.parameters import ControllerParameters
 
 DATA_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -201,6 +201,18 @@ def test_a_publisher_that_goes_on_does_not_hold_the_stop_up(
         lost = yaml.safe_load(bag.custom_data[LOST_KEY])
     assert len(values) >= 2000 and values == [float(k) for k in range(len(values))]
     assert lost == {}
+
+
+def test_what_is_received_after_the_stop() -> None:
+    """The reception time decides, else the source time; no time, or one not on the system
+    clock (an hour past the stop), is taken as received before: written, never dropped."""
+    stop = 1_800_000_000 * 10**9
+    assert _received_after({"received_timestamp": stop + 1, "source_timestamp": 1}, stop)
+    assert not _received_after({"received_timestamp": stop, "source_timestamp": stop + 9}, stop)
+    assert _received_after({"received_timestamp": 0, "source_timestamp": stop + 5}, stop)
+    assert not _received_after({"received_timestamp": stop + 2 * 3600 * 10**9}, stop)
+    assert not _received_after({"received_timestamp": 0, "source_timestamp": 0}, stop)
+    assert not _received_after(None, stop) and not _received_after({}, stop)
 
 
 def test_a_slow_disk_does_not_cut_the_drain_short(ros_context: Context, tmp_path: Path) -> None:

@@ -153,17 +153,23 @@ LOG_TIMES = ("auto", "header", "receive")
 LOST_KEY = bag_progress.LOST_KEY
 
 
+#: A reception or source time more than this far [ns] after the stop is not on the system clock
+#: (a middleware stamping by another clock): it is taken as unknown, i.e. received before.
+_CLOCK_PLAUSIBLE_NS = 3600 * 1_000_000_000
+
+
 def _received_after(info: dict[str, Any] | None, stop_ns: int) -> bool:
     """Whether a message (its info from the middleware) arrived after ``stop_ns`` [ns].
 
-    The reception time, else the source time, on the system clock; a message of neither is
-    taken as received before (what the middleware holds of it was acknowledged).
+    The reception time, else the source time, on the system clock; a message of neither (or
+    of an implausible one) is taken as received before: what the middleware holds of it was
+    acknowledged, and is written.
     """
     if not info:
         return False
     for key in ("received_timestamp", "source_timestamp"):
         value = int(info.get(key) or 0)
-        if value > 0:
+        if 0 < value <= stop_ns + _CLOCK_PLAUSIBLE_NS:
             return value > stop_ns
     return False
 
