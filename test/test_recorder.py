@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import signal
+import threading
 import time
 from pathlib import Path
 
@@ -21,8 +22,9 @@ from std_msgs.msg import String
 from hydro_press_control import topics
 from hydro_press_control.bag import BagError, BagReader, read_run
 from hydro_press_control.bag.cdr import decode_fluid_pressure, encode_fluid_pressure
+from hydro_press_control.bag.progress import LOST_KEY, MISSED_AT_START_KEY
 from hydro_press_control.bag.recorder_process import RecorderProcess
-from hydro_press_control.nodes.bag_recorder import BagRecorder, RecorderError
+from hydro_press_control.nodes.bag_recorder import BagRecorder, RecorderError, _received_after
 from hydro_press_control.parameters import ControllerParameters
 
 DATA_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -130,17 +132,120 @@ def test_messages_waiting_at_shutdown_are_drained(ros_context: Context, tmp_path
 
 
 def test_draining_at_shutdown_stops_at_its_deadline(ros_context: Context, tmp_path: Path) -> None:
-    """A stop is not held up by messages that keep coming: drain() ends at its deadline."""
+    """A stop is not held up by messages that keep coming: drain() ends at its deadline, and
+    what it leaves is counted as not written, in the log and in the bag."""
     node = recorder(ros_context, tmp_path / "bag")
     talker = Node("talker", context=ros_context)
     try:
         publish_acked(talker, 600)
-        first = node.drain(deadline_s=0.0)  # one batch of one topic, then the deadline
-        assert first < 600
-        assert node.drain() == 600 - first  # the rest, nothing twice
+        # one batch of one topic, then the deadline: the rest is taken, counted, not written
+        assert node.drain(deadline_s=0.0) == 600
+        written = node.message_count
+        assert written < 600
+        assert node.unwritten == {"/pressure": 600 - written}
+        assert node.drain() == 0  # nothing twice
+        node.close()
     finally:
         talker.destroy_node()
         node.destroy_node()
+    with BagReader(tmp_path / "bag") as bag:
+        assert bag.topics["/pressure"].count == written
+        assert yaml.safe_load(bag.custom_data[LOST_KEY]) == {"/pressure": 600 - written}
+
+
+def test_a_publisher_that_goes_on_does_not_hold_the_stop_up(
+    ros_context: Context, tmp_path: Path
+) -> None:
+    """The drain ends at the stop instant: everything acknowledged before it is written, a
+    stream that keeps coming (a realtime plant) ends each topic's drain at its first message
+    received after the stop, which is counted, not recorded and not lost."""
+    node = recorder(ros_context, tmp_path / "bag")
+    talker = Node("talker", context=ros_context)
+    publisher = talker.create_publisher(FluidPressure, "pressure", DATA_QOS)
+    running = threading.Event()
+    running.set()
+    published = [0]
+
+    def keep_publishing() -> None:
+        k = published[0]
+        while running.is_set():
+            publisher.publish(pressure_msg(k, float(k)))
+            k += 1
+            published[0] = k
+            time.sleep(0.0002)
+
+    try:
+        wait_matched([publisher])
+        for k in range(2000):
+            publisher.publish(pressure_msg(k, float(k)))
+        published[0] = 2000
+        assert publisher.wait_for_all_acked(ACKED)
+        thread = threading.Thread(target=keep_publishing, daemon=True)
+        thread.start()
+        deadline = time.monotonic() + 60.0
+        while published[0] < 2500:  # the stream runs while the recorder stops
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+        started = time.monotonic()
+        node.close()
+        took = time.monotonic() - started
+        assert thread.is_alive() and running.is_set()  # it kept publishing throughout
+    finally:
+        running.clear()
+        talker.destroy_node()
+        node.destroy_node()
+    assert took < 30.0  # writes what had arrived; a loaded machine's pace, not the stream's
+    assert node.after_stop == {"/pressure": 1}
+    with BagReader(tmp_path / "bag") as bag:
+        values = [decode_fluid_pressure(m.data)[2] for m in bag.messages(["/pressure"])]
+        lost = yaml.safe_load(bag.custom_data[LOST_KEY])
+    assert len(values) >= 2000 and values == [float(k) for k in range(len(values))]
+    assert lost == {}
+
+
+def test_what_is_received_after_the_stop() -> None:
+    """The reception time decides, else the source time; no time, or one not on the system
+    clock (an hour past the stop), is taken as received before: written, never dropped."""
+    stop = 1_800_000_000 * 10**9
+    assert _received_after({"received_timestamp": stop + 1, "source_timestamp": 1}, stop)
+    assert not _received_after({"received_timestamp": stop, "source_timestamp": stop + 9}, stop)
+    assert _received_after({"received_timestamp": 0, "source_timestamp": stop + 5}, stop)
+    assert not _received_after({"received_timestamp": stop + 2 * 3600 * 10**9}, stop)
+    assert not _received_after({"received_timestamp": 0, "source_timestamp": 0}, stop)
+    assert not _received_after(None, stop) and not _received_after({}, stop)
+
+
+def test_a_slow_disk_does_not_cut_the_drain_short(ros_context: Context, tmp_path: Path) -> None:
+    """The stop is bounded by completeness: 2 x 1500 messages at 0.5 ms each (1.5 s) all kept."""
+    n = 1500
+    node = recorder(ros_context, tmp_path / "bag")
+    talker = Node("talker", context=ros_context)
+    write = node._bag.write
+
+    def slow_write(topic: str, data: bytes, stamp_ns: int) -> None:
+        time.sleep(0.0005)
+        write(topic, data, stamp_ns)
+
+    try:
+        pressure = talker.create_publisher(FluidPressure, "pressure", DATA_QOS)
+        command = talker.create_publisher(JointState, "actuator_command", DATA_QOS)
+        wait_matched([pressure, command])
+        for k in range(n):
+            pressure.publish(pressure_msg(k, float(k)))
+            command.publish(command_msg(k, 0.0, float(k)))
+        assert pressure.wait_for_all_acked(ACKED) and command.wait_for_all_acked(ACKED)
+        ros_context.shutdown()  # as on SIGTERM: no callback has run
+        node._bag.write = slow_write  # type: ignore[method-assign]
+        started = time.monotonic()
+        node.close()
+        took = time.monotonic() - started
+    finally:
+        talker.destroy_node()
+        node.destroy_node()
+    assert took > 1.0  # longer than the old fixed 1 s deadline
+    with BagReader(tmp_path / "bag") as bag:
+        assert bag.topics["/pressure"].count == n and bag.topics["/actuator_command"].count == n
+        assert yaml.safe_load(bag.custom_data[LOST_KEY]) == {}
 
 
 def test_topics_outside_the_contract_are_typed_from_the_graph(
@@ -321,3 +426,71 @@ def test_stop_after_s_ends_the_recording_by_itself(tmp_path: Path) -> None:
     assert "stop_after_s = 0.5 s reached" in process.log()
     with BagReader(tmp_path / "bag") as bag:
         assert bag.storage_identifier == "sqlite3" and bag.warnings == []
+
+
+def test_latched_setpoints_published_before_the_recorder_reach_the_bag(
+    ros_context: Context, tmp_path: Path
+) -> None:
+    """A transient-local setpoint publisher (the profile's QoS): its history and what follows,
+    each sample once."""
+    talker = Node("talker", context=ros_context)
+    latched = QoSProfile(
+        depth=100,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+    setpoint = talker.create_publisher(FluidPressure, "pressure_setpoint", latched)
+    for k in range(3):  # before the recorder exists
+        setpoint.publish(pressure_msg(k, 1e6 * (k + 1)))
+    node = recorder(ros_context, tmp_path / "bag", topics=["/pressure_setpoint"])
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    try:
+        deadline = time.monotonic() + 120.0
+        while node.message_count < 3:
+            assert time.monotonic() < deadline, "the latched setpoints never arrived"
+            executor.spin_once(timeout_sec=0.05)
+        for k in range(3, 5):
+            setpoint.publish(pressure_msg(k, 1e6 * (k + 1)))
+        assert setpoint.wait_for_all_acked(ACKED)
+        deadline = time.monotonic() + 120.0
+        while node.message_count < 5:
+            assert time.monotonic() < deadline, "the live setpoints never arrived"
+            executor.spin_once(timeout_sec=0.05)
+        for _ in range(20):  # a duplicate would come now
+            executor.spin_once(timeout_sec=0.01)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+        talker.destroy_node()
+        node.destroy_node()
+    with BagReader(tmp_path / "bag") as bag:
+        values = sorted(decode_fluid_pressure(m.data)[2] for m in bag.messages())
+        lost = yaml.safe_load(bag.custom_data[LOST_KEY])
+    assert values == [1e6 * (k + 1) for k in range(5)]
+    assert lost == {}
+
+
+def test_messages_published_before_the_recorder_matched_are_reported(
+    ros_context: Context, tmp_path: Path
+) -> None:
+    """A volatile publisher that started first: its early samples never reach the recorder,
+    and the bag says how many (not "no message lost" alone)."""
+    talker = Node("talker", context=ros_context)
+    pressure = talker.create_publisher(FluidPressure, "pressure", DATA_QOS)
+    for k in range(50):  # nobody subscribes yet
+        pressure.publish(pressure_msg(k, float(k)))
+    node = recorder(ros_context, tmp_path / "bag", topics=["/pressure"])
+    try:
+        wait_matched([pressure])
+        for k in range(50, 60):
+            pressure.publish(pressure_msg(k, float(k)))
+        assert pressure.wait_for_all_acked(ACKED)
+        node.close()
+    finally:
+        talker.destroy_node()
+        node.destroy_node()
+    with BagReader(tmp_path / "bag") as bag:
+        assert bag.topics["/pressure"].count == 10
+        missed = yaml.safe_load(bag.custom_data[MISSED_AT_START_KEY])
+    assert missed == {"/pressure": 50}
