@@ -325,22 +325,22 @@ def beyond_cases(runs: Runs) -> str:
     return markdown(header, rows)
 
 
-#: docs/beyond_the_paper.md's invented profiles (config/profiles/).
-BEYOND_PROFILES = (
-    "press_cycle",
-    "staircase",
-    "ramp_then_step",
-    "fast_reversals",
-    "setpoint_max",
-    "above_setpoint_max",
-    "small_steps",
-)
+#: Built-in profiles that docs/beyond_the_paper.md does not show as invented ones: the paper's
+#: two cases and the identification excitation.
+NOT_INVENTED = ("mild", "violent", "identification")
+
+
+def invented_profiles() -> list[str]:
+    """The profiles made up for the default design (config/profiles/), by name."""
+    from hydro_press_control.profiles import builtin_profiles
+
+    return [name for name in builtin_profiles() if name not in NOT_INVENTED]
 
 
 def beyond_profiles(runs: Runs) -> str:
     """docs/beyond_the_paper.md: the invented profiles, paper against default (smooth RG)."""
     rows = []
-    for profile in BEYOND_PROFILES:
+    for profile in invented_profiles():
         for design in ("paper", "default"):
             m = runs.run(profile, design, "smooth")
             end = (m.get("accepted_setpoint") or {}).get("steady_state_error_bar")
