@@ -47,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-from hydro_press_control import model
+from hydro_press_control import model, topics
 from hydro_press_control._jit import njit
 from hydro_press_control.parameters import (
     PLANT_SPECS,
@@ -395,6 +395,9 @@ def plant_response(
 
 #: The actuator_state signals the fit needs (positions; a missing velocity is differentiated).
 NEEDED_SIGNALS = ("piston_position", "swashplate_angle", "valve_position")
+#: The topics a recording must hold: what a press driver publishes and what it is commanded
+#: (docs/driver_contract.md); the setpoint and reference are not used.
+NEEDED_TOPICS = (topics.PRESSURE, topics.ACTUATOR_STATE, topics.ACTUATOR_COMMAND)
 
 
 @dataclass(frozen=True)

@@ -15,12 +15,14 @@ import numpy as np
 import pytest
 
 from hydro_press_control.bag import write_run_bag
+from hydro_press_control.bag.errors import BagError
 from hydro_press_control.bag.run_reader import read_run
 from hydro_press_control.cli import identify as cli
 from hydro_press_control.cli.common import load_parameter_sets
 from hydro_press_control.identification import (
     EXCITATION_DURATION,
     IDENTIFIED_PARAMETERS,
+    NEEDED_TOPICS,
     IdentificationError,
     IdentificationOptions,
     compliance,
@@ -209,6 +211,115 @@ def test_a_foreign_driver_bag_without_velocities_or_parameters(short_run, tmp_pa
     assert result.estimates["pump_flow_gain"].estimate == pytest.approx(
         TRUTH.pump_flow_gain, rel=0.1
     )
+
+
+def write_driver_bag(series, path: Path) -> Path:
+    """``series`` as a foreign press driver's recording made with rosbags alone.
+
+    Only the driver's topics (docs/driver_contract.md): ``/pressure``, ``/actuator_state``
+    (joints in another order than the package's, positions only) and ``/actuator_command``;
+    no setpoint, reference, clock or parameters; sqlite3 storage; wall-clock stamps with up
+    to 0.1 ms of jitter, as a realtime driver stamps its samples.
+    """
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    pressure_t = store.types["sensor_msgs/msg/FluidPressure"]
+    joints_t = store.types["sensor_msgs/msg/JointState"]
+    header_t = store.types["std_msgs/msg/Header"]
+    time_t = store.types["builtin_interfaces/msg/Time"]
+    jitter = np.random.default_rng(3).uniform(-1e5, 1e5, series.t.size).astype(np.int64)
+    stamps = 1_767_000_000_000_000_000 + np.rint(series.t * 1e9).astype(np.int64) + jitter
+
+    def header(ns: int):
+        return header_t(stamp=time_t(sec=int(ns // 10**9), nanosec=int(ns % 10**9)), frame_id="")
+
+    def joints(ns: int, names: list[str], position: list[float]):
+        empty = np.zeros(0, dtype=np.float64)
+        return joints_t(
+            header=header(ns),
+            name=names,
+            position=np.asarray(position, dtype=np.float64),
+            velocity=empty,
+            effort=empty,
+        )
+
+    with Writer(path, version=9, storage_plugin=StoragePlugin.SQLITE3) as bag:
+        conn_p = bag.add_connection("/pressure", pressure_t.__msgtype__, typestore=store)
+        conn_s = bag.add_connection("/actuator_state", joints_t.__msgtype__, typestore=store)
+        conn_c = bag.add_connection("/actuator_command", joints_t.__msgtype__, typestore=store)
+        for k, ns in enumerate(stamps.tolist()):
+            p = pressure_t(
+                header=header(ns), fluid_pressure=float(series.pressure[k]), variance=0.0
+            )
+            bag.write(conn_p, ns, store.serialize_cdr(p, pressure_t.__msgtype__))
+            state = joints(
+                ns,
+                ["valve", "piston", "swashplate"],
+                [
+                    float(series.valve_position[k]),
+                    float(series.piston_position[k]),
+                    float(series.swashplate_angle[k]),
+                ],
+            )
+            bag.write(conn_s, ns + 20_000, store.serialize_cdr(state, joints_t.__msgtype__))
+            command = joints(
+                ns, ["swashplate", "valve"], [float(series.u_alpha[k]), float(series.u_v[k])]
+            )
+            bag.write(conn_c, ns + 300_000, store.serialize_cdr(command, joints_t.__msgtype__))
+    return path
+
+
+def test_a_bag_of_the_driver_topics_alone_identifies(short_run, tmp_path: Path, capsys) -> None:
+    bag = write_driver_bag(short_run, tmp_path / "driver")
+    # the analysis needs the setpoint and reference: it names them
+    with pytest.raises(BagError, match="pressure_setpoint"):
+        read_run(bag)
+    out = tmp_path / "out"
+    assert cli.main([str(bag), "--out", str(out), "--json"]) == 0, capsys.readouterr().err
+    identified = json.loads(capsys.readouterr().out)["parameters"]
+    for name, rel in (("contact_stiffness", 0.02), ("pump_flow_gain", 0.05)):
+        assert identified[name]["estimate"] == pytest.approx(getattr(TRUTH, name), rel=rel)
+    series = read_run(bag, require=NEEDED_TOPICS)
+    assert series.metadata["absent_topics"] == ["/pressure_setpoint", "/pressure_reference"]
+    assert np.isnan(series.setpoint).all() and np.isnan(series.reference).all()
+    assert any("not recorded" in w for w in series.metadata["warnings"])
+    np.testing.assert_array_equal(series.pressure, short_run.pressure)
+    np.testing.assert_array_equal(series.valve_position, short_run.valve_position)
+    np.testing.assert_array_equal(series.u_v, short_run.u_v)
+
+
+def test_a_driver_bag_without_commands_is_exit_2_naming_them(short_run, tmp_path: Path, capsys):
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    pressure_t = store.types["sensor_msgs/msg/FluidPressure"]
+    bag = tmp_path / "pressure_only"
+    with Writer(bag, version=9) as writer:
+        conn = writer.add_connection("/pressure", pressure_t.__msgtype__, typestore=store)
+        for k in range(200):
+            msg = pressure_t(
+                header=store.types["std_msgs/msg/Header"](
+                    stamp=store.types["builtin_interfaces/msg/Time"](sec=0, nanosec=k * 10**6),
+                    frame_id="",
+                ),
+                fluid_pressure=1e6,
+                variance=0.0,
+            )
+            writer.write(conn, k * 10**6, store.serialize_cdr(msg, pressure_t.__msgtype__))
+    assert cli.main([str(bag), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "/actuator_state" in err and "/actuator_command" in err
+    assert "pressure_setpoint" not in err
+
+
+def test_read_run_refuses_an_unknown_required_topic(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="unknown topic"):
+        read_run(tmp_path / "none", require=("pressure", "nonsense"))
+    with pytest.raises(ValueError, match="must be required"):
+        read_run(tmp_path / "none", require=("actuator_command",))
 
 
 def test_missing_actuator_state_is_exit_2_naming_it(short_run, tmp_path: Path, capsys) -> None:

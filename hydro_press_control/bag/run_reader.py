@@ -29,7 +29,11 @@ the control steps by header stamp:
   (``bag/time_checks.py``); ``metadata["backward_stamps"]``: ``{topic: count}``.
 
 Required topics: ``pressure``, ``pressure_setpoint``, ``pressure_reference``,
-``actuator_command``; the others are optional and give ``None`` fields when absent.
+``actuator_command``; the others are optional and give ``None`` fields when absent.  A caller
+that needs fewer (the identification reads a press driver's recording: ``pressure``,
+``actuator_state`` and ``actuator_command`` only) names them with ``require``: a required
+topic it does not need and the bag lacks gives NaN at every step (``setpoint``,
+``reference``), listed in ``metadata["absent_topics"]`` and warned about.
 """
 
 from __future__ import annotations
@@ -302,12 +306,35 @@ def _column_or_none(grid: np.ndarray | None, col: int) -> np.ndarray | None:
     return values.copy() if np.isfinite(values).all() else None
 
 
+def needed_topics(require: Iterable[str] | None) -> tuple[str, ...]:
+    """The topics a read needs: ``require`` (checked), or :data:`REQUIRED_TOPICS` if None.
+
+    Raises
+    ------
+    ValueError
+        If a name is not a topic of the contract with signals, or ``pressure`` (the step grid)
+        is not among them.
+    """
+    if require is None:
+        return REQUIRED_TOPICS
+    names = tuple(dict.fromkeys(require))
+    unknown = [n for n in names if n not in _SPECS]
+    if unknown:
+        raise ValueError(
+            f"require: unknown topic(s) {', '.join(unknown)} (the contract's: {', '.join(_SPECS)})"
+        )
+    if topics.PRESSURE not in names:
+        raise ValueError(f"require: {topics.PRESSURE} defines the steps and must be required")
+    return names
+
+
 def read_run(
     path: str | os.PathLike[str],
     *,
     limits: LimitsChoice | ConstraintLimits | None = None,
     namespace: str | None = None,
     label: str | None = None,
+    require: Iterable[str] | None = None,
 ) -> RunSeries:
     """Read a recording of one run into a :class:`RunSeries` (see the module docstring).
 
@@ -322,6 +349,10 @@ def read_run(
         Namespace of the nodes; default: the one of the only recorded ``pressure`` topic.
     label : str, optional
         Label of the run; default: the governor mode, else the bag's name.
+    require : iterable of str, optional
+        The contract topics (relative names) the bag must hold; default
+        :data:`REQUIRED_TOPICS` (what the metrics need).  Signals of the other
+        :data:`REQUIRED_TOPICS` the bag lacks are NaN at every step.
 
     Returns
     -------
@@ -333,7 +364,8 @@ def read_run(
         ``limits_source``, ``held_samples``, ``aligned_by_bag_time``, ``non_finite_samples``,
         ``missing_samples`` (steps without a message, per per-step topic), ``lost_messages``
         (the recorder's count of messages lost, per topic; None for a bag of another
-        recorder) and ``warnings``.
+        recorder), ``absent_topics`` (required topics not needed by ``require`` and not
+        recorded) and ``warnings``.
 
     Raises
     ------
@@ -345,10 +377,11 @@ def read_run(
         If a topic has the wrong type or JointState names.
     """
     path = Path(path)
-    raw = _read_messages(path, namespace)
+    needed = needed_topics(require)
+    raw = _read_messages(path, namespace, needed)
     names, samples = raw.names, raw.samples
     warnings = list(raw.warnings)
-    _check_samples(path, raw)
+    _check_samples(path, raw, needed)
     recorded = _recorded_parameters(raw.parameters, path)
     controller = recorded.get(ControllerParameters.NODE_NAME)
     ts_param = controller.Ts if controller is not None else None
@@ -366,7 +399,15 @@ def read_run(
     warnings += _lost_warnings(raw.lost)
     warnings += _non_finite_warnings(_non_finite_counts(placed, names), names)
     grids = {name: grid.values for name, grid in placed.items()}
-    _check_finite(path, raw, grids)
+    _check_finite(path, raw, grids, needed)
+    absent = [name for name in REQUIRED_TOPICS if grids.get(name) is None]
+    if absent:
+        lacking = [s.name for name in absent for s in _SPECS[name].signals if s.series == "steps"]
+        warnings.append(
+            f"{', '.join(names[n] for n in absent)} not recorded (a press driver's recording?): "
+            f"{', '.join(lacking)} are NaN; the identification needs none of them, the metrics "
+            "do"
+        )
 
     status = samples.get(topics.GOVERNOR_STATUS)
     segments = mode_segments(status.stamps, status.frames, t0_ns) if status is not None else []
@@ -383,12 +424,13 @@ def read_run(
         ts,
         np.arange(n) * ts,
         choice.limits,
-        _series_signals(grids),
+        _series_signals(grids, n),
         label=label or mode or path.name,
         late_commands=_last_count(grids, topics.PLANT_STATUS, "late_commands"),
         metadata={
             **_metadata(raw, placed, t0_ns, mode, choice.source, backward, warnings),
             "governor_modes": segments,
+            "absent_topics": [names[n] for n in absent],
         },
     )
 
@@ -443,8 +485,11 @@ class _Recording:
     lost: dict[str, int] | None
 
 
-def _read_messages(path: Path, namespace: str | None) -> _Recording:
-    """Decode the contract's topics and the nodes' parameters of one namespace of a bag."""
+def _read_messages(path: Path, namespace: str | None, needed: Sequence[str]) -> _Recording:
+    """Decode the contract's topics and the nodes' parameters of one namespace of a bag.
+
+    ``needed``: the topics the bag must hold (:func:`needed_topics`).
+    """
     with BagReader(path) as reader:
         bag_topics = reader.topics
         ns = (
@@ -453,7 +498,7 @@ def _read_messages(path: Path, namespace: str | None) -> _Recording:
             else find_namespace(bag_topics, path) or "/"
         )
         names = {name: _join(ns, name) for name in REQUIRED_TOPICS + OPTIONAL_TOPICS}
-        _check_topics(path, bag_topics, names)
+        _check_topics(path, bag_topics, names, needed)
         parameter_topics = {
             topic: node
             for topic, info in bag_topics.items()
@@ -503,9 +548,9 @@ def _read_messages(path: Path, namespace: str | None) -> _Recording:
         )
 
 
-def _check_samples(path: Path, raw: _Recording) -> None:
-    """Every required topic has messages (:class:`MissingTopicError` names those without)."""
-    missing = [n for n in REQUIRED_TOPICS if not raw.samples.get(n) or not raw.samples[n].rows]
+def _check_samples(path: Path, raw: _Recording, needed: Sequence[str]) -> None:
+    """Every needed topic has messages (:class:`MissingTopicError` names those without)."""
+    missing = [n for n in needed if not raw.samples.get(n) or not raw.samples[n].rows]
     if missing:
         raise MissingTopicError(
             f"bag {path}: no messages on {', '.join(raw.names[n] for n in missing)}",
@@ -576,9 +621,11 @@ def _non_finite_warnings(non_finite: Mapping[str, int], names: Mapping[str, str]
     return warnings
 
 
-def _check_finite(path: Path, raw: _Recording, grids: Mapping[str, np.ndarray | None]) -> None:
-    """Every required topic has a finite value within the run's steps."""
-    for name in REQUIRED_TOPICS:
+def _check_finite(
+    path: Path, raw: _Recording, grids: Mapping[str, np.ndarray | None], needed: Sequence[str]
+) -> None:
+    """Every needed topic has a finite value within the run's steps."""
+    for name in needed:
         if grids[name] is None:
             raise MissingTopicError(
                 f"bag {path}: {raw.names[name]} has no finite value within the run's steps",
@@ -587,10 +634,11 @@ def _check_finite(path: Path, raw: _Recording, grids: Mapping[str, np.ndarray | 
             )
 
 
-def _series_signals(grids: Mapping[str, np.ndarray | None]) -> dict[str, np.ndarray | None]:
-    """The ``RunSeries`` signals of the grids by name.
+def _series_signals(grids: Mapping[str, np.ndarray | None], n: int) -> dict[str, np.ndarray | None]:
+    """The ``RunSeries`` signals of the grids by name (``n`` steps).
 
-    A required topic's column is taken as it is (non-finite commands stay); an optional
+    A required topic's column is taken as it is (non-finite commands stay; NaN at every step
+    for a required topic not recorded, see ``require`` of :func:`read_run`); an optional
     signal is None unless finite at every step.
     """
     result: dict[str, np.ndarray | None] = {}
@@ -600,8 +648,8 @@ def _series_signals(grids: Mapping[str, np.ndarray | None]) -> dict[str, np.ndar
             if signal.series != "steps":
                 continue
             if spec.required:
-                assert grid is not None  # _check_finite
-                result[signal.name] = typed_signal(grid[:, col], signal.kind)
+                values = grid[:, col] if grid is not None else np.full(n, np.nan)
+                result[signal.name] = typed_signal(values, signal.kind)
                 continue
             values = _column_or_none(grid, col)
             result[signal.name] = typed_signal(values, signal.kind) if values is not None else None
@@ -617,15 +665,17 @@ def _last_count(grids: Mapping[str, np.ndarray | None], topic: str, signal: str)
     return int(grid[-1, col])
 
 
-def _check_topics(path: Path, bag_topics: Mapping[str, TopicInfo], names: dict[str, str]) -> None:
+def _check_topics(
+    path: Path, bag_topics: Mapping[str, TopicInfo], names: dict[str, str], needed: Sequence[str]
+) -> None:
     for name, topic in names.items():
         info = bag_topics.get(topic)
         if info is not None and info.msgtype != _TYPES[name]:
             raise TopicTypeError(
                 f"bag {path}: {topic} has type {info.msgtype}, the contract's is {_TYPES[name]}"
             )
-    missing = [n for n in REQUIRED_TOPICS if bag_topics.get(names[n]) is None]
-    empty = [n for n in REQUIRED_TOPICS if n not in missing and bag_topics[names[n]].count == 0]
+    missing = [n for n in needed if bag_topics.get(names[n]) is None]
+    empty = [n for n in needed if n not in missing and bag_topics[names[n]].count == 0]
     if not missing and not empty:
         return
     parts = []
@@ -636,8 +686,8 @@ def _check_topics(path: Path, bag_topics: Mapping[str, TopicInfo], names: dict[s
     present = sorted(bag_topics)
     hint = " (is it a recording of hydro_press_control?)" if missing else ""
     raise MissingTopicError(
-        f"bag {path} {' and '.join(parts)}: the analysis needs "
-        f"{', '.join(names[n] for n in REQUIRED_TOPICS)}; the bag has "
+        f"bag {path} {' and '.join(parts)}: reading it needs "
+        f"{', '.join(names[n] for n in needed)}; the bag has "
         f"{', '.join(present) or 'no topics'}{hint}",
         tuple(missing + empty),
         tuple(present),
@@ -675,7 +725,14 @@ def _grid(
 ) -> tuple[int, float, int]:
     stamps = np.unique(np.asarray(pressure.stamps, dtype=np.int64))
     if len(stamps) >= 2:
-        ts_ns = float(np.median(np.diff(stamps)))
+        intervals = np.diff(stamps)
+        ts_ns = float(np.median(intervals))
+        # the whole span over its number of periods (each interval's, rounded): the median of
+        # jittered intervals (a realtime driver's stamps) is off by a fraction of a
+        # microsecond, which adds up to whole periods over a long run
+        periods = int(np.rint(intervals / ts_ns).sum())
+        if periods > 0:
+            ts_ns = float(stamps[-1] - stamps[0]) / periods
     elif ts_param is not None:
         ts_ns = ts_param * 1e9
     else:

@@ -44,6 +44,7 @@ from hydro_press_control.cli.common import (
     quiet_broken_pipe,
 )
 from hydro_press_control.identification import (
+    NEEDED_TOPICS,
     IdentificationError,
     IdentificationOptions,
     IdentificationResult,
@@ -176,7 +177,7 @@ def run(args: argparse.Namespace) -> int:
     runs = []
     for bag in args.bags:
         _progress(f"reading {bag}")
-        runs.append(read_run(bag, namespace=args.namespace))
+        runs.append(read_run(bag, namespace=args.namespace, require=NEEDED_TOPICS))
     result = identify(runs, base, options, progress=_progress)
     out = Path(args.out)
     write_outputs(result, out, controller, governor)
