@@ -26,7 +26,11 @@ model's response:
 Uncertainty: the covariance ``s^2 (J^T J)^-1`` of each stage's estimate (s^2 the residual
 variance), whose diagonal gives the 95 % intervals; where the cost is not quadratic over that
 interval (checked along the linearised profile path of each parameter), the interval is the
-likelihood-ratio one, found on that path.  A parameter is *identifiable* when its 95 % interval is
+likelihood-ratio one, found on that path.  The Jacobian's covariance takes the residuals as
+white; in the closed loop the sensor's noise moves the press, and the residuals of a window
+correlate.  So a block bootstrap over the pressure fit's windows (and over 0.2 s runs of the
+piston balance) resamples whole windows, refitted linearly (:func:`block_bootstrap`), and each
+interval is the wider of the two.  A parameter is *identifiable* when its 95 % interval is
 narrower than :data:`IDENTIFIABLE_HALF_WIDTH` of its scale; the report says which are not (the
 split of the compliance into bulk modulus and dead volume, typically: only their ratio acts
 while the ram rests on the workpiece) and which combinations the data determine instead.
@@ -610,9 +614,10 @@ class Estimate:
     base : float
         The base model's value (the fit's starting point).
     interval : str
-        ``jacobian`` (s^2 (J^T J)^-1, checked quadratic along the profile path) or
+        ``jacobian`` (s^2 (J^T J)^-1, checked quadratic along the profile path),
         ``likelihood ratio`` (where the cost was not quadratic: the endpoints where the cost
-        rises by chi2(1, 0.95) s^2 along that path).
+        rises by chi2(1, 0.95) s^2 along that path) or ``block bootstrap`` (where the
+        bootstrap's percentile interval over the windows was wider: :func:`block_bootstrap`).
     """
 
     name: str
@@ -771,6 +776,8 @@ def _stage_fit(
     jac_sparsity: Any = None,
     residual_unit: float = 1.0,
     resolution: float = 0.0,
+    bootstrap_rows: int = 0,
+    bootstrap_group: int = 1,
     progress: ProgressCallback | None = None,
 ) -> tuple[StageFit, np.ndarray]:
     """Least squares of ``fun`` from ``z0``; estimates with 95 % intervals; diagnostics.
@@ -779,6 +786,10 @@ def _stage_fit(
     coordinates are the parameters, the others nuisance (one per block of rows).
     ``resolution`` [the residual's unit] is the least residual standard deviation the
     intervals assume: a noise-free signal (a simulated actuator) still has a finite resolution.
+    The block bootstrap (:func:`block_bootstrap`) resamples the nuisance blocks (the windows,
+    ``bootstrap_group`` consecutive ones together) or, without nuisance, runs of
+    ``bootstrap_rows`` consecutive rows (0: no bootstrap); each
+    interval is the wider of the Jacobian's (or likelihood-ratio) one and the bootstrap's.
     """
     from scipy.optimize import brentq, least_squares
 
@@ -838,6 +849,19 @@ def _stage_fit(
         z, r = z + step, trial
     s2 = max(float(r @ r) / dof, (resolution / residual_unit) ** 2)
     cov = s2 * np.linalg.pinv(info)
+    if blocks:
+        boot_blocks: list[tuple[int, int]] = list(blocks)
+    elif bootstrap_rows > 0:
+        boot_blocks = [
+            (a, min(a + bootstrap_rows, r.size)) for a in range(0, r.size, bootstrap_rows)
+        ]
+    else:
+        boot_blocks = []
+    steps = (
+        block_bootstrap(jg, r, boot_blocks, nuisance if blocks else None, group=bootstrap_group)
+        if len(boot_blocks) >= MIN_BOOTSTRAP_BLOCKS * bootstrap_group
+        else None
+    )
     # singular values of the projected problem: sqrt of the information's eigenvalues
     eig, vec = np.linalg.eigh(info)
     sv = np.sqrt(np.clip(eig[::-1], 0.0, None))
@@ -882,6 +906,13 @@ def _stage_fit(
                 t = brentq(lambda t, d=sign * direction: path_cost(d, t) - CHI2_95, 1e-3, t_max)
                 ends.append(u + sign * half * t)
             lo_u, hi_u = ends
+        if steps is not None:
+            # the block bootstrap's percentile interval, where it is wider
+            shifts = steps @ g
+            low_b, high_b = np.percentile(shifts, [2.5, 97.5])
+            if u + low_b < lo_u or u + high_b > hi_u:
+                how = "block bootstrap"
+            lo_u, hi_u = min(lo_u, u + float(low_b)), max(hi_u, u + float(high_b))
         value = q.value(u)
         ci = (q.value(lo_u), q.value(hi_u))
         std = abs(q.value(u + sd_u) - q.value(u - sd_u)) / 2.0
@@ -915,6 +946,90 @@ def _stage_fit(
     )
     return stage, z
 
+
+def block_bootstrap(
+    jac: np.ndarray,
+    residuals: np.ndarray,
+    blocks: Sequence[tuple[int, int]],
+    nuisance: Sequence[np.ndarray] | None = None,
+    replicates: int | None = None,
+    seed: int | None = None,
+    group: int = 1,
+) -> np.ndarray:
+    r"""Replicates of the estimate's shift under a block bootstrap (linearised refits).
+
+    The rows of the residuals are cut into ``blocks`` (row ranges: the windows of a fit, or
+    runs of consecutive rows), which are resampled with replacement; each replicate is refitted
+    by one Gauss-Newton step from the estimate with the blocks' own Jacobians and residuals:
+
+    .. math:: \delta^* = -\Big(\sum_b c_b \tilde J_b^T \tilde J_b\Big)^{-1}
+              \sum_b c_b \tilde J_b^T \tilde r_b,
+
+    ``c_b`` the block's count in the replicate.  With ``nuisance`` (block b's column of its own
+    nuisance parameter, a window's initial pressure) ``J_b`` and ``r_b`` are projected
+    orthogonally to it, as the nuisance is refitted with its window.  Resampling whole blocks
+    keeps what the Jacobian interval ``s^2 (J^T J)^{-1}`` assumes away: residuals correlated
+    within a block (the closed loop feeds the sensor's noise back into the motion) and noise
+    whose level changes along the recording; the spread of the shifts is the sandwich
+    covariance's, with its percentiles.
+
+    Parameters
+    ----------
+    jac : ndarray, shape (rows, n)
+        Jacobian of the residuals in the global coordinates.
+    residuals : ndarray, shape (rows,)
+        Residuals at the estimate.
+    blocks : sequence of (start, end)
+        Row ranges, disjoint.
+    nuisance : sequence of ndarray, optional
+        Per block, the nuisance column over its rows.
+    replicates, seed : int, optional
+        Number of replicates (default :data:`BOOTSTRAP_REPLICATES`) and the seed of the draws
+        (default :data:`BOOTSTRAP_SEED`: the identification is deterministic).
+    group : int
+        Consecutive blocks resampled together (windows of one stretch of the recording: the
+        noise of one window moves the press in the next).
+
+    Returns
+    -------
+    ndarray, shape (replicates, n)
+        The shifts ``delta*`` of the global coordinates.
+    """
+    n = jac.shape[1]
+    info = np.empty((len(blocks), n, n))
+    grad = np.empty((len(blocks), n))
+    for b, (r0, r1) in enumerate(blocks):
+        jb, rb = jac[r0:r1], residuals[r0:r1]
+        if nuisance is not None:
+            col = nuisance[b]
+            ss = float(col @ col)
+            if ss > 0.0:
+                jb = jb - np.outer(col, col @ jb) / ss
+                rb = rb - col * float(col @ rb) / ss
+        info[b] = jb.T @ jb
+        grad[b] = jb.T @ rb
+    if group > 1:
+        ends = np.arange(0, len(blocks), group)
+        info = np.add.reduceat(info, ends, axis=0)
+        grad = np.add.reduceat(grad, ends, axis=0)
+    rng = np.random.default_rng(BOOTSTRAP_SEED if seed is None else seed)
+    count = replicates or BOOTSTRAP_REPLICATES
+    draws = rng.multinomial(len(grad), np.full(len(grad), 1.0 / len(grad)), size=count)
+    weights = draws.astype(float)
+    total_info = np.einsum("rb,bij->rij", weights, info)
+    total_grad = weights @ grad
+    return -np.einsum("rij,rj->ri", np.linalg.pinv(total_info), total_grad)
+
+
+#: Replicates of the block bootstrap, and the seed of its draws.
+BOOTSTRAP_REPLICATES = 2000
+BOOTSTRAP_SEED = 20261
+#: Fewest blocks a bootstrap resamples (fewer: the Jacobian's interval alone).
+MIN_BOOTSTRAP_BLOCKS = 20
+#: Rows of a block of the piston fit's bootstrap: 250 pairs of periods, 0.5 s at 1 kHz.
+PISTON_BOOTSTRAP_ROWS = 250
+#: Length of the stretches of the pressure fit's windows the bootstrap resamples together [s].
+BOOTSTRAP_STRETCH = 1.0
 
 #: The least noise the intervals assume on an actuator position, as a fraction of its limit
 #: (no sensor resolves better than a millionth of its range).
@@ -1148,6 +1263,7 @@ def fit_piston(
         names,
         residual_unit=unit,
         resolution=PRESSURE_RESOLUTION,
+        bootstrap_rows=PISTON_BOOTSTRAP_ROWS,
         progress=progress,
     )
     stage.traces = {
@@ -1325,6 +1441,7 @@ def fit_pressure(
         jac_sparsity=sparsity,
         residual_unit=unit,
         resolution=PRESSURE_RESOLUTION,
+        bootstrap_group=max(1, round(BOOTSTRAP_STRETCH / options.window)),
         progress=progress,
     )
     residuals(z)
@@ -1726,6 +1843,10 @@ def plant_section(result: IdentificationResult) -> dict[str, dict[str, Any]]:
     return {PlantParameters.NODE_NAME: result.plant.to_dict()}
 
 
+#: A parameter whose 95 % interval's half-width is at most this fraction of its estimate (of
+#: :func:`leakage_scale` for the leakage) is held at its estimate in ``study.yaml``.
+NEGLIGIBLE_HALF_WIDTH = 1e-3
+
 #: Study defaults of ``study.yaml``.
 STUDY_SAMPLES = 32
 STUDY_PROFILES = ("staircase",)
@@ -1739,10 +1860,13 @@ def study_spec(result: IdentificationResult, params_file: str = "nominal.yaml") 
     except the dead volume when only the ratio beta_e / V01 is identified: then it is held at
     its estimate and the bulk modulus drawn over the ratio's interval times that estimate (the
     two act through their ratio; drawn apart, the box would hold capacitances the data
-    exclude).  Parameters of the base plant that differ from the package's defaults, and the
-    estimated sensor noise, are held at their values (a one-value ``values`` axis).  The
-    controller and governor are ``params_file`` (``nominal.yaml``, the identified nominal
-    model).
+    exclude).  A parameter whose interval's half-width is at most
+    :data:`NEGLIGIBLE_HALF_WIDTH` of its estimate (the actuators' and the load stiffness',
+    typically a millionth) is held at its estimate: each drawn parameter doubles the corners
+    a tuning evaluates, and these change no run.  Parameters of the base plant that differ
+    from the package's defaults, and the estimated sensor noise, are held at their values (a
+    one-value ``values`` axis).  The controller and governor are ``params_file``
+    (``nominal.yaml``, the identified nominal model).
     """
     uncertainty: dict[str, Any] = {}
     estimates = result.estimates
@@ -1760,7 +1884,8 @@ def study_spec(result: IdentificationResult, params_file: str = "nominal.yaml") 
         spec = PLANT_SPECS[name]
         low = max(low, spec.minimum if spec.minimum is not None else low)
         high = min(high, spec.maximum if spec.maximum is not None else high)
-        if not high > low:
+        reference = leakage_scale(result.base) if name == "leakage_coefficient" else e.estimate
+        if not high > low or (high - low) / 2.0 <= NEGLIGIBLE_HALF_WIDTH * abs(reference):
             uncertainty[key] = {"values": [float(getattr(result.plant, name))]}
         else:
             uncertainty[key] = {"uniform": [float(low), float(high)]}

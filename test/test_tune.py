@@ -228,6 +228,37 @@ def test_an_infeasible_chunk_ends_the_trial_and_the_order_is_kept(spec) -> None:
     assert full.objective("mean") == pytest.approx(0.05)
 
 
+def test_the_search_never_ends_slower_than_a_study_design_that_meets_the_constraints(
+    spec,
+) -> None:
+    pytest.importorskip("optuna")
+    settings = search.parse_settings({"trials": 6}, spec)
+    gain = "reference_governor.feedback_gain"
+
+    def fake(batch):
+        # the study's own design (no design values in its tasks) rises fastest, all meet
+        rows = []
+        for task in batch:
+            rise = 0.04 if gain not in task.parameters else 0.06
+            steps = json.dumps([{"rise_time_s": rise, "overshoot_pct": 1.0}])
+            rows.append(_row(**{"accepted_setpoint.steps": steps}))
+        return rows
+
+    result = search.tune(spec, settings, fake)
+    assert result.best is not None and result.best.number == search.BEFORE
+    assert result.after is result.before
+    assert result.after.objective("mean") == pytest.approx(0.04)
+    assert (result.controller, result.governor) == (spec.controller, spec.governor)
+    assert "the study's own design (no trial was faster)" in search.parameter_file_text(
+        result, spec
+    )
+    # the study's design met the constraints: its governor faster next
+    base = result.trials[0].point[gain]
+    assert [t.point[gain] / base for t in result.trials[1:4]] == pytest.approx(
+        list(search.FASTER_FACTORS)
+    )
+
+
 def test_a_tiny_search_in_process_is_deterministic_and_better_than_before(spec, tmp_path) -> None:
     pytest.importorskip("optuna")
     settings = search.parse_settings(spec.raw.get("tune"), spec)

@@ -24,8 +24,11 @@ The search
 Optuna's TPE sampler (seeded, with its constraint handling: a trial's constraint values are
 the counts of violating runs, stalls, unreached steps and failures, and the worst overshoot
 beyond the bound) proposes the designs one after the other; the first trials are the study's
-own design (``params`` or the package defaults) and that design with its governor (K_f, M_f)
-0.8, 0.64 and 1.25 times as fast (:func:`seed_points`), where they lie in the space.  Each
+own design (``params`` or the package defaults), then that design with its governor (K_f, M_f)
+1.25, 1.6 and 2 times as fast if it met the constraints, else 0.8, 0.64 and 0.5 times
+(:func:`seed_points`), where they lie in the space.  Where the study's own design meets the
+constraints and no trial is faster, it is the result: the search never ends slower than the
+design it starts from.  Each
 trial's runs go to the Dask workers (:class:`hydro_press_control.study.engine.Evaluator`) in
 chunks of ``chunk`` runs, the presses that failed most often in earlier trials first; a trial
 stops at the first chunk with an infeasible run (it is infeasible whatever the rest gives).  Every
@@ -539,25 +542,31 @@ def baseline_point(settings: TuneSettings, spec: StudySpec) -> dict[str, float] 
     return point
 
 
-#: The governor's speed parameters and the factors of the first trials on them (the study's own
-#: design, then its governor slower and faster): a design that overshoots slightly, or has
-#: margin to spare, has its nearest feasible or faster neighbour among the first trials.
+#: The governor's speed parameters and the factors of the first trials on them: the study's own
+#: design first; then, if it met the constraints, its governor faster (it has margin to spend),
+#: else slower (it overshoots slightly): its nearest faster or feasible neighbours.
 SPEED_KEYS = ("reference_governor.feedback_gain", "reference_governor.rate_bound")
-SPEED_FACTORS = (1.0, 0.8, 0.64, 1.25)
+SPEED_FACTORS = (1.0,)
+FASTER_FACTORS = (1.25, 1.6, 2.0)
+SLOWER_FACTORS = (0.8, 0.64, 0.5)
 
 
-def seed_points(settings: TuneSettings, spec: StudySpec) -> list[dict[str, float]]:
-    """The first trials: the study's design and its governor scaled by :data:`SPEED_FACTORS`.
+def seed_points(
+    settings: TuneSettings, spec: StudySpec, factors: Sequence[float] = SPEED_FACTORS
+) -> list[dict[str, float]]:
+    """Trials from the study's design with its governor scaled by ``factors``.
 
-    Empty when the study's design lies outside the space; factors that leave the space (or
-    change nothing, without a speed dimension) are skipped.
+    :data:`SPEED_FACTORS` (the design itself) first; :data:`FASTER_FACTORS` or
+    :data:`SLOWER_FACTORS` after it, as it met the constraints or not.  Empty when the study's
+    design lies outside the space; factors that leave the space (or change nothing, without
+    a speed dimension) are skipped.
     """
     start = baseline_point(settings, spec)
     if start is None:
         return []
     dims = {d.key: d for d in settings.searched}
     points: list[dict[str, float]] = []
-    for factor in SPEED_FACTORS:
+    for factor in factors:
         point = dict(start)
         for key in SPEED_KEYS:
             if key in dims:
@@ -823,6 +832,10 @@ class TuneResult:
 
 Progress = Callable[[Trial, Trial | None, int], None]
 
+#: ``Trial.number`` of the study's own design as the result (it met the constraints and no
+#: trial was faster): the search never ends slower than the design it started from.
+BEFORE = -1
+
 
 def _suggest(trial: Any, d: Dimension) -> float:
     return float(trial.suggest_float(d.key, d.low, d.high, log=d.form == "log"))
@@ -864,6 +877,11 @@ def tune(
         study.enqueue_trial(point)
     big = 1e3  # objective of a design that cannot be built or reaches no step [s]
     for number in range(settings.trials):
+        if number == 1 and result.trials[0].point == baseline_point(settings, spec):
+            # the study's design went first: its faster or slower neighbours next
+            factors = FASTER_FACTORS if result.trials[0].feasible else SLOWER_FACTORS
+            for point in seed_points(settings, spec, factors):
+                study.enqueue_trial(point)
         t0 = time.perf_counter()
         trial = study.ask()
         point = {d.key: _suggest(trial, d) for d in settings.searched}
@@ -899,6 +917,15 @@ def tune(
         result.best = best
         if progress is not None:
             progress(record, best, settings.trials)
+    if before.feasible and (
+        result.best is None
+        or before.objective(settings.objective)
+        < result.best.evaluation.objective(  # type: ignore[union-attr]
+            settings.objective
+        )
+    ):
+        # the study's own design met the constraints and no trial was faster: keep it
+        result.best = Trial(BEFORE, {}, dict(before_values), before)
     if result.best is not None:
         result.after = result.best.evaluation
         result.controller, result.governor = design_sets(spec, result.best.values)
@@ -928,7 +955,13 @@ def parameter_file_text(result: TuneResult, spec: StudySpec) -> str:
         f"{spec.source}:",
         f"# {presses} presses drawn inside it, on the profiles "
         f"{', '.join(p.name for p in spec.profiles)} ({result.tasks} runs per design).",
-        f"# Seed {s.seed}, {len(result.trials)} trials; trial {result.best.number}: "
+        f"# Seed {s.seed}, {len(result.trials)} trials; "
+        + (
+            "the study's own design (no trial was faster)"
+            if result.best.number == BEFORE
+            else f"trial {result.best.number}"
+        )
+        + ": "
         f"{s.objective} rise time {after['objective_s']:.4f} s, max overshoot "
         f"{after['max_overshoot_pct']:.2f} % (bound {s.overshoot_max_pct:g} %), 0 violations, "
         "no stall.",
