@@ -10,7 +10,8 @@ default model.
 
 Prints per noise level and parameter: how often it was identifiable, the largest and the
 rms error of the identifiable estimates, the share within 5 % (0.05 bar) or 10 % (0.2 bar)
-and how often the 95 % interval held the truth (coverage); then the baseline (the base
+and how often the 95 % interval held the truth (coverage, with its Wilson 95 % interval over
+the presses); then the baseline (the base
 model's error) and the wall and CPU time of each identification (the CPU time is what an idle
 core takes: the fit runs in one thread).  ``--json FILE`` writes every row.
 """
@@ -23,6 +24,7 @@ import math
 import time
 
 import numpy as np
+from scipy.stats import binomtest
 
 from hydro_press_control.identification import (
     IDENTIFIABLE_HALF_WIDTH,
@@ -146,13 +148,16 @@ def summarise(rows: list[dict]) -> None:
         print(f"\nnoise {noise / 1e5:.2f} bar, {len(group)} presses, target {100 * target:g} %")
         print(
             f"{'parameter':<26}{'ident':>6}{'max err %':>10}{'rms err %':>10}"
-            f"{'in tgt':>7}{'cover':>7}{'base err %':>11}"
+            f"{'in tgt':>7}{'cover':>7}{'Wilson 95 %':>14}{'base err %':>11}"
         )
         inside_all = []
         for name in group[0]["parameters"]:
             entries = [r["parameters"][name] for r in group]
             ident = [p for p in entries if p["identifiable"]]
             cover = np.mean([p["inside"] for p in entries])
+            wilson = binomtest(sum(p["inside"] for p in entries), len(entries)).proportion_ci(
+                method="wilson"
+            )
             inside_all += [p["inside"] for p in entries]
             if name == "leakage_coefficient":
                 errors = np.array([p["estimate"] - p["truth"] for p in ident]) / LEAKAGE_MAX
@@ -166,7 +171,8 @@ def summarise(rows: list[dict]) -> None:
                 f"{name:<26}{len(ident):>6}"
                 f"{100 * np.max(np.abs(errors)) if errors.size else math.nan:>10.2f}"
                 f"{100 * np.sqrt(np.mean(errors**2)) if errors.size else math.nan:>10.2f}"
-                f"{within:>7.2f}{cover:>7.2f}{base:>11}"
+                f"{within:>7.2f}{cover:>7.2f}"
+                f"{f'[{wilson.low:.2f}, {wilson.high:.2f}]':>14}{base:>11}"
             )
         walls = [r["wall_s"] for r in group]
         cpus = [r.get("cpu_s", math.nan) for r in group]

@@ -226,16 +226,27 @@ def test_a_press_unknown_to_the_package_is_identified_tuned_and_verified(
     # the bound's LP may give no rise for a transition (docs/bound.md): those are not compared
     ratios = [r["ratio"] for r in metrics["bound_ratios"] if r["ratio"] is not None]
     assert len(ratios) >= 2, metrics["bound_ratios"]
+    # the package's design with the identified model, on the same press: the tuned one is not
+    # slower (the search starts from it and keeps it where no trial is faster)
+    _, default_controller, default_governor = load_parameter_sets(str(identified / "nominal.yaml"))
+    default_run = simulate(profile, press, default_controller, default_governor)
+    default_steps = compute_metrics(default_run)["accepted_setpoint"]["steps"]
+    rise = float(np.mean([s["rise_time_s"] for s in steps]))
+    default_rise = float(np.mean([s["rise_time_s"] for s in default_steps]))
+    assert rise <= default_rise, (rise, default_rise)
     print(
         f"\ncommissioning: recorded {duration:g} s in {times['record']:.1f} s, identified in "
         f"{times['identify']:.1f} s, tuned in {times['tune']:.1f} s, verified in "
         f"{times['verify']:.1f} s; overshoot {[round(o, 2) for o in overshoots]} %, rise / "
-        f"bound {[round(r, 2) for r in ratios]}\n{printed.out}"
+        f"bound {[round(r, 2) for r in ratios]}; mean rise {rise:.4f} s (the package's design "
+        f"with the identified model: {default_rise:.4f} s)\n{printed.out}"
     )
     assert max(ratios) <= RISE_OVER_BOUND, ratios
 
 
-#: Each step's rise time over the bound's, at most.  The target of 1.2 is not reached by the
-#: package's controller structure: on the drawn press the default design (with the identified
-#: model) rises in 1.7-2.3 times the bound and overshoots 3.2 %; docs/commissioning.md.
-RISE_OVER_BOUND = 3.0
+#: Each step's rise time over the bound's, at most.  The target of 1.2 is reached on the steps
+#: up (1.07-1.38 measured) but not on the steps down: 70 -> 50 bar rises in 1.9-2.0 times the
+#: bound whatever the governor's speed (K_f 25-100 1/s, M_f 600-2400 bar/s on the true press
+#: give 1.88-2.54); the package's design with the identified model gives 1.7-2.5 on every
+#: step; docs/commissioning.md.
+RISE_OVER_BOUND = 2.2

@@ -648,8 +648,8 @@ def _series_signals(grids: Mapping[str, np.ndarray | None], n: int) -> dict[str,
             if signal.series != "steps":
                 continue
             if spec.required:
-                values = grid[:, col] if grid is not None else np.full(n, np.nan)
-                result[signal.name] = typed_signal(values, signal.kind)
+                column = grid[:, col] if grid is not None else np.full(n, np.nan)
+                result[signal.name] = typed_signal(column, signal.kind)
                 continue
             values = _column_or_none(grid, col)
             result[signal.name] = typed_signal(values, signal.kind) if values is not None else None
