@@ -1200,8 +1200,9 @@ def fit_piston(
     """Fit the contact stiffness and damping from the ram's force balance (1).
 
     The balance ``m x_p'' = A1 P1 - k x_p - c x_p' - A2 P2 + m g`` integrated over two periods
-    ``[t_(k-1), t_(k+1)]``, k odd (the intervals do not overlap, so their residuals are
-    independent), the integrals by Simpson's rule over the three samples: residual
+    ``[t_(k-1), t_(k+1)]``, k odd (the intervals do not overlap; neighbours share an end sample,
+    so their residuals correlate by 1/18, which the block bootstrap over 0.5 s runs takes in),
+    the integrals by Simpson's rule over the three samples: residual
     ``(k S(x_p) + c S(x_p') + m (v_(k+1) - v_(k-1)) / (2 Ts) + A2 P2 - m g) / A1 - S(P1)`` [Pa],
     ``S`` the Simpson mean, over the fitted steps in contact (x_p > 0).  P1 is the balance's one
     noisy signal; Simpson's error on the ram's ~100 Hz ringing is ~1e-3 of it where a central

@@ -377,3 +377,24 @@ def test_analyze_model_names_the_parameters_out_of_line(short_run, tmp_path: Pat
     assert rows["contact_stiffness"]["deviation"] == pytest.approx(1 / 0.75 - 1, rel=0.02)
     first = check["out_of_line"][0]
     assert first["outside_ci95"] and abs(first["deviation"]) > 0.1
+
+
+def test_analyze_model_on_a_driver_bag_checks_the_model_without_metrics(
+    short_run, tmp_path: Path, capsys
+) -> None:
+    from hydro_press_control.cli import analyze
+
+    bag = write_driver_bag(short_run, tmp_path / "driver")
+    nominal = tmp_path / "package.yaml"
+    nominal.write_text("pressure_controller:\n  ros__parameters:\n    pump_flow_gain: 6.56e-3\n")
+    assert analyze.main([str(bag)]) == 1  # the metrics need the setpoint
+    assert "/pressure_setpoint" in capsys.readouterr().err
+    assert analyze.main([str(bag), "--model", str(nominal), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["absent_topics"] == ["/pressure_setpoint", "/pressure_reference"]
+    assert "rise_time_s" not in result
+    check = result["model_check"]
+    assert check["pressure_rms_pa"] > 10 * check["identified_pressure_rms_pa"]
+    assert analyze.main([str(bag), "--model", str(nominal)]) == 0
+    text = capsys.readouterr().out
+    assert "no metrics" in text and "most out of line" in text

@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from hydro_press_control import topics
-from hydro_press_control.bag.errors import BagError
+from hydro_press_control.bag.errors import BagError, MissingTopicError
 from hydro_press_control.bag.provenance import LimitsChoice, limits_from_file
 from hydro_press_control.bag.run_reader import read_run
 from hydro_press_control.cli.common import error, output_dir_problem, quiet_broken_pipe
@@ -192,6 +192,15 @@ def _truth_lines(result: dict[str, Any]) -> list[str]:
 def format_table(result: dict[str, Any]) -> str:
     """The human-readable metrics table of one analysed bag."""
     ts = result.get("ts_s")
+    if "rise_time_s" not in result:  # model_only: a driver's recording, no metrics
+        return "\n".join(
+            [
+                f"{result['bag']}  ({result.get('storage') or '?'}, "
+                f"{num(result.get('sim_s'), '.4f', 's')}; no metrics: "
+                f"{', '.join(result.get('absent_topics') or [])} not recorded)",
+                *model_lines(result["model_check"]),
+            ]
+        )
     n_steps = round((result["sim_s"] or 0.0) / ts) if ts else 0
     lines = [
         f"{result['bag']}  ({result.get('storage') or '?'}, {n_steps} steps of "
@@ -405,6 +414,38 @@ def model_lines(check: dict[str, Any]) -> list[str]:
     return lines
 
 
+#: Topics a press driver's recording lacks that ``--model`` does without (it reads the driver's
+#: topics only: ``identification.NEEDED_TOPICS``); the metrics need them.
+DRIVER_ONLY_ABSENT = (topics.PRESSURE_SETPOINT, topics.PRESSURE_REFERENCE)
+
+
+def model_only(
+    bag: str, limits: LimitsChoice | None, namespace: str | None, model: str
+) -> tuple[RunSeries, dict[str, Any]]:
+    """``--model`` on a bag of the driver's topics alone: the model check, no metrics.
+
+    Raises
+    ------
+    BagError
+        If the bag lacks a topic the identification needs, or identifies nothing.
+    """
+    from hydro_press_control.identification import NEEDED_TOPICS
+
+    series = read_run(bag, limits=limits, namespace=namespace, require=NEEDED_TOPICS)
+    meta = series.metadata
+    result = {
+        "bag": bag,
+        "label": series.label,
+        "storage": meta.get("storage"),
+        "ts_s": series.ts,
+        "sim_s": float(series.t[-1] + series.ts) if series.t.size else 0.0,
+        "absent_topics": list(meta.get("absent_topics") or []),
+        "warnings": list(meta.get("warnings") or []),
+        "model_check": check_model(series, model),
+    }
+    return series, result
+
+
 def analyze_bag(
     bag: str,
     limits: LimitsChoice | None,
@@ -426,7 +467,12 @@ def analyze_bag(
     BagError, MetricsError
         If the bag cannot be read or analysed.
     """
-    series = read_run(bag, limits=limits, namespace=namespace)
+    try:
+        series = read_run(bag, limits=limits, namespace=namespace)
+    except MissingTopicError as err:
+        if model is None or not set(err.missing) <= set(DRIVER_ONLY_ABSENT):
+            raise
+        return model_only(bag, limits, namespace, model)
     metrics = compute_metrics(series, bound=bound)
     meta = series.metadata
     result = {
