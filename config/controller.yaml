@@ -9,7 +9,10 @@
     k1: 400.0                     # 1/s, twice Table 2's: observer error poles at (s + 200)^2 ...
     k2: 2.172e-7                  # m^3/(s Pa s), ... with k2 h = 4e+4 (Table 2: 5.43e-8, (s + 100)^2): d_hat
                                   #   follows a press 20-30 % off the model fast enough not to overshoot
-    c1: 30.0                      # 1/s, 3x Table 2's: the tracking error after a saturated valve decays in 33 ms
+    c1: 50.0                      # 1/s, 5x Table 2's: a press off the model (h 0.54x, valve -20 %) leaves d_hat
+                                  #   behind the flow when the valve closes; the error decays in 20 ms (30 1/s:
+                                  #   11 % staircase overshoot on the box, 7.7 % here); 60 1/s cycles at
+                                  #   13.7 bar p-p with a 20 ms sensor delay (its phase at 60 rad/s: 69 deg)
     T_da: 0.5                     # s, slower than Table 2's 0.15: the valve makes the transients, the pump
                                   #   the steady flow; a faster pump share overshoots on a mismatched press
     zeta_da: 1.0                  # -, Table 2
@@ -22,6 +25,13 @@
                                   #   piston velocity is a positive feedback of the pressure's rate through
                                   #   the load, which overshot 28 % on a soft press (docs/beyond_the_paper.md)
     load_stiffness: 2.0e+8         # N/m, the quasi-static piston of (16), as reference_governor.load_stiffness
+    tracking_pressure_weight: 0.3  # -, (16) tracks x_hat + 0.3 (x - x_hat): 0.2 bar noise moves the valve
+                                  #   30 % less (at c1 30: 137 -> 94 V/s; box staircase 11.0 -> 11.6 %)
+    hold_band: 0.9e+5              # Pa, within 0.9 bar (4.5x a 0.2 bar rms sensor's noise) of the reference ...
+    hold_gain_ratio: 0.2          # -, ... c1 and the observer's poles fall to 0.2x at zero error: at 0.2 bar
+                                  #   noise 19 V/s valve motion and 0.005 bar bias (constant gains: 190 V/s,
+                                  #   0.03 bar); a 20 ms sensor delay no longer cycles
+    hold_observer: true           # -, the observer's bandwidth too (only c1: 90 V/s, 0.04 bar at c1 60)
     area_cap: 3.8e-2              # m^2, Table 1
     bulk_modulus: 1.0e+9           # Pa, Table 1
     dead_volume: 5.43e-3          # m^3, see plant.yaml

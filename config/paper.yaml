@@ -18,6 +18,10 @@
     observer_flow: demand         # -, the paper's (12): the observer integrates Q_in,d
     piston_feedforward: 1.0       # -, the paper's (16): the measured piston flow A1 x_p'
     load_stiffness: 2.0e+8         # N/m, unused by the paper's (16) (piston_feedforward 1)
+    tracking_pressure_weight: 1.0  # -, the paper's (16): the measured pressure x
+    hold_band: 0.0                # Pa, the paper's constant gains
+    hold_gain_ratio: 0.3          # -, unused with hold_band 0
+    hold_observer: false          # -, unused with hold_band 0
     area_cap: 3.8e-2              # m^2, Table 1
     bulk_modulus: 1.0e+9           # Pa, Table 1
     dead_volume: 5.43e-3          # m^3, see plant.yaml

@@ -83,6 +83,12 @@ class ControllerConstants(NamedTuple):
         tau_v = 2 zeta_v / omega_v [s] of the constraint-aware allocator (and of pid_ff).
     piston_share, load_compliance : float
         phi = ``piston_feedforward`` and (1 - phi) A1^2 / k_load [m^3/Pa] of (16).
+    tracking_weight : float
+        lambda = ``tracking_pressure_weight``: (16) tracks ``x_hat + lambda (x - x_hat)``.
+    hold_band, hold_gain_ratio, hold_observer : float
+        Within ``hold_band`` [Pa] of the reference c1 falls linearly to ``hold_gain_ratio``
+        times c1 at zero tracking error, and with ``hold_observer`` 1.0 the observer's bandwidth
+        as well (k1 r, k2 r^2); ``hold_band`` 0: constant gains.
     control_law : int
         ``CONTROL_LAW_*`` code.
     pid_gain, pid_integral_gain : float
@@ -130,6 +136,10 @@ class ControllerConstants(NamedTuple):
     valve_lag: float
     piston_share: float
     load_compliance: float
+    tracking_weight: float
+    hold_band: float
+    hold_gain_ratio: float
+    hold_observer: float
     control_law: int
     pid_gain: float
     pid_integral_gain: float
@@ -215,6 +225,10 @@ def controller_constants(p: ControllerParameters) -> ControllerConstants:
         valve_lag=2.0 * p.valve_damping / p.valve_natural_frequency,
         piston_share=float(p.piston_feedforward),
         load_compliance=(1.0 - p.piston_feedforward) * p.area_cap**2 / p.load_stiffness,
+        tracking_weight=float(p.tracking_pressure_weight),
+        hold_band=float(p.hold_band),
+        hold_gain_ratio=float(p.hold_gain_ratio),
+        hold_observer=1.0 if p.hold_observer else 0.0,
         control_law=CONTROL_LAWS[p.control_law],
         pid_gain=float(p.pid_gain),
         pid_integral_gain=p.pid_gain / p.pid_integral_time,
@@ -366,6 +380,19 @@ def controller_law(
       (phi = 0: (16) with h_eff = h / (1 + h A1^2 / k_load)).  Fed forward, the measured x_p' is
       a positive feedback of the pressure's rate through the load's compliance, which the valve's
       lag turns into overshoot on a soft press.
+    - ``tracking_pressure_weight`` lambda < 1: (16)'s x is ``x_hat + lambda (x - x_hat)``, the
+      observer's estimate (12) of step k corrected by a share lambda of the measurement: the
+      estimate is the model's prediction from the flows that entered, so it moves with the
+      pressure without a lag, while the sensor's noise reaches the tracking term lambda times
+      and through x_hat's correction k1 Ts (x - x_hat) only.
+    - ``hold_band`` b > 0 (a gain schedule on the tracking error): with
+      ``e = |x_track - x_d| / b < 1`` c1 becomes ``c1 (r + (1 - r) e)``, r =
+      ``hold_gain_ratio``, and with ``hold_observer`` k1 becomes ``k1 r_e`` and k2 ``k2 r_e^2``
+      (the observer's double pole scaled by r_e = r + (1 - r) e).  Far from the reference the
+      loop has its full gains (the transients, a mismatched press); holding, the sensor's noise
+      moves the valve less and the bias the valve's nonlinearity makes of the dither falls,
+      and a delayed sensor no longer makes the hold cycle.  The governor's prediction calls
+      this kernel with the controller's state, so it keeps predicting exactly.
     - ``allocator = midrange``, (17): ``Q_p,d = H_p Q_in,d`` (transposed direct form II) and
       ``Q_v,d = Q_in,d - Q_p,d``; (21): ``u_alpha = Q_p,d / k_p``; (22) through
       :func:`valve_inversion`.  Nothing is limited.
@@ -398,17 +425,30 @@ def controller_law(
     piston_velocity = feedback.piston_velocity
     h = capacitance(feedback.piston_position, cc.bulk_modulus, cc.area_cap, cc.dead_volume)
     reference_rate = (reference - state.reference_prev) * cc.inv_ts
+    tracked = pressure
+    if cc.tracking_weight != 1.0:
+        tracked = state.observer_pressure + cc.tracking_weight * (
+            pressure - state.observer_pressure
+        )
+    c1, k1, k2 = cc.c1, cc.k1, cc.k2
+    if cc.hold_band > 0.0:
+        closeness = abs(tracked - reference) / cc.hold_band
+        if closeness < 1.0:
+            ratio = cc.hold_gain_ratio + (1.0 - cc.hold_gain_ratio) * closeness
+            c1 = c1 * ratio
+            if cc.hold_observer != 0.0:
+                k1, k2 = k1 * ratio, k2 * (ratio * ratio)
     if cc.load_compliance == 0.0:
         q_in = (
             cc.area_cap * piston_velocity
             - state.disturbance
-            + (reference_rate - cc.c1 * (pressure - reference)) / h
+            + (reference_rate - c1 * (tracked - reference)) / h
         )
     else:
         q_in = (
             cc.piston_share * cc.area_cap * piston_velocity
             - state.disturbance
-            + (reference_rate - cc.c1 * (pressure - reference)) * (1.0 / h + cc.load_compliance)
+            + (reference_rate - c1 * (tracked - reference)) * (1.0 / h + cc.load_compliance)
         )
     q_pump = cc.filter_b0 * q_in + state.allocator_z1
     z1_next = cc.filter_b1 * q_in - cc.filter_a1 * q_pump + state.allocator_z2
@@ -454,9 +494,9 @@ def controller_law(
         )
     error = pressure - state.observer_pressure
     x_hat_next = state.observer_pressure + ts * (
-        h * (q_observer - cc.area_cap * piston_velocity + state.disturbance) + cc.k1 * error
+        h * (q_observer - cc.area_cap * piston_velocity + state.disturbance) + k1 * error
     )
-    d_hat_next = state.disturbance + ts * cc.k2 * error
+    d_hat_next = state.disturbance + ts * k2 * error
     return (
         (u_alpha, u_v, q_in, q_pump, q_valve),
         u_v_demand,

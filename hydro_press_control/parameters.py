@@ -521,6 +521,32 @@ class ControllerParameters(ParameterSet):
         1e3,
         1e15,
     )
+    tracking_pressure_weight: float = _p(
+        "-",
+        "weight lambda of the measured pressure in (16)'s tracking error, which takes "
+        "x_hat + lambda (x - x_hat) for x (x_hat: the observer's (12) estimate; 1: the paper's "
+        "measured x; below 1 the sensor noise reaches the valve less)",
+        0.0,
+        1.0,
+    )
+    hold_band: float = _p(
+        "Pa",
+        "within this of the reference, c1 falls linearly towards hold_gain_ratio times c1 at "
+        "zero tracking error (sensor noise and a delayed sensor move the valve less while "
+        "holding; 0: constant gains, as the paper)",
+        0.0,
+        1e7,
+    )
+    hold_gain_ratio: float = _p(
+        "-", "c1 (and with hold_observer the observer's bandwidth) at zero tracking error, "
+        "relative to far from the reference (see hold_band)", 0.01, 1.0
+    )
+    hold_observer: bool = _p(
+        "-",
+        "the hold band lowers the observer's bandwidth too: k1 by hold_gain_ratio, k2 by its "
+        "square (false: only c1)",
+        kind=bool,
+    )
     area_cap: float = _p("m^2", "nominal cap-side piston area A1", 1e-5, 10.0)
     bulk_modulus: float = _p("Pa", "nominal bulk modulus beta_e", 1e7, 1e10)
     dead_volume: float = _p("m^3", "nominal volume V01 at contact", 1e-6, 10.0)
