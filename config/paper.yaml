@@ -22,6 +22,7 @@
     hold_band: 0.0                # Pa, the paper's constant gains
     hold_gain_ratio: 0.3          # -, unused with hold_band 0
     hold_observer: false          # -, unused with hold_band 0
+    hold_valve_band: 0.0          # V, unused with hold_band 0
     area_cap: 3.8e-2              # m^2, Table 1
     bulk_modulus: 1.0e+9           # Pa, Table 1
     dead_volume: 5.43e-3          # m^3, see plant.yaml

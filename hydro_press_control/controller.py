@@ -88,7 +88,8 @@ class ControllerConstants(NamedTuple):
     hold_band, hold_gain_ratio, hold_observer : float
         Within ``hold_band`` [Pa] of the reference c1 falls linearly to ``hold_gain_ratio``
         times c1 at zero tracking error, and with ``hold_observer`` 1.0 the observer's bandwidth
-        as well (k1 r, k2 r^2); ``hold_band`` 0: constant gains.
+        as well (k1 r, k2 r^2); not while ``|u_v(k-1)|`` exceeds ``hold_valve_band`` [V] (0: the
+        tracking error alone); ``hold_band`` 0: constant gains.
     control_law : int
         ``CONTROL_LAW_*`` code.
     pid_gain, pid_integral_gain : float
@@ -140,6 +141,7 @@ class ControllerConstants(NamedTuple):
     hold_band: float
     hold_gain_ratio: float
     hold_observer: float
+    hold_valve_band: float
     control_law: int
     pid_gain: float
     pid_integral_gain: float
@@ -229,6 +231,7 @@ def controller_constants(p: ControllerParameters) -> ControllerConstants:
         hold_band=float(p.hold_band),
         hold_gain_ratio=float(p.hold_gain_ratio),
         hold_observer=1.0 if p.hold_observer else 0.0,
+        hold_valve_band=float(p.hold_valve_band),
         control_law=CONTROL_LAWS[p.control_law],
         pid_gain=float(p.pid_gain),
         pid_integral_gain=p.pid_gain / p.pid_integral_time,
@@ -388,7 +391,8 @@ def controller_law(
     - ``hold_band`` b > 0 (a gain schedule on the tracking error): with
       ``e = |x_track - x_d| / b < 1`` c1 becomes ``c1 (r + (1 - r) e)``, r =
       ``hold_gain_ratio``, and with ``hold_observer`` k1 becomes ``k1 r_e`` and k2 ``k2 r_e^2``
-      (the observer's double pole scaled by r_e = r + (1 - r) e).  Far from the reference the
+      (the observer's double pole scaled by r_e = r + (1 - r) e); with ``hold_valve_band``
+      u_b > 0, e is at least ``|u_v(k-1)| / u_b``.  Far from the reference the
       loop has its full gains (the transients, a mismatched press); holding, the sensor's noise
       moves the valve less and the bias the valve's nonlinearity makes of the dither falls,
       and a delayed sensor no longer makes the hold cycle.  The governor's prediction calls
@@ -433,6 +437,8 @@ def controller_law(
     c1, k1, k2 = cc.c1, cc.k1, cc.k2
     if cc.hold_band > 0.0:
         closeness = abs(tracked - reference) / cc.hold_band
+        if cc.hold_valve_band > 0.0:
+            closeness = max(closeness, abs(state.u_v_prev) / cc.hold_valve_band)
         if closeness < 1.0:
             ratio = cc.hold_gain_ratio + (1.0 - cc.hold_gain_ratio) * closeness
             c1 = c1 * ratio

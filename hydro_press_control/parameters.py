@@ -547,6 +547,13 @@ class ControllerParameters(ParameterSet):
         "square (false: only c1)",
         kind=bool,
     )
+    hold_valve_band: float = _p(
+        "V",
+        "the hold band keeps the full gains while the valve command sent last is beyond this "
+        "(the valve still busy after a transient; 0: the tracking error alone)",
+        0.0,
+        100.0,
+    )
     area_cap: float = _p("m^2", "nominal cap-side piston area A1", 1e-5, 10.0)
     bulk_modulus: float = _p("Pa", "nominal bulk modulus beta_e", 1e7, 1e10)
     dead_volume: float = _p("m^3", "nominal volume V01 at contact", 1e-6, 10.0)
