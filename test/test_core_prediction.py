@@ -19,9 +19,13 @@ from hydro_press_control.governor import (
 from hydro_press_control.parameters import ControllerParameters, GovernorParameters
 from hydro_press_control.records import ControllerState, Measurement
 
-#: The default controller with (16)'s measured piston flow: the expected violations below are
-#: that law's (the quasi-static piston's larger rate feedforward breaks other limits first).
-CONTROLLER = ControllerParameters.default().replace(piston_feedforward=1.0)
+#: The default controller with (16)'s measured piston flow and constant gains: the expected
+#: violations below are that law's (the quasi-static piston's larger rate feedforward breaks
+#: other limits first; with the hold band the gains, low at rest, jump as soon as the valve
+#: takes the disturbance, and the paper's allocator hands the pump that jump at once).
+CONTROLLER = ControllerParameters.default().replace(
+    piston_feedforward=1.0, c1=30.0, tracking_pressure_weight=1.0, hold_band=0.0
+)
 
 AT_REST = Measurement(1e6, 2.3e-4, 0.0, 0.0, 0.0, 0.0, 0.0)
 # the paper's allocator with a valve that never binds: the pump's limits decide
