@@ -32,7 +32,7 @@
                                   #   noise 19 V/s valve motion and 0.005 bar bias (constant gains: 190 V/s,
                                   #   0.03 bar); a 20 ms sensor delay no longer cycles
     hold_observer: true           # -, the observer's bandwidth too (only c1: 90 V/s, 0.04 bar at c1 60)
-    hold_valve_band: 1.0          # V, ... but not while the valve still works beyond 1 V (after a transient,
+    hold_valve_band: 1.0          # V, ... but not while the measured spool is beyond 1 V (the valve still busy,
                                   #   d_hat unwinding): staircase plateau-end error on the box 0.38 -> 0.11 bar
                                   #   (0.5 V: a 20 ms sensor delay cycles at 0.7 bar p-p; 2 V: 0.13 bar)
     area_cap: 3.8e-2              # m^2, Table 1

@@ -85,11 +85,12 @@ class ControllerConstants(NamedTuple):
         phi = ``piston_feedforward`` and (1 - phi) A1^2 / k_load [m^3/Pa] of (16).
     tracking_weight : float
         lambda = ``tracking_pressure_weight``: (16) tracks ``x_hat + lambda (x - x_hat)``.
-    hold_band, hold_gain_ratio, hold_observer : float
+    hold_band, hold_gain_ratio, hold_observer, hold_valve_band : float
         Within ``hold_band`` [Pa] of the reference c1 falls linearly to ``hold_gain_ratio``
-        times c1 at zero tracking error, and with ``hold_observer`` 1.0 the observer's bandwidth
-        as well (k1 r, k2 r^2); not while ``|u_v(k-1)|`` exceeds ``hold_valve_band`` [V] (0: the
-        tracking error alone); ``hold_band`` 0: constant gains.
+        times c1 at zero tracking error, and with ``hold_observer`` 1.0 the observer's
+        bandwidth as well (k1 r, k2 r^2); not while the measured spool ``|x_v / k_x|`` is
+        beyond ``hold_valve_band`` [V] (0: the tracking error alone); ``hold_band`` 0:
+        constant gains.
     control_law : int
         ``CONTROL_LAW_*`` code.
     pid_gain, pid_integral_gain : float
@@ -392,11 +393,12 @@ def controller_law(
       ``e = |x_track - x_d| / b < 1`` c1 becomes ``c1 (r + (1 - r) e)``, r =
       ``hold_gain_ratio``, and with ``hold_observer`` k1 becomes ``k1 r_e`` and k2 ``k2 r_e^2``
       (the observer's double pole scaled by r_e = r + (1 - r) e); with ``hold_valve_band``
-      u_b > 0, e is at least ``|u_v(k-1)| / u_b``.  Far from the reference the
-      loop has its full gains (the transients, a mismatched press); holding, the sensor's noise
-      moves the valve less and the bias the valve's nonlinearity makes of the dither falls,
-      and a delayed sensor no longer makes the hold cycle.  The governor's prediction calls
-      this kernel with the controller's state, so it keeps predicting exactly.
+      u_b > 0, e is at least ``|x_v / k_x| / u_b`` (the measured spool).  Far from the
+      reference the loop has its full gains (the transients, a mismatched press); holding,
+      the sensor's noise moves the valve less and the bias the valve's nonlinearity makes of
+      the dither falls, and a delayed sensor no longer makes the hold cycle.  The governor's
+      prediction calls this kernel with the controller's state and its predicted sensors, so
+      it keeps predicting exactly.
     - ``allocator = midrange``, (17): ``Q_p,d = H_p Q_in,d`` (transposed direct form II) and
       ``Q_v,d = Q_in,d - Q_p,d``; (21): ``u_alpha = Q_p,d / k_p``; (22) through
       :func:`valve_inversion`.  Nothing is limited.
@@ -438,7 +440,7 @@ def controller_law(
     if cc.hold_band > 0.0:
         closeness = abs(tracked - reference) / cc.hold_band
         if cc.hold_valve_band > 0.0:
-            closeness = max(closeness, abs(state.u_v_prev) / cc.hold_valve_band)
+            closeness = max(closeness, abs(feedback.spool_volts) / cc.hold_valve_band)
         if closeness < 1.0:
             ratio = cc.hold_gain_ratio + (1.0 - cc.hold_gain_ratio) * closeness
             c1 = c1 * ratio

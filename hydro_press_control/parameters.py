@@ -538,8 +538,11 @@ class ControllerParameters(ParameterSet):
         1e7,
     )
     hold_gain_ratio: float = _p(
-        "-", "c1 (and with hold_observer the observer's bandwidth) at zero tracking error, "
-        "relative to far from the reference (see hold_band)", 0.01, 1.0
+        "-",
+        "c1 (and with hold_observer the observer's bandwidth) at zero tracking error, "
+        "relative to far from the reference (see hold_band)",
+        0.01,
+        1.0,
     )
     hold_observer: bool = _p(
         "-",
@@ -549,7 +552,7 @@ class ControllerParameters(ParameterSet):
     )
     hold_valve_band: float = _p(
         "V",
-        "the hold band keeps the full gains while the valve command sent last is beyond this "
+        "the hold band keeps the full gains while the measured spool x_v / k_x is beyond this "
         "(the valve still busy after a transient; 0: the tracking error alone)",
         0.0,
         100.0,
