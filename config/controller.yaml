@@ -33,8 +33,9 @@
                                   #   0.03 bar); a 20 ms sensor delay no longer cycles
     hold_observer: true           # -, the observer's bandwidth too (only c1: 90 V/s, 0.04 bar at c1 60)
     hold_valve_band: 1.0          # V, ... but not while the measured spool is beyond 1 V (the valve still busy,
-                                  #   d_hat unwinding): staircase plateau-end error on the box 0.38 -> 0.11 bar
-                                  #   (0.5 V: a 20 ms sensor delay cycles at 0.7 bar p-p; 2 V: 0.13 bar)
+                                  #   d_hat unwinding): staircase plateau-end error on the box 0.38 -> 0.11 bar;
+                                  #   20 ms sensor delay 0.36 bar p-p (keyed on the command sent last, 0.5 V
+                                  #   cycled at 0.7 bar p-p with that delay, 2 V left 0.13 bar on the staircase)
     area_cap: 3.8e-2              # m^2, Table 1
     bulk_modulus: 1.0e+9           # Pa, Table 1
     dead_volume: 5.43e-3          # m^3, see plant.yaml

@@ -99,7 +99,7 @@ def test_under_sensor_noise_the_band_moves_the_valve_a_tenth_as_much() -> None:
 
 def test_a_20_ms_sensor_delay_does_not_make_the_hold_cycle() -> None:
     _tv, _bias, p2p = hold_statistics(DEFAULT, measurement_delay=0.02)
-    assert p2p < 0.5 * BAR  # measured 0.24 bar; c1 60 with constant gains: 13.7 bar
+    assert p2p < 0.5 * BAR  # measured 0.36 bar; c1 60 with constant gains: 13.7 bar
     _tv, _bias, p2p = hold_statistics(
         DEFAULT.replace(hold_band=0.0, c1=60.0), measurement_delay=0.02
     )
