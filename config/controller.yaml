@@ -29,8 +29,8 @@
                                   #   30 % less (at c1 30: 137 -> 94 V/s; box staircase 11.0 -> 11.6 %)
     hold_band: 0.9e+5              # Pa, within 0.9 bar (4.5x a 0.2 bar rms sensor's noise) of the reference ...
     hold_gain_ratio: 0.2          # -, ... c1 and the observer's poles fall to 0.2x at zero error: at 0.2 bar
-                                  #   noise 19 V/s valve motion and 0.005 bar bias (constant gains: 190 V/s,
-                                  #   0.03 bar); a 20 ms sensor delay no longer cycles
+                                  #   noise 18 V/s valve motion and 0.002 bar bias (constant gains at c1 60:
+                                  #   123 V/s, 0.025 bar); a 20 ms sensor delay no longer cycles
     hold_observer: true           # -, the observer's bandwidth too (only c1: 90 V/s, 0.04 bar at c1 60)
     hold_valve_band: 1.0          # V, ... but not while the measured spool is beyond 1 V (the valve still busy,
                                   #   d_hat unwinding): staircase plateau-end error on the box 0.38 -> 0.11 bar;
