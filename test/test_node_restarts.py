@@ -96,7 +96,7 @@ def test_a_restarted_plant_resynchronises_the_loop_to_the_offline_simulator(
 
 
 def test_a_restarted_governor_takes_the_latched_setpoint(ros_context, capfd) -> None:
-    """The governor dies at 0.52 s (30 bar since 0.5 s, the pressure still near 10 bar).
+    """The governor dies at 0.51 s (30 bar since 0.5 s, the pressure at about 11.4 bar).
 
     The new one takes the profile's latched setpoints (its second, transient-local setpoint
     subscription) instead of holding the pressure it finds, and waits for them: with
@@ -107,7 +107,7 @@ def test_a_restarted_governor_takes_the_latched_setpoint(ros_context, capfd) -> 
     probe = Probe(ros_context)
     system = start_system(ros_context, case=case, stop_time=duration, extra=[probe])
     try:
-        assert system.spin_until(lambda: topics.step_stamp_ns(520, TS) in probe.command, 60.0)
+        assert system.spin_until(lambda: topics.step_stamp_ns(510, TS) in probe.command, 60.0)
         restart = max(probe.command)
         last = restart_and_finish(
             system, probe, "governor", ReferenceGovernorNode, {"wait_for_setpoint": True}, duration
