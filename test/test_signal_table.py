@@ -247,9 +247,11 @@ def test_a_bag_written_by_the_previous_version_reads() -> None:
             "segments": [{"at": 0.002, "to": 2e6}],
         }
     )
-    # the default design of that version: the measured piston flow in (16), K_f 20 1/s, the
-    # valve demand's rate checked by the governor
-    controller = ControllerParameters.default().replace(piston_feedforward=1.0)
+    # the default design of that version: the measured piston flow in (16), c1 30 1/s with
+    # constant gains, K_f 20 1/s, the valve demand's rate checked by the governor
+    controller = ControllerParameters.default().replace(
+        piston_feedforward=1.0, c1=30.0, tracking_pressure_weight=1.0, hold_band=0.0
+    )
     governor = GovernorParameters.default().replace(
         feedback_gain=20.0, check_valve_demand_rate=True
     )
