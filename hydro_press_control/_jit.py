@@ -8,8 +8,10 @@ how the benchmarks measure the speed-up and how a machine without numba still ru
 
 from __future__ import annotations
 
+import hashlib
 import os
 from collections.abc import Callable
+from pathlib import Path
 from types import ModuleType
 from typing import Any, TypeVar
 
@@ -31,6 +33,41 @@ except ImportError:  # pragma: no cover - depends on the environment
 
 #: True when the kernels are compiled by numba.
 JIT_ENABLED = _numba is not None
+
+
+def source_stamp(package: Path | None = None) -> str:
+    """A hash of every module's source in the package (16 hex digits).
+
+    numba invalidates a cached kernel when *its own* file changes, not when a kernel it inlines
+    from another file does (the governor's prediction inlines the controller's law): a changed
+    ``controller.py`` would leave the governor's cached prediction on the old law.  Keying the
+    cache directory by the whole package's source makes any change compile afresh.
+    """
+    root = package or Path(__file__).resolve().parent
+    digest = hashlib.blake2b(digest_size=8)
+    for path in sorted(root.rglob("*.py")):
+        digest.update(path.relative_to(root).as_posix().encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def cache_dir(stamp: str) -> Path:
+    """Where the compiled kernels of the package with source ``stamp`` are cached.
+
+    ``$NUMBA_CACHE_DIR/<stamp>`` if the variable is set, else
+    ``$XDG_CACHE_HOME/hydro_press_control/numba/<stamp>`` (``~/.cache`` without it).
+    """
+    base = (
+        os.environ.get("NUMBA_CACHE_DIR")
+        or Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+        / "hydro_press_control"
+        / "numba"
+    )
+    return Path(base) / stamp
+
+
+if _numba is not None:  # before any kernel is decorated: numba reads it when caching is set up
+    _numba.config.CACHE_DIR = str(cache_dir(source_stamp()))
 
 
 def njit(func: F, cache: bool = True, forceinline: bool = False) -> F:
