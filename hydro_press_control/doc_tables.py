@@ -588,8 +588,27 @@ def _default_none(runs: Runs) -> dict[str, Any]:
     return {"rise": m["rise_time_s"], "overshoot": m["overshoot_pct"]}
 
 
+def _readme_default(runs: Runs) -> dict[str, Any]:
+    values: dict[str, Any] = {}
+    for case, name in (("violent", "2"), ("mild", "1")):
+        m = runs.run(case, "default", "smooth")
+        values[f"rise{name}"] = m["rise_time_s"]
+        values[f"x{name}"] = m["rise_time_s"] / runs.bound(case, "default")["rise_time_s"]
+    values["bound2"] = runs.bound("violent", "default")["rise_time_s"]
+    values["paper2"] = runs.run("violent", "paper", "smooth")["rise_time_s"]
+    return values
+
+
 #: The tool-made numbers of the docs' prose.
 FACTS = (
+    Fact(
+        "README.md",
+        "Case 2 (10 -> 70 bar): {rise2:.3f} s rise ({x2:.2f}x the {bound2:.3f} s physical bound; "
+        "the paper's smooth RG: {paper2:.3f} s), no overshoot, no violation; case 1: {rise1:.3f} "
+        "s ({x1:.1f}x), no overshoot.",
+        _readme_default,
+        slow=True,
+    ),
     Fact(
         "docs/beyond_the_paper.md",
         "`bound_ratio` (rise over the bound's: {b1:.4f} s in case 1, {b2:.4f} s in case 2,",
