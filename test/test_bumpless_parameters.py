@@ -32,7 +32,7 @@ CHANGES: tuple[tuple[str, Any], ...] = (
     ("bulk_modulus", 0.7e9),
     ("c1", 60.0),
     ("allocator", "midrange"),
-    ("observer_flow", "demand"),
+    ("hold_band", 0.0),
     ("piston_feedforward", 1.0),
     ("control_law", "pid_ff"),
 )
