@@ -180,9 +180,13 @@ def _outside_legend(axis: Any) -> None:
     axis.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, fontsize="small")
 
 
-def _study_title(spec: StudySpec, what: str) -> str:
+def _study_title(spec: StudySpec, what: str, width_in: float = 6.4) -> str:
+    """``study NAME: WHAT (design)``, wrapped to a figure ``width_in`` inches wide."""
+    import textwrap
+
     design = Path(spec.params_file).name if spec.params_file else "package defaults"
-    return f"study {spec.name}: {what}  ({design})"
+    text = f"study {spec.name}: {what}  ({design})"
+    return "\n".join(textwrap.wrap(text, max(30, round(width_in * 10))))
 
 
 def histograms_figure(spec: StudySpec, columns: Columns, path: Path) -> Path:
@@ -232,7 +236,10 @@ def histograms_figure(spec: StudySpec, columns: Columns, path: Path) -> Path:
         if metric == "severity" and low < 1.0 < high:
             axis.axvline(1.0, color="0.4", linestyle="--", linewidth=0.8)
     _outside_legend(axes[0][-1])
-    figure.suptitle(_study_title(spec, "distributions per governor/profile"), fontsize="medium")
+    figure.suptitle(
+        _study_title(spec, "distributions per governor/profile", figure.get_figwidth()),
+        fontsize="medium",
+    )
     figure.savefig(path, dpi=90)
     return path
 
@@ -294,7 +301,10 @@ def violation_axes_figure(spec: StudySpec, columns: Columns, parameter: str) -> 
     axis.set_ylabel("P(violation), Wilson 95 %")
     axis.set_ylim(-0.03, 1.03)
     _outside_legend(axis)
-    figure.suptitle(_study_title(spec, f"violations against {parameter}"), fontsize="medium")
+    figure.suptitle(
+        _study_title(spec, f"violations against {parameter}", figure.get_figwidth()),
+        fontsize="medium",
+    )
     return figure
 
 
