@@ -18,6 +18,7 @@ ROS_WHEELS = [
     "ros-jazzy-sensor-msgs",
     "ros-jazzy-rosgraph-msgs",
     "ros-jazzy-diagnostic-msgs",
+    "ros-jazzy-std-srvs",
 ]
 
 #: hydro-press-study: Dask for the runs, pyarrow for the run table, tqdm for the progress bar

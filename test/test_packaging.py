@@ -43,6 +43,7 @@ EXEC_DEPENDS = (
     "std_msgs",
     "sensor_msgs",
     "rosgraph_msgs",
+    "std_srvs",
     "rcl_interfaces",
     "python3-numpy",
     "python3-yaml",

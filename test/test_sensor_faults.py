@@ -235,3 +235,45 @@ def test_controller_node_latches_the_safe_state_with_an_error_naming_the_sensor(
         assert node._sensor_faults is not None and not node._sensor_faults.frozen
     finally:
         node.destroy_node()
+
+
+def test_an_operator_resets_a_latched_sensor_fault_through_the_service(ros_context) -> None:
+    """``~/reset_sensor_fault`` (std_srvs/Trigger) through a real client: refused, then reset."""
+    from rclpy.node import Node
+    from std_srvs.srv import Trigger
+
+    from hydro_press_control.nodes.pressure_controller import PressureControllerNode
+    from hydro_press_control.nodes.lockstep import make_executor
+
+    node = PressureControllerNode(context=ros_context)
+    operator = Node("operator", context=ros_context)
+    executor = make_executor(ros_context)
+    for n in (node, operator):
+        executor.add_node(n)
+    client = operator.create_client(Trigger, "/pressure_controller/reset_sensor_fault")
+
+    def call() -> Trigger.Response:
+        assert client.wait_for_service(timeout_sec=30.0)
+        future = client.call_async(Trigger.Request())
+        executor.spin_until_future_complete(future, timeout_sec=30.0)
+        assert future.done()
+        return future.result()
+
+    try:
+        refused = call()
+        assert not refused.success and refused.message == "no latched sensor fault"
+        frozen = _at_rest(30e5)._replace(swashplate_angle=0.05)
+        for k in range(60):
+            node.update(k * 1_000_000, frozen, 30e5)
+        assert node._sensor_faults is not None and node._sensor_faults.frozen
+        reset = call()
+        assert reset.success and "pressure sensor frozen" in reset.message, reset.message
+        assert node._sensor_faults is not None and not node._sensor_faults.frozen
+        assert not node.controller.initialized  # it starts again from rest
+        # controlling again: a healthy measurement gives a command that is not the safe one
+        out = node.update(60 * 1_000_000, _at_rest(30e5), 31e5)
+        assert node.controller.initialized and out.q_in != 0.0
+    finally:
+        for n in (node, operator):
+            executor.remove_node(n)
+            n.destroy_node()

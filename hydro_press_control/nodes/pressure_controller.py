@@ -93,6 +93,7 @@ from typing import Any
 
 from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import FluidPressure, JointState
+from std_srvs.srv import Trigger
 
 from hydro_press_control import topics
 from hydro_press_control.controller import PressureController
@@ -161,6 +162,7 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
         node = config.node
         self.controller = PressureController(config.core)
         self._sensor_faults = self._sensor_fault_detector(node)
+        self.create_service(Trigger, "~/reset_sensor_fault", self._on_reset_sensor_fault)
         self.lockstep = node.timing_mode == LOCKSTEP
         self._ts_ns = period_ns(config.core.Ts)
         self._problems = InputProblems(self.get_logger())
@@ -262,7 +264,8 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
             if detector.frozen and not frozen:
                 self.get_logger().error(
                     f"{detector.describe()}: safe state (valve centred, zero pump flow), "
-                    "latched until a plant restart or a sensor_fault_* parameter is set"
+                    "latched until a plant restart, a call of ~/reset_sensor_fault or a "
+                    "sensor_fault_* parameter set"
                 )
             if detector.load_mismatch and not mismatch:
                 self.get_logger().warning(f"at t = {stamp_ns * 1e-9:.3f} s: {detector.describe()}")
@@ -595,15 +598,50 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
             return None
         return SensorFaultDetector(settings, self.controller.constants)
 
+    def _on_reset_sensor_fault(
+        self, _request: Trigger.Request, response: Trigger.Response
+    ) -> Trigger.Response:
+        """``~/reset_sensor_fault`` (std_srvs/Trigger): release a latched sensor fault.
+
+        Refused (``success`` false, with the reason) when the checks are off or nothing is
+        latched.  Otherwise the checks start afresh and the controller starts again from rest
+        at the next measurement (observer at the measured pressure, as after a plant restart):
+        its state is that of the moment the fault latched.  A sensor still frozen latches again
+        as soon as the actuators move without effect.
+        """
+        detector = self._sensor_faults
+        if detector is None:
+            response.success = False
+            response.message = "the pressure sensor checks are off (sensor_fault_detection false)"
+        elif not detector.frozen:
+            response.success = False
+            response.message = "no latched sensor fault"
+        else:
+            what = detector.describe()
+            why = f"reset by a service call ({what})"
+            self._rearm_sensor_checks(self.parameters.config.node, why)
+            response.success = True
+            response.message = f"reset: {what}"
+        return response
+
+    def _rearm_sensor_checks(self, node: ControllerNodeParameters, why: str) -> None:
+        """New sensor checks from ``node``'s settings; after a latched fault, start from rest."""
+        latched = self._sensor_faults is not None and self._sensor_faults.frozen
+        self._sensor_faults = self._sensor_fault_detector(node)
+        if latched:
+            self.controller.initialized = False
+        self.get_logger().info(
+            "pressure sensor checks "
+            + ("re-armed" if self._sensor_faults is not None else "off")
+            + f": {why}"
+            + ("; the controller starts again from rest" if latched else "")
+        )
+
     def _apply_parameters(self, config: ControllerConfig, changed: frozenset[str]) -> None:
         self.controller.set_parameters(config.core)
         node = config.node
         if any(name.startswith("sensor_fault_") for name in changed):
-            self._sensor_faults = self._sensor_fault_detector(node)  # re-armed
-            self.get_logger().info(
-                "pressure sensor checks "
-                + ("re-armed" if self._sensor_faults is not None else "off")
-            )
+            self._rearm_sensor_checks(node, "a sensor_fault_* parameter was set")
         elif self._sensor_faults is not None:
             self._sensor_faults.constants = self.controller.constants
         self._watchdog.timeout_s = node.input_timeout
