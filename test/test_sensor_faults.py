@@ -242,8 +242,8 @@ def test_an_operator_resets_a_latched_sensor_fault_through_the_service(ros_conte
     from rclpy.node import Node
     from std_srvs.srv import Trigger
 
-    from hydro_press_control.nodes.pressure_controller import PressureControllerNode
     from hydro_press_control.nodes.lockstep import make_executor
+    from hydro_press_control.nodes.pressure_controller import PressureControllerNode
 
     node = PressureControllerNode(context=ros_context)
     operator = Node("operator", context=ros_context)
