@@ -41,12 +41,21 @@ __all__ = [
     "valve_inversion",
 ]
 
-#: ``allocator`` codes: the paper's mid-range split (17), the constraint-aware split.
-ALLOCATOR_MIDRANGE, ALLOCATOR_CONSTRAINT_AWARE = 0, 1
-#: ``observer_flow`` codes: (12) driven by Q_in,d (the paper) or by the measured actuators' flow.
-OBSERVER_DEMAND, OBSERVER_MEASURED, OBSERVER_LIMITED = 0, 1, 2
-#: ``control_law`` codes (``parameters.CONTROL_LAWS``).
-CONTROL_LAW_DOB, CONTROL_LAW_PID_FF = CONTROL_LAWS["dob"], CONTROL_LAWS["pid_ff"]
+#: ``allocator`` codes (``registries.ALLOCATORS``): the mid-range split (17), the constraint-aware
+#: split.
+ALLOCATOR_MIDRANGE = ALLOCATORS.code("midrange")
+ALLOCATOR_CONSTRAINT_AWARE = ALLOCATORS.code("constraint_aware")
+#: ``observer_flow`` codes (``registries.OBSERVER_FLOWS``).
+OBSERVER_DEMAND = OBSERVER_FLOWS.code("demand")
+OBSERVER_MEASURED = OBSERVER_FLOWS.code("measured")
+OBSERVER_LIMITED = OBSERVER_FLOWS.code("limited")
+#: ``control_law`` codes (``registries.CONTROL_LAWS``).
+CONTROL_LAW_DOB, CONTROL_LAW_PID_FF = CONTROL_LAWS.code("dob"), CONTROL_LAWS.code("pid_ff")
+#: The names :func:`controller_law` has a branch for (``test_registries.py``: the registries'
+#: names, no more, no fewer; :func:`controller_constants` refuses a name without a branch).
+IMPLEMENTED_CONTROL_LAWS = ("dob", "pid_ff")
+IMPLEMENTED_ALLOCATORS = ("midrange", "constraint_aware")
+IMPLEMENTED_OBSERVER_FLOWS = ("demand", "measured", "limited")
 
 
 class ControllerConstants(NamedTuple):
@@ -175,6 +184,14 @@ def allocator_coefficients(t_da: float, zeta_da: float, ts: float) -> tuple[floa
 
 def controller_constants(p: ControllerParameters) -> ControllerConstants:
     """The kernels' record of the controller's set ``p``."""
+    for registry, implemented, name in (
+        (CONTROL_LAWS, IMPLEMENTED_CONTROL_LAWS, p.control_law),
+        (ALLOCATORS, IMPLEMENTED_ALLOCATORS, p.allocator),
+        (OBSERVER_FLOWS, IMPLEMENTED_OBSERVER_FLOWS, p.observer_flow),
+    ):
+        if name not in implemented:
+            registry.require_implemented(implemented, "controller.controller_law")
+            registry.check(name)
     b0, b1, b2, a1, a2 = allocator_coefficients(p.T_da, p.zeta_da, p.Ts)
     return ControllerConstants(
         ts=float(p.Ts),
@@ -197,8 +214,8 @@ def controller_constants(p: ControllerParameters) -> ControllerConstants:
         filter_b2=float(b2),
         filter_a1=float(a1),
         filter_a2=float(a2),
-        allocator=ALLOCATORS.index(p.allocator),
-        observer_flow=OBSERVER_FLOWS.index(p.observer_flow),
+        allocator=ALLOCATORS.code(p.allocator),
+        observer_flow=OBSERVER_FLOWS.code(p.observer_flow),
         u_alpha_min=float(p.u_alpha_min),
         u_alpha_max=float(p.u_alpha_max),
         du_alpha_min=float(p.du_alpha_min),
@@ -215,7 +232,7 @@ def controller_constants(p: ControllerParameters) -> ControllerConstants:
         valve_lag=2.0 * p.valve_damping / p.valve_natural_frequency,
         piston_share=float(p.piston_feedforward),
         load_compliance=(1.0 - p.piston_feedforward) * p.area_cap**2 / p.load_stiffness,
-        control_law=CONTROL_LAWS[p.control_law],
+        control_law=CONTROL_LAWS.code(p.control_law),
         pid_gain=float(p.pid_gain),
         pid_integral_gain=p.pid_gain / p.pid_integral_time,
         pid_derivative_time=float(p.pid_derivative_time),

@@ -34,12 +34,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hydro_press_control.parameters import config_dir
+from hydro_press_control.parameters import GOVERNOR_MODES, config_dir
 
 #: The designs: name -> the parameter file of ``--params`` (None: the package defaults).
 DESIGNS: dict[str, str | None] = {"default": None, "paper": "paper.yaml"}
 #: The governors of the case-study tables, in their order.
-MODES = ("smooth", "nominal", "lowpass", "none")
+MODES = GOVERNOR_MODES.names
 
 
 @dataclass

@@ -39,7 +39,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from functools import partial
 from typing import NamedTuple
 
@@ -63,7 +63,6 @@ from hydro_press_control.parameters import (
     PREDICTION_DISTURBANCES,
     ControllerParameters,
     GovernorParameters,
-    ParameterError,
 )
 from hydro_press_control.records import ControllerState, GovernorOutput, Measurement
 from hydro_press_control.rk4 import rk4_stepper
@@ -84,8 +83,12 @@ __all__ = [
     "warm_up",
 ]
 
-#: ``prediction_disturbance`` codes (``parameters.PREDICTION_DISTURBANCES``).
-DISTURBANCE_ZERO, DISTURBANCE_OBSERVER, DISTURBANCE_FLOW_BALANCE = 0, 1, 2
+#: ``prediction_disturbance`` codes (``registries.PREDICTION_DISTURBANCES``).
+DISTURBANCE_ZERO = PREDICTION_DISTURBANCES.code("zero")
+DISTURBANCE_OBSERVER = PREDICTION_DISTURBANCES.code("observer")
+DISTURBANCE_FLOW_BALANCE = PREDICTION_DISTURBANCES.code("flow_balance")
+#: The names the prediction has a branch for (``test_registries.py`` checks the registry).
+IMPLEMENTED_DISTURBANCES = ("zero", "observer", "flow_balance")
 #: The constraints of (24)-(25) the prediction checks, in the order it checks them (the code a
 #: violation is reported with is the index here); ``u_v`` is the valve's demand.
 CONSTRAINT_NAMES = (
@@ -174,6 +177,8 @@ class PredictionConstants(NamedTuple):
 
 def prediction_constants(g: GovernorParameters, c: ControllerParameters) -> PredictionConstants:
     """The prediction's record from the governor's and the controller's sets."""
+    if g.prediction_disturbance not in IMPLEMENTED_DISTURBANCES:
+        PREDICTION_DISTURBANCES.require_implemented(IMPLEMENTED_DISTURBANCES, "governor")
     ts = c.Ts
     pump, valve = uncertainty_factors(g, c)
     margin_pump = 1.0 / pump
@@ -202,7 +207,7 @@ def prediction_constants(g: GovernorParameters, c: ControllerParameters) -> Pred
         valve_bandwidth=float(valve_bandwidth),
         valve_velocity_gain=float(valve_velocity_gain),
         compliance=c.area_cap / g.load_stiffness,
-        disturbance=PREDICTION_DISTURBANCES.index(g.prediction_disturbance),
+        disturbance=PREDICTION_DISTURBANCES.code(g.prediction_disturbance),
         u_alpha_lo=float(ua_lo),
         u_alpha_hi=float(ua_hi),
         du_alpha_lo=c.du_alpha_min * ts * margin_pump,
@@ -666,6 +671,7 @@ class ReferenceGovernor:
         mode: str | None = None,
     ) -> None:
         self._mode = params.mode
+        self._mode_filter = _mode_filter(params.mode)
         self._configure(params, controller_params)
         self.reset(0.0)
         if mode is not None:
@@ -705,20 +711,18 @@ class ReferenceGovernor:
 
     @property
     def mode(self) -> str:
-        """The active mode: smooth, nominal, lowpass or none."""
+        """The active mode (a name of ``registries.GOVERNOR_MODES``)."""
         return self._mode
 
     @mode.setter
     def mode(self, mode: str) -> None:
-        if mode not in GOVERNOR_MODES:
-            raise ParameterError(
-                f"reference_governor.mode = {mode!r} must be one of {', '.join(GOVERNOR_MODES)}"
-            )
+        mode_filter = _mode_filter(mode)
         if mode != self._mode:
             # bumpless: the new mode starts from the reference in force
             self._filtered = self._reference
             self._alpha_prev = 1.0
         self._mode = mode
+        self._mode_filter = mode_filter
 
     def reset(self, pressure: float) -> None:
         """Hold ``pressure`` [Pa] until a setpoint arrives (a non-finite one is ignored)."""
@@ -805,21 +809,12 @@ class ReferenceGovernor:
         """
         start = time.perf_counter()
         x_d, rejected, clamped = self._accept_setpoint(float(setpoint))
-        mode = self._mode
+        setpoint_filter, predictive = self._mode_filter
         alpha, runs, foreseen, hold_infeasible = 1.0, 0, False, False
-        if mode == "none":
-            self._filtered = x_d
-            reference = x_d
-        elif mode == "lowpass":
-            self._filtered += self._lowpass_gain * (x_d - self._filtered)
+        self._filtered = setpoint_filter(self, x_d)
+        if not predictive:
             reference = self._filtered
         else:
-            if mode == "nominal":
-                self._filtered += self._lowpass_gain * (x_d - self._filtered)
-            else:
-                bound = max(self._alpha_prev, self.params.rate_bound_floor) * self.params.rate_bound
-                rate = min(max(self._limiter_gain * (x_d - self._filtered), -bound), bound)
-                self._filtered += self.controller_params.Ts * rate
             previous = self._reference
             # a non-finite measurement or state holds the last admissible reference (alpha = 0)
             alpha, runs, foreseen, hold_infeasible = self._bisect(
@@ -864,6 +859,43 @@ class ReferenceGovernor:
                 x_d,
             ),
         )
+
+
+def _unfiltered(governor: ReferenceGovernor, setpoint: float) -> float:
+    """``none``: x_d^rev = x_d."""
+    return setpoint
+
+
+def _lowpass(governor: ReferenceGovernor, setpoint: float) -> float:
+    """``lowpass`` and ahead of ``nominal``: ``x_f + (1 - exp(-Ts/tau)) (x_d - x_f)``."""
+    return governor._filtered + governor._lowpass_gain * (setpoint - governor._filtered)
+
+
+def _rate_limited(governor: ReferenceGovernor, setpoint: float) -> float:
+    """``smooth``: the dynamic rate limiter (26)-(27), ``x_df + Ts S_Mf[K_f' (x_d - x_df)]``."""
+    params = governor.params
+    bound = max(governor._alpha_prev, params.rate_bound_floor) * params.rate_bound
+    rate = min(max(governor._limiter_gain * (setpoint - governor._filtered), -bound), bound)
+    return governor._filtered + governor.controller_params.Ts * rate
+
+
+#: The implementation of each governor mode (the names of ``registries.GOVERNOR_MODES``, no
+#: more, no fewer: ``test_registries.py``): its setpoint filter, and whether the prediction's
+#: bisection (23)-(25) then revises the filter's output.
+MODE_FILTERS: dict[str, tuple[Callable[[ReferenceGovernor, float], float], bool]] = {
+    "smooth": (_rate_limited, True),
+    "nominal": (_lowpass, True),
+    "lowpass": (_lowpass, False),
+    "none": (_unfiltered, False),
+}
+
+
+def _mode_filter(mode: str) -> tuple[Callable[[ReferenceGovernor, float], float], bool]:
+    """The implementation of ``mode``; a name unknown or without one is refused."""
+    GOVERNOR_MODES.check(mode)
+    if mode not in MODE_FILTERS:
+        GOVERNOR_MODES.require_implemented(MODE_FILTERS, "governor.MODE_FILTERS")
+    return MODE_FILTERS[mode]
 
 
 _ZERO_MEASUREMENT = Measurement(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)

@@ -44,7 +44,7 @@ def _timing_mode() -> Any:
         "measurement at once (the controller with the newest reference stamped up to it, the "
         "governor for the next step from the controller state of this one)",
         kind=str,
-        choices=TIMING_MODES,
+        choices=TIMING_MODES.names,
         read_only=True,
     )
 
@@ -145,7 +145,7 @@ class PlantNodeParameters(RealtimeNodeParameters):
         "timing: lockstep (the plant is the time source and waits for each "
         "command) or realtime (wall clock, zero-order hold)",
         kind=str,
-        choices=TIMING_MODES,
+        choices=TIMING_MODES.names,
         read_only=True,
     )
     republish_period: float = _p(

@@ -28,18 +28,15 @@ import numpy as np
 
 from hydro_press_control.errors import ParameterError as ParameterError
 from hydro_press_control.records import CONSTRAINED, ConstraintLimits
+from hydro_press_control.registries import ALLOCATORS as ALLOCATORS
+from hydro_press_control.registries import CONTROL_LAWS as CONTROL_LAWS
+from hydro_press_control.registries import GOVERNOR_MODES as GOVERNOR_MODES
+from hydro_press_control.registries import OBSERVER_FLOWS as OBSERVER_FLOWS
+from hydro_press_control.registries import PREDICTION_DISTURBANCES as PREDICTION_DISTURBANCES
+from hydro_press_control.registries import TIMING_MODES as TIMING_MODES
 from hydro_press_control.ros_yaml import dump_parameters, load_parameter_file
 
 PACKAGE_NAME = "hydro_press_control"
-
-GOVERNOR_MODES = ("smooth", "nominal", "lowpass", "none")
-TIMING_MODES = ("lockstep", "realtime")
-PREDICTION_DISTURBANCES = ("zero", "observer", "flow_balance")
-ALLOCATORS = ("midrange", "constraint_aware")
-OBSERVER_FLOWS = ("demand", "measured", "limited")
-#: The control laws of ``pressure_controller.control_law``, name -> the kernels' code: the DOB
-#: law (12), (16), (17) of the paper and the saturated PID baseline (``controller.pid_ff_law``).
-CONTROL_LAWS: dict[str, int] = {"dob": 0, "pid_ff": 1}
 
 
 @dataclass(frozen=True)
@@ -480,11 +477,10 @@ class ControllerParameters(ParameterSet):
     Ts: float = _p("s", "control period T_s", 1e-5, 1.0, read_only=True)
     control_law: str = _p(
         "-",
-        "control law: dob (the DOB law (12), (16) with the allocator below) or pid_ff (the "
-        "baseline: saturated PID on the valve in flow units with the pump fed forward, "
-        "the pid_* parameters)",
+        f"control law: {CONTROL_LAWS.known()} (registries.CONTROL_LAWS; pid_ff uses the pid_* "
+        "parameters)",
         kind=str,
-        choices=tuple(CONTROL_LAWS),
+        choices=CONTROL_LAWS.names,
     )
     k1: float = _p("1/s", "observer gain k_1 in (12)", 1e-3, 1e6)
     k2: float = _p("m^3/(s Pa s)", "observer gain k_2 in (12)", 1e-15, 1e-2)
@@ -493,11 +489,9 @@ class ControllerParameters(ParameterSet):
     zeta_da: float = _p("-", "allocator filter damping zeta_da in (17)", 0.05, 10.0)
     allocator: str = _p(
         "-",
-        "flow split: midrange (the paper's (17)) or constraint_aware (pump share limited to "
-        "(24), the valve makes up what the measured swashplate does not deliver, valve limited "
-        "to (24))",
+        f"flow split: {ALLOCATORS.known()} (registries.ALLOCATORS)",
         kind=str,
-        choices=ALLOCATORS,
+        choices=ALLOCATORS.names,
     )
     observer_flow: str = _p(
         "-",
@@ -505,7 +499,7 @@ class ControllerParameters(ParameterSet):
         "swashplate and spool) or limited (measured swashplate, valve command as limited): "
         "the last two cannot wind up",
         kind=str,
-        choices=OBSERVER_FLOWS,
+        choices=OBSERVER_FLOWS.names,
     )
     piston_feedforward: float = _p(
         "-",
@@ -648,9 +642,9 @@ class GovernorParameters(ParameterSet):
 
     mode: str = _p(
         "-",
-        "governor: smooth (26)-(27), nominal (23)-(25), lowpass or none",
+        f"governor: {GOVERNOR_MODES.known()} (registries.GOVERNOR_MODES)",
         kind=str,
-        choices=GOVERNOR_MODES,
+        choices=GOVERNOR_MODES.names,
     )
     prediction_horizon: float = _p("s", "prediction horizon T_p", 1e-4, 10.0)
     lowpass_time_constant: float = _p("s", "setpoint filter time constant", 1e-4, 100.0)
@@ -678,7 +672,7 @@ class GovernorParameters(ParameterSet):
         "-",
         "disturbance of the predicted plant: zero, observer (d_hat held) or flow_balance",
         kind=str,
-        choices=PREDICTION_DISTURBANCES,
+        choices=PREDICTION_DISTURBANCES.names,
     )
     check_valve_demand_rate: bool = _p(
         "-",

@@ -53,8 +53,12 @@ def within_limits(
 
 
 def test_the_registry_names_each_law_once_and_the_default_is_dob() -> None:
-    assert CONTROL_LAWS == {"dob": CONTROL_LAW_DOB, "pid_ff": CONTROL_LAW_PID_FF}
-    assert len(set(CONTROL_LAWS.values())) == len(CONTROL_LAWS)
+    assert CONTROL_LAWS.names == ("dob", "pid_ff")
+    assert (CONTROL_LAWS.code("dob"), CONTROL_LAWS.code("pid_ff")) == (
+        CONTROL_LAW_DOB,
+        CONTROL_LAW_PID_FF,
+    )
+    assert CONTROL_LAW_DOB != CONTROL_LAW_PID_FF
     assert ControllerParameters.default().control_law == "dob"
     paper = ControllerParameters.from_file(config_dir() / "paper.yaml")
     assert paper.control_law == "dob"

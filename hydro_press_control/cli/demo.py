@@ -499,7 +499,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--timing",
-        choices=TIMING_MODES,
+        choices=TIMING_MODES.names,
         default=LOCKSTEP,
         help="lockstep (deterministic, as fast as possible) or realtime "
         "(wall clock); default: lockstep",

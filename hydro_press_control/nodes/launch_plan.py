@@ -117,9 +117,9 @@ def press_nodes(
     case : str
         The profile (``mild``, ``violent``, a file in ``config/profiles/``, or a YAML path).
     governor_mode : str
-        ``smooth``, ``nominal``, ``lowpass`` or ``none``.
+        A name of ``registries.GOVERNOR_MODES``.
     timing : str
-        ``lockstep`` or ``realtime``.
+        A name of ``registries.TIMING_MODES``.
     stop_time : float
         Lockstep: the plant stops advancing at this simulated time [s] (0: never).
     config : Path, optional
@@ -148,12 +148,8 @@ def press_nodes(
         ``params_file`` missing (see :func:`resolve_params_file`), unreadable or without a
         section for any node of the run.
     """
-    if governor_mode not in GOVERNOR_MODES:
-        raise ParameterError(
-            f"governor mode {governor_mode!r} is not one of {', '.join(GOVERNOR_MODES)}"
-        )
-    if timing not in TIMING_MODES:
-        raise ParameterError(f"timing {timing!r} is not one of {', '.join(TIMING_MODES)}")
+    GOVERNOR_MODES.check(governor_mode, "governor mode")
+    TIMING_MODES.check(timing, "timing")
     if use_sim_time not in USE_SIM_TIME_CHOICES:
         raise ParameterError(
             f"use_sim_time {use_sim_time!r} is not one of {', '.join(USE_SIM_TIME_CHOICES)}"
