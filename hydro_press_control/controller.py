@@ -342,7 +342,15 @@ def pid_ff_law(
     return (
         (u_alpha, u_v, q_in, cc.pump_flow_gain * u_alpha, q_valve),
         u_v_demand,
-        ControllerState(filtered_next, disturbance_next, 0.0, 0.0, u_alpha, u_v, reference),
+        ControllerState(
+            observer_pressure=filtered_next,
+            disturbance=disturbance_next,
+            allocator_z1=0.0,
+            allocator_z2=0.0,
+            u_alpha_prev=u_alpha,
+            u_v_prev=u_v,
+            reference_prev=reference,
+        ),
     )
 
 
@@ -477,7 +485,15 @@ def controller_law(
     return (
         (u_alpha, u_v, q_in, q_pump, q_valve),
         u_v_demand,
-        ControllerState(x_hat_next, d_hat_next, z1_next, z2_next, u_alpha, u_v, reference),
+        ControllerState(
+            observer_pressure=x_hat_next,
+            disturbance=d_hat_next,
+            allocator_z1=z1_next,
+            allocator_z2=z2_next,
+            u_alpha_prev=u_alpha,
+            u_v_prev=u_v,
+            reference_prev=reference,
+        ),
     )
 
 
@@ -497,15 +513,18 @@ def feedback_of(m: Measurement, cc: ControllerConstants) -> Feedback:
 @njit
 def controller_step(
     state: ControllerState, m: Measurement, reference: float, cc: ControllerConstants
-) -> tuple[tuple[float, float, float, float, float], tuple[float, float, float, float]]:
+) -> tuple[ControllerOutput, ControllerState]:
     """:func:`controller_law` on the sensors ``m``, as called once per control period.
 
-    Returns ``((u_alpha [rad], u_v [V], Q_in,d, Q_p,d, Q_v,d [m^3/s]), (x_hat, d_hat, z1,
-    z2))``: the commands and flows, and the observer and allocator state of step k+1 (plain
-    tuples: the caller completes the next :class:`ControllerState` with the commands it sends).
+    Returns the commands and flows u_alpha [rad], u_v [V], Q_in,d, Q_p,d, Q_v,d [m^3/s], and
+    the controller's state of step k+1 as computed (the caller puts the commands it sends into
+    its ``u_alpha_prev``, ``u_v_prev``).
     """
-    out, _demand, nxt = controller_law(state, feedback_of(m, cc), reference, cc)
-    return out, (nxt.observer_pressure, nxt.disturbance, nxt.allocator_z1, nxt.allocator_z2)
+    (u_alpha, u_v, q_in, q_pump, q_valve), _demand, nxt = controller_law(
+        state, feedback_of(m, cc), reference, cc
+    )
+    out = ControllerOutput(u_alpha=u_alpha, u_v=u_v, q_in=q_in, q_pump=q_pump, q_valve=q_valve)
+    return out, nxt
 
 
 class PressureController:
@@ -539,9 +558,7 @@ class PressureController:
         self.guard_flags = 0
         #: Why the latest step's measurement was refused (None: it was used).
         self.refusal: str | None = None
-        self._step = entry_point(
-            controller_step, self.state, Measurement(*(0.0,) * 7), 0.0, self._cc
-        )
+        self._step = entry_point(controller_step, self.state, Measurement.zero(), 0.0, self._cc)
 
     def set_parameters(self, params: ControllerParameters) -> None:
         """Use new parameters from the next step on, keeping the controller state."""
@@ -601,8 +618,7 @@ class PressureController:
             reference = self.state.reference_prev
         reference = float(reference)
         out, estimates = self._step(self.state, measurement, reference, self._cc)
-        # tuple.__new__: the records without their Python-level constructors (once per step)
-        return self._send(tuple.__new__(ControllerOutput, out), estimates, reference)
+        return self._send(out, estimates, reference)
 
     def safe_output(self, dt: float | None = None) -> ControllerOutput:
         """The safe state :meth:`hold_output` through the command guard.
@@ -611,19 +627,19 @@ class PressureController:
         since the command sent last (default: one period Ts).
         """
         state = self.state
-        return self._send(self.hold_output(), state[:4], state.reference_prev, dt)
+        return self._send(self.hold_output(), state, state.reference_prev, dt)
 
     def _send(
         self,
         out: ControllerOutput,
-        estimates: tuple[float, ...],
+        estimates: ControllerState,
         reference: float,
         dt: float | None = None,
     ) -> ControllerOutput:
         """``out`` with its command guarded (relative to the commands sent last).
 
-        The next state is ``estimates`` (x_hat, d_hat, z1, z2), the guarded command and
-        ``reference`` as x_d^rev(k-1).
+        The next state is ``estimates`` (its observer and allocator fields) with the guarded
+        command and ``reference`` as x_d^rev(k-1).
         """
         guarded = guard_command(
             out.u_alpha,
@@ -635,9 +651,8 @@ class PressureController:
             self.params.limit_command_rate,
         )
         self.guard_flags = guarded.flags
-        x_hat, d_hat, z1, z2 = estimates
-        self.state = tuple.__new__(
-            ControllerState, (x_hat, d_hat, z1, z2, guarded.u_alpha, guarded.u_v, reference)
+        self.state = estimates._replace(
+            u_alpha_prev=guarded.u_alpha, u_v_prev=guarded.u_v, reference_prev=reference
         )
         if not guarded.flags:
             return out
@@ -650,4 +665,4 @@ class PressureController:
         No supply flow at all, whatever the (possibly stale) estimates say: a leaking press then
         loses pressure slowly, which is the safe direction, and nothing can drive it up.
         """
-        return ControllerOutput(0.0, 0.0, 0.0, 0.0, 0.0)
+        return ControllerOutput(u_alpha=0.0, u_v=0.0, q_in=0.0, q_pump=0.0, q_valve=0.0)

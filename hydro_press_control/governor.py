@@ -494,13 +494,13 @@ def predict_next_step(
     x, feedback = _prediction_advance(x, feedback, u_alpha, u_v, pm, cc, gc)
     kx = cc.valve_position_gain
     measurement = Measurement(
-        feedback.pressure,
-        feedback.piston_position,
-        feedback.piston_velocity,
-        feedback.swashplate_angle,
-        feedback.swashplate_rate,
-        x[3] * kx,
-        x[4] * kx,
+        pressure=feedback.pressure,
+        piston_position=feedback.piston_position,
+        piston_velocity=feedback.piston_velocity,
+        swashplate_angle=feedback.swashplate_angle,
+        swashplate_rate=feedback.swashplate_rate,
+        valve_position=x[3] * kx,
+        valve_velocity=x[4] * kx,
     )
     return measurement, nxt
 
@@ -842,22 +842,18 @@ class ReferenceGovernor:
         self._alpha_prev = alpha
         self._reference = reference
         stalled = self._idle_steps >= self._stall_steps
-        # tuple.__new__: the record without its Python-level constructor (once per step)
-        return tuple.__new__(
-            GovernorOutput,
-            (
-                reference,
-                alpha,
-                self._filtered,
-                foreseen,
-                hold_infeasible,
-                runs,
-                time.perf_counter() - start,
-                rejected,
-                clamped,
-                stalled,
-                x_d,
-            ),
+        return GovernorOutput(
+            reference=reference,
+            alpha=alpha,
+            filtered_setpoint=self._filtered,
+            violation_foreseen=foreseen,
+            hold_infeasible=hold_infeasible,
+            iterations=runs,
+            compute_time=time.perf_counter() - start,
+            setpoint_rejected=rejected,
+            setpoint_clamped=clamped,
+            stalled=stalled,
+            accepted_setpoint=x_d,
         )
 
 
@@ -898,7 +894,7 @@ def _mode_filter(mode: str) -> tuple[Callable[[ReferenceGovernor, float], float]
     return MODE_FILTERS[mode]
 
 
-_ZERO_MEASUREMENT = Measurement(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+_ZERO_MEASUREMENT = Measurement.zero()
 
 
 def _controller_state(state: ControllerState | Sequence[float]) -> ControllerState:

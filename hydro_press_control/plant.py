@@ -200,8 +200,15 @@ class PressPlant:
         q = self.params.pressure_resolution
         if q > 0.0:
             pressure = round(pressure / q) * q
-        # tuple.__new__: the record without its Python-level constructor (once per step)
-        return tuple.__new__(Measurement, (pressure, x_p, v_p, alpha, alpha_rate, x_v, v_v))
+        return Measurement(
+            pressure=pressure,
+            piston_position=x_p,
+            piston_velocity=v_p,
+            swashplate_angle=alpha,
+            swashplate_rate=alpha_rate,
+            valve_position=x_v,
+            valve_velocity=v_v,
+        )
 
     def measurement(self) -> Measurement:
         """The sensors' reading at the current step (``measurement_delay`` old, if set)."""

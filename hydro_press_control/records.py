@@ -12,8 +12,12 @@ m/s, valve command in V, flows in m^3/s.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from operator import itemgetter
+from typing import Any, NamedTuple, TypeVar
+
+R = TypeVar("R", bound=tuple[Any, ...])
 
 
 class Measurement(NamedTuple):
@@ -33,6 +37,11 @@ class Measurement(NamedTuple):
     def is_finite(self) -> bool:
         """True when every value is finite."""
         return math.isfinite(sum(self))
+
+    @classmethod
+    def zero(cls) -> Measurement:
+        """Every signal 0 (the typing sample of the compiled entry points)."""
+        return cls._make([0.0] * len(cls._fields))
 
 
 class ControllerState(NamedTuple):
@@ -146,3 +155,60 @@ class ConstraintLimits:
     u_v_max: float
     du_v_min: float
     du_v_max: float
+
+
+def record_builder(
+    record: type[R], names: Sequence[str], source: str
+) -> Callable[[Sequence[Any]], R]:
+    """A function building ``record`` from values that come in the order of ``names``.
+
+    Each field of ``record`` takes the value of the name that is the field's name (the signal
+    table's names are the records' field names), whatever the order of either; a field no
+    name gives takes its default.  The mapping is fixed here, once, so building a record costs
+    one ``itemgetter`` call.
+
+    Parameters
+    ----------
+    record : NamedTuple class
+        The record to build.
+    names : sequence of str
+        The names of the values, in the order they will come.
+    source : str
+        Where the values come from (for the error message).
+
+    Raises
+    ------
+    TypeError
+        If a name is no field of ``record``, or a field without a default has no name: the
+        message names both, so a signal added to the table without its record field (or the
+        other way round) is refused when the module loads, not at the first message.
+    """
+    fields: tuple[str, ...] = record._fields  # type: ignore[attr-defined]
+    defaults: dict[str, Any] = record._field_defaults  # type: ignore[attr-defined]
+    unknown = [name for name in names if name not in fields]
+    missing = [f for f in fields if f not in names and f not in defaults]
+    if unknown or missing or len(set(names)) != len(names):
+        raise TypeError(
+            f"{record.__name__} from {source}: "
+            + "; ".join(
+                part
+                for part in (
+                    f"{', '.join(unknown)} no field of {record.__name__}" if unknown else "",
+                    f"no value for {', '.join(missing)}" if missing else "",
+                    "a name repeats" if len(set(names)) != len(names) else "",
+                )
+                if part
+            )
+            + f" (fields: {', '.join(fields)}; values: {', '.join(names)})"
+        )
+    index = {name: i for i, name in enumerate(names)}
+    absent = [f for f in fields if f not in index]
+    extra = tuple(defaults[f] for f in absent)
+    order = [index[f] if f in index else len(names) + absent.index(f) for f in fields]
+    new = tuple.__new__
+    if order == list(range(len(fields))) and not extra:
+        return lambda values: new(record, tuple(values))
+    pick = itemgetter(*order)
+    if len(order) == 1:
+        return lambda values: new(record, (pick((*values, *extra)),))
+    return lambda values: new(record, pick((*values, *extra)))

@@ -294,8 +294,19 @@ RECORDER_PROGRESS_NAMES = RECORDER_PROGRESS_SPEC.joint_names
 
 
 def _check_layouts() -> None:
-    """Each JointState array has one signal per joint, in joint order (the codecs rely on it)."""
+    """Each JointState array has one signal per joint, in joint order (the codecs rely on it).
+
+    A ``FluidPressure`` topic carries exactly one signal (the message has one value): a second
+    signal there is refused here, when the module loads, rather than dropped by the bag writer
+    or mangled by the reader; a second value of a pressure topic belongs on a JointState topic.
+    """
     for spec in TOPIC_SPECS.values():
+        if spec.msgtype == FLUID_PRESSURE and len(spec.signals) != 1:
+            raise ValueError(
+                f"topic {spec.name}: a {FLUID_PRESSURE} carries one signal, not "
+                f"{len(spec.signals)} ({', '.join(spec.signal_names)}); put the others on a "
+                f"{JOINT_STATE} topic"
+            )
         if spec.msgtype != JOINT_STATE:
             continue
         for array in ("position", "velocity"):

@@ -11,7 +11,12 @@ from sensor_msgs.msg import FluidPressure, JointState
 from hydro_press_control import topics
 from hydro_press_control.bag import cdr
 from hydro_press_control.nodes import messages
-from hydro_press_control.records import ControllerOutput, GovernorOutput, Measurement
+from hydro_press_control.records import (
+    ControllerOutput,
+    ControllerState,
+    GovernorOutput,
+    Measurement,
+)
 
 STAMP = 3 * 1_000_000_000 + 123_456_789
 
@@ -87,12 +92,12 @@ def test_command_round_trip_and_typed_command() -> None:
 
 
 def test_controller_state_flow_and_status_layouts() -> None:
-    state = np.arange(7, dtype=float) * 1.5
+    state = ControllerState._make(np.arange(7, dtype=float) * 1.5)
     stamp, decoded = messages.decode_controller_state(
         messages.encode_controller_state(STAMP, state)
     )
     assert stamp == STAMP
-    np.testing.assert_array_equal(decoded, state)
+    assert type(decoded) is ControllerState and decoded == state
 
     flow = deserialize_message(
         messages.encode_flow_command(STAMP, ControllerOutput(0.1, 0.2, 1e-3, 2e-3, -1e-3)),

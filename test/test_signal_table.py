@@ -101,7 +101,9 @@ def test_codecs_follow_the_table(topic: str) -> None:
 
 
 def test_other_joint_codecs_use_the_table_names() -> None:
-    state = deserialize_message(messages.encode_controller_state(5, np.arange(7.0)), JointState)
+    state = deserialize_message(
+        messages.encode_controller_state(5, ControllerState._make(np.arange(7.0))), JointState
+    )
     assert tuple(state.name) == topics.TOPIC_SPECS[topics.CONTROLLER_STATE].joint_names
     command = deserialize_message(messages.encode_command(5, 0.1, 2.0), JointState)
     assert tuple(command.name) == topics.TOPIC_SPECS[topics.ACTUATOR_COMMAND].joint_names

@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 import struct
 from collections.abc import Callable, Sequence
-from operator import attrgetter
+from operator import attrgetter, itemgetter
 from typing import Any
 
 from rclpy.serialization import deserialize_message
@@ -49,6 +49,7 @@ from hydro_press_control.records import (
     ControllerState,
     GovernorOutput,
     Measurement,
+    record_builder,
 )
 
 _NS_PER_S = 1_000_000_000
@@ -210,6 +211,34 @@ def _no_values(_record: object) -> tuple[float, ...]:
     return ()
 
 
+def _same(values: tuple[float, ...]) -> tuple[float, ...]:
+    return values
+
+
+def _in_table_order(
+    topic: str, arguments: tuple[str, ...], function: str
+) -> Callable[[tuple[float, ...]], tuple[float, ...]]:
+    """``values in the order of arguments -> values in topic's table order``, fixed once.
+
+    Raises
+    ------
+    TypeError
+        If the topic's signals are not the function's arguments (a signal added to the table
+        needs its argument, and the code that produces it, in ``function``).
+    """
+    names = topics.TOPIC_SPECS[topic].signal_names
+    if sorted(names) != sorted(arguments):
+        raise TypeError(
+            f"messages.{function} takes {', '.join(arguments)} but topic {topic} carries "
+            f"{', '.join(names)}: give {function} an argument per signal"
+        )
+    order = [arguments.index(name) for name in names]
+    if order == list(range(len(order))):
+        return _same
+    pick: Callable[[tuple[float, ...]], tuple[float, ...]] = itemgetter(*order)
+    return pick
+
+
 def _getter(names: Sequence[str]) -> Callable[[object], tuple[float, ...]]:
     """``record -> tuple of its fields`` (an empty tuple for no names)."""
     if not names:
@@ -236,7 +265,6 @@ _STATE_LAYOUT, _STATE_POSITION, _STATE_VELOCITY = (
 _COMMAND_CODEC = CODECS[topics.ACTUATOR_COMMAND]
 _COMMAND = _COMMAND_CODEC.layout
 _CONTROLLER_STATE_CODEC = CODECS[topics.CONTROLLER_STATE]
-_CONTROLLER_STATE = _CONTROLLER_STATE_CODEC.layout
 _FLOW = CODECS[topics.FLOW_COMMAND].layout
 _FLOW_SIGNALS = CODECS[topics.FLOW_COMMAND].position_of
 _GOVERNOR = CODECS[topics.GOVERNOR_STATUS]
@@ -254,37 +282,61 @@ def decode_actuator_state(data: bytes) -> tuple[int, tuple[float, ...], tuple[fl
     return _STATE.decode(data)
 
 
+#: ``(pressure, *positions, *velocities) -> Measurement``, each field by its signal's name.
+_MEASUREMENT = record_builder(
+    Measurement,
+    (
+        *topics.TOPIC_SPECS[topics.PRESSURE].signal_names,
+        *(s.name for s in _STATE.spec.array_signals("position")),
+        *(s.name for s in _STATE.spec.array_signals("velocity")),
+    ),
+    f"topics {topics.PRESSURE} and {topics.ACTUATOR_STATE}",
+)
+
+
 def measurement_from(
     pressure: float, position: Sequence[float], velocity: Sequence[float]
 ) -> Measurement:
-    """The core's :class:`Measurement` from ``pressure`` and ``actuator_state``'s arrays."""
-    # the field order of Measurement: pressure, then position and velocity of each joint of
-    # actuator_state in the table's order (test/test_signal_table.py)
-    return Measurement(
-        pressure, position[0], velocity[0], position[1], velocity[1], position[2], velocity[2]
-    )
+    """The core's :class:`Measurement` from ``pressure`` and ``actuator_state``'s arrays.
+
+    Each field takes the signal of its name (``topics.CONTRACT_TOPICS``), so the record's field
+    order and the message's order are independent.
+    """
+    return _MEASUREMENT((pressure, *position, *velocity))
+
+
+_COMMAND_ORDER = _in_table_order(topics.ACTUATOR_COMMAND, ("u_alpha", "u_v"), "encode_command")
+_U_ALPHA, _U_V = (_COMMAND_CODEC.spec.signal_names.index(n) for n in ("u_alpha", "u_v"))
 
 
 def encode_command(stamp_ns: int, u_alpha: float, u_v: float) -> bytes:
     """``actuator_command``: swashplate u_alpha [rad], valve u_v [V]."""
-    return _COMMAND.encode(stamp_ns, (u_alpha, u_v))
+    return _COMMAND.encode(stamp_ns, _COMMAND_ORDER((u_alpha, u_v)))
 
 
 def decode_command(data: bytes) -> tuple[int, float, float]:
     """``(stamp [ns], u_alpha [rad], u_v [V])`` of ``actuator_command``."""
-    stamp, (u_alpha, u_v), _vel = _COMMAND_CODEC.decode(data)
-    return stamp, u_alpha, u_v
+    stamp, position, _vel = _COMMAND_CODEC.decode(data)
+    return stamp, position[_U_ALPHA], position[_U_V]
 
 
-def encode_controller_state(stamp_ns: int, state: Sequence[float]) -> bytes:
-    """``controller_state`` (``topics.CONTROLLER_STATE_NAMES``) for the step ``stamp_ns``."""
-    return _CONTROLLER_STATE.encode(stamp_ns, state)
+#: The decoded ``controller_state`` positions -> :class:`ControllerState`, field by name.
+_CONTROLLER_STATE_RECORD = record_builder(
+    ControllerState,
+    _CONTROLLER_STATE_CODEC.spec.signal_names,
+    f"topic {topics.CONTROLLER_STATE}",
+)
+
+
+def encode_controller_state(stamp_ns: int, state: ControllerState) -> bytes:
+    """``controller_state`` for the step ``stamp_ns``: ``state``'s fields by signal name."""
+    return _CONTROLLER_STATE_CODEC.encode(stamp_ns, state)
 
 
 def decode_controller_state(data: bytes) -> tuple[int, ControllerState]:
     """``(stamp [ns], state)`` of ``controller_state`` (the record the governor takes)."""
     stamp, state, _vel = _CONTROLLER_STATE_CODEC.decode(data)
-    return stamp, ControllerState._make(state)
+    return stamp, _CONTROLLER_STATE_RECORD(state)
 
 
 def encode_flow_command(stamp_ns: int, out: ControllerOutput) -> bytes:
@@ -305,8 +357,15 @@ def encode_plant_status(
 ) -> bytes:
     """``plant_status`` (``topics.PLANT_STATUS_NAMES``): late, steps, missed, overrun counts."""
     return _PLANT_STATUS.encode(
-        stamp_ns, (float(late), float(steps), float(missed), float(overruns))
+        stamp_ns, _PLANT_STATUS_ORDER((float(late), float(steps), float(missed), float(overruns)))
     )
+
+
+_PLANT_STATUS_ORDER = _in_table_order(
+    topics.PLANT_STATUS,
+    ("late_commands", "steps", "missed_commands", "overruns"),
+    "encode_plant_status",
+)
 
 
 def is_finite(*values: float) -> bool:
