@@ -20,7 +20,12 @@ from hydro_press_control.parameters import (
     config_dir,
 )
 from hydro_press_control.plant import plant_constants
-from hydro_press_control.records import ControllerState, Measurement
+from hydro_press_control.records import (
+    ControllerOutput,
+    ControllerState,
+    Measurement,
+    record_builder,
+)
 
 
 def records() -> list[NamedTuple]:
@@ -91,3 +96,18 @@ def test_the_control_core_imports_neither_the_simulator_nor_the_bags() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300
     )
     assert result.stdout.strip() == ""
+
+
+def test_records_are_built_by_field_name_whatever_the_order() -> None:
+    build = record_builder(ControllerOutput, ("q_valve", "u_v", "u_alpha", "q_pump", "q_in"), "x")
+    assert build((5.0, 2.0, 1.0, 4.0, 3.0)) == ControllerOutput(1.0, 2.0, 3.0, 4.0, 5.0)
+    # a field no value gives takes its default
+    state = record_builder(ControllerState, ("reference_prev", "disturbance"), "x")((7.0, 2.0))
+    assert state == ControllerState(disturbance=2.0, reference_prev=7.0)
+
+
+def test_a_signal_without_its_record_field_is_refused_naming_both() -> None:
+    with pytest.raises(TypeError, match=r"Measurement from topic t: pump_pressure no field"):
+        record_builder(Measurement, (*Measurement._fields, "pump_pressure"), "topic t")
+    with pytest.raises(TypeError, match=r"no value for valve_velocity"):
+        record_builder(Measurement, Measurement._fields[:-1], "topic t")

@@ -112,11 +112,23 @@ def test_controller_state_flow_and_status_layouts() -> None:
     status = deserialize_message(messages.encode_governor_status(STAMP, "nominal", out), JointState)
     assert status.header.frame_id == "nominal"
     assert list(status.name) == list(topics.GOVERNOR_STATUS_NAMES)
-    assert list(status.position) == [0.5, 6.9e6, 1.0, 0.0, 11.0, 4e-5, 1.0, 7.1e6]
+    sent = dict(zip(status.name, status.position, strict=True))
+    assert sent == {name: float(getattr(out, name)) for name in topics.GOVERNOR_STATUS_NAMES}
+    assert {k: sent[k] for k in ("alpha", "violation_foreseen", "iterations", "stalled")} == {
+        "alpha": 0.5,
+        "violation_foreseen": 1.0,
+        "iterations": 11.0,
+        "stalled": 1.0,
+    }
 
     plant = deserialize_message(messages.encode_plant_status(STAMP, 3, 1000, 5, 7), JointState)
     assert list(plant.name) == list(topics.PLANT_STATUS_NAMES)
-    assert list(plant.position) == [3.0, 1000.0, 5.0, 7.0]
+    assert dict(zip(plant.name, plant.position, strict=True)) == {
+        "late_commands": 3.0,
+        "steps": 1000.0,
+        "missed_commands": 5.0,
+        "overruns": 7.0,
+    }
 
 
 def test_compiled_layouts_equal_the_bag_codec_and_take_the_fast_path() -> None:

@@ -30,6 +30,8 @@ from hydro_press_control.series import RunSeries
 ROOT = Path(__file__).resolve().parents[1]
 JOINT_TOPICS = [s for s in topics.CONTRACT_TOPICS if s.msgtype == topics.JOINT_STATE]
 STEP_SIGNALS = [s.name for _spec, s in topics.series_signals()]
+#: Signals a recording may lack (newer than it: each topic's ``optional``).
+OPTIONAL = {name for spec in topics.SIGNAL_TOPICS for name in spec.optional}
 
 
 def test_every_series_signal_is_a_runseries_field_and_back() -> None:
@@ -69,6 +71,23 @@ def test_a_broken_layout_is_refused() -> None:
             topics._check_layouts()
     finally:
         del topics.TOPIC_SPECS["bad"]
+
+
+def test_a_second_signal_on_a_pressure_topic_is_refused_by_name() -> None:
+    spec = topics.TOPIC_SPECS[topics.PRESSURE]
+    grown = dataclasses.replace(
+        spec, signals=(*spec.signals, topics.Signal("pressure_rod", "Pa", "rod-side pressure"))
+    )
+    topics.TOPIC_SPECS[topics.PRESSURE] = grown
+    try:
+        with pytest.raises(
+            ValueError,
+            match=r"topic pressure: a sensor_msgs/msg/FluidPressure carries one signal, not 2 "
+            r"\(pressure, pressure_rod\); put the others on a sensor_msgs/msg/JointState topic",
+        ):
+            topics._check_layouts()
+    finally:
+        topics.TOPIC_SPECS[topics.PRESSURE] = spec
 
 
 def _records() -> dict[str, object]:
@@ -261,10 +280,11 @@ def test_a_bag_written_by_the_previous_version_reads() -> None:
         if name == "compute_time":
             assert np.all((recorded.compute_time > 0) & (recorded.compute_time < 1))
             continue
-        if name == "accepted_setpoint":  # optional: newer than that version
-            assert recorded.accepted_setpoint is None
+        if getattr(recorded, name) is None:  # only a signal newer than that version
+            assert name in OPTIONAL, name
             continue
         np.testing.assert_array_equal(getattr(recorded, name), getattr(today, name), err_msg=name)
+    assert recorded.accepted_setpoint is None  # optional, newer than that version
     assert recorded.late_commands == 2
     assert recorded.metadata["warnings"] == []
 
