@@ -1,4 +1,4 @@
-"""Pressure sensor faults against the checks of ``loop/sensor_faults.py``, offline.
+"""Pressure sensor faults against the checks of ``sensor_faults.py``, offline.
 
 Prints numbers; asserts nothing.  Run from the repository root:
 

@@ -54,7 +54,7 @@ class Runs:
     @staticmethod
     def sets(design: str) -> tuple[Any, Any, Any]:
         """Plant, controller and governor sets of ``design`` (as ``--params`` loads them)."""
-        from hydro_press_control.cli.common import load_parameter_sets
+        from hydro_press_control.parameters import load_parameter_sets
 
         name = DESIGNS[design]
         return load_parameter_sets(None if name is None else str(config_dir() / name))

@@ -17,7 +17,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar, TypeVar
 
-from hydro_press_control.loop.sensor_faults import SensorFaultSettings
 from hydro_press_control.parameters import (
     TIMING_MODES,
     ControllerParameters,
@@ -29,6 +28,7 @@ from hydro_press_control.parameters import (
     ProfileParameters,
     _p,
 )
+from hydro_press_control.sensor_faults import SensorFaultSettings
 
 LOCKSTEP, REALTIME = TIMING_MODES
 T = TypeVar("T", bound=ParameterSet)
@@ -288,7 +288,7 @@ class ControllerNodeParameters(RealtimeNodeParameters):
     )
     sensor_fault_detection: bool = _p(
         "-",
-        "check the pressure sensor against the model and the load (loop/sensor_faults.py): "
+        "check the pressure sensor against the model and the load (sensor_faults.py): "
         "a frozen sensor latches the safe state with an ERROR, a load mismatch is a WARN",
         kind=bool,
     )

@@ -18,7 +18,7 @@ import dataclasses
 import math
 import os
 import sys
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
@@ -34,7 +34,15 @@ from hydro_press_control.registries import GOVERNOR_MODES as GOVERNOR_MODES
 from hydro_press_control.registries import OBSERVER_FLOWS as OBSERVER_FLOWS
 from hydro_press_control.registries import PREDICTION_DISTURBANCES as PREDICTION_DISTURBANCES
 from hydro_press_control.registries import TIMING_MODES as TIMING_MODES
-from hydro_press_control.ros_yaml import dump_parameters, load_parameter_file
+from hydro_press_control.rk4 import rk4_amplification as rk4_amplification
+from hydro_press_control.rk4 import rk4_stable as rk4_stable
+from hydro_press_control.rk4 import rk4_substeps_needed as rk4_substeps_needed
+from hydro_press_control.ros_yaml import (
+    check_structure,
+    dump_parameters,
+    load_parameter_file,
+    sections_for,
+)
 
 PACKAGE_NAME = "hydro_press_control"
 
@@ -301,10 +309,6 @@ def _default_of(cls: type[ParameterSet]) -> ParameterSet:
     return cls.from_file(config_dir() / cls.CONFIG_FILE)
 
 
-#: Safety factor of the RK4 stability checks: a step this much longer must still be stable.
-RK4_MARGIN = 1.1
-
-
 def _second_order_poles(omega: float, zeta: float) -> tuple[complex, complex]:
     """Poles of s^2 + 2 zeta omega s + omega^2 [rad/s].
 
@@ -320,28 +324,6 @@ def _mass_spring_poles(mass: float, damping: float, stiffness: float) -> tuple[c
     return _second_order_poles(
         math.sqrt(stiffness / mass), damping / (2.0 * math.sqrt(stiffness * mass))
     )
-
-
-def rk4_amplification(z: complex) -> complex:
-    """Amplification factor R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24 of classical RK4 on y' = l y.
-
-    One step of length h multiplies the mode by R(h l); the step is stable when |R| <= 1.
-    """
-    return 1.0 + z * (1.0 + z * (0.5 + z * (1.0 / 6.0 + z / 24.0)))
-
-
-def rk4_stable(poles: Iterable[complex], step: float) -> bool:
-    """Whether RK4 with ``step`` [s] (times :data:`RK4_MARGIN`) is stable for every pole."""
-    return all(abs(rk4_amplification(RK4_MARGIN * step * complex(p))) <= 1.0 for p in poles)
-
-
-def rk4_substeps_needed(poles: Sequence[complex], period: float) -> int:
-    """The fewest RK4 substeps of ``period`` [s] that are stable for every pole."""
-    fastest = max((abs(complex(p)) for p in poles), default=0.0)
-    n = max(1, math.ceil(fastest * period * RK4_MARGIN / 2.83))  # 2.83: the imaginary axis
-    while not rk4_stable(poles, period / n):
-        n += 1
-    return n
 
 
 def delay_steps(delay: float, period: float, name: str = "delay") -> int:
@@ -754,3 +736,33 @@ def check_compatible(plant: PlantParameters, controller: ControllerParameters) -
             f"press_plant.step_period = {plant.step_period:g} s differs from "
             f"pressure_controller.Ts = {controller.Ts:g} s"
         )
+
+
+def load_parameter_sets(
+    path: str | None,
+) -> tuple[PlantParameters, ControllerParameters, GovernorParameters]:
+    """Package defaults, overridden by the sections of ``path`` (any of the three node names)."""
+    plant, controller, governor = (
+        PlantParameters.default(),
+        ControllerParameters.default(),
+        GovernorParameters.default(),
+    )
+    if path is None:
+        return plant, controller, governor
+    sections = check_structure(path)  # as rcl matches them: /press_plant, /**/press_plant, ...
+    found = False
+    sets: list[Any] = [plant, controller, governor]
+    classes: tuple[type[ParameterSet], ...] = (
+        PlantParameters,
+        ControllerParameters,
+        GovernorParameters,
+    )
+    for i, cls in enumerate(classes):
+        if any(s.base_name == cls.NODE_NAME for s in sections_for(sections, f"/{cls.NODE_NAME}")):
+            sets[i] = cls.from_file(path, base=sets[i])
+            found = True
+    if not found:
+        raise ParameterError(
+            f"{path}: no section for press_plant, pressure_controller or reference_governor"
+        )
+    return sets[0], sets[1], sets[2]

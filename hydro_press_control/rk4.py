@@ -18,7 +18,8 @@ Under numba the two tuple combinations are generated for the state's length at c
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 from hydro_press_control._jit import njit, overload
@@ -92,7 +93,7 @@ def rk4_stepper(
         ``step(state, dt, args)``: the state after one step of ``dt`` [s] from ``state`` with
         ``args`` held over the step (zero-order hold).  On ``x' = lambda x`` the step
         multiplies by ``1 + z + z^2/2 + z^3/6 + z^4/24``, ``z = lambda dt``
-        (:func:`hydro_press_control.parameters.rk4_amplification`).
+        (:func:`rk4_amplification`).
 
     Notes
     -----
@@ -112,3 +113,31 @@ def rk4_stepper(
 
     rk4_step.__qualname__ = rk4_step.__name__ = f"rk4_step_{derivatives.__name__}"
     return njit(rk4_step, cache=False)
+
+
+# The stability rule of the step (the parameter sets check their substeps and Ts with it)
+
+#: Safety factor of the RK4 stability checks: a step this much longer must still be stable.
+RK4_MARGIN = 1.1
+
+
+def rk4_amplification(z: complex) -> complex:
+    """Amplification factor R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24 of classical RK4 on y' = l y.
+
+    One step of length h multiplies the mode by R(h l); the step is stable when |R| <= 1.
+    """
+    return 1.0 + z * (1.0 + z * (0.5 + z * (1.0 / 6.0 + z / 24.0)))
+
+
+def rk4_stable(poles: Iterable[complex], step: float) -> bool:
+    """Whether RK4 with ``step`` [s] (times :data:`RK4_MARGIN`) is stable for every pole."""
+    return all(abs(rk4_amplification(RK4_MARGIN * step * complex(p))) <= 1.0 for p in poles)
+
+
+def rk4_substeps_needed(poles: Sequence[complex], period: float) -> int:
+    """The fewest RK4 substeps of ``period`` [s] that are stable for every pole."""
+    fastest = max((abs(complex(p)) for p in poles), default=0.0)
+    n = max(1, math.ceil(fastest * period * RK4_MARGIN / 2.83))  # 2.83: the imaginary axis
+    while not rk4_stable(poles, period / n):
+        n += 1
+    return n

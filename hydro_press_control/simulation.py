@@ -17,7 +17,6 @@ import numpy as np
 
 from hydro_press_control.controller import PressureController
 from hydro_press_control.governor import make_governor, warm_up
-from hydro_press_control.loop.sensor_faults import SensorFaultDetector, SensorFaultSettings
 from hydro_press_control.model import P1
 from hydro_press_control.parameters import (
     ControllerParameters,
@@ -29,6 +28,7 @@ from hydro_press_control.parameters import (
 from hydro_press_control.plant import PressPlant
 from hydro_press_control.profiles import SetpointProfile
 from hydro_press_control.records import ControllerOutput, GovernorOutput, Measurement
+from hydro_press_control.sensor_faults import SensorFaultDetector, SensorFaultSettings
 from hydro_press_control.series import RunSeries, typed_signal
 from hydro_press_control.topics import series_signals
 
@@ -90,7 +90,7 @@ def simulate(
     progress : callable, optional
         Called as ``progress(step, n_steps)`` every 100 steps.
     sensor_faults : SensorFaultSettings, optional
-        Run the pressure sensor checks (:mod:`~hydro_press_control.loop.sensor_faults`) as the
+        Run the pressure sensor checks (:mod:`~hydro_press_control.sensor_faults`) as the
         controller node does: a latched frozen sensor gives the safe state.  Until something is
         detected the run is identical to one without.
     sensor : callable, optional

@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 
 from hydro_press_control._jit import njit
-from hydro_press_control.parameters import rk4_amplification
-from hydro_press_control.rk4 import rk4_stepper
+from hydro_press_control.rk4 import rk4_amplification, rk4_stepper
 
 
 def _decoupled_kernel(size: int) -> Callable[..., tuple[float, ...]]:

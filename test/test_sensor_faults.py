@@ -12,11 +12,6 @@ import math
 import pytest
 
 from hydro_press_control.controller import PressureController
-from hydro_press_control.loop.sensor_faults import (
-    SensorFaultDetector,
-    SensorFaultSettings,
-    model_flows,
-)
 from hydro_press_control.node_parameters import ControllerNodeParameters
 from hydro_press_control.parameters import (
     ControllerParameters,
@@ -27,6 +22,11 @@ from hydro_press_control.parameters import (
 from hydro_press_control.plant import equilibrium_state
 from hydro_press_control.profiles import Segment, SetpointProfile
 from hydro_press_control.records import Measurement
+from hydro_press_control.sensor_faults import (
+    SensorFaultDetector,
+    SensorFaultSettings,
+    model_flows,
+)
 from hydro_press_control.simulation import simulate
 
 TS = 1e-3

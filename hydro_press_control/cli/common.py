@@ -14,17 +14,15 @@ import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TypeVar
 
 from hydro_press_control.parameters import (
     ControllerParameters,
     GovernorParameters,
-    ParameterError,
-    ParameterSet,
     PlantParameters,
 )
+from hydro_press_control.parameters import load_parameter_sets as load_parameter_sets
 from hydro_press_control.profiles import SetpointProfile, builtin_profiles, load_profile
-from hydro_press_control.ros_yaml import check_structure, sections_for
 
 F = TypeVar("F", bound=Callable[..., int])
 #: Exit status after the reader of the output went away (128 + SIGPIPE, as a shell reports).
@@ -70,36 +68,6 @@ def add_params_option(parser: argparse.ArgumentParser, extra_help: str = "") -> 
         help="ROS parameters file overriding the defaults (sections press_plant, "
         f"pressure_controller, reference_governor){extra_help}",
     )
-
-
-def load_parameter_sets(
-    path: str | None,
-) -> tuple[PlantParameters, ControllerParameters, GovernorParameters]:
-    """Package defaults, overridden by the sections of ``path`` (any of the three node names)."""
-    plant, controller, governor = (
-        PlantParameters.default(),
-        ControllerParameters.default(),
-        GovernorParameters.default(),
-    )
-    if path is None:
-        return plant, controller, governor
-    sections = check_structure(path)  # as rcl matches them: /press_plant, /**/press_plant, ...
-    found = False
-    sets: list[Any] = [plant, controller, governor]
-    classes: tuple[type[ParameterSet], ...] = (
-        PlantParameters,
-        ControllerParameters,
-        GovernorParameters,
-    )
-    for i, cls in enumerate(classes):
-        if any(s.base_name == cls.NODE_NAME for s in sections_for(sections, f"/{cls.NODE_NAME}")):
-            sets[i] = cls.from_file(path, base=sets[i])
-            found = True
-    if not found:
-        raise ParameterError(
-            f"{path}: no section for press_plant, pressure_controller or reference_governor"
-        )
-    return sets[0], sets[1], sets[2]
 
 
 def case_of(

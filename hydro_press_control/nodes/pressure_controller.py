@@ -70,7 +70,7 @@ state every measurement, and every watchdog check, gets the safe command, each s
 than the last command (the realtime plant applies only newer ones).
 
 The pressure sensor is checked against the model and the load every step
-(:mod:`hydro_press_control.loop.sensor_faults`, ``sensor_fault_*``): a frozen reading while the
+(:mod:`hydro_press_control.sensor_faults`, ``sensor_fault_*``): a frozen reading while the
 measured actuators must move the pressure by several bar latches the safe state, with an ERROR
 in the log and on ``/diagnostics`` (``pressure_sensor``, ``safe_state``) naming the sensor,
 until a plant restart or until a ``sensor_fault_*`` parameter is set (the operator re-arms); a
@@ -98,7 +98,6 @@ from hydro_press_control import topics
 from hydro_press_control.controller import PressureController
 from hydro_press_control.diagnostics import FractionMonitor, Level, PeriodMonitor, Status, age_s
 from hydro_press_control.loop.problems import InputProblems, Throttle
-from hydro_press_control.loop.sensor_faults import SensorFaultDetector
 from hydro_press_control.loop.step_gate import SKIPPED, WAIT, lockstep_reference
 from hydro_press_control.loop.watchdogs import (
     InputWatchdog,
@@ -129,6 +128,7 @@ from hydro_press_control.nodes.ros_parameters import NodeConfig
 from hydro_press_control.parameters import ControllerParameters
 from hydro_press_control.plausibility import implausibility
 from hydro_press_control.records import ControllerOutput, Measurement
+from hydro_press_control.sensor_faults import SensorFaultDetector
 
 NODE_NAME = ControllerParameters.NODE_NAME
 #: In the measurement watchdog's safe state, once the safe command is reached, it is sent again

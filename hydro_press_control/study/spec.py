@@ -69,6 +69,7 @@ from hydro_press_control.parameters import (
     ParameterError,
     ParameterSet,
     PlantParameters,
+    load_parameter_sets,
 )
 from hydro_press_control.profiles import ProfileError, SetpointProfile, load_profile
 from hydro_press_control.ros_yaml import read_yaml
@@ -470,8 +471,6 @@ def parse_spec(
         Naming the file and the key that is wrong, or the study's size and the limit it
         exceeds.
     """
-    from hydro_press_control.cli.common import load_parameter_sets
-
     where = source
     base = Path(base_dir)
     if not isinstance(data, Mapping):
