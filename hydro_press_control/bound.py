@@ -77,6 +77,7 @@ from hydro_press_control.parameters import (
     GovernorParameters,
     PlantParameters,
     check_compatible,
+    clamp_setpoint,
 )
 from hydro_press_control.plant import PressPlant
 from hydro_press_control.profiles import SetpointProfile
@@ -916,13 +917,6 @@ def _nominal_step_metrics(
     return step_metrics(series, one, options)
 
 
-def accepted_setpoint(setpoint: np.ndarray, governor: GovernorParameters) -> np.ndarray:
-    """The setpoint as the governor accepts it: clamped to [setpoint_min, setpoint_max] [Pa]."""
-    return np.clip(
-        np.asarray(setpoint, dtype=np.float64), governor.setpoint_min, governor.setpoint_max
-    )
-
-
 def compute_bound(
     profile: SetpointProfile,
     plant_params: PlantParameters | None = None,
@@ -953,7 +947,8 @@ def compute_bound(
     n = round(profile.duration / ts) + 1
     t = np.arange(n) * ts
     raw = profile.values(t)
-    accepted = accepted_setpoint(raw, governor_params)
+    low, high = governor_params.setpoint_min, governor_params.setpoint_max
+    accepted = clamp_setpoint(np.asarray(raw, dtype=np.float64), low, high)
     changes = find_setpoint_changes(accepted, options.metrics)
     if not changes:
         raise BoundError(
@@ -1049,7 +1044,6 @@ __all__ = [
     "BoundOptions",
     "BoundResult",
     "NominalModel",
-    "accepted_setpoint",
     "compute_bound",
     "discretise",
     "orifice_gain",

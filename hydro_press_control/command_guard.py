@@ -33,6 +33,15 @@ MAGNITUDE = 2
 RATE = 4
 
 
+def command_is_finite(u_alpha: float, u_v: float) -> bool:
+    """Whether an actuator command u_alpha [rad], u_v [V] may reach the actuators at all.
+
+    The one statement of the rule: the controller's guard replaces a non-finite command by the
+    safe state, the node publishes none, and the plant holds its last valid command instead.
+    """
+    return math.isfinite(u_alpha) and math.isfinite(u_v)
+
+
 class GuardedCommand(NamedTuple):
     """The command to send: u_alpha [rad], u_v [V], and ``flags`` (NON_FINITE|MAGNITUDE|RATE)."""
 

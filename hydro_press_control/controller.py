@@ -7,6 +7,7 @@ exactly by calling it too.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from functools import partial
 from typing import NamedTuple
@@ -216,14 +217,8 @@ def controller_constants(p: ControllerParameters) -> ControllerConstants:
         filter_a2=float(a2),
         allocator=ALLOCATORS.code(p.allocator),
         observer_flow=OBSERVER_FLOWS.code(p.observer_flow),
-        u_alpha_min=float(p.u_alpha_min),
-        u_alpha_max=float(p.u_alpha_max),
-        du_alpha_min=float(p.du_alpha_min),
-        du_alpha_max=float(p.du_alpha_max),
-        u_v_min=float(p.u_v_min),
-        u_v_max=float(p.u_v_max),
-        du_v_min=float(p.du_v_min),
-        du_v_max=float(p.du_v_max),
+        # the constraints (24)-(25), field by field from the one record of them
+        **{name: float(value) for name, value in dataclasses.asdict(p.limits).items()},
         # per-step rate limits (the constraint-aware allocator keeps its commands inside (24))
         du_alpha_step_min=p.du_alpha_min * p.Ts,
         du_alpha_step_max=p.du_alpha_max * p.Ts,

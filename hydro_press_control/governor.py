@@ -64,7 +64,7 @@ from hydro_press_control.parameters import (
     ControllerParameters,
     GovernorParameters,
 )
-from hydro_press_control.records import ControllerState, GovernorOutput, Measurement
+from hydro_press_control.records import CONSTRAINED, ControllerState, GovernorOutput, Measurement
 from hydro_press_control.rk4 import rk4_stepper
 
 __all__ = [
@@ -91,16 +91,7 @@ DISTURBANCE_FLOW_BALANCE = PREDICTION_DISTURBANCES.code("flow_balance")
 IMPLEMENTED_DISTURBANCES = ("zero", "observer", "flow_balance")
 #: The constraints of (24)-(25) the prediction checks, in the order it checks them (the code a
 #: violation is reported with is the index here); ``u_v`` is the valve's demand.
-CONSTRAINT_NAMES = (
-    "u_alpha_max",
-    "u_alpha_min",
-    "du_alpha_max",
-    "du_alpha_min",
-    "u_v_max",
-    "u_v_min",
-    "du_v_max",
-    "du_v_min",
-)
+CONSTRAINT_NAMES = tuple(f"{what}_{end}" for what in CONSTRAINED for end in ("max", "min"))
 (
     U_ALPHA_MAX,
     U_ALPHA_MIN,
@@ -291,26 +282,26 @@ def _prediction_model(
     cc: ControllerConstants, gc: PredictionConstants, h_eff: float, disturbance: float, p0: float
 ) -> _PredictionModel:
     return _PredictionModel(
-        cc.pump_flow_gain,
-        cc.valve_flow_gain,
-        cc.supply_pressure,
-        cc.tank_pressure,
-        gc.pump_bandwidth,
-        gc.pump_velocity_gain,
-        gc.valve_bandwidth,
-        gc.valve_velocity_gain,
-        cc.u_alpha_min,
-        cc.u_alpha_max,
-        cc.du_alpha_min,
-        cc.du_alpha_max,
-        cc.u_v_min,
-        cc.u_v_max,
-        cc.du_v_min,
-        cc.du_v_max,
-        gc.leakage,
-        h_eff,
-        disturbance,
-        p0,
+        pump_flow_gain=cc.pump_flow_gain,
+        valve_flow_gain=cc.valve_flow_gain,
+        supply_pressure=cc.supply_pressure,
+        tank_pressure=cc.tank_pressure,
+        pump_bandwidth=gc.pump_bandwidth,
+        pump_velocity_gain=gc.pump_velocity_gain,
+        valve_bandwidth=gc.valve_bandwidth,
+        valve_velocity_gain=gc.valve_velocity_gain,
+        u_alpha_min=cc.u_alpha_min,
+        u_alpha_max=cc.u_alpha_max,
+        du_alpha_min=cc.du_alpha_min,
+        du_alpha_max=cc.du_alpha_max,
+        u_v_min=cc.u_v_min,
+        u_v_max=cc.u_v_max,
+        du_v_min=cc.du_v_min,
+        du_v_max=cc.du_v_max,
+        leakage=gc.leakage,
+        h_eff=h_eff,
+        disturbance=disturbance,
+        p0=p0,
     )
 
 
@@ -744,7 +735,7 @@ class ReferenceGovernor:
     def _accept_setpoint(self, setpoint: float) -> tuple[float, bool, bool]:
         if not math.isfinite(setpoint):
             return self._setpoint, True, False
-        clamped = min(max(setpoint, self.params.setpoint_min), self.params.setpoint_max)
+        clamped = self.params.clamp_setpoint(setpoint)
         self._setpoint = clamped
         return clamped, False, clamped != setpoint
 

@@ -30,6 +30,7 @@ from typing import Any, SupportsFloat
 
 import numpy as np
 
+from hydro_press_control.parameters import clamp_setpoint
 from hydro_press_control.records import ConstraintLimits
 from hydro_press_control.series import VALUE_SIGNALS, RunSeries
 
@@ -440,7 +441,7 @@ def accepted_setpoint(series: RunSeries) -> np.ndarray:
     """
     setpoint = np.asarray(series.setpoint, dtype=np.float64)
     bounds = setpoint_range(series)
-    clamped = setpoint if bounds is None else np.clip(setpoint, bounds[0], bounds[1])
+    clamped = setpoint if bounds is None else clamp_setpoint(setpoint, *bounds)
     if series.accepted_setpoint is None:
         return clamped
     governed = np.asarray(series.accepted_setpoint, dtype=np.float64)

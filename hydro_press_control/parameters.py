@@ -711,6 +711,31 @@ class GovernorParameters(ParameterSet):
             "reference_governor.setpoint_min must be below setpoint_max",
         )
 
+    def clamp_setpoint(self, setpoint: float) -> float:
+        """``setpoint`` [Pa] as this governor accepts it (:func:`clamp_setpoint`)."""
+        return clamp_setpoint(setpoint, self.setpoint_min, self.setpoint_max)
+
+
+SetpointT = TypeVar("SetpointT", float, np.ndarray)
+
+
+def clamp_setpoint(setpoint: SetpointT, setpoint_min: float, setpoint_max: float) -> SetpointT:
+    """The setpoint as the governor accepts it: ``min(max(x_d, setpoint_min), setpoint_max)``.
+
+    The one statement of the governor's setpoint range (the governor's step, the node's
+    initial hold, the metrics of a recording and the bound use it).
+
+    Parameters
+    ----------
+    setpoint : float or numpy.ndarray
+        x_d [Pa]; a NaN stays NaN (the governor rejects it before).
+    setpoint_min, setpoint_max : float
+        The range [Pa] (``GovernorParameters.setpoint_min``, ``setpoint_max``).
+    """
+    if isinstance(setpoint, np.ndarray):
+        return np.clip(setpoint.astype(np.float64, copy=False), setpoint_min, setpoint_max)
+    return min(max(setpoint, setpoint_min), setpoint_max)
+
 
 @dataclass(frozen=True)
 class ProfileParameters(ParameterSet):

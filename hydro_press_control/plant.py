@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from typing import Any
 
@@ -10,6 +9,7 @@ import numpy as np
 
 from hydro_press_control import model
 from hydro_press_control._jit import entry_point
+from hydro_press_control.command_guard import command_is_finite
 from hydro_press_control.parameters import PlantParameters, delay_steps
 from hydro_press_control.records import Measurement
 
@@ -173,7 +173,7 @@ class PressPlant:
         ValueError
             If a command is not finite (nothing is integrated, nothing queued).
         """
-        if not (math.isfinite(u_alpha) and math.isfinite(u_v)):
+        if not command_is_finite(u_alpha, u_v):
             raise ValueError(f"non-finite actuator command u_alpha={u_alpha!r}, u_v={u_v!r}")
         if self._command_steps:
             self._commands.append((float(u_alpha), float(u_v)))

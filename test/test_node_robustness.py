@@ -14,6 +14,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
 
 from hydro_press_control import topics
+from hydro_press_control.command_guard import command_is_finite
 from hydro_press_control.controller import PressureController
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.in_process import overrides, start_system
@@ -99,7 +100,7 @@ def test_nan_first_measurement_waits_then_controls(loop_without_plant, capfd) ->
         ), f"no command for step {k}"
     assert controller.controller.initialized
     assert [c[0] for c in sensor.commands] == [k * TS_NS for k in range(1, 51)]
-    assert all(messages.is_finite(ua, uv) for _s, ua, uv in sensor.commands)
+    assert all(command_is_finite(ua, uv) for _s, ua, uv in sensor.commands)
     assert math.isfinite(controller.controller.state[0])
     # the governor started holding the first finite pressure
     assert all(math.isfinite(r) for _s, r in sensor.references)
@@ -117,7 +118,7 @@ def test_nan_measurement_while_running_commands_only_finite_values(
             lambda k=k: sensor.commands and sensor.commands[-1][0] == k * TS_NS, 120.0
         ), f"no command for step {k}"
     assert len(sensor.commands) == 20
-    assert all(messages.is_finite(ua, uv) for _s, ua, uv in sensor.commands)
+    assert all(command_is_finite(ua, uv) for _s, ua, uv in sensor.commands)
     # NaN samples are steps too: no false warning about the plant's period
     assert "measurement stamps advance" not in capfd.readouterr().err
 

@@ -19,7 +19,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from hydro_press_control.command_guard import guard_command
+from hydro_press_control.command_guard import command_is_finite, guard_command
 from hydro_press_control.controller import PressureController
 from hydro_press_control.governor import make_governor
 from hydro_press_control.nodes import messages
@@ -251,7 +251,7 @@ def test_plant_command_path_applies_only_finite_commands_and_is_never_latched(va
     for stamp, u_alpha, u_v in values:
         decoded = messages.decode_command(messages.encode_command(stamp, u_alpha, u_v))
         now = int(plant.time * 1e9)
-        if gate.admit(decoded[0], now) not in (FUTURE, PAST) and messages.is_finite(
+        if gate.admit(decoded[0], now) not in (FUTURE, PAST) and command_is_finite(
             decoded[1], decoded[2]
         ):
             applied = (decoded[1], decoded[2])

@@ -21,6 +21,7 @@ from typing import NamedTuple
 
 from hydro_press_control import topics
 from hydro_press_control.bag import progress as bag_progress
+from hydro_press_control.command_guard import command_is_finite
 from hydro_press_control.loop.statistics import RealtimeStatistics
 from hydro_press_control.loop.watchdogs import CommandTimeout
 from hydro_press_control.plant import PressPlant
@@ -67,7 +68,7 @@ class PlantStepper:
 
         A non-finite command is not applied: the last valid one is held instead.
         """
-        finite = math.isfinite(u_alpha) and math.isfinite(u_v)
+        finite = command_is_finite(u_alpha, u_v)
         if finite:
             self.applied = (u_alpha, u_v)
         self.plant.step(*self.applied)

@@ -31,7 +31,6 @@ Every stamp is an integer number of nanoseconds (lockstep step ``k``: ``topics.s
 
 from __future__ import annotations
 
-import math
 import struct
 from collections.abc import Callable, Sequence
 from operator import attrgetter, itemgetter
@@ -366,8 +365,3 @@ _PLANT_STATUS_ORDER = _in_table_order(
     ("late_commands", "steps", "missed_commands", "overruns"),
     "encode_plant_status",
 )
-
-
-def is_finite(*values: float) -> bool:
-    """True when every value is finite (a NaN or inf never reaches the actuators)."""
-    return all(math.isfinite(v) for v in values)

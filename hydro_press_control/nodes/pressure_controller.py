@@ -95,6 +95,7 @@ from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import FluidPressure, JointState
 
 from hydro_press_control import topics
+from hydro_press_control.command_guard import command_is_finite
 from hydro_press_control.controller import PressureController
 from hydro_press_control.diagnostics import FractionMonitor, Level, PeriodMonitor, Status, age_s
 from hydro_press_control.loop.problems import InputProblems, Throttle
@@ -290,7 +291,7 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
 
     def checked_command(self, stamp_ns: int, out: ControllerOutput) -> ControllerOutput:
         """``out``, or the safe ``hold_output`` if its actuator command is not finite."""
-        if messages.is_finite(out.u_alpha, out.u_v):
+        if command_is_finite(out.u_alpha, out.u_v):
             return out
         if self._command_warn.ready(time.monotonic()):
             self.get_logger().warning(

@@ -320,7 +320,7 @@ class ReferenceGovernorNode(ConfiguredNode[GovernorParameters, GovernorNodeParam
         if not self._duplicates.accept((stamp, value), source):
             return  # the copy the other setpoint subscription delivered too
         self._setpoint_at = time.monotonic()
-        if not messages.is_finite(value):
+        if not math.isfinite(value):
             self._refuse_setpoint(value)
             return
         self.setpoints.add(stamp, value, self._now_ns())
@@ -433,8 +433,7 @@ class ReferenceGovernorNode(ConfiguredNode[GovernorParameters, GovernorNodeParam
             if implausibility(self._inputs.measurement(), self.controller_parameters):
                 return  # never start holding a faulty sensor value: wait for a plausible one
             # held until a setpoint comes: the measured pressure, within the setpoint range
-            p = self.governor.params
-            self._initial_pressure = min(max(self._inputs.pressure, p.setpoint_min), p.setpoint_max)
+            self._initial_pressure = self.governor.params.clamp_setpoint(self._inputs.pressure)
             self.governor.reset(self._initial_pressure)
         measurement = self._inputs.measurement()
         target = stamp
