@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -239,13 +240,22 @@ def violation_figure(spec: StudySpec, columns: Columns, parameter: str, path: Pa
 
 
 def worst_run_figure(spec: StudySpec, columns: Columns, i: int, path: Path) -> Path | None:
-    """The traces of run ``i``, simulated again."""
+    """The traces of run ``i``, simulated again (None, with a warning, if that run fails).
+
+    The study's table already holds the run's error (``study.run.run_task``); the report then
+    goes without the figure and says why on stderr.
+    """
     from hydro_press_control.plots import save_overview
 
     task = task_of(spec, columns, i)
     try:
         series, _ = simulate_task(spec, task)
-    except Exception:
+    except Exception as err:  # any failure of the simulated run: the study's rows record it
+        warnings.warn(
+            f"worst run {task.run} could not be simulated again, no figure: "
+            f"{type(err).__name__}: {err}",
+            stacklevel=2,
+        )
         return None
     series.label = f"run {task.run}"
     return save_overview(
