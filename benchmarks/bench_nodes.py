@@ -47,9 +47,9 @@ from hydro_press_control.loop.statistics import RealtimeStatistics  # noqa: E402
 from hydro_press_control.nodes import messages  # noqa: E402
 from hydro_press_control.nodes.in_process import overrides, start_system  # noqa: E402
 from hydro_press_control.nodes.launch_plan import NodeLaunch, press_nodes  # noqa: E402
-from hydro_press_control.nodes.lockstep import EXECUTOR_ENV, make_executor  # noqa: E402
 from hydro_press_control.nodes.press_plant import PressPlantNode  # noqa: E402
 from hydro_press_control.nodes.qos import SETPOINT_PUB_QOS  # noqa: E402
+from hydro_press_control.nodes.spinning import EXECUTOR_ENV, make_executor  # noqa: E402
 
 CASE_STEPS = 3001
 

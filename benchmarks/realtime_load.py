@@ -71,9 +71,9 @@ def composed_child(priority: int) -> None:
     import rclpy
 
     from hydro_press_control.nodes.in_process import node_arguments
-    from hydro_press_control.nodes.lockstep import make_executor
     from hydro_press_control.nodes.pressure_controller import PressureControllerNode
     from hydro_press_control.nodes.reference_governor import ReferenceGovernorNode
+    from hydro_press_control.nodes.spinning import make_executor
 
     nodes = loop_nodes(priority)
     context = rclpy.Context()
@@ -106,8 +106,8 @@ class Observer:
 
         from hydro_press_control import topics
         from hydro_press_control.nodes import messages
-        from hydro_press_control.nodes.lockstep import STATE_QOS, make_executor
-        from hydro_press_control.nodes.qos import SETPOINT_PUB_QOS
+        from hydro_press_control.nodes.qos import SETPOINT_PUB_QOS, STATE_QOS
+        from hydro_press_control.nodes.spinning import make_executor
 
         self._messages = messages
         self.context = rclpy.Context()

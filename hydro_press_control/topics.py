@@ -37,8 +37,9 @@ FLOW_COMMAND = "flow_command"
 CONTROLLER_STATE = "controller_state"
 GOVERNOR_STATUS = "governor_status"
 PLANT_STATUS = "plant_status"
-#: Every node of the package remaps it to the relative ``clock`` (``nodes.lockstep.CLOCK_REMAP``):
-#: ``/clock`` in the root namespace, ``/press1/clock`` under ``/press1``.
+#: Every node of the package remaps it to the relative ``clock``
+#: (``nodes.configured_node.CLOCK_REMAP``): ``/clock`` in the root namespace, ``/press1/clock``
+#: under ``/press1``.
 CLOCK_TOPIC = "/clock"
 #: ``recorder_progress`` (JointState, published by ``bag_recorder``, not recorded): header
 #: stamp = the newest lockstep step written whole (if stamp_valid = 1), frame_id = the

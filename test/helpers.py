@@ -20,7 +20,7 @@ from sensor_msgs.msg import FluidPressure, JointState
 
 from hydro_press_control import topics
 from hydro_press_control.nodes import messages
-from hydro_press_control.nodes.lockstep import make_executor
+from hydro_press_control.nodes.spinning import make_executor
 from hydro_press_control.parameters import ControllerParameters
 from hydro_press_control.series import RunSeries
 

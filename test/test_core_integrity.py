@@ -15,7 +15,7 @@ import pytest
 from hydro_press_control.command_guard import MAGNITUDE, NON_FINITE, RATE, guard_command
 from hydro_press_control.controller import PressureController
 from hydro_press_control.metrics import compute_metrics
-from hydro_press_control.nodes.lockstep import default_discovery_range
+from hydro_press_control.nodes.spinning import default_discovery_range
 from hydro_press_control.parameters import (
     ControllerParameters,
     ParameterError,

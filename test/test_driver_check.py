@@ -22,8 +22,8 @@ from hydro_press_control.cli import driver_check
 from hydro_press_control.cli.driver_check import Options, check_driver
 from hydro_press_control.conformance import MUST, CheckResult, StepResponse
 from hydro_press_control.nodes.in_process import overrides
-from hydro_press_control.nodes.lockstep import make_executor
 from hydro_press_control.nodes.press_plant import PressPlantNode
+from hydro_press_control.nodes.spinning import make_executor
 
 TS = 0.01
 NS = "/press_under_test"

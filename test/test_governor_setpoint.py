@@ -79,7 +79,7 @@ def test_an_ordinary_publisher_meets_no_incompatible_subscription_after_catch_up
     from sensor_msgs.msg import FluidPressure
 
     from hydro_press_control.nodes import reference_governor
-    from hydro_press_control.nodes.lockstep import make_executor
+    from hydro_press_control.nodes.spinning import make_executor
 
     monkeypatch.setattr(reference_governor, "LATCHED_CATCH_UP_S", 600.0)
     governor = reference_governor.ReferenceGovernorNode(context=ros_context)

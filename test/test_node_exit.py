@@ -22,7 +22,7 @@ from hydro_press_control import topics
 from hydro_press_control.cli.demo import NodeProcesses, executable_command, isolated_environment
 from hydro_press_control.nodes import shutdown
 from hydro_press_control.nodes.launch_plan import press_nodes
-from hydro_press_control.nodes.lockstep import make_executor
+from hydro_press_control.nodes.spinning import make_executor
 
 EXIT_WITHIN_S = 2.0
 STOP_ORDER = (

@@ -16,8 +16,8 @@ from hydro_press_control import topics
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.in_process import start_system
 from hydro_press_control.nodes.launch_plan import REALTIME
-from hydro_press_control.nodes.lockstep import STATE_QOS
 from hydro_press_control.nodes.press_plant import PressPlantNode
+from hydro_press_control.nodes.qos import STATE_QOS
 
 
 class User(Node):

@@ -24,8 +24,8 @@ from hydro_press_control import topics
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.in_process import overrides, start_system
 from hydro_press_control.nodes.launch_plan import REALTIME
-from hydro_press_control.nodes.lockstep import SETPOINT_QOS, STATE_PUB_QOS
 from hydro_press_control.nodes.press_plant import PressPlantNode
+from hydro_press_control.nodes.qos import SETPOINT_QOS, STATE_PUB_QOS
 from hydro_press_control.nodes.ros_parameters import LATCHED_QOS, NodeStartupError
 from hydro_press_control.parameters import ControllerParameters, PlantParameters
 

@@ -6,8 +6,8 @@ from helpers import Probe, add_loop_topics, assert_equals_offline
 from rosgraph_msgs.msg import Clock
 
 from hydro_press_control import topics
+from hydro_press_control.nodes.configured_node import CLOCK_REMAP, stack_clock
 from hydro_press_control.nodes.in_process import start_system
-from hydro_press_control.nodes.lockstep import CLOCK_REMAP, stack_clock
 from hydro_press_control.profiles import load_profile
 from hydro_press_control.simulation import simulate
 

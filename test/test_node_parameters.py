@@ -16,10 +16,10 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import String
 
-from hydro_press_control.nodes.lockstep import make_executor
 from hydro_press_control.nodes.pressure_controller import PressureControllerNode
 from hydro_press_control.nodes.reference_governor import ReferenceGovernorNode
 from hydro_press_control.nodes.ros_parameters import LATCHED_QOS, NodeStartupError
+from hydro_press_control.nodes.spinning import make_executor
 from hydro_press_control.parameters import ControllerParameters, config_dir
 
 REPO = Path(__file__).resolve().parents[1]

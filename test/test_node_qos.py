@@ -13,8 +13,8 @@ from sensor_msgs.msg import FluidPressure, JointState
 from hydro_press_control import topics
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.in_process import overrides
-from hydro_press_control.nodes.lockstep import make_executor
 from hydro_press_control.nodes.pressure_controller import PressureControllerNode
+from hydro_press_control.nodes.spinning import make_executor
 from hydro_press_control.parameters import PlantParameters
 from hydro_press_control.plant import PressPlant
 

@@ -18,9 +18,9 @@ from hydro_press_control.command_guard import command_is_finite
 from hydro_press_control.controller import PressureController
 from hydro_press_control.nodes import messages
 from hydro_press_control.nodes.in_process import overrides, start_system
-from hydro_press_control.nodes.lockstep import STATE_PUB_QOS, STATE_QOS
 from hydro_press_control.nodes.press_plant import PressPlantNode
 from hydro_press_control.nodes.pressure_controller import PressureControllerNode
+from hydro_press_control.nodes.qos import STATE_PUB_QOS, STATE_QOS
 from hydro_press_control.nodes.reference_governor import ReferenceGovernorNode
 from hydro_press_control.parameters import ControllerParameters
 from hydro_press_control.records import Measurement

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from hydro_press_control.loop.problems import InputProblems
 from hydro_press_control.nodes import messages
-from hydro_press_control.nodes.lockstep import GatedInput, MeasurementInputs, MeasurementRouter
+from hydro_press_control.nodes.inputs import GatedInput, MeasurementInputs, MeasurementRouter
 from hydro_press_control.parameters import PlantParameters
 from hydro_press_control.plant import PressPlant
 from hydro_press_control.records import ControllerState

@@ -12,7 +12,7 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosReliability
 
 from hydro_press_control import qos
 from hydro_press_control.bag import typestore
-from hydro_press_control.nodes import lockstep, ros_parameters
+from hydro_press_control.nodes import inputs, ros_parameters
 from hydro_press_control.nodes import qos as node_qos
 
 #: Each rclpy profile of the nodes and the table entry it comes from.
@@ -48,8 +48,7 @@ def test_the_documented_values_of_the_contract() -> None:
 
 
 def test_the_nodes_import_the_same_profile_objects() -> None:
-    assert lockstep.STATE_QOS is node_qos.STATE_QOS
-    assert lockstep.SETPOINT_PUB_QOS is node_qos.SETPOINT_PUB_QOS
+    assert inputs.STATE_QOS is node_qos.STATE_QOS
     assert ros_parameters.LATCHED_QOS is node_qos.LATCHED_QOS
 
 

@@ -17,7 +17,7 @@ from sensor_msgs.msg import FluidPressure, JointState
 from hydro_press_control import topics
 from hydro_press_control.cli.demo import NodeProcesses, isolated_environment
 from hydro_press_control.nodes.launch_plan import press_nodes
-from hydro_press_control.nodes.lockstep import make_executor
+from hydro_press_control.nodes.spinning import make_executor
 from hydro_press_control.parameters import ControllerParameters
 
 

@@ -211,7 +211,8 @@ class RunMonitor:
 
         from hydro_press_control import topics
         from hydro_press_control.nodes import messages
-        from hydro_press_control.nodes.lockstep import STATE_QOS, make_executor
+        from hydro_press_control.nodes.qos import STATE_QOS
+        from hydro_press_control.nodes.spinning import make_executor
 
         self._rclpy = rclpy
         self.context = Context()

@@ -424,7 +424,7 @@ def check_driver(
     ValueError
         If another node publishes on ``actuator_command`` (stop the controller first).
     """
-    from hydro_press_control.nodes.lockstep import make_executor
+    from hydro_press_control.nodes.spinning import make_executor
 
     probe = DriverProbe(context, options)
     executor = make_executor(context)
@@ -524,7 +524,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from rclpy.exceptions import InvalidNamespaceException
     from rclpy.executors import ExternalShutdownException
 
-    from hydro_press_control.nodes.lockstep import default_discovery_range
+    from hydro_press_control.nodes.spinning import default_discovery_range
 
     default_discovery_range()
     context = Context()

@@ -74,20 +74,20 @@ from hydro_press_control.bag.writer import FLUSH_PERIOD_S, STORAGES, BagWriter
 from hydro_press_control.diagnostics import Level, Status
 from hydro_press_control.node_parameters import NoCoreParameters, RecorderNodeParameters
 from hydro_press_control.nodes import shutdown
+from hydro_press_control.nodes.configured_node import stack_clock
 from hydro_press_control.nodes.diagnostics import NodeDiagnostics
-from hydro_press_control.nodes.lockstep import (
-    StopRequest,
-    default_discovery_range,
-    init_rclpy,
-    shutdown_is_a_stop,
-    spin,
-    stack_clock,
-)
 from hydro_press_control.nodes.qos import RECORDER_PROGRESS_QOS
 from hydro_press_control.nodes.ros_parameters import (
     DeclaredParameters,
     NodeStartupError,
     parameter_files_in,
+)
+from hydro_press_control.nodes.spinning import (
+    StopRequest,
+    default_discovery_range,
+    init_rclpy,
+    shutdown_is_a_stop,
+    spin,
 )
 from hydro_press_control.nodes.usage import exit_if_help
 from hydro_press_control.parameters import (

@@ -31,7 +31,7 @@ from hydro_press_control import topics
 from hydro_press_control.bag.typestore import message_definition
 from hydro_press_control.nodes import shutdown
 from hydro_press_control.nodes.bag_recorder import message_class
-from hydro_press_control.nodes.lockstep import (
+from hydro_press_control.nodes.spinning import (
     StopRequest,
     default_discovery_range,
     init_rclpy,

@@ -19,11 +19,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from hydro_press_control.nodes.launch_plan import LOCKSTEP, NodeLaunch, press_nodes
-from hydro_press_control.nodes.lockstep import make_executor
 from hydro_press_control.nodes.press_plant import PressPlantNode
 from hydro_press_control.nodes.pressure_controller import PressureControllerNode
 from hydro_press_control.nodes.pressure_profile import PressureProfileNode
 from hydro_press_control.nodes.reference_governor import ReferenceGovernorNode
+from hydro_press_control.nodes.spinning import make_executor
 
 
 def overrides(values: Mapping[str, Any]) -> list[Parameter]:

@@ -80,23 +80,21 @@ from hydro_press_control.loop.plant_steppers import (
 )
 from hydro_press_control.loop.problems import InputProblems, Throttle
 from hydro_press_control.loop.statistics import RealtimeStatistics
-from hydro_press_control.node_parameters import PlantNodeParameters
+from hydro_press_control.node_parameters import LOCKSTEP, REALTIME, PlantNodeParameters
 from hydro_press_control.nodes import messages
+from hydro_press_control.nodes.configured_node import ConfiguredNode
 from hydro_press_control.nodes.diagnostics import NodeDiagnostics
-from hydro_press_control.nodes.lockstep import (
+from hydro_press_control.nodes.qos import (
     CLOCK_QOS,
     DRIVER_QOS_OVERRIDES,
-    LOCKSTEP,
-    REALTIME,
     STATE_PUB_QOS,
     STATE_QOS,
-    ConfiguredNode,
     own,
-    run_node,
 )
 from hydro_press_control.nodes.ros_parameters import (
     NodeConfig,
 )
+from hydro_press_control.nodes.spinning import run_node
 from hydro_press_control.parameters import PlantParameters
 from hydro_press_control.plant import PressPlant
 from hydro_press_control.records import Measurement
@@ -115,7 +113,7 @@ class PressPlantNode(ConfiguredNode[PlantParameters, PlantNodeParameters]):
     """The simulated press (see the module docstring for topics, timing and parameters).
 
     ``parameter_files`` and the keyword arguments: see
-    :class:`~hydro_press_control.nodes.lockstep.ConfiguredNode`.
+    :class:`~hydro_press_control.nodes.configured_node.ConfiguredNode`.
 
     Raises
     ------

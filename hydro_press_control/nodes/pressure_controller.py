@@ -108,24 +108,19 @@ from hydro_press_control.loop.watchdogs import (
     StampPairing,
     StepTiming,
 )
-from hydro_press_control.node_parameters import ControllerNodeParameters
+from hydro_press_control.node_parameters import LOCKSTEP, ControllerNodeParameters
 from hydro_press_control.nodes import messages
+from hydro_press_control.nodes.configured_node import ConfiguredNode, period_ns
 from hydro_press_control.nodes.diagnostics import NodeDiagnostics
-from hydro_press_control.nodes.lockstep import (
-    DRIVER_QOS_OVERRIDES,
-    LOCKSTEP,
-    STATE_PUB_QOS,
-    STATE_QOS,
-    ConfiguredNode,
+from hydro_press_control.nodes.inputs import (
     GatedInput,
     MeasurementInputs,
     MeasurementRouter,
     StepAnswers,
-    own,
-    period_ns,
-    run_node,
 )
+from hydro_press_control.nodes.qos import DRIVER_QOS_OVERRIDES, STATE_PUB_QOS, STATE_QOS, own
 from hydro_press_control.nodes.ros_parameters import NodeConfig
+from hydro_press_control.nodes.spinning import run_node
 from hydro_press_control.parameters import ControllerParameters
 from hydro_press_control.plausibility import implausibility
 from hydro_press_control.records import ControllerOutput, Measurement
@@ -143,7 +138,7 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
     """The pressure controller (see the module docstring for topics, timing and parameters).
 
     ``parameter_files`` and the keyword arguments: see
-    :class:`~hydro_press_control.nodes.lockstep.ConfiguredNode`.
+    :class:`~hydro_press_control.nodes.configured_node.ConfiguredNode`.
 
     Raises
     ------

@@ -33,16 +33,13 @@ from hydro_press_control import topics
 from hydro_press_control.diagnostics import Level, Status
 from hydro_press_control.node_parameters import ProfileNodeParameters
 from hydro_press_control.nodes import messages
+from hydro_press_control.nodes.configured_node import ConfiguredNode, period_ns
 from hydro_press_control.nodes.diagnostics import NodeDiagnostics
-from hydro_press_control.nodes.lockstep import (
-    SETPOINT_PUB_QOS,
-    ConfiguredNode,
-    period_ns,
-    run_node,
-)
+from hydro_press_control.nodes.qos import SETPOINT_PUB_QOS
 from hydro_press_control.nodes.ros_parameters import (
     NodeConfig,
 )
+from hydro_press_control.nodes.spinning import run_node
 from hydro_press_control.parameters import ParameterError, ProfileParameters
 from hydro_press_control.profiles import SetpointProfile, load_profile
 
@@ -66,7 +63,7 @@ class PressureProfileNode(ConfiguredNode[ProfileParameters, ProfileNodeParameter
     """The setpoint profile publisher (see the module docstring).
 
     ``parameter_files`` and the keyword arguments: see
-    :class:`~hydro_press_control.nodes.lockstep.ConfiguredNode`.
+    :class:`~hydro_press_control.nodes.configured_node.ConfiguredNode`.
 
     Raises
     ------

@@ -91,30 +91,30 @@ from hydro_press_control.governor import make_governor, warm_up
 from hydro_press_control.loop.prediction_model import PredictionModel, RefusedParametersError
 from hydro_press_control.loop.problems import InputProblems, Throttle
 from hydro_press_control.loop.setpoints import DuplicateFilter, SetpointSchedule
-from hydro_press_control.node_parameters import GovernorNodeParameters
+from hydro_press_control.node_parameters import LOCKSTEP, GovernorNodeParameters
 from hydro_press_control.nodes import messages
+from hydro_press_control.nodes.configured_node import ConfiguredNode, period_ns
 from hydro_press_control.nodes.diagnostics import NodeDiagnostics
-from hydro_press_control.nodes.lockstep import (
-    LOCKSTEP,
+from hydro_press_control.nodes.inputs import (
+    GatedInput,
+    MeasurementInputs,
+    MeasurementRouter,
+    StepAnswers,
+)
+from hydro_press_control.nodes.qos import (
     SETPOINT_PUB_QOS,
     SETPOINT_QOS,
     SETPOINT_QOS_OVERRIDES,
     STATE_PUB_QOS,
     STATE_QOS,
-    ConfiguredNode,
-    GatedInput,
-    MeasurementInputs,
-    MeasurementRouter,
-    StepAnswers,
     own,
-    period_ns,
-    run_node,
 )
 from hydro_press_control.nodes.ros_parameters import (
     LATCHED_QOS,
     NodeConfig,
     NodeStartupError,
 )
+from hydro_press_control.nodes.spinning import run_node
 from hydro_press_control.parameters import (
     ControllerParameters,
     GovernorParameters,
@@ -166,7 +166,7 @@ class ReferenceGovernorNode(ConfiguredNode[GovernorParameters, GovernorNodeParam
     """The reference governor (see the module docstring for topics, timing and parameters).
 
     ``parameter_files`` and the keyword arguments: see
-    :class:`~hydro_press_control.nodes.lockstep.ConfiguredNode`.
+    :class:`~hydro_press_control.nodes.configured_node.ConfiguredNode`.
 
     Raises
     ------

@@ -1,6 +1,6 @@
 """How a node process stops on SIGINT and SIGTERM: quickly, with status 0 and no traceback.
 
-Three phases (no rclpy here; :func:`hydro_press_control.nodes.lockstep.run_node` and the
+Three phases (no rclpy here; :func:`hydro_press_control.nodes.spinning.run_node` and the
 recorder's ``main`` use it):
 
 1. **Starting** (imports, numba's kernels, ``rclpy.init``, the node's constructor): a signal

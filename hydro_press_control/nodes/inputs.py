@@ -1,4 +1,4 @@
-"""Shared glue of the nodes: measurement inputs and their routing, executor, spinning.
+"""The nodes' inputs with their stamp gates, and the step gate that publishes a step's outputs.
 
 Timing modes (``topics`` documents the stamps):
 
@@ -13,158 +13,30 @@ Timing modes (``topics`` documents the stamps):
 
 from __future__ import annotations
 
-import contextlib
-import io
 import math
-import os
-import re
-import sys
 import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
-from pathlib import Path
+from collections.abc import Callable, Iterable
 from typing import Any, Generic, TypeVar
 
-import rclpy
-from rclpy.context import Context
-from rclpy.exceptions import NameValidationException
-from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile
-from rclpy.signals import SignalHandlerOptions
-from rclpy.task import Future
 from sensor_msgs.msg import FluidPressure, JointState
 
 from hydro_press_control import topics
 from hydro_press_control.loop.problems import InputProblems
-from hydro_press_control.loop.scheduling import SchedulingRequest, apply_scheduling
 from hydro_press_control.loop.step_gate import StepGate
-from hydro_press_control.node_parameters import RealtimeNodeParameters
-from hydro_press_control.nodes import messages, shutdown
-from hydro_press_control.nodes.qos import (  # the profiles the nodes import from here
-    CLOCK_QOS as CLOCK_QOS,
+from hydro_press_control.nodes import messages
+from hydro_press_control.nodes.qos import (
+    DRIVER_QOS_OVERRIDES,
+    STATE_QOS,
+    own,
 )
-from hydro_press_control.nodes.qos import DRIVER_QOS_OVERRIDES as DRIVER_QOS_OVERRIDES
-from hydro_press_control.nodes.qos import SETPOINT_PUB_QOS as SETPOINT_PUB_QOS
-from hydro_press_control.nodes.qos import SETPOINT_QOS as SETPOINT_QOS
-from hydro_press_control.nodes.qos import SETPOINT_QOS_OVERRIDES as SETPOINT_QOS_OVERRIDES
-from hydro_press_control.nodes.qos import STATE_PUB_QOS as STATE_PUB_QOS
-from hydro_press_control.nodes.qos import STATE_QOS as STATE_QOS
-from hydro_press_control.nodes.qos import own as own
-from hydro_press_control.nodes.ros_parameters import (
-    DeclaredParameters,
-    NodeConfig,
-    NodeStartupError,
-    check_yaml_syntax,
-    parameter_files_in,
-)
-from hydro_press_control.nodes.usage import exit_if_help
-from hydro_press_control.parameters import TIMING_MODES, ParameterError, ParameterSet
 from hydro_press_control.records import Measurement
 from hydro_press_control.stamp_gate import FUTURE, PAST, REPEAT, StampGate
 
-LOCKSTEP, REALTIME = TIMING_MODES
-
-CoreT = TypeVar("CoreT", bound=ParameterSet)
-OwnT = TypeVar("OwnT", bound=ParameterSet)
-
 #: A decoded message whose first field is its stamp [ns].
 StampedT = TypeVar("StampedT", bound=tuple[Any, ...])
-
-NS_PER_S = 1_000_000_000
-
-#: Every node of the package reads and writes its own stack's clock: ``/clock`` is remapped to
-#: the relative ``clock`` (``/clock`` in the root namespace, ``/press1/clock`` under
-#: ``__ns:=/press1``), so that presses in different namespaces of one domain never follow each
-#: other's simulated time.  A remap of ``/clock`` given on the command line wins.
-CLOCK_REMAP = "/clock:=clock"
-_CLOCK_RULE = re.compile(r"^(?:[^:=]+:)?(?:rostopic://)?/?clock:=")
-
-
-def _remaps_clock(args: Iterable[str]) -> bool:
-    return any(_CLOCK_RULE.match(arg) for arg in args)
-
-
-def stack_clock(kwargs: dict[str, Any]) -> dict[str, Any]:
-    """``Node`` keyword arguments with the node-local remap :data:`CLOCK_REMAP` added.
-
-    Not added when the node's ``cli_args`` or the process's command line remap ``/clock``
-    already (the user's rule then applies).
-    """
-    cli = list(kwargs.get("cli_args") or [])
-    if _remaps_clock(cli) or _remaps_clock(sys.argv):
-        return kwargs
-    return {**kwargs, "cli_args": [*cli, "--ros-args", "-r", CLOCK_REMAP]}
-
-
-class ConfiguredNode(Node, Generic[CoreT, OwnT]):
-    """A node of the package: its stack's clock and its declared, validated parameters.
-
-    Named after the core set's ``NODE_NAME``; ``/clock`` remapped by :func:`stack_clock`;
-    :attr:`parameters` declares the core set and the node set in one
-    :class:`~hydro_press_control.nodes.ros_parameters.DeclaredParameters`, and an accepted
-    ``ros2 param set`` calls :meth:`_apply_parameters`.
-
-    Parameters
-    ----------
-    core : type of ParameterSet
-        The core set (``PlantParameters``, ...); a parameter file for the node gives all of it.
-    own : type of ParameterSet
-        The node set (``hydro_press_control.node_parameters``).
-    parameter_files : sequence of path
-        The ``--params-file`` files of the command line (unknown keys refused); files in
-        ``cli_args`` are found by the node itself.
-    validate : callable, optional
-        ``validate(config)``: further checks of a candidate configuration.
-    **kwargs
-        Passed to :class:`rclpy.node.Node` (``context``, ``cli_args``, ``parameter_overrides``).
-
-    Raises
-    ------
-    NodeStartupError
-        If a parameter or parameter file is invalid.
-    """
-
-    def __init__(
-        self,
-        core: type[CoreT],
-        own: type[OwnT],
-        *,
-        parameter_files: Sequence[Path] = (),
-        validate: Callable[[NodeConfig[CoreT, OwnT]], None] | None = None,
-        **kwargs: Any,
-    ) -> None:
-        super().__init__(core.NODE_NAME, **stack_clock(kwargs))
-        files = [*parameter_files, *parameter_files_in(kwargs.get("cli_args") or [])]
-        self.parameters = DeclaredParameters(
-            self, core, own, self._apply_parameters, validate=validate, parameter_files=files
-        )
-        node = self.parameters.config.node
-        if isinstance(node, RealtimeNodeParameters):
-            self._apply_scheduling(SchedulingRequest.of(node))
-
-    def _apply_scheduling(self, request: SchedulingRequest) -> None:
-        """Real-time scheduling of this process (``thread_priority``, ...): log what took.
-
-        What the system refuses is a warning, and the process keeps normal scheduling for it.
-        """
-        if request.empty:
-            return
-        result = apply_scheduling(request)
-        logger = self.get_logger()
-        for line in result.applied:
-            logger.info(f"real-time scheduling: {line}")
-        for line in result.refused:
-            logger.warning(f"real-time scheduling: {line}")
-
-    def _apply_parameters(self, config: NodeConfig[CoreT, OwnT], changed: frozenset[str]) -> None:
-        """Take an accepted parameter change (``changed``: the names that changed)."""
-
-
-def period_ns(period_s: float) -> int:
-    """A period [s] in integer nanoseconds."""
-    return round(period_s * NS_PER_S)
 
 
 class MeasurementInputs:
@@ -478,184 +350,3 @@ class MeasurementRouter:
             self._problems.report(topics.ACTUATOR_STATE, "stamp", inputs.refusal)
             return
         self._step(False)
-
-
-#: Environment variable choosing the nodes' executor: ``events`` (default) or ``single``.
-EXECUTOR_ENV = "HYDRO_PRESS_EXECUTOR"
-
-
-def make_executor(context: Context | None = None) -> Executor:
-    """The executor of the nodes: rclpy's EventsExecutor, or ``HYDRO_PRESS_EXECUTOR=single``.
-
-    The EventsExecutor runs the lockstep loop 3 times faster than the SingleThreadedExecutor
-    as three processes and more than 10 times faster in one (see docs/nodes.md); timers,
-    parameter services and ``use_sim_time`` work with it in Jazzy.  It is still marked
-    experimental, hence the way back.
-    """
-    choice = os.environ.get(EXECUTOR_ENV, "events")
-    if choice == "single":
-        return SingleThreadedExecutor(context=context)
-    if choice != "events":
-        raise ValueError(f"{EXECUTOR_ENV}={choice!r}: choose 'events' or 'single'")
-    try:
-        sys.stderr.fileno()
-    except (AttributeError, ValueError, io.UnsupportedOperation):
-        # EventsExecutor enables faulthandler on sys.stderr, which then needs a file descriptor
-        # (not so under pytest's capsys or in a notebook): give it the process's stderr
-        with contextlib.redirect_stderr(sys.__stderr__):
-            return EventsExecutor(context=context)
-    return EventsExecutor(context=context)
-
-
-class StopRequest:
-    """A stop asked for from a signal handler, carried out by the executor between callbacks.
-
-    :meth:`request` completes :attr:`future`, on which :func:`spin` waits.  A Python signal
-    handler runs in the main thread between two bytecodes: inside a callback that the executor
-    runs, or when a slice of :func:`spin` returns (0.25 s at most); either way the executor
-    stops between callbacks, and the context stays valid until the node has been destroyed
-    (see ``nodes.shutdown``).  (Jazzy's EventsExecutor supports no guard conditions.)
-
-    Parameters
-    ----------
-    future : Future, optional
-        The future to complete (default: a new one).
-    """
-
-    def __init__(self, future: Future | None = None) -> None:
-        self.future = future if future is not None else Future()
-        self.signal: int | None = None
-        self._forwarded: list[Future] = []
-
-    def request(self, signum: int = 0) -> None:
-        """Ask for the stop (callable from a signal handler)."""
-        self.signal = signum
-        for future in (self.future, *self._forwarded):
-            if not future.done():
-                future.set_result(signum)
-
-    def forward(self, future: Future) -> None:
-        """Complete ``future`` too on a stop (at once if one was asked for already)."""
-        self._forwarded.append(future)
-        if self.future.done() and not future.done():
-            future.set_result(self.signal)
-
-
-def spin(
-    nodes: Node | Iterable[Node],
-    executor: Executor | None = None,
-    until: Future | None = None,
-) -> None:
-    """Spin ``nodes`` until ``until`` is done or their context shuts down.
-
-    Raises ``KeyboardInterrupt`` or ``ExternalShutdownException`` as ``rclpy.spin`` does.
-    ``EventsExecutor.spin()`` of Jazzy never returns once a signal shut the context down (it
-    busy-loops), so the executor is spun in slices of 0.25 s while the context is ok.
-    """
-    nodes = [nodes] if isinstance(nodes, Node) else list(nodes)
-    context = nodes[0].context
-    executor = executor or make_executor(context)
-    for node in nodes:
-        executor.add_node(node)
-    done = until if until is not None else Future()
-    try:
-        while context.ok() and not done.done():
-            executor.spin_until_future_complete(done, timeout_sec=0.25)
-    finally:
-        for node in nodes:
-            executor.remove_node(node)
-
-
-@contextlib.contextmanager
-def shutdown_is_a_stop() -> Iterator[None]:
-    """Let Ctrl-C, SIGTERM or a context shut down elsewhere end :func:`spin` quietly.
-
-    ``KeyboardInterrupt`` and ``ExternalShutdownException`` are absorbed, and so is any error
-    raised once the context is no longer valid: a signal that lands while the executor builds
-    its wait set makes rclpy raise ``RCLError`` ("context is not valid") instead of
-    ``ExternalShutdownException``.  Anything raised while the context is still valid is a real
-    error and goes on.
-    """
-    try:
-        yield
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        if rclpy.ok():
-            raise
-
-
-def init_rclpy(name: str, args: list[str] | None) -> None:
-    """``rclpy.init(args=args)``; a command line rcl refuses exits with status 2 and says why.
-
-    rcl refuses unknown ``--ros-args`` flags (``UnknownROSArgsError``) and malformed rules
-    (``-r`` without ``:=``, ``-p`` without a value, an unreadable ``--params-file``) with
-    ``RCLError``.
-    """
-    try:
-        # Signals are handled by the process (nodes.shutdown), not by rclpy: see there.
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except RuntimeError as err:  # UnknownROSArgsError and RCLError are RuntimeErrors
-        text = str(err).strip() or type(err).__name__
-        if type(err).__name__ == "UnknownROSArgsError":
-            text = f"unknown ROS argument(s) {text} (see `ros2 run --help`, '--ros-args')"
-        print(f"{name}: error: invalid command line: {text}", file=sys.stderr)
-        sys.exit(2)
-
-
-#: The DDS discovery range the nodes use unless the environment sets one (README, "Networks").
-DISCOVERY_RANGE_ENV = "ROS_AUTOMATIC_DISCOVERY_RANGE"
-DEFAULT_DISCOVERY_RANGE = "LOCALHOST"
-
-
-def default_discovery_range() -> str:
-    """Set ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless the user set it; return the range.
-
-    ROS 2's own default (SUBNET) makes a press reachable from every machine of the subnet on
-    its domain; the nodes stay on this machine unless told otherwise (``SUBNET`` or
-    ``SYSTEM_DEFAULT``, with ``ROS_STATIC_PEERS`` for chosen peers).
-    """
-    return os.environ.setdefault(DISCOVERY_RANGE_ENV, DEFAULT_DISCOVERY_RANGE)
-
-
-def run_node(node_class: Callable[..., Node], name: str, args: list[str] | None = None) -> None:
-    """The ``main`` of a node executable, in the demo_nodes_py pattern.
-
-    Checks the ``--params-file`` files, sets the discovery range (:func:`default_discovery_range`),
-    initialises rclpy, builds the node and spins it until Ctrl-C or SIGTERM, then destroys it,
-    shuts down and exits with status 0 (at once: see :mod:`hydro_press_control.nodes.shutdown`).
-    A bad parameter or parameter file prints the message, naming the key, and exits with status 2.
-    ``-h`` / ``--help`` prints the usage and the parameters and exits 0 before anything starts.
-    """
-    exit_if_help(name, sys.modules[node_class.__module__].__doc__, args)
-    default_discovery_range()
-    files = parameter_files_in(args)
-    shutdown.stop_quietly_while_starting()
-    try:
-        check_yaml_syntax(files)
-    except (NodeStartupError, ParameterError) as err:
-        print(f"{name}: {err}", file=sys.stderr)
-        sys.exit(2)
-    init_rclpy(name, args)
-    try:
-        node = node_class(parameter_files=files)
-    except (NodeStartupError, ParameterError, NameValidationException) as err:
-        print(f"{name}: {err}", file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(2)
-    except Exception:
-        # The context shut down under the constructor's feet (rclpy.shutdown from elsewhere;
-        # a signal ends a starting node at once): a stop, not an error.
-        if rclpy.ok():
-            raise
-        shutdown.exit_now(0)
-        return
-    stop = StopRequest()
-    shutdown.on_signal(stop.request)
-    try:
-        with shutdown_is_a_stop():
-            spin(node, until=stop.future)
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    shutdown.exit_now(0)
