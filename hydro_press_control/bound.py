@@ -449,6 +449,43 @@ class LpSolution:
     l1_pa_s: float
 
 
+def _dynamics_equalities(
+    a_s: np.ndarray,
+    b_s: np.ndarray,
+    zs0: np.ndarray,
+    iu: np.ndarray,
+    iz: np.ndarray,
+    n_var: int,
+) -> tuple[sp.csr_array, list[float]]:
+    """The scaled dynamics as equality rows of :func:`solve_lp`'s LP.
+
+    ``zs(k+1) - A_k zs(k) - B_k us(k) = 0`` (``+ A_0 zs0`` on the right for ``k = 0``), one
+    row per state and step; ``iu``, ``iz`` are the columns of ``u(k)`` and ``z(k+1)``.
+    """
+    horizon = len(iz)
+    n_z = STATE_SIZE * horizon
+    rows, cols, vals = [], [], []
+    r = np.arange(horizon)[:, None] * STATE_SIZE + np.arange(STATE_SIZE)[None, :]
+    rows.append(r.ravel())
+    cols.append(iz.ravel())
+    vals.append(np.ones(n_z))
+    rr = np.repeat(r[:, :, None], 2, axis=2)
+    rows.append(rr.ravel())
+    cols.append(np.repeat(iu[:, None, :], STATE_SIZE, axis=1).ravel())
+    vals.append(-b_s.ravel())
+    if horizon > 1:
+        rr = np.repeat(r[1:, :, None], STATE_SIZE, axis=2)
+        rows.append(rr.ravel())
+        cols.append(np.repeat(iz[:-1, None, :], STATE_SIZE, axis=1).ravel())
+        vals.append(-a_s[1:].ravel())
+    b_eq_first = np.zeros((horizon, STATE_SIZE))
+    b_eq_first[0] += a_s[0] @ zs0
+    a_eq = sp.csr_array(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n_z, n_var)
+    )
+    return a_eq, list(b_eq_first.ravel())
+
+
 def solve_lp(
     model: NominalModel,
     dynamics: tuple[np.ndarray, np.ndarray],
@@ -494,28 +531,7 @@ def solve_lp(
     ie = n_u + n_z + np.arange(horizon if l1 else 0)  # |x(k+1) - target| slacks
     n_var = n_u + n_z + len(ie)
 
-    # dynamics: zs(k+1) - A_k zs(k) - B_k us(k) = w_k (+ A_0 zs0 for k = 0)
-    rows, cols, vals = [], [], []
-    r = np.arange(horizon)[:, None] * STATE_SIZE + np.arange(STATE_SIZE)[None, :]
-    rows.append(r.ravel())
-    cols.append(iz.ravel())
-    vals.append(np.ones(n_z))
-    rr = np.repeat(r[:, :, None], 2, axis=2)
-    rows.append(rr.ravel())
-    cols.append(np.repeat(iu[:, None, :], STATE_SIZE, axis=1).ravel())
-    vals.append(-b_s.ravel())
-    if horizon > 1:
-        rr = np.repeat(r[1:, :, None], STATE_SIZE, axis=2)
-        rows.append(rr.ravel())
-        cols.append(np.repeat(iz[:-1, None, :], STATE_SIZE, axis=1).ravel())
-        vals.append(-a_s[1:].ravel())
-    b_eq_first = np.zeros((horizon, STATE_SIZE))
-    b_eq_first[0] += a_s[0] @ zs0
-    b_eq = list(b_eq_first.ravel())
-    n_eq = n_z
-    a_eq = sp.csr_array(
-        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n_eq, n_var)
-    )
+    a_eq, b_eq = _dynamics_equalities(a_s, b_s, zs0, iu, iz, n_var)
 
     # inequalities: rates, velocity demand, |x - target| <= e
     rows, cols, vals, b_ub = [], [], [], []

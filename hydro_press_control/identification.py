@@ -756,6 +756,92 @@ def _schur_information(
     return info, jg, columns
 
 
+def _polish(
+    fun: Callable[[np.ndarray], np.ndarray],
+    z: np.ndarray,
+    r: np.ndarray,
+    n_global: int,
+    blocks: Sequence[tuple[int, int]] | None,
+    info: np.ndarray,
+    jg: np.ndarray,
+    nuisance: Sequence[np.ndarray],
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Up to :data:`POLISH_STEPS` Gauss-Newton steps after the optimiser: ``(z, r, evaluations)``.
+
+    Each step is in the global coordinates with the nuisance eliminated (the trust region's
+    iterative solver stops short along the weakest direction), and kept only if it lowers the
+    cost.
+    """
+    evaluations = 0
+    for _ in range(POLISH_STEPS):
+        grad = jg.T @ r
+        for j, (r0, r1) in enumerate(blocks or ()):
+            sj = nuisance[j]
+            ss = float(sj @ sj)
+            if ss > 0.0:
+                grad -= (jg[r0:r1].T @ sj) * float(sj @ r[r0:r1]) / ss
+        step = np.zeros_like(z)
+        step[:n_global] = -np.linalg.pinv(info) @ grad
+        for j, (r0, r1) in enumerate(blocks or ()):
+            sj = nuisance[j]
+            ss = float(sj @ sj)
+            if ss > 0.0:
+                step[n_global + j] = -float(sj @ (r[r0:r1] + jg[r0:r1] @ step[:n_global])) / ss
+        trial = fun(z + step)
+        evaluations += 1
+        if not float(trial @ trial) < float(r @ r):
+            break
+        z, r = z + step, trial
+    return z, r, evaluations
+
+
+def _interval_ends(
+    path_cost: Callable[[np.ndarray, float], float],
+    direction: np.ndarray,
+    u: float,
+    half: float,
+) -> tuple[tuple[float, float], str]:
+    """The 95 % interval's ends in the coordinate ``u`` and how they were found.
+
+    Along the linearised profile path ``direction`` (whose unit step reaches the Jacobian's
+    endpoint ``u +- half``): where the cost rise there is chi2(95 %) to within
+    :data:`QUADRATIC_TOLERANCE`, that endpoint ("jacobian"); else the point where the rise is
+    chi2(95 %) ("likelihood ratio"), at most 4 times as far.
+    """
+    from scipy.optimize import brentq
+
+    how = "jacobian"
+    ends = []
+    for sign in (-1.0, 1.0):
+        rise = path_cost(sign * direction, 1.0)
+        if abs(rise / CHI2_95 - 1.0) <= QUADRATIC_TOLERANCE or not math.isfinite(rise):
+            ends.append(u + sign * half)
+            continue
+        how = "likelihood ratio"
+        t_max = 4.0
+        if path_cost(sign * direction, t_max) < CHI2_95:
+            ends.append(u + sign * half * t_max)
+            continue
+        t = brentq(lambda t, d=sign * direction: path_cost(d, t) - CHI2_95, 1e-3, t_max)
+        ends.append(u + sign * half * t)
+    return (ends[0], ends[1]), how
+
+
+def _strong_correlations(
+    cov: np.ndarray, coordinate_names: Sequence[str], n_global: int
+) -> list[tuple[str, str, float]]:
+    """The pairs of global coordinates whose estimates correlate by more than 0.9 in size."""
+    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    correlations = []
+    for i in range(n_global):
+        for j in range(i + 1, n_global):
+            if sd[i] > 0 and sd[j] > 0:
+                rho = float(cov[i, j] / (sd[i] * sd[j]))
+                if abs(rho) > 0.9:
+                    correlations.append((coordinate_names[i], coordinate_names[j], rho))
+    return correlations
+
+
 def _stage_fit(
     name: str,
     fun: Callable[[np.ndarray], np.ndarray],
@@ -777,7 +863,7 @@ def _stage_fit(
     ``resolution`` [the residual's unit] is the least residual standard deviation the
     intervals assume: a noise-free signal (a simulated actuator) still has a finite resolution.
     """
-    from scipy.optimize import brentq, least_squares
+    from scipy.optimize import least_squares
 
     counter = {"n": 0, "shown": time.perf_counter()}
 
@@ -812,27 +898,8 @@ def _stage_fit(
     dof = max(r.size - z.size, 1)
     s2 = float(r @ r) / dof
     info, jg, nuisance = _schur_information(result.jac, n_global, blocks)
-    for _ in range(POLISH_STEPS):
-        # a Gauss-Newton step in the global coordinates with the nuisance eliminated (the
-        # trust region's iterative solver stops short along the weakest direction)
-        grad = jg.T @ r
-        for j, (r0, r1) in enumerate(blocks or ()):
-            sj = nuisance[j]
-            ss = float(sj @ sj)
-            if ss > 0.0:
-                grad -= (jg[r0:r1].T @ sj) * float(sj @ r[r0:r1]) / ss
-        step = np.zeros_like(z)
-        step[:n_global] = -np.linalg.pinv(info) @ grad
-        for j, (r0, r1) in enumerate(blocks or ()):
-            sj = nuisance[j]
-            ss = float(sj @ sj)
-            if ss > 0.0:
-                step[n_global + j] = -float(sj @ (r[r0:r1] + jg[r0:r1] @ step[:n_global])) / ss
-        trial = fun(z + step)
-        counter["n"] += 1
-        if not float(trial @ trial) < float(r @ r):
-            break
-        z, r = z + step, trial
+    z, r, polish_evaluations = _polish(fun, z, r, n_global, blocks, info, jg, nuisance)
+    counter["n"] += polish_evaluations
     s2 = max(float(r @ r) / dof, (resolution / residual_unit) ** 2)
     cov = s2 * np.linalg.pinv(info)
     # singular values of the projected problem: sqrt of the information's eigenvalues
@@ -865,20 +932,7 @@ def _stage_fit(
         how = "jacobian"
         if var > 0.0:
             direction = (cov @ g) / var * half  # the linearised profile path to the endpoint
-            ends = []
-            for sign in (-1.0, 1.0):
-                rise = path_cost(sign * direction, 1.0)
-                if abs(rise / CHI2_95 - 1.0) <= QUADRATIC_TOLERANCE or not math.isfinite(rise):
-                    ends.append(u + sign * half)
-                    continue
-                how = "likelihood ratio"
-                t_max = 4.0
-                if path_cost(sign * direction, t_max) < CHI2_95:
-                    ends.append(u + sign * half * t_max)
-                    continue
-                t = brentq(lambda t, d=sign * direction: path_cost(d, t) - CHI2_95, 1e-3, t_max)
-                ends.append(u + sign * half * t)
-            lo_u, hi_u = ends
+            (lo_u, hi_u), how = _interval_ends(path_cost, direction, u, half)
         value = q.value(u)
         ci = (q.value(lo_u), q.value(hi_u))
         std = abs(q.value(u + sd_u) - q.value(u - sd_u)) / 2.0
@@ -891,14 +945,7 @@ def _stage_fit(
         estimates[q.name] = Estimate(
             q.name, value, (min(ci), max(ci)), std, identifiable, name, q.base, how
         )
-    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
-    correlations = []
-    for i in range(n_global):
-        for j in range(i + 1, n_global):
-            if sd[i] > 0 and sd[j] > 0:
-                rho = float(cov[i, j] / (sd[i] * sd[j]))
-                if abs(rho) > 0.9:
-                    correlations.append((coordinate_names[i], coordinate_names[j], rho))
+    correlations = _strong_correlations(cov, coordinate_names, n_global)
     stage = StageFit(
         name,
         estimates,

@@ -273,6 +273,40 @@ def _p(entry: dict[str, Any]) -> str:
     return f"{entry['estimate']:.3f} [{low:.3f}, {high:.3f}]"
 
 
+def _drivers_markdown(groups: list[dict[str, Any]]) -> list[str]:
+    """The report's "What drives them" section: rank correlations and grid points."""
+    lines = [
+        "",
+        "## What drives them",
+        "",
+        "Spearman rank correlation of each drawn parameter with the run's worst "
+        "constraint ratio (violations) and with its IAE (tracking).",
+        "",
+    ]
+    for g in groups:
+        if not g["ranking"]:
+            continue
+        lines += [
+            f"**{g['governor']} / {g['profile']}**",
+            "",
+            "| parameter | rho violation | rho IAE |",
+            "|---|---|---|",
+        ]
+        for r in g["ranking"]:
+            lines.append(
+                f"| `{r['parameter']}` | {_fmt(r['rho_violation'], '+.2f')} | "
+                f"{_fmt(r['rho_iae'], '+.2f')} |"
+            )
+        lines.append("")
+        for key, entries in g["grid"].items():
+            lines.append(
+                f"grid `{key}`: "
+                + ", ".join(f"{_fmt(e['value'])}: {_p(e['p_violation_any'])}" for e in entries)
+            )
+            lines.append("")
+    return lines
+
+
 def report_markdown(
     spec: StudySpec, summary: dict[str, Any], figures: dict[str, str], worst: list[dict[str, Any]]
 ) -> str:
@@ -339,35 +373,7 @@ def report_markdown(
             q = g["quantiles"].get(m) or {}
             cells.append(" / ".join(_fmt(q.get(k), ".3g") for k in ("p5", "p50", "p95", "p99")))
         lines.append(f"| {g['governor']} | {g['profile']} | " + " | ".join(cells) + " |")
-    lines += [
-        "",
-        "## What drives them",
-        "",
-        "Spearman rank correlation of each drawn parameter with the run's worst "
-        "constraint ratio (violations) and with its IAE (tracking).",
-        "",
-    ]
-    for g in summary["groups"]:
-        if not g["ranking"]:
-            continue
-        lines += [
-            f"**{g['governor']} / {g['profile']}**",
-            "",
-            "| parameter | rho violation | rho IAE |",
-            "|---|---|---|",
-        ]
-        for r in g["ranking"]:
-            lines.append(
-                f"| `{r['parameter']}` | {_fmt(r['rho_violation'], '+.2f')} | "
-                f"{_fmt(r['rho_iae'], '+.2f')} |"
-            )
-        lines.append("")
-        for key, entries in g["grid"].items():
-            lines.append(
-                f"grid `{key}`: "
-                + ", ".join(f"{_fmt(e['value'])}: {_p(e['p_violation_any'])}" for e in entries)
-            )
-            lines.append("")
+    lines += _drivers_markdown(summary["groups"])
     if figures:
         lines += ["## Figures", ""]
         lines += [f"![{name}]({path})" for name, path in figures.items()]

@@ -445,6 +445,63 @@ def _parse_distribution(
     return Uncertain(key, kind, (a, b), nominal)
 
 
+def _uncertainties(
+    raw_unc: Mapping[Any, Any],
+    nominal_sets: Mapping[str, ParameterSet],
+    noise_seeds: bool,
+    where: str,
+) -> list[Uncertain]:
+    """The ``uncertainty`` mapping's distributions, each checked against its parameter."""
+    uncertainty = []
+    for key, value in raw_unc.items():
+        key = str(key)
+        section, dot, name = key.partition(".")
+        if not dot or section not in SECTIONS:
+            raise _fail(
+                where,
+                f"uncertainty.{key}: the key must be <node section>.<parameter> "
+                f"with a section of {', '.join(SECTIONS)}",
+            )
+        specs = SECTIONS[section].specs()
+        if name not in specs:
+            raise _fail(
+                where,
+                f"uncertainty.{key}: {section} has no parameter {name!r} "
+                f"(known: {', '.join(specs)})",
+            )
+        if key == f"{GovernorParameters.NODE_NAME}.mode":
+            raise _fail(where, f"uncertainty.{key}: choose governor modes with 'governors'")
+        if key == NOISE_SEED_KEY and noise_seeds:
+            raise _fail(where, f"uncertainty.{key}: noise_seeds: true draws it already")
+        spec = specs[name]
+        uncertainty.append(
+            _parse_distribution(
+                key,
+                value,
+                getattr(nominal_sets[section], name),
+                spec.kind,
+                where,
+                lambda v, spec=spec, section=section: spec.check(v, section),
+            )
+        )
+    return uncertainty
+
+
+def _parameter_sets(
+    params: Any, where: str, base: Path
+) -> tuple[str | None, tuple[PlantParameters, ControllerParameters, GovernorParameters]]:
+    """The ``params`` file (resolved, or None) and the parameter sets it gives."""
+    if params is None:
+        return None, load_parameter_sets(None)
+    if not isinstance(params, str):
+        raise _fail(where, f"params = {params!r} must be a file name")
+    params_file = str(_resolve(params, base))
+    try:
+        return params_file, load_parameter_sets(params_file)
+    except ParameterError as err:
+        raise _fail(where, f"params: {err}") from err
+
+
 def parse_spec(
     data: Any,
     base_dir: str | os.PathLike[str] = ".",
@@ -493,17 +550,7 @@ def parse_spec(
             where, f"governors: unknown mode(s) {', '.join(bad)} (use {', '.join(GOVERNOR_MODES)})"
         )
     profiles, sources = load_profiles(_str_list(data["profiles"], where, "profiles"), where, base)
-    params_file = None
-    if data.get("params") is not None:
-        if not isinstance(data["params"], str):
-            raise _fail(where, f"params = {data['params']!r} must be a file name")
-        params_file = str(_resolve(data["params"], base))
-        try:
-            plant, controller, governor = load_parameter_sets(params_file)
-        except ParameterError as err:
-            raise _fail(where, f"params: {err}") from err
-    else:
-        plant, controller, governor = load_parameter_sets(None)
+    params_file, (plant, controller, governor) = _parameter_sets(data.get("params"), where, base)
     nominal_sets: dict[str, ParameterSet] = {
         PlantParameters.NODE_NAME: plant,
         ControllerParameters.NODE_NAME: controller,
@@ -520,38 +567,7 @@ def parse_spec(
         raise _fail(
             where, "uncertainty must be a mapping '<node section>.<parameter>: distribution'"
         )
-    uncertainty = []
-    for key, value in raw_unc.items():
-        key = str(key)
-        section, dot, name = key.partition(".")
-        if not dot or section not in SECTIONS:
-            raise _fail(
-                where,
-                f"uncertainty.{key}: the key must be <node section>.<parameter> "
-                f"with a section of {', '.join(SECTIONS)}",
-            )
-        specs = SECTIONS[section].specs()
-        if name not in specs:
-            raise _fail(
-                where,
-                f"uncertainty.{key}: {section} has no parameter {name!r} "
-                f"(known: {', '.join(specs)})",
-            )
-        if key == f"{GovernorParameters.NODE_NAME}.mode":
-            raise _fail(where, f"uncertainty.{key}: choose governor modes with 'governors'")
-        if key == NOISE_SEED_KEY and noise_seeds:
-            raise _fail(where, f"uncertainty.{key}: noise_seeds: true draws it already")
-        spec = specs[name]
-        uncertainty.append(
-            _parse_distribution(
-                key,
-                value,
-                getattr(nominal_sets[section], name),
-                spec.kind,
-                where,
-                lambda v, spec=spec, section=section: spec.check(v, section),
-            )
-        )
+    uncertainty = _uncertainties(raw_unc, nominal_sets, noise_seeds, where)
     if corners:
         uncertainty = [
             u.as_corners() if u.kind in ("relative", "uniform") else u for u in uncertainty

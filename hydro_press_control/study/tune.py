@@ -302,15 +302,10 @@ def parse_dimension(key: str, value: Any, where: str = "tune") -> Dimension:
     return Dimension(key, form, low, high)
 
 
-def parse_settings(
-    data: Any, spec: StudySpec, overrides: Mapping[str, Any] | None = None
-) -> TuneSettings:
-    """The settings from the study file's ``tune`` mapping, then ``overrides``.
-
-    ``overrides`` takes the keys of :data:`TUNE_KEYS` (the command line's; ``space`` as a
-    mapping like the file's, merged into it).
-    """
-    where = spec.source
+def _merged(
+    data: Any, overrides: Mapping[str, Any] | None, where: str
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The file's ``tune`` keys with ``overrides`` over them, and the overrides' extra space."""
     data = {} if data is None else data
     if not isinstance(data, Mapping):
         raise _fail(where, "tune must be a mapping (trials, seed, samples, space, ...)")
@@ -328,6 +323,44 @@ def parse_settings(
         raise _fail(
             where, f"tune: unknown key(s) {', '.join(unknown)} (known: {', '.join(TUNE_KEYS)})"
         )
+    return merged, extra_space
+
+
+def _search_space(
+    raw_space: Any, extra_space: Mapping[str, Any], spec: StudySpec, where: str
+) -> dict[str, Dimension]:
+    """The default space with the file's and the overrides' dimensions over it, checked."""
+    if raw_space is not None and not isinstance(raw_space, Mapping):
+        raise _fail(where, "tune.space must be a mapping '<parameter>: {log|uniform|fixed: ...}'")
+    space = {d.key: d for d in default_space(spec)}
+    for key, value in {**dict(raw_space or {}), **extra_space}.items():
+        space[str(key)] = parse_dimension(str(key), value, where)
+    if OBSERVER_BANDWIDTH in space and (
+        "pressure_controller.k1" in space or "pressure_controller.k2" in space
+    ):
+        raise _fail(
+            where,
+            f"tune.space: {OBSERVER_BANDWIDTH} sets k1 and k2; fix it or the gains, not both",
+        )
+    if GOVERNOR_MARGIN in space and any(f"reference_governor.{m}" in space for m in MARGINS):
+        raise _fail(
+            where,
+            f"tune.space: {GOVERNOR_MARGIN} sets the uncertainty_* margins; "
+            "give it or the margins, not both",
+        )
+    return space
+
+
+def parse_settings(
+    data: Any, spec: StudySpec, overrides: Mapping[str, Any] | None = None
+) -> TuneSettings:
+    """The settings from the study file's ``tune`` mapping, then ``overrides``.
+
+    ``overrides`` takes the keys of :data:`TUNE_KEYS` (the command line's; ``space`` as a
+    mapping like the file's, merged into it).
+    """
+    where = spec.source
+    merged, extra_space = _merged(data, overrides, where)
 
     def integer(key: str, default: int, low: int, high: int) -> int:
         v = merged.get(key, default)
@@ -354,25 +387,7 @@ def parse_settings(
         or not (0.0 <= overshoot < 100.0)
     ):
         raise _fail(where, f"tune.overshoot_max_pct = {overshoot!r} must lie in [0, 100)")
-    raw_space = merged.get("space")
-    if raw_space is not None and not isinstance(raw_space, Mapping):
-        raise _fail(where, "tune.space must be a mapping '<parameter>: {log|uniform|fixed: ...}'")
-    space = {d.key: d for d in default_space(spec)}
-    for key, value in {**dict(raw_space or {}), **extra_space}.items():
-        space[str(key)] = parse_dimension(str(key), value, where)
-    if OBSERVER_BANDWIDTH in space and (
-        "pressure_controller.k1" in space or "pressure_controller.k2" in space
-    ):
-        raise _fail(
-            where,
-            f"tune.space: {OBSERVER_BANDWIDTH} sets k1 and k2; fix it or the gains, not both",
-        )
-    if GOVERNOR_MARGIN in space and any(f"reference_governor.{m}" in space for m in MARGINS):
-        raise _fail(
-            where,
-            f"tune.space: {GOVERNOR_MARGIN} sets the uncertainty_* margins; "
-            "give it or the margins, not both",
-        )
+    space = _search_space(merged.get("space"), extra_space, spec, where)
     settings = TuneSettings(
         trials=trials,
         seed=seed,
