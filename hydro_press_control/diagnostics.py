@@ -101,11 +101,6 @@ class Updater:
         """Add the task ``name``: ``task(status)`` fills the status at every update."""
         self._tasks.append((name, task))
 
-    @property
-    def task_names(self) -> list[str]:
-        """The tasks' names, in order."""
-        return [name for name, _task in self._tasks]
-
     def update(self) -> list[Status]:
         """Run every task; a task that raises gives an ERROR status naming the exception."""
         statuses = []

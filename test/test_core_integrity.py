@@ -78,11 +78,6 @@ def test_implausible_measurement_is_refused_and_the_press_holds(what, n, change)
     assert abs(error) < 1e3
 
 
-@pytest.mark.xfail(
-    "observer_flow" not in ControllerParameters.specs(),
-    strict=True,
-    reason="the recovery after the lie needs the observer's anti-windup",
-)
 def test_a_plausible_lie_is_refused_until_the_allowed_rate_covers_it() -> None:
     """150 bar reported while the press is at 30 bar: refused while the jump exceeds
     plausible_pressure_rate times the time since the last plausible sample, then followed

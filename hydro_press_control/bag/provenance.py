@@ -17,7 +17,6 @@ from hydro_press_control import topics
 from hydro_press_control.bag.errors import BagError
 from hydro_press_control.parameters import (
     ControllerParameters,
-    GovernorParameters,
     ParameterError,
 )
 from hydro_press_control.records import ConstraintLimits
@@ -103,8 +102,3 @@ def default_limits() -> LimitsChoice:
     """The package's default limits (``config/controller.yaml``)."""
     params = ControllerParameters.default()
     return LimitsChoice(params.limits, "package defaults", params.Ts)
-
-
-def default_governor_mode() -> str:
-    """The package's default governor mode (``config/governor.yaml``)."""
-    return GovernorParameters.default().mode
