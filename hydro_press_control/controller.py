@@ -26,7 +26,12 @@ from hydro_press_control.plausibility import (
     implausibility,
     reference_implausibility,
 )
-from hydro_press_control.records import ControllerOutput, ControllerState, Measurement
+from hydro_press_control.records import (
+    ControllerOutput,
+    ControllerState,
+    Measurement,
+    record_builder,
+)
 
 __all__ = [
     "ControllerConstants",
@@ -508,18 +513,26 @@ def feedback_of(m: Measurement, cc: ControllerConstants) -> Feedback:
 @njit
 def controller_step(
     state: ControllerState, m: Measurement, reference: float, cc: ControllerConstants
-) -> tuple[ControllerOutput, ControllerState]:
+) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """:func:`controller_law` on the sensors ``m``, as called once per control period.
 
-    Returns the commands and flows u_alpha [rad], u_v [V], Q_in,d, Q_p,d, Q_v,d [m^3/s], and
-    the controller's state of step k+1 as computed (the caller puts the commands it sends into
-    its ``u_alpha_prev``, ``u_v_prev``).
+    Returns the commands and flows in the order of :data:`KERNEL_OUTPUT` and the controller's
+    state of step k+1 as computed, as plain tuples (numba gives a plain tuple to Python in a
+    microsecond less than a record): :class:`PressureController` builds the records by name
+    from them (the caller puts the commands it sends into ``u_alpha_prev``, ``u_v_prev``).
     """
-    (u_alpha, u_v, q_in, q_pump, q_valve), _demand, nxt = controller_law(
-        state, feedback_of(m, cc), reference, cc
-    )
-    out = ControllerOutput(u_alpha=u_alpha, u_v=u_v, q_in=q_in, q_pump=q_pump, q_valve=q_valve)
-    return out, nxt
+    out, _demand, nxt = controller_law(state, feedback_of(m, cc), reference, cc)
+    return out, nxt[:]
+
+
+#: The order of the commands and flows the kernels return: u_alpha [rad], u_v [V], Q_in,d,
+#: Q_p,d, Q_v,d [m^3/s] (the :class:`ControllerOutput` is built from it by name).
+KERNEL_OUTPUT = ("u_alpha", "u_v", "q_in", "q_pump", "q_valve")
+_OUTPUT_RECORD = record_builder(ControllerOutput, KERNEL_OUTPUT, "controller_step")
+#: Where the commands sent and x_d^rev(k-1) stand in a ControllerState (found by name).
+_U_ALPHA_PREV, _U_V_PREV, _REFERENCE_PREV = (
+    ControllerState._fields.index(name) for name in ("u_alpha_prev", "u_v_prev", "reference_prev")
+)
 
 
 class PressureController:
@@ -613,7 +626,7 @@ class PressureController:
             reference = self.state.reference_prev
         reference = float(reference)
         out, estimates = self._step(self.state, measurement, reference, self._cc)
-        return self._send(out, estimates, reference)
+        return self._send(_OUTPUT_RECORD(out), estimates, reference)
 
     def safe_output(self, dt: float | None = None) -> ControllerOutput:
         """The safe state :meth:`hold_output` through the command guard.
@@ -627,14 +640,15 @@ class PressureController:
     def _send(
         self,
         out: ControllerOutput,
-        estimates: ControllerState,
+        estimates: tuple[float, ...],
         reference: float,
         dt: float | None = None,
     ) -> ControllerOutput:
         """``out`` with its command guarded (relative to the commands sent last).
 
-        The next state is ``estimates`` (its observer and allocator fields) with the guarded
-        command and ``reference`` as x_d^rev(k-1).
+        The next state is ``estimates`` (a state's fields in the record's order: its observer
+        and allocator fields are kept) with the guarded command and ``reference`` as
+        x_d^rev(k-1).
         """
         guarded = guard_command(
             out.u_alpha,
@@ -646,9 +660,10 @@ class PressureController:
             self.params.limit_command_rate,
         )
         self.guard_flags = guarded.flags
-        self.state = estimates._replace(
-            u_alpha_prev=guarded.u_alpha, u_v_prev=guarded.u_v, reference_prev=reference
-        )
+        state = list(estimates)
+        state[_U_ALPHA_PREV], state[_U_V_PREV] = guarded.u_alpha, guarded.u_v
+        state[_REFERENCE_PREV] = reference
+        self.state = tuple.__new__(ControllerState, state)
         if not guarded.flags:
             return out
         self.guard_counts.add(guarded.flags)

@@ -63,8 +63,15 @@ from hydro_press_control.parameters import (
     PREDICTION_DISTURBANCES,
     ControllerParameters,
     GovernorParameters,
+    clamp_setpoint,
 )
-from hydro_press_control.records import CONSTRAINED, ControllerState, GovernorOutput, Measurement
+from hydro_press_control.records import (
+    CONSTRAINED,
+    ControllerState,
+    GovernorOutput,
+    Measurement,
+    record_builder,
+)
 from hydro_press_control.rk4 import rk4_stepper
 
 __all__ = [
@@ -735,7 +742,7 @@ class ReferenceGovernor:
     def _accept_setpoint(self, setpoint: float) -> tuple[float, bool, bool]:
         if not math.isfinite(setpoint):
             return self._setpoint, True, False
-        clamped = self.params.clamp_setpoint(setpoint)
+        clamped = clamp_setpoint(setpoint, self.params.setpoint_min, self.params.setpoint_max)
         self._setpoint = clamped
         return clamped, False, clamped != setpoint
 
@@ -833,19 +840,41 @@ class ReferenceGovernor:
         self._alpha_prev = alpha
         self._reference = reference
         stalled = self._idle_steps >= self._stall_steps
-        return GovernorOutput(
-            reference=reference,
-            alpha=alpha,
-            filtered_setpoint=self._filtered,
-            violation_foreseen=foreseen,
-            hold_infeasible=hold_infeasible,
-            iterations=runs,
-            compute_time=time.perf_counter() - start,
-            setpoint_rejected=rejected,
-            setpoint_clamped=clamped,
-            stalled=stalled,
-            accepted_setpoint=x_d,
+        return _STEP_OUTPUT(
+            (
+                reference,
+                alpha,
+                self._filtered,
+                foreseen,
+                hold_infeasible,
+                runs,
+                time.perf_counter() - start,
+                rejected,
+                clamped,
+                stalled,
+                x_d,
+            )
         )
+
+
+#: A step's values -> :class:`GovernorOutput`, field by name (the values in this order).
+_STEP_OUTPUT = record_builder(
+    GovernorOutput,
+    (
+        "reference",
+        "alpha",
+        "filtered_setpoint",
+        "violation_foreseen",
+        "hold_infeasible",
+        "iterations",
+        "compute_time",
+        "setpoint_rejected",
+        "setpoint_clamped",
+        "stalled",
+        "accepted_setpoint",
+    ),
+    "ReferenceGovernor.step",
+)
 
 
 def _unfiltered(governor: ReferenceGovernor, setpoint: float) -> float:

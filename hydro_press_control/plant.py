@@ -11,7 +11,7 @@ from hydro_press_control import model
 from hydro_press_control._jit import entry_point
 from hydro_press_control.command_guard import command_is_finite
 from hydro_press_control.parameters import PlantParameters, delay_steps
-from hydro_press_control.records import Measurement
+from hydro_press_control.records import Measurement, record_builder
 
 __all__ = ["INITIAL_COMMAND", "Measurement", "PressPlant", "equilibrium_state", "plant_constants"]
 
@@ -71,6 +71,22 @@ def equilibrium_state(p: PlantParameters, pressure: float) -> np.ndarray:
     state[model.X_P] = max(net, 0.0) / p.contact_stiffness
     state[model.P1] = pressure
     return state
+
+
+#: The sensors' reading -> :class:`Measurement`, field by name (the values in this order).
+_READING = record_builder(
+    Measurement,
+    (
+        "pressure",
+        "piston_position",
+        "piston_velocity",
+        "swashplate_angle",
+        "swashplate_rate",
+        "valve_position",
+        "valve_velocity",
+    ),
+    "PressPlant's sensors",
+)
 
 
 class PressPlant:
@@ -200,15 +216,7 @@ class PressPlant:
         q = self.params.pressure_resolution
         if q > 0.0:
             pressure = round(pressure / q) * q
-        return Measurement(
-            pressure=pressure,
-            piston_position=x_p,
-            piston_velocity=v_p,
-            swashplate_angle=alpha,
-            swashplate_rate=alpha_rate,
-            valve_position=x_v,
-            valve_velocity=v_v,
-        )
+        return _READING((pressure, x_p, v_p, alpha, alpha_rate, x_v, v_v))
 
     def measurement(self) -> Measurement:
         """The sensors' reading at the current step (``measurement_delay`` old, if set)."""

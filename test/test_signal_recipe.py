@@ -56,11 +56,17 @@ RECIPE: list[tuple[str, str, str]] = [
         "iterations, compute_time, stalled, accepted_setpoint`, frame_id = mode",
         "iterations, compute_time, stalled, accepted_setpoint, horizon_steps`, frame_id = mode",
     ),
-    (  # 5. the code that produces it
+    (  # 5. the code that produces it: the governor's step gives the value by its name
         "hydro_press_control/governor.py",
-        "            accepted_setpoint=x_d,\n",
-        "            accepted_setpoint=x_d,\n"
-        "            horizon_steps=self._gc.steps if predictive else 0,\n",
+        '        "accepted_setpoint",\n    ),\n    "ReferenceGovernor.step",',
+        '        "accepted_setpoint",\n        "horizon_steps",\n'
+        '    ),\n    "ReferenceGovernor.step",',
+    ),
+    (
+        "hydro_press_control/governor.py",
+        "                x_d,\n            )\n        )\n",
+        "                x_d,\n                self._gc.steps if predictive else 0,\n"
+        "            )\n        )\n",
     ),
 ]
 
