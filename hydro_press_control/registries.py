@@ -8,11 +8,13 @@ take their option lists from it, and ``docs/nodes.md``'s table of choices is gen
 
 A registry holds names and their meaning only.  The code that implements a name lives where
 that kind of thing is computed, in a table of its own keyed by the same names (governor modes:
-``governor.MODE_FILTERS``; allocators and control laws: ``controller.IMPLEMENTED_ALLOCATORS``,
-``controller.IMPLEMENTED_CONTROL_LAWS``; timing policies: ``loop.timing.TIMING_POLICIES``);
+``governor.MODE_FILTERS``; control laws, allocators and observer flows:
+``controller.IMPLEMENTED_CONTROL_LAWS``, ``IMPLEMENTED_ALLOCATORS``,
+``IMPLEMENTED_OBSERVER_FLOWS``; prediction disturbances: ``governor.IMPLEMENTED_DISTURBANCES``);
 :meth:`Registry.require_implemented` refuses a name without one, and ``test_registries.py``
 checks that both tables hold the same names, so a name added here alone fails a test instead of
-running as another.
+running as another.  The timing modes are still implemented by branches in the nodes (and the
+plant's two steppers in ``loop/plant_steppers.py``), not by a table of policy objects.
 """
 
 from __future__ import annotations

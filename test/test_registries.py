@@ -9,7 +9,6 @@ import pytest
 from hydro_press_control import controller, governor, registries
 from hydro_press_control.errors import ParameterError
 from hydro_press_control.node_parameters import ControllerNodeParameters, PlantNodeParameters
-from hydro_press_control.nodes.launch_plan import LOCKSTEP, REALTIME
 from hydro_press_control.parameters import (
     ControllerParameters,
     GovernorParameters,
@@ -27,7 +26,6 @@ IMPLEMENTATIONS: list[tuple[Registry, tuple[str, ...]]] = [
     (registries.ALLOCATORS, controller.IMPLEMENTED_ALLOCATORS),
     (registries.OBSERVER_FLOWS, controller.IMPLEMENTED_OBSERVER_FLOWS),
     (registries.PREDICTION_DISTURBANCES, governor.IMPLEMENTED_DISTURBANCES),
-    (registries.TIMING_MODES, (LOCKSTEP, REALTIME)),
 ]
 
 
