@@ -7,6 +7,7 @@ exactly by calling it too.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from functools import partial
 from typing import NamedTuple
@@ -25,7 +26,12 @@ from hydro_press_control.plausibility import (
     implausibility,
     reference_implausibility,
 )
-from hydro_press_control.records import ControllerOutput, ControllerState, Measurement
+from hydro_press_control.records import (
+    ControllerOutput,
+    ControllerState,
+    Measurement,
+    record_builder,
+)
 
 __all__ = [
     "ControllerConstants",
@@ -41,12 +47,21 @@ __all__ = [
     "valve_inversion",
 ]
 
-#: ``allocator`` codes: the paper's mid-range split (17), the constraint-aware split.
-ALLOCATOR_MIDRANGE, ALLOCATOR_CONSTRAINT_AWARE = 0, 1
-#: ``observer_flow`` codes: (12) driven by Q_in,d (the paper) or by the measured actuators' flow.
-OBSERVER_DEMAND, OBSERVER_MEASURED, OBSERVER_LIMITED = 0, 1, 2
-#: ``control_law`` codes (``parameters.CONTROL_LAWS``).
-CONTROL_LAW_DOB, CONTROL_LAW_PID_FF = CONTROL_LAWS["dob"], CONTROL_LAWS["pid_ff"]
+#: ``allocator`` codes (``registries.ALLOCATORS``): the mid-range split (17), the constraint-aware
+#: split.
+ALLOCATOR_MIDRANGE = ALLOCATORS.code("midrange")
+ALLOCATOR_CONSTRAINT_AWARE = ALLOCATORS.code("constraint_aware")
+#: ``observer_flow`` codes (``registries.OBSERVER_FLOWS``).
+OBSERVER_DEMAND = OBSERVER_FLOWS.code("demand")
+OBSERVER_MEASURED = OBSERVER_FLOWS.code("measured")
+OBSERVER_LIMITED = OBSERVER_FLOWS.code("limited")
+#: ``control_law`` codes (``registries.CONTROL_LAWS``).
+CONTROL_LAW_DOB, CONTROL_LAW_PID_FF = CONTROL_LAWS.code("dob"), CONTROL_LAWS.code("pid_ff")
+#: The names :func:`controller_law` has a branch for (``test_registries.py``: the registries'
+#: names, no more, no fewer; :func:`controller_constants` refuses a name without a branch).
+IMPLEMENTED_CONTROL_LAWS = ("dob", "pid_ff")
+IMPLEMENTED_ALLOCATORS = ("midrange", "constraint_aware")
+IMPLEMENTED_OBSERVER_FLOWS = ("demand", "measured", "limited")
 
 
 class ControllerConstants(NamedTuple):
@@ -188,6 +203,14 @@ def allocator_coefficients(t_da: float, zeta_da: float, ts: float) -> tuple[floa
 
 def controller_constants(p: ControllerParameters) -> ControllerConstants:
     """The kernels' record of the controller's set ``p``."""
+    for registry, implemented, name in (
+        (CONTROL_LAWS, IMPLEMENTED_CONTROL_LAWS, p.control_law),
+        (ALLOCATORS, IMPLEMENTED_ALLOCATORS, p.allocator),
+        (OBSERVER_FLOWS, IMPLEMENTED_OBSERVER_FLOWS, p.observer_flow),
+    ):
+        if name not in implemented:
+            registry.require_implemented(implemented, "controller.controller_law")
+            registry.check(name)
     b0, b1, b2, a1, a2 = allocator_coefficients(p.T_da, p.zeta_da, p.Ts)
     return ControllerConstants(
         ts=float(p.Ts),
@@ -210,16 +233,10 @@ def controller_constants(p: ControllerParameters) -> ControllerConstants:
         filter_b2=float(b2),
         filter_a1=float(a1),
         filter_a2=float(a2),
-        allocator=ALLOCATORS.index(p.allocator),
-        observer_flow=OBSERVER_FLOWS.index(p.observer_flow),
-        u_alpha_min=float(p.u_alpha_min),
-        u_alpha_max=float(p.u_alpha_max),
-        du_alpha_min=float(p.du_alpha_min),
-        du_alpha_max=float(p.du_alpha_max),
-        u_v_min=float(p.u_v_min),
-        u_v_max=float(p.u_v_max),
-        du_v_min=float(p.du_v_min),
-        du_v_max=float(p.du_v_max),
+        allocator=ALLOCATORS.code(p.allocator),
+        observer_flow=OBSERVER_FLOWS.code(p.observer_flow),
+        # the constraints (24)-(25), field by field from the one record of them
+        **{name: float(value) for name, value in dataclasses.asdict(p.limits).items()},
         # per-step rate limits (the constraint-aware allocator keeps its commands inside (24))
         du_alpha_step_min=p.du_alpha_min * p.Ts,
         du_alpha_step_max=p.du_alpha_max * p.Ts,
@@ -233,7 +250,7 @@ def controller_constants(p: ControllerParameters) -> ControllerConstants:
         hold_gain_ratio=float(p.hold_gain_ratio),
         hold_observer=1.0 if p.hold_observer else 0.0,
         hold_valve_band=float(p.hold_valve_band),
-        control_law=CONTROL_LAWS[p.control_law],
+        control_law=CONTROL_LAWS.code(p.control_law),
         pid_gain=float(p.pid_gain),
         pid_integral_gain=p.pid_gain / p.pid_integral_time,
         pid_derivative_time=float(p.pid_derivative_time),
@@ -343,7 +360,15 @@ def pid_ff_law(
     return (
         (u_alpha, u_v, q_in, cc.pump_flow_gain * u_alpha, q_valve),
         u_v_demand,
-        ControllerState(filtered_next, disturbance_next, 0.0, 0.0, u_alpha, u_v, reference),
+        ControllerState(
+            observer_pressure=filtered_next,
+            disturbance=disturbance_next,
+            allocator_z1=0.0,
+            allocator_z2=0.0,
+            u_alpha_prev=u_alpha,
+            u_v_prev=u_v,
+            reference_prev=reference,
+        ),
     )
 
 
@@ -508,7 +533,15 @@ def controller_law(
     return (
         (u_alpha, u_v, q_in, q_pump, q_valve),
         u_v_demand,
-        ControllerState(x_hat_next, d_hat_next, z1_next, z2_next, u_alpha, u_v, reference),
+        ControllerState(
+            observer_pressure=x_hat_next,
+            disturbance=d_hat_next,
+            allocator_z1=z1_next,
+            allocator_z2=z2_next,
+            u_alpha_prev=u_alpha,
+            u_v_prev=u_v,
+            reference_prev=reference,
+        ),
     )
 
 
@@ -528,15 +561,26 @@ def feedback_of(m: Measurement, cc: ControllerConstants) -> Feedback:
 @njit
 def controller_step(
     state: ControllerState, m: Measurement, reference: float, cc: ControllerConstants
-) -> tuple[tuple[float, float, float, float, float], tuple[float, float, float, float]]:
+) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """:func:`controller_law` on the sensors ``m``, as called once per control period.
 
-    Returns ``((u_alpha [rad], u_v [V], Q_in,d, Q_p,d, Q_v,d [m^3/s]), (x_hat, d_hat, z1,
-    z2))``: the commands and flows, and the observer and allocator state of step k+1 (plain
-    tuples: the caller completes the next :class:`ControllerState` with the commands it sends).
+    Returns the commands and flows in the order of :data:`KERNEL_OUTPUT` and the controller's
+    state of step k+1 as computed, as plain tuples (numba gives a plain tuple to Python in a
+    microsecond less than a record): :class:`PressureController` builds the records by name
+    from them (the caller puts the commands it sends into ``u_alpha_prev``, ``u_v_prev``).
     """
     out, _demand, nxt = controller_law(state, feedback_of(m, cc), reference, cc)
-    return out, (nxt.observer_pressure, nxt.disturbance, nxt.allocator_z1, nxt.allocator_z2)
+    return out, nxt[:]
+
+
+#: The order of the commands and flows the kernels return: u_alpha [rad], u_v [V], Q_in,d,
+#: Q_p,d, Q_v,d [m^3/s] (the :class:`ControllerOutput` is built from it by name).
+KERNEL_OUTPUT = ("u_alpha", "u_v", "q_in", "q_pump", "q_valve")
+_OUTPUT_RECORD = record_builder(ControllerOutput, KERNEL_OUTPUT, "controller_step")
+#: Where the commands sent and x_d^rev(k-1) stand in a ControllerState (found by name).
+_U_ALPHA_PREV, _U_V_PREV, _REFERENCE_PREV = (
+    ControllerState._fields.index(name) for name in ("u_alpha_prev", "u_v_prev", "reference_prev")
+)
 
 
 class PressureController:
@@ -570,9 +614,7 @@ class PressureController:
         self.guard_flags = 0
         #: Why the latest step's measurement was refused (None: it was used).
         self.refusal: str | None = None
-        self._step = entry_point(
-            controller_step, self.state, Measurement(*(0.0,) * 7), 0.0, self._cc
-        )
+        self._step = entry_point(controller_step, self.state, Measurement.zero(), 0.0, self._cc)
 
     def set_parameters(self, params: ControllerParameters) -> None:
         """Use new parameters from the next step on, keeping the controller state."""
@@ -632,8 +674,7 @@ class PressureController:
             reference = self.state.reference_prev
         reference = float(reference)
         out, estimates = self._step(self.state, measurement, reference, self._cc)
-        # tuple.__new__: the records without their Python-level constructors (once per step)
-        return self._send(tuple.__new__(ControllerOutput, out), estimates, reference)
+        return self._send(_OUTPUT_RECORD(out), estimates, reference)
 
     def safe_output(self, dt: float | None = None) -> ControllerOutput:
         """The safe state :meth:`hold_output` through the command guard.
@@ -642,7 +683,7 @@ class PressureController:
         since the command sent last (default: one period Ts).
         """
         state = self.state
-        return self._send(self.hold_output(), state[:4], state.reference_prev, dt)
+        return self._send(self.hold_output(), state, state.reference_prev, dt)
 
     def _send(
         self,
@@ -653,8 +694,9 @@ class PressureController:
     ) -> ControllerOutput:
         """``out`` with its command guarded (relative to the commands sent last).
 
-        The next state is ``estimates`` (x_hat, d_hat, z1, z2), the guarded command and
-        ``reference`` as x_d^rev(k-1).
+        The next state is ``estimates`` (a state's fields in the record's order: its observer
+        and allocator fields are kept) with the guarded command and ``reference`` as
+        x_d^rev(k-1).
         """
         guarded = guard_command(
             out.u_alpha,
@@ -666,10 +708,10 @@ class PressureController:
             self.params.limit_command_rate,
         )
         self.guard_flags = guarded.flags
-        x_hat, d_hat, z1, z2 = estimates
-        self.state = tuple.__new__(
-            ControllerState, (x_hat, d_hat, z1, z2, guarded.u_alpha, guarded.u_v, reference)
-        )
+        state = list(estimates)
+        state[_U_ALPHA_PREV], state[_U_V_PREV] = guarded.u_alpha, guarded.u_v
+        state[_REFERENCE_PREV] = reference
+        self.state = tuple.__new__(ControllerState, state)
         if not guarded.flags:
             return out
         self.guard_counts.add(guarded.flags)
@@ -681,4 +723,4 @@ class PressureController:
         No supply flow at all, whatever the (possibly stale) estimates say: a leaking press then
         loses pressure slowly, which is the safe direction, and nothing can drive it up.
         """
-        return ControllerOutput(0.0, 0.0, 0.0, 0.0, 0.0)
+        return ControllerOutput(u_alpha=0.0, u_v=0.0, q_in=0.0, q_pump=0.0, q_valve=0.0)

@@ -34,12 +34,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hydro_press_control.parameters import config_dir
+from hydro_press_control.parameters import GOVERNOR_MODES, config_dir
 
 #: The designs: name -> the parameter file of ``--params`` (None: the package defaults).
 DESIGNS: dict[str, str | None] = {"default": None, "paper": "paper.yaml"}
 #: The governors of the case-study tables, in their order.
-MODES = ("smooth", "nominal", "lowpass", "none")
+MODES = GOVERNOR_MODES.names
 
 
 @dataclass
@@ -54,7 +54,7 @@ class Runs:
     @staticmethod
     def sets(design: str) -> tuple[Any, Any, Any]:
         """Plant, controller and governor sets of ``design`` (as ``--params`` loads them)."""
-        from hydro_press_control.cli.common import load_parameter_sets
+        from hydro_press_control.parameters import load_parameter_sets
 
         name = DESIGNS[design]
         return load_parameter_sets(None if name is None else str(config_dir() / name))

@@ -764,6 +764,118 @@ def _schur_information(
     return info, jg, columns
 
 
+def _polish(
+    fun: Callable[[np.ndarray], np.ndarray],
+    z: np.ndarray,
+    r: np.ndarray,
+    n_global: int,
+    blocks: Sequence[tuple[int, int]] | None,
+    info: np.ndarray,
+    jg: np.ndarray,
+    nuisance: Sequence[np.ndarray],
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Up to :data:`POLISH_STEPS` Gauss-Newton steps after the optimiser: ``(z, r, evaluations)``.
+
+    Each step is in the global coordinates with the nuisance eliminated (the trust region's
+    iterative solver stops short along the weakest direction), and kept only if it lowers the
+    cost.
+    """
+    evaluations = 0
+    for _ in range(POLISH_STEPS):
+        grad = jg.T @ r
+        for j, (r0, r1) in enumerate(blocks or ()):
+            sj = nuisance[j]
+            ss = float(sj @ sj)
+            if ss > 0.0:
+                grad -= (jg[r0:r1].T @ sj) * float(sj @ r[r0:r1]) / ss
+        step = np.zeros_like(z)
+        step[:n_global] = -np.linalg.pinv(info) @ grad
+        for j, (r0, r1) in enumerate(blocks or ()):
+            sj = nuisance[j]
+            ss = float(sj @ sj)
+            if ss > 0.0:
+                step[n_global + j] = -float(sj @ (r[r0:r1] + jg[r0:r1] @ step[:n_global])) / ss
+        trial = fun(z + step)
+        evaluations += 1
+        if not float(trial @ trial) < float(r @ r):
+            break
+        z, r = z + step, trial
+    return z, r, evaluations
+
+
+def _interval_ends(
+    path_cost: Callable[[np.ndarray, float], float],
+    direction: np.ndarray,
+    u: float,
+    half: float,
+) -> tuple[tuple[float, float], str]:
+    """The 95 % interval's ends in the coordinate ``u`` and how they were found.
+
+    Along the linearised profile path ``direction`` (whose unit step reaches the Jacobian's
+    endpoint ``u +- half``): where the cost rise there is chi2(95 %) to within
+    :data:`QUADRATIC_TOLERANCE`, that endpoint ("jacobian"); else the point where the rise is
+    chi2(95 %) ("likelihood ratio"), at most 4 times as far.
+    """
+    from scipy.optimize import brentq
+
+    how = "jacobian"
+    ends = []
+    for sign in (-1.0, 1.0):
+        rise = path_cost(sign * direction, 1.0)
+        if abs(rise / CHI2_95 - 1.0) <= QUADRATIC_TOLERANCE or not math.isfinite(rise):
+            ends.append(u + sign * half)
+            continue
+        how = "likelihood ratio"
+        t_max = 4.0
+        if path_cost(sign * direction, t_max) < CHI2_95:
+            ends.append(u + sign * half * t_max)
+            continue
+        t = brentq(lambda t, d=sign * direction: path_cost(d, t) - CHI2_95, 1e-3, t_max)
+        ends.append(u + sign * half * t)
+    return (ends[0], ends[1]), how
+
+
+def _strong_correlations(
+    cov: np.ndarray, coordinate_names: Sequence[str], n_global: int
+) -> list[tuple[str, str, float]]:
+    """The pairs of global coordinates whose estimates correlate by more than 0.9 in size."""
+    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    correlations = []
+    for i in range(n_global):
+        for j in range(i + 1, n_global):
+            if sd[i] > 0 and sd[j] > 0:
+                rho = float(cov[i, j] / (sd[i] * sd[j]))
+                if abs(rho) > 0.9:
+                    correlations.append((coordinate_names[i], coordinate_names[j], rho))
+    return correlations
+
+
+def _bootstrap_steps(
+    jg: np.ndarray,
+    r: np.ndarray,
+    blocks: Sequence[tuple[int, int]] | None,
+    nuisance: Any,
+    bootstrap_rows: int,
+    bootstrap_group: int,
+) -> np.ndarray | None:
+    """The block bootstrap's parameter steps (:func:`block_bootstrap`), None if too few blocks.
+
+    The blocks are the nuisance blocks (the windows) or, without nuisance, runs of
+    ``bootstrap_rows`` consecutive rows (0: no bootstrap).
+    """
+    if blocks:
+        boot_blocks: list[tuple[int, int]] = list(blocks)
+    elif bootstrap_rows > 0:
+        boot_blocks = [
+            (a, min(a + bootstrap_rows, r.size)) for a in range(0, r.size, bootstrap_rows)
+        ]
+    else:
+        boot_blocks = []
+    if len(boot_blocks) < MIN_BOOTSTRAP_BLOCKS * bootstrap_group:
+        return None
+    return block_bootstrap(jg, r, boot_blocks, nuisance if blocks else None, group=bootstrap_group)
+
+
 def _stage_fit(
     name: str,
     fun: Callable[[np.ndarray], np.ndarray],
@@ -791,7 +903,7 @@ def _stage_fit(
     ``bootstrap_rows`` consecutive rows (0: no bootstrap); each
     interval is the wider of the Jacobian's (or likelihood-ratio) one and the bootstrap's.
     """
-    from scipy.optimize import brentq, least_squares
+    from scipy.optimize import least_squares
 
     counter = {"n": 0, "shown": time.perf_counter()}
 
@@ -826,42 +938,11 @@ def _stage_fit(
     dof = max(r.size - z.size, 1)
     s2 = float(r @ r) / dof
     info, jg, nuisance = _schur_information(result.jac, n_global, blocks)
-    for _ in range(POLISH_STEPS):
-        # a Gauss-Newton step in the global coordinates with the nuisance eliminated (the
-        # trust region's iterative solver stops short along the weakest direction)
-        grad = jg.T @ r
-        for j, (r0, r1) in enumerate(blocks or ()):
-            sj = nuisance[j]
-            ss = float(sj @ sj)
-            if ss > 0.0:
-                grad -= (jg[r0:r1].T @ sj) * float(sj @ r[r0:r1]) / ss
-        step = np.zeros_like(z)
-        step[:n_global] = -np.linalg.pinv(info) @ grad
-        for j, (r0, r1) in enumerate(blocks or ()):
-            sj = nuisance[j]
-            ss = float(sj @ sj)
-            if ss > 0.0:
-                step[n_global + j] = -float(sj @ (r[r0:r1] + jg[r0:r1] @ step[:n_global])) / ss
-        trial = fun(z + step)
-        counter["n"] += 1
-        if not float(trial @ trial) < float(r @ r):
-            break
-        z, r = z + step, trial
+    z, r, polish_evaluations = _polish(fun, z, r, n_global, blocks, info, jg, nuisance)
+    counter["n"] += polish_evaluations
     s2 = max(float(r @ r) / dof, (resolution / residual_unit) ** 2)
     cov = s2 * np.linalg.pinv(info)
-    if blocks:
-        boot_blocks: list[tuple[int, int]] = list(blocks)
-    elif bootstrap_rows > 0:
-        boot_blocks = [
-            (a, min(a + bootstrap_rows, r.size)) for a in range(0, r.size, bootstrap_rows)
-        ]
-    else:
-        boot_blocks = []
-    steps = (
-        block_bootstrap(jg, r, boot_blocks, nuisance if blocks else None, group=bootstrap_group)
-        if len(boot_blocks) >= MIN_BOOTSTRAP_BLOCKS * bootstrap_group
-        else None
-    )
+    steps = _bootstrap_steps(jg, r, blocks, nuisance, bootstrap_rows, bootstrap_group)
     # singular values of the projected problem: sqrt of the information's eigenvalues
     eig, vec = np.linalg.eigh(info)
     sv = np.sqrt(np.clip(eig[::-1], 0.0, None))
@@ -892,20 +973,7 @@ def _stage_fit(
         how = "jacobian"
         if var > 0.0:
             direction = (cov @ g) / var * half  # the linearised profile path to the endpoint
-            ends = []
-            for sign in (-1.0, 1.0):
-                rise = path_cost(sign * direction, 1.0)
-                if abs(rise / CHI2_95 - 1.0) <= QUADRATIC_TOLERANCE or not math.isfinite(rise):
-                    ends.append(u + sign * half)
-                    continue
-                how = "likelihood ratio"
-                t_max = 4.0
-                if path_cost(sign * direction, t_max) < CHI2_95:
-                    ends.append(u + sign * half * t_max)
-                    continue
-                t = brentq(lambda t, d=sign * direction: path_cost(d, t) - CHI2_95, 1e-3, t_max)
-                ends.append(u + sign * half * t)
-            lo_u, hi_u = ends
+            (lo_u, hi_u), how = _interval_ends(path_cost, direction, u, half)
         if steps is not None:
             # the block bootstrap's percentile interval, where it is wider
             shifts = steps @ g
@@ -925,14 +993,7 @@ def _stage_fit(
         estimates[q.name] = Estimate(
             q.name, value, (min(ci), max(ci)), std, identifiable, name, q.base, how
         )
-    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
-    correlations = []
-    for i in range(n_global):
-        for j in range(i + 1, n_global):
-            if sd[i] > 0 and sd[j] > 0:
-                rho = float(cov[i, j] / (sd[i] * sd[j]))
-                if abs(rho) > 0.9:
-                    correlations.append((coordinate_names[i], coordinate_names[j], rho))
+    correlations = _strong_correlations(cov, coordinate_names, n_global)
     stage = StageFit(
         name,
         estimates,

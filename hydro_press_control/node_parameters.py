@@ -17,7 +17,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar, TypeVar
 
-from hydro_press_control.loop.sensor_faults import SensorFaultSettings
 from hydro_press_control.parameters import (
     TIMING_MODES,
     ControllerParameters,
@@ -29,6 +28,7 @@ from hydro_press_control.parameters import (
     ProfileParameters,
     _p,
 )
+from hydro_press_control.sensor_faults import SensorFaultSettings
 
 LOCKSTEP, REALTIME = TIMING_MODES
 T = TypeVar("T", bound=ParameterSet)
@@ -44,7 +44,7 @@ def _timing_mode() -> Any:
         "measurement at once (the controller with the newest reference stamped up to it, the "
         "governor for the next step from the controller state of this one)",
         kind=str,
-        choices=TIMING_MODES,
+        choices=TIMING_MODES.names,
         read_only=True,
     )
 
@@ -145,7 +145,7 @@ class PlantNodeParameters(RealtimeNodeParameters):
         "timing: lockstep (the plant is the time source and waits for each "
         "command) or realtime (wall clock, zero-order hold)",
         kind=str,
-        choices=TIMING_MODES,
+        choices=TIMING_MODES.names,
         read_only=True,
     )
     republish_period: float = _p(
@@ -288,7 +288,7 @@ class ControllerNodeParameters(RealtimeNodeParameters):
     )
     sensor_fault_detection: bool = _p(
         "-",
-        "check the pressure sensor against the model and the load (loop/sensor_faults.py): "
+        "check the pressure sensor against the model and the load (sensor_faults.py): "
         "a frozen sensor latches the safe state with an ERROR, a load mismatch is a WARN",
         kind=bool,
     )

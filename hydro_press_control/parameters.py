@@ -18,7 +18,7 @@ import dataclasses
 import math
 import os
 import sys
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
@@ -28,18 +28,23 @@ import numpy as np
 
 from hydro_press_control.errors import ParameterError as ParameterError
 from hydro_press_control.records import CONSTRAINED, ConstraintLimits
-from hydro_press_control.ros_yaml import dump_parameters, load_parameter_file
+from hydro_press_control.registries import ALLOCATORS as ALLOCATORS
+from hydro_press_control.registries import CONTROL_LAWS as CONTROL_LAWS
+from hydro_press_control.registries import GOVERNOR_MODES as GOVERNOR_MODES
+from hydro_press_control.registries import OBSERVER_FLOWS as OBSERVER_FLOWS
+from hydro_press_control.registries import PREDICTION_DISTURBANCES as PREDICTION_DISTURBANCES
+from hydro_press_control.registries import TIMING_MODES as TIMING_MODES
+from hydro_press_control.rk4 import rk4_amplification as rk4_amplification
+from hydro_press_control.rk4 import rk4_stable as rk4_stable
+from hydro_press_control.rk4 import rk4_substeps_needed as rk4_substeps_needed
+from hydro_press_control.ros_yaml import (
+    check_structure,
+    dump_parameters,
+    load_parameter_file,
+    sections_for,
+)
 
 PACKAGE_NAME = "hydro_press_control"
-
-GOVERNOR_MODES = ("smooth", "nominal", "lowpass", "none")
-TIMING_MODES = ("lockstep", "realtime")
-PREDICTION_DISTURBANCES = ("zero", "observer", "flow_balance")
-ALLOCATORS = ("midrange", "constraint_aware")
-OBSERVER_FLOWS = ("demand", "measured", "limited")
-#: The control laws of ``pressure_controller.control_law``, name -> the kernels' code: the DOB
-#: law (12), (16), (17) of the paper and the saturated PID baseline (``controller.pid_ff_law``).
-CONTROL_LAWS: dict[str, int] = {"dob": 0, "pid_ff": 1}
 
 
 @dataclass(frozen=True)
@@ -304,10 +309,6 @@ def _default_of(cls: type[ParameterSet]) -> ParameterSet:
     return cls.from_file(config_dir() / cls.CONFIG_FILE)
 
 
-#: Safety factor of the RK4 stability checks: a step this much longer must still be stable.
-RK4_MARGIN = 1.1
-
-
 def _second_order_poles(omega: float, zeta: float) -> tuple[complex, complex]:
     """Poles of s^2 + 2 zeta omega s + omega^2 [rad/s].
 
@@ -323,28 +324,6 @@ def _mass_spring_poles(mass: float, damping: float, stiffness: float) -> tuple[c
     return _second_order_poles(
         math.sqrt(stiffness / mass), damping / (2.0 * math.sqrt(stiffness * mass))
     )
-
-
-def rk4_amplification(z: complex) -> complex:
-    """Amplification factor R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24 of classical RK4 on y' = l y.
-
-    One step of length h multiplies the mode by R(h l); the step is stable when |R| <= 1.
-    """
-    return 1.0 + z * (1.0 + z * (0.5 + z * (1.0 / 6.0 + z / 24.0)))
-
-
-def rk4_stable(poles: Iterable[complex], step: float) -> bool:
-    """Whether RK4 with ``step`` [s] (times :data:`RK4_MARGIN`) is stable for every pole."""
-    return all(abs(rk4_amplification(RK4_MARGIN * step * complex(p))) <= 1.0 for p in poles)
-
-
-def rk4_substeps_needed(poles: Sequence[complex], period: float) -> int:
-    """The fewest RK4 substeps of ``period`` [s] that are stable for every pole."""
-    fastest = max((abs(complex(p)) for p in poles), default=0.0)
-    n = max(1, math.ceil(fastest * period * RK4_MARGIN / 2.83))  # 2.83: the imaginary axis
-    while not rk4_stable(poles, period / n):
-        n += 1
-    return n
 
 
 def delay_steps(delay: float, period: float, name: str = "delay") -> int:
@@ -480,11 +459,10 @@ class ControllerParameters(ParameterSet):
     Ts: float = _p("s", "control period T_s", 1e-5, 1.0, read_only=True)
     control_law: str = _p(
         "-",
-        "control law: dob (the DOB law (12), (16) with the allocator below) or pid_ff (the "
-        "baseline: saturated PID on the valve in flow units with the pump fed forward, "
-        "the pid_* parameters)",
+        f"control law: {CONTROL_LAWS.known()} (registries.CONTROL_LAWS; pid_ff uses the pid_* "
+        "parameters)",
         kind=str,
-        choices=tuple(CONTROL_LAWS),
+        choices=CONTROL_LAWS.names,
     )
     k1: float = _p("1/s", "observer gain k_1 in (12)", 1e-3, 1e6)
     k2: float = _p("m^3/(s Pa s)", "observer gain k_2 in (12)", 1e-15, 1e-2)
@@ -493,11 +471,9 @@ class ControllerParameters(ParameterSet):
     zeta_da: float = _p("-", "allocator filter damping zeta_da in (17)", 0.05, 10.0)
     allocator: str = _p(
         "-",
-        "flow split: midrange (the paper's (17)) or constraint_aware (pump share limited to "
-        "(24), the valve makes up what the measured swashplate does not deliver, valve limited "
-        "to (24))",
+        f"flow split: {ALLOCATORS.known()} (registries.ALLOCATORS)",
         kind=str,
-        choices=ALLOCATORS,
+        choices=ALLOCATORS.names,
     )
     observer_flow: str = _p(
         "-",
@@ -505,7 +481,7 @@ class ControllerParameters(ParameterSet):
         "swashplate and spool) or limited (measured swashplate, valve command as limited): "
         "the last two cannot wind up",
         kind=str,
-        choices=OBSERVER_FLOWS,
+        choices=OBSERVER_FLOWS.names,
     )
     piston_feedforward: float = _p(
         "-",
@@ -684,9 +660,9 @@ class GovernorParameters(ParameterSet):
 
     mode: str = _p(
         "-",
-        "governor: smooth (26)-(27), nominal (23)-(25), lowpass or none",
+        f"governor: {GOVERNOR_MODES.known()} (registries.GOVERNOR_MODES)",
         kind=str,
-        choices=GOVERNOR_MODES,
+        choices=GOVERNOR_MODES.names,
     )
     prediction_horizon: float = _p("s", "prediction horizon T_p", 1e-4, 10.0)
     lowpass_time_constant: float = _p("s", "setpoint filter time constant", 1e-4, 100.0)
@@ -714,7 +690,7 @@ class GovernorParameters(ParameterSet):
         "-",
         "disturbance of the predicted plant: zero, observer (d_hat held) or flow_balance",
         kind=str,
-        choices=PREDICTION_DISTURBANCES,
+        choices=PREDICTION_DISTURBANCES.names,
     )
     check_valve_demand_rate: bool = _p(
         "-",
@@ -771,6 +747,31 @@ class GovernorParameters(ParameterSet):
             "reference_governor.setpoint_min must be below setpoint_max",
         )
 
+    def clamp_setpoint(self, setpoint: float) -> float:
+        """``setpoint`` [Pa] as this governor accepts it (:func:`clamp_setpoint`)."""
+        return clamp_setpoint(setpoint, self.setpoint_min, self.setpoint_max)
+
+
+SetpointT = TypeVar("SetpointT", float, np.ndarray)
+
+
+def clamp_setpoint(setpoint: SetpointT, setpoint_min: float, setpoint_max: float) -> SetpointT:
+    """The setpoint as the governor accepts it: ``min(max(x_d, setpoint_min), setpoint_max)``.
+
+    The one statement of the governor's setpoint range (the governor's step, the node's
+    initial hold, the metrics of a recording and the bound use it).
+
+    Parameters
+    ----------
+    setpoint : float or numpy.ndarray
+        x_d [Pa]; a NaN stays NaN (the governor rejects it before).
+    setpoint_min, setpoint_max : float
+        The range [Pa] (``GovernorParameters.setpoint_min``, ``setpoint_max``).
+    """
+    if isinstance(setpoint, np.ndarray):
+        return np.clip(setpoint.astype(np.float64, copy=False), setpoint_min, setpoint_max)
+    return min(max(setpoint, setpoint_min), setpoint_max)
+
 
 @dataclass(frozen=True)
 class ProfileParameters(ParameterSet):
@@ -796,3 +797,33 @@ def check_compatible(plant: PlantParameters, controller: ControllerParameters) -
             f"press_plant.step_period = {plant.step_period:g} s differs from "
             f"pressure_controller.Ts = {controller.Ts:g} s"
         )
+
+
+def load_parameter_sets(
+    path: str | None,
+) -> tuple[PlantParameters, ControllerParameters, GovernorParameters]:
+    """Package defaults, overridden by the sections of ``path`` (any of the three node names)."""
+    plant, controller, governor = (
+        PlantParameters.default(),
+        ControllerParameters.default(),
+        GovernorParameters.default(),
+    )
+    if path is None:
+        return plant, controller, governor
+    sections = check_structure(path)  # as rcl matches them: /press_plant, /**/press_plant, ...
+    found = False
+    sets: list[Any] = [plant, controller, governor]
+    classes: tuple[type[ParameterSet], ...] = (
+        PlantParameters,
+        ControllerParameters,
+        GovernorParameters,
+    )
+    for i, cls in enumerate(classes):
+        if any(s.base_name == cls.NODE_NAME for s in sections_for(sections, f"/{cls.NODE_NAME}")):
+            sets[i] = cls.from_file(path, base=sets[i])
+            found = True
+    if not found:
+        raise ParameterError(
+            f"{path}: no section for press_plant, pressure_controller or reference_governor"
+        )
+    return sets[0], sets[1], sets[2]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from typing import Any
 
@@ -10,8 +9,9 @@ import numpy as np
 
 from hydro_press_control import model
 from hydro_press_control._jit import entry_point
+from hydro_press_control.command_guard import command_is_finite
 from hydro_press_control.parameters import PlantParameters, delay_steps
-from hydro_press_control.records import Measurement
+from hydro_press_control.records import Measurement, record_builder
 
 __all__ = ["INITIAL_COMMAND", "Measurement", "PressPlant", "equilibrium_state", "plant_constants"]
 
@@ -71,6 +71,22 @@ def equilibrium_state(p: PlantParameters, pressure: float) -> np.ndarray:
     state[model.X_P] = max(net, 0.0) / p.contact_stiffness
     state[model.P1] = pressure
     return state
+
+
+#: The sensors' reading -> :class:`Measurement`, field by name (the values in this order).
+_READING = record_builder(
+    Measurement,
+    (
+        "pressure",
+        "piston_position",
+        "piston_velocity",
+        "swashplate_angle",
+        "swashplate_rate",
+        "valve_position",
+        "valve_velocity",
+    ),
+    "PressPlant's sensors",
+)
 
 
 class PressPlant:
@@ -173,7 +189,7 @@ class PressPlant:
         ValueError
             If a command is not finite (nothing is integrated, nothing queued).
         """
-        if not (math.isfinite(u_alpha) and math.isfinite(u_v)):
+        if not command_is_finite(u_alpha, u_v):
             raise ValueError(f"non-finite actuator command u_alpha={u_alpha!r}, u_v={u_v!r}")
         if self._command_steps:
             self._commands.append((float(u_alpha), float(u_v)))
@@ -200,8 +216,7 @@ class PressPlant:
         q = self.params.pressure_resolution
         if q > 0.0:
             pressure = round(pressure / q) * q
-        # tuple.__new__: the record without its Python-level constructor (once per step)
-        return tuple.__new__(Measurement, (pressure, x_p, v_p, alpha, alpha_rate, x_v, v_v))
+        return _READING((pressure, x_p, v_p, alpha, alpha_rate, x_v, v_v))
 
     def measurement(self) -> Measurement:
         """The sensors' reading at the current step (``measurement_delay`` old, if set)."""

@@ -70,7 +70,7 @@ state every measurement, and every watchdog check, gets the safe command, each s
 than the last command (the realtime plant applies only newer ones).
 
 The pressure sensor is checked against the model and the load every step
-(:mod:`hydro_press_control.loop.sensor_faults`, ``sensor_fault_*``): a frozen reading while the
+(:mod:`hydro_press_control.sensor_faults`, ``sensor_fault_*``): a frozen reading while the
 measured actuators must move the pressure by several bar latches the safe state, with an ERROR
 in the log and on ``/diagnostics`` (``pressure_sensor``, ``safe_state``) naming the sensor,
 until a plant restart or until a ``sensor_fault_*`` parameter is set (the operator re-arms); a
@@ -96,10 +96,10 @@ from sensor_msgs.msg import FluidPressure, JointState
 from std_srvs.srv import Trigger
 
 from hydro_press_control import topics
+from hydro_press_control.command_guard import command_is_finite
 from hydro_press_control.controller import PressureController
 from hydro_press_control.diagnostics import FractionMonitor, Level, PeriodMonitor, Status, age_s
 from hydro_press_control.loop.problems import InputProblems, Throttle
-from hydro_press_control.loop.sensor_faults import SensorFaultDetector
 from hydro_press_control.loop.step_gate import SKIPPED, WAIT, lockstep_reference
 from hydro_press_control.loop.watchdogs import (
     InputWatchdog,
@@ -109,27 +109,23 @@ from hydro_press_control.loop.watchdogs import (
     StampPairing,
     StepTiming,
 )
-from hydro_press_control.node_parameters import ControllerNodeParameters
+from hydro_press_control.node_parameters import LOCKSTEP, ControllerNodeParameters
 from hydro_press_control.nodes import messages
+from hydro_press_control.nodes.configured_node import ConfiguredNode, period_ns
 from hydro_press_control.nodes.diagnostics import NodeDiagnostics
-from hydro_press_control.nodes.lockstep import (
-    DRIVER_QOS_OVERRIDES,
-    LOCKSTEP,
-    STATE_PUB_QOS,
-    STATE_QOS,
-    ConfiguredNode,
+from hydro_press_control.nodes.inputs import (
     GatedInput,
     MeasurementInputs,
     MeasurementRouter,
     StepAnswers,
-    own,
-    period_ns,
-    run_node,
 )
+from hydro_press_control.nodes.qos import DRIVER_QOS_OVERRIDES, STATE_PUB_QOS, STATE_QOS, own
 from hydro_press_control.nodes.ros_parameters import NodeConfig
+from hydro_press_control.nodes.spinning import run_node
 from hydro_press_control.parameters import ControllerParameters
 from hydro_press_control.plausibility import implausibility
 from hydro_press_control.records import ControllerOutput, Measurement
+from hydro_press_control.sensor_faults import SensorFaultDetector
 
 NODE_NAME = ControllerParameters.NODE_NAME
 #: In the measurement watchdog's safe state, once the safe command is reached, it is sent again
@@ -143,7 +139,7 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
     """The pressure controller (see the module docstring for topics, timing and parameters).
 
     ``parameter_files`` and the keyword arguments: see
-    :class:`~hydro_press_control.nodes.lockstep.ConfiguredNode`.
+    :class:`~hydro_press_control.nodes.configured_node.ConfiguredNode`.
 
     Raises
     ------
@@ -293,7 +289,7 @@ class PressureControllerNode(ConfiguredNode[ControllerParameters, ControllerNode
 
     def checked_command(self, stamp_ns: int, out: ControllerOutput) -> ControllerOutput:
         """``out``, or the safe ``hold_output`` if its actuator command is not finite."""
-        if messages.is_finite(out.u_alpha, out.u_v):
+        if command_is_finite(out.u_alpha, out.u_v):
             return out
         if self._command_warn.ready(time.monotonic()):
             self.get_logger().warning(

@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -309,13 +310,22 @@ def violation_axes_figure(spec: StudySpec, columns: Columns, parameter: str) -> 
 
 
 def worst_run_figure(spec: StudySpec, columns: Columns, i: int, path: Path) -> Path | None:
-    """The traces of run ``i``, simulated again."""
+    """The traces of run ``i``, simulated again (None, with a warning, if that run fails).
+
+    The study's table already holds the run's error (``study.run.run_task``); the report then
+    goes without the figure and says why on stderr.
+    """
     from hydro_press_control.plots import save_overview
 
     task = task_of(spec, columns, i)
     try:
         series, _ = simulate_task(spec, task)
-    except Exception:
+    except Exception as err:  # any failure of the simulated run: the study's rows record it
+        warnings.warn(
+            f"worst run {task.run} could not be simulated again, no figure: "
+            f"{type(err).__name__}: {err}",
+            stacklevel=2,
+        )
         return None
     series.label = f"run {task.run}"
     return save_overview(
@@ -331,6 +341,40 @@ def _p(entry: dict[str, Any]) -> str:
         return "n/a" if entry.get("available") is False else "-"
     low, high = entry["ci95"]
     return f"{entry['estimate']:.3f} [{low:.3f}, {high:.3f}]"
+
+
+def _drivers_markdown(groups: list[dict[str, Any]]) -> list[str]:
+    """The report's "What drives them" section: rank correlations and grid points."""
+    lines = [
+        "",
+        "## What drives them",
+        "",
+        "Spearman rank correlation of each drawn parameter with the run's worst "
+        "constraint ratio (violations) and with its IAE (tracking).",
+        "",
+    ]
+    for g in groups:
+        if not g["ranking"]:
+            continue
+        lines += [
+            f"**{g['governor']} / {g['profile']}**",
+            "",
+            "| parameter | rho violation | rho IAE |",
+            "|---|---|---|",
+        ]
+        for r in g["ranking"]:
+            lines.append(
+                f"| `{r['parameter']}` | {_fmt(r['rho_violation'], '+.2f')} | "
+                f"{_fmt(r['rho_iae'], '+.2f')} |"
+            )
+        lines.append("")
+        for key, entries in g["grid"].items():
+            lines.append(
+                f"grid `{key}`: "
+                + ", ".join(f"{_fmt(e['value'])}: {_p(e['p_violation_any'])}" for e in entries)
+            )
+            lines.append("")
+    return lines
 
 
 def report_markdown(
@@ -399,35 +443,7 @@ def report_markdown(
             q = g["quantiles"].get(m) or {}
             cells.append(" / ".join(_fmt(q.get(k), ".3g") for k in ("p5", "p50", "p95", "p99")))
         lines.append(f"| {g['governor']} | {g['profile']} | " + " | ".join(cells) + " |")
-    lines += [
-        "",
-        "## What drives them",
-        "",
-        "Spearman rank correlation of each drawn parameter with the run's worst "
-        "constraint ratio (violations) and with its IAE (tracking).",
-        "",
-    ]
-    for g in summary["groups"]:
-        if not g["ranking"]:
-            continue
-        lines += [
-            f"**{g['governor']} / {g['profile']}**",
-            "",
-            "| parameter | rho violation | rho IAE |",
-            "|---|---|---|",
-        ]
-        for r in g["ranking"]:
-            lines.append(
-                f"| `{r['parameter']}` | {_fmt(r['rho_violation'], '+.2f')} | "
-                f"{_fmt(r['rho_iae'], '+.2f')} |"
-            )
-        lines.append("")
-        for key, entries in g["grid"].items():
-            lines.append(
-                f"grid `{key}`: "
-                + ", ".join(f"{_fmt(e['value'])}: {_p(e['p_violation_any'])}" for e in entries)
-            )
-            lines.append("")
+    lines += _drivers_markdown(summary["groups"])
     if figures:
         lines += ["## Figures", ""]
         lines += [f"![{name}]({path})" for name, path in figures.items()]

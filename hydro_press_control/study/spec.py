@@ -69,6 +69,7 @@ from hydro_press_control.parameters import (
     ParameterError,
     ParameterSet,
     PlantParameters,
+    load_parameter_sets,
 )
 from hydro_press_control.profiles import ProfileError, SetpointProfile, load_profile
 from hydro_press_control.ros_yaml import read_yaml
@@ -444,83 +445,13 @@ def _parse_distribution(
     return Uncertain(key, kind, (a, b), nominal)
 
 
-def parse_spec(
-    data: Any,
-    base_dir: str | os.PathLike[str] = ".",
-    source: str = "<spec>",
-    *,
-    max_runs: int = DEFAULT_MAX_RUNS,
-) -> StudySpec:
-    """Validate a study's YAML content and load its profiles and parameter files.
-
-    Parameters
-    ----------
-    data : Any
-        The parsed YAML.
-    base_dir : path
-        Directory that relative ``profiles`` and ``params`` paths are relative to.
-    source : str
-        Name of the file, for messages.
-    max_runs : int
-        Most runs the study may have (see :func:`check_size`).
-
-    Raises
-    ------
-    StudySpecError
-        Naming the file and the key that is wrong, or the study's size and the limit it
-        exceeds.
-    """
-    from hydro_press_control.cli.common import load_parameter_sets
-
-    where = source
-    base = Path(base_dir)
-    if not isinstance(data, Mapping):
-        raise _fail(
-            where,
-            "a study file is a mapping with samples, seed, profiles, governors and uncertainty",
-        )
-    unknown = sorted(set(map(str, data)) - set(SPEC_KEYS))
-    if unknown:
-        raise _fail(where, f"unknown key(s) {', '.join(unknown)} (known: {', '.join(SPEC_KEYS)})")
-    for key in ("samples", "seed", "profiles", "governors"):
-        if key not in data:
-            raise _fail(where, f"missing key '{key}'")
-    samples = _integer(data["samples"], where, "samples", 1, MAX_RUNS)
-    seed = _integer(data["seed"], where, "seed", 0, 2**63 - 1)
-    governors = _str_list(data["governors"], where, "governors")
-    bad = [g for g in governors if g not in GOVERNOR_MODES]
-    if bad:
-        raise _fail(
-            where, f"governors: unknown mode(s) {', '.join(bad)} (use {', '.join(GOVERNOR_MODES)})"
-        )
-    profiles, sources = load_profiles(_str_list(data["profiles"], where, "profiles"), where, base)
-    params_file = None
-    if data.get("params") is not None:
-        if not isinstance(data["params"], str):
-            raise _fail(where, f"params = {data['params']!r} must be a file name")
-        params_file = str(_resolve(data["params"], base))
-        try:
-            plant, controller, governor = load_parameter_sets(params_file)
-        except ParameterError as err:
-            raise _fail(where, f"params: {err}") from err
-    else:
-        plant, controller, governor = load_parameter_sets(None)
-    nominal_sets: dict[str, ParameterSet] = {
-        PlantParameters.NODE_NAME: plant,
-        ControllerParameters.NODE_NAME: controller,
-        GovernorParameters.NODE_NAME: governor,
-    }
-    noise_seeds = data.get("noise_seeds", False)
-    if not isinstance(noise_seeds, bool):
-        raise _fail(where, f"noise_seeds = {noise_seeds!r} must be true or false")
-    corners = data.get("corners", False)
-    if not isinstance(corners, bool):
-        raise _fail(where, f"corners = {corners!r} must be true or false")
-    raw_unc = data.get("uncertainty") or {}
-    if not isinstance(raw_unc, Mapping):
-        raise _fail(
-            where, "uncertainty must be a mapping '<node section>.<parameter>: distribution'"
-        )
+def _uncertainties(
+    raw_unc: Mapping[Any, Any],
+    nominal_sets: Mapping[str, ParameterSet],
+    noise_seeds: bool,
+    where: str,
+) -> list[Uncertain]:
+    """The ``uncertainty`` mapping's distributions, each checked against its parameter."""
     uncertainty = []
     for key, value in raw_unc.items():
         key = str(key)
@@ -553,6 +484,90 @@ def parse_spec(
                 lambda v, spec=spec, section=section: spec.check(v, section),
             )
         )
+    return uncertainty
+
+
+def _parameter_sets(
+    params: Any, where: str, base: Path
+) -> tuple[str | None, tuple[PlantParameters, ControllerParameters, GovernorParameters]]:
+    """The ``params`` file (resolved, or None) and the parameter sets it gives."""
+    if params is None:
+        return None, load_parameter_sets(None)
+    if not isinstance(params, str):
+        raise _fail(where, f"params = {params!r} must be a file name")
+    params_file = str(_resolve(params, base))
+    try:
+        return params_file, load_parameter_sets(params_file)
+    except ParameterError as err:
+        raise _fail(where, f"params: {err}") from err
+
+
+def parse_spec(
+    data: Any,
+    base_dir: str | os.PathLike[str] = ".",
+    source: str = "<spec>",
+    *,
+    max_runs: int = DEFAULT_MAX_RUNS,
+) -> StudySpec:
+    """Validate a study's YAML content and load its profiles and parameter files.
+
+    Parameters
+    ----------
+    data : Any
+        The parsed YAML.
+    base_dir : path
+        Directory that relative ``profiles`` and ``params`` paths are relative to.
+    source : str
+        Name of the file, for messages.
+    max_runs : int
+        Most runs the study may have (see :func:`check_size`).
+
+    Raises
+    ------
+    StudySpecError
+        Naming the file and the key that is wrong, or the study's size and the limit it
+        exceeds.
+    """
+    where = source
+    base = Path(base_dir)
+    if not isinstance(data, Mapping):
+        raise _fail(
+            where,
+            "a study file is a mapping with samples, seed, profiles, governors and uncertainty",
+        )
+    unknown = sorted(set(map(str, data)) - set(SPEC_KEYS))
+    if unknown:
+        raise _fail(where, f"unknown key(s) {', '.join(unknown)} (known: {', '.join(SPEC_KEYS)})")
+    for key in ("samples", "seed", "profiles", "governors"):
+        if key not in data:
+            raise _fail(where, f"missing key '{key}'")
+    samples = _integer(data["samples"], where, "samples", 1, MAX_RUNS)
+    seed = _integer(data["seed"], where, "seed", 0, 2**63 - 1)
+    governors = _str_list(data["governors"], where, "governors")
+    bad = [g for g in governors if g not in GOVERNOR_MODES]
+    if bad:
+        raise _fail(
+            where, f"governors: unknown mode(s) {', '.join(bad)} (use {', '.join(GOVERNOR_MODES)})"
+        )
+    profiles, sources = load_profiles(_str_list(data["profiles"], where, "profiles"), where, base)
+    params_file, (plant, controller, governor) = _parameter_sets(data.get("params"), where, base)
+    nominal_sets: dict[str, ParameterSet] = {
+        PlantParameters.NODE_NAME: plant,
+        ControllerParameters.NODE_NAME: controller,
+        GovernorParameters.NODE_NAME: governor,
+    }
+    noise_seeds = data.get("noise_seeds", False)
+    if not isinstance(noise_seeds, bool):
+        raise _fail(where, f"noise_seeds = {noise_seeds!r} must be true or false")
+    corners = data.get("corners", False)
+    if not isinstance(corners, bool):
+        raise _fail(where, f"corners = {corners!r} must be true or false")
+    raw_unc = data.get("uncertainty") or {}
+    if not isinstance(raw_unc, Mapping):
+        raise _fail(
+            where, "uncertainty must be a mapping '<node section>.<parameter>: distribution'"
+        )
+    uncertainty = _uncertainties(raw_unc, nominal_sets, noise_seeds, where)
     if corners:
         uncertainty = [
             u.as_corners() if u.kind in ("relative", "uniform") else u for u in uncertainty
