@@ -37,11 +37,9 @@ from hydro_press_control.bag.typestore import message_definition
 from hydro_press_control.nodes import shutdown
 from hydro_press_control.nodes.bag_recorder import message_class
 from hydro_press_control.nodes.spinning import (
-    StopRequest,
     default_discovery_range,
     init_rclpy,
-    shutdown_is_a_stop,
-    spin,
+    spin_until_signal,
 )
 
 PROGRAM = "hydro-press-foxglove"
@@ -176,11 +174,8 @@ def main(args: Sequence[str] | None = None) -> int:
         return 2
     node = FoxgloveBridge(options.namespace, max_rate=options.max_rate)
     print(f"{PROGRAM}: serving on ws://{options.host}:{server.port}", flush=True)
-    stop = StopRequest()
-    shutdown.on_signal(stop.request)
     try:
-        with shutdown_is_a_stop():
-            spin(node, until=stop.future)
+        spin_until_signal(node)
     finally:
         node.destroy_node()
         server.stop()

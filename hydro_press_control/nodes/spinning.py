@@ -141,6 +141,14 @@ def shutdown_is_a_stop() -> Iterator[None]:
             raise
 
 
+def spin_until_signal(node: Node) -> None:
+    """Spin ``node`` until Ctrl-C, SIGTERM or a shutdown elsewhere, quietly (caller cleans up)."""
+    stop = StopRequest()
+    shutdown.on_signal(stop.request)
+    with shutdown_is_a_stop():
+        spin(node, until=stop.future)
+
+
 def init_rclpy(name: str, args: list[str] | None) -> None:
     """``rclpy.init(args=args)``; a command line rcl refuses exits with status 2 and says why.
 
@@ -206,11 +214,8 @@ def run_node(node_class: Callable[..., Node], name: str, args: list[str] | None 
             raise
         shutdown.exit_now(0)
         return
-    stop = StopRequest()
-    shutdown.on_signal(stop.request)
     try:
-        with shutdown_is_a_stop():
-            spin(node, until=stop.future)
+        spin_until_signal(node)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
