@@ -324,3 +324,36 @@ def test_a_lockstep_loop_that_stands_still_is_a_warn(ros_context) -> None:
         assert Level.OK in listener.history[name]  # before: running, then waiting briefly
     finally:
         spinner.destroy()
+
+
+def test_a_second_publisher_on_actuator_command_is_a_plant_warn(ros_context) -> None:
+    """The plant reports how many nodes publish on actuator_command; more than one is a WARN."""
+    listener = DiagnosticsListener(ros_context)
+    intruder = Node("intruder", context=ros_context)
+    system = start_system(
+        ros_context,
+        case="mild",
+        plant=FAST,
+        controller=FAST,
+        governor=FAST,
+        profile=FAST,
+        extra=[listener, intruder],
+    )
+    name = "press_plant: commands"
+    try:
+        assert system.spin_until(
+            lambda: name in listener.latest and "command_publishers" in listener.keys(name), 60.0
+        )
+        assert listener.keys(name)["command_publishers"] == "1"
+        assert listener.latest[name].level == DiagnosticStatus.OK
+        publisher = intruder.create_publisher(JointState, topics.ACTUATOR_COMMAND, 10)
+
+        def warned() -> bool:
+            status = listener.latest[name]
+            return status.level == DiagnosticStatus.WARN and "2 publishers" in status.message
+
+        assert system.spin_until(warned, 60.0), listener.latest[name]
+        assert listener.keys(name)["command_publishers"] == "2"
+        intruder.destroy_publisher(publisher)
+    finally:
+        system.destroy()

@@ -181,7 +181,7 @@ class PressPlantNode(ConfiguredNode[PlantParameters, PlantNodeParameters]):
             )
             self.create_timer(own_config.republish_period, self._on_stall_check, clock=steady)
         else:
-            self.create_subscription(
+            self._command_sub = self.create_subscription(
                 JointState,
                 topics.ACTUATOR_COMMAND,
                 self._on_realtime_command,
@@ -507,6 +507,18 @@ class PressPlantNode(ConfiguredNode[PlantParameters, PlantNodeParameters]):
             )
 
     def _diagnose_commands(self, status: Status) -> None:
+        self._diagnose_command_timing(status)
+        # one controller commands a press: a second publisher is another controller, a test
+        # tool or an intruder, and the plant cannot tell whose command it applies
+        publishers = self.count_publishers(self._command_sub.topic_name)
+        status.add("command_publishers", publishers)
+        if publishers > 1:
+            status.merge_summary(
+                Level.WARN,
+                f"{publishers} publishers on actuator_command: another node commands this press",
+            )
+
+    def _diagnose_command_timing(self, status: Status) -> None:
         s = self.stats
         self._late.set(s.late, s.steps)
         self._missed.set(s.missed, s.steps)
