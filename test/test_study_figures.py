@@ -11,23 +11,13 @@ from hydro_press_control.study.report import violation_axes_figure
 from hydro_press_control.study.run import CONSTRAINTS
 from hydro_press_control.study.spec import parse_spec
 
-PROFILE = """name: short
-description: step 10 -> 40 bar, 0.3 s
-initial: 1.0e+6
-duration: 0.3
-segments:
-  - {at: 0.05, to: 4.0e+6}
-"""
-
 
 def _spec(tmp_path: Path) -> Any:
-    (tmp_path / "short.yaml").write_text(PROFILE, encoding="utf-8")
-    (tmp_path / "other.yaml").write_text(PROFILE.replace("short", "other"), encoding="utf-8")
     data = {
         "name": "figures",
         "samples": 16,
         "seed": 3,
-        "profiles": ["short.yaml", "other.yaml"],
+        "profiles": ["mild", "violent"],
         "governors": ["smooth", "nominal"],
         "uncertainty": {"press_plant.pump_flow_gain": {"relative": 0.2}},
     }
@@ -35,7 +25,7 @@ def _spec(tmp_path: Path) -> Any:
 
 
 def _columns(spec: Any) -> dict[str, list[Any]]:
-    """16 runs per group; every group violates nothing except (nominal, short) at high gains."""
+    """16 runs per group; every group violates nothing except (nominal, mild) at high gains."""
     rng = np.random.default_rng(0)
     columns: dict[str, list[Any]] = {"run": [], "governor": [], "profile": [], "status": []}
     key = "press_plant.pump_flow_gain"
@@ -51,7 +41,7 @@ def _columns(spec: Any) -> dict[str, list[Any]]:
                 columns["profile"].append(profile.name)
                 columns["status"].append("ok")
                 columns[key].append(float(gain))
-                bad = governor == "nominal" and profile.name == "short" and gain > 0.007
+                bad = governor == "nominal" and profile.name == "mild" and gain > 0.007
                 for c in CONSTRAINTS:
                     columns[f"violations.{c}.count"].append(3 if bad else 0)
                 run += 1
@@ -65,10 +55,10 @@ def test_coinciding_groups_all_show_with_the_legend_outside(tmp_path: Path) -> N
     containers = list(axis.containers)
     lines = [container.lines[0] for container in containers]
     assert sorted(container.get_label() for container in containers) == [
-        "nominal/other",
-        "nominal/short",
-        "smooth/other",
-        "smooth/short",
+        "nominal/mild",
+        "nominal/violent",
+        "smooth/mild",
+        "smooth/violent",
     ]
     # three groups lie at 0 throughout: each has its own marker and dash pattern, and its own x
     styles = {(line.get_marker(), str(line.get_linestyle())) for line in lines}
