@@ -94,7 +94,9 @@ def test_realtime_case_2_rises_about_as_fast_as_offline_without_infeasible_holds
 
     Offline the case-2 rise is 0.110 s with no infeasible hold; a realtime governor whose
     reference took effect a step after the step it predicted from held on every other step
-    (rise 0.233 s, 120 holds). Bounds generous for a loaded machine.
+    (rise 0.233 s, 120 holds). Bounds generous for a loaded machine: with both CPUs busy (two
+    burners beside the suite) a correct governor measured 1.21x the offline rise and 13 holds,
+    from late steps; the bound on the holds is a quarter of the fault's 120.
     """
     offline = compute_metrics(simulate(load_profile("violent")))["rise_time_s"]
     watcher = Watcher(ros_context)
@@ -128,4 +130,4 @@ def test_realtime_case_2_rises_about_as_fast_as_offline_without_infeasible_holds
     assert rise is not None
     print(f"realtime rise {rise:.4f} s (offline {offline:.4f} s), {holds} infeasible holds")
     assert rise <= 1.5 * offline, (rise, offline)
-    assert holds <= 10
+    assert holds <= 30
